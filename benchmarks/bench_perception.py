@@ -1,0 +1,319 @@
+"""Benchmark of the obstacle trackers: velocity estimates on perpendicular crossings, and cost.
+
+Accuracy. The robot drives straight along +x at 0.28 m/s from the origin (kinematic, pose
+known exactly). One obstacle of radius 0.15 m crosses the path perpendicularly, moving along
++y (from the right, "right to left", direction +1) or -y (from the left, direction -1) at
+0.1, 0.2, 0.3 or 0.4 m/s. It reaches the path when the robot is ``--ahead`` metres (2 m) short
+of its crossing line, having started ``--lateral`` metres (1.5 m) to the side, so it crosses in
+front of the robot inside the forward sensors' view. A run ends when the obstacle has gone as
+far to the other side or the robot is 0.5 m short of the crossing line, whichever comes first.
+The sonars use the SonarConfig defaults (HC-SR04 noise, quantization) and are fired per
+``due_sensors`` at every control tick of 0.02 s. All runs (speeds × sides × seeds) form one
+batch of worlds; both trackers read the same sonar readings.
+
+Metrics, per method:
+
+- speed / heading error: at every tick, the valid track nearest the true obstacle centre (and
+  within 0.6 m of it) is the obstacle's track; at every tick at which that track is at least 1 s
+  old, record | |v̂| - |v| | and the absolute wrapped difference of the headings; report the
+  median over all such ticks of all runs of a speed.
+- direction right: the share of tracks (distinct ids associated with the obstacle) with at
+  least 3 readings whose crossing direction, read at the last tick they were associated, is the
+  true one; 0 (unknown) counts as wrong. The per-tick share (every associated tick with at least
+  3 readings) is printed too.
+
+Cost. Sonar (schedule, geometry, noise) plus one tracker update per control tick, for N = 1,
+64 and 1024 worlds with K = 8 moving obstacles around each robot; median wall time per tick
+and world-ticks per second.
+
+Run:  python benchmarks/bench_perception.py [--seeds 25] [--set field=value ...]
+Progress goes to stderr, the tables to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from mecanav.perception import PerceptionConfig, make_tracker
+from mecanav.sensing.sonar import SonarConfig, due_sensors, exact_ranges, measure, sensor_poses
+from mecanav.world.obstacles import ObstacleField, ObstacleSpec, obstacle_states
+
+ROBOT_SPEED_M_S = 0.28
+OBSTACLE_RADIUS_M = 0.15
+DT_S = 0.02
+SPEEDS_M_S = (0.1, 0.2, 0.3, 0.4)
+METHODS = ("two_point", "kalman")
+MATCH_RADIUS_M = 0.6
+MIN_AGE_S = 1.0
+MIN_READINGS = 3
+
+
+@dataclass(frozen=True)
+class Crossings:
+    """A batch of crossing runs: one obstacle per world."""
+
+    speed_m_s: np.ndarray
+    side: np.ndarray
+    t_end_s: np.ndarray
+    field: ObstacleField
+
+
+def make_crossings(n_seeds: int, ahead_m: float, lateral_m: float) -> Crossings:
+    """Worlds for every speed × side × seed, the obstacle timed to cross ahead of the robot."""
+    specs, speed, side, t_end = [], [], [], []
+    for v in SPEEDS_M_S:
+        for sgn in (1, -1):
+            t_cross = lateral_m / v
+            x_line = ahead_m + ROBOT_SPEED_M_S * t_cross
+            stop = t_cross + min(lateral_m / v, (ahead_m - 0.5) / ROBOT_SPEED_M_S)
+            spec = ObstacleSpec(
+                radius_m=OBSTACLE_RADIUS_M,
+                position_m=(x_line, -sgn * lateral_m),
+                velocity_m_s=(0.0, sgn * v),
+            )
+            for _ in range(n_seeds):
+                specs.append([spec])
+                speed.append(v)
+                side.append(sgn)
+                t_end.append(stop)
+    return Crossings(
+        speed_m_s=np.array(speed),
+        side=np.array(side),
+        t_end_s=np.array(t_end),
+        field=ObstacleField.from_specs(specs),
+    )
+
+
+def read_sonar(
+    sonar: SonarConfig,
+    pose: np.ndarray,
+    field: ObstacleField,
+    t_s: float,
+    t_prev_s: float,
+    seeds: np.ndarray,
+    tick: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ranges (N, S) and fired mask (S,) of the sensors due in (t_prev_s, t_s]."""
+    fired = due_sensors(t_prev_s, t_s, sonar)
+    centres, _ = obstacle_states(field, t_s)
+    exact = exact_ranges(
+        sensor_poses(sonar.layout, pose),
+        centres,
+        field.radius_m,
+        field.active,
+        sonar.fov_rad,
+        sonar.range_min_m,
+        sonar.range_max_m,
+    )
+    return measure(exact, sonar, seeds, tick), fired
+
+
+@dataclass
+class Record:
+    """Per-tick data of the track associated with the obstacle, (ticks, N) arrays."""
+
+    matched: list[np.ndarray]
+    track_id: list[np.ndarray]
+    velocity: list[np.ndarray]
+    age: list[np.ndarray]
+    n_readings: list[np.ndarray]
+    direction: list[np.ndarray]
+
+    @classmethod
+    def empty(cls) -> Record:
+        """A record without ticks."""
+        return cls([], [], [], [], [], [])
+
+    def add(self, tracks, truth_xy: np.ndarray, in_window: np.ndarray) -> None:
+        """Store the track nearest the true obstacle centre (N, 2) for this tick."""
+        gap = np.linalg.norm(tracks.position_m - truth_xy[:, None, :], axis=-1)
+        gap = np.where(tracks.valid, gap, np.inf)
+        j = np.argmin(gap, axis=1)[:, None]
+
+        def pick(a: np.ndarray) -> np.ndarray:
+            return np.take_along_axis(a, j.reshape(j.shape + (1,) * (a.ndim - 2)), axis=1)[:, 0]
+
+        self.matched.append(in_window & (pick(gap) <= MATCH_RADIUS_M))
+        self.track_id.append(pick(tracks.track_id))
+        self.velocity.append(pick(tracks.velocity_m_s))
+        self.age.append(pick(tracks.age_s))
+        self.n_readings.append(pick(tracks.n_readings))
+        self.direction.append(pick(tracks.direction))
+
+
+def run_accuracy(
+    crossings: Crossings, configs: dict[str, PerceptionConfig]
+) -> dict[str, Record]:
+    """Drive every world of the batch and record the obstacle's track for each method."""
+    sonar = SonarConfig()
+    n = crossings.speed_m_s.size
+    seeds = np.arange(n, dtype=np.uint64) + np.uint64(1000)
+    trackers = {m: make_tracker(m, cfg, sonar.layout) for m, cfg in configs.items()}
+    states = {m: tr.init(n) for m, tr in trackers.items()}
+    records = {m: Record.empty() for m in trackers}
+    path_dir = np.tile([1.0, 0.0], (n, 1))
+    n_ticks = int(math.ceil(crossings.t_end_s.max() / DT_S)) + 1
+    for k in range(n_ticks):
+        t = k * DT_S
+        pose = np.tile([ROBOT_SPEED_M_S * t, 0.0, 0.0], (n, 1))
+        ranges, fired = read_sonar(sonar, pose, crossings.field, t, t - DT_S, seeds, k)
+        truth, _ = obstacle_states(crossings.field, t)
+        for m, tr in trackers.items():
+            states[m] = tr.update(states[m], t, ranges, fired, pose, path_dir)
+            records[m].add(tr.tracks(states[m]), truth[:, 0], t <= crossings.t_end_s)
+        if k % 250 == 0:
+            print(f"  accuracy tick {k}/{n_ticks}", file=sys.stderr)
+    return records
+
+
+def velocity_errors(rec: Record, crossings: Crossings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-tick speed error, heading error [deg] and mask of ticks that count."""
+    v = np.stack(rec.velocity)
+    ok = np.stack(rec.matched) & (np.nan_to_num(np.stack(rec.age)) >= MIN_AGE_S)
+    speed_err = np.abs(np.hypot(v[..., 0], v[..., 1]) - crossings.speed_m_s[None])
+    true_heading = np.where(crossings.side > 0, 0.5 * np.pi, -0.5 * np.pi)
+    diff = np.arctan2(v[..., 1], v[..., 0]) - true_heading[None]
+    heading_err = np.degrees(np.abs(np.pi - np.mod(np.pi - diff, 2 * np.pi)))
+    return speed_err, heading_err, ok
+
+
+def direction_shares(rec: Record, crossings: Crossings, world: np.ndarray) -> tuple[float, float]:
+    """(share of tracks, share of ticks) with >= 3 readings whose direction is right."""
+    ok = np.stack(rec.matched) & (np.stack(rec.n_readings) >= MIN_READINGS) & world[None]
+    right = np.stack(rec.direction) == crossings.side[None]
+    tick_share = float(right[ok].mean()) if ok.any() else float("nan")
+    ids = np.stack(rec.track_id)
+    last: dict[tuple[int, int], bool] = {}
+    for k, i in zip(*np.nonzero(ok), strict=True):
+        last[(int(i), int(ids[k, i]))] = bool(right[k, i])
+    track_share = float(np.mean(list(last.values()))) if last else float("nan")
+    return track_share, tick_share
+
+
+def accuracy_table(records: dict[str, Record], crossings: Crossings) -> dict[str, dict]:
+    """Print the accuracy table and return the figures per method and speed."""
+    out: dict[str, dict] = {}
+    print("\nVelocity estimates on perpendicular crossings (median over ticks with track age >= 1 s)")
+    head = f"{'speed':>6} | " + " | ".join(
+        f"{m:>9} |v| err  hdg err  dir ok (ticks)" for m in records
+    )
+    print(head)
+    print("-" * len(head))
+    for m in records:
+        out[m] = {}
+    for v in (*SPEEDS_M_S, None):
+        world = np.ones_like(crossings.side, dtype=bool) if v is None else crossings.speed_m_s == v
+        cells = []
+        for m, rec in records.items():
+            se, he, ok = velocity_errors(rec, crossings)
+            sel = ok & world[None]
+            s_med = float(np.median(se[sel])) if sel.any() else float("nan")
+            h_med = float(np.median(he[sel])) if sel.any() else float("nan")
+            tr_share, tick_share = direction_shares(rec, crossings, world)
+            out[m][v] = (s_med, h_med, tr_share, tick_share, int(sel.sum()))
+            cells.append(
+                f"{'':>9} {s_med:7.3f} {h_med:8.1f}° {100 * tr_share:6.1f}% ({100 * tick_share:5.1f}%)"
+            )
+        label = "all" if v is None else f"{v:.1f}"
+        print(f"{label:>6} | " + " | ".join(cells))
+    return out
+
+
+def cost_field(n: int, k: int, rng: np.random.Generator) -> ObstacleField:
+    """K moving obstacles scattered within 3 m of the origin in each of N worlds."""
+    pos = rng.uniform(-3.0, 3.0, size=(n, k, 2))
+    vel = rng.uniform(-0.4, 0.4, size=(n, k, 2))
+    specs = [
+        [
+            ObstacleSpec(OBSTACLE_RADIUS_M, tuple(map(float, pos[i, j])), tuple(map(float, vel[i, j])))
+            for j in range(k)
+        ]
+        for i in range(n)
+    ]
+    return ObstacleField.from_specs(specs)
+
+
+def run_cost(method: str, cfg: PerceptionConfig, n: int, n_ticks: int) -> float:
+    """Median wall time [s] of sonar + tracker update per control tick for N worlds."""
+    sonar = SonarConfig()
+    field = cost_field(n, 8, np.random.default_rng(7))
+    tracker = make_tracker(method, cfg, sonar.layout)
+    state = tracker.init(n)
+    seeds = np.arange(n, dtype=np.uint64)
+    path_dir = np.tile([1.0, 0.0], (n, 1))
+    times = []
+    for k in range(n_ticks):
+        t = k * DT_S
+        pose = np.tile([ROBOT_SPEED_M_S * t, 0.0, 0.0], (n, 1))
+        t0 = time.perf_counter()
+        ranges, fired = read_sonar(sonar, pose, field, t, t - DT_S, seeds, k)
+        state = tracker.update(state, t, ranges, fired, pose, path_dir)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def cost_table(configs: dict[str, PerceptionConfig], n_ticks: int) -> dict[str, dict[int, float]]:
+    """Print the cost table and return world-ticks per second per method and N."""
+    out: dict[str, dict[int, float]] = {m: {} for m in configs}
+    print("\nCost: sonar + tracking per control tick, K = 8 obstacles (median over ticks)")
+    print(f"{'N':>6} | " + " | ".join(f"{m:>10} ms/tick  world-ticks/s" for m in configs))
+    for n in (1, 64, 1024):
+        cells = []
+        for m, cfg in configs.items():
+            print(f"  cost {m} N={n}", file=sys.stderr)
+            dt = run_cost(m, cfg, n, n_ticks)
+            out[m][n] = n / dt
+            cells.append(f"{'':>10} {1e3 * dt:7.3f}  {n / dt:13,.0f}")
+        print(f"{n:>6} | " + " | ".join(cells))
+    return out
+
+
+def parse_overrides(items: list[str]) -> dict[str, float | str]:
+    """``field=value`` pairs as PerceptionConfig keyword arguments."""
+    types = {f.name: f.type for f in dataclasses.fields(PerceptionConfig)}
+    out: dict[str, float | str] = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        if name not in types:
+            raise SystemExit(f"unknown PerceptionConfig field {name!r}")
+        kind = types[name]
+        out[name] = int(value) if kind in ("int", int) else value if kind in ("str", str) else float(value)
+    return out
+
+
+def main() -> None:
+    """Run the benchmark and print the tables."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=25, help="runs per speed and side")
+    ap.add_argument("--ahead", type=float, default=2.0, help="robot-to-line distance at crossing [m]")
+    ap.add_argument("--lateral", type=float, default=1.5, help="start and end offset [m]")
+    ap.add_argument("--cost-ticks", type=int, default=200, help="ticks timed per cost case")
+    ap.add_argument("--no-cost", action="store_true", help="skip the cost table")
+    ap.add_argument("--set", nargs="*", default=[], help="PerceptionConfig overrides field=value")
+    args = ap.parse_args()
+    cfg = PerceptionConfig(**parse_overrides(args.set))
+    configs = {m: dataclasses.replace(cfg, method=m) for m in METHODS}
+    crossings = make_crossings(args.seeds, args.ahead, args.lateral)
+    print(f"accuracy: {crossings.speed_m_s.size} runs in one batch", file=sys.stderr)
+    acc = accuracy_table(run_accuracy(crossings, configs), crossings)
+    ks, tp = acc["kalman"][None], acc["two_point"][None]
+    print(
+        f"\ntargets: kalman |v| err {ks[0]:.3f} <= 0.05 m/s: {ks[0] <= 0.05}; "
+        f"<= two_point/3 = {tp[0] / 3:.3f}: {ks[0] <= tp[0] / 3}; "
+        f"kalman direction right {100 * ks[2]:.1f}% >= 99%: {ks[2] >= 0.99}"
+    )
+    if not args.no_cost:
+        cost = cost_table(configs, args.cost_ticks)
+        rate = cost["kalman"][1024]
+        print(f"target: kalman {rate:,.0f} world-ticks/s at N = 1024 > 250,000: {rate > 250_000}")
+
+
+if __name__ == "__main__":
+    main()

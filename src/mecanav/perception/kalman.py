@@ -1,0 +1,564 @@
+"""Constant-velocity Kalman tracker over sonar detections ("kalman", the default method).
+
+Each track carries a state (x, y, vx, vy) in the world frame and its covariance. Between
+updates the state follows a constant-velocity model with white-acceleration process noise of
+spectral density q: per axis F = [[1, dt], [0, 1]], Q = q [[dt³/3, dt²/2], [dt²/2, dt]].
+
+A detection is the obstacle centre placed on the sensor axis at range + R_ob, with the
+cone-bearing covariance of :func:`mecanav.perception.geometry.detection_covariance`: strong
+along the beam, weak across it. The sensors of one update are processed one after another
+(a loop over the S ≤ 6 sensors; everything inside it is vectorized over worlds and tracks):
+each detection goes to the track of smallest Mahalanobis distance to that centre within the
+chi² gate, so overlapping cones that see one obstacle in the same cycle refine the same track
+in turn, and beams at different angles pin the obstacle down in both directions.
+
+Two measurement models (``measurement_model``):
+
+- ``"centre"``: the track is corrected with the detection centre and its cone covariance
+  (σ_b = (fov/2)/√3). A perpendicular crossing then looks almost static, because every
+  detection lies on the axis whatever the obstacle's true bearing.
+- ``"cone"`` (default): the cone model of the sonar itself. The range is predicted for a disc
+  at the track's position (d - R_ob inside the cone, the edge-ray hit near its edges) and
+  corrected with an extended Kalman step; near an edge the range grows steeply as the centre
+  moves outward, so the lateral position is observed there. A track whose disc misses the cone
+  that echoed is first pulled to the cone (a pseudo-measurement of its offset from the edge).
+  Negative information: a fired sensor whose echo is absent, or farther than a track's
+  predicted range by more than 3 σ_r, pushes every other track out of its cone (inequality
+  constraint as a pseudo-measurement ``cone_edge_std_m`` wide, applied only when violated).
+  With two forward sensors a few centimetres apart, "seen by one, not the other" confines a
+  crossing obstacle to a narrow band at the cone edge, which fixes its side and, over time,
+  its speed. This relies on the cone edges being where the sensor model puts them; a soft beam
+  edge calls for a wider ``cone_edge_std_m``. Association and births use σ_b widened by the
+  disc's angular radius (:func:`mecanav.perception.geometry.disc_bearing_std`).
+
+An unassociated detection starts a track (velocity 0, standard deviation
+``init_velocity_std_m_s``) unless it lies within ``birth_radius_m`` of an existing track, which
+keeps a detection just outside the gate from spawning duplicates. Tracks closer than
+``merge_radius_m`` are merged by keeping the one with more readings. A track is deleted when
+not seen for ``track_timeout_s`` or when its position standard deviation exceeds
+``max_position_std_m``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from scipy import special
+
+from mecanav.perception.base import (
+    PerceptionConfig,
+    Tracks,
+    crossing_direction,
+    normalize_fired,
+    register_tracker,
+)
+from mecanav.perception.geometry import (
+    cone_bearing_std,
+    cone_edge_offset,
+    cone_range,
+    detection_centres,
+    detection_covariance,
+    disc_bearing_std,
+)
+from mecanav.sensing.sonar import sensor_poses
+
+_EYE4 = np.eye(4)
+
+
+@dataclass(frozen=True)
+class KalmanState:
+    """State of the Kalman tracker for N worlds with T track slots (world frame, SI).
+
+    Attributes:
+        t_s: Time of the latest update [s] (NaN before the first).
+        track_id: (N, T) int64 ids, -1 for an empty slot.
+        x: (N, T, 4) state (x, y, vx, vy) [m, m/s].
+        P: (N, T, 4, 4) state covariance.
+        birth_s: (N, T) birth time [s].
+        last_seen_s: (N, T) time of the latest associated detection [s].
+        n_readings: (N, T) int64 number of associated detections.
+        next_id: (N,) int64 id the next track of each world receives.
+        path_dir: (N, 2) unit path direction of the latest update.
+    """
+
+    t_s: float
+    track_id: np.ndarray
+    x: np.ndarray
+    P: np.ndarray
+    birth_s: np.ndarray
+    last_seen_s: np.ndarray
+    n_readings: np.ndarray
+    next_id: np.ndarray
+    path_dir: np.ndarray
+
+
+def init_state(n_worlds: int, capacity: int) -> KalmanState:
+    """Empty tracker state for ``n_worlds`` worlds with ``capacity`` slots each."""
+    n, t = n_worlds, capacity
+    return KalmanState(
+        t_s=float("nan"),
+        track_id=np.full((n, t), -1, dtype=np.int64),
+        x=np.zeros((n, t, 4)),
+        P=np.broadcast_to(_EYE4, (n, t, 4, 4)).copy(),
+        birth_s=np.zeros((n, t)),
+        last_seen_s=np.zeros((n, t)),
+        n_readings=np.zeros((n, t), dtype=np.int64),
+        next_id=np.zeros(n, dtype=np.int64),
+        path_dir=np.tile([1.0, 0.0], (n, 1)),
+    )
+
+
+def transition(dt_s: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """Constant-velocity transition F (4, 4) and white-acceleration noise Q (4, 4) over dt_s."""
+    F = _EYE4.copy()
+    F[0, 2] = F[1, 3] = dt_s
+    Q = np.zeros((4, 4))
+    Q[0, 0] = Q[1, 1] = q * dt_s**3 / 3.0
+    Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = q * dt_s**2 / 2.0
+    Q[2, 2] = Q[3, 3] = q * dt_s
+    return F, Q
+
+
+def _inv2(S: np.ndarray) -> np.ndarray:
+    """Inverse of symmetric 2x2 matrices (..., 2, 2)."""
+    a, b, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
+    det = a * d - b * b
+    out = np.empty_like(S)
+    out[..., 0, 0], out[..., 1, 1] = d / det, a / det
+    out[..., 0, 1] = out[..., 1, 0] = -b / det
+    return out
+
+
+class _Work:
+    """Mutable copies of a state's arrays used inside one update (never shared)."""
+
+    def __init__(self, state: KalmanState) -> None:
+        self.track_id = state.track_id.copy()
+        self.x = state.x.copy()
+        self.P = state.P.copy()
+        self.birth_s = state.birth_s.copy()
+        self.last_seen_s = state.last_seen_s.copy()
+        self.n_readings = state.n_readings.copy()
+        self.next_id = state.next_id.copy()
+
+    def freeze(self, t_s: float, path_dir: np.ndarray) -> KalmanState:
+        """The frozen state holding these arrays."""
+        return KalmanState(
+            t_s=t_s,
+            track_id=self.track_id,
+            x=self.x,
+            P=self.P,
+            birth_s=self.birth_s,
+            last_seen_s=self.last_seen_s,
+            n_readings=self.n_readings,
+            next_id=self.next_id,
+            path_dir=path_dir,
+        )
+
+
+@dataclass(frozen=True)
+class _Detection:
+    """One sensor's readings in N worlds, as the update uses them."""
+
+    fired: np.ndarray
+    """(N,) bool, True where the sensor fired."""
+    has: np.ndarray
+    """(N,) bool, True where the sensor fired and heard an echo."""
+    range_m: np.ndarray
+    """(N,) range [m] (0 where none)."""
+    range_std_m: np.ndarray
+    """(N,) assumed range standard deviation [m]."""
+    centre: np.ndarray
+    """(N, 2) obstacle centre on the sensor axis at range + R_ob [m]."""
+    cov: np.ndarray
+    """(N, 2, 2) cone covariance of the centre [m²]."""
+    birth_cov: np.ndarray
+    """(N, 2, 2) position covariance of a track born from this detection [m²]."""
+    sensor_pose: np.ndarray
+    """(N, 3) sensor (x, y, axis heading) in the world."""
+    t_s: float
+    """Time of the readings [s]."""
+
+
+def _detections(
+    r: np.ndarray,
+    fired: np.ndarray,
+    pose: np.ndarray,
+    t_s: float,
+    cfg: PerceptionConfig,
+    layout: Any,
+) -> list[_Detection]:
+    """Per-sensor readings of the sensors fired in some world, from ranges r (N, S)."""
+    z = detection_centres(r, pose, layout, cfg.obstacle_radius_m)
+    std = cfg.range_std(r)
+    if cfg.measurement_model == "cone":
+        bearing_std = disc_bearing_std(cfg.fov_rad, r, cfg.obstacle_radius_m)
+    else:
+        bearing_std = cone_bearing_std(cfg.fov_rad)
+    cov = detection_covariance(r, pose, layout, cfg.obstacle_radius_m, std, bearing_std)
+    birth_cov = cov
+    if cfg.measurement_model == "cone":
+        # An obstacle entering a cone from the side echoes off the edge ray first, from a
+        # range up to about R_ob longer than d - R_ob: widen the beam-wise spread of a birth.
+        extra = np.sqrt(std**2 + (0.5 * cfg.obstacle_radius_m) ** 2)
+        birth_cov = detection_covariance(r, pose, layout, cfg.obstacle_radius_m, extra, bearing_std)
+    poses = sensor_poses(layout, pose)
+    return [
+        _Detection(
+            fired=fired[:, s],
+            has=np.isfinite(r[:, s]),
+            range_m=np.nan_to_num(r[:, s]),
+            range_std_m=np.nan_to_num(std[:, s], nan=1.0),
+            centre=np.nan_to_num(z[:, s]),
+            cov=np.nan_to_num(cov[:, s]),
+            birth_cov=np.nan_to_num(birth_cov[:, s]),
+            sensor_pose=poses[:, s],
+            t_s=t_s,
+        )
+        for s in np.flatnonzero(np.any(fired, axis=0))
+    ]
+
+
+def _predict(w: _Work, dt_s: float, q: float) -> None:
+    """Propagate every slot by dt_s with the constant-velocity model (in place)."""
+    if dt_s <= 0.0:
+        return
+    F, Q = transition(dt_s, q)
+    w.x = w.x @ F.T
+    w.P = F @ w.P @ F.T + Q
+
+
+def _associate(w: _Work, det: _Detection, gate_chi2: float) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest track by Mahalanobis distance for one detection per world.
+
+    Returns:
+        (slot (N,) int, associated (N,) bool): the chosen slot and whether it lies in the gate.
+    """
+    has = det.has
+    innov = det.centre[:, None, :] - w.x[..., :2]
+    S_inv = _inv2(w.P[..., :2, :2] + det.cov[:, None])
+    d2 = np.einsum("nti,ntij,ntj->nt", innov, S_inv, innov)
+    d2 = np.where((w.track_id >= 0) & has[:, None], d2, np.inf)
+    slot = np.argmin(d2, axis=1)
+    best = np.take_along_axis(d2, slot[:, None], axis=1)[:, 0]
+    return slot, has & (best <= gate_chi2)
+
+
+def _correct(
+    x: np.ndarray, P: np.ndarray, H: np.ndarray, innov: np.ndarray, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Kalman correction of k states (k, 4), (k, 4, 4) with m measurements (Joseph form).
+
+    Args:
+        x: (k, 4) states.
+        P: (k, 4, 4) covariances.
+        H: (k, m, 4) measurement Jacobians.
+        innov: (k, m) innovations z - h(x).
+        R: (k, m, m) measurement covariances.
+    """
+    Ht = np.swapaxes(H, 1, 2)
+    K = P @ Ht @ np.linalg.inv(H @ P @ Ht + R)
+    x_new = x + np.einsum("kij,kj->ki", K, innov)
+    I_KH = _EYE4 - K @ H
+    P_new = I_KH @ P @ np.swapaxes(I_KH, 1, 2) + K @ R @ np.swapaxes(K, 1, 2)
+    return x_new, 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
+
+
+def _correct_scalar(
+    x: np.ndarray, P: np.ndarray, h: np.ndarray, innov: np.ndarray, var: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Kalman correction of k states with one scalar measurement each (Joseph form).
+
+    Args:
+        x: (k, 4) states.
+        P: (k, 4, 4) covariances.
+        h: (k, 4) measurement Jacobian rows.
+        innov: (k,) innovations z - h(x).
+        var: (k,) measurement variances.
+    """
+    Ph = np.einsum("kij,kj->ki", P, h)
+    s = np.einsum("ki,ki->k", h, Ph) + var
+    K = Ph / s[:, None]
+    x_new = x + K * innov[:, None]
+    KPh = K[:, :, None] * Ph[:, None, :]
+    P_new = P - KPh - np.swapaxes(KPh, 1, 2) + s[:, None, None] * K[:, :, None] * K[:, None, :]
+    return x_new, P_new
+
+
+def _position_row(grad: np.ndarray) -> np.ndarray:
+    """Jacobian rows (k, 4) of a function of the position with gradient grad (k, 2)."""
+    return np.concatenate([grad, np.zeros_like(grad)], axis=1)
+
+
+def _truncate(
+    x: np.ndarray,
+    P: np.ndarray,
+    normal: np.ndarray,
+    value: np.ndarray,
+    bound: float,
+    bound_std: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Impose ``value >= bound`` by truncating the Gaussian along ``normal``.
+
+    ``value`` is an offset whose gradient w.r.t. the position is the unit ``normal``. With
+    m = value, s² = nᵀ P_pos n and a soft bound b ~ N(bound, bound_std²), the difference
+    w = value - b has variance s_w² = s² + bound_std²; truncated to w >= 0 it has mean shift
+    s_w λ and variance s_w² (1 + α λ - λ²), α = (bound - m)/s_w, λ = φ(α)/(1 - Φ(α)) (Simon
+    and Simon, "Constrained Kalman filtering via density function truncation", 2010). The
+    offset follows with the regression factor s²/s_w², and the state is moved to those moments
+    by the equivalent scalar Kalman correction; a constraint satisfied by far does nothing.
+
+    Args:
+        x: (k, 4) states.
+        P: (k, 4, 4) covariances.
+        normal: (k, 2) unit gradients n of ``value``.
+        value: (k,) offsets.
+        bound: Lower bound of ``value``.
+        bound_std: Standard deviation of the bound (soft constraint).
+    """
+    h = _position_row(normal)
+    s2 = np.maximum(np.einsum("ki,kij,kj->k", h, P, h), 1e-12)
+    sw2 = s2 + bound_std**2
+    sw = np.sqrt(sw2)
+    alpha = (bound - value) / sw
+    lam = math.sqrt(2.0 / math.pi) / special.erfcx(alpha / math.sqrt(2.0))
+    gain = s2 / sw2
+    shift = gain * sw * lam
+    keep = np.clip(1.0 - gain * (lam * lam - alpha * lam), 1e-6, 1.0 - 1e-9)
+    active = lam > 1e-4
+    var = s2 * keep / (1.0 - keep)
+    innov = shift * (s2 + var) / s2
+    x_t, P_t = _correct_scalar(x, P, h, np.where(active, innov, 0.0), var)
+    return np.where(active[:, None], x_t, x), np.where(active[:, None, None], P_t, P)
+
+
+def _update_centre(
+    x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Correct states with detection centres z (k, 2) of covariance R (k, 2, 2)."""
+    H = np.broadcast_to(np.eye(2, 4), (x.shape[0], 2, 4))
+    return _correct(x, P, H, z - x[:, :2], R)
+
+
+def _update_range(
+    x: np.ndarray,
+    P: np.ndarray,
+    pose: np.ndarray,
+    r: np.ndarray,
+    var: np.ndarray,
+    cfg: PerceptionConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Iterated extended Kalman correction with cone-model ranges r (k,) of variance var (k,).
+
+    Returns:
+        (states, covariances, ok): ``ok`` False where the predicted range is undefined (the
+        disc misses the cone at every iterate); those rows are returned unchanged.
+    """
+    x_i, ok = x, np.ones(x.shape[0], dtype=bool)
+    for _ in range(cfg.range_iterations):
+        h, grad = cone_range(pose, x_i[:, :2], cfg.obstacle_radius_m, cfg.fov_rad)
+        ok = np.isfinite(h)
+        H = _position_row(np.nan_to_num(grad))
+        innov = r - np.nan_to_num(h) - np.einsum("ki,ki->k", H, x - x_i)
+        x_new, P_new = _correct_scalar(x, P, H, np.where(ok, innov, 0.0), var)
+        x_i = np.where(ok[:, None], x_new, x_i)
+    return x_i, np.where(ok[:, None, None], P_new, P), ok
+
+
+def _update_cone(
+    x: np.ndarray, P: np.ndarray, rows: np.ndarray, det: _Detection, cfg: PerceptionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Correct states with the echoes of ``det`` in ``rows`` through the cone model.
+
+    First the echo's cone constraint (the disc meets the cone: edge offset <= R_ob), then the
+    range; where the predicted range stays undefined the centre measurement is used instead.
+    """
+    pose = det.sensor_pose[rows]
+    offset, normal = cone_edge_offset(pose, x[:, :2], cfg.fov_rad)
+    x, P = _truncate(x, P, -normal, -offset, -cfg.obstacle_radius_m, cfg.cone_edge_std_m)
+    x_r, P_r, ok = _update_range(x, P, pose, det.range_m[rows], det.range_std_m[rows] ** 2, cfg)
+    if np.all(ok):
+        return x_r, P_r
+    x_c, P_c = _update_centre(x, P, det.centre[rows], det.cov[rows])
+    return np.where(ok[:, None], x_r, x_c), np.where(ok[:, None, None], P_r, P_c)
+
+
+def _kf_update(
+    w: _Work, rows: np.ndarray, slot: np.ndarray, det: _Detection, cfg: PerceptionConfig
+) -> None:
+    """Update track ``slot[k]`` of world ``rows[k]`` with that world's detection (in place)."""
+    x, P = w.x[rows, slot], w.P[rows, slot]
+    if cfg.measurement_model == "cone":
+        x, P = _update_cone(x, P, rows, det, cfg)
+    else:
+        x, P = _update_centre(x, P, det.centre[rows], det.cov[rows])
+    w.x[rows, slot], w.P[rows, slot] = x, P
+    w.last_seen_s[rows, slot] = det.t_s
+    w.n_readings[rows, slot] += 1
+
+
+def _clear_cone(w: _Work, det: _Detection, skip: np.ndarray, cfg: PerceptionConfig) -> None:
+    """Negative information: tracks a fired cone did not echo lie outside it (in place).
+
+    Every valid track but ``skip`` (N, T) in front of the sensor and nearer than the echo (or
+    than range_max_m without one) by 3 σ_r is truncated to "edge offset >= R_ob", a bound
+    softened by ``cone_edge_std_m``.
+    """
+    radius = cfg.obstacle_radius_m
+    pose = np.broadcast_to(det.sensor_pose[:, None, :], (*w.track_id.shape, 3))
+    rel = w.x[..., :2] - pose[..., :2]
+    ahead = rel[..., 0] * np.cos(pose[..., 2]) + rel[..., 1] * np.sin(pose[..., 2]) > 0.0
+    limit = np.where(det.has, det.range_m - 3.0 * det.range_std_m, cfg.range_max_m)
+    near = np.hypot(rel[..., 0], rel[..., 1]) - radius < limit[:, None]
+    rows, slot = np.nonzero((w.track_id >= 0) & det.fired[:, None] & ~skip & ahead & near)
+    if rows.size == 0:
+        return
+    x, P = w.x[rows, slot], w.P[rows, slot]
+    offset, normal = cone_edge_offset(pose[rows, slot], x[:, :2], cfg.fov_rad)
+    w.x[rows, slot], w.P[rows, slot] = _truncate(x, P, normal, offset, radius, cfg.cone_edge_std_m)
+
+
+def _birth(w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig) -> None:
+    """Start tracks at the detection centres where ``want``, in a free or stale slot (in place)."""
+    t_s, z = det.t_s, det.centre
+    valid = w.track_id >= 0
+    gap = np.hypot(*np.moveaxis(w.x[..., :2] - z[:, None, :], -1, 0))
+    crowded = np.any(valid & (gap < cfg.birth_radius_m), axis=1)
+    score = np.where(valid, w.last_seen_s, -np.inf)
+    slot = np.argmin(score, axis=1)
+    stale = np.take_along_axis(score, slot[:, None], axis=1)[:, 0] < t_s
+    rows = np.flatnonzero(want & ~crowded & stale)
+    if rows.size == 0:
+        return
+    slot = slot[rows]
+    w.track_id[rows, slot] = w.next_id[rows]
+    w.next_id[rows] += 1
+    w.x[rows, slot] = np.concatenate([z[rows], np.zeros((rows.size, 2))], axis=1)
+    P = np.zeros((rows.size, 4, 4))
+    P[:, :2, :2] = det.birth_cov[rows]
+    P[:, 2, 2] = P[:, 3, 3] = cfg.init_velocity_std_m_s**2
+    w.P[rows, slot] = P
+    w.birth_s[rows, slot] = t_s
+    w.last_seen_s[rows, slot] = t_s
+    w.n_readings[rows, slot] = 1
+
+
+def _assimilate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
+    """Associate, update or start tracks from one sensor's detections (in place).
+
+    Returns:
+        (N, T) bool, the tracks this sensor's echo updated or started.
+    """
+    touched = np.zeros(w.track_id.shape, dtype=bool)
+    if not np.any(det.has):
+        return touched
+    slot, assoc = _associate(w, det, cfg.gate_chi2)
+    rows = np.flatnonzero(assoc)
+    if rows.size:
+        _kf_update(w, rows, slot[rows], det, cfg)
+    if np.any(det.has & ~assoc):
+        _birth(w, det, det.has & ~assoc, cfg)
+    return touched | ((w.last_seen_s == det.t_s) & det.has[:, None] & (w.track_id >= 0))
+
+
+def _prune(w: _Work, t_s: float, cfg: PerceptionConfig) -> None:
+    """Merge close duplicates and delete stale or diverged tracks (in place)."""
+    valid = w.track_id >= 0
+    pos = w.x[..., :2]
+    gap = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
+    n_a, n_b = w.n_readings[:, :, None], w.n_readings[:, None, :]
+    id_a, id_b = w.track_id[:, :, None], w.track_id[:, None, :]
+    weaker = (n_a < n_b) | ((n_a == n_b) & (id_a > id_b))
+    close = valid[:, :, None] & valid[:, None, :] & (gap < cfg.merge_radius_m)
+    merged = np.any(close & weaker, axis=2)
+    pos_var = np.maximum(w.P[..., 0, 0], w.P[..., 1, 1])
+    diverged = ~(pos_var <= cfg.max_position_std_m**2)
+    stale = t_s - w.last_seen_s > cfg.track_timeout_s
+    w.track_id = np.where(valid & (merged | diverged | stale), -1, w.track_id)
+
+
+def update_state(
+    state: KalmanState,
+    t_s: float,
+    ranges: np.ndarray,
+    fired: np.ndarray,
+    pose_est: np.ndarray,
+    path_dir: np.ndarray,
+    cfg: PerceptionConfig,
+    layout: Any,
+) -> KalmanState:
+    """Pure Kalman tracker update; see :meth:`mecanav.perception.base.Tracker.update`."""
+    dt = 0.0 if np.isnan(state.t_s) else float(t_s) - state.t_s
+    if dt < 0.0:
+        raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
+    r = np.asarray(ranges, dtype=float)
+    fired_ns = normalize_fired(fired, r.shape[0], r.shape[1])
+    r = np.where(fired_ns, r, np.nan)
+    w = _Work(state)
+    _predict(w, dt, cfg.process_noise_m2_s3)
+    if np.any(fired_ns):
+        dets = _detections(r, fired_ns, np.asarray(pose_est, dtype=float), float(t_s), cfg, layout)
+        touched = [_assimilate(w, det, cfg) for det in dets]
+        if cfg.measurement_model == "cone":
+            for det, skip in zip(dets, touched, strict=True):
+                _clear_cone(w, det, skip, cfg)
+    _prune(w, t_s, cfg)
+    return w.freeze(float(t_s), np.asarray(path_dir, dtype=float))
+
+
+def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
+    """Track table of a Kalman state; empty slots hold NaN (0 for counts and direction)."""
+    valid = state.track_id >= 0
+    v2, v4 = valid[..., None], valid[..., None, None]
+    t = 0.0 if np.isnan(state.t_s) else state.t_s
+    velocity = np.where(v2, state.x[..., 2:], np.nan)
+    direction = crossing_direction(np.where(v2, velocity, 0.0), state.path_dir, cfg.min_speed_m_s)
+    return Tracks(
+        track_id=state.track_id.copy(),
+        position_m=np.where(v2, state.x[..., :2], np.nan),
+        velocity_m_s=velocity,
+        covariance=np.where(v4, state.P, np.nan),
+        age_s=np.where(valid, t - state.birth_s, np.nan),
+        n_readings=np.where(valid, state.n_readings, 0),
+        last_seen_s=np.where(valid, state.last_seen_s, np.nan),
+        direction=np.where(valid, direction, 0).astype(np.int8),
+    )
+
+
+@register_tracker("kalman")
+class KalmanTracker:
+    """Constant-velocity Kalman tracker with cone-shaped measurement covariance."""
+
+    name = "kalman"
+
+    def __init__(self, config: PerceptionConfig, layout: Any) -> None:
+        """Store the configuration and the sonar layout."""
+        self.config = config
+        self.layout = layout
+
+    def init(self, n_worlds: int) -> KalmanState:
+        """Empty state for ``n_worlds`` worlds."""
+        return init_state(n_worlds, self.config.max_tracks)
+
+    def update(
+        self,
+        state: KalmanState,
+        t_s: float,
+        ranges: np.ndarray,
+        fired: np.ndarray,
+        pose_est: np.ndarray,
+        path_dir: np.ndarray,
+    ) -> KalmanState:
+        """New state after the readings of time ``t_s`` (see the Tracker protocol)."""
+        return update_state(state, t_s, ranges, fired, pose_est, path_dir, self.config, self.layout)
+
+    def tracks(self, state: KalmanState) -> Tracks:
+        """The track table of ``state``."""
+        return state_tracks(state, self.config)
+
+    def with_config(self, **changes: Any) -> KalmanTracker:
+        """A tracker with some settings changed."""
+        return KalmanTracker(replace(self.config, **changes), self.layout)

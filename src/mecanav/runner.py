@@ -1,0 +1,79 @@
+"""Run a scenario end to end and write its files: the library face of ``mecanav run``."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mecanav.metrics.run_metrics import summarize
+from mecanav.scenario.build import build_batch
+from mecanav.scenario.config import Scenario
+from mecanav.sim.export import write_trace_csv
+from mecanav.sim.recording import Recording
+from mecanav.sim.simulator import run
+from mecanav.viz.plots import plot_run
+
+
+@dataclass
+class RunResult:
+    """A finished single-world run: its recording, summary and the files written."""
+
+    recording: Recording
+    summary: dict[str, Any]
+    files: list[Path]
+
+
+def simulate(scenario: Scenario) -> Recording:
+    """Simulate one scenario (N = 1) and return world 0's recording, cut at arrival."""
+    return run(build_batch([scenario]), scenario.simulation).world(0)
+
+
+def write_outputs(out_dir: Path, writers: list[Callable[[Path], Any]]) -> list[Path]:
+    """Run each writer into a fresh temporary folder, then move its files into ``out_dir``.
+
+    Nothing lands in ``out_dir`` unless every writer succeeded.
+    """
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".mecanav-", dir=out_dir.parent))
+    try:
+        for writer in writers:
+            writer(tmp)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        files = []
+        for item in sorted(tmp.rglob("*")):
+            if item.is_file():
+                dest = out_dir / item.relative_to(tmp)
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                item.replace(dest)
+                files.append(dest)
+        return files
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_json(path: Path, data: Any) -> Path:
+    """Write ``data`` as indented JSON."""
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    return path
+
+
+def run_scenario(scenario: Scenario, out_dir: Path | None) -> RunResult:
+    """Simulate ``scenario`` and, if ``out_dir`` is given, write summary, trace and plots."""
+    rec = simulate(scenario)
+    summary = summarize(rec)
+    files: list[Path] = []
+    if out_dir is not None:
+        files = write_outputs(
+            out_dir,
+            [
+                lambda d: write_json(d / "summary.json", summary),
+                lambda d: write_trace_csv(rec, d / "trace.csv"),
+                lambda d: plot_run(rec, d, scenario.name),
+            ],
+        )
+    return RunResult(rec, summary, files)

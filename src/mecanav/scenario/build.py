@@ -1,0 +1,95 @@
+"""Turn validated scenarios into a simulator batch of N worlds."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from mecanav.control.registry import make_controller
+from mecanav.planning.paths import NAMED_PATHS
+from mecanav.planning.reference import TimedPolyline
+from mecanav.scenario.config import PathConfig, Scenario
+from mecanav.sim.simulator import Batch, start_state
+from mecanav.world.obstacles import ObstacleField
+
+DEFAULT_SPEED_M_S = 0.28
+"""Nominal speed of a polyline without ``speed_m_s`` [m/s] (the paper's mean ≈ 0.28 m/s)."""
+
+
+def make_reference(path: PathConfig) -> TimedPolyline:
+    """The timed reference of a ``[path]`` table."""
+    if path.shape in NAMED_PATHS:
+        named = NAMED_PATHS[path.shape]
+        points = named.points_m
+        speed = path.speed_m_s or named.speed_for(path.blend_s)
+    else:
+        points = path.points_m
+        speed = path.speed_m_s or DEFAULT_SPEED_M_S
+    return TimedPolyline(
+        points_m=np.asarray(points, dtype=float),
+        speed_m_s=speed,
+        blend_s=path.blend_s,
+        heading=path.heading,
+        fixed_heading_rad=float(np.deg2rad(path.heading_deg)),
+        heading_blend_s=path.heading_blend_s,
+    )
+
+
+def world_seeds(seed: int, n_worlds: int) -> np.ndarray:
+    """Per-world seeds (N,) derived from one run seed; world i's seed does not depend on N."""
+    return np.array(
+        [
+            np.random.SeedSequence([seed, i]).generate_state(1, np.uint64)[0]
+            for i in range(n_worlds)
+        ],
+        dtype=np.uint64,
+    )
+
+
+def _shared_key(s: Scenario) -> tuple:
+    return (s.robot, s.controller, s.path, s.simulation.dt_s, s.simulation.control_period_s)
+
+
+def build_batch(scenarios: Sequence[Scenario]) -> Batch:
+    """One batch whose world i is ``scenarios[i]``.
+
+    The worlds must share robot, controller, path and clock; obstacles, start pose and seed
+    may differ.
+
+    Raises:
+        ValueError: if the scenarios do not share what a batch shares.
+    """
+    if not scenarios:
+        raise ValueError("build_batch: no scenarios")
+    first = scenarios[0]
+    if any(_shared_key(s) != _shared_key(first) for s in scenarios[1:]):
+        raise ValueError("build_batch: worlds must share robot, controller, path and time steps")
+    ref = make_reference(first.path)
+    states = np.concatenate(
+        [
+            start_state(ref, 1, None if s.initial_pose is None else _offset(ref, s))
+            for s in scenarios
+        ]
+    )
+    obstacles = None
+    if any(s.obstacles for s in scenarios):
+        obstacles = ObstacleField.from_specs([list(s.obstacles) for s in scenarios])
+    seeds = np.array([world_seeds(s.simulation.seed, 1)[0] for s in scenarios], dtype=np.uint64)
+    return Batch(
+        params=first.robot,
+        reference=ref,
+        controller=make_controller(first.controller.method, first.controller.options, first.robot),
+        initial_state=states,
+        obstacles=obstacles,
+        seeds=seeds,
+        meta={
+            "name": [s.name for s in scenarios],
+            "seed": np.array([s.simulation.seed for s in scenarios]),
+        },
+    )
+
+
+def _offset(ref: TimedPolyline, s: Scenario) -> np.ndarray:
+    start = np.append(ref.points_m[0], ref.initial_heading_rad)
+    return np.asarray(s.initial_pose, dtype=float) - start

@@ -1,0 +1,184 @@
+"""Scenario files (TOML) -> validated, typed configuration.
+
+Sections (all SI, names carry units; every key has a default except what a scenario must say)::
+
+    name = "example"
+    [simulation]   # dt_s, control_period_s, duration_s, goal_tolerance_m, seed, initial_pose
+    [robot]        # any RobotParams field
+    [controller]   # method = "backstepping" and its gains
+    [path]         # shape, points_m, speed_m_s, heading, heading_deg, blend_s, heading_blend_s
+    [[obstacles]]  # radius_m, position_m, velocity_m_s, waypoints_m, speed_m_s, patrol, ...
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mecanav.control.backstepping import BacksteppingGains
+from mecanav.control.registry import controller_entry
+from mecanav.model.params import RobotParams
+from mecanav.planning.paths import NAMED_PATHS
+from mecanav.scenario.validate import ConfigError, build, check_keys, coerce
+from mecanav.sim.simulator import SimConfig
+from mecanav.world.obstacles import ObstacleSpec
+
+PATH_SHAPES = (*NAMED_PATHS, "polyline")
+
+
+@dataclass(frozen=True)
+class PathConfig:
+    """The ``[path]`` table: which path, how fast, and how the heading is held."""
+
+    shape: str = "question_mark_1"
+    """A named shape (question_mark_1, question_mark_2) or "polyline"."""
+    points_m: tuple[tuple[float, float], ...] | None = None
+    """Vertices [m] for shape = "polyline"."""
+    speed_m_s: float | None = None
+    """Nominal speed [m/s]; default: the named path's duration, or 0.28 m/s."""
+    heading: str = "tangent"
+    """"tangent" (face along the path) or "fixed"."""
+    heading_deg: float = 0.0
+    """Desired heading when heading = "fixed" [deg]."""
+    blend_s: float = 0.5
+    """Velocity blend at the start, each corner and the stop [s]."""
+    heading_blend_s: float = 2.0
+    """Time over which the tangent heading turns at a corner [s]."""
+
+    def __post_init__(self) -> None:
+        if self.shape not in PATH_SHAPES:
+            raise ValueError(f"shape: must be one of {list(PATH_SHAPES)} (got {self.shape!r})")
+        if self.shape == "polyline" and (self.points_m is None or len(self.points_m) < 2):
+            n = 0 if self.points_m is None else len(self.points_m)
+            raise ValueError(f"points_m: a polyline needs at least two points (got {n})")
+        if self.speed_m_s is not None and not self.speed_m_s > 0:
+            raise ValueError(f"speed_m_s: must be > 0 (got {self.speed_m_s})")
+        if self.heading not in ("tangent", "fixed"):
+            raise ValueError(f"heading: must be 'tangent' or 'fixed' (got {self.heading!r})")
+        for name in ("blend_s", "heading_blend_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0 (got {getattr(self, name)})")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The ``[controller]`` table: a registered method and its options."""
+
+    method: str = "backstepping"
+    options: Any = field(default_factory=BacksteppingGains)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole validated scenario."""
+
+    name: str
+    simulation: SimConfig = field(default_factory=SimConfig)
+    initial_pose: tuple[float, float, float] | None = None
+    """Start pose [m, m, rad]; default: the path's start and initial heading."""
+    robot: RobotParams = field(default_factory=RobotParams)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    path: PathConfig = field(default_factory=PathConfig)
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    source: str = "<built-in>"
+
+    def with_seed(self, seed: int) -> Scenario:
+        """The same scenario with another simulation seed."""
+        return dataclasses.replace(self, simulation=dataclasses.replace(self.simulation, seed=seed))
+
+    def without_obstacles(self) -> Scenario:
+        """The obstacle-free twin of this scenario."""
+        return dataclasses.replace(self, name=f"{self.name}_free", obstacles=())
+
+
+SECTIONS = ("name", "simulation", "robot", "controller", "path", "obstacles")
+
+
+def _controller(table: Mapping[str, Any]) -> ControllerConfig:
+    if not isinstance(table, Mapping):
+        raise ConfigError("controller: must be a table")
+    method = coerce(str, table.get("method", "backstepping"), "controller.method")
+    try:
+        entry = controller_entry(method)
+    except ValueError as exc:
+        raise ConfigError(f"controller.{exc}") from exc
+    options = {k: v for k, v in table.items() if k != "method"}
+    return ControllerConfig(method, build(entry.options, options, "controller"))
+
+
+def _simulation(table: Mapping[str, Any]) -> tuple[SimConfig, tuple[float, float, float] | None]:
+    if not isinstance(table, Mapping):
+        raise ConfigError("simulation: must be a table")
+    table = dict(table)
+    pose = table.pop("initial_pose", None)
+    if pose is not None:
+        pose = coerce(tuple[float, float, float], pose, "simulation.initial_pose")
+    valid = {f.name for f in dataclasses.fields(SimConfig)} | {"initial_pose"}
+    check_keys(table, valid, "simulation")
+    return build(SimConfig, table, "simulation"), pose
+
+
+def _obstacles(value: Any) -> tuple[ObstacleSpec, ...]:
+    if not isinstance(value, list):
+        raise ConfigError("obstacles: must be an array of tables ([[obstacles]])")
+    # counted from 1, like the obs<i> columns of trace.csv and the plots' legends
+    return tuple(build(ObstacleSpec, item, f"obstacles[{i}]") for i, item in enumerate(value, 1))
+
+
+def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
+    """Validate a parsed scenario table.
+
+    Raises:
+        ConfigError: naming the first offending field.
+    """
+    check_keys(data, SECTIONS, "")
+    if "name" not in data:
+        raise ConfigError("name: required (a short name for the run)")
+    name = coerce(str, data["name"], "name")
+    if not name.strip():
+        raise ConfigError("name: must not be empty")
+    sim, pose = _simulation(data.get("simulation", {}))
+    return Scenario(
+        name=name,
+        simulation=sim,
+        initial_pose=pose,
+        robot=build(RobotParams, data.get("robot", {}), "robot"),
+        controller=_controller(data.get("controller", {})),
+        path=build(PathConfig, data.get("path", {}), "path"),
+        obstacles=_obstacles(data.get("obstacles", [])),
+        source=source,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Raises:
+        ConfigError: with the file name and the offending field in the message.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise ConfigError(f"{path}: no such file") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read ({exc})") from exc
+    if not text.strip():
+        raise ConfigError(f"{path}: empty file (expected a TOML scenario)")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
+    try:
+        return scenario_from_dict(data, source=str(path))
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
+
+
+def default_scenario() -> Scenario:
+    """The built-in default: the paper's Example 1 path without obstacles."""
+    return Scenario(name="question_mark_1", source="<built-in>")

@@ -1,0 +1,404 @@
+"""Array of HC-SR04 ultrasonic range sensors, batch-first.
+
+Each sensor is modelled, as simulators usually do (e.g. Gazebo's sonar), as a planar cone of
+half-angle fov/2 returning the distance from its mount point to the nearest point of any
+obstacle disc inside the cone, within [range_min, range_max], plus range-dependent Gaussian
+noise, quantization and random dropouts. A missing echo is NaN.
+
+Shapes: N worlds, S sensors, K obstacle slots. Body frame X forward, Y left, angles CCW.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from mecanav.model.kinematics import wrap_angle
+from mecanav.sensing import noise
+
+FIRING_MODES = ("simultaneous", "groups")
+NOISE_STREAM = 0
+"""Counter-based noise stream of the range noise (see :mod:`mecanav.sensing.noise`)."""
+DROPOUT_STREAM = 1
+"""Counter-based noise stream of the dropouts."""
+_SLOT_EPS = 1e-9
+"""Slack (in cycles) when converting times to firing slots, absorbing float drift of t = k dt."""
+
+
+@dataclass(frozen=True)
+class SonarLayout:
+    """Where the sensors sit on the body and where they point.
+
+    Attributes:
+        mount_angle_rad: Body-frame bearing of each sensor's mount point from the centre.
+        pointing_angle_rad: Body-frame heading of each sensor's axis.
+        mount_radius_m: Distance of the mount points from the body centre [m].
+    """
+
+    mount_angle_rad: tuple[float, ...]
+    pointing_angle_rad: tuple[float, ...]
+    mount_radius_m: float = 0.25
+
+    def __post_init__(self) -> None:
+        if len(self.mount_angle_rad) == 0:
+            raise ValueError(
+                f"mount_angle_rad: needs at least one sensor (got {self.mount_angle_rad!r})"
+            )
+        if len(self.pointing_angle_rad) != len(self.mount_angle_rad):
+            raise ValueError(
+                "pointing_angle_rad: needs one angle per mount angle "
+                f"(got {len(self.pointing_angle_rad)} for {len(self.mount_angle_rad)})"
+            )
+        if not (math.isfinite(self.mount_radius_m) and self.mount_radius_m >= 0):
+            raise ValueError(
+                f"mount_radius_m: must be finite and >= 0 (got {self.mount_radius_m!r})"
+            )
+
+    @property
+    def n_sensors(self) -> int:
+        """S, the number of sensors."""
+        return len(self.mount_angle_rad)
+
+    @classmethod
+    def from_degrees(
+        cls, pairs: Iterable[tuple[float, float]], mount_radius_m: float = 0.25
+    ) -> SonarLayout:
+        """Layout from (mount angle, pointing angle) pairs in degrees, one pair per sensor."""
+        pairs = list(pairs)
+        return cls(
+            mount_angle_rad=tuple(math.radians(m) for m, _ in pairs),
+            pointing_angle_rad=tuple(math.radians(p) for _, p in pairs),
+            mount_radius_m=mount_radius_m,
+        )
+
+    @classmethod
+    def paper(cls) -> SonarLayout:
+        """The paper's six sensors (Section 4), on the body radius R = 0.25 m.
+
+        Sensors 1 and 2 face forward, mounted at +10 and -10 degrees; sensors 3 and 4 at +45 and
+        -45 degrees; sensors 5 and 6 at +90 and -90 degrees, each pointing along its mount angle.
+        The +-10 degree mount angles are ours: the paper only says "two in front".
+        """
+        return cls.from_degrees([(10, 0), (-10, 0), (45, 45), (-45, -45), (90, 90), (-90, -90)])
+
+
+def sensor_poses(layout: SonarLayout, robot_pose: np.ndarray) -> np.ndarray:
+    """World poses of the sensors of N robots.
+
+    Args:
+        layout: Sensor mounting on the body.
+        robot_pose: Robot poses (x, y, theta) in the world, (N, 3).
+
+    Returns:
+        (N, S, 3) sensor (x, y, axis heading), headings wrapped to (-pi, pi].
+    """
+    theta = robot_pose[:, 2:3]
+    mount = theta + np.asarray(layout.mount_angle_rad)
+    r = layout.mount_radius_m
+    x = robot_pose[:, 0:1] + r * np.cos(mount)
+    y = robot_pose[:, 1:2] + r * np.sin(mount)
+    heading = wrap_angle(theta + np.asarray(layout.pointing_angle_rad))
+    return np.stack([x, y, heading], axis=-1)
+
+
+@dataclass(frozen=True)
+class SonarConfig:
+    """Sensor model and firing schedule of the sonar array (SI units).
+
+    Defaults follow the HC-SR04 datasheet (range 2-400 cm, ~3 mm resolution, 15 degree
+    measuring angle, measurement cycle > 60 ms) as collected in the project notes (NOTES §5).
+    The noise standard deviation is ``noise_std_m + noise_range_frac * range``.
+    """
+
+    enabled: bool = True
+    fov_deg: float = 15.0
+    range_min_m: float = 0.02
+    range_max_m: float = 4.0
+    quantization_m: float = 0.003
+    noise_std_m: float = 0.003
+    """Range-independent noise [m]; bench tests report sigma 0.1-0.5 cm (NOTES §5)."""
+    noise_range_frac: float = 0.01
+    """Noise growing with range [1] (*assumed*; bench tests report a ~3.5% error, NOTES §5)."""
+    dropout_prob: float = 0.0
+    cycle_s: float = 0.06
+    firing: str = "simultaneous"
+    groups: tuple[tuple[int, ...], ...] = ((1, 2), (3, 6), (4, 5))
+    """1-based sensor numbers fired together when firing="groups", in firing order."""
+    layout: SonarLayout = field(default_factory=SonarLayout.paper)
+
+    def __post_init__(self) -> None:
+        if not 0 < self.fov_deg < 180:
+            raise ValueError(f"fov_deg: must be in (0, 180) (got {self.fov_deg!r})")
+        if not 0 <= self.range_min_m < self.range_max_m:
+            raise ValueError(
+                f"range_min_m: must satisfy 0 <= range_min_m < range_max_m "
+                f"(got {self.range_min_m!r}, range_max_m={self.range_max_m!r})"
+            )
+        if not math.isfinite(self.range_max_m):
+            raise ValueError(f"range_max_m: must be finite (got {self.range_max_m!r})")
+        for name in ("quantization_m", "noise_std_m", "noise_range_frac"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: must be finite and >= 0 (got {value!r})")
+        if not 0 <= self.dropout_prob <= 1:
+            raise ValueError(f"dropout_prob: must be in [0, 1] (got {self.dropout_prob!r})")
+        if not (math.isfinite(self.cycle_s) and self.cycle_s > 0):
+            raise ValueError(f"cycle_s: must be finite and > 0 (got {self.cycle_s!r})")
+        if self.firing not in FIRING_MODES:
+            raise ValueError(f"firing: must be one of {FIRING_MODES} (got {self.firing!r})")
+        if self.firing == "groups":
+            _check_groups(self.groups, self.layout.n_sensors)
+
+    @property
+    def fov_rad(self) -> float:
+        """Full cone angle [rad]."""
+        return math.radians(self.fov_deg)
+
+    @property
+    def n_groups(self) -> int:
+        """G, the number of firing slots per round (1 when all sensors fire together)."""
+        return len(self.groups) if self.firing == "groups" else 1
+
+    @property
+    def refresh_period_s(self) -> float:
+        """Time between two firings of the same sensor, G * cycle_s [s]."""
+        return self.n_groups * self.cycle_s
+
+    @cached_property
+    def sensor_group(self) -> np.ndarray:
+        """0-based firing slot of each sensor within a round, shape (S,) int, read-only."""
+        out = np.zeros(self.layout.n_sensors, dtype=np.int64)
+        if self.firing == "groups":
+            for g, members in enumerate(self.groups):
+                out[np.asarray(members) - 1] = g
+        out.setflags(write=False)
+        return out
+
+
+def _check_groups(groups: tuple[tuple[int, ...], ...], n_sensors: int) -> None:
+    """ValueError unless every sensor 1..S is in exactly one non-empty group."""
+    flat = [s for g in groups for s in g]
+    if any(len(g) == 0 for g in groups) or sorted(flat) != list(range(1, n_sensors + 1)):
+        raise ValueError(
+            f"groups: every sensor 1..{n_sensors} must be in exactly one non-empty group "
+            f"(got {groups!r})"
+        )
+
+
+def _to_sensor_frame(
+    rel_x: np.ndarray, rel_y: np.ndarray, ux: np.ndarray, uy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(along, |across|) coordinates of centres relative to apexes; overwrites rel_x, rel_y."""
+    along = rel_x * ux
+    along += np.multiply(rel_y, uy)
+    across = np.multiply(rel_y, ux, out=rel_y)
+    across -= np.multiply(rel_x, uy, out=rel_x)
+    return along, np.abs(across, out=across)
+
+
+def _nearest_in_cone(
+    along: np.ndarray, across: np.ndarray, radius: np.ndarray, half_angle_rad: float
+) -> np.ndarray:
+    """Distance from the apex to the nearest point of each disc inside the cone, inf if none.
+
+    Computed in place to spare the allocator; ``along`` and ``across`` are overwritten.
+
+    Args:
+        along: Centre coordinate along the cone axis, apex at the origin.
+        across: Absolute centre coordinate across the axis, same shape.
+        radius: Disc radii, broadcastable to that shape.
+        half_angle_rad: Cone half-angle, in (0, pi/2).
+
+    Returns:
+        Distances, 0 where the apex lies inside a disc.
+    """
+    ch, sh = math.cos(half_angle_rad), math.sin(half_angle_rad)
+    d = along * along
+    d += np.multiply(across, across)
+    c = d - radius * radius  # d² - R², > 0 iff the apex is outside the disc
+    np.sqrt(d, out=d)
+    centre_in_cone = across * ch <= along * sh
+    # b: projection of the centre on the edge ray on its own side. The first hit
+    # t = c / (b + sqrt(b² - c)) is the cancellation-free form of b - sqrt(b² - c).
+    b = np.multiply(along, ch, out=along)
+    b += np.multiply(across, sh, out=across)
+    t = np.multiply(b, b, out=across)
+    t -= c
+    no_hit = (t < 0) | (b <= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):  # only where there is no hit
+        np.sqrt(t, out=t)
+        t += b
+        np.divide(c, t, out=t)
+    np.copyto(t, np.inf, where=no_hit)
+    d -= radius
+    np.copyto(t, d, where=centre_in_cone)
+    np.copyto(t, 0.0, where=c <= 0)
+    return t
+
+
+def exact_ranges(
+    sensor_poses: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    active: np.ndarray,
+    fov_rad: float,
+    range_min_m: float,
+    range_max_m: float,
+) -> np.ndarray:
+    """Noise-free sonar ranges: nearest point of any disc inside each sensor's cone.
+
+    For one disc (centre c at distance d, radius R; apex a, half-angle alpha < 90 degrees) the
+    disc and the cone are convex, so their intersection is convex and |p - a| has a single
+    minimum over it. If the direction to c is inside the cone, the nearest point of the whole
+    disc, a + (d - R)(c - a)/d, is in the cone: the range is d - R. Otherwise the minimum lies on
+    the cone's boundary: were it interior to the cone it would be a local, hence (convexity) the
+    global minimum over the disc alone, which lies along c - a, outside the cone. The boundary
+    is the two edge rays. The first hit b - sqrt(b² - (d² - R²)) of a ray whose projection of c
+    is b decreases with b, and the edge on the centre's side has the larger b (and hits whenever
+    the other does), so only that edge is needed. An apex inside a disc gives 0. Obstacles do
+    not shadow one another beyond "nearest wins".
+
+    Args:
+        sensor_poses: Sensor (x, y, axis heading) in the world, (N, S, 3).
+        centres: Obstacle centres (N, K, 2); may be NaN where inactive.
+        radii: Obstacle radii (N, K).
+        active: (N, K) mask; inactive slots are ignored.
+        fov_rad: Full cone angle [rad], in (0, pi).
+        range_min_m: Shortest reportable range [m].
+        range_max_m: Longest reportable range [m].
+
+    Returns:
+        (N, S) range [m] from each mount point, NaN where the nearest hit is outside
+        [range_min_m, range_max_m] or there is none.
+    """
+    # Work in (K, N, S) C-order: elementwise ops stream through memory and the min over K
+    # reduces whole (N, S) planes, several times faster than over a short trailing K axis.
+    heading = sensor_poses[..., 2]
+    rel_x = np.ascontiguousarray(centres[..., 0].T)[..., None] - sensor_poses[..., 0]
+    rel_y = np.ascontiguousarray(centres[..., 1].T)[..., None] - sensor_poses[..., 1]
+    along, across = _to_sensor_frame(rel_x, rel_y, np.cos(heading), np.sin(heading))
+    radius = np.ascontiguousarray(radii.T)[..., None]
+    per_disc = _nearest_in_cone(along, across, radius, 0.5 * fov_rad)
+    np.copyto(per_disc, np.inf, where=~np.ascontiguousarray(active.T)[..., None])
+    nearest = np.min(per_disc, axis=0, initial=np.inf)
+    valid = (nearest >= range_min_m) & (nearest <= range_max_m)
+    return np.where(valid, nearest, np.nan)
+
+
+def measure(exact: np.ndarray, config: SonarConfig, seeds: np.ndarray, counter: int) -> np.ndarray:
+    """Noisy sensor readings from exact ranges.
+
+    Steps: add Gaussian noise with sigma = noise_std_m + noise_range_frac * range; round to a
+    multiple of quantization_m (if > 0); clip to [range_min_m, range_max_m] (an echo stays an
+    echo, so a clipped value may lie off the quantization grid); drop each reading with
+    probability dropout_prob (NaN). NaN inputs (no echo) stay NaN. With zero noise, zero
+    quantization and no dropout the output equals ``exact`` bit for bit (ranges inside limits).
+
+    Args:
+        exact: Exact ranges (N, S) from :func:`exact_ranges`, NaN for no echo.
+        config: Sensor model.
+        seeds: Per-world noise seeds (N,); world i's noise depends on seeds[i] and counter only.
+        counter: Draw counter, e.g. the control tick index; use a new value for every reading.
+
+    Returns:
+        (N, S) readings [m], NaN for no echo or dropout.
+    """
+    tail = exact.shape[1:]
+    out = exact
+    if config.noise_std_m > 0 or config.noise_range_frac > 0:
+        sigma = config.noise_std_m + config.noise_range_frac * exact
+        out = exact + sigma * noise.normal(seeds, counter, tail, stream=NOISE_STREAM)
+    if config.quantization_m > 0:
+        out = np.round(out / config.quantization_m) * config.quantization_m
+    out = np.clip(out, config.range_min_m, config.range_max_m)
+    if config.dropout_prob > 0:
+        dropped = noise.uniform(seeds, counter, tail, stream=DROPOUT_STREAM) < config.dropout_prob
+        out = np.where(dropped, np.nan, out)
+    return out
+
+
+def _slot(t: float, cycle_s: float) -> int:
+    """Index of the last firing slot at or before time t (-1 before the first, at t = 0)."""
+    if t < 0:
+        return -1
+    return math.floor(t / cycle_s + _SLOT_EPS)
+
+
+def due_sensors(t_prev: float, t_now: float, config: SonarConfig) -> np.ndarray:
+    """Which sensors fire in the interval (t_prev, t_now], shape (S,) bool.
+
+    Slot m fires at m * cycle_s, m = 0, 1, 2, ...; simultaneous firing fires every sensor at
+    every slot, group firing fires group m mod G at slot m. To fire at t = 0 pass t_prev < 0.
+    Consecutive intervals (t0, t1], (t1, t2], ... see every slot exactly once.
+    """
+    n = config.layout.n_sensors
+    if not config.enabled or t_now <= t_prev:
+        return np.zeros(n, dtype=bool)
+    lo, hi = _slot(t_prev, config.cycle_s), _slot(t_now, config.cycle_s)
+    g, n_groups = config.sensor_group, config.n_groups
+    # Number of slots m in (lo, hi] with m = g (mod G).
+    count = np.floor_divide(hi - g, n_groups) - np.floor_divide(lo - g, n_groups)
+    return count > 0
+
+
+def firing_times(config: SonarConfig, duration_s: float) -> tuple[np.ndarray, ...]:
+    """Firing instants in [0, duration_s] of each sensor, one array per sensor."""
+    if not config.enabled:
+        return tuple(np.empty(0) for _ in range(config.layout.n_sensors))
+    slots = np.arange(_slot(duration_s, config.cycle_s) + 1)
+    groups = config.sensor_group
+    return tuple(slots[slots % config.n_groups == g] * config.cycle_s for g in groups)
+
+
+class SonarArray:
+    """The sonar array of N robots: schedule, geometry and noise in one call."""
+
+    def __init__(self, config: SonarConfig) -> None:
+        """Store the configuration (validated by SonarConfig)."""
+        self.config = config
+
+    @property
+    def n_sensors(self) -> int:
+        """S, the number of sensors."""
+        return self.config.layout.n_sensors
+
+    def read(
+        self,
+        robot_pose: np.ndarray,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        active: np.ndarray,
+        seeds: np.ndarray,
+        counter: int,
+        t_prev: float,
+        t_now: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Readings of the sensors due in (t_prev, t_now].
+
+        Args:
+            robot_pose: Robot poses (N, 3) in the world.
+            centres: Obstacle centres (N, K, 2).
+            radii: Obstacle radii (N, K).
+            active: Obstacle mask (N, K).
+            seeds: Per-world noise seeds (N,).
+            counter: Noise counter of this reading, e.g. the tick index.
+            t_prev: End of the previous reading interval [s].
+            t_now: Current time [s].
+
+        Returns:
+            (ranges (N, S) [m], NaN for no echo, dropout or a sensor not fired; fired (S,)).
+        """
+        cfg = self.config
+        fired = due_sensors(t_prev, t_now, cfg)
+        exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
+        if fired.any():
+            poses = sensor_poses(cfg.layout, robot_pose)[:, fired]
+            exact[:, fired] = exact_ranges(
+                poses, centres, radii, active, cfg.fov_rad, cfg.range_min_m, cfg.range_max_m
+            )
+        # Noise is drawn for all S sensors so that a sensor's noise never depends on the others.
+        return measure(exact, cfg, seeds, counter), fired
