@@ -13,7 +13,7 @@ from typing import Any
 from mecanav.metrics.run_metrics import summarize
 from mecanav.scenario.build import build_batch
 from mecanav.scenario.config import Scenario
-from mecanav.sim.export import write_trace_csv
+from mecanav.sim.export import write_sonar_csv, write_trace_csv, write_tracks_csv
 from mecanav.sim.recording import Recording
 from mecanav.sim.simulator import run
 from mecanav.viz.plots import plot_run
@@ -73,6 +73,8 @@ def run_scenario(scenario: Scenario, out_dir: Path | None) -> RunResult:
             [
                 lambda d: write_json(d / "summary.json", summary),
                 lambda d: write_trace_csv(rec, d / "trace.csv"),
+                lambda d: write_sonar_csv(rec, d / "sonar.csv"),
+                lambda d: write_tracks_csv(rec, d / "tracks.csv"),
                 lambda d: plot_run(rec, d, scenario.name),
             ],
         )

@@ -132,7 +132,11 @@ class PerceptionConfig:
     process_noise_m2_s3: float = 0.05
     """kalman: white-acceleration spectral density q [m²/s³]."""
     init_velocity_std_m_s: float = 0.5
-    """kalman: velocity standard deviation of a newborn track [m/s]."""
+    """kalman: velocity standard deviation of a newborn track across the path [m/s]."""
+    init_velocity_along_std_m_s: float = 0.5
+    """kalman: velocity standard deviation of a newborn track along the path [m/s]; below
+    ``init_velocity_std_m_s`` it encodes the paper's assumption that obstacles cross the path
+    perpendicularly."""
     max_position_std_m: float = 1.0
     """kalman: delete a track whose position standard deviation exceeds this [m]."""
     birth_radius_m: float = 0.4
@@ -183,6 +187,7 @@ class PerceptionConfig:
             "gate_m",
             "gate_chi2",
             "init_velocity_std_m_s",
+            "init_velocity_along_std_m_s",
             "max_position_std_m",
             "track_timeout_s",
         ):

@@ -121,21 +121,21 @@ def centre_distance(robot_xy: np.ndarray, centres: np.ndarray) -> np.ndarray:
     return np.hypot(delta[..., 0], delta[..., 1])
 
 
-def _edge_hit(
-    rel: np.ndarray, edge: np.ndarray, radius_m: float, min_depth_m: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """First hit t of the ray t·edge with a disc at ``rel``, and ∂t/∂rel; t = inf if none.
+def _sensor_frame(
+    sensor_pose: np.ndarray, centre_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(along, across, ux, uy): centre coordinates along and across (left +) the sensor axis."""
+    ux, uy = np.cos(sensor_pose[..., 2]), np.sin(sensor_pose[..., 2])
+    rx = centre_m[..., 0] - sensor_pose[..., 0]
+    ry = centre_m[..., 1] - sensor_pose[..., 1]
+    return rx * ux + ry * uy, ry * ux - rx * uy, ux, uy
 
-    With b = rel·e and depth q = sqrt(b² - |rel|² + R²): t = b - q and ∂t/∂rel = e - (b e - rel)/q.
-    The depth in the gradient is floored at ``min_depth_m``, whose slope tends to infinity at
-    a grazing hit.
-    """
-    b = np.einsum("...i,...i->...", rel, edge)
-    q2 = b * b - np.einsum("...i,...i->...", rel, rel) + radius_m**2
-    hit = (q2 >= 0.0) & (b > 0.0)
-    q = np.sqrt(np.where(hit, q2, 0.0))
-    grad = edge - (b[..., None] * edge - rel) / np.maximum(q, min_depth_m)[..., None]
-    return np.where(hit, b - q, np.inf), grad
+
+def _to_world(
+    g_along: np.ndarray, g_across: np.ndarray, ux: np.ndarray, uy: np.ndarray
+) -> np.ndarray:
+    """World vector (..., 2) from components along and across (left +) a sensor axis."""
+    return np.stack([g_along * ux - g_across * uy, g_along * uy + g_across * ux], axis=-1)
 
 
 def cone_range(
@@ -149,8 +149,12 @@ def cone_range(
 
     The cone model of :func:`mecanav.sensing.sonar.exact_ranges`: the distance from the apex to
     the nearest point of the disc inside the cone, d - R_ob when the centre direction is inside,
-    else the nearer edge-ray hit. Near the edges the range grows steeply as the centre moves
-    outward, which is what makes the lateral position observable from ranges alone.
+    else the first hit of the edge ray on the centre's side, t = b - q with b the projection of
+    the centre on that ray and q = sqrt(b² - d² + R_ob²). Near the edges the range grows
+    steeply as the centre moves outward, which makes the lateral position observable from
+    ranges alone. The edge gradient is ∂t/∂c = e - (b e - c)/q, with q floored at
+    ``min_depth_frac`` R_ob (the slope tends to infinity at a grazing hit). An apex inside
+    the disc gives 0.
 
     Args:
         sensor_pose: (..., 3) sensor (x, y, axis heading) in the world.
@@ -162,34 +166,35 @@ def cone_range(
     Returns:
         (range (...) [m], NaN where the disc misses the cone; gradient (..., 2), NaN there too).
     """
-    rel = centre_m - sensor_pose[..., :2]
-    heading = sensor_pose[..., 2]
-    axis = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-    d = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
-    inside = np.einsum("...i,...i->...", rel, axis) >= d * math.cos(0.5 * fov_rad)
-    min_depth = min_depth_frac * obstacle_radius_m
-    hits = []
-    for sign in (1.0, -1.0):
-        edge_heading = heading + sign * 0.5 * fov_rad
-        edge = np.stack([np.cos(edge_heading), np.sin(edge_heading)], axis=-1)
-        hits.append(_edge_hit(rel, edge, obstacle_radius_m, min_depth))
-    first = hits[0][0] <= hits[1][0]
-    t_edge = np.where(first, hits[0][0], hits[1][0])
-    g_edge = np.where(first[..., None], hits[0][1], hits[1][1])
-    rng = np.where(inside, d - obstacle_radius_m, t_edge)
-    grad = np.where(inside[..., None], rel / d[..., None], g_edge)
-    missed = ~np.isfinite(rng)
-    return np.where(missed, np.nan, rng), np.where(missed[..., None], np.nan, grad)
+    along, across, ux, uy = _sensor_frame(sensor_pose, centre_m)
+    side = np.where(across >= 0.0, 1.0, -1.0)
+    lateral = np.abs(across)
+    ch, sh = math.cos(0.5 * fov_rad), math.sin(0.5 * fov_rad)
+    d = np.maximum(np.hypot(along, across), 1e-12)
+    inside = lateral * ch <= along * sh
+    b = along * ch + lateral * sh
+    q2 = b * b - d * d + obstacle_radius_m**2
+    hit = inside | ((q2 >= 0.0) & (b > 0.0))
+    q = np.sqrt(np.maximum(q2, 0.0))
+    q_eff = np.maximum(q, min_depth_frac * obstacle_radius_m)
+    g_along = np.where(inside, along / d, ch - (b * ch - along) / q_eff)
+    g_across = side * np.where(inside, lateral / d, sh - (b * sh - lateral) / q_eff)
+    rng = np.where(inside, d - obstacle_radius_m, b - q)
+    overlap = d <= obstacle_radius_m  # apex inside the disc: range 0, as the sonar reports
+    hit |= overlap
+    rng = np.where(overlap, 0.0, rng)
+    grad = _to_world(g_along, g_across, ux, uy)
+    return np.where(hit, rng, np.nan), np.where(hit[..., None], grad, np.nan)
 
 
 def cone_edge_offset(
     sensor_pose: np.ndarray, centre_m: np.ndarray, fov_rad: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Outward distance of a point from the nearer-to-leave edge line of a cone, and its normal.
+    """Outward distance of a point from the cone edge line on its side, and that edge's normal.
 
-    For each edge line (through the apex along axis heading ± fov/2) the signed distance of the
-    point to its outer side is o = n·(c - apex), n the outward unit normal; the larger of the
-    two is returned. A disc of radius R_ob in front of the apex misses the cone when o > R_ob.
+    The edge line on the point's side runs through the apex at axis heading ± fov/2; the signed
+    distance of the point to its outer side is o = |across| cos(fov/2) - along sin(fov/2). A
+    disc of radius R_ob in front of the apex misses the cone when o > R_ob.
 
     Args:
         sensor_pose: (..., 3) sensor (x, y, axis heading) in the world.
@@ -197,15 +202,11 @@ def cone_edge_offset(
         fov_rad: Full cone angle [rad].
 
     Returns:
-        (offset (...) [m], outward normal (..., 2), the gradient of the offset w.r.t. the point).
+        (offset (...) [m], outward unit normal (..., 2), the gradient of the offset).
     """
-    rel = centre_m - sensor_pose[..., :2]
-    heading = sensor_pose[..., 2]
-    half = 0.5 * fov_rad
-    # Left edge heading + half, outward normal pointing left of it; right edge mirrored.
-    n_left = np.stack([-np.sin(heading + half), np.cos(heading + half)], axis=-1)
-    n_right = np.stack([np.sin(heading - half), -np.cos(heading - half)], axis=-1)
-    o_left = np.einsum("...i,...i->...", rel, n_left)
-    o_right = np.einsum("...i,...i->...", rel, n_right)
-    left = o_left >= o_right
-    return np.where(left, o_left, o_right), np.where(left[..., None], n_left, n_right)
+    along, across, ux, uy = _sensor_frame(sensor_pose, centre_m)
+    side = np.where(across >= 0.0, 1.0, -1.0)
+    ch, sh = math.cos(0.5 * fov_rad), math.sin(0.5 * fov_rad)
+    offset = np.abs(across) * ch - along * sh
+    normal = _to_world(np.full_like(along, -sh), side * ch, ux, uy)
+    return offset, normal

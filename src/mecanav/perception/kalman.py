@@ -135,7 +135,8 @@ def _inv2(S: np.ndarray) -> np.ndarray:
 class _Work:
     """Mutable copies of a state's arrays used inside one update (never shared)."""
 
-    def __init__(self, state: KalmanState) -> None:
+    def __init__(self, state: KalmanState, path_dir: np.ndarray) -> None:
+        self.path_dir = path_dir
         self.track_id = state.track_id.copy()
         self.x = state.x.copy()
         self.P = state.P.copy()
@@ -231,20 +232,48 @@ def _predict(w: _Work, dt_s: float, q: float) -> None:
     w.P = F @ w.P @ F.T + Q
 
 
-def _associate(w: _Work, det: _Detection, gate_chi2: float) -> tuple[np.ndarray, np.ndarray]:
+def _centre_distance2(w: _Work, det: _Detection) -> np.ndarray:
+    """(N, T) squared Mahalanobis distance of each track to the detection centre."""
+    innov = det.centre[:, None, :] - w.x[..., :2]
+    S_inv = _inv2(w.P[..., :2, :2] + det.cov[:, None])
+    return np.einsum("nti,ntij,ntj->nt", innov, S_inv, innov)
+
+
+def _cone_distance2(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
+    """(N, T) squared normalized distance of each track to an echo under the cone model.
+
+    The range innovation over its standard deviation, plus, for a disc predicted outside the
+    cone, its edge offset beyond R_ob over that offset's standard deviation. Where the cone
+    range is undefined the range is predicted as d - R_ob.
+    """
+    radius = cfg.obstacle_radius_m
+    pose = np.broadcast_to(det.sensor_pose[:, None, :], (*w.track_id.shape, 3))
+    pos = w.x[..., :2]
+    h, grad = cone_range(pose, pos, radius, cfg.fov_rad)
+    rel = pos - pose[..., :2]
+    dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
+    h = np.where(np.isfinite(h), h, dist - radius)
+    grad = np.where(np.isfinite(grad), grad, rel / dist[..., None])
+    P_pos = w.P[..., :2, :2]
+    var_r = np.einsum("nti,ntij,ntj->nt", grad, P_pos, grad) + det.range_std_m[:, None] ** 2
+    offset, normal = cone_edge_offset(pose, pos, cfg.fov_rad)
+    var_o = np.einsum("nti,ntij,ntj->nt", normal, P_pos, normal) + cfg.cone_edge_std_m**2
+    excess = np.maximum(offset - radius, 0.0)
+    return (det.range_m[:, None] - h) ** 2 / var_r + excess**2 / var_o
+
+
+def _associate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
     """Nearest track by Mahalanobis distance for one detection per world.
 
     Returns:
         (slot (N,) int, associated (N,) bool): the chosen slot and whether it lies in the gate.
     """
-    has = det.has
-    innov = det.centre[:, None, :] - w.x[..., :2]
-    S_inv = _inv2(w.P[..., :2, :2] + det.cov[:, None])
-    d2 = np.einsum("nti,ntij,ntj->nt", innov, S_inv, innov)
-    d2 = np.where((w.track_id >= 0) & has[:, None], d2, np.inf)
+    cone = cfg.measurement_model == "cone"
+    d2 = _cone_distance2(w, det, cfg) if cone else _centre_distance2(w, det)
+    d2 = np.where((w.track_id >= 0) & det.has[:, None], d2, np.inf)
     slot = np.argmin(d2, axis=1)
     best = np.take_along_axis(d2, slot[:, None], axis=1)[:, 0]
-    return slot, has & (best <= gate_chi2)
+    return slot, det.has & (best <= cfg.gate_chi2)
 
 
 def _correct(
@@ -421,12 +450,32 @@ def _clear_cone(w: _Work, det: _Detection, skip: np.ndarray, cfg: PerceptionConf
     w.x[rows, slot], w.P[rows, slot] = _truncate(x, P, normal, offset, radius, cfg.cone_edge_std_m)
 
 
+def _crowded(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
+    """(N,) True where an existing track lies within ``birth_radius_m`` of the echo.
+
+    "centre": Euclidean distance to the detection centre. "cone": the track's predicted range
+    within birth_radius_m of the echo and its disc at most birth_radius_m outside the cone.
+    """
+    valid = w.track_id >= 0
+    pos = w.x[..., :2]
+    if cfg.measurement_model != "cone":
+        gap = np.hypot(*np.moveaxis(pos - det.centre[:, None, :], -1, 0))
+        return np.any(valid & (gap < cfg.birth_radius_m), axis=1)
+    pose = np.broadcast_to(det.sensor_pose[:, None, :], (*w.track_id.shape, 3))
+    rel = pos - pose[..., :2]
+    range_gap = np.abs(
+        np.hypot(rel[..., 0], rel[..., 1]) - cfg.obstacle_radius_m - det.range_m[:, None]
+    )
+    offset, _ = cone_edge_offset(pose, pos, cfg.fov_rad)
+    near = (range_gap < cfg.birth_radius_m) & (offset - cfg.obstacle_radius_m < cfg.birth_radius_m)
+    return np.any(valid & near, axis=1)
+
+
 def _birth(w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig) -> None:
     """Start tracks at the detection centres where ``want``, in a free or stale slot (in place)."""
     t_s, z = det.t_s, det.centre
     valid = w.track_id >= 0
-    gap = np.hypot(*np.moveaxis(w.x[..., :2] - z[:, None, :], -1, 0))
-    crowded = np.any(valid & (gap < cfg.birth_radius_m), axis=1)
+    crowded = _crowded(w, det, cfg)
     score = np.where(valid, w.last_seen_s, -np.inf)
     slot = np.argmin(score, axis=1)
     stale = np.take_along_axis(score, slot[:, None], axis=1)[:, 0] < t_s
@@ -439,11 +488,19 @@ def _birth(w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig) -
     w.x[rows, slot] = np.concatenate([z[rows], np.zeros((rows.size, 2))], axis=1)
     P = np.zeros((rows.size, 4, 4))
     P[:, :2, :2] = det.birth_cov[rows]
-    P[:, 2, 2] = P[:, 3, 3] = cfg.init_velocity_std_m_s**2
+    P[:, 2:, 2:] = _velocity_prior(w.path_dir[rows], cfg)
     w.P[rows, slot] = P
     w.birth_s[rows, slot] = t_s
     w.last_seen_s[rows, slot] = t_s
     w.n_readings[rows, slot] = 1
+
+
+def _velocity_prior(path_dir: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    """Velocity covariance (k, 2, 2) of newborn tracks: σ across the path, σ_along along it."""
+    d = path_dir
+    across, along = cfg.init_velocity_std_m_s**2, cfg.init_velocity_along_std_m_s**2
+    outer = d[:, :, None] * d[:, None, :]
+    return along * outer + across * (np.eye(2) - outer)
 
 
 def _assimilate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
@@ -455,7 +512,7 @@ def _assimilate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
     touched = np.zeros(w.track_id.shape, dtype=bool)
     if not np.any(det.has):
         return touched
-    slot, assoc = _associate(w, det, cfg.gate_chi2)
+    slot, assoc = _associate(w, det, cfg)
     rows = np.flatnonzero(assoc)
     if rows.size:
         _kf_update(w, rows, slot[rows], det, cfg)
@@ -497,7 +554,8 @@ def update_state(
     r = np.asarray(ranges, dtype=float)
     fired_ns = normalize_fired(fired, r.shape[0], r.shape[1])
     r = np.where(fired_ns, r, np.nan)
-    w = _Work(state)
+    path_dir = np.asarray(path_dir, dtype=float)
+    w = _Work(state, path_dir)
     _predict(w, dt, cfg.process_noise_m2_s3)
     if np.any(fired_ns):
         dets = _detections(r, fired_ns, np.asarray(pose_est, dtype=float), float(t_s), cfg, layout)
@@ -506,7 +564,7 @@ def update_state(
             for det, skip in zip(dets, touched, strict=True):
                 _clear_cone(w, det, skip, cfg)
     _prune(w, t_s, cfg)
-    return w.freeze(float(t_s), np.asarray(path_dir, dtype=float))
+    return w.freeze(float(t_s), path_dir)
 
 
 def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:

@@ -69,12 +69,11 @@ class PlannerConfig:
             "resample_spacing_m",
             "penalty_per_m",
             "penalty_per_hit",
-            "box_margin_m",
         ):
             value = getattr(self, name)
             if not value > 0:
                 raise ValueError(f"{name}: must be > 0 (got {value})")
-        for name in ("w_smoothness", "clearance_m"):
+        for name in ("w_smoothness", "clearance_m", "box_margin_m"):
             value = getattr(self, name)
             if not value >= 0:
                 raise ValueError(f"{name}: must be >= 0 (got {value})")

@@ -7,9 +7,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from mecanav.control.registry import make_controller
+from mecanav.perception import make_tracker
+from mecanav.planning.avoidance.base import PlannerContext, make_planner
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.planning.reference import TimedPolyline
 from mecanav.scenario.config import PathConfig, Scenario
+from mecanav.sensing.sonar import SonarArray
 from mecanav.sim.simulator import Batch, start_state
 from mecanav.world.obstacles import ObstacleField
 
@@ -48,7 +51,8 @@ def world_seeds(seed: int, n_worlds: int) -> np.ndarray:
 
 
 def _shared_key(s: Scenario) -> tuple:
-    return (s.robot, s.controller, s.path, s.simulation.dt_s, s.simulation.control_period_s)
+    clock = (s.simulation.dt_s, s.simulation.control_period_s)
+    return (s.robot, s.controller, s.path, s.sonar, s.perception, s.avoidance, clock)
 
 
 def build_batch(scenarios: Sequence[Scenario]) -> Batch:
@@ -72,10 +76,13 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
             for s in scenarios
         ]
     )
+    sensing = first.sonar.enabled
     obstacles = None
-    if any(s.obstacles for s in scenarios):
+    if sensing or any(s.obstacles for s in scenarios):
         obstacles = ObstacleField.from_specs([list(s.obstacles) for s in scenarios])
     seeds = np.array([world_seeds(s.simulation.seed, 1)[0] for s in scenarios], dtype=np.uint64)
+    layout = first.sonar.layout if sensing else None
+    context = PlannerContext(ref, first.robot, layout, first.simulation.control_period_s)
     return Batch(
         params=first.robot,
         reference=ref,
@@ -83,6 +90,11 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         initial_state=states,
         obstacles=obstacles,
         seeds=seeds,
+        sonar=SonarArray(first.sonar) if sensing else None,
+        tracker=make_tracker(config=first.perception, layout=layout) if sensing else None,
+        planner=make_planner(first.avoidance.method, first.avoidance.options, context),
+        odometry=first.perception.pose_source == "odometry",
+        encoder_noise_std_rad_s=first.perception.encoder_noise_std_rad_s,
         meta={
             "name": [s.name for s in scenarios],
             "seed": np.array([s.simulation.seed for s in scenarios]),

@@ -8,6 +8,9 @@ Sections (all SI, names carry units; every key has a default except what a scena
     [controller]   # method = "backstepping" and its gains
     [path]         # shape, points_m, speed_m_s, heading, heading_deg, blend_s, heading_blend_s
     [[obstacles]]  # radius_m, position_m, velocity_m_s, waypoints_m, speed_m_s, patrol, ...
+    [sonar]        # enabled, fov_deg, range_min_m, range_max_m, noise..., firing, groups, layout
+    [perception]   # method = "kalman" | "two_point", pose_source, ...
+    [avoidance]    # method = "none" | ... and its options
 """
 
 from __future__ import annotations
@@ -19,11 +22,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mecanav.control.backstepping import BacksteppingGains
 from mecanav.control.registry import controller_entry
 from mecanav.model.params import RobotParams
+from mecanav.perception import PerceptionConfig
+from mecanav.planning.avoidance.base import NoOptions, planner_entry
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.scenario.validate import ConfigError, build, check_keys, coerce
+from mecanav.sensing.sonar import SonarConfig, SonarLayout
 from mecanav.sim.simulator import SimConfig
 from mecanav.world.obstacles import ObstacleSpec
 
@@ -73,6 +81,14 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class AvoidanceConfig:
+    """The ``[avoidance]`` table: a registered avoidance method and its options."""
+
+    method: str = "none"
+    options: Any = field(default_factory=NoOptions)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole validated scenario."""
 
@@ -84,6 +100,9 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     path: PathConfig = field(default_factory=PathConfig)
     obstacles: tuple[ObstacleSpec, ...] = ()
+    sonar: SonarConfig = field(default_factory=SonarConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
     source: str = "<built-in>"
 
     def with_seed(self, seed: int) -> Scenario:
@@ -95,19 +114,65 @@ class Scenario:
         return dataclasses.replace(self, name=f"{self.name}_free", obstacles=())
 
 
-SECTIONS = ("name", "simulation", "robot", "controller", "path", "obstacles")
+SECTIONS = (
+    "name", "simulation", "robot", "controller", "path", "obstacles", "sonar", "perception", "avoidance",
+)  # fmt: skip
 
 
-def _controller(table: Mapping[str, Any]) -> ControllerConfig:
+def _method_options(table: Any, where: str, default: str, lookup: Any) -> tuple[str, Any]:
+    """(method, options) of a table with a registered ``method`` and that method's options."""
     if not isinstance(table, Mapping):
-        raise ConfigError("controller: must be a table")
-    method = coerce(str, table.get("method", "backstepping"), "controller.method")
+        raise ConfigError(f"{where}: must be a table")
+    method = coerce(str, table.get("method", default), f"{where}.method")
     try:
-        entry = controller_entry(method)
+        entry = lookup(method)
     except ValueError as exc:
-        raise ConfigError(f"controller.{exc}") from exc
+        raise ConfigError(f"{where}.{exc}") from exc
     options = {k: v for k, v in table.items() if k != "method"}
-    return ControllerConfig(method, build(entry.options, options, "controller"))
+    return method, build(entry.options, options, where)
+
+
+def _sonar(table: Any) -> SonarConfig:
+    """``[sonar]``; ``layout = [[mount_deg, pointing_deg], ...]`` and ``mount_radius_m``."""
+    if not isinstance(table, Mapping):
+        raise ConfigError("sonar: must be a table")
+    table = dict(table)
+    layout = table.pop("layout", None)
+    radius = table.pop("mount_radius_m", None)
+    valid = {f.name for f in dataclasses.fields(SonarConfig)} | {"mount_radius_m"}
+    check_keys(table, valid, "sonar")
+    if layout is not None or radius is not None:
+        pairs = (
+            coerce(tuple[tuple[float, float], ...], layout, "sonar.layout")
+            if layout is not None
+            else None
+        )
+        r = 0.25 if radius is None else coerce(float, radius, "sonar.mount_radius_m")
+        try:
+            default = SonarLayout.paper()
+            if pairs is None:
+                pairs = tuple(
+                    zip(
+                        np.rad2deg(default.mount_angle_rad),
+                        np.rad2deg(default.pointing_angle_rad),
+                        strict=True,
+                    )
+                )
+            table["layout"] = SonarLayout.from_degrees(pairs, mount_radius_m=r)
+        except ValueError as exc:
+            raise ConfigError(f"sonar.layout: {exc}") from exc
+    return _build_with_objects(SonarConfig, table, "sonar")
+
+
+def _build_with_objects(cls: type, table: dict[str, Any], where: str) -> Any:
+    """``build`` for a table some of whose values are already built objects."""
+    ready = {k: v for k, v in table.items() if dataclasses.is_dataclass(v)}
+    rest = {k: v for k, v in table.items() if k not in ready}
+    base = build(cls, rest, where)
+    try:
+        return dataclasses.replace(base, **ready) if ready else base
+    except ValueError as exc:
+        raise ConfigError(f"{where}.{exc}") from exc
 
 
 def _simulation(table: Mapping[str, Any]) -> tuple[SimConfig, tuple[float, float, float] | None]:
@@ -147,9 +212,18 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         simulation=sim,
         initial_pose=pose,
         robot=build(RobotParams, data.get("robot", {}), "robot"),
-        controller=_controller(data.get("controller", {})),
+        controller=ControllerConfig(
+            *_method_options(
+                data.get("controller", {}), "controller", "backstepping", controller_entry
+            )
+        ),
         path=build(PathConfig, data.get("path", {}), "path"),
         obstacles=_obstacles(data.get("obstacles", [])),
+        sonar=_sonar(data.get("sonar", {})),
+        perception=build(PerceptionConfig, data.get("perception", {}), "perception"),
+        avoidance=AvoidanceConfig(
+            *_method_options(data.get("avoidance", {}), "avoidance", "none", planner_entry)
+        ),
         source=source,
     )
 

@@ -41,3 +41,45 @@ def write_trace_csv(rec: Recording, path: Path) -> Path:
         w.writerow(cols)
         w.writerows(np.round(rows, 9).tolist())
     return path
+
+
+def _fmt(value: float) -> str:
+    return "" if not np.isfinite(value) else f"{value:.6g}"
+
+
+def write_sonar_csv(rec: Recording, path: Path) -> Path | None:
+    """sonar.csv: one row per reading (t, sensor, range_m empty for no echo, robot x, y, theta)."""
+    if "sonar" not in rec.channels:
+        return None
+    ranges, fired = rec.channels["sonar"][:, 0], rec.channels["fired"][:, 0]
+    pose = rec.channels["state"][:, 0, :3]
+    ticks, sensors = np.nonzero(fired)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", "sensor", "range_m", "x", "y", "theta"])
+        for k, s in zip(ticks.tolist(), sensors.tolist(), strict=True):
+            x, y, th = pose[k]
+            w.writerow(
+                [f"{rec.t[k]:.6g}", s + 1, _fmt(ranges[k, s]), f"{x:.6g}", f"{y:.6g}", f"{th:.6g}"]
+            )
+    return path
+
+
+def write_tracks_csv(rec: Recording, path: Path) -> Path | None:
+    """tracks.csv: one row per live track per tick (t, track_id, x, y, vx, vy, direction)."""
+    if "track_id" not in rec.channels:
+        return None
+    ids = rec.channels["track_id"][:, 0]
+    pos, vel = rec.channels["track_pos"][:, 0], rec.channels["track_vel"][:, 0]
+    direction = rec.channels["track_dir"][:, 0]
+    names = {1: "right_to_left", -1: "left_to_right", 0: "unknown"}
+    ticks, slots = np.nonzero(ids >= 0)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", "track_id", "x", "y", "vx", "vy", "direction"])
+        for k, j in zip(ticks.tolist(), slots.tolist(), strict=True):
+            w.writerow([
+                f"{rec.t[k]:.6g}", int(ids[k, j]), f"{pos[k, j, 0]:.6g}", f"{pos[k, j, 1]:.6g}",
+                f"{vel[k, j, 0]:.6g}", f"{vel[k, j, 1]:.6g}", names[int(direction[k, j])],
+            ])  # fmt: skip
+    return path

@@ -2,11 +2,13 @@
 
 Each control tick runs three phases, in this order:
 
-1. decide: every world's controller reads the same snapshot (state and obstacles at t_k) and
-   computes wheel torques, held constant (zero-order hold) until the next tick;
-2. integrate: the dynamics advance with fixed RK4 steps of ``dt_s`` over the control period,
-   and the obstacles move to t_k+1 (their motion is closed-form in time);
-3. check: contacts (edge-to-edge distance < 0, counted, no contact physics) and goal arrival.
+1. decide: every world reads the same snapshot at t_k: obstacles move to t_k (closed form), the
+   sonars due in (t_k-1, t_k] fire, the tracker absorbs their ranges, the avoidance method picks
+   the reference, the controller computes wheel torques, held until the next tick;
+2. integrate: the dynamics advance with fixed RK4 steps of ``dt_s`` over the control period
+   (odometry integrates the measured wheel speeds alongside);
+3. check: arrival at the goal; contacts (edge-to-edge distance < 0) are counted from the
+   record, with no contact physics.
 
 A world that has reached its goal keeps being simulated (its reference rests at the goal) so
 that the batch stays rectangular; its metrics are cut at its arrival tick. Nothing a world
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +27,11 @@ from mecanav.control.backstepping import Reference
 from mecanav.control.registry import Controller
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
+from mecanav.perception.base import Tracker
+from mecanav.perception.odometry import encoder_noise, odometry_step
+from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, path_direction
 from mecanav.planning.reference import TimedPolyline
+from mecanav.sensing.sonar import SonarArray
 from mecanav.sim.recording import Recorder, Recording
 from mecanav.world.obstacles import ObstacleField, obstacle_states
 
@@ -68,7 +75,7 @@ class SimConfig:
 
 @dataclass
 class Batch:
-    """Everything N worlds share or hold each: robot, path, controller, obstacles, start."""
+    """Everything N worlds share or hold each: robot, path, controller, sensing, start."""
 
     params: RobotParams
     reference: TimedPolyline
@@ -78,12 +85,25 @@ class Batch:
     obstacles: ObstacleField | None = None
     seeds: np.ndarray | None = None
     """(N,) per-world seeds for random streams."""
+    sonar: SonarArray | None = None
+    tracker: Tracker | None = None
+    planner: Planner = field(default_factory=TrackOnly)
+    odometry: bool = False
+    """Give perception and planning the dead-reckoned pose instead of the true one."""
+    encoder_noise_std_rad_s: float = 0.0
+    """Wheel-encoder speed noise of the odometry [rad/s]."""
     meta: dict = field(default_factory=dict)
 
     @property
     def n_worlds(self) -> int:
         """Number of worlds N."""
         return int(self.initial_state.shape[0])
+
+    def world_seeds(self) -> np.ndarray:
+        """(N,) seeds, zeros when none were given."""
+        if self.seeds is None:
+            return np.zeros(self.n_worlds, dtype=np.uint64)
+        return np.asarray(self.seeds, dtype=np.uint64)
 
 
 def start_state(
@@ -98,28 +118,120 @@ def start_state(
     return state
 
 
-def _obstacle_positions(batch: Batch, t: float) -> np.ndarray | None:
-    if batch.obstacles is None:
-        return None
-    return obstacle_states(batch.obstacles, t)[0]
+def _tick_reference(plan: Reference, k: int, n: int) -> Reference:
+    """Row k of a precomputed reference, broadcast to N worlds."""
+    shape = (n, 3)
+    return Reference(
+        np.broadcast_to(plan.pose[k], shape),
+        np.broadcast_to(plan.velocity[k], shape),
+        np.broadcast_to(plan.acceleration[k], shape),
+    )
 
 
-def _tick_channels(
-    batch: Batch,
-    config: SimConfig,
-    state: np.ndarray,
-    ref_pose: np.ndarray,
-    tau: np.ndarray,
-    t: float,
-) -> dict[str, np.ndarray]:
-    """What one tick records; derived channels are filled in once at the end."""
-    if not config.record:
-        return {"state": state}
-    chans = {"state": state, "ref": ref_pose, "command": tau}
-    obs = _obstacle_positions(batch, t)
-    if obs is not None:
-        chans["obstacles"] = obs
-    return chans
+def _forward_fill(direction: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """Path directions (T, 2) where the reference rests replaced by the nearest moving one."""
+    moving = np.hypot(velocity[:, 0], velocity[:, 1]) > 1e-6
+    if not moving.any():
+        return direction
+    idx = np.where(moving, np.arange(len(moving)), -1)
+    idx = np.maximum.accumulate(idx)
+    first = int(np.argmax(moving))
+    idx = np.where(idx < 0, first, idx)
+    return direction[idx]
+
+
+class _Run:
+    """The mutable state of one run; each method is one phase of a tick."""
+
+    def __init__(self, batch: Batch, config: SimConfig, n_ticks: int) -> None:
+        self.b, self.cfg = batch, config
+        n = batch.n_worlds
+        self.state = np.array(batch.initial_state, dtype=float)
+        self.pose_est = self.state[:, :3].copy()
+        self.seeds = batch.world_seeds()
+        self.base = batch.reference.sample(np.arange(n_ticks + 1) * config.control_period_s)
+        self.tracker_state = batch.tracker.init(n) if batch.tracker is not None else None
+        self.planner_state = batch.planner.init(n)
+        self.base_dir = _forward_fill(
+            path_direction(self.base.velocity, self.base.pose[:, 2]), self.base.velocity
+        )
+        self.path_dir = np.broadcast_to(self.base_dir[0], (n, 2))
+        n_sensors = batch.sonar.n_sensors if batch.sonar is not None else 0
+        self.last_ranges = np.full((n, n_sensors), np.nan)
+        self.recorder = Recorder()
+        self.steps = 0
+
+    def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
+        """Obstacles at t, sonar readings due in (t_prev, t], tracker update."""
+        b, out = self.b, {}
+        if b.obstacles is None:
+            return out
+        centres, _ = obstacle_states(b.obstacles, t)
+        out["obstacles"] = centres
+        if b.sonar is None:
+            return out
+        t_prev = -1.0 if k == 0 else (k - 1) * self.cfg.control_period_s
+        ranges, fired = b.sonar.read(
+            self.state[:, :3],
+            centres,
+            b.obstacles.radius_m,
+            b.obstacles.active,
+            self.seeds,
+            k,
+            t_prev,
+            t,
+        )
+        self.last_ranges = np.where(fired[None, :], ranges, self.last_ranges)
+        out["sonar"] = ranges
+        out["fired"] = np.broadcast_to(fired, ranges.shape)
+        if b.tracker is not None:
+            self.tracker_state = b.tracker.update(
+                self.tracker_state, t, ranges, fired, self.pose_est, self.path_dir
+            )
+        return out
+
+    def decide(self, k: int, t: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Planner and controller: the torques held over the next control period."""
+        b = self.b
+        tracks = b.tracker.tracks(self.tracker_state) if b.tracker is not None else None
+        inp = PlannerInput(
+            t_s=t,
+            pose=self.pose_est,
+            velocity=self.state[:, 3:],
+            base=_tick_reference(self.base, k, b.n_worlds),
+            base_dir=np.broadcast_to(self.base_dir[k], (b.n_worlds, 2)),
+            tracks=tracks,
+            ranges=self.last_ranges if b.sonar is not None else None,
+        )
+        self.planner_state, out = b.planner.plan(self.planner_state, inp)
+        self.path_dir = out.path_dir
+        tau = b.controller.torque(self.state, out.reference)
+        chans: dict[str, np.ndarray] = {"ref": out.reference.pose, "command": tau, "mode": out.mode}
+        if tracks is not None:
+            chans |= {
+                "track_id": tracks.track_id,
+                "track_pos": tracks.position_m,
+                "track_vel": tracks.velocity_m_s,
+                "track_dir": tracks.direction,
+            }
+        if b.odometry:
+            chans["pose_est"] = self.pose_est
+        return tau, chans
+
+    def integrate(self, k: int, tau: np.ndarray) -> None:
+        """Dynamics (and odometry) over one control period with torques held."""
+        b, dt = self.b, self.cfg.dt_s
+        for j in range(self.cfg.substeps):
+            if b.odometry:
+                wheels = dynamics.wheel_speeds(self.state, b.params)
+                if b.encoder_noise_std_rad_s > 0:
+                    counter = k * self.cfg.substeps + j
+                    wheels = encoder_noise(wheels, b.encoder_noise_std_rad_s, self.seeds, counter)
+                self.pose_est = odometry_step(self.pose_est, wheels, dt, b.params)
+            self.state = dynamics.step(self.state, tau, dt, b.params)
+        self.steps += self.cfg.substeps
+        if not b.odometry:
+            self.pose_est = self.state[:, :3]
 
 
 def _derive_channels(rec: Recording, params: RobotParams) -> None:
@@ -135,53 +247,46 @@ def _derive_channels(rec: Recording, params: RobotParams) -> None:
     rec.channels["torque"] = applied.reshape(command.shape)
 
 
-def _tick_reference(plan: Reference, k: int, n: int) -> Reference:
-    """Row k of a precomputed reference, broadcast to N worlds."""
-    shape = (n, 3)
-    return Reference(
-        np.broadcast_to(plan.pose[k], shape),
-        np.broadcast_to(plan.velocity[k], shape),
-        np.broadcast_to(plan.acceleration[k], shape),
-    )
-
-
 def run(batch: Batch, config: SimConfig) -> Recording:
     """Simulate every world of ``batch`` until all reach the goal or time runs out."""
     wall0 = time.perf_counter()
-    ref, params = batch.reference, batch.params
-    n = batch.n_worlds
+    ref = batch.reference
     horizon = config.duration_s if config.duration_s is not None else ref.duration_s + 10.0
     n_ticks = int(np.floor(horizon / config.control_period_s + 1e-9))
+    loop = _Run(batch, config, n_ticks)
     goal, last_corner = ref.goal_m, ref.last_corner_time_s
-    state = np.array(batch.initial_state, dtype=float)
-    reached = np.zeros(n, dtype=bool)
-    arrival = np.full(n, n_ticks, dtype=int)
-    recorder = Recorder()
-    steps = 0
-    plan = ref.sample(np.arange(n_ticks + 1) * config.control_period_s)
+    reached = np.zeros(batch.n_worlds, dtype=bool)
+    arrival = np.full(batch.n_worlds, n_ticks, dtype=int)
     for k in range(n_ticks + 1):
         t = k * config.control_period_s
-        # check (for the state just integrated)
-        if t >= last_corner:
-            near = np.hypot(state[:, 0] - goal[0], state[:, 1] - goal[1]) < config.goal_tolerance_m
-            newly = near & ~reached
-            arrival[newly] = k
+        if t >= last_corner:  # check: arrival of the state just integrated
+            xy = loop.state[:, :2]
+            near = np.hypot(xy[:, 0] - goal[0], xy[:, 1] - goal[1]) < config.goal_tolerance_m
+            arrival[near & ~reached] = k
             reached |= near
-        # decide
-        r = _tick_reference(plan, k, n)
-        tau = batch.controller.torque(state, r)
-        recorder.add(t, **_tick_channels(batch, config, state, r.pose, tau, t))
+        sensed = loop.sense(k, t)
+        tau, decided = loop.decide(k, t)
+        if config.record:
+            loop.recorder.add(t, state=loop.state, **sensed, **decided)
+        else:
+            loop.recorder.add(t, state=loop.state)
         if reached.all() or k == n_ticks:
             break
-        # integrate
-        for _ in range(config.substeps):
-            state = dynamics.step(state, tau, config.dt_s, params)
-        steps += config.substeps
-    meta = {
+        loop.integrate(k, tau)
+    rec = loop.recorder.finish(
+        reached, np.minimum(arrival, loop.recorder.n_ticks - 1), _meta(batch, config, loop)
+    )
+    _derive_channels(rec, batch.params)
+    rec.meta["wall_time_s"] = time.perf_counter() - wall0
+    return rec
+
+
+def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
+    ref, params = batch.reference, batch.params
+    meta: dict[str, Any] = {
         "dt_s": config.dt_s,
         "control_period_s": config.control_period_s,
-        "sim_steps": steps,
-        "wall_time_s": time.perf_counter() - wall0,
+        "sim_steps": loop.steps,
         "reference_points_m": ref.points_m,
         "reference_length_m": ref.length_m,
         "reference_duration_s": ref.duration_s,
@@ -191,8 +296,6 @@ def run(batch: Batch, config: SimConfig) -> Recording:
     if batch.obstacles is not None:
         meta["obstacle_radius_m"] = batch.obstacles.radius_m
         meta["obstacle_active"] = batch.obstacles.active
-    arrival = np.minimum(arrival, recorder.n_ticks - 1)
-    rec = recorder.finish(reached, arrival, meta)
-    _derive_channels(rec, params)
-    rec.meta["wall_time_s"] = time.perf_counter() - wall0
-    return rec
+    if batch.sonar is not None:
+        meta["sonar_layout"] = batch.sonar.config.layout
+    return meta

@@ -87,8 +87,80 @@ def plot_wheels(rec: Recording, path: Path, title: str = "") -> Path:
 
 def plot_run(rec: Recording, out_dir: Path, name: str = "") -> list[Path]:
     """All standard plots of one world into ``out_dir``; returns the files written."""
-    return [
+    files = [
         plot_path(rec, out_dir / "path.png", f"{name}: desired and actual path" if name else ""),
         plot_tracking_errors(rec, out_dir / "tracking_error.png"),
         plot_wheels(rec, out_dir / "wheels.png"),
+        plot_sonar(rec, out_dir / "sonar.png"),
+        plot_estimates(rec, out_dir / "estimates.png"),
     ]
+    return [f for f in files if f is not None]
+
+
+def plot_sonar(rec: Recording, path: Path) -> Path | None:
+    """Sonar ranges of each sensor against time (no-echo readings are left out)."""
+    if "sonar" not in rec.channels:
+        return None
+    ranges, fired = rec.channels["sonar"][:, 0], rec.channels["fired"][:, 0]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for s in range(ranges.shape[1]):
+        hit = fired[:, s] & np.isfinite(ranges[:, s])
+        ax.plot(rec.t[hit], ranges[hit, s], ".", ms=3, label=f"sonar {s + 1}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("range [m]")
+    ax.set_title("Sonar ranges (no echo not shown)")
+    ax.grid(alpha=0.3)
+    ax.legend(ncol=3, fontsize=8)
+    return _save(fig, path)
+
+
+def _matched_tracks(rec: Recording, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per tick, the estimate (position, velocity) of the track nearest true obstacle j (NaN if none)."""
+    ids = rec.channels["track_id"][:, 0]
+    pos, vel = rec.channels["track_pos"][:, 0], rec.channels["track_vel"][:, 0]
+    truth = rec.channels["obstacles"][:, 0, j]
+    d = np.linalg.norm(pos - truth[:, None, :], axis=2)
+    d = np.where(ids >= 0, d, np.inf)
+    best = np.argmin(d, axis=1)
+    ok = np.take_along_axis(d, best[:, None], axis=1)[:, 0] < 0.5
+    rows = np.arange(len(best))
+    est_p = np.where(ok[:, None], pos[rows, best], np.nan)
+    est_v = np.where(ok[:, None], vel[rows, best], np.nan)
+    return est_p, est_v
+
+
+def plot_estimates(rec: Recording, path: Path) -> Path | None:
+    """Estimated vs true obstacle paths, and estimated vs true obstacle speeds."""
+    if "track_id" not in rec.channels or "obstacles" not in rec.channels:
+        return None
+    obs = rec.channels["obstacles"][:, 0]
+    active = np.asarray(rec.meta["obstacle_active"])[0]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5))
+    xy = rec.channels["state"][:, 0, :2]
+    a1.plot(xy[:, 0], xy[:, 1], color="0.6", lw=1, label="robot")
+    dt = np.gradient(rec.t) if len(rec.t) > 1 else np.ones(1)
+    for j in np.flatnonzero(active):
+        color = f"C{(j % 8) + 1}"
+        est_p, est_v = _matched_tracks(rec, j)
+        a1.plot(
+            obs[:, j, 0], obs[:, j, 1], "-", color=color, lw=1.2, label=f"obstacle {j + 1} true"
+        )
+        a1.plot(
+            est_p[:, 0], est_p[:, 1], ".", color=color, ms=2, label=f"obstacle {j + 1} estimated"
+        )
+        true_speed = np.linalg.norm(np.gradient(obs[:, j], axis=0), axis=1) / dt
+        a2.plot(rec.t, true_speed, "-", color=color, lw=1.2, label=f"{j + 1} true")
+        a2.plot(
+            rec.t, np.linalg.norm(est_v, axis=1), ".", color=color, ms=2, label=f"{j + 1} estimated"
+        )
+    a1.set_aspect("equal")
+    a1.set_xlabel("x [m]")
+    a1.set_ylabel("y [m]")
+    a1.set_title("Obstacle paths: true and tracked")
+    a2.set_xlabel("t [s]")
+    a2.set_ylabel("speed [m/s]")
+    a2.set_title("Obstacle speed: true and tracked")
+    for ax in (a1, a2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return _save(fig, path)

@@ -1,0 +1,23 @@
+"""Avoidance methods; importing this package registers the built-in ones."""
+
+from mecanav.planning.avoidance.base import (
+    MODES,
+    Planner,
+    PlannerContext,
+    PlannerInput,
+    PlannerOutput,
+    available_planners,
+    make_planner,
+    register_planner,
+)
+
+__all__ = [
+    "MODES",
+    "Planner",
+    "PlannerContext",
+    "PlannerInput",
+    "PlannerOutput",
+    "available_planners",
+    "make_planner",
+    "register_planner",
+]

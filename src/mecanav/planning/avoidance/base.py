@@ -1,0 +1,163 @@
+"""Avoidance methods behind one interface, chosen by name from ``[avoidance] method``.
+
+A method reads what the robot knows at a control tick (its pose, the obstacle tracks, the
+latest sonar ranges) and the path reference, and returns the reference the tracking
+controller follows this tick, the path direction it is working along, and its mode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from mecanav.control.backstepping import Reference
+from mecanav.model.params import RobotParams
+from mecanav.perception.base import Tracks
+from mecanav.planning.reference import TimedPolyline
+
+MODES = ("tracking", "avoiding", "returning", "stopped")
+"""Mode names; a mode is stored as its index (int8)."""
+TRACKING, AVOIDING, RETURNING, STOPPED = range(4)
+
+
+@dataclass(frozen=True)
+class PlannerInput:
+    """What every world's planner sees at one tick (arrays with a leading world axis)."""
+
+    t_s: float
+    """Tick time [s]."""
+    pose: np.ndarray
+    """(N, 3) robot pose as the control system knows it [m, m, rad]."""
+    velocity: np.ndarray
+    """(N, 3) robot world velocity [m/s, m/s, rad/s]."""
+    base: Reference
+    """The path reference at t_s (N, 3 each), as if there were no obstacles."""
+    base_dir: np.ndarray
+    """(N, 2) unit path direction of ``base``."""
+    tracks: Tracks | None
+    """Obstacle tracks, or None without perception."""
+    ranges: np.ndarray | None
+    """(N, S) latest range of each sonar [m], NaN for no echo; None without sonar."""
+
+
+@dataclass(frozen=True)
+class PlannerOutput:
+    """A planner's decision for one tick."""
+
+    reference: Reference
+    """What the controller tracks (N, 3 each)."""
+    path_dir: np.ndarray
+    """(N, 2) unit direction of the path at the robot's progress."""
+    mode: np.ndarray
+    """(N,) int8 index into MODES."""
+
+
+class Planner(Protocol):
+    """An avoidance method over N worlds: a thin object around pure functions of its state."""
+
+    def init(self, n_worlds: int) -> Any:
+        """Initial planner state."""
+        ...
+
+    def plan(self, state: Any, inp: PlannerInput) -> tuple[Any, PlannerOutput]:
+        """New state and this tick's output."""
+        ...
+
+
+@dataclass(frozen=True)
+class PlannerContext:
+    """What a planner factory is built from."""
+
+    reference: TimedPolyline
+    params: RobotParams
+    sonar_layout: Any | None
+    control_period_s: float
+
+
+PlannerFactory = Callable[[Any, PlannerContext], Planner]
+
+
+@dataclass(frozen=True)
+class PlannerEntry:
+    """A registered planner: its options dataclass and factory."""
+
+    options: type
+    factory: PlannerFactory
+
+
+_REGISTRY: dict[str, PlannerEntry] = {}
+
+
+def register_planner(name: str, options: type) -> Callable[[PlannerFactory], PlannerFactory]:
+    """Decorator adding an avoidance method under ``name``, configured by ``options``."""
+
+    def wrap(factory: PlannerFactory) -> PlannerFactory:
+        _REGISTRY[name] = PlannerEntry(options, factory)
+        return factory
+
+    return wrap
+
+
+def available_planners() -> tuple[str, ...]:
+    """Names of the registered avoidance methods."""
+    return tuple(sorted(_REGISTRY))
+
+
+def planner_entry(name: str) -> PlannerEntry:
+    """The registry entry of ``name``.
+
+    Raises:
+        ValueError: for an unknown name, listing the available ones.
+    """
+    if name not in _REGISTRY:
+        raise ValueError(
+            f"method: unknown avoidance method {name!r} (available: {', '.join(available_planners())})"
+        )
+    return _REGISTRY[name]
+
+
+def make_planner(name: str, options: Any, context: PlannerContext) -> Planner:
+    """Build the avoidance method ``name`` with its options object (or a dict)."""
+    entry = planner_entry(name)
+    if isinstance(options, dict):
+        options = entry.options(**options)
+    return entry.factory(options, context)
+
+
+def path_direction(velocity: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Unit path direction from a reference velocity (N, 2), or the heading where it is ~0."""
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    moving = speed > 1e-6
+    safe = np.where(moving, speed, 1.0)
+    return np.where(
+        moving[:, None],
+        velocity[:, :2] / safe[:, None],
+        np.column_stack([np.cos(heading), np.sin(heading)]),
+    )
+
+
+@dataclass(frozen=True)
+class NoOptions:
+    """A method without options."""
+
+
+@dataclass(frozen=True)
+class TrackOnly:
+    """``"none"``: follow the path reference, ignore obstacles."""
+
+    def init(self, n_worlds: int) -> None:
+        """No state."""
+        return None
+
+    def plan(self, state: None, inp: PlannerInput) -> tuple[None, PlannerOutput]:
+        """The path reference unchanged."""
+        out = PlannerOutput(inp.base, inp.base_dir, np.zeros(inp.pose.shape[0], dtype=np.int8))
+        return None, out
+
+
+@register_planner("none", NoOptions)
+def _track_only(options: NoOptions, context: PlannerContext) -> Planner:
+    return TrackOnly()
