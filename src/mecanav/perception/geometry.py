@@ -94,15 +94,33 @@ def detection_covariance(
     """
     poses = sensor_poses(layout, np.asarray(pose, dtype=float))
     r = np.asarray(ranges, dtype=float)
-    var_along = np.broadcast_to(np.asarray(range_std_m, dtype=float) ** 2, r.shape)
+    var_along = np.asarray(range_std_m, dtype=float) ** 2
     var_across = ((r + obstacle_radius_m) * bearing_std_rad) ** 2
-    c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
-    cov = np.empty((*r.shape, 2, 2))
+    return beam_covariance(poses[..., 2], var_along, var_across)
+
+
+def beam_covariance(
+    heading: np.ndarray, var_along: np.ndarray | float, var_across: np.ndarray
+) -> np.ndarray:
+    """World covariance Rot(ψ) diag(var_along, var_across) Rot(ψ)ᵀ of beams at headings ψ.
+
+    Args:
+        heading: (...) beam headings ψ in the world [rad].
+        var_along: Variance along the beam [m²], broadcastable to ``heading``.
+        var_across: Variance across the beam [m²], broadcastable to ``heading``; NaN entries
+            give NaN covariances.
+
+    Returns:
+        (..., 2, 2) covariances [m²].
+    """
+    c, s = np.cos(heading), np.sin(heading)
+    var_along = np.broadcast_to(var_along, var_across.shape)
+    cov = np.empty((*var_across.shape, 2, 2))
     cov[..., 0, 0] = c * c * var_along + s * s * var_across
     cov[..., 1, 1] = s * s * var_along + c * c * var_across
     cov[..., 0, 1] = c * s * (var_along - var_across)
     cov[..., 1, 0] = cov[..., 0, 1]
-    return np.where(np.isnan(r)[..., None, None], np.nan, cov)
+    return cov
 
 
 def centre_distance(robot_xy: np.ndarray, centres: np.ndarray) -> np.ndarray:
@@ -138,6 +156,40 @@ def _to_world(
     return np.stack([g_along * ux - g_across * uy, g_along * uy + g_across * ux], axis=-1)
 
 
+def cone_geometry(
+    sensor_pose: np.ndarray,
+    centre_m: np.ndarray,
+    obstacle_radius_m: float,
+    fov_rad: float,
+    min_depth_frac: float = 0.25,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`cone_range` and :func:`cone_edge_offset` from one sensor-frame transform.
+
+    Returns:
+        (range, range gradient, edge offset, edge normal) as documented there.
+    """
+    along, across, ux, uy = _sensor_frame(sensor_pose, centre_m)
+    side = np.where(across >= 0.0, 1.0, -1.0)
+    lateral = np.abs(across)
+    ch, sh = math.cos(0.5 * fov_rad), math.sin(0.5 * fov_rad)
+    d = np.maximum(np.hypot(along, across), 1e-12)
+    inside = lateral * ch <= along * sh
+    b = along * ch + lateral * sh
+    q2 = b * b - d * d + obstacle_radius_m**2
+    overlap = d <= obstacle_radius_m  # apex inside the disc: range 0, as the sonar reports
+    hit = inside | overlap | ((q2 >= 0.0) & (b > 0.0))
+    q = np.sqrt(np.maximum(q2, 0.0))
+    q_eff = np.maximum(q, min_depth_frac * obstacle_radius_m)
+    g_along = np.where(inside, along / d, ch - (b * ch - along) / q_eff)
+    g_across = side * np.where(inside, lateral / d, sh - (b * sh - lateral) / q_eff)
+    rng = np.where(overlap, 0.0, np.where(inside, d - obstacle_radius_m, b - q))
+    grad = _to_world(g_along, g_across, ux, uy)
+    offset = lateral * ch - along * sh
+    normal = _to_world(np.full_like(along, -sh), side * ch, ux, uy)
+    rng = np.where(hit, rng, np.nan)
+    return rng, np.where(hit[..., None], grad, np.nan), offset, normal
+
+
 def cone_range(
     sensor_pose: np.ndarray,
     centre_m: np.ndarray,
@@ -166,25 +218,10 @@ def cone_range(
     Returns:
         (range (...) [m], NaN where the disc misses the cone; gradient (..., 2), NaN there too).
     """
-    along, across, ux, uy = _sensor_frame(sensor_pose, centre_m)
-    side = np.where(across >= 0.0, 1.0, -1.0)
-    lateral = np.abs(across)
-    ch, sh = math.cos(0.5 * fov_rad), math.sin(0.5 * fov_rad)
-    d = np.maximum(np.hypot(along, across), 1e-12)
-    inside = lateral * ch <= along * sh
-    b = along * ch + lateral * sh
-    q2 = b * b - d * d + obstacle_radius_m**2
-    hit = inside | ((q2 >= 0.0) & (b > 0.0))
-    q = np.sqrt(np.maximum(q2, 0.0))
-    q_eff = np.maximum(q, min_depth_frac * obstacle_radius_m)
-    g_along = np.where(inside, along / d, ch - (b * ch - along) / q_eff)
-    g_across = side * np.where(inside, lateral / d, sh - (b * sh - lateral) / q_eff)
-    rng = np.where(inside, d - obstacle_radius_m, b - q)
-    overlap = d <= obstacle_radius_m  # apex inside the disc: range 0, as the sonar reports
-    hit |= overlap
-    rng = np.where(overlap, 0.0, rng)
-    grad = _to_world(g_along, g_across, ux, uy)
-    return np.where(hit, rng, np.nan), np.where(hit[..., None], grad, np.nan)
+    rng, grad, _, _ = cone_geometry(
+        sensor_pose, centre_m, obstacle_radius_m, fov_rad, min_depth_frac
+    )
+    return rng, grad
 
 
 def cone_edge_offset(

@@ -8,35 +8,38 @@ A detection is the obstacle centre placed on the sensor axis at range + R_ob, wi
 cone-bearing covariance of :func:`mecanav.perception.geometry.detection_covariance`: strong
 along the beam, weak across it. The sensors of one update are processed one after another
 (a loop over the S ≤ 6 sensors; everything inside it is vectorized over worlds and tracks):
-each detection goes to the track of smallest Mahalanobis distance to that centre within the
-chi² gate, so overlapping cones that see one obstacle in the same cycle refine the same track
-in turn, and beams at different angles pin the obstacle down in both directions.
+each detection goes to the nearest track in the sense of a Mahalanobis distance within the
+chi² gate ``gate_chi2``, so overlapping cones that see one obstacle in the same cycle refine
+the same track in turn, and beams at different angles pin the obstacle down in both
+directions.
 
 Two measurement models (``measurement_model``):
 
 - ``"centre"``: the track is corrected with the detection centre and its cone covariance
-  (σ_b = (fov/2)/√3). A perpendicular crossing then looks almost static, because every
-  detection lies on the axis whatever the obstacle's true bearing.
+  (σ_b = (fov/2)/√3), and associated by the Mahalanobis distance to that centre. A
+  perpendicular crossing then looks almost static: every detection lies on the axis whatever
+  the obstacle's true bearing.
 - ``"cone"`` (default): the cone model of the sonar itself. The range is predicted for a disc
   at the track's position (d - R_ob inside the cone, the edge-ray hit near its edges) and
-  corrected with an extended Kalman step; near an edge the range grows steeply as the centre
-  moves outward, so the lateral position is observed there. A track whose disc misses the cone
-  that echoed is first pulled to the cone (a pseudo-measurement of its offset from the edge).
-  Negative information: a fired sensor whose echo is absent, or farther than a track's
-  predicted range by more than 3 σ_r, pushes every other track out of its cone (inequality
-  constraint as a pseudo-measurement ``cone_edge_std_m`` wide, applied only when violated).
-  With two forward sensors a few centimetres apart, "seen by one, not the other" confines a
-  crossing obstacle to a narrow band at the cone edge, which fixes its side and, over time,
-  its speed. This relies on the cone edges being where the sensor model puts them; a soft beam
-  edge calls for a wider ``cone_edge_std_m``. Association and births use σ_b widened by the
-  disc's angular radius (:func:`mecanav.perception.geometry.disc_bearing_std`).
+  corrected by an iterated extended Kalman step; near an edge the range grows steeply as the
+  centre moves outward, so the lateral position is observed there. An echo also says that the
+  disc meets the cone, a fired sensor that stays silent (or echoes farther than a track's
+  predicted range by more than 3 σ_r) says that the other tracks' discs do not: both are
+  imposed as inequality constraints by truncating the Gaussian along the edge normal, the
+  edge softened by ``cone_edge_std_m``. With the two forward sensors a few centimetres apart,
+  "seen by one, not the other" confines a crossing obstacle to a narrow band at a cone edge,
+  which fixes its side and, over time, its speed. This relies on the cone edges being where the
+  sensor model puts them; a real beam with a soft edge calls for a wider ``cone_edge_std_m``.
+  Association uses the range innovation plus the edge excess of a disc outside the cone;
+  births use σ_b widened by the disc's angular radius
+  (:func:`mecanav.perception.geometry.disc_bearing_std`).
 
-An unassociated detection starts a track (velocity 0, standard deviation
-``init_velocity_std_m_s``) unless it lies within ``birth_radius_m`` of an existing track, which
-keeps a detection just outside the gate from spawning duplicates. Tracks closer than
-``merge_radius_m`` are merged by keeping the one with more readings. A track is deleted when
-not seen for ``track_timeout_s`` or when its position standard deviation exceeds
-``max_position_std_m``.
+An unassociated detection starts a track (velocity 0 with standard deviation
+``init_velocity_std_m_s`` across the path and ``init_velocity_along_std_m_s`` along it) unless
+an existing track lies within ``birth_radius_m`` of it, which keeps a detection just outside the
+gate from spawning duplicates. Of two tracks closer than ``merge_radius_m`` the one with fewer
+readings is dropped. A track is deleted when not seen for ``track_timeout_s`` or when its
+position standard deviation exceeds ``max_position_std_m``.
 """
 
 from __future__ import annotations
@@ -56,11 +59,11 @@ from mecanav.perception.base import (
     register_tracker,
 )
 from mecanav.perception.geometry import (
+    beam_covariance,
     cone_bearing_std,
     cone_edge_offset,
+    cone_geometry,
     cone_range,
-    detection_centres,
-    detection_covariance,
     disc_bearing_std,
 )
 from mecanav.sensing.sonar import sensor_poses
@@ -74,6 +77,10 @@ class KalmanState:
 
     Attributes:
         t_s: Time of the latest update [s] (NaN before the first).
+        t_pred_s: Time ``x`` and ``P`` refer to [s]. Prediction is lazy: updates without
+            readings only advance ``t_s``, and the next readings (or :func:`state_tracks`)
+            predict over the whole interval, which for the constant-velocity model is exactly
+            the same as predicting tick by tick.
         track_id: (N, T) int64 ids, -1 for an empty slot.
         x: (N, T, 4) state (x, y, vx, vy) [m, m/s].
         P: (N, T, 4, 4) state covariance.
@@ -85,6 +92,7 @@ class KalmanState:
     """
 
     t_s: float
+    t_pred_s: float
     track_id: np.ndarray
     x: np.ndarray
     P: np.ndarray
@@ -100,6 +108,7 @@ def init_state(n_worlds: int, capacity: int) -> KalmanState:
     n, t = n_worlds, capacity
     return KalmanState(
         t_s=float("nan"),
+        t_pred_s=float("nan"),
         track_id=np.full((n, t), -1, dtype=np.int64),
         x=np.zeros((n, t, 4)),
         P=np.broadcast_to(_EYE4, (n, t, 4, 4)).copy(),
@@ -122,16 +131,6 @@ def transition(dt_s: float, q: float) -> tuple[np.ndarray, np.ndarray]:
     return F, Q
 
 
-def _inv2(S: np.ndarray) -> np.ndarray:
-    """Inverse of symmetric 2x2 matrices (..., 2, 2)."""
-    a, b, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
-    det = a * d - b * b
-    out = np.empty_like(S)
-    out[..., 0, 0], out[..., 1, 1] = d / det, a / det
-    out[..., 0, 1] = out[..., 1, 0] = -b / det
-    return out
-
-
 class _Work:
     """Mutable copies of a state's arrays used inside one update (never shared)."""
 
@@ -145,10 +144,11 @@ class _Work:
         self.n_readings = state.n_readings.copy()
         self.next_id = state.next_id.copy()
 
-    def freeze(self, t_s: float, path_dir: np.ndarray) -> KalmanState:
+    def freeze(self, t_s: float, t_pred_s: float) -> KalmanState:
         """The frozen state holding these arrays."""
         return KalmanState(
             t_s=t_s,
+            t_pred_s=t_pred_s,
             track_id=self.track_id,
             x=self.x,
             P=self.P,
@@ -156,7 +156,7 @@ class _Work:
             last_seen_s=self.last_seen_s,
             n_readings=self.n_readings,
             next_id=self.next_id,
-            path_dir=path_dir,
+            path_dir=self.path_dir,
         )
 
 
@@ -192,21 +192,29 @@ def _detections(
     cfg: PerceptionConfig,
     layout: Any,
 ) -> list[_Detection]:
-    """Per-sensor readings of the sensors fired in some world, from ranges r (N, S)."""
-    z = detection_centres(r, pose, layout, cfg.obstacle_radius_m)
-    std = cfg.range_std(r)
-    if cfg.measurement_model == "cone":
-        bearing_std = disc_bearing_std(cfg.fov_rad, r, cfg.obstacle_radius_m)
-    else:
-        bearing_std = cone_bearing_std(cfg.fov_rad)
-    cov = detection_covariance(r, pose, layout, cfg.obstacle_radius_m, std, bearing_std)
-    birth_cov = cov
-    if cfg.measurement_model == "cone":
-        # An obstacle entering a cone from the side echoes off the edge ray first, from a
-        # range up to about R_ob longer than d - R_ob: widen the beam-wise spread of a birth.
-        extra = np.sqrt(std**2 + (0.5 * cfg.obstacle_radius_m) ** 2)
-        birth_cov = detection_covariance(r, pose, layout, cfg.obstacle_radius_m, extra, bearing_std)
+    """Per-sensor readings of the sensors fired in some world, from ranges r (N, S).
+
+    Centres and covariances as :func:`mecanav.perception.geometry.detection_centres` and
+    :func:`mecanav.perception.geometry.detection_covariance`, from one sensor-pose transform.
+    """
+    radius = cfg.obstacle_radius_m
     poses = sensor_poses(layout, pose)
+    heading = poses[..., 2]
+    dist = r + radius
+    z = np.stack(
+        [poses[..., 0] + dist * np.cos(heading), poses[..., 1] + dist * np.sin(heading)], -1
+    )
+    std = cfg.range_std(r)
+    cone = cfg.measurement_model == "cone"
+    bearing_std = (
+        disc_bearing_std(cfg.fov_rad, r, radius) if cone else cone_bearing_std(cfg.fov_rad)
+    )
+    var_across = (dist * bearing_std) ** 2
+    cov = beam_covariance(heading, std**2, var_across)
+    # An obstacle entering a cone from the side echoes off the edge ray first, from a range up
+    # to about R_ob longer than d - R_ob: the cone model widens the beam-wise spread of a birth.
+    birth_var = std**2 + (0.5 * radius) ** 2 if cone else std**2
+    birth_cov = beam_covariance(heading, birth_var, var_across) if cone else cov
     return [
         _Detection(
             fired=fired[:, s],
@@ -223,54 +231,76 @@ def _detections(
     ]
 
 
-def _predict(w: _Work, dt_s: float, q: float) -> None:
-    """Propagate every slot by dt_s with the constant-velocity model (in place)."""
-    if dt_s <= 0.0:
+def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
+    """Propagate states (..., 4) and covariances (..., 4, 4) by dt_s, in place.
+
+    F P Fᵀ is formed by adding dt times the velocity rows to the position rows, then dt times
+    the velocity columns to the position columns; then Q is added.
+    """
+    if not dt_s > 0.0:
         return
-    F, Q = transition(dt_s, q)
-    w.x = w.x @ F.T
-    w.P = F @ w.P @ F.T + Q
+    _, Q = transition(dt_s, q)
+    x[..., :2] += dt_s * x[..., 2:]
+    P[..., :2, :] += dt_s * P[..., 2:, :]
+    P[..., :, :2] += dt_s * P[..., :, 2:]
+    P += Q
 
 
-def _centre_distance2(w: _Work, det: _Detection) -> np.ndarray:
-    """(N, T) squared Mahalanobis distance of each track to the detection centre."""
-    innov = det.centre[:, None, :] - w.x[..., :2]
-    S_inv = _inv2(w.P[..., :2, :2] + det.cov[:, None])
-    return np.einsum("nti,ntij,ntj->nt", innov, S_inv, innov)
+def _quad2(g: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """gᵀ P g for position vectors g (..., 2) and the position block of P (..., 4, 4)."""
+    g0, g1 = g[..., 0], g[..., 1]
+    return g0 * g0 * P[..., 0, 0] + 2.0 * g0 * g1 * P[..., 0, 1] + g1 * g1 * P[..., 1, 1]
 
 
-def _cone_distance2(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
-    """(N, T) squared normalized distance of each track to an echo under the cone model.
+def _centre_distance2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """(k,) squared Mahalanobis distance of tracks (x, P) to detection centres z (cov R)."""
+    dx, dy = z[:, 0] - x[:, 0], z[:, 1] - x[:, 1]
+    a, b, d = P[:, 0, 0] + R[:, 0, 0], P[:, 0, 1] + R[:, 0, 1], P[:, 1, 1] + R[:, 1, 1]
+    return (d * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / (a * d - b * b)
+
+
+def _cone_distance2(
+    x: np.ndarray,
+    P: np.ndarray,
+    pose: np.ndarray,
+    r: np.ndarray,
+    r_std: np.ndarray,
+    cfg: PerceptionConfig,
+) -> np.ndarray:
+    """(k,) squared normalized distance of tracks (x, P) to echoes r under the cone model.
 
     The range innovation over its standard deviation, plus, for a disc predicted outside the
     cone, its edge offset beyond R_ob over that offset's standard deviation. Where the cone
     range is undefined the range is predicted as d - R_ob.
     """
-    radius = cfg.obstacle_radius_m
-    pose = np.broadcast_to(det.sensor_pose[:, None, :], (*w.track_id.shape, 3))
-    pos = w.x[..., :2]
-    h, grad = cone_range(pose, pos, radius, cfg.fov_rad)
-    rel = pos - pose[..., :2]
-    dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
+    radius, pos = cfg.obstacle_radius_m, x[:, :2]
+    h, grad, offset, normal = cone_geometry(pose, pos, radius, cfg.fov_rad)
+    rel = pos - pose[:, :2]
+    dist = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
     h = np.where(np.isfinite(h), h, dist - radius)
-    grad = np.where(np.isfinite(grad), grad, rel / dist[..., None])
-    P_pos = w.P[..., :2, :2]
-    var_r = np.einsum("nti,ntij,ntj->nt", grad, P_pos, grad) + det.range_std_m[:, None] ** 2
-    offset, normal = cone_edge_offset(pose, pos, cfg.fov_rad)
-    var_o = np.einsum("nti,ntij,ntj->nt", normal, P_pos, normal) + cfg.cone_edge_std_m**2
+    grad = np.where(np.isfinite(grad), grad, rel / dist[:, None])
     excess = np.maximum(offset - radius, 0.0)
-    return (det.range_m[:, None] - h) ** 2 / var_r + excess**2 / var_o
+    var_r = _quad2(grad, P) + r_std**2
+    var_o = _quad2(normal, P) + cfg.cone_edge_std_m**2
+    return (r - h) ** 2 / var_r + excess**2 / var_o
 
 
 def _associate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest track by Mahalanobis distance for one detection per world.
+    """Nearest track for each world's detection, by the distance of the measurement model.
 
     Returns:
         (slot (N,) int, associated (N,) bool): the chosen slot and whether it lies in the gate.
     """
-    cone = cfg.measurement_model == "cone"
-    d2 = _cone_distance2(w, det, cfg) if cone else _centre_distance2(w, det)
-    d2 = np.where((w.track_id >= 0) & det.has[:, None], d2, np.inf)
+    rows, slots = np.nonzero((w.track_id >= 0) & det.has[:, None])
+    d2 = np.full(w.track_id.shape, np.inf)
+    if rows.size:
+        x, P = w.x[rows, slots], w.P[rows, slots]
+        if cfg.measurement_model == "cone":
+            d2[rows, slots] = _cone_distance2(
+                x, P, det.sensor_pose[rows], det.range_m[rows], det.range_std_m[rows], cfg
+            )
+        else:
+            d2[rows, slots] = _centre_distance2(x, P, det.centre[rows], det.cov[rows])
     slot = np.argmin(d2, axis=1)
     best = np.take_along_axis(d2, slot[:, None], axis=1)[:, 0]
     return slot, det.has & (best <= cfg.gate_chi2)
@@ -290,7 +320,7 @@ def _correct(
     """
     Ht = np.swapaxes(H, 1, 2)
     K = P @ Ht @ np.linalg.inv(H @ P @ Ht + R)
-    x_new = x + np.einsum("kij,kj->ki", K, innov)
+    x_new = x + (K @ innov[:, :, None])[:, :, 0]
     I_KH = _EYE4 - K @ H
     P_new = I_KH @ P @ np.swapaxes(I_KH, 1, 2) + K @ R @ np.swapaxes(K, 1, 2)
     return x_new, 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
@@ -301,6 +331,9 @@ def _correct_scalar(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Kalman correction of k states with one scalar measurement each (Joseph form).
 
+    With Ph = P h and s = hᵀ P h + var: K = Ph / s and
+    P' = (I - K hᵀ) P (I - K hᵀ)ᵀ + K var Kᵀ = P - K Phᵀ - Ph Kᵀ + s K Kᵀ.
+
     Args:
         x: (k, 4) states.
         P: (k, 4, 4) covariances.
@@ -308,18 +341,44 @@ def _correct_scalar(
         innov: (k,) innovations z - h(x).
         var: (k,) measurement variances.
     """
-    Ph = np.einsum("kij,kj->ki", P, h)
-    s = np.einsum("ki,ki->k", h, Ph) + var
+    Ph = (P @ h[:, :, None])[:, :, 0]
+    s = np.sum(h * Ph, axis=1) + var
     K = Ph / s[:, None]
-    x_new = x + K * innov[:, None]
     KPh = K[:, :, None] * Ph[:, None, :]
     P_new = P - KPh - np.swapaxes(KPh, 1, 2) + s[:, None, None] * K[:, :, None] * K[:, None, :]
-    return x_new, P_new
+    return x + K * innov[:, None], P_new
 
 
 def _position_row(grad: np.ndarray) -> np.ndarray:
     """Jacobian rows (k, 4) of a function of the position with gradient grad (k, 2)."""
     return np.concatenate([grad, np.zeros_like(grad)], axis=1)
+
+
+_TRUNCATE_MIN_ALPHA = -4.0
+"""Below this α = (bound - value)/s_w the constraint holds with probability > 0.99997 and the
+truncation (λ < 1.4e-4) is skipped."""
+
+
+def _truncate_moments(
+    s2: np.ndarray, value: np.ndarray, bound: float, bound_std: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Equivalent scalar measurement (innovation, variance) of a soft truncation value >= bound.
+
+    With m = value, s² its variance and a soft bound b ~ N(bound, bound_std²), the difference
+    w = value - b has variance s_w² = s² + bound_std²; truncated to w >= 0 it has mean shift
+    s_w λ and variance s_w² (1 + α λ - λ²), α = (bound - m)/s_w, λ = φ(α)/(1 - Φ(α)) (Simon
+    and Simon, "Constrained Kalman filtering via density function truncation", 2010). The value
+    follows with the regression factor s²/s_w². A Kalman correction with the returned innovation
+    and variance moves it to exactly those moments.
+    """
+    sw2 = s2 + bound_std**2
+    sw = np.sqrt(sw2)
+    alpha = (bound - value) / sw
+    lam = math.sqrt(2.0 / math.pi) / special.erfcx(alpha / math.sqrt(2.0))
+    gain = s2 / sw2
+    keep = np.clip(1.0 - gain * (lam * lam - alpha * lam), 1e-6, 1.0 - 1e-9)
+    var = s2 * keep / (1.0 - keep)
+    return gain * sw * lam * (s2 + var) / s2, var
 
 
 def _truncate(
@@ -330,15 +389,10 @@ def _truncate(
     bound: float,
     bound_std: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Impose ``value >= bound`` by truncating the Gaussian along ``normal``.
+    """Impose ``value >= bound`` on states by truncating the Gaussian along ``normal``.
 
-    ``value`` is an offset whose gradient w.r.t. the position is the unit ``normal``. With
-    m = value, s² = nᵀ P_pos n and a soft bound b ~ N(bound, bound_std²), the difference
-    w = value - b has variance s_w² = s² + bound_std²; truncated to w >= 0 it has mean shift
-    s_w λ and variance s_w² (1 + α λ - λ²), α = (bound - m)/s_w, λ = φ(α)/(1 - Φ(α)) (Simon
-    and Simon, "Constrained Kalman filtering via density function truncation", 2010). The
-    offset follows with the regression factor s²/s_w², and the state is moved to those moments
-    by the equivalent scalar Kalman correction; a constraint satisfied by far does nothing.
+    ``value`` is an offset whose gradient w.r.t. the position is the unit ``normal``; see
+    :func:`_truncate_moments`. Rows where the constraint holds by far are left unchanged.
 
     Args:
         x: (k, 4) states.
@@ -348,20 +402,14 @@ def _truncate(
         bound: Lower bound of ``value``.
         bound_std: Standard deviation of the bound (soft constraint).
     """
-    h = _position_row(normal)
-    s2 = np.maximum(np.einsum("ki,kij,kj->k", h, P, h), 1e-12)
-    sw2 = s2 + bound_std**2
-    sw = np.sqrt(sw2)
-    alpha = (bound - value) / sw
-    lam = math.sqrt(2.0 / math.pi) / special.erfcx(alpha / math.sqrt(2.0))
-    gain = s2 / sw2
-    shift = gain * sw * lam
-    keep = np.clip(1.0 - gain * (lam * lam - alpha * lam), 1e-6, 1.0 - 1e-9)
-    active = lam > 1e-4
-    var = s2 * keep / (1.0 - keep)
-    innov = shift * (s2 + var) / s2
-    x_t, P_t = _correct_scalar(x, P, h, np.where(active, innov, 0.0), var)
-    return np.where(active[:, None], x_t, x), np.where(active[:, None, None], P_t, P)
+    s2 = np.maximum(_quad2(normal, P), 1e-12)
+    act = np.flatnonzero(bound - value > _TRUNCATE_MIN_ALPHA * np.sqrt(s2 + bound_std**2))
+    if act.size == 0:
+        return x, P
+    innov, var = _truncate_moments(s2[act], value[act], bound, bound_std)
+    x, P = x.copy(), P.copy()
+    x[act], P[act] = _correct_scalar(x[act], P[act], _position_row(normal[act]), innov, var)
+    return x, P
 
 
 def _update_centre(
@@ -383,18 +431,18 @@ def _update_range(
     """Iterated extended Kalman correction with cone-model ranges r (k,) of variance var (k,).
 
     Returns:
-        (states, covariances, ok): ``ok`` False where the predicted range is undefined (the
-        disc misses the cone at every iterate); those rows are returned unchanged.
+        (states, covariances, ok): ``ok`` False where the predicted range is undefined at the
+        last iterate; those rows are returned unchanged.
     """
-    x_i, ok = x, np.ones(x.shape[0], dtype=bool)
+    x_i, P_i, ok = x, P, np.ones(x.shape[0], dtype=bool)
     for _ in range(cfg.range_iterations):
         h, grad = cone_range(pose, x_i[:, :2], cfg.obstacle_radius_m, cfg.fov_rad)
         ok = np.isfinite(h)
         H = _position_row(np.nan_to_num(grad))
-        innov = r - np.nan_to_num(h) - np.einsum("ki,ki->k", H, x - x_i)
-        x_new, P_new = _correct_scalar(x, P, H, np.where(ok, innov, 0.0), var)
+        innov = r - np.nan_to_num(h) - np.sum(H * (x - x_i), axis=1)
+        x_new, P_i = _correct_scalar(x, P, H, np.where(ok, innov, 0.0), var)
         x_i = np.where(ok[:, None], x_new, x_i)
-    return x_i, np.where(ok[:, None, None], P_new, P), ok
+    return x_i, np.where(ok[:, None, None], P_i, P), ok
 
 
 def _update_cone(
@@ -436,56 +484,82 @@ def _clear_cone(w: _Work, det: _Detection, skip: np.ndarray, cfg: PerceptionConf
     than range_max_m without one) by 3 σ_r is truncated to "edge offset >= R_ob", a bound
     softened by ``cone_edge_std_m``.
     """
-    radius = cfg.obstacle_radius_m
-    pose = np.broadcast_to(det.sensor_pose[:, None, :], (*w.track_id.shape, 3))
-    rel = w.x[..., :2] - pose[..., :2]
-    ahead = rel[..., 0] * np.cos(pose[..., 2]) + rel[..., 1] * np.sin(pose[..., 2]) > 0.0
-    limit = np.where(det.has, det.range_m - 3.0 * det.range_std_m, cfg.range_max_m)
-    near = np.hypot(rel[..., 0], rel[..., 1]) - radius < limit[:, None]
-    rows, slot = np.nonzero((w.track_id >= 0) & det.fired[:, None] & ~skip & ahead & near)
+    rows, slots = np.nonzero((w.track_id >= 0) & det.fired[:, None] & ~skip)
     if rows.size == 0:
         return
-    x, P = w.x[rows, slot], w.P[rows, slot]
-    offset, normal = cone_edge_offset(pose[rows, slot], x[:, :2], cfg.fov_rad)
-    w.x[rows, slot], w.P[rows, slot] = _truncate(x, P, normal, offset, radius, cfg.cone_edge_std_m)
-
-
-def _crowded(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
-    """(N,) True where an existing track lies within ``birth_radius_m`` of the echo.
-
-    "centre": Euclidean distance to the detection centre. "cone": the track's predicted range
-    within birth_radius_m of the echo and its disc at most birth_radius_m outside the cone.
-    """
-    valid = w.track_id >= 0
-    pos = w.x[..., :2]
-    if cfg.measurement_model != "cone":
-        gap = np.hypot(*np.moveaxis(pos - det.centre[:, None, :], -1, 0))
-        return np.any(valid & (gap < cfg.birth_radius_m), axis=1)
-    pose = np.broadcast_to(det.sensor_pose[:, None, :], (*w.track_id.shape, 3))
-    rel = pos - pose[..., :2]
-    range_gap = np.abs(
-        np.hypot(rel[..., 0], rel[..., 1]) - cfg.obstacle_radius_m - det.range_m[:, None]
+    radius, pose, pos = cfg.obstacle_radius_m, det.sensor_pose[rows], w.x[rows, slots, :2]
+    offset, normal = cone_edge_offset(pose, pos, cfg.fov_rad)
+    rel = pos - pose[:, :2]
+    ahead = rel[:, 0] * np.cos(pose[:, 2]) + rel[:, 1] * np.sin(pose[:, 2]) > 0.0
+    limit = np.where(det.has, det.range_m - 3.0 * det.range_std_m, cfg.range_max_m)[rows]
+    n0, n1 = normal[:, 0], normal[:, 1]
+    Pp = w.P[rows, slots, :2, :2]
+    s2 = n0 * n0 * Pp[:, 0, 0] + 2.0 * n0 * n1 * Pp[:, 0, 1] + n1 * n1 * Pp[:, 1, 1]
+    close = radius - offset > _TRUNCATE_MIN_ALPHA * np.sqrt(s2 + cfg.cone_edge_std_m**2)
+    act = np.flatnonzero(close & ahead & (np.hypot(rel[:, 0], rel[:, 1]) - radius < limit))
+    if act.size == 0:
+        return
+    rows, slots = rows[act], slots[act]
+    innov, var = _truncate_moments(
+        np.maximum(s2[act], 1e-12), offset[act], radius, cfg.cone_edge_std_m
     )
-    offset, _ = cone_edge_offset(pose, pos, cfg.fov_rad)
-    near = (range_gap < cfg.birth_radius_m) & (offset - cfg.obstacle_radius_m < cfg.birth_radius_m)
-    return np.any(valid & near, axis=1)
+    w.x[rows, slots], w.P[rows, slots] = _correct_scalar(
+        w.x[rows, slots], w.P[rows, slots], _position_row(normal[act]), innov, var
+    )
 
 
-def _birth(w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig) -> None:
-    """Start tracks at the detection centres where ``want``, in a free or stale slot (in place)."""
-    t_s, z = det.t_s, det.centre
-    valid = w.track_id >= 0
-    crowded = _crowded(w, det, cfg)
-    score = np.where(valid, w.last_seen_s, -np.inf)
+def _crowded(w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    """(N,) True where ``want`` and an existing track lies within ``birth_radius_m`` of the echo.
+
+    "centre": Euclidean distance to the detection centre. "cone": the track's distance from
+    the sensor within birth_radius_m of range + R_ob, and its disc at most birth_radius_m
+    outside the cone.
+    """
+    rows, slots = np.nonzero((w.track_id >= 0) & want[:, None])
+    near = np.zeros(w.track_id.shape, dtype=bool)
+    if rows.size == 0:
+        return near[:, 0]
+    pos = w.x[rows, slots, :2]
+    if cfg.measurement_model == "cone":
+        pose, radius = det.sensor_pose[rows], cfg.obstacle_radius_m
+        rel = pos - pose[:, :2]
+        gap = np.abs(np.hypot(rel[:, 0], rel[:, 1]) - radius - det.range_m[rows])
+        offset, _ = cone_edge_offset(pose, pos, cfg.fov_rad)
+        gap = np.maximum(gap, offset - radius)
+    else:
+        delta = pos - det.centre[rows]
+        gap = np.hypot(delta[:, 0], delta[:, 1])
+    near[rows, slots] = gap < cfg.birth_radius_m
+    return np.any(near, axis=1)
+
+
+def _velocity_prior(path_dir: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    """Velocity covariance (k, 2, 2) of newborn tracks: σ across the path, σ_along along it."""
+    across, along = cfg.init_velocity_std_m_s**2, cfg.init_velocity_along_std_m_s**2
+    outer = path_dir[:, :, None] * path_dir[:, None, :]
+    return along * outer + across * (np.eye(2) - outer)
+
+
+def _birth(
+    w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start tracks at the detection centres where ``want``, in a free or stale slot.
+
+    Returns:
+        (rows, slots) of the new tracks.
+    """
+    t_s = det.t_s
+    score = np.where(w.track_id >= 0, w.last_seen_s, -np.inf)
     slot = np.argmin(score, axis=1)
     stale = np.take_along_axis(score, slot[:, None], axis=1)[:, 0] < t_s
-    rows = np.flatnonzero(want & ~crowded & stale)
-    if rows.size == 0:
-        return
+    want = want & stale
+    rows = np.flatnonzero(want & ~_crowded(w, det, want, cfg))
     slot = slot[rows]
+    if rows.size == 0:
+        return rows, slot
     w.track_id[rows, slot] = w.next_id[rows]
     w.next_id[rows] += 1
-    w.x[rows, slot] = np.concatenate([z[rows], np.zeros((rows.size, 2))], axis=1)
+    w.x[rows, slot] = np.concatenate([det.centre[rows], np.zeros((rows.size, 2))], axis=1)
     P = np.zeros((rows.size, 4, 4))
     P[:, :2, :2] = det.birth_cov[rows]
     P[:, 2:, 2:] = _velocity_prior(w.path_dir[rows], cfg)
@@ -493,18 +567,11 @@ def _birth(w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig) -
     w.birth_s[rows, slot] = t_s
     w.last_seen_s[rows, slot] = t_s
     w.n_readings[rows, slot] = 1
-
-
-def _velocity_prior(path_dir: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
-    """Velocity covariance (k, 2, 2) of newborn tracks: σ across the path, σ_along along it."""
-    d = path_dir
-    across, along = cfg.init_velocity_std_m_s**2, cfg.init_velocity_along_std_m_s**2
-    outer = d[:, :, None] * d[:, None, :]
-    return along * outer + across * (np.eye(2) - outer)
+    return rows, slot
 
 
 def _assimilate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
-    """Associate, update or start tracks from one sensor's detections (in place).
+    """Associate, update or start tracks from one sensor's echoes (in place).
 
     Returns:
         (N, T) bool, the tracks this sensor's echo updated or started.
@@ -516,25 +583,34 @@ def _assimilate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
     rows = np.flatnonzero(assoc)
     if rows.size:
         _kf_update(w, rows, slot[rows], det, cfg)
+        touched[rows, slot[rows]] = True
     if np.any(det.has & ~assoc):
-        _birth(w, det, det.has & ~assoc, cfg)
-    return touched | ((w.last_seen_s == det.t_s) & det.has[:, None] & (w.track_id >= 0))
+        born_rows, born_slots = _birth(w, det, det.has & ~assoc, cfg)
+        touched[born_rows, born_slots] = True
+    return touched
 
 
-def _prune(w: _Work, t_s: float, cfg: PerceptionConfig) -> None:
-    """Merge close duplicates and delete stale or diverged tracks (in place)."""
+def _expire(w: _Work, t_s: float, cfg: PerceptionConfig) -> None:
+    """Delete tracks not seen for ``track_timeout_s`` (in place)."""
+    w.track_id[(w.track_id >= 0) & (t_s - w.last_seen_s > cfg.track_timeout_s)] = -1
+
+
+def _merge(w: _Work, cfg: PerceptionConfig) -> None:
+    """Drop the weaker of close duplicates and tracks whose covariance diverged (in place).
+
+    Of two tracks closer than ``merge_radius_m`` the one with fewer readings (then the younger)
+    goes.
+    """
     valid = w.track_id >= 0
-    pos = w.x[..., :2]
-    gap = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
+    px, py = w.x[..., 0], w.x[..., 1]
+    dx, dy = px[:, :, None] - px[:, None, :], py[:, :, None] - py[:, None, :]
+    close = valid[:, :, None] & valid[:, None, :] & (dx * dx + dy * dy < cfg.merge_radius_m**2)
     n_a, n_b = w.n_readings[:, :, None], w.n_readings[:, None, :]
-    id_a, id_b = w.track_id[:, :, None], w.track_id[:, None, :]
-    weaker = (n_a < n_b) | ((n_a == n_b) & (id_a > id_b))
-    close = valid[:, :, None] & valid[:, None, :] & (gap < cfg.merge_radius_m)
+    weaker = (n_a < n_b) | ((n_a == n_b) & (w.track_id[:, :, None] > w.track_id[:, None, :]))
     merged = np.any(close & weaker, axis=2)
     pos_var = np.maximum(w.P[..., 0, 0], w.P[..., 1, 1])
     diverged = ~(pos_var <= cfg.max_position_std_m**2)
-    stale = t_s - w.last_seen_s > cfg.track_timeout_s
-    w.track_id = np.where(valid & (merged | diverged | stale), -1, w.track_id)
+    w.track_id[valid & (merged | diverged)] = -1
 
 
 def update_state(
@@ -554,31 +630,39 @@ def update_state(
     r = np.asarray(ranges, dtype=float)
     fired_ns = normalize_fired(fired, r.shape[0], r.shape[1])
     r = np.where(fired_ns, r, np.nan)
-    path_dir = np.asarray(path_dir, dtype=float)
-    w = _Work(state, path_dir)
-    _predict(w, dt, cfg.process_noise_m2_s3)
+    w = _Work(state, np.asarray(path_dir, dtype=float))
+    t_pred = state.t_pred_s
     if np.any(fired_ns):
-        dets = _detections(r, fired_ns, np.asarray(pose_est, dtype=float), float(t_s), cfg, layout)
+        t_pred = float(t_s)
+        dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_pred - state.t_pred_s
+        predict(w.x, w.P, dt_pred, cfg.process_noise_m2_s3)
+        pose = np.asarray(pose_est, dtype=float)
+        dets = _detections(r, fired_ns, pose, t_pred, cfg, layout)
         touched = [_assimilate(w, det, cfg) for det in dets]
         if cfg.measurement_model == "cone":
             for det, skip in zip(dets, touched, strict=True):
                 _clear_cone(w, det, skip, cfg)
-    _prune(w, t_s, cfg)
-    return w.freeze(float(t_s), path_dir)
+        _merge(w, cfg)
+    _expire(w, float(t_s), cfg)
+    return w.freeze(float(t_s), t_pred)
 
 
 def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
-    """Track table of a Kalman state; empty slots hold NaN (0 for counts and direction)."""
+    """Track table of a Kalman state at its time ``t_s``; empty slots hold NaN (0 for counts
+    and direction)."""
     valid = state.track_id >= 0
     v2, v4 = valid[..., None], valid[..., None, None]
     t = 0.0 if np.isnan(state.t_s) else state.t_s
-    velocity = np.where(v2, state.x[..., 2:], np.nan)
+    x, P = state.x.copy(), state.P.copy()
+    if not np.isnan(state.t_pred_s):
+        predict(x, P, t - state.t_pred_s, cfg.process_noise_m2_s3)
+    velocity = np.where(v2, x[..., 2:], np.nan)
     direction = crossing_direction(np.where(v2, velocity, 0.0), state.path_dir, cfg.min_speed_m_s)
     return Tracks(
         track_id=state.track_id.copy(),
-        position_m=np.where(v2, state.x[..., :2], np.nan),
+        position_m=np.where(v2, x[..., :2], np.nan),
         velocity_m_s=velocity,
-        covariance=np.where(v4, state.P, np.nan),
+        covariance=np.where(v4, P, np.nan),
         age_s=np.where(valid, t - state.birth_s, np.nan),
         n_readings=np.where(valid, state.n_readings, 0),
         last_seen_s=np.where(valid, state.last_seen_s, np.nan),
@@ -588,7 +672,7 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
 
 @register_tracker("kalman")
 class KalmanTracker:
-    """Constant-velocity Kalman tracker with cone-shaped measurement covariance."""
+    """Constant-velocity Kalman tracker over sonar detections (see the module docstring)."""
 
     name = "kalman"
 

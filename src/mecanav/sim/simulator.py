@@ -206,7 +206,10 @@ class _Run:
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
         tau = b.controller.torque(self.state, out.reference)
-        chans: dict[str, np.ndarray] = {"ref": out.reference.pose, "command": tau, "mode": out.mode}
+        progress = np.full(b.n_worlds, t) if out.progress_s is None else out.progress_s
+        chans: dict[str, np.ndarray] = {
+            "ref": out.reference.pose, "command": tau, "mode": out.mode, "progress": progress,
+        }  # fmt: skip
         if tracks is not None:
             chans |= {
                 "track_id": tracks.track_id,

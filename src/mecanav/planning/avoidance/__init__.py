@@ -1,5 +1,6 @@
 """Avoidance methods; importing this package registers the built-in ones."""
 
+from mecanav.planning.avoidance import priority
 from mecanav.planning.avoidance.base import (
     MODES,
     Planner,
@@ -19,5 +20,6 @@ __all__ = [
     "PlannerOutput",
     "available_planners",
     "make_planner",
+    "priority",
     "register_planner",
 ]

@@ -53,6 +53,8 @@ class PlannerOutput:
     """(N, 2) unit direction of the path at the robot's progress."""
     mode: np.ndarray
     """(N,) int8 index into MODES."""
+    progress_s: np.ndarray | None = None
+    """(N,) time on the path reference the robot has progressed to [s] (None: the tick time)."""
 
 
 class Planner(Protocol):

@@ -1,0 +1,401 @@
+"""The paper's priority-table avoidance (Table 1) and an improved predictive variant.
+
+How the paper's two distances are read here. The paper says the avoidance "focused on
+detecting and evading obstructions in a circle less than 0.5 meters radius around the robot"
+and that "the distance between MR and obstacle was more than 500 mm to avoid collision"
+(Eq. 20, centre to centre). Both cannot be centre distances: with R = 0.25 m and R_ob = 0.15 m
+a centre distance of 0.5 m leaves 0.10 m between the bodies, so a trigger there would fire at
+the moment the safety distance is already reached. We read them as two different numbers:
+
+* ``trigger_distance_m`` (0.5 m) is the *measured* distance, robot rim to obstacle surface,
+  as a sonar reports it: the avoidance starts when a tracked obstacle's surface, or any sonar
+  echo, comes within 0.5 m of the robot's rim (a detection circle of 0.75 m around the centre);
+* ``clearance_m`` (0.10 m) is the margin of Eq. 20: a candidate direction is feasible only if,
+  moving that way at constant velocity, the robot's centre stays more than
+  R + R_ob + clearance = 0.5 m from every tracked obstacle's predicted centre over the horizon.
+
+A world is in one of four modes (``MODES``): tracking the path, avoiding along a chosen
+direction, returning to the path, or stopped. The chosen direction is relative to the path's
+direction: +90° and +45° to the left, 0° straight on ("keep going and let it pass"), -45° and
+-90° to the right, or stop. The robot keeps facing along the path; its Mecanum wheels let it
+translate in any direction. Directions within 45° of the path keep the path's progress rate
+(the robot speeds up sideways), ±90° moves sideways only, stop holds still.
+
+The reference the controller follows is the path reference at a progress time tau (which
+advances only as fast as the robot progresses along the path) plus a world-frame offset d from
+the path; both are driven by the chosen direction through an acceleration limit, so the
+reference stays smooth. Returning drives d back to zero once the obstacle is passed, i.e. once
+nothing is within the trigger distance and the way back is itself feasible (so the robot does
+not cut back into the obstacle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mecanav.control.backstepping import Reference
+from mecanav.model.kinematics import wrap_angle
+from mecanav.planning.avoidance.base import (
+    AVOIDING,
+    RETURNING,
+    STOPPED,
+    TRACKING,
+    PlannerContext,
+    PlannerInput,
+    PlannerOutput,
+    register_planner,
+)
+
+STOP = "stop"
+
+
+def _rate_lateral(angle_deg: float) -> tuple[float, float]:
+    """Progress rate and lateral speed (units of the nominal speed) of a direction."""
+    a = np.deg2rad(angle_deg)
+    s = max(abs(np.cos(a)), abs(np.sin(a)))
+    return float(np.cos(a) / s), float(np.sin(a) / s)
+
+
+TABLE_ANGLES = (90.0, 45.0, 0.0, -45.0, -90.0)
+"""The candidate directions of Table 1, relative to the path direction [deg]."""
+
+TABLE_ORDERS = {
+    "right_to_left": (0.0, -45.0, -90.0, 90.0, 45.0, STOP),
+    "left_to_right": (0.0, 45.0, 90.0, -90.0, -45.0, STOP),
+    "static_left": (0.0, -45.0, -90.0, 45.0, 90.0, STOP),
+    "static_right": (0.0, 45.0, 90.0, -45.0, -90.0, STOP),
+}
+"""Candidates in priority order. The first two rows are Table 1 (priority 1 first). For a
+static obstacle the paper chooses "by the obstacle's position and the other sensors": we pass
+on the side away from the obstacle first, then the other side, then stop."""
+
+FINE_ORDERS = {
+    "right_to_left": (0.0, -22.5, -45.0, -67.5, -90.0, 90.0, 67.5, 45.0, 22.5, STOP),
+    "left_to_right": (0.0, 22.5, 45.0, 67.5, 90.0, -90.0, -67.5, -45.0, -22.5, STOP),
+    "static_left": (0.0, -22.5, -45.0, -67.5, -90.0, 22.5, 45.0, 67.5, 90.0, STOP),
+    "static_right": (0.0, 22.5, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0, STOP),
+}
+"""The improved variant's candidates: Table 1's orders with the directions in between."""
+
+ORDER_KEYS = ("right_to_left", "left_to_right", "static_left", "static_right")
+
+
+@dataclass(frozen=True)
+class PriorityOptions:
+    """Options of the priority-table avoidance (``[avoidance]`` table)."""
+
+    trigger: str = "distance"
+    """"distance": start avoiding when the measured distance falls below trigger_distance_m
+    (the paper); "predicted": when the predicted closest approach on the current course falls
+    below the safety distance plus trigger_margin_m within the horizon (distance as backup)."""
+    trigger_distance_m: float = 0.5
+    """Measured rim-to-surface distance that starts the avoidance [m] (the paper's 500 mm)."""
+    trigger_margin_m: float = 0.15
+    """"predicted" trigger: margin over the safety distance [m]."""
+    clearance_m: float = 0.10
+    """Edge-to-edge margin a candidate must keep (Eq. 20: centre distance > 0.5 m) [m]."""
+    horizon_s: float = 3.0
+    """Prediction horizon of the feasibility check [s]."""
+    headings: str = "table"
+    """"table": Table 1's five directions and stop; "fine": with 22.5° steps in between."""
+    echo_margin_m: float = 0.35
+    """A direction with a sonar echo closer than this within echo_cone_deg is infeasible [m]."""
+    echo_cone_deg: float = 30.0
+    """Half-angle around a direction in which sonar echoes block it [deg]."""
+    accel_m_s2: float = 1.0
+    """Acceleration limit of the reference when the direction changes [m/s²]."""
+    return_angle_deg: float = 30.0
+    """Angle of the way back to the path [deg]."""
+    min_hold_s: float = 0.4
+    """Shortest time a chosen direction is kept unless it becomes infeasible [s]."""
+    obstacle_radius_m: float = 0.15
+    """Obstacle radius assumed for tracks [m] (the paper)."""
+    min_track_readings: int = 2
+    """Tracks with fewer sonar readings are ignored."""
+
+    def __post_init__(self) -> None:
+        if self.trigger not in ("distance", "predicted"):
+            raise ValueError(f"trigger: must be 'distance' or 'predicted' (got {self.trigger!r})")
+        if self.headings not in ("table", "fine"):
+            raise ValueError(f"headings: must be 'table' or 'fine' (got {self.headings!r})")
+        for name in ("trigger_distance_m", "horizon_s", "accel_m_s2", "obstacle_radius_m", "echo_cone_deg"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0 (got {getattr(self, name)})")
+        for name in ("trigger_margin_m", "clearance_m", "echo_margin_m", "min_hold_s"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0 (got {getattr(self, name)})")
+        if not 0 < self.return_angle_deg < 90:
+            raise ValueError(f"return_angle_deg: must be in (0, 90) (got {self.return_angle_deg})")
+
+
+@dataclass(frozen=True)
+class PriorityState:
+    """Per-world planner state, arrays with a leading world axis."""
+
+    progress_s: np.ndarray
+    """(N,) tau: time on the path reference the robot has progressed to [s]."""
+    rate: np.ndarray
+    """(N,) current progress rate dtau/dt."""
+    offset_m: np.ndarray
+    """(N, 2) world-frame offset d of the reference from the path [m]."""
+    lateral_m_s: np.ndarray
+    """(N, 2) current rate of change of the offset [m/s]."""
+    mode: np.ndarray
+    """(N,) int8 mode."""
+    choice: np.ndarray
+    """(N,) index of the chosen candidate."""
+    order: np.ndarray
+    """(N,) index into ORDER_KEYS of the current priority order."""
+    held_s: np.ndarray
+    """(N,) time since the last choice [s]."""
+    hold_offset: np.ndarray
+    """(N,) bool: returning, but the way back is blocked, so the offset is held."""
+
+
+class PriorityPlanner:
+    """Table 1 avoidance over N worlds (pure functions of :class:`PriorityState`)."""
+
+    def __init__(self, options: PriorityOptions, context: PlannerContext) -> None:
+        self.o, self.ctx = options, context
+        orders = FINE_ORDERS if options.headings == "fine" else TABLE_ORDERS
+        names = sorted({c for order in orders.values() for c in order}, key=lambda c: (c == STOP, c))
+        self.names = tuple(names)
+        rl = [(0.0, 0.0) if c == STOP else _rate_lateral(c) for c in names]
+        self.cand_rate = np.array([r for r, _ in rl])
+        self.cand_lat = np.array([lat for _, lat in rl])
+        self.orders = np.array([[names.index(c) for c in orders[k]] for k in ORDER_KEYS])
+        self.stop_index = names.index(STOP)
+        self.straight_index = names.index(0.0)
+        self.speed = context.reference.speed_m_s
+        self.safe_m = context.params.radius_m + options.obstacle_radius_m + options.clearance_m
+        layout = context.sonar_layout
+        self.pointing = None if layout is None else np.asarray(layout.pointing_angle_rad, dtype=float)
+        angles = np.array([0.0 if c == STOP else np.deg2rad(c) for c in names])
+        self.cand_angle = angles
+
+    def init(self, n_worlds: int) -> PriorityState:
+        """All worlds tracking at the start of the path."""
+        z = np.zeros(n_worlds)
+        return PriorityState(
+            progress_s=z.copy(),
+            rate=np.ones(n_worlds),
+            offset_m=np.zeros((n_worlds, 2)),
+            lateral_m_s=np.zeros((n_worlds, 2)),
+            mode=np.zeros(n_worlds, dtype=np.int8),
+            choice=np.full(n_worlds, self.straight_index),
+            order=np.zeros(n_worlds, dtype=int),
+            held_s=z.copy(),
+            hold_offset=np.zeros(n_worlds, dtype=bool),
+        )
+
+    # -- geometry -----------------------------------------------------------------------------
+
+    def _candidate_velocities(self, base_vel: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """(N, C, 2) world velocity of each candidate."""
+        along = self.cand_rate[None, :, None] * base_vel[:, None, :2]
+        side = (self.cand_lat[None, :, None] * self.speed) * normal[:, None, :]
+        return along + side
+
+    def _threat_tables(self, inp: PlannerInput) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Usable tracks: valid (N, T), centre (N, T, 2), velocity (N, T, 2), direction (N, T)."""
+        tr = inp.tracks
+        if tr is None:
+            n = inp.pose.shape[0]
+            return np.zeros((n, 0), bool), np.zeros((n, 0, 2)), np.zeros((n, 0, 2)), np.zeros((n, 0))
+        valid = tr.valid & (tr.n_readings >= self.o.min_track_readings)
+        pos = np.where(valid[..., None], tr.position_m, 0.0)
+        vel = np.where(valid[..., None], np.nan_to_num(tr.velocity_m_s), 0.0)
+        return valid, pos, vel, tr.direction
+
+    def _closest(self, p: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Closest centre distance over the horizon and its time, for robot velocities v (N, C, 2)
+        against tracks (N, T, 2): (N, C, T) each, robot and tracks at constant velocity."""
+        dp = (p[:, None, :] - pos)[:, None, :, :]
+        dv = v[:, :, None, :] - vel[:, None, :, :]
+        dv2 = np.sum(dv * dv, axis=-1)
+        t_star = np.clip(-np.sum(dp * dv, axis=-1) / np.maximum(dv2, 1e-12), 0.0, self.o.horizon_s)
+        gap = dp + dv * t_star[..., None]
+        return np.hypot(gap[..., 0], gap[..., 1]), t_star
+
+    def _feasible(self, inp: PlannerInput, cand_v: np.ndarray, valid: np.ndarray, pos: np.ndarray,
+                  vel: np.ndarray, stop_col: int | None = None) -> np.ndarray:
+        """(N, C) bool: no predicted loss of clearance and no sonar echo in the way."""
+        p = inp.pose[:, :2]
+        closest, _ = self._closest(p, cand_v, pos, vel)
+        now = np.hypot(*(p[:, None, :] - pos).transpose(2, 0, 1))
+        need = np.minimum(self.safe_m, now - 0.01)[:, None, :]
+        ok = np.all((closest >= need) | ~valid[:, None, :], axis=2)
+        return ok & self._echo_free(inp, cand_v, stop_col)
+
+    def _echo_free(self, inp: PlannerInput, cand_v: np.ndarray, stop_col: int | None) -> np.ndarray:
+        """(N, C) bool: no sonar echo closer than echo_margin_m around each candidate direction."""
+        n, c = cand_v.shape[:2]
+        if inp.ranges is None or self.pointing is None:
+            return np.ones((n, c), dtype=bool)
+        heading = np.arctan2(cand_v[..., 1], cand_v[..., 0]) - inp.pose[:, 2:3]
+        near = np.nan_to_num(inp.ranges, nan=np.inf) < self.o.echo_margin_m
+        inside = np.abs(wrap_angle(self.pointing[None, None, :] - heading[..., None])) <= np.deg2rad(self.o.echo_cone_deg)
+        blocked = np.any(inside & near[:, None, :], axis=2)
+        if stop_col is not None:
+            blocked[:, stop_col] = False
+        return ~blocked
+
+    # -- decisions ----------------------------------------------------------------------------
+
+    def _triggered(self, inp: PlannerInput, cur_v: np.ndarray, valid: np.ndarray, pos: np.ndarray,
+                   vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) bool trigger and (N,) index of the most threatening track."""
+        p = inp.pose[:, :2]
+        rim = np.hypot(*(p[:, None, :] - pos).transpose(2, 0, 1)) - self.ctx.params.radius_m - self.o.obstacle_radius_m
+        rim = np.where(valid, rim, np.inf)
+        measured = rim < self.o.trigger_distance_m
+        score = rim
+        if self.o.trigger == "predicted":
+            closest, _ = self._closest(p, cur_v[:, None, :], pos, vel)
+            closest = np.where(valid, closest[:, 0, :], np.inf)
+            measured = measured | (closest < self.safe_m + self.o.trigger_margin_m)
+            score = np.where(closest < self.safe_m + self.o.trigger_margin_m, closest - self.safe_m, rim)
+        if inp.ranges is not None and inp.ranges.shape[1]:
+            echo = np.nan_to_num(inp.ranges, nan=np.inf).min(axis=1) < self.o.trigger_distance_m
+        else:
+            echo = np.zeros(p.shape[0], dtype=bool)
+        threat = np.argmin(np.where(measured, score, np.inf), axis=1) if valid.shape[1] else np.zeros(p.shape[0], int)
+        return measured.any(axis=1) | echo, threat
+
+    def _order_for(self, inp: PlannerInput, threat: np.ndarray, pos: np.ndarray, direction: np.ndarray,
+                   normal: np.ndarray) -> np.ndarray:
+        """(N,) index into ORDER_KEYS for the threatening track's crossing direction."""
+        n = inp.pose.shape[0]
+        if pos.shape[1] == 0:
+            return np.full(n, 2)
+        rows = np.arange(n)
+        d = direction[rows, threat]
+        side = np.sum((pos[rows, threat] - inp.pose[:, :2]) * normal, axis=1)
+        static = np.where(side > 0, 2, 3)
+        return np.where(d > 0, 0, np.where(d < 0, 1, static))
+
+    def _choose(self, order: np.ndarray, feasible: np.ndarray) -> np.ndarray:
+        """(N,) first feasible candidate of each world's priority order (stop if none)."""
+        ranked = self.orders[order]
+        ok = np.take_along_axis(feasible, ranked, axis=1)
+        ok[:, -1] = True
+        return ranked[np.arange(len(order)), np.argmax(ok, axis=1)]
+
+    def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
+        """One tick: trigger, choose, return, then move the reference."""
+        base = self.ctx.reference.sample(state.progress_s)
+        heading = base.pose[:, 2]
+        u = _unit(base.velocity[:, :2], heading)
+        normal = np.column_stack([-u[:, 1], u[:, 0]])
+        valid, pos, vel, direction = self._threat_tables(inp)
+        cand_v = self._candidate_velocities(base.velocity, normal)
+        feasible = self._feasible(inp, cand_v, valid, pos, vel, self.stop_index)
+        cur_v = state.rate[:, None] * base.velocity[:, :2] + state.lateral_m_s
+        triggered, threat = self._triggered(inp, cur_v, valid, pos, vel)
+        ret_v = self._return_velocity(state, base.velocity)
+        ret_ok = self._feasible(inp, ret_v[:, None, :], valid, pos, vel)[:, 0]
+        state = self._transition(state, triggered, threat, feasible, ret_ok, inp, pos, direction, normal)
+        return self._advance(state, base, ret_v, normal)
+
+    def _return_velocity(self, state: PriorityState, base_vel: np.ndarray) -> np.ndarray:
+        """(N, 2) velocity that brings the offset back to zero at the return angle."""
+        dist = np.hypot(state.offset_m[:, 0], state.offset_m[:, 1])
+        lat_speed = self.speed * np.tan(np.deg2rad(self.o.return_angle_deg))
+        gain = np.minimum(lat_speed / np.maximum(dist, 1e-9), 1.0)
+        return base_vel[:, :2] - gain[:, None] * state.offset_m
+
+    def _transition(self, s: PriorityState, triggered: np.ndarray, threat: np.ndarray, feasible: np.ndarray,
+                    ret_ok: np.ndarray, inp: PlannerInput, pos: np.ndarray, direction: np.ndarray,
+                    normal: np.ndarray) -> PriorityState:
+        """Mode changes of every world, as masks.
+
+        A trigger while tracking or returning fixes the priority order from the threatening
+        track and takes its first feasible candidate. While avoiding or stopped, the first
+        feasible candidate of that order is taken again whenever the current one becomes
+        infeasible or has been held for ``min_hold_s`` (so the robot always moves along the
+        highest-priority direction that is free). Once nothing triggers and the way back is
+        free, the robot returns; back on the path it tracks again.
+        """
+        rows = np.arange(len(s.mode))
+        dt = self.ctx.control_period_s
+        engaged = (s.mode == AVOIDING) | (s.mode == STOPPED)
+        start = triggered & ~engaged
+        order = np.where(start, self._order_for(inp, threat, pos, direction, normal), s.order)
+        still_ok = feasible[rows, s.choice] & (s.choice != self.stop_index)
+        due = engaged & ((s.held_s >= self.o.min_hold_s) | ~still_ok)
+        rechoose = start | due
+        choice = np.where(rechoose, self._choose(order, feasible), s.choice)
+        changed = rechoose & ((choice != s.choice) | start)
+        held = np.where(changed, 0.0, s.held_s + dt)
+        mode = np.where(rechoose, np.where(choice == self.stop_index, STOPPED, AVOIDING), s.mode)
+        clear = engaged & ~triggered & ret_ok & (s.held_s >= self.o.min_hold_s)
+        mode = np.where(clear, RETURNING, mode)
+        back = np.hypot(s.offset_m[:, 0], s.offset_m[:, 1]) < 0.005
+        mode = np.where((mode == RETURNING) & back & (np.abs(s.rate - 1.0) < 1e-3), TRACKING, mode)
+        hold = (mode == RETURNING) & ~ret_ok
+        return replace(s, mode=mode.astype(np.int8), choice=choice, order=order, held_s=held,
+                       hold_offset=hold)
+
+    def _advance(self, s: PriorityState, base: Reference, ret_v: np.ndarray, normal: np.ndarray
+                 ) -> tuple[PriorityState, PlannerOutput]:
+        """Drive rate and offset toward the mode's targets and build the reference."""
+        dt = self.ctx.control_period_s
+        target_rate = np.where(s.mode == AVOIDING, self.cand_rate[s.choice], 1.0)
+        target_rate = np.where(s.mode == STOPPED, 0.0, target_rate)
+        target_lat = (self.cand_lat[s.choice] * self.speed)[:, None] * normal
+        target_lat = np.where((s.mode == AVOIDING)[:, None], target_lat, 0.0)
+        returning = (s.mode == RETURNING) & ~s.hold_offset
+        target_lat = np.where(returning[:, None], ret_v - base.velocity[:, :2], target_lat)
+        dv = self.o.accel_m_s2 * dt
+        rate = s.rate + np.clip(target_rate - s.rate, -dv / self.speed, dv / self.speed)
+        dlat = target_lat - s.lateral_m_s
+        norm = np.hypot(dlat[:, 0], dlat[:, 1])
+        lat = s.lateral_m_s + dlat * np.minimum(1.0, dv / np.maximum(norm, 1e-12))[:, None]
+        tracking = s.mode == TRACKING
+        offset = np.where(tracking[:, None], 0.0, s.offset_m)
+        lat = np.where(tracking[:, None], 0.0, lat)
+        ref = _offset_reference(base, offset, lat, rate, (rate - s.rate) / dt, (lat - s.lateral_m_s) / dt)
+        new = replace(s, progress_s=s.progress_s + rate * dt, rate=rate, offset_m=offset + lat * dt,
+                      lateral_m_s=lat)
+        u = np.column_stack([normal[:, 1], -normal[:, 0]])
+        return new, PlannerOutput(ref, u, s.mode.astype(np.int8), progress_s=s.progress_s)
+
+
+def _unit(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    speed = np.hypot(v[:, 0], v[:, 1])
+    ok = speed > 1e-6
+    fallback = np.column_stack([np.cos(heading), np.sin(heading)])
+    return np.where(ok[:, None], v / np.where(ok, speed, 1.0)[:, None], fallback)
+
+
+def _offset_reference(base: Reference, offset: np.ndarray, lat: np.ndarray, rate: np.ndarray,
+                      rate_dot: np.ndarray, lat_dot: np.ndarray) -> Reference:
+    """Path reference at progress tau, time-scaled by ``rate`` and shifted by the offset."""
+    r = rate[:, None]
+    pose = base.pose.copy()
+    pose[:, :2] += offset
+    vel = base.velocity * r
+    vel[:, :2] += lat
+    acc = base.acceleration * r * r + base.velocity * rate_dot[:, None]
+    acc[:, :2] += lat_dot
+    return Reference(pose, vel, acc)
+
+
+@register_planner("priority", PriorityOptions)
+def _priority(options: PriorityOptions, context: PlannerContext) -> PriorityPlanner:
+    return PriorityPlanner(options, context)
+
+
+@dataclass(frozen=True)
+class PredictiveOptions(PriorityOptions):
+    """The improved variant: predicted-approach trigger and finer directions by default."""
+
+    trigger: str = "predicted"
+    headings: str = "fine"
+
+
+@register_planner("priority_predictive", PredictiveOptions)
+def _predictive(options: PredictiveOptions, context: PlannerContext) -> PriorityPlanner:
+    return PriorityPlanner(options, context)
