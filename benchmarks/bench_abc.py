@@ -8,7 +8,9 @@ Each map has 5-15 circular obstacles (radius 0.15-0.5 m) scattered between start
 drawn again. Robot radius 0.25 m, clearance 0.10 m. For every map the ABC planner
 (`plan_path`, default `PlannerConfig`) and `scipy.optimize.differential_evolution` minimize the
 same cost function on the same number of cost evaluations, with the same seed candidates in
-their initial populations; both are compared with the exact shortest length.
+their initial populations and the same via-point ordering (DE's candidates are sorted along the
+start-goal axis before evaluation, as ABC's are); both are compared with the exact shortest
+length.
 
 DE budget: DE evaluates popsize·D candidates per generation plus the same number at
 initialization, so popsize = round(2·SN / D) (ABC's 2·SN evaluations per cycle) and
@@ -78,7 +80,7 @@ def plan_de(obstacles: np.ndarray, config: PlannerConfig, budget: int) -> PlanRe
     def cost(x: np.ndarray) -> np.ndarray:
         population = np.atleast_2d(np.asarray(x).T)
         spent[0] += population.shape[0]
-        return problem.cost(population)
+        return problem.cost(problem.repair(population))
 
     res = differential_evolution(
         cost,
@@ -94,7 +96,8 @@ def plan_de(obstacles: np.ndarray, config: PlannerConfig, budget: int) -> PlanRe
         rng=rng,
         callback=lambda intermediate_result: history.append(float(intermediate_result.fun)),
     )
-    return finish_plan(problem, res.x, spent[0], np.array(history))
+    best = problem.repair(np.asarray(res.x)[None])[0]
+    return finish_plan(problem, best, spent[0], np.array(history))
 
 
 @dataclass
@@ -153,6 +156,14 @@ def main(argv: list[str] | None = None) -> int:
     print(abc.row("ABC"))
     if not args.no_de:
         print(de.row("DE"))
+        cfg = PlannerConfig()
+        d = 2 * cfg.via_points
+        popsize = max(1, round(2 * cfg.colony_size / d))
+        print(
+            f"DE: popsize={popsize} ({popsize * d} candidates per generation, D={d}), "
+            f"maxiter = round(ABC evaluations / {popsize * d}) - 1, tol=0, polish off"
+        )
+    print(f"near-optimal: length <= {1 + WITHIN:.2f} x exact optimum and no margin violation")
     return 0
 
 

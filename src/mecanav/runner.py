@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mecanav.metrics.encounters import encounters, extra_totals, mode_time
 from mecanav.metrics.run_metrics import summarize
 from mecanav.scenario.build import build_batch
 from mecanav.scenario.config import Scenario
@@ -26,6 +27,7 @@ class RunResult:
     recording: Recording
     summary: dict[str, Any]
     files: list[Path]
+    twin: Recording | None = None
 
 
 def simulate(scenario: Scenario) -> Recording:
@@ -62,20 +64,34 @@ def write_json(path: Path, data: Any) -> Path:
     return path
 
 
-def run_scenario(scenario: Scenario, out_dir: Path | None) -> RunResult:
-    """Simulate ``scenario`` and, if ``out_dir`` is given, write summary, trace and plots."""
-    rec = simulate(scenario)
+def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
+    """summary.json of a run: its metrics, plus extra length/time against its obstacle-free twin."""
     summary = summarize(rec)
+    twin_summary = summarize(twin) if twin is not None else None
+    summary |= extra_totals(summary, twin_summary)
+    summary["encounters"] = encounters(rec, twin) if twin is not None and "mode" in rec.channels else []
+    summary["mode_time_s"] = mode_time(rec)
+    return summary
+
+
+def run_scenario(scenario: Scenario, out_dir: Path | None, twin: bool = True) -> RunResult:
+    """Simulate ``scenario`` (and its obstacle-free twin when it has obstacles and ``twin``);
+    if ``out_dir`` is given, write summary, traces and plots there."""
+    rec = simulate(scenario)
+    twin_rec = simulate(scenario.without_obstacles()) if twin and scenario.obstacles else None
+    summary = full_summary(rec, twin_rec)
     files: list[Path] = []
     if out_dir is not None:
-        files = write_outputs(
-            out_dir,
-            [
-                lambda d: write_json(d / "summary.json", summary),
-                lambda d: write_trace_csv(rec, d / "trace.csv"),
-                lambda d: write_sonar_csv(rec, d / "sonar.csv"),
-                lambda d: write_tracks_csv(rec, d / "tracks.csv"),
-                lambda d: plot_run(rec, d, scenario.name),
-            ],
-        )
-    return RunResult(rec, summary, files)
+        files = write_outputs(out_dir, run_writers(rec, summary, scenario.name))
+    return RunResult(rec, summary, files, twin_rec)
+
+
+def run_writers(rec: Recording, summary: dict[str, Any], name: str) -> list[Callable[[Path], Any]]:
+    """The writers of one run's files (summary, traces, plots) into a folder."""
+    return [
+        lambda d: write_json(d / "summary.json", summary),
+        lambda d: write_trace_csv(rec, d / "trace.csv"),
+        lambda d: write_sonar_csv(rec, d / "sonar.csv"),
+        lambda d: write_tracks_csv(rec, d / "tracks.csv"),
+        lambda d: plot_run(rec, d, name),
+    ]

@@ -90,6 +90,7 @@ def summarize(rec: Recording) -> dict[str, Any]:
         "seed": int(_first(rec.meta.get("seed", 0))),
         "reached_goal": reached,
         "collided": bool(clear is not None and np.any(clear < 0)),
+        "collisions": contact_episodes(clear),
         "min_clearance_m": None if clear is None else float(clear.min()),
         "path_length_m": path_length(xy),
         "duration_s": float(rec.t[end]),

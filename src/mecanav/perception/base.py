@@ -125,8 +125,8 @@ class PerceptionConfig:
     detection centre and its cone covariance only."""
     cone_edge_std_m: float = 0.02
     """kalman "cone": standard deviation of the cone-edge pseudo-measurements [m]."""
-    range_iterations: int = 3
-    """kalman "cone": Gauss-Newton iterations of the iterated extended Kalman range update."""
+    range_iterations: int = 1
+    """kalman "cone": Gauss-Newton iterations of the range update (1 = extended Kalman)."""
     gate_chi2: float = 9.21
     """kalman: Mahalanobis gate, chi² with 2 degrees of freedom (9.21 = 99%)."""
     process_noise_m2_s3: float = 0.05

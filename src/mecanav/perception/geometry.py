@@ -22,6 +22,36 @@ import numpy as np
 from mecanav.sensing.sonar import sensor_poses
 
 
+def sensor_frames(
+    layout: Any, pose: np.ndarray, sensor_major: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor mount points and unit axes in the world, without per-sensor trigonometry.
+
+    The same poses as :func:`mecanav.sensing.sonar.sensor_poses`, from cos θ and sin θ of the
+    robot headings and the constant body-frame mount and pointing directions (angle addition).
+
+    Args:
+        layout: Sonar layout of the S sensors.
+        pose: (N, 3) robot pose (x, y, theta) in the world.
+        sensor_major: Return (S, N, 2) arrays instead of (N, S, 2), so that one sensor's rows
+            are contiguous.
+
+    Returns:
+        (positions (N, S, 2) [m], unit axes (N, S, 2)), or (S, N, 2) each.
+    """
+    mount = np.asarray(layout.mount_angle_rad, dtype=float)[:, None]
+    point = np.asarray(layout.pointing_angle_rad, dtype=float)[:, None]
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    rad = layout.mount_radius_m
+    mx, my = rad * np.cos(mount), rad * np.sin(mount)
+    px, py = np.cos(point), np.sin(point)
+    xy = np.stack([pose[:, 0] + c * mx - s * my, pose[:, 1] + s * mx + c * my], axis=-1)
+    axis = np.stack([c * px - s * py, s * px + c * py], axis=-1)
+    if sensor_major:
+        return xy, axis
+    return np.swapaxes(xy, 0, 1), np.swapaxes(axis, 0, 1)
+
+
 def cone_bearing_std(fov_rad: float) -> float:
     """Bearing standard deviation [rad] of a target uniform over a cone of full angle fov_rad."""
     return 0.5 * fov_rad / math.sqrt(3.0)
@@ -100,20 +130,27 @@ def detection_covariance(
 
 
 def beam_covariance(
-    heading: np.ndarray, var_along: np.ndarray | float, var_across: np.ndarray
+    heading: np.ndarray | None,
+    var_along: np.ndarray | float,
+    var_across: np.ndarray,
+    axis: np.ndarray | None = None,
 ) -> np.ndarray:
     """World covariance Rot(ψ) diag(var_along, var_across) Rot(ψ)ᵀ of beams at headings ψ.
 
     Args:
-        heading: (...) beam headings ψ in the world [rad].
-        var_along: Variance along the beam [m²], broadcastable to ``heading``.
-        var_across: Variance across the beam [m²], broadcastable to ``heading``; NaN entries
-            give NaN covariances.
+        heading: (...) beam headings ψ in the world [rad]; may be None when ``axis`` is given.
+        var_along: Variance along the beam [m²], broadcastable to ``var_across``.
+        var_across: Variance across the beam [m²], shape (...); NaN entries give NaN
+            covariances.
+        axis: Optional (..., 2) unit beam directions (cos ψ, sin ψ), sparing the trigonometry.
 
     Returns:
         (..., 2, 2) covariances [m²].
     """
-    c, s = np.cos(heading), np.sin(heading)
+    if axis is None:
+        c, s = np.cos(heading), np.sin(heading)
+    else:
+        c, s = axis[..., 0], axis[..., 1]
     var_along = np.broadcast_to(var_along, var_across.shape)
     cov = np.empty((*var_across.shape, 2, 2))
     cov[..., 0, 0] = c * c * var_along + s * s * var_across
@@ -140,10 +177,16 @@ def centre_distance(robot_xy: np.ndarray, centres: np.ndarray) -> np.ndarray:
 
 
 def _sensor_frame(
-    sensor_pose: np.ndarray, centre_m: np.ndarray
+    sensor_pose: np.ndarray, centre_m: np.ndarray, axis: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(along, across, ux, uy): centre coordinates along and across (left +) the sensor axis."""
-    ux, uy = np.cos(sensor_pose[..., 2]), np.sin(sensor_pose[..., 2])
+    """(along, across, ux, uy): centre coordinates along and across (left +) the sensor axis.
+
+    ``axis`` (..., 2), the unit axis (cos, sin) of the heading, spares the trigonometry.
+    """
+    if axis is None:
+        ux, uy = np.cos(sensor_pose[..., 2]), np.sin(sensor_pose[..., 2])
+    else:
+        ux, uy = axis[..., 0], axis[..., 1]
     rx = centre_m[..., 0] - sensor_pose[..., 0]
     ry = centre_m[..., 1] - sensor_pose[..., 1]
     return rx * ux + ry * uy, ry * ux - rx * uy, ux, uy
@@ -153,7 +196,10 @@ def _to_world(
     g_along: np.ndarray, g_across: np.ndarray, ux: np.ndarray, uy: np.ndarray
 ) -> np.ndarray:
     """World vector (..., 2) from components along and across (left +) a sensor axis."""
-    return np.stack([g_along * ux - g_across * uy, g_along * uy + g_across * ux], axis=-1)
+    out = np.empty((*np.shape(g_along), 2))
+    np.subtract(g_along * ux, g_across * uy, out=out[..., 0])
+    np.add(g_along * uy, g_across * ux, out=out[..., 1])
+    return out
 
 
 def cone_geometry(
@@ -162,32 +208,20 @@ def cone_geometry(
     obstacle_radius_m: float,
     fov_rad: float,
     min_depth_frac: float = 0.25,
+    axis: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`cone_range` and :func:`cone_edge_offset` from one sensor-frame transform.
+    """:func:`cone_range` and :func:`cone_edge_offset` together.
+
+    ``axis`` (..., 2), the unit sensor axis (cos, sin) of the heading, may be given to spare
+    the trigonometry.
 
     Returns:
         (range, range gradient, edge offset, edge normal) as documented there.
     """
-    along, across, ux, uy = _sensor_frame(sensor_pose, centre_m)
-    side = np.where(across >= 0.0, 1.0, -1.0)
-    lateral = np.abs(across)
-    ch, sh = math.cos(0.5 * fov_rad), math.sin(0.5 * fov_rad)
-    d = np.maximum(np.hypot(along, across), 1e-12)
-    inside = lateral * ch <= along * sh
-    b = along * ch + lateral * sh
-    q2 = b * b - d * d + obstacle_radius_m**2
-    overlap = d <= obstacle_radius_m  # apex inside the disc: range 0, as the sonar reports
-    hit = inside | overlap | ((q2 >= 0.0) & (b > 0.0))
-    q = np.sqrt(np.maximum(q2, 0.0))
-    q_eff = np.maximum(q, min_depth_frac * obstacle_radius_m)
-    g_along = np.where(inside, along / d, ch - (b * ch - along) / q_eff)
-    g_across = side * np.where(inside, lateral / d, sh - (b * sh - lateral) / q_eff)
-    rng = np.where(overlap, 0.0, np.where(inside, d - obstacle_radius_m, b - q))
-    grad = _to_world(g_along, g_across, ux, uy)
-    offset = lateral * ch - along * sh
-    normal = _to_world(np.full_like(along, -sh), side * ch, ux, uy)
-    rng = np.where(hit, rng, np.nan)
-    return rng, np.where(hit[..., None], grad, np.nan), offset, normal
+    frame = _sensor_frame(sensor_pose, centre_m, axis)
+    rng, grad = _cone_range_in_frame(*frame, obstacle_radius_m, fov_rad, min_depth_frac)
+    offset, normal = _edge_offset_in_frame(*frame, fov_rad)
+    return rng, grad, offset, normal
 
 
 def cone_range(
@@ -196,6 +230,7 @@ def cone_range(
     obstacle_radius_m: float,
     fov_rad: float,
     min_depth_frac: float = 0.25,
+    axis: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Range a cone sonar would report for a disc, and its gradient w.r.t. the disc centre.
 
@@ -214,18 +249,48 @@ def cone_range(
         obstacle_radius_m: Disc radius R_ob [m].
         fov_rad: Full cone angle [rad].
         min_depth_frac: Floor of the edge-hit depth in the gradient, as a fraction of R_ob.
+        axis: Optional (..., 2) unit sensor axis (cos, sin) of the heading.
 
     Returns:
         (range (...) [m], NaN where the disc misses the cone; gradient (..., 2), NaN there too).
     """
-    rng, grad, _, _ = cone_geometry(
-        sensor_pose, centre_m, obstacle_radius_m, fov_rad, min_depth_frac
-    )
-    return rng, grad
+    frame = _sensor_frame(sensor_pose, centre_m, axis)
+    return _cone_range_in_frame(*frame, obstacle_radius_m, fov_rad, min_depth_frac)
+
+
+def _cone_range_in_frame(
+    along: np.ndarray,
+    across: np.ndarray,
+    ux: np.ndarray,
+    uy: np.ndarray,
+    obstacle_radius_m: float,
+    fov_rad: float,
+    min_depth_frac: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`cone_range` from sensor-frame coordinates and the world axis (ux, uy)."""
+    side = np.copysign(1.0, across)
+    lateral = np.abs(across)
+    ch, sh = math.cos(0.5 * fov_rad), math.sin(0.5 * fov_rad)
+    d = np.maximum(np.hypot(along, across), 1e-12)
+    inside = lateral * ch <= along * sh
+    b = along * ch + lateral * sh
+    q2 = b * b - d * d + obstacle_radius_m**2
+    overlap = d <= obstacle_radius_m  # apex inside the disc: range 0, as the sonar reports
+    hit = inside | overlap | ((q2 >= 0.0) & (b > 0.0))
+    q = np.sqrt(np.maximum(q2, 0.0))
+    inv_q = 1.0 / np.maximum(q, min_depth_frac * obstacle_radius_m)
+    g_along = np.where(inside, along / d, ch - (b * ch - along) * inv_q)
+    g_across = side * np.where(inside, lateral / d, sh - (b * sh - lateral) * inv_q)
+    rng = np.where(overlap, 0.0, np.where(inside, d - obstacle_radius_m, b - q))
+    grad = _to_world(g_along, g_across, ux, uy)
+    return np.where(hit, rng, np.nan), np.where(hit[..., None], grad, np.nan)
 
 
 def cone_edge_offset(
-    sensor_pose: np.ndarray, centre_m: np.ndarray, fov_rad: float
+    sensor_pose: np.ndarray,
+    centre_m: np.ndarray,
+    fov_rad: float,
+    axis: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Outward distance of a point from the cone edge line on its side, and that edge's normal.
 
@@ -237,13 +302,22 @@ def cone_edge_offset(
         sensor_pose: (..., 3) sensor (x, y, axis heading) in the world.
         centre_m: (..., 2) point, e.g. a disc centre [m].
         fov_rad: Full cone angle [rad].
+        axis: Optional (..., 2) unit sensor axis (cos, sin) of the heading.
 
     Returns:
         (offset (...) [m], outward unit normal (..., 2), the gradient of the offset).
     """
-    along, across, ux, uy = _sensor_frame(sensor_pose, centre_m)
-    side = np.where(across >= 0.0, 1.0, -1.0)
+    return _edge_offset_in_frame(*_sensor_frame(sensor_pose, centre_m, axis), fov_rad)
+
+
+def _edge_offset_in_frame(
+    along: np.ndarray, across: np.ndarray, ux: np.ndarray, uy: np.ndarray, fov_rad: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`cone_edge_offset` from sensor-frame coordinates and the world axis (ux, uy)."""
     ch, sh = math.cos(0.5 * fov_rad), math.sin(0.5 * fov_rad)
     offset = np.abs(across) * ch - along * sh
-    normal = _to_world(np.full_like(along, -sh), side * ch, ux, uy)
+    side_ch = np.copysign(ch, across)
+    normal = np.empty((*np.shape(along), 2))
+    np.subtract(-sh * ux, side_ch * uy, out=normal[..., 0])
+    np.add(-sh * uy, side_ch * ux, out=normal[..., 1])
     return offset, normal

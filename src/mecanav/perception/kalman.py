@@ -65,15 +65,23 @@ from mecanav.perception.geometry import (
     cone_geometry,
     cone_range,
     disc_bearing_std,
+    sensor_frames,
 )
-from mecanav.sensing.sonar import sensor_poses
 
 _EYE4 = np.eye(4)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    """``a`` with its writeable flag cleared (states share arrays between updates)."""
+    a.flags.writeable = False
+    return a
 
 
 @dataclass(frozen=True)
 class KalmanState:
     """State of the Kalman tracker for N worlds with T track slots (world frame, SI).
+
+    The arrays are read-only: successive states share the arrays an update did not change.
 
     Attributes:
         t_s: Time of the latest update [s] (NaN before the first).
@@ -109,14 +117,14 @@ def init_state(n_worlds: int, capacity: int) -> KalmanState:
     return KalmanState(
         t_s=float("nan"),
         t_pred_s=float("nan"),
-        track_id=np.full((n, t), -1, dtype=np.int64),
-        x=np.zeros((n, t, 4)),
-        P=np.broadcast_to(_EYE4, (n, t, 4, 4)).copy(),
-        birth_s=np.zeros((n, t)),
-        last_seen_s=np.zeros((n, t)),
-        n_readings=np.zeros((n, t), dtype=np.int64),
-        next_id=np.zeros(n, dtype=np.int64),
-        path_dir=np.tile([1.0, 0.0], (n, 1)),
+        track_id=_readonly(np.full((n, t), -1, dtype=np.int64)),
+        x=_readonly(np.zeros((n, t, 4))),
+        P=_readonly(np.broadcast_to(_EYE4, (n, t, 4, 4)).copy()),
+        birth_s=_readonly(np.zeros((n, t))),
+        last_seen_s=_readonly(np.zeros((n, t))),
+        n_readings=_readonly(np.zeros((n, t), dtype=np.int64)),
+        next_id=_readonly(np.zeros(n, dtype=np.int64)),
+        path_dir=_readonly(np.tile([1.0, 0.0], (n, 1))),
     )
 
 
@@ -143,20 +151,29 @@ class _Work:
         self.last_seen_s = state.last_seen_s.copy()
         self.n_readings = state.n_readings.copy()
         self.next_id = state.next_id.copy()
+        self.capacity = self.track_id.shape[1]
+        self.xf = self.x.reshape(-1, 4)
+        """Flat view (N T, 4) of ``x``: track (n, t) is row n T + t."""
+        self.Pf = self.P.reshape(-1, 4, 4)
+        """Flat view (N T, 4, 4) of ``P``."""
+
+    def gather(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the states and covariances of the tracks at flat indices ``flat``."""
+        return np.take(self.xf, flat, axis=0), np.take(self.Pf, flat, axis=0)
 
     def freeze(self, t_s: float, t_pred_s: float) -> KalmanState:
-        """The frozen state holding these arrays."""
+        """The frozen state holding these arrays, made read-only."""
         return KalmanState(
             t_s=t_s,
             t_pred_s=t_pred_s,
-            track_id=self.track_id,
-            x=self.x,
-            P=self.P,
-            birth_s=self.birth_s,
-            last_seen_s=self.last_seen_s,
-            n_readings=self.n_readings,
-            next_id=self.next_id,
-            path_dir=self.path_dir,
+            track_id=_readonly(self.track_id),
+            x=_readonly(self.x),
+            P=_readonly(self.P),
+            birth_s=_readonly(self.birth_s),
+            last_seen_s=_readonly(self.last_seen_s),
+            n_readings=_readonly(self.n_readings),
+            next_id=_readonly(self.next_id),
+            path_dir=_readonly(self.path_dir),
         )
 
 
@@ -180,6 +197,11 @@ class _Detection:
     """(N, 2, 2) position covariance of a track born from this detection [m²]."""
     sensor_pose: np.ndarray
     """(N, 3) sensor (x, y, axis heading) in the world."""
+    axis: np.ndarray
+    """(N, 2) unit sensor axis (cos, sin) of the heading."""
+    packed: np.ndarray
+    """(N, 8) per-world row [x, y, heading, cos, sin, range, σ_r, clear_limit] gathered in one
+    take: clear_limit is the range within which a silent or farther echo clears the cone."""
     t_s: float
     """Time of the readings [s]."""
 
@@ -195,39 +217,48 @@ def _detections(
     """Per-sensor readings of the sensors fired in some world, from ranges r (N, S).
 
     Centres and covariances as :func:`mecanav.perception.geometry.detection_centres` and
-    :func:`mecanav.perception.geometry.detection_covariance`, from one sensor-pose transform.
+    :func:`mecanav.perception.geometry.detection_covariance`, from one sensor-frame transform.
+    Where there is no echo the range is taken as 0; those entries are never read (``has``).
     """
     radius = cfg.obstacle_radius_m
-    poses = sensor_poses(layout, pose)
-    heading = poses[..., 2]
-    dist = r + radius
-    z = np.stack(
-        [poses[..., 0] + dist * np.cos(heading), poses[..., 1] + dist * np.sin(heading)], -1
-    )
-    std = cfg.range_std(r)
+    r_sn = r.T  # sensor-major (S, N): one sensor's rows are contiguous
+    has = np.isfinite(r_sn)
+    r0 = np.where(has, r_sn, 0.0)
+    xy, axes = sensor_frames(layout, pose, sensor_major=True)
+    heading = pose[:, 2] + np.asarray(layout.pointing_angle_rad)[:, None]
+    dist = r0 + radius
+    z = xy + dist[..., None] * axes
+    std = cfg.range_std(r0)
     cone = cfg.measurement_model == "cone"
     bearing_std = (
-        disc_bearing_std(cfg.fov_rad, r, radius) if cone else cone_bearing_std(cfg.fov_rad)
+        disc_bearing_std(cfg.fov_rad, r0, radius) if cone else cone_bearing_std(cfg.fov_rad)
     )
     var_across = (dist * bearing_std) ** 2
-    cov = beam_covariance(heading, std**2, var_across)
+    cov = beam_covariance(None, std**2, var_across, axes)
     # An obstacle entering a cone from the side echoes off the edge ray first, from a range up
     # to about R_ob longer than d - R_ob: the cone model widens the beam-wise spread of a birth.
-    birth_var = std**2 + (0.5 * radius) ** 2 if cone else std**2
-    birth_cov = beam_covariance(heading, birth_var, var_across) if cone else cov
+    birth_var = std**2 + (0.5 * radius) ** 2
+    birth_cov = beam_covariance(None, birth_var, var_across, axes) if cone else cov
+    limit = np.where(has, r0 - 3.0 * std, cfg.range_max_m)
+    packed = np.concatenate(
+        [xy, heading[..., None], axes, np.stack([r0, std, limit], axis=-1)], axis=-1
+    )
+    fired_sn = fired.T
     return [
         _Detection(
-            fired=fired[:, s],
-            has=np.isfinite(r[:, s]),
-            range_m=np.nan_to_num(r[:, s]),
-            range_std_m=np.nan_to_num(std[:, s], nan=1.0),
-            centre=np.nan_to_num(z[:, s]),
-            cov=np.nan_to_num(cov[:, s]),
-            birth_cov=np.nan_to_num(birth_cov[:, s]),
-            sensor_pose=poses[:, s],
+            packed=packed[s],
+            fired=fired_sn[s],
+            has=has[s],
+            range_m=r0[s],
+            range_std_m=std[s],
+            centre=z[s],
+            cov=cov[s],
+            birth_cov=birth_cov[s],
+            sensor_pose=packed[s, :, :3],
+            axis=axes[s],
             t_s=t_s,
         )
-        for s in np.flatnonzero(np.any(fired, axis=0))
+        for s in np.flatnonzero(np.any(fired_sn, axis=1))
     ]
 
 
@@ -246,6 +277,16 @@ def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
     P += Q
 
 
+def _predict_valid(w: _Work, dt_s: float, q: float) -> None:
+    """:func:`predict` the valid tracks of ``w`` (in place); empty slots are left as they are."""
+    flat = np.flatnonzero(w.track_id >= 0)
+    if flat.size == 0 or not dt_s > 0.0:
+        return
+    x, P = w.gather(flat)
+    predict(x, P, dt_s, q)
+    w.xf[flat], w.Pf[flat] = x, P
+
+
 def _quad2(g: np.ndarray, P: np.ndarray) -> np.ndarray:
     """gᵀ P g for position vectors g (..., 2) and the position block of P (..., 4, 4)."""
     g0, g1 = g[..., 0], g[..., 1]
@@ -260,12 +301,7 @@ def _centre_distance2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
 
 
 def _cone_distance2(
-    x: np.ndarray,
-    P: np.ndarray,
-    pose: np.ndarray,
-    r: np.ndarray,
-    r_std: np.ndarray,
-    cfg: PerceptionConfig,
+    x: np.ndarray, P: np.ndarray, rows: np.ndarray, det: _Detection, cfg: PerceptionConfig
 ) -> np.ndarray:
     """(k,) squared normalized distance of tracks (x, P) to echoes r under the cone model.
 
@@ -274,7 +310,9 @@ def _cone_distance2(
     range is undefined the range is predicted as d - R_ob.
     """
     radius, pos = cfg.obstacle_radius_m, x[:, :2]
-    h, grad, offset, normal = cone_geometry(pose, pos, radius, cfg.fov_rad)
+    g = np.take(det.packed, rows, axis=0)
+    pose, axis, r, r_std = g[:, :3], g[:, 3:5], g[:, 5], g[:, 6]
+    h, grad, offset, normal = cone_geometry(pose, pos, radius, cfg.fov_rad, axis=axis)
     rel = pos - pose[:, :2]
     dist = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
     h = np.where(np.isfinite(h), h, dist - radius)
@@ -291,67 +329,64 @@ def _associate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> tuple[np.nda
     Returns:
         (slot (N,) int, associated (N,) bool): the chosen slot and whether it lies in the gate.
     """
-    rows, slots = np.nonzero((w.track_id >= 0) & det.has[:, None])
-    d2 = np.full(w.track_id.shape, np.inf)
-    if rows.size:
-        x, P = w.x[rows, slots], w.P[rows, slots]
+    flat = np.flatnonzero((w.track_id >= 0) & det.has[:, None])
+    d2 = np.full(w.track_id.size, np.inf)
+    if flat.size:
+        rows = flat // w.capacity
+        x, P = w.gather(flat)
         if cfg.measurement_model == "cone":
-            d2[rows, slots] = _cone_distance2(
-                x, P, det.sensor_pose[rows], det.range_m[rows], det.range_std_m[rows], cfg
-            )
+            d2[flat] = _cone_distance2(x, P, rows, det, cfg)
         else:
-            d2[rows, slots] = _centre_distance2(x, P, det.centre[rows], det.cov[rows])
+            d2[flat] = _centre_distance2(x, P, det.centre[rows], det.cov[rows])
+    d2 = d2.reshape(w.track_id.shape)
     slot = np.argmin(d2, axis=1)
     best = np.take_along_axis(d2, slot[:, None], axis=1)[:, 0]
     return slot, det.has & (best <= cfg.gate_chi2)
 
 
-def _correct(
-    x: np.ndarray, P: np.ndarray, H: np.ndarray, innov: np.ndarray, R: np.ndarray
+def _correct_position(
+    x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Kalman correction of k states (k, 4), (k, 4, 4) with m measurements (Joseph form).
+    """Kalman correction of k states with a direct position measurement z (k, 2), cov R.
+
+    H = [I 0]: S = P_pos + R, K = P[:, :2] S⁻¹ (4 x 2), x' = x + K (z - pos),
+    P' = P - K P[:2, :], symmetrized.
 
     Args:
         x: (k, 4) states.
         P: (k, 4, 4) covariances.
-        H: (k, m, 4) measurement Jacobians.
-        innov: (k, m) innovations z - h(x).
-        R: (k, m, m) measurement covariances.
+        z: (k, 2) measured positions.
+        R: (k, 2, 2) measurement covariances.
     """
-    Ht = np.swapaxes(H, 1, 2)
-    K = P @ Ht @ np.linalg.inv(H @ P @ Ht + R)
-    x_new = x + (K @ innov[:, :, None])[:, :, 0]
-    I_KH = _EYE4 - K @ H
-    P_new = I_KH @ P @ np.swapaxes(I_KH, 1, 2) + K @ R @ np.swapaxes(K, 1, 2)
+    a, b, d = P[:, 0, 0] + R[:, 0, 0], P[:, 0, 1] + R[:, 0, 1], P[:, 1, 1] + R[:, 1, 1]
+    det = a * d - b * b
+    S_inv = np.stack([np.stack([d, -b], -1), np.stack([-b, a], -1)], -2) / det[:, None, None]
+    PH = P[:, :, :2]
+    K = PH @ S_inv
+    x_new = x + (K @ (z - x[:, :2])[:, :, None])[:, :, 0]
+    P_new = P - K @ np.swapaxes(PH, 1, 2)
     return x_new, 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
 
 
 def _correct_scalar(
-    x: np.ndarray, P: np.ndarray, h: np.ndarray, innov: np.ndarray, var: np.ndarray
+    x: np.ndarray, P: np.ndarray, g: np.ndarray, innov: np.ndarray, var: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Kalman correction of k states with one scalar measurement each (Joseph form).
+    """Kalman correction of k states with one scalar measurement of the position each.
 
-    With Ph = P h and s = hᵀ P h + var: K = Ph / s and
-    P' = (I - K hᵀ) P (I - K hᵀ)ᵀ + K var Kᵀ = P - K Phᵀ - Ph Kᵀ + s K Kᵀ.
+    The measurement's Jacobian is (g, 0, 0): Ph = P h = g0 P[:, 0] + g1 P[:, 1],
+    s = hᵀ P h + var, x' = x + Ph innov / s and P' = P - Ph Phᵀ / s (symmetric by
+    construction; equal to the Joseph form for the optimal gain).
 
     Args:
         x: (k, 4) states.
         P: (k, 4, 4) covariances.
-        h: (k, 4) measurement Jacobian rows.
+        g: (k, 2) gradients of the measurement w.r.t. the position.
         innov: (k,) innovations z - h(x).
         var: (k,) measurement variances.
     """
-    Ph = (P @ h[:, :, None])[:, :, 0]
-    s = np.sum(h * Ph, axis=1) + var
-    K = Ph / s[:, None]
-    KPh = K[:, :, None] * Ph[:, None, :]
-    P_new = P - KPh - np.swapaxes(KPh, 1, 2) + s[:, None, None] * K[:, :, None] * K[:, None, :]
-    return x + K * innov[:, None], P_new
-
-
-def _position_row(grad: np.ndarray) -> np.ndarray:
-    """Jacobian rows (k, 4) of a function of the position with gradient grad (k, 2)."""
-    return np.concatenate([grad, np.zeros_like(grad)], axis=1)
+    Ph = g[:, 0:1] * P[:, :, 0] + g[:, 1:2] * P[:, :, 1]
+    s = g[:, 0] * Ph[:, 0] + g[:, 1] * Ph[:, 1] + var
+    return x + Ph * (innov / s)[:, None], P - Ph[:, :, None] * (Ph / s[:, None])[:, None, :]
 
 
 _TRUNCATE_MIN_ALPHA = -4.0
@@ -408,39 +443,44 @@ def _truncate(
         return x, P
     innov, var = _truncate_moments(s2[act], value[act], bound, bound_std)
     x, P = x.copy(), P.copy()
-    x[act], P[act] = _correct_scalar(x[act], P[act], _position_row(normal[act]), innov, var)
+    x[act], P[act] = _correct_scalar(x[act], P[act], normal[act], innov, var)
     return x, P
-
-
-def _update_centre(
-    x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Correct states with detection centres z (k, 2) of covariance R (k, 2, 2)."""
-    H = np.broadcast_to(np.eye(2, 4), (x.shape[0], 2, 4))
-    return _correct(x, P, H, z - x[:, :2], R)
 
 
 def _update_range(
     x: np.ndarray,
     P: np.ndarray,
     pose: np.ndarray,
+    axis: np.ndarray,
     r: np.ndarray,
     var: np.ndarray,
     cfg: PerceptionConfig,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Iterated extended Kalman correction with cone-model ranges r (k,) of variance var (k,).
 
+    Gauss-Newton iterates x_i: the range is re-linearized at x_i and the correction is
+    applied to the prior x with the innovation r - h(x_i) - H (x - x_i).
+
+    Args:
+        x: (k, 4) prior states.
+        P: (k, 4, 4) prior covariances.
+        pose: (k, 3) sensor poses.
+        axis: (k, 2) unit sensor axes.
+        r: (k,) ranges [m].
+        var: (k,) range variances [m²].
+        cfg: Settings (``range_iterations``, obstacle radius, cone angle).
+
     Returns:
         (states, covariances, ok): ``ok`` False where the predicted range is undefined at the
-        last iterate; those rows are returned unchanged.
+        last iterate; those rows keep the prior covariance.
     """
     x_i, P_i, ok = x, P, np.ones(x.shape[0], dtype=bool)
     for _ in range(cfg.range_iterations):
-        h, grad = cone_range(pose, x_i[:, :2], cfg.obstacle_radius_m, cfg.fov_rad)
+        h, grad = cone_range(pose, x_i[:, :2], cfg.obstacle_radius_m, cfg.fov_rad, axis=axis)
         ok = np.isfinite(h)
-        H = _position_row(np.nan_to_num(grad))
-        innov = r - np.nan_to_num(h) - np.sum(H * (x - x_i), axis=1)
-        x_new, P_i = _correct_scalar(x, P, H, np.where(ok, innov, 0.0), var)
+        g = np.nan_to_num(grad)
+        innov = r - np.nan_to_num(h) - np.sum(g * (x[:, :2] - x_i[:, :2]), axis=1)
+        x_new, P_i = _correct_scalar(x, P, g, np.where(ok, innov, 0.0), var)
         x_i = np.where(ok[:, None], x_new, x_i)
     return x_i, np.where(ok[:, None, None], P_i, P), ok
 
@@ -453,83 +493,108 @@ def _update_cone(
     First the echo's cone constraint (the disc meets the cone: edge offset <= R_ob), then the
     range; where the predicted range stays undefined the centre measurement is used instead.
     """
-    pose = det.sensor_pose[rows]
-    offset, normal = cone_edge_offset(pose, x[:, :2], cfg.fov_rad)
+    pose, axis = det.sensor_pose[rows], det.axis[rows]
+    offset, normal = cone_edge_offset(pose, x[:, :2], cfg.fov_rad, axis)
     x, P = _truncate(x, P, -normal, -offset, -cfg.obstacle_radius_m, cfg.cone_edge_std_m)
-    x_r, P_r, ok = _update_range(x, P, pose, det.range_m[rows], det.range_std_m[rows] ** 2, cfg)
-    if np.all(ok):
-        return x_r, P_r
-    x_c, P_c = _update_centre(x, P, det.centre[rows], det.cov[rows])
-    return np.where(ok[:, None], x_r, x_c), np.where(ok[:, None, None], P_r, P_c)
+    var = det.range_std_m[rows] ** 2
+    x_r, P_r, ok = _update_range(x, P, pose, axis, det.range_m[rows], var, cfg)
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        x_r[bad], P_r[bad] = _correct_position(
+            x[bad], P[bad], det.centre[rows[bad]], det.cov[rows[bad]]
+        )
+    return x_r, P_r
 
 
 def _kf_update(
     w: _Work, rows: np.ndarray, slot: np.ndarray, det: _Detection, cfg: PerceptionConfig
 ) -> None:
     """Update track ``slot[k]`` of world ``rows[k]`` with that world's detection (in place)."""
-    x, P = w.x[rows, slot], w.P[rows, slot]
+    flat = rows * w.capacity + slot
+    x, P = w.gather(flat)
     if cfg.measurement_model == "cone":
         x, P = _update_cone(x, P, rows, det, cfg)
     else:
-        x, P = _update_centre(x, P, det.centre[rows], det.cov[rows])
-    w.x[rows, slot], w.P[rows, slot] = x, P
+        x, P = _correct_position(x, P, det.centre[rows], det.cov[rows])
+    w.xf[flat], w.Pf[flat] = x, P
     w.last_seen_s[rows, slot] = det.t_s
     w.n_readings[rows, slot] += 1
 
 
-def _clear_cone(w: _Work, det: _Detection, skip: np.ndarray, cfg: PerceptionConfig) -> None:
+def _clear_cones(
+    w: _Work, dets: list[_Detection], skips: list[np.ndarray], cfg: PerceptionConfig
+) -> None:
     """Negative information: tracks a fired cone did not echo lie outside it (in place).
 
-    Every valid track but ``skip`` (N, T) in front of the sensor and nearer than the echo (or
-    than range_max_m without one) by 3 σ_r is truncated to "edge offset >= R_ob", a bound
-    softened by ``cone_edge_std_m``.
+    For each sensor in turn, every valid track but that sensor's ``skip`` (N, T) in front of
+    the sensor and nearer than its echo (or than range_max_m without one) by 3 σ_r is
+    truncated to "edge offset >= R_ob", a bound softened by ``cone_edge_std_m``. The valid
+    tracks are gathered once, updated in that flat form and scattered back.
     """
-    rows, slots = np.nonzero((w.track_id >= 0) & det.fired[:, None] & ~skip)
-    if rows.size == 0:
+    flat = np.flatnonzero(w.track_id >= 0)
+    if flat.size == 0:
         return
-    radius, pose, pos = cfg.obstacle_radius_m, det.sensor_pose[rows], w.x[rows, slots, :2]
-    offset, normal = cone_edge_offset(pose, pos, cfg.fov_rad)
-    rel = pos - pose[:, :2]
-    ahead = rel[:, 0] * np.cos(pose[:, 2]) + rel[:, 1] * np.sin(pose[:, 2]) > 0.0
-    limit = np.where(det.has, det.range_m - 3.0 * det.range_std_m, cfg.range_max_m)[rows]
-    n0, n1 = normal[:, 0], normal[:, 1]
-    Pp = w.P[rows, slots, :2, :2]
-    s2 = n0 * n0 * Pp[:, 0, 0] + 2.0 * n0 * n1 * Pp[:, 0, 1] + n1 * n1 * Pp[:, 1, 1]
+    rows = flat // w.capacity
+    x, P = w.gather(flat)
+    for det, skip in zip(dets, skips, strict=True):
+        eligible = ~np.take(skip, flat)
+        act, innov, var, normal = _outside_cone(x, P, rows, eligible, det, cfg)
+        if act.size:
+            x[act], P[act] = _correct_scalar(x[act], P[act], normal, innov, var)
+    w.xf[flat], w.Pf[flat] = x, P
+
+
+def _outside_cone(
+    x: np.ndarray,
+    P: np.ndarray,
+    rows: np.ndarray,
+    eligible: np.ndarray,
+    det: _Detection,
+    cfg: PerceptionConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tracks (x, P) of worlds ``rows`` the cone of ``det`` constrains, and the constraint.
+
+    Returns:
+        (indices, innovations, variances, normals) of the equivalent scalar corrections.
+    """
+    radius = cfg.obstacle_radius_m
+    g = np.take(det.packed, rows, axis=0)
+    pose, axis = g[:, :3], g[:, 3:5]
+    offset, normal = cone_edge_offset(pose, x[:, :2], cfg.fov_rad, axis)
+    s2 = np.maximum(_quad2(normal, P), 1e-12)
     close = radius - offset > _TRUNCATE_MIN_ALPHA * np.sqrt(s2 + cfg.cone_edge_std_m**2)
-    act = np.flatnonzero(close & ahead & (np.hypot(rel[:, 0], rel[:, 1]) - radius < limit))
-    if act.size == 0:
-        return
-    rows, slots = rows[act], slots[act]
-    innov, var = _truncate_moments(
-        np.maximum(s2[act], 1e-12), offset[act], radius, cfg.cone_edge_std_m
-    )
-    w.x[rows, slots], w.P[rows, slots] = _correct_scalar(
-        w.x[rows, slots], w.P[rows, slots], _position_row(normal[act]), innov, var
-    )
+    cand = np.flatnonzero(close & eligible & np.take(det.fired, rows))
+    rel = x[cand, :2] - pose[cand, :2]
+    ahead = rel[:, 0] * axis[cand, 0] + rel[:, 1] * axis[cand, 1] > 0.0
+    limit = g[cand, 7]
+    act = cand[ahead & (np.hypot(rel[:, 0], rel[:, 1]) - radius < limit)]
+    innov, var = _truncate_moments(s2[act], offset[act], radius, cfg.cone_edge_std_m)
+    return act, innov, var, normal[act]
 
 
-def _crowded(w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
-    """(N,) True where ``want`` and an existing track lies within ``birth_radius_m`` of the echo.
+def _crowded(w: _Work, det: _Detection, worlds: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    """(k,) True where an existing track of world ``worlds[k]`` lies near its echo.
 
-    "centre": Euclidean distance to the detection centre. "cone": the track's distance from
-    the sensor within birth_radius_m of range + R_ob, and its disc at most birth_radius_m
-    outside the cone.
+    Near: within ``birth_radius_m``. "centre": Euclidean distance to the detection centre.
+    "cone": the track's distance from the sensor within birth_radius_m of range + R_ob, and
+    its disc at most birth_radius_m outside the cone.
     """
-    rows, slots = np.nonzero((w.track_id >= 0) & want[:, None])
-    near = np.zeros(w.track_id.shape, dtype=bool)
+    k, slots = np.nonzero(w.track_id[worlds] >= 0)
+    rows = worlds[k]
+    near = np.zeros((worlds.size, w.track_id.shape[1]), dtype=bool)
     if rows.size == 0:
         return near[:, 0]
-    pos = w.x[rows, slots, :2]
+    pos = np.take(w.xf, rows * w.capacity + slots, axis=0)[:, :2]
     if cfg.measurement_model == "cone":
         pose, radius = det.sensor_pose[rows], cfg.obstacle_radius_m
         rel = pos - pose[:, :2]
         gap = np.abs(np.hypot(rel[:, 0], rel[:, 1]) - radius - det.range_m[rows])
-        offset, _ = cone_edge_offset(pose, pos, cfg.fov_rad)
+        offset, _ = cone_edge_offset(pose, pos, cfg.fov_rad, det.axis[rows])
         gap = np.maximum(gap, offset - radius)
     else:
         delta = pos - det.centre[rows]
         gap = np.hypot(delta[:, 0], delta[:, 1])
-    near[rows, slots] = gap < cfg.birth_radius_m
+    near[k, slots] = gap < cfg.birth_radius_m
     return np.any(near, axis=1)
 
 
@@ -549,12 +614,13 @@ def _birth(
         (rows, slots) of the new tracks.
     """
     t_s = det.t_s
-    score = np.where(w.track_id >= 0, w.last_seen_s, -np.inf)
+    rows = np.flatnonzero(want)
+    score = np.where(w.track_id[rows] >= 0, w.last_seen_s[rows], -np.inf)
     slot = np.argmin(score, axis=1)
-    stale = np.take_along_axis(score, slot[:, None], axis=1)[:, 0] < t_s
-    want = want & stale
-    rows = np.flatnonzero(want & ~_crowded(w, det, want, cfg))
-    slot = slot[rows]
+    stale = score[np.arange(rows.size), slot] < t_s
+    rows, slot = rows[stale], slot[stale]
+    free = ~_crowded(w, det, rows, cfg)
+    rows, slot = rows[free], slot[free]
     if rows.size == 0:
         return rows, slot
     w.track_id[rows, slot] = w.next_id[rows]
@@ -595,22 +661,29 @@ def _expire(w: _Work, t_s: float, cfg: PerceptionConfig) -> None:
     w.track_id[(w.track_id >= 0) & (t_s - w.last_seen_s > cfg.track_timeout_s)] = -1
 
 
-def _merge(w: _Work, cfg: PerceptionConfig) -> None:
+def _merge(w: _Work, touched: np.ndarray, cfg: PerceptionConfig) -> None:
     """Drop the weaker of close duplicates and tracks whose covariance diverged (in place).
 
     Of two tracks closer than ``merge_radius_m`` the one with fewer readings (then the younger)
-    goes.
+    goes. Only pairs with a track ``touched`` (N, T) in this update are compared: tracks that
+    were only predicted keep their mutual distances but for their velocities' differences.
     """
     valid = w.track_id >= 0
-    px, py = w.x[..., 0], w.x[..., 1]
-    dx, dy = px[:, :, None] - px[:, None, :], py[:, :, None] - py[:, None, :]
-    close = valid[:, :, None] & valid[:, None, :] & (dx * dx + dy * dy < cfg.merge_radius_m**2)
-    n_a, n_b = w.n_readings[:, :, None], w.n_readings[:, None, :]
-    weaker = (n_a < n_b) | ((n_a == n_b) & (w.track_id[:, :, None] > w.track_id[:, None, :]))
-    merged = np.any(close & weaker, axis=2)
     pos_var = np.maximum(w.P[..., 0, 0], w.P[..., 1, 1])
-    diverged = ~(pos_var <= cfg.max_position_std_m**2)
-    w.track_id[valid & (merged | diverged)] = -1
+    drop = valid & ~(pos_var <= cfg.max_position_std_m**2)
+    rows, slots = np.divmod(np.flatnonzero(touched & valid), w.capacity)
+    if rows.size:
+        dx = w.x[rows, :, 0] - w.x[rows, slots, 0][:, None]
+        dy = w.x[rows, :, 1] - w.x[rows, slots, 1][:, None]
+        other = np.arange(w.track_id.shape[1])[None, :] != slots[:, None]
+        close = valid[rows] & other & (dx * dx + dy * dy < cfg.merge_radius_m**2)
+        n_a, n_b = w.n_readings[rows, slots][:, None], w.n_readings[rows]
+        id_a, id_b = w.track_id[rows, slots][:, None], w.track_id[rows]
+        a_weaker = (n_a < n_b) | ((n_a == n_b) & (id_a > id_b))
+        drop[rows, slots] |= np.any(close & a_weaker, axis=1)
+        k, b = np.nonzero(close & ~a_weaker)
+        drop[rows[k], b] = True
+    w.track_id[drop] = -1
 
 
 def update_state(
@@ -629,22 +702,26 @@ def update_state(
         raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
     r = np.asarray(ranges, dtype=float)
     fired_ns = normalize_fired(fired, r.shape[0], r.shape[1])
+    path = _readonly(np.array(path_dir, dtype=float))
+    t_s = float(t_s)
+    if not np.any(fired_ns):
+        # No readings: only time passes (prediction is lazy) and stale tracks expire.
+        stale = (state.track_id >= 0) & (t_s - state.last_seen_s > cfg.track_timeout_s)
+        track_id = state.track_id
+        if np.any(stale):
+            track_id = _readonly(np.where(stale, -1, state.track_id))
+        return replace(state, t_s=t_s, track_id=track_id, path_dir=path)
+    w = _Work(state, path)
+    dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
+    _predict_valid(w, dt_pred, cfg.process_noise_m2_s3)
     r = np.where(fired_ns, r, np.nan)
-    w = _Work(state, np.asarray(path_dir, dtype=float))
-    t_pred = state.t_pred_s
-    if np.any(fired_ns):
-        t_pred = float(t_s)
-        dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_pred - state.t_pred_s
-        predict(w.x, w.P, dt_pred, cfg.process_noise_m2_s3)
-        pose = np.asarray(pose_est, dtype=float)
-        dets = _detections(r, fired_ns, pose, t_pred, cfg, layout)
-        touched = [_assimilate(w, det, cfg) for det in dets]
-        if cfg.measurement_model == "cone":
-            for det, skip in zip(dets, touched, strict=True):
-                _clear_cone(w, det, skip, cfg)
-        _merge(w, cfg)
-    _expire(w, float(t_s), cfg)
-    return w.freeze(float(t_s), t_pred)
+    dets = _detections(r, fired_ns, np.asarray(pose_est, dtype=float), t_s, cfg, layout)
+    touched = [_assimilate(w, det, cfg) for det in dets]
+    if cfg.measurement_model == "cone":
+        _clear_cones(w, dets, touched, cfg)
+    _merge(w, np.any(touched, axis=0), cfg)
+    _expire(w, t_s, cfg)
+    return w.freeze(t_s, t_s)
 
 
 def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:

@@ -154,7 +154,9 @@ def _onlooker_phase(colony: _Colony, search: _Search) -> None:
     """
     sn = colony.x.shape[0]
     fit = fitness(colony.f)
-    idx = search.rng.choice(sn, size=sn, p=fit / fit.sum())
+    total = fit.sum()
+    p = fit / total if np.isfinite(total) and total > 0.0 else None  # all +inf: choose uniformly
+    idx = search.rng.choice(sn, size=sn, p=p)
     v = search.neighbours(colony.x, idx)
     fv = search.evaluate(v, colony)
     order = np.lexsort((fv, idx))

@@ -36,14 +36,15 @@ class PlannerConfig:
     """SN: number of food sources."""
     limit: int = 50
     """Failed trials before a source is abandoned to a scout."""
-    max_cycles: int = 300
-    """MCN: number of ABC cycles."""
-    via_points: int = 3
-    """V: number of free via-points between start and goal."""
+    max_cycles: int = 1000
+    """MCN: number of ABC cycles (1000 cycles of 40 sources: about 80,000 evaluations)."""
+    via_points: int = 6
+    """V: number of free via-points between start and goal (enough to wrap several obstacles)."""
     w_length: float = 1.0
     """Weight of f1, the path length [1/m]."""
-    w_smoothness: float = 0.1
-    """Weight of f2, the total turning [1/rad]."""
+    w_smoothness: float = 0.03
+    """Weight of f2, the total turning [m/rad]: a tie-breaker that must not pull the path far
+    from the shortest (0.03 m per radian of turning)."""
     clearance_m: float = 0.10
     """Wanted edge-to-edge gap between the robot body and every obstacle [m]."""
     seed: int = 0
@@ -54,7 +55,7 @@ class PlannerConfig:
     """Penalty per metre of intrusion depth, summed over segment-obstacle pairs."""
     penalty_per_hit: float = 10.0
     """Fixed penalty per intruding segment-obstacle pair (makes any intrusion expensive)."""
-    box_margin_m: float = 1.0
+    box_margin_m: float = 0.3
     """Via-point box: bounding box of start, goal and inflated obstacles grown by this [m]."""
     order_via_points: bool = True
     """Keep via-points sorted by their projection on the start -> goal axis (see PathProblem)."""

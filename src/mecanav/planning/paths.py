@@ -34,10 +34,11 @@ class NamedPath:
 
 
 QUESTION_MARK_1 = NamedPath(
-    points_m=((0.0, 0.0), (0.0, 1.5), (2.6, 1.5), (2.6, -0.8), (1.3, -0.8), (1.3, -3.367)),
+    points_m=((0.0, 0.0), (0.0, 2.0), (3.0, 2.0), (3.0, -0.2), (1.0, -0.2), (1.0, -1.267)),
     duration_s=37.17,
 )
-"""Example 1's path: 1.5 + 2.6 + 2.3 + 1.3 + 2.567 = 10.267 m."""
+"""Example 1's path: 2.0 + 3.0 + 2.2 + 2.0 + 1.067 = 10.267 m. Its sides are 2 m apart so that
+an obstacle crossing the top and the middle bar between them stays clear of the sides."""
 
 QUESTION_MARK_2 = NamedPath(
     points_m=((0.0, 0.0), (0.0, 1.8), (2.8, 1.8), (2.8, -0.6), (1.4, -0.6), (1.4, -3.18)),

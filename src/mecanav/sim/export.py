@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mecanav.planning.avoidance.base import MODES
 from mecanav.sim.recording import Recording
 
 TRACE_COLUMNS = (
@@ -33,13 +34,24 @@ def trace_table(rec: Recording) -> tuple[list[str], np.ndarray]:
     return cols, np.hstack(parts)
 
 
+def _mode_names(rec: Recording) -> list[str] | None:
+    if "mode" not in rec.channels:
+        return None
+    return [MODES[int(m)] for m in rec.channels["mode"][:, 0]]
+
+
 def write_trace_csv(rec: Recording, path: Path) -> Path:
     """Write trace.csv (one row per control tick) for one world."""
     cols, rows = trace_table(rec)
+    modes = _mode_names(rec)
+    values = np.round(rows, 9).tolist()
+    if modes is not None:
+        cols = [*cols, "mode"]
+        values = [[*row, m] for row, m in zip(values, modes, strict=True)]
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
-        w.writerows(np.round(rows, 9).tolist())
+        w.writerows(values)
     return path
 
 

@@ -114,6 +114,13 @@ class PriorityOptions:
     """Obstacle radius assumed for tracks [m] (the paper)."""
     min_track_readings: int = 2
     """Tracks with fewer sonar readings are ignored."""
+    static_speed_m_s: float = 0.05
+    """Tracks estimated slower than this are predicted to stand still [m/s]."""
+    switch_margin_m: float = 0.05
+    """Extra clearance a candidate other than the current one needs to be taken [m]."""
+    max_offset_m: float = 1.0
+    """Farthest the robot may move sideways from its path; directions that would take it
+    farther are infeasible [m]."""
 
     def __post_init__(self) -> None:
         if self.trigger not in ("distance", "predicted"):
@@ -139,9 +146,11 @@ class PriorityState:
     rate: np.ndarray
     """(N,) current progress rate dtau/dt."""
     offset_m: np.ndarray
-    """(N, 2) world-frame offset d of the reference from the path [m]."""
+    """(N,) lateral offset of the reference from the path, + to the path's left [m]."""
     lateral_m_s: np.ndarray
-    """(N, 2) current rate of change of the offset [m/s]."""
+    """(N,) current rate of change of the offset [m/s]."""
+    ref_velocity: np.ndarray
+    """(N, 3) reference velocity of the previous tick, for its finite-difference acceleration."""
     mode: np.ndarray
     """(N,) int8 mode."""
     choice: np.ndarray
@@ -181,8 +190,9 @@ class PriorityPlanner:
         return PriorityState(
             progress_s=z.copy(),
             rate=np.ones(n_worlds),
-            offset_m=np.zeros((n_worlds, 2)),
-            lateral_m_s=np.zeros((n_worlds, 2)),
+            offset_m=z.copy(),
+            lateral_m_s=z.copy(),
+            ref_velocity=np.zeros((n_worlds, 3)),
             mode=np.zeros(n_worlds, dtype=np.int8),
             choice=np.full(n_worlds, self.straight_index),
             order=np.zeros(n_worlds, dtype=int),
@@ -206,7 +216,8 @@ class PriorityPlanner:
             return np.zeros((n, 0), bool), np.zeros((n, 0, 2)), np.zeros((n, 0, 2)), np.zeros((n, 0))
         valid = tr.valid & (tr.n_readings >= self.o.min_track_readings)
         pos = np.where(valid[..., None], tr.position_m, 0.0)
-        vel = np.where(valid[..., None], np.nan_to_num(tr.velocity_m_s), 0.0)
+        moving = valid & (np.nan_to_num(tr.speed_m_s) >= self.o.static_speed_m_s)
+        vel = np.where(moving[..., None], np.nan_to_num(tr.velocity_m_s), 0.0)
         return valid, pos, vel, tr.direction
 
     def _closest(self, p: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -220,12 +231,12 @@ class PriorityPlanner:
         return np.hypot(gap[..., 0], gap[..., 1]), t_star
 
     def _feasible(self, inp: PlannerInput, cand_v: np.ndarray, valid: np.ndarray, pos: np.ndarray,
-                  vel: np.ndarray, stop_col: int | None = None) -> np.ndarray:
-        """(N, C) bool: no predicted loss of clearance and no sonar echo in the way."""
+                  vel: np.ndarray, stop_col: int | None = None, margin: float = 0.0) -> np.ndarray:
+        """(N, C) bool: no predicted loss of clearance (plus ``margin``) and no echo in the way."""
         p = inp.pose[:, :2]
         closest, _ = self._closest(p, cand_v, pos, vel)
         now = np.hypot(*(p[:, None, :] - pos).transpose(2, 0, 1))
-        need = np.minimum(self.safe_m, now - 0.01)[:, None, :]
+        need = np.minimum(self.safe_m + margin, now - 0.01)[:, None, :]
         ok = np.all((closest >= need) | ~valid[:, None, :], axis=2)
         return ok & self._echo_free(inp, cand_v, stop_col)
 
@@ -286,25 +297,43 @@ class PriorityPlanner:
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
         """One tick: trigger, choose, return, then move the reference."""
         base = self.ctx.reference.sample(state.progress_s)
-        heading = base.pose[:, 2]
-        u = _unit(base.velocity[:, :2], heading)
-        normal = np.column_stack([-u[:, 1], u[:, 0]])
+        u, normal = self._frame(base)
         valid, pos, vel, direction = self._threat_tables(inp)
         cand_v = self._candidate_velocities(base.velocity, normal)
-        feasible = self._feasible(inp, cand_v, valid, pos, vel, self.stop_index)
-        cur_v = state.rate[:, None] * base.velocity[:, :2] + state.lateral_m_s
+        keep = self._feasible(inp, cand_v, valid, pos, vel, self.stop_index)
+        switch = self._feasible(inp, cand_v, valid, pos, vel, self.stop_index, self.o.switch_margin_m)
+        current = np.arange(len(self.names))[None, :] == state.choice[:, None]
+        feasible = np.where(current, keep, switch) & self._within_corridor(state.offset_m)
+        cur_v = state.rate[:, None] * base.velocity[:, :2] + state.lateral_m_s[:, None] * normal
         triggered, threat = self._triggered(inp, cur_v, valid, pos, vel)
-        ret_v = self._return_velocity(state, base.velocity)
+        ret_lat = self._return_rate(state.offset_m)
+        ret_v = base.velocity[:, :2] + ret_lat[:, None] * normal
         ret_ok = self._feasible(inp, ret_v[:, None, :], valid, pos, vel)[:, 0]
         state = self._transition(state, triggered, threat, feasible, ret_ok, inp, pos, direction, normal)
-        return self._advance(state, base, ret_v, normal)
+        return self._advance(state, base, u, normal, ret_lat)
 
-    def _return_velocity(self, state: PriorityState, base_vel: np.ndarray) -> np.ndarray:
-        """(N, 2) velocity that brings the offset back to zero at the return angle."""
-        dist = np.hypot(state.offset_m[:, 0], state.offset_m[:, 1])
-        lat_speed = self.speed * np.tan(np.deg2rad(self.o.return_angle_deg))
-        gain = np.minimum(lat_speed / np.maximum(dist, 1e-9), 1.0)
-        return base_vel[:, :2] - gain[:, None] * state.offset_m
+    def _frame(self, base: Reference) -> tuple[np.ndarray, np.ndarray]:
+        """Path direction u and its left normal n (N, 2) at the robot's progress.
+
+        With the heading along the path, the frame turns with the (smooth) desired heading, so
+        an offset from the path swings round a corner gently instead of jumping.
+        """
+        if self.ctx.reference.heading == "tangent":
+            th = base.pose[:, 2]
+            u = np.column_stack([np.cos(th), np.sin(th)])
+        else:
+            u = _unit(base.velocity[:, :2], base.pose[:, 2])
+        return u, np.column_stack([-u[:, 1], u[:, 0]])
+
+    def _within_corridor(self, offset: np.ndarray) -> np.ndarray:
+        """(N, C) bool: the candidate does not move the robot farther out than max_offset_m."""
+        outward = self.cand_lat[None, :] * np.sign(offset)[:, None] > 0
+        return ~(outward & (np.abs(offset)[:, None] >= self.o.max_offset_m))
+
+    def _return_rate(self, offset: np.ndarray) -> np.ndarray:
+        """(N,) lateral speed back toward the path: at the return angle, easing in the last 0.1 m."""
+        top = self.speed * np.tan(np.deg2rad(self.o.return_angle_deg))
+        return -np.sign(offset) * np.minimum(top, np.abs(offset) * top / 0.1)
 
     def _transition(self, s: PriorityState, triggered: np.ndarray, threat: np.ndarray, feasible: np.ndarray,
                     ret_ok: np.ndarray, inp: PlannerInput, pos: np.ndarray, direction: np.ndarray,
@@ -332,35 +361,37 @@ class PriorityPlanner:
         mode = np.where(rechoose, np.where(choice == self.stop_index, STOPPED, AVOIDING), s.mode)
         clear = engaged & ~triggered & ret_ok & (s.held_s >= self.o.min_hold_s)
         mode = np.where(clear, RETURNING, mode)
-        back = np.hypot(s.offset_m[:, 0], s.offset_m[:, 1]) < 0.005
-        mode = np.where((mode == RETURNING) & back & (np.abs(s.rate - 1.0) < 1e-3), TRACKING, mode)
+        back = (np.abs(s.offset_m) < 0.005) & (np.abs(s.lateral_m_s) < 0.02)
+        mode = np.where((mode == RETURNING) & back & (np.abs(s.rate - 1.0) < 0.02), TRACKING, mode)
         hold = (mode == RETURNING) & ~ret_ok
         return replace(s, mode=mode.astype(np.int8), choice=choice, order=order, held_s=held,
                        hold_offset=hold)
 
-    def _advance(self, s: PriorityState, base: Reference, ret_v: np.ndarray, normal: np.ndarray
-                 ) -> tuple[PriorityState, PlannerOutput]:
+    def _advance(self, s: PriorityState, base: Reference, u: np.ndarray, normal: np.ndarray,
+                 ret_lat: np.ndarray) -> tuple[PriorityState, PlannerOutput]:
         """Drive rate and offset toward the mode's targets and build the reference."""
         dt = self.ctx.control_period_s
-        target_rate = np.where(s.mode == AVOIDING, self.cand_rate[s.choice], 1.0)
-        target_rate = np.where(s.mode == STOPPED, 0.0, target_rate)
-        target_lat = (self.cand_lat[s.choice] * self.speed)[:, None] * normal
-        target_lat = np.where((s.mode == AVOIDING)[:, None], target_lat, 0.0)
+        avoiding, stopped = s.mode == AVOIDING, s.mode == STOPPED
+        target_rate = np.where(avoiding, self.cand_rate[s.choice], np.where(stopped, 0.0, 1.0))
+        target_lat = np.where(avoiding, self.cand_lat[s.choice] * self.speed, 0.0)
         returning = (s.mode == RETURNING) & ~s.hold_offset
-        target_lat = np.where(returning[:, None], ret_v - base.velocity[:, :2], target_lat)
+        target_lat = np.where(returning, ret_lat, target_lat)
         dv = self.o.accel_m_s2 * dt
         rate = s.rate + np.clip(target_rate - s.rate, -dv / self.speed, dv / self.speed)
-        dlat = target_lat - s.lateral_m_s
-        norm = np.hypot(dlat[:, 0], dlat[:, 1])
-        lat = s.lateral_m_s + dlat * np.minimum(1.0, dv / np.maximum(norm, 1e-12))[:, None]
+        lat = s.lateral_m_s + np.clip(target_lat - s.lateral_m_s, -dv, dv)
         tracking = s.mode == TRACKING
-        offset = np.where(tracking[:, None], 0.0, s.offset_m)
-        lat = np.where(tracking[:, None], 0.0, lat)
-        ref = _offset_reference(base, offset, lat, rate, (rate - s.rate) / dt, (lat - s.lateral_m_s) / dt)
+        offset = np.where(tracking, 0.0, s.offset_m)
+        lat = np.where(tracking, 0.0, lat)
+        rate = np.where(tracking, 1.0, rate)
+        pose = base.pose.copy()
+        pose[:, :2] += offset[:, None] * normal
+        vel = base.velocity * rate[:, None]
+        turn = vel[:, 2]  # the frame turns with the desired heading
+        vel[:, :2] += lat[:, None] * normal - (offset * turn)[:, None] * u
+        acc = (vel - s.ref_velocity) / dt
         new = replace(s, progress_s=s.progress_s + rate * dt, rate=rate, offset_m=offset + lat * dt,
-                      lateral_m_s=lat)
-        u = np.column_stack([normal[:, 1], -normal[:, 0]])
-        return new, PlannerOutput(ref, u, s.mode.astype(np.int8), progress_s=s.progress_s)
+                      lateral_m_s=lat, ref_velocity=vel)
+        return new, PlannerOutput(Reference(pose, vel, acc), u, s.mode.astype(np.int8), progress_s=s.progress_s)
 
 
 def _unit(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
@@ -368,19 +399,6 @@ def _unit(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
     ok = speed > 1e-6
     fallback = np.column_stack([np.cos(heading), np.sin(heading)])
     return np.where(ok[:, None], v / np.where(ok, speed, 1.0)[:, None], fallback)
-
-
-def _offset_reference(base: Reference, offset: np.ndarray, lat: np.ndarray, rate: np.ndarray,
-                      rate_dot: np.ndarray, lat_dot: np.ndarray) -> Reference:
-    """Path reference at progress tau, time-scaled by ``rate`` and shifted by the offset."""
-    r = rate[:, None]
-    pose = base.pose.copy()
-    pose[:, :2] += offset
-    vel = base.velocity * r
-    vel[:, :2] += lat
-    acc = base.acceleration * r * r + base.velocity * rate_dot[:, None]
-    acc[:, :2] += lat_dot
-    return Reference(pose, vel, acc)
 
 
 @register_planner("priority", PriorityOptions)
