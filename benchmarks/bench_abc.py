@@ -122,7 +122,7 @@ class Tally:
         share = np.mean(r <= 1.0 + WITHIN)
         return (
             f"{name:<6} {100 * share:8.1f}% {np.max(r):10.4f} {np.median(r):10.4f} "
-            f"{self.violations:10d} {np.median(self.seconds):10.3f} "
+            f"{self.violations:10d} {np.median(self.seconds):10.3f} {np.max(self.seconds):7.3f} "
             f"{int(np.median(self.evaluations)):8d}"
         )
 
@@ -148,10 +148,11 @@ def main(argv: list[str] | None = None) -> int:
             de.add(plan_de(obstacles, config, res.evaluations), best, time.perf_counter() - t0)
             line += f" de={de.ratios[-1]:.4f}"
         print(line, file=sys.stderr, flush=True)
-    print(f"{args.maps} maps, seed {args.seed}, defaults {PlannerConfig()}")
+    print(f"{args.maps} maps, seed {args.seed} (planner seed = seed + map index)")
+    print(f"defaults: {PlannerConfig()}")
     print(
         f"{'method':<6} {'<=3% opt':>9} {'worst':>10} {'median':>10} "
-        f"{'too close':>10} {'median s':>10} {'evals':>8}"
+        f"{'too close':>10} {'median s':>10} {'max s':>7} {'evals':>8}"
     )
     print(abc.row("ABC"))
     if not args.no_de:

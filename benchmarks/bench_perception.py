@@ -26,6 +26,9 @@ Cost. Sonar (schedule, geometry, noise) plus one tracker update per control tick
 64 and 1024 worlds with K = 8 moving obstacles around each robot; median wall time per tick
 and world-ticks per second.
 
+Robustness: ``--sonar-fov``, ``--firing groups`` and ``--dropout`` change the simulated sonar
+(not the trackers' model of it), e.g. a 21 degree beam as bench tests report for the HC-SR04.
+
 Run:  python benchmarks/bench_perception.py [--seeds 25] [--set field=value ...]
 Progress goes to stderr, the tables to stdout.
 """
@@ -137,9 +140,11 @@ class Record:
         self.direction.append(pick(tracks.direction))
 
 
-def run_accuracy(crossings: Crossings, configs: dict[str, PerceptionConfig]) -> dict[str, Record]:
+def run_accuracy(
+    crossings: Crossings, configs: dict[str, PerceptionConfig], sonar_config: SonarConfig
+) -> dict[str, Record]:
     """Drive every world of the batch and record the obstacle's track for each method."""
-    sonar = SonarArray(SonarConfig())
+    sonar = SonarArray(sonar_config)
     n = crossings.speed_m_s.size
     seeds = np.arange(n, dtype=np.uint64) + np.uint64(1000)
     trackers = {m: make_tracker(m, cfg, sonar.config.layout) for m, cfg in configs.items()}
@@ -171,17 +176,27 @@ def velocity_errors(rec: Record, crossings: Crossings) -> tuple[np.ndarray, np.n
     return speed_err, heading_err, ok
 
 
-def direction_shares(rec: Record, crossings: Crossings, world: np.ndarray) -> tuple[float, float]:
-    """(share of tracks, share of ticks) with >= 3 readings whose direction is right."""
+def direction_shares(
+    rec: Record, crossings: Crossings, world: np.ndarray
+) -> tuple[float, float, float]:
+    """Direction shares over the obstacle's tracks with >= 3 readings.
+
+    Returns:
+        (share of tracks right at their last associated tick, share of ticks right, share of
+        ticks wrong, i.e. the opposite sign; the rest of the ticks report 0, "unknown").
+    """
     ok = np.stack(rec.matched) & (np.stack(rec.n_readings) >= MIN_READINGS) & world[None]
-    right = np.stack(rec.direction) == crossings.side[None]
+    direction = np.stack(rec.direction)
+    right = direction == crossings.side[None]
     tick_share = float(right[ok].mean()) if ok.any() else float("nan")
+    wrong = direction == -crossings.side[None]
+    wrong_share = float(wrong[ok].mean()) if ok.any() else float("nan")
     ids = np.stack(rec.track_id)
     last: dict[tuple[int, int], bool] = {}
     for k, i in zip(*np.nonzero(ok), strict=True):
         last[(int(i), int(ids[k, i]))] = bool(right[k, i])
     track_share = float(np.mean(list(last.values()))) if last else float("nan")
-    return track_share, tick_share
+    return track_share, tick_share, wrong_share
 
 
 def accuracy_table(records: dict[str, Record], crossings: Crossings) -> dict[str, dict]:
@@ -190,8 +205,12 @@ def accuracy_table(records: dict[str, Record], crossings: Crossings) -> dict[str
     print(
         "\nVelocity estimates on perpendicular crossings (median over ticks with track age >= 1 s)"
     )
+    print(
+        "dir: share of tracks right at their last tick; ticks: share of ticks right / wrong"
+        " (the rest report 0)"
+    )
     head = f"{'speed':>6} | " + " | ".join(
-        f"{m:>9} |v| err  hdg err  dir ok (ticks)" for m in records
+        f"{m:>9} |v| err  hdg err    dir  ticks ok/wrong" for m in records
     )
     print(head)
     print("-" * len(head))
@@ -205,10 +224,11 @@ def accuracy_table(records: dict[str, Record], crossings: Crossings) -> dict[str
             sel = ok & world[None]
             s_med = float(np.median(se[sel])) if sel.any() else float("nan")
             h_med = float(np.median(he[sel])) if sel.any() else float("nan")
-            tr_share, tick_share = direction_shares(rec, crossings, world)
+            tr_share, tick_share, wrong_share = direction_shares(rec, crossings, world)
             out[m][v] = (s_med, h_med, tr_share, tick_share, int(sel.sum()))
             cells.append(
-                f"{'':>9} {s_med:7.3f} {h_med:8.1f}° {100 * tr_share:6.1f}% ({100 * tick_share:5.1f}%)"
+                f"{'':>9} {s_med:7.3f} {h_med:8.1f}° {100 * tr_share:5.1f}%"
+                f" {100 * tick_share:5.1f}/{100 * wrong_share:4.1f}%"
             )
         label = "all" if v is None else f"{v:.1f}"
         print(f"{label:>6} | " + " | ".join(cells))
@@ -231,31 +251,40 @@ def cost_field(n: int, k: int, rng: np.random.Generator) -> ObstacleField:
     return ObstacleField.from_specs(specs)
 
 
-def run_cost(method: str, cfg: PerceptionConfig, n: int, n_ticks: int) -> tuple[float, float]:
+def run_cost(
+    method: str, cfg: PerceptionConfig, n: int, n_ticks: int, repeats: int
+) -> tuple[float, float]:
     """(median, mean) wall time [s] of sonar + tracker update per control tick for N worlds.
 
-    Obstacle states are computed outside the timed region (they belong to the world model).
+    The tick sequence is run ``repeats`` times from the same start and each tick keeps its
+    fastest run, which removes most of the noise of other processes; the first second (warm-up
+    while the tracks are born) is left out. Obstacle states are computed outside the timed
+    region (they belong to the world model).
     """
     sonar = SonarArray(SonarConfig())
     field = cost_field(n, 8, np.random.default_rng(7))
     tracker = make_tracker(method, cfg, sonar.config.layout)
-    state = tracker.init(n)
     seeds = np.arange(n, dtype=np.uint64)
     path_dir = np.tile([1.0, 0.0], (n, 1))
-    times = []
+    ticks = []
     for k in range(n_ticks):
         t = k * DT_S
         pose = np.tile([ROBOT_SPEED_M_S * t, 0.0, 0.0], (n, 1))
-        centres, _ = obstacle_states(field, t)
-        t0 = time.perf_counter()
-        ranges, fired = read_sonar(sonar, pose, centres, field, t, seeds, k)
-        state = tracker.update(state, t, ranges, fired, pose, path_dir)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), float(np.mean(times))
+        ticks.append((k, t, pose, obstacle_states(field, t)[0]))
+    best = np.full(n_ticks, np.inf)
+    for _ in range(repeats):
+        state = tracker.init(n)
+        for k, t, pose, centres in ticks:
+            t0 = time.perf_counter()
+            ranges, fired = read_sonar(sonar, pose, centres, field, t, seeds, k)
+            state = tracker.update(state, t, ranges, fired, pose, path_dir)
+            best[k] = min(best[k], time.perf_counter() - t0)
+    steady = best[round(1.0 / DT_S) :]
+    return float(np.median(steady)), float(np.mean(steady))
 
 
 def cost_table(
-    configs: dict[str, PerceptionConfig], n_ticks: int
+    configs: dict[str, PerceptionConfig], n_ticks: int, repeats: int
 ) -> dict[str, dict[int, tuple[float, float]]]:
     """Print the cost table; return (median, mean) world-ticks per second per method and N."""
     out: dict[str, dict[int, tuple[float, float]]] = {m: {} for m in configs}
@@ -271,7 +300,7 @@ def cost_table(
         cells = []
         for m, cfg in configs.items():
             print(f"  cost {m} N={n}", file=sys.stderr)
-            med, mean = run_cost(m, cfg, n, n_ticks)
+            med, mean = run_cost(m, cfg, n, n_ticks, repeats)
             out[m][n] = (n / med, n / mean)
             cells.append(f"{'':>10} {1e3 * med:6.2f} / {1e3 * mean:6.2f}  {n / mean:12,.0f}")
         print(f"{n:>6} | " + " | ".join(cells))
@@ -302,14 +331,25 @@ def main() -> None:
     )
     ap.add_argument("--lateral", type=float, default=1.5, help="start and end offset [m]")
     ap.add_argument("--cost-ticks", type=int, default=200, help="ticks timed per cost case")
+    ap.add_argument("--cost-repeats", type=int, default=3, help="runs per cost case (best kept)")
     ap.add_argument("--no-cost", action="store_true", help="skip the cost table")
+    ap.add_argument(
+        "--sonar-fov", type=float, default=15.0, help="true cone angle of the simulated sonar"
+    )
+    ap.add_argument("--firing", default="simultaneous", help="sonar firing: simultaneous|groups")
+    ap.add_argument("--dropout", type=float, default=0.0, help="sonar dropout probability")
     ap.add_argument("--set", nargs="*", default=[], help="PerceptionConfig overrides field=value")
     args = ap.parse_args()
     cfg = PerceptionConfig(**parse_overrides(args.set))
     configs = {m: dataclasses.replace(cfg, method=m) for m in METHODS}
     crossings = make_crossings(args.seeds, args.ahead, args.lateral)
     print(f"accuracy: {crossings.speed_m_s.size} runs in one batch", file=sys.stderr)
-    acc = accuracy_table(run_accuracy(crossings, configs), crossings)
+    sonar_config = SonarConfig(
+        fov_deg=args.sonar_fov, firing=args.firing, dropout_prob=args.dropout
+    )
+    if sonar_config != SonarConfig():
+        print(f"sonar (truth) differs from the defaults: {sonar_config}", file=sys.stderr)
+    acc = accuracy_table(run_accuracy(crossings, configs, sonar_config), crossings)
     ks, tp = acc["kalman"][None], acc["two_point"][None]
     print(
         f"\ntargets: kalman |v| err {ks[0]:.3f} <= 0.05 m/s: {ks[0] <= 0.05}; "
@@ -317,7 +357,7 @@ def main() -> None:
         f"kalman direction right {100 * ks[2]:.1f}% >= 99%: {ks[2] >= 0.99}"
     )
     if not args.no_cost:
-        cost = cost_table(configs, args.cost_ticks)
+        cost = cost_table(configs, args.cost_ticks, args.cost_repeats)
         med, mean = cost["kalman"][1024]
         print(
             f"target: kalman at N = 1024 > 250,000 world-ticks/s: median tick {med:,.0f} "

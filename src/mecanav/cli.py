@@ -99,6 +99,43 @@ def run(
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
 
 
+def _print_table(title: str, header: list[str], rows: list[list[str]]) -> None:
+    table = Table(title=title, header_style="bold")
+    for h in header:
+        table.add_column(h, overflow="fold")
+    for r in rows:
+        table.add_row(*r)
+    console.print(table)
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path(
+        "runs/reproduce"
+    ),
+) -> None:
+    """Reproduce the paper's Examples 1 and 2: report.md with its Tables 2, 3 and Figs. 7-10."""
+    from mecanav.reproduce import (
+        ENCOUNTER_HEADER,
+        TOTAL_HEADER,
+        encounter_rows,
+        reproduce,
+        total_rows,
+    )
+
+    with console.status("running the paper's examples (6 runs)..."):
+        results, files = reproduce(out)
+    for r in results:
+        n = r.paper.number
+        _print_table(
+            f"Table {n + 1} ({r.paper.title}): extra length and time per encounter",
+            ENCOUNTER_HEADER,
+            encounter_rows(r),
+        )
+        _print_table(f"Example {n}: totals", TOTAL_HEADER, total_rows(r))
+    console.print(f"{len(files)} files written to {out}/; the report is {out / 'report.md'}")
+
+
 def _version(value: bool) -> None:
     if value:
         console.print(f"mecanav {__version__}")

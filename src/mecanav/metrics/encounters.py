@@ -13,7 +13,9 @@ went from tau0 to tau1 (tau = time on the obstacle-free reference):
 * extra length = the length the robot travelled in the window minus the length the
   obstacle-free twin travelled between times tau0 and tau1.
 
-Percentages are of the desired path's length and duration, as in the paper.
+Percentages are of the desired path's length and duration, as in the paper. Two windows less
+than ``MERGE_GAP_S`` apart count as one encounter (a brief return to tracking between two
+decisions about the same obstacle is not a new encounter).
 """
 
 from __future__ import annotations
@@ -25,6 +27,9 @@ import numpy as np
 from mecanav.planning.avoidance.base import MODES, TRACKING
 from mecanav.sim.recording import Recording
 
+MERGE_GAP_S = 1.0
+"""Windows closer than this are one encounter [s]."""
+
 
 def cumulative_length(xy: np.ndarray) -> np.ndarray:
     """Arc length travelled up to each tick (T,) [m]."""
@@ -32,12 +37,21 @@ def cumulative_length(xy: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(steps)])
 
 
-def windows(mode: np.ndarray) -> list[tuple[int, int]]:
-    """(start, end) tick indices, end inclusive, of the maximal runs of non-tracking ticks."""
+def windows(mode: np.ndarray, merge_gap: int = 0) -> list[tuple[int, int]]:
+    """(start, end) tick indices, end inclusive, of the maximal runs of non-tracking ticks.
+
+    Runs separated by at most ``merge_gap`` tracking ticks are merged into one.
+    """
     busy = mode != TRACKING
     edges = np.diff(np.concatenate([[0], busy.astype(int), [0]]))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    return [(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    merged: list[tuple[int, int]] = []
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        if merged and a - merged[-1][1] - 1 <= merge_gap:
+            merged[-1] = (merged[-1][0], b)
+        else:
+            merged.append((a, b))
+    return merged
 
 
 def _nearest_obstacle(rec: Recording, a: int, b: int) -> int | None:
@@ -59,8 +73,9 @@ def encounters(rec: Recording, twin: Recording) -> list[dict[str, Any]]:
     twin_len = cumulative_length(twin.channels["state"][:, 0, :2])
     ref_len, ref_time = float(rec.meta["reference_length_m"]), float(rec.meta["reference_duration_s"])
     out = []
-    for a, b in windows(mode):
-        b_end = min(b, len(rec.t) - 1)
+    gap = round(MERGE_GAP_S / _tick(rec))
+    for a, b in windows(mode, gap):
+        b_end = min(b + 1, len(rec.t) - 1)  # the first tick back on the path
         travelled = own[b_end] - own[a]
         twin_travel = np.interp(progress[b_end], twin.t, twin_len) - np.interp(progress[a], twin.t, twin_len)
         extra_len = float(travelled - twin_travel)

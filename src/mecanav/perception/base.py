@@ -125,11 +125,14 @@ class PerceptionConfig:
     detection centre and its cone covariance only."""
     cone_edge_std_m: float = 0.02
     """kalman "cone": standard deviation of the cone-edge pseudo-measurements [m]."""
+    miss_prob: float = 0.1
+    """kalman "cone": probability that a sonar misses an obstacle inside its cone (dropouts,
+    weak echoes); it softens what a silent sensor says."""
     range_iterations: int = 1
     """kalman "cone": Gauss-Newton iterations of the range update (1 = extended Kalman)."""
     gate_chi2: float = 9.21
     """kalman: Mahalanobis gate, chi² with 2 degrees of freedom (9.21 = 99%)."""
-    process_noise_m2_s3: float = 0.05
+    process_noise_m2_s3: float = 0.002
     """kalman: white-acceleration spectral density q [m²/s³]."""
     init_velocity_std_m_s: float = 0.5
     """kalman: velocity standard deviation of a newborn track across the path [m/s]."""
@@ -143,7 +146,7 @@ class PerceptionConfig:
     """kalman: no track is born within this distance of an existing track [m]."""
     merge_radius_m: float = 0.2
     """kalman: of two tracks closer than this, the one with fewer readings is dropped [m]."""
-    track_timeout_s: float = 1.0
+    track_timeout_s: float = 2.5
     """Delete a track not seen for this long [s]."""
     min_dt_s: float = 0.3
     """two_point: smallest time between the two detections of a velocity estimate [s]."""
@@ -174,6 +177,8 @@ class PerceptionConfig:
             raise ValueError(
                 f"range_iterations: must be an integer >= 1 (got {self.range_iterations!r})"
             )
+        if not 0.0 <= self.miss_prob < 1.0:
+            raise ValueError(f"miss_prob: must be in [0, 1) (got {self.miss_prob})")
         if not 0.0 < self.fov_deg < 180.0:
             raise ValueError(f"fov_deg: must be in (0, 180) (got {self.fov_deg})")
         self._check_positive()

@@ -24,7 +24,8 @@ Two measurement models (``measurement_model``):
   corrected by an iterated extended Kalman step; near an edge the range grows steeply as the
   centre moves outward, so the lateral position is observed there. An echo also says that the
   disc meets the cone, a fired sensor that stays silent (or echoes farther than a track's
-  predicted range by more than 3 σ_r) says that the other tracks' discs do not: both are
+  predicted range by more than max(5 σ_r, R_ob), a margin no range noise bridges) says that
+  the other tracks' discs do not: both are
   imposed as inequality constraints by truncating the Gaussian along the edge normal, the
   edge softened by ``cone_edge_std_m``. With the two forward sensors a few centimetres apart,
   "seen by one, not the other" confines a crossing obstacle to a narrow band at a cone edge,
@@ -177,33 +178,62 @@ class _Work:
         )
 
 
+_COLUMNS = ("x", "y", "heading", "ux", "uy", "range", "range_std", "clear_limit", "var_across")
+
+
 @dataclass(frozen=True)
 class _Detection:
-    """One sensor's readings in N worlds, as the update uses them."""
+    """One sensor's readings in N worlds, as the update uses them.
 
+    ``packed`` (N, 9) holds per world [x, y, heading, ux, uy, range, σ_r, clear_limit,
+    var_across] (see :data:`_COLUMNS`) so that the rows of some worlds are gathered in one
+    take: the sensor pose, its unit axis, the range (0 without an echo), the assumed range
+    standard deviation, the range within which a silent or farther echo clears the cone, and
+    the across-beam variance of the detection centre.
+    """
+
+    packed: np.ndarray
     fired: np.ndarray
     """(N,) bool, True where the sensor fired."""
     has: np.ndarray
     """(N,) bool, True where the sensor fired and heard an echo."""
-    range_m: np.ndarray
-    """(N,) range [m] (0 where none)."""
-    range_std_m: np.ndarray
-    """(N,) assumed range standard deviation [m]."""
-    centre: np.ndarray
-    """(N, 2) obstacle centre on the sensor axis at range + R_ob [m]."""
-    cov: np.ndarray
-    """(N, 2, 2) cone covariance of the centre [m²]."""
-    birth_cov: np.ndarray
-    """(N, 2, 2) position covariance of a track born from this detection [m²]."""
-    sensor_pose: np.ndarray
-    """(N, 3) sensor (x, y, axis heading) in the world."""
-    axis: np.ndarray
-    """(N, 2) unit sensor axis (cos, sin) of the heading."""
-    packed: np.ndarray
-    """(N, 8) per-world row [x, y, heading, cos, sin, range, σ_r, clear_limit] gathered in one
-    take: clear_limit is the range within which a silent or farther echo clears the cone."""
     t_s: float
     """Time of the readings [s]."""
+    birth_extra_var: float
+    """Variance added along the beam for the position of a newborn track [m²]."""
+    radius_m: float
+    """Obstacle radius R_ob [m]."""
+
+    @property
+    def sensor_pose(self) -> np.ndarray:
+        """(N, 3) sensor (x, y, axis heading) in the world."""
+        return self.packed[:, :3]
+
+    @property
+    def axis(self) -> np.ndarray:
+        """(N, 2) unit sensor axis (cos, sin) of the heading."""
+        return self.packed[:, 3:5]
+
+    @property
+    def range_m(self) -> np.ndarray:
+        """(N,) range [m] (0 where there is no echo)."""
+        return self.packed[:, 5]
+
+    @property
+    def range_std_m(self) -> np.ndarray:
+        """(N,) assumed range standard deviation [m]."""
+        return self.packed[:, 6]
+
+    def centre(self, rows: np.ndarray) -> np.ndarray:
+        """(k, 2) obstacle centres on the sensor axis at range + R_ob of worlds ``rows``."""
+        g = self.packed[rows]
+        return g[:, 0:2] + (g[:, 5:6] + self.radius_m) * g[:, 3:5]
+
+    def cov(self, rows: np.ndarray, birth: bool = False) -> np.ndarray:
+        """(k, 2, 2) cone covariances of the centres of worlds ``rows`` (of a birth if asked)."""
+        g = self.packed[rows]
+        var_along = g[:, 6] ** 2 + (self.birth_extra_var if birth else 0.0)
+        return beam_covariance(None, var_along, g[:, 8], g[:, 3:5])
 
 
 def _detections(
@@ -217,47 +247,34 @@ def _detections(
     """Per-sensor readings of the sensors fired in some world, from ranges r (N, S).
 
     Centres and covariances as :func:`mecanav.perception.geometry.detection_centres` and
-    :func:`mecanav.perception.geometry.detection_covariance`, from one sensor-frame transform.
-    Where there is no echo the range is taken as 0; those entries are never read (``has``).
+    :func:`mecanav.perception.geometry.detection_covariance`, from one sensor-frame transform
+    in sensor-major order; they are formed only for the worlds that need them. Where there is
+    no echo the range is taken as 0; those entries are never read (``has``).
     """
     radius = cfg.obstacle_radius_m
-    r_sn = r.T  # sensor-major (S, N): one sensor's rows are contiguous
+    r_sn = r.T
     has = np.isfinite(r_sn)
     r0 = np.where(has, r_sn, 0.0)
     xy, axes = sensor_frames(layout, pose, sensor_major=True)
-    heading = pose[:, 2] + np.asarray(layout.pointing_angle_rad)[:, None]
-    dist = r0 + radius
-    z = xy + dist[..., None] * axes
+    packed = np.empty((*r0.shape, len(_COLUMNS)))
+    packed[..., 0:2], packed[..., 3:5], packed[..., 5] = xy, axes, r0
+    packed[..., 2] = pose[:, 2] + np.asarray(layout.pointing_angle_rad)[:, None]
     std = cfg.range_std(r0)
+    packed[..., 6] = std
+    # A farther echo clears a track only beyond a margin that range noise does not bridge.
+    margin = np.maximum(5.0 * std, radius)
+    packed[..., 7] = np.where(has, r0 - margin, cfg.range_max_m)
     cone = cfg.measurement_model == "cone"
     bearing_std = (
         disc_bearing_std(cfg.fov_rad, r0, radius) if cone else cone_bearing_std(cfg.fov_rad)
     )
-    var_across = (dist * bearing_std) ** 2
-    cov = beam_covariance(None, std**2, var_across, axes)
+    packed[..., 8] = ((r0 + radius) * bearing_std) ** 2
     # An obstacle entering a cone from the side echoes off the edge ray first, from a range up
     # to about R_ob longer than d - R_ob: the cone model widens the beam-wise spread of a birth.
-    birth_var = std**2 + (0.5 * radius) ** 2
-    birth_cov = beam_covariance(None, birth_var, var_across, axes) if cone else cov
-    limit = np.where(has, r0 - 3.0 * std, cfg.range_max_m)
-    packed = np.concatenate(
-        [xy, heading[..., None], axes, np.stack([r0, std, limit], axis=-1)], axis=-1
-    )
+    extra = (0.5 * radius) ** 2 if cone else 0.0
     fired_sn = fired.T
     return [
-        _Detection(
-            packed=packed[s],
-            fired=fired_sn[s],
-            has=has[s],
-            range_m=r0[s],
-            range_std_m=std[s],
-            centre=z[s],
-            cov=cov[s],
-            birth_cov=birth_cov[s],
-            sensor_pose=packed[s, :, :3],
-            axis=axes[s],
-            t_s=t_s,
-        )
+        _Detection(packed[s], fired_sn[s], has[s], t_s, extra, radius)
         for s in np.flatnonzero(np.any(fired_sn, axis=1))
     ]
 
@@ -337,7 +354,7 @@ def _associate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> tuple[np.nda
         if cfg.measurement_model == "cone":
             d2[flat] = _cone_distance2(x, P, rows, det, cfg)
         else:
-            d2[flat] = _centre_distance2(x, P, det.centre[rows], det.cov[rows])
+            d2[flat] = _centre_distance2(x, P, det.centre(rows), det.cov(rows))
     d2 = d2.reshape(w.track_id.shape)
     slot = np.argmin(d2, axis=1)
     best = np.take_along_axis(d2, slot[:, None], axis=1)[:, 0]
@@ -395,25 +412,40 @@ truncation (λ < 1.4e-4) is skipped."""
 
 
 def _truncate_moments(
-    s2: np.ndarray, value: np.ndarray, bound: float, bound_std: float
+    s2: np.ndarray, value: np.ndarray, bound: float, bound_std: float, miss_prob: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Equivalent scalar measurement (innovation, variance) of a soft truncation value >= bound.
+    """Equivalent scalar measurement (innovation, variance) of a soft constraint value >= bound.
 
     With m = value, s² its variance and a soft bound b ~ N(bound, bound_std²), the difference
-    w = value - b has variance s_w² = s² + bound_std²; truncated to w >= 0 it has mean shift
-    s_w λ and variance s_w² (1 + α λ - λ²), α = (bound - m)/s_w, λ = φ(α)/(1 - Φ(α)) (Simon
-    and Simon, "Constrained Kalman filtering via density function truncation", 2010). The value
-    follows with the regression factor s²/s_w². A Kalman correction with the returned innovation
-    and variance moves it to exactly those moments.
+    w = value - b ~ N(m - bound, s_w²), s_w² = s² + bound_std². The likelihood is 1 where
+    w >= 0 and ``miss_prob`` where w < 0 (a constraint that fails with that probability, e.g.
+    an echo the sensor missed). The posterior of w is a mixture of the two truncated normals,
+    with mean shifts +s_w λ₊ and -s_w λ₋, variances s_w² (1 + α λ₊ - λ₊²) and
+    s_w² (1 - α λ₋ - λ₋²), α = (bound - m)/s_w, λ₊ = φ(α)/(1 - Φ(α)), λ₋ = φ(α)/Φ(α) (Simon
+    and Simon, "Constrained Kalman filtering via density function truncation", 2010), and
+    weights proportional to 1 - Φ(α) and miss_prob Φ(α); it is matched by its first two
+    moments. The value follows with the regression factor s²/s_w², and a Kalman correction
+    with the returned innovation and variance moves it to exactly those moments (a variance
+    that would grow is kept instead).
     """
     sw2 = s2 + bound_std**2
     sw = np.sqrt(sw2)
     alpha = (bound - value) / sw
-    lam = math.sqrt(2.0 / math.pi) / special.erfcx(alpha / math.sqrt(2.0))
+    z = alpha / math.sqrt(2.0)
+    lam_out = math.sqrt(2.0 / math.pi) / special.erfcx(z)
+    mean_w, var_w = lam_out, 1.0 + alpha * lam_out - lam_out**2  # in units of s_w around m
+    if miss_prob > 0.0:
+        q_out, q_in = 0.5 * special.erfc(z), 0.5 * special.erfc(-z)
+        w_out = q_out / np.maximum(q_out + miss_prob * q_in, 1e-300)
+        lam_in = math.sqrt(2.0 / math.pi) / special.erfcx(-z)
+        var_in = 1.0 - alpha * lam_in - lam_in**2
+        mean_w = w_out * lam_out - (1.0 - w_out) * lam_in
+        second = w_out * (var_w + lam_out**2) + (1.0 - w_out) * (var_in + lam_in**2)
+        var_w = second - mean_w**2
     gain = s2 / sw2
-    keep = np.clip(1.0 - gain * (lam * lam - alpha * lam), 1e-6, 1.0 - 1e-9)
+    keep = np.clip(1.0 - gain * (1.0 - var_w), 1e-6, 1.0 - 1e-9)
     var = s2 * keep / (1.0 - keep)
-    return gain * sw * lam * (s2 + var) / s2, var
+    return gain * sw * mean_w * (s2 + var) / s2, var
 
 
 def _truncate(
@@ -501,7 +533,7 @@ def _update_cone(
     bad = np.flatnonzero(~ok)
     if bad.size:
         x_r[bad], P_r[bad] = _correct_position(
-            x[bad], P[bad], det.centre[rows[bad]], det.cov[rows[bad]]
+            x[bad], P[bad], det.centre(rows[bad]), det.cov(rows[bad])
         )
     return x_r, P_r
 
@@ -515,7 +547,7 @@ def _kf_update(
     if cfg.measurement_model == "cone":
         x, P = _update_cone(x, P, rows, det, cfg)
     else:
-        x, P = _correct_position(x, P, det.centre[rows], det.cov[rows])
+        x, P = _correct_position(x, P, det.centre(rows), det.cov(rows))
     w.xf[flat], w.Pf[flat] = x, P
     w.last_seen_s[rows, slot] = det.t_s
     w.n_readings[rows, slot] += 1
@@ -527,7 +559,7 @@ def _clear_cones(
     """Negative information: tracks a fired cone did not echo lie outside it (in place).
 
     For each sensor in turn, every valid track but that sensor's ``skip`` (N, T) in front of
-    the sensor and nearer than its echo (or than range_max_m without one) by 3 σ_r is
+    the sensor and nearer than its echo by max(5 σ_r, R_ob) (or than range_max_m without one) is
     truncated to "edge offset >= R_ob", a bound softened by ``cone_edge_std_m``. The valid
     tracks are gathered once, updated in that flat form and scattered back.
     """
@@ -568,7 +600,7 @@ def _outside_cone(
     ahead = rel[:, 0] * axis[cand, 0] + rel[:, 1] * axis[cand, 1] > 0.0
     limit = g[cand, 7]
     act = cand[ahead & (np.hypot(rel[:, 0], rel[:, 1]) - radius < limit)]
-    innov, var = _truncate_moments(s2[act], offset[act], radius, cfg.cone_edge_std_m)
+    innov, var = _truncate_moments(s2[act], offset[act], radius, cfg.cone_edge_std_m, cfg.miss_prob)
     return act, innov, var, normal[act]
 
 
@@ -592,7 +624,7 @@ def _crowded(w: _Work, det: _Detection, worlds: np.ndarray, cfg: PerceptionConfi
         offset, _ = cone_edge_offset(pose, pos, cfg.fov_rad, det.axis[rows])
         gap = np.maximum(gap, offset - radius)
     else:
-        delta = pos - det.centre[rows]
+        delta = pos - det.centre(rows)
         gap = np.hypot(delta[:, 0], delta[:, 1])
     near[k, slots] = gap < cfg.birth_radius_m
     return np.any(near, axis=1)
@@ -625,9 +657,9 @@ def _birth(
         return rows, slot
     w.track_id[rows, slot] = w.next_id[rows]
     w.next_id[rows] += 1
-    w.x[rows, slot] = np.concatenate([det.centre[rows], np.zeros((rows.size, 2))], axis=1)
+    w.x[rows, slot] = np.concatenate([det.centre(rows), np.zeros((rows.size, 2))], axis=1)
     P = np.zeros((rows.size, 4, 4))
-    P[:, :2, :2] = det.birth_cov[rows]
+    P[:, :2, :2] = det.cov(rows, birth=True)
     P[:, 2:, 2:] = _velocity_prior(w.path_dir[rows], cfg)
     w.P[rows, slot] = P
     w.birth_s[rows, slot] = t_s

@@ -7,7 +7,16 @@ start -> via-points -> goal. Its cost is
 
 with f1 the total length (Eq. 21), f2 the total turning Σ |Δheading| at the interior vertices,
 and a penalty wherever any point of any segment comes closer to an obstacle centre than
-obstacle radius + robot radius + clearance (the inflated radius).
+obstacle radius + robot radius + clearance (the inflated radius). The penalty uses the exact
+point-to-segment distance from every obstacle centre, for the whole population × segments ×
+obstacles at once; each intruding segment-obstacle pair costs a fixed amount plus an amount
+proportional to its depth, so any intrusion outweighs any length saving and deeper ones cost
+more. The cost is in metres-equivalent (w_length = 1).
+
+The colony starts from the straight line, a quarter of sideways-bowed lines and uniform random
+sources (Eq. 23); via-points are kept sorted along the start -> goal axis (see
+`PathProblem.repair`). The exact shortest length with the same inflation (visibility.py) is
+reported beside every plan as a yardstick; it is never used to guide the search.
 
 About f2: Eq. 22 as printed sums arctan of the segment slopes, Σ arctan(Δy/Δx). That is a sum of
 headings, not of heading changes: a straight path at 30° scores N·30° while a zig-zag of
@@ -41,7 +50,7 @@ class PlannerConfig:
     via_points: int = 6
     """V: number of free via-points between start and goal (enough to wrap several obstacles)."""
     w_length: float = 1.0
-    """Weight of f1, the path length [1/m]."""
+    """Weight of f1, the path length (dimensionless: the cost is in metres-equivalent)."""
     w_smoothness: float = 0.03
     """Weight of f2, the total turning [m/rad]: a tie-breaker that must not pull the path far
     from the shortest (0.03 m per radian of turning)."""
@@ -52,7 +61,8 @@ class PlannerConfig:
     resample_spacing_m: float = 0.05
     """Largest spacing of the resampled path handed to a tracker [m]."""
     penalty_per_m: float = 100.0
-    """Penalty per metre of intrusion depth, summed over segment-obstacle pairs."""
+    """Cost per metre of intrusion depth (inflated radius - segment distance), summed over
+    segment-obstacle pairs."""
     penalty_per_hit: float = 10.0
     """Fixed penalty per intruding segment-obstacle pair (makes any intrusion expensive)."""
     box_margin_m: float = 0.3

@@ -13,6 +13,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
+from matplotlib.ticker import ScalarFormatter
 
 from mecanav.planning.path_optimization import PlanResult
 from mecanav.planning.visibility import shortest_path
@@ -121,6 +122,9 @@ def plot_convergence(history: np.ndarray, path_file: str | Path) -> Path:
     ax.plot(np.arange(1, history.size + 1), history, color="tab:blue")
     if history.size and np.all(history > 0) and np.all(np.isfinite(history)):
         ax.set_yscale("log")
+        if history.max() < 10.0 * history.min():  # less than a decade: label the minor ticks
+            ax.yaxis.set_major_formatter(ScalarFormatter())
+            ax.yaxis.set_minor_formatter(ScalarFormatter())
     ax.set_xlabel("cycle")
     ax.set_ylabel("best cost")
     ax.set_title("ABC convergence" if history.size else "ABC convergence (no search)")

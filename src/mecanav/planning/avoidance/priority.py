@@ -106,17 +106,19 @@ class PriorityOptions:
     """Half-angle around a direction in which sonar echoes block it [deg]."""
     accel_m_s2: float = 1.0
     """Acceleration limit of the reference when the direction changes [m/s²]."""
-    return_angle_deg: float = 30.0
+    return_angle_deg: float = 40.0
     """Angle of the way back to the path [deg]."""
-    min_hold_s: float = 0.4
+    min_hold_s: float = 0.25
     """Shortest time a chosen direction is kept unless it becomes infeasible [s]."""
     obstacle_radius_m: float = 0.15
     """Obstacle radius assumed for tracks [m] (the paper)."""
     min_track_readings: int = 2
     """Tracks with fewer sonar readings are ignored."""
+    min_track_age_s: float = 0.5
+    """"predicted" trigger: tracks younger than this (velocity not yet known) do not count [s]."""
     static_speed_m_s: float = 0.05
     """Tracks estimated slower than this are predicted to stand still [m/s]."""
-    switch_margin_m: float = 0.05
+    switch_margin_m: float = 0.03
     """Extra clearance a candidate other than the current one needs to be taken [m]."""
     max_offset_m: float = 1.0
     """Farthest the robot may move sideways from its path; directions that would take it
@@ -216,9 +218,11 @@ class PriorityPlanner:
             return np.zeros((n, 0), bool), np.zeros((n, 0, 2)), np.zeros((n, 0, 2)), np.zeros((n, 0))
         valid = tr.valid & (tr.n_readings >= self.o.min_track_readings)
         pos = np.where(valid[..., None], tr.position_m, 0.0)
-        moving = valid & (np.nan_to_num(tr.speed_m_s) >= self.o.static_speed_m_s)
+        speed = np.nan_to_num(tr.speed_m_s)
+        moving = valid & (speed >= np.maximum(self.o.static_speed_m_s, 2.0 * _velocity_std(tr.covariance)))
         vel = np.where(moving[..., None], np.nan_to_num(tr.velocity_m_s), 0.0)
-        return valid, pos, vel, tr.direction
+        cross = inp.base_dir[:, None, 0] * vel[..., 1] - inp.base_dir[:, None, 1] * vel[..., 0]
+        return valid, pos, vel, np.where(moving, np.sign(cross), 0).astype(np.int8)
 
     def _closest(self, p: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Closest centre distance over the horizon and its time, for robot velocities v (N, C, 2)
@@ -259,21 +263,20 @@ class PriorityPlanner:
                    vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N,) bool trigger and (N,) index of the most threatening track."""
         p = inp.pose[:, :2]
-        rim = np.hypot(*(p[:, None, :] - pos).transpose(2, 0, 1)) - self.ctx.params.radius_m - self.o.obstacle_radius_m
-        rim = np.where(valid, rim, np.inf)
+        rel = pos - p[:, None, :]
+        ahead = np.sum(rel * inp.base_dir[:, None, :], axis=2) > -0.1  # not yet passed
+        rim = np.hypot(rel[..., 0], rel[..., 1]) - self.ctx.params.radius_m - self.o.obstacle_radius_m
+        rim = np.where(valid & ahead, rim, np.inf)
         measured = rim < self.o.trigger_distance_m
         score = rim
         if self.o.trigger == "predicted":
             closest, _ = self._closest(p, cur_v[:, None, :], pos, vel)
-            closest = np.where(valid, closest[:, 0, :], np.inf)
+            mature = inp.tracks.age_s >= self.o.min_track_age_s
+            closest = np.where(valid & ahead & mature, closest[:, 0, :], np.inf)
             measured = measured | (closest < self.safe_m + self.o.trigger_margin_m)
             score = np.where(closest < self.safe_m + self.o.trigger_margin_m, closest - self.safe_m, rim)
-        if inp.ranges is not None and inp.ranges.shape[1]:
-            echo = np.nan_to_num(inp.ranges, nan=np.inf).min(axis=1) < self.o.trigger_distance_m
-        else:
-            echo = np.zeros(p.shape[0], dtype=bool)
         threat = np.argmin(np.where(measured, score, np.inf), axis=1) if valid.shape[1] else np.zeros(p.shape[0], int)
-        return measured.any(axis=1) | echo, threat
+        return measured.any(axis=1), threat
 
     def _order_for(self, inp: PlannerInput, threat: np.ndarray, pos: np.ndarray, direction: np.ndarray,
                    normal: np.ndarray) -> np.ndarray:
@@ -351,10 +354,11 @@ class PriorityPlanner:
         dt = self.ctx.control_period_s
         engaged = (s.mode == AVOIDING) | (s.mode == STOPPED)
         start = triggered & ~engaged
-        order = np.where(start, self._order_for(inp, threat, pos, direction, normal), s.order)
         still_ok = feasible[rows, s.choice] & (s.choice != self.stop_index)
         due = engaged & ((s.held_s >= self.o.min_hold_s) | ~still_ok)
         rechoose = start | due
+        fresh = rechoose & triggered  # the threat's crossing direction as it is estimated now
+        order = np.where(fresh, self._order_for(inp, threat, pos, direction, normal), s.order)
         choice = np.where(rechoose, self._choose(order, feasible), s.choice)
         changed = rechoose & ((choice != s.choice) | start)
         held = np.where(changed, 0.0, s.held_s + dt)
@@ -392,6 +396,13 @@ class PriorityPlanner:
         new = replace(s, progress_s=s.progress_s + rate * dt, rate=rate, offset_m=offset + lat * dt,
                       lateral_m_s=lat, ref_velocity=vel)
         return new, PlannerOutput(Reference(pose, vel, acc), u, s.mode.astype(np.int8), progress_s=s.progress_s)
+
+
+def _velocity_std(covariance: np.ndarray) -> np.ndarray:
+    """(N, T) RMS standard deviation of a track's velocity from its (x, y, vx, vy) covariance;
+    0 where the tracker keeps no covariance."""
+    var = covariance[..., 2, 2] + covariance[..., 3, 3]
+    return np.sqrt(np.nan_to_num(np.maximum(var, 0.0) / 2.0, nan=0.0))
 
 
 def _unit(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
