@@ -17,14 +17,18 @@ Metrics, per method:
   within 0.6 m of it) is the obstacle's track; at every tick at which that track is at least 1 s
   old, record | |v̂| - |v| | and the absolute wrapped difference of the headings; report the
   median over all such ticks of all runs of a speed.
-- direction right: the share of tracks (distinct ids associated with the obstacle) with at
-  least 3 readings whose crossing direction, read at the last tick they were associated, is the
-  true one; 0 (unknown) counts as wrong. The per-tick share (every associated tick with at least
-  3 readings) is printed too.
+- direction right ("dir"): the share of tracks (distinct ids associated with the obstacle)
+  with at least 3 readings whose crossing direction, read at the last tick they were
+  associated, is the true one; 0 (unknown) counts as not right. Per tick ("ticks ok/wrong"):
+  of every associated tick with at least 3 readings, the shares with the true direction and
+  with the opposite one (the rest report 0).
 
-Cost. Sonar (schedule, geometry, noise) plus one tracker update per control tick, for N = 1,
-64 and 1024 worlds with K = 8 moving obstacles around each robot; median wall time per tick
-and world-ticks per second.
+Cost. Sonar (schedule, geometry, noise; ``SonarArray.read``) plus one tracker update per
+control tick, for N = 1, 64 and 1024 worlds with K = 8 moving obstacles within 3 m of each
+robot, 200 ticks. Each tick keeps the fastest of 3 runs of the sequence (other processes share
+the machine) and the first second is left out. With the default simultaneous firing every
+60 ms the sensors fire at every third tick: the median tick is one without readings, the mean
+is the sustained cost, and world-ticks per second are given from the mean.
 
 Robustness: ``--sonar-fov``, ``--firing groups`` and ``--dropout`` change the simulated sonar
 (not the trackers' model of it), e.g. a 21 degree beam as bench tests report for the HC-SR04.
@@ -147,7 +151,8 @@ def run_accuracy(
     sonar = SonarArray(sonar_config)
     n = crossings.speed_m_s.size
     seeds = np.arange(n, dtype=np.uint64) + np.uint64(1000)
-    trackers = {m: make_tracker(m, cfg, sonar.config.layout) for m, cfg in configs.items()}
+    layout = sonar.config.layout
+    trackers = {m: make_tracker(cfg.method, cfg, layout) for m, cfg in configs.items()}
     states = {m: tr.init(n) for m, tr in trackers.items()}
     records = {m: Record.empty() for m in trackers}
     path_dir = np.tile([1.0, 0.0], (n, 1))
@@ -252,9 +257,10 @@ def cost_field(n: int, k: int, rng: np.random.Generator) -> ObstacleField:
 
 
 def run_cost(
-    method: str, cfg: PerceptionConfig, n: int, n_ticks: int, repeats: int
-) -> tuple[float, float]:
-    """(median, mean) wall time [s] of sonar + tracker update per control tick for N worlds.
+    cfg: PerceptionConfig, n: int, n_ticks: int, repeats: int
+) -> tuple[float, float, float]:
+    """Wall time [s] per control tick for N worlds: (median, mean) of sonar + tracker update,
+    and the mean of ``tracks()`` on top (what a consumer reading the tracks every tick adds).
 
     The tick sequence is run ``repeats`` times from the same start and each tick keeps its
     fastest run, which removes most of the noise of other processes; the first second (warm-up
@@ -263,7 +269,7 @@ def run_cost(
     """
     sonar = SonarArray(SonarConfig())
     field = cost_field(n, 8, np.random.default_rng(7))
-    tracker = make_tracker(method, cfg, sonar.config.layout)
+    tracker = make_tracker(cfg.method, cfg, sonar.config.layout)
     seeds = np.arange(n, dtype=np.uint64)
     path_dir = np.tile([1.0, 0.0], (n, 1))
     ticks = []
@@ -272,15 +278,20 @@ def run_cost(
         pose = np.tile([ROBOT_SPEED_M_S * t, 0.0, 0.0], (n, 1))
         ticks.append((k, t, pose, obstacle_states(field, t)[0]))
     best = np.full(n_ticks, np.inf)
+    best_tracks = np.full(n_ticks, np.inf)
     for _ in range(repeats):
         state = tracker.init(n)
         for k, t, pose, centres in ticks:
             t0 = time.perf_counter()
             ranges, fired = read_sonar(sonar, pose, centres, field, t, seeds, k)
             state = tracker.update(state, t, ranges, fired, pose, path_dir)
-            best[k] = min(best[k], time.perf_counter() - t0)
-    steady = best[round(1.0 / DT_S) :]
-    return float(np.median(steady)), float(np.mean(steady))
+            t1 = time.perf_counter()
+            tracker.tracks(state)
+            best[k] = min(best[k], t1 - t0)
+            best_tracks[k] = min(best_tracks[k], time.perf_counter() - t1)
+    warm = round(1.0 / DT_S)
+    steady = best[warm:]
+    return float(np.median(steady)), float(np.mean(steady)), float(np.mean(best_tracks[warm:]))
 
 
 def cost_table(
@@ -289,20 +300,24 @@ def cost_table(
     """Print the cost table; return (median, mean) world-ticks per second per method and N."""
     out: dict[str, dict[int, tuple[float, float]]] = {m: {} for m in configs}
     print(
-        "\nCost: sonar + tracking per control tick, K = 8 obstacles; sensors fire every 3rd tick,"
-        " so the median tick is one without readings and the mean is the sustained rate"
+        "\nCost: sonar + tracker update per control tick, K = 8 obstacles (sensors fire every"
+        " 3rd tick: the median tick has no readings, the mean is the sustained rate);"
+        " +tracks(): world-ticks/s when the tracks are also read every tick"
     )
     print(
         f"{'N':>6} | "
-        + " | ".join(f"{m:>10} median/mean ms   world-ticks/s (mean)" for m in configs)
+        + " | ".join(f"{m:>10} median/mean ms  world-ticks/s  +tracks()" for m in configs)
     )
     for n in (1, 64, 1024):
         cells = []
         for m, cfg in configs.items():
             print(f"  cost {m} N={n}", file=sys.stderr)
-            med, mean = run_cost(m, cfg, n, n_ticks, repeats)
+            med, mean, read = run_cost(cfg, n, n_ticks, repeats)
             out[m][n] = (n / med, n / mean)
-            cells.append(f"{'':>10} {1e3 * med:6.2f} / {1e3 * mean:6.2f}  {n / mean:12,.0f}")
+            cells.append(
+                f"{'':>10} {1e3 * med:6.2f} / {1e3 * mean:6.2f}  {n / mean:12,.0f}"
+                f"  {n / (mean + read):9,.0f}"
+            )
         print(f"{n:>6} | " + " | ".join(cells))
     return out
 
@@ -334,6 +349,11 @@ def main() -> None:
     ap.add_argument("--cost-repeats", type=int, default=3, help="runs per cost case (best kept)")
     ap.add_argument("--no-cost", action="store_true", help="skip the cost table")
     ap.add_argument(
+        "--with-centre",
+        action="store_true",
+        help='add the kalman tracker with measurement_model="centre" as a third method',
+    )
+    ap.add_argument(
         "--sonar-fov", type=float, default=15.0, help="true cone angle of the simulated sonar"
     )
     ap.add_argument("--firing", default="simultaneous", help="sonar firing: simultaneous|groups")
@@ -342,6 +362,10 @@ def main() -> None:
     args = ap.parse_args()
     cfg = PerceptionConfig(**parse_overrides(args.set))
     configs = {m: dataclasses.replace(cfg, method=m) for m in METHODS}
+    if args.with_centre:
+        configs["kalman/centre"] = dataclasses.replace(
+            cfg, method="kalman", measurement_model="centre"
+        )
     crossings = make_crossings(args.seeds, args.ahead, args.lateral)
     print(f"accuracy: {crossings.speed_m_s.size} runs in one batch", file=sys.stderr)
     sonar_config = SonarConfig(

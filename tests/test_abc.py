@@ -179,3 +179,9 @@ def test_bad_inputs() -> None:
         abc_minimize(sphere, np.ones(2), np.zeros(2), cfg, rng)
     with pytest.raises(ValueError, match="cost"):
         abc_minimize(lambda x: np.zeros(1), np.zeros(2), np.ones(2), cfg, rng)
+
+
+def test_all_infinite_costs_still_return_a_source() -> None:
+    cfg = ABCConfig(colony_size=5, limit=3, max_cycles=4)
+    res = run(lambda x: np.full(x.shape[0], np.inf), 2, 1.0, cfg, 0)
+    assert res.x.shape == (2,) and res.cost == np.inf

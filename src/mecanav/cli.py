@@ -93,10 +93,131 @@ def run(
         _fail(str(exc), 2)
     if seed is not None:
         sc = sc.with_seed(seed)
+    if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
+        from mecanav.planning.optimized import plan_for
+
+        try:
+            with console.status("planning the optimized path with ABC..."):
+                plan_for(sc)
+        except ValueError as exc:
+            _fail(f"{sc.source}: {exc}", 2)
     out_dir = out if out is not None else Path("runs") / sc.name
     result = run_scenario(sc, out_dir)
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
+
+
+PLAN_ROWS = (
+    ("length_m", "path length", "m"),
+    ("yardstick_length_m", "shortest (visibility graph)", "m"),
+    ("length_ratio", "length / shortest", ""),
+    ("smoothness_rad", "smoothness Σ|Δheading|", "rad"),
+    ("min_clearance_m", "min clearance", "m"),
+    ("evaluations", "cost evaluations", ""),
+    ("wall_time_s", "wall time", "s"),
+)
+
+
+def _plan_summary(result: Any, config: Any, wall_time_s: float) -> dict[str, Any]:
+    """plan.json of a plan (non-finite numbers become null)."""
+    import dataclasses
+    import math
+
+    def num(value: float) -> float | None:
+        return float(value) if math.isfinite(value) else None
+
+    yardstick = result.yardstick_length_m
+    ratio = result.length_m / yardstick if math.isfinite(yardstick) and yardstick > 0 else None
+    return {
+        "length_m": num(result.length_m),
+        "smoothness_rad": num(result.smoothness_rad),
+        "min_clearance_m": num(result.min_clearance_m),
+        "cost": num(result.cost),
+        "evaluations": int(result.evaluations),
+        "yardstick_length_m": num(yardstick),
+        "length_ratio": ratio,
+        "feasible": bool(result.feasible),
+        "waypoints_m": [[float(x), float(y)] for x, y in result.waypoints],
+        "planner": dataclasses.asdict(config),
+        "wall_time_s": wall_time_s,
+    }
+
+
+def _write_path_csv(path: Path, points: Any) -> Path:
+    """The dense planned path as ``x,y`` rows [m]."""
+    lines = ["x,y"] + [f"{float(x):.6f},{float(y):.6f}" for x, y in points]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@app.command()
+def plan(
+    scenario: Annotated[
+        Path,
+        typer.Argument(
+            help="Scenario TOML file: start and goal are the first and last of [path] "
+            "points_m, the obstacles its static [[obstacles]], the budget its [planner] table."
+        ),
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output folder [default: runs/<name>_plan]."),
+    ] = None,
+) -> None:
+    """Plan a short, smooth, obstacle-free path with ABC; write path.csv, plan.json and plots.
+
+    Moving obstacles are ignored (the plan goes around the static ones). Writes path.csv (the
+    resampled path, x,y), plan.json (length, smoothness, min clearance, cost, evaluations, the
+    visibility-graph shortest length), plan.png and convergence.png.
+    """
+    import time
+
+    from mecanav.planning.optimized import endpoints, plan_for, static_obstacles
+    from mecanav.runner import write_json, write_outputs
+    from mecanav.viz.plan_plots import plot_convergence, plot_plan
+
+    try:
+        sc = load_scenario(scenario)
+    except ConfigError as exc:
+        _fail(str(exc), 2)
+    try:
+        start, goal = endpoints(sc)
+    except ValueError as exc:
+        _fail(f"{scenario}: {exc}", 2)
+    obstacles = static_obstacles(sc)
+    cfg = sc.planner
+    t0 = time.perf_counter()
+    try:
+        with console.status(
+            f"planning with ABC ({cfg.max_cycles} cycles × {cfg.colony_size} sources, "
+            f"{obstacles.shape[0]} static obstacles)..."
+        ):
+            result = plan_for(sc)
+    except ValueError as exc:
+        _fail(f"{scenario}: {exc}", 2)
+    wall = time.perf_counter() - t0
+    summary = _plan_summary(result, cfg, wall)
+    out_dir = out if out is not None else Path("runs") / f"{sc.name}_plan"
+    radius = sc.robot.radius_m
+    files = write_outputs(
+        out_dir,
+        [
+            lambda d: _write_path_csv(d / "path.csv", result.path),
+            lambda d: write_json(d / "plan.json", summary),
+            lambda d: plot_plan(
+                result, start, goal, obstacles, radius, cfg.clearance_m, d / "plan.png"
+            ),
+            lambda d: plot_convergence(result.history, d / "convergence.png"),
+        ],
+    )
+    table = Table(title=f"mecanav plan: {sc.name}", show_header=True, header_style="bold")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    for key, label, unit in PLAN_ROWS:
+        table.add_row(label, _fmt(summary[key]), unit)
+    console.print(table)
+    console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in files))
 
 
 def _print_table(title: str, header: list[str], rows: list[list[str]]) -> None:

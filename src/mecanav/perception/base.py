@@ -74,7 +74,11 @@ class Tracks:
 
 
 def crossing_direction(
-    velocity_m_s: np.ndarray, path_dir: np.ndarray, min_speed_m_s: float
+    velocity_m_s: np.ndarray,
+    path_dir: np.ndarray,
+    min_speed_m_s: float,
+    velocity_cov: np.ndarray | None = None,
+    n_sigma: float = 0.0,
 ) -> np.ndarray:
     """Crossing direction of velocities relative to path directions.
 
@@ -82,15 +86,27 @@ def crossing_direction(
         velocity_m_s: (N, T, 2) obstacle velocities [m/s].
         path_dir: (N, 2) unit path directions.
         min_speed_m_s: Speeds below this count as static (direction 0) [m/s].
+        velocity_cov: Optional (N, T, 2, 2) velocity covariances; with it, the cross-path
+            velocity must also exceed ``n_sigma`` of its standard deviation.
+        n_sigma: Significance of the cross-path velocity, in standard deviations.
 
     Returns:
         (N, T) int8: +1 right to left (cross(path_dir, v) > 0), -1 left to right, 0 otherwise.
     """
     pd = np.asarray(path_dir, dtype=float)[:, None, :]
-    cross = pd[..., 0] * velocity_m_s[..., 1] - pd[..., 1] * velocity_m_s[..., 0]
+    # cross(d, v) = n·v with n = (-d_y, d_x), the path's left normal.
+    nx, ny = -pd[..., 1], pd[..., 0]
+    cross = nx * velocity_m_s[..., 0] + ny * velocity_m_s[..., 1]
     speed = np.hypot(velocity_m_s[..., 0], velocity_m_s[..., 1])
-    moving = np.nan_to_num(speed, nan=0.0) >= min_speed_m_s
-    return np.where(moving, np.sign(np.nan_to_num(cross)), 0.0).astype(np.int8)
+    decided = np.nan_to_num(speed, nan=0.0) >= min_speed_m_s
+    if velocity_cov is not None and n_sigma > 0.0:
+        var = (
+            nx * nx * velocity_cov[..., 0, 0]
+            + 2.0 * nx * ny * velocity_cov[..., 0, 1]
+            + ny * ny * velocity_cov[..., 1, 1]
+        )
+        decided &= np.abs(cross) > n_sigma * np.sqrt(np.maximum(np.nan_to_num(var), 0.0))
+    return np.where(decided, np.sign(np.nan_to_num(cross)), 0.0).astype(np.int8)
 
 
 @dataclass(frozen=True)
@@ -127,13 +143,19 @@ class PerceptionConfig:
     """kalman "cone": standard deviation of the cone-edge pseudo-measurements [m]."""
     miss_prob: float = 0.1
     """kalman "cone": probability that a sonar misses an obstacle inside its cone (dropouts,
-    weak echoes); it softens what a silent sensor says."""
+    weak echoes); it softens what a silent sensor says. Tuned with the benchmark: 0 is best
+    for a sonar that never misses, but one dropout in 20 then breaks tracks apart; 0.1 keeps
+    the crossing speed error near 0.02 m/s either way."""
     range_iterations: int = 1
     """kalman "cone": Gauss-Newton iterations of the range update (1 = extended Kalman)."""
     gate_chi2: float = 9.21
-    """kalman: Mahalanobis gate, chi² with 2 degrees of freedom (9.21 = 99%)."""
+    """kalman: association gate on the squared Mahalanobis distance (9.21: 99% of chi² with 2
+    degrees of freedom, the "centre" model; about 3 σ of the range innovation for "cone")."""
     process_noise_m2_s3: float = 0.002
-    """kalman: white-acceleration spectral density q [m²/s³]."""
+    """kalman: white-acceleration spectral density q [m²/s³]. Tuned with the benchmark: a
+    crossing's lateral position goes unobserved while it is well inside both forward cones,
+    and a small q carries the velocity across; q = 0.01 doubles the speed error there, at the
+    price of a slower response (the velocity standard deviation grows by sqrt(q) per √s)."""
     init_velocity_std_m_s: float = 0.5
     """kalman: velocity standard deviation of a newborn track across the path [m/s]."""
     init_velocity_along_std_m_s: float = 0.5
@@ -147,11 +169,17 @@ class PerceptionConfig:
     merge_radius_m: float = 0.2
     """kalman: of two tracks closer than this, the one with fewer readings is dropped [m]."""
     track_timeout_s: float = 2.5
-    """Delete a track not seen for this long [s]."""
+    """Delete a track not seen for this long [s]. 2.5 s carries a crossing obstacle across the
+    unobserved sector between the forward and the ±45° cones; with 1 s its track breaks up
+    there and the new track starts without a velocity."""
     min_dt_s: float = 0.3
     """two_point: smallest time between the two detections of a velocity estimate [s]."""
     min_speed_m_s: float = 0.05
     """Tracks slower than this report direction 0 (static) [m/s]."""
+    direction_sigma: float = 1.0
+    """kalman: a direction is reported only when the cross-path velocity exceeds this many of
+    its standard deviations; below, 0 (unknown). 1 cuts the ticks with a wrong direction on
+    the benchmark's crossings from about 6% to under 1%."""
     pose_source: str = "true"
     """Pose given to the tracker: "true" (simulator pose) or "odometry" (dead reckoning)."""
     encoder_noise_std_rad_s: float = 0.0
@@ -210,6 +238,7 @@ class PerceptionConfig:
             "merge_radius_m",
             "min_dt_s",
             "min_speed_m_s",
+            "direction_sigma",
             "encoder_noise_std_rad_s",
         ):
             value = getattr(self, name)

@@ -9,7 +9,12 @@ bearing uniform over ±fov/2 the bearing standard deviation is σ_b = (fov/2)/�
 (r + R_ob) σ_b across the beam.
 
 Shapes: N worlds, S sensors. ``layout`` is a sonar layout (``mount_angle_rad``,
-``pointing_angle_rad``, ``mount_radius_m``), see :class:`mecanav.sensing.sonar.SonarLayout`.
+``pointing_angle_rad``, ``mount_radius_m``), see :class:`mecanav.sensing.sonar.SonarLayout`:
+sensor i sits at radius ``mount_radius_m`` and body bearing ``mount_angle_rad[i]`` and points
+along body heading ``pointing_angle_rad[i]``.
+
+The cone model (:func:`cone_range`, :func:`cone_edge_offset`) is that of
+:func:`mecanav.sensing.sonar.exact_ranges`, written for one disc with its gradient.
 """
 
 from __future__ import annotations
@@ -18,8 +23,6 @@ import math
 from typing import Any
 
 import numpy as np
-
-from mecanav.sensing.sonar import sensor_poses
 
 
 def sensor_frames(
@@ -90,11 +93,9 @@ def detection_centres(
     Returns:
         (N, S, 2) centres in the world frame [m], NaN where there is no echo.
     """
-    poses = sensor_poses(layout, np.asarray(pose, dtype=float))
+    xy, axis = sensor_frames(layout, np.asarray(pose, dtype=float))
     dist = np.asarray(ranges, dtype=float) + obstacle_radius_m
-    x = poses[..., 0] + dist * np.cos(poses[..., 2])
-    y = poses[..., 1] + dist * np.sin(poses[..., 2])
-    return np.stack([x, y], axis=-1)
+    return xy + dist[..., None] * axis
 
 
 def detection_covariance(
@@ -122,11 +123,11 @@ def detection_covariance(
     Returns:
         (N, S, 2, 2) covariances [m²], NaN where there is no echo.
     """
-    poses = sensor_poses(layout, np.asarray(pose, dtype=float))
+    _, axis = sensor_frames(layout, np.asarray(pose, dtype=float))
     r = np.asarray(ranges, dtype=float)
     var_along = np.asarray(range_std_m, dtype=float) ** 2
     var_across = ((r + obstacle_radius_m) * bearing_std_rad) ** 2
-    return beam_covariance(poses[..., 2], var_along, var_across)
+    return beam_covariance(None, var_along, var_across, axis)
 
 
 def beam_covariance(

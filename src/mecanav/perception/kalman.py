@@ -3,6 +3,8 @@
 Each track carries a state (x, y, vx, vy) in the world frame and its covariance. Between
 updates the state follows a constant-velocity model with white-acceleration process noise of
 spectral density q: per axis F = [[1, dt], [0, 1]], Q = q [[dt³/3, dt²/2], [dt²/2, dt]].
+Prediction is lazy: an update without readings only advances the time, and the next readings
+(or :func:`state_tracks`) predict over the whole interval, exactly as tick by tick would.
 
 A detection is the obstacle centre placed on the sensor axis at range + R_ob, with the
 cone-bearing covariance of :func:`mecanav.perception.geometry.detection_covariance`: strong
@@ -19,28 +21,34 @@ Two measurement models (``measurement_model``):
   (σ_b = (fov/2)/√3), and associated by the Mahalanobis distance to that centre. A
   perpendicular crossing then looks almost static: every detection lies on the axis whatever
   the obstacle's true bearing.
-- ``"cone"`` (default): the cone model of the sonar itself. The range is predicted for a disc
-  at the track's position (d - R_ob inside the cone, the edge-ray hit near its edges) and
-  corrected by an iterated extended Kalman step; near an edge the range grows steeply as the
-  centre moves outward, so the lateral position is observed there. An echo also says that the
-  disc meets the cone, a fired sensor that stays silent (or echoes farther than a track's
-  predicted range by more than max(5 σ_r, R_ob), a margin no range noise bridges) says that
-  the other tracks' discs do not: both are
-  imposed as inequality constraints by truncating the Gaussian along the edge normal, the
-  edge softened by ``cone_edge_std_m``. With the two forward sensors a few centimetres apart,
-  "seen by one, not the other" confines a crossing obstacle to a narrow band at a cone edge,
-  which fixes its side and, over time, its speed. This relies on the cone edges being where the
-  sensor model puts them; a real beam with a soft edge calls for a wider ``cone_edge_std_m``.
-  Association uses the range innovation plus the edge excess of a disc outside the cone;
-  births use σ_b widened by the disc's angular radius
-  (:func:`mecanav.perception.geometry.disc_bearing_std`).
+- ``"cone"`` (default): the cone model of the sonar itself.
+
+  * Range: predicted for a disc at the track's position (d - R_ob inside the cone, the
+    edge-ray hit near its edges) and corrected by an extended Kalman step (iterated when
+    ``range_iterations`` > 1). Near an edge the range grows steeply as the centre moves
+    outward, so the lateral position is observed there.
+  * Echo: the disc meets the cone that echoed.
+  * Silence (negative information): a fired sensor without an echo, or with an echo farther
+    than a track's predicted range by more than max(5 σ_r, R_ob), says the other tracks' discs
+    are outside its cone, unless it missed them (probability ``miss_prob``).
+
+  The last two are inequality constraints on the offset from the cone's edge line, imposed by
+  truncating the Gaussian along the edge normal (moment matching), the edge softened by
+  ``cone_edge_std_m``. With the two forward sensors a few centimetres apart, "seen by one,
+  not the other" confines a crossing obstacle to a narrow band at a cone edge, which fixes
+  its side and, over time, its speed. This relies on the cone edges being where the sensor
+  model puts them; a beam with a soft edge calls for a wider ``cone_edge_std_m``. Association
+  uses the range innovation plus the edge excess of a disc outside the cone; births use σ_b
+  widened by the disc's angular radius (:func:`mecanav.perception.geometry.disc_bearing_std`).
 
 An unassociated detection starts a track (velocity 0 with standard deviation
 ``init_velocity_std_m_s`` across the path and ``init_velocity_along_std_m_s`` along it) unless
 an existing track lies within ``birth_radius_m`` of it, which keeps a detection just outside the
 gate from spawning duplicates. Of two tracks closer than ``merge_radius_m`` the one with fewer
 readings is dropped. A track is deleted when not seen for ``track_timeout_s`` or when its
-position standard deviation exceeds ``max_position_std_m``.
+position standard deviation exceeds ``max_position_std_m``. A track reports a crossing
+direction only when its cross-path velocity exceeds ``min_speed_m_s`` and ``direction_sigma``
+of its standard deviation.
 """
 
 from __future__ import annotations
@@ -113,7 +121,15 @@ class KalmanState:
 
 
 def init_state(n_worlds: int, capacity: int) -> KalmanState:
-    """Empty tracker state for ``n_worlds`` worlds with ``capacity`` slots each."""
+    """Empty tracker state.
+
+    Args:
+        n_worlds: Number of worlds N.
+        capacity: Track slots T per world.
+
+    Returns:
+        A state without tracks.
+    """
     n, t = n_worlds, capacity
     return KalmanState(
         t_s=float("nan"),
@@ -130,7 +146,15 @@ def init_state(n_worlds: int, capacity: int) -> KalmanState:
 
 
 def transition(dt_s: float, q: float) -> tuple[np.ndarray, np.ndarray]:
-    """Constant-velocity transition F (4, 4) and white-acceleration noise Q (4, 4) over dt_s."""
+    """Constant-velocity transition and white-acceleration noise of the state (x, y, vx, vy).
+
+    Args:
+        dt_s: Time step [s].
+        q: Acceleration spectral density [m²/s³].
+
+    Returns:
+        (F (4, 4), Q (4, 4)).
+    """
     F = _EYE4.copy()
     F[0, 2] = F[1, 3] = dt_s
     Q = np.zeros((4, 4))
@@ -280,10 +304,16 @@ def _detections(
 
 
 def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
-    """Propagate states (..., 4) and covariances (..., 4, 4) by dt_s, in place.
+    """Propagate states and covariances with the constant-velocity model, in place.
 
     F P Fᵀ is formed by adding dt times the velocity rows to the position rows, then dt times
     the velocity columns to the position columns; then Q is added.
+
+    Args:
+        x: (..., 4) states (x, y, vx, vy), modified.
+        P: (..., 4, 4) covariances, modified.
+        dt_s: Time step [s]; nothing happens unless it is > 0.
+        q: Acceleration spectral density [m²/s³].
     """
     if not dt_s > 0.0:
         return
@@ -728,7 +758,24 @@ def update_state(
     cfg: PerceptionConfig,
     layout: Any,
 ) -> KalmanState:
-    """Pure Kalman tracker update; see :meth:`mecanav.perception.base.Tracker.update`."""
+    """Pure Kalman tracker update (the input state is not modified).
+
+    Args:
+        state: Previous state.
+        t_s: Time of the readings [s], not earlier than ``state.t_s``.
+        ranges: (N, S) ranges [m], NaN for no echo; read only where ``fired``.
+        fired: (S,) or (N, S) bool, the sensors that produced a reading at ``t_s``.
+        pose_est: (N, 3) robot pose the readings are placed with.
+        path_dir: (N, 2) unit path directions, for the crossing direction.
+        cfg: Settings.
+        layout: Sonar layout of the S sensors.
+
+    Returns:
+        The new state.
+
+    Raises:
+        ValueError: If ``t_s`` is earlier than the state's time or ``fired`` has a bad shape.
+    """
     dt = 0.0 if np.isnan(state.t_s) else float(t_s) - state.t_s
     if dt < 0.0:
         raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
@@ -757,25 +804,46 @@ def update_state(
 
 
 def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
-    """Track table of a Kalman state at its time ``t_s``; empty slots hold NaN (0 for counts
-    and direction)."""
+    """Track table of a Kalman state, predicted to its time ``t_s``.
+
+    Only the valid tracks are predicted; empty slots hold NaN (0 for counts and direction).
+
+    Args:
+        state: Tracker state.
+        cfg: Settings (process noise, direction thresholds).
+
+    Returns:
+        The tracks.
+    """
+    n, cap = state.track_id.shape
     valid = state.track_id >= 0
-    v2, v4 = valid[..., None], valid[..., None, None]
+    flat = np.flatnonzero(valid)
     t = 0.0 if np.isnan(state.t_s) else state.t_s
-    x, P = state.x.copy(), state.P.copy()
+    x = np.take(state.x.reshape(-1, 4), flat, axis=0)
+    P = np.take(state.P.reshape(-1, 4, 4), flat, axis=0)
     if not np.isnan(state.t_pred_s):
         predict(x, P, t - state.t_pred_s, cfg.process_noise_m2_s3)
-    velocity = np.where(v2, x[..., 2:], np.nan)
-    direction = crossing_direction(np.where(v2, velocity, 0.0), state.path_dir, cfg.min_speed_m_s)
+    rows = flat // cap
+    direction = np.zeros(n * cap, dtype=np.int8)
+    direction[flat] = crossing_direction(
+        x[:, None, 2:],
+        state.path_dir[rows],
+        cfg.min_speed_m_s,
+        P[:, None, 2:, 2:],
+        cfg.direction_sigma,
+    )[:, 0]
+    position, velocity = np.full((n * cap, 2), np.nan), np.full((n * cap, 2), np.nan)
+    covariance = np.full((n * cap, 4, 4), np.nan)
+    position[flat], velocity[flat], covariance[flat] = x[:, :2], x[:, 2:], P
     return Tracks(
         track_id=state.track_id.copy(),
-        position_m=np.where(v2, x[..., :2], np.nan),
-        velocity_m_s=velocity,
-        covariance=np.where(v4, P, np.nan),
+        position_m=position.reshape(n, cap, 2),
+        velocity_m_s=velocity.reshape(n, cap, 2),
+        covariance=covariance.reshape(n, cap, 4, 4),
         age_s=np.where(valid, t - state.birth_s, np.nan),
         n_readings=np.where(valid, state.n_readings, 0),
         last_seen_s=np.where(valid, state.last_seen_s, np.nan),
-        direction=np.where(valid, direction, 0).astype(np.int8),
+        direction=direction.reshape(n, cap),
     )
 
 
@@ -809,7 +877,3 @@ class KalmanTracker:
     def tracks(self, state: KalmanState) -> Tracks:
         """The track table of ``state``."""
         return state_tracks(state, self.config)
-
-    def with_config(self, **changes: Any) -> KalmanTracker:
-        """A tracker with some settings changed."""
-        return KalmanTracker(replace(self.config, **changes), self.layout)

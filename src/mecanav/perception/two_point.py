@@ -73,7 +73,15 @@ _ARRAYS = (
 
 
 def init_state(n_worlds: int, capacity: int) -> TwoPointState:
-    """Empty two-point state for ``n_worlds`` worlds with ``capacity`` slots each."""
+    """Empty two-point state.
+
+    Args:
+        n_worlds: Number of worlds N.
+        capacity: Track slots T per world.
+
+    Returns:
+        A state without tracks.
+    """
     n, t = n_worlds, capacity
     return TwoPointState(
         t_s=float("nan"),
@@ -153,7 +161,24 @@ def update_state(
     cfg: PerceptionConfig,
     layout: Any,
 ) -> TwoPointState:
-    """Pure two-point tracker update; see :meth:`mecanav.perception.base.Tracker.update`."""
+    """Pure two-point tracker update (the input state is not modified).
+
+    Args:
+        state: Previous state.
+        t_s: Time of the readings [s], not earlier than ``state.t_s``.
+        ranges: (N, S) ranges [m], NaN for no echo; read only where ``fired``.
+        fired: (S,) or (N, S) bool, the sensors that produced a reading at ``t_s``.
+        pose_est: (N, 3) robot pose the readings are placed with.
+        path_dir: (N, 2) unit path directions, for the crossing direction.
+        cfg: Settings.
+        layout: Sonar layout of the S sensors.
+
+    Returns:
+        The new state.
+
+    Raises:
+        ValueError: If ``t_s`` is earlier than the state's time or ``fired`` has a bad shape.
+    """
     if not np.isnan(state.t_s) and t_s < state.t_s:
         raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
     r = np.asarray(ranges, dtype=float)

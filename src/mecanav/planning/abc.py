@@ -9,7 +9,9 @@ The colony holds SN food sources (candidate solutions). Each cycle has three pha
 2. Onlooker bees: SN onlookers choose sources with probability proportional to the fitness
    fit = 1/(1+f) for f >= 0 and 1 + |f| for f < 0, and make the same move.
 3. Scouts: a source not improved in `limit` trials is abandoned and replaced by a uniform
-   random point of the box (Eq. 23).
+   random point of the box (Eq. 23). Every such source is replaced in the cycle it tires (the
+   original algorithm replaces at most one per cycle); the best source ever seen is memorized,
+   so abandoning it loses nothing.
 
 An optional repair map turns every new candidate into a canonical equivalent before it is
 evaluated (for example sorting interchangeable blocks of variables), so that dimension j means
@@ -84,7 +86,7 @@ class _Colony:
     def remember_best(self) -> None:
         """Memorize the best source seen so far (it survives abandonment)."""
         i = int(np.argmin(self.f))
-        if self.f[i] < self.best_f:
+        if self.f[i] < self.best_f or self.best_x.size == 0:
             self.best_f = float(self.f[i])
             self.best_x = self.x[i].copy()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -9,6 +10,7 @@ import numpy as np
 from mecanav.control.registry import make_controller
 from mecanav.perception import make_tracker
 from mecanav.planning.avoidance.base import PlannerContext, make_planner
+from mecanav.planning.optimized import plan_for, static_obstacles
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.planning.reference import TimedPolyline
 from mecanav.scenario.config import PathConfig, Scenario
@@ -20,12 +22,31 @@ DEFAULT_SPEED_M_S = 0.28
 """Nominal speed of a polyline without ``speed_m_s`` [m/s] (the paper's mean ≈ 0.28 m/s)."""
 
 
-def make_reference(path: PathConfig) -> TimedPolyline:
-    """The timed reference of a ``[path]`` table."""
+def make_reference(path: PathConfig, scenario: Scenario | None = None) -> TimedPolyline:
+    """The timed reference of a ``[path]`` table.
+
+    With ``shape = "optimized"`` the reference runs through the ABC plan's waypoints (start,
+    kept via-points, goal; the timed polyline blends the corners itself) at ``speed_m_s`` or
+    the default speed. The plan goes around the scenario's static obstacles only: moving
+    obstacles are ignored by the planner and left to the avoidance method.
+
+    Args:
+        path: The ``[path]`` table.
+        scenario: The scenario the path belongs to; required for shape = "optimized" (its
+            static obstacles, robot radius and ``[planner]``), unused otherwise.
+
+    Raises:
+        ValueError: for an optimized path without a scenario, or whose plan is infeasible.
+    """
     if path.shape in NAMED_PATHS:
         named = NAMED_PATHS[path.shape]
         points = named.points_m
         speed = path.speed_m_s or named.speed_for(path.blend_s)
+    elif path.shape == "optimized":
+        if scenario is None:
+            raise ValueError('make_reference: shape = "optimized" needs the scenario')
+        points = np.array(plan_for(dataclasses.replace(scenario, path=path)).waypoints)
+        speed = path.speed_m_s or DEFAULT_SPEED_M_S
     else:
         points = path.points_m
         speed = path.speed_m_s or DEFAULT_SPEED_M_S
@@ -52,14 +73,18 @@ def world_seeds(seed: int, n_worlds: int) -> np.ndarray:
 
 def _shared_key(s: Scenario) -> tuple:
     clock = (s.simulation.dt_s, s.simulation.control_period_s)
-    return (s.robot, s.controller, s.path, s.sonar, s.perception, s.avoidance, clock)
+    key = (s.robot, s.controller, s.path, s.sonar, s.perception, s.avoidance, clock)
+    if s.path.shape == "optimized":  # the planned reference depends on these too
+        key += (s.planner, static_obstacles(s).tobytes())
+    return key
 
 
 def build_batch(scenarios: Sequence[Scenario]) -> Batch:
     """One batch whose world i is ``scenarios[i]``.
 
     The worlds must share robot, controller, path and clock; obstacles, start pose and seed
-    may differ.
+    may differ, except that with an optimized path they must share ``[planner]`` and the
+    static obstacles (the plan is made once, around the static obstacles only).
 
     Raises:
         ValueError: if the scenarios do not share what a batch shares.
@@ -68,8 +93,11 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         raise ValueError("build_batch: no scenarios")
     first = scenarios[0]
     if any(_shared_key(s) != _shared_key(first) for s in scenarios[1:]):
-        raise ValueError("build_batch: worlds must share robot, controller, path and time steps")
-    ref = make_reference(first.path)
+        raise ValueError(
+            "build_batch: worlds must share robot, controller, path and time steps "
+            "(and, for an optimized path, planner and static obstacles)"
+        )
+    ref = make_reference(first.path, first)
     states = np.concatenate(
         [
             start_state(ref, 1, None if s.initial_pose is None else _offset(ref, s))

@@ -11,6 +11,8 @@ Sections (all SI, names carry units; every key has a default except what a scena
     [sonar]        # enabled, fov_deg, range_min_m, range_max_m, noise..., firing, groups, layout
     [perception]   # method = "kalman" | "two_point", pose_source, ...
     [avoidance]    # method = "none" | ... and its options
+    [planner]      # ABC path planner of shape = "optimized": colony_size, limit, max_cycles,
+                   # via_points, w_length, w_smoothness, clearance_m, seed, ...
 """
 
 from __future__ import annotations
@@ -29,23 +31,30 @@ from mecanav.control.registry import controller_entry
 from mecanav.model.params import RobotParams
 from mecanav.perception import PerceptionConfig
 from mecanav.planning.avoidance.base import NoOptions, planner_entry
+from mecanav.planning.optimized import plan_for
+from mecanav.planning.path_optimization import PlannerConfig
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.scenario.validate import ConfigError, build, check_keys, coerce
 from mecanav.sensing.sonar import SonarConfig, SonarLayout
 from mecanav.sim.simulator import SimConfig
 from mecanav.world.obstacles import ObstacleSpec
 
-PATH_SHAPES = (*NAMED_PATHS, "polyline")
+PATH_SHAPES = (*NAMED_PATHS, "polyline", "optimized")
 
 
 @dataclass(frozen=True)
 class PathConfig:
-    """The ``[path]`` table: which path, how fast, and how the heading is held."""
+    """The ``[path]`` table: which path, how fast, and how the heading is held.
+
+    With shape = "optimized" the path is planned by ABC (``[planner]``) from the first to the
+    last of ``points_m`` around the scenario's static obstacles (moving ones are ignored by the
+    planner); intermediate points are ignored.
+    """
 
     shape: str = "question_mark_1"
-    """A named shape (question_mark_1, question_mark_2) or "polyline"."""
+    """A named shape (question_mark_1, question_mark_2), "polyline" or "optimized"."""
     points_m: tuple[tuple[float, float], ...] | None = None
-    """Vertices [m] for shape = "polyline"."""
+    """Vertices [m] for shape = "polyline"; start (first) and goal (last) for "optimized"."""
     speed_m_s: float | None = None
     """Nominal speed [m/s]; default: the named path's duration, or 0.28 m/s."""
     heading: str = "tangent"
@@ -60,9 +69,12 @@ class PathConfig:
     def __post_init__(self) -> None:
         if self.shape not in PATH_SHAPES:
             raise ValueError(f"shape: must be one of {list(PATH_SHAPES)} (got {self.shape!r})")
-        if self.shape == "polyline" and (self.points_m is None or len(self.points_m) < 2):
+        if self.shape in ("polyline", "optimized") and (
+            self.points_m is None or len(self.points_m) < 2
+        ):
             n = 0 if self.points_m is None else len(self.points_m)
-            raise ValueError(f"points_m: a polyline needs at least two points (got {n})")
+            what = "a polyline" if self.shape == "polyline" else "an optimized path (start, goal)"
+            raise ValueError(f"points_m: {what} needs at least two points (got {n})")
         if self.speed_m_s is not None and not self.speed_m_s > 0:
             raise ValueError(f"speed_m_s: must be > 0 (got {self.speed_m_s})")
         if self.heading not in ("tangent", "fixed"):
@@ -103,6 +115,8 @@ class Scenario:
     sonar: SonarConfig = field(default_factory=SonarConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    """ABC planner of ``[path] shape = "optimized"`` (unused by other shapes)."""
     source: str = "<built-in>"
 
     def with_seed(self, seed: int) -> Scenario:
@@ -110,12 +124,24 @@ class Scenario:
         return dataclasses.replace(self, simulation=dataclasses.replace(self.simulation, seed=seed))
 
     def without_obstacles(self) -> Scenario:
-        """The obstacle-free twin of this scenario."""
-        return dataclasses.replace(self, name=f"{self.name}_free", obstacles=())
+        """The obstacle-free twin of this scenario.
+
+        An optimized path is planned first (around this scenario's static obstacles) and the
+        twin follows its waypoints as a polyline, so both runs share one reference.
+
+        Raises:
+            ValueError: if the path is optimized and its plan is infeasible.
+        """
+        path = self.path
+        if path.shape == "optimized":
+            waypoints = tuple((float(x), float(y)) for x, y in plan_for(self).waypoints)
+            path = dataclasses.replace(path, shape="polyline", points_m=waypoints)
+        return dataclasses.replace(self, name=f"{self.name}_free", obstacles=(), path=path)
 
 
 SECTIONS = (
     "name", "simulation", "robot", "controller", "path", "obstacles", "sonar", "perception", "avoidance",
+    "planner",
 )  # fmt: skip
 
 
@@ -224,6 +250,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         avoidance=AvoidanceConfig(
             *_method_options(data.get("avoidance", {}), "avoidance", "none", planner_entry)
         ),
+        planner=build(PlannerConfig, data.get("planner", {}), "planner"),
         source=source,
     )
 

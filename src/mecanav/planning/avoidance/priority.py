@@ -129,7 +129,13 @@ class PriorityOptions:
             raise ValueError(f"trigger: must be 'distance' or 'predicted' (got {self.trigger!r})")
         if self.headings not in ("table", "fine"):
             raise ValueError(f"headings: must be 'table' or 'fine' (got {self.headings!r})")
-        for name in ("trigger_distance_m", "horizon_s", "accel_m_s2", "obstacle_radius_m", "echo_cone_deg"):
+        for name in (
+            "trigger_distance_m",
+            "horizon_s",
+            "accel_m_s2",
+            "obstacle_radius_m",
+            "echo_cone_deg",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0 (got {getattr(self, name)})")
         for name in ("trigger_margin_m", "clearance_m", "echo_margin_m", "min_hold_s"):
@@ -171,7 +177,9 @@ class PriorityPlanner:
     def __init__(self, options: PriorityOptions, context: PlannerContext) -> None:
         self.o, self.ctx = options, context
         orders = FINE_ORDERS if options.headings == "fine" else TABLE_ORDERS
-        names = sorted({c for order in orders.values() for c in order}, key=lambda c: (c == STOP, c))
+        names = sorted(
+            {c for order in orders.values() for c in order}, key=lambda c: (c == STOP, c)
+        )
         self.names = tuple(names)
         rl = [(0.0, 0.0) if c == STOP else _rate_lateral(c) for c in names]
         self.cand_rate = np.array([r for r, _ in rl])
@@ -182,7 +190,9 @@ class PriorityPlanner:
         self.speed = context.reference.speed_m_s
         self.safe_m = context.params.radius_m + options.obstacle_radius_m + options.clearance_m
         layout = context.sonar_layout
-        self.pointing = None if layout is None else np.asarray(layout.pointing_angle_rad, dtype=float)
+        self.pointing = (
+            None if layout is None else np.asarray(layout.pointing_angle_rad, dtype=float)
+        )
         angles = np.array([0.0 if c == STOP else np.deg2rad(c) for c in names])
         self.cand_angle = angles
 
@@ -210,21 +220,32 @@ class PriorityPlanner:
         side = (self.cand_lat[None, :, None] * self.speed) * normal[:, None, :]
         return along + side
 
-    def _threat_tables(self, inp: PlannerInput) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _threat_tables(
+        self, inp: PlannerInput
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Usable tracks: valid (N, T), centre (N, T, 2), velocity (N, T, 2), direction (N, T)."""
         tr = inp.tracks
         if tr is None:
             n = inp.pose.shape[0]
-            return np.zeros((n, 0), bool), np.zeros((n, 0, 2)), np.zeros((n, 0, 2)), np.zeros((n, 0))
+            return (
+                np.zeros((n, 0), bool),
+                np.zeros((n, 0, 2)),
+                np.zeros((n, 0, 2)),
+                np.zeros((n, 0)),
+            )
         valid = tr.valid & (tr.n_readings >= self.o.min_track_readings)
         pos = np.where(valid[..., None], tr.position_m, 0.0)
         speed = np.nan_to_num(tr.speed_m_s)
-        moving = valid & (speed >= np.maximum(self.o.static_speed_m_s, 2.0 * _velocity_std(tr.covariance)))
+        moving = valid & (
+            speed >= np.maximum(self.o.static_speed_m_s, 2.0 * _velocity_std(tr.covariance))
+        )
         vel = np.where(moving[..., None], np.nan_to_num(tr.velocity_m_s), 0.0)
         cross = inp.base_dir[:, None, 0] * vel[..., 1] - inp.base_dir[:, None, 1] * vel[..., 0]
         return valid, pos, vel, np.where(moving, np.sign(cross), 0).astype(np.int8)
 
-    def _closest(self, p: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _closest(
+        self, p: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Closest centre distance over the horizon and its time, for robot velocities v (N, C, 2)
         against tracks (N, T, 2): (N, C, T) each, robot and tracks at constant velocity."""
         dp = (p[:, None, :] - pos)[:, None, :, :]
@@ -234,8 +255,16 @@ class PriorityPlanner:
         gap = dp + dv * t_star[..., None]
         return np.hypot(gap[..., 0], gap[..., 1]), t_star
 
-    def _feasible(self, inp: PlannerInput, cand_v: np.ndarray, valid: np.ndarray, pos: np.ndarray,
-                  vel: np.ndarray, stop_col: int | None = None, margin: float = 0.0) -> np.ndarray:
+    def _feasible(
+        self,
+        inp: PlannerInput,
+        cand_v: np.ndarray,
+        valid: np.ndarray,
+        pos: np.ndarray,
+        vel: np.ndarray,
+        stop_col: int | None = None,
+        margin: float = 0.0,
+    ) -> np.ndarray:
         """(N, C) bool: no predicted loss of clearance (plus ``margin``) and no echo in the way."""
         p = inp.pose[:, :2]
         closest, _ = self._closest(p, cand_v, pos, vel)
@@ -251,7 +280,9 @@ class PriorityPlanner:
             return np.ones((n, c), dtype=bool)
         heading = np.arctan2(cand_v[..., 1], cand_v[..., 0]) - inp.pose[:, 2:3]
         near = np.nan_to_num(inp.ranges, nan=np.inf) < self.o.echo_margin_m
-        inside = np.abs(wrap_angle(self.pointing[None, None, :] - heading[..., None])) <= np.deg2rad(self.o.echo_cone_deg)
+        inside = np.abs(
+            wrap_angle(self.pointing[None, None, :] - heading[..., None])
+        ) <= np.deg2rad(self.o.echo_cone_deg)
         blocked = np.any(inside & near[:, None, :], axis=2)
         if stop_col is not None:
             blocked[:, stop_col] = False
@@ -259,13 +290,22 @@ class PriorityPlanner:
 
     # -- decisions ----------------------------------------------------------------------------
 
-    def _triggered(self, inp: PlannerInput, cur_v: np.ndarray, valid: np.ndarray, pos: np.ndarray,
-                   vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _triggered(
+        self,
+        inp: PlannerInput,
+        cur_v: np.ndarray,
+        straight_v: np.ndarray,
+        valid: np.ndarray,
+        pos: np.ndarray,
+        vel: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(N,) bool trigger and (N,) index of the most threatening track."""
         p = inp.pose[:, :2]
         rel = pos - p[:, None, :]
         ahead = np.sum(rel * inp.base_dir[:, None, :], axis=2) > -0.1  # not yet passed
-        rim = np.hypot(rel[..., 0], rel[..., 1]) - self.ctx.params.radius_m - self.o.obstacle_radius_m
+        rim = (
+            np.hypot(rel[..., 0], rel[..., 1]) - self.ctx.params.radius_m - self.o.obstacle_radius_m
+        )
         rim = np.where(valid & ahead, rim, np.inf)
         measured = rim < self.o.trigger_distance_m
         score = rim
@@ -274,12 +314,26 @@ class PriorityPlanner:
             mature = inp.tracks.age_s >= self.o.min_track_age_s
             closest = np.where(valid & ahead & mature, closest[:, 0, :], np.inf)
             measured = measured | (closest < self.safe_m + self.o.trigger_margin_m)
-            score = np.where(closest < self.safe_m + self.o.trigger_margin_m, closest - self.safe_m, rim)
-        threat = np.argmin(np.where(measured, score, np.inf), axis=1) if valid.shape[1] else np.zeros(p.shape[0], int)
-        return measured.any(axis=1), threat
+            score = np.where(
+                closest < self.safe_m + self.o.trigger_margin_m, closest - self.safe_m, rim
+            )
+        if not valid.shape[1]:
+            return measured.any(axis=1), np.zeros(p.shape[0], int)
+        # the threat is the track that blocks going straight on soonest, else the nearest trigger
+        closest, t_star = self._closest(p, straight_v[:, None, :], pos, vel)
+        blocking = valid & ahead & (closest[:, 0, :] < self.safe_m)
+        soonest = np.argmin(np.where(blocking, t_star[:, 0, :], np.inf), axis=1)
+        nearest = np.argmin(np.where(measured, score, np.inf), axis=1)
+        return measured.any(axis=1), np.where(blocking.any(axis=1), soonest, nearest)
 
-    def _order_for(self, inp: PlannerInput, threat: np.ndarray, pos: np.ndarray, direction: np.ndarray,
-                   normal: np.ndarray) -> np.ndarray:
+    def _order_for(
+        self,
+        inp: PlannerInput,
+        threat: np.ndarray,
+        pos: np.ndarray,
+        direction: np.ndarray,
+        normal: np.ndarray,
+    ) -> np.ndarray:
         """(N,) index into ORDER_KEYS for the threatening track's crossing direction."""
         n = inp.pose.shape[0]
         if pos.shape[1] == 0:
@@ -304,15 +358,21 @@ class PriorityPlanner:
         valid, pos, vel, direction = self._threat_tables(inp)
         cand_v = self._candidate_velocities(base.velocity, normal)
         keep = self._feasible(inp, cand_v, valid, pos, vel, self.stop_index)
-        switch = self._feasible(inp, cand_v, valid, pos, vel, self.stop_index, self.o.switch_margin_m)
+        switch = self._feasible(
+            inp, cand_v, valid, pos, vel, self.stop_index, self.o.switch_margin_m
+        )
         current = np.arange(len(self.names))[None, :] == state.choice[:, None]
         feasible = np.where(current, keep, switch) & self._within_corridor(state.offset_m)
         cur_v = state.rate[:, None] * base.velocity[:, :2] + state.lateral_m_s[:, None] * normal
-        triggered, threat = self._triggered(inp, cur_v, valid, pos, vel)
+        triggered, threat = self._triggered(
+            inp, cur_v, cand_v[:, self.straight_index], valid, pos, vel
+        )
         ret_lat = self._return_rate(state.offset_m)
         ret_v = base.velocity[:, :2] + ret_lat[:, None] * normal
         ret_ok = self._feasible(inp, ret_v[:, None, :], valid, pos, vel)[:, 0]
-        state = self._transition(state, triggered, threat, feasible, ret_ok, inp, pos, direction, normal)
+        state = self._transition(
+            state, triggered, threat, feasible, ret_ok, inp, pos, direction, normal
+        )
         return self._advance(state, base, u, normal, ret_lat)
 
     def _frame(self, base: Reference) -> tuple[np.ndarray, np.ndarray]:
@@ -338,9 +398,18 @@ class PriorityPlanner:
         top = self.speed * np.tan(np.deg2rad(self.o.return_angle_deg))
         return -np.sign(offset) * np.minimum(top, np.abs(offset) * top / 0.1)
 
-    def _transition(self, s: PriorityState, triggered: np.ndarray, threat: np.ndarray, feasible: np.ndarray,
-                    ret_ok: np.ndarray, inp: PlannerInput, pos: np.ndarray, direction: np.ndarray,
-                    normal: np.ndarray) -> PriorityState:
+    def _transition(
+        self,
+        s: PriorityState,
+        triggered: np.ndarray,
+        threat: np.ndarray,
+        feasible: np.ndarray,
+        ret_ok: np.ndarray,
+        inp: PlannerInput,
+        pos: np.ndarray,
+        direction: np.ndarray,
+        normal: np.ndarray,
+    ) -> PriorityState:
         """Mode changes of every world, as masks.
 
         A trigger while tracking or returning fixes the priority order from the threatening
@@ -368,11 +437,18 @@ class PriorityPlanner:
         back = (np.abs(s.offset_m) < 0.005) & (np.abs(s.lateral_m_s) < 0.02)
         mode = np.where((mode == RETURNING) & back & (np.abs(s.rate - 1.0) < 0.02), TRACKING, mode)
         hold = (mode == RETURNING) & ~ret_ok
-        return replace(s, mode=mode.astype(np.int8), choice=choice, order=order, held_s=held,
-                       hold_offset=hold)
+        return replace(
+            s, mode=mode.astype(np.int8), choice=choice, order=order, held_s=held, hold_offset=hold
+        )
 
-    def _advance(self, s: PriorityState, base: Reference, u: np.ndarray, normal: np.ndarray,
-                 ret_lat: np.ndarray) -> tuple[PriorityState, PlannerOutput]:
+    def _advance(
+        self,
+        s: PriorityState,
+        base: Reference,
+        u: np.ndarray,
+        normal: np.ndarray,
+        ret_lat: np.ndarray,
+    ) -> tuple[PriorityState, PlannerOutput]:
         """Drive rate and offset toward the mode's targets and build the reference."""
         dt = self.ctx.control_period_s
         avoiding, stopped = s.mode == AVOIDING, s.mode == STOPPED
@@ -393,9 +469,17 @@ class PriorityPlanner:
         turn = vel[:, 2]  # the frame turns with the desired heading
         vel[:, :2] += lat[:, None] * normal - (offset * turn)[:, None] * u
         acc = (vel - s.ref_velocity) / dt
-        new = replace(s, progress_s=s.progress_s + rate * dt, rate=rate, offset_m=offset + lat * dt,
-                      lateral_m_s=lat, ref_velocity=vel)
-        return new, PlannerOutput(Reference(pose, vel, acc), u, s.mode.astype(np.int8), progress_s=s.progress_s)
+        new = replace(
+            s,
+            progress_s=s.progress_s + rate * dt,
+            rate=rate,
+            offset_m=offset + lat * dt,
+            lateral_m_s=lat,
+            ref_velocity=vel,
+        )
+        return new, PlannerOutput(
+            Reference(pose, vel, acc), u, s.mode.astype(np.int8), progress_s=s.progress_s
+        )
 
 
 def _velocity_std(covariance: np.ndarray) -> np.ndarray:
