@@ -146,6 +146,11 @@ class PerceptionConfig:
     weak echoes); it softens what a silent sensor says. Tuned with the benchmark: 0 is best
     for a sonar that never misses, but one dropout in 20 then breaks tracks apart; 0.1 keeps
     the crossing speed error near 0.02 m/s either way."""
+    locus_range_m: float = 1.2
+    """kalman "cone": echoes nearer than this update the track by integration along the locus of
+    disc centres that echo at that range, not by a linearized range [m]. Near the sensor a disc
+    covers the cone (R_ob / sin(fov/2) = 1.15 m for the defaults) and may echo with its centre
+    far off the axis, where a linearization at the prior mean goes wrong."""
     range_iterations: int = 1
     """kalman "cone": Gauss-Newton iterations of the range update (1 = extended Kalman)."""
     gate_chi2: float = 9.21
@@ -235,6 +240,7 @@ class PerceptionConfig:
             "range_quantization_m",
             "process_noise_m2_s3",
             "birth_radius_m",
+            "locus_range_m",
             "merge_radius_m",
             "min_dt_s",
             "min_speed_m_s",

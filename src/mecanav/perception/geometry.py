@@ -322,3 +322,117 @@ def _edge_offset_in_frame(
     np.subtract(-sh * ux, side_ch * uy, out=normal[..., 0])
     np.add(-sh * uy, side_ch * ux, out=normal[..., 1])
     return offset, normal
+
+
+def range_locus_length(
+    ranges: np.ndarray, obstacle_radius_m: float, fov_rad: float
+) -> tuple[np.ndarray, float]:
+    """Lengths of the locus of :func:`range_locus`: (inside arc (...) [m], one edge arc [m])."""
+    inside = np.asarray(ranges, dtype=float) + obstacle_radius_m
+    return fov_rad * inside, 0.5 * math.pi * obstacle_radius_m
+
+
+def range_locus(
+    ranges: np.ndarray,
+    obstacle_radius_m: float,
+    fov_rad: float,
+    s_m: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points of the locus of disc centres that a cone sonar sees at a given range.
+
+    A disc of radius R whose centre lies inside the cone echoes at d - R: those centres form
+    the arc of radius r + R about the apex between the cone edges. A disc whose centre lies
+    outside the cone beyond an edge is first hit on that edge ray, at range r when its centre
+    is at distance R from the point p = r e of the edge ray (unit direction e) on the far side:
+    c = p + R (cos φ e + sin φ n), n the edge's outward normal, φ from 0 (hit head-on, the end
+    of the inside arc) to π/2 (a grazing hit). The locus is these three arcs, parameterized
+    by arc length s from the grazing end of the right edge arc (across < 0) to that of the
+    left one; its length is ``fov (r + R) + π R``.
+
+    The range gradient at a locus point is u / cos φ for the edge arcs (u = cos φ e + sin φ n)
+    and the radial direction u on the inside arc: a uniform spread of centres near the locus
+    puts a density ds cos φ (ds on the inside arc) on its points for a given range.
+
+    Args:
+        ranges: (k,) ranges r [m].
+        obstacle_radius_m: Disc radius R [m].
+        fov_rad: Full cone angle [rad].
+        s_m: (k, m) arc-length positions on each row's locus [m], clipped to its length.
+
+    Returns:
+        (points (k, m, 2) in the sensor frame (along, across) [m]; unit range-gradient
+        directions u (k, m, 2) in that frame; cos φ (k, m), 1 on the inside arc).
+    """
+    radius, half = obstacle_radius_m, 0.5 * fov_rad
+    r = np.asarray(ranges, dtype=float)[:, None]
+    inside_len, edge_len = range_locus_length(r, radius, fov_rad)
+    s = np.clip(s_m, 0.0, inside_len + 2.0 * edge_len)
+    # Fold onto the left half: distance from the locus' middle, then mirror the right half.
+    t = s - (edge_len + 0.5 * inside_len)
+    side = np.where(t < 0.0, -1.0, 1.0)
+    t = np.abs(t)
+    on_edge = t > 0.5 * inside_len
+    beta = np.minimum(t, 0.5 * inside_len) / (r + radius)
+    phi = np.maximum(t - 0.5 * inside_len, 0.0) / radius
+    # Left edge ray e = (cos a, sin a), outward normal n = (-sin a, cos a); u at angle a + φ.
+    ang = np.where(on_edge, half + phi, beta)
+    ux, uy = np.cos(ang), np.sin(ang)
+    ch, sh = math.cos(half), math.sin(half)
+    px = np.where(on_edge, r * ch + radius * ux, (r + radius) * ux)
+    py = np.where(on_edge, r * sh + radius * uy, (r + radius) * uy)
+    cos_phi = np.where(on_edge, np.cos(phi), 1.0)
+    pts = np.stack([px, side * py], axis=-1)
+    normals = np.stack([ux, side * uy], axis=-1)
+    return pts, normals, cos_phi
+
+
+def range_locus_distance(
+    along: np.ndarray,
+    across: np.ndarray,
+    ranges: np.ndarray,
+    obstacle_radius_m: float,
+    fov_rad: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance of points from the locus of :func:`range_locus` and the locus' normal there.
+
+    The locus is symmetric about the axis and a point is nearest to the half on its own side,
+    so the point is folded to across >= 0 and compared with the inside arc (angles 0 to fov/2)
+    and the left edge arc (φ from 0 to π/2 about p = r e).
+
+    Args:
+        along: (...) point coordinates along the sensor axis [m].
+        across: (...) point coordinates across the axis (left +) [m].
+        ranges: (...) ranges r [m].
+        obstacle_radius_m: Disc radius R [m].
+        fov_rad: Full cone angle [rad].
+
+    Returns:
+        (distance (...) [m]; the locus' unit normal (..., 2) (along, across) at the nearest
+        point, the range-gradient direction, pointing to larger ranges; signed offset (...) [m]
+        of the point along that normal, + beyond the locus).
+    """
+    radius, half = obstacle_radius_m, 0.5 * fov_rad
+    ch, sh = math.cos(half), math.sin(half)
+    side = np.where(across < 0.0, -1.0, 1.0)
+    y = np.abs(across)
+    x = along
+    # Inside arc: angle clamped to [0, fov/2].
+    beta = np.clip(np.arctan2(y, x), 0.0, half)
+    cb, sb = np.cos(beta), np.sin(beta)
+    rho = ranges + radius
+    ix, iy = x - rho * cb, y - rho * sb
+    d_in = np.hypot(ix, iy)
+    # Left edge arc about p = r e: angle φ between c - p and e, clamped to [0, π/2].
+    vx, vy = x - ranges * ch, y - ranges * sh
+    phi = np.arctan2(vx * -sh + vy * ch, vx * ch + vy * sh)
+    # Outside the arc's span the nearer end is the one nearer in angle on the circle.
+    phi = np.clip(np.where(phi < -0.75 * math.pi, phi + 2.0 * math.pi, phi), 0.0, 0.5 * math.pi)
+    ua = half + phi
+    ex, ey = np.cos(ua), np.sin(ua)
+    qx, qy = vx - radius * ex, vy - radius * ey
+    d_edge = np.hypot(qx, qy)
+    edge = d_edge < d_in
+    nx, ny = np.where(edge, ex, cb), np.where(edge, ey, sb)
+    dist = np.where(edge, d_edge, d_in)
+    offset = np.where(edge, qx * ex + qy * ey, ix * cb + iy * sb)
+    return dist, np.stack([nx, side * ny], axis=-1), offset

@@ -71,9 +71,11 @@ from mecanav.perception.geometry import (
     beam_covariance,
     cone_bearing_std,
     cone_edge_offset,
-    cone_geometry,
     cone_range,
     disc_bearing_std,
+    range_locus,
+    range_locus_distance,
+    range_locus_length,
     sensor_frames,
 )
 
@@ -352,22 +354,21 @@ def _cone_distance2(
 ) -> np.ndarray:
     """(k,) squared normalized distance of tracks (x, P) to echoes r under the cone model.
 
-    The range innovation over its standard deviation, plus, for a disc predicted outside the
-    cone, its edge offset beyond R_ob over that offset's standard deviation. Where the cone
-    range is undefined the range is predicted as d - R_ob.
+    The distance of the track's centre from the locus of centres that echo at r
+    (:func:`mecanav.perception.geometry.range_locus_distance`) over its standard deviation
+    along the locus' normal there, range noise included. Where the track lies inside the cone
+    this is the range innovation of d - R_ob over its standard deviation; near and beyond the
+    edges it measures the gap to the edge arcs.
     """
-    radius, pos = cfg.obstacle_radius_m, x[:, :2]
-    g = np.take(det.packed, rows, axis=0)
-    pose, axis, r, r_std = g[:, :3], g[:, 3:5], g[:, 5], g[:, 6]
-    h, grad, offset, normal = cone_geometry(pose, pos, radius, cfg.fov_rad, axis=axis)
-    rel = pos - pose[:, :2]
-    dist = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
-    h = np.where(np.isfinite(h), h, dist - radius)
-    grad = np.where(np.isfinite(grad), grad, rel / dist[:, None])
-    excess = np.maximum(offset - radius, 0.0)
-    var_r = _quad2(grad, P) + r_std**2
-    var_o = _quad2(normal, P) + cfg.cone_edge_std_m**2
-    return (r - h) ** 2 / var_r + excess**2 / var_o
+    along, across, ux, uy = _to_sensor_frame(det, rows, x[:, :2])
+    r_std = np.take(det.packed[:, 6], rows)
+    dist, normal, _ = range_locus_distance(
+        along, across, np.take(det.packed[:, 5], rows), cfg.obstacle_radius_m, cfg.fov_rad
+    )
+    world = np.stack(
+        [normal[:, 0] * ux - normal[:, 1] * uy, normal[:, 0] * uy + normal[:, 1] * ux], axis=1
+    )
+    return dist**2 / (_quad2(world, P) + r_std**2)
 
 
 def _associate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -547,25 +548,179 @@ def _update_range(
     return x_i, np.where(ok[:, None, None], P_i, P), ok
 
 
+_LOCUS_PASSES = (24, 16, 12)
+"""Nodes of the successive passes of :func:`_locus_moments`: the first spans the whole locus,
+each next one the stretch where the previous found weight."""
+_LOCUS_SPAN_LOGW = 12.0
+"""Nodes whose log weight is within this of the largest delimit the next pass's stretch."""
+_BIRTH_NODES = 48
+"""Nodes of the locus moments of a newborn track."""
+
+
+def _to_sensor_frame(
+    det: _Detection, rows: np.ndarray, pos: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(along, across, ux, uy): positions (k, 2) in the frames of the sensor of worlds rows."""
+    g = np.take(det.packed, rows, axis=0)
+    ux, uy = g[:, 3], g[:, 4]
+    rx, ry = pos[:, 0] - g[:, 0], pos[:, 1] - g[:, 1]
+    return rx * ux + ry * uy, ry * ux - rx * uy, ux, uy
+
+
+def _rotate_cov(C: np.ndarray, ux: np.ndarray, uy: np.ndarray, inverse: bool) -> np.ndarray:
+    """Rot C Rotᵀ for Rot = [[ux, -uy], [uy, ux]] (sensor to world), or Rotᵀ C Rot if inverse."""
+    s = -uy if inverse else uy
+    a, b, d = C[:, 0, 0], C[:, 0, 1], C[:, 1, 1]
+    out = np.empty_like(C[:, :2, :2])
+    out[:, 0, 0] = ux * ux * a - 2.0 * ux * s * b + s * s * d
+    out[:, 1, 1] = s * s * a + 2.0 * ux * s * b + ux * ux * d
+    out[:, 0, 1] = out[:, 1, 0] = ux * s * (a - d) + (ux * ux - s * s) * b
+    return out
+
+
+def _locus_moments(
+    r: np.ndarray,
+    r_std: np.ndarray,
+    cfg: PerceptionConfig,
+    prior_mean: np.ndarray | None = None,
+    prior_cov: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and covariance of a disc centre given one echo, in the sensor frame.
+
+    The range r places the centre on the locus of
+    :func:`mecanav.perception.geometry.range_locus` (within the range noise across it). With a
+    Gaussian prior N(prior_mean, prior_cov) the posterior lives on the locus with the density
+    prior(c(s)) cos φ(s) per arc length s; without one, cos φ alone (a centre anywhere in the
+    plane). It is integrated numerically over nodes spread uniformly along the locus: the
+    first pass over the whole of it, each further pass (:data:`_LOCUS_PASSES`) over the
+    stretch in which the previous one found weight. The covariance adds the spread across the
+    locus that the range noise leaves (σ_r cos φ along the range gradient) and the nodes'
+    spacing (Δs²/12 along the locus).
+
+    Args:
+        r: (k,) ranges [m].
+        r_std: (k,) range standard deviations [m].
+        cfg: Settings (obstacle radius, cone angle).
+        prior_mean: Optional (k, 2) prior centre (along, across) [m].
+        prior_cov: Optional (k, 2, 2) prior covariance in the sensor frame [m²].
+
+    Returns:
+        (mean (k, 2), covariance (k, 2, 2), smallest squared Mahalanobis distance (k,) of the
+        prior to a node; zeros without a prior).
+    """
+    radius, fov = cfg.obstacle_radius_m, cfg.fov_rad
+    inside_len, edge_len = range_locus_length(r, radius, fov)
+    lo, hi = np.zeros_like(r), inside_len + 2.0 * edge_len
+    var_r = r_std**2
+    passes = _LOCUS_PASSES if prior_mean is not None else (_BIRTH_NODES,)
+    if prior_mean is not None:
+        # Inverse of the prior widened by the range noise: a, b, d of the symmetric 2 x 2.
+        pa = prior_cov[:, 0, 0] + var_r
+        pd = prior_cov[:, 1, 1] + var_r
+        pb = prior_cov[:, 0, 1]
+        inv_det = 1.0 / (pa * pd - pb * pb)
+        ia, ib, id_ = (pd * inv_det)[:, None], (-pb * inv_det)[:, None], (pa * inv_det)[:, None]
+    m2_min = np.zeros_like(r)
+    for n_nodes in passes:
+        step = (hi - lo) / n_nodes
+        s = lo[:, None] + step[:, None] * (np.arange(n_nodes) + 0.5)
+        pts, u, cos_phi = range_locus(r, radius, fov, s)
+        logw = np.log(np.maximum(cos_phi, 1e-12))
+        if prior_mean is not None:
+            dx = pts[..., 0] - prior_mean[:, 0:1]
+            dy = pts[..., 1] - prior_mean[:, 1:2]
+            m2 = ia * dx * dx + 2.0 * ib * dx * dy + id_ * dy * dy
+            m2_min = np.min(m2, axis=1)
+            logw = logw - 0.5 * m2
+            top = np.max(logw, axis=1, keepdims=True)
+            span = np.where(logw >= top - _LOCUS_SPAN_LOGW, s, np.nan)
+            lo = np.maximum(np.nanmin(span, axis=1) - step, 0.0)
+            hi = np.minimum(np.nanmax(span, axis=1) + step, inside_len + 2.0 * edge_len)
+        else:
+            top = np.max(logw, axis=1, keepdims=True)
+    w = np.exp(logw - top)
+    w /= np.sum(w, axis=1, keepdims=True)
+    mean = np.einsum("km,kmi->ki", w, pts)
+    dev = pts - mean[:, None, :]
+    # Spread across the locus (range noise) and along it (node spacing).
+    across = var_r[:, None] * cos_phi**2
+    along = (step**2 / 12.0)[:, None]
+    tx, ty = -u[..., 1], u[..., 0]
+    cov = np.empty((r.size, 2, 2))
+    cov[:, 0, 0] = np.sum(w * (dev[..., 0] ** 2 + across * u[..., 0] ** 2 + along * tx * tx), 1)
+    cov[:, 1, 1] = np.sum(w * (dev[..., 1] ** 2 + across * u[..., 1] ** 2 + along * ty * ty), 1)
+    cov[:, 0, 1] = np.sum(
+        w * (dev[..., 0] * dev[..., 1] + across * u[..., 0] * u[..., 1] + along * tx * ty), 1
+    )
+    cov[:, 1, 0] = cov[:, 0, 1]
+    return mean, cov, m2_min
+
+
+def _condition_on_position(
+    x: np.ndarray, P: np.ndarray, mean: np.ndarray, cov: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """States whose position moments become (mean, cov), the rest following the Gaussian prior.
+
+    For a likelihood of the position alone the posterior of the other components given the
+    position is the prior's conditional: with J = P[:, :2] P_pp⁻¹ (4 x 2), x' = x + J (m - x_p)
+    and P' = P + J (C - P_pp) Jᵀ, which keeps P' positive semi-definite.
+
+    Args:
+        x: (k, 4) prior states.
+        P: (k, 4, 4) prior covariances.
+        mean: (k, 2) posterior position means [m].
+        cov: (k, 2, 2) posterior position covariances [m²].
+    """
+    a, b, d = P[:, 0, 0], P[:, 0, 1], P[:, 1, 1]
+    inv_det = 1.0 / (a * d - b * b)
+    inv = np.empty((x.shape[0], 2, 2))
+    inv[:, 0, 0], inv[:, 1, 1] = d * inv_det, a * inv_det
+    inv[:, 0, 1] = inv[:, 1, 0] = -b * inv_det
+    J = P[:, :, :2] @ inv
+    x_new = x + np.einsum("kij,kj->ki", J, mean - x[:, :2])
+    P_new = P + J @ (cov - P[:, :2, :2]) @ np.swapaxes(J, 1, 2)
+    return x_new, 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
+
+
 def _update_cone(
     x: np.ndarray, P: np.ndarray, rows: np.ndarray, det: _Detection, cfg: PerceptionConfig
 ) -> tuple[np.ndarray, np.ndarray]:
     """Correct states with the echoes of ``det`` in ``rows`` through the cone model.
 
-    First the echo's cone constraint (the disc meets the cone: edge offset <= R_ob), then the
-    range; where the predicted range stays undefined the centre measurement is used instead.
+    Echoes from beyond ``locus_range_m``: first the echo's cone constraint (the disc meets the
+    cone: edge offset <= R_ob), then an extended Kalman step with the cone range. Nearer ones,
+    and those whose track's disc still misses the cone: there a disc may echo with its centre
+    up to fov/2 + asin(R_ob/d) off the axis, the range is strongly nonlinear in the position
+    over the prior's spread and a linearization at the prior mean can be far off. The
+    posterior is then taken by numerical integration along the locus of centres that echo at
+    that range (:func:`_locus_moments`), the rest of the state following by Gaussian
+    conditioning (:func:`_condition_on_position`).
     """
-    pose, axis = det.sensor_pose[rows], det.axis[rows]
-    offset, normal = cone_edge_offset(pose, x[:, :2], cfg.fov_rad, axis)
-    x, P = _truncate(x, P, -normal, -offset, -cfg.obstacle_radius_m, cfg.cone_edge_std_m)
-    var = det.range_std_m[rows] ** 2
-    x_r, P_r, ok = _update_range(x, P, pose, axis, det.range_m[rows], var, cfg)
-    bad = np.flatnonzero(~ok)
-    if bad.size:
-        x_r[bad], P_r[bad] = _correct_position(
-            x[bad], P[bad], det.centre(rows[bad]), det.cov(rows[bad])
+    r, r_std = det.range_m[rows], det.range_std_m[rows]
+    x_out, P_out = np.empty_like(x), np.empty_like(P)
+    far = np.flatnonzero(r >= cfg.locus_range_m)
+    near = np.flatnonzero(r < cfg.locus_range_m)
+    if far.size:
+        pose, axis = det.sensor_pose[rows[far]], det.axis[rows[far]]
+        offset, normal = cone_edge_offset(pose, x[far, :2], cfg.fov_rad, axis)
+        xt, Pt = _truncate(
+            x[far], P[far], -normal, -offset, -cfg.obstacle_radius_m, cfg.cone_edge_std_m
         )
-    return x_r, P_r
+        x_out[far], P_out[far], ok = _update_range(xt, Pt, pose, axis, r[far], r_std[far] ** 2, cfg)
+        near = np.concatenate([near, far[~ok]])
+    if near.size:
+        along, across, ux, uy = _to_sensor_frame(det, rows[near], x[near, :2])
+        P_s = _rotate_cov(P[near, :2, :2], ux, uy, inverse=True)
+        mean_s, cov_s, _ = _locus_moments(
+            r[near], r_std[near], cfg, np.stack([along, across], axis=1), P_s
+        )
+        g = np.take(det.packed, rows[near], axis=0)
+        mean = np.empty_like(mean_s)
+        mean[:, 0] = g[:, 0] + mean_s[:, 0] * ux - mean_s[:, 1] * uy
+        mean[:, 1] = g[:, 1] + mean_s[:, 0] * uy + mean_s[:, 1] * ux
+        cov = _rotate_cov(cov_s, ux, uy, inverse=False)
+        x_out[near], P_out[near] = _condition_on_position(x[near], P[near], mean, cov)
+    return x_out, P_out
 
 
 def _kf_update(
@@ -638,8 +793,7 @@ def _crowded(w: _Work, det: _Detection, worlds: np.ndarray, cfg: PerceptionConfi
     """(k,) True where an existing track of world ``worlds[k]`` lies near its echo.
 
     Near: within ``birth_radius_m``. "centre": Euclidean distance to the detection centre.
-    "cone": the track's distance from the sensor within birth_radius_m of range + R_ob, and
-    its disc at most birth_radius_m outside the cone.
+    "cone": distance to the locus of centres that echo at that range.
     """
     k, slots = np.nonzero(w.track_id[worlds] >= 0)
     rows = worlds[k]
@@ -648,11 +802,10 @@ def _crowded(w: _Work, det: _Detection, worlds: np.ndarray, cfg: PerceptionConfi
         return near[:, 0]
     pos = np.take(w.xf, rows * w.capacity + slots, axis=0)[:, :2]
     if cfg.measurement_model == "cone":
-        pose, radius = det.sensor_pose[rows], cfg.obstacle_radius_m
-        rel = pos - pose[:, :2]
-        gap = np.abs(np.hypot(rel[:, 0], rel[:, 1]) - radius - det.range_m[rows])
-        offset, _ = cone_edge_offset(pose, pos, cfg.fov_rad, det.axis[rows])
-        gap = np.maximum(gap, offset - radius)
+        along, across, _, _ = _to_sensor_frame(det, rows, pos)
+        gap, _, _ = range_locus_distance(
+            along, across, det.range_m[rows], cfg.obstacle_radius_m, cfg.fov_rad
+        )
     else:
         delta = pos - det.centre(rows)
         gap = np.hypot(delta[:, 0], delta[:, 1])
@@ -667,10 +820,33 @@ def _velocity_prior(path_dir: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     return along * outer + across * (np.eye(2) - outer)
 
 
+def _birth_moments(
+    det: _Detection, rows: np.ndarray, cfg: PerceptionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame centre mean (k, 2) and covariance (k, 2, 2) of newborn "cone" tracks.
+
+    The moments of the locus of centres that echo at the range (:func:`_locus_moments`
+    without a prior): near the axis at range + R_ob far away, where the inside arc dominates,
+    and pulled in and widened close to the sensor, where a disc that echoes may sit up to
+    fov/2 + asin(R_ob/d) off the axis.
+    """
+    mean_s, cov_s, _ = _locus_moments(det.range_m[rows], det.range_std_m[rows], cfg)
+    g = np.take(det.packed, rows, axis=0)
+    ux, uy = g[:, 3], g[:, 4]
+    mean = np.stack(
+        [
+            g[:, 0] + mean_s[:, 0] * ux - mean_s[:, 1] * uy,
+            g[:, 1] + mean_s[:, 0] * uy + mean_s[:, 1] * ux,
+        ],
+        axis=1,
+    )
+    return mean, _rotate_cov(cov_s, ux, uy, inverse=False)
+
+
 def _birth(
     w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Start tracks at the detection centres where ``want``, in a free or stale slot.
+    """Start tracks at the echoes of the worlds where ``want``, in a free or stale slot.
 
     Returns:
         (rows, slots) of the new tracks.
@@ -687,9 +863,12 @@ def _birth(
         return rows, slot
     w.track_id[rows, slot] = w.next_id[rows]
     w.next_id[rows] += 1
-    w.x[rows, slot] = np.concatenate([det.centre(rows), np.zeros((rows.size, 2))], axis=1)
     P = np.zeros((rows.size, 4, 4))
-    P[:, :2, :2] = det.cov(rows, birth=True)
+    if cfg.measurement_model == "cone":
+        centre, P[:, :2, :2] = _birth_moments(det, rows, cfg)
+    else:
+        centre, P[:, :2, :2] = det.centre(rows), det.cov(rows, birth=True)
+    w.x[rows, slot] = np.concatenate([centre, np.zeros((rows.size, 2))], axis=1)
     P[:, 2:, 2:] = _velocity_prior(w.path_dir[rows], cfg)
     w.P[rows, slot] = P
     w.birth_s[rows, slot] = t_s

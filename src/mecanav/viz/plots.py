@@ -162,5 +162,6 @@ def plot_estimates(rec: Recording, path: Path) -> Path | None:
     a2.set_title("Obstacle speed: true and tracked")
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     return _save(fig, path)

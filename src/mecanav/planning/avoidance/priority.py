@@ -48,12 +48,18 @@ from mecanav.planning.avoidance.base import (
     register_planner,
 )
 
-STOP = "stop"
+STOP, YIELD, BACK = "stop", "yield", "back"
+SPECIAL_MOTIONS = {STOP: (0.0, 0.0), YIELD: (0.5, 0.0), BACK: (-0.5, 0.0)}
+"""Progress rate and lateral speed (units of the nominal speed) of the motions that are not a
+direction: stop; yield, going on along the path at half speed; back, reversing along it at half
+speed."""
 
 
-def _rate_lateral(angle_deg: float) -> tuple[float, float]:
-    """Progress rate and lateral speed (units of the nominal speed) of a direction."""
-    a = np.deg2rad(angle_deg)
+def _rate_lateral(candidate: float | str) -> tuple[float, float]:
+    """Progress rate and lateral speed (units of the nominal speed) of a candidate."""
+    if isinstance(candidate, str):
+        return SPECIAL_MOTIONS[candidate]
+    a = np.deg2rad(candidate)
     s = max(abs(np.cos(a)), abs(np.sin(a)))
     return float(np.cos(a) / s), float(np.sin(a) / s)
 
@@ -66,20 +72,35 @@ TABLE_ORDERS = {
     "left_to_right": (0.0, 45.0, 90.0, -90.0, -45.0, STOP),
     "static_left": (0.0, -45.0, -90.0, 45.0, 90.0, STOP),
     "static_right": (0.0, 45.0, 90.0, -45.0, -90.0, STOP),
+    "unknown_left": (0.0, -45.0, -90.0, 45.0, 90.0, STOP),
+    "unknown_right": (0.0, 45.0, 90.0, -45.0, -90.0, STOP),
 }
 """Candidates in priority order. The first two rows are Table 1 (priority 1 first). For a
 static obstacle the paper chooses "by the obstacle's position and the other sensors": we pass
 on the side away from the obstacle first, then the other side, then stop."""
 
 FINE_ORDERS = {
-    "right_to_left": (0.0, -22.5, -45.0, -67.5, -90.0, 90.0, 67.5, 45.0, 22.5, STOP),
-    "left_to_right": (0.0, 22.5, 45.0, 67.5, 90.0, -90.0, -67.5, -45.0, -22.5, STOP),
-    "static_left": (0.0, -22.5, -45.0, -67.5, -90.0, 22.5, 45.0, 67.5, 90.0, STOP),
-    "static_right": (0.0, 22.5, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0, STOP),
+    "right_to_left": (0.0, YIELD, -22.5, -45.0, -67.5, -90.0, STOP, BACK, 90.0, 67.5, 45.0, 22.5),
+    "left_to_right": (0.0, YIELD, 22.5, 45.0, 67.5, 90.0, STOP, BACK, -90.0, -67.5, -45.0, -22.5),
+    "static_left": (0.0, -22.5, -45.0, -67.5, -90.0, 22.5, 45.0, 67.5, 90.0, YIELD, STOP, BACK),
+    "static_right": (0.0, 22.5, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0, YIELD, STOP, BACK),
+    "unknown_left": (0.0, YIELD, STOP, BACK, -22.5, -45.0, -67.5, -90.0, 22.5, 45.0, 67.5, 90.0),
+    "unknown_right": (0.0, YIELD, STOP, BACK, 22.5, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0),
 }
-"""The improved variant's candidates: Table 1's orders with the directions in between."""
+"""The improved variant's candidates. Table 1's order with the directions in between, and for a
+moving obstacle: slowing down to let it pass comes right after keeping going, and stopping or
+backing off come before any direction that runs ahead of the obstacle (into the side it is
+heading for), which only postpones the encounter. While a new track's velocity is still
+unknown ("unknown_*"), the robot holds back rather than commit to a side."""
 
-ORDER_KEYS = ("right_to_left", "left_to_right", "static_left", "static_right")
+ORDER_KEYS = (
+    "right_to_left",
+    "left_to_right",
+    "static_left",
+    "static_right",
+    "unknown_left",
+    "unknown_right",
+)
 
 
 @dataclass(frozen=True)
@@ -115,7 +136,8 @@ class PriorityOptions:
     min_track_readings: int = 2
     """Tracks with fewer sonar readings are ignored."""
     min_track_age_s: float = 0.5
-    """"predicted" trigger: tracks younger than this (velocity not yet known) do not count [s]."""
+    """Tracks younger than this have no known velocity yet: they do not trigger the "predicted"
+    trigger, and with "fine" headings the robot holds back from them rather than pick a side [s]."""
     static_speed_m_s: float = 0.05
     """Tracks estimated slower than this are predicted to stand still [m/s]."""
     switch_margin_m: float = 0.03
@@ -177,11 +199,9 @@ class PriorityPlanner:
     def __init__(self, options: PriorityOptions, context: PlannerContext) -> None:
         self.o, self.ctx = options, context
         orders = FINE_ORDERS if options.headings == "fine" else TABLE_ORDERS
-        names = sorted(
-            {c for order in orders.values() for c in order}, key=lambda c: (c == STOP, c)
-        )
+        names = sorted({c for order in orders.values() for c in order}, key=_sort_key)
         self.names = tuple(names)
-        rl = [(0.0, 0.0) if c == STOP else _rate_lateral(c) for c in names]
+        rl = [_rate_lateral(c) for c in names]
         self.cand_rate = np.array([r for r, _ in rl])
         self.cand_lat = np.array([lat for _, lat in rl])
         self.orders = np.array([[names.index(c) for c in orders[k]] for k in ORDER_KEYS])
@@ -193,8 +213,6 @@ class PriorityPlanner:
         self.pointing = (
             None if layout is None else np.asarray(layout.pointing_angle_rad, dtype=float)
         )
-        angles = np.array([0.0 if c == STOP else np.deg2rad(c) for c in names])
-        self.cand_angle = angles
 
     def init(self, n_worlds: int) -> PriorityState:
         """All worlds tracking at the start of the path."""
@@ -341,15 +359,16 @@ class PriorityPlanner:
         rows = np.arange(n)
         d = direction[rows, threat]
         side = np.sum((pos[rows, threat] - inp.pose[:, :2]) * normal, axis=1)
-        static = np.where(side > 0, 2, 3)
-        return np.where(d > 0, 0, np.where(d < 0, 1, static))
+        young = inp.tracks.age_s[rows, threat] < self.o.min_track_age_s
+        still = np.where(young, np.where(side > 0, 4, 5), np.where(side > 0, 2, 3))
+        return np.where(d > 0, 0, np.where(d < 0, 1, still))
 
     def _choose(self, order: np.ndarray, feasible: np.ndarray) -> np.ndarray:
         """(N,) first feasible candidate of each world's priority order (stop if none)."""
         ranked = self.orders[order]
         ok = np.take_along_axis(feasible, ranked, axis=1)
-        ok[:, -1] = True
-        return ranked[np.arange(len(order)), np.argmax(ok, axis=1)]
+        first = ranked[np.arange(len(order)), np.argmax(ok, axis=1)]
+        return np.where(ok.any(axis=1), first, self.stop_index)
 
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
         """One tick: trigger, choose, return, then move the reference."""
@@ -480,6 +499,13 @@ class PriorityPlanner:
         return new, PlannerOutput(
             Reference(pose, vel, acc), u, s.mode.astype(np.int8), progress_s=s.progress_s
         )
+
+
+def _sort_key(candidate: float | str) -> tuple[int, float]:
+    """Directions by angle first, then the special motions."""
+    if isinstance(candidate, str):
+        return (1, float(tuple(SPECIAL_MOTIONS).index(candidate)))
+    return (0, candidate)
 
 
 def _velocity_std(covariance: np.ndarray) -> np.ndarray:
