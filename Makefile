@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/mecanav run --out runs/demo
+	$(BIN)/mecanav reproduce --out runs/reproduce
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
@@ -29,6 +29,10 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_tracking.py
+	$(BIN)/python benchmarks/bench_sonar.py
+	$(BIN)/python benchmarks/bench_perception.py
+	$(BIN)/python benchmarks/bench_avoidance.py
+	$(BIN)/python benchmarks/bench_abc.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .ruff_cache

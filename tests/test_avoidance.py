@@ -85,9 +85,10 @@ def test_feasibility_predicts_contact() -> None:
     valid, pos, vel, _ = planner._threat_tables(inp)
     base = planner.ctx.reference.sample(state.progress_s)
     _, normal = planner._frame(base)
-    feasible = planner._feasible(
-        inp, planner._candidate_velocities(base.velocity, normal), valid, pos, vel
-    )[0]
+    cand_v = planner._candidate_velocities(base.velocity, normal)
+    closest, _ = planner._closest(inp.pose[:, :2], cand_v, pos, vel)
+    now = np.linalg.norm(pos - inp.pose[:, None, :2], axis=2)
+    feasible = planner._clear(closest, now, valid, 0.0)[0]
     names = planner.names
     assert not feasible[names.index(0.0)]
     assert feasible[names.index(90.0)] and feasible[names.index(-90.0)]
@@ -148,7 +149,7 @@ def test_twin_equals_a_run_without_obstacles() -> None:
 def test_reproduce_writes_every_promised_file(tmp_path: Path) -> None:
     from mecanav.reproduce import reproduce
 
-    results, files = reproduce(tmp_path / "rep")
+    _, files = reproduce(tmp_path / "rep")
     names = {p.relative_to(tmp_path / "rep").as_posix() for p in files}
     for n in (1, 2):
         for run in ("free", *VARIANTS):

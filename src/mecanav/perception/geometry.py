@@ -337,7 +337,7 @@ def range_locus(
     obstacle_radius_m: float,
     fov_rad: float,
     s_m: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Points of the locus of disc centres that a cone sonar sees at a given range.
 
     A disc of radius R whose centre lies inside the cone echoes at d - R: those centres form
@@ -347,7 +347,7 @@ def range_locus(
     c = p + R (cos φ e + sin φ n), n the edge's outward normal, φ from 0 (hit head-on, the end
     of the inside arc) to π/2 (a grazing hit). The locus is these three arcs, parameterized
     by arc length s from the grazing end of the right edge arc (across < 0) to that of the
-    left one; its length is ``fov (r + R) + π R``.
+    left one; its length is ``fov (r + R) + π R`` (:func:`range_locus_length`).
 
     The range gradient at a locus point is u / cos φ for the edge arcs (u = cos φ e + sin φ n)
     and the radial direction u on the inside arc: a uniform spread of centres near the locus
@@ -357,33 +357,32 @@ def range_locus(
         ranges: (k,) ranges r [m].
         obstacle_radius_m: Disc radius R [m].
         fov_rad: Full cone angle [rad].
-        s_m: (k, m) arc-length positions on each row's locus [m], clipped to its length.
+        s_m: (k, m) arc-length positions on each row's locus [m], within its length.
 
     Returns:
-        (points (k, m, 2) in the sensor frame (along, across) [m]; unit range-gradient
-        directions u (k, m, 2) in that frame; cos φ (k, m), 1 on the inside arc).
+        (along, across) (k, m) each: the points in the sensor frame [m]; (u_along, u_across)
+        (k, m) each: the unit range-gradient directions u in that frame; cos φ (k, m), 1 on
+        the inside arc.
     """
     radius, half = obstacle_radius_m, 0.5 * fov_rad
     r = np.asarray(ranges, dtype=float)[:, None]
-    inside_len, edge_len = range_locus_length(r, radius, fov_rad)
-    s = np.clip(s_m, 0.0, inside_len + 2.0 * edge_len)
-    # Fold onto the left half: distance from the locus' middle, then mirror the right half.
-    t = s - (edge_len + 0.5 * inside_len)
-    side = np.where(t < 0.0, -1.0, 1.0)
+    rho = r + radius
+    half_inside = half * rho
+    # Fold onto the left half about the locus' middle; the right half mirrors it.
+    t = s_m - (0.5 * math.pi * radius + half_inside)
+    right = t < 0.0
     t = np.abs(t)
-    on_edge = t > 0.5 * inside_len
-    beta = np.minimum(t, 0.5 * inside_len) / (r + radius)
-    phi = np.maximum(t - 0.5 * inside_len, 0.0) / radius
-    # Left edge ray e = (cos a, sin a), outward normal n = (-sin a, cos a); u at angle a + φ.
-    ang = np.where(on_edge, half + phi, beta)
-    ux, uy = np.cos(ang), np.sin(ang)
-    ch, sh = math.cos(half), math.sin(half)
-    px = np.where(on_edge, r * ch + radius * ux, (r + radius) * ux)
-    py = np.where(on_edge, r * sh + radius * uy, (r + radius) * uy)
-    cos_phi = np.where(on_edge, np.cos(phi), 1.0)
-    pts = np.stack([px, side * py], axis=-1)
-    normals = np.stack([ux, side * uy], axis=-1)
-    return pts, normals, cos_phi
+    on_edge = t > half_inside
+    ang = np.where(on_edge, half + (t - half_inside) / radius, t / rho)
+    u_along, u_across = np.cos(ang), np.sin(ang)
+    arm = np.where(on_edge, radius, rho)
+    foot = on_edge * r
+    along = arm * u_along + foot * math.cos(half)
+    across = arm * u_across + foot * math.sin(half)
+    cos_phi = np.where(on_edge, np.cos(ang - half), 1.0)
+    np.negative(across, out=across, where=right)
+    np.negative(u_across, out=u_across, where=right)
+    return along, across, u_along, u_across, cos_phi
 
 
 def range_locus_distance(
@@ -436,3 +435,46 @@ def range_locus_distance(
     dist = np.where(edge, d_edge, d_in)
     offset = np.where(edge, qx * ex + qy * ey, ix * cb + iy * sb)
     return dist, np.stack([nx, side * ny], axis=-1), offset
+
+
+def range_locus_moments(
+    ranges: np.ndarray, obstacle_radius_m: float, fov_rad: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and variances of a disc centre spread over the locus of :func:`range_locus`.
+
+    The density is the one a centre anywhere in the plane puts on the locus for a given range:
+    ds on the inside arc (radius ρ = r + R, angle β within ±fov/2), cos φ R dφ on each edge
+    arc (c = (r + R cos φ) e + R sin φ n, φ in [0, π/2]). Both are integrated in closed form;
+    by symmetry the mean lies on the axis and the covariance is diagonal. The arcs have masses
+    fov ρ and R each; with a = fov/2, the inside arc contributes 2 ρ² sin a to the first and
+    ρ³ (a ± sin a cos a) to the second moments along / across, an edge arc in its own frame
+    (e, n) R (r + π R / 4) and R² / 2 to the first, R (r² + π r R / 2 + 2 R² / 3),
+    R² (r / 2 + R / 3) and R³ / 3 to the second moments (ee, en, nn).
+
+    Args:
+        ranges: (...) ranges r [m].
+        obstacle_radius_m: Disc radius R [m].
+        fov_rad: Full cone angle [rad].
+
+    Returns:
+        (mean along the axis (...) [m], variance along (...), variance across (...) [m²],
+        share of the inside arc in the mass (...)).
+    """
+    radius, half = obstacle_radius_m, 0.5 * fov_rad
+    ca, sa = math.cos(half), math.sin(half)
+    r = np.asarray(ranges, dtype=float)
+    rho = r + radius
+    m_in = fov_rad * rho
+    mass = m_in + 2.0 * radius
+    # One edge arc in its frame (e, n): first moments fe, fn; second moments see, sen, snn.
+    fe = radius * (r + 0.25 * math.pi * radius)
+    fn = 0.5 * radius**2
+    see = radius * (r * r + 0.5 * math.pi * r * radius + (2.0 / 3.0) * radius**2)
+    sen = radius**2 * (0.5 * r + radius / 3.0)
+    snn = radius**3 / 3.0
+    # Left edge: e = (cos a, sin a), n = (-sin a, cos a); the right one mirrors it.
+    first_x = 2.0 * rho**2 * sa + 2.0 * (fe * ca - fn * sa)
+    sxx = rho**3 * (half + sa * ca) + 2.0 * (ca * ca * see - 2.0 * ca * sa * sen + sa * sa * snn)
+    syy = rho**3 * (half - sa * ca) + 2.0 * (sa * sa * see + 2.0 * ca * sa * sen + ca * ca * snn)
+    mean = first_x / mass
+    return mean, np.maximum(sxx / mass - mean**2, 0.0), syy / mass, m_in / mass

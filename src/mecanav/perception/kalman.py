@@ -76,6 +76,7 @@ from mecanav.perception.geometry import (
     range_locus,
     range_locus_distance,
     range_locus_length,
+    range_locus_moments,
     sensor_frames,
 )
 
@@ -548,13 +549,11 @@ def _update_range(
     return x_i, np.where(ok[:, None, None], P_i, P), ok
 
 
-_LOCUS_PASSES = (24, 16, 12)
+_LOCUS_PASSES = (32,)
 """Nodes of the successive passes of :func:`_locus_moments`: the first spans the whole locus,
 each next one the stretch where the previous found weight."""
 _LOCUS_SPAN_LOGW = 12.0
 """Nodes whose log weight is within this of the largest delimit the next pass's stretch."""
-_BIRTH_NODES = 48
-"""Nodes of the locus moments of a newborn track."""
 
 
 def _to_sensor_frame(
@@ -581,79 +580,65 @@ def _rotate_cov(C: np.ndarray, ux: np.ndarray, uy: np.ndarray, inverse: bool) ->
 def _locus_moments(
     r: np.ndarray,
     r_std: np.ndarray,
+    prior_mean: np.ndarray,
+    prior_cov: np.ndarray,
     cfg: PerceptionConfig,
-    prior_mean: np.ndarray | None = None,
-    prior_cov: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean and covariance of a disc centre given one echo, in the sensor frame.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior mean and covariance of a disc centre after one echo, in the sensor frame.
 
     The range r places the centre on the locus of
-    :func:`mecanav.perception.geometry.range_locus` (within the range noise across it). With a
-    Gaussian prior N(prior_mean, prior_cov) the posterior lives on the locus with the density
-    prior(c(s)) cos φ(s) per arc length s; without one, cos φ alone (a centre anywhere in the
-    plane). It is integrated numerically over nodes spread uniformly along the locus: the
-    first pass over the whole of it, each further pass (:data:`_LOCUS_PASSES`) over the
-    stretch in which the previous one found weight. The covariance adds the spread across the
-    locus that the range noise leaves (σ_r cos φ along the range gradient) and the nodes'
-    spacing (Δs²/12 along the locus).
+    :func:`mecanav.perception.geometry.range_locus` (within the range noise across it). With
+    the Gaussian prior N(prior_mean, prior_cov) the posterior lives on the locus with the
+    density prior(c(s)) cos φ(s) per arc length s. It is integrated numerically over nodes
+    spread uniformly along the locus: the first pass of :data:`_LOCUS_PASSES` over the whole of
+    it, each further pass over the stretch in which the previous one found weight. The
+    covariance adds the spread across the locus that the range noise leaves (σ_r cos φ along
+    the range gradient) and the nodes' spacing (Δs²/12 along the locus).
 
     Args:
         r: (k,) ranges [m].
         r_std: (k,) range standard deviations [m].
+        prior_mean: (k, 2) prior centre (along, across) [m].
+        prior_cov: (k, 2, 2) prior covariance in the sensor frame [m²].
         cfg: Settings (obstacle radius, cone angle).
-        prior_mean: Optional (k, 2) prior centre (along, across) [m].
-        prior_cov: Optional (k, 2, 2) prior covariance in the sensor frame [m²].
 
     Returns:
-        (mean (k, 2), covariance (k, 2, 2), smallest squared Mahalanobis distance (k,) of the
-        prior to a node; zeros without a prior).
+        (mean (k, 2), covariance (k, 2, 2)).
     """
     radius, fov = cfg.obstacle_radius_m, cfg.fov_rad
     inside_len, edge_len = range_locus_length(r, radius, fov)
-    lo, hi = np.zeros_like(r), inside_len + 2.0 * edge_len
-    var_r = r_std**2
-    passes = _LOCUS_PASSES if prior_mean is not None else (_BIRTH_NODES,)
-    if prior_mean is not None:
-        # Inverse of the prior widened by the range noise: a, b, d of the symmetric 2 x 2.
-        pa = prior_cov[:, 0, 0] + var_r
-        pd = prior_cov[:, 1, 1] + var_r
-        pb = prior_cov[:, 0, 1]
-        inv_det = 1.0 / (pa * pd - pb * pb)
-        ia, ib, id_ = (pd * inv_det)[:, None], (-pb * inv_det)[:, None], (pa * inv_det)[:, None]
-    m2_min = np.zeros_like(r)
-    for n_nodes in passes:
+    length = (inside_len + 2.0 * edge_len)[:, None]
+    lo, hi = np.zeros_like(length), length
+    var_r = r_std[:, None] ** 2
+    # Inverse of the prior widened by the range noise, halved: the weight is exp(-m²/2).
+    pa, pd = prior_cov[:, 0, 0:1] + var_r, prior_cov[:, 1, 1:2] + var_r
+    pb = prior_cov[:, 0, 1:2]
+    half_inv_det = 0.5 / (pa * pd - pb * pb)
+    ia, ib, id_ = pd * half_inv_det, -2.0 * pb * half_inv_det, pa * half_inv_det
+    ma, mc = prior_mean[:, 0:1], prior_mean[:, 1:2]
+    for i, n_nodes in enumerate(_LOCUS_PASSES):
         step = (hi - lo) / n_nodes
-        s = lo[:, None] + step[:, None] * (np.arange(n_nodes) + 0.5)
-        pts, u, cos_phi = range_locus(r, radius, fov, s)
-        logw = np.log(np.maximum(cos_phi, 1e-12))
-        if prior_mean is not None:
-            dx = pts[..., 0] - prior_mean[:, 0:1]
-            dy = pts[..., 1] - prior_mean[:, 1:2]
-            m2 = ia * dx * dx + 2.0 * ib * dx * dy + id_ * dy * dy
-            m2_min = np.min(m2, axis=1)
-            logw = logw - 0.5 * m2
-            top = np.max(logw, axis=1, keepdims=True)
-            span = np.where(logw >= top - _LOCUS_SPAN_LOGW, s, np.nan)
-            lo = np.maximum(np.nanmin(span, axis=1) - step, 0.0)
-            hi = np.minimum(np.nanmax(span, axis=1) + step, inside_len + 2.0 * edge_len)
-        else:
-            top = np.max(logw, axis=1, keepdims=True)
-    w = np.exp(logw - top)
+        s = lo + step * (np.arange(n_nodes) + 0.5)
+        along, across, u_a, u_c, cos_phi = range_locus(r, radius, fov, s)
+        dx, dy = along - ma, across - mc
+        q = ia * dx * dx + ib * dx * dy + id_ * dy * dy
+        w = np.exp(np.min(q, axis=1, keepdims=True) - q) * cos_phi
+        if i + 1 < len(_LOCUS_PASSES):
+            wide = w >= math.exp(-_LOCUS_SPAN_LOGW) * np.max(w, axis=1, keepdims=True)
+            lo = np.maximum(np.min(np.where(wide, s, np.inf), axis=1, keepdims=True) - step, 0.0)
+            hi = np.minimum(
+                np.max(np.where(wide, s, -np.inf), axis=1, keepdims=True) + step, length
+            )
     w /= np.sum(w, axis=1, keepdims=True)
-    mean = np.einsum("km,kmi->ki", w, pts)
-    dev = pts - mean[:, None, :]
-    # Spread across the locus (range noise) and along it (node spacing).
-    across = var_r[:, None] * cos_phi**2
-    along = (step**2 / 12.0)[:, None]
-    tx, ty = -u[..., 1], u[..., 0]
+    mean_a, mean_c = np.sum(w * along, axis=1), np.sum(w * across, axis=1)
+    da, dc = along - mean_a[:, None], across - mean_c[:, None]
+    # Spread across the locus (range noise, along u) and along it (node spacing, along u⊥).
+    k_u, k_t = var_r * cos_phi**2, step**2 / 12.0
     cov = np.empty((r.size, 2, 2))
-    cov[:, 0, 0] = np.sum(w * (dev[..., 0] ** 2 + across * u[..., 0] ** 2 + along * tx * tx), 1)
-    cov[:, 1, 1] = np.sum(w * (dev[..., 1] ** 2 + across * u[..., 1] ** 2 + along * ty * ty), 1)
-    cov[:, 0, 1] = np.sum(
-        w * (dev[..., 0] * dev[..., 1] + across * u[..., 0] * u[..., 1] + along * tx * ty), 1
-    )
-    cov[:, 1, 0] = cov[:, 0, 1]
-    return mean, cov, m2_min
+    cov[:, 0, 0] = np.sum(w * (da * da + k_u * u_a * u_a + k_t * u_c * u_c), axis=1)
+    cov[:, 1, 1] = np.sum(w * (dc * dc + k_u * u_c * u_c + k_t * u_a * u_a), axis=1)
+    cov[:, 0, 1] = cov[:, 1, 0] = np.sum(w * (da * dc + (k_u - k_t) * u_a * u_c), axis=1)
+    return np.stack([mean_a, mean_c], axis=1), cov
 
 
 def _condition_on_position(
@@ -711,8 +696,8 @@ def _update_cone(
     if near.size:
         along, across, ux, uy = _to_sensor_frame(det, rows[near], x[near, :2])
         P_s = _rotate_cov(P[near, :2, :2], ux, uy, inverse=True)
-        mean_s, cov_s, _ = _locus_moments(
-            r[near], r_std[near], cfg, np.stack([along, across], axis=1), P_s
+        mean_s, cov_s = _locus_moments(
+            r[near], r_std[near], np.stack([along, across], axis=1), P_s, cfg
         )
         g = np.take(det.packed, rows[near], axis=0)
         mean = np.empty_like(mean_s)
@@ -825,22 +810,19 @@ def _birth_moments(
 ) -> tuple[np.ndarray, np.ndarray]:
     """World-frame centre mean (k, 2) and covariance (k, 2, 2) of newborn "cone" tracks.
 
-    The moments of the locus of centres that echo at the range (:func:`_locus_moments`
-    without a prior): near the axis at range + R_ob far away, where the inside arc dominates,
-    and pulled in and widened close to the sensor, where a disc that echoes may sit up to
+    The moments of the locus of centres that echo at the range
+    (:func:`mecanav.perception.geometry.range_locus_moments`), plus the range noise along the
+    beam: near the axis at range + R_ob far away, where the inside arc dominates; pulled in
+    and widened close to the sensor, where a disc that echoes may sit up to
     fov/2 + asin(R_ob/d) off the axis.
     """
-    mean_s, cov_s, _ = _locus_moments(det.range_m[rows], det.range_std_m[rows], cfg)
     g = np.take(det.packed, rows, axis=0)
-    ux, uy = g[:, 3], g[:, 4]
-    mean = np.stack(
-        [
-            g[:, 0] + mean_s[:, 0] * ux - mean_s[:, 1] * uy,
-            g[:, 1] + mean_s[:, 0] * uy + mean_s[:, 1] * ux,
-        ],
-        axis=1,
+    along, var_along, var_across, _ = range_locus_moments(
+        g[:, 5], cfg.obstacle_radius_m, cfg.fov_rad
     )
-    return mean, _rotate_cov(cov_s, ux, uy, inverse=False)
+    ux, uy = g[:, 3], g[:, 4]
+    mean = np.stack([g[:, 0] + along * ux, g[:, 1] + along * uy], axis=1)
+    return mean, beam_covariance(None, var_along + g[:, 6] ** 2, var_across, g[:, 3:5])
 
 
 def _birth(

@@ -41,10 +41,10 @@ QUESTION_MARK_1 = NamedPath(
 an obstacle crossing the top and the middle bar between them stays clear of the sides."""
 
 QUESTION_MARK_2 = NamedPath(
-    points_m=((0.0, 0.0), (0.0, 1.8), (2.8, 1.8), (2.8, -0.6), (1.4, -0.6), (1.4, -3.18)),
+    points_m=((0.0, 0.0), (0.0, 2.4), (2.6, 2.4), (2.6, 0.0), (1.4, 0.0), (1.4, -2.38)),
     duration_s=38.88,
 )
-"""Example 2's path: 1.8 + 2.8 + 2.4 + 1.4 + 2.58 = 10.98 m."""
+"""Example 2's path: 2.4 + 2.6 + 2.4 + 1.2 + 2.38 = 10.98 m."""
 
 NAMED_PATHS: dict[str, NamedPath] = {
     "question_mark_1": QUESTION_MARK_1,

@@ -84,14 +84,15 @@ FINE_ORDERS = {
     "left_to_right": (0.0, YIELD, 22.5, 45.0, 67.5, 90.0, STOP, BACK, -90.0, -67.5, -45.0, -22.5),
     "static_left": (0.0, -22.5, -45.0, -67.5, -90.0, 22.5, 45.0, 67.5, 90.0, YIELD, STOP, BACK),
     "static_right": (0.0, 22.5, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0, YIELD, STOP, BACK),
-    "unknown_left": (0.0, YIELD, STOP, BACK, -22.5, -45.0, -67.5, -90.0, 22.5, 45.0, 67.5, 90.0),
-    "unknown_right": (0.0, YIELD, STOP, BACK, 22.5, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0),
+    "unknown_left": (0.0, -22.5, YIELD, STOP, BACK, -45.0, -67.5, -90.0, 22.5, 45.0, 67.5, 90.0),
+    "unknown_right": (0.0, 22.5, YIELD, STOP, BACK, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0),
 }
 """The improved variant's candidates. Table 1's order with the directions in between, and for a
 moving obstacle: slowing down to let it pass comes right after keeping going, and stopping or
 backing off come before any direction that runs ahead of the obstacle (into the side it is
 heading for), which only postpones the encounter. While a new track's velocity is still
-unknown ("unknown_*"), the robot holds back rather than commit to a side."""
+unknown ("unknown_*"), the robot only edges away from it, else holds back, rather than commit
+to a side."""
 
 ORDER_KEYS = (
     "right_to_left",
@@ -253,11 +254,11 @@ class PriorityPlanner:
             )
         valid = tr.valid & (tr.n_readings >= self.o.min_track_readings)
         pos = np.where(valid[..., None], tr.position_m, 0.0)
-        speed = np.nan_to_num(tr.speed_m_s)
+        speed = np.where(valid, tr.speed_m_s, 0.0)
         moving = valid & (
             speed >= np.maximum(self.o.static_speed_m_s, 2.0 * _velocity_std(tr.covariance))
         )
-        vel = np.where(moving[..., None], np.nan_to_num(tr.velocity_m_s), 0.0)
+        vel = np.where(moving[..., None], tr.velocity_m_s, 0.0)
         cross = inp.base_dir[:, None, 0] * vel[..., 1] - inp.base_dir[:, None, 1] * vel[..., 0]
         return valid, pos, vel, np.where(moving, np.sign(cross), 0).astype(np.int8)
 
@@ -273,51 +274,48 @@ class PriorityPlanner:
         gap = dp + dv * t_star[..., None]
         return np.hypot(gap[..., 0], gap[..., 1]), t_star
 
-    def _feasible(
-        self,
-        inp: PlannerInput,
-        cand_v: np.ndarray,
-        valid: np.ndarray,
-        pos: np.ndarray,
-        vel: np.ndarray,
-        stop_col: int | None = None,
-        margin: float = 0.0,
+    def _clear(
+        self, closest: np.ndarray, now: np.ndarray, valid: np.ndarray, margin: float
     ) -> np.ndarray:
-        """(N, C) bool: no predicted loss of clearance (plus ``margin``) and no echo in the way."""
-        p = inp.pose[:, :2]
-        closest, _ = self._closest(p, cand_v, pos, vel)
-        now = np.hypot(*(p[:, None, :] - pos).transpose(2, 0, 1))
+        """(N, V) bool: over the horizon, no track comes closer than the safety distance plus
+        ``margin`` (or, already inside it, closer than now)."""
         need = np.minimum(self.safe_m + margin, now - 0.01)[:, None, :]
-        ok = np.all((closest >= need) | ~valid[:, None, :], axis=2)
-        return ok & self._echo_free(inp, cand_v, stop_col)
+        return np.all((closest >= need) | ~valid[:, None, :], axis=2)
 
-    def _echo_free(self, inp: PlannerInput, cand_v: np.ndarray, stop_col: int | None) -> np.ndarray:
-        """(N, C) bool: no sonar echo closer than echo_margin_m around each candidate direction."""
-        n, c = cand_v.shape[:2]
+    def _echo_free(self, inp: PlannerInput, velocities: np.ndarray) -> np.ndarray:
+        """(N, V) bool: no sonar echo closer than echo_margin_m around each motion direction
+        (standing still is never blocked)."""
+        n, c = velocities.shape[:2]
         if inp.ranges is None or self.pointing is None:
             return np.ones((n, c), dtype=bool)
-        heading = np.arctan2(cand_v[..., 1], cand_v[..., 0]) - inp.pose[:, 2:3]
-        near = np.nan_to_num(inp.ranges, nan=np.inf) < self.o.echo_margin_m
+        heading = np.arctan2(velocities[..., 1], velocities[..., 0]) - inp.pose[:, 2:3]
+        ranges = inp.ranges
+        near = np.where(np.isnan(ranges), False, ranges < self.o.echo_margin_m)
         inside = np.abs(
             wrap_angle(self.pointing[None, None, :] - heading[..., None])
         ) <= np.deg2rad(self.o.echo_cone_deg)
-        blocked = np.any(inside & near[:, None, :], axis=2)
-        if stop_col is not None:
-            blocked[:, stop_col] = False
-        return ~blocked
+        moving = np.hypot(velocities[..., 0], velocities[..., 1]) > 1e-9
+        return ~(np.any(inside & near[:, None, :], axis=2) & moving)
 
     # -- decisions ----------------------------------------------------------------------------
 
     def _triggered(
         self,
         inp: PlannerInput,
-        cur_v: np.ndarray,
-        straight_v: np.ndarray,
+        course: np.ndarray,
+        straight: tuple[np.ndarray, np.ndarray],
         valid: np.ndarray,
         pos: np.ndarray,
-        vel: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(N,) bool trigger and (N,) index of the most threatening track."""
+        """(N,) bool trigger and (N,) index of the most threatening track.
+
+        Args:
+            inp: This tick's input.
+            course: (N, T) closest approach to each track on the current course [m].
+            straight: (closest approach, its time) (N, T) each, going straight on along the path.
+            valid: (N, T) usable tracks.
+            pos: (N, T, 2) track centres.
+        """
         p = inp.pose[:, :2]
         rel = pos - p[:, None, :]
         ahead = np.sum(rel * inp.base_dir[:, None, :], axis=2) > -0.1  # not yet passed
@@ -328,19 +326,15 @@ class PriorityPlanner:
         measured = rim < self.o.trigger_distance_m
         score = rim
         if self.o.trigger == "predicted":
-            closest, _ = self._closest(p, cur_v[:, None, :], pos, vel)
             mature = inp.tracks.age_s >= self.o.min_track_age_s
-            closest = np.where(valid & ahead & mature, closest[:, 0, :], np.inf)
-            measured = measured | (closest < self.safe_m + self.o.trigger_margin_m)
-            score = np.where(
-                closest < self.safe_m + self.o.trigger_margin_m, closest - self.safe_m, rim
-            )
+            close = valid & ahead & mature & (course < self.safe_m + self.o.trigger_margin_m)
+            measured = measured | close
+            score = np.where(close, course - self.safe_m, rim)
         if not valid.shape[1]:
             return measured.any(axis=1), np.zeros(p.shape[0], int)
         # the threat is the track that blocks going straight on soonest, else the nearest trigger
-        closest, t_star = self._closest(p, straight_v[:, None, :], pos, vel)
-        blocking = valid & ahead & (closest[:, 0, :] < self.safe_m)
-        soonest = np.argmin(np.where(blocking, t_star[:, 0, :], np.inf), axis=1)
+        blocking = valid & ahead & (straight[0] < self.safe_m)
+        soonest = np.argmin(np.where(blocking, straight[1], np.inf), axis=1)
         nearest = np.argmin(np.where(measured, score, np.inf), axis=1)
         return measured.any(axis=1), np.where(blocking.any(axis=1), soonest, nearest)
 
@@ -371,26 +365,28 @@ class PriorityPlanner:
         return np.where(ok.any(axis=1), first, self.stop_index)
 
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
-        """One tick: trigger, choose, return, then move the reference."""
+        """One tick: predict every option once, trigger, choose, return, move the reference."""
         base = self.ctx.reference.sample(state.progress_s)
         u, normal = self._frame(base)
         valid, pos, vel, direction = self._threat_tables(inp)
         cand_v = self._candidate_velocities(base.velocity, normal)
-        keep = self._feasible(inp, cand_v, valid, pos, vel, self.stop_index)
-        switch = self._feasible(
-            inp, cand_v, valid, pos, vel, self.stop_index, self.o.switch_margin_m
-        )
-        current = np.arange(len(self.names))[None, :] == state.choice[:, None]
-        feasible = np.where(current, keep, switch) & self._within_corridor(state.offset_m)
-        cur_v = state.rate[:, None] * base.velocity[:, :2] + state.lateral_m_s[:, None] * normal
-        triggered, threat = self._triggered(
-            inp, cur_v, cand_v[:, self.straight_index], valid, pos, vel
-        )
         ret_lat = self._return_rate(state.offset_m)
         ret_v = base.velocity[:, :2] + ret_lat[:, None] * normal
-        ret_ok = self._feasible(inp, ret_v[:, None, :], valid, pos, vel)[:, 0]
+        cur_v = state.rate[:, None] * base.velocity[:, :2] + state.lateral_m_s[:, None] * normal
+        options = np.concatenate([cand_v, ret_v[:, None], cur_v[:, None]], axis=1)
+        p = inp.pose[:, :2]
+        closest, t_star = self._closest(p, options, pos, vel)
+        now = np.hypot(p[:, None, 0] - pos[..., 0], p[:, None, 1] - pos[..., 1])
+        echo_ok = self._echo_free(inp, options)
+        c = len(self.names)
+        keep = self._clear(closest, now, valid, 0.0) & echo_ok
+        switch = self._clear(closest[:, :c], now, valid, self.o.switch_margin_m) & echo_ok[:, :c]
+        current = np.arange(c)[None, :] == state.choice[:, None]
+        feasible = np.where(current, keep[:, :c], switch) & self._within_corridor(state.offset_m)
+        straight = (closest[:, self.straight_index], t_star[:, self.straight_index])
+        triggered, threat = self._triggered(inp, closest[:, c + 1], straight, valid, pos)
         state = self._transition(
-            state, triggered, threat, feasible, ret_ok, inp, pos, direction, normal
+            state, triggered, threat, feasible, keep[:, c], inp, pos, direction, normal
         )
         return self._advance(state, base, u, normal, ret_lat)
 
