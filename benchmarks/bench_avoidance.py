@@ -13,11 +13,13 @@ split by whether the obstacle is slower than the robot.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 
 import numpy as np
 
+from mecanav.perception import PerceptionConfig
 from mecanav.reproduce import VARIANTS, with_method
 from mecanav.runner import full_summary, simulate
 from mecanav.scenario.build import build_batch
@@ -25,8 +27,10 @@ from mecanav.scenario.families import crossing_scenario, crossing_sweep, straigh
 from mecanav.sim.simulator import run
 
 
-def run_variant(method: str, crossings: list, twin) -> list[dict]:
-    base = with_method(straight_base(), method)
+def run_variant(method: str, crossings: list, twin, tracker: str) -> list[dict]:
+    base = dataclasses.replace(
+        with_method(straight_base(), method), perception=PerceptionConfig(method=tracker)
+    )
     scenarios = [crossing_scenario(base, c) for c in crossings]
     rec = run(build_batch(scenarios), scenarios[0].simulation)
     return [full_summary(rec.world(i), twin) for i in range(len(scenarios))]
@@ -72,17 +76,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tracker", default="kalman", help="perception method (default kalman)")
     args = ap.parse_args()
     crossings = crossing_sweep(args.runs, np.random.default_rng(args.seed))
     twin = simulate(straight_base())
-    print(f"Crossing sweep: {args.runs} seeded runs per variant, straight 8 m path at 0.28 m/s")
+    print(
+        f"Crossing sweep: {args.runs} seeded runs per variant, straight 8 m path at 0.28 m/s, tracker {args.tracker}"
+    )
     print(
         f"{'variant':<21}{'obstacles':<22}{'runs':>5}{'success':>9}  {'95% interval':<16}{'hit':>4}{'contacts':>9}"
         f"{'min d m':>8}{'Δlen m':>10}{'Δt s':>9}"
     )
     for method in VARIANTS:
         t0 = time.perf_counter()
-        summaries = run_variant(method, crossings, twin)
+        summaries = run_variant(method, crossings, twin, args.tracker)
         print(
             f"  {method}: {time.perf_counter() - t0:.1f} s wall for {args.runs} worlds in one batch",
             file=sys.stderr,

@@ -22,6 +22,7 @@ from mecanav.model import dynamics
 from mecanav.runner import simulate
 from mecanav.scenario.build import build_batch
 from mecanav.scenario.config import PathConfig, Scenario
+from mecanav.sensing.sonar import SonarConfig
 from mecanav.sim.simulator import run
 
 CORNER_WINDOW_M = 0.5
@@ -34,7 +35,7 @@ def tracking_rows() -> list[dict]:
         ("question_mark_1", 10.267, 37.17),
         ("question_mark_2", 10.98, 38.88),
     ):
-        sc = Scenario(name=shape, path=PathConfig(shape=shape))
+        sc = Scenario(name=shape, path=PathConfig(shape=shape), sonar=TRACKING_ONLY)
         rec = simulate(sc)
         s = summarize(rec)
         xy = rec.channels["state"][:, 0, :2]
@@ -60,8 +61,12 @@ def tracking_rows() -> list[dict]:
     return rows
 
 
-def episode_wall(repeats: int) -> list[float]:
-    sc = Scenario(name="question_mark_1")
+TRACKING_ONLY = SonarConfig(enabled=False)
+"""The foundation's episode: dynamics and control only, no sonar or tracking."""
+
+
+def episode_wall(repeats: int, sonar: SonarConfig = TRACKING_ONLY) -> list[float]:
+    sc = Scenario(name="question_mark_1", sonar=sonar)
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -72,7 +77,7 @@ def episode_wall(repeats: int) -> list[float]:
 
 def batch_throughput(n_worlds: int, repeats: int) -> tuple[float, float]:
     """(dynamics steps/s of the integrator alone, world-steps/s of the full closed-loop run)."""
-    sc = Scenario(name="question_mark_1")
+    sc = Scenario(name="question_mark_1", sonar=TRACKING_ONLY)
     batch = build_batch([sc.with_seed(i) for i in range(n_worlds)])
     rng = np.random.default_rng(0)
     state = batch.initial_state + rng.normal(scale=0.01, size=batch.initial_state.shape)
@@ -114,6 +119,11 @@ def main() -> None:
     print(
         f"\nOne Example 1 episode (37 s simulated, N = 1): median {statistics.median(walls):.3f} s wall "
         f"over {args.repeats} runs (min {min(walls):.3f}, max {max(walls):.3f}); target <= 0.5 s"
+    )
+    sensing = episode_wall(args.repeats, SonarConfig())
+    print(
+        f"The same episode with the six sonars and the Kalman tracker on (no obstacles): median "
+        f"{statistics.median(sensing):.3f} s wall"
     )
     dyn_rate, loop_rate = batch_throughput(args.worlds, args.repeats)
     print(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -10,6 +10,7 @@ import numpy as np
 
 from mecanav.control.backstepping import BacksteppingGains, Reference, backstepping_torque
 from mecanav.model.params import RobotParams
+from mecanav.registry import Registry
 
 
 class Controller(Protocol):
@@ -21,47 +22,11 @@ class Controller(Protocol):
 
 
 ControllerFactory = Callable[[Any, RobotParams], Controller]
+CONTROLLERS: Registry[ControllerFactory] = Registry("controller")
 
-
-@dataclass(frozen=True)
-class ControllerEntry:
-    """A registered controller: its options dataclass and the factory taking them."""
-
-    options: type
-    factory: ControllerFactory
-
-
-_REGISTRY: dict[str, ControllerEntry] = {}
-
-
-def register_controller(
-    name: str, options: type
-) -> Callable[[ControllerFactory], ControllerFactory]:
-    """Decorator adding a controller factory under ``name``, configured by ``options``."""
-
-    def wrap(factory: ControllerFactory) -> ControllerFactory:
-        _REGISTRY[name] = ControllerEntry(options, factory)
-        return factory
-
-    return wrap
-
-
-def controller_entry(name: str) -> ControllerEntry:
-    """The registry entry for ``name``.
-
-    Raises:
-        ValueError: if no controller has that name.
-    """
-    if name not in _REGISTRY:
-        raise ValueError(
-            f"method: unknown controller {name!r} (available: {', '.join(available_controllers())})"
-        )
-    return _REGISTRY[name]
-
-
-def available_controllers() -> tuple[str, ...]:
-    """Names of the registered controllers."""
-    return tuple(sorted(_REGISTRY))
+register_controller = CONTROLLERS.register
+controller_entry = CONTROLLERS.entry
+available_controllers = CONTROLLERS.names
 
 
 def make_controller(name: str, options: Any, params: RobotParams) -> Controller:
@@ -70,10 +35,7 @@ def make_controller(name: str, options: Any, params: RobotParams) -> Controller:
     Raises:
         ValueError: if no controller has that name.
     """
-    entry = controller_entry(name)
-    if isinstance(options, Mapping):
-        options = entry.options(**options)
-    return entry.factory(options, params)
+    return CONTROLLERS.make(name, options, params)
 
 
 @dataclass(frozen=True)

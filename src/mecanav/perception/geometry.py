@@ -395,8 +395,10 @@ def range_locus_distance(
     """Distance of points from the locus of :func:`range_locus` and the locus' normal there.
 
     The locus is symmetric about the axis and a point is nearest to the half on its own side,
-    so the point is folded to across >= 0 and compared with the inside arc (angles 0 to fov/2)
-    and the left edge arc (φ from 0 to π/2 about p = r e).
+    so the point is folded to across >= 0 and compared with the inside arc (angles 0 to fov/2
+    about the apex, radius r + R) and the left edge arc (angles φ from 0 to π/2 about
+    p = r e, radius R). The nearest point of an arc is the radial projection where the point's
+    angle lies within the arc's span, else the end nearer in angle; no trigonometry is needed.
 
     Args:
         along: (...) point coordinates along the sensor axis [m].
@@ -406,35 +408,34 @@ def range_locus_distance(
         fov_rad: Full cone angle [rad].
 
     Returns:
-        (distance (...) [m]; the locus' unit normal (..., 2) (along, across) at the nearest
-        point, the range-gradient direction, pointing to larger ranges; signed offset (...) [m]
-        of the point along that normal, + beyond the locus).
+        (distance (...) [m]; the locus' unit normal (n_along, n_across) (...) each at the
+        nearest point, the range-gradient direction there).
     """
     radius, half = obstacle_radius_m, 0.5 * fov_rad
     ch, sh = math.cos(half), math.sin(half)
-    side = np.where(across < 0.0, -1.0, 1.0)
     y = np.abs(across)
     x = along
-    # Inside arc: angle clamped to [0, fov/2].
-    beta = np.clip(np.arctan2(y, x), 0.0, half)
-    cb, sb = np.cos(beta), np.sin(beta)
+    # Inside arc: radial direction of the point, or the arc's end (cos a, sin a) beyond it.
+    dist_c = np.maximum(np.hypot(x, y), 1e-12)
+    within = y * ch <= x * sh
+    in_x = np.where(within, x / dist_c, ch)
+    in_y = np.where(within, y / dist_c, sh)
     rho = ranges + radius
-    ix, iy = x - rho * cb, y - rho * sb
-    d_in = np.hypot(ix, iy)
-    # Left edge arc about p = r e: angle φ between c - p and e, clamped to [0, π/2].
+    d_in = np.hypot(x - rho * in_x, y - rho * in_y)
+    # Left edge arc about p = r e, e = (cos a, sin a), n = (-sin a, cos a): coordinates
+    # (a1, a2) of v = c - p along e and n; the span is a1, a2 >= 0.
     vx, vy = x - ranges * ch, y - ranges * sh
-    phi = np.arctan2(vx * -sh + vy * ch, vx * ch + vy * sh)
-    # Outside the arc's span the nearer end is the one nearer in angle on the circle.
-    phi = np.clip(np.where(phi < -0.75 * math.pi, phi + 2.0 * math.pi, phi), 0.0, 0.5 * math.pi)
-    ua = half + phi
-    ex, ey = np.cos(ua), np.sin(ua)
-    qx, qy = vx - radius * ex, vy - radius * ey
-    d_edge = np.hypot(qx, qy)
+    a1, a2 = vx * ch + vy * sh, vy * ch - vx * sh
+    norm_v = np.maximum(np.hypot(a1, a2), 1e-12)
+    span = (a1 >= 0.0) & (a2 >= 0.0)
+    head_on = ~span & (a2 < 0.0) & (a1 > a2)
+    b1 = np.where(span, a1 / norm_v, head_on)
+    b2 = np.where(span, a2 / norm_v, ~head_on & ~span)
+    d_edge = np.hypot(a1 - radius * b1, a2 - radius * b2)
     edge = d_edge < d_in
-    nx, ny = np.where(edge, ex, cb), np.where(edge, ey, sb)
-    dist = np.where(edge, d_edge, d_in)
-    offset = np.where(edge, qx * ex + qy * ey, ix * cb + iy * sb)
-    return dist, np.stack([nx, side * ny], axis=-1), offset
+    n_x = np.where(edge, b1 * ch - b2 * sh, in_x)
+    n_y = np.where(edge, b1 * sh + b2 * ch, in_y)
+    return np.where(edge, d_edge, d_in), n_x, np.copysign(n_y, across)
 
 
 def range_locus_moments(

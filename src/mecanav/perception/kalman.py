@@ -63,7 +63,6 @@ from scipy import special
 from mecanav.perception.base import (
     PerceptionConfig,
     Tracks,
-    crossing_direction,
     normalize_fired,
     register_tracker,
 )
@@ -93,7 +92,8 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 class KalmanState:
     """State of the Kalman tracker for N worlds with T track slots (world frame, SI).
 
-    The arrays are read-only: successive states share the arrays an update did not change.
+    The arrays are read-only: successive states share the arrays an update did not change,
+    and :func:`state_tracks` hands them out as they are. Empty slots hold NaN (0 readings).
 
     Attributes:
         t_s: Time of the latest update [s] (NaN before the first).
@@ -138,10 +138,10 @@ def init_state(n_worlds: int, capacity: int) -> KalmanState:
         t_s=float("nan"),
         t_pred_s=float("nan"),
         track_id=_readonly(np.full((n, t), -1, dtype=np.int64)),
-        x=_readonly(np.zeros((n, t, 4))),
-        P=_readonly(np.broadcast_to(_EYE4, (n, t, 4, 4)).copy()),
-        birth_s=_readonly(np.zeros((n, t))),
-        last_seen_s=_readonly(np.zeros((n, t))),
+        x=_readonly(np.full((n, t, 4), np.nan)),
+        P=_readonly(np.full((n, t, 4, 4), np.nan)),
+        birth_s=_readonly(np.full((n, t), np.nan)),
+        last_seen_s=_readonly(np.full((n, t), np.nan)),
         n_readings=_readonly(np.zeros((n, t), dtype=np.int64)),
         next_id=_readonly(np.zeros(n, dtype=np.int64)),
         path_dir=_readonly(np.tile([1.0, 0.0], (n, 1))),
@@ -167,6 +167,24 @@ def transition(dt_s: float, q: float) -> tuple[np.ndarray, np.ndarray]:
     return F, Q
 
 
+def _clear_slots(
+    track_id: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    birth_s: np.ndarray,
+    last_seen_s: np.ndarray,
+    n_readings: np.ndarray,
+    mask: np.ndarray,
+) -> None:
+    """Mark the slots where ``mask`` (N, T) is True empty: id -1, NaN values, 0 readings."""
+    track_id[mask] = -1
+    x[mask] = np.nan
+    P[mask] = np.nan
+    birth_s[mask] = np.nan
+    last_seen_s[mask] = np.nan
+    n_readings[mask] = 0
+
+
 class _Work:
     """Mutable copies of a state's arrays used inside one update (never shared)."""
 
@@ -184,6 +202,12 @@ class _Work:
         """Flat view (N T, 4) of ``x``: track (n, t) is row n T + t."""
         self.Pf = self.P.reshape(-1, 4, 4)
         """Flat view (N T, 4, 4) of ``P``."""
+
+    def delete(self, mask: np.ndarray) -> None:
+        """Empty the slots where ``mask`` (N, T) is True."""
+        _clear_slots(
+            self.track_id, self.x, self.P, self.birth_s, self.last_seen_s, self.n_readings, mask
+        )
 
     def gather(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Copies of the states and covariances of the tracks at flat indices ``flat``."""
@@ -328,13 +352,9 @@ def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
 
 
 def _predict_valid(w: _Work, dt_s: float, q: float) -> None:
-    """:func:`predict` the valid tracks of ``w`` (in place); empty slots are left as they are."""
-    flat = np.flatnonzero(w.track_id >= 0)
-    if flat.size == 0 or not dt_s > 0.0:
-        return
-    x, P = w.gather(flat)
-    predict(x, P, dt_s, q)
-    w.xf[flat], w.Pf[flat] = x, P
+    """:func:`predict` the tracks of ``w`` in place (empty slots hold NaN and stay so)."""
+    if dt_s > 0.0:
+        predict(w.x, w.P, dt_s, q)
 
 
 def _quad2(g: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -363,12 +383,10 @@ def _cone_distance2(
     """
     along, across, ux, uy = _to_sensor_frame(det, rows, x[:, :2])
     r_std = np.take(det.packed[:, 6], rows)
-    dist, normal, _ = range_locus_distance(
+    dist, n_a, n_c = range_locus_distance(
         along, across, np.take(det.packed[:, 5], rows), cfg.obstacle_radius_m, cfg.fov_rad
     )
-    world = np.stack(
-        [normal[:, 0] * ux - normal[:, 1] * uy, normal[:, 0] * uy + normal[:, 1] * ux], axis=1
-    )
+    world = np.stack([n_a * ux - n_c * uy, n_a * uy + n_c * ux], axis=1)
     return dist**2 / (_quad2(world, P) + r_std**2)
 
 
@@ -881,7 +899,9 @@ def _assimilate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
 
 def _expire(w: _Work, t_s: float, cfg: PerceptionConfig) -> None:
     """Delete tracks not seen for ``track_timeout_s`` (in place)."""
-    w.track_id[(w.track_id >= 0) & (t_s - w.last_seen_s > cfg.track_timeout_s)] = -1
+    stale = (w.track_id >= 0) & (t_s - w.last_seen_s > cfg.track_timeout_s)
+    if np.any(stale):
+        w.delete(stale)
 
 
 def _merge(w: _Work, touched: np.ndarray, cfg: PerceptionConfig) -> None:
@@ -906,7 +926,8 @@ def _merge(w: _Work, touched: np.ndarray, cfg: PerceptionConfig) -> None:
         drop[rows, slots] |= np.any(close & a_weaker, axis=1)
         k, b = np.nonzero(close & ~a_weaker)
         drop[rows[k], b] = True
-    w.track_id[drop] = -1
+    if np.any(drop):
+        w.delete(drop)
 
 
 def update_state(
@@ -947,10 +968,19 @@ def update_state(
     if not np.any(fired_ns):
         # No readings: only time passes (prediction is lazy) and stale tracks expire.
         stale = (state.track_id >= 0) & (t_s - state.last_seen_s > cfg.track_timeout_s)
-        track_id = state.track_id
-        if np.any(stale):
-            track_id = _readonly(np.where(stale, -1, state.track_id))
-        return replace(state, t_s=t_s, track_id=track_id, path_dir=path)
+        if not np.any(stale):
+            return replace(state, t_s=t_s, path_dir=path)
+        arrays = [
+            a.copy()
+            for a in (
+                state.track_id, state.x, state.P, state.birth_s, state.last_seen_s,
+                state.n_readings,
+            )
+        ]  # fmt: skip
+        _clear_slots(*arrays, stale)
+        names = ("track_id", "x", "P", "birth_s", "last_seen_s", "n_readings")
+        fresh = {k: _readonly(a) for k, a in zip(names, arrays, strict=True)}
+        return replace(state, t_s=t_s, path_dir=path, **fresh)
     w = _Work(state, path)
     dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
     _predict_valid(w, dt_pred, cfg.process_noise_m2_s3)
@@ -967,7 +997,10 @@ def update_state(
 def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
     """Track table of a Kalman state, predicted to its time ``t_s``.
 
-    Only the valid tracks are predicted; empty slots hold NaN (0 for counts and direction).
+    Built without copying the state: where the state's prediction is current the table holds
+    read-only views of its arrays; where it is lazy (``t_pred_s`` < ``t_s``) the positions are
+    extrapolated and only the valid tracks' covariances are predicted. Empty slots hold NaN
+    (0 for counts and direction), as the state keeps them.
 
     Args:
         state: Tracker state.
@@ -976,36 +1009,62 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
     Returns:
         The tracks.
     """
-    n, cap = state.track_id.shape
-    valid = state.track_id >= 0
-    flat = np.flatnonzero(valid)
     t = 0.0 if np.isnan(state.t_s) else state.t_s
-    x = np.take(state.x.reshape(-1, 4), flat, axis=0)
-    P = np.take(state.P.reshape(-1, 4, 4), flat, axis=0)
-    if not np.isnan(state.t_pred_s):
-        predict(x, P, t - state.t_pred_s, cfg.process_noise_m2_s3)
-    rows = flat // cap
-    direction = np.zeros(n * cap, dtype=np.int8)
-    direction[flat] = crossing_direction(
-        x[:, None, 2:],
-        state.path_dir[rows],
-        cfg.min_speed_m_s,
-        P[:, None, 2:, 2:],
-        cfg.direction_sigma,
-    )[:, 0]
-    position, velocity = np.full((n * cap, 2), np.nan), np.full((n * cap, 2), np.nan)
-    covariance = np.full((n * cap, 4, 4), np.nan)
-    position[flat], velocity[flat], covariance[flat] = x[:, :2], x[:, 2:], P
+    dt = 0.0 if np.isnan(state.t_pred_s) else t - state.t_pred_s
+    velocity = state.x[..., 2:]
+    if dt > 0.0:
+        position = _readonly(state.x[..., :2] + dt * velocity)
+        covariance = _predicted_covariance(state, dt, cfg.process_noise_m2_s3)
+    else:
+        position, covariance = state.x[..., :2], state.P
     return Tracks(
-        track_id=state.track_id.copy(),
-        position_m=position.reshape(n, cap, 2),
-        velocity_m_s=velocity.reshape(n, cap, 2),
-        covariance=covariance.reshape(n, cap, 4, 4),
-        age_s=np.where(valid, t - state.birth_s, np.nan),
-        n_readings=np.where(valid, state.n_readings, 0),
-        last_seen_s=np.where(valid, state.last_seen_s, np.nan),
-        direction=direction.reshape(n, cap),
+        track_id=state.track_id,
+        position_m=position,
+        velocity_m_s=velocity,
+        covariance=covariance,
+        age_s=_readonly(t - state.birth_s),
+        n_readings=state.n_readings,
+        last_seen_s=state.last_seen_s,
+        direction=_readonly(_direction(velocity, covariance, state.path_dir, cfg)),
     )
+
+
+def _predicted_covariance(state: KalmanState, dt_s: float, q: float) -> np.ndarray:
+    """(N, T, 4, 4) covariances of :func:`predict` over dt_s, NaN in empty slots, read-only."""
+    n, cap = state.track_id.shape
+    flat = np.flatnonzero(state.track_id >= 0)
+    P = np.take(state.P.reshape(-1, 4, 4), flat, axis=0)
+    x = np.empty((flat.size, 4))
+    predict(x, P, dt_s, q)
+    out = np.full((n * cap, 4, 4), np.nan)
+    out[flat] = P
+    return _readonly(out.reshape(n, cap, 4, 4))
+
+
+def _direction(
+    velocity: np.ndarray, covariance: np.ndarray, path_dir: np.ndarray, cfg: PerceptionConfig
+) -> np.ndarray:
+    """(N, T) int8 crossing direction, the rule of :func:`mecanav.perception.base.crossing_direction`.
+
+    With n the path's left normal: +1 or -1 by the sign of n·v where |v| >= ``min_speed_m_s``
+    and |n·v| > ``direction_sigma`` standard deviations of n·v, else 0 (and 0 for NaN, empty
+    slots).
+    """
+    nx, ny = -path_dir[:, 1:2], path_dir[:, 0:1]
+    vx, vy = velocity[..., 0], velocity[..., 1]
+    cross = nx * vx + ny * vy
+    decided = vx * vx + vy * vy >= cfg.min_speed_m_s**2
+    if cfg.direction_sigma > 0.0:
+        var = (
+            nx * nx * covariance[..., 2, 2]
+            + 2.0 * nx * ny * covariance[..., 2, 3]
+            + ny * ny * covariance[..., 3, 3]
+        )
+        decided &= cross * cross > cfg.direction_sigma**2 * np.maximum(var, 0.0)
+    out = np.zeros(cross.shape, dtype=np.int8)
+    out[decided & (cross > 0.0)] = 1
+    out[decided & (cross < 0.0)] = -1
+    return out
 
 
 @register_tracker("kalman")

@@ -29,7 +29,7 @@ import numpy as np
 from mecanav.control.backstepping import BacksteppingGains
 from mecanav.control.registry import controller_entry
 from mecanav.model.params import RobotParams
-from mecanav.perception import PerceptionConfig
+from mecanav.perception import PerceptionConfig, available_trackers
 from mecanav.planning.avoidance.base import NoOptions, planner_entry
 from mecanav.planning.optimized import plan_for
 from mecanav.planning.path_optimization import PlannerConfig
@@ -190,6 +190,15 @@ def _sonar(table: Any) -> SonarConfig:
     return _build_with_objects(SonarConfig, table, "sonar")
 
 
+def _perception(table: Any) -> PerceptionConfig:
+    """``[perception]``, with the tracker method checked against the registry."""
+    config = build(PerceptionConfig, table, "perception")
+    if config.method not in available_trackers():
+        names = ", ".join(available_trackers())
+        raise ConfigError(f"perception.method: unknown tracker {config.method!r} (available: {names})")
+    return config
+
+
 def _build_with_objects(cls: type, table: dict[str, Any], where: str) -> Any:
     """``build`` for a table some of whose values are already built objects."""
     ready = {k: v for k, v in table.items() if dataclasses.is_dataclass(v)}
@@ -246,7 +255,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         path=build(PathConfig, data.get("path", {}), "path"),
         obstacles=_obstacles(data.get("obstacles", [])),
         sonar=_sonar(data.get("sonar", {})),
-        perception=build(PerceptionConfig, data.get("perception", {}), "perception"),
+        perception=_perception(data.get("perception", {})),
         avoidance=AvoidanceConfig(
             *_method_options(data.get("avoidance", {}), "avoidance", "none", planner_entry)
         ),

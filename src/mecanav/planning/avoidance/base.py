@@ -17,6 +17,7 @@ from mecanav.control.backstepping import Reference
 from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracks
 from mecanav.planning.reference import TimedPolyline
+from mecanav.registry import Registry
 
 MODES = ("tracking", "avoiding", "returning", "stopped")
 """Mode names; a mode is stored as its index (int8)."""
@@ -80,53 +81,20 @@ class PlannerContext:
 
 
 PlannerFactory = Callable[[Any, PlannerContext], Planner]
+PLANNERS: Registry[PlannerFactory] = Registry("avoidance method")
+
+register_planner = PLANNERS.register
+planner_entry = PLANNERS.entry
+available_planners = PLANNERS.names
 
 
-@dataclass(frozen=True)
-class PlannerEntry:
-    """A registered planner: its options dataclass and factory."""
-
-    options: type
-    factory: PlannerFactory
-
-
-_REGISTRY: dict[str, PlannerEntry] = {}
-
-
-def register_planner(name: str, options: type) -> Callable[[PlannerFactory], PlannerFactory]:
-    """Decorator adding an avoidance method under ``name``, configured by ``options``."""
-
-    def wrap(factory: PlannerFactory) -> PlannerFactory:
-        _REGISTRY[name] = PlannerEntry(options, factory)
-        return factory
-
-    return wrap
-
-
-def available_planners() -> tuple[str, ...]:
-    """Names of the registered avoidance methods."""
-    return tuple(sorted(_REGISTRY))
-
-
-def planner_entry(name: str) -> PlannerEntry:
-    """The registry entry of ``name``.
+def make_planner(name: str, options: Any, context: PlannerContext) -> Planner:
+    """Build the avoidance method ``name`` with its options object (or a dict).
 
     Raises:
         ValueError: for an unknown name, listing the available ones.
     """
-    if name not in _REGISTRY:
-        raise ValueError(
-            f"method: unknown avoidance method {name!r} (available: {', '.join(available_planners())})"
-        )
-    return _REGISTRY[name]
-
-
-def make_planner(name: str, options: Any, context: PlannerContext) -> Planner:
-    """Build the avoidance method ``name`` with its options object (or a dict)."""
-    entry = planner_entry(name)
-    if isinstance(options, dict):
-        options = entry.options(**options)
-    return entry.factory(options, context)
+    return PLANNERS.make(name, options, context)
 
 
 def path_direction(velocity: np.ndarray, heading: np.ndarray) -> np.ndarray:
