@@ -333,8 +333,10 @@ def _detections(
 def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
     """Propagate states and covariances with the constant-velocity model, in place.
 
-    F P Fᵀ is formed by adding dt times the velocity rows to the position rows, then dt times
-    the velocity columns to the position columns; then Q is added.
+    With P = [[A, B], [Bᵀ, C]] (position, velocity blocks), F P Fᵀ + Q is
+    [[A + dt (Bᵀ + B₁) + q dt³/3, B₁ + q dt²/2], [., C + q dt]] with B₁ = B + dt C. For
+    C-contiguous arrays the ten distinct entries are formed column by column on the flat
+    (M, 16) view (long strided loops instead of many 4-element ones), else block-wise.
 
     Args:
         x: (..., 4) states (x, y, vx, vy), modified.
@@ -344,11 +346,31 @@ def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
     """
     if not dt_s > 0.0:
         return
-    _, Q = transition(dt_s, q)
-    x[..., :2] += dt_s * x[..., 2:]
-    P[..., :2, :] += dt_s * P[..., 2:, :]
-    P[..., :, :2] += dt_s * P[..., :, 2:]
-    P += Q
+    if not (x.flags.c_contiguous and P.flags.c_contiguous):
+        _, Q = transition(dt_s, q)
+        x[..., :2] += dt_s * x[..., 2:]
+        P[..., :2, :] += dt_s * P[..., 2:, :]
+        P[..., :, :2] += dt_s * P[..., :, 2:]
+        P += Q
+        return
+    xf, Pf = x.reshape(-1, 4), P.reshape(-1, 16)
+    xf[:, 0] += dt_s * xf[:, 2]
+    xf[:, 1] += dt_s * xf[:, 3]
+    # Entry (i, j) of P is column 4 i + j; b1[i][j] is entry (i, 2 + j) of F P.
+    b1 = [[Pf[:, 2 + 4 * i + j] + dt_s * Pf[:, 10 + 4 * i + j] for j in range(2)] for i in range(2)]
+    for i, j in ((0, 0), (0, 1), (1, 1)):
+        a = Pf[:, 4 * i + j] + dt_s * (Pf[:, 4 * j + 2 + i] + b1[i][j])
+        if i == j:
+            a += q * dt_s**3 / 3.0
+        Pf[:, 4 * i + j] = a
+        Pf[:, 4 * j + i] = a
+    for i in range(2):
+        for j in range(2):
+            b = b1[i][j] + q * dt_s**2 / 2.0 if i == j else b1[i][j]
+            Pf[:, 2 + 4 * i + j] = b
+            Pf[:, 8 + 4 * j + i] = b
+    Pf[:, 10] += q * dt_s
+    Pf[:, 15] += q * dt_s
 
 
 def _predict_valid(w: _Work, dt_s: float, q: float) -> None:
@@ -1013,7 +1035,11 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
     dt = 0.0 if np.isnan(state.t_pred_s) else t - state.t_pred_s
     velocity = state.x[..., 2:]
     if dt > 0.0:
-        position = _readonly(state.x[..., :2] + dt * velocity)
+        xf = state.x.reshape(-1, 4)
+        position = np.empty((xf.shape[0], 2))
+        np.add(xf[:, 0], dt * xf[:, 2], out=position[:, 0])
+        np.add(xf[:, 1], dt * xf[:, 3], out=position[:, 1])
+        position = _readonly(position.reshape(velocity.shape))
         covariance = _predicted_covariance(state, dt, cfg.process_noise_m2_s3)
     else:
         position, covariance = state.x[..., :2], state.P
@@ -1061,10 +1087,7 @@ def _direction(
             + ny * ny * covariance[..., 3, 3]
         )
         decided &= cross * cross > cfg.direction_sigma**2 * np.maximum(var, 0.0)
-    out = np.zeros(cross.shape, dtype=np.int8)
-    out[decided & (cross > 0.0)] = 1
-    out[decided & (cross < 0.0)] = -1
-    return out
+    return np.where(decided, np.sign(cross), 0.0).astype(np.int8)
 
 
 @register_tracker("kalman")

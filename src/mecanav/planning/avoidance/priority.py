@@ -47,6 +47,7 @@ from mecanav.planning.avoidance.base import (
     PlannerOutput,
     register_planner,
 )
+from mecanav.sensing.sonar import sensor_poses
 
 STOP, YIELD, BACK = "stop", "yield", "back"
 SPECIAL_MOTIONS = {STOP: (0.0, 0.0), YIELD: (0.5, 0.0), BACK: (-0.5, 0.0)}
@@ -143,6 +144,13 @@ class PriorityOptions:
     """Tracks estimated slower than this are predicted to stand still [m/s]."""
     switch_margin_m: float = 0.03
     """Extra clearance a candidate other than the current one needs to be taken [m]."""
+    echo_points: bool = False
+    """Also keep clear of every recent sonar echo, as a standing point on the sensor's axis, in
+    the feasibility check (so a wrong track cannot lead the robot into what the sonars see)."""
+    echo_points_range_m: float = 1.0
+    """Echoes farther than this are left to the tracks [m]."""
+    echo_extra_m: float = 0.05
+    """Extra clearance from an echo point for the cone's sideways uncertainty [m]."""
     max_offset_m: float = 1.0
     """Farthest the robot may move sideways from its path; directions that would take it
     farther are infeasible [m]."""
@@ -275,12 +283,37 @@ class PriorityPlanner:
         return np.hypot(gap[..., 0], gap[..., 1]), t_star
 
     def _clear(
-        self, closest: np.ndarray, now: np.ndarray, valid: np.ndarray, margin: float
+        self,
+        closest: np.ndarray,
+        now: np.ndarray,
+        valid: np.ndarray,
+        margin: float,
+        safe: np.ndarray | float | None = None,
     ) -> np.ndarray:
-        """(N, V) bool: over the horizon, no track comes closer than the safety distance plus
-        ``margin`` (or, already inside it, closer than now)."""
-        need = np.minimum(self.safe_m + margin, now - 0.01)[:, None, :]
+        """(N, V) bool: over the horizon, nothing comes closer than its safety distance (the
+        planner's, or ``safe`` per column) plus ``margin`` (or, already inside it, than now)."""
+        safe = self.safe_m if safe is None else safe
+        need = np.minimum(safe + margin, now - 0.01)[:, None, :]
         return np.all((closest >= need) | ~valid[:, None, :], axis=2)
+
+    def _echo_points(self, inp: PlannerInput) -> tuple[np.ndarray, np.ndarray]:
+        """Each sonar's latest echo as a point on its axis (N, S, 2), and which are near (N, S).
+
+        The point is where the echo's surface lies if the obstacle is on the cone's axis; the
+        robot's body must stay ``clearance_m`` plus ``echo_extra_m`` (the cone's sideways
+        uncertainty) from it.
+        """
+        n = inp.pose.shape[0]
+        if not self.o.echo_points or inp.ranges is None or self.ctx.sonar_layout is None:
+            return np.zeros((n, 0, 2)), np.zeros((n, 0), dtype=bool)
+        poses = sensor_poses(self.ctx.sonar_layout, inp.pose)
+        r = inp.ranges
+        near = np.where(np.isnan(r), False, r < self.o.echo_points_range_m)
+        r = np.where(near, r, 0.0)
+        pts = poses[..., :2] + r[..., None] * np.stack(
+            [np.cos(poses[..., 2]), np.sin(poses[..., 2])], axis=-1
+        )
+        return pts, near
 
     def _echo_free(self, inp: PlannerInput, velocities: np.ndarray) -> np.ndarray:
         """(N, V) bool: no sonar echo closer than echo_margin_m around each motion direction
@@ -374,15 +407,29 @@ class PriorityPlanner:
         ret_v = base.velocity[:, :2] + ret_lat[:, None] * normal
         cur_v = state.rate[:, None] * base.velocity[:, :2] + state.lateral_m_s[:, None] * normal
         options = np.concatenate([cand_v, ret_v[:, None], cur_v[:, None]], axis=1)
+        # tracks, then sonar echoes as standing points (columns after the T tracks)
+        echo_pos, echo_near = self._echo_points(inp)
+        n_tracks = pos.shape[1]
+        obj_pos = np.concatenate([pos, echo_pos], axis=1)
+        obj_vel = np.concatenate([vel, np.zeros_like(echo_pos)], axis=1)
+        obj_valid = np.concatenate([valid, echo_near], axis=1)
+        echo_safe = self.ctx.params.radius_m + self.o.clearance_m + self.o.echo_extra_m
+        safe = np.concatenate(
+            [np.full(n_tracks, self.safe_m), np.full(echo_pos.shape[1], echo_safe)]
+        )
         p = inp.pose[:, :2]
-        closest, t_star = self._closest(p, options, pos, vel)
-        now = np.hypot(p[:, None, 0] - pos[..., 0], p[:, None, 1] - pos[..., 1])
+        closest, t_star = self._closest(p, options, obj_pos, obj_vel)
+        now = np.hypot(p[:, None, 0] - obj_pos[..., 0], p[:, None, 1] - obj_pos[..., 1])
         echo_ok = self._echo_free(inp, options)
         c = len(self.names)
-        keep = self._clear(closest, now, valid, 0.0) & echo_ok
-        switch = self._clear(closest[:, :c], now, valid, self.o.switch_margin_m) & echo_ok[:, :c]
+        keep = self._clear(closest, now, obj_valid, 0.0, safe) & echo_ok
+        switch = (
+            self._clear(closest[:, :c], now, obj_valid, self.o.switch_margin_m, safe)
+            & echo_ok[:, :c]
+        )
         current = np.arange(c)[None, :] == state.choice[:, None]
         feasible = np.where(current, keep[:, :c], switch) & self._within_corridor(state.offset_m)
+        closest, t_star = closest[..., :n_tracks], t_star[..., :n_tracks]
         straight = (closest[:, self.straight_index], t_star[:, self.straight_index])
         triggered, threat = self._triggered(inp, closest[:, c + 1], straight, valid, pos)
         state = self._transition(
@@ -525,10 +572,11 @@ def _priority(options: PriorityOptions, context: PlannerContext) -> PriorityPlan
 
 @dataclass(frozen=True)
 class PredictiveOptions(PriorityOptions):
-    """The improved variant: predicted-approach trigger and finer directions by default."""
+    """The improved variant: predicted-approach trigger, finer directions and echo points."""
 
     trigger: str = "predicted"
     headings: str = "fine"
+    echo_points: bool = True
 
 
 @register_planner("priority_predictive", PredictiveOptions)
