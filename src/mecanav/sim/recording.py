@@ -49,7 +49,10 @@ class Recording:
 
 
 def _per_world(value: Any, n: int) -> bool:
-    return isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == n and n > 1
+    """Whether a meta value holds one entry per world (an array or list of length N)."""
+    if isinstance(value, np.ndarray):
+        return value.ndim >= 1 and value.shape[0] == n and n > 1
+    return isinstance(value, list) and len(value) == n and n > 1
 
 
 class Recorder:
