@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from cli_helpers import mecanav
 
 SHORT = """
 name = "cli"
@@ -27,16 +27,6 @@ SUMMARY_KEYS = {
     "reference_length_m", "reference_duration_s", "tracking_error_rms_m", "tracking_error_max_m",
     "heading_error_rms_rad", "smoothness_rad", "sim_steps", "wall_time_s",
 }  # fmt: skip
-
-
-def mecanav(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "mecanav.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-    )
 
 
 def test_run_writes_every_promised_file(tmp_path: Path) -> None:

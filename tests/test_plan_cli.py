@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from cli_helpers import mecanav
 from mecanav.planning import optimized
 from mecanav.planning.optimized import plan_for
 from mecanav.scenario.build import build_batch, make_reference
@@ -57,16 +56,6 @@ PLAN_KEYS = {
 
 TRACKING_TOLERANCE_M = 0.03
 """How far the tracked robot may come inside the planner's clearance."""
-
-
-def mecanav(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "mecanav.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-    )
 
 
 def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
