@@ -82,7 +82,7 @@ def test_feasibility_predicts_contact() -> None:
     ref = planner.ctx.reference.sample(5.0)
     inp = PlannerInput(5.0, np.array([[0.3, 0.0, 0.0]]), np.zeros((1, 3)), ref, np.array([[1.0, 0.0]]), tracks,
                        np.full((1, 6), np.nan))  # fmt: skip
-    valid, pos, vel, _ = planner._threat_tables(inp)
+    valid, pos, vel, _ = planner._threat_tables(inp, np.array([[1.0, 0.0]]))
     base = planner.ctx.reference.sample(state.progress_s)
     _, normal = planner._frame(base)
     cand_v = planner._candidate_velocities(base.velocity, normal)

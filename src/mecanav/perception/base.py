@@ -134,6 +134,9 @@ class PerceptionConfig:
     """Range resolution [m]; adds q²/12 to the range variance (HC-SR04 datasheet)."""
     range_max_m: float = 4.0
     """Longest range a sonar reports [m] (HC-SR04 datasheet); no echo means nothing nearer."""
+    range_min_m: float = 0.02
+    """Shortest range a sonar reports [m] (HC-SR04 datasheet): a disc nearer than this to a
+    sensor gives no echo, so the sensor's silence says nothing about it."""
     gate_m: float = 0.4
     """two_point: association gate radius at zero speed [m]; grows by speed·dt."""
     measurement_model: str = "cone"
@@ -216,6 +219,10 @@ class PerceptionConfig:
             raise ValueError(f"fov_deg: must be in (0, 180) (got {self.fov_deg})")
         self._check_positive()
         self._check_non_negative()
+        if not self.range_min_m < self.range_max_m:
+            raise ValueError(
+                f"range_min_m: must be < range_max_m (got {self.range_min_m} >= {self.range_max_m})"
+            )
 
     def _check_positive(self) -> None:
         for name in (
@@ -238,6 +245,7 @@ class PerceptionConfig:
             "range_std_m",
             "range_noise_frac",
             "range_quantization_m",
+            "range_min_m",
             "process_noise_m2_s3",
             "birth_radius_m",
             "locus_range_m",

@@ -375,11 +375,13 @@ def range_locus(
     on_edge = t > half_inside
     ang = np.where(on_edge, half + (t - half_inside) / radius, t / rho)
     u_along, u_across = np.cos(ang), np.sin(ang)
+    ch, sh = math.cos(half), math.sin(half)
     arm = np.where(on_edge, radius, rho)
     foot = on_edge * r
-    along = arm * u_along + foot * math.cos(half)
-    across = arm * u_across + foot * math.sin(half)
-    cos_phi = np.where(on_edge, np.cos(ang - half), 1.0)
+    along = arm * u_along + foot * ch
+    across = arm * u_across + foot * sh
+    # cos φ = cos(ang - fov/2) on the edge arcs.
+    cos_phi = np.where(on_edge, u_along * ch + u_across * sh, 1.0)
     np.negative(across, out=across, where=right)
     np.negative(u_across, out=u_across, where=right)
     return along, across, u_along, u_across, cos_phi
@@ -416,22 +418,24 @@ def range_locus_distance(
     y = np.abs(across)
     x = along
     # Inside arc: radial direction of the point, or the arc's end (cos a, sin a) beyond it.
-    dist_c = np.maximum(np.hypot(x, y), 1e-12)
+    dist_c = np.maximum(np.sqrt(x * x + y * y), 1e-12)
     within = y * ch <= x * sh
     in_x = np.where(within, x / dist_c, ch)
     in_y = np.where(within, y / dist_c, sh)
     rho = ranges + radius
-    d_in = np.hypot(x - rho * in_x, y - rho * in_y)
+    ix, iy = x - rho * in_x, y - rho * in_y
+    d_in = np.sqrt(ix * ix + iy * iy)
     # Left edge arc about p = r e, e = (cos a, sin a), n = (-sin a, cos a): coordinates
     # (a1, a2) of v = c - p along e and n; the span is a1, a2 >= 0.
     vx, vy = x - ranges * ch, y - ranges * sh
     a1, a2 = vx * ch + vy * sh, vy * ch - vx * sh
-    norm_v = np.maximum(np.hypot(a1, a2), 1e-12)
+    norm_v = np.maximum(np.sqrt(a1 * a1 + a2 * a2), 1e-12)
     span = (a1 >= 0.0) & (a2 >= 0.0)
     head_on = ~span & (a2 < 0.0) & (a1 > a2)
     b1 = np.where(span, a1 / norm_v, head_on)
     b2 = np.where(span, a2 / norm_v, ~head_on & ~span)
-    d_edge = np.hypot(a1 - radius * b1, a2 - radius * b2)
+    ex, ey = a1 - radius * b1, a2 - radius * b2
+    d_edge = np.sqrt(ex * ex + ey * ey)
     edge = d_edge < d_in
     n_x = np.where(edge, b1 * ch - b2 * sh, in_x)
     n_y = np.where(edge, b1 * sh + b2 * ch, in_y)

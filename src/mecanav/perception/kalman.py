@@ -70,8 +70,8 @@ from mecanav.perception.geometry import (
     beam_covariance,
     cone_bearing_std,
     cone_edge_offset,
+    cone_geometry,
     cone_range,
-    disc_bearing_std,
     range_locus,
     range_locus_distance,
     range_locus_length,
@@ -198,6 +198,8 @@ class _Work:
         self.n_readings = state.n_readings.copy()
         self.next_id = state.next_id.copy()
         self.capacity = self.track_id.shape[1]
+        self.cleared = np.zeros(self.track_id.shape, dtype=bool)
+        """Tracks whose silent cones of this update are already accounted for."""
         self.xf = self.x.reshape(-1, 4)
         """Flat view (N T, 4) of ``x``: track (n, t) is row n T + t."""
         self.Pf = self.P.reshape(-1, 4, 4)
@@ -230,104 +232,89 @@ class _Work:
 
 
 _COLUMNS = ("x", "y", "heading", "ux", "uy", "range", "range_std", "clear_limit", "var_across")
+"""Columns of the per-sensor reading rows (see :class:`_Readings`)."""
 
 
 @dataclass(frozen=True)
-class _Detection:
-    """One sensor's readings in N worlds, as the update uses them.
+class _Readings:
+    """The readings of one update, per fired sensor and as a list of echoes.
 
-    ``packed`` (N, 9) holds per world [x, y, heading, ux, uy, range, σ_r, clear_limit,
-    var_across] (see :data:`_COLUMNS`) so that the rows of some worlds are gathered in one
-    take: the sensor pose, its unit axis, the range (0 without an echo), the assumed range
-    standard deviation, the range within which a silent or farther echo clears the cone, and
-    the across-beam variance of the detection centre.
+    A reading row (see :data:`_COLUMNS`) holds [x, y, heading, ux, uy, range, σ_r,
+    clear_limit, var_across]: the sensor pose and unit axis, the range (0 without an echo),
+    the assumed range standard deviation, the range within which a silent sensor or a farther
+    echo clears a disc (max(5 σ_r, R_ob) short of the echo, else ``range_max_m``), and for
+    the "centre" model the across-beam variance of the detection centre.
     """
 
-    packed: np.ndarray
+    stack: np.ndarray
+    """(S_f, N, 9) reading rows of the S_f sensors fired in some world."""
     fired: np.ndarray
-    """(N,) bool, True where the sensor fired."""
-    has: np.ndarray
-    """(N,) bool, True where the sensor fired and heard an echo."""
+    """(S_f, N) bool, True where the sensor fired."""
     t_s: float
     """Time of the readings [s]."""
+    sensor: np.ndarray
+    """(E,) index into ``stack`` of each echo; echoes are ordered by sensor, then world."""
+    world: np.ndarray
+    """(E,) world of each echo."""
+    g: np.ndarray
+    """(E, 9) reading rows of the echoes."""
     birth_extra_var: float
-    """Variance added along the beam for the position of a newborn track [m²]."""
+    """"centre": variance added along the beam for a newborn track's position [m²]."""
     radius_m: float
     """Obstacle radius R_ob [m]."""
 
-    @property
-    def sensor_pose(self) -> np.ndarray:
-        """(N, 3) sensor (x, y, axis heading) in the world."""
-        return self.packed[:, :3]
-
-    @property
-    def axis(self) -> np.ndarray:
-        """(N, 2) unit sensor axis (cos, sin) of the heading."""
-        return self.packed[:, 3:5]
-
-    @property
-    def range_m(self) -> np.ndarray:
-        """(N,) range [m] (0 where there is no echo)."""
-        return self.packed[:, 5]
-
-    @property
-    def range_std_m(self) -> np.ndarray:
-        """(N,) assumed range standard deviation [m]."""
-        return self.packed[:, 6]
-
-    def centre(self, rows: np.ndarray) -> np.ndarray:
-        """(k, 2) obstacle centres on the sensor axis at range + R_ob of worlds ``rows``."""
-        g = self.packed[rows]
+    def centre(self, g: np.ndarray) -> np.ndarray:
+        """(k, 2) obstacle centres on the sensor axes at range + R_ob of reading rows g."""
         return g[:, 0:2] + (g[:, 5:6] + self.radius_m) * g[:, 3:5]
 
-    def cov(self, rows: np.ndarray, birth: bool = False) -> np.ndarray:
-        """(k, 2, 2) cone covariances of the centres of worlds ``rows`` (of a birth if asked)."""
-        g = self.packed[rows]
+    def cov(self, g: np.ndarray, birth: bool = False) -> np.ndarray:
+        """(k, 2, 2) cone covariances of those centres (of a birth if asked)."""
         var_along = g[:, 6] ** 2 + (self.birth_extra_var if birth else 0.0)
         return beam_covariance(None, var_along, g[:, 8], g[:, 3:5])
 
 
-def _detections(
+def _readings(
     r: np.ndarray,
     fired: np.ndarray,
     pose: np.ndarray,
     t_s: float,
     cfg: PerceptionConfig,
     layout: Any,
-) -> list[_Detection]:
-    """Per-sensor readings of the sensors fired in some world, from ranges r (N, S).
+) -> _Readings:
+    """Reading rows of the sensors fired in some world, from ranges r (N, S) and fired (N, S).
 
-    Centres and covariances as :func:`mecanav.perception.geometry.detection_centres` and
-    :func:`mecanav.perception.geometry.detection_covariance`, from one sensor-frame transform
-    in sensor-major order; they are formed only for the worlds that need them. Where there is
-    no echo the range is taken as 0; those entries are never read (``has``).
+    One sensor-frame transform in sensor-major order for all sensors. Where there is no echo
+    the range is taken as 0; those entries are never read as ranges.
     """
     radius = cfg.obstacle_radius_m
-    r_sn = r.T
+    fired_sn = fired.T
+    used = np.flatnonzero(np.any(fired_sn, axis=1))
+    r_sn = r.T[used]
     has = np.isfinite(r_sn)
     r0 = np.where(has, r_sn, 0.0)
     xy, axes = sensor_frames(layout, pose, sensor_major=True)
     packed = np.empty((*r0.shape, len(_COLUMNS)))
-    packed[..., 0:2], packed[..., 3:5], packed[..., 5] = xy, axes, r0
-    packed[..., 2] = pose[:, 2] + np.asarray(layout.pointing_angle_rad)[:, None]
+    packed[..., 0:2], packed[..., 3:5], packed[..., 5] = xy[used], axes[used], r0
+    pointing = np.asarray(layout.pointing_angle_rad)[used]
+    packed[..., 2] = pose[:, 2] + pointing[:, None]
     std = cfg.range_std(r0)
     packed[..., 6] = std
     # A farther echo clears a track only beyond a margin that range noise does not bridge.
     margin = np.maximum(5.0 * std, radius)
     packed[..., 7] = np.where(has, r0 - margin, cfg.range_max_m)
-    cone = cfg.measurement_model == "cone"
-    bearing_std = (
-        disc_bearing_std(cfg.fov_rad, r0, radius) if cone else cone_bearing_std(cfg.fov_rad)
+    centre_model = cfg.measurement_model == "centre"
+    packed[..., 8] = ((r0 + radius) * cone_bearing_std(cfg.fov_rad)) ** 2 if centre_model else 0.0
+    sensor, world = np.nonzero(has)
+    return _Readings(
+        stack=packed,
+        fired=fired_sn[used],
+        t_s=t_s,
+        sensor=sensor,
+        world=world,
+        g=packed[sensor, world],
+        birth_extra_var=0.0,
+        radius_m=radius,
     )
-    packed[..., 8] = ((r0 + radius) * bearing_std) ** 2
-    # An obstacle entering a cone from the side echoes off the edge ray first, from a range up
-    # to about R_ob longer than d - R_ob: the cone model widens the beam-wise spread of a birth.
-    extra = (0.5 * radius) ** 2 if cone else 0.0
-    fired_sn = fired.T
-    return [
-        _Detection(packed[s], fired_sn[s], has[s], t_s, extra, radius)
-        for s in np.flatnonzero(np.any(fired_sn, axis=1))
-    ]
 
 
 def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
@@ -374,9 +361,13 @@ def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
 
 
 def _predict_valid(w: _Work, dt_s: float, q: float) -> None:
-    """:func:`predict` the tracks of ``w`` in place (empty slots hold NaN and stay so)."""
-    if dt_s > 0.0:
-        predict(w.x, w.P, dt_s, q)
+    """:func:`predict` the valid tracks of ``w`` in place; empty slots hold NaN as they are."""
+    flat = np.flatnonzero(w.track_id >= 0)
+    if flat.size == 0 or not dt_s > 0.0:
+        return
+    x, P = w.gather(flat)
+    predict(x, P, dt_s, q)
+    w.xf[flat], w.Pf[flat] = x, P
 
 
 def _quad2(g: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -393,44 +384,99 @@ def _centre_distance2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
 
 
 def _cone_distance2(
-    x: np.ndarray, P: np.ndarray, rows: np.ndarray, det: _Detection, cfg: PerceptionConfig
+    x: np.ndarray,
+    P: np.ndarray,
+    g: np.ndarray,
+    cfg: PerceptionConfig,
+    second_look: bool = False,
 ) -> np.ndarray:
-    """(k,) squared normalized distance of tracks (x, P) to echoes r under the cone model.
+    """(k,) squared normalized distance of tracks (x, P) to the echoes of reading rows g.
 
     The distance of the track's centre from the locus of centres that echo at r
     (:func:`mecanav.perception.geometry.range_locus_distance`) over its standard deviation
-    along the locus' normal there, range noise included. Where the track lies inside the cone
-    this is the range innovation of d - R_ob over its standard deviation; near and beyond the
-    edges it measures the gap to the edge arcs.
+    along the locus' normal there, range noise included: inside the cone the range innovation
+    of d - R_ob over its standard deviation. With ``second_look``, where that exceeds
+    ``gate_chi2`` although the locus comes within reach of the prior (distance² /
+    (λ_max + σ_r²) within the gate, λ_max the largest variance of the position), the smallest
+    Mahalanobis distance of the locus' nodes is taken instead: a prior elongated across the
+    beam may meet the locus far from its Euclidean-nearest point, on an edge arc.
     """
-    along, across, ux, uy = _to_sensor_frame(det, rows, x[:, :2])
-    r_std = np.take(det.packed[:, 6], rows)
-    dist, n_a, n_c = range_locus_distance(
-        along, across, np.take(det.packed[:, 5], rows), cfg.obstacle_radius_m, cfg.fov_rad
-    )
-    world = np.stack([n_a * ux - n_c * uy, n_a * uy + n_c * ux], axis=1)
-    return dist**2 / (_quad2(world, P) + r_std**2)
+    radius = cfg.obstacle_radius_m
+    along, across = _to_echo_frame(g, x[:, :2])
+    ux, uy, r, var_r = g[:, 3], g[:, 4], g[:, 5], g[:, 6] ** 2
+    dist, n_a, n_c = range_locus_distance(along, across, r, radius, cfg.fov_rad)
+    wx, wy = n_a * ux - n_c * uy, n_a * uy + n_c * ux
+    var_n = wx * wx * P[:, 0, 0] + 2.0 * wx * wy * P[:, 0, 1] + wy * wy * P[:, 1, 1]
+    d2 = dist * dist / (var_n + var_r)
+    if not second_look:
+        return d2
+    a, b, d = P[:, 0, 0], P[:, 0, 1], P[:, 1, 1]
+    lam_max = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
+    retry = np.flatnonzero((d2 > cfg.gate_chi2) & (dist**2 <= cfg.gate_chi2 * (lam_max + var_r)))
+    if retry.size:
+        P_s = _rotate_cov(P[retry, :2, :2], ux[retry], uy[retry], inverse=True)
+        P_s[:, 0, 0] += var_r[retry]
+        P_s[:, 1, 1] += var_r[retry]
+        lam = _precision(P_s)
+        inside_len, edge_len = range_locus_length(r[retry], radius, cfg.fov_rad)
+        length = (inside_len + 2.0 * edge_len)[:, None]
+        s = length * (np.arange(_LOCUS_PASSES[0]) + 0.5) / _LOCUS_PASSES[0]
+        pa, pc, _, _, _ = range_locus(r[retry], radius, cfg.fov_rad, s)
+        dx, dy = pa - along[retry, None], pc - across[retry, None]
+        m2 = lam[:, 0:1] * dx * dx + 2.0 * lam[:, 1:2] * dx * dy + lam[:, 2:3] * dy * dy
+        d2[retry] = np.minimum(d2[retry], np.min(m2, axis=1))
+    return d2
 
 
-def _associate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest track for each world's detection, by the distance of the measurement model.
+def _associate(
+    w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest track in its world for each echo of ``echoes`` (k,), by the model's distance.
+
+    "cone": the locus of centres that echo at r lies between sqrt(r² + R_ob²) and r + R_ob
+    from the apex; a track farther from that band than sqrt(gate (λ_max + σ_r²)) cannot pass
+    the gate (both statistics of :func:`_cone_distance2` exceed the band distance² /
+    (λ_max + σ_r²)) and is not compared. The second look of :func:`_cone_distance2` is taken
+    only for echoes that no track passed at first.
 
     Returns:
-        (slot (N,) int, associated (N,) bool): the chosen slot and whether it lies in the gate.
+        (slot (k,) int, associated (k,) bool): the chosen slot and whether it lies in the gate.
     """
-    flat = np.flatnonzero((w.track_id >= 0) & det.has[:, None])
-    d2 = np.full(w.track_id.size, np.inf)
+    if echoes.size == 0:
+        return echoes.copy(), np.zeros(0, dtype=bool)
+    worlds, g_e = rd.world[echoes], rd.g[echoes]
+    cap = w.capacity
+    i, t = np.nonzero(w.track_id[worlds] >= 0)
+    flat = worlds[i] * cap + t
+    cone = cfg.measurement_model == "cone"
+    if cone and flat.size:
+        g = g_e[i]
+        pos = np.take(w.xf, flat, axis=0)
+        dx, dy = pos[:, 0] - g[:, 0], pos[:, 1] - g[:, 1]
+        dist = np.sqrt(dx * dx + dy * dy)
+        r, radius = g[:, 5], cfg.obstacle_radius_m
+        band = np.maximum(np.sqrt(r * r + radius * radius) - dist, dist - r - radius)
+        pf = w.Pf.reshape(-1, 16)
+        a, b, d = np.take(pf[:, 0], flat), np.take(pf[:, 1], flat), np.take(pf[:, 5], flat)
+        lam_max = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
+        keep = (band <= 0.0) | (band * band <= cfg.gate_chi2 * (lam_max + g[:, 6] ** 2))
+        i, t, flat = i[keep], t[keep], flat[keep]
+    d2 = np.full((echoes.size, cap), np.inf)
     if flat.size:
-        rows = flat // w.capacity
         x, P = w.gather(flat)
-        if cfg.measurement_model == "cone":
-            d2[flat] = _cone_distance2(x, P, rows, det, cfg)
+        g = g_e[i]
+        if cone:
+            d2[i, t] = _cone_distance2(x, P, g, cfg)
+            missed = np.min(d2, axis=1) > cfg.gate_chi2
+            again = np.flatnonzero(missed[i])
+            if again.size:
+                d2[i[again], t[again]] = _cone_distance2(
+                    x[again], P[again], g[again], cfg, second_look=True
+                )
         else:
-            d2[flat] = _centre_distance2(x, P, det.centre(rows), det.cov(rows))
-    d2 = d2.reshape(w.track_id.shape)
+            d2[i, t] = _centre_distance2(x, P, rd.centre(g), rd.cov(g))
     slot = np.argmin(d2, axis=1)
-    best = np.take_along_axis(d2, slot[:, None], axis=1)[:, 0]
-    return slot, det.has & (best <= cfg.gate_chi2)
+    return slot, d2[np.arange(echoes.size), slot] <= cfg.gate_chi2
 
 
 def _correct_position(
@@ -478,7 +524,7 @@ def _correct_scalar(
     return x + Ph * (innov / s)[:, None], P - Ph[:, :, None] * (Ph / s[:, None])[:, None, :]
 
 
-_TRUNCATE_MIN_ALPHA = -4.0
+_TRUNCATE_MIN_ALPHA = -3.0
 """Below this α = (bound - value)/s_w the constraint holds with probability > 0.99997 and the
 truncation (λ < 1.4e-4) is skipped."""
 
@@ -589,21 +635,15 @@ def _update_range(
     return x_i, np.where(ok[:, None, None], P_i, P), ok
 
 
-_LOCUS_PASSES = (32,)
+_LOCUS_PASSES = (20,)
 """Nodes of the successive passes of :func:`_locus_moments`: the first spans the whole locus,
 each next one the stretch where the previous found weight."""
 _LOCUS_SPAN_LOGW = 12.0
 """Nodes whose log weight is within this of the largest delimit the next pass's stretch."""
 
 
-def _to_sensor_frame(
-    det: _Detection, rows: np.ndarray, pos: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(along, across, ux, uy): positions (k, 2) in the frames of the sensor of worlds rows."""
-    g = np.take(det.packed, rows, axis=0)
-    ux, uy = g[:, 3], g[:, 4]
-    rx, ry = pos[:, 0] - g[:, 0], pos[:, 1] - g[:, 1]
-    return rx * ux + ry * uy, ry * ux - rx * uy, ux, uy
+_LINEAR_SPREAD_FRAC = 0.3
+_FOLD_SPREAD_FRAC = 0.3
 
 
 def _rotate_cov(C: np.ndarray, ux: np.ndarray, uy: np.ndarray, inverse: bool) -> np.ndarray:
@@ -617,30 +657,57 @@ def _rotate_cov(C: np.ndarray, ux: np.ndarray, uy: np.ndarray, inverse: bool) ->
     return out
 
 
+def _to_echo_frame(g: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(along, across): positions (k, 2) in the frames of the sensors of reading rows g (k, 9)."""
+    ux, uy = g[:, 3], g[:, 4]
+    rx, ry = pos[:, 0] - g[:, 0], pos[:, 1] - g[:, 1]
+    return rx * ux + ry * uy, ry * ux - rx * uy
+
+
+def _from_echo_frame(
+    g: np.ndarray, mean_s: np.ndarray, cov_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """World mean (k, 2) and covariance (k, 2, 2) from the frames of reading rows g (k, 9)."""
+    ux, uy = g[:, 3], g[:, 4]
+    mean = np.empty_like(mean_s)
+    mean[:, 0] = g[:, 0] + mean_s[:, 0] * ux - mean_s[:, 1] * uy
+    mean[:, 1] = g[:, 1] + mean_s[:, 0] * uy + mean_s[:, 1] * ux
+    return mean, _rotate_cov(cov_s, ux, uy, inverse=False)
+
+
 def _locus_moments(
     r: np.ndarray,
     r_std: np.ndarray,
     prior_mean: np.ndarray,
-    prior_cov: np.ndarray,
+    precision: np.ndarray,
     cfg: PerceptionConfig,
+    silent: _Silences | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Posterior mean and covariance of a disc centre after one echo, in the sensor frame.
 
-    The range r places the centre on the locus of
-    :func:`mecanav.perception.geometry.range_locus` (within the range noise across it). With
-    the Gaussian prior N(prior_mean, prior_cov) the posterior lives on the locus with the
-    density prior(c(s)) cos φ(s) per arc length s. It is integrated numerically over nodes
-    spread uniformly along the locus: the first pass of :data:`_LOCUS_PASSES` over the whole of
-    it, each further pass over the stretch in which the previous one found weight. The
-    covariance adds the spread across the locus that the range noise leaves (σ_r cos φ along
-    the range gradient) and the nodes' spacing (Δs²/12 along the locus).
+    The range r places the centre near the locus of
+    :func:`mecanav.perception.geometry.range_locus`: a point at offset n along the locus'
+    normal u (the range gradient, of norm 1/cos φ) has range r + n / cos φ, so the likelihood
+    is a band N(n; 0, σ_n²) with σ_n = σ_r cos φ. With the Gaussian prior N(μ, Λ⁻¹) the
+    posterior is integrated numerically over nodes c_j spread uniformly along the locus
+    (:data:`_LOCUS_PASSES`: the first pass over all of it, each further pass over the stretch
+    in which the previous one found weight) and analytically across it: on the normal line of
+    a node the prior is Gaussian in n with precision a = uᵀΛu and linear term
+    b = uᵀΛ(c_j - μ), so the band leaves N(n*, 1/π) with π = a + 1/σ_n², n* = -b/π, and the
+    node the weight cos φ exp(-q_j/2 + b²/(2π)) / sqrt(π σ_n²), q_j = (c_j - μ)ᵀΛ(c_j - μ).
+    A tight prior is thus pulled toward the locus only as far as the range noise allows, a
+    wide one onto it; Λ = 0 (no prior) spreads the centre over the whole locus. The silent
+    cones of other sensors (``silent``) multiply each node's weight by the probability of
+    their silence there (:func:`_silence_likelihood`). The covariance also holds the nodes'
+    spacing (Δs²/12 along the locus).
 
     Args:
         r: (k,) ranges [m].
         r_std: (k,) range standard deviations [m].
         prior_mean: (k, 2) prior centre (along, across) [m].
-        prior_cov: (k, 2, 2) prior covariance in the sensor frame [m²].
-        cfg: Settings (obstacle radius, cone angle).
+        precision: (k, 3) prior precision Λ in the sensor frame as (Λ_aa, Λ_ac, Λ_cc) [1/m²].
+        cfg: Settings (obstacle radius, cone angle, silence model).
+        silent: Optional silent cones of other sensors, for these rows.
 
     Returns:
         (mean (k, 2), covariance (k, 2, 2)).
@@ -650,35 +717,149 @@ def _locus_moments(
     length = (inside_len + 2.0 * edge_len)[:, None]
     lo, hi = np.zeros_like(length), length
     var_r = r_std[:, None] ** 2
-    # Inverse of the prior widened by the range noise, halved: the weight is exp(-m²/2).
-    pa, pd = prior_cov[:, 0, 0:1] + var_r, prior_cov[:, 1, 1:2] + var_r
-    pb = prior_cov[:, 0, 1:2]
-    half_inv_det = 0.5 / (pa * pd - pb * pb)
-    ia, ib, id_ = pd * half_inv_det, -2.0 * pb * half_inv_det, pa * half_inv_det
+    la, lb, ld = precision[:, 0:1], precision[:, 1:2], precision[:, 2:3]
     ma, mc = prior_mean[:, 0:1], prior_mean[:, 1:2]
     for i, n_nodes in enumerate(_LOCUS_PASSES):
         step = (hi - lo) / n_nodes
         s = lo + step * (np.arange(n_nodes) + 0.5)
         along, across, u_a, u_c, cos_phi = range_locus(r, radius, fov, s)
         dx, dy = along - ma, across - mc
-        q = ia * dx * dx + ib * dx * dy + id_ * dy * dy
-        w = np.exp(np.min(q, axis=1, keepdims=True) - q) * cos_phi
+        gx, gy = la * dx + lb * dy, lb * dx + ld * dy  # Λ (c - μ)
+        lu_a, lu_c = la * u_a + lb * u_c, lb * u_a + ld * u_c  # Λ u
+        var_n = np.maximum(var_r * cos_phi**2, 1e-18)
+        prec = u_a * lu_a + u_c * lu_c + 1.0 / var_n
+        b = u_a * gx + u_c * gy
+        expo = b * b / prec - (dx * gx + dy * gy)
+        w = np.exp(0.5 * (expo - np.max(expo, axis=1, keepdims=True)))
+        w *= cos_phi / np.sqrt(prec * var_n)
+        if silent is not None:
+            w *= _silence_likelihood(silent, along, across, cfg)
         if i + 1 < len(_LOCUS_PASSES):
             wide = w >= math.exp(-_LOCUS_SPAN_LOGW) * np.max(w, axis=1, keepdims=True)
             lo = np.maximum(np.min(np.where(wide, s, np.inf), axis=1, keepdims=True) - step, 0.0)
             hi = np.minimum(
                 np.max(np.where(wide, s, -np.inf), axis=1, keepdims=True) + step, length
             )
-    w /= np.sum(w, axis=1, keepdims=True)
+    w /= np.maximum(np.sum(w, axis=1, keepdims=True), 1e-300)
+    shift = -b / prec
+    along += shift * u_a
+    across += shift * u_c
     mean_a, mean_c = np.sum(w * along, axis=1), np.sum(w * across, axis=1)
     da, dc = along - mean_a[:, None], across - mean_c[:, None]
-    # Spread across the locus (range noise, along u) and along it (node spacing, along u⊥).
-    k_u, k_t = var_r * cos_phi**2, step**2 / 12.0
+    # Spread across the locus (1/π along u) and along it (node spacing, along u⊥).
+    k_u, k_t = 1.0 / prec, step**2 / 12.0
     cov = np.empty((r.size, 2, 2))
     cov[:, 0, 0] = np.sum(w * (da * da + k_u * u_a * u_a + k_t * u_c * u_c), axis=1)
     cov[:, 1, 1] = np.sum(w * (dc * dc + k_u * u_c * u_c + k_t * u_a * u_a), axis=1)
     cov[:, 0, 1] = cov[:, 1, 0] = np.sum(w * (da * dc + (k_u - k_t) * u_a * u_c), axis=1)
     return np.stack([mean_a, mean_c], axis=1), cov
+
+
+@dataclass(frozen=True)
+class _Silences:
+    """Silent cones of other sensors near some locus rows, in each row's sensor frame.
+
+    For k rows and S' other sensors: ``apex`` (k, S', 2) and ``axis`` (k, S', 2) of each other
+    sensor in the frame of the row's echoing sensor, ``limit`` (k, S') the range within which
+    its silence clears a disc, and ``active`` (k, S') bool, where it fired and its cone comes
+    near the row's prior.
+    """
+
+    apex: np.ndarray
+    axis: np.ndarray
+    limit: np.ndarray
+    active: np.ndarray
+
+
+def _silence_likelihood(
+    silent: _Silences, along: np.ndarray, across: np.ndarray, cfg: PerceptionConfig
+) -> np.ndarray:
+    """(k, m) probability that the other sensors stay silent for discs at the nodes (k, m).
+
+    A disc in front of a sensor, beyond ``range_min_m`` and nearer than its clear limit,
+    meets its cone with probability Φ((R_ob - o) / ``cone_edge_std_m``), o the offset from the
+    cone's edge line (:func:`mecanav.perception.geometry.cone_edge_offset`), Φ taken as the
+    logistic 1 / (1 + exp(-1.702 z)) (within 0.01 of the normal distribution); a disc that
+    meets it stays silent with probability ``miss_prob``. Evaluated for the active (row,
+    sensor) pairs only and multiplied up per row.
+    """
+    radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
+    out = np.ones(along.shape)
+    pi, pj = np.nonzero(silent.active)
+    if pi.size == 0:
+        return out
+    apex, axis = silent.apex[pi, pj], silent.axis[pi, pj]
+    rx = np.take(along, pi, axis=0) - apex[:, 0:1]
+    ry = np.take(across, pi, axis=0) - apex[:, 1:2]
+    ux, uy = axis[:, 0:1], axis[:, 1:2]
+    s_along = rx * ux + ry * uy
+    offset = np.abs(ry * ux - rx * uy) * math.cos(half) - s_along * math.sin(half)
+    d2 = rx * rx + ry * ry
+    near = np.maximum(silent.limit[pi, pj] + radius, 0.0)[:, None]
+    seen = (s_along > 0.0) & (d2 > (radius + cfg.range_min_m) ** 2) & (d2 < near * near)
+    meet = 1.0 / (1.0 + np.exp((1.702 / cfg.cone_edge_std_m) * (offset - radius)))
+    factor = 1.0 - (1.0 - cfg.miss_prob) * (meet * seen)
+    # Pairs come row by row (np.nonzero): multiply each row's factors together.
+    starts = np.flatnonzero(np.diff(pi, prepend=-1))
+    out[pi[starts]] = np.multiply.reduceat(factor, starts, axis=0)
+    return out
+
+
+def _silences(
+    rd: _Readings,
+    echoes: np.ndarray,
+    mean_s: np.ndarray,
+    spread_m: np.ndarray,
+    fold: np.ndarray,
+    cfg: PerceptionConfig,
+) -> _Silences | None:
+    """The other fired sensors whose silence may matter on the loci of ``echoes`` (k,).
+
+    Only for the echoes where ``fold`` (k,). The edge offset, the coordinate along the axis
+    and the distance of another sensor change by at most the distance moved, so a cone
+    cannot matter if its tests (:func:`_silence_likelihood`) fail by more than the reach at
+    two points: the middle of the locus (r + R_ob on the axis), every locus point lying within
+    D = sqrt(r² + ρ² - 2 r ρ cos(fov/2)) + R_ob of it (ρ = r + R_ob); and the prior mean
+    (sensor frame, ``mean_s`` (k, 2)), every node of weight above e^-12 lying within
+    sqrt(24) ``spread_m`` (k,) of it (``spread_m`` inf without a prior). The soft edge counts
+    up to 5 ``cone_edge_std_m`` beyond R_ob.
+    """
+    if rd.stack.shape[0] < 2:
+        return None
+    g = rd.stack[:, rd.world[echoes]]  # (S_f, k, 9)
+    own = rd.g[echoes]
+    ux, uy = own[:, 3], own[:, 4]
+    # Other apexes and axes in the echo's sensor frame.
+    rx, ry = g[..., 0] - own[:, 0], g[..., 1] - own[:, 1]
+    apex = np.stack([rx * ux + ry * uy, ry * ux - rx * uy], axis=-1)
+    axis = np.stack([g[..., 3] * ux + g[..., 4] * uy, g[..., 4] * ux - g[..., 3] * uy], axis=-1)
+    limit = g[..., 7]
+    radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
+    r = own[:, 5]
+    rho = r + radius
+    locus_reach = np.sqrt(np.maximum(r * r + rho * rho - 2.0 * r * rho * math.cos(half), 0.0))
+    active = rd.fired[:, rd.world[echoes]] & (np.arange(g.shape[0])[:, None] != rd.sensor[echoes])
+    for centre, reach in (
+        (np.stack([rho, np.zeros_like(r)], axis=1), locus_reach + radius),
+        (mean_s, math.sqrt(24.0) * spread_m),
+    ):
+        dx, dy = centre[:, 0] - apex[..., 0], centre[:, 1] - apex[..., 1]
+        s_along = dx * axis[..., 0] + dy * axis[..., 1]
+        offset = np.abs(dy * axis[..., 0] - dx * axis[..., 1]) * math.cos(half)
+        offset -= s_along * math.sin(half)
+        dist = np.sqrt(dx * dx + dy * dy)
+        active &= (
+            (offset - reach < radius + 5.0 * cfg.cone_edge_std_m)
+            & (s_along + reach > 0.0)
+            & (dist - reach - radius < limit)
+            & (dist + reach > radius + cfg.range_min_m)
+        )
+    active &= fold
+    if not np.any(active):
+        return None
+    return _Silences(
+        np.swapaxes(apex, 0, 1), np.swapaxes(axis, 0, 1), limit.T, np.swapaxes(active, 0, 1)
+    )
 
 
 def _condition_on_position(
@@ -707,132 +888,175 @@ def _condition_on_position(
     return x_new, 0.5 * (P_new + np.swapaxes(P_new, 1, 2))
 
 
-def _update_cone(
-    x: np.ndarray, P: np.ndarray, rows: np.ndarray, det: _Detection, cfg: PerceptionConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Correct states with the echoes of ``det`` in ``rows`` through the cone model.
-
-    Echoes from beyond ``locus_range_m``: first the echo's cone constraint (the disc meets the
-    cone: edge offset <= R_ob), then an extended Kalman step with the cone range. Nearer ones,
-    and those whose track's disc still misses the cone: there a disc may echo with its centre
-    up to fov/2 + asin(R_ob/d) off the axis, the range is strongly nonlinear in the position
-    over the prior's spread and a linearization at the prior mean can be far off. The
-    posterior is then taken by numerical integration along the locus of centres that echo at
-    that range (:func:`_locus_moments`), the rest of the state following by Gaussian
-    conditioning (:func:`_condition_on_position`).
-    """
-    r, r_std = det.range_m[rows], det.range_std_m[rows]
-    x_out, P_out = np.empty_like(x), np.empty_like(P)
-    far = np.flatnonzero(r >= cfg.locus_range_m)
-    near = np.flatnonzero(r < cfg.locus_range_m)
-    if far.size:
-        pose, axis = det.sensor_pose[rows[far]], det.axis[rows[far]]
-        offset, normal = cone_edge_offset(pose, x[far, :2], cfg.fov_rad, axis)
-        xt, Pt = _truncate(
-            x[far], P[far], -normal, -offset, -cfg.obstacle_radius_m, cfg.cone_edge_std_m
-        )
-        x_out[far], P_out[far], ok = _update_range(xt, Pt, pose, axis, r[far], r_std[far] ** 2, cfg)
-        near = np.concatenate([near, far[~ok]])
-    if near.size:
-        along, across, ux, uy = _to_sensor_frame(det, rows[near], x[near, :2])
-        P_s = _rotate_cov(P[near, :2, :2], ux, uy, inverse=True)
-        mean_s, cov_s = _locus_moments(
-            r[near], r_std[near], np.stack([along, across], axis=1), P_s, cfg
-        )
-        g = np.take(det.packed, rows[near], axis=0)
-        mean = np.empty_like(mean_s)
-        mean[:, 0] = g[:, 0] + mean_s[:, 0] * ux - mean_s[:, 1] * uy
-        mean[:, 1] = g[:, 1] + mean_s[:, 0] * uy + mean_s[:, 1] * ux
-        cov = _rotate_cov(cov_s, ux, uy, inverse=False)
-        x_out[near], P_out[near] = _condition_on_position(x[near], P[near], mean, cov)
-    return x_out, P_out
+def _precision(C: np.ndarray) -> np.ndarray:
+    """(k, 3) inverse of symmetric 2 x 2 matrices C (k, 2, 2) as (a, b, d) of [[a, b], [b, d]]."""
+    a, b, d = C[:, 0, 0], C[:, 0, 1], C[:, 1, 1]
+    inv_det = 1.0 / np.maximum(a * d - b * b, 1e-30)
+    return np.stack([d * inv_det, -b * inv_det, a * inv_det], axis=1)
 
 
-def _kf_update(
-    w: _Work, rows: np.ndarray, slot: np.ndarray, det: _Detection, cfg: PerceptionConfig
-) -> None:
-    """Update track ``slot[k]`` of world ``rows[k]`` with that world's detection (in place)."""
-    flat = rows * w.capacity + slot
-    x, P = w.gather(flat)
-    if cfg.measurement_model == "cone":
-        x, P = _update_cone(x, P, rows, det, cfg)
-    else:
-        x, P = _correct_position(x, P, det.centre(rows), det.cov(rows))
-    w.xf[flat], w.Pf[flat] = x, P
-    w.last_seen_s[rows, slot] = det.t_s
-    w.n_readings[rows, slot] += 1
+def _linear_range_step(
+    x: np.ndarray, P: np.ndarray, g: np.ndarray, cfg: PerceptionConfig
+) -> np.ndarray:
+    """Echo constraint and extended Kalman range step for states (k,) and reading rows g, in place.
 
-
-def _clear_cones(
-    w: _Work, dets: list[_Detection], skips: list[np.ndarray], cfg: PerceptionConfig
-) -> None:
-    """Negative information: tracks a fired cone did not echo lie outside it (in place).
-
-    For each sensor in turn, every valid track but that sensor's ``skip`` (N, T) in front of
-    the sensor and nearer than its echo by max(5 σ_r, R_ob) (or than range_max_m without one) is
-    truncated to "edge offset >= R_ob", a bound softened by ``cone_edge_std_m``. The valid
-    tracks are gathered once, updated in that flat form and scattered back.
-    """
-    flat = np.flatnonzero(w.track_id >= 0)
-    if flat.size == 0:
-        return
-    rows = flat // w.capacity
-    x, P = w.gather(flat)
-    for det, skip in zip(dets, skips, strict=True):
-        eligible = ~np.take(skip, flat)
-        act, innov, var, normal = _outside_cone(x, P, rows, eligible, det, cfg)
-        if act.size:
-            x[act], P[act] = _correct_scalar(x[act], P[act], normal, innov, var)
-    w.xf[flat], w.Pf[flat] = x, P
-
-
-def _outside_cone(
-    x: np.ndarray,
-    P: np.ndarray,
-    rows: np.ndarray,
-    eligible: np.ndarray,
-    det: _Detection,
-    cfg: PerceptionConfig,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Tracks (x, P) of worlds ``rows`` the cone of ``det`` constrains, and the constraint.
+    First the echo's cone constraint (the disc meets the cone: edge offset <= R_ob, softened
+    by ``cone_edge_std_m``), imposed by truncation where it is not satisfied by far; then the
+    range r through the cone model (:func:`mecanav.perception.geometry.cone_geometry`),
+    re-linearized where the truncation moved the state, Gauss-Newton iterated when
+    ``range_iterations`` > 1. Rows whose predicted range is undefined are left as they are.
 
     Returns:
-        (indices, innovations, variances, normals) of the equivalent scalar corrections.
+        (k,) bool, the rows that took the range step.
     """
     radius = cfg.obstacle_radius_m
-    g = np.take(det.packed, rows, axis=0)
-    pose, axis = g[:, :3], g[:, 3:5]
-    offset, normal = cone_edge_offset(pose, x[:, :2], cfg.fov_rad, axis)
+    pose, axis, r, var_r = g[:, :3], g[:, 3:5], g[:, 5], g[:, 6] ** 2
+    h, grad, offset, normal = cone_geometry(pose, x[:, :2], radius, cfg.fov_rad, axis=axis)
     s2 = np.maximum(_quad2(normal, P), 1e-12)
-    close = radius - offset > _TRUNCATE_MIN_ALPHA * np.sqrt(s2 + cfg.cone_edge_std_m**2)
-    cand = np.flatnonzero(close & eligible & np.take(det.fired, rows))
-    rel = x[cand, :2] - pose[cand, :2]
-    ahead = rel[:, 0] * axis[cand, 0] + rel[:, 1] * axis[cand, 1] > 0.0
-    limit = g[cand, 7]
-    act = cand[ahead & (np.hypot(rel[:, 0], rel[:, 1]) - radius < limit)]
-    innov, var = _truncate_moments(s2[act], offset[act], radius, cfg.cone_edge_std_m, cfg.miss_prob)
-    return act, innov, var, normal[act]
+    sw = np.sqrt(s2 + cfg.cone_edge_std_m**2)
+    act = np.flatnonzero(offset - radius > _TRUNCATE_MIN_ALPHA * sw)
+    if act.size:
+        innov, var = _truncate_moments(s2[act], -offset[act], -radius, cfg.cone_edge_std_m)
+        x[act], P[act] = _correct_scalar(x[act], P[act], -normal[act], innov, var)
+        h[act], grad[act] = cone_range(pose[act], x[act, :2], radius, cfg.fov_rad, axis=axis[act])
+    ok = np.isfinite(h)
+    k = np.flatnonzero(ok)
+    if cfg.range_iterations > 1:
+        x[k], P[k], _ = _update_range(x[k], P[k], pose[k], axis[k], r[k], var_r[k], cfg)
+    elif k.size:
+        x[k], P[k] = _correct_scalar(x[k], P[k], grad[k], r[k] - h[k], var_r[k])
+    return ok
 
 
-def _crowded(w: _Work, det: _Detection, worlds: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
-    """(k,) True where an existing track of world ``worlds[k]`` lies near its echo.
+def _cone_step(
+    w: _Work,
+    rd: _Readings,
+    echoes: np.ndarray,
+    slots: np.ndarray,
+    born: np.ndarray,
+    born_slots: np.ndarray,
+    cfg: PerceptionConfig,
+) -> None:
+    """ "cone": update the tracks ``slots`` with ``echoes``, start tracks from ``born`` echoes.
+
+    Updates. Echoes from beyond ``locus_range_m``, or of a prior tighter than
+    :data:`_LINEAR_SPREAD_FRAC` R_ob (over which the range is nearly linear in the position):
+    first the echo's cone constraint (the disc meets the cone: edge offset <= R_ob), then an
+    extended Kalman step with the cone range. Otherwise, and where the track's disc still
+    misses the cone: near the sensor a disc may echo with its centre up to
+    fov/2 + asin(R_ob/d) off the axis, the range is strongly nonlinear in the position over
+    the prior's spread and a linearization at the prior mean can be far off. The posterior is
+    then taken by integration along the locus of centres that echo at that range
+    (:func:`_locus_moments`), the rest of the state following by Gaussian conditioning
+    (:func:`_condition_on_position`).
+
+    Births: the moments of the locus without a prior; from beyond ``locus_range_m`` in closed
+    form (:func:`mecanav.perception.geometry.range_locus_moments`, near the axis at range +
+    R_ob), nearer by the same integration as the updates, in the same call.
+
+    Where a prior is still wide (from :data:`_FOLD_SPREAD_FRAC` R_ob) and for near births, the
+    silences of the other sensors fired in the same update enter the integration
+    (:func:`_silence_likelihood`) rather than being imposed as separate truncations
+    afterwards: "on this locus and outside that cone" often singles out one end of an edge
+    arc, which a Gaussian truncated along the other cone's edge normal misses. Those tracks
+    are marked ``cleared``.
+    """
+    radius = cfg.obstacle_radius_m
+    rows = rd.world[echoes]
+    g = rd.g[echoes]
+    flat = rows * w.capacity + slots
+    x, P = w.gather(flat)
+    r = g[:, 5]
+    spread_xy = np.sqrt(P[:, 0, 0] + P[:, 1, 1])
+    linear = (r >= cfg.locus_range_m) | (spread_xy < _LINEAR_SPREAD_FRAC * radius)
+    fold = ~w.cleared[rows, slots] & (spread_xy >= _FOLD_SPREAD_FRAC * radius)
+    far = np.flatnonzero(linear)
+    near = np.flatnonzero(~linear)
+    if far.size:
+        x_f, P_f = x[far], P[far]
+        ok = _linear_range_step(x_f, P_f, g[far], cfg)
+        x[far], P[far] = x_f, P_f
+        near = np.concatenate([near, far[~ok]])
+    born_rows = rd.world[born]
+    near_b = born[:0]
+    if born.size:
+        g_b = rd.g[born]
+        r_b, std_b = g_b[:, 5], g_b[:, 6]
+        along_b, var_along_b, var_across_b, _ = range_locus_moments(r_b, radius, cfg.fov_rad)
+        mean_b = g_b[:, 0:2] + along_b[:, None] * g_b[:, 3:5]
+        cov_b = beam_covariance(None, var_along_b + std_b**2, var_across_b, g_b[:, 3:5])
+        near_b = np.flatnonzero(r_b < cfg.locus_range_m)
+    if near.size or near_b.size:
+        along, across = _to_echo_frame(g[near], x[near, :2])
+        P_s = _rotate_cov(P[near, :2, :2], g[near, 3], g[near, 4], inverse=True)
+        k_u = near.size
+        l_echoes = np.concatenate([echoes[near], born[near_b]])
+        mean_prior = np.zeros((near.size + near_b.size, 2))
+        mean_prior[:k_u, 0], mean_prior[:k_u, 1] = along, across
+        if near_b.size:
+            mean_prior[k_u:, 0] = along_b[near_b]
+        precision = np.concatenate([_precision(P_s), np.zeros((near_b.size, 3))])
+        spread = np.concatenate(
+            [np.sqrt(P_s[:, 0, 0] + P_s[:, 1, 1]), np.full(near_b.size, np.inf)]
+        )
+        l_fold = np.concatenate([fold[near], np.ones(near_b.size, dtype=bool)])
+        silent = _silences(rd, l_echoes, mean_prior, spread, l_fold, cfg)
+        l_g = rd.g[l_echoes]
+        mean_s, cov_s = _locus_moments(l_g[:, 5], l_g[:, 6], mean_prior, precision, cfg, silent)
+        mean, cov = _from_echo_frame(l_g, mean_s, cov_s)
+        x[near], P[near] = _condition_on_position(x[near], P[near], mean[:k_u], cov[:k_u])
+        if near_b.size:
+            mean_b[near_b], cov_b[near_b] = mean[k_u:], cov[k_u:]
+        done = near[fold[near]]
+        w.cleared[rows[done], slots[done]] = True
+        w.cleared[born_rows[near_b], born_slots[near_b]] = True
+    w.xf[flat], w.Pf[flat] = x, P
+    w.last_seen_s[rows, slots] = rd.t_s
+    w.n_readings[rows, slots] += 1
+    if born.size:
+        _start_tracks(w, rd, born_rows, born_slots, mean_b, cov_b, cfg)
+
+
+def _centre_step(
+    w: _Work,
+    rd: _Readings,
+    echoes: np.ndarray,
+    slots: np.ndarray,
+    born: np.ndarray,
+    born_slots: np.ndarray,
+    cfg: PerceptionConfig,
+) -> None:
+    """ "centre": update the tracks ``slots`` with the detection centres of ``echoes``, start
+    tracks from ``born`` echoes."""
+    rows = rd.world[echoes]
+    g = rd.g[echoes]
+    flat = rows * w.capacity + slots
+    x, P = w.gather(flat)
+    w.xf[flat], w.Pf[flat] = _correct_position(x, P, rd.centre(g), rd.cov(g))
+    w.last_seen_s[rows, slots] = rd.t_s
+    w.n_readings[rows, slots] += 1
+    g_b = rd.g[born]
+    _start_tracks(w, rd, rd.world[born], born_slots, rd.centre(g_b), rd.cov(g_b, True), cfg)
+
+
+def _crowded(w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    """(k,) True where an existing track of the world of ``echoes[k]`` lies near that echo.
 
     Near: within ``birth_radius_m``. "centre": Euclidean distance to the detection centre.
     "cone": distance to the locus of centres that echo at that range.
     """
+    worlds = rd.world[echoes]
     k, slots = np.nonzero(w.track_id[worlds] >= 0)
-    rows = worlds[k]
-    near = np.zeros((worlds.size, w.track_id.shape[1]), dtype=bool)
-    if rows.size == 0:
+    near = np.zeros((echoes.size, w.capacity), dtype=bool)
+    if k.size == 0:
         return near[:, 0]
-    pos = np.take(w.xf, rows * w.capacity + slots, axis=0)[:, :2]
+    pos = np.take(w.xf, worlds[k] * w.capacity + slots, axis=0)[:, :2]
+    g = rd.g[echoes[k]]
     if cfg.measurement_model == "cone":
-        along, across, _, _ = _to_sensor_frame(det, rows, pos)
-        gap, _, _ = range_locus_distance(
-            along, across, det.range_m[rows], cfg.obstacle_radius_m, cfg.fov_rad
-        )
+        along, across = _to_echo_frame(g, pos)
+        gap, _, _ = range_locus_distance(along, across, g[:, 5], cfg.obstacle_radius_m, cfg.fov_rad)
     else:
-        delta = pos - det.centre(rows)
+        delta = pos - rd.centre(g)
         gap = np.hypot(delta[:, 0], delta[:, 1])
     near[k, slots] = gap < cfg.birth_radius_m
     return np.any(near, axis=1)
@@ -845,78 +1069,211 @@ def _velocity_prior(path_dir: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     return along * outer + across * (np.eye(2) - outer)
 
 
-def _birth_moments(
-    det: _Detection, rows: np.ndarray, cfg: PerceptionConfig
+def _birth_slots(
+    w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """World-frame centre mean (k, 2) and covariance (k, 2, 2) of newborn "cone" tracks.
+    """(echoes, slots): those of ``echoes`` that start tracks, and their slots.
 
-    The moments of the locus of centres that echo at the range
-    (:func:`mecanav.perception.geometry.range_locus_moments`), plus the range noise along the
-    beam: near the axis at range + R_ob far away, where the inside arc dominates; pulled in
-    and widened close to the sensor, where a disc that echoes may sit up to
-    fov/2 + asin(R_ob/d) off the axis.
+    In a free or stale slot, and only where no existing track lies near the echo
+    (:func:`_crowded`).
     """
-    g = np.take(det.packed, rows, axis=0)
-    along, var_along, var_across, _ = range_locus_moments(
-        g[:, 5], cfg.obstacle_radius_m, cfg.fov_rad
-    )
-    ux, uy = g[:, 3], g[:, 4]
-    mean = np.stack([g[:, 0] + along * ux, g[:, 1] + along * uy], axis=1)
-    return mean, beam_covariance(None, var_along + g[:, 6] ** 2, var_across, g[:, 3:5])
-
-
-def _birth(
-    w: _Work, det: _Detection, want: np.ndarray, cfg: PerceptionConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Start tracks at the echoes of the worlds where ``want``, in a free or stale slot.
-
-    Returns:
-        (rows, slots) of the new tracks.
-    """
-    t_s = det.t_s
-    rows = np.flatnonzero(want)
+    rows = rd.world[echoes]
     score = np.where(w.track_id[rows] >= 0, w.last_seen_s[rows], -np.inf)
     slot = np.argmin(score, axis=1)
-    stale = score[np.arange(rows.size), slot] < t_s
-    rows, slot = rows[stale], slot[stale]
-    free = ~_crowded(w, det, rows, cfg)
-    rows, slot = rows[free], slot[free]
+    stale = score[np.arange(rows.size), slot] < rd.t_s
+    echoes, slot = echoes[stale], slot[stale]
+    free = ~_crowded(w, rd, echoes, cfg)
+    return echoes[free], slot[free]
+
+
+def _start_tracks(
+    w: _Work,
+    rd: _Readings,
+    rows: np.ndarray,
+    slots: np.ndarray,
+    centre: np.ndarray,
+    cov: np.ndarray,
+    cfg: PerceptionConfig,
+) -> None:
+    """New tracks in (rows, slots) at centres (k, 2) with position covariances (k, 2, 2)."""
     if rows.size == 0:
-        return rows, slot
-    w.track_id[rows, slot] = w.next_id[rows]
+        return
+    w.track_id[rows, slots] = w.next_id[rows]
     w.next_id[rows] += 1
     P = np.zeros((rows.size, 4, 4))
-    if cfg.measurement_model == "cone":
-        centre, P[:, :2, :2] = _birth_moments(det, rows, cfg)
-    else:
-        centre, P[:, :2, :2] = det.centre(rows), det.cov(rows, birth=True)
-    w.x[rows, slot] = np.concatenate([centre, np.zeros((rows.size, 2))], axis=1)
+    P[:, :2, :2] = cov
     P[:, 2:, 2:] = _velocity_prior(w.path_dir[rows], cfg)
-    w.P[rows, slot] = P
-    w.birth_s[rows, slot] = t_s
-    w.last_seen_s[rows, slot] = t_s
-    w.n_readings[rows, slot] = 1
-    return rows, slot
+    w.x[rows, slots] = np.concatenate([centre, np.zeros((rows.size, 2))], axis=1)
+    w.P[rows, slots] = P
+    w.birth_s[rows, slots] = rd.t_s
+    w.last_seen_s[rows, slots] = rd.t_s
+    w.n_readings[rows, slots] = 1
 
 
-def _assimilate(w: _Work, det: _Detection, cfg: PerceptionConfig) -> np.ndarray:
-    """Associate, update or start tracks from one sensor's echoes (in place).
+def _assimilate(w: _Work, rd: _Readings, cfg: PerceptionConfig) -> np.ndarray:
+    """Associate, update or start tracks from all echoes of an update (in place).
+
+    In rounds, each vectorized over all pending echoes of all sensors and worlds: every
+    pending echo is associated with the tracks as they stand; of the echoes that chose the
+    same track only the one of the lowest sensor updates it, and of the unassociated echoes of
+    a world only the one of the lowest sensor may start a track (unless a track lies near it,
+    :func:`_crowded`, when it is dropped); the others wait for the next round. There an echo
+    that lost its track to a lower sensor is checked against that track as it now stands (and
+    associated anew only if it no longer passes the gate); a waiting unassociated echo is
+    associated anew, with the new tracks too. A track seen by several sensors in one update is
+    thus corrected by each in turn, lowest sensor first, as sensor-by-sensor processing would,
+    with one set of array operations per round instead of per sensor.
 
     Returns:
-        (N, T) bool, the tracks this sensor's echo updated or started.
+        (S_f, N, T) bool, per fired sensor the tracks its echo updated or started.
     """
-    touched = np.zeros(w.track_id.shape, dtype=bool)
-    if not np.any(det.has):
-        return touched
-    slot, assoc = _associate(w, det, cfg)
-    rows = np.flatnonzero(assoc)
-    if rows.size:
-        _kf_update(w, rows, slot[rows], det, cfg)
-        touched[rows, slot[rows]] = True
-    if np.any(det.has & ~assoc):
-        born_rows, born_slots = _birth(w, det, det.has & ~assoc, cfg)
-        touched[born_rows, born_slots] = True
+    touched = np.zeros((rd.stack.shape[0], *w.track_id.shape), dtype=bool)
+    step = _cone_step if cfg.measurement_model == "cone" else _centre_step
+    fresh = np.arange(rd.world.size)
+    kept, kept_slot = fresh[:0], fresh[:0]
+    while fresh.size or kept.size:
+        if kept.size:
+            # Losers of the previous round, on the track they chose; anew if it fails the gate.
+            ok = _gate_check(w, rd, kept, kept_slot, cfg)
+            fresh = np.concatenate([fresh, kept[~ok]])
+            kept, kept_slot = kept[ok], kept_slot[ok]
+        slot, assoc = _associate(w, rd, fresh, cfg)
+        pending = np.concatenate([fresh, kept])
+        slot = np.concatenate([slot, kept_slot])
+        assoc = np.concatenate([assoc, np.ones(kept.size, dtype=bool)])
+        order = np.argsort(pending, kind="stable")
+        pending, slot, assoc = pending[order], slot[order], assoc[order]
+        a = np.flatnonzero(assoc)
+        _, first = np.unique(rd.world[pending[a]] * w.capacity + slot[a], return_index=True)
+        wins = np.zeros(a.size, dtype=bool)
+        wins[first] = True
+        u = np.flatnonzero(~assoc)
+        _, first_u = np.unique(rd.world[pending[u]], return_index=True)
+        tries = np.zeros(u.size, dtype=bool)
+        tries[first_u] = True
+        upd, upd_slots = pending[a[wins]], slot[a[wins]]
+        born, born_slots = _birth_slots(w, rd, pending[u[tries]], cfg)
+        step(w, rd, upd, upd_slots, born, born_slots, cfg)
+        touched[rd.sensor[upd], rd.world[upd], upd_slots] = True
+        touched[rd.sensor[born], rd.world[born], born_slots] = True
+        kept, kept_slot = pending[a[~wins]], slot[a[~wins]]
+        fresh = pending[u[~tries]]
     return touched
+
+
+def _gate_check(
+    w: _Work, rd: _Readings, echoes: np.ndarray, slots: np.ndarray, cfg: PerceptionConfig
+) -> np.ndarray:
+    """(k,) bool: ``echoes`` still pass the gate of the tracks ``slots`` of their worlds."""
+    flat = rd.world[echoes] * w.capacity + slots
+    valid = np.take(w.track_id, flat) >= 0
+    x, P = w.gather(flat)
+    g = rd.g[echoes]
+    if cfg.measurement_model == "cone":
+        d2 = _cone_distance2(x, P, g, cfg, second_look=True)
+    else:
+        d2 = _centre_distance2(x, P, rd.centre(g), rd.cov(g))
+    return valid & (d2 <= cfg.gate_chi2)
+
+
+def _clear_cones(w: _Work, rd: _Readings, touched: np.ndarray, cfg: PerceptionConfig) -> None:
+    """Negative information: tracks a fired cone did not echo lie outside it (in place).
+
+    Every valid track in front of a fired sensor and nearer than its echo by max(5 σ_r, R_ob)
+    (or than ``range_max_m`` without one), beyond ``range_min_m``, is truncated to "edge
+    offset >= R_ob", a bound softened by ``cone_edge_std_m``, unless that sensor's echo
+    updated or started it (``touched`` (S_f, N, T)) or an echo update already accounted for
+    its silences (``cleared``). All (sensor, track) pairs are tested and their truncations
+    computed at once (:func:`_cone_constrains`, :func:`_truncate_moments`); a track with
+    several such cones takes them in turn, lowest sensor first, as linear measurements of the
+    offset. The valid tracks are gathered once, updated in that flat form and scattered back.
+    """
+    flat = np.flatnonzero(w.track_id >= 0)
+    if flat.size == 0:
+        return
+    rows = flat // w.capacity
+    x, P = w.gather(flat)
+    skip = touched.reshape(touched.shape[0], -1)[:, flat] | np.take(w.cleared, flat)
+    sens, m = _cone_constrains(x, P, rd.stack, rows, rd.fired[:, rows] & ~skip, cfg)
+    if m.size == 0:
+        return
+    # Pseudo-measurements of all pairs from the prior; in rounds (a track's pairs lowest sensor
+    # first) they correct the state as linear measurements, the innovation of a later one
+    # reduced by what the earlier ones moved the state along its normal.
+    g = rd.stack[sens, rows[m]]
+    offset, normal = cone_edge_offset(g[:, :3], x[m, :2], cfg.fov_rad, g[:, 3:5])
+    s2 = np.maximum(_quad2(normal, P[m]), 1e-12)
+    innov, var = _truncate_moments(
+        s2, offset, cfg.obstacle_radius_m, cfg.cone_edge_std_m, cfg.miss_prob
+    )
+    prior = x[m, :2]
+    while m.size:
+        order = np.argsort(m, kind="stable")
+        m, normal, innov, var, prior = (
+            m[order],
+            normal[order],
+            innov[order],
+            var[order],
+            prior[order],
+        )
+        first = np.ones(m.size, dtype=bool)
+        first[1:] = m[1:] != m[:-1]
+        mm = m[first]
+        moved = x[mm, :2] - prior[first]
+        nf = normal[first]
+        inn = innov[first] - (nf[:, 0] * moved[:, 0] + nf[:, 1] * moved[:, 1])
+        x[mm], P[mm] = _correct_scalar(x[mm], P[mm], nf, inn, var[first])
+        rest = ~first
+        m, normal, innov, var, prior = m[rest], normal[rest], innov[rest], var[rest], prior[rest]
+    w.xf[flat], w.Pf[flat] = x, P
+
+
+def _cone_constrains(
+    x: np.ndarray,
+    P: np.ndarray,
+    stack: np.ndarray,
+    rows: np.ndarray,
+    eligible: np.ndarray,
+    cfg: PerceptionConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(sensor, track) pairs whose silent cone constrains tracks (x, P) (k,), sensor-major.
+
+    Among the ``eligible`` (S_f, k) pairs (``rows`` (k,) are the tracks' worlds): the track's
+    disc lies in front of the sensor, beyond ``range_min_m`` and nearer than the clear limit,
+    and close enough to the cone that the constraint "edge offset >= R_ob" is not satisfied
+    by far (:data:`_TRUNCATE_MIN_ALPHA`). The cheap tests, with the largest position variance
+    for the variance along the edge normal, come first; the exact one on what passes them.
+
+    Returns:
+        (sensor indices, track indices) of the pairs, ordered by sensor.
+    """
+    radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
+    ch, sh = math.cos(half), math.sin(half)
+    sx, sy = stack[:, rows, 0], stack[:, rows, 1]
+    ux, uy = stack[:, rows, 3], stack[:, rows, 4]
+    rx, ry = x[:, 0] - sx, x[:, 1] - sy
+    along = rx * ux + ry * uy
+    across = ry * ux - rx * uy
+    excess = np.abs(across) * ch - along * sh - radius
+    a, b, d = P[:, 0, 0], P[:, 0, 1], P[:, 1, 1]
+    lam_max = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
+    alpha2 = _TRUNCATE_MIN_ALPHA**2
+    gap2 = rx * rx + ry * ry
+    near = np.maximum(stack[:, rows, 7] + radius, 0.0)
+    cand = eligible & (along > 0.0) & (gap2 > (radius + cfg.range_min_m) ** 2)
+    cand &= (gap2 < near * near) & (
+        (excess < 0.0) | (excess * excess < alpha2 * (lam_max + cfg.cone_edge_std_m**2))
+    )
+    si, ti = np.nonzero(cand)
+    # Exact: the variance along the outward normal of the edge on the track's side.
+    u_x, u_y = ux[si, ti], uy[si, ti]
+    side = np.copysign(ch, across[si, ti])
+    nx = -sh * u_x - side * u_y
+    ny = -sh * u_y + side * u_x
+    s2 = nx * nx * a[ti] + 2.0 * nx * ny * b[ti] + ny * ny * d[ti]
+    e = excess[si, ti]
+    keep = (e < 0.0) | (e * e < alpha2 * (s2 + cfg.cone_edge_std_m**2))
+    return si[keep], ti[keep]
 
 
 def _expire(w: _Work, t_s: float, cfg: PerceptionConfig) -> None:
@@ -1007,10 +1364,10 @@ def update_state(
     dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
     _predict_valid(w, dt_pred, cfg.process_noise_m2_s3)
     r = np.where(fired_ns, r, np.nan)
-    dets = _detections(r, fired_ns, np.asarray(pose_est, dtype=float), t_s, cfg, layout)
-    touched = [_assimilate(w, det, cfg) for det in dets]
+    rd = _readings(r, fired_ns, np.asarray(pose_est, dtype=float), t_s, cfg, layout)
+    touched = _assimilate(w, rd, cfg)
     if cfg.measurement_model == "cone":
-        _clear_cones(w, dets, touched, cfg)
+        _clear_cones(w, rd, touched, cfg)
     _merge(w, np.any(touched, axis=0), cfg)
     _expire(w, t_s, cfg)
     return w.freeze(t_s, t_s)
@@ -1033,6 +1390,8 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
     """
     t = 0.0 if np.isnan(state.t_s) else state.t_s
     dt = 0.0 if np.isnan(state.t_pred_s) else t - state.t_pred_s
+    n, cap = state.track_id.shape
+    flat = np.flatnonzero(state.track_id >= 0)
     velocity = state.x[..., 2:]
     if dt > 0.0:
         xf = state.x.reshape(-1, 4)
@@ -1040,9 +1399,22 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
         np.add(xf[:, 0], dt * xf[:, 2], out=position[:, 0])
         np.add(xf[:, 1], dt * xf[:, 3], out=position[:, 1])
         position = _readonly(position.reshape(velocity.shape))
-        covariance = _predicted_covariance(state, dt, cfg.process_noise_m2_s3)
+        P = np.take(state.P.reshape(-1, 4, 4), flat, axis=0)
+        predict(np.zeros((flat.size, 4)), P, dt, cfg.process_noise_m2_s3)
+        covariance = state.P.copy()  # NaN in the empty slots
+        covariance.reshape(-1, 4, 4)[flat] = P
+        covariance = _readonly(covariance)
+        cov_v = P.reshape(-1, 16)
     else:
         position, covariance = state.x[..., :2], state.P
+        cov_v = np.take(state.P.reshape(-1, 16), flat, axis=0)
+    direction = np.zeros(n * cap, dtype=np.int8)
+    direction[flat] = _direction(
+        np.take(state.x.reshape(-1, 4), flat, axis=0),
+        cov_v,
+        np.take(state.path_dir, flat // cap, axis=0),
+        cfg,
+    )
     return Tracks(
         track_id=state.track_id,
         position_m=position,
@@ -1051,41 +1423,25 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
         age_s=_readonly(t - state.birth_s),
         n_readings=state.n_readings,
         last_seen_s=state.last_seen_s,
-        direction=_readonly(_direction(velocity, covariance, state.path_dir, cfg)),
+        direction=_readonly(direction.reshape(n, cap)),
     )
 
 
-def _predicted_covariance(state: KalmanState, dt_s: float, q: float) -> np.ndarray:
-    """(N, T, 4, 4) covariances of :func:`predict` over dt_s, NaN in empty slots, read-only."""
-    n, cap = state.track_id.shape
-    flat = np.flatnonzero(state.track_id >= 0)
-    P = np.take(state.P.reshape(-1, 4, 4), flat, axis=0)
-    x = np.empty((flat.size, 4))
-    predict(x, P, dt_s, q)
-    out = np.full((n * cap, 4, 4), np.nan)
-    out[flat] = P
-    return _readonly(out.reshape(n, cap, 4, 4))
-
-
 def _direction(
-    velocity: np.ndarray, covariance: np.ndarray, path_dir: np.ndarray, cfg: PerceptionConfig
+    x: np.ndarray, cov: np.ndarray, path_dir: np.ndarray, cfg: PerceptionConfig
 ) -> np.ndarray:
-    """(N, T) int8 crossing direction, the rule of :func:`mecanav.perception.base.crossing_direction`.
+    """(k,) int8 crossing direction, the rule of :func:`mecanav.perception.base.crossing_direction`.
 
-    With n the path's left normal: +1 or -1 by the sign of n·v where |v| >= ``min_speed_m_s``
-    and |n·v| > ``direction_sigma`` standard deviations of n·v, else 0 (and 0 for NaN, empty
-    slots).
+    For k tracks with states x (k, 4), flat covariances cov (k, 16) and unit path directions
+    (k, 2), n the path's left normal: +1 or -1 by the sign of n·v where |v| >=
+    ``min_speed_m_s`` and |n·v| > ``direction_sigma`` standard deviations of n·v, else 0.
     """
-    nx, ny = -path_dir[:, 1:2], path_dir[:, 0:1]
-    vx, vy = velocity[..., 0], velocity[..., 1]
+    nx, ny = -path_dir[:, 1], path_dir[:, 0]
+    vx, vy = x[:, 2], x[:, 3]
     cross = nx * vx + ny * vy
     decided = vx * vx + vy * vy >= cfg.min_speed_m_s**2
     if cfg.direction_sigma > 0.0:
-        var = (
-            nx * nx * covariance[..., 2, 2]
-            + 2.0 * nx * ny * covariance[..., 2, 3]
-            + ny * ny * covariance[..., 3, 3]
-        )
+        var = nx * nx * cov[:, 10] + 2.0 * nx * ny * cov[:, 11] + ny * ny * cov[:, 15]
         decided &= cross * cross > cfg.direction_sigma**2 * np.maximum(var, 0.0)
     return np.where(decided, np.sign(cross), 0.0).astype(np.int8)
 

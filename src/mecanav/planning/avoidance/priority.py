@@ -121,6 +121,11 @@ class PriorityOptions:
     """Edge-to-edge margin a candidate must keep (Eq. 20: centre distance > 0.5 m) [m]."""
     horizon_s: float = 3.0
     """Prediction horizon of the feasibility check [s]."""
+    prediction: str = "path"
+    """How a candidate's motion is predicted: "straight" (constant velocity along the current
+    path direction) or "path" (following the path's reference, corners included)."""
+    horizon_samples: int = 7
+    """Points of each predicted motion over the horizon (joined by straight pieces) [-]."""
     headings: str = "table"
     """"table": Table 1's five directions and stop; "fine": with 22.5° steps in between."""
     echo_margin_m: float = 0.35
@@ -138,8 +143,10 @@ class PriorityOptions:
     min_track_readings: int = 2
     """Tracks with fewer sonar readings are ignored."""
     min_track_age_s: float = 0.5
-    """Tracks younger than this have no known velocity yet: they do not trigger the "predicted"
-    trigger, and with "fine" headings the robot holds back from them rather than pick a side [s]."""
+    """Tracks younger than this have no known velocity or crossing direction yet: they do not
+    trigger the "predicted" trigger, the static rule orders the candidates (the paper too needs
+    two detections Δt apart for a direction), and with "fine" headings the robot holds back from
+    them rather than pick a side [s]."""
     static_speed_m_s: float = 0.05
     """Tracks estimated slower than this are predicted to stand still [m/s]."""
     switch_margin_m: float = 0.03
@@ -172,6 +179,12 @@ class PriorityOptions:
         for name in ("trigger_margin_m", "clearance_m", "echo_margin_m", "min_hold_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0 (got {getattr(self, name)})")
+        if self.prediction not in ("straight", "path"):
+            raise ValueError(f"prediction: must be 'straight' or 'path' (got {self.prediction!r})")
+        if not isinstance(self.horizon_samples, int) or self.horizon_samples < 2:
+            raise ValueError(
+                f"horizon_samples: must be an integer >= 2 (got {self.horizon_samples!r})"
+            )
         if not 0 < self.return_angle_deg < 90:
             raise ValueError(f"return_angle_deg: must be in (0, 90) (got {self.return_angle_deg})")
 
@@ -247,10 +260,57 @@ class PriorityPlanner:
         side = (self.cand_lat[None, :, None] * self.speed) * normal[:, None, :]
         return along + side
 
+    def _rollouts(self, s: PriorityState, p: np.ndarray) -> np.ndarray:
+        """Robot positions (N, V, M, 2) over the horizon for every option, following the path.
+
+        Options: each candidate (its progress rate and sideways speed held), then the way back
+        (the offset shrinking at the return speed), then the current course. The reference is
+        sampled at the option's own progress, so a prediction turns with the path at its corners;
+        it is shifted to start at the robot's position ``p``.
+        """
+        ts = np.linspace(0.0, self.o.horizon_s, self.o.horizon_samples)
+        n = len(s.progress_s)
+        rate = np.concatenate([np.broadcast_to(self.cand_rate, (n, len(self.names))),
+                               np.ones((n, 1)), s.rate[:, None]], axis=1)  # fmt: skip
+        lat = np.concatenate([np.broadcast_to(self.cand_lat * self.speed, (n, len(self.names))),
+                              np.zeros((n, 1)), s.lateral_m_s[:, None]], axis=1)  # fmt: skip
+        offset = s.offset_m[:, None, None] + lat[..., None] * ts
+        top = self.speed * np.tan(np.deg2rad(self.o.return_angle_deg))
+        back = np.sign(s.offset_m)[:, None] * np.maximum(
+            np.abs(s.offset_m)[:, None] - top * ts, 0.0
+        )
+        offset[:, -2] = back
+        ref = self.ctx.reference
+        tau = np.clip(s.progress_s[:, None, None] + rate[..., None] * ts, 0.0, ref.duration_s)
+        sample = ref.sample(tau.ravel())
+        _, normal = self._frame(sample)
+        xy = sample.pose[:, :2] + offset.reshape(-1, 1) * normal
+        xy = xy.reshape(*tau.shape, 2)
+        return xy - xy[:, :, :1] + p[:, None, None, :]
+
+    def _closest_along(
+        self, robot: np.ndarray, pos: np.ndarray, vel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Closest centre distance and its time (N, V, T) between piecewise-linear robot rollouts
+        (N, V, M, 2) and constant-velocity objects (N, T, 2), exact on every piece."""
+        ts = np.linspace(0.0, self.o.horizon_s, robot.shape[2])
+        obj = pos[:, :, None, :] + vel[:, :, None, :] * ts[:, None]
+        d = robot[:, :, None, :, :] - obj[:, None, :, :, :]  # (N, V, T, M, 2)
+        d0, dd = d[..., :-1, :], np.diff(d, axis=-2)
+        dd2 = np.sum(dd * dd, axis=-1)
+        frac = np.clip(-np.sum(d0 * dd, axis=-1) / np.maximum(dd2, 1e-12), 0.0, 1.0)
+        gap = d0 + dd * frac[..., None]
+        dist = np.hypot(gap[..., 0], gap[..., 1])
+        k = np.argmin(dist, axis=-1)
+        closest = np.take_along_axis(dist, k[..., None], axis=-1)[..., 0]
+        when = (k + np.take_along_axis(frac, k[..., None], axis=-1)[..., 0]) * (ts[1] - ts[0])
+        return closest, when
+
     def _threat_tables(
-        self, inp: PlannerInput
+        self, inp: PlannerInput, u: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Usable tracks: valid (N, T), centre (N, T, 2), velocity (N, T, 2), direction (N, T)."""
+        """Usable tracks: valid (N, T), centre (N, T, 2), velocity (N, T, 2), and crossing
+        direction (N, T) relative to the path direction u (N, 2) at the robot's progress."""
         tr = inp.tracks
         if tr is None:
             n = inp.pose.shape[0]
@@ -267,7 +327,7 @@ class PriorityPlanner:
             speed >= np.maximum(self.o.static_speed_m_s, 2.0 * _velocity_std(tr.covariance))
         )
         vel = np.where(moving[..., None], tr.velocity_m_s, 0.0)
-        cross = inp.base_dir[:, None, 0] * vel[..., 1] - inp.base_dir[:, None, 1] * vel[..., 0]
+        cross = u[:, None, 0] * vel[..., 1] - u[:, None, 1] * vel[..., 0]
         return valid, pos, vel, np.where(moving, np.sign(cross), 0).astype(np.int8)
 
     def _closest(
@@ -335,6 +395,7 @@ class PriorityPlanner:
     def _triggered(
         self,
         inp: PlannerInput,
+        u: np.ndarray,
         course: np.ndarray,
         straight: tuple[np.ndarray, np.ndarray],
         valid: np.ndarray,
@@ -344,6 +405,7 @@ class PriorityPlanner:
 
         Args:
             inp: This tick's input.
+            u: (N, 2) path direction at the robot's progress.
             course: (N, T) closest approach to each track on the current course [m].
             straight: (closest approach, its time) (N, T) each, going straight on along the path.
             valid: (N, T) usable tracks.
@@ -351,7 +413,7 @@ class PriorityPlanner:
         """
         p = inp.pose[:, :2]
         rel = pos - p[:, None, :]
-        ahead = np.sum(rel * inp.base_dir[:, None, :], axis=2) > -0.1  # not yet passed
+        ahead = np.sum(rel * u[:, None, :], axis=2) > -0.1  # not yet passed
         rim = (
             np.hypot(rel[..., 0], rel[..., 1]) - self.ctx.params.radius_m - self.o.obstacle_radius_m
         )
@@ -385,8 +447,9 @@ class PriorityPlanner:
             return np.full(n, 2)
         rows = np.arange(n)
         d = direction[rows, threat]
-        side = np.sum((pos[rows, threat] - inp.pose[:, :2]) * normal, axis=1)
+        side = _path_side(self.ctx.reference.points_m, pos[rows, threat])
         young = inp.tracks.age_s[rows, threat] < self.o.min_track_age_s
+        d = np.where(young, 0, d)  # a direction from a track this young is not yet trusted
         still = np.where(young, np.where(side > 0, 4, 5), np.where(side > 0, 2, 3))
         return np.where(d > 0, 0, np.where(d < 0, 1, still))
 
@@ -401,7 +464,8 @@ class PriorityPlanner:
         """One tick: predict every option once, trigger, choose, return, move the reference."""
         base = self.ctx.reference.sample(state.progress_s)
         u, normal = self._frame(base)
-        valid, pos, vel, direction = self._threat_tables(inp)
+        u_move = _unit(base.velocity[:, :2], base.pose[:, 2])
+        valid, pos, vel, direction = self._threat_tables(inp, u_move)
         cand_v = self._candidate_velocities(base.velocity, normal)
         ret_lat = self._return_rate(state.offset_m)
         ret_v = base.velocity[:, :2] + ret_lat[:, None] * normal
@@ -418,7 +482,10 @@ class PriorityPlanner:
             [np.full(n_tracks, self.safe_m), np.full(echo_pos.shape[1], echo_safe)]
         )
         p = inp.pose[:, :2]
-        closest, t_star = self._closest(p, options, obj_pos, obj_vel)
+        if self.o.prediction == "path":
+            closest, t_star = self._closest_along(self._rollouts(state, p), obj_pos, obj_vel)
+        else:
+            closest, t_star = self._closest(p, options, obj_pos, obj_vel)
         now = np.hypot(p[:, None, 0] - obj_pos[..., 0], p[:, None, 1] - obj_pos[..., 1])
         echo_ok = self._echo_free(inp, options)
         c = len(self.names)
@@ -431,7 +498,7 @@ class PriorityPlanner:
         feasible = np.where(current, keep[:, :c], switch) & self._within_corridor(state.offset_m)
         closest, t_star = closest[..., :n_tracks], t_star[..., :n_tracks]
         straight = (closest[:, self.straight_index], t_star[:, self.straight_index])
-        triggered, threat = self._triggered(inp, closest[:, c + 1], straight, valid, pos)
+        triggered, threat = self._triggered(inp, u_move, closest[:, c + 1], straight, valid, pos)
         state = self._transition(
             state, triggered, threat, feasible, keep[:, c], inp, pos, direction, normal
         )
@@ -549,6 +616,19 @@ def _sort_key(candidate: float | str) -> tuple[int, float]:
     if isinstance(candidate, str):
         return (1, float(tuple(SPECIAL_MOTIONS).index(candidate)))
     return (0, candidate)
+
+
+def _path_side(points: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(N,) +1 where xy (N, 2) lies left of the path polyline points (P, 2) at its nearest
+    segment, -1 right (an obstacle's side of the path, whatever way the robot faces)."""
+    a, d = points[:-1], np.diff(points, axis=0)
+    rel = xy[:, None, :] - a[None]
+    t = np.clip(np.sum(rel * d, axis=2) / np.sum(d * d, axis=1), 0.0, 1.0)
+    gap = rel - t[..., None] * d
+    k = np.argmin(np.hypot(gap[..., 0], gap[..., 1]), axis=1)
+    rows = np.arange(len(xy))
+    cross = d[k, 0] * rel[rows, k, 1] - d[k, 1] * rel[rows, k, 0]
+    return np.where(cross > 0, 1.0, -1.0)
 
 
 def _velocity_std(covariance: np.ndarray) -> np.ndarray:
