@@ -15,7 +15,8 @@ and inside some sensor's cone (noise-free cone model of the simulator) now or wi
 sensors and has been for longer are left out: no tracker can be judged there. The error
 percentiles are over the counted ticks with a track.
 
-Run:  python benchmarks/close_range_check.py [kalman two_point ...] [--set field=value ...]
+Run:  python benchmarks/close_range_check.py [kalman two_point ...] [--seeds 1 2 3]
+      [--dropout 0.05] [--sonar-fov 21] [--set field=value ...]
 """
 
 from __future__ import annotations
@@ -40,10 +41,13 @@ CONTACT_M = 0.4
 """Robot radius plus obstacle radius: centre distances below this are a contact [m]."""
 
 
-def cases() -> list[Crossing]:
+def cases(seed: int = 1) -> list[Crossing]:
     """The 56 crossings: every speed, side and lead, crossing 4 m along the path."""
     return [
-        Crossing(v, side, 4.0, lead, 1) for v in SPEEDS_M_S for side in (1, -1) for lead in LEADS_S
+        Crossing(v, side, 4.0, lead, seed)
+        for v in SPEEDS_M_S
+        for side in (1, -1)
+        for lead in LEADS_S
     ]
 
 
@@ -114,18 +118,30 @@ def _pct(a: np.ndarray, q: float) -> float:
 
 
 def check(
-    method: str, overrides: dict[str, object], near_m: float, recent_s: float, verbose: bool
+    method: str,
+    overrides: dict[str, object],
+    near_m: float,
+    recent_s: float,
+    verbose: bool,
+    seed: int = 1,
+    sonar: SonarConfig | None = None,
 ) -> dict[str, float]:
-    """Run the batch with one tracker and print its table; return the pooled figures."""
+    """Run the batch with one tracker and print its table; return the pooled figures.
+
+    ``seed`` seeds every world's noise; ``sonar`` replaces the simulated sonar (not the
+    tracker's model of it), e.g. with dropouts or a wider beam.
+    """
     perception = PerceptionConfig(method=method, **overrides)
     base = dataclasses.replace(
         with_method(straight_base(), "priority_predictive"), perception=perception
     )
-    crossings = cases()
+    if sonar is not None:
+        base = dataclasses.replace(base, sonar=sonar)
+    crossings = cases(seed)
     scs = [crossing_scenario(base, c) for c in crossings]
     rec = run(build_batch(scs), scs[0].simulation)
     results = [analyse(rec, i, scs[0].sonar, near_m, recent_s) for i in range(len(crossings))]
-    label = method + "".join(f" {k}={v}" for k, v in overrides.items())
+    label = method + "".join(f" {k}={v}" for k, v in overrides.items()) + f" seed={seed}"
     print(f"\n== {label}")
     if verbose:
         print(
@@ -182,11 +198,21 @@ def main() -> None:
     ap.add_argument("--near", type=float, default=1.5, help="centre distance that counts [m]")
     ap.add_argument("--recent", type=float, default=0.5, help="time since in a cone [s]")
     ap.add_argument("--quiet", action="store_true", help="summary lines only")
+    ap.add_argument("--seeds", type=int, nargs="*", default=[1], help="noise seeds, a batch each")
+    ap.add_argument("--dropout", type=float, default=0.0, help="simulated sonar dropout rate")
+    ap.add_argument("--sonar-fov", type=float, default=15.0, help="simulated sonar cone [deg]")
     ap.add_argument("--set", nargs="*", default=[], help="PerceptionConfig overrides field=value")
     args = ap.parse_args()
     overrides = parse_overrides(args.set)
+    sonar = SonarConfig(fov_deg=args.sonar_fov, dropout_prob=args.dropout)
     for method in args.methods:
-        check(method, overrides, args.near, args.recent, not args.quiet)
+        totals = [
+            check(method, overrides, args.near, args.recent, not args.quiet, seed, sonar)
+            for seed in args.seeds
+        ]
+        if len(totals) > 1:
+            contacts = sum(int(t["contacts"]) for t in totals)
+            print(f"{method}: {contacts} contacts in {len(totals)} x {len(cases())} crossings")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -25,12 +25,18 @@ from mecanav.perception import (
 )
 from mecanav.perception.base import crossing_direction
 from mecanav.perception.geometry import (
+    LocusNodes,
     cone_bearing_std,
     cone_range,
     detection_centres,
     detection_covariance,
+    range_locus,
+    range_locus_distance,
+    range_locus_length,
+    range_locus_moments,
     sensor_frames,
 )
+from mecanav.perception.kalman import predict
 from mecanav.perception.odometry import encoder_noise, odometry_step
 
 METHODS = ("kalman", "two_point")
@@ -191,6 +197,73 @@ def test_cone_range_matches_brute_force() -> None:
         both = np.isfinite(h) & np.isfinite(brute[:, s])
         assert np.mean(np.isfinite(h) == np.isfinite(brute[:, s])) > 0.99
         np.testing.assert_allclose(h[both], brute[both, s], atol=2e-3)
+
+
+def _dense_locus(ranges: np.ndarray, n: int = 20001) -> tuple[np.ndarray, np.ndarray]:
+    """(points (k, n, 2), cos φ (k, n)) of each range's locus at n arc-length midpoints."""
+    inside, edge = range_locus_length(ranges, R_OB, FOV)
+    s = (inside + 2 * edge)[:, None] * (np.arange(n) + 0.5) / n
+    along, across, _, _, cos_phi = range_locus(ranges, R_OB, FOV, s)
+    return np.stack([along, across], axis=-1), cos_phi
+
+
+def test_range_locus_points_echo_at_their_range() -> None:
+    """Every locus point is a disc centre the cone model sees at exactly that range."""
+    ranges = np.array([0.05, 0.3, 1.0, 2.5])
+    pts, cos_phi = _dense_locus(ranges, 400)
+    keep = cos_phi > 0.05  # the grazing ends, where the hit is numerically marginal
+    h, _ = cone_range(np.zeros((*pts.shape[:2], 3)), pts, R_OB, FOV)
+    np.testing.assert_allclose(h[keep], np.broadcast_to(ranges[:, None], h.shape)[keep], atol=1e-9)
+    # The same through the sampled-disc cone model of this file, for sensor 1 (the locus moved
+    # to its apex, which points along +x like the locus frame).
+    apex = sensor_world_poses(np.zeros((1, 3)))[0, 0, :2]
+    shifted = pts[1] + apex
+    brute = synthetic_ranges(np.zeros((shifted.shape[0], 3)), shifted[:, None, :])[:, 0]
+    ok = np.isfinite(brute) & keep[1]
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(brute[ok], 0.3, atol=3e-3)
+
+
+def test_range_locus_distance_matches_brute_force() -> None:
+    rng = np.random.default_rng(11)
+    ranges = np.array([0.05, 0.3, 1.0, 2.5])
+    dense, _ = _dense_locus(ranges)
+    q = np.stack([rng.uniform(-1, 3, (4, 500)), rng.uniform(-1, 1, (4, 500))], axis=-1)
+    r = np.broadcast_to(ranges[:, None], q.shape[:2])
+    dist, n_a, n_c = range_locus_distance(q[..., 0], q[..., 1], r, R_OB, FOV)
+    brute = np.min(np.linalg.norm(q[:, :, None] - dense[:, None], axis=-1), axis=2)
+    # The sampled locus (spacing < 1e-4 m) can only be farther than the exact distance.
+    assert np.all(brute >= dist - 1e-12)
+    np.testing.assert_allclose(dist, brute, atol=1e-4)
+    np.testing.assert_allclose(np.hypot(n_a, n_c), 1.0, atol=1e-12)
+
+
+def test_range_locus_moments_closed_form() -> None:
+    ranges = np.array([0.05, 0.3, 1.0, 3.5])
+    pts, cos_phi = _dense_locus(ranges)
+    w = cos_phi / cos_phi.sum(axis=1, keepdims=True)
+    mean = np.einsum("kn,kni->ki", w, pts)
+    var_along = np.sum(w * (pts[..., 0] - mean[:, :1]) ** 2, axis=1)
+    var_across = np.sum(w * pts[..., 1] ** 2, axis=1)
+    along, va, vc, share = range_locus_moments(ranges, R_OB, FOV)
+    np.testing.assert_allclose(along, mean[:, 0], rtol=1e-9)
+    np.testing.assert_allclose(mean[:, 1], 0.0, atol=1e-12)
+    np.testing.assert_allclose(va, var_along, rtol=1e-6)
+    np.testing.assert_allclose(vc, var_across, rtol=1e-6)
+    assert np.all(np.diff(share) > 0)  # the inside arc weighs more with range
+
+
+def test_locus_nodes_lie_on_the_locus() -> None:
+    nodes = LocusNodes.make(6, 7, R_OB, FOV)
+    ranges = np.array([0.1, 0.5, 1.2])
+    along, across = nodes.points(ranges, R_OB)
+    dist, n_a, n_c = range_locus_distance(along, across, ranges[:, None], R_OB, FOV)
+    np.testing.assert_allclose(dist, 0.0, atol=1e-12)
+    np.testing.assert_allclose(n_a, np.broadcast_to(nodes.u_along, n_a.shape), atol=1e-12)
+    np.testing.assert_allclose(n_c, np.broadcast_to(nodes.u_across, n_c.shape), atol=1e-12)
+    inside, edge = range_locus_length(ranges, R_OB, FOV)
+    ds = (ranges[:, None] + R_OB) * nodes.ds_rho + nodes.ds_0
+    np.testing.assert_allclose(ds.sum(axis=1), inside + 2 * edge, rtol=1e-12)
 
 
 # --- trackers ----------------------------------------------------------------------------
@@ -463,3 +536,196 @@ def test_track_ids_unique_and_increasing() -> None:
         assert sorted(ids.tolist()) == [0, 1]
         j_first = nearest(tracks, 0, [2.0, 0.0])
         assert tracks.track_id[0, j_first] == 0
+
+
+# --- close range -------------------------------------------------------------------------
+
+
+def _close_pass(method: str, side: int) -> dict[str, np.ndarray]:
+    """A disc crossing close in front of a robot that drives on and slides sideways.
+
+    The robot drives along +x at 0.28 m/s and slides at 0.2 m/s toward the side the disc comes
+    from (behind it, as the avoidance would); the disc (v = 0.15 m/s, from the right for
+    side = +1) crosses x = 1.6 m 1.5 s before the robot would have. On that near-constant
+    bearing it stays between the forward and the ±45 degree cones until it is close: it is
+    first seen about 1 m from the sensors and passes 0.46 m from the nearest one, seen by
+    several sensors near cone edges while the robot moves sideways.
+    """
+    v_ob, v_rob, x_ob, lead = 0.15, 0.28, 1.6, 1.5
+    y0 = -side * v_ob * (x_ob / v_rob - lead)
+
+    def centres(t: float) -> np.ndarray:
+        return np.array([[[x_ob, y0 + side * v_ob * t]]])
+
+    def pose(t: float) -> np.ndarray:
+        return np.array([[v_rob * t, -side * 0.2 * t, 0.0]])
+
+    _, history = run(method, centres, 330, pose_fn=pose)
+    out: dict[str, list] = {k: [] for k in ("gap", "err", "vy", "dir", "n")}
+    for k, tracks in enumerate(history):
+        t = k * DT
+        truth = centres(t)[0, 0]
+        sensors = sensor_world_poses(pose(t))[0, :, :2]
+        out["gap"].append(np.min(np.linalg.norm(sensors - truth, axis=1)) - R_OB)
+        if tracks.valid[0].any():
+            j = nearest(tracks, 0, truth)
+            out["err"].append(np.linalg.norm(tracks.position_m[0, j] - truth))
+            out["vy"].append(tracks.velocity_m_s[0, j, 1])
+            out["dir"].append(tracks.direction[0, j])
+            out["n"].append(tracks.n_readings[0, j])
+        else:
+            out["err"].append(np.inf)
+            out["vy"].append(np.nan)
+            out["dir"].append(0)
+            out["n"].append(0)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+@pytest.mark.parametrize("side", [1, -1])
+def test_kalman_close_pass_track_stays_on_the_disc(side: int) -> None:
+    """Close to the robot the track keeps to the disc and its crossing direction is right."""
+    o = _close_pass("kalman", side)
+    assert 0.3 < o["gap"].min() < 0.6
+    near = (o["gap"] < 0.6) & (o["n"] >= 5)
+    assert near.sum() >= 60
+    assert np.all(o["err"][near] < 0.1)
+    assert np.all(np.sign(o["vy"][near]) == side)
+    assert not np.any(o["dir"][near] == -side)
+    assert np.mean(o["dir"][near] == side) > 0.8
+
+
+# --- track table and bookkeeping ------------------------------------------------------------
+
+
+def _lazy_state():
+    """A Kalman state with two tracks, 0.04 s after its latest readings.
+
+    The discs move along +x at 0.2 m/s, along the forward axis and across the +45 degree one;
+    the path runs along -y, so both cross it right to left (direction +1).
+    """
+    tracker = make_tracker("kalman", PerceptionConfig(), LAYOUT)
+    state = tracker.init(2)
+    centres = np.array([[[1.2, 0.0]], [[1.0, 1.0]]])
+    path = np.tile([0.0, -1.0], (2, 1))
+    for k in range(93):
+        t = k * DT
+        fire = k % 3 == 0
+        c = centres + np.array([0.2 * t, 0.0])
+        r = synthetic_ranges(np.zeros((2, 3)), c) if fire else np.full((2, 6), np.nan)
+        state = tracker.update(state, t, r, np.full(6, fire), np.zeros((2, 3)), path)
+    return tracker, state
+
+
+def test_kalman_tracks_are_views_or_predictions() -> None:
+    tracker, lazy = _lazy_state()
+    assert lazy.t_s - lazy.t_pred_s == pytest.approx(0.04)
+    tracks = tracker.tracks(lazy)
+    assert np.shares_memory(tracks.track_id, lazy.track_id)
+    assert np.shares_memory(tracks.velocity_m_s, lazy.x)
+    for name in ("track_id", "position_m", "velocity_m_s", "covariance", "direction"):
+        assert not getattr(tracks, name).flags.writeable
+    # Predicted as by predict() on the valid tracks; NaN elsewhere.
+    valid = lazy.track_id >= 0
+    x, P = lazy.x[valid].copy(), lazy.P[valid].copy()
+    predict(x, P, 0.04, PerceptionConfig().process_noise_m2_s3)
+    np.testing.assert_allclose(tracks.position_m[valid], x[:, :2], atol=1e-12)
+    np.testing.assert_allclose(tracks.covariance[valid], P, atol=1e-12)
+    assert np.isnan(tracks.covariance[~valid]).all()
+    assert np.isnan(tracks.position_m[~valid]).all()
+    # Where the prediction is current the table shares the state's arrays.
+    current = tracker.update(
+        lazy, lazy.t_s + 0.02, np.full((2, 6), np.nan), np.ones(6, bool), np.zeros((2, 3)),
+        lazy.path_dir,
+    )  # fmt: skip
+    assert current.t_pred_s == current.t_s
+    assert np.shares_memory(tracker.tracks(current).covariance, current.P)
+
+
+def test_kalman_direction_rule_matches_crossing_direction() -> None:
+    tracker, lazy = _lazy_state()
+    tracks = tracker.tracks(lazy)
+    expected = crossing_direction(
+        np.nan_to_num(tracks.velocity_m_s),
+        lazy.path_dir,
+        PerceptionConfig().min_speed_m_s,
+        np.nan_to_num(tracks.covariance[..., 2:, 2:]),
+        PerceptionConfig().direction_sigma,
+    )
+    np.testing.assert_array_equal(tracks.direction, expected)
+    assert np.all(tracks.direction[lazy.track_id >= 0] == 1)
+
+
+def test_kalman_coasting_track_does_not_block_echoes_of_its_obstacle() -> None:
+    """A track that coasted off its obstacle gives way to a track fed by the obstacle's echoes.
+
+    The obstacle stands on the forward axis; a wrong, confident track is planted 0.3 m beside
+    it with a velocity carrying it away, and the sensors fire only from 0.5 s on. The echoes
+    fail that track's gate but lie within birth_radius_m of it: they start a new track, which
+    then holds the obstacle, and of the two the one that is seen survives.
+    """
+    tracker = make_tracker("kalman", PerceptionConfig(), LAYOUT)
+    state = tracker.init(1)
+    P = np.diag([0.03**2, 0.03**2, 0.05**2, 0.05**2])
+    planted = dict(
+        track_id=np.array([[0, -1, -1, -1, -1, -1, -1, -1]]),
+        x=np.concatenate([[[[2.0, 0.3, 0.0, 0.2]]], np.full((1, 7, 4), np.nan)], axis=1),
+        P=np.concatenate([P[None, None], np.full((1, 7, 4, 4), np.nan)], axis=1),
+        birth_s=np.array([[0.0] + [np.nan] * 7]),
+        last_seen_s=np.array([[0.0] + [np.nan] * 7]),
+        n_readings=np.array([[50, 0, 0, 0, 0, 0, 0, 0]]),
+        next_id=np.array([1]),
+    )
+    state = replace(state, t_s=0.0, t_pred_s=0.0, compact=None, **planted)
+    centre = np.array([[[2.0, 0.0]]])
+    for k in range(1, 60):
+        t = k * DT
+        fire = k % 3 == 0 and t >= 0.5
+        r = synthetic_ranges(np.zeros((1, 3)), centre) if fire else np.full((1, 6), np.nan)
+        state = tracker.update(
+            state, t, r, np.full(6, fire), np.zeros((1, 3)), np.array([[1.0, 0]])
+        )
+    tracks = tracker.tracks(state)
+    j = nearest(tracks, 0, centre[0, 0])
+    assert np.linalg.norm(tracks.position_m[0, j] - centre[0, 0]) < 0.05
+    assert tracks.track_id[0, j] != 0
+    assert tracks.last_seen_s[0, j] == pytest.approx(57 * DT)
+
+
+def test_kalman_silence_below_range_min_says_nothing() -> None:
+    """A disc nearer to a sensor than range_min_m gives no echo, and no push out of that cone."""
+    cfg = PerceptionConfig()
+    tracker = make_tracker("kalman", cfg, LAYOUT)
+    state = tracker.init(1)
+    sp = sensor_world_poses(np.zeros((1, 3)))[0]
+    # A tracked disc 1 cm in front of sensor 1, on its axis.
+    centre = sp[0, :2] + (R_OB + 0.01) * np.array([1.0, 0.0])
+    P = np.diag([0.02**2, 0.02**2, 0.05**2, 0.05**2])
+    state = replace(
+        state,
+        t_s=0.0,
+        t_pred_s=0.0,
+        compact=None,
+        track_id=np.array([[0] + [-1] * 7]),
+        x=np.concatenate([[[[*centre, 0.0, 0.0]]], np.full((1, 7, 4), np.nan)], axis=1),
+        P=np.concatenate([P[None, None], np.full((1, 7, 4, 4), np.nan)], axis=1),
+        birth_s=np.array([[0.0] + [np.nan] * 7]),
+        last_seen_s=np.array([[0.0] + [np.nan] * 7]),
+        n_readings=np.array([[10] + [0] * 7]),
+        next_id=np.array([1]),
+    )
+    fired = np.zeros(6, bool)
+    fired[0] = True  # sensor 1 alone fires, and hears nothing
+    state = tracker.update(
+        state, 0.06, np.full((1, 6), np.nan), fired, np.zeros((1, 3)), np.array([[1.0, 0]])
+    )
+    moved = tracker.tracks(state).position_m[0, 0] - centre
+    assert np.hypot(*moved) < 1e-9
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("range_min_m", 5.0), ("locus_range_m", -1.0), ("crowd_stale_s", -0.1)],
+)
+def test_new_config_fields_validated(field: str, value: float) -> None:
+    with pytest.raises(ValueError, match=field):
+        PerceptionConfig(**{field: value})

@@ -175,7 +175,13 @@ class PerceptionConfig:
     birth_radius_m: float = 0.4
     """kalman: no track is born within this distance of an existing track [m]."""
     merge_radius_m: float = 0.2
-    """kalman: of two tracks closer than this, the one with fewer readings is dropped [m]."""
+    """kalman: of two tracks closer than this, the one seen less recently (then the one with
+    fewer readings) is dropped [m]."""
+    crowd_stale_s: float = 0.25
+    """kalman: a track not seen for this long no longer keeps echoes within birth_radius_m of
+    it from starting a track [s]. A track that coasted through a blind sector may come back
+    off its obstacle and overconfident, out of the gate of that obstacle's echoes: without
+    this it would drop them until it times out."""
     track_timeout_s: float = 2.5
     """Delete a track not seen for this long [s]. 2.5 s carries a crossing obstacle across the
     unobserved sector between the forward and the ±45° cones; with 1 s its track breaks up
@@ -250,6 +256,7 @@ class PerceptionConfig:
             "birth_radius_m",
             "locus_range_m",
             "merge_radius_m",
+            "crowd_stale_s",
             "min_dt_s",
             "min_speed_m_s",
             "direction_sigma",

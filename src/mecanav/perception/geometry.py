@@ -20,6 +20,7 @@ The cone model (:func:`cone_range`, :func:`cone_edge_offset`) is that of
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -483,3 +484,74 @@ def range_locus_moments(
     syy = rho**3 * (half - sa * ca) + 2.0 * (sa * sa * see + 2.0 * ca * sa * sen + ca * ca * snn)
     mean = first_x / mass
     return mean, np.maximum(sxx / mass - mean**2, 0.0), syy / mass, m_in / mass
+
+
+@dataclass(frozen=True)
+class LocusNodes:
+    """Quadrature nodes at fixed angles on the locus of :func:`range_locus`.
+
+    ``n_inside`` nodes at the midpoints of equal steps of the angle β over the inside arc and
+    ``n_edge`` at those of the angle φ over each edge arc (right edge, inside arc, left edge,
+    in order of arc length). A node's position is affine in the range r:
+    ``along = ρ a_rho + r a_r + a_0`` (ρ = r + R), the same for ``across``; its range-gradient
+    direction u, its cos φ and its arc-length element ``ds = ρ ds_rho + ds_0`` do not depend
+    on r. All arrays have shape (m,), m = n_inside + 2 n_edge.
+    """
+
+    a_rho: np.ndarray
+    a_r: np.ndarray
+    a_0: np.ndarray
+    c_rho: np.ndarray
+    c_r: np.ndarray
+    c_0: np.ndarray
+    u_along: np.ndarray
+    u_across: np.ndarray
+    cos_phi: np.ndarray
+    ds_rho: np.ndarray
+    ds_0: np.ndarray
+
+    @classmethod
+    def make(
+        cls, n_inside: int, n_edge: int, obstacle_radius_m: float, fov_rad: float
+    ) -> LocusNodes:
+        """Nodes for a disc radius R [m] and a full cone angle [rad]."""
+        radius, half = obstacle_radius_m, 0.5 * fov_rad
+        beta = -half + (np.arange(n_inside) + 0.5) * (fov_rad / n_inside)
+        phi = (np.arange(n_edge) + 0.5) * (0.5 * math.pi / n_edge)
+        ang = half + phi  # left edge: u at angle fov/2 + φ; the right edge mirrors it
+        zeros_e, zeros_i = np.zeros(n_edge), np.zeros(n_inside)
+        right = slice(None, None, -1)  # the right edge arc, from its grazing end inward
+
+        def join(edge_r: np.ndarray, inside: np.ndarray, edge_l: np.ndarray) -> np.ndarray:
+            return np.concatenate([edge_r, inside, edge_l])
+
+        cos_a, sin_a = np.cos(ang), np.sin(ang)
+        ea_r = np.full(n_edge, math.cos(half))
+        ec_r = np.full(n_edge, math.sin(half))
+        out = {
+            "a_rho": join(zeros_e, np.cos(beta), zeros_e),
+            "a_r": join(ea_r, zeros_i, ea_r),
+            "a_0": join(radius * cos_a[right], zeros_i, radius * cos_a),
+            "c_rho": join(zeros_e, np.sin(beta), zeros_e),
+            "c_r": join(-ec_r, zeros_i, ec_r),
+            "c_0": join(-radius * sin_a[right], zeros_i, radius * sin_a),
+            "u_along": join(cos_a[right], np.cos(beta), cos_a),
+            "u_across": join(-sin_a[right], np.sin(beta), sin_a),
+            "cos_phi": join(np.cos(phi)[right], np.ones(n_inside), np.cos(phi)),
+            "ds_rho": join(zeros_e, np.full(n_inside, fov_rad / n_inside), zeros_e),
+            "ds_0": join(
+                np.full(n_edge, radius * 0.5 * math.pi / n_edge),
+                zeros_i,
+                np.full(n_edge, radius * 0.5 * math.pi / n_edge),
+            ),
+        }
+        return cls(**out)
+
+    def points(self, ranges: np.ndarray, obstacle_radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """(along, across) (k, m) of the nodes for ranges r (k,) [m] in the sensor frame."""
+        r = np.asarray(ranges, dtype=float)[:, None]
+        rho = r + obstacle_radius_m
+        return (
+            rho * self.a_rho + r * self.a_r + self.a_0,
+            rho * self.c_rho + r * self.c_r + self.c_0,
+        )

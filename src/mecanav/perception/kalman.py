@@ -54,7 +54,7 @@ of its standard deviation.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -67,14 +67,13 @@ from mecanav.perception.base import (
     register_tracker,
 )
 from mecanav.perception.geometry import (
+    LocusNodes,
     beam_covariance,
     cone_bearing_std,
     cone_edge_offset,
     cone_geometry,
     cone_range,
-    range_locus,
     range_locus_distance,
-    range_locus_length,
     range_locus_moments,
     sensor_frames,
 )
@@ -109,6 +108,8 @@ class KalmanState:
         n_readings: (N, T) int64 number of associated detections.
         next_id: (N,) int64 id the next track of each world receives.
         path_dir: (N, 2) unit path direction of the latest update.
+        compact: The valid tracks of ``x`` and ``P`` gathered (:class:`_Compact`), for
+            :func:`state_tracks`; None to gather them there.
     """
 
     t_s: float
@@ -121,6 +122,33 @@ class KalmanState:
     n_readings: np.ndarray
     next_id: np.ndarray
     path_dir: np.ndarray
+    compact: _Compact | None = field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class _Compact:
+    """The valid tracks of a state gathered, for :func:`state_tracks`."""
+
+    flat: np.ndarray
+    """(k,) flat slot indices (n T + t) of the valid tracks."""
+    x: np.ndarray
+    """(k, 4) their states."""
+    P: np.ndarray
+    """(k, 4, 4) their covariances."""
+
+    @classmethod
+    def of(cls, track_id: np.ndarray, x: np.ndarray, P: np.ndarray) -> _Compact:
+        """The compact form of state arrays (N, T), (N, T, 4), (N, T, 4, 4)."""
+        flat = np.flatnonzero(track_id >= 0)
+        xc = np.take(x.reshape(-1, 4), flat, axis=0)
+        Pc = np.take(P.reshape(-1, 4, 4), flat, axis=0)
+        return cls(_readonly(flat), _readonly(xc), _readonly(Pc))
+
+    def covariance(self, dt_s: float, q: float) -> np.ndarray:
+        """(k, 4, 4) covariances predicted over dt_s (:func:`predict` on a copy)."""
+        P = self.P.copy()
+        predict(np.zeros((P.shape[0], 4)), P, dt_s, q)
+        return P
 
 
 def init_state(n_worlds: int, capacity: int) -> KalmanState:
@@ -145,7 +173,7 @@ def init_state(n_worlds: int, capacity: int) -> KalmanState:
         n_readings=_readonly(np.zeros((n, t), dtype=np.int64)),
         next_id=_readonly(np.zeros(n, dtype=np.int64)),
         path_dir=_readonly(np.tile([1.0, 0.0], (n, 1))),
-    )
+    )  # compact: derived on first use
 
 
 def transition(dt_s: float, q: float) -> tuple[np.ndarray, np.ndarray]:
@@ -228,6 +256,7 @@ class _Work:
             n_readings=_readonly(self.n_readings),
             next_id=_readonly(self.next_id),
             path_dir=_readonly(self.path_dir),
+            compact=_Compact.of(self.track_id, self.x, self.P),
         )
 
 
@@ -418,10 +447,7 @@ def _cone_distance2(
         P_s[:, 0, 0] += var_r[retry]
         P_s[:, 1, 1] += var_r[retry]
         lam = _precision(P_s)
-        inside_len, edge_len = range_locus_length(r[retry], radius, cfg.fov_rad)
-        length = (inside_len + 2.0 * edge_len)[:, None]
-        s = length * (np.arange(_LOCUS_PASSES[0]) + 0.5) / _LOCUS_PASSES[0]
-        pa, pc, _, _, _ = range_locus(r[retry], radius, cfg.fov_rad, s)
+        pa, pc = _locus_nodes(cfg).points(r[retry], radius)
         dx, dy = pa - along[retry, None], pc - across[retry, None]
         m2 = lam[:, 0:1] * dx * dx + 2.0 * lam[:, 1:2] * dx * dy + lam[:, 2:3] * dy * dy
         d2[retry] = np.minimum(d2[retry], np.min(m2, axis=1))
@@ -433,11 +459,8 @@ def _associate(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Nearest track in its world for each echo of ``echoes`` (k,), by the model's distance.
 
-    "cone": the locus of centres that echo at r lies between sqrt(r² + R_ob²) and r + R_ob
-    from the apex; a track farther from that band than sqrt(gate (λ_max + σ_r²)) cannot pass
-    the gate (both statistics of :func:`_cone_distance2` exceed the band distance² /
-    (λ_max + σ_r²)) and is not compared. The second look of :func:`_cone_distance2` is taken
-    only for echoes that no track passed at first.
+    "cone": :func:`_cone_distance2`, its second look only for echoes that no track passed at
+    first.
 
     Returns:
         (slot (k,) int, associated (k,) bool): the chosen slot and whether it lies in the gate.
@@ -449,18 +472,6 @@ def _associate(
     i, t = np.nonzero(w.track_id[worlds] >= 0)
     flat = worlds[i] * cap + t
     cone = cfg.measurement_model == "cone"
-    if cone and flat.size:
-        g = g_e[i]
-        pos = np.take(w.xf, flat, axis=0)
-        dx, dy = pos[:, 0] - g[:, 0], pos[:, 1] - g[:, 1]
-        dist = np.sqrt(dx * dx + dy * dy)
-        r, radius = g[:, 5], cfg.obstacle_radius_m
-        band = np.maximum(np.sqrt(r * r + radius * radius) - dist, dist - r - radius)
-        pf = w.Pf.reshape(-1, 16)
-        a, b, d = np.take(pf[:, 0], flat), np.take(pf[:, 1], flat), np.take(pf[:, 5], flat)
-        lam_max = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
-        keep = (band <= 0.0) | (band * band <= cfg.gate_chi2 * (lam_max + g[:, 6] ** 2))
-        i, t, flat = i[keep], t[keep], flat[keep]
     d2 = np.full((echoes.size, cap), np.inf)
     if flat.size:
         x, P = w.gather(flat)
@@ -635,11 +646,8 @@ def _update_range(
     return x_i, np.where(ok[:, None, None], P_i, P), ok
 
 
-_LOCUS_PASSES = (20,)
-"""Nodes of the successive passes of :func:`_locus_moments`: the first spans the whole locus,
-each next one the stretch where the previous found weight."""
-_LOCUS_SPAN_LOGW = 12.0
-"""Nodes whose log weight is within this of the largest delimit the next pass's stretch."""
+_LOCUS_NODES = (6, 7)
+"""Quadrature nodes of :func:`_locus_moments`: on the inside arc, on each edge arc."""
 
 
 _LINEAR_SPREAD_FRAC = 0.3
@@ -675,6 +683,18 @@ def _from_echo_frame(
     return mean, _rotate_cov(cov_s, ux, uy, inverse=False)
 
 
+def _locus_nodes(cfg: PerceptionConfig) -> LocusNodes:
+    """The quadrature nodes of :data:`_LOCUS_NODES` for the settings' disc and cone."""
+    key = (*_LOCUS_NODES, cfg.obstacle_radius_m, cfg.fov_rad)
+    nodes = _NODE_CACHE.get(key)
+    if nodes is None:
+        nodes = _NODE_CACHE[key] = LocusNodes.make(*key)
+    return nodes
+
+
+_NODE_CACHE: dict[tuple[int, int, float, float], LocusNodes] = {}
+
+
 def _locus_moments(
     r: np.ndarray,
     r_std: np.ndarray,
@@ -689,17 +709,17 @@ def _locus_moments(
     :func:`mecanav.perception.geometry.range_locus`: a point at offset n along the locus'
     normal u (the range gradient, of norm 1/cos φ) has range r + n / cos φ, so the likelihood
     is a band N(n; 0, σ_n²) with σ_n = σ_r cos φ. With the Gaussian prior N(μ, Λ⁻¹) the
-    posterior is integrated numerically over nodes c_j spread uniformly along the locus
-    (:data:`_LOCUS_PASSES`: the first pass over all of it, each further pass over the stretch
-    in which the previous one found weight) and analytically across it: on the normal line of
-    a node the prior is Gaussian in n with precision a = uᵀΛu and linear term
-    b = uᵀΛ(c_j - μ), so the band leaves N(n*, 1/π) with π = a + 1/σ_n², n* = -b/π, and the
-    node the weight cos φ exp(-q_j/2 + b²/(2π)) / sqrt(π σ_n²), q_j = (c_j - μ)ᵀΛ(c_j - μ).
-    A tight prior is thus pulled toward the locus only as far as the range noise allows, a
-    wide one onto it; Λ = 0 (no prior) spreads the centre over the whole locus. The silent
-    cones of other sensors (``silent``) multiply each node's weight by the probability of
-    their silence there (:func:`_silence_likelihood`). The covariance also holds the nodes'
-    spacing (Δs²/12 along the locus).
+    posterior is integrated numerically along the locus, over the nodes c_j of
+    :class:`mecanav.perception.geometry.LocusNodes` (arc elements ds_j), and analytically
+    across it: on the normal line of a node the prior is Gaussian in n with precision
+    a = uᵀΛu and linear term b = uᵀΛ(c_j - μ), so the band leaves N(n*, 1/π) with
+    π = a + 1/σ_n², n* = -b/π, and the node the weight
+    ds_j cos φ exp(-q_j/2 + b²/(2π)) / sqrt(π σ_n²), q_j = (c_j - μ)ᵀΛ(c_j - μ). A tight prior
+    is thus pulled toward the locus only as far as the range noise allows, a wide one onto
+    it; Λ = 0 (no prior) spreads the centre over the whole locus. The silent cones of other
+    sensors (``silent``) multiply each node's weight by the probability of their silence
+    there (:func:`_silence_likelihood`). The covariance also holds the nodes' spacing
+    (ds²/12 along the locus).
 
     Args:
         r: (k,) ranges [m].
@@ -712,34 +732,22 @@ def _locus_moments(
     Returns:
         (mean (k, 2), covariance (k, 2, 2)).
     """
-    radius, fov = cfg.obstacle_radius_m, cfg.fov_rad
-    inside_len, edge_len = range_locus_length(r, radius, fov)
-    length = (inside_len + 2.0 * edge_len)[:, None]
-    lo, hi = np.zeros_like(length), length
-    var_r = r_std[:, None] ** 2
+    radius = cfg.obstacle_radius_m
+    nodes = _locus_nodes(cfg)
+    along, across = nodes.points(r, radius)
+    u_a, u_c, cos_phi = nodes.u_along, nodes.u_across, nodes.cos_phi
+    ds = (r + radius)[:, None] * nodes.ds_rho + nodes.ds_0
     la, lb, ld = precision[:, 0:1], precision[:, 1:2], precision[:, 2:3]
-    ma, mc = prior_mean[:, 0:1], prior_mean[:, 1:2]
-    for i, n_nodes in enumerate(_LOCUS_PASSES):
-        step = (hi - lo) / n_nodes
-        s = lo + step * (np.arange(n_nodes) + 0.5)
-        along, across, u_a, u_c, cos_phi = range_locus(r, radius, fov, s)
-        dx, dy = along - ma, across - mc
-        gx, gy = la * dx + lb * dy, lb * dx + ld * dy  # Λ (c - μ)
-        lu_a, lu_c = la * u_a + lb * u_c, lb * u_a + ld * u_c  # Λ u
-        var_n = np.maximum(var_r * cos_phi**2, 1e-18)
-        prec = u_a * lu_a + u_c * lu_c + 1.0 / var_n
-        b = u_a * gx + u_c * gy
-        expo = b * b / prec - (dx * gx + dy * gy)
-        w = np.exp(0.5 * (expo - np.max(expo, axis=1, keepdims=True)))
-        w *= cos_phi / np.sqrt(prec * var_n)
-        if silent is not None:
-            w *= _silence_likelihood(silent, along, across, cfg)
-        if i + 1 < len(_LOCUS_PASSES):
-            wide = w >= math.exp(-_LOCUS_SPAN_LOGW) * np.max(w, axis=1, keepdims=True)
-            lo = np.maximum(np.min(np.where(wide, s, np.inf), axis=1, keepdims=True) - step, 0.0)
-            hi = np.minimum(
-                np.max(np.where(wide, s, -np.inf), axis=1, keepdims=True) + step, length
-            )
+    dx, dy = along - prior_mean[:, 0:1], across - prior_mean[:, 1:2]
+    gx, gy = la * dx + lb * dy, lb * dx + ld * dy  # Λ (c - μ)
+    var_n = np.maximum(r_std[:, None] ** 2 * cos_phi**2, 1e-18)
+    prec = la * (u_a * u_a) + lb * (2.0 * u_a * u_c) + ld * (u_c * u_c) + 1.0 / var_n
+    b = u_a * gx + u_c * gy
+    expo = b * b / prec - (dx * gx + dy * gy)
+    w = np.exp(0.5 * (expo - np.max(expo, axis=1, keepdims=True)))
+    w *= (cos_phi * ds) / np.sqrt(prec * var_n)
+    if silent is not None:
+        w *= _silence_likelihood(silent, along, across, cfg)
     w /= np.maximum(np.sum(w, axis=1, keepdims=True), 1e-300)
     shift = -b / prec
     along += shift * u_a
@@ -747,11 +755,11 @@ def _locus_moments(
     mean_a, mean_c = np.sum(w * along, axis=1), np.sum(w * across, axis=1)
     da, dc = along - mean_a[:, None], across - mean_c[:, None]
     # Spread across the locus (1/π along u) and along it (node spacing, along u⊥).
-    k_u, k_t = 1.0 / prec, step**2 / 12.0
+    k_u, k_t = 1.0 / prec, ds * ds / 12.0
     cov = np.empty((r.size, 2, 2))
-    cov[:, 0, 0] = np.sum(w * (da * da + k_u * u_a * u_a + k_t * u_c * u_c), axis=1)
-    cov[:, 1, 1] = np.sum(w * (dc * dc + k_u * u_c * u_c + k_t * u_a * u_a), axis=1)
-    cov[:, 0, 1] = cov[:, 1, 0] = np.sum(w * (da * dc + (k_u - k_t) * u_a * u_c), axis=1)
+    cov[:, 0, 0] = np.sum(w * (da * da + k_u * (u_a * u_a) + k_t * (u_c * u_c)), axis=1)
+    cov[:, 1, 1] = np.sum(w * (dc * dc + k_u * (u_c * u_c) + k_t * (u_a * u_a)), axis=1)
+    cov[:, 0, 1] = cov[:, 1, 0] = np.sum(w * (da * dc + (k_u - k_t) * (u_a * u_c)), axis=1)
     return np.stack([mean_a, mean_c], axis=1), cov
 
 
@@ -969,10 +977,13 @@ def _cone_step(
     r = g[:, 5]
     spread_xy = np.sqrt(P[:, 0, 0] + P[:, 1, 1])
     linear = (r >= cfg.locus_range_m) | (spread_xy < _LINEAR_SPREAD_FRAC * radius)
-    fold = ~w.cleared[rows, slots] & (spread_xy >= _FOLD_SPREAD_FRAC * radius)
-    far = np.flatnonzero(linear)
+    cleared = w.cleared.reshape(-1)
+    fold = ~cleared[flat] & (spread_xy >= _FOLD_SPREAD_FRAC * radius)
     near = np.flatnonzero(~linear)
-    if far.size:
+    if near.size == 0:
+        near = np.flatnonzero(~_linear_range_step(x, P, g, cfg))
+    elif near.size < linear.size:
+        far = np.flatnonzero(linear)
         x_f, P_f = x[far], P[far]
         ok = _linear_range_step(x_f, P_f, g[far], cfg)
         x[far], P[far] = x_f, P_f
@@ -1007,12 +1018,11 @@ def _cone_step(
         x[near], P[near] = _condition_on_position(x[near], P[near], mean[:k_u], cov[:k_u])
         if near_b.size:
             mean_b[near_b], cov_b[near_b] = mean[k_u:], cov[k_u:]
-        done = near[fold[near]]
-        w.cleared[rows[done], slots[done]] = True
-        w.cleared[born_rows[near_b], born_slots[near_b]] = True
+        cleared[flat[near[fold[near]]]] = True
+        cleared[born_rows[near_b] * w.capacity + born_slots[near_b]] = True
     w.xf[flat], w.Pf[flat] = x, P
-    w.last_seen_s[rows, slots] = rd.t_s
-    w.n_readings[rows, slots] += 1
+    w.last_seen_s.reshape(-1)[flat] = rd.t_s
+    w.n_readings.reshape(-1)[flat] += 1
     if born.size:
         _start_tracks(w, rd, born_rows, born_slots, mean_b, cov_b, cfg)
 
@@ -1043,10 +1053,13 @@ def _crowded(w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig)
     """(k,) True where an existing track of the world of ``echoes[k]`` lies near that echo.
 
     Near: within ``birth_radius_m``. "centre": Euclidean distance to the detection centre.
-    "cone": distance to the locus of centres that echo at that range.
+    "cone": distance to the locus of centres that echo at that range. Only tracks seen within
+    ``crowd_stale_s`` count: one that has been coasting longer may have drifted off its
+    obstacle, and must not keep the echoes of that obstacle from starting a track.
     """
     worlds = rd.world[echoes]
-    k, slots = np.nonzero(w.track_id[worlds] >= 0)
+    fresh = (w.track_id[worlds] >= 0) & (rd.t_s - w.last_seen_s[worlds] <= cfg.crowd_stale_s)
+    k, slots = np.nonzero(fresh)
     near = np.zeros((echoes.size, w.capacity), dtype=bool)
     if k.size == 0:
         return near[:, 0]
@@ -1077,6 +1090,8 @@ def _birth_slots(
     In a free or stale slot, and only where no existing track lies near the echo
     (:func:`_crowded`).
     """
+    if echoes.size == 0:
+        return echoes, echoes
     rows = rd.world[echoes]
     score = np.where(w.track_id[rows] >= 0, w.last_seen_s[rows], -np.inf)
     slot = np.argmin(score, axis=1)
@@ -1135,14 +1150,18 @@ def _assimilate(w: _Work, rd: _Readings, cfg: PerceptionConfig) -> np.ndarray:
         if kept.size:
             # Losers of the previous round, on the track they chose; anew if it fails the gate.
             ok = _gate_check(w, rd, kept, kept_slot, cfg)
-            fresh = np.concatenate([fresh, kept[~ok]])
-            kept, kept_slot = kept[ok], kept_slot[ok]
+            if not np.all(ok):
+                fresh = np.sort(np.concatenate([fresh, kept[~ok]]))
+                kept, kept_slot = kept[ok], kept_slot[ok]
         slot, assoc = _associate(w, rd, fresh, cfg)
-        pending = np.concatenate([fresh, kept])
-        slot = np.concatenate([slot, kept_slot])
-        assoc = np.concatenate([assoc, np.ones(kept.size, dtype=bool)])
-        order = np.argsort(pending, kind="stable")
-        pending, slot, assoc = pending[order], slot[order], assoc[order]
+        if kept.size:
+            pending = np.concatenate([fresh, kept])
+            slot = np.concatenate([slot, kept_slot])
+            assoc = np.concatenate([assoc, np.ones(kept.size, dtype=bool)])
+            order = np.argsort(pending, kind="stable")
+            pending, slot, assoc = pending[order], slot[order], assoc[order]
+        else:
+            pending = fresh
         a = np.flatnonzero(assoc)
         _, first = np.unique(rd.world[pending[a]] * w.capacity + slot[a], return_index=True)
         wins = np.zeros(a.size, dtype=bool)
@@ -1153,9 +1172,10 @@ def _assimilate(w: _Work, rd: _Readings, cfg: PerceptionConfig) -> np.ndarray:
         tries[first_u] = True
         upd, upd_slots = pending[a[wins]], slot[a[wins]]
         born, born_slots = _birth_slots(w, rd, pending[u[tries]], cfg)
-        step(w, rd, upd, upd_slots, born, born_slots, cfg)
-        touched[rd.sensor[upd], rd.world[upd], upd_slots] = True
-        touched[rd.sensor[born], rd.world[born], born_slots] = True
+        if upd.size or born.size:
+            step(w, rd, upd, upd_slots, born, born_slots, cfg)
+            touched[rd.sensor[upd], rd.world[upd], upd_slots] = True
+            touched[rd.sensor[born], rd.world[born], born_slots] = True
         kept, kept_slot = pending[a[~wins]], slot[a[~wins]]
         fresh = pending[u[~tries]]
     return touched
@@ -1286,9 +1306,11 @@ def _expire(w: _Work, t_s: float, cfg: PerceptionConfig) -> None:
 def _merge(w: _Work, touched: np.ndarray, cfg: PerceptionConfig) -> None:
     """Drop the weaker of close duplicates and tracks whose covariance diverged (in place).
 
-    Of two tracks closer than ``merge_radius_m`` the one with fewer readings (then the younger)
-    goes. Only pairs with a track ``touched`` (N, T) in this update are compared: tracks that
-    were only predicted keep their mutual distances but for their velocities' differences.
+    Of two tracks closer than ``merge_radius_m`` the one seen less recently goes, then the
+    one with fewer readings, then the younger: where a coasting track and one fed by echoes
+    meet, the echoes' one holds the obstacle. Only pairs with a track ``touched`` (N, T) in
+    this update are compared: tracks that were only predicted keep their mutual distances but
+    for their velocities' differences.
     """
     valid = w.track_id >= 0
     pos_var = np.maximum(w.P[..., 0, 0], w.P[..., 1, 1])
@@ -1299,9 +1321,10 @@ def _merge(w: _Work, touched: np.ndarray, cfg: PerceptionConfig) -> None:
         dy = w.x[rows, :, 1] - w.x[rows, slots, 1][:, None]
         other = np.arange(w.track_id.shape[1])[None, :] != slots[:, None]
         close = valid[rows] & other & (dx * dx + dy * dy < cfg.merge_radius_m**2)
+        s_a, s_b = w.last_seen_s[rows, slots][:, None], w.last_seen_s[rows]
         n_a, n_b = w.n_readings[rows, slots][:, None], w.n_readings[rows]
         id_a, id_b = w.track_id[rows, slots][:, None], w.track_id[rows]
-        a_weaker = (n_a < n_b) | ((n_a == n_b) & (id_a > id_b))
+        a_weaker = (s_a < s_b) | ((s_a == s_b) & ((n_a < n_b) | ((n_a == n_b) & (id_a > id_b))))
         drop[rows, slots] |= np.any(close & a_weaker, axis=1)
         k, b = np.nonzero(close & ~a_weaker)
         drop[rows[k], b] = True
@@ -1359,7 +1382,7 @@ def update_state(
         _clear_slots(*arrays, stale)
         names = ("track_id", "x", "P", "birth_s", "last_seen_s", "n_readings")
         fresh = {k: _readonly(a) for k, a in zip(names, arrays, strict=True)}
-        return replace(state, t_s=t_s, path_dir=path, **fresh)
+        return replace(state, t_s=t_s, path_dir=path, compact=None, **fresh)
     w = _Work(state, path)
     dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
     _predict_valid(w, dt_pred, cfg.process_noise_m2_s3)
@@ -1378,8 +1401,9 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
 
     Built without copying the state: where the state's prediction is current the table holds
     read-only views of its arrays; where it is lazy (``t_pred_s`` < ``t_s``) the positions are
-    extrapolated and only the valid tracks' covariances are predicted. Empty slots hold NaN
-    (0 for counts and direction), as the state keeps them.
+    extrapolated and only the valid tracks' covariances are predicted, gathered by the update
+    (:class:`_Compact`). Empty slots hold NaN (0 for counts and direction), as the state keeps
+    them.
 
     Args:
         state: Tracker state.
@@ -1391,7 +1415,9 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
     t = 0.0 if np.isnan(state.t_s) else state.t_s
     dt = 0.0 if np.isnan(state.t_pred_s) else t - state.t_pred_s
     n, cap = state.track_id.shape
-    flat = np.flatnonzero(state.track_id >= 0)
+    c = state.compact
+    if c is None:
+        c = _Compact.of(state.track_id, state.x, state.P)
     velocity = state.x[..., 2:]
     if dt > 0.0:
         xf = state.x.reshape(-1, 4)
@@ -1399,21 +1425,15 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
         np.add(xf[:, 0], dt * xf[:, 2], out=position[:, 0])
         np.add(xf[:, 1], dt * xf[:, 3], out=position[:, 1])
         position = _readonly(position.reshape(velocity.shape))
-        P = np.take(state.P.reshape(-1, 4, 4), flat, axis=0)
-        predict(np.zeros((flat.size, 4)), P, dt, cfg.process_noise_m2_s3)
+        cov_c = c.covariance(dt, cfg.process_noise_m2_s3)
         covariance = state.P.copy()  # NaN in the empty slots
-        covariance.reshape(-1, 4, 4)[flat] = P
+        covariance.reshape(-1, 4, 4)[c.flat] = cov_c
         covariance = _readonly(covariance)
-        cov_v = P.reshape(-1, 16)
     else:
-        position, covariance = state.x[..., :2], state.P
-        cov_v = np.take(state.P.reshape(-1, 16), flat, axis=0)
+        position, covariance, cov_c = state.x[..., :2], state.P, c.P
     direction = np.zeros(n * cap, dtype=np.int8)
-    direction[flat] = _direction(
-        np.take(state.x.reshape(-1, 4), flat, axis=0),
-        cov_v,
-        np.take(state.path_dir, flat // cap, axis=0),
-        cfg,
+    direction[c.flat] = _direction(
+        c.x, cov_c.reshape(-1, 16), np.take(state.path_dir, c.flat // cap, axis=0), cfg
     )
     return Tracks(
         track_id=state.track_id,
