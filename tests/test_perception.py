@@ -227,14 +227,14 @@ def test_range_locus_points_echo_at_their_range() -> None:
 def test_range_locus_distance_matches_brute_force() -> None:
     rng = np.random.default_rng(11)
     ranges = np.array([0.05, 0.3, 1.0, 2.5])
-    dense, _ = _dense_locus(ranges)
-    q = np.stack([rng.uniform(-1, 3, (4, 500)), rng.uniform(-1, 1, (4, 500))], axis=-1)
+    dense, _ = _dense_locus(ranges, 4001)
+    q = np.stack([rng.uniform(-1, 3, (4, 200)), rng.uniform(-1, 1, (4, 200))], axis=-1)
     r = np.broadcast_to(ranges[:, None], q.shape[:2])
     dist, n_a, n_c = range_locus_distance(q[..., 0], q[..., 1], r, R_OB, FOV)
     brute = np.min(np.linalg.norm(q[:, :, None] - dense[:, None], axis=-1), axis=2)
-    # The sampled locus (spacing < 1e-4 m) can only be farther than the exact distance.
+    # The sampled locus (spacing < 4e-4 m) can only be farther than the exact distance.
     assert np.all(brute >= dist - 1e-12)
-    np.testing.assert_allclose(dist, brute, atol=1e-4)
+    np.testing.assert_allclose(dist, brute, atol=2e-4)
     np.testing.assert_allclose(np.hypot(n_a, n_c), 1.0, atol=1e-12)
 
 

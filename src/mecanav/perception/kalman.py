@@ -6,49 +6,64 @@ spectral density q: per axis F = [[1, dt], [0, 1]], Q = q [[dt³/3, dt²/2], [dt
 Prediction is lazy: an update without readings only advances the time, and the next readings
 (or :func:`state_tracks`) predict over the whole interval, exactly as tick by tick would.
 
-A detection is the obstacle centre placed on the sensor axis at range + R_ob, with the
-cone-bearing covariance of :func:`mecanav.perception.geometry.detection_covariance`: strong
-along the beam, weak across it. The sensors of one update are processed one after another
-(a loop over the S ≤ 6 sensors; everything inside it is vectorized over worlds and tracks):
-each detection goes to the nearest track in the sense of a Mahalanobis distance within the
-chi² gate ``gate_chi2``, so overlapping cones that see one obstacle in the same cycle refine
-the same track in turn, and beams at different angles pin the obstacle down in both
-directions.
+The echoes of one update, of all sensors and worlds, are processed together in rounds (see
+:func:`_assimilate`): each goes to the nearest track of its world within the gate
+``gate_chi2``; a track chosen by several sensors' echoes takes them one after another, lowest
+sensor first, so overlapping cones that see one obstacle in the same cycle refine the same
+track in turn and beams at different angles pin it down in both directions.
 
 Two measurement models (``measurement_model``):
 
-- ``"centre"``: the track is corrected with the detection centre and its cone covariance
-  (σ_b = (fov/2)/√3), and associated by the Mahalanobis distance to that centre. A
-  perpendicular crossing then looks almost static: every detection lies on the axis whatever
-  the obstacle's true bearing.
-- ``"cone"`` (default): the cone model of the sonar itself.
+- ``"centre"``: the track is corrected with the detection centre (on the axis at range + R_ob)
+  and its cone covariance (σ_b = (fov/2)/√3), and associated by the Mahalanobis distance to
+  that centre. A perpendicular crossing then looks almost static: every detection lies on the
+  axis whatever the obstacle's true bearing.
+- ``"cone"`` (default): the cone model of the sonar itself. A range r says the disc's centre
+  lies on a locus (:func:`mecanav.perception.geometry.range_locus`): the arc of radius
+  r + R_ob about the apex between the cone's edges, where the range is d - R_ob, continued
+  beyond each edge by an arc of radius R_ob about the point at r on the edge ray, where the
+  edge ray is the first to hit the disc and the range grows steeply as the centre moves
+  outward (so the lateral position is observed there).
 
-  * Range: predicted for a disc at the track's position (d - R_ob inside the cone, the
-    edge-ray hit near its edges) and corrected by an extended Kalman step (iterated when
-    ``range_iterations`` > 1). Near an edge the range grows steeply as the centre moves
-    outward, so the lateral position is observed there.
-  * Echo: the disc meets the cone that echoed.
+  * Association: the distance of the track from that locus over its standard deviation
+    across it; where that fails, the prior's Mahalanobis distance to the locus.
+  * Update, far from the sensor (``locus_range_m``) or with a prior tight compared with the
+    disc: the echo's cone constraint (the disc meets the cone) and an extended Kalman step
+    with the range (iterated when ``range_iterations`` > 1).
+  * Update near the sensor, where a disc covers the whole cone and may echo with its centre
+    up to fov/2 + asin(R_ob/d) off the axis: the posterior is integrated along the locus (the
+    prior restricted to it, the range noise across it) and moment-matched; the velocity
+    follows by Gaussian conditioning on the position. A linearization at the prior mean
+    there can land on the wrong arc and make the track confidently wrong, its velocity
+    taking up the position's jumps. The silences of the other sensors fired in the same
+    update enter that integration as likelihoods, which often singles out one end of an edge
+    arc ("seen by this one, not by that one").
+  * Births: the locus' own moments (in closed form far out, by the same integration with
+    the silences near the sensor), not a point on the axis.
   * Silence (negative information): a fired sensor without an echo, or with an echo farther
-    than a track's predicted range by more than max(5 σ_r, R_ob), says the other tracks' discs
-    are outside its cone, unless it missed them (probability ``miss_prob``).
-
-  The last two are inequality constraints on the offset from the cone's edge line, imposed by
-  truncating the Gaussian along the edge normal (moment matching), the edge softened by
-  ``cone_edge_std_m``. With the two forward sensors a few centimetres apart, "seen by one,
-  not the other" confines a crossing obstacle to a narrow band at a cone edge, which fixes
-  its side and, over time, its speed. This relies on the cone edges being where the sensor
-  model puts them; a beam with a soft edge calls for a wider ``cone_edge_std_m``. Association
-  uses the range innovation plus the edge excess of a disc outside the cone; births use σ_b
-  widened by the disc's angular radius (:func:`mecanav.perception.geometry.disc_bearing_std`).
+    than a track's predicted range by more than max(5 σ_r, R_ob), says the other tracks'
+    discs are outside its cone, unless it missed them (probability ``miss_prob``) or the
+    disc is nearer than ``range_min_m``, where the sonar reports nothing. It is imposed by
+    truncating the Gaussian along the edge normal (moment matching), the edge softened by
+    ``cone_edge_std_m``. With the two forward sensors a few centimetres apart, "seen by one,
+    not the other" confines a crossing obstacle to a narrow band at a cone edge, which fixes
+    its side and, over time, its speed. This relies on the cone edges being where the sensor
+    model puts them; a beam with a soft edge calls for a wider ``cone_edge_std_m``.
 
 An unassociated detection starts a track (velocity 0 with standard deviation
 ``init_velocity_std_m_s`` across the path and ``init_velocity_along_std_m_s`` along it) unless
-an existing track lies within ``birth_radius_m`` of it, which keeps a detection just outside the
-gate from spawning duplicates. Of two tracks closer than ``merge_radius_m`` the one with fewer
-readings is dropped. A track is deleted when not seen for ``track_timeout_s`` or when its
-position standard deviation exceeds ``max_position_std_m``. A track reports a crossing
+a track seen within ``crowd_stale_s`` lies within ``birth_radius_m`` of it, which keeps a
+detection just outside the gate from spawning duplicates, while a track that coasted off its
+obstacle (through the blind sectors between the cones) does not block that obstacle's echoes.
+Of two tracks closer than ``merge_radius_m`` the one seen less recently, then the one with
+fewer readings, is dropped. A track is deleted when not seen for ``track_timeout_s`` or when
+its position standard deviation exceeds ``max_position_std_m``. A track reports a crossing
 direction only when its cross-path velocity exceeds ``min_speed_m_s`` and ``direction_sigma``
 of its standard deviation.
+
+The state keeps empty slots as NaN, so that :func:`state_tracks` hands out read-only views of
+its arrays (or, between readings, the predicted positions and the valid tracks' predicted
+covariances) without copies.
 """
 
 from __future__ import annotations
@@ -71,7 +86,6 @@ from mecanav.perception.geometry import (
     beam_covariance,
     cone_bearing_std,
     cone_edge_offset,
-    cone_geometry,
     cone_range,
     range_locus_distance,
     range_locus_moments,
@@ -536,8 +550,9 @@ def _correct_scalar(
 
 
 _TRUNCATE_MIN_ALPHA = -3.0
-"""Below this α = (bound - value)/s_w the constraint holds with probability > 0.99997 and the
-truncation (λ < 1.4e-4) is skipped."""
+"""Below this α = (bound - value)/s_w the constraint holds with probability > 0.9987 and the
+truncation (mean shift λ < 0.0044 s_w) is skipped. About a third of the (sensor, track) pairs
+of a crowded scene lie between -4 and -3, where the truncation changes next to nothing."""
 
 
 def _truncate_moments(
@@ -575,37 +590,6 @@ def _truncate_moments(
     keep = np.clip(1.0 - gain * (1.0 - var_w), 1e-6, 1.0 - 1e-9)
     var = s2 * keep / (1.0 - keep)
     return gain * sw * mean_w * (s2 + var) / s2, var
-
-
-def _truncate(
-    x: np.ndarray,
-    P: np.ndarray,
-    normal: np.ndarray,
-    value: np.ndarray,
-    bound: float,
-    bound_std: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Impose ``value >= bound`` on states by truncating the Gaussian along ``normal``.
-
-    ``value`` is an offset whose gradient w.r.t. the position is the unit ``normal``; see
-    :func:`_truncate_moments`. Rows where the constraint holds by far are left unchanged.
-
-    Args:
-        x: (k, 4) states.
-        P: (k, 4, 4) covariances.
-        normal: (k, 2) unit gradients n of ``value``.
-        value: (k,) offsets.
-        bound: Lower bound of ``value``.
-        bound_std: Standard deviation of the bound (soft constraint).
-    """
-    s2 = np.maximum(_quad2(normal, P), 1e-12)
-    act = np.flatnonzero(bound - value > _TRUNCATE_MIN_ALPHA * np.sqrt(s2 + bound_std**2))
-    if act.size == 0:
-        return x, P
-    innov, var = _truncate_moments(s2[act], value[act], bound, bound_std)
-    x, P = x.copy(), P.copy()
-    x[act], P[act] = _correct_scalar(x[act], P[act], normal[act], innov, var)
-    return x, P
 
 
 def _update_range(
@@ -909,24 +893,46 @@ def _linear_range_step(
     """Echo constraint and extended Kalman range step for states (k,) and reading rows g, in place.
 
     First the echo's cone constraint (the disc meets the cone: edge offset <= R_ob, softened
-    by ``cone_edge_std_m``), imposed by truncation where it is not satisfied by far; then the
-    range r through the cone model (:func:`mecanav.perception.geometry.cone_geometry`),
-    re-linearized where the truncation moved the state, Gauss-Newton iterated when
-    ``range_iterations`` > 1. Rows whose predicted range is undefined are left as they are.
+    by ``cone_edge_std_m``), imposed by truncation where it is not satisfied by far (tested
+    first with the trace of the position covariance, which bounds the variance along any
+    direction); then the range r through the cone model, Gauss-Newton iterated when
+    ``range_iterations`` > 1: d - R_ob with the radial gradient for centres inside the cone,
+    the edge-ray hit of :func:`mecanav.perception.geometry.cone_range` for the others and
+    where the truncation moved the state. Rows whose predicted range is undefined are left as
+    they are.
 
     Returns:
         (k,) bool, the rows that took the range step.
     """
-    radius = cfg.obstacle_radius_m
+    radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
+    ch, sh = math.cos(half), math.sin(half)
     pose, axis, r, var_r = g[:, :3], g[:, 3:5], g[:, 5], g[:, 6] ** 2
-    h, grad, offset, normal = cone_geometry(pose, x[:, :2], radius, cfg.fov_rad, axis=axis)
-    s2 = np.maximum(_quad2(normal, P), 1e-12)
-    sw = np.sqrt(s2 + cfg.cone_edge_std_m**2)
-    act = np.flatnonzero(offset - radius > _TRUNCATE_MIN_ALPHA * sw)
-    if act.size:
-        innov, var = _truncate_moments(s2[act], -offset[act], -radius, cfg.cone_edge_std_m)
-        x[act], P[act] = _correct_scalar(x[act], P[act], -normal[act], innov, var)
-        h[act], grad[act] = cone_range(pose[act], x[act, :2], radius, cfg.fov_rad, axis=axis[act])
+    ux, uy = g[:, 3], g[:, 4]
+    rx, ry = x[:, 0] - g[:, 0], x[:, 1] - g[:, 1]
+    along = rx * ux + ry * uy
+    across = ry * ux - rx * uy
+    excess = np.abs(across) * ch - along * sh - radius
+    e2 = cfg.cone_edge_std_m**2
+    bound = _TRUNCATE_MIN_ALPHA**2 * (P[:, 0, 0] + P[:, 1, 1] + e2)
+    maybe = np.flatnonzero((excess > 0.0) | (excess * excess < bound))
+    moved = np.zeros(x.shape[0], dtype=bool)
+    if maybe.size:
+        offset, normal = cone_edge_offset(pose[maybe], x[maybe, :2], cfg.fov_rad, axis[maybe])
+        s2 = np.maximum(_quad2(normal, P[maybe]), 1e-12)
+        sel = offset - radius > _TRUNCATE_MIN_ALPHA * np.sqrt(s2 + e2)
+        act = maybe[sel]
+        if act.size:
+            innov, var = _truncate_moments(s2[sel], -offset[sel], -radius, cfg.cone_edge_std_m)
+            x[act], P[act] = _correct_scalar(x[act], P[act], -normal[sel], innov, var)
+            moved[act] = True
+    d = np.maximum(np.sqrt(rx * rx + ry * ry), 1e-12)
+    h = d - radius
+    grad = np.stack([rx / d, ry / d], axis=1)
+    other = np.flatnonzero(moved | (np.abs(across) * ch > along * sh))
+    if other.size:
+        h[other], grad[other] = cone_range(
+            pose[other], x[other, :2], radius, cfg.fov_rad, axis=axis[other]
+        )
     ok = np.isfinite(h)
     k = np.flatnonzero(ok)
     if cfg.range_iterations > 1:

@@ -156,7 +156,7 @@ class PriorityOptions:
     the feasibility check (so a wrong track cannot lead the robot into what the sonars see)."""
     echo_points_range_m: float = 1.0
     """Echoes farther than this are left to the tracks [m]."""
-    echo_extra_m: float = 0.05
+    echo_extra_m: float = 0.0
     """Extra clearance from an echo point for the cone's sideways uncertainty [m]."""
     max_offset_m: float = 1.0
     """Farthest the robot may move sideways from its path; directions that would take it
