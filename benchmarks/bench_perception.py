@@ -28,7 +28,10 @@ control tick, for N = 1, 64 and 1024 worlds with K = 8 moving obstacles within 3
 robot, 200 ticks. Each tick keeps the fastest of 3 runs of the sequence (other processes share
 the machine) and the first second is left out. With the default simultaneous firing every
 60 ms the sensors fire at every third tick: the median tick is one without readings, the mean
-is the sustained cost, and world-ticks per second are given from the mean.
+is the sustained cost, and world-ticks per second are given from the mean. "+tracks()" adds
+one ``tracks()`` call per tick, as the simulator reads the track table at every control tick;
+the target (250,000 world-ticks/s at N = 1024) is on that figure. The machine's load moves
+these figures by several per cent: compare methods within one run.
 
 Robustness: ``--sonar-fov``, ``--firing groups`` and ``--dropout`` change the simulated sonar
 (not the trackers' model of it), e.g. a 21 degree beam as bench tests report for the HC-SR04.
@@ -296,9 +299,10 @@ def run_cost(
 
 def cost_table(
     configs: dict[str, PerceptionConfig], n_ticks: int, repeats: int
-) -> dict[str, dict[int, tuple[float, float]]]:
-    """Print the cost table; return (median, mean) world-ticks per second per method and N."""
-    out: dict[str, dict[int, tuple[float, float]]] = {m: {} for m in configs}
+) -> dict[str, dict[int, tuple[float, float, float]]]:
+    """Print the cost table; return world-ticks per second per method and N: (median tick,
+    mean tick, mean tick with ``tracks()``)."""
+    out: dict[str, dict[int, tuple[float, float, float]]] = {m: {} for m in configs}
     print(
         "\nCost: sonar + tracker update per control tick, K = 8 obstacles (sensors fire every"
         " 3rd tick: the median tick has no readings, the mean is the sustained rate);"
@@ -313,7 +317,7 @@ def cost_table(
         for m, cfg in configs.items():
             print(f"  cost {m} N={n}", file=sys.stderr)
             med, mean, read = run_cost(cfg, n, n_ticks, repeats)
-            out[m][n] = (n / med, n / mean)
+            out[m][n] = (n / med, n / mean, n / (mean + read))
             cells.append(
                 f"{'':>10} {1e3 * med:6.2f} / {1e3 * mean:6.2f}  {n / mean:12,.0f}"
                 f"  {n / (mean + read):9,.0f}"
@@ -382,10 +386,11 @@ def main() -> None:
     )
     if not args.no_cost:
         cost = cost_table(configs, args.cost_ticks, args.cost_repeats)
-        med, mean = cost["kalman"][1024]
+        med, mean, with_tracks = cost["kalman"][1024]
         print(
-            f"target: kalman at N = 1024 > 250,000 world-ticks/s: median tick {med:,.0f} "
-            f"({med > 250_000}), mean tick {mean:,.0f} ({mean > 250_000})"
+            f"target: kalman at N = 1024 > 250,000 world-ticks/s with tracks() every tick: "
+            f"{with_tracks:,.0f} ({with_tracks > 250_000}); update only: median tick "
+            f"{med:,.0f}, mean tick {mean:,.0f}"
         )
 
 

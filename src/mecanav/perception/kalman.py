@@ -301,8 +301,6 @@ class _Readings:
     """(E,) world of each echo."""
     g: np.ndarray
     """(E, 9) reading rows of the echoes."""
-    birth_extra_var: float
-    """"centre": variance added along the beam for a newborn track's position [m²]."""
     radius_m: float
     """Obstacle radius R_ob [m]."""
 
@@ -310,10 +308,9 @@ class _Readings:
         """(k, 2) obstacle centres on the sensor axes at range + R_ob of reading rows g."""
         return g[:, 0:2] + (g[:, 5:6] + self.radius_m) * g[:, 3:5]
 
-    def cov(self, g: np.ndarray, birth: bool = False) -> np.ndarray:
-        """(k, 2, 2) cone covariances of those centres (of a birth if asked)."""
-        var_along = g[:, 6] ** 2 + (self.birth_extra_var if birth else 0.0)
-        return beam_covariance(None, var_along, g[:, 8], g[:, 3:5])
+    def cov(self, g: np.ndarray) -> np.ndarray:
+        """(k, 2, 2) cone covariances of those centres: σ_r along the beam, column 8 across."""
+        return beam_covariance(None, g[:, 6] ** 2, g[:, 8], g[:, 3:5])
 
 
 def _readings(
@@ -355,7 +352,6 @@ def _readings(
         sensor=sensor,
         world=world,
         g=packed[sensor, world],
-        birth_extra_var=0.0,
         radius_m=radius,
     )
 
@@ -635,7 +631,12 @@ _LOCUS_NODES = (6, 7)
 
 
 _LINEAR_SPREAD_FRAC = 0.3
+"""Near the sensor a prior whose position spread (root of the covariance's trace) is below
+this fraction of R_ob takes the linearized range step: over it the range is nearly linear.
+Larger values save work but let confident, wrong tracks linearize on the wrong arc."""
 _FOLD_SPREAD_FRAC = 0.3
+"""Priors at least this wide (in R_ob) take the other sensors' silences into the locus
+integration; tighter ones take them as truncations afterwards, which is then as good."""
 
 
 def _rotate_cov(C: np.ndarray, ux: np.ndarray, uy: np.ndarray, inverse: bool) -> np.ndarray:
@@ -1052,7 +1053,7 @@ def _centre_step(
     w.last_seen_s[rows, slots] = rd.t_s
     w.n_readings[rows, slots] += 1
     g_b = rd.g[born]
-    _start_tracks(w, rd, rd.world[born], born_slots, rd.centre(g_b), rd.cov(g_b, True), cfg)
+    _start_tracks(w, rd, rd.world[born], born_slots, rd.centre(g_b), rd.cov(g_b), cfg)
 
 
 def _crowded(w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
