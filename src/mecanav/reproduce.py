@@ -89,6 +89,8 @@ def run_example(paper: PaperExample) -> ExampleResult:
 def _pct(value: float | None, pct: float | None, unit: str) -> str:
     if value is None:
         return "—"
+    if abs(value) < 5e-4:  # no "-0.000" for a float that is zero but for rounding
+        value, pct = 0.0, 0.0
     return f"{value:.3f} {unit} ({pct:.2f} %)"
 
 
