@@ -655,20 +655,22 @@ def test_kalman_direction_rule_matches_crossing_direction() -> None:
     assert np.all(tracks.direction[lazy.track_id >= 0] == 1)
 
 
-def test_kalman_coasting_track_does_not_block_echoes_of_its_obstacle() -> None:
-    """A track that coasted off its obstacle gives way to a track fed by the obstacle's echoes.
+def test_kalman_coasting_track_is_reacquired_by_echoes_of_its_obstacle() -> None:
+    """A track that coasted off its obstacle is corrected by the obstacle's echoes.
 
-    The obstacle stands on the forward axis; a wrong, confident track is planted 0.3 m beside
-    it with a velocity carrying it away, and the sensors fire only from 0.5 s on. The echoes
-    fail that track's gate but lie within birth_radius_m of it: they start a new track, which
-    then holds the obstacle, and of the two the one that is seen survives.
+    The obstacle stands 2 m ahead, 0.38 m to the right: sensor 2 sees it at its cone's edge,
+    sensor 1 does not, which pins it down. A confident track of it is planted 0.3 m farther
+    right with a velocity carrying it away, and the sensors fire only from 0.5 s on. The
+    echoes fail that track's gate but lie within birth_radius_m of it, and it has not been
+    seen for longer than crowd_stale_s: the echoes re-acquire it, and it ends on the
+    obstacle, slow, as the same track.
     """
     tracker = make_tracker("kalman", PerceptionConfig(), LAYOUT)
     state = tracker.init(1)
     P = np.diag([0.03**2, 0.03**2, 0.05**2, 0.05**2])
     planted = dict(
         track_id=np.array([[0, -1, -1, -1, -1, -1, -1, -1]]),
-        x=np.concatenate([[[[2.0, 0.3, 0.0, 0.2]]], np.full((1, 7, 4), np.nan)], axis=1),
+        x=np.concatenate([[[[2.0, -0.68, 0.0, -0.2]]], np.full((1, 7, 4), np.nan)], axis=1),
         P=np.concatenate([P[None, None], np.full((1, 7, 4, 4), np.nan)], axis=1),
         birth_s=np.array([[0.0] + [np.nan] * 7]),
         last_seen_s=np.array([[0.0] + [np.nan] * 7]),
@@ -676,8 +678,10 @@ def test_kalman_coasting_track_does_not_block_echoes_of_its_obstacle() -> None:
         next_id=np.array([1]),
     )
     state = replace(state, t_s=0.0, t_pred_s=0.0, compact=None, **planted)
-    centre = np.array([[[2.0, 0.0]]])
-    for k in range(1, 60):
+    centre = np.array([[[2.0, -0.38]]])
+    seen = np.isfinite(synthetic_ranges(np.zeros((1, 3)), centre)[0])
+    np.testing.assert_array_equal(seen, [False, True, False, False, False, False])
+    for k in range(1, 90):
         t = k * DT
         fire = k % 3 == 0 and t >= 0.5
         r = synthetic_ranges(np.zeros((1, 3)), centre) if fire else np.full((1, 6), np.nan)
@@ -685,10 +689,12 @@ def test_kalman_coasting_track_does_not_block_echoes_of_its_obstacle() -> None:
             state, t, r, np.full(6, fire), np.zeros((1, 3)), np.array([[1.0, 0]])
         )
     tracks = tracker.tracks(state)
+    assert tracks.valid[0].sum() == 1
     j = nearest(tracks, 0, centre[0, 0])
+    assert tracks.track_id[0, j] == 0
     assert np.linalg.norm(tracks.position_m[0, j] - centre[0, 0]) < 0.05
-    assert tracks.track_id[0, j] != 0
-    assert tracks.last_seen_s[0, j] == pytest.approx(57 * DT)
+    assert tracks.speed_m_s[0, j] < 0.1
+    assert tracks.last_seen_s[0, j] == pytest.approx(87 * DT)
 
 
 def test_kalman_silence_below_range_min_says_nothing() -> None:

@@ -173,15 +173,18 @@ class PerceptionConfig:
     max_position_std_m: float = 1.0
     """kalman: delete a track whose position standard deviation exceeds this [m]."""
     birth_radius_m: float = 0.4
-    """kalman: no track is born within this distance of an existing track [m]."""
+    """kalman: no track is born within this distance of an existing track [m] (see
+    crowd_stale_s)."""
     merge_radius_m: float = 0.2
     """kalman: of two tracks closer than this, the one seen less recently (then the one with
     fewer readings) is dropped [m]."""
     crowd_stale_s: float = 0.25
-    """kalman: a track not seen for this long no longer keeps echoes within birth_radius_m of
-    it from starting a track [s]. A track that coasted through a blind sector may come back
-    off its obstacle and overconfident, out of the gate of that obstacle's echoes: without
-    this it would drop them until it times out."""
+    """kalman: an unassociated echo within birth_radius_m of a track seen within this time is
+    dropped (a duplicate from just outside the gate); of a track not seen for longer, it
+    re-acquires the track, widening its position covariance and updating it [s]. A track
+    that coasted through a blind sector may come back off its obstacle and overconfident, out
+    of the gate of that obstacle's echoes: dropping them would leave it coasting until it
+    times out, and a new track would lose its velocity."""
     track_timeout_s: float = 2.5
     """Delete a track not seen for this long [s]. 2.5 s carries a crossing obstacle across the
     unobserved sector between the forward and the ±45° cones; with 1 s its track breaks up

@@ -426,37 +426,8 @@ def range_locus_distance(
     rho = ranges + radius
     ix, iy = x - rho * in_x, y - rho * in_y
     d_in = np.sqrt(ix * ix + iy * iy)
-    # The edge arcs lie beyond the edge lines: a point inside the cone farther from its edge
-    # line than from the inside arc is nearest to the inside arc.
-    edge_line = x * sh - y * ch  # distance inside the left edge line (>= 0 within the cone)
-    check = np.flatnonzero(~(within & (edge_line >= d_in)))
-    if check.size < d_in.size:
-        if check.size == 0:
-            return d_in, in_x, np.copysign(in_y, across)
-        flat_x, flat_y = np.ravel(x), np.ravel(y)
-        r_c = np.ravel(np.broadcast_to(ranges, d_in.shape))[check]
-        d_e, e_x, e_y = _edge_arc_distance(flat_x[check], flat_y[check], r_c, radius, ch, sh)
-        dist, n_x, n_y = np.ravel(d_in).copy(), np.ravel(in_x).copy(), np.ravel(in_y).copy()
-        edge = d_e < dist[check]
-        sel = check[edge]
-        dist[sel], n_x[sel], n_y[sel] = d_e[edge], e_x[edge], e_y[edge]
-        shape = d_in.shape
-        return dist.reshape(shape), n_x.reshape(shape), np.copysign(n_y.reshape(shape), across)
-    d_edge, e_x, e_y = _edge_arc_distance(x, y, ranges, radius, ch, sh)
-    edge = d_edge < d_in
-    n_x = np.where(edge, e_x, in_x)
-    n_y = np.where(edge, e_y, in_y)
-    return np.where(edge, d_edge, d_in), n_x, np.copysign(n_y, across)
-
-
-def _edge_arc_distance(
-    x: np.ndarray, y: np.ndarray, ranges: np.ndarray, radius: float, ch: float, sh: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Distance of points (x, y >= 0) from the left edge arc and the arc's normal there.
-
-    The arc about p = r e, e = (cos a, sin a), n = (-sin a, cos a), radius R, angles φ in
-    [0, π/2] from e toward n; (a1, a2) are the coordinates of v = c - p along e and n.
-    """
+    # Left edge arc about p = r e, e = (cos a, sin a), n = (-sin a, cos a): coordinates
+    # (a1, a2) of v = c - p along e and n; the span is a1, a2 >= 0.
     vx, vy = x - ranges * ch, y - ranges * sh
     a1, a2 = vx * ch + vy * sh, vy * ch - vx * sh
     norm_v = np.maximum(np.sqrt(a1 * a1 + a2 * a2), 1e-12)
@@ -465,7 +436,11 @@ def _edge_arc_distance(
     b1 = np.where(span, a1 / norm_v, head_on)
     b2 = np.where(span, a2 / norm_v, ~head_on & ~span)
     ex, ey = a1 - radius * b1, a2 - radius * b2
-    return np.sqrt(ex * ex + ey * ey), b1 * ch - b2 * sh, b1 * sh + b2 * ch
+    d_edge = np.sqrt(ex * ex + ey * ey)
+    edge = d_edge < d_in
+    n_x = np.where(edge, b1 * ch - b2 * sh, in_x)
+    n_y = np.where(edge, b1 * sh + b2 * ch, in_y)
+    return np.where(edge, d_edge, d_in), n_x, np.copysign(n_y, across)
 
 
 def range_locus_moments(

@@ -52,11 +52,13 @@ Two measurement models (``measurement_model``):
 
 An unassociated detection starts a track (velocity 0 with standard deviation
 ``init_velocity_std_m_s`` across the path and ``init_velocity_along_std_m_s`` along it) unless
-a track seen within ``crowd_stale_s`` lies within ``birth_radius_m`` of it, which keeps a
-detection just outside the gate from spawning duplicates, while a track that coasted off its
-obstacle (through the blind sectors between the cones) does not block that obstacle's echoes.
-Of two tracks closer than ``merge_radius_m`` the one seen less recently, then the one with
-fewer readings, is dropped. A track is deleted when not seen for ``track_timeout_s`` or when
+a track lies within ``birth_radius_m`` of it. If that track was seen within
+``crowd_stale_s`` the detection is dropped, which keeps one just outside the gate from
+spawning duplicates; if it has been coasting longer (through the blind sectors between the
+cones) it may have drifted off its obstacle, and the detection re-acquires it: its position
+covariance widens by a newborn's spread and the detection updates it, so that it keeps its
+identity and its velocity. Of two tracks closer than ``merge_radius_m`` the one seen less
+recently, then the one with fewer readings, is dropped. A track is deleted when not seen for ``track_timeout_s`` or when
 its position standard deviation exceeds ``max_position_std_m``. A track reports a crossing
 direction only when its cross-path velocity exceeds ``min_speed_m_s`` and ``direction_sigma``
 of its standard deviation.
@@ -1056,20 +1058,26 @@ def _centre_step(
     _start_tracks(w, rd, rd.world[born], born_slots, rd.centre(g_b), rd.cov(g_b), cfg)
 
 
-def _crowded(w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
-    """(k,) True where an existing track of the world of ``echoes[k]`` lies near that echo.
+def _crowded(
+    w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tracks near the echoes (k,) in their worlds: recently seen ones, and coasting ones.
 
     Near: within ``birth_radius_m``. "centre": Euclidean distance to the detection centre.
-    "cone": distance to the locus of centres that echo at that range. Only tracks seen within
-    ``crowd_stale_s`` count: one that has been coasting longer may have drifted off its
-    obstacle, and must not keep the echoes of that obstacle from starting a track.
+    "cone": distance to the locus of centres that echo at that range. A track not seen for
+    more than ``crowd_stale_s`` is coasting: it may have drifted off its obstacle.
+
+    Returns:
+        ((k,) bool, a recently seen track lies near; (k,) slot of the nearest coasting track
+        near, -1 if none).
     """
     worlds = rd.world[echoes]
-    fresh = (w.track_id[worlds] >= 0) & (rd.t_s - w.last_seen_s[worlds] <= cfg.crowd_stale_s)
-    k, slots = np.nonzero(fresh)
-    near = np.zeros((echoes.size, w.capacity), dtype=bool)
+    valid = w.track_id[worlds] >= 0
+    k, slots = np.nonzero(valid)
+    fresh = np.zeros(echoes.size, dtype=bool)
+    coasting = np.full(echoes.size, -1)
     if k.size == 0:
-        return near[:, 0]
+        return fresh, coasting
     pos = np.take(w.xf, worlds[k] * w.capacity + slots, axis=0)[:, :2]
     g = rd.g[echoes[k]]
     if cfg.measurement_model == "cone":
@@ -1078,8 +1086,16 @@ def _crowded(w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig)
     else:
         delta = pos - rd.centre(g)
         gap = np.hypot(delta[:, 0], delta[:, 1])
-    near[k, slots] = gap < cfg.birth_radius_m
-    return np.any(near, axis=1)
+    near = gap < cfg.birth_radius_m
+    recent = rd.t_s - w.last_seen_s[worlds[k], slots] <= cfg.crowd_stale_s
+    fresh[k[near & recent]] = True
+    far = np.full((echoes.size, w.capacity), np.inf)
+    old = near & ~recent
+    far[k[old], slots[old]] = gap[old]
+    nearest = np.argmin(far, axis=1)
+    has = np.isfinite(far[np.arange(echoes.size), nearest])
+    coasting[has] = nearest[has]
+    return fresh, coasting
 
 
 def _velocity_prior(path_dir: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
@@ -1091,21 +1107,53 @@ def _velocity_prior(path_dir: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
 
 def _birth_slots(
     w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """(echoes, slots): those of ``echoes`` that start tracks, and their slots.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What the unassociated ``echoes`` do: start tracks, re-acquire coasting ones, or nothing.
 
-    In a free or stale slot, and only where no existing track lies near the echo
-    (:func:`_crowded`).
+    Near a recently seen track (:func:`_crowded`) an echo does nothing: it would duplicate
+    that track from just outside its gate. Near only a coasting track it re-acquires the
+    nearest such track (:func:`_reacquire`). Otherwise it starts a track in a free or stale
+    slot.
+
+    Returns:
+        (echoes, slots) that start tracks, (echoes, slots) that re-acquire tracks.
     """
     if echoes.size == 0:
-        return echoes, echoes
+        return echoes, echoes, echoes, echoes
     rows = rd.world[echoes]
+    fresh, coasting = _crowded(w, rd, echoes, cfg)
+    again = ~fresh & (coasting >= 0)
     score = np.where(w.track_id[rows] >= 0, w.last_seen_s[rows], -np.inf)
     slot = np.argmin(score, axis=1)
-    stale = score[np.arange(rows.size), slot] < rd.t_s
-    echoes, slot = echoes[stale], slot[stale]
-    free = ~_crowded(w, rd, echoes, cfg)
-    return echoes[free], slot[free]
+    born = ~fresh & ~again & (score[np.arange(rows.size), slot] < rd.t_s)
+    return echoes[born], slot[born], echoes[again], coasting[again]
+
+
+def _reacquire(
+    w: _Work, rd: _Readings, echoes: np.ndarray, slots: np.ndarray, cfg: PerceptionConfig
+) -> None:
+    """Widen the positions of coasting tracks so that the echoes near them can correct them.
+
+    A track that coasted (through the blind sectors between the cones) may come back off its
+    obstacle and too confident to pass the gate of that obstacle's echoes. Its position
+    covariance takes in the spread of a newborn track from the echo (the locus moments of
+    :func:`mecanav.perception.geometry.range_locus_moments`, or the "centre" covariance), and
+    the echo then updates it as if associated: the track keeps its identity and, through its
+    position-velocity correlation, what its velocity knew.
+    """
+    rows = rd.world[echoes]
+    g = rd.g[echoes]
+    if cfg.measurement_model == "cone":
+        _, var_along, var_across, _ = range_locus_moments(
+            g[:, 5], cfg.obstacle_radius_m, cfg.fov_rad
+        )
+        extra = beam_covariance(None, var_along + g[:, 6] ** 2, var_across, g[:, 3:5])
+    else:
+        extra = rd.cov(g)
+    flat = rows * w.capacity + slots
+    P = np.take(w.Pf, flat, axis=0)
+    P[:, :2, :2] += extra
+    w.Pf[flat] = P
 
 
 def _start_tracks(
@@ -1138,8 +1186,8 @@ def _assimilate(w: _Work, rd: _Readings, cfg: PerceptionConfig) -> np.ndarray:
     In rounds, each vectorized over all pending echoes of all sensors and worlds: every
     pending echo is associated with the tracks as they stand; of the echoes that chose the
     same track only the one of the lowest sensor updates it, and of the unassociated echoes of
-    a world only the one of the lowest sensor may start a track (unless a track lies near it,
-    :func:`_crowded`, when it is dropped); the others wait for the next round. There an echo
+    a world only the one of the lowest sensor may start a track or re-acquire a coasting one
+    (:func:`_birth_slots`); the others wait for the next round. There an echo
     that lost its track to a lower sensor is checked against that track as it now stands (and
     associated anew only if it no longer passes the gate); a waiting unassociated echo is
     associated anew, with the new tracks too. A track seen by several sensors in one update is
@@ -1178,13 +1226,26 @@ def _assimilate(w: _Work, rd: _Readings, cfg: PerceptionConfig) -> np.ndarray:
         tries = np.zeros(u.size, dtype=bool)
         tries[first_u] = True
         upd, upd_slots = pending[a[wins]], slot[a[wins]]
-        born, born_slots = _birth_slots(w, rd, pending[u[tries]], cfg)
+        born, born_slots, again, again_slots = _birth_slots(w, rd, pending[u[tries]], cfg)
+        if again.size:
+            # A coasting track another echo updates this round waits for the next one.
+            taken = np.isin(
+                rd.world[again] * w.capacity + again_slots,
+                rd.world[upd] * w.capacity + upd_slots,
+            )
+            fresh_later = again[taken]
+            again, again_slots = again[~taken], again_slots[~taken]
+            _reacquire(w, rd, again, again_slots, cfg)
+            upd = np.concatenate([upd, again])
+            upd_slots = np.concatenate([upd_slots, again_slots])
+        else:
+            fresh_later = again
         if upd.size or born.size:
             step(w, rd, upd, upd_slots, born, born_slots, cfg)
             touched[rd.sensor[upd], rd.world[upd], upd_slots] = True
             touched[rd.sensor[born], rd.world[born], born_slots] = True
         kept, kept_slot = pending[a[~wins]], slot[a[~wins]]
-        fresh = pending[u[~tries]]
+        fresh = np.sort(np.concatenate([pending[u[~tries]], fresh_later]))
     return touched
 
 
