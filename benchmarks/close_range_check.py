@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench_perception import parse_overrides  # the same --set field=value parsing
 from mecanav.perception import PerceptionConfig
 from mecanav.reproduce import with_method
 from mecanav.scenario.build import build_batch
@@ -173,21 +174,6 @@ def check(
         f" {out['vel_med']:.3f} m/s, p90 {out['vel_p90']:.3f} m/s; no track"
         f" {100 * out['no_track']:.1f}% of {counted} ticks"
     )
-    return out
-
-
-def parse_overrides(items: list[str]) -> dict[str, object]:
-    """``field=value`` pairs as PerceptionConfig keyword arguments."""
-    types = {f.name: f.type for f in dataclasses.fields(PerceptionConfig)}
-    out: dict[str, object] = {}
-    for item in items:
-        name, _, value = item.partition("=")
-        if name not in types:
-            raise SystemExit(f"unknown PerceptionConfig field {name!r}")
-        kind = types[name]
-        out[name] = (
-            int(value) if kind in ("int", int) else value if kind in ("str", str) else float(value)
-        )
     return out
 
 
