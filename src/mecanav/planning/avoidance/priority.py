@@ -45,6 +45,7 @@ from mecanav.planning.avoidance.base import (
     PlannerContext,
     PlannerInput,
     PlannerOutput,
+    path_direction,
     register_planner,
 )
 from mecanav.sensing.sonar import sensor_poses
@@ -64,9 +65,6 @@ def _rate_lateral(candidate: float | str) -> tuple[float, float]:
     s = max(abs(np.cos(a)), abs(np.sin(a)))
     return float(np.cos(a) / s), float(np.sin(a) / s)
 
-
-TABLE_ANGLES = (90.0, 45.0, 0.0, -45.0, -90.0)
-"""The candidate directions of Table 1, relative to the path direction [deg]."""
 
 TABLE_ORDERS = {
     "right_to_left": (0.0, -45.0, -90.0, 90.0, 45.0, STOP),
@@ -464,7 +462,7 @@ class PriorityPlanner:
         """One tick: predict every option once, trigger, choose, return, move the reference."""
         base = self.ctx.reference.sample(state.progress_s)
         u, normal = self._frame(base)
-        u_move = _unit(base.velocity[:, :2], base.pose[:, 2])
+        u_move = path_direction(base.velocity[:, :2], base.pose[:, 2])
         valid, pos, vel, direction = self._threat_tables(inp, u_move)
         cand_v = self._candidate_velocities(base.velocity, normal)
         ret_lat = self._return_rate(state.offset_m)
@@ -514,7 +512,7 @@ class PriorityPlanner:
             th = base.pose[:, 2]
             u = np.column_stack([np.cos(th), np.sin(th)])
         else:
-            u = _unit(base.velocity[:, :2], base.pose[:, 2])
+            u = path_direction(base.velocity[:, :2], base.pose[:, 2])
         return u, np.column_stack([-u[:, 1], u[:, 0]])
 
     def _within_corridor(self, offset: np.ndarray) -> np.ndarray:
@@ -636,13 +634,6 @@ def _velocity_std(covariance: np.ndarray) -> np.ndarray:
     0 where the tracker keeps no covariance."""
     var = covariance[..., 2, 2] + covariance[..., 3, 3]
     return np.sqrt(np.nan_to_num(np.maximum(var, 0.0) / 2.0, nan=0.0))
-
-
-def _unit(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    speed = np.hypot(v[:, 0], v[:, 1])
-    ok = speed > 1e-6
-    fallback = np.column_stack([np.cos(heading), np.sin(heading)])
-    return np.where(ok[:, None], v / np.where(ok, speed, 1.0)[:, None], fallback)
 
 
 @register_planner("priority", PriorityOptions)
