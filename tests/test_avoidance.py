@@ -95,6 +95,59 @@ def test_feasibility_predicts_contact() -> None:
     assert feasible[names.index(STOP)]
 
 
+def _one_track_input(planner: PriorityPlanner, xy: tuple[float, float], age_s: float):
+    """Planner input with the robot at (3, 0) facing +x and one static track at xy."""
+    from mecanav.perception.base import Tracks
+    from mecanav.planning.avoidance.base import PlannerInput
+
+    tracks = Tracks(
+        track_id=np.array([[0]]), position_m=np.array([[xy]]), velocity_m_s=np.zeros((1, 1, 2)),
+        covariance=np.full((1, 1, 4, 4), np.nan), age_s=np.array([[age_s]]), n_readings=np.array([[3]]),
+        last_seen_s=np.array([[0.0]]), direction=np.zeros((1, 1), dtype=np.int8),
+    )  # fmt: skip
+    ref = planner.ctx.reference.sample(3.0 / 0.28)
+    return PlannerInput(3.0 / 0.28, np.array([[3.0, 0.0, 0.0]]), np.zeros((1, 3)), ref,
+                        np.array([[1.0, 0.0]]), tracks, np.full((1, 6), np.nan))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("xy", "age_s", "expected"),
+    [
+        ((3.45, 0.25), 0.2, "escape_left"),  # first seen 0.11 m from the rim, ahead left
+        ((3.45, -0.25), 0.8, "escape_right"),  # still young enough
+        ((3.45, 0.25), 1.5, "static_left"),  # old enough to trust
+        ((3.9, 0.25), 0.2, "unknown_left"),  # young but not close
+        ((2.55, 0.25), 0.2, "unknown_left"),  # close but behind
+    ],
+)
+def test_improved_variant_backs_off_from_a_track_first_seen_close_ahead(xy, age_s, expected):
+    planner = _planner("priority_predictive")
+    inp = _one_track_input(planner, xy, age_s)
+    _, pos, _, direction = planner._threat_tables(inp, np.array([[1.0, 0.0]]))
+    order = planner._order_for(inp, np.array([0]), pos, direction, np.array([[0.0, 1.0]]))
+    assert ORDER_KEYS[order[0]] == expected
+    if expected.startswith("escape"):
+        assert planner.names[planner.orders[order[0]][0]] == "back"
+    faithful = _planner("priority")
+    order = faithful._order_for(inp, np.array([0]), pos, direction, np.array([[0.0, 1.0]]))
+    assert not ORDER_KEYS[order[0]].startswith("escape")
+
+
+BLIND_SECTOR = [  # crossings at the robot's speed whose obstacle stays between the forward and
+    # the ±45° cones until it is inside the trigger distance (seeded sweep, seed 0)
+    Crossing(0.14758606496580706, -1, 4.370851730870028, 0.13239029459730212, 916884473),
+    Crossing(0.14977143929373976, 1, 3.3136200482858977, 0.1554569726788173, 1323369081),
+]
+
+
+@pytest.mark.parametrize("crossing", BLIND_SECTOR)
+def test_improved_variant_survives_an_obstacle_out_of_the_blind_sector(crossing, twin) -> None:
+    rec = simulate(crossing_scenario(with_method(straight_base(), "priority_predictive"), crossing))
+    s = full_summary(rec, twin)
+    assert not s["collided"] and s["min_clearance_m"] > 0.0
+    assert s["reached_goal"]
+
+
 CASES = [  # (speed, side, lead): crossings both variants must pass
     (0.1, 1, 2.0), (0.1, -1, 2.0), (0.2, 1, 2.0), (0.2, -1, 2.0), (0.25, 1, 1.5), (0.25, -1, 1.5),
 ]  # fmt: skip

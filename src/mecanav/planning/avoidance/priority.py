@@ -85,13 +85,19 @@ FINE_ORDERS = {
     "static_right": (0.0, 22.5, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0, YIELD, STOP, BACK),
     "unknown_left": (0.0, -22.5, YIELD, STOP, BACK, -45.0, -67.5, -90.0, 22.5, 45.0, 67.5, 90.0),
     "unknown_right": (0.0, 22.5, YIELD, STOP, BACK, 45.0, 67.5, 90.0, -22.5, -45.0, -67.5, -90.0),
+    "escape_left": (BACK, STOP, -90.0, -67.5, -45.0, -22.5, 0.0, YIELD, 22.5, 45.0, 67.5, 90.0),
+    "escape_right": (BACK, STOP, 90.0, 67.5, 45.0, 22.5, 0.0, YIELD, -22.5, -45.0, -67.5, -90.0),
 }
 """The improved variant's candidates. Table 1's order with the directions in between, and for a
 moving obstacle: slowing down to let it pass comes right after keeping going, and stopping or
 backing off come before any direction that runs ahead of the obstacle (into the side it is
 heading for), which only postpones the encounter. While a new track's velocity is still
 unknown ("unknown_*"), the robot only edges away from it, else holds back, rather than commit
-to a side."""
+to a side. When a new track first appears already close ahead ("escape_*", see
+``PriorityOptions.escape``), the robot backs off first, else stops, else moves away sideways."""
+
+TABLE_ORDERS["escape_left"] = TABLE_ORDERS["unknown_left"]
+TABLE_ORDERS["escape_right"] = TABLE_ORDERS["unknown_right"]
 
 ORDER_KEYS = (
     "right_to_left",
@@ -100,6 +106,8 @@ ORDER_KEYS = (
     "static_right",
     "unknown_left",
     "unknown_right",
+    "escape_left",
+    "escape_right",
 )
 
 
@@ -156,6 +164,17 @@ class PriorityOptions:
     """Echoes farther than this are left to the tracks [m]."""
     echo_extra_m: float = 0.0
     """Extra clearance from an echo point for the cone's sideways uncertainty [m]."""
+    escape: bool = False
+    """Back off from a track that is first seen already close ahead: while the threatening
+    track is younger than escape_age_s and its surface is within escape_distance_m of the
+    robot's rim ahead of it, the candidates are ordered back, stop, then away from its side
+    ("escape_*" orders). Such an obstacle came out of a sector no sonar covers, so neither its
+    velocity nor its exact position is known yet, and it is the robot's own progress that
+    closes the gap."""
+    escape_distance_m: float = 0.25
+    """Rim-to-surface distance within which a young track ahead makes the robot back off [m]."""
+    escape_age_s: float = 1.0
+    """Tracks younger than this can make the robot back off [s]."""
     max_offset_m: float = 1.0
     """Farthest the robot may move sideways from its path; directions that would take it
     farther are infeasible [m]."""
@@ -449,7 +468,19 @@ class PriorityPlanner:
         young = inp.tracks.age_s[rows, threat] < self.o.min_track_age_s
         d = np.where(young, 0, d)  # a direction from a track this young is not yet trusted
         still = np.where(young, np.where(side > 0, 4, 5), np.where(side > 0, 2, 3))
-        return np.where(d > 0, 0, np.where(d < 0, 1, still))
+        order = np.where(d > 0, 0, np.where(d < 0, 1, still))
+        if not self.o.escape:
+            return order
+        rel = pos[rows, threat] - inp.pose[:, :2]
+        gap = np.hypot(rel[:, 0], rel[:, 1]) - self.ctx.params.radius_m - self.o.obstacle_radius_m
+        u = np.column_stack([normal[:, 1], -normal[:, 0]])  # the path direction
+        ahead = np.sum(rel * u, axis=1) > 0.0
+        close = (
+            (inp.tracks.age_s[rows, threat] < self.o.escape_age_s)
+            & ahead
+            & (gap < self.o.escape_distance_m)
+        )
+        return np.where(close, np.where(side > 0, 6, 7), order)
 
     def _choose(self, order: np.ndarray, feasible: np.ndarray) -> np.ndarray:
         """(N,) first feasible candidate of each world's priority order (stop if none)."""
@@ -648,6 +679,7 @@ class PredictiveOptions(PriorityOptions):
     trigger: str = "predicted"
     headings: str = "fine"
     echo_points: bool = True
+    escape: bool = True
 
 
 @register_planner("priority_predictive", PredictiveOptions)
