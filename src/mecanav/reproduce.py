@@ -177,7 +177,8 @@ def report_markdown(results: list[ExampleResult], figures: dict[int, tuple[str, 
         " and obstacle layouts are ours, built to the paper's lengths and durations (see"
         " `scenarios/paper_example1.toml` and `paper_example2.toml`). *priority* is the paper's"
         " Table 1 method as published; *priority_predictive* is the improved variant (trigger on"
-        " predicted closest approach, directions in 22.5° steps). An encounter is a window of"
+        " predicted closest approach, directions in 22.5° steps, standing clear of raw sonar"
+        " echoes, backing off from an obstacle first seen close ahead). An encounter is a window of"
         " non-tracking modes, attributed to the obstacle nearest to the robot in it; extra length"
         " and time are measured against the obstacle-free run of the same path.",
     ]
