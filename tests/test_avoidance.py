@@ -61,6 +61,19 @@ def test_stop_when_nothing_is_feasible() -> None:
         assert all(planner.names[c] == STOP for c in chosen)
 
 
+def test_improved_variant_takes_the_least_bad_candidate_when_none_is_feasible() -> None:
+    """With nothing feasible the faithful variant stops (Table 1); the improved one takes the
+    candidate whose predicted closest approach is largest, the first in the order on a tie."""
+    faithful, improved = _planner("priority"), _planner("priority_predictive")
+    order = np.array([ORDER_KEYS.index("right_to_left")] * 2)
+    for planner, expected in ((faithful, (STOP, STOP)), (improved, (-90.0, 0.0))):
+        feasible = np.zeros((2, len(planner.names)), dtype=bool)
+        score = np.full((2, len(planner.names)), -0.3)
+        score[0, planner.names.index(-90.0)] = -0.05
+        chosen = planner._choose(order, feasible, score)
+        assert tuple(planner.names[c] for c in chosen) == expected
+
+
 def test_registry_lists_the_methods() -> None:
     assert {"none", "priority", "priority_predictive"} <= set(available_planners())
     with pytest.raises(ValueError, match="unknown avoidance method"):

@@ -175,6 +175,10 @@ class PriorityOptions:
     """Rim-to-surface distance within which a young track ahead makes the robot back off [m]."""
     escape_age_s: float = 1.0
     """Tracks younger than this can make the robot back off [s]."""
+    fallback: str = "stop"
+    """What the robot does when no candidate is feasible: "stop" (Table 1's last resort) or
+    "best", the candidate whose predicted closest approach comes nearest to the safety
+    distance (stopping in an obstacle's way is not always the least bad)."""
     max_offset_m: float = 1.0
     """Farthest the robot may move sideways from its path; directions that would take it
     farther are infeasible [m]."""
@@ -196,6 +200,8 @@ class PriorityOptions:
         for name in ("trigger_margin_m", "clearance_m", "echo_margin_m", "min_hold_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0 (got {getattr(self, name)})")
+        if self.fallback not in ("stop", "best"):
+            raise ValueError(f"fallback: must be 'stop' or 'best' (got {self.fallback!r})")
         if self.prediction not in ("straight", "path"):
             raise ValueError(f"prediction: must be 'straight' or 'path' (got {self.prediction!r})")
         if not isinstance(self.horizon_samples, int) or self.horizon_samples < 2:
@@ -482,12 +488,21 @@ class PriorityPlanner:
         )
         return np.where(close, np.where(side > 0, 6, 7), order)
 
-    def _choose(self, order: np.ndarray, feasible: np.ndarray) -> np.ndarray:
-        """(N,) first feasible candidate of each world's priority order (stop if none)."""
+    def _choose(
+        self, order: np.ndarray, feasible: np.ndarray, score: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(N,) first feasible candidate of each world's priority order; if none, stop, or with
+        ``fallback = "best"`` the candidate of largest ``score`` (N, C) (first in the order on
+        a tie)."""
+        rows = np.arange(len(order))
         ranked = self.orders[order]
         ok = np.take_along_axis(feasible, ranked, axis=1)
-        first = ranked[np.arange(len(order)), np.argmax(ok, axis=1)]
-        return np.where(ok.any(axis=1), first, self.stop_index)
+        first = ranked[rows, np.argmax(ok, axis=1)]
+        if self.o.fallback == "best" and score is not None:
+            least_bad = ranked[rows, np.argmax(np.take_along_axis(score, ranked, axis=1), axis=1)]
+        else:
+            least_bad = np.full(len(order), self.stop_index)
+        return np.where(ok.any(axis=1), first, least_bad)
 
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
         """One tick: predict every option once, trigger, choose, return, move the reference."""
@@ -524,12 +539,15 @@ class PriorityPlanner:
             & echo_ok[:, :c]
         )
         current = np.arange(c)[None, :] == state.choice[:, None]
-        feasible = np.where(current, keep[:, :c], switch) & self._within_corridor(state.offset_m)
+        corridor = self._within_corridor(state.offset_m)
+        feasible = np.where(current, keep[:, :c], switch) & corridor
+        gaps = np.where(obj_valid[:, None, :], closest[:, :c] - safe, np.inf)
+        score = np.where(corridor, np.min(gaps, axis=2, initial=np.inf), -np.inf)
         closest, t_star = closest[..., :n_tracks], t_star[..., :n_tracks]
         straight = (closest[:, self.straight_index], t_star[:, self.straight_index])
         triggered, threat = self._triggered(inp, u_move, closest[:, c + 1], straight, valid, pos)
         state = self._transition(
-            state, triggered, threat, feasible, keep[:, c], inp, pos, direction, normal
+            state, triggered, threat, feasible, keep[:, c], inp, pos, direction, normal, score
         )
         return self._advance(state, base, u, normal, ret_lat)
 
@@ -567,6 +585,7 @@ class PriorityPlanner:
         pos: np.ndarray,
         direction: np.ndarray,
         normal: np.ndarray,
+        score: np.ndarray | None = None,
     ) -> PriorityState:
         """Mode changes of every world, as masks.
 
@@ -586,7 +605,7 @@ class PriorityPlanner:
         rechoose = start | due
         fresh = rechoose & triggered  # the threat's crossing direction as it is estimated now
         order = np.where(fresh, self._order_for(inp, threat, pos, direction, normal), s.order)
-        choice = np.where(rechoose, self._choose(order, feasible), s.choice)
+        choice = np.where(rechoose, self._choose(order, feasible, score), s.choice)
         changed = rechoose & ((choice != s.choice) | start)
         held = np.where(changed, 0.0, s.held_s + dt)
         mode = np.where(rechoose, np.where(choice == self.stop_index, STOPPED, AVOIDING), s.mode)
@@ -680,6 +699,7 @@ class PredictiveOptions(PriorityOptions):
     headings: str = "fine"
     echo_points: bool = True
     escape: bool = True
+    fallback: str = "best"
 
 
 @register_planner("priority_predictive", PredictiveOptions)
