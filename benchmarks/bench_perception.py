@@ -26,7 +26,9 @@ Metrics, per method:
 Cost. Sonar (schedule, geometry, noise; ``SonarArray.read``) plus one tracker update per
 control tick, for N = 1, 64 and 1024 worlds with K = 8 moving obstacles within 3 m of each
 robot, 200 ticks. Each tick keeps the fastest of 3 runs of the sequence (other processes share
-the machine) and the first second is left out. With the default simultaneous firing every
+the machine) and the first second is left out; each case runs in 3 fresh processes (median
+reported), so the accuracy batch and the other cases before it do not change the figure
+through the memory allocator's state. With the default simultaneous firing every
 60 ms the sensors fire at every third tick: the median tick is one without readings, the mean
 is the sustained cost, and world-ticks per second are given from the mean. "+tracks()" adds
 one ``tracks()`` call per tick, as the simulator reads the track table at every control tick;
@@ -45,9 +47,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import statistics
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from multiprocessing import get_context
 
 import numpy as np
 
@@ -297,8 +302,22 @@ def run_cost(
     return float(np.median(steady)), float(np.mean(steady)), float(np.mean(best_tracks[warm:]))
 
 
+def run_cost_fresh(
+    cfg: PerceptionConfig, n: int, n_ticks: int, repeats: int, processes: int
+) -> tuple[float, float, float]:
+    """:func:`run_cost` in ``processes`` fresh processes, one after the other; the median of
+    each figure. A fresh process keeps what ran before (the accuracy batch, the other cases)
+    from changing the measurement through the state of the memory allocator, which moves the
+    figure at N = 1024 by up to 20 %."""
+    runs = []
+    for _ in range(processes):
+        with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
+            runs.append(pool.submit(run_cost, cfg, n, n_ticks, repeats).result())
+    return tuple(statistics.median(r[i] for r in runs) for i in range(3))  # type: ignore[return-value]
+
+
 def cost_table(
-    configs: dict[str, PerceptionConfig], n_ticks: int, repeats: int
+    configs: dict[str, PerceptionConfig], n_ticks: int, repeats: int, processes: int = 3
 ) -> dict[str, dict[int, tuple[float, float, float]]]:
     """Print the cost table; return world-ticks per second per method and N: (median tick,
     mean tick, mean tick with ``tracks()``)."""
@@ -316,7 +335,7 @@ def cost_table(
         cells = []
         for m, cfg in configs.items():
             print(f"  cost {m} N={n}", file=sys.stderr)
-            med, mean, read = run_cost(cfg, n, n_ticks, repeats)
+            med, mean, read = run_cost_fresh(cfg, n, n_ticks, repeats, processes)
             out[m][n] = (n / med, n / mean, n / (mean + read))
             cells.append(
                 f"{'':>10} {1e3 * med:6.2f} / {1e3 * mean:6.2f}  {n / mean:12,.0f}"
@@ -351,6 +370,9 @@ def main() -> None:
     ap.add_argument("--lateral", type=float, default=1.5, help="start and end offset [m]")
     ap.add_argument("--cost-ticks", type=int, default=200, help="ticks timed per cost case")
     ap.add_argument("--cost-repeats", type=int, default=3, help="runs per cost case (best kept)")
+    ap.add_argument(
+        "--cost-processes", type=int, default=3, help="fresh processes per cost case (median)"
+    )
     ap.add_argument("--no-cost", action="store_true", help="skip the cost table")
     ap.add_argument(
         "--with-centre",
@@ -385,7 +407,7 @@ def main() -> None:
         f"kalman direction right {100 * ks[2]:.1f}% >= 99%: {ks[2] >= 0.99}"
     )
     if not args.no_cost:
-        cost = cost_table(configs, args.cost_ticks, args.cost_repeats)
+        cost = cost_table(configs, args.cost_ticks, args.cost_repeats, args.cost_processes)
         med, mean, with_tracks = cost["kalman"][1024]
         print(
             f"target: kalman at N = 1024 > 250,000 world-ticks/s with tracks() every tick: "

@@ -43,17 +43,26 @@ def sensor_frames(
     Returns:
         (positions (N, S, 2) [m], unit axes (N, S, 2)), or (S, N, 2) each.
     """
+    x, y, ux, uy = sensor_frame_components(layout, pose)
+    xy, axis = np.stack([x, y], axis=-1), np.stack([ux, uy], axis=-1)
+    if sensor_major:
+        return xy, axis
+    return np.swapaxes(xy, 0, 1), np.swapaxes(axis, 0, 1)
+
+
+def sensor_frame_components(
+    layout: Any, pose: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`sensor_frames` as components: (x, y, ux, uy), (S, N) each."""
     mount = np.asarray(layout.mount_angle_rad, dtype=float)[:, None]
     point = np.asarray(layout.pointing_angle_rad, dtype=float)[:, None]
     c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     rad = layout.mount_radius_m
     mx, my = rad * np.cos(mount), rad * np.sin(mount)
     px, py = np.cos(point), np.sin(point)
-    xy = np.stack([pose[:, 0] + c * mx - s * my, pose[:, 1] + s * mx + c * my], axis=-1)
-    axis = np.stack([c * px - s * py, s * px + c * py], axis=-1)
-    if sensor_major:
-        return xy, axis
-    return np.swapaxes(xy, 0, 1), np.swapaxes(axis, 0, 1)
+    x = pose[:, 0] + c * mx - s * my
+    y = pose[:, 1] + s * mx + c * my
+    return x, y, c * px - s * py, s * px + c * py
 
 
 def cone_bearing_std(fov_rad: float) -> float:
@@ -414,33 +423,55 @@ def range_locus_distance(
         (distance (...) [m]; the locus' unit normal (n_along, n_across) (...) each at the
         nearest point, the range-gradient direction there).
     """
+    # Temporaries are reused where that is free (it runs on every echo-track pair).
     radius, half = obstacle_radius_m, 0.5 * fov_rad
     ch, sh = math.cos(half), math.sin(half)
+    if not np.shape(along) == np.shape(across) == np.shape(ranges):
+        along, across, ranges = np.broadcast_arrays(along, across, ranges)
     y = np.abs(across)
     x = along
     # Inside arc: radial direction of the point, or the arc's end (cos a, sin a) beyond it.
-    dist_c = np.maximum(np.sqrt(x * x + y * y), 1e-12)
-    within = y * ch <= x * sh
+    t1, t2 = x * x, y * y
+    t1 += t2
+    dist_c = np.maximum(np.sqrt(t1, out=t1), 1e-12, out=t1)
+    within = np.multiply(y, ch, out=t2) <= x * sh
     in_x = np.where(within, x / dist_c, ch)
-    in_y = np.where(within, y / dist_c, sh)
+    in_y = np.where(within, np.divide(y, dist_c, out=dist_c), sh)
     rho = ranges + radius
     ix, iy = x - rho * in_x, y - rho * in_y
-    d_in = np.sqrt(ix * ix + iy * iy)
+    ix *= ix
+    iy *= iy
+    ix += iy
+    d_in = np.sqrt(ix, out=ix)
     # Left edge arc about p = r e, e = (cos a, sin a), n = (-sin a, cos a): coordinates
     # (a1, a2) of v = c - p along e and n; the span is a1, a2 >= 0.
     vx, vy = x - ranges * ch, y - ranges * sh
-    a1, a2 = vx * ch + vy * sh, vy * ch - vx * sh
-    norm_v = np.maximum(np.sqrt(a1 * a1 + a2 * a2), 1e-12)
+    a1 = vx * ch
+    a1 += np.multiply(vy, sh, out=iy)
+    a2 = np.multiply(vy, ch, out=vy)
+    a2 -= np.multiply(vx, sh, out=vx)
+    norm_v = np.multiply(a1, a1, out=vx)
+    norm_v += np.multiply(a2, a2, out=y)
+    np.maximum(np.sqrt(norm_v, out=norm_v), 1e-12, out=norm_v)
     span = (a1 >= 0.0) & (a2 >= 0.0)
     head_on = ~span & (a2 < 0.0) & (a1 > a2)
-    b1 = np.where(span, a1 / norm_v, head_on)
-    b2 = np.where(span, a2 / norm_v, ~head_on & ~span)
-    ex, ey = a1 - radius * b1, a2 - radius * b2
-    d_edge = np.sqrt(ex * ex + ey * ey)
+    b1 = np.where(span, a1 / norm_v, head_on.astype(float))
+    b2 = np.where(span, np.divide(a2, norm_v, out=norm_v), (~head_on & ~span).astype(float))
+    ex, ey = np.subtract(a1, radius * b1, out=a1), np.subtract(a2, radius * b2, out=a2)
+    ex *= ex
+    ey *= ey
+    ex += ey
+    d_edge = np.sqrt(ex, out=ex)
     edge = d_edge < d_in
-    n_x = np.where(edge, b1 * ch - b2 * sh, in_x)
-    n_y = np.where(edge, b1 * sh + b2 * ch, in_y)
-    return np.where(edge, d_edge, d_in), n_x, np.copysign(n_y, across)
+    n_x = b1 * ch
+    n_x -= np.multiply(b2, sh, out=ey)
+    n_y = np.multiply(b1, sh, out=b1)
+    n_y += np.multiply(b2, ch, out=b2)
+    return (
+        np.where(edge, d_edge, d_in),
+        np.where(edge, n_x, in_x),
+        np.copysign(np.where(edge, n_y, in_y), across),
+    )
 
 
 def range_locus_moments(

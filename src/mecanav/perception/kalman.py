@@ -71,6 +71,7 @@ covariances) without copies.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -91,10 +92,17 @@ from mecanav.perception.geometry import (
     cone_range,
     range_locus_distance,
     range_locus_moments,
-    sensor_frames,
+    sensor_frame_components,
 )
 
 _EYE4 = np.eye(4)
+
+
+def _nonzero2(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero`` of a 2-D mask (row-major order), by way of the flat indices (faster)."""
+    flat = np.flatnonzero(mask)
+    rows = flat // mask.shape[1]
+    return rows, flat - rows * mask.shape[1]
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -125,7 +133,7 @@ class KalmanState:
         next_id: (N,) int64 id the next track of each world receives.
         path_dir: (N, 2) unit path direction of the latest update.
         compact: The valid tracks of ``x`` and ``P`` gathered (:class:`_Compact`), for
-            :func:`state_tracks`; None to gather them there.
+            :func:`state_tracks` and the next update; None to gather them there.
     """
 
     t_s: float
@@ -143,28 +151,26 @@ class KalmanState:
 
 @dataclass(frozen=True)
 class _Compact:
-    """The valid tracks of a state gathered, for :func:`state_tracks`."""
+    """The valid tracks of a state gathered component-major, for :func:`state_tracks` and the
+    prediction of the next update (one contiguous row per component)."""
 
     flat: np.ndarray
     """(k,) flat slot indices (n T + t) of the valid tracks."""
-    x: np.ndarray
-    """(k, 4) their states."""
-    P: np.ndarray
-    """(k, 4, 4) their covariances."""
+    rows: np.ndarray
+    """(k,) their worlds."""
+    x_rows: np.ndarray
+    """(4, k) their states, one row per component."""
+    P_rows: np.ndarray
+    """(16, k) their covariances, row 4 i + j holding entry (i, j)."""
 
     @classmethod
     def of(cls, track_id: np.ndarray, x: np.ndarray, P: np.ndarray) -> _Compact:
         """The compact form of state arrays (N, T), (N, T, 4), (N, T, 4, 4)."""
         flat = np.flatnonzero(track_id >= 0)
-        xc = np.take(x.reshape(-1, 4), flat, axis=0)
-        Pc = np.take(P.reshape(-1, 4, 4), flat, axis=0)
-        return cls(_readonly(flat), _readonly(xc), _readonly(Pc))
-
-    def covariance(self, dt_s: float, q: float) -> np.ndarray:
-        """(k, 4, 4) covariances predicted over dt_s (:func:`predict` on a copy)."""
-        P = self.P.copy()
-        predict(np.zeros((P.shape[0], 4)), P, dt_s, q)
-        return P
+        x_rows = np.take(x.reshape(-1, 4), flat, axis=0).T.copy()
+        P_rows = np.take(P.reshape(-1, 16), flat, axis=0).T.copy()
+        rows = flat // track_id.shape[1]
+        return cls(_readonly(flat), _readonly(rows), _readonly(x_rows), _readonly(P_rows))
 
 
 def init_state(n_worlds: int, capacity: int) -> KalmanState:
@@ -248,6 +254,8 @@ class _Work:
         """Flat view (N T, 4) of ``x``: track (n, t) is row n T + t."""
         self.Pf = self.P.reshape(-1, 4, 4)
         """Flat view (N T, 4, 4) of ``P``."""
+        self.P16 = self.P.reshape(-1, 16)
+        """Flat view (N T, 16) of ``P``."""
 
     def delete(self, mask: np.ndarray) -> None:
         """Empty the slots where ``mask`` (N, T) is True."""
@@ -291,20 +299,38 @@ class _Readings:
     the "centre" model the across-beam variance of the detection centre.
     """
 
-    stack: np.ndarray
-    """(S_f, N, 9) reading rows of the S_f sensors fired in some world."""
+    cols: np.ndarray
+    """(9, S_f, N) reading rows of the S_f sensors fired in some world, column-major: row
+    (s, n) is ``cols[:, s, n]``, and each column is contiguous."""
     fired: np.ndarray
     """(S_f, N) bool, True where the sensor fired."""
     t_s: float
     """Time of the readings [s]."""
     sensor: np.ndarray
-    """(E,) index into ``stack`` of each echo; echoes are ordered by sensor, then world."""
+    """(E,) fired-sensor index (into ``cols``) of each echo; echoes are ordered by sensor, then
+    world."""
     world: np.ndarray
     """(E,) world of each echo."""
     g: np.ndarray
     """(E, 9) reading rows of the echoes."""
     radius_m: float
     """Obstacle radius R_ob [m]."""
+
+    @property
+    def n_fired(self) -> int:
+        """S_f, the number of sensors fired in some world."""
+        return self.cols.shape[1]
+
+    def column(self, c: int, sensors: np.ndarray | slice, worlds: np.ndarray) -> np.ndarray:
+        """Column c of the rows (sensors, worlds): (k,) for index arrays (k,) each, or
+        (S_f, k) for ``sensors`` a slice (all fired sensors) and worlds (k,)."""
+        if isinstance(sensors, slice):
+            return np.take(self.cols[c, sensors], worlds, axis=1)
+        return np.take(self.cols[c].reshape(-1), sensors * self.cols.shape[2] + worlds)
+
+    def rows(self, sensors: np.ndarray, worlds: np.ndarray) -> np.ndarray:
+        """(k, 9) C-contiguous reading rows of (sensors, worlds) (k,) each."""
+        return _column_rows(self.cols, sensors * self.cols.shape[2] + worlds)
 
     def centre(self, g: np.ndarray) -> np.ndarray:
         """(k, 2) obstacle centres on the sensor axes at range + R_ob of reading rows g."""
@@ -334,28 +360,34 @@ def _readings(
     r_sn = r.T[used]
     has = np.isfinite(r_sn)
     r0 = np.where(has, r_sn, 0.0)
-    xy, axes = sensor_frames(layout, pose, sensor_major=True)
-    packed = np.empty((*r0.shape, len(_COLUMNS)))
-    packed[..., 0:2], packed[..., 3:5], packed[..., 5] = xy[used], axes[used], r0
+    cols = np.empty((len(_COLUMNS), *r0.shape))
+    for c, a in zip((0, 1, 3, 4), sensor_frame_components(layout, pose), strict=True):
+        np.take(a, used, axis=0, out=cols[c])
+    cols[5] = r0
     pointing = np.asarray(layout.pointing_angle_rad)[used]
-    packed[..., 2] = pose[:, 2] + pointing[:, None]
+    cols[2] = pose[:, 2] + pointing[:, None]
     std = cfg.range_std(r0)
-    packed[..., 6] = std
+    cols[6] = std
     # A farther echo clears a track only beyond a margin that range noise does not bridge.
     margin = np.maximum(5.0 * std, radius)
-    packed[..., 7] = np.where(has, r0 - margin, cfg.range_max_m)
+    cols[7] = np.where(has, r0 - margin, cfg.range_max_m)
     centre_model = cfg.measurement_model == "centre"
-    packed[..., 8] = ((r0 + radius) * cone_bearing_std(cfg.fov_rad)) ** 2 if centre_model else 0.0
-    sensor, world = np.nonzero(has)
+    cols[8] = ((r0 + radius) * cone_bearing_std(cfg.fov_rad)) ** 2 if centre_model else 0.0
+    sensor, world = _nonzero2(has)
     return _Readings(
-        stack=packed,
+        cols=cols,
         fired=fired_sn[used],
         t_s=t_s,
         sensor=sensor,
         world=world,
-        g=packed[sensor, world],
+        g=_column_rows(cols, sensor * r0.shape[1] + world),
         radius_m=radius,
     )
+
+
+def _column_rows(cols: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """(k, C) C-contiguous rows at flat indices ``flat`` of column-major arrays cols (C, ...)."""
+    return np.ascontiguousarray(np.take(cols.reshape(cols.shape[0], -1), flat, axis=1).T)
 
 
 def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
@@ -382,33 +414,87 @@ def predict(x: np.ndarray, P: np.ndarray, dt_s: float, q: float) -> None:
         P += Q
         return
     xf, Pf = x.reshape(-1, 4), P.reshape(-1, 16)
-    xf[:, 0] += dt_s * xf[:, 2]
-    xf[:, 1] += dt_s * xf[:, 3]
-    # Entry (i, j) of P is column 4 i + j; b1[i][j] is entry (i, 2 + j) of F P.
-    b1 = [[Pf[:, 2 + 4 * i + j] + dt_s * Pf[:, 10 + 4 * i + j] for j in range(2)] for i in range(2)]
-    for i, j in ((0, 0), (0, 1), (1, 1)):
-        a = Pf[:, 4 * i + j] + dt_s * (Pf[:, 4 * j + 2 + i] + b1[i][j])
-        if i == j:
-            a += q * dt_s**3 / 3.0
-        Pf[:, 4 * i + j] = a
-        Pf[:, 4 * j + i] = a
-    for i in range(2):
-        for j in range(2):
-            b = b1[i][j] + q * dt_s**2 / 2.0 if i == j else b1[i][j]
-            Pf[:, 2 + 4 * i + j] = b
-            Pf[:, 8 + 4 * j + i] = b
-    Pf[:, 10] += q * dt_s
-    Pf[:, 15] += q * dt_s
+    x_rows, P_rows = _predict_rows(xf.T, Pf.T, dt_s, q)
+    xf[...] = x_rows.T
+    Pf[...] = P_rows.T
 
 
-def _predict_valid(w: _Work, dt_s: float, q: float) -> None:
-    """:func:`predict` the valid tracks of ``w`` in place; empty slots hold NaN as they are."""
-    flat = np.flatnonzero(w.track_id >= 0)
-    if flat.size == 0 or not dt_s > 0.0:
+_B_ROWS = np.array([2, 3, 6, 7])
+"""Rows (4 i + 2 + j) of the position-velocity block B, entries (0, 0), (0, 1), (1, 0), (1, 1)."""
+_C_ROWS = np.array([10, 11, 14, 15])
+"""Rows of the velocity block C, in the same order."""
+_A_ROWS = np.array([0, 1, 5])
+"""Rows of the distinct entries (0, 0), (0, 1), (1, 1) of the position block A."""
+_BT_ROWS = np.array([2, 6, 7])
+"""Rows of (Bᵀ)[i, j] = entry (j, 2 + i) for those entries of A."""
+_B1_OF_A = np.array([0, 1, 3])
+"""Those entries among the four of B₁."""
+
+
+def _predict_rows(
+    x_rows: np.ndarray, P_rows: np.ndarray, dt_s: float, q: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`predict` of k states and covariances given component-major, as new arrays.
+
+    Args:
+        x_rows: (4, k) states, one row per component.
+        P_rows: (16, k) covariances, row 4 i + j holding entry (i, j).
+        dt_s: Time step [s], > 0.
+        q: Acceleration spectral density [m²/s³].
+
+    Returns:
+        (4, k) and (16, k) C-contiguous predictions. Every entry is formed as in the block
+        formula of :func:`predict`, one operation per row group on long contiguous rows.
+    """
+    x_new = np.empty((4, x_rows.shape[1]))
+    np.multiply(x_rows[2:], dt_s, out=x_new[:2])
+    np.add(x_rows[:2], x_new[:2], out=x_new[:2])
+    x_new[2:] = x_rows[2:]
+    return x_new, _predict_cov_rows(P_rows, dt_s, q)
+
+
+def _predict_cov_rows(P_rows: np.ndarray, dt_s: float, q: float) -> np.ndarray:
+    """The covariance part of :func:`_predict_rows`: (16, k) from (16, k)."""
+    out = np.empty((16, P_rows.shape[1]))
+    b1 = np.take(P_rows, _B_ROWS, axis=0)  # B₁ = B + dt C
+    dc = np.take(P_rows, _C_ROWS, axis=0)
+    dc *= dt_s
+    b1 += dc
+    a = np.take(P_rows, _BT_ROWS, axis=0)  # A + dt (Bᵀ + B₁) (+ q dt³/3 on the diagonal)
+    a += np.take(b1, _B1_OF_A, axis=0)
+    a *= dt_s
+    np.add(np.take(P_rows, _A_ROWS, axis=0), a, out=a)
+    a[0] += q * dt_s**3 / 3.0
+    a[2] += q * dt_s**3 / 3.0
+    out[0], out[1], out[4], out[5] = a[0], a[1], a[1], a[2]
+    b1[0] += q * dt_s**2 / 2.0  # B₁ (+ q dt²/2 on the diagonal), and its transpose
+    b1[3] += q * dt_s**2 / 2.0
+    out[2:4], out[6:8] = b1[0:2], b1[2:4]
+    out[8], out[12], out[9], out[13] = b1[0], b1[1], b1[2], b1[3]
+    out[10:12], out[14:16] = P_rows[10:12], P_rows[14:16]  # C (+ q dt on the diagonal)
+    out[10] += q * dt_s
+    out[15] += q * dt_s
+    return out
+
+
+def _predict_valid(w: _Work, compact: _Compact | None, dt_s: float, q: float) -> None:
+    """:func:`predict` the valid tracks of ``w`` in place; empty slots hold NaN as they are.
+
+    ``compact``, the gathered valid tracks of the state ``w`` copies (None to gather them),
+    spares the gather.
+    """
+    if not dt_s > 0.0:
         return
-    x, P = w.gather(flat)
-    predict(x, P, dt_s, q)
-    w.xf[flat], w.Pf[flat] = x, P
+    if compact is None:
+        flat = np.flatnonzero(w.track_id >= 0)
+        x_rows, P_rows = np.take(w.xf, flat, axis=0).T, np.take(w.P16, flat, axis=0).T
+    else:
+        flat, x_rows, P_rows = compact.flat, compact.x_rows, compact.P_rows
+    if flat.size == 0:
+        return
+    x_new, P_new = _predict_rows(x_rows, P_rows, dt_s, q)
+    w.xf[flat] = x_new.T
+    w.P16[flat] = P_new.T
 
 
 def _quad2(g: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -426,14 +512,16 @@ def _centre_distance2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
 
 def _cone_distance2(
     x: np.ndarray,
-    P: np.ndarray,
+    cov: tuple[np.ndarray, np.ndarray, np.ndarray],
     g: np.ndarray,
     cfg: PerceptionConfig,
     second_look: bool = False,
 ) -> np.ndarray:
-    """(k,) squared normalized distance of tracks (x, P) to the echoes of reading rows g.
+    """(k,) squared normalized distance of tracks to the echoes of reading rows g.
 
-    The distance of the track's centre from the locus of centres that echo at r
+    The tracks are given by their states x (k, >= 2) (only the position is read) and the
+    entries (P_xx, P_xy, P_yy) (k,) each of their position covariances. The distance of the
+    track's centre from the locus of centres that echo at r
     (:func:`mecanav.perception.geometry.range_locus_distance`) over its standard deviation
     along the locus' normal there, range noise included: inside the cone the range innovation
     of d - R_ob over its standard deviation. With ``second_look``, where that exceeds
@@ -443,19 +531,33 @@ def _cone_distance2(
     beam may meet the locus far from its Euclidean-nearest point, on an edge arc.
     """
     radius = cfg.obstacle_radius_m
-    along, across = _to_echo_frame(g, x[:, :2])
+    along, across = _to_echo_frame(g, x)
     ux, uy, r, var_r = g[:, 3], g[:, 4], g[:, 5], g[:, 6] ** 2
     dist, n_a, n_c = range_locus_distance(along, across, r, radius, cfg.fov_rad)
-    wx, wy = n_a * ux - n_c * uy, n_a * uy + n_c * ux
-    var_n = wx * wx * P[:, 0, 0] + 2.0 * wx * wy * P[:, 0, 1] + wy * wy * P[:, 1, 1]
-    d2 = dist * dist / (var_n + var_r)
+    a, b, d = cov
+    # wx, wy = n_a ux - n_c uy, n_a uy + n_c ux; var_n = wx² a + 2 wx wy b + wy² d.
+    wx = n_a * ux
+    wx -= n_c * uy
+    wy = np.multiply(n_a, uy, out=n_a)
+    wy += np.multiply(n_c, ux, out=n_c)
+    var_n = wx * wx
+    var_n *= a
+    t = np.multiply(2.0, wx, out=wx)
+    t *= wy
+    t *= b
+    var_n += t
+    wy *= wy
+    wy *= d
+    var_n += wy
+    var_n += var_r
+    d2 = dist * dist
+    d2 /= var_n
     if not second_look:
         return d2
-    a, b, d = P[:, 0, 0], P[:, 0, 1], P[:, 1, 1]
     lam_max = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
     retry = np.flatnonzero((d2 > cfg.gate_chi2) & (dist**2 <= cfg.gate_chi2 * (lam_max + var_r)))
     if retry.size:
-        P_s = _rotate_cov(P[retry, :2, :2], ux[retry], uy[retry], inverse=True)
+        P_s = _rotate_abd(a[retry], b[retry], d[retry], ux[retry], uy[retry], inverse=True)
         P_s[:, 0, 0] += var_r[retry]
         P_s[:, 1, 1] += var_r[retry]
         lam = _precision(P_s)
@@ -466,40 +568,65 @@ def _cone_distance2(
     return d2
 
 
+_PAIR_BLOCK = 8192
+"""Echo-track pairs :func:`_associate` measures at a time (bounds its temporaries)."""
+
+
+def _position_cov(w: _Work, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P_xx, P_xy, P_yy) (k,) each of the tracks at flat indices ``flat``."""
+    return w.P16[flat, 0], w.P16[flat, 1], w.P16[flat, 5]
+
+
 def _associate(
     w: _Work, rd: _Readings, echoes: np.ndarray, cfg: PerceptionConfig
 ) -> tuple[np.ndarray, np.ndarray]:
     """Nearest track in its world for each echo of ``echoes`` (k,), by the model's distance.
 
     "cone": :func:`_cone_distance2`, its second look only for echoes that no track passed at
-    first.
+    first; the pairs are measured in blocks of :data:`_PAIR_BLOCK`.
 
     Returns:
         (slot (k,) int, associated (k,) bool): the chosen slot and whether it lies in the gate.
     """
     if echoes.size == 0:
         return echoes.copy(), np.zeros(0, dtype=bool)
-    worlds, g_e = rd.world[echoes], rd.g[echoes]
-    cap = w.capacity
-    i, t = np.nonzero(w.track_id[worlds] >= 0)
+    worlds = rd.world[echoes]
+    cap, n_e = w.capacity, echoes.size
+    i, t = _nonzero2(np.take(w.track_id, worlds, axis=0) >= 0)
     flat = worlds[i] * cap + t
     cone = cfg.measurement_model == "cone"
-    d2 = np.full((echoes.size, cap), np.inf)
+    # Distances slot-major (T, k): the reductions over the slots run along whole rows.
+    d2 = np.full((cap, n_e), np.inf)
     if flat.size:
-        x, P = w.gather(flat)
-        g = g_e[i]
+        pair_echo = echoes[i]
+        d2f, pair = d2.reshape(-1), t * n_e + i
         if cone:
-            d2[i, t] = _cone_distance2(x, P, g, cfg)
-            missed = np.min(d2, axis=1) > cfg.gate_chi2
+            for lo in range(0, flat.size, _PAIR_BLOCK):
+                b = slice(lo, lo + _PAIR_BLOCK)
+                fb = flat[b]
+                d2f[pair[b]] = _cone_distance2(
+                    np.take(w.xf, fb, axis=0),
+                    _position_cov(w, fb),
+                    np.take(rd.g, pair_echo[b], axis=0),
+                    cfg,
+                )
+            missed = np.min(d2, axis=0) > cfg.gate_chi2
             again = np.flatnonzero(missed[i])
             if again.size:
-                d2[i[again], t[again]] = _cone_distance2(
-                    x[again], P[again], g[again], cfg, second_look=True
+                fa = flat[again]
+                d2f[pair[again]] = _cone_distance2(
+                    np.take(w.xf, fa, axis=0),
+                    _position_cov(w, fa),
+                    np.take(rd.g, pair_echo[again], axis=0),
+                    cfg,
+                    second_look=True,
                 )
         else:
-            d2[i, t] = _centre_distance2(x, P, rd.centre(g), rd.cov(g))
-    slot = np.argmin(d2, axis=1)
-    return slot, d2[np.arange(echoes.size), slot] <= cfg.gate_chi2
+            x, P = w.gather(flat)
+            g = np.take(rd.g, pair_echo, axis=0)
+            d2f[pair] = _centre_distance2(x, P, rd.centre(g), rd.cov(g))
+    slot = np.argmin(d2, axis=0)
+    return slot, np.take(d2.reshape(-1), slot * n_e + np.arange(n_e)) <= cfg.gate_chi2
 
 
 def _correct_position(
@@ -542,9 +669,24 @@ def _correct_scalar(
         innov: (k,) innovations z - h(x).
         var: (k,) measurement variances.
     """
-    Ph = g[:, 0:1] * P[:, :, 0] + g[:, 1:2] * P[:, :, 1]
-    s = g[:, 0] * Ph[:, 0] + g[:, 1] * Ph[:, 1] + var
-    return x + Ph * (innov / s)[:, None], P - Ph[:, :, None] * (Ph / s[:, None])[:, None, :]
+    # Component-major (one contiguous row per entry), without short broadcast loops; the states
+    # come back as a transposed view.
+    k = x.shape[0]
+    P_rows = np.ascontiguousarray(P.reshape(k, 16).T)
+    g0, g1 = g[:, 0], g[:, 1]
+    Ph = g0 * np.take(P_rows, _COL0, axis=0)
+    Ph += g1 * np.take(P_rows, _COL1, axis=0)
+    s = g0 * Ph[0] + g1 * Ph[1] + var
+    x_new = np.ascontiguousarray(x.T) + Ph * (innov / s)
+    q = Ph / s
+    P_rows -= np.take(Ph, _OUTER_I, axis=0) * np.take(q, _OUTER_J, axis=0)
+    return x_new.T, P_rows.T.reshape(k, 4, 4)
+
+
+_COL0, _COL1 = np.array([0, 4, 8, 12]), np.array([1, 5, 9, 13])
+"""Rows of the entries (i, 0) and (i, 1) of covariances stored component-major (16, k)."""
+_OUTER_I, _OUTER_J = np.repeat(np.arange(4), 4), np.tile(np.arange(4), 4)
+"""Factors (i, j) of entry 4 i + j of an outer product of two 4-vectors."""
 
 
 _TRUNCATE_MIN_ALPHA = -3.0
@@ -643,9 +785,15 @@ integration; tighter ones take them as truncations afterwards, which is then as 
 
 def _rotate_cov(C: np.ndarray, ux: np.ndarray, uy: np.ndarray, inverse: bool) -> np.ndarray:
     """Rot C Rotᵀ for Rot = [[ux, -uy], [uy, ux]] (sensor to world), or Rotᵀ C Rot if inverse."""
+    return _rotate_abd(C[:, 0, 0], C[:, 0, 1], C[:, 1, 1], ux, uy, inverse)
+
+
+def _rotate_abd(
+    a: np.ndarray, b: np.ndarray, d: np.ndarray, ux: np.ndarray, uy: np.ndarray, inverse: bool
+) -> np.ndarray:
+    """:func:`_rotate_cov` of C = [[a, b], [b, d]] given by its entries (k,) each."""
     s = -uy if inverse else uy
-    a, b, d = C[:, 0, 0], C[:, 0, 1], C[:, 1, 1]
-    out = np.empty_like(C[:, :2, :2])
+    out = np.empty((a.shape[0], 2, 2))
     out[:, 0, 0] = ux * ux * a - 2.0 * ux * s * b + s * s * d
     out[:, 1, 1] = s * s * a + 2.0 * ux * s * b + ux * ux * d
     out[:, 0, 1] = out[:, 1, 0] = ux * s * (a - d) + (ux * ux - s * s) * b
@@ -680,6 +828,27 @@ def _locus_nodes(cfg: PerceptionConfig) -> LocusNodes:
 
 
 _NODE_CACHE: dict[tuple[int, int, float, float], LocusNodes] = {}
+
+
+def _node_products(cfg: PerceptionConfig) -> tuple[np.ndarray, ...]:
+    """Products of the nodes' directions used by :func:`_locus_moments`: u_a², 2 u_a u_c, u_c²,
+    u_a u_c and cos² φ, (m,) each."""
+    key = (*_LOCUS_NODES, cfg.obstacle_radius_m, cfg.fov_rad)
+    out = _PRODUCT_CACHE.get(key)
+    if out is None:
+        nodes = _locus_nodes(cfg)
+        u_a, u_c = nodes.u_along, nodes.u_across
+        out = _PRODUCT_CACHE[key] = (
+            u_a * u_a,
+            2.0 * u_a * u_c,
+            u_c * u_c,
+            u_a * u_c,
+            nodes.cos_phi**2,
+        )
+    return out
+
+
+_PRODUCT_CACHE: dict[tuple[int, int, float, float], tuple[np.ndarray, ...]] = {}
 
 
 def _locus_moments(
@@ -719,34 +888,70 @@ def _locus_moments(
     Returns:
         (mean (k, 2), covariance (k, 2, 2)).
     """
+    # In place where the operands allow it (k x m arrays); the arithmetic is that of the
+    # formulas above, term by term.
     radius = cfg.obstacle_radius_m
-    nodes = _locus_nodes(cfg)
+    nodes, (uaa, uac2, ucc, uac, cos2) = _locus_nodes(cfg), _node_products(cfg)
     along, across = nodes.points(r, radius)
     u_a, u_c, cos_phi = nodes.u_along, nodes.u_across, nodes.cos_phi
     ds = (r + radius)[:, None] * nodes.ds_rho + nodes.ds_0
     la, lb, ld = precision[:, 0:1], precision[:, 1:2], precision[:, 2:3]
     dx, dy = along - prior_mean[:, 0:1], across - prior_mean[:, 1:2]
-    gx, gy = la * dx + lb * dy, lb * dx + ld * dy  # Λ (c - μ)
-    var_n = np.maximum(r_std[:, None] ** 2 * cos_phi**2, 1e-18)
-    prec = la * (u_a * u_a) + lb * (2.0 * u_a * u_c) + ld * (u_c * u_c) + 1.0 / var_n
-    b = u_a * gx + u_c * gy
-    expo = b * b / prec - (dx * gx + dy * gy)
-    w = np.exp(0.5 * (expo - np.max(expo, axis=1, keepdims=True)))
-    w *= (cos_phi * ds) / np.sqrt(prec * var_n)
+    gx = la * dx  # Λ (c - μ)
+    gx += lb * dy
+    gy = lb * dx
+    gy += ld * dy
+    var_n = r_std[:, None] ** 2 * cos2
+    np.maximum(var_n, 1e-18, out=var_n)
+    prec = la * uaa
+    prec += lb * uac2
+    prec += ld * ucc
+    prec += 1.0 / var_n
+    b = u_a * gx
+    b += u_c * gy
+    expo = b * b
+    expo /= prec
+    dx *= gx
+    dy *= gy
+    dx += dy
+    expo -= dx
+    expo -= np.max(expo, axis=1, keepdims=True)
+    expo *= 0.5
+    w = np.exp(expo, out=expo)
+    scale = cos_phi * ds
+    var_n *= prec
+    scale /= np.sqrt(var_n, out=var_n)
+    w *= scale
     if silent is not None:
         w *= _silence_likelihood(silent, along, across, cfg)
     w /= np.maximum(np.sum(w, axis=1, keepdims=True), 1e-300)
-    shift = -b / prec
-    along += shift * u_a
-    across += shift * u_c
+    shift = np.negative(b, out=b)
+    shift /= prec
+    along += np.multiply(shift, u_a, out=dx)
+    across += np.multiply(shift, u_c, out=shift)
     mean_a, mean_c = np.sum(w * along, axis=1), np.sum(w * across, axis=1)
-    da, dc = along - mean_a[:, None], across - mean_c[:, None]
+    da, dc = np.subtract(along, mean_a[:, None], out=along), across - mean_c[:, None]
     # Spread across the locus (1/π along u) and along it (node spacing, along u⊥).
-    k_u, k_t = 1.0 / prec, ds * ds / 12.0
+    k_u = np.divide(1.0, prec, out=prec)
+    k_t = np.multiply(ds, ds, out=ds)
+    k_t /= 12.0
     cov = np.empty((r.size, 2, 2))
-    cov[:, 0, 0] = np.sum(w * (da * da + k_u * (u_a * u_a) + k_t * (u_c * u_c)), axis=1)
-    cov[:, 1, 1] = np.sum(w * (dc * dc + k_u * (u_c * u_c) + k_t * (u_a * u_a)), axis=1)
-    cov[:, 0, 1] = cov[:, 1, 0] = np.sum(w * (da * dc + (k_u - k_t) * (u_a * u_c)), axis=1)
+    t = da * da
+    t += k_u * uaa
+    t += k_t * ucc
+    t *= w
+    cov[:, 0, 0] = np.sum(t, axis=1)
+    np.multiply(dc, dc, out=t)
+    t += k_u * ucc
+    t += k_t * uaa
+    t *= w
+    cov[:, 1, 1] = np.sum(t, axis=1)
+    np.multiply(da, dc, out=t)
+    k_u -= k_t
+    k_u *= uac
+    t += k_u
+    t *= w
+    cov[:, 0, 1] = cov[:, 1, 0] = np.sum(t, axis=1)
     return np.stack([mean_a, mean_c], axis=1), cov
 
 
@@ -780,7 +985,7 @@ def _silence_likelihood(
     """
     radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
     out = np.ones(along.shape)
-    pi, pj = np.nonzero(silent.active)
+    pi, pj = _nonzero2(silent.active)
     if pi.size == 0:
         return out
     apex, axis = silent.apex[pi, pj], silent.axis[pi, pj]
@@ -794,8 +999,11 @@ def _silence_likelihood(
     seen = (s_along > 0.0) & (d2 > (radius + cfg.range_min_m) ** 2) & (d2 < near * near)
     meet = 1.0 / (1.0 + np.exp((1.702 / cfg.cone_edge_std_m) * (offset - radius)))
     factor = 1.0 - (1.0 - cfg.miss_prob) * (meet * seen)
-    # Pairs come row by row (np.nonzero): multiply each row's factors together.
-    starts = np.flatnonzero(np.diff(pi, prepend=-1))
+    # Pairs come row by row: multiply each row's factors together.
+    first = np.empty(pi.size, dtype=bool)
+    first[0] = True
+    np.not_equal(pi[1:], pi[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
     out[pi[starts]] = np.multiply.reduceat(factor, starts, axis=0)
     return out
 
@@ -819,28 +1027,29 @@ def _silences(
     sqrt(24) ``spread_m`` (k,) of it (``spread_m`` inf without a prior). The soft edge counts
     up to 5 ``cone_edge_std_m`` beyond R_ob.
     """
-    if rd.stack.shape[0] < 2:
+    if rd.n_fired < 2:
         return None
-    g = rd.stack[:, rd.world[echoes]]  # (S_f, k, 9)
-    own = rd.g[echoes]
+    worlds = rd.world[echoes]
+    gx, gy, gux, guy, limit = (rd.column(c, slice(None), worlds) for c in (0, 1, 3, 4, 7))
+    own = np.take(rd.g, echoes, axis=0)
     ux, uy = own[:, 3], own[:, 4]
-    # Other apexes and axes in the echo's sensor frame.
-    rx, ry = g[..., 0] - own[:, 0], g[..., 1] - own[:, 1]
-    apex = np.stack([rx * ux + ry * uy, ry * ux - rx * uy], axis=-1)
-    axis = np.stack([g[..., 3] * ux + g[..., 4] * uy, g[..., 4] * ux - g[..., 3] * uy], axis=-1)
-    limit = g[..., 7]
+    # Other apexes and axes (S_f, k) in the echo's sensor frame.
+    rx, ry = gx - own[:, 0], gy - own[:, 1]
+    apex_a, apex_c = rx * ux + ry * uy, ry * ux - rx * uy
+    axis_a, axis_c = gux * ux + guy * uy, guy * ux - gux * uy
     radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
     r = own[:, 5]
     rho = r + radius
     locus_reach = np.sqrt(np.maximum(r * r + rho * rho - 2.0 * r * rho * math.cos(half), 0.0))
-    active = rd.fired[:, rd.world[echoes]] & (np.arange(g.shape[0])[:, None] != rd.sensor[echoes])
+    others = np.arange(rd.n_fired)[:, None] != rd.sensor[echoes]
+    active = np.take(rd.fired, worlds, axis=1) & others
     for centre, reach in (
         (np.stack([rho, np.zeros_like(r)], axis=1), locus_reach + radius),
         (mean_s, math.sqrt(24.0) * spread_m),
     ):
-        dx, dy = centre[:, 0] - apex[..., 0], centre[:, 1] - apex[..., 1]
-        s_along = dx * axis[..., 0] + dy * axis[..., 1]
-        offset = np.abs(dy * axis[..., 0] - dx * axis[..., 1]) * math.cos(half)
+        dx, dy = centre[:, 0] - apex_a, centre[:, 1] - apex_c
+        s_along = dx * axis_a + dy * axis_c
+        offset = np.abs(dy * axis_a - dx * axis_c) * math.cos(half)
         offset -= s_along * math.sin(half)
         dist = np.sqrt(dx * dx + dy * dy)
         active &= (
@@ -852,9 +1061,9 @@ def _silences(
     active &= fold
     if not np.any(active):
         return None
-    return _Silences(
-        np.swapaxes(apex, 0, 1), np.swapaxes(axis, 0, 1), limit.T, np.swapaxes(active, 0, 1)
-    )
+    apex = np.stack([apex_a.T, apex_c.T], axis=-1)
+    axis = np.stack([axis_a.T, axis_c.T], axis=-1)
+    return _Silences(apex, axis, limit.T, np.swapaxes(active, 0, 1))
 
 
 def _condition_on_position(
@@ -920,28 +1129,44 @@ def _linear_range_step(
     maybe = np.flatnonzero((excess > 0.0) | (excess * excess < bound))
     moved = np.zeros(x.shape[0], dtype=bool)
     if maybe.size:
-        offset, normal = cone_edge_offset(pose[maybe], x[maybe, :2], cfg.fov_rad, axis[maybe])
-        s2 = np.maximum(_quad2(normal, P[maybe]), 1e-12)
+        g_m, x_m, P_m = (np.take(a, maybe, axis=0) for a in (g, x, P))
+        offset, normal = cone_edge_offset(g_m[:, :3], x_m[:, :2], cfg.fov_rad, g_m[:, 3:5])
+        s2 = np.maximum(_quad2(normal, P_m), 1e-12)
         sel = offset - radius > _TRUNCATE_MIN_ALPHA * np.sqrt(s2 + e2)
         act = maybe[sel]
         if act.size:
             innov, var = _truncate_moments(s2[sel], -offset[sel], -radius, cfg.cone_edge_std_m)
-            x[act], P[act] = _correct_scalar(x[act], P[act], -normal[sel], innov, var)
+            x[act], P[act] = _correct_scalar(
+                np.compress(sel, x_m, axis=0),
+                np.compress(sel, P_m, axis=0),
+                -np.compress(sel, normal, axis=0),
+                innov,
+                var,
+            )
             moved[act] = True
     d = np.maximum(np.sqrt(rx * rx + ry * ry), 1e-12)
     h = d - radius
     grad = np.stack([rx / d, ry / d], axis=1)
     other = np.flatnonzero(moved | (np.abs(across) * ch > along * sh))
     if other.size:
+        g_o = np.take(g, other, axis=0)
         h[other], grad[other] = cone_range(
-            pose[other], x[other, :2], radius, cfg.fov_rad, axis=axis[other]
+            g_o[:, :3], np.take(x, other, axis=0)[:, :2], radius, cfg.fov_rad, axis=g_o[:, 3:5]
         )
     ok = np.isfinite(h)
     k = np.flatnonzero(ok)
     if cfg.range_iterations > 1:
         x[k], P[k], _ = _update_range(x[k], P[k], pose[k], axis[k], r[k], var_r[k], cfg)
+    elif k.size == x.shape[0]:
+        x[...], P[...] = _correct_scalar(x, P, grad, r - h, var_r)
     elif k.size:
-        x[k], P[k] = _correct_scalar(x[k], P[k], grad[k], r[k] - h[k], var_r[k])
+        x[k], P[k] = _correct_scalar(
+            np.take(x, k, axis=0),
+            np.take(P, k, axis=0),
+            np.take(grad, k, axis=0),
+            r[k] - h[k],
+            var_r[k],
+        )
     return ok
 
 
@@ -980,35 +1205,36 @@ def _cone_step(
     """
     radius = cfg.obstacle_radius_m
     rows = rd.world[echoes]
-    g = rd.g[echoes]
+    g = np.take(rd.g, echoes, axis=0)
     flat = rows * w.capacity + slots
-    x, P = w.gather(flat)
     r = g[:, 5]
-    spread_xy = np.sqrt(P[:, 0, 0] + P[:, 1, 1])
+    spread_xy = np.sqrt(w.P16[flat, 0] + w.P16[flat, 5])
     linear = (r >= cfg.locus_range_m) | (spread_xy < _LINEAR_SPREAD_FRAC * radius)
     cleared = w.cleared.reshape(-1)
     fold = ~cleared[flat] & (spread_xy >= _FOLD_SPREAD_FRAC * radius)
+    # The tracks are gathered and scattered back per step (linear, then by the locus), the
+    # locus step reading what the linear one left.
     near = np.flatnonzero(~linear)
-    if near.size == 0:
-        near = np.flatnonzero(~_linear_range_step(x, P, g, cfg))
-    elif near.size < linear.size:
-        far = np.flatnonzero(linear)
-        x_f, P_f = x[far], P[far]
-        ok = _linear_range_step(x_f, P_f, g[far], cfg)
-        x[far], P[far] = x_f, P_f
+    if near.size < linear.size:
+        far = np.flatnonzero(linear) if near.size else np.arange(linear.size)
+        x_f, P_f = w.gather(flat[far])
+        ok = _linear_range_step(x_f, P_f, np.take(g, far, axis=0) if near.size else g, cfg)
+        w.xf[flat[far]], w.Pf[flat[far]] = x_f, P_f
         near = np.concatenate([near, far[~ok]])
     born_rows = rd.world[born]
     near_b = born[:0]
     if born.size:
-        g_b = rd.g[born]
+        g_b = np.take(rd.g, born, axis=0)
         r_b, std_b = g_b[:, 5], g_b[:, 6]
         along_b, var_along_b, var_across_b, _ = range_locus_moments(r_b, radius, cfg.fov_rad)
         mean_b = g_b[:, 0:2] + along_b[:, None] * g_b[:, 3:5]
         cov_b = beam_covariance(None, var_along_b + std_b**2, var_across_b, g_b[:, 3:5])
         near_b = np.flatnonzero(r_b < cfg.locus_range_m)
     if near.size or near_b.size:
-        along, across = _to_echo_frame(g[near], x[near, :2])
-        P_s = _rotate_cov(P[near, :2, :2], g[near, 3], g[near, 4], inverse=True)
+        g_n = np.take(g, near, axis=0)
+        x_n, P_n = w.gather(flat[near])
+        along, across = _to_echo_frame(g_n, x_n)
+        P_s = _rotate_cov(P_n, g_n[:, 3], g_n[:, 4], inverse=True)
         k_u = near.size
         l_echoes = np.concatenate([echoes[near], born[near_b]])
         mean_prior = np.zeros((near.size + near_b.size, 2))
@@ -1021,15 +1247,14 @@ def _cone_step(
         )
         l_fold = np.concatenate([fold[near], np.ones(near_b.size, dtype=bool)])
         silent = _silences(rd, l_echoes, mean_prior, spread, l_fold, cfg)
-        l_g = rd.g[l_echoes]
+        l_g = np.take(rd.g, l_echoes, axis=0)
         mean_s, cov_s = _locus_moments(l_g[:, 5], l_g[:, 6], mean_prior, precision, cfg, silent)
         mean, cov = _from_echo_frame(l_g, mean_s, cov_s)
-        x[near], P[near] = _condition_on_position(x[near], P[near], mean[:k_u], cov[:k_u])
+        w.xf[flat[near]], w.Pf[flat[near]] = _condition_on_position(x_n, P_n, mean[:k_u], cov[:k_u])
         if near_b.size:
             mean_b[near_b], cov_b[near_b] = mean[k_u:], cov[k_u:]
         cleared[flat[near[fold[near]]]] = True
         cleared[born_rows[near_b] * w.capacity + born_slots[near_b]] = True
-    w.xf[flat], w.Pf[flat] = x, P
     w.last_seen_s.reshape(-1)[flat] = rd.t_s
     w.n_readings.reshape(-1)[flat] += 1
     if born.size:
@@ -1073,7 +1298,7 @@ def _crowded(
     """
     worlds = rd.world[echoes]
     valid = w.track_id[worlds] >= 0
-    k, slots = np.nonzero(valid)
+    k, slots = _nonzero2(valid)
     fresh = np.zeros(echoes.size, dtype=bool)
     coasting = np.full(echoes.size, -1)
     if k.size == 0:
@@ -1197,7 +1422,8 @@ def _assimilate(w: _Work, rd: _Readings, cfg: PerceptionConfig) -> np.ndarray:
     Returns:
         (S_f, N, T) bool, per fired sensor the tracks its echo updated or started.
     """
-    touched = np.zeros((rd.stack.shape[0], *w.track_id.shape), dtype=bool)
+    touched = np.zeros((rd.n_fired, *w.track_id.shape), dtype=bool)
+    touched_f, n_worlds = touched.reshape(-1), w.track_id.shape[0]
     step = _cone_step if cfg.measurement_model == "cone" else _centre_step
     fresh = np.arange(rd.world.size)
     kept, kept_slot = fresh[:0], fresh[:0]
@@ -1229,10 +1455,9 @@ def _assimilate(w: _Work, rd: _Readings, cfg: PerceptionConfig) -> np.ndarray:
         born, born_slots, again, again_slots = _birth_slots(w, rd, pending[u[tries]], cfg)
         if again.size:
             # A coasting track another echo updates this round waits for the next one.
-            taken = np.isin(
-                rd.world[again] * w.capacity + again_slots,
-                rd.world[upd] * w.capacity + upd_slots,
-            )
+            updated = np.zeros(w.track_id.size, dtype=bool)
+            updated[rd.world[upd] * w.capacity + upd_slots] = True
+            taken = updated[rd.world[again] * w.capacity + again_slots]
             fresh_later = again[taken]
             again, again_slots = again[~taken], again_slots[~taken]
             _reacquire(w, rd, again, again_slots, cfg)
@@ -1242,8 +1467,8 @@ def _assimilate(w: _Work, rd: _Readings, cfg: PerceptionConfig) -> np.ndarray:
             fresh_later = again
         if upd.size or born.size:
             step(w, rd, upd, upd_slots, born, born_slots, cfg)
-            touched[rd.sensor[upd], rd.world[upd], upd_slots] = True
-            touched[rd.sensor[born], rd.world[born], born_slots] = True
+            for e, e_slots in ((upd, upd_slots), (born, born_slots)):
+                touched_f[(rd.sensor[e] * n_worlds + rd.world[e]) * w.capacity + e_slots] = True
         kept, kept_slot = pending[a[~wins]], slot[a[~wins]]
         fresh = np.sort(np.concatenate([pending[u[~tries]], fresh_later]))
     return touched
@@ -1255,11 +1480,12 @@ def _gate_check(
     """(k,) bool: ``echoes`` still pass the gate of the tracks ``slots`` of their worlds."""
     flat = rd.world[echoes] * w.capacity + slots
     valid = np.take(w.track_id, flat) >= 0
-    x, P = w.gather(flat)
-    g = rd.g[echoes]
+    g = np.take(rd.g, echoes, axis=0)
     if cfg.measurement_model == "cone":
-        d2 = _cone_distance2(x, P, g, cfg, second_look=True)
+        x = np.take(w.xf, flat, axis=0)
+        d2 = _cone_distance2(x, _position_cov(w, flat), g, cfg, second_look=True)
     else:
+        x, P = w.gather(flat)
         d2 = _centre_distance2(x, P, rd.centre(g), rd.cov(g))
     return valid & (d2 <= cfg.gate_chi2)
 
@@ -1274,92 +1500,126 @@ def _clear_cones(w: _Work, rd: _Readings, touched: np.ndarray, cfg: PerceptionCo
     its silences (``cleared``). All (sensor, track) pairs are tested and their truncations
     computed at once (:func:`_cone_constrains`, :func:`_truncate_moments`); a track with
     several such cones takes them in turn, lowest sensor first, as linear measurements of the
-    offset. The valid tracks are gathered once, updated in that flat form and scattered back.
+    offset. The tracks with such cones are gathered once, updated in that flat form and
+    scattered back.
     """
     flat = np.flatnonzero(w.track_id >= 0)
     if flat.size == 0:
         return
     rows = flat // w.capacity
-    x, P = w.gather(flat)
-    skip = touched.reshape(touched.shape[0], -1)[:, flat] | np.take(w.cleared, flat)
-    sens, m = _cone_constrains(x, P, rd.stack, rows, rd.fired[:, rows] & ~skip, cfg)
+    skip = np.take(touched.reshape(touched.shape[0], -1), flat, axis=1) | np.take(w.cleared, flat)
+    eligible = np.take(rd.fired, rows, axis=1) & ~skip
+    pos, cov = np.take(w.xf, flat, axis=0), _position_cov(w, flat)
+    sens, m = [], []
+    for lo in range(0, flat.size, _TRACK_BLOCK):
+        b = slice(lo, lo + _TRACK_BLOCK)
+        si, ti = _cone_constrains(
+            pos[b], tuple(c[b] for c in cov), rd, rows[b], eligible[:, b], cfg
+        )
+        sens.append(si)
+        m.append(ti + lo)
+    sens, m = np.concatenate(sens), np.concatenate(m)
     if m.size == 0:
         return
+    g = rd.rows(sens, rows[m])
+    # Only the tracks some cone constrains are gathered; m becomes the index among them.
+    hit = np.zeros(flat.size, dtype=bool)
+    hit[m] = True
+    flat = flat[hit]
+    m = (np.cumsum(hit) - 1)[m]
+    x, P = w.gather(flat)
     # Pseudo-measurements of all pairs from the prior; in rounds (a track's pairs lowest sensor
     # first) they correct the state as linear measurements, the innovation of a later one
-    # reduced by what the earlier ones moved the state along its normal.
-    g = rd.stack[sens, rows[m]]
-    offset, normal = cone_edge_offset(g[:, :3], x[m, :2], cfg.fov_rad, g[:, 3:5])
-    s2 = np.maximum(_quad2(normal, P[m]), 1e-12)
+    # reduced by what the earlier ones moved the state along its normal. The pairs come
+    # sensor-major within blocks of tracks: a track's pairs are in sensor order either way.
+    prior = np.take(x, m, axis=0)[:, :2]
+    offset, normal = cone_edge_offset(g[:, :3], prior, cfg.fov_rad, g[:, 3:5])
+    s2 = np.maximum(_quad2(normal, np.take(P, m, axis=0)), 1e-12)
     innov, var = _truncate_moments(
         s2, offset, cfg.obstacle_radius_m, cfg.cone_edge_std_m, cfg.miss_prob
     )
-    prior = x[m, :2]
     while m.size:
         order = np.argsort(m, kind="stable")
         m, normal, innov, var, prior = (
             m[order],
-            normal[order],
+            np.take(normal, order, axis=0),
             innov[order],
             var[order],
-            prior[order],
+            np.take(prior, order, axis=0),
         )
         first = np.ones(m.size, dtype=bool)
         first[1:] = m[1:] != m[:-1]
         mm = m[first]
-        moved = x[mm, :2] - prior[first]
-        nf = normal[first]
+        x_m, P_m = np.take(x, mm, axis=0), np.take(P, mm, axis=0)
+        moved = x_m[:, :2] - np.compress(first, prior, axis=0)
+        nf = np.compress(first, normal, axis=0)
         inn = innov[first] - (nf[:, 0] * moved[:, 0] + nf[:, 1] * moved[:, 1])
-        x[mm], P[mm] = _correct_scalar(x[mm], P[mm], nf, inn, var[first])
+        x[mm], P[mm] = _correct_scalar(x_m, P_m, nf, inn, var[first])
         rest = ~first
-        m, normal, innov, var, prior = m[rest], normal[rest], innov[rest], var[rest], prior[rest]
+        m, innov, var = m[rest], innov[rest], var[rest]
+        normal, prior = np.compress(rest, normal, axis=0), np.compress(rest, prior, axis=0)
     w.xf[flat], w.Pf[flat] = x, P
+
+
+_TRACK_BLOCK = 4096
+"""Tracks :func:`_clear_cones` tests against all fired cones at a time (bounds the
+temporaries)."""
 
 
 def _cone_constrains(
     x: np.ndarray,
-    P: np.ndarray,
-    stack: np.ndarray,
+    cov: tuple[np.ndarray, np.ndarray, np.ndarray],
+    rd: _Readings,
     rows: np.ndarray,
     eligible: np.ndarray,
     cfg: PerceptionConfig,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(sensor, track) pairs whose silent cone constrains tracks (x, P) (k,), sensor-major.
+    """(sensor, track) pairs whose silent cone constrains tracks (k,), sensor-major.
 
-    Among the ``eligible`` (S_f, k) pairs (``rows`` (k,) are the tracks' worlds): the track's
-    disc lies in front of the sensor, beyond ``range_min_m`` and nearer than the clear limit,
-    and close enough to the cone that the constraint "edge offset >= R_ob" is not satisfied
-    by far (:data:`_TRUNCATE_MIN_ALPHA`). The cheap tests, with the largest position variance
-    for the variance along the edge normal, come first; the exact one on what passes them.
+    The tracks are given by their states x (k, >= 2) (only the position is read), the entries
+    (P_xx, P_xy, P_yy) (k,) each of their position covariances and their worlds ``rows``
+    (k,). Among the ``eligible`` (S_f, k) pairs: the track's disc lies in front of the sensor,
+    beyond ``range_min_m`` and nearer than the clear limit, and close enough to the cone that
+    the constraint "edge offset >= R_ob" is not satisfied by far (:data:`_TRUNCATE_MIN_ALPHA`).
+    The cheap tests, with the largest position variance for the variance along the edge
+    normal, come first; the exact one on what passes them.
 
     Returns:
         (sensor indices, track indices) of the pairs, ordered by sensor.
     """
     radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
     ch, sh = math.cos(half), math.sin(half)
-    sx, sy = stack[:, rows, 0], stack[:, rows, 1]
-    ux, uy = stack[:, rows, 3], stack[:, rows, 4]
-    rx, ry = x[:, 0] - sx, x[:, 1] - sy
-    along = rx * ux + ry * uy
-    across = ry * ux - rx * uy
-    excess = np.abs(across) * ch - along * sh - radius
-    a, b, d = P[:, 0, 0], P[:, 0, 1], P[:, 1, 1]
+    every = slice(None)
+    ux, uy = rd.column(3, every, rows), rd.column(4, every, rows)
+    rx = np.subtract(x[:, 0], rd.column(0, every, rows))
+    ry = np.subtract(x[:, 1], rd.column(1, every, rows))
+    along = rx * ux
+    along += ry * uy
+    across = ry * ux
+    across -= rx * uy
+    excess = np.abs(across) * ch
+    excess -= along * sh
+    excess -= radius
+    a, b, d = cov
     lam_max = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
     alpha2 = _TRUNCATE_MIN_ALPHA**2
-    gap2 = rx * rx + ry * ry
-    near = np.maximum(stack[:, rows, 7] + radius, 0.0)
+    gap2 = np.multiply(rx, rx, out=rx)
+    gap2 += np.multiply(ry, ry, out=ry)
+    near = rd.column(7, every, rows)
+    near += radius
+    np.maximum(near, 0.0, out=near)
     cand = eligible & (along > 0.0) & (gap2 > (radius + cfg.range_min_m) ** 2)
-    cand &= (gap2 < near * near) & (
-        (excess < 0.0) | (excess * excess < alpha2 * (lam_max + cfg.cone_edge_std_m**2))
-    )
-    si, ti = np.nonzero(cand)
+    cand &= gap2 < np.multiply(near, near, out=near)
+    cand &= (excess < 0.0) | (excess * excess < alpha2 * (lam_max + cfg.cone_edge_std_m**2))
+    si, ti = _nonzero2(cand)
     # Exact: the variance along the outward normal of the edge on the track's side.
-    u_x, u_y = ux[si, ti], uy[si, ti]
-    side = np.copysign(ch, across[si, ti])
+    ij = si * cand.shape[1] + ti
+    u_x, u_y = np.take(ux, ij), np.take(uy, ij)
+    side = np.copysign(ch, np.take(across, ij))
     nx = -sh * u_x - side * u_y
     ny = -sh * u_y + side * u_x
     s2 = nx * nx * a[ti] + 2.0 * nx * ny * b[ti] + ny * ny * d[ti]
-    e = excess[si, ti]
+    e = np.take(excess, ij)
     keep = (e < 0.0) | (e * e < alpha2 * (s2 + cfg.cone_edge_std_m**2))
     return si[keep], ti[keep]
 
@@ -1380,22 +1640,31 @@ def _merge(w: _Work, touched: np.ndarray, cfg: PerceptionConfig) -> None:
     this update are compared: tracks that were only predicted keep their mutual distances but
     for their velocities' differences.
     """
+    cap = w.capacity
     valid = w.track_id >= 0
-    pos_var = np.maximum(w.P[..., 0, 0], w.P[..., 1, 1])
+    pos_var = np.maximum(w.P16[:, 0], w.P16[:, 5]).reshape(valid.shape)
     drop = valid & ~(pos_var <= cfg.max_position_std_m**2)
-    rows, slots = np.divmod(np.flatnonzero(touched & valid), w.capacity)
-    if rows.size:
-        dx = w.x[rows, :, 0] - w.x[rows, slots, 0][:, None]
-        dy = w.x[rows, :, 1] - w.x[rows, slots, 1][:, None]
-        other = np.arange(w.track_id.shape[1])[None, :] != slots[:, None]
-        close = valid[rows] & other & (dx * dx + dy * dy < cfg.merge_radius_m**2)
-        s_a, s_b = w.last_seen_s[rows, slots][:, None], w.last_seen_s[rows]
-        n_a, n_b = w.n_readings[rows, slots][:, None], w.n_readings[rows]
-        id_a, id_b = w.track_id[rows, slots][:, None], w.track_id[rows]
+    flat = np.flatnonzero(touched & valid)
+    if flat.size:
+        rows, slots = np.divmod(flat, cap)
+
+        # Slot-major (T, k): each touched track (column) against the slots of its world.
+        def own_and_all(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return np.take(a.reshape(-1), flat), np.take(a.T, rows, axis=1)
+
+        x_a, x_b = own_and_all(w.x[..., 0])
+        y_a, y_b = own_and_all(w.x[..., 1])
+        dx, dy = x_b - x_a, y_b - y_a
+        other = np.arange(cap)[:, None] != slots
+        close = np.take(valid.T, rows, axis=1) & other & (dx * dx + dy * dy < cfg.merge_radius_m**2)
+        s_a, s_b = own_and_all(w.last_seen_s)
+        n_a, n_b = own_and_all(w.n_readings)
+        id_a, id_b = own_and_all(w.track_id)
         a_weaker = (s_a < s_b) | ((s_a == s_b) & ((n_a < n_b) | ((n_a == n_b) & (id_a > id_b))))
-        drop[rows, slots] |= np.any(close & a_weaker, axis=1)
-        k, b = np.nonzero(close & ~a_weaker)
-        drop[rows[k], b] = True
+        drop_f = drop.reshape(-1)
+        drop_f[flat] |= np.any(close & a_weaker, axis=0)
+        b, k = _nonzero2(close & ~a_weaker)
+        drop_f[rows[k] * cap + b] = True
     if np.any(drop):
         w.delete(drop)
 
@@ -1453,7 +1722,7 @@ def update_state(
         return replace(state, t_s=t_s, path_dir=path, compact=None, **fresh)
     w = _Work(state, path)
     dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
-    _predict_valid(w, dt_pred, cfg.process_noise_m2_s3)
+    _predict_valid(w, state.compact, dt_pred, cfg.process_noise_m2_s3)
     r = np.where(fired_ns, r, np.nan)
     rd = _readings(r, fired_ns, np.asarray(pose_est, dtype=float), t_s, cfg, layout)
     touched = _assimilate(w, rd, cfg)
@@ -1480,8 +1749,8 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
     Returns:
         The tracks.
     """
-    t = 0.0 if np.isnan(state.t_s) else state.t_s
-    dt = 0.0 if np.isnan(state.t_pred_s) else t - state.t_pred_s
+    t = 0.0 if math.isnan(state.t_s) else state.t_s
+    dt = 0.0 if math.isnan(state.t_pred_s) else t - state.t_pred_s
     n, cap = state.track_id.shape
     c = state.compact
     if c is None:
@@ -1493,15 +1762,15 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
         np.add(xf[:, 0], dt * xf[:, 2], out=position[:, 0])
         np.add(xf[:, 1], dt * xf[:, 3], out=position[:, 1])
         position = _readonly(position.reshape(velocity.shape))
-        cov_c = c.covariance(dt, cfg.process_noise_m2_s3)
+        cov_c = _predict_cov_rows(c.P_rows, dt, cfg.process_noise_m2_s3)
         covariance = state.P.copy()  # NaN in the empty slots
-        covariance.reshape(-1, 4, 4)[c.flat] = cov_c
+        covariance.reshape(-1, 16)[c.flat] = cov_c.T
         covariance = _readonly(covariance)
     else:
-        position, covariance, cov_c = state.x[..., :2], state.P, c.P
+        position, covariance, cov_c = state.x[..., :2], state.P, c.P_rows
     direction = np.zeros(n * cap, dtype=np.int8)
     direction[c.flat] = _direction(
-        c.x, cov_c.reshape(-1, 16), np.take(state.path_dir, c.flat // cap, axis=0), cfg
+        c.x_rows[2], c.x_rows[3], cov_c, np.take(state.path_dir, c.rows, axis=0), cfg
     )
     return Tracks(
         track_id=state.track_id,
@@ -1516,20 +1785,24 @@ def state_tracks(state: KalmanState, cfg: PerceptionConfig) -> Tracks:
 
 
 def _direction(
-    x: np.ndarray, cov: np.ndarray, path_dir: np.ndarray, cfg: PerceptionConfig
+    vx: np.ndarray,
+    vy: np.ndarray,
+    cov_rows: np.ndarray,
+    path_dir: np.ndarray,
+    cfg: PerceptionConfig,
 ) -> np.ndarray:
     """(k,) int8 crossing direction, the rule of :func:`mecanav.perception.base.crossing_direction`.
 
-    For k tracks with states x (k, 4), flat covariances cov (k, 16) and unit path directions
-    (k, 2), n the path's left normal: +1 or -1 by the sign of n·v where |v| >=
-    ``min_speed_m_s`` and |n·v| > ``direction_sigma`` standard deviations of n·v, else 0.
+    For k tracks with velocities (vx, vy) (k,) each, covariances cov_rows (16, k) (row 4 i + j
+    holding entry (i, j)) and unit path directions (k, 2), n the path's left normal: +1 or -1
+    by the sign of n·v where |v| >= ``min_speed_m_s`` and |n·v| > ``direction_sigma`` standard
+    deviations of n·v, else 0.
     """
     nx, ny = -path_dir[:, 1], path_dir[:, 0]
-    vx, vy = x[:, 2], x[:, 3]
     cross = nx * vx + ny * vy
     decided = vx * vx + vy * vy >= cfg.min_speed_m_s**2
     if cfg.direction_sigma > 0.0:
-        var = nx * nx * cov[:, 10] + 2.0 * nx * ny * cov[:, 11] + ny * ny * cov[:, 15]
+        var = nx * nx * cov_rows[10] + 2.0 * nx * ny * cov_rows[11] + ny * ny * cov_rows[15]
         decided &= cross * cross > cfg.direction_sigma**2 * np.maximum(var, 0.0)
     return np.where(decided, np.sign(cross), 0.0).astype(np.int8)
 
@@ -1544,6 +1817,12 @@ class KalmanTracker:
         """Store the configuration and the sonar layout."""
         self.config = config
         self.layout = layout
+        self._latest: tuple[weakref.ref, PerceptionConfig, weakref.ref] | None = None
+        """The latest state :meth:`tracks` read (weakly), the settings and its table (weakly)."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the weak references of :meth:`tracks`."""
+        return {**self.__dict__, "_latest": None}
 
     def init(self, n_worlds: int) -> KalmanState:
         """Empty state for ``n_worlds`` worlds."""
@@ -1562,5 +1841,12 @@ class KalmanTracker:
         return update_state(state, t_s, ranges, fired, pose_est, path_dir, self.config, self.layout)
 
     def tracks(self, state: KalmanState) -> Tracks:
-        """The track table of ``state``."""
-        return state_tracks(state, self.config)
+        """The track table of ``state``; the same table again while the caller still holds it."""
+        latest = self._latest
+        if latest is not None and latest[0]() is state and latest[1] is self.config:
+            tracks = latest[2]()
+            if tracks is not None:
+                return tracks
+        tracks = state_tracks(state, self.config)
+        self._latest = (weakref.ref(state), self.config, weakref.ref(tracks))
+        return tracks

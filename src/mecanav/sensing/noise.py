@@ -58,6 +58,17 @@ def _check_word(name: str, value: int) -> np.uint64:
     return np.uint64(int(value))
 
 
+def check_draw(
+    seeds: np.ndarray, counter: int, stream: int = 0
+) -> tuple[np.ndarray, np.uint64, np.uint64]:
+    """The arguments of a draw as (seeds (N,) uint64, counter, stream); ValueError if invalid.
+
+    What :func:`draw_keys` accepts, for a caller that may skip a draw whose values it would not
+    use and still wants the same errors.
+    """
+    return _as_seeds(seeds), _check_word("counter", counter), _check_word("stream", stream)
+
+
 def draw_keys(seeds: np.ndarray, counter: int, stream: int = 0) -> np.ndarray:
     """Per-world keys (N,) uint64 of one draw: a hash of (seed, counter, stream).
 
@@ -69,9 +80,7 @@ def draw_keys(seeds: np.ndarray, counter: int, stream: int = 0) -> np.ndarray:
     Returns:
         The SplitMix64 starting states of the draw, shape (N,).
     """
-    s = _as_seeds(seeds)
-    c = _check_word("counter", counter)
-    k = _check_word("stream", stream)
+    s, c, k = check_draw(seeds, counter, stream)
     with np.errstate(over="ignore"):
         key = mix64(s + _GAMMA)
         key = mix64(key ^ (c * _SALT_COUNTER + _GAMMA))
@@ -79,11 +88,22 @@ def draw_keys(seeds: np.ndarray, counter: int, stream: int = 0) -> np.ndarray:
     return key
 
 
+def _mix64_inplace(z: np.ndarray) -> np.ndarray:
+    """:func:`mix64` of a uint64 array, computed in place (z is overwritten and returned)."""
+    t = np.right_shift(z, np.uint64(30))
+    z ^= t
+    z *= _MUL1
+    z ^= np.right_shift(z, np.uint64(27), out=t)
+    z *= _MUL2
+    z ^= np.right_shift(z, np.uint64(31), out=t)
+    return z
+
+
 def _bits(keys: np.ndarray, count: int) -> np.ndarray:
     """The first ``count`` SplitMix64 outputs from each key, shape (N, count) uint64."""
     j = np.arange(1, count + 1, dtype=np.uint64)
     with np.errstate(over="ignore"):
-        return mix64(keys[:, None] + j[None, :] * _GAMMA)
+        return _mix64_inplace(keys[:, None] + j[None, :] * _GAMMA)
 
 
 def _unit(bits: np.ndarray) -> np.ndarray:

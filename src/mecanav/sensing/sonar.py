@@ -27,6 +27,8 @@ DROPOUT_STREAM = 1
 """Counter-based noise stream of the dropouts."""
 _SLOT_EPS = 1e-9
 """Slack (in cycles) when converting times to firing slots, absorbing float drift of t = k dt."""
+_BLOCK_ELEMENTS = 16384
+"""(obstacle, world, sensor) entries :func:`exact_ranges` works on at a time."""
 
 
 @dataclass(frozen=True)
@@ -200,6 +202,28 @@ def _to_sensor_frame(
     return along, np.abs(across, out=across)
 
 
+def _may_meet_cone(
+    along: np.ndarray, across: np.ndarray, radius: np.ndarray, half_angle_rad: float
+) -> np.ndarray:
+    """Flat indices of the discs that may meet the cone; the others' range is inf.
+
+    ``radius`` broadcasts to the shape of ``along``. A disc whose centre lies more than its
+    radius beyond the edge line on its side (offset
+    ``across cos a - along sin a``, ``across`` >= 0) misses the cone. The test keeps a margin of
+    1e-6 (1 + 2 max(|along|, across)) [m], far beyond the rounding errors of
+    :func:`_nearest_in_cone`: for every disc left out it finds no hit as well (the first-hit
+    discriminant is negative by much more than its error), so leaving them out changes
+    nothing. NaN entries are kept.
+    """
+    if along.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    ch, sh = math.cos(half_angle_rad), math.sin(half_angle_rad)
+    scale = max(float(np.max(np.abs(along))), float(np.max(across)))
+    offset = across * ch
+    offset -= along * sh
+    return np.flatnonzero(~(offset > radius + 1e-6 * (1.0 + 2.0 * scale)))
+
+
 def _nearest_in_cone(
     along: np.ndarray, across: np.ndarray, radius: np.ndarray, half_angle_rad: float
 ) -> np.ndarray:
@@ -275,16 +299,40 @@ def exact_ranges(
         (N, S) range [m] from each mount point, NaN where the nearest hit is outside
         [range_min_m, range_max_m] or there is none.
     """
-    # Work in (K, N, S) C-order: elementwise ops stream through memory and the min over K
-    # reduces whole (N, S) planes, several times faster than over a short trailing K axis.
+    # Work in (K, S, N) C-order: elementwise ops stream through memory (the operands broadcast
+    # along K and S have N innermost) and the min over K reduces whole (S, N) planes. The worlds
+    # go in blocks of about _BLOCK_ELEMENTS entries, so that the temporaries stay small (in
+    # cache, and without the page faults of large fresh allocations). Discs that cannot meet a
+    # cone are left out of the range computation (:func:`_may_meet_cone`).
+    n, s = sensor_poses.shape[:2]
+    k = centres.shape[1]
     heading = sensor_poses[..., 2]
-    rel_x = np.ascontiguousarray(centres[..., 0].T)[..., None] - sensor_poses[..., 0]
-    rel_y = np.ascontiguousarray(centres[..., 1].T)[..., None] - sensor_poses[..., 1]
-    along, across = _to_sensor_frame(rel_x, rel_y, np.cos(heading), np.sin(heading))
-    radius = np.ascontiguousarray(radii.T)[..., None]
-    per_disc = _nearest_in_cone(along, across, radius, 0.5 * fov_rad)
-    np.copyto(per_disc, np.inf, where=~np.ascontiguousarray(active.T)[..., None])
-    nearest = np.min(per_disc, axis=0, initial=np.inf)
+    ux, uy = np.cos(heading).T.copy(), np.sin(heading).T.copy()
+    sx, sy = sensor_poses[..., 0].T.copy(), sensor_poses[..., 1].T.copy()
+    cx = np.ascontiguousarray(centres[..., 0].T)
+    cy = np.ascontiguousarray(centres[..., 1].T)
+    radius = np.ascontiguousarray(np.broadcast_to(radii, (n, k)).T)
+    inactive = ~np.ascontiguousarray(np.broadcast_to(active, (n, k)).T)
+    nearest = np.empty((s, n))
+    n_blocks = -(-n * k * s // _BLOCK_ELEMENTS)
+    step = max(1, -(-n // max(1, n_blocks)))
+    for lo in range(0, n, step):
+        b = slice(lo, lo + step)
+        rel_x = cx[:, None, b] - sx[:, b]
+        rel_y = cy[:, None, b] - sy[:, b]
+        along, across = _to_sensor_frame(rel_x, rel_y, ux[:, b], uy[:, b])
+        r_b = radius[:, None, b]
+        per_disc = np.full(along.shape, np.inf)
+        meet = _may_meet_cone(along, across, r_b, 0.5 * fov_rad)
+        if meet.size:
+            width = along.shape[2]  # the disc of entry (k, s, j) is radius[k, lo + j]
+            r_meet = np.take(radius[:, b], meet // (s * width) * width + meet % width)
+            per_disc.reshape(-1)[meet] = _nearest_in_cone(
+                np.take(along, meet), np.take(across, meet), r_meet, 0.5 * fov_rad
+            )
+        np.copyto(per_disc, np.inf, where=inactive[:, None, b])
+        np.min(per_disc, axis=0, initial=np.inf, out=nearest[:, b])
+    nearest = np.ascontiguousarray(nearest.T)
     valid = (nearest >= range_min_m) & (nearest <= range_max_m)
     return np.where(valid, nearest, np.nan)
 
@@ -395,10 +443,15 @@ class SonarArray:
         cfg = self.config
         fired = due_sensors(t_prev, t_now, cfg)
         exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
-        if fired.any():
-            poses = sensor_poses(cfg.layout, robot_pose)[:, fired]
-            exact[:, fired] = exact_ranges(
-                poses, centres, radii, active, cfg.fov_rad, cfg.range_min_m, cfg.range_max_m
-            )
+        if not fired.any():
+            # No echo: every reading is NaN whatever the noise, so none is drawn (the
+            # arguments of the draw are still checked, as they are when sensors fire).
+            if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
+                noise.check_draw(seeds, counter)
+            return exact, fired
+        poses = sensor_poses(cfg.layout, robot_pose)[:, fired]
+        exact[:, fired] = exact_ranges(
+            poses, centres, radii, active, cfg.fov_rad, cfg.range_min_m, cfg.range_max_m
+        )
         # Noise is drawn for all S sensors so that a sensor's noise never depends on the others.
         return measure(exact, cfg, seeds, counter), fired
