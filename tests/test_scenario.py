@@ -62,7 +62,7 @@ BAD = [
     ('name = "x"\n[robot]\nradius_m = -0.2\n', "robot.radius_m: must be > 0 (got -0.2)"),
     (
         'name = "x"\n[[obstacles]]\nradius_m = 0.1\nposition_m=[0,1]\n'
-        '[[obstacles]]\nradius_m = -0.1\nposition_m=[0,1]\n',
+        "[[obstacles]]\nradius_m = -0.1\nposition_m=[0,1]\n",
         "obstacles[2].radius_m: must be",
     ),
     (
@@ -80,13 +80,20 @@ BAD = [
     ('name = "x"\n[controller]\nmethod = "pid"\n', "controller.method: unknown controller 'pid'"),
     ('name = "x"\n[controller]\nk1 = 2\n', "controller.k1: unknown key"),
     ('name = "x"\n[perception]\nmethod = "foo"\n', "perception.method: unknown tracker 'foo'"),
-    ('name = "x"\n[avoidance]\nmethod = "orca"\n', "avoidance.method: unknown avoidance method 'orca'"),
-    ('name = "x"\n[avoidance]\nmethod = "priority"\ntrigger_distanc_m = 1\n',
-     "avoidance.trigger_distanc_m: unknown key; did you mean 'trigger_distance_m'?"),
+    (
+        'name = "x"\n[avoidance]\nmethod = "orca"\n',
+        "avoidance.method: unknown avoidance method 'orca'",
+    ),
+    (
+        'name = "x"\n[avoidance]\nmethod = "priority"\ntrigger_distanc_m = 1\n',
+        "avoidance.trigger_distanc_m: unknown key; did you mean 'trigger_distance_m'?",
+    ),
     ('name = "x"\n[sonar]\nfov_deg = -3\n', "sonar.fov_deg: must be in (0, 180)"),
     ('name = "x"\n[sonar]\nlayout = [[1, 2, 3]]\n', "sonar.layout[0]: must have 2 elements"),
-    ('name = "x"\n[[obstacles]]\nradius_m = 0.1\nwaypoints_m = [[0, 0], [1, 1]]\n',
-     "obstacles[1].speed_m_s: required with waypoints_m"),
+    (
+        'name = "x"\n[[obstacles]]\nradius_m = 0.1\nwaypoints_m = [[0, 0], [1, 1]]\n',
+        "obstacles[1].speed_m_s: required with waypoints_m",
+    ),
     ("[path]\n", "name: required"),
     (
         'name = "x"\n[simulation]\ninitial_pose = [0, 1]\n',

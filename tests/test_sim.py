@@ -58,7 +58,14 @@ def test_world_of_a_batch_equals_the_world_alone() -> None:
         np.testing.assert_array_equal(mine.channels["state"], alone.channels["state"])
         np.testing.assert_array_equal(mine.channels["torque"], alone.channels["torque"])
         a, b = summarize(alone), summarize(mine)
-        for key in ("name", "seed", "path_length_m", "duration_s", "tracking_error_rms_m", "min_clearance_m"):
+        for key in (
+            "name",
+            "seed",
+            "path_length_m",
+            "duration_s",
+            "tracking_error_rms_m",
+            "min_clearance_m",
+        ):
             assert a[key] == b[key]
 
 

@@ -69,7 +69,9 @@ def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
     summary = summarize(rec)
     twin_summary = summarize(twin) if twin is not None else None
     summary |= extra_totals(summary, twin_summary)
-    summary["encounters"] = encounters(rec, twin) if twin is not None and "mode" in rec.channels else []
+    summary["encounters"] = (
+        encounters(rec, twin) if twin is not None and "mode" in rec.channels else []
+    )
     summary["mode_time_s"] = mode_time(rec)
     return summary
 

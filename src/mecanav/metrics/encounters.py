@@ -71,13 +71,18 @@ def encounters(rec: Recording, twin: Recording) -> list[dict[str, Any]]:
     progress = rec.channels["progress"][:, 0]
     own = cumulative_length(rec.channels["state"][:, 0, :2])
     twin_len = cumulative_length(twin.channels["state"][:, 0, :2])
-    ref_len, ref_time = float(rec.meta["reference_length_m"]), float(rec.meta["reference_duration_s"])
+    ref_len, ref_time = (
+        float(rec.meta["reference_length_m"]),
+        float(rec.meta["reference_duration_s"]),
+    )
     out = []
     gap = round(MERGE_GAP_S / _tick(rec))
     for a, b in windows(mode, gap):
         b_end = min(b + 1, len(rec.t) - 1)  # the first tick back on the path
         travelled = own[b_end] - own[a]
-        twin_travel = np.interp(progress[b_end], twin.t, twin_len) - np.interp(progress[a], twin.t, twin_len)
+        twin_travel = np.interp(progress[b_end], twin.t, twin_len) - np.interp(
+            progress[a], twin.t, twin_len
+        )
         extra_len = float(travelled - twin_travel)
         extra_time = float((rec.t[b_end] - rec.t[a]) - (progress[b_end] - progress[a]))
         modes = mode[a : b_end + 1]
@@ -109,7 +114,12 @@ def mode_time(rec: Recording) -> dict[str, float]:
 def extra_totals(summary: dict[str, Any], twin_summary: dict[str, Any] | None) -> dict[str, Any]:
     """extra_length_m/_pct and extra_time_s/_pct of a run against its twin (None without one)."""
     if twin_summary is None:
-        return {"extra_length_m": None, "extra_length_pct": None, "extra_time_s": None, "extra_time_pct": None}
+        return {
+            "extra_length_m": None,
+            "extra_length_pct": None,
+            "extra_time_s": None,
+            "extra_time_pct": None,
+        }
     dl = summary["path_length_m"] - twin_summary["path_length_m"]
     dt = summary["duration_s"] - twin_summary["duration_s"]
     return {

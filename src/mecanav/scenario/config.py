@@ -195,7 +195,9 @@ def _perception(table: Any) -> PerceptionConfig:
     config = build(PerceptionConfig, table, "perception")
     if config.method not in available_trackers():
         names = ", ".join(available_trackers())
-        raise ConfigError(f"perception.method: unknown tracker {config.method!r} (available: {names})")
+        raise ConfigError(
+            f"perception.method: unknown tracker {config.method!r} (available: {names})"
+        )
     return config
 
 
