@@ -29,6 +29,9 @@ _SLOT_EPS = 1e-9
 """Slack (in cycles) when converting times to firing slots, absorbing float drift of t = k dt."""
 _BLOCK_ELEMENTS = 16384
 """(obstacle, world, sensor) entries :func:`exact_ranges` works on at a time."""
+_FILTER_MIN_ELEMENTS = 4096
+"""Batches with fewer (obstacle, world, sensor) entries take :func:`_nearest_small`: there the
+per-call overhead of blocks and of selecting the discs that may meet a cone exceeds the gain."""
 
 
 @dataclass(frozen=True)
@@ -306,6 +309,44 @@ def exact_ranges(
     # cone are left out of the range computation (:func:`_may_meet_cone`).
     n, s = sensor_poses.shape[:2]
     k = centres.shape[1]
+    if n * k * s < _FILTER_MIN_ELEMENTS:
+        nearest = _nearest_small(sensor_poses, centres, radii, active, fov_rad)
+    else:
+        nearest = _nearest_blocked(sensor_poses, centres, radii, active, fov_rad)
+    valid = (nearest >= range_min_m) & (nearest <= range_max_m)
+    return np.where(valid, nearest, np.nan)
+
+
+def _nearest_small(
+    sensor_poses: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    active: np.ndarray,
+    fov_rad: float,
+) -> np.ndarray:
+    """(N, S) nearest hit of :func:`exact_ranges` (inf for none), every disc at once in
+    (K, N, S) order: for small batches, where the per-call overhead dominates."""
+    heading = sensor_poses[..., 2]
+    rel_x = np.ascontiguousarray(centres[..., 0].T)[..., None] - sensor_poses[..., 0]
+    rel_y = np.ascontiguousarray(centres[..., 1].T)[..., None] - sensor_poses[..., 1]
+    along, across = _to_sensor_frame(rel_x, rel_y, np.cos(heading), np.sin(heading))
+    radius = np.ascontiguousarray(radii.T)[..., None]
+    per_disc = _nearest_in_cone(along, across, radius, 0.5 * fov_rad)
+    np.copyto(per_disc, np.inf, where=~np.ascontiguousarray(active.T)[..., None])
+    return np.min(per_disc, axis=0, initial=np.inf)
+
+
+def _nearest_blocked(
+    sensor_poses: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    active: np.ndarray,
+    fov_rad: float,
+) -> np.ndarray:
+    """(N, S) nearest hit of :func:`exact_ranges` (inf for none), by blocks of worlds, leaving
+    out the discs that cannot meet a cone: for large batches."""
+    n, s = sensor_poses.shape[:2]
+    k = centres.shape[1]
     heading = sensor_poses[..., 2]
     ux, uy = np.cos(heading).T.copy(), np.sin(heading).T.copy()
     sx, sy = sensor_poses[..., 0].T.copy(), sensor_poses[..., 1].T.copy()
@@ -332,9 +373,7 @@ def exact_ranges(
             )
         np.copyto(per_disc, np.inf, where=inactive[:, None, b])
         np.min(per_disc, axis=0, initial=np.inf, out=nearest[:, b])
-    nearest = np.ascontiguousarray(nearest.T)
-    valid = (nearest >= range_min_m) & (nearest <= range_max_m)
-    return np.where(valid, nearest, np.nan)
+    return np.ascontiguousarray(nearest.T)
 
 
 def measure(exact: np.ndarray, config: SonarConfig, seeds: np.ndarray, counter: int) -> np.ndarray:
