@@ -338,6 +338,37 @@ def test_batch_independence_noise_included() -> None:
             np.testing.assert_array_equal(batch[i], alone[0])
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_large_batch_path_equals_the_every_disc_path_bit_for_bit(seed: int) -> None:
+    """A large batch goes in blocks and leaves out the discs that cannot meet a cone; it must
+    give exactly what computing every disc of every world at once gives, and world i's ranges
+    must not depend on the rest of the batch. Scenes include discs at the cone edges, grazing,
+    overlapping the sensor, far away and inactive."""
+    from mecanav.sensing.sonar import _nearest_blocked, _nearest_small
+
+    rng = np.random.default_rng(seed)
+    n, k = 1000, 8  # three blocks
+    layout = SonarLayout.paper()
+    pose = np.column_stack([rng.uniform(-5, 5, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    poses = sensor_poses(layout, pose)
+    sensor = rng.integers(0, 6, (n, k))
+    rows = np.arange(n)[:, None]
+    bearing = poses[rows, sensor, 2] + rng.choice([-1, 1], (n, k)) * rng.uniform(0, 0.4, (n, k))
+    dist = rng.uniform(0.0, 5.0, (n, k))
+    centres = poses[rows, sensor, :2] + dist[..., None] * np.stack(
+        [np.cos(bearing), np.sin(bearing)], axis=-1
+    )
+    radii = rng.uniform(0.01, 0.6, (n, k))
+    active = rng.random((n, k)) > 0.1
+    blocked = _nearest_blocked(poses, centres, radii, active, FOV)
+    every = _nearest_small(poses, centres, radii, active, FOV)
+    assert np.isfinite(every).sum() > n  # plenty of hits
+    np.testing.assert_array_equal(blocked, every)
+    assert blocked.tobytes() == every.tobytes()
+    part = _nearest_blocked(poses[:150], centres[:150], radii[:150], active[:150], FOV)
+    assert part.tobytes() == blocked[:150].tobytes()
+
+
 # --- validation ----------------------------------------------------------------------------
 
 
