@@ -693,7 +693,9 @@ def _priority(options: PriorityOptions, context: PlannerContext) -> PriorityPlan
 
 @dataclass(frozen=True)
 class PredictiveOptions(PriorityOptions):
-    """The improved variant: predicted-approach trigger, finer directions and echo points."""
+    """The improved variant: predicted-approach trigger, finer directions, echo points, backing
+    off from a track first seen close ahead, and the least bad candidate instead of stopping
+    when none is feasible."""
 
     trigger: str = "predicted"
     headings: str = "fine"
