@@ -73,6 +73,8 @@ TABLE_ORDERS = {
     "static_right": (0.0, 45.0, 90.0, -45.0, -90.0, STOP),
     "unknown_left": (0.0, -45.0, -90.0, 45.0, 90.0, STOP),
     "unknown_right": (0.0, 45.0, 90.0, -45.0, -90.0, STOP),
+    "escape_left": (0.0, -45.0, -90.0, 45.0, 90.0, STOP),  # unused: escape is off here
+    "escape_right": (0.0, 45.0, 90.0, -45.0, -90.0, STOP),
 }
 """Candidates in priority order. The first two rows are Table 1 (priority 1 first). For a
 static obstacle the paper chooses "by the obstacle's position and the other sensors": we pass
@@ -95,9 +97,6 @@ heading for), which only postpones the encounter. While a new track's velocity i
 unknown ("unknown_*"), the robot only edges away from it, else holds back, rather than commit
 to a side. When a new track first appears already close ahead ("escape_*", see
 ``PriorityOptions.escape``), the robot backs off first, else stops, else moves away sideways."""
-
-TABLE_ORDERS["escape_left"] = TABLE_ORDERS["unknown_left"]
-TABLE_ORDERS["escape_right"] = TABLE_ORDERS["unknown_right"]
 
 ORDER_KEYS = (
     "right_to_left",
@@ -541,8 +540,10 @@ class PriorityPlanner:
         current = np.arange(c)[None, :] == state.choice[:, None]
         corridor = self._within_corridor(state.offset_m)
         feasible = np.where(current, keep[:, :c], switch) & corridor
-        gaps = np.where(obj_valid[:, None, :], closest[:, :c] - safe, np.inf)
-        score = np.where(corridor, np.min(gaps, axis=2, initial=np.inf), -np.inf)
+        score = None
+        if self.o.fallback == "best":  # only needed to pick the least bad candidate
+            gaps = np.where(obj_valid[:, None, :], closest[:, :c] - safe, np.inf)
+            score = np.where(corridor, np.min(gaps, axis=2, initial=np.inf), -np.inf)
         closest, t_star = closest[..., :n_tracks], t_star[..., :n_tracks]
         straight = (closest[:, self.straight_index], t_star[:, self.straight_index])
         triggered, threat = self._triggered(inp, u_move, closest[:, c + 1], straight, valid, pos)
