@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mecanav.model.params import RobotParams
-from mecanav.planning.avoidance.base import MODES, PlannerContext, available_planners, make_planner
+from mecanav.planning.avoidance.base import PlannerContext, available_planners, make_planner
 from mecanav.planning.avoidance.priority import ORDER_KEYS, STOP, PriorityPlanner
 from mecanav.planning.reference import TimedPolyline
 from mecanav.reproduce import VARIANTS, with_method
@@ -18,6 +18,7 @@ from mecanav.runner import full_summary, simulate
 from mecanav.scenario.config import scenario_from_dict
 from mecanav.scenario.families import Crossing, crossing_scenario, straight_base
 from mecanav.sensing.sonar import SonarLayout
+from mecanav.types import MODES
 
 TABLE_1 = {  # priority of each direction, as printed in the paper
     "right_to_left": {90.0: 4, 45.0: 5, 0.0: 1, -45.0: 2, -90.0: 3, STOP: 6},

@@ -7,7 +7,6 @@ import pytest
 
 from mecanav.control.backstepping import (
     BacksteppingGains,
-    Reference,
     backstepping_torque,
     lyapunov,
     saturate_uniform,
@@ -17,6 +16,7 @@ from mecanav.control.registry import available_controllers, make_controller
 from mecanav.model import dynamics as dyn
 from mecanav.model.params import RobotParams
 from mecanav.planning.reference import TimedPolyline
+from mecanav.types import Reference
 
 
 def _closed_loop(

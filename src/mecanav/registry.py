@@ -21,21 +21,41 @@ class Entry(Generic[F]):
     factory: F
 
 
+REGISTRIES: dict[str, Registry[Any]] = {}
+"""Every registry by its kind, in the order they were created (read by ``mecanav methods``)."""
+
+
 class Registry(Generic[F]):
     """Factories by name, for one kind of method (e.g. "controller")."""
 
     def __init__(self, kind: str) -> None:
+        if kind in REGISTRIES:
+            raise ValueError(f"a registry of kind {kind!r} exists already")
         self.kind = kind
         self._entries: dict[str, Entry[F]] = {}
+        REGISTRIES[kind] = self
 
     def register(self, name: str, options: type) -> Callable[[F], F]:
-        """Decorator adding a factory under ``name``, configured by an ``options`` dataclass."""
+        """Decorator adding a factory under ``name``, configured by an ``options`` dataclass.
+
+        Raises:
+            ValueError: if ``name`` is registered already in this registry.
+        """
 
         def wrap(factory: F) -> F:
+            if name in self._entries:
+                raise ValueError(f"{self.kind} {name!r} is registered already")
             self._entries[name] = Entry(options, factory)
             return factory
 
         return wrap
+
+    def unregister(self, name: str) -> None:
+        """Remove ``name`` (for tests that register a temporary method)."""
+        self._entries.pop(name, None)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries
 
     def names(self) -> tuple[str, ...]:
         """Registered names, sorted."""

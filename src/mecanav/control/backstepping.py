@@ -21,6 +21,7 @@ import numpy as np
 from mecanav.model import dynamics
 from mecanav.model.kinematics import wrap_angle
 from mecanav.model.params import RobotParams
+from mecanav.types import Reference
 
 
 @dataclass(frozen=True)
@@ -53,15 +54,6 @@ class BacksteppingGains:
     def k2(self) -> np.ndarray:
         """Diagonal of K2, shape (3,)."""
         return np.array([self.k2_xy_n_s_m, self.k2_xy_n_s_m, self.k2_theta_nm_s_rad])
-
-
-@dataclass(frozen=True)
-class Reference:
-    """Desired pose, velocity and acceleration for N worlds, each (N, 3), world frame."""
-
-    pose: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
 
 
 def tracking_error(state: np.ndarray, pose_ref: np.ndarray) -> np.ndarray:

@@ -8,9 +8,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mecanav.control.backstepping import BacksteppingGains, Reference, backstepping_torque
+from mecanav.control.backstepping import BacksteppingGains, backstepping_torque
 from mecanav.model.params import RobotParams
 from mecanav.registry import Registry
+from mecanav.types import Reference
 
 
 class Controller(Protocol):

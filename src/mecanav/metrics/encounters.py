@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from mecanav.planning.avoidance.base import MODES, TRACKING
 from mecanav.sim.recording import Recording
+from mecanav.types import MODES, TRACKING
 
 MERGE_GAP_S = 1.0
 """Windows closer than this are one encounter [s]."""

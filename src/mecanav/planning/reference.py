@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mecanav.control.backstepping import Reference
 from mecanav.model.kinematics import wrap_angle
+from mecanav.types import Reference
 
 
 def _smoothstep_parts(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mecanav.planning.avoidance.base import MODES
 from mecanav.sim.recording import Recording
+from mecanav.types import MODES
 
 TRACE_COLUMNS = (
     "t", "x", "y", "theta", "vx", "vy", "omega", "x_ref", "y_ref", "theta_ref",

@@ -23,7 +23,6 @@ from typing import Any
 
 import numpy as np
 
-from mecanav.control.backstepping import Reference
 from mecanav.control.registry import Controller
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
@@ -33,6 +32,7 @@ from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, pa
 from mecanav.planning.reference import TimedPolyline
 from mecanav.sensing.sonar import SonarArray
 from mecanav.sim.recording import Recorder, Recording
+from mecanav.types import Reference
 from mecanav.world.obstacles import ObstacleField, obstacle_states
 
 

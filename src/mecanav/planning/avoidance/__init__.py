@@ -2,7 +2,6 @@
 
 from mecanav.planning.avoidance import priority
 from mecanav.planning.avoidance.base import (
-    MODES,
     Planner,
     PlannerContext,
     PlannerInput,
@@ -13,7 +12,6 @@ from mecanav.planning.avoidance.base import (
 )
 
 __all__ = [
-    "MODES",
     "Planner",
     "PlannerContext",
     "PlannerInput",

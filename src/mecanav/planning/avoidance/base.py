@@ -13,15 +13,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mecanav.control.backstepping import Reference
 from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracks
 from mecanav.planning.reference import TimedPolyline
 from mecanav.registry import Registry
-
-MODES = ("tracking", "avoiding", "returning", "stopped")
-"""Mode names; a mode is stored as its index (int8)."""
-TRACKING, AVOIDING, RETURNING, STOPPED = range(4)
+from mecanav.types import Reference
 
 
 @dataclass(frozen=True)

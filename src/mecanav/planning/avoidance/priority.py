@@ -35,13 +35,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mecanav.control.backstepping import Reference
 from mecanav.model.kinematics import wrap_angle
 from mecanav.planning.avoidance.base import (
-    AVOIDING,
-    RETURNING,
-    STOPPED,
-    TRACKING,
     PlannerContext,
     PlannerInput,
     PlannerOutput,
@@ -49,6 +44,7 @@ from mecanav.planning.avoidance.base import (
     register_planner,
 )
 from mecanav.sensing.sonar import sensor_poses
+from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING, Reference
 
 STOP, YIELD, BACK = "stop", "yield", "back"
 SPECIAL_MOTIONS = {STOP: (0.0, 0.0), YIELD: (0.5, 0.0), BACK: (-0.5, 0.0)}

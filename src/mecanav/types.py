@@ -1,0 +1,27 @@
+"""Types that several layers share: the reference a controller tracks and the planner modes.
+
+This module depends on nothing but numpy, so the controller, planning, the simulator, metrics
+and export can all use it without importing each other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MODES = ("tracking", "avoiding", "returning", "stopped")
+"""Planner mode names; a recorded mode is stored as its index into this tuple (int8)."""
+TRACKING, AVOIDING, RETURNING, STOPPED = range(4)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Desired pose, velocity and acceleration for N worlds, each (N, 3), world frame.
+
+    Units: pose [m, m, rad], velocity [m/s, m/s, rad/s], acceleration [m/s², m/s², rad/s²].
+    """
+
+    pose: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
