@@ -1,10 +1,20 @@
-"""Shared fixtures."""
+"""Shared fixtures.
+
+Floating-point errors raise inside the simulation loop and every CLI subprocess
+(``MECANAV_FLOAT_ERRORS=raise``, see :mod:`mecanav.numerics`), so that a NaN or an overflow
+fails the test where it happens instead of propagating silently.
+"""
 
 from __future__ import annotations
+
+import os
 
 import pytest
 
 from mecanav.model.params import RobotParams
+from mecanav.numerics import FLOAT_ERRORS_ENV
+
+os.environ.setdefault(FLOAT_ERRORS_ENV, "raise")
 
 
 @pytest.fixture

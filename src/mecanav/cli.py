@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import sys
+import time
+import warnings
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from mecanav import __version__
+from mecanav import __version__, interrupts, numerics
 from mecanav.scenario.config import default_scenario, load_scenario
 from mecanav.scenario.validate import ConfigError
 
@@ -69,6 +72,68 @@ def summary_table(summary: dict[str, Any], title: str) -> Table:
     return table
 
 
+class RunProgress:
+    """Progress of a run on stderr (rich), shown only on a terminal and only once the run has
+    lasted ``delay_s``; every call is also a checkpoint for a pending interrupt."""
+
+    def __init__(self, delay_s: float = 2.0) -> None:
+        """Start the clock; nothing is shown before ``delay_s`` [s]."""
+        self.t0, self.delay_s = time.monotonic(), delay_s
+        self.bar: Any = None
+        self.task: Any = None
+        self.what: str | None = None
+
+    def __call__(self, what: str, t_s: float, horizon_s: float) -> None:
+        """Report that ``what`` has reached simulated time ``t_s`` of ``horizon_s``."""
+        interrupts.check()
+        if self.bar is None:
+            if not err_console.is_terminal or time.monotonic() - self.t0 < self.delay_s:
+                return
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TextColumn("{task.completed:.1f} / {task.total:.1f} s simulated"),
+                TimeRemainingColumn(),
+                console=err_console,
+                transient=True,
+            )
+            self.bar.start()
+        if what != self.what:
+            self.task, self.what = self.bar.add_task(what, total=horizon_s), what
+        self.bar.update(self.task, completed=t_s)
+
+    def close(self) -> None:
+        """Remove the bar (if shown)."""
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+def _warn(lines: list[str]) -> None:
+    for line in lines:
+        err_console.print(f"mecanav: warning: {line}", markup=False, highlight=False)
+
+
+def _load(scenario: Path | None, seed: int | None) -> Any:
+    """The scenario of ``mecanav run`` (with the --seed override), or exit 2."""
+    from mecanav.scenario.limits import check_scenario
+
+    try:
+        sc = default_scenario() if scenario is None else load_scenario(scenario)
+        if seed is not None:
+            sc = sc.with_seed(seed)
+        _warn(check_scenario(sc))
+    except ConfigError as exc:
+        _fail(str(exc), 2)
+    return sc
+
+
+SEED_RANGE = {"min": 0, "max": 2**63 - 1}
+"""Range of --seed (as of [simulation] seed)."""
+
+
 @app.command()
 def run(
     scenario: Annotated[
@@ -81,18 +146,20 @@ def run(
         Path | None, typer.Option("--out", "-o", help="Output folder [default: runs/<name>].")
     ] = None,
     seed: Annotated[
-        int | None, typer.Option("--seed", help="Random seed; overrides [simulation] seed.")
+        int | None,
+        typer.Option("--seed", help="Random seed; overrides [simulation] seed.", **SEED_RANGE),
     ] = None,
 ) -> None:
     """Run one scenario; write summary.json, trace.csv and plots."""
-    from mecanav.runner import run_scenario
+    from mecanav.runner import OutputError, check_out_dir, default_out_dir, run_scenario
+    from mecanav.sim.simulator import DivergenceError
 
+    sc = _load(scenario, seed)
+    out_dir = out if out is not None else default_out_dir(sc.name)
     try:
-        sc = default_scenario() if scenario is None else load_scenario(scenario)
-    except ConfigError as exc:
+        check_out_dir(out_dir)
+    except OutputError as exc:
         _fail(str(exc), 2)
-    if seed is not None:
-        sc = sc.with_seed(seed)
     if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
         from mecanav.planning.optimized import plan_for
 
@@ -101,8 +168,15 @@ def run(
                 plan_for(sc)
         except ValueError as exc:
             _fail(f"{sc.source}: {exc}", 2)
-    out_dir = out if out is not None else Path("runs") / sc.name
-    result = run_scenario(sc, out_dir)
+    progress = RunProgress()
+    try:
+        result = run_scenario(sc, out_dir, progress=progress)
+    except OutputError as exc:
+        _fail(str(exc), 2)
+    except DivergenceError as exc:
+        _fail(f"{sc.source}: {exc}", 2)
+    finally:
+        progress.close()
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
 
@@ -170,10 +244,14 @@ def plan(
     resampled path, x,y), plan.json (length, smoothness, min clearance, cost, evaluations, the
     visibility-graph shortest length), plan.png and convergence.png.
     """
-    import time
-
     from mecanav.planning.optimized import endpoints, plan_for, static_obstacles
-    from mecanav.runner import write_json, write_outputs
+    from mecanav.runner import (
+        OutputError,
+        check_out_dir,
+        default_out_dir,
+        write_json,
+        write_outputs,
+    )
     from mecanav.viz.plan_plots import plot_convergence, plot_plan
 
     try:
@@ -184,6 +262,11 @@ def plan(
         start, goal = endpoints(sc)
     except ValueError as exc:
         _fail(f"{scenario}: {exc}", 2)
+    out_dir = out if out is not None else default_out_dir(sc.name, "_plan")
+    try:
+        check_out_dir(out_dir)
+    except OutputError as exc:
+        _fail(str(exc), 2)
     obstacles = static_obstacles(sc)
     cfg = sc.planner
     t0 = time.perf_counter()
@@ -197,19 +280,19 @@ def plan(
         _fail(f"{scenario}: {exc}", 2)
     wall = time.perf_counter() - t0
     summary = _plan_summary(result, cfg, wall)
-    out_dir = out if out is not None else Path("runs") / f"{sc.name}_plan"
     radius = sc.robot.radius_m
-    files = write_outputs(
-        out_dir,
-        [
-            lambda d: _write_path_csv(d / "path.csv", result.path),
-            lambda d: write_json(d / "plan.json", summary),
-            lambda d: plot_plan(
-                result, start, goal, obstacles, radius, cfg.clearance_m, d / "plan.png"
-            ),
-            lambda d: plot_convergence(result.history, d / "convergence.png"),
-        ],
-    )
+    writers = [
+        lambda d: _write_path_csv(d / "path.csv", result.path),
+        lambda d: write_json(d / "plan.json", summary),
+        lambda d: plot_plan(
+            result, start, goal, obstacles, radius, cfg.clearance_m, d / "plan.png"
+        ),
+        lambda d: plot_convergence(result.history, d / "convergence.png"),
+    ]
+    try:
+        files = write_outputs(out_dir, writers)
+    except OutputError as exc:
+        _fail(str(exc), 2)
     table = Table(title=f"mecanav plan: {sc.name}", show_header=True, header_style="bold")
     table.add_column("metric")
     table.add_column("value", justify="right")
@@ -243,9 +326,14 @@ def reproduce(
         reproduce,
         total_rows,
     )
+    from mecanav.runner import OutputError, check_out_dir
 
-    with console.status("running the paper's examples (6 runs)..."):
-        results, files = reproduce(out)
+    try:
+        check_out_dir(out)
+        with console.status("running the paper's examples (6 runs)..."):
+            results, files = reproduce(out)
+    except OutputError as exc:
+        _fail(str(exc), 2)
     for r in results:
         n = r.paper.number
         _print_table(
@@ -273,15 +361,20 @@ def _main(
 
 
 def main() -> None:
-    """Entry point: exit 0 on a finished run, 2 on bad input, 1 on an internal error."""
+    """Entry point: exit 0 on a finished run, 2 on bad input, 1 on an internal error,
+    130 or 143 when interrupted by SIGINT or SIGTERM (nothing partial is left)."""
+    interrupts.install()
     try:
-        code = app(standalone_mode=False)
+        with np.errstate(**numerics.float_errors()), warnings.catch_warnings():
+            if numerics.float_mode() != "raise":
+                warnings.simplefilter("ignore")  # a user never sees a library's warning spew
+            code = app(standalone_mode=False)
         sys.exit(code if isinstance(code, int) else 0)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except (typer.Abort, KeyboardInterrupt):
         err_console.print("mecanav: interrupted")
-        sys.exit(130)
+        sys.exit(interrupts.exit_code())
     except Exception as exc:  # usage errors carry their own exit code
         code = getattr(exc, "exit_code", None)
         if type(exc).__name__ == "NoArgsIsHelpError":

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.bounds import bounded, check_bounds
 from mecanav.model import dynamics
 from mecanav.model.kinematics import wrap_angle
 from mecanav.model.params import RobotParams
@@ -28,13 +29,13 @@ from mecanav.types import Reference
 class BacksteppingGains:
     """Gains of the backstepping law (diagonal K1 and K2)."""
 
-    k1_xy_1_s: float = 4.0
+    k1_xy_1_s: float = bounded(4.0, "(0, 1000]", "1/s")
     """K1 for x and y [1/s]: bandwidth of the kinematic (position) loop."""
-    k1_theta_1_s: float = 4.0
+    k1_theta_1_s: float = bounded(4.0, "(0, 1000]", "1/s")
     """K1 for the heading [1/s]."""
-    k2_xy_n_s_m: float = 120.0
+    k2_xy_n_s_m: float = bounded(120.0, "(0, 1000000]", "N s/m")
     """K2 for x and y [N s/m]: damping of the velocity error."""
-    k2_theta_nm_s_rad: float = 4.0
+    k2_theta_nm_s_rad: float = bounded(4.0, "(0, 1000000]", "N m s/rad")
     """K2 for the heading [N m s/rad]."""
     saturate: bool = True
     """Scale the four torques together so none exceeds the stall torque."""
@@ -44,6 +45,7 @@ class BacksteppingGains:
             value = getattr(self, name)
             if not value > 0:
                 raise ValueError(f"{name}: must be > 0 (got {value})")
+        check_bounds(self)
 
     @property
     def k1(self) -> np.ndarray:

@@ -10,6 +10,8 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from mecanav.bounds import bounded, check_bounds
+
 
 @dataclass(frozen=True)
 class RobotParams:
@@ -19,37 +21,37 @@ class RobotParams:
     rollers at 45 degrees.
     """
 
-    radius_m: float = 0.25
+    radius_m: float = bounded(0.25, "[0.01, 10]", "m")
     """Body radius used for clearance and collisions [m] (the paper)."""
-    wheel_radius_m: float = 0.05
+    wheel_radius_m: float = bounded(0.05, "[0.001, 1]", "m")
     """Wheel radius r [m] (ROSbot XL and Nexus 4WD models)."""
-    half_wheelbase_m: float = 0.15
+    half_wheelbase_m: float = bounded(0.15, "[0.001, 10]", "m")
     """a: half the distance between front and rear axles [m] (Nexus 4WD wheel centres)."""
-    half_track_m: float = 0.15
+    half_track_m: float = bounded(0.15, "[0.001, 10]", "m")
     """b: half the distance between left and right wheels [m] (Nexus 4WD wheel centres)."""
-    platform_mass_kg: float = 10.0
+    platform_mass_kg: float = bounded(10.0, "[0.01, 10000]", "kg")
     """m_p: platform mass without wheels [kg] (*assumed*; youBot base 22 kg, Nexus 2 kg)."""
-    platform_inertia_kg_m2: float = 0.3125
+    platform_inertia_kg_m2: float = bounded(0.3125, "[0.0001, 10000]", "kg m^2")
     """I_p: platform yaw inertia about its centre of mass [kg m^2] (*assumed* cylinder ½ m_p R²)."""
-    wheel_mass_kg: float = 0.4
+    wheel_mass_kg: float = bounded(0.4, "[0, 1000]", "kg")
     """m_w: mass of one wheel [kg] (youBot URDF wheel)."""
-    wheel_spin_inertia_kg_m2: float = 5e-4
+    wheel_spin_inertia_kg_m2: float = bounded(5e-4, "[0, 100]", "kg m^2")
     """I_w: one wheel's inertia about its axle [kg m^2] (*assumed* disc ½ m_w r²)."""
-    wheel_yaw_inertia_kg_m2: float = 2.5e-4
+    wheel_yaw_inertia_kg_m2: float = bounded(2.5e-4, "[0, 100]", "kg m^2")
     """I_wz: one wheel's inertia about the vertical [kg m^2] (*assumed* disc ¼ m_w r²)."""
-    com_offset_x_m: float = 0.0
+    com_offset_x_m: float = bounded(0.0, "[-10, 10]", "m")
     """h_x: centre-of-mass offset from the geometric centre, body x [m]."""
-    com_offset_y_m: float = 0.0
+    com_offset_y_m: float = bounded(0.0, "[-10, 10]", "m")
     """h_y: centre-of-mass offset from the geometric centre, body y [m]."""
-    max_wheel_torque_nm: float = 2.0
+    max_wheel_torque_nm: float = bounded(2.0, "[0.001, 10000]", "N m")
     """Stall torque of one wheel motor [N m] (Pololu 37D 50:1 gearmotor, about 2.06 N m)."""
-    max_wheel_speed_rad_s: float = 20.0
+    max_wheel_speed_rad_s: float = bounded(20.0, "[0.01, 10000]", "rad/s")
     """No-load speed of one wheel motor [rad/s] (Pololu 50:1, about 200 rpm = 21 rad/s)."""
-    viscous_friction_nm_s: float = 0.005
+    viscous_friction_nm_s: float = bounded(0.005, "[0, 1000]", "N m s/rad")
     """b_v: viscous friction at each wheel [N m s/rad] (*assumed*, no sourced value)."""
-    coulomb_friction_nm: float = 0.03
+    coulomb_friction_nm: float = bounded(0.03, "[0, 1000]", "N m")
     """tau_c: Coulomb friction at each wheel [N m] (*assumed*, no sourced value)."""
-    coulomb_smoothing_rad_s: float = 0.1
+    coulomb_smoothing_rad_s: float = bounded(0.1, "[1e-06, 1000]", "rad/s")
     """epsilon: wheel speed over which tanh smooths the Coulomb sign [rad/s]."""
 
     def __post_init__(self) -> None:
@@ -78,6 +80,7 @@ class RobotParams:
             value = getattr(self, name)
             if value < 0:
                 raise ValueError(f"{name}: must be >= 0 (got {value})")
+        check_bounds(self)
 
     @property
     def lever_m(self) -> float:

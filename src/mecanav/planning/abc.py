@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mecanav.bounds import bounded, check_bounds
+
 CostFunction = Callable[[np.ndarray], np.ndarray]
 """Batch cost: population (P, D) -> costs (P,)."""
 RepairFunction = Callable[[np.ndarray], np.ndarray]
@@ -42,11 +44,11 @@ class ABCConfig:
     colony_size.
     """
 
-    colony_size: int = 40
+    colony_size: int = bounded(40, "[2, 10000]")
     """SN: number of food sources (= employed bees = onlooker bees)."""
-    limit: int = 50
+    limit: int = bounded(50, "[1, 1000000]")
     """Failed trials after which a source is abandoned to a scout."""
-    max_cycles: int = 300
+    max_cycles: int = bounded(300, "[1, 1000000]")
     """MCN: number of cycles."""
 
     def __post_init__(self) -> None:
@@ -56,6 +58,7 @@ class ABCConfig:
                 raise ValueError(f"{name}: must be > 0 (got {value})")
         if self.colony_size < 2:
             raise ValueError(f"colony_size: must be >= 2 (got {self.colony_size})")
+        check_bounds(self)
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.bounds import bounded, check_bounds
 from mecanav.planning.abc import ABCConfig, abc_minimize
 from mecanav.planning.visibility import segment_point_distance, shortest_path_length
 
@@ -41,31 +42,31 @@ from mecanav.planning.visibility import segment_point_distance, shortest_path_le
 class PlannerConfig:
     """ABC budget and path-cost weights of `plan_path` (lengths in metres, angles in radians)."""
 
-    colony_size: int = 40
+    colony_size: int = bounded(40, "[2, 10000]")
     """SN: number of food sources."""
-    limit: int = 50
+    limit: int = bounded(50, "[1, 1000000]")
     """Failed trials before a source is abandoned to a scout."""
-    max_cycles: int = 1000
+    max_cycles: int = bounded(1000, "[1, 1000000]")
     """MCN: number of ABC cycles (1000 cycles of 40 sources: about 80,000 evaluations)."""
-    via_points: int = 6
+    via_points: int = bounded(6, "[1, 1000]")
     """V: number of free via-points between start and goal (enough to wrap several obstacles)."""
-    w_length: float = 1.0
+    w_length: float = bounded(1.0, "(0, 1000000]")
     """Weight of f1, the path length (dimensionless: the cost is in metres-equivalent)."""
-    w_smoothness: float = 0.03
+    w_smoothness: float = bounded(0.03, "[0, 1000000]", "m/rad")
     """Weight of f2, the total turning [m/rad]: a tie-breaker that must not pull the path far
     from the shortest (0.03 m per radian of turning)."""
-    clearance_m: float = 0.10
+    clearance_m: float = bounded(0.10, "[0, 100]", "m")
     """Wanted edge-to-edge gap between the robot body and every obstacle [m]."""
-    seed: int = 0
+    seed: int = bounded(0, "[0, 9223372036854775807]")
     """Seed of the planner's random generator."""
-    resample_spacing_m: float = 0.05
+    resample_spacing_m: float = bounded(0.05, "[0.0001, 100]", "m")
     """Largest spacing of the resampled path handed to a tracker [m]."""
-    penalty_per_m: float = 100.0
+    penalty_per_m: float = bounded(100.0, "(0, 1000000000]", "1/m")
     """Cost per metre of intrusion depth (inflated radius - segment distance), summed over
     segment-obstacle pairs."""
-    penalty_per_hit: float = 10.0
+    penalty_per_hit: float = bounded(10.0, "(0, 1000000000]")
     """Fixed penalty per intruding segment-obstacle pair (makes any intrusion expensive)."""
-    box_margin_m: float = 0.3
+    box_margin_m: float = bounded(0.3, "[0, 10000]", "m")
     """Via-point box: bounding box of start, goal and inflated obstacles grown by this [m]."""
     order_via_points: bool = True
     """Keep via-points sorted by their projection on the start -> goal axis (see PathProblem)."""
@@ -90,6 +91,7 @@ class PlannerConfig:
                 raise ValueError(f"{name}: must be >= 0 (got {value})")
         if self.colony_size < 2:
             raise ValueError(f"colony_size: must be >= 2 (got {self.colony_size})")
+        check_bounds(self)
 
     def abc(self) -> ABCConfig:
         """The ABC part of this configuration."""

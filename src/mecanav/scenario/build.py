@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from mecanav.control.reallocation import WheelMonitor
 from mecanav.control.registry import make_controller
 from mecanav.perception import make_tracker
 from mecanav.planning.avoidance.base import PlannerContext, make_planner
@@ -15,6 +16,7 @@ from mecanav.planning.paths import NAMED_PATHS
 from mecanav.planning.reference import TimedPolyline
 from mecanav.scenario.config import PathConfig, Scenario
 from mecanav.sensing.sonar import SonarArray
+from mecanav.sim.faults import FaultSchedule
 from mecanav.sim.simulator import Batch, start_state
 from mecanav.world.obstacles import ObstacleField
 
@@ -123,11 +125,21 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         planner=make_planner(first.avoidance.method, first.avoidance.options, context),
         odometry=first.perception.pose_source == "odometry",
         encoder_noise_std_rad_s=first.perception.encoder_noise_std_rad_s,
+        faults=FaultSchedule.from_specs([s.faults for s in scenarios]),
+        monitor=_monitor(first),
         meta={
             "name": [s.name for s in scenarios],
             "seed": np.array([s.simulation.seed for s in scenarios]),
         },
     )
+
+
+def _monitor(s: Scenario) -> WheelMonitor | None:
+    """The wheel monitor of the shared controller settings, or None when it is off."""
+    options = s.controller.reallocation
+    if not options.enabled:
+        return None
+    return WheelMonitor(options, s.robot, s.simulation.control_period_s)
 
 
 def _offset(ref: TimedPolyline, s: Scenario) -> np.ndarray:

@@ -13,11 +13,17 @@ Sections (all SI, names carry units; every key has a default except what a scena
     [avoidance]    # method = "none" | ... and its options
     [planner]      # ABC path planner of shape = "optimized": colony_size, limit, max_cycles,
                    # via_points, w_length, w_smoothness, clearance_m, seed, ...
+    [[faults]]     # kind, sensor or wheel, start_s, end_s, value (see mecanav.sim.faults)
+
+Every number is finite and within its field's declared range; the checks across sections
+(budgets, the goal against static obstacles, the integration's stability) are in
+:mod:`mecanav.scenario.limits`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -26,7 +32,9 @@ from typing import Any
 
 import numpy as np
 
+from mecanav.bounds import bounded, check_bounds
 from mecanav.control.backstepping import BacksteppingGains
+from mecanav.control.reallocation import ReallocationOptions
 from mecanav.control.registry import controller_entry
 from mecanav.model.params import RobotParams
 from mecanav.perception import PerceptionConfig, available_trackers
@@ -34,12 +42,29 @@ from mecanav.planning.avoidance.base import NoOptions, planner_entry
 from mecanav.planning.optimized import plan_for
 from mecanav.planning.path_optimization import PlannerConfig
 from mecanav.planning.paths import NAMED_PATHS
-from mecanav.scenario.validate import ConfigError, build, check_keys, coerce
+from mecanav.scenario.limits import check_name, check_scenario
+from mecanav.scenario.validate import ConfigError, build, check_keys, check_range, coerce
 from mecanav.sensing.sonar import SonarConfig, SonarLayout
+from mecanav.sim.faults import FaultSpec
 from mecanav.sim.simulator import SimConfig
 from mecanav.world.obstacles import ObstacleSpec
 
 PATH_SHAPES = (*NAMED_PATHS, "polyline", "optimized")
+
+
+MIN_SEGMENT_M = 1e-6
+"""Shortest segment of a polyline path [m]: consecutive points must be farther apart."""
+
+
+def _check_distinct(points: Any) -> None:
+    """ValueError naming the first pair of consecutive points closer than MIN_SEGMENT_M."""
+    for i in range(1, len(points)):
+        (x0, y0), (x1, y1) = points[i - 1], points[i]
+        if math.hypot(x1 - x0, y1 - y0) <= MIN_SEGMENT_M:
+            raise ValueError(
+                f"points_m[{i}]: consecutive points must differ (point {i} repeats point "
+                f"{i - 1}, ({x1:g}, {y1:g}))"
+            )
 
 
 @dataclass(frozen=True)
@@ -53,17 +78,17 @@ class PathConfig:
 
     shape: str = "question_mark_1"
     """A named shape (question_mark_1, question_mark_2), "polyline" or "optimized"."""
-    points_m: tuple[tuple[float, float], ...] | None = None
+    points_m: tuple[tuple[float, float], ...] | None = bounded(None, "[-10000, 10000]", "m")
     """Vertices [m] for shape = "polyline"; start (first) and goal (last) for "optimized"."""
-    speed_m_s: float | None = None
+    speed_m_s: float | None = bounded(None, "(0, 10]", "m/s")
     """Nominal speed [m/s]; default: the named path's duration, or 0.28 m/s."""
     heading: str = "tangent"
     """"tangent" (face along the path) or "fixed"."""
-    heading_deg: float = 0.0
+    heading_deg: float = bounded(0.0, "[-360, 360]", "deg")
     """Desired heading when heading = "fixed" [deg]."""
-    blend_s: float = 0.5
+    blend_s: float = bounded(0.5, "(0, 60]", "s")
     """Velocity blend at the start, each corner and the stop [s]."""
-    heading_blend_s: float = 2.0
+    heading_blend_s: float = bounded(2.0, "(0, 60]", "s")
     """Time over which the tangent heading turns at a corner [s]."""
 
     def __post_init__(self) -> None:
@@ -75,6 +100,8 @@ class PathConfig:
             n = 0 if self.points_m is None else len(self.points_m)
             what = "a polyline" if self.shape == "polyline" else "an optimized path (start, goal)"
             raise ValueError(f"points_m: {what} needs at least two points (got {n})")
+        if self.shape == "polyline":
+            _check_distinct(self.points_m)
         if self.speed_m_s is not None and not self.speed_m_s > 0:
             raise ValueError(f"speed_m_s: must be > 0 (got {self.speed_m_s})")
         if self.heading not in ("tangent", "fixed"):
@@ -82,14 +109,17 @@ class PathConfig:
         for name in ("blend_s", "heading_blend_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0 (got {getattr(self, name)})")
+        check_bounds(self)
 
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The ``[controller]`` table: a registered method and its options."""
+    """The ``[controller]`` table: a registered method and its options, and the
+    ``[controller.reallocation]`` sub-table (wheel fault detection and torque reallocation)."""
 
     method: str = "backstepping"
     options: Any = field(default_factory=BacksteppingGains)
+    reallocation: ReallocationOptions = field(default_factory=ReallocationOptions)
 
 
 @dataclass(frozen=True)
@@ -106,7 +136,7 @@ class Scenario:
 
     name: str
     simulation: SimConfig = field(default_factory=SimConfig)
-    initial_pose: tuple[float, float, float] | None = None
+    initial_pose: tuple[float, float, float] | None = bounded(None, "[-10000, 10000]")
     """Start pose [m, m, rad]; default: the path's start and initial heading."""
     robot: RobotParams = field(default_factory=RobotParams)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -117,6 +147,8 @@ class Scenario:
     avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     """ABC planner of ``[path] shape = "optimized"`` (unused by other shapes)."""
+    faults: tuple[FaultSpec, ...] = ()
+    """Sensor and wheel faults (``[[faults]]``)."""
     source: str = "<built-in>"
 
     def with_seed(self, seed: int) -> Scenario:
@@ -139,9 +171,11 @@ class Scenario:
         return dataclasses.replace(self, name=f"{self.name}_free", obstacles=(), path=path)
 
 
+_SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
+
 SECTIONS = (
     "name", "simulation", "robot", "controller", "path", "obstacles", "sonar", "perception", "avoidance",
-    "planner",
+    "planner", "faults",
 )  # fmt: skip
 
 
@@ -156,6 +190,22 @@ def _method_options(table: Any, where: str, default: str, lookup: Any) -> tuple[
         raise ConfigError(f"{where}.{exc}") from exc
     options = {k: v for k, v in table.items() if k != "method"}
     return method, build(entry.options, options, where)
+
+
+def _controller(table: Any) -> ControllerConfig:
+    """``[controller]``: the method, its options and the ``reallocation`` sub-table."""
+    if not isinstance(table, Mapping):
+        raise ConfigError("controller: must be a table")
+    table = dict(table)
+    realloc = build(ReallocationOptions, table.pop("reallocation", {}), "controller.reallocation")
+    method, options = _method_options(table, "controller", "backstepping", controller_entry)
+    return ControllerConfig(method, options, realloc)
+
+
+def _faults(value: Any) -> tuple[FaultSpec, ...]:
+    if not isinstance(value, list):
+        raise ConfigError("faults: must be an array of tables ([[faults]])")
+    return tuple(build(FaultSpec, item, f"faults[{i}]") for i, item in enumerate(value, 1))
 
 
 def _sonar(table: Any) -> SonarConfig:
@@ -219,6 +269,7 @@ def _simulation(table: Mapping[str, Any]) -> tuple[SimConfig, tuple[float, float
     pose = table.pop("initial_pose", None)
     if pose is not None:
         pose = coerce(tuple[float, float, float], pose, "simulation.initial_pose")
+        check_range(_SCENARIO_FIELDS["initial_pose"], pose, "simulation.initial_pose")
     valid = {f.name for f in dataclasses.fields(SimConfig)} | {"initial_pose"}
     check_keys(table, valid, "simulation")
     return build(SimConfig, table, "simulation"), pose
@@ -240,20 +291,14 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     check_keys(data, SECTIONS, "")
     if "name" not in data:
         raise ConfigError("name: required (a short name for the run)")
-    name = coerce(str, data["name"], "name")
-    if not name.strip():
-        raise ConfigError("name: must not be empty")
+    name = check_name(coerce(str, data["name"], "name"))
     sim, pose = _simulation(data.get("simulation", {}))
-    return Scenario(
+    scenario = Scenario(
         name=name,
         simulation=sim,
         initial_pose=pose,
         robot=build(RobotParams, data.get("robot", {}), "robot"),
-        controller=ControllerConfig(
-            *_method_options(
-                data.get("controller", {}), "controller", "backstepping", controller_entry
-            )
-        ),
+        controller=_controller(data.get("controller", {})),
         path=build(PathConfig, data.get("path", {}), "path"),
         obstacles=_obstacles(data.get("obstacles", [])),
         sonar=_sonar(data.get("sonar", {})),
@@ -262,8 +307,11 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
             *_method_options(data.get("avoidance", {}), "avoidance", "none", planner_entry)
         ),
         planner=build(PlannerConfig, data.get("planner", {}), "planner"),
+        faults=_faults(data.get("faults", [])),
         source=source,
     )
+    check_scenario(scenario)
+    return scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -1,17 +1,21 @@
 """Build frozen config dataclasses from TOML tables, with errors that name the field.
 
 Every error is a :class:`ConfigError` whose message reads ``section.field: what is wrong``;
-an unknown key suggests the nearest valid one.
+an unknown key suggests the nearest valid one. Every number must be finite, and within the
+range its field declares (:mod:`mecanav.bounds`); the class's own checks run first.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import types
 import typing
 from collections.abc import Iterable, Mapping
 from typing import Any, TypeVar
+
+from mecanav.bounds import BOUNDS_KEY, Bounds, bound_problem, numbers
 
 T = TypeVar("T")
 
@@ -84,7 +88,10 @@ def _coerce_scalar(hint: Any, value: Any, where: str) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{where}: must be a number (got {_describe(value)})")
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:
+            raise ConfigError(f"{where}: must be finite (got {value})") from None
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}: must be an integer (got {_describe(value)})")
@@ -119,11 +126,41 @@ def build(cls: type[T], table: Mapping[str, Any], where: str) -> T:
     hints = typing.get_type_hints(cls)
     values = {k: coerce(hints[k], v, _join(where, k)) for k, v in table.items()}
     try:
-        return cls(**values)
+        obj = cls(**values)
     except ConfigError:
         raise
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, ArithmeticError) as exc:
         raise ConfigError(prefix(where, str(exc))) from exc
+    for k in values:  # the class's own checks came first; then every declared range
+        check_range(init_fields[k], getattr(obj, k), _join(where, k))
+    return obj
+
+
+def check_range(f: dataclasses.Field, value: Any, where: str) -> None:
+    """Raise if a number in ``value`` is outside the field's declared range, or not finite.
+
+    The range comes from the field's metadata (:func:`mecanav.bounds.bounded`); a field
+    without one only needs finite numbers.
+
+    Raises:
+        ConfigError: ``"where: must be finite and in (lo, hi] (got value)"``.
+    """
+    bounds = f.metadata.get(BOUNDS_KEY)
+    if bounds is not None:
+        found = bound_problem(bounds, value)
+        if found is not None:
+            raise ConfigError(f"{where}{found[0]}: {found[1]}")
+        return
+    for suffix, number in numbers(value):
+        if not math.isfinite(number):
+            raise ConfigError(f"{where}{suffix}: must be finite (got {number})")
+
+
+def check_number(value: Any, bounds: Bounds, where: str) -> None:
+    """Raise ConfigError if a number of ``value`` lies outside ``bounds`` (or is not finite)."""
+    found = bound_problem(bounds, value)
+    if found is not None:
+        raise ConfigError(f"{where}{found[0]}: {found[1]}")
 
 
 def prefix(where: str, message: str) -> str:

@@ -17,6 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
+from mecanav.bounds import bounded
 from mecanav.model.kinematics import wrap_angle
 from mecanav.sensing import noise
 
@@ -120,16 +121,16 @@ class SonarConfig:
     """
 
     enabled: bool = True
-    fov_deg: float = 15.0
-    range_min_m: float = 0.02
-    range_max_m: float = 4.0
-    quantization_m: float = 0.003
-    noise_std_m: float = 0.003
+    fov_deg: float = bounded(15.0, "(0, 180)", "deg")
+    range_min_m: float = bounded(0.02, "[0, 100]", "m")
+    range_max_m: float = bounded(4.0, "(0, 100]", "m")
+    quantization_m: float = bounded(0.003, "[0, 1]", "m")
+    noise_std_m: float = bounded(0.003, "[0, 10]", "m")
     """Range-independent noise [m]; bench tests report sigma 0.1-0.5 cm (NOTES §5)."""
-    noise_range_frac: float = 0.01
+    noise_range_frac: float = bounded(0.01, "[0, 10]")
     """Noise growing with range [1] (*assumed*; bench tests report a ~3.5% error, NOTES §5)."""
-    dropout_prob: float = 0.0
-    cycle_s: float = 0.06
+    dropout_prob: float = bounded(0.0, "[0, 1]")
+    cycle_s: float = bounded(0.06, "[0.001, 10]", "s")
     firing: str = "simultaneous"
     groups: tuple[tuple[int, ...], ...] = ((1, 2), (3, 6), (4, 5))
     """1-based sensor numbers fired together when firing="groups", in firing order."""

@@ -1,4 +1,9 @@
-"""Write a recorded world to CSV."""
+"""Write a recorded world to CSV.
+
+trace.csv has, after the obstacles' columns, the controller's believed wheel effectiveness
+``health1``-``health4`` and the active faults (``faults``, ``;``-joined labels) when the run has
+faults or the controller corrected a wheel.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mecanav.sim.faults import active_labels
 from mecanav.sim.recording import Recording
 from mecanav.types import MODES
 
@@ -31,7 +37,17 @@ def trace_table(rec: Recording) -> tuple[list[str], np.ndarray]:
         for j in range(obs.shape[2]):
             cols += [f"obs{j + 1}_x", f"obs{j + 1}_y"]
             parts.append(obs[:, 0, j])
+    health = rec.channels.get("wheel_health")
+    if health is not None and (_fault_specs(rec) or np.any(health < 1.0)):
+        cols += ["health1", "health2", "health3", "health4"]
+        parts.append(health[:, 0])
     return cols, np.hstack(parts)
+
+
+def _fault_specs(rec: Recording) -> tuple:
+    """The faults of a one-world recording (empty without)."""
+    specs = rec.meta.get("faults")
+    return tuple(specs[0]) if specs else ()
 
 
 def _mode_names(rec: Recording) -> list[str] | None:
@@ -48,6 +64,11 @@ def write_trace_csv(rec: Recording, path: Path) -> Path:
     if modes is not None:
         cols = [*cols, "mode"]
         values = [[*row, m] for row, m in zip(values, modes, strict=True)]
+    specs = _fault_specs(rec)
+    if specs:
+        cols = [*cols, "faults"]
+        labels = active_labels(specs, rec.t)
+        values = [[*row, f] for row, f in zip(values, labels, strict=True)]
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)

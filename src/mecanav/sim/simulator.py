@@ -18,11 +18,15 @@ computes depends on any other world, so world i of a batch equals world i run al
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from mecanav import numerics
+from mecanav.bounds import bounded, check_bounds
+from mecanav.control.reallocation import WheelMonitor
 from mecanav.control.registry import Controller
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
@@ -31,6 +35,13 @@ from mecanav.perception.odometry import encoder_noise, odometry_step
 from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, path_direction
 from mecanav.planning.reference import TimedPolyline
 from mecanav.sensing.sonar import SonarArray
+from mecanav.sim.faults import (
+    FaultSchedule,
+    apply_sensor_faults,
+    encoder_bias,
+    stuck_init,
+    wheel_factor,
+)
 from mecanav.sim.recording import Recorder, Recording
 from mecanav.types import Reference
 from mecanav.world.obstacles import ObstacleField, obstacle_states
@@ -40,16 +51,16 @@ from mecanav.world.obstacles import ObstacleField, obstacle_states
 class SimConfig:
     """Clock and stopping rules of a run."""
 
-    dt_s: float = 0.02
+    dt_s: float = bounded(0.02, "(0, 1]", "s")
     """Dynamics integration step [s]."""
-    control_period_s: float = 0.02
+    control_period_s: float = bounded(0.02, "(0, 1]", "s")
     """Controller period; torques are held between ticks [s]."""
-    duration_s: float | None = None
+    duration_s: float | None = bounded(None, "(0, 3600]", "s")
     """Longest simulated time [s]; None = reference duration + 10 s."""
-    goal_tolerance_m: float = 0.01
+    goal_tolerance_m: float = bounded(0.01, "(0, 10]", "m")
     """Distance to the goal that counts as arrival [m]."""
-    seed: int = 0
-    """Seed from which every random stream of the run derives."""
+    seed: int = bounded(0, "[0, 9223372036854775807]")
+    """Seed from which every random stream of the run derives (0 to 2^63 - 1)."""
     record: bool = True
     """Keep every channel at every tick (False keeps only the robot state, for speed)."""
 
@@ -60,6 +71,7 @@ class SimConfig:
                 raise ValueError(f"{name}: must be > 0 (got {value})")
         if self.duration_s is not None and not self.duration_s > 0:
             raise ValueError(f"duration_s: must be > 0 (got {self.duration_s})")
+        check_bounds(self)
         ratio = self.control_period_s / self.dt_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(
@@ -92,6 +104,10 @@ class Batch:
     """Give perception and planning the dead-reckoned pose instead of the true one."""
     encoder_noise_std_rad_s: float = 0.0
     """Wheel-encoder speed noise of the odometry [rad/s]."""
+    faults: FaultSchedule | None = None
+    """Sensor and wheel faults of every world (None: none)."""
+    monitor: WheelMonitor | None = None
+    """Wheel fault detection and torque reallocation (None: off)."""
     meta: dict = field(default_factory=dict)
 
     @property
@@ -158,6 +174,8 @@ class _Run:
         self.path_dir = np.broadcast_to(self.base_dir[0], (n, 2))
         n_sensors = batch.sonar.n_sensors if batch.sonar is not None else 0
         self.last_ranges = np.full((n, n_sensors), np.nan)
+        self.held = stuck_init(batch.faults, n_sensors)
+        self.monitor_state = batch.monitor.init(n) if batch.monitor is not None else None
         self.recorder = Recorder()
         self.steps = 0
 
@@ -181,9 +199,11 @@ class _Run:
             t_prev,
             t,
         )
-        self.last_ranges = np.where(fired[None, :], ranges, self.last_ranges)
+        ranges, fired, self.held = apply_sensor_faults(b.faults, self.held, t, ranges, fired)
+        fired_nw = np.broadcast_to(fired, ranges.shape)
+        self.last_ranges = np.where(fired_nw, ranges, self.last_ranges)
         out["sonar"] = ranges
-        out["fired"] = np.broadcast_to(fired, ranges.shape)
+        out["fired"] = fired_nw
         if b.tracker is not None:
             self.tracker_state = b.tracker.update(
                 self.tracker_state, t, ranges, fired, self.pose_est, self.path_dir
@@ -206,6 +226,8 @@ class _Run:
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
         tau = b.controller.torque(self.state, out.reference)
+        if b.monitor is not None:
+            self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
         progress = np.full(b.n_worlds, t) if out.progress_s is None else out.progress_s
         chans: dict[str, np.ndarray] = {
             "ref": out.reference.pose, "command": tau, "mode": out.mode, "progress": progress,
@@ -219,29 +241,43 @@ class _Run:
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est
+        if b.monitor is not None:
+            chans["wheel_health"] = self.monitor_state.effectiveness
         return tau, chans
 
     def integrate(self, k: int, tau: np.ndarray) -> None:
         """Dynamics (and odometry) over one control period with torques held."""
         b, dt = self.b, self.cfg.dt_s
         for j in range(self.cfg.substeps):
+            t_sub = (k * self.cfg.substeps + j) * dt
             if b.odometry:
                 wheels = dynamics.wheel_speeds(self.state, b.params)
                 if b.encoder_noise_std_rad_s > 0:
                     counter = k * self.cfg.substeps + j
                     wheels = encoder_noise(wheels, b.encoder_noise_std_rad_s, self.seeds, counter)
+                bias = encoder_bias(b.faults, t_sub)
+                if bias is not None:
+                    wheels = wheels + bias
                 self.pose_est = odometry_step(self.pose_est, wheels, dt, b.params)
-            self.state = dynamics.step(self.state, tau, dt, b.params)
+            factor = wheel_factor(b.faults, t_sub)
+            applied = tau if factor is None else tau * factor
+            self.state = dynamics.step(self.state, applied, dt, b.params)
         self.steps += self.cfg.substeps
         if not b.odometry:
             self.pose_est = self.state[:, :3]
 
 
-def _derive_channels(rec: Recording, params: RobotParams) -> None:
-    """Wheel speeds and applied torques for every tick, in one vectorized pass."""
+def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule | None) -> None:
+    """Wheel speeds and applied torques for every tick, in one vectorized pass (a wheel fault
+    scales the command before the motor envelope, as in the integrate phase)."""
     if "command" not in rec.channels:
         return
     state, command = rec.channels["state"], rec.channels.pop("command")
+    if faults is not None:
+        factors = [wheel_factor(faults, float(t)) for t in rec.t]
+        if any(f is not None for f in factors):
+            ones = np.ones(command.shape[1:])
+            command = command * np.stack([ones if f is None else f for f in factors])
     flat_state = state.reshape(-1, 6)
     rec.channels["wheel_speed"] = dynamics.wheel_speeds(flat_state, params).reshape(
         *state.shape[:2], 4
@@ -250,9 +286,42 @@ def _derive_channels(rec: Recording, params: RobotParams) -> None:
     rec.channels["torque"] = applied.reshape(command.shape)
 
 
-def run(batch: Batch, config: SimConfig) -> Recording:
-    """Simulate every world of ``batch`` until all reach the goal or time runs out."""
+ProgressCallback = Callable[[float, float], None]
+"""Called after each tick with (simulated time [s], horizon [s])."""
+
+
+class DivergenceError(ValueError):
+    """The robot state of some world stopped being finite (unstable parameters)."""
+
+
+def run(
+    batch: Batch,
+    config: SimConfig,
+    progress: ProgressCallback | None = None,
+    float_errors: dict[str, str] | None = None,
+) -> Recording:
+    """Simulate every world of ``batch`` until all reach the goal or time runs out.
+
+    Args:
+        batch: The worlds.
+        config: Clock and stopping rules.
+        progress: Called after every tick with (t [s], horizon [s]).
+        float_errors: ``np.errstate`` settings of the loop; default
+            :func:`mecanav.numerics.float_errors` (silent, or raising in tests).
+
+    Raises:
+        DivergenceError: if a world's state becomes non-finite.
+    """
     wall0 = time.perf_counter()
+    with np.errstate(**(float_errors or numerics.float_errors())):
+        rec = _simulate(batch, config, progress)
+        _derive_channels(rec, batch.params, batch.faults)
+    rec.meta["wall_time_s"] = time.perf_counter() - wall0
+    return rec
+
+
+def _simulate(batch: Batch, config: SimConfig, progress: ProgressCallback | None) -> Recording:
+    """The tick loop of :func:`run`."""
     ref = batch.reference
     horizon = config.duration_s if config.duration_s is not None else ref.duration_s + 10.0
     n_ticks = int(np.floor(horizon / config.control_period_s + 1e-9))
@@ -273,15 +342,26 @@ def run(batch: Batch, config: SimConfig) -> Recording:
             loop.recorder.add(t, state=loop.state, **sensed, **decided)
         else:
             loop.recorder.add(t, state=loop.state)
+        if progress is not None:
+            progress(t, horizon)
         if reached.all() or k == n_ticks:
             break
         loop.integrate(k, tau)
-    rec = loop.recorder.finish(
+        _check_finite(loop.state, t + config.control_period_s)
+    return loop.recorder.finish(
         reached, np.minimum(arrival, loop.recorder.n_ticks - 1), _meta(batch, config, loop)
     )
-    _derive_channels(rec, batch.params)
-    rec.meta["wall_time_s"] = time.perf_counter() - wall0
-    return rec
+
+
+def _check_finite(state: np.ndarray, t_s: float) -> None:
+    """Raise DivergenceError if any world's state is not finite."""
+    if np.isfinite(state).all():
+        return
+    world = int(np.flatnonzero(~np.isfinite(state).all(axis=1))[0])
+    raise DivergenceError(
+        f"simulation diverged at t = {t_s:.3g} s (world {world}): the robot state is no longer "
+        "finite; reduce simulation.dt_s or check the [robot] and [controller] values"
+    )
 
 
 def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
@@ -301,4 +381,6 @@ def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
         meta["obstacle_active"] = batch.obstacles.active
     if batch.sonar is not None:
         meta["sonar_layout"] = batch.sonar.config.layout
+    if batch.faults is not None:
+        meta["faults"] = list(batch.faults.specs)
     return meta

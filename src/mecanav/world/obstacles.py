@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.bounds import bounded, check_bounds
+
 KIND_STATIC = 0
 KIND_CONSTANT_VELOCITY = 1
 KIND_PATROL = 2
@@ -72,14 +74,22 @@ class ObstacleSpec:
     obstacle starts there at t = 0 heading towards the next waypoint of the polyline's order.
     """
 
-    radius_m: float
-    position_m: Vec2 | None = None
-    velocity_m_s: Vec2 | None = None
-    waypoints_m: tuple[Vec2, ...] | None = None
-    speed_m_s: float | None = None
+    radius_m: float = bounded(interval="(0, 100]", unit="m")
+    """Disc radius [m]."""
+    position_m: Vec2 | None = bounded(None, "[-10000, 10000]", "m")
+    """Position at t = 0 (x, y) [m]."""
+    velocity_m_s: Vec2 | None = bounded(None, "[-100, 100]", "m/s")
+    """Initial velocity (vx, vy) [m/s]."""
+    waypoints_m: tuple[Vec2, ...] | None = bounded(None, "[-10000, 10000]", "m")
+    """Patrol polyline (x, y) [m]."""
+    speed_m_s: float | None = bounded(None, "(0, 100]", "m/s")
+    """Patrol speed [m/s]."""
     patrol: str = "ping_pong"
-    acceleration_m_s2: Vec2 | None = None
-    max_speed_m_s: float | None = None
+    """"ping_pong" or "loop"."""
+    acceleration_m_s2: Vec2 | None = bounded(None, "[-100, 100]", "m/s^2")
+    """Constant acceleration (ax, ay) [m/s²]."""
+    max_speed_m_s: float | None = bounded(None, "(0, 100]", "m/s")
+    """Speed cap of an accelerating obstacle [m/s]."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.radius_m) and self.radius_m > 0):
@@ -87,6 +97,7 @@ class ObstacleSpec:
         if self.patrol not in PATROLS:
             raise ValueError(f"patrol: must be one of {PATROLS} (got {self.patrol!r})")
         self._normalize_pairs()
+        check_bounds(self)
         if self.waypoints_m is not None:
             self._check_patrol()
         else:

@@ -1,0 +1,5 @@
+"""``python -m mecanav``: the ``mecanav`` command."""
+
+from mecanav.entry import main
+
+main()

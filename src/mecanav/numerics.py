@@ -1,0 +1,28 @@
+"""How floating-point errors (overflow, invalid operations, division by zero) are treated.
+
+The simulation loop runs under ``np.errstate(**float_errors())``. By default the errors are
+silent: a user never sees a numpy warning, and the simulator reports a state that stops being
+finite as a divergence of its own. With the environment variable ``MECANAV_FLOAT_ERRORS=raise``
+(the test suite sets it) every such error raises ``FloatingPointError`` where it happens, so a
+NaN cannot propagate silently; ``warn`` restores numpy's warnings.
+"""
+
+from __future__ import annotations
+
+import os
+
+FLOAT_ERRORS_ENV = "MECANAV_FLOAT_ERRORS"
+"""Environment variable choosing the mode: "ignore" (default), "warn" or "raise"."""
+MODES = ("ignore", "warn", "raise")
+
+
+def float_mode() -> str:
+    """The mode from the environment ("ignore" when unset or not one of MODES)."""
+    mode = os.environ.get(FLOAT_ERRORS_ENV, "ignore").strip().lower()
+    return mode if mode in MODES else "ignore"
+
+
+def float_errors() -> dict[str, str]:
+    """``np.errstate`` keyword arguments of the current mode (underflow is always ignored)."""
+    mode = float_mode()
+    return {"divide": mode, "over": mode, "invalid": mode, "under": "ignore"}
