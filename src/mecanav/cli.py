@@ -151,8 +151,7 @@ def run(
     ] = None,
 ) -> None:
     """Run one scenario; write summary.json, trace.csv and plots."""
-    from mecanav.runner import OutputError, check_out_dir, default_out_dir, run_scenario
-    from mecanav.sim.simulator import DivergenceError
+    from mecanav.outputs import OutputError, check_out_dir, default_out_dir
 
     sc = _load(scenario, seed)
     out_dir = out if out is not None else default_out_dir(sc.name)
@@ -168,6 +167,9 @@ def run(
                 plan_for(sc)
         except ValueError as exc:
             _fail(f"{sc.source}: {exc}", 2)
+    from mecanav.runner import run_scenario
+    from mecanav.sim.simulator import DivergenceError
+
     progress = RunProgress()
     try:
         result = run_scenario(sc, out_dir, progress=progress)
@@ -244,15 +246,14 @@ def plan(
     resampled path, x,y), plan.json (length, smoothness, min clearance, cost, evaluations, the
     visibility-graph shortest length), plan.png and convergence.png.
     """
-    from mecanav.planning.optimized import endpoints, plan_for, static_obstacles
-    from mecanav.runner import (
+    from mecanav.outputs import (
         OutputError,
         check_out_dir,
         default_out_dir,
         write_json,
         write_outputs,
     )
-    from mecanav.viz.plan_plots import plot_convergence, plot_plan
+    from mecanav.planning.optimized import endpoints, plan_for, static_obstacles
 
     try:
         sc = load_scenario(scenario)
@@ -267,6 +268,8 @@ def plan(
         check_out_dir(out_dir)
     except OutputError as exc:
         _fail(str(exc), 2)
+    from mecanav.viz.plan_plots import plot_convergence, plot_plan
+
     obstacles = static_obstacles(sc)
     cfg = sc.planner
     t0 = time.perf_counter()
@@ -319,6 +322,7 @@ def reproduce(
     ),
 ) -> None:
     """Reproduce the paper's Examples 1 and 2: report.md with its Tables 2, 3 and Figs. 7-10."""
+    from mecanav.outputs import OutputError, check_out_dir
     from mecanav.reproduce import (
         ENCOUNTER_HEADER,
         TOTAL_HEADER,
@@ -326,7 +330,6 @@ def reproduce(
         reproduce,
         total_rows,
     )
-    from mecanav.runner import OutputError, check_out_dir
 
     try:
         check_out_dir(out)

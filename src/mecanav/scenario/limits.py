@@ -38,14 +38,15 @@ MAX_HORIZON_S = 3600.0
 RK4_STABILITY = 2.78
 """RK4 is stable for a decaying mode of rate lambda while lambda * dt is below about 2.785."""
 
-# Rough costs at nominal machine speed (a lower estimate: refusing means clearly too much).
+# Rough costs on an idle machine (about what a run of one world measures: numpy calls on small
+# arrays cost microseconds each); they err low, so that a refused run is clearly too much.
 _TICK_S = 2e-4
 """Fixed cost of one control tick (planner, controller, bookkeeping) [s]."""
-_STEP_S = 4e-5
+_STEP_S = 2e-4
 """One RK4 dynamics step of a small batch [s]."""
 _WORLD_STEP_S = 1e-6
 """Each further world in an RK4 step [s]."""
-_SENSE_S = 3e-4
+_SENSE_S = 1e-3
 """Fixed cost of one sonar reading and tracker update [s]."""
 _PAIR_S = 2e-8
 """One (world, obstacle or track, sensor) pair of the sonar or the tracker [s]."""
