@@ -21,6 +21,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 BOUNDS_KEY = "bounds"
 """Key of the :class:`Bounds` in a field's metadata."""
 
@@ -138,6 +140,19 @@ def numbers(value: Any) -> Iterator[tuple[str, float]]:
 
 def bound_problem(bounds: Bounds, value: Any) -> tuple[str, str] | None:
     """(index suffix, problem) for the first number of ``value`` outside ``bounds``, or None."""
+    if isinstance(value, tuple | list) and len(value) > 8:
+        try:  # a long rectangular list of numbers: check it at once
+            arr = np.asarray(value, dtype=float)
+        except (ValueError, TypeError, OverflowError):
+            arr = None
+        if arr is not None and arr.dtype == float:
+            inside = np.isfinite(arr) & (arr > bounds.lo if bounds.lo_open else arr >= bounds.lo)
+            inside &= arr < bounds.hi if bounds.hi_open else arr <= bounds.hi
+            if inside.all():
+                return None
+            index = np.argwhere(~inside)[0]
+            value = arr[tuple(index)]
+            return "".join(f"[{i}]" for i in index), bounds.problem(float(value))
     for suffix, number in numbers(value):
         if not bounds.contains(number):
             return suffix, bounds.problem(number)

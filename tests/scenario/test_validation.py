@@ -147,7 +147,7 @@ BAD_INPUTS = [
         "lower planner.colony_size",
     ),
     (
-        'name = "x"\n[path]\nshape = "optimized"\npoints_m = [[0, 0], [50, 0]]\n'
+        'name = "x"\n[path]\nshape = "optimized"\npoints_m = [[0, 0], [500, 0]]\n'
         "[planner]\nresample_spacing_m = 0.0001\n",
         "raise planner.resample_spacing_m",
     ),

@@ -178,7 +178,7 @@ def test_sensor_faults_in_a_run_are_recorded() -> None:
             "name": "s",
             "path": {"shape": "polyline", "points_m": [[0, 0], [1.5, 0]], "speed_m_s": 0.3},
             "simulation": {"duration_s": 2.0},
-            "obstacles": [{"radius_m": 0.15, "position_m": [1.2, 0.0]}],
+            "obstacles": [{"radius_m": 0.15, "position_m": [1.0, 0.6]}],
             "faults": [
                 {"kind": "sensor_dead", "sensor": 1},
                 {"kind": "sensor_stuck", "sensor": 2, "value": 3.0},
@@ -189,4 +189,5 @@ def test_sensor_faults_in_a_run_are_recorded() -> None:
     fired, ranges = rec.channels["fired"][:, 0], rec.channels["sonar"][:, 0]
     assert not fired[:, 0].any() and fired[:, 1].any()
     assert np.all(ranges[fired[:, 1], 1] == 3.0)
-    assert np.isfinite(ranges[fired[:, 2], 2]).any() or fired[:, 2].any()
+    assert fired[:, 2].any() and not np.all(ranges[fired[:, 2], 2] == 3.0)  # others untouched
+    assert [f["kind"] for f in full_summary(rec, None)["faults"]] == ["sensor_dead", "sensor_stuck"]

@@ -45,7 +45,7 @@ class RobotParams:
     """h_y: centre-of-mass offset from the geometric centre, body y [m]."""
     max_wheel_torque_nm: float = bounded(2.0, "[0.001, 10000]", "N m")
     """Stall torque of one wheel motor [N m] (Pololu 37D 50:1 gearmotor, about 2.06 N m)."""
-    max_wheel_speed_rad_s: float = bounded(20.0, "[0.01, 10000]", "rad/s")
+    max_wheel_speed_rad_s: float = bounded(20.0, "[0.01, 1000000]", "rad/s")
     """No-load speed of one wheel motor [rad/s] (Pololu 50:1, about 200 rpm = 21 rad/s)."""
     viscous_friction_nm_s: float = bounded(0.005, "[0, 1000]", "N m s/rad")
     """b_v: viscous friction at each wheel [N m s/rad] (*assumed*, no sourced value)."""

@@ -313,9 +313,12 @@ def check_goal(scenario: Scenario) -> list[str]:
     """
     goal = goal_m(scenario)
     robot_r = scenario.robot.radius_m
+    optimized = scenario.path.shape == "optimized"
     warnings = []
     for i, o in enumerate(scenario.obstacles, 1):
         reach = o.radius_m + robot_r
+        if o.kind == KIND_STATIC and optimized:
+            continue  # the planner refuses such a goal itself ("infeasible plan: the goal ...")
         if o.kind == KIND_STATIC:
             gap = float(np.hypot(*(goal - np.asarray(o.position_m)))) - reach
             if gap < 0:

@@ -72,9 +72,29 @@ def coerce(hint: Any, value: Any, where: str) -> Any:
     return _coerce_scalar(hint, value, where)
 
 
+def _is_number(v: Any) -> bool:
+    return type(v) is float or (type(v) is int and abs(v) < 2**63)
+
+
+def _float_pairs(args: tuple, value: list | tuple) -> tuple | None:
+    """``value`` as a tuple of float pairs when ``args`` asks for one and it is one, else None
+    (a fast path for long point lists; anything else takes the general path)."""
+    if args != (tuple[float, float], Ellipsis):
+        return None
+    if all(
+        isinstance(v, list | tuple) and len(v) == 2 and _is_number(v[0]) and _is_number(v[1])
+        for v in value
+    ):
+        return tuple((float(a), float(b)) for a, b in value)
+    return None
+
+
 def _coerce_tuple(args: tuple, value: Any, where: str) -> tuple:
     if not isinstance(value, list | tuple):
         raise ConfigError(f"{where}: must be a list (got {_describe(value)})")
+    pairs = _float_pairs(args, value)
+    if pairs is not None:
+        return pairs
     if len(args) == 2 and args[1] is Ellipsis:
         return tuple(coerce(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
     if len(value) != len(args):
