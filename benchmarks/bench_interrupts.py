@@ -6,8 +6,9 @@ First one uninterrupted run measures how long a short run takes (start-up, simul
 writing). Then each of ``--moments`` runs gets SIGINT or SIGTERM (alternating) at a moment
 drawn uniformly over that duration, and is checked: the exit code is 0 (finished first) or
 128 + the signal (or the signal itself, when it came before Python let the command handle
-it); the output folder is absent or complete; no hidden ``.mecanav-*`` folder is left; no
-traceback on stderr. Prints each moment's outcome and the counts.
+it, or 1 when SIGINT came while the interpreter itself was starting, before any mecanav code);
+the output folder is absent or complete; no hidden ``.mecanav-*`` folder is left; no
+traceback from mecanav on stderr. Prints each moment's outcome and the counts.
 """
 
 from __future__ import annotations
@@ -63,11 +64,14 @@ def one_run(work: Path, sig: int | None, delay_s: float) -> tuple[str, float]:
     code = proc.returncode
     if sig is None and code != 0:
         problems.append(f"exit {code}")
-    if sig is not None and code not in (0, 128 + sig, -sig):
+    startup = code == 1 and "init_import_site" in stderr  # the interpreter's own start-up
+    if sig is not None and code not in (0, 128 + sig, -sig) and not startup:
         problems.append(f"exit {code}")
-    if "Traceback" in stderr and code != -(sig or 0):
+    if "Traceback" in stderr and code != -(sig or 0) and not startup:
         problems.append("traceback")
-    outcome = "finished" if code == 0 else ("interrupted" if code > 0 else "killed by signal")
+    outcome = "finished" if code == 0 else ("interrupted" if code > 1 else "killed by signal")
+    if startup:
+        outcome = "interpreter start-up (Python exits 1 itself)"
     return (outcome if not problems else "BROKEN: " + ", ".join(problems)), wall
 
 

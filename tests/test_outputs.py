@@ -17,7 +17,7 @@ import pytest
 from rich.console import Console
 
 from cli_helpers import mecanav
-from mecanav import cli
+from mecanav import cli, interrupts
 from mecanav.outputs import OutputError, check_out_dir, folder_name, write_outputs
 
 SHORT = """
@@ -181,6 +181,10 @@ def interrupt_run(tmp_path: Path, sig: int, delay_s: float) -> subprocess.Comple
     assert not _leftovers(tmp_path), stderr
     if res.returncode == 0:  # finished before the signal: the folder is complete
         assert {p.name for p in out.iterdir()} >= PROMISED
+    elif res.returncode == 1 and "init_import_site" in stderr:
+        # SIGINT while the interpreter itself starts (site-packages, before any mecanav code):
+        # Python exits 1 on its own; nothing was written
+        assert sig == signal.SIGINT and not out.exists()
     else:
         # 128 + signal, or killed by it before the handler was installed (the shell's 128 + n)
         assert res.returncode in (128 + sig, -sig), stderr
@@ -208,3 +212,27 @@ def test_signal_at_any_moment_leaves_nothing_partial(
     res = interrupt_run(tmp_path, sig, delay_s)
     if res.returncode == 128 + sig:
         assert res.stderr.strip().splitlines()[-1] == "mecanav: interrupted"
+
+
+def test_a_signal_inside_a_critical_section_waits_for_its_end(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    for key, value in (("signum", None), ("depth", 0), ("pending", 0)):
+        monkeypatch.setitem(interrupts._state, key, value)
+    saved = {sig: signal.getsignal(sig) for sig in interrupts.SIGNALS}
+    try:
+        interrupts.install()
+        done = []
+        with pytest.raises(interrupts.Interrupted) as info, interrupts.deferred():
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(100):  # the handler runs here and must not raise
+                time.sleep(0.001)
+            os.kill(os.getpid(), signal.SIGINT)  # a second signal is ignored
+            time.sleep(0.01)
+            done.append(True)
+        assert done and info.value.exit_code == 143 and interrupts.exit_code() == 143
+        with pytest.raises(interrupts.Interrupted):
+            interrupts.check()  # a swallowed interrupt comes back at the next checkpoint
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)

@@ -17,12 +17,13 @@ from __future__ import annotations
 import contextlib
 import shutil
 import signal
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from types import FrameType
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_state: dict[str, int | None] = {"signum": None}
+_state: dict[str, int | None] = {"signum": None, "depth": 0, "pending": 0}
 _tracked: set[Path] = set()
 
 
@@ -39,11 +40,16 @@ def _handler(signum: int, frame: FrameType | None) -> None:
     if _state["signum"] is not None:
         return  # already unwinding: let the cleanup finish
     _state["signum"] = signum
+    if _state["depth"]:
+        _state["pending"] = 1  # inside deferred(): raised when the block ends
+        return
     raise Interrupted(signum)
 
 
 def install() -> None:
-    """Make SIGINT and SIGTERM raise :class:`Interrupted` (main thread only)."""
+    """Make SIGINT and SIGTERM raise :class:`Interrupted` (only the main thread can)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
     for sig in SIGNALS:
         signal.signal(sig, _handler)
 
@@ -68,12 +74,16 @@ def check() -> None:
 
 @contextlib.contextmanager
 def deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM back until the block ends (then a pending one is delivered)."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    """Hold SIGINT and SIGTERM back until the block ends; one received meanwhile is raised
+    as :class:`Interrupted` when it ends (blocks may nest)."""
+    _state["depth"] += 1
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        _state["depth"] -= 1
+        if not _state["depth"] and _state["pending"]:
+            _state["pending"] = 0
+            raise Interrupted(_state["signum"])
 
 
 def track(path: Path) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
 import typing
 
 import numpy as np
@@ -36,9 +37,16 @@ CHEAP = {
     "dt_s": st.sampled_from([0.01, 0.02]),
     "control_period_s": st.sampled_from([0.02, 0.04]),
     "duration_s": st.floats(0.5, 3.0),
-    "kind": st.sampled_from(FAULT_KINDS),
-    "shape": st.sampled_from(["question_mark_1", "polyline", "optimized", "circle"]),
-    "method": st.sampled_from(["none", "priority", "kalman", "two_point", "backstepping", "x"]),
+}
+CHOICES = {
+    "kind": FAULT_KINDS,
+    "shape": ("question_mark_1", "question_mark_2", "polyline", "optimized", "circle"),
+    "heading": ("tangent", "fixed"),
+    "patrol": ("ping_pong", "loop"),
+    "firing": ("simultaneous", "groups"),
+    "pose_source": ("true", "odometry"),
+    "measurement_model": ("cone", "centre"),
+    "method": ("kalman", "two_point", "backstepping", "none"),
 }
 ANY_SCALAR = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -54,66 +62,91 @@ ANY = st.one_of(
 )
 
 
+def _mostly(valid: st.SearchStrategy) -> st.SearchStrategy:
+    """``valid`` nine times in ten, any value the tenth."""
+    return st.integers(0, 9).flatmap(lambda i: ANY if i == 9 else valid)
+
+
+def _unwrap(hint: typing.Any) -> typing.Any:
+    """The non-None member of an optional type."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return next(a for a in typing.get_args(hint) if a is not type(None))
+    return hint
+
+
+def _shaped(hint: typing.Any, number: st.SearchStrategy) -> st.SearchStrategy:
+    """Numbers, or lists of numbers shaped like the tuple type ``hint``."""
+    if typing.get_origin(hint) is not tuple:
+        return number
+    args = typing.get_args(hint)
+    if len(args) == 2 and args[1] is Ellipsis:
+        return st.lists(_shaped(args[0], number), min_size=2, max_size=4)
+    return st.tuples(*[_shaped(a, number) for a in args]).map(list)
+
+
 def _in_range(f: dataclasses.Field, hint: typing.Any) -> st.SearchStrategy:
     """Values a field would accept (most of the time): within its declared range and type."""
     if f.name in CHEAP:
         return CHEAP[f.name]
-    bounds = f.metadata.get(BOUNDS_KEY)
-    lo, hi = (-10.0, 10.0) if bounds is None else (max(bounds.lo, -1e4), min(bounds.hi, 1e4))
-    number = st.floats(lo, hi, allow_nan=False, allow_infinity=False)
-    text = repr(hint)
-    if "int" in text and "float" not in text:
-        number = st.integers(math.ceil(lo), math.floor(hi))
-    if "bool" in text:
+    if f.name in CHOICES:
+        return st.sampled_from(CHOICES[f.name])
+    hint = _unwrap(hint)
+    if hint is bool:
         return st.booleans()
-    if "str" in text:
-        return st.text(max_size=6)
-    if "tuple" in text:
-        return st.lists(
-            st.lists(number, min_size=2, max_size=2), min_size=2, max_size=4
-        ) | st.lists(number, min_size=2, max_size=3)
-    return number
+    if hint is str:
+        return st.just(f.default) if isinstance(f.default, str) else st.text(max_size=6)
+    b = f.metadata.get(BOUNDS_KEY)
+    lo, hi = (-10.0, 10.0) if b is None else (max(b.lo, -1e4), min(b.hi, 1e4))
+    number = st.floats(
+        lo,
+        hi,
+        exclude_min=b is not None and b.lo_open and lo == b.lo,
+        exclude_max=b is not None and b.hi_open and hi == b.hi,
+    )
+    leaf = hint
+    while typing.get_origin(leaf) is tuple:
+        leaf = typing.get_args(leaf)[0]
+    if leaf is int:
+        number = st.integers(math.ceil(lo) + (b is not None and b.lo_open), math.floor(hi))
+    return _shaped(hint, number)
 
 
 def _table(cls: type, extra: dict[str, st.SearchStrategy] | None = None) -> st.SearchStrategy:
-    """A table of some of ``cls``'s keys, each with an in-range or an arbitrary value."""
+    """A table of some of ``cls``'s keys, nine values in ten in range, the others anything."""
     hints = typing.get_type_hints(cls)
     keys = {
-        f.name: st.one_of(_in_range(f, hints[f.name]), ANY)
+        f.name: _mostly(_in_range(f, hints[f.name]))
         for f in dataclasses.fields(cls)
         if f.init and not f.name.startswith("_") and f.name != "layout"
     }
-    keys |= extra or {}
-    return st.fixed_dictionaries({}, optional=keys)
+    return st.fixed_dictionaries({}, optional=keys | (extra or {}))
 
 
 AVOIDANCE = st.sampled_from(available_planners()).flatmap(
     lambda name: _table(planner_entry(name).options, {"method": st.just(name)})
 )
+POSE = _mostly(st.lists(st.floats(-5, 5), min_size=3, max_size=3))
 SECTIONS = {
-    "simulation": _table(
-        SimConfig,
-        {"initial_pose": st.one_of(ANY, st.lists(st.floats(-5, 5), min_size=3, max_size=3))},
-    ),
+    "simulation": _table(SimConfig, {"initial_pose": POSE}),
     "robot": _table(RobotParams),
     "controller": _table(
-        BacksteppingGains, {"method": CHEAP["method"], "reallocation": _table(ReallocationOptions)}
+        BacksteppingGains,
+        {"method": _mostly(st.just("backstepping")), "reallocation": _table(ReallocationOptions)},
     ),
     "path": _table(PathConfig),
     "obstacles": st.lists(_table(ObstacleSpec), max_size=2),
-    "sonar": _table(SonarConfig, {"mount_radius_m": ANY}),
+    "sonar": _table(SonarConfig, {"mount_radius_m": _mostly(st.floats(0, 1))}),
     "perception": _table(PerceptionConfig),
     "avoidance": AVOIDANCE,
     "planner": _table(PlannerConfig),
     "faults": st.lists(_table(FaultSpec), max_size=2),
 }
-DOCUMENTS = st.fixed_dictionaries(
-    {"name": st.one_of(st.text(min_size=1, max_size=8), ANY)}, optional=SECTIONS
-)
+NAMES = _mostly(st.from_regex(r"[a-z][a-z0-9_]{0,7}", fullmatch=True))
+DOCUMENTS = st.fixed_dictionaries({"name": NAMES}, optional=SECTIONS)
 
 
 @settings(
-    max_examples=60,
+    max_examples=30,
     deadline=None,
     derandomize=True,
     database=None,

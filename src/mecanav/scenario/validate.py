@@ -143,6 +143,10 @@ def build(cls: type[T], table: Mapping[str, Any], where: str) -> T:
         f.name: f for f in dataclasses.fields(cls) if f.init and not f.name.startswith("_")
     }
     check_keys(table, init_fields, where)
+    for name, f in init_fields.items():
+        no_default = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if no_default and name not in table:
+            raise ConfigError(f"{_join(where, name)}: required")
     hints = typing.get_type_hints(cls)
     values = {k: coerce(hints[k], v, _join(where, k)) for k, v in table.items()}
     try:
