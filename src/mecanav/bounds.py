@@ -74,6 +74,10 @@ class Bounds:
             return self.text
         return f"{'(' if self.lo_open else '['}{_num(self.lo)}, {_num(self.hi)}{')' if self.hi_open else ']'}"
 
+    def describe(self) -> str:
+        """The interval with its unit, e.g. ``"(0, 3600] s"``."""
+        return f"{self.interval()} {self.unit}".rstrip()
+
     def problem(self, value: float) -> str:
         """What is wrong with ``value`` (which :meth:`contains` rejects), for an error message."""
         return f"must be finite and in {self.interval()} (got {_num(value)})"

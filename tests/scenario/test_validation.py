@@ -39,6 +39,9 @@ def test_bounds_parse_contain_and_describe() -> None:
 def test_ranges_are_read_from_the_field_metadata() -> None:
     b = field_bounds(SimConfig, "duration_s")
     assert b is not None and b.interval() == "(0, 3600]" and b.unit == "s"
+    assert b.describe() == "(0, 3600] s" and field_bounds(SimConfig, "seed").describe() == (
+        "[0, 9223372036854775807]"
+    )
     assert field_bounds(SimConfig, "record") is None
     table = bounds_table(RobotParams)
     assert table["wheel_radius_m"].unit == "m" and "radius_m" in table
