@@ -72,7 +72,10 @@ def one_run(work: Path, sig: int | None, delay_s: float) -> tuple[str, float]:
     outcome = "finished" if code == 0 else ("interrupted" if code > 1 else "killed by signal")
     if startup:
         outcome = "interpreter start-up (Python exits 1 itself)"
-    return (outcome if not problems else "BROKEN: " + ", ".join(problems)), wall
+    if problems:
+        tail = " | ".join(stderr.strip().splitlines()[-3:])
+        return f"BROKEN: {', '.join(problems)} (stderr: {tail})", wall
+    return outcome, wall
 
 
 def main() -> None:

@@ -3,10 +3,14 @@
 Each control tick runs three phases, in this order:
 
 1. decide: every world reads the same snapshot at t_k: obstacles move to t_k (closed form), the
-   sonars due in (t_k-1, t_k] fire, the tracker absorbs their ranges, the avoidance method picks
-   the reference, the controller computes wheel torques, held until the next tick;
-2. integrate: the dynamics advance with fixed RK4 steps of ``dt_s`` over the control period
-   (odometry integrates the measured wheel speeds alongside);
+   sonars due in (t_k-1, t_k] fire (the sensor faults of :mod:`mecanav.sim.faults` rewrite
+   their readings), the tracker absorbs their ranges, the avoidance method picks the reference,
+   the controller computes wheel torques (the wheel monitor of
+   :mod:`mecanav.control.reallocation` moves them off wheels it found failed), held until the
+   next tick;
+2. integrate: the dynamics advance with fixed RK4 steps of ``dt_s`` over the control period,
+   each wheel fault scaling its wheel's torque (odometry integrates the measured wheel speeds
+   alongside, with any encoder bias); a state that stops being finite stops the run;
 3. check: arrival at the goal; contacts (edge-to-edge distance < 0) are counted from the
    record, with no contact physics.
 
