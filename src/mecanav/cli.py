@@ -257,6 +257,40 @@ def reproduce(
     console.print(f"{len(files)} files written to {out}/; the report is {out / 'report.md'}")
 
 
+@app.command()
+def methods(
+    kind: Annotated[
+        list[str] | None,
+        typer.Argument(help="Kinds to list (e.g. 'avoidance method', tracker); default: all."),
+    ] = None,
+) -> None:
+    """Every method that can be chosen by name, with its options, defaults and units."""
+    from mecanav.methods import all_methods, kinds
+
+    known = kinds()
+    wanted = None
+    if kind:
+        for k in kind:
+            if k not in known:
+                _fail(f"unknown kind {k!r} (available: {', '.join(known)})", 2)
+        wanted = tuple(kind)
+    for info in all_methods(wanted):
+        table = Table(
+            title=f"{info.kind} {info.name!r} ({info.options_class})",
+            title_justify="left",
+            show_header=bool(info.options),
+            header_style="bold",
+        )
+        for column in ("option", "default", "unit", "range", "description"):
+            table.add_column(column, overflow="fold")
+        for o in info.options:
+            rng = "" if o.range is None else f"[{_fmt(o.range[0])}, {_fmt(o.range[1])}]"
+            table.add_row(o.name, _fmt(o.default), o.unit, rng, o.doc)
+        if not info.options:
+            table.add_row("(no options)", "", "", "", "")
+        console.print(table)
+
+
 def _version(value: bool) -> None:
     if value:
         console.print(f"mecanav {__version__}")
