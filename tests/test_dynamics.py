@@ -1,4 +1,4 @@
-"""Dynamics identities (NOTES §2): M SPD, Ṁ - 2C skew, derivatives, energy, limits."""
+"""Dynamics identities (docs/model.md): M SPD, Ṁ - 2C skew, derivatives, energy, limits."""
 
 from __future__ import annotations
 

@@ -29,7 +29,7 @@ VARIANTS = ("priority", "priority_predictive")
 
 @dataclass(frozen=True)
 class PaperExample:
-    """What the paper reports for one example (NOTES §6)."""
+    """What the paper reports for one example (docs/paper_targets.md)."""
 
     number: int
     title: str

@@ -5,7 +5,7 @@ tau (N, 4) [N m], order FL, FR, RL, RR. The equations of motion are
 
     M(theta) q̈ + C(theta, thetadot) q̇ + F(q̇) = (1/r) Bᵀ(theta) tau_applied,
 
-with M and C as re-derived in NOTES §2 (the paper's C is only valid with M's theta-dependent
+with M and C as re-derived in docs/model.md (the paper's C is only valid with M's theta-dependent
 off-diagonal terms, and its third row is zero), B = J0 Rᵀ(theta), and friction at the wheels
 F = (1/r) Bᵀ [b_v φ̇ + tau_c tanh(φ̇ / epsilon)]. The applied torque is the command clipped to
 the motor's torque-speed envelope (stall torque at rest falling linearly to zero at the

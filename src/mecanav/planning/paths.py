@@ -1,7 +1,7 @@
 """The paper's reference paths and a registry of named path shapes.
 
 The paper's figures are not in its text; it says the path is "question-mark shaped" with 90°
-corners and gives the desired lengths and durations (NOTES §6): 10.267 m in 37.17 s for
+corners and gives the desired lengths and durations (docs/paper_targets.md): 10.267 m in 37.17 s for
 Example 1 and 10.98 m in 38.88 s for Example 2. The shapes below are ours: up the left side,
 across the top, down the right side, back to the middle and down the stem, five straight
 segments joined by 90° corners, with exactly those lengths.

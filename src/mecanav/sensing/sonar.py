@@ -115,7 +115,7 @@ class SonarConfig:
     """Sensor model and firing schedule of the sonar array (SI units).
 
     Defaults follow the HC-SR04 datasheet (range 2-400 cm, ~3 mm resolution, 15 degree
-    measuring angle, measurement cycle > 60 ms) as collected in the project notes (NOTES §5).
+    measuring angle, measurement cycle > 60 ms); sources in docs/sonar.md.
     The noise standard deviation is ``noise_std_m + noise_range_frac * range``.
     """
 
@@ -125,9 +125,9 @@ class SonarConfig:
     range_max_m: float = 4.0
     quantization_m: float = 0.003
     noise_std_m: float = 0.003
-    """Range-independent noise [m]; bench tests report sigma 0.1-0.5 cm (NOTES §5)."""
+    """Range-independent noise [m]; bench tests report sigma 0.1-0.5 cm (docs/sonar.md)."""
     noise_range_frac: float = 0.01
-    """Noise growing with range [1] (*assumed*; bench tests report a ~3.5% error, NOTES §5)."""
+    """Noise growing with range [1] (*assumed*; bench tests report ~3.5% error, docs/sonar.md)."""
     dropout_prob: float = 0.0
     cycle_s: float = 0.06
     firing: str = "simultaneous"
