@@ -9,28 +9,46 @@ detection at least ``min_dt_s`` later arrives, so that Δt ≥ min_dt_s. There i
 the track position is the latest detection and the covariance is NaN. A track is deleted when
 not seen for ``track_timeout_s``. Sensors are processed one after another (a loop over the
 S ≤ 6 sensors, vectorized over worlds and tracks inside).
+
+The state keeps empty slots as NaN (0 readings) and its arrays read-only, so that the track
+table is a set of views of it.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from mecanav.perception.base import (
-    PerceptionConfig,
-    Tracks,
-    crossing_direction,
-    normalize_fired,
-    register_tracker,
-)
+from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, normalize_fired
+from mecanav.perception.config import SonarTrackerOptions, register_tracker
 from mecanav.perception.geometry import detection_centres
+from mecanav.perception.tracks import Tracks, crossing_direction, readonly, track_table
+
+
+@dataclass(frozen=True)
+class TwoPointOptions(SonarTrackerOptions):
+    """Settings of the two-point tracker."""
+
+    gate_m: float = 0.4
+    """Association gate radius at zero speed [m]; grows by speed·dt."""
+    min_dt_s: float = 0.3
+    """Smallest time between the two detections of a velocity estimate [s]."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (math.isfinite(self.gate_m) and self.gate_m > 0):
+            raise ValueError(f"gate_m: must be > 0 (got {self.gate_m})")
+        if not (math.isfinite(self.min_dt_s) and self.min_dt_s >= 0):
+            raise ValueError(f"min_dt_s: must be >= 0 (got {self.min_dt_s})")
 
 
 @dataclass(frozen=True)
 class TwoPointState:
     """State of the two-point tracker for N worlds with T slots (world frame, SI).
+
+    The arrays are read-only; empty slots hold NaN (0 readings).
 
     Attributes:
         t_s: Time of the latest update [s] (NaN before the first).
@@ -44,6 +62,7 @@ class TwoPointState:
         n_readings: (N, T) int64 number of detections.
         next_id: (N,) int64 id the next track of each world receives.
         path_dir: (N, 2) unit path direction of the latest update.
+        covariance: (N, T, 4, 4) NaN, the covariance the table reports.
     """
 
     t_s: float
@@ -57,6 +76,7 @@ class TwoPointState:
     n_readings: np.ndarray
     next_id: np.ndarray
     path_dir: np.ndarray
+    covariance: np.ndarray
 
 
 _ARRAYS = (
@@ -70,6 +90,8 @@ _ARRAYS = (
     "n_readings",
     "next_id",
 )
+_SLOT_VALUES = ("position_m", "anchor_m", "anchor_s", "velocity_m_s", "birth_s", "last_seen_s")
+"""Per-slot arrays that hold NaN in an empty slot."""
 
 
 def init_state(n_worlds: int, capacity: int) -> TwoPointState:
@@ -85,16 +107,17 @@ def init_state(n_worlds: int, capacity: int) -> TwoPointState:
     n, t = n_worlds, capacity
     return TwoPointState(
         t_s=float("nan"),
-        track_id=np.full((n, t), -1, dtype=np.int64),
-        position_m=np.zeros((n, t, 2)),
-        anchor_m=np.zeros((n, t, 2)),
-        anchor_s=np.zeros((n, t)),
-        velocity_m_s=np.zeros((n, t, 2)),
-        birth_s=np.zeros((n, t)),
-        last_seen_s=np.zeros((n, t)),
-        n_readings=np.zeros((n, t), dtype=np.int64),
-        next_id=np.zeros(n, dtype=np.int64),
-        path_dir=np.tile([1.0, 0.0], (n, 1)),
+        track_id=readonly(np.full((n, t), -1, dtype=np.int64)),
+        position_m=readonly(np.full((n, t, 2), np.nan)),
+        anchor_m=readonly(np.full((n, t, 2), np.nan)),
+        anchor_s=readonly(np.full((n, t), np.nan)),
+        velocity_m_s=readonly(np.full((n, t, 2), np.nan)),
+        birth_s=readonly(np.full((n, t), np.nan)),
+        last_seen_s=readonly(np.full((n, t), np.nan)),
+        n_readings=readonly(np.zeros((n, t), dtype=np.int64)),
+        next_id=readonly(np.zeros(n, dtype=np.int64)),
+        path_dir=readonly(np.tile([1.0, 0.0], (n, 1))),
+        covariance=readonly(np.full((n, t, 4, 4), np.nan)),
     )
 
 
@@ -151,41 +174,41 @@ def _birth(a: dict[str, np.ndarray], z: np.ndarray, want: np.ndarray, t_s: float
     a["n_readings"][rows, slot] = 1
 
 
-def update_state(
-    state: TwoPointState,
-    t_s: float,
-    ranges: np.ndarray,
-    fired: np.ndarray,
-    pose_est: np.ndarray,
-    path_dir: np.ndarray,
-    cfg: PerceptionConfig,
-    layout: Any,
-) -> TwoPointState:
+def _expire(a: dict[str, np.ndarray], t_s: float, timeout_s: float) -> None:
+    """Empty the slots of tracks not seen for ``timeout_s`` (in place)."""
+    stale = (a["track_id"] >= 0) & (t_s - a["last_seen_s"] > timeout_s)
+    if not np.any(stale):
+        return
+    a["track_id"][stale] = -1
+    a["n_readings"][stale] = 0
+    for name in _SLOT_VALUES:
+        a[name][stale] = np.nan
+
+
+def update_state(state: TwoPointState, inp: TrackerInput, cfg: TwoPointOptions) -> TwoPointState:
     """Pure two-point tracker update (the input state is not modified).
 
     Args:
         state: Previous state.
-        t_s: Time of the readings [s], not earlier than ``state.t_s``.
-        ranges: (N, S) ranges [m], NaN for no echo; read only where ``fired``.
-        fired: (S,) or (N, S) bool, the sensors that produced a reading at ``t_s``.
-        pose_est: (N, 3) robot pose the readings are placed with.
-        path_dir: (N, 2) unit path directions, for the crossing direction.
+        inp: The tick's input: readings (ranges read only where fired, placed with the layout
+            they carry and ``inp.pose_est``), time not earlier than ``state.t_s``, path
+            directions for the crossing direction. The world snapshot is not read.
         cfg: Settings.
-        layout: Sonar layout of the S sensors.
 
     Returns:
         The new state.
 
     Raises:
-        ValueError: If ``t_s`` is earlier than the state's time or ``fired`` has a bad shape.
+        ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
+    t_s = inp.t_s
     if not np.isnan(state.t_s) and t_s < state.t_s:
         raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
-    r = np.asarray(ranges, dtype=float)
-    r = np.where(normalize_fired(fired, r.shape[0], r.shape[1]), r, np.nan)
+    r = np.asarray(inp.readings.ranges_m, dtype=float)
+    r = np.where(normalize_fired(inp.readings.fired, r.shape[0], r.shape[1]), r, np.nan)
     a = {name: getattr(state, name).copy() for name in _ARRAYS}
     if np.any(np.isfinite(r)):
-        z_all = detection_centres(r, pose_est, layout, cfg.obstacle_radius_m)
+        z_all = detection_centres(r, inp.pose_est, inp.readings.layout, cfg.obstacle_radius_m)
         for s in np.flatnonzero(np.any(np.isfinite(r), axis=0)):
             has, z = np.isfinite(r[:, s]), np.nan_to_num(z_all[:, s])
             slot, assoc = _associate(a, z, has, t_s, cfg.gate_m)
@@ -193,57 +216,47 @@ def update_state(
             if rows.size:
                 _refresh(a, rows, slot[rows], z[rows], t_s, cfg.min_dt_s)
             _birth(a, z, has & ~assoc, t_s)
-    stale = t_s - a["last_seen_s"] > cfg.track_timeout_s
-    a["track_id"] = np.where(stale, -1, a["track_id"])
-    return TwoPointState(t_s=float(t_s), path_dir=np.asarray(path_dir, dtype=float), **a)
+    _expire(a, t_s, cfg.track_timeout_s)
+    frozen = {name: readonly(value) for name, value in a.items()}
+    path = readonly(np.array(inp.path_dir, dtype=float))
+    return TwoPointState(t_s=float(t_s), path_dir=path, covariance=state.covariance, **frozen)
 
 
-def state_tracks(state: TwoPointState, cfg: PerceptionConfig) -> Tracks:
-    """Track table of a two-point state; empty slots hold NaN (0 for counts and direction)."""
-    valid = state.track_id >= 0
-    v2 = valid[..., None]
-    t = 0.0 if np.isnan(state.t_s) else state.t_s
-    n, cap = valid.shape
-    direction = crossing_direction(state.velocity_m_s, state.path_dir, cfg.min_speed_m_s)
-    return Tracks(
-        track_id=state.track_id.copy(),
-        position_m=np.where(v2, state.position_m, np.nan),
-        velocity_m_s=np.where(v2, state.velocity_m_s, np.nan),
-        covariance=np.full((n, cap, 4, 4), np.nan),
-        age_s=np.where(valid, t - state.birth_s, np.nan),
-        n_readings=np.where(valid, state.n_readings, 0),
-        last_seen_s=np.where(valid, state.last_seen_s, np.nan),
-        direction=np.where(valid, direction, 0).astype(np.int8),
+def state_tracks(state: TwoPointState, min_speed_m_s: float) -> Tracks:
+    """Track table of a two-point state: views of its arrays; NaN covariance."""
+    direction = crossing_direction(state.velocity_m_s, state.path_dir, min_speed_m_s)
+    return track_table(
+        state.t_s,
+        track_id=state.track_id,
+        position_m=state.position_m,
+        velocity_m_s=state.velocity_m_s,
+        covariance=state.covariance,
+        birth_s=state.birth_s,
+        n_readings=state.n_readings,
+        last_seen_s=state.last_seen_s,
+        direction=readonly(direction),
     )
 
 
-@register_tracker("two_point")
-class TwoPointTracker:
+class TwoPointTracker(TrackerBase):
     """The paper's tracker: nearest-neighbour association and two-point velocities."""
 
     name = "two_point"
+    options: TwoPointOptions
 
-    def __init__(self, config: PerceptionConfig, layout: Any) -> None:
-        """Store the configuration and the sonar layout."""
-        self.config = config
-        self.layout = layout
-
-    def init(self, n_worlds: int) -> TwoPointState:
+    def init_state(self, n_worlds: int) -> TwoPointState:
         """Empty state for ``n_worlds`` worlds."""
         return init_state(n_worlds, self.config.max_tracks)
 
-    def update(
-        self,
-        state: TwoPointState,
-        t_s: float,
-        ranges: np.ndarray,
-        fired: np.ndarray,
-        pose_est: np.ndarray,
-        path_dir: np.ndarray,
-    ) -> TwoPointState:
-        """New state after the readings of time ``t_s`` (see the Tracker protocol)."""
-        return update_state(state, t_s, ranges, fired, pose_est, path_dir, self.config, self.layout)
+    def update_state(self, state: TwoPointState, inp: TrackerInput) -> TwoPointState:
+        """New state after the input of time ``inp.t_s`` (see :func:`update_state`)."""
+        return update_state(state, inp, self.options)
 
-    def tracks(self, state: TwoPointState) -> Tracks:
-        """The track table of ``state``."""
-        return state_tracks(state, self.config)
+    def table(self, state: TwoPointState) -> Tracks:
+        """The track table of ``state`` (see :func:`state_tracks`)."""
+        return state_tracks(state, self.config.min_speed_m_s)
+
+
+@register_tracker("two_point", TwoPointOptions)
+def _two_point(options: TwoPointOptions, context: TrackerContext) -> TwoPointTracker:
+    return TwoPointTracker(options, context)

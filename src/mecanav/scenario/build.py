@@ -14,7 +14,7 @@ from mecanav.planning.optimized import plan_for, static_obstacles
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.planning.reference import TimedPolyline
 from mecanav.scenario.config import PathConfig, Scenario
-from mecanav.sensing.sonar import SonarArray
+from mecanav.sensing import make_sensor
 from mecanav.sim.simulator import Batch, start_state
 from mecanav.world.obstacles import ObstacleField
 
@@ -109,7 +109,8 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
     if sensing or any(s.obstacles for s in scenarios):
         obstacles = ObstacleField.from_specs([list(s.obstacles) for s in scenarios])
     seeds = np.array([world_seeds(s.simulation.seed, 1)[0] for s in scenarios], dtype=np.uint64)
-    layout = first.sonar.layout if sensing else None
+    sensor = make_sensor("sonar", first.sonar) if sensing else None
+    layout = sensor.layout if sensor is not None else None
     context = PlannerContext(ref, first.robot, layout, first.simulation.control_period_s)
     return Batch(
         params=first.robot,
@@ -118,8 +119,8 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         initial_state=states,
         obstacles=obstacles,
         seeds=seeds,
-        sonar=SonarArray(first.sonar) if sensing else None,
-        tracker=make_tracker(config=first.perception, layout=layout) if sensing else None,
+        sensor=sensor,
+        tracker=(make_tracker(first.perception, sensor, first.robot.radius_m) if sensing else None),
         planner=make_planner(first.avoidance.method, first.avoidance.options, context),
         odometry=first.perception.pose_source == "odometry",
         encoder_noise_std_rad_s=first.perception.encoder_noise_std_rad_s,

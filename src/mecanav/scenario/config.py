@@ -9,7 +9,7 @@ Sections (all SI, names carry units; every key has a default except what a scena
     [path]         # shape, points_m, speed_m_s, heading, heading_deg, blend_s, heading_blend_s
     [[obstacles]]  # radius_m, position_m, velocity_m_s, waypoints_m, speed_m_s, patrol, ...
     [sonar]        # enabled, fov_deg, range_min_m, range_max_m, noise..., firing, groups, layout
-    [perception]   # method = "kalman" | "two_point", pose_source, ...
+    [perception]   # method = "kalman" | "two_point" | "oracle", its options, pose_source, ...
     [avoidance]    # method = "none" | ... and its options
     [planner]      # ABC path planner of shape = "optimized": colony_size, limit, max_cycles,
                    # via_points, w_length, w_smoothness, clearance_m, seed, ...
@@ -29,12 +29,13 @@ import numpy as np
 from mecanav.control.backstepping import BacksteppingGains
 from mecanav.control.registry import controller_entry
 from mecanav.model.params import RobotParams
-from mecanav.perception import PerceptionConfig, available_trackers
+from mecanav.perception import PerceptionConfig
+from mecanav.perception.config import option_names, owners_of, tracker_entry
 from mecanav.planning.avoidance.base import NoOptions, planner_entry
 from mecanav.planning.optimized import plan_for
 from mecanav.planning.path_optimization import PlannerConfig
 from mecanav.planning.paths import NAMED_PATHS
-from mecanav.scenario.validate import ConfigError, build, check_keys, coerce
+from mecanav.scenario.validate import ConfigError, build, check_keys, coerce, unknown_key_error
 from mecanav.sensing.sonar import SonarConfig, SonarLayout
 from mecanav.sim.simulator import SimConfig
 from mecanav.world.obstacles import ObstacleSpec
@@ -191,14 +192,29 @@ def _sonar(table: Any) -> SonarConfig:
 
 
 def _perception(table: Any) -> PerceptionConfig:
-    """``[perception]``, with the tracker method checked against the registry."""
-    config = build(PerceptionConfig, table, "perception")
-    if config.method not in available_trackers():
-        names = ", ".join(available_trackers())
-        raise ConfigError(
-            f"perception.method: unknown tracker {config.method!r} (available: {names})"
-        )
-    return config
+    """``[perception]``: the shared settings and the tracker method's options in one table."""
+    if not isinstance(table, Mapping):
+        raise ConfigError("perception: must be a table")
+    shared = set(PerceptionConfig.shared_names())
+    rest = {k: v for k, v in table.items() if k not in shared or k == "method"}
+    method = coerce(str, rest.get("method", "kalman"), "perception.method")
+    try:
+        tracker_entry(method)
+    except ValueError as exc:
+        raise ConfigError(f"perception.{exc}") from exc
+    valid = option_names(method)
+    for key in rest:
+        if key != "method" and key not in valid:
+            others = [m for m in owners_of(key) if m != method]
+            if others:
+                raise ConfigError(
+                    f"perception.{key}: not an option of tracker {method!r} "
+                    f"(an option of {', '.join(others)})"
+                )
+            raise unknown_key_error("perception", key, shared | set(valid))
+    method, options = _method_options(rest, "perception", "kalman", tracker_entry)
+    common = {k: v for k, v in table.items() if k in shared and k != "method"}
+    return build(PerceptionConfig, {**common, "method": method, "options": options}, "perception")
 
 
 def _build_with_objects(cls: type, table: dict[str, Any], where: str) -> Any:

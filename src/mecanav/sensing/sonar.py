@@ -3,7 +3,9 @@
 Each sensor is modelled, as simulators usually do (e.g. Gazebo's sonar), as a planar cone of
 half-angle fov/2 returning the distance from its mount point to the nearest point of any
 obstacle disc inside the cone, within [range_min, range_max], plus range-dependent Gaussian
-noise, quantization and random dropouts. A missing echo is NaN.
+noise, quantization and random dropouts. A missing echo is NaN. :class:`SonarArray` is the
+sensor ``"sonar"`` of :data:`mecanav.sensing.base.SENSORS`; its layout lives in
+:mod:`mecanav.sensing.layout` (re-exported here).
 
 Shapes: N worlds, S sensors, K obstacle slots. Body frame X forward, Y left, angles CCW.
 """
@@ -11,14 +13,29 @@ Shapes: N worlds, S sensors, K obstacle slots. Body frame X forward, Y left, ang
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
-from mecanav.model.kinematics import wrap_angle
 from mecanav.sensing import noise
+from mecanav.sensing.base import Readings, WorldSnapshot, register_sensor
+from mecanav.sensing.layout import SonarLayout, sensor_poses
+
+__all__ = [
+    "DROPOUT_STREAM",
+    "FIRING_MODES",
+    "NOISE_STREAM",
+    "SonarArray",
+    "SonarConfig",
+    "SonarLayout",
+    "due_sensors",
+    "exact_ranges",
+    "firing_times",
+    "measure",
+    "sensor_poses",
+]
 
 FIRING_MODES = ("simultaneous", "groups")
 NOISE_STREAM = 0
@@ -32,82 +49,6 @@ _BLOCK_ELEMENTS = 16384
 _FILTER_MIN_ELEMENTS = 4096
 """Batches with fewer (obstacle, world, sensor) entries take :func:`_nearest_small`: there the
 per-call overhead of blocks and of selecting the discs that may meet a cone exceeds the gain."""
-
-
-@dataclass(frozen=True)
-class SonarLayout:
-    """Where the sensors sit on the body and where they point.
-
-    Attributes:
-        mount_angle_rad: Body-frame bearing of each sensor's mount point from the centre.
-        pointing_angle_rad: Body-frame heading of each sensor's axis.
-        mount_radius_m: Distance of the mount points from the body centre [m].
-    """
-
-    mount_angle_rad: tuple[float, ...]
-    pointing_angle_rad: tuple[float, ...]
-    mount_radius_m: float = 0.25
-
-    def __post_init__(self) -> None:
-        if len(self.mount_angle_rad) == 0:
-            raise ValueError(
-                f"mount_angle_rad: needs at least one sensor (got {self.mount_angle_rad!r})"
-            )
-        if len(self.pointing_angle_rad) != len(self.mount_angle_rad):
-            raise ValueError(
-                "pointing_angle_rad: needs one angle per mount angle "
-                f"(got {len(self.pointing_angle_rad)} for {len(self.mount_angle_rad)})"
-            )
-        if not (math.isfinite(self.mount_radius_m) and self.mount_radius_m >= 0):
-            raise ValueError(
-                f"mount_radius_m: must be finite and >= 0 (got {self.mount_radius_m!r})"
-            )
-
-    @property
-    def n_sensors(self) -> int:
-        """S, the number of sensors."""
-        return len(self.mount_angle_rad)
-
-    @classmethod
-    def from_degrees(
-        cls, pairs: Iterable[tuple[float, float]], mount_radius_m: float = 0.25
-    ) -> SonarLayout:
-        """Layout from (mount angle, pointing angle) pairs in degrees, one pair per sensor."""
-        pairs = list(pairs)
-        return cls(
-            mount_angle_rad=tuple(math.radians(m) for m, _ in pairs),
-            pointing_angle_rad=tuple(math.radians(p) for _, p in pairs),
-            mount_radius_m=mount_radius_m,
-        )
-
-    @classmethod
-    def paper(cls) -> SonarLayout:
-        """The paper's six sensors (Section 4), on the body radius R = 0.25 m.
-
-        Sensors 1 and 2 face forward, mounted at +10 and -10 degrees; sensors 3 and 4 at +45 and
-        -45 degrees; sensors 5 and 6 at +90 and -90 degrees, each pointing along its mount angle.
-        The +-10 degree mount angles are ours: the paper only says "two in front".
-        """
-        return cls.from_degrees([(10, 0), (-10, 0), (45, 45), (-45, -45), (90, 90), (-90, -90)])
-
-
-def sensor_poses(layout: SonarLayout, robot_pose: np.ndarray) -> np.ndarray:
-    """World poses of the sensors of N robots.
-
-    Args:
-        layout: Sensor mounting on the body.
-        robot_pose: Robot poses (x, y, theta) in the world, (N, 3).
-
-    Returns:
-        (N, S, 3) sensor (x, y, axis heading), headings wrapped to (-pi, pi].
-    """
-    theta = robot_pose[:, 2:3]
-    mount = theta + np.asarray(layout.mount_angle_rad)
-    r = layout.mount_radius_m
-    x = robot_pose[:, 0:1] + r * np.cos(mount)
-    y = robot_pose[:, 1:2] + r * np.sin(mount)
-    heading = wrap_angle(theta + np.asarray(layout.pointing_angle_rad))
-    return np.stack([x, y, heading], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -441,19 +382,64 @@ def firing_times(config: SonarConfig, duration_s: float) -> tuple[np.ndarray, ..
     return tuple(slots[slots % config.n_groups == g] * config.cycle_s for g in groups)
 
 
+@register_sensor("sonar", SonarConfig)
 class SonarArray:
-    """The sonar array of N robots: schedule, geometry and noise in one call."""
+    """The sonar array of N robots: schedule, geometry and noise in one call (a Sensor)."""
+
+    name = "sonar"
 
     def __init__(self, config: SonarConfig) -> None:
         """Store the configuration (validated by SonarConfig)."""
         self.config = config
 
     @property
+    def layout(self) -> SonarLayout:
+        """Where the sensors sit and point."""
+        return self.config.layout
+
+    @property
     def n_sensors(self) -> int:
         """S, the number of sensors."""
         return self.config.layout.n_sensors
 
+    @property
+    def range_max_m(self) -> float:
+        """Longest range a sensor reports [m]."""
+        return self.config.range_max_m
+
+    def meta(self) -> dict[str, Any]:
+        """The layout, kept by a recording as ``sonar_layout``."""
+        return {"sonar_layout": self.config.layout}
+
     def read(
+        self,
+        poses: np.ndarray,
+        world: WorldSnapshot,
+        seeds: np.ndarray,
+        tick: int,
+        t_prev: float,
+        t: float,
+    ) -> Readings:
+        """Readings of the sensors due in (t_prev, t] (see :class:`mecanav.sensing.base.Sensor`).
+
+        Args:
+            poses: Robot poses (N, 3) in the world.
+            world: The obstacles at ``t`` (centres, radii, active mask).
+            seeds: Per-world noise seeds (N,).
+            tick: Noise counter of this reading, e.g. the tick index.
+            t_prev: End of the previous reading interval [s].
+            t: Current time [s].
+
+        Returns:
+            Ranges (N, S) [m], NaN for no echo, dropout or a sensor not fired; the fired mask
+            as an (N, S) broadcast of the schedule's (S,).
+        """
+        ranges, fired = self.ranges(
+            poses, world.centres_m, world.radii_m, world.active, seeds, tick, t_prev, t
+        )
+        return Readings(ranges, np.broadcast_to(fired, ranges.shape), self.config.layout)
+
+    def ranges(
         self,
         robot_pose: np.ndarray,
         centres: np.ndarray,
@@ -464,7 +450,7 @@ class SonarArray:
         t_prev: float,
         t_now: float,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Readings of the sensors due in (t_prev, t_now].
+        """:meth:`read` from the obstacle arrays, as (ranges (N, S) [m], fired (S,)).
 
         Args:
             robot_pose: Robot poses (N, 3) in the world.
@@ -475,9 +461,6 @@ class SonarArray:
             counter: Noise counter of this reading, e.g. the tick index.
             t_prev: End of the previous reading interval [s].
             t_now: Current time [s].
-
-        Returns:
-            (ranges (N, S) [m], NaN for no echo, dropout or a sensor not fired; fired (S,)).
         """
         cfg = self.config
         fired = due_sensors(t_prev, t_now, cfg)

@@ -1,4 +1,4 @@
-"""Write a recorded world to CSV."""
+"""Write a recorded world to CSV: the trace, the sensor's readings and the tracks."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mecanav.sensing.base import Readings
 from mecanav.sim.recording import Recording
 from mecanav.types import MODES
 
@@ -60,10 +61,15 @@ def _fmt(value: float) -> str:
 
 
 def write_sonar_csv(rec: Recording, path: Path) -> Path | None:
-    """sonar.csv: one row per reading (t, sensor, range_m empty for no echo, robot x, y, theta)."""
-    if "sonar" not in rec.channels:
+    """sonar.csv: one row per reading (t, sensor, range_m empty for no echo, robot x, y, theta).
+
+    The readings are the channels :class:`mecanav.sensing.base.Readings` records; None (and no
+    file) for a run without them.
+    """
+    if Readings.RANGES_CHANNEL not in rec.channels:
         return None
-    ranges, fired = rec.channels["sonar"][:, 0], rec.channels["fired"][:, 0]
+    ranges = rec.channels[Readings.RANGES_CHANNEL][:, 0]
+    fired = rec.channels[Readings.FIRED_CHANNEL][:, 0]
     pose = rec.channels["state"][:, 0, :3]
     ticks, sensors = np.nonzero(fired)
     with path.open("w", newline="") as fh:

@@ -3,8 +3,9 @@
 Each control tick runs three phases, in this order:
 
 1. decide: every world reads the same snapshot at t_k: obstacles move to t_k (closed form), the
-   sonars due in (t_k-1, t_k] fire, the tracker absorbs their ranges, the avoidance method picks
-   the reference, the controller computes wheel torques, held until the next tick;
+   batch's sensor reads what is due in (t_k-1, t_k], the tracker takes the readings and the
+   same snapshot, the avoidance method picks the reference, the controller computes wheel
+   torques, held until the next tick;
 2. integrate: the dynamics advance with fixed RK4 steps of ``dt_s`` over the control period
    (odometry integrates the measured wheel speeds alongside);
 3. check: arrival at the goal; contacts (edge-to-edge distance < 0) are counted from the
@@ -26,11 +27,11 @@ import numpy as np
 from mecanav.control.registry import Controller
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
-from mecanav.perception.base import Tracker
+from mecanav.perception.base import Tracker, TrackerInput
 from mecanav.perception.odometry import encoder_noise, odometry_step
 from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, path_direction
 from mecanav.planning.reference import TimedPolyline
-from mecanav.sensing.sonar import SonarArray
+from mecanav.sensing.base import Sensor, WorldSnapshot
 from mecanav.sim.recording import Recorder, Recording
 from mecanav.types import Reference
 from mecanav.world.obstacles import ObstacleField, obstacle_states
@@ -85,7 +86,8 @@ class Batch:
     obstacles: ObstacleField | None = None
     seeds: np.ndarray | None = None
     """(N,) per-world seeds for random streams."""
-    sonar: SonarArray | None = None
+    sensor: Sensor | None = None
+    """The sensor every world reads (None: no sensing)."""
     tracker: Tracker | None = None
     planner: Planner = field(default_factory=TrackOnly)
     odometry: bool = False
@@ -156,38 +158,29 @@ class _Run:
             path_direction(self.base.velocity, self.base.pose[:, 2]), self.base.velocity
         )
         self.path_dir = np.broadcast_to(self.base_dir[0], (n, 2))
-        n_sensors = batch.sonar.n_sensors if batch.sonar is not None else 0
+        n_sensors = batch.sensor.n_sensors if batch.sensor is not None else 0
         self.last_ranges = np.full((n, n_sensors), np.nan)
         self.recorder = Recorder()
         self.steps = 0
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
-        """Obstacles at t, sonar readings due in (t_prev, t], tracker update."""
+        """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
         b, out = self.b, {}
         if b.obstacles is None:
             return out
-        centres, _ = obstacle_states(b.obstacles, t)
+        centres, velocities = obstacle_states(b.obstacles, t)
         out["obstacles"] = centres
-        if b.sonar is None:
+        if b.sensor is None:
             return out
+        world = WorldSnapshot(t, centres, velocities, b.obstacles.radius_m, b.obstacles.active)
         t_prev = -1.0 if k == 0 else (k - 1) * self.cfg.control_period_s
-        ranges, fired = b.sonar.read(
-            self.state[:, :3],
-            centres,
-            b.obstacles.radius_m,
-            b.obstacles.active,
-            self.seeds,
-            k,
-            t_prev,
-            t,
-        )
-        self.last_ranges = np.where(fired[None, :], ranges, self.last_ranges)
-        out["sonar"] = ranges
-        out["fired"] = np.broadcast_to(fired, ranges.shape)
+        pose = self.state[:, :3]
+        readings = b.sensor.read(pose, world, self.seeds, k, t_prev, t)
+        self.last_ranges = readings.latest_ranges(self.last_ranges)
+        out |= readings.channels()
         if b.tracker is not None:
-            self.tracker_state = b.tracker.update(
-                self.tracker_state, t, ranges, fired, self.pose_est, self.path_dir
-            )
+            inp = TrackerInput(t, readings, world, pose, self.pose_est, self.path_dir)
+            self.tracker_state = b.tracker.update(self.tracker_state, inp)
         return out
 
     def decide(self, k: int, t: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -201,7 +194,7 @@ class _Run:
             base=_tick_reference(self.base, k, b.n_worlds),
             base_dir=np.broadcast_to(self.base_dir[k], (b.n_worlds, 2)),
             tracks=tracks,
-            ranges=self.last_ranges if b.sonar is not None else None,
+            ranges=self.last_ranges if b.sensor is not None else None,
         )
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
@@ -299,6 +292,6 @@ def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
     if batch.obstacles is not None:
         meta["obstacle_radius_m"] = batch.obstacles.radius_m
         meta["obstacle_active"] = batch.obstacles.active
-    if batch.sonar is not None:
-        meta["sonar_layout"] = batch.sonar.config.layout
+    if batch.sensor is not None:
+        meta |= batch.sensor.meta()
     return meta

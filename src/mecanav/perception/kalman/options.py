@@ -1,0 +1,153 @@
+"""Options of the Kalman tracker (``[perception] method = "kalman"``).
+
+The sensor model (``range_std_m``, ``range_noise_frac``, ``range_quantization_m``,
+``fov_deg``, ``range_min_m``, ``range_max_m``) is the tracker's belief about the sonars; by
+default it matches the HC-SR04 figures of the sonar simulator (15 degree cone, 3 mm
+resolution, 2 cm to 4 m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mecanav.perception.config import SonarTrackerOptions
+
+MEASUREMENT_MODELS = ("cone", "centre")
+"""Accepted values of :attr:`KalmanOptions.measurement_model`."""
+
+
+@dataclass(frozen=True)
+class KalmanOptions(SonarTrackerOptions):
+    """Settings of the constant-velocity Kalman tracker (see :mod:`mecanav.perception.kalman`)."""
+
+    fov_deg: float = 15.0
+    """Full opening angle of a sonar cone [deg] (HC-SR04 datasheet)."""
+    range_std_m: float = 0.003
+    """Range noise standard deviation assumed by the tracker, constant part [m]."""
+    range_noise_frac: float = 0.01
+    """Range noise standard deviation assumed by the tracker, part proportional to range."""
+    range_quantization_m: float = 0.003
+    """Range resolution [m]; adds q²/12 to the range variance (HC-SR04 datasheet)."""
+    range_max_m: float = 4.0
+    """Longest range a sonar reports [m] (HC-SR04 datasheet); no echo means nothing nearer."""
+    range_min_m: float = 0.02
+    """Shortest range a sonar reports [m] (HC-SR04 datasheet): a disc nearer than this to a
+    sensor gives no echo, so the sensor's silence says nothing about it."""
+    measurement_model: str = "cone"
+    """"cone" corrects with the range through the sonar's cone model, "centre" with the
+    detection centre and its cone covariance only."""
+    cone_edge_std_m: float = 0.02
+    """"cone": standard deviation of the cone-edge pseudo-measurements [m]."""
+    miss_prob: float = 0.1
+    """"cone": probability that a sonar misses an obstacle inside its cone (dropouts, weak
+    echoes); it softens what a silent sensor says. Tuned with the benchmark: 0 is best for a
+    sonar that never misses, but one dropout in 20 then breaks tracks apart; 0.1 keeps the
+    crossing speed error near 0.02 m/s either way."""
+    locus_range_m: float = 1.2
+    """"cone": echoes nearer than this update the track by integration along the locus of
+    disc centres that echo at that range, not by a linearized range [m]. Near the sensor a disc
+    covers the cone (R_ob / sin(fov/2) = 1.15 m for the defaults) and may echo with its centre
+    far off the axis, where a linearization at the prior mean goes wrong."""
+    range_iterations: int = 1
+    """"cone": Gauss-Newton iterations of the range update (1 = extended Kalman)."""
+    gate_chi2: float = 9.21
+    """Association gate on the squared Mahalanobis distance (9.21: 99% of chi² with 2 degrees
+    of freedom, the "centre" model; about 3 σ of the range innovation for "cone")."""
+    process_noise_m2_s3: float = 0.002
+    """White-acceleration spectral density q [m²/s³]. Tuned with the benchmark: a crossing's
+    lateral position goes unobserved while it is well inside both forward cones, and a small q
+    carries the velocity across; q = 0.01 doubles the speed error there, at the price of a
+    slower response (the velocity standard deviation grows by sqrt(q) per √s)."""
+    init_velocity_std_m_s: float = 0.5
+    """Velocity standard deviation of a newborn track across the path [m/s]."""
+    init_velocity_along_std_m_s: float = 0.5
+    """Velocity standard deviation of a newborn track along the path [m/s]; below
+    ``init_velocity_std_m_s`` it encodes the paper's assumption that obstacles cross the path
+    perpendicularly."""
+    max_position_std_m: float = 1.0
+    """Delete a track whose position standard deviation exceeds this [m]."""
+    birth_radius_m: float = 0.4
+    """No track is born within this distance of an existing track [m] (see crowd_stale_s)."""
+    merge_radius_m: float = 0.2
+    """Of two tracks closer than this, the one seen less recently (then the one with fewer
+    readings) is dropped [m]."""
+    crowd_stale_s: float = 0.25
+    """An unassociated echo within birth_radius_m of a track seen within this time is dropped
+    (a duplicate from just outside the gate); of a track not seen for longer, it re-acquires
+    the track, widening its position covariance and updating it [s]. A track that coasted
+    through a blind sector may come back off its obstacle and overconfident, out of the gate
+    of that obstacle's echoes: dropping them would leave it coasting until it times out, and a
+    new track would lose its velocity."""
+    direction_sigma: float = 1.0
+    """A direction is reported only when the cross-path velocity exceeds this many of its
+    standard deviations; below, 0 (unknown). 1 cuts the ticks with a wrong direction on the
+    benchmark's crossings from about 6% to under 1%."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.measurement_model not in MEASUREMENT_MODELS:
+            raise ValueError(
+                f"measurement_model: must be one of {MEASUREMENT_MODELS} "
+                f"(got {self.measurement_model!r})"
+            )
+        if not isinstance(self.range_iterations, int) or self.range_iterations < 1:
+            raise ValueError(
+                f"range_iterations: must be an integer >= 1 (got {self.range_iterations!r})"
+            )
+        if not 0.0 <= self.miss_prob < 1.0:
+            raise ValueError(f"miss_prob: must be in [0, 1) (got {self.miss_prob})")
+        if not 0.0 < self.fov_deg < 180.0:
+            raise ValueError(f"fov_deg: must be in (0, 180) (got {self.fov_deg})")
+        self._check_positive()
+        self._check_non_negative()
+        if not self.range_min_m < self.range_max_m:
+            raise ValueError(
+                f"range_min_m: must be < range_max_m (got {self.range_min_m} >= {self.range_max_m})"
+            )
+
+    def _check_positive(self) -> None:
+        for name in (
+            "range_max_m",
+            "cone_edge_std_m",
+            "gate_chi2",
+            "init_velocity_std_m_s",
+            "init_velocity_along_std_m_s",
+            "max_position_std_m",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be > 0 (got {value})")
+
+    def _check_non_negative(self) -> None:
+        for name in (
+            "range_std_m",
+            "range_noise_frac",
+            "range_quantization_m",
+            "range_min_m",
+            "process_noise_m2_s3",
+            "birth_radius_m",
+            "locus_range_m",
+            "merge_radius_m",
+            "crowd_stale_s",
+            "direction_sigma",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: must be >= 0 (got {value})")
+
+    @property
+    def fov_rad(self) -> float:
+        """Full cone opening angle [rad]."""
+        return math.radians(self.fov_deg)
+
+    def range_std(self, ranges_m: np.ndarray) -> np.ndarray:
+        """Assumed range standard deviation [m] for each range [m], same shape.
+
+        σ = range_std_m + range_noise_frac · r (as the sonar simulator draws it), combined in
+        quadrature with the quantization's q/√12.
+        """
+        sigma = self.range_std_m + self.range_noise_frac * np.asarray(ranges_m, dtype=float)
+        return np.sqrt(sigma**2 + self.range_quantization_m**2 / 12.0)

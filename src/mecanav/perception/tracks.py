@@ -1,0 +1,138 @@
+"""The track table every tracker hands out, and how a tracker builds it from its state.
+
+A tracker keeps a fixed capacity of T track slots per world; empty slots carry
+``track_id == -1``. The trackers keep their states with NaN in the empty slots (0 readings),
+so that :func:`track_table` can hand out read-only views of the state's arrays without copies
+or masks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """Obstacle tracks of N worlds with a fixed capacity of T slots each, world frame, SI.
+
+    The arrays are read-only (often views of the tracker's state). Empty slots hold NaN, 0 for
+    ``n_readings`` and ``direction``.
+
+    Attributes:
+        track_id: (N, T) int64 track identifiers, -1 for an empty slot; unique within a world and
+            increasing with the order of birth.
+        position_m: (N, T, 2) estimated obstacle centre [m].
+        velocity_m_s: (N, T, 2) estimated obstacle velocity [m/s] (0 while unknown).
+        covariance: (N, T, 4, 4) covariance of (x, y, vx, vy); NaN for methods without one,
+            zeros for a tracker that reports the truth.
+        age_s: (N, T) time since the track's birth [s].
+        n_readings: (N, T) int64 number of readings (sonar echoes, or for the oracle ticks in
+            view) the track has absorbed.
+        last_seen_s: (N, T) time of the track's latest reading [s].
+        direction: (N, T) int8 crossing direction relative to the path direction: +1 when
+            cross(path_dir, v) > 0 (the obstacle moves right to left, toward the path's left
+            side), -1 for left to right, 0 when unknown, too slow or static.
+    """
+
+    track_id: np.ndarray
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
+    covariance: np.ndarray
+    age_s: np.ndarray
+    n_readings: np.ndarray
+    last_seen_s: np.ndarray
+    direction: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(N, T) bool, True for occupied slots."""
+        return self.track_id >= 0
+
+    @property
+    def speed_m_s(self) -> np.ndarray:
+        """(N, T) estimated speed [m/s]."""
+        return np.hypot(self.velocity_m_s[..., 0], self.velocity_m_s[..., 1])
+
+    @property
+    def n_worlds(self) -> int:
+        """Number of worlds N."""
+        return int(self.track_id.shape[0])
+
+    @property
+    def capacity(self) -> int:
+        """Number of track slots T per world."""
+        return int(self.track_id.shape[1])
+
+
+def readonly(a: np.ndarray) -> np.ndarray:
+    """``a`` with its writeable flag cleared, in place (states share arrays between updates)."""
+    a.flags.writeable = False
+    return a
+
+
+def track_table(
+    t_s: float,
+    track_id: np.ndarray,
+    position_m: np.ndarray,
+    velocity_m_s: np.ndarray,
+    covariance: np.ndarray,
+    birth_s: np.ndarray,
+    n_readings: np.ndarray,
+    last_seen_s: np.ndarray,
+    direction: np.ndarray,
+) -> Tracks:
+    """The track table from a state's arrays, which hold NaN in the empty slots (0 readings).
+
+    The arrays are taken as they are (read-only views of the state, no copies); only the age
+    ``t_s - birth_s`` is computed. ``t_s`` NaN (a state never updated) counts as 0.
+    """
+    t = 0.0 if np.isnan(t_s) else float(t_s)
+    return Tracks(
+        track_id=track_id,
+        position_m=position_m,
+        velocity_m_s=velocity_m_s,
+        covariance=covariance,
+        age_s=readonly(t - birth_s),
+        n_readings=n_readings,
+        last_seen_s=last_seen_s,
+        direction=direction,
+    )
+
+
+def crossing_direction(
+    velocity_m_s: np.ndarray,
+    path_dir: np.ndarray,
+    min_speed_m_s: float,
+    velocity_cov: np.ndarray | None = None,
+    n_sigma: float = 0.0,
+) -> np.ndarray:
+    """Crossing direction of velocities relative to path directions.
+
+    Args:
+        velocity_m_s: (N, T, 2) obstacle velocities [m/s].
+        path_dir: (N, 2) unit path directions.
+        min_speed_m_s: Speeds below this count as static (direction 0) [m/s].
+        velocity_cov: Optional (N, T, 2, 2) velocity covariances; with it, the cross-path
+            velocity must also exceed ``n_sigma`` of its standard deviation.
+        n_sigma: Significance of the cross-path velocity, in standard deviations.
+
+    Returns:
+        (N, T) int8: +1 right to left (cross(path_dir, v) > 0), -1 left to right, 0 otherwise
+        (NaN velocities, the empty slots, give 0).
+    """
+    pd = np.asarray(path_dir, dtype=float)[:, None, :]
+    # cross(d, v) = n·v with n = (-d_y, d_x), the path's left normal.
+    nx, ny = -pd[..., 1], pd[..., 0]
+    cross = nx * velocity_m_s[..., 0] + ny * velocity_m_s[..., 1]
+    speed = np.hypot(velocity_m_s[..., 0], velocity_m_s[..., 1])
+    decided = np.nan_to_num(speed, nan=0.0) >= min_speed_m_s
+    if velocity_cov is not None and n_sigma > 0.0:
+        var = (
+            nx * nx * velocity_cov[..., 0, 0]
+            + 2.0 * nx * ny * velocity_cov[..., 0, 1]
+            + ny * ny * velocity_cov[..., 1, 1]
+        )
+        decided &= np.abs(cross) > n_sigma * np.sqrt(np.maximum(np.nan_to_num(var), 0.0))
+    return np.where(decided, np.sign(np.nan_to_num(cross)), 0.0).astype(np.int8)

@@ -1,0 +1,79 @@
+"""Tests of the Kalman tracker's state and table: lazy prediction, views, the direction rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mecanav.perception import (
+    KalmanOptions,
+    PerceptionConfig,
+    make_tracker,
+)
+from mecanav.perception.base import crossing_direction
+from mecanav.perception.kalman import predict
+
+from .synthetic import (
+    DT,
+    synthetic_ranges,
+    update,
+)
+
+
+def _lazy_state():
+    """A Kalman state with two tracks, 0.04 s after its latest readings.
+
+    The discs move along +x at 0.2 m/s, along the forward axis and across the +45 degree one;
+    the path runs along -y, so both cross it right to left (direction +1).
+    """
+    tracker = make_tracker(PerceptionConfig())
+    state = tracker.init(2)
+    centres = np.array([[[1.2, 0.0]], [[1.0, 1.0]]])
+    path = np.tile([0.0, -1.0], (2, 1))
+    for k in range(93):
+        t = k * DT
+        fire = k % 3 == 0
+        c = centres + np.array([0.2 * t, 0.0])
+        r = synthetic_ranges(np.zeros((2, 3)), c) if fire else np.full((2, 6), np.nan)
+        state = update(tracker, state, t, r, np.full(6, fire), np.zeros((2, 3)), path)
+    return tracker, state
+
+
+def test_kalman_tracks_are_views_or_predictions() -> None:
+    tracker, lazy = _lazy_state()
+    assert lazy.t_s - lazy.t_pred_s == pytest.approx(0.04)
+    tracks = tracker.tracks(lazy)
+    assert np.shares_memory(tracks.track_id, lazy.track_id)
+    assert np.shares_memory(tracks.velocity_m_s, lazy.x)
+    for name in ("track_id", "position_m", "velocity_m_s", "covariance", "direction"):
+        assert not getattr(tracks, name).flags.writeable
+    # Predicted as by predict() on the valid tracks; NaN elsewhere.
+    valid = lazy.track_id >= 0
+    x, P = lazy.x[valid].copy(), lazy.P[valid].copy()
+    predict(x, P, 0.04, KalmanOptions().process_noise_m2_s3)
+    np.testing.assert_allclose(tracks.position_m[valid], x[:, :2], atol=1e-12)
+    np.testing.assert_allclose(tracks.covariance[valid], P, atol=1e-12)
+    assert np.isnan(tracks.covariance[~valid]).all()
+    assert np.isnan(tracks.position_m[~valid]).all()
+    # Where the prediction is current the table shares the state's arrays.
+    current = update(
+        tracker,
+        lazy, lazy.t_s + 0.02, np.full((2, 6), np.nan), np.ones(6, bool), np.zeros((2, 3)),
+        lazy.path_dir,
+    )  # fmt: skip
+    assert current.t_pred_s == current.t_s
+    assert np.shares_memory(tracker.tracks(current).covariance, current.P)
+
+
+def test_kalman_direction_rule_matches_crossing_direction() -> None:
+    tracker, lazy = _lazy_state()
+    tracks = tracker.tracks(lazy)
+    expected = crossing_direction(
+        np.nan_to_num(tracks.velocity_m_s),
+        lazy.path_dir,
+        PerceptionConfig().min_speed_m_s,
+        np.nan_to_num(tracks.covariance[..., 2:, 2:]),
+        KalmanOptions().direction_sigma,
+    )
+    np.testing.assert_array_equal(tracks.direction, expected)
+    assert np.all(tracks.direction[lazy.track_id >= 0] == 1)
