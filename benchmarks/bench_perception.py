@@ -56,7 +56,10 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from mecanav.perception import PerceptionConfig, make_tracker
+from mecanav.perception import PerceptionConfig, make_tracker, perception_config
+from mecanav.perception.base import TrackerInput
+from mecanav.perception.config import option_names
+from mecanav.sensing import Readings, WorldSnapshot
 from mecanav.sensing.sonar import SonarArray, SonarConfig
 from mecanav.world.obstacles import ObstacleField, ObstacleSpec, obstacle_states
 
@@ -106,17 +109,22 @@ def make_crossings(n_seeds: int, ahead_m: float, lateral_m: float) -> Crossings:
     )
 
 
+def snapshot(field: ObstacleField, t_s: float) -> WorldSnapshot:
+    """The obstacles of every world at ``t_s``."""
+    centres, velocities = obstacle_states(field, t_s)
+    return WorldSnapshot(t_s, centres, velocities, field.radius_m, field.active)
+
+
 def read_sonar(
     sonar: SonarArray,
     pose: np.ndarray,
-    centres: np.ndarray,
-    field: ObstacleField,
+    world: WorldSnapshot,
     t_s: float,
     seeds: np.ndarray,
     tick: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Ranges (N, S) and fired mask (S,) of the sensors due in (t_s - DT_S, t_s]."""
-    return sonar.read(pose, centres, field.radius_m, field.active, seeds, tick, t_s - DT_S, t_s)
+) -> Readings:
+    """Readings of the sensors due in (t_s - DT_S, t_s]."""
+    return sonar.read(pose, world, seeds, tick, t_s - DT_S, t_s)
 
 
 @dataclass
@@ -159,8 +167,7 @@ def run_accuracy(
     sonar = SonarArray(sonar_config)
     n = crossings.speed_m_s.size
     seeds = np.arange(n, dtype=np.uint64) + np.uint64(1000)
-    layout = sonar.config.layout
-    trackers = {m: make_tracker(cfg.method, cfg, layout) for m, cfg in configs.items()}
+    trackers = {m: make_tracker(cfg, sonar) for m, cfg in configs.items()}
     states = {m: tr.init(n) for m, tr in trackers.items()}
     records = {m: Record.empty() for m in trackers}
     path_dir = np.tile([1.0, 0.0], (n, 1))
@@ -168,11 +175,13 @@ def run_accuracy(
     for k in range(n_ticks):
         t = k * DT_S
         pose = np.tile([ROBOT_SPEED_M_S * t, 0.0, 0.0], (n, 1))
-        truth, _ = obstacle_states(crossings.field, t)
-        ranges, fired = read_sonar(sonar, pose, truth, crossings.field, t, seeds, k)
+        world = snapshot(crossings.field, t)
+        inp = TrackerInput(
+            t, read_sonar(sonar, pose, world, t, seeds, k), world, pose, pose, path_dir
+        )
         for m, tr in trackers.items():
-            states[m] = tr.update(states[m], t, ranges, fired, pose, path_dir)
-            records[m].add(tr.tracks(states[m]), truth[:, 0], t <= crossings.t_end_s)
+            states[m] = tr.update(states[m], inp)
+            records[m].add(tr.tracks(states[m]), world.centres_m[:, 0], t <= crossings.t_end_s)
         if k % 250 == 0:
             print(f"  accuracy tick {k}/{n_ticks}", file=sys.stderr)
     return records
@@ -277,22 +286,22 @@ def run_cost(
     """
     sonar = SonarArray(SonarConfig())
     field = cost_field(n, 8, np.random.default_rng(7))
-    tracker = make_tracker(cfg.method, cfg, sonar.config.layout)
+    tracker = make_tracker(cfg, sonar)
     seeds = np.arange(n, dtype=np.uint64)
     path_dir = np.tile([1.0, 0.0], (n, 1))
     ticks = []
     for k in range(n_ticks):
         t = k * DT_S
         pose = np.tile([ROBOT_SPEED_M_S * t, 0.0, 0.0], (n, 1))
-        ticks.append((k, t, pose, obstacle_states(field, t)[0]))
+        ticks.append((k, t, pose, snapshot(field, t)))
     best = np.full(n_ticks, np.inf)
     best_tracks = np.full(n_ticks, np.inf)
     for _ in range(repeats):
         state = tracker.init(n)
-        for k, t, pose, centres in ticks:
+        for k, t, pose, world in ticks:
             t0 = time.perf_counter()
-            ranges, fired = read_sonar(sonar, pose, centres, field, t, seeds, k)
-            state = tracker.update(state, t, ranges, fired, pose, path_dir)
+            readings = read_sonar(sonar, pose, world, t, seeds, k)
+            state = tracker.update(state, TrackerInput(t, readings, world, pose, pose, path_dir))
             t1 = time.perf_counter()
             tracker.tracks(state)
             best[k] = min(best[k], t1 - t0)
@@ -346,18 +355,28 @@ def cost_table(
 
 
 def parse_overrides(items: list[str]) -> dict[str, float | str]:
-    """``field=value`` pairs as PerceptionConfig keyword arguments."""
+    """``field=value`` pairs of the ``[perception]`` table (shared settings and the trackers'
+    options), typed by the field they name."""
     types = {f.name: f.type for f in dataclasses.fields(PerceptionConfig)}
+    for method in METHODS:
+        options = type(PerceptionConfig(method=method).options)
+        types |= {f.name: f.type for f in dataclasses.fields(options)}
     out: dict[str, float | str] = {}
     for item in items:
         name, _, value = item.partition("=")
-        if name not in types:
-            raise SystemExit(f"unknown PerceptionConfig field {name!r}")
+        if name not in types or name in ("method", "options"):
+            raise SystemExit(f"unknown perception setting {name!r}")
         kind = types[name]
         out[name] = (
             int(value) if kind in ("int", int) else value if kind in ("str", str) else float(value)
         )
     return out
+
+
+def config_for(method: str, overrides: dict[str, float | str]) -> PerceptionConfig:
+    """The config of ``method`` with the overrides that apply to it (shared or its own)."""
+    own = set(PerceptionConfig.shared_names()) | set(option_names(method))
+    return perception_config(method=method, **{k: v for k, v in overrides.items() if k in own})
 
 
 def main() -> None:
@@ -384,14 +403,12 @@ def main() -> None:
     )
     ap.add_argument("--firing", default="simultaneous", help="sonar firing: simultaneous|groups")
     ap.add_argument("--dropout", type=float, default=0.0, help="sonar dropout probability")
-    ap.add_argument("--set", nargs="*", default=[], help="PerceptionConfig overrides field=value")
+    ap.add_argument("--set", nargs="*", default=[], help="[perception] overrides field=value")
     args = ap.parse_args()
-    cfg = PerceptionConfig(**parse_overrides(args.set))
-    configs = {m: dataclasses.replace(cfg, method=m) for m in METHODS}
+    overrides = parse_overrides(args.set)
+    configs = {m: config_for(m, overrides) for m in METHODS}
     if args.with_centre:
-        configs["kalman/centre"] = dataclasses.replace(
-            cfg, method="kalman", measurement_model="centre"
-        )
+        configs["kalman/centre"] = config_for("kalman", overrides | {"measurement_model": "centre"})
     crossings = make_crossings(args.seeds, args.ahead, args.lateral)
     print(f"accuracy: {crossings.speed_m_s.size} runs in one batch", file=sys.stderr)
     sonar_config = SonarConfig(

@@ -16,6 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from mecanav.sensing import WorldSnapshot
 from mecanav.sensing.sonar import SonarArray, SonarConfig, exact_ranges, measure, sensor_poses
 
 N_OBSTACLES = 8
@@ -55,9 +56,10 @@ def bench(n: int, repeats: int, rng: np.random.Generator) -> tuple[float, float]
         return measure(exact_ranges(poses, centres, radii, active, fov, lo, hi), cfg, seeds, 1)
 
     array = SonarArray(cfg)
+    world = WorldSnapshot(0.0, centres, np.zeros_like(centres), radii, active)
 
     def full() -> object:
-        return array.read(pose, centres, radii, active, seeds, 1, -0.01, 0.0)
+        return array.read(pose, world, seeds, 1, -0.01, 0.0)
 
     return _median_time_s(core, repeats), _median_time_s(full, repeats)
 

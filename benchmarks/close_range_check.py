@@ -27,8 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench_perception import parse_overrides  # the same --set field=value parsing
-from mecanav.perception import PerceptionConfig
+from bench_perception import config_for, parse_overrides  # the same --set field=value parsing
 from mecanav.reproduce import with_method
 from mecanav.scenario.build import build_batch
 from mecanav.scenario.families import Crossing, crossing_scenario, straight_base
@@ -132,7 +131,7 @@ def check(
     ``seed`` seeds every world's noise; ``sonar`` replaces the simulated sonar (not the
     tracker's model of it), e.g. with dropouts or a wider beam.
     """
-    perception = PerceptionConfig(method=method, **overrides)
+    perception = config_for(method, overrides)
     base = dataclasses.replace(
         with_method(straight_base(), "priority_predictive"), perception=perception
     )
@@ -187,7 +186,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="*", default=[1], help="noise seeds, a batch each")
     ap.add_argument("--dropout", type=float, default=0.0, help="simulated sonar dropout rate")
     ap.add_argument("--sonar-fov", type=float, default=15.0, help="simulated sonar cone [deg]")
-    ap.add_argument("--set", nargs="*", default=[], help="PerceptionConfig overrides field=value")
+    ap.add_argument("--set", nargs="*", default=[], help="[perception] overrides field=value")
     args = ap.parse_args()
     overrides = parse_overrides(args.set)
     sonar = SonarConfig(fov_deg=args.sonar_fov, dropout_prob=args.dropout)
