@@ -207,6 +207,7 @@ def _to_world(
     g_along: np.ndarray, g_across: np.ndarray, ux: np.ndarray, uy: np.ndarray
 ) -> np.ndarray:
     """World vector (..., 2) from components along and across (left +) a sensor axis."""
+    # Components are written into one preallocated array (out=), without a stack copy.
     out = np.empty((*np.shape(g_along), 2))
     np.subtract(g_along * ux, g_across * uy, out=out[..., 0])
     np.add(g_along * uy, g_across * ux, out=out[..., 1])
@@ -325,6 +326,7 @@ def _edge_offset_in_frame(
     along: np.ndarray, across: np.ndarray, ux: np.ndarray, uy: np.ndarray, fov_rad: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`cone_edge_offset` from sensor-frame coordinates and the world axis (ux, uy)."""
+    # Components are written into one preallocated array (out=), without a stack copy.
     ch, sh = math.cos(0.5 * fov_rad), math.sin(0.5 * fov_rad)
     offset = np.abs(across) * ch - along * sh
     side_ch = np.copysign(ch, across)
@@ -374,6 +376,7 @@ def range_locus(
         (k, m) each: the unit range-gradient directions u in that frame; cos φ (k, m), 1 on
         the inside arc.
     """
+    # The right half is mirrored in place (out=, where=) rather than copied.
     radius, half = obstacle_radius_m, 0.5 * fov_rad
     r = np.asarray(ranges, dtype=float)[:, None]
     rho = r + radius
@@ -423,6 +426,8 @@ def range_locus_distance(
         (distance (...) [m]; the locus' unit normal (n_along, n_across) (...) each at the
         nearest point, the range-gradient direction there).
     """
+    # Temporaries are reused through out= and in-place operators: this runs for every
+    # echo-track pair of an association.
     # Temporaries are reused where that is free (it runs on every echo-track pair).
     radius, half = obstacle_radius_m, 0.5 * fov_rad
     ch, sh = math.cos(half), math.sin(half)

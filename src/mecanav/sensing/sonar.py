@@ -159,6 +159,7 @@ def _may_meet_cone(
     discriminant is negative by much more than its error), so leaving them out changes
     nothing. NaN entries are kept.
     """
+    # In place (*=, -=) on the offset temporary.
     if along.size == 0:
         return np.zeros(0, dtype=np.intp)
     ch, sh = math.cos(half_angle_rad), math.sin(half_angle_rad)
@@ -267,6 +268,7 @@ def _nearest_small(
 ) -> np.ndarray:
     """(N, S) nearest hit of :func:`exact_ranges` (inf for none), every disc at once in
     (K, N, S) order: for small batches, where the per-call overhead dominates."""
+    # The (K, N, S) temporaries are overwritten by the helpers (in place) and reduced.
     heading = sensor_poses[..., 2]
     rel_x = np.ascontiguousarray(centres[..., 0].T)[..., None] - sensor_poses[..., 0]
     rel_y = np.ascontiguousarray(centres[..., 1].T)[..., None] - sensor_poses[..., 1]
@@ -286,6 +288,8 @@ def _nearest_blocked(
 ) -> np.ndarray:
     """(N, S) nearest hit of :func:`exact_ranges` (inf for none), by blocks of worlds, leaving
     out the discs that cannot meet a cone: for large batches."""
+    # The per-block temporaries are overwritten by the helpers (in place); the reduction
+    # writes into the preallocated result (out=).
     n, s = sensor_poses.shape[:2]
     k = centres.shape[1]
     heading = sensor_poses[..., 2]

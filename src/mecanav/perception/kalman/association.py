@@ -45,6 +45,8 @@ def _cone_distance2(
     Mahalanobis distance of the locus' nodes is taken instead: a prior elongated across the
     beam may meet the locus far from its Euclidean-nearest point, on an edge arc.
     """
+    # In place (out=, +=, *=) where the operands allow it: one (k,) temporary at a time
+    # for every echo-track pair.
     radius = cfg.obstacle_radius_m
     along, across = to_echo_frame(g, x)
     ux, uy, r, var_r = g[:, 3], g[:, 4], g[:, 5], g[:, 6] ** 2

@@ -53,6 +53,7 @@ def correct_scalar(
         innov: (k,) innovations z - h(x).
         var: (k,) measurement variances.
     """
+    # The covariance rows are a fresh copy, corrected in place (-=).
     # Component-major (one contiguous row per entry), without short broadcast loops; the states
     # come back as a transposed view.
     k = x.shape[0]

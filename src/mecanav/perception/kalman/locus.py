@@ -89,6 +89,7 @@ def locus_moments(
     Returns:
         (mean (k, 2), covariance (k, 2, 2)).
     """
+    # The node arrays are fresh (k, m) arrays, weighted and spent in place by the helpers.
     radius = cfg.obstacle_radius_m
     nodes = locus_nodes(cfg)
     along, across = nodes.points(r, radius)

@@ -97,6 +97,7 @@ def _predict_rows(
         (4, k) and (16, k) C-contiguous predictions. Every entry is formed as in the block
         formula of :func:`predict`, one operation per row group on long contiguous rows.
     """
+    # Into preallocated rows (out=): one operation per row group, no temporaries.
     x_new = np.empty((4, x_rows.shape[1]))
     np.multiply(x_rows[2:], dt_s, out=x_new[:2])
     np.add(x_rows[:2], x_new[:2], out=x_new[:2])
@@ -106,6 +107,7 @@ def _predict_rows(
 
 def predict_cov_rows(P_rows: np.ndarray, dt_s: float, q: float) -> np.ndarray:
     """The covariance part of :func:`_predict_rows`: (16, k) from (16, k)."""
+    # Into one preallocated (16, k) array; the gathered rows are updated in place (+=, *=).
     out = np.empty((16, P_rows.shape[1]))
     b1 = np.take(P_rows, _B_ROWS, axis=0)  # B₁ = B + dt C
     dc = np.take(P_rows, _C_ROWS, axis=0)

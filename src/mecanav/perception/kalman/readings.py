@@ -86,6 +86,7 @@ def reading_rows(
     One sensor-frame transform in sensor-major order for all sensors. Where there is no echo
     the range is taken as 0; those entries are never read as ranges.
     """
+    # The columns are filled in place (np.take with out=) into one (9, S_f, N) array.
     radius = cfg.obstacle_radius_m
     fired_sn = fired.T
     used = np.flatnonzero(np.any(fired_sn, axis=1))

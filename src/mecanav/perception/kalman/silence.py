@@ -54,6 +54,7 @@ def silence_likelihood(
     meets it stays silent with probability ``miss_prob``. Evaluated for the active (row,
     sensor) pairs only and multiplied up per row.
     """
+    # Products of the factors per row by reduceat, into the preallocated output.
     radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
     out = np.ones(along.shape)
     pi, pj = nonzero2(silent.active)
@@ -98,6 +99,7 @@ def silences(
     sqrt(24) ``spread_m`` (k,) of it (``spread_m`` inf without a prior). The soft edge counts
     up to 5 ``cone_edge_std_m`` beyond R_ob.
     """
+    # The activity mask is narrowed in place (&=) test by test.
     if rd.n_fired < 2:
         return None
     worlds = rd.world[echoes]
@@ -234,6 +236,8 @@ def _cone_constrains(
     Returns:
         (sensor indices, track indices) of the pairs, ordered by sensor.
     """
+    # In place (out=, -=, &=) on the (S_f, k) temporaries: they span every fired cone
+    # and every track of a block.
     radius, half = cfg.obstacle_radius_m, 0.5 * cfg.fov_rad
     ch, sh = math.cos(half), math.sin(half)
     every = slice(None)
