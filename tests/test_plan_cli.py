@@ -11,9 +11,10 @@ import pytest
 
 from cli_helpers import mecanav
 from mecanav.planning import optimized
-from mecanav.planning.optimized import plan_for
+from mecanav.scenario import optimized as scenario_optimized
 from mecanav.scenario.build import build_batch, make_reference
 from mecanav.scenario.config import load_scenario
+from mecanav.scenario.optimized import plan_for
 from mecanav.scenario.validate import ConfigError
 
 PLANNER = """
@@ -158,7 +159,9 @@ def test_reference_runs_through_the_waypoints_and_a_batch_plans_once(tmp_path: P
     plan = plan_for(sc)
     np.testing.assert_allclose(batch.reference.points_m, plan.waypoints)
     np.testing.assert_allclose(make_reference(sc.path, sc).points_m, plan.waypoints)
-    assert len(optimized.static_obstacles(sc)) == 3  # the moving obstacle is not planned around
+    assert (
+        len(scenario_optimized.static_obstacles(sc)) == 3
+    )  # the moving obstacle is not planned around
     with pytest.raises(ValueError, match="needs the scenario"):
         make_reference(sc.path)
 

@@ -94,7 +94,7 @@ def run(
     if seed is not None:
         sc = sc.with_seed(seed)
     if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
-        from mecanav.planning.optimized import plan_for
+        from mecanav.scenario.optimized import plan_for
 
         try:
             with console.status("planning the optimized path with ABC..."):
@@ -172,8 +172,8 @@ def plan(
     """
     import time
 
-    from mecanav.planning.optimized import endpoints, plan_for, static_obstacles
     from mecanav.runner import write_json, write_outputs
+    from mecanav.scenario.optimized import endpoints, plan_for, static_obstacles
     from mecanav.viz.plan_plots import plot_convergence, plot_plan
 
     try:

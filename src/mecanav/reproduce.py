@@ -18,6 +18,7 @@ import numpy as np
 
 from mecanav.planning.avoidance.base import planner_entry
 from mecanav.runner import full_summary, run_writers, simulate, write_json, write_outputs
+from mecanav.scenario.build import obstacle_free_twin
 from mecanav.scenario.config import AvoidanceConfig, Scenario, load_scenario
 from mecanav.scenario.validate import build
 from mecanav.sim.recording import Recording
@@ -77,7 +78,7 @@ class ExampleResult:
 def run_example(paper: PaperExample) -> ExampleResult:
     """Run one example: its obstacle-free twin and both variants."""
     base = load_scenario(packaged_scenario(paper.scenario_file))
-    twin = simulate(base.without_obstacles())
+    twin = simulate(obstacle_free_twin(base))
     runs, summaries = {}, {}
     for method in VARIANTS:
         rec = simulate(with_method(base, method))

@@ -12,7 +12,7 @@ from typing import Any
 
 from mecanav.metrics.encounters import encounters, extra_totals, mode_time
 from mecanav.metrics.run_metrics import summarize
-from mecanav.scenario.build import build_batch
+from mecanav.scenario.build import build_batch, obstacle_free_twin
 from mecanav.scenario.config import Scenario
 from mecanav.sim.export import write_sonar_csv, write_trace_csv, write_tracks_csv
 from mecanav.sim.recording import Recording
@@ -80,7 +80,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None, twin: bool = True) ->
     """Simulate ``scenario`` (and its obstacle-free twin when it has obstacles and ``twin``);
     if ``out_dir`` is given, write summary, traces and plots there."""
     rec = simulate(scenario)
-    twin_rec = simulate(scenario.without_obstacles()) if twin and scenario.obstacles else None
+    twin_rec = simulate(obstacle_free_twin(scenario)) if twin and scenario.obstacles else None
     summary = full_summary(rec, twin_rec)
     files: list[Path] = []
     if out_dir is not None:

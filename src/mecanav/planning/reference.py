@@ -126,8 +126,14 @@ class TimedPolyline:
         return self._t["theta0"] if self.heading == "tangent" else self.fixed_heading_rad
 
     def sample(self, t: np.ndarray | float) -> Reference:
-        """Desired pose, velocity and acceleration at times t (N,) or scalar -> (N, 3) each."""
+        """Desired pose, velocity and acceleration at times t (N,) or scalar -> (N, 3) each.
+
+        A time's sample does not depend on the other times sampled with it, bit for bit.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        if len(t) == 1:  # a one-row matrix product takes another path whose last bit differs
+            two = self.sample(np.repeat(t, 2))
+            return Reference(two.pose[:1], two.velocity[:1], two.acceleration[:1])
         k = self._t
         u = (t[:, None] - k["tv"][None, :]) / k["blend"] + 0.5
         sigma, integral, dsigma = _smoothstep_parts(u)

@@ -1,4 +1,9 @@
-"""Turn validated scenarios into a simulator batch of N worlds."""
+"""Turn validated scenarios into a simulator batch of N worlds, and plan a scenario's twin.
+
+Whatever a scenario needs planned before it runs is planned here: the reference of an
+optimized path (ABC around the static obstacles) and the obstacle-free twin that a run's extra
+length and time are measured against.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +15,10 @@ import numpy as np
 from mecanav.control.registry import make_controller
 from mecanav.perception import make_tracker
 from mecanav.planning.avoidance.base import PlannerContext, make_planner
-from mecanav.planning.optimized import plan_for, static_obstacles
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.planning.reference import TimedPolyline
 from mecanav.scenario.config import PathConfig, Scenario
+from mecanav.scenario.optimized import plan_for, static_obstacles
 from mecanav.sensing.sonar import SonarArray
 from mecanav.sim.simulator import Batch, start_state
 from mecanav.world.obstacles import ObstacleField
@@ -57,6 +62,32 @@ def make_reference(path: PathConfig, scenario: Scenario | None = None) -> TimedP
         heading=path.heading,
         fixed_heading_rad=float(np.deg2rad(path.heading_deg)),
         heading_blend_s=path.heading_blend_s,
+    )
+
+
+def obstacle_free_twin(scenario: Scenario) -> Scenario:
+    """The obstacle-free twin of a scenario: the same run with no obstacles and no sensing.
+
+    An optimized path is planned first (around this scenario's static obstacles) and the twin
+    follows its waypoints as a polyline, so both runs share one reference. The twin keeps the
+    robot, controller, clock, seed, pose source and avoidance method, and turns the sonars off:
+    without obstacles no sonar has an echo, the tracker holds no track and the avoidance method
+    never leaves its path, so the twin's states are bit for bit those it would have with
+    sensing on, without the cost of sensing and tracking.
+
+    Raises:
+        ValueError: if the path is optimized and its plan is infeasible.
+    """
+    path = scenario.path
+    if path.shape == "optimized":
+        waypoints = tuple((float(x), float(y)) for x, y in plan_for(scenario).waypoints)
+        path = dataclasses.replace(path, shape="polyline", points_m=waypoints)
+    return dataclasses.replace(
+        scenario,
+        name=f"{scenario.name}_free",
+        obstacles=(),
+        path=path,
+        sonar=dataclasses.replace(scenario.sonar, enabled=False),
     )
 
 

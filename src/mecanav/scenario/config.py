@@ -31,7 +31,6 @@ from mecanav.control.registry import controller_entry
 from mecanav.model.params import RobotParams
 from mecanav.perception import PerceptionConfig, available_trackers
 from mecanav.planning.avoidance.base import NoOptions, planner_entry
-from mecanav.planning.optimized import plan_for
 from mecanav.planning.path_optimization import PlannerConfig
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.scenario.validate import ConfigError, build, check_keys, coerce
@@ -122,21 +121,6 @@ class Scenario:
     def with_seed(self, seed: int) -> Scenario:
         """The same scenario with another simulation seed."""
         return dataclasses.replace(self, simulation=dataclasses.replace(self.simulation, seed=seed))
-
-    def without_obstacles(self) -> Scenario:
-        """The obstacle-free twin of this scenario.
-
-        An optimized path is planned first (around this scenario's static obstacles) and the
-        twin follows its waypoints as a polyline, so both runs share one reference.
-
-        Raises:
-            ValueError: if the path is optimized and its plan is infeasible.
-        """
-        path = self.path
-        if path.shape == "optimized":
-            waypoints = tuple((float(x), float(y)) for x, y in plan_for(self).waypoints)
-            path = dataclasses.replace(path, shape="polyline", points_m=waypoints)
-        return dataclasses.replace(self, name=f"{self.name}_free", obstacles=(), path=path)
 
 
 SECTIONS = (

@@ -79,3 +79,21 @@ def test_bad_references_raise(bad: dict) -> None:
 
 def test_named_paths_registry() -> None:
     assert set(NAMED_PATHS) == {"question_mark_1", "question_mark_2"}
+
+
+@pytest.mark.parametrize("path", [QUESTION_MARK_1, QUESTION_MARK_2])
+def test_a_time_sampled_alone_equals_it_sampled_with_others(path) -> None:
+    """Bit for bit, so that world i of a batch sees the reference it sees alone."""
+    ref = TimedPolyline(path.points_m, speed_m_s=0.28)
+    t = np.random.default_rng(0).uniform(-1.0, ref.duration_s + 2.0, 300)
+    together = ref.sample(t)
+    for i in range(0, 300, 7):
+        alone = ref.sample(t[i])
+        for a, b in zip(
+            (alone.pose, alone.velocity, alone.acceleration),
+            (together.pose, together.velocity, together.acceleration),
+            strict=True,
+        ):
+            assert a.tobytes() == b[i : i + 1].tobytes()
+        pair = ref.sample(t[[i, (i + 1) % 300]])
+        assert pair.pose[:1].tobytes() == together.pose[i : i + 1].tobytes()

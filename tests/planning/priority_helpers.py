@@ -1,0 +1,34 @@
+"""Planners and inputs shared by the priority-avoidance tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mecanav.model.params import RobotParams
+from mecanav.perception.base import Tracks
+from mecanav.planning.avoidance.base import PlannerContext, PlannerInput, make_planner
+from mecanav.planning.avoidance.priority import PriorityPlanner
+from mecanav.planning.reference import TimedPolyline
+from mecanav.sensing.sonar import SonarLayout
+
+
+def straight_planner(method: str = "priority", **options: object) -> PriorityPlanner:
+    """A planner on a straight 8 m path along +x at 0.28 m/s with the paper's sonar layout."""
+    ref = TimedPolyline(np.array([[0.0, 0.0], [8.0, 0.0]]), speed_m_s=0.28)
+    ctx = PlannerContext(ref, RobotParams(), SonarLayout.paper(), 0.02)
+    return make_planner(method, options, ctx)
+
+
+def one_track_input(
+    planner: PriorityPlanner, xy: tuple[float, float], age_s: float, robot_x: float = 3.0
+) -> PlannerInput:
+    """Planner input with the robot at (robot_x, 0) facing +x and one static track at xy."""
+    tracks = Tracks(
+        track_id=np.array([[0]]), position_m=np.array([[xy]]), velocity_m_s=np.zeros((1, 1, 2)),
+        covariance=np.full((1, 1, 4, 4), np.nan), age_s=np.array([[age_s]]), n_readings=np.array([[3]]),
+        last_seen_s=np.array([[0.0]]), direction=np.zeros((1, 1), dtype=np.int8),
+    )  # fmt: skip
+    t = robot_x / 0.28
+    ref = planner.ctx.reference.sample(t)
+    return PlannerInput(t, np.array([[robot_x, 0.0, 0.0]]), np.zeros((1, 3)), ref,
+                        np.array([[1.0, 0.0]]), tracks, np.full((1, 6), np.nan))  # fmt: skip
