@@ -8,8 +8,7 @@ point is therefore thin along the beam (range noise σ_r) and wide across it: wi
 bearing uniform over ±fov/2 the bearing standard deviation is σ_b = (fov/2)/√3, i.e.
 (r + R_ob) σ_b across the beam.
 
-Shapes: N worlds, S sensors. ``layout`` is a sonar layout (``mount_angle_rad``,
-``pointing_angle_rad``, ``mount_radius_m``), see :class:`mecanav.sensing.sonar.SonarLayout`:
+Shapes: N worlds, S sensors. ``layout`` is a :class:`mecanav.sensing.layout.SonarLayout`:
 sensor i sits at radius ``mount_radius_m`` and body bearing ``mount_angle_rad[i]`` and points
 along body heading ``pointing_angle_rad[i]``.
 
@@ -21,13 +20,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
+from mecanav.sensing.layout import SonarLayout
+
 
 def sensor_frames(
-    layout: Any, pose: np.ndarray, sensor_major: bool = False
+    layout: SonarLayout, pose: np.ndarray, sensor_major: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """Sensor mount points and unit axes in the world, without per-sensor trigonometry.
 
@@ -51,7 +51,7 @@ def sensor_frames(
 
 
 def sensor_frame_components(
-    layout: Any, pose: np.ndarray
+    layout: SonarLayout, pose: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`sensor_frames` as components: (x, y, ux, uy), (S, N) each."""
     mount = np.asarray(layout.mount_angle_rad, dtype=float)[:, None]
@@ -90,7 +90,7 @@ def disc_bearing_std(fov_rad: float, ranges: np.ndarray, obstacle_radius_m: floa
 
 
 def detection_centres(
-    ranges: np.ndarray, pose: np.ndarray, layout: Any, obstacle_radius_m: float
+    ranges: np.ndarray, pose: np.ndarray, layout: SonarLayout, obstacle_radius_m: float
 ) -> np.ndarray:
     """Obstacle centres placed on the sensor axes at range + obstacle radius.
 
@@ -111,7 +111,7 @@ def detection_centres(
 def detection_covariance(
     ranges: np.ndarray,
     pose: np.ndarray,
-    layout: Any,
+    layout: SonarLayout,
     obstacle_radius_m: float,
     range_std_m: np.ndarray | float,
     bearing_std_rad: float,
