@@ -125,6 +125,19 @@ class TimedPolyline:
         """Desired heading at t = 0 [rad]."""
         return self._t["theta0"] if self.heading == "tangent" else self.fixed_heading_rad
 
+    def packed(self) -> np.ndarray:
+        """The reference as one flat array for compiled samplers (planning/reference_kernel.py):
+        blend_s, heading_blend_s, theta0, 1.0 if the heading is constant, P, K, the first vertex
+        (2), then the vertex times (P), velocity steps x (P) and y (P), turn angles (K) and turn
+        times (K)."""
+        k = self._t
+        constant = self.heading == "fixed" or len(k["turns"]) == 0
+        theta = self.initial_heading_rad if constant else k["theta0"]
+        head = [k["blend"], k["hblend"], theta, float(constant), len(k["tv"]), len(k["turns"])]
+        return np.concatenate(
+            [head, self.points_m[0], k["tv"], k["dv"][:, 0], k["dv"][:, 1], k["turns"], k["t_turn"]]
+        ).astype(float)
+
     def sample(self, t: np.ndarray | float) -> Reference:
         """Desired pose, velocity and acceleration at times t (N,) or scalar -> (N, 3) each.
 

@@ -47,6 +47,7 @@ from mecanav.planning.avoidance.base import (
     path_direction,
     register_planner,
 )
+from mecanav.planning.avoidance.priority_compiled import CompiledTick
 from mecanav.planning.avoidance.priority_options import (
     BACK,
     FINE_ORDERS,
@@ -142,6 +143,7 @@ class PriorityPlanner:
         self.speed = context.reference.speed_m_s
         self.safe_m = context.params.radius_m + options.obstacle_radius_m + options.clearance_m
         self.echo_safe_m = context.params.radius_m + options.clearance_m + options.echo_extra_m
+        self.trigger_safe_m = self.safe_m + options.trigger_margin_m
         self.return_speed = self.speed * np.tan(np.deg2rad(options.return_angle_deg))
         self.ts = np.linspace(0.0, options.horizon_s, options.horizon_samples)
         # the distinct progress rates of the candidates and the way back (rate 1), then the
@@ -152,6 +154,7 @@ class PriorityPlanner:
         self.pointing = (
             None if layout is None else np.asarray(layout.pointing_angle_rad, dtype=float)
         )
+        self._compiled = CompiledTick(self) if options.kernel == "numba" else None
 
     def init(self, n_worlds: int) -> PriorityState:
         """All worlds tracking at the start of the path."""
@@ -171,6 +174,9 @@ class PriorityPlanner:
 
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
         """One tick: predict every option once, trigger, choose, return, move the reference."""
+        if self._compiled is not None:
+            fields, out = self._compiled(state, inp)
+            return PriorityState(**fields), out
         base = self.ctx.reference.sample(state.progress_s)
         u, normal = self._frame(base)
         u_move = path_direction(base.velocity[:, :2], base.pose[:, 2])
@@ -395,7 +401,7 @@ class PriorityPlanner:
         score = rim
         if self.o.trigger == "predicted":
             mature = inp.tracks.age_s >= self.o.min_track_age_s
-            close = valid & ahead & mature & (course < self.safe_m + self.o.trigger_margin_m)
+            close = valid & ahead & mature & (course < self.trigger_safe_m)
             measured = measured | close
             score = np.where(close, course - self.safe_m, rim)
         # the threat is the track that blocks going straight on soonest, else the nearest trigger

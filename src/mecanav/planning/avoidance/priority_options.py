@@ -144,6 +144,10 @@ class PriorityOptions:
     max_offset_m: float = 1.0
     """Farthest the robot may move sideways from its path; directions that would take it
     farther are infeasible [m]."""
+    kernel: str = "numba"
+    """How a tick is computed: "numba", compiled loops over the worlds (fast for one world and
+    for large batches), or "numpy", the vectorized reference the compiled one is tested
+    against; both give the same decisions, their references differ only by rounding."""
 
     def __post_init__(self) -> None:
         if self.trigger not in ("distance", "predicted"):
@@ -164,6 +168,8 @@ class PriorityOptions:
                 raise ValueError(f"{name}: must be >= 0 (got {getattr(self, name)})")
         if self.fallback not in ("stop", "best"):
             raise ValueError(f"fallback: must be 'stop' or 'best' (got {self.fallback!r})")
+        if self.kernel not in ("numba", "numpy"):
+            raise ValueError(f"kernel: must be 'numba' or 'numpy' (got {self.kernel!r})")
         if self.prediction not in ("straight", "path"):
             raise ValueError(f"prediction: must be 'straight' or 'path' (got {self.prediction!r})")
         if not isinstance(self.horizon_samples, int) or self.horizon_samples < 2:

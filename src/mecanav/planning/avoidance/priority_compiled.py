@@ -1,0 +1,107 @@
+"""The priority planner's tick through the compiled kernel (priority_kernels.py).
+
+:class:`CompiledTick` turns a planner's options and context into the kernel's constant arrays
+once, and each tick hands the kernel its state and input as contiguous, writable arrays of
+fixed types (so that one compiled version serves every call), then wraps the results.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mecanav.planning.avoidance import priority_kernels as k
+from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
+from mecanav.types import Reference
+
+
+def _c(x: np.ndarray, dtype: Any) -> np.ndarray:
+    """x as a C-contiguous writable array of ``dtype`` (x itself when it is one already)."""
+    if x.dtype == dtype and x.flags.c_contiguous and x.flags.writeable:
+        return x
+    return np.array(x, dtype=dtype, order="C")
+
+
+class CompiledTick:
+    """The kernel's constants for one planner, and its call."""
+
+    def __init__(self, planner: Any) -> None:
+        o, ctx = planner.o, planner.ctx
+        ref = ctx.reference
+        prm = np.zeros(k.N_PARAMS)
+        prm[k.P_SPEED], prm[k.P_SAFE], prm[k.P_ECHO_SAFE] = (
+            planner.speed, planner.safe_m, planner.echo_safe_m
+        )  # fmt: skip
+        prm[k.P_RETURN_SPEED], prm[k.P_HORIZON] = planner.return_speed, o.horizon_s
+        prm[k.P_TRIGGER], prm[k.P_TRIGGER_SAFE] = o.trigger_distance_m, planner.trigger_safe_m
+        prm[k.P_MIN_AGE], prm[k.P_STATIC_SPEED] = o.min_track_age_s, o.static_speed_m_s
+        prm[k.P_ECHO_MARGIN], prm[k.P_ECHO_CONE] = o.echo_margin_m, np.deg2rad(o.echo_cone_deg)
+        prm[k.P_ECHO_RANGE], prm[k.P_SWITCH] = o.echo_points_range_m, o.switch_margin_m
+        prm[k.P_MIN_HOLD], prm[k.P_MAX_OFFSET] = o.min_hold_s, o.max_offset_m
+        dt = ctx.control_period_s
+        dv = o.accel_m_s2 * dt
+        prm[k.P_DV], prm[k.P_DV_RATE], prm[k.P_DT] = dv, dv / planner.speed, dt
+        prm[k.P_RADIUS], prm[k.P_OBSTACLE_RADIUS] = ctx.params.radius_m, o.obstacle_radius_m
+        prm[k.P_ESCAPE_GAP], prm[k.P_ESCAPE_AGE] = o.escape_distance_m, o.escape_age_s
+        prm[k.P_DURATION] = ref.duration_s
+        layout = ctx.sonar_layout
+        prm[k.P_MOUNT_RADIUS] = 0.0 if layout is None else layout.mount_radius_m
+        flg = np.zeros(k.N_FLAGS, dtype=np.int64)
+        flg[k.F_STOP], flg[k.F_STRAIGHT] = planner.stop_index, planner.straight_index
+        flg[k.F_MIN_READINGS] = o.min_track_readings
+        flg[k.F_PREDICTED] = o.trigger == "predicted"
+        flg[k.F_PATH] = o.prediction == "path"
+        flg[k.F_BEST] = o.fallback == "best"
+        flg[k.F_ECHO_POINTS] = o.echo_points
+        flg[k.F_ESCAPE] = o.escape
+        flg[k.F_TANGENT] = ref.heading == "tangent"
+        self.prm, self.flg = prm, flg
+        self.flg_blind = flg.copy()  # a tick without sonar ranges
+        self.flg[k.F_SONAR] = layout is not None
+        self.ref, self.points = ref.packed(), _c(ref.points_m, np.float64)
+        self.ts = _c(planner.ts, np.float64)
+        self.cand_rate, self.cand_lat = planner.cand_rate.copy(), planner.cand_lat.copy()
+        self.orders = _c(planner.orders, np.int64)
+        empty = np.zeros(0)
+        self.mount = empty if layout is None else np.asarray(layout.mount_angle_rad, float)
+        self.pointing = empty if layout is None else np.asarray(layout.pointing_angle_rad, float)
+        self._empty: dict[int, tuple[np.ndarray, ...]] = {}
+
+    def _no_tracks(self, n: int) -> tuple[np.ndarray, ...]:
+        """Track arrays of capacity 0 for N worlds (no perception)."""
+        if n not in self._empty:
+            self._empty[n] = (
+                np.zeros((n, 0), np.int64), np.zeros((n, 0), np.int64), np.zeros((n, 0, 2)),
+                np.zeros((n, 0, 2)), np.zeros((n, 0, 4, 4)), np.zeros((n, 0)), np.zeros((n, 0)),
+            )  # fmt: skip
+        return self._empty[n]
+
+    def __call__(self, s: Any, inp: PlannerInput) -> tuple[dict[str, np.ndarray], PlannerOutput]:
+        """The new state's fields and this tick's output."""
+        n = len(s.progress_s)
+        tr = inp.tracks
+        if tr is None:
+            tid, nread, pos, vel, cov, age, no_ranges = self._no_tracks(n)
+        else:
+            tid, nread = _c(tr.track_id, np.int64), _c(tr.n_readings, np.int64)
+            pos, vel = _c(tr.position_m, np.float64), _c(tr.velocity_m_s, np.float64)
+            cov, age = _c(tr.covariance, np.float64), _c(tr.age_s, np.float64)
+            no_ranges = self._no_tracks(n)[-1]
+        sonar = inp.ranges is not None and self.flg[k.F_SONAR]
+        ranges = _c(inp.ranges, np.float64) if sonar else no_ranges
+        f, mode, choice, order, held, hold, pose, velocity, acc, u = k.plan_batch(
+            _c(s.progress_s, np.float64), _c(s.rate, np.float64), _c(s.offset_m, np.float64),
+            _c(s.lateral_m_s, np.float64), _c(s.ref_velocity, np.float64), _c(s.mode, np.int8),
+            _c(s.choice, np.int64), _c(s.order, np.int64), _c(s.held_s, np.float64), self.ref,
+            self.points, self.ts, _c(inp.pose, np.float64), tid, nread, pos, vel, cov, age,
+            ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
+            self.prm, self.flg if sonar else self.flg_blind,
+        )  # fmt: skip
+        fields = {
+            "progress_s": f[0], "rate": f[1], "offset_m": f[2], "lateral_m_s": f[3],
+            "ref_velocity": velocity, "mode": mode, "choice": choice, "order": order,
+            "held_s": held, "hold_offset": hold,
+        }  # fmt: skip
+        out = PlannerOutput(Reference(pose, velocity, acc), u, mode.copy(), s.progress_s)
+        return fields, out

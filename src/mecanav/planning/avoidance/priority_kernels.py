@@ -1,0 +1,525 @@
+"""Compiled tick of the priority avoidance: :meth:`PriorityPlanner.plan` world by world.
+
+The numpy planner (priority.py with geometry.py) is the reference; this is the same tick as
+compiled loops, for one world and small batches where numpy's per-call overhead dominates, and
+for large batches where most worlds have nothing near. Every formula is the reference's, in the
+same order; results differ from it only by rounding (the reference sampler's matrix products
+and numpy's own power and arctangent routines), about 1e-16 relative.
+
+The scalar options travel in one float array (``P_*`` indices) and the flags in one int array
+(``F_*``), so that a call has few arguments. The loop over worlds is compiled code; each world
+only evaluates the objects it has (no rollout at all for a world with nothing near).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from mecanav.planning.reference_kernel import path_direction_at, sample_at, wrap
+from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
+
+(
+    P_SPEED, P_SAFE, P_ECHO_SAFE, P_RETURN_SPEED, P_HORIZON, P_TRIGGER, P_TRIGGER_SAFE,
+    P_MIN_AGE, P_STATIC_SPEED, P_ECHO_MARGIN, P_ECHO_CONE, P_ECHO_RANGE, P_SWITCH, P_MIN_HOLD,
+    P_MAX_OFFSET, P_DV, P_DV_RATE, P_DT, P_RADIUS, P_OBSTACLE_RADIUS, P_ESCAPE_GAP, P_ESCAPE_AGE,
+    P_DURATION, P_MOUNT_RADIUS, N_PARAMS,
+) = range(25)  # fmt: skip
+"""Indices of the float parameters (see ``PriorityPlanner._kernel_params``)."""
+
+(
+    F_STOP, F_STRAIGHT, F_MIN_READINGS, F_PREDICTED, F_PATH, F_BEST, F_ECHO_POINTS, F_ESCAPE,
+    F_TANGENT, F_SONAR, N_FLAGS,
+) = range(11)  # fmt: skip
+"""Indices of the int parameters."""
+
+
+@njit(cache=True)
+def _argmin(x: np.ndarray, n: int) -> int:
+    """np.argmin of x[:n]: the first minimum, or the first NaN."""
+    k, best = 0, x[0]
+    for i in range(n):
+        if x[i] != x[i]:
+            return i
+        if x[i] < best:
+            k, best = i, x[i]
+    return k
+
+
+@njit(cache=True)
+def _npmin(a: float, b: float) -> float:
+    """np.minimum of two floats (NaN propagates)."""
+    if a != a or b != b:
+        return np.nan
+    return a if a <= b else b
+
+
+@njit(cache=True)
+def _clip(x: float, lo: float, hi: float) -> float:
+    """np.clip of a float."""
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True)
+def _sign(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else x)
+
+
+@njit(cache=True)
+def _velocity_std(cov: np.ndarray) -> float:
+    """RMS velocity standard deviation of a (4, 4) covariance, 0 without one."""
+    var = cov[2, 2] + cov[3, 3]
+    half = (var if var > 0.0 or var != var else 0.0) / 2.0
+    if half != half:
+        return 0.0
+    return math.sqrt(min(half, 1.7976931348623157e308))
+
+
+@njit(cache=True)
+def _threats(w, track_id, n_readings, position, velocity, cov, prm, flg, ux, uy, obj, dirn):
+    """Usable tracks of world w into obj[:T] (x, y, vx, vy, valid) and their crossing direction
+    relative to the path direction (ux, uy)."""
+    for t in range(track_id.shape[1]):
+        valid = track_id[w, t] >= 0 and n_readings[w, t] >= flg[F_MIN_READINGS]
+        x = position[w, t, 0] if valid else 0.0
+        y = position[w, t, 1] if valid else 0.0
+        vx, vy = velocity[w, t, 0], velocity[w, t, 1]
+        speed = math.hypot(vx, vy) if valid else 0.0
+        limit = max(prm[P_STATIC_SPEED], 2.0 * _velocity_std(cov[w, t]))
+        moving = valid and speed >= limit
+        vx, vy = (vx, vy) if moving else (0.0, 0.0)
+        obj[t, 0], obj[t, 1], obj[t, 2], obj[t, 3] = x, y, vx, vy
+        obj[t, 4] = 1.0 if valid else 0.0
+        dirn[t] = _sign(ux * vy - uy * vx) if moving else 0.0
+
+
+@njit(cache=True)
+def _echoes(w, pose, ranges, mount, pointing, prm, obj, first):
+    """Each sonar's latest echo of world w as a standing point into obj[first:]."""
+    theta = pose[w, 2]
+    for s in range(len(mount)):
+        m = theta + mount[s]
+        x = pose[w, 0] + prm[P_MOUNT_RADIUS] * math.cos(m)
+        y = pose[w, 1] + prm[P_MOUNT_RADIUS] * math.sin(m)
+        heading = wrap(theta + pointing[s])
+        r = ranges[w, s]
+        near = r == r and r < prm[P_ECHO_RANGE]
+        r = r if near else 0.0
+        o = first + s
+        obj[o, 0] = x + r * math.cos(heading)
+        obj[o, 1] = y + r * math.sin(heading)
+        obj[o, 2], obj[o, 3], obj[o, 4] = 0.0, 0.0, 1.0 if near else 0.0
+
+
+@njit(cache=True)
+def _rollout(ref, ts, px, py, progress, offset, rate, lat, is_return, prm, tangent, out):
+    """One option's positions over the horizon, following the path, into out (M, 2)."""
+    x0, y0 = 0.0, 0.0
+    for m in range(len(ts)):
+        tau = _clip(progress + rate * ts[m], 0.0, prm[P_DURATION])
+        x, y, th, vx, vy, _ = sample_at(ref, tau)
+        if tangent:
+            ux, uy = math.cos(th), math.sin(th)
+        else:
+            ux, uy = path_direction_at(vx, vy, th)
+        back = _sign(offset) * max(abs(offset) - prm[P_RETURN_SPEED] * ts[m], 0.0)
+        d = back if is_return else offset + lat * ts[m]
+        x, y = x + d * -uy, y + d * ux
+        if m == 0:
+            x0, y0 = x, y
+        out[m, 0], out[m, 1] = x - x0 + px, y - y0 + py
+
+
+@njit(cache=True)
+def _closest_along(robot, ox, oy, ovx, ovy, ts):
+    """Closest distance and its time between a rollout (M, 2) and a moving point."""
+    k, best, best_frac = 0, np.inf, 0.0
+    for m in range(len(ts) - 1):
+        d0x = robot[m, 0] - (ox + ovx * ts[m])
+        d0y = robot[m, 1] - (oy + ovy * ts[m])
+        ddx = robot[m + 1, 0] - (ox + ovx * ts[m + 1]) - d0x
+        ddy = robot[m + 1, 1] - (oy + ovy * ts[m + 1]) - d0y
+        dd2 = ddx * ddx + ddy * ddy
+        frac = _clip(-(d0x * ddx + d0y * ddy) / max(dd2, 1e-12), 0.0, 1.0)
+        dist = math.hypot(d0x + ddx * frac, d0y + ddy * frac)
+        if dist != dist:
+            return dist, (m + frac) * (ts[1] - ts[0])
+        if m == 0 or dist < best:
+            k, best, best_frac = m, dist, frac
+    return best, (k + best_frac) * (ts[1] - ts[0])
+
+
+@njit(cache=True)
+def _closest_straight(px, py, vx, vy, ox, oy, ovx, ovy, horizon):
+    """Closest distance and its time, robot and point at constant velocity."""
+    dpx, dpy = px - ox, py - oy
+    dvx, dvy = vx - ovx, vy - ovy
+    dv2 = dvx * dvx + dvy * dvy
+    t = _clip(-(dpx * dvx + dpy * dvy) / max(dv2, 1e-12), 0.0, horizon)
+    return math.hypot(dpx + dvx * t, dpy + dvy * t), t
+
+
+@njit(cache=True)
+def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, opt):
+    """World velocity of each candidate, the way back and the current course into opt."""
+    c = len(cand_rate)
+    for j in range(c):
+        s = cand_lat[j] * speed
+        opt[j, 0] = cand_rate[j] * bvx + s * nx
+        opt[j, 1] = cand_rate[j] * bvy + s * ny
+    opt[c, 0], opt[c, 1] = bvx + ret_lat * nx, bvy + ret_lat * ny
+    opt[c + 1, 0] = rate * bvx + lat * nx
+    opt[c + 1, 1] = rate * bvy + lat * ny
+
+
+@njit(cache=True)
+def _predict(
+    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot
+):
+    """Closest approach and its time (V, O) of every option to every valid object, +inf and 0
+    where there is none; the rollouts are made only if there is an object (robot (V, M, 2))."""
+    c = len(cand_rate)
+    any_obj = False
+    for o in range(n_obj):
+        any_obj = any_obj or obj[o, 4] != 0.0
+    if not any_obj:
+        closest[:, :n_obj] = np.inf
+        when[:, :n_obj] = 0.0
+        return
+    px, py = pose[w, 0], pose[w, 1]
+    for v in range(c + 2):
+        if flg[F_PATH] != 0:
+            if v < c:
+                rate, lat = cand_rate[v], cand_lat[v] * prm[P_SPEED]
+            elif v == c:
+                rate, lat = 1.0, 0.0
+            else:
+                rate, lat = s_f[1], s_f[3]
+            r = robot[v]
+            _rollout(
+                ref, ts, px, py, s_f[0], s_f[2], rate, lat, v == c, prm, flg[F_TANGENT] != 0, r
+            )
+        for o in range(n_obj):
+            if obj[o, 4] == 0.0:
+                closest[v, o], when[v, o] = np.inf, 0.0
+            elif flg[F_PATH] != 0:
+                closest[v, o], when[v, o] = _closest_along(
+                    robot[v], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3], ts
+                )
+            else:
+                closest[v, o], when[v, o] = _closest_straight(
+                    px, py, opt[v, 0], opt[v, 1], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3],
+                    prm[P_HORIZON],
+                )  # fmt: skip
+
+
+@njit(cache=True)
+def _clear(closest_v, obj, n_obj, now, margin, prm, n_tracks):
+    """No valid object comes closer than its safety distance plus margin (or, already inside
+    it, than it is now less 1 cm) over the horizon."""
+    for o in range(n_obj):
+        if obj[o, 4] != 0.0:
+            safe = prm[P_SAFE] if o < n_tracks else prm[P_ECHO_SAFE]
+            if not closest_v[o] >= _npmin(safe + margin, now[o] - 0.01):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _echo_free(w, vx, vy, pose, ranges, pointing, prm):
+    """No sonar echo closer than the echo margin around a motion direction (standing still is
+    never blocked)."""
+    if math.hypot(vx, vy) <= 1e-9:
+        return True
+    heading = math.atan2(vy, vx) - pose[w, 2]
+    for s in range(len(pointing)):
+        r = ranges[w, s]
+        near = r == r and r < prm[P_ECHO_MARGIN]
+        if near and abs(wrap(pointing[s] - heading)) <= prm[P_ECHO_CONE]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
+                 cand_lat, prm, flg, feasible, score, now):  # fmt: skip
+    """Feasible candidates and their scores into feasible, score (C,); returns whether the way
+    back is free."""
+    c = len(cand_lat)
+    for o in range(n_obj):
+        now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
+    offset = s_f[2]
+    sign = _sign(offset)
+    ret_ok = False
+    for v in range(c + 1):
+        echo_ok = flg[F_SONAR] == 0 or _echo_free(
+            w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm
+        )
+        keep = echo_ok and _clear(closest[v], obj, n_obj, now, 0.0, prm, n_tracks)
+        if v == c:
+            ret_ok = keep
+            break
+        if v != s_i[1]:
+            keep = echo_ok and _clear(closest[v], obj, n_obj, now, prm[P_SWITCH], prm, n_tracks)
+        corridor = not (cand_lat[v] * sign > 0.0 and abs(offset) >= prm[P_MAX_OFFSET])
+        feasible[v] = keep and corridor
+        if flg[F_BEST] != 0:
+            gap = np.inf
+            for o in range(n_obj):
+                if obj[o, 4] != 0.0:
+                    safe = prm[P_SAFE] if o < n_tracks else prm[P_ECHO_SAFE]
+                    gap = _npmin(gap, closest[v, o] - safe)
+            score[v] = gap if corridor else -np.inf
+    return ret_ok
+
+
+@njit(cache=True)
+def _triggered(w, pose, ux, uy, obj, n_tracks, closest, when, age, prm, flg, work):
+    """Whether world w triggers, and its most threatening track."""
+    if n_tracks == 0:
+        return False, 0
+    course, straight = closest[closest.shape[0] - 1], flg[F_STRAIGHT]
+    blocking_t, measured_s = work[0], work[1]
+    triggered, blocking = False, False
+    for t in range(n_tracks):
+        valid = obj[t, 4] != 0.0
+        rx, ry = obj[t, 0] - pose[w, 0], obj[t, 1] - pose[w, 1]
+        ahead = rx * ux + ry * uy > -0.1
+        rim = (
+            math.hypot(rx, ry) - prm[P_RADIUS] - prm[P_OBSTACLE_RADIUS]
+            if valid and ahead
+            else np.inf
+        )
+        measured, score = rim < prm[P_TRIGGER], rim
+        if flg[F_PREDICTED] != 0:
+            close = valid and ahead and age[w, t] >= prm[P_MIN_AGE]
+            close = close and course[t] < prm[P_TRIGGER_SAFE]
+            measured = measured or close
+            score = course[t] - prm[P_SAFE] if close else rim
+        block = valid and ahead and closest[straight, t] < prm[P_SAFE]
+        blocking_t[t] = when[straight, t] if block else np.inf
+        measured_s[t] = score if measured else np.inf
+        triggered, blocking = triggered or measured, blocking or block
+    if blocking:
+        return triggered, _argmin(blocking_t, n_tracks)
+    return triggered, _argmin(measured_s, n_tracks)
+
+
+@njit(cache=True)
+def _path_side(points, x, y):
+    """+1 where (x, y) lies left of the path polyline at its nearest segment, else -1."""
+    best, cross = np.inf, 0.0
+    for j in range(points.shape[0] - 1):
+        ax, ay = points[j, 0], points[j, 1]
+        dx, dy = points[j + 1, 0] - ax, points[j + 1, 1] - ay
+        rx, ry = x - ax, y - ay
+        t = _clip((rx * dx + ry * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+        dist = math.hypot(rx - t * dx, ry - t * dy)
+        if dist != dist:
+            return 1.0 if dx * ry - dy * rx > 0.0 else -1.0
+        if j == 0 or dist < best:
+            best, cross = dist, dx * ry - dy * rx
+    return 1.0 if cross > 0.0 else -1.0
+
+
+@njit(cache=True)
+def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks):
+    """Index into ORDER_KEYS for the threatening track's crossing direction (or its side)."""
+    if n_tracks == 0:
+        return 2
+    side = _path_side(points, obj[threat, 0], obj[threat, 1])
+    young = age[w, threat] < prm[P_MIN_AGE]
+    d = 0.0 if young else dirn[threat]
+    still = (4 if side > 0 else 5) if young else (2 if side > 0 else 3)
+    order = 0 if d > 0 else (1 if d < 0 else still)
+    if flg[F_ESCAPE] == 0:
+        return order
+    rx, ry = obj[threat, 0] - pose[w, 0], obj[threat, 1] - pose[w, 1]
+    gap = math.hypot(rx, ry) - prm[P_RADIUS] - prm[P_OBSTACLE_RADIUS]
+    ahead = rx * ny + ry * -nx > 0.0
+    close = age[w, threat] < prm[P_ESCAPE_AGE] and ahead and gap < prm[P_ESCAPE_GAP]
+    if close:
+        return 6 if side > 0 else 7
+    return order
+
+
+@njit(cache=True)
+def _choose(order, feasible, score, orders, flg):
+    """First feasible candidate of the priority order; if none, stop, or with the "best"
+    fallback the candidate of largest score (first in the order on a tie)."""
+    ranked = orders[order]
+    for j in range(len(ranked)):
+        if feasible[ranked[j]]:
+            return ranked[j]
+    if flg[F_BEST] == 0:
+        return flg[F_STOP]
+    k, best = 0, score[ranked[0]]
+    for j in range(len(ranked)):
+        value = score[ranked[j]]
+        if value != value:
+            return ranked[j]
+        if value > best:
+            k, best = j, value
+    return ranked[k]
+
+
+@njit(cache=True)
+def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, score, orders, prm, flg):
+    """New mode, choice, order, held time and hold flag of one world (see
+    ``PriorityPlanner._transition``); ``threat_order`` is the order of the threatening track,
+    computed only when a fresh order is taken (-1 otherwise)."""
+    mode, choice, order = s_i[0], s_i[1], s_i[2]
+    held = s_f[4]
+    engaged = (mode == AVOIDING) | (mode == STOPPED)
+    start = triggered and not engaged
+    still_ok = feasible[choice] and choice != flg[F_STOP]
+    due = engaged and (held >= prm[P_MIN_HOLD] or not still_ok)
+    rechoose = start or due
+    new_order = threat_order if rechoose and triggered else order
+    new_choice = _choose(new_order, feasible, score, orders, flg) if rechoose else choice
+    changed = rechoose and (new_choice != choice or start)
+    new_held = 0.0 if changed else held + prm[P_DT]
+    new_mode = mode
+    if rechoose:
+        new_mode = STOPPED if new_choice == flg[F_STOP] else AVOIDING
+    if engaged and not triggered and ret_ok and held >= prm[P_MIN_HOLD]:
+        new_mode = RETURNING
+    back = abs(s_f[2]) < 0.005 and abs(s_f[3]) < 0.02
+    if new_mode == RETURNING and back and abs(s_f[1] - 1.0) < 0.02:
+        new_mode = TRACKING
+    hold = new_mode == RETURNING and not ret_ok
+    return new_mode, new_choice, new_order, new_held, hold
+
+
+@njit(cache=True)
+def _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rate, cand_lat,
+             prm, ref_vel, new_f, out_ref):  # fmt: skip
+    """Drive rate and offset toward the mode's targets; the new float state into new_f (7 + 3)
+    and the reference pose, velocity and acceleration into out_ref (9)."""
+    speed, dt = prm[P_SPEED], prm[P_DT]
+    if mode == AVOIDING:
+        target_rate, target_lat = cand_rate[choice], cand_lat[choice] * speed
+    else:
+        target_rate, target_lat = (0.0 if mode == STOPPED else 1.0), 0.0
+    if mode == RETURNING and not hold:
+        target_lat = ret_lat
+    rate = s_f[1] + _clip(target_rate - s_f[1], -prm[P_DV_RATE], prm[P_DV_RATE])
+    lat = s_f[3] + _clip(target_lat - s_f[3], -prm[P_DV], prm[P_DV])
+    offset = s_f[2]
+    if mode == TRACKING:
+        offset, lat, rate = 0.0, 0.0, 1.0
+    x, y, th, bvx, bvy, bom = base
+    vx, vy, om = bvx * rate, bvy * rate, bom * rate
+    vx += lat * nx - offset * om * ux
+    vy += lat * ny - offset * om * uy
+    out_ref[0], out_ref[1], out_ref[2] = x + offset * nx, y + offset * ny, th
+    out_ref[3], out_ref[4], out_ref[5] = vx, vy, om
+    out_ref[6] = (vx - ref_vel[w, 0]) / dt
+    out_ref[7] = (vy - ref_vel[w, 1]) / dt
+    out_ref[8] = (om - ref_vel[w, 2]) / dt
+    new_f[0], new_f[1], new_f[2], new_f[3] = s_f[0] + rate * dt, rate, offset + lat * dt, lat
+
+
+@njit(cache=True)
+def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
+                cov, age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
+                ref_vel, new_f, out_ref, out_u):  # fmt: skip
+    """One world's tick; returns the new mode, choice, order, held time and hold flag."""
+    obj, dirn, opt, closest, when, robot, feasible, score, now, scratch = work
+    base = sample_at(ref, s_f[0])
+    _, _, th, bvx, bvy, _ = base
+    mx, my = path_direction_at(bvx, bvy, th)
+    ux, uy = (math.cos(th), math.sin(th)) if flg[F_TANGENT] != 0 else (mx, my)
+    nx, ny = -uy, ux
+    n_tracks = track_id.shape[1]
+    _threats(w, track_id, n_readings, position, velocity, cov, prm, flg, mx, my, obj, dirn)
+    n_obj = n_tracks
+    if flg[F_ECHO_POINTS] != 0 and flg[F_SONAR] != 0:
+        _echoes(w, pose, ranges, mount, pointing, prm, obj, n_tracks)
+        n_obj += len(mount)
+    top = prm[P_RETURN_SPEED]
+    ret_lat = -_sign(s_f[2]) * _npmin(top, abs(s_f[2]) * top / 0.1)
+    _options(bvx, bvy, nx, ny, s_f[1], s_f[3], ret_lat, cand_rate, cand_lat, prm[P_SPEED], opt)
+    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest,
+             when, robot)  # fmt: skip
+    ret_ok = _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+                          closest, cand_lat, prm, flg, feasible, score, now)  # fmt: skip
+    triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age, prm,
+                                   flg, scratch)  # fmt: skip
+    engaged = s_i[0] == AVOIDING or s_i[0] == STOPPED
+    due = engaged and (s_f[4] >= prm[P_MIN_HOLD] or not feasible[s_i[1]] or s_i[1] == flg[F_STOP])
+    fresh = triggered and (not engaged or due)
+    order = (
+        _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks)
+        if fresh
+        else -1
+    )
+    result = _transition(s_f, s_i, triggered, order, feasible, ret_ok, score, orders, prm, flg)
+    mode, choice, _, _, hold = result
+    _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rate, cand_lat,
+             prm, ref_vel, new_f, out_ref)  # fmt: skip
+    out_u[0], out_u[1] = ux, uy
+    return result
+
+
+@njit(cache=True)
+def _work(n_tracks, n_sensors, n_options, n_samples):
+    """Per-world scratch arrays, allocated once per call and reused by every world."""
+    n_obj = n_tracks + n_sensors
+    return (
+        np.zeros((n_obj, 5)),
+        np.zeros(n_tracks),
+        np.zeros((n_options, 2)),
+        np.zeros((n_options, n_obj)),
+        np.zeros((n_options, n_obj)),
+        np.zeros((n_options, n_samples, 2)),
+        np.zeros(n_options - 2, dtype=np.bool_),
+        np.zeros(n_options - 2),
+        np.zeros(n_obj),
+        (np.zeros(n_tracks), np.zeros(n_tracks)),
+    )
+
+
+@njit(cache=True)
+def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
+               ts, pose, track_id, n_readings, position, velocity, cov, age, ranges, mount,
+               pointing, cand_rate, cand_lat, orders, prm, flg):  # fmt: skip
+    """One tick of N worlds (arguments as priority_compiled.CompiledTick passes them).
+
+    Returns:
+        (progress, rate, offset, lateral) (N,) each, mode (N,) int8, choice and order (N,)
+        int64, held time (N,), hold flag (N,) bool, then the reference pose, velocity and
+        acceleration (N, 3) each (the velocity is also the new state's reference velocity) and
+        the path direction (N, 2).
+    """
+    n, c = len(progress), len(cand_rate)
+    out_f = np.empty((n, 4))
+    out_mode = np.empty(n, dtype=np.int8)
+    out_choice = np.empty(n, dtype=np.int64)
+    out_order = np.empty(n, dtype=np.int64)
+    out_held = np.empty(n)
+    out_hold = np.empty(n, dtype=np.bool_)
+    out_ref = np.empty((n, 9))
+    out_u = np.empty((n, 2))
+    work = _work(track_id.shape[1], len(mount) if flg[F_SONAR] != 0 else 0, c + 2, len(ts))
+    s_f, s_i = np.empty(5), np.empty(3, dtype=np.int64)
+    for w in range(n):
+        s_f[0], s_f[1], s_f[2], s_f[3], s_f[4] = (
+            progress[w],
+            rate[w],
+            offset[w],
+            lateral[w],
+            held[w],
+        )
+        s_i[0], s_i[1], s_i[2] = mode[w], choice[w], order[w]
+        m, ch, o, h, hold = _plan_world(
+            w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity, cov,
+            age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work, ref_vel,
+            out_f[w], out_ref[w], out_u[w],
+        )  # fmt: skip
+        out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold
+    floats = (out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), out_f[:, 3].copy())
+    pose, vel, acc = out_ref[:, 0:3].copy(), out_ref[:, 3:6].copy(), out_ref[:, 6:9].copy()
+    return floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u
