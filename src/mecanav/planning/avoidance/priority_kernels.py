@@ -114,9 +114,9 @@ def _echoes(w, pose, ranges, mount, pointing, prm, obj, first):
 
 
 @njit(cache=True)
-def _rollout(ref, ts, px, py, progress, offset, rate, lat, is_return, prm, tangent, out):
-    """One option's positions over the horizon, following the path, into out (M, 2)."""
-    x0, y0 = 0.0, 0.0
+def _path_samples(ref, ts, progress, rate, prm, tangent, out):
+    """The path reference over the horizon at a progress rate: x, y and the frame's direction
+    (ux, uy) at each sample time, into out (M, 4)."""
     for m in range(len(ts)):
         tau = _clip(progress + rate * ts[m], 0.0, prm[P_DURATION])
         x, y, th, vx, vy, _ = sample_at(ref, tau)
@@ -124,9 +124,18 @@ def _rollout(ref, ts, px, py, progress, offset, rate, lat, is_return, prm, tange
             ux, uy = math.cos(th), math.sin(th)
         else:
             ux, uy = path_direction_at(vx, vy, th)
+        out[m, 0], out[m, 1], out[m, 2], out[m, 3] = x, y, ux, uy
+
+
+@njit(cache=True)
+def _rollout(path, ts, px, py, offset, lat, is_return, prm, out):
+    """One option's positions over the horizon into out (M, 2): the path samples (M, 4) moved
+    sideways by the option's offset, shifted to start at the robot (px, py)."""
+    x0, y0 = 0.0, 0.0
+    for m in range(len(ts)):
         back = _sign(offset) * max(abs(offset) - prm[P_RETURN_SPEED] * ts[m], 0.0)
         d = back if is_return else offset + lat * ts[m]
-        x, y = x + d * -uy, y + d * ux
+        x, y = path[m, 0] + d * -path[m, 3], path[m, 1] + d * path[m, 2]
         if m == 0:
             x0, y0 = x, y
         out[m, 0], out[m, 1] = x - x0 + px, y - y0 + py
@@ -176,10 +185,12 @@ def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, o
 
 @njit(cache=True)
 def _predict(
-    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot
-):
+    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot,
+    paths, rates,
+):  # fmt: skip
     """Closest approach and its time (V, O) of every option to every valid object, +inf and 0
-    where there is none; the rollouts are made only if there is an object (robot (V, M, 2))."""
+    where there is none; the rollouts (robot (V, M, 2), from the path samples paths (V, M, 4)
+    of each option's rate, rates (V,)) are made only if there is an object."""
     c = len(cand_rate)
     any_obj = False
     for o in range(n_obj):
@@ -189,6 +200,7 @@ def _predict(
         when[:, :n_obj] = 0.0
         return
     px, py = pose[w, 0], pose[w, 1]
+    tangent = flg[F_TANGENT] != 0
     for v in range(c + 2):
         if flg[F_PATH] != 0:
             if v < c:
@@ -197,10 +209,17 @@ def _predict(
                 rate, lat = 1.0, 0.0
             else:
                 rate, lat = s_f[1], s_f[3]
-            r = robot[v]
-            _rollout(
-                ref, ts, px, py, s_f[0], s_f[2], rate, lat, v == c, prm, flg[F_TANGENT] != 0, r
-            )
+            rates[v] = rate
+            same = v  # options of one progress rate share their path samples
+            for u in range(v):
+                if rates[u] == rate:
+                    same = u
+                    break
+            if same == v:
+                _path_samples(ref, ts, s_f[0], rate, prm, tangent, paths[v])
+            else:
+                paths[v] = paths[same]
+            _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, prm, robot[v])
         for o in range(n_obj):
             if obj[o, 4] == 0.0:
                 closest[v, o], when[v, o] = np.inf, 0.0
@@ -427,7 +446,7 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
                 cov, age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
                 ref_vel, new_f, out_ref, out_u):  # fmt: skip
     """One world's tick; returns the new mode, choice, order, held time and hold flag."""
-    obj, dirn, opt, closest, when, robot, feasible, score, now, scratch = work
+    obj, dirn, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work
     base = sample_at(ref, s_f[0])
     _, _, th, bvx, bvy, _ = base
     mx, my = path_direction_at(bvx, bvy, th)
@@ -443,7 +462,7 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     ret_lat = -_sign(s_f[2]) * _npmin(top, abs(s_f[2]) * top / 0.1)
     _options(bvx, bvy, nx, ny, s_f[1], s_f[3], ret_lat, cand_rate, cand_lat, prm[P_SPEED], opt)
     _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest,
-             when, robot)  # fmt: skip
+             when, robot, paths, rates)  # fmt: skip
     ret_ok = _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
                           closest, cand_lat, prm, flg, feasible, score, now)  # fmt: skip
     triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age, prm,
@@ -475,6 +494,8 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
         np.zeros((n_options, n_obj)),
         np.zeros((n_options, n_obj)),
         np.zeros((n_options, n_samples, 2)),
+        np.zeros((n_options, n_samples, 4)),
+        np.zeros(n_options),
         np.zeros(n_options - 2, dtype=np.bool_),
         np.zeros(n_options - 2),
         np.zeros(n_obj),
