@@ -11,7 +11,9 @@ Two cases:
   the path so that the encounters fall into the first ``--ticks`` ticks), state recording only;
   figure: world-steps/s = N x dynamics steps / wall time of ``run``;
 * one world on the paper's Example 1, the whole episode, every channel recorded (as ``mecanav
-  run`` does); figure: steps/s.
+  run`` does); figure: steps/s;
+* the planner alone: the inputs it received in that episode, replayed to a fresh planner;
+  figure: ticks/s.
 
 Each measurement is a fresh process (what ran before in a process moves timings through the
 allocator's state), after a short warm-up run in that process (imports, compiled kernels loaded
@@ -24,6 +26,7 @@ planner's numpy kernel.
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import os
@@ -81,6 +84,41 @@ def measure(case: str, n_worlds: int, ticks: int, kernel: str | None) -> dict:
     return {"steps": steps, "wall_s": wall, "per_s": steps / wall}
 
 
+class _Recording:
+    """A planner that keeps every input it is given (to replay them to the planner alone)."""
+
+    def __init__(self, planner) -> None:
+        self.planner, self.inputs = planner, []
+
+    def init(self, n_worlds: int):
+        return self.planner.init(n_worlds)
+
+    def plan(self, state, inp):
+        self.inputs.append(copy.deepcopy(inp))
+        return self.planner.plan(state, inp)
+
+
+def measure_planner(kernel: str | None) -> dict:
+    """The planner alone: replay the inputs of one Example 1 episode (N = 1), twice (the first
+    replay warms up), and time the second."""
+    from mecanav.scenario.build import build_batch
+    from mecanav.sim.simulator import run
+
+    scenarios = _scenarios("example1", 1, 0, kernel)
+    batch = build_batch(scenarios)
+    recording = _Recording(batch.planner)
+    batch.planner = recording
+    run(batch, scenarios[0].simulation)
+    planner, inputs = recording.planner, recording.inputs
+    for _ in range(2):  # the first replay warms up
+        state = planner.init(1)
+        t0 = time.perf_counter()
+        for inp in inputs:
+            state, _ = planner.plan(state, inp)
+        wall = time.perf_counter() - t0
+    return {"steps": len(inputs), "wall_s": wall, "per_s": len(inputs) / wall}
+
+
 def _spawn(src: Path, case: str, args: argparse.Namespace, kernel: str | None) -> dict:
     env = dict(os.environ, PYTHONPATH=str(src))
     cmd = [sys.executable, __file__, "--one", case, "--worlds", str(args.worlds),
@@ -98,12 +136,15 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=1024)
     ap.add_argument("--base-src", type=Path, default=None, help="another checkout's src folder")
     ap.add_argument("--numpy", action="store_true", help="also this tree's numpy kernel")
-    ap.add_argument("--cases", default="crossings,example1")
+    ap.add_argument("--cases", default="crossings,example1,planner")
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--kernel", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one is not None:
-        print(json.dumps(measure(args.one, args.worlds, args.ticks, args.kernel)))
+        if args.one == "planner":
+            print(json.dumps(measure_planner(args.kernel)))
+        else:
+            print(json.dumps(measure(args.one, args.worlds, args.ticks, args.kernel)))
         return
     trees = [("this tree", HERE_SRC, None)]
     if args.numpy:
@@ -129,6 +170,7 @@ def _report(results: dict, cases: list[str], trees: list, args: argparse.Namespa
     titles = {
         "crossings": f"N = {args.worlds} crossings, {args.ticks} ticks [world-steps/s]",
         "example1": "N = 1 Example 1, whole episode [steps/s]",
+        "planner": "the planner alone, N = 1, Example 1's inputs replayed [ticks/s]",
     }
     for case in cases:
         print(titles[case])

@@ -30,7 +30,10 @@ not cut back into the obstacle).
 
 Files: the options and candidate tables are in ``priority_options.py``, the pure geometry
 (predicted motions, closest approaches, sonar echoes) in ``geometry.py``; this module holds the
-per-world state and the mode machine.
+per-world state and the mode machine, written with numpy over the whole batch. That is the
+reference; by default (``kernel = "numba"``) a tick runs as compiled loops over the worlds
+(``priority_kernels.py``, called through ``priority_compiled.py``), the same formulas in the
+same order, equal to the reference but for rounding.
 """
 
 from __future__ import annotations
