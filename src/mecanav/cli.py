@@ -83,6 +83,10 @@ def run(
     seed: Annotated[
         int | None, typer.Option("--seed", help="Random seed; overrides [simulation] seed.")
     ] = None,
+    animate: Annotated[
+        bool,
+        typer.Option("--animate", help="Also draw the run into animation.gif in its folder."),
+    ] = False,
 ) -> None:
     """Run one scenario; write summary.json, trace.csv and plots."""
     from mecanav.runner import run_scenario
@@ -105,6 +109,90 @@ def run(
     result = run_scenario(sc, out_dir)
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
+    if animate:
+        _animate(out_dir, out_dir / "animation.gif", 10.0, 1.0)
+
+
+def _animate(run_dir: Path, out: Path, fps: float, speed: float) -> None:
+    """Draw ``run_dir`` into ``out``; bad input exits 2 with one line."""
+    from mecanav.viz.animate import animate as draw
+
+    try:
+        with console.status(f"drawing {out.name}..."):
+            result = draw(run_dir, out, fps=fps, speed=speed)
+    except ValueError as exc:
+        _fail(str(exc), 2)
+    except OSError as exc:
+        _fail(f"{out}: cannot write ({exc.strerror or exc})", 2)
+    console.print(f"animation written: {result.describe()}")
+
+
+@app.command()
+def animate(
+    run_dir: Annotated[
+        Path, typer.Argument(help="A run folder (written by `mecanav run` or `reproduce`).")
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="A .gif or .mp4 file [default: RUN_DIR/animation.gif]."),
+    ] = None,
+    fps: Annotated[float, typer.Option("--fps", help="Frames per second of playback.")] = 10.0,
+    speed: Annotated[
+        float, typer.Option("--speed", help="Simulated seconds per second of playback.")
+    ] = 1.0,
+) -> None:
+    """Animate a recorded run: robot, sonar cones and echoes, obstacles, tracks, path, mode.
+
+    Drawn only from the run's files. GIF through Pillow; MP4 needs the `anim` extra
+    (imageio-ffmpeg).
+    """
+    _animate(run_dir, out if out is not None else run_dir / "animation.gif", fps, speed)
+
+
+@app.command()
+def export(
+    run_dir: Annotated[
+        Path, typer.Argument(help="A run folder (written by `mecanav run` or `reproduce`).")
+    ],
+    fmt: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            "-f",
+            help="mcap: a ROS 2 bag in MCAP; foxglove: the same and a Foxglove layout beside it.",
+        ),
+    ] = "mcap",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="The MCAP file [default: RUN_DIR/run.mcap]."),
+    ] = None,
+) -> None:
+    """Export a recorded run as a ROS 2 bag (MCAP) for Foxglove and ROS 2 bag tools.
+
+    Topics: /tf, /odom, /sonar/1../sonar/6, /plan, /obstacles, /tracks, /mode; frames map ->
+    odom -> base_link -> sonar_N; timestamps from the simulation clock. Needs the `mcap` extra.
+    """
+    import time
+
+    from mecanav.export import export_run
+
+    target = out if out is not None else run_dir / "run.mcap"
+    t0 = time.perf_counter()
+    try:
+        with console.status(f"writing {target.name}..."):
+            done = export_run(run_dir, fmt, out)
+    except ValueError as exc:
+        _fail(str(exc), 2)
+    except OSError as exc:
+        _fail(f"{target}: cannot write ({exc.strerror or exc})", 2)
+    wall = time.perf_counter() - t0
+    res = done.mcap
+    console.print(
+        f"{res.path}: {len(res.counts)} topics, {res.n_messages} messages, "
+        f"{res.span_s:.2f} s simulated, in {wall:.2f} s"
+    )
+    if done.layout is not None:
+        console.print(f"Foxglove layout: {done.layout}")
 
 
 PLAN_ROWS = (

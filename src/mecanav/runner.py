@@ -14,7 +14,12 @@ from mecanav.metrics.encounters import encounters, extra_totals, mode_time
 from mecanav.metrics.run_metrics import summarize
 from mecanav.scenario.build import build_batch
 from mecanav.scenario.config import Scenario
-from mecanav.sim.export import write_sonar_csv, write_trace_csv, write_tracks_csv
+from mecanav.sim.export import (
+    write_run_json,
+    write_sonar_csv,
+    write_trace_csv,
+    write_tracks_csv,
+)
 from mecanav.sim.recording import Recording
 from mecanav.sim.simulator import run
 from mecanav.viz.plots import plot_run
@@ -95,5 +100,6 @@ def run_writers(rec: Recording, summary: dict[str, Any], name: str) -> list[Call
         lambda d: write_trace_csv(rec, d / "trace.csv"),
         lambda d: write_sonar_csv(rec, d / "sonar.csv"),
         lambda d: write_tracks_csv(rec, d / "tracks.csv"),
+        lambda d: write_run_json(rec, d / "run.json"),
         lambda d: plot_run(rec, d, name),
     ]

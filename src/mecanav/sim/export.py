@@ -1,9 +1,11 @@
-"""Write a recorded world to CSV."""
+"""Write a recorded world to files: trace, sonar and track CSV, and run.json."""
 
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +33,10 @@ def trace_table(rec: Recording) -> tuple[list[str], np.ndarray]:
         for j in range(obs.shape[2]):
             cols += [f"obs{j + 1}_x", f"obs{j + 1}_y"]
             parts.append(obs[:, 0, j])
+    est = rec.channels.get("pose_est")
+    if est is not None:  # the dead-reckoned pose perception and planning used
+        cols += ["x_est", "y_est", "theta_est"]
+        parts.append(est[:, 0])
     return cols, np.hstack(parts)
 
 
@@ -78,20 +84,84 @@ def write_sonar_csv(rec: Recording, path: Path) -> Path | None:
 
 
 def write_tracks_csv(rec: Recording, path: Path) -> Path | None:
-    """tracks.csv: one row per live track per tick (t, track_id, x, y, vx, vy, direction)."""
+    """tracks.csv: one row per live track per tick (t, track_id, x, y, vx, vy, direction, and
+    the position covariance cov_xx, cov_xy, cov_yy [m²], empty for trackers without one)."""
     if "track_id" not in rec.channels:
         return None
     ids = rec.channels["track_id"][:, 0]
     pos, vel = rec.channels["track_pos"][:, 0], rec.channels["track_vel"][:, 0]
     direction = rec.channels["track_dir"][:, 0]
+    cov = rec.channels.get("track_cov")
+    cov = np.full((*ids.shape, 2, 2), np.nan) if cov is None else cov[:, 0]
     names = {1: "right_to_left", -1: "left_to_right", 0: "unknown"}
     ticks, slots = np.nonzero(ids >= 0)
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["t", "track_id", "x", "y", "vx", "vy", "direction"])
+        w.writerow(
+            ["t", "track_id", "x", "y", "vx", "vy", "direction", "cov_xx", "cov_xy", "cov_yy"]
+        )
         for k, j in zip(ticks.tolist(), slots.tolist(), strict=True):
+            c = cov[k, j]
             w.writerow([
                 f"{rec.t[k]:.6g}", int(ids[k, j]), f"{pos[k, j, 0]:.6g}", f"{pos[k, j, 1]:.6g}",
                 f"{vel[k, j, 0]:.6g}", f"{vel[k, j, 1]:.6g}", names[int(direction[k, j])],
+                _fmt(c[0, 0]), _fmt(c[0, 1]), _fmt(c[1, 1]),
             ])  # fmt: skip
+    return path
+
+
+RUN_FILE_VERSION = 1
+"""Version of the layout of run.json."""
+
+
+def run_description(rec: Recording) -> dict[str, Any]:
+    """What run.json holds: the facts a reader of the CSV files needs to draw or replay them.
+
+    Robot geometry, the desired path (the obstacle-free reference, sampled every 0.1 s), the
+    obstacles' radii, the sonar layout and model limits, the clock; SI units, angles in radians.
+    """
+    meta = rec.meta
+    params = meta.get("robot_params")
+    desc: dict[str, Any] = {
+        "version": RUN_FILE_VERSION,
+        "control_period_s": float(meta["control_period_s"]),
+        "dt_s": float(meta["dt_s"]),
+        "robot": {"radius_m": float(meta["robot_radius_m"])},
+        "waypoints_m": np.asarray(meta["reference_points_m"], dtype=float).tolist(),
+    }
+    if params is not None:
+        desc["robot"] |= {
+            "wheel_radius_m": params.wheel_radius_m,
+            "half_wheelbase_m": params.half_wheelbase_m,
+            "half_track_m": params.half_track_m,
+        }
+    ref = meta.get("reference")
+    if ref is not None:
+        n = max(2, int(np.ceil(ref.duration_s / 0.1)) + 1)
+        pose = ref.sample(np.linspace(0.0, ref.duration_s, n)).pose
+        desc["desired_path_m"] = np.round(pose[:, :2], 6).tolist()
+    if "obstacle_radius_m" in meta:
+        desc["obstacles"] = {
+            "radius_m": np.asarray(meta["obstacle_radius_m"])[0].tolist(),
+            "active": np.asarray(meta["obstacle_active"])[0].astype(bool).tolist(),
+        }
+    sonar = meta.get("sonar_config")
+    if sonar is not None:
+        layout = sonar.layout
+        desc["sonar"] = {
+            "fov_rad": float(np.deg2rad(sonar.fov_deg)),
+            "range_min_m": sonar.range_min_m,
+            "range_max_m": sonar.range_max_m,
+            "cycle_s": sonar.cycle_s,
+            "mount_radius_m": layout.mount_radius_m,
+            "mount_angle_rad": list(layout.mount_angle_rad),
+            "pointing_angle_rad": list(layout.pointing_angle_rad),
+        }
+    return desc
+
+
+def write_run_json(rec: Recording, path: Path) -> Path:
+    """Write run.json (see :func:`run_description`): one top-level key a line."""
+    items = [f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in run_description(rec).items()]
+    path.write_text("{\n" + ",\n".join(items) + "\n}\n")
     return path

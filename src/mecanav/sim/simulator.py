@@ -216,6 +216,7 @@ class _Run:
                 "track_pos": tracks.position_m,
                 "track_vel": tracks.velocity_m_s,
                 "track_dir": tracks.direction,
+                "track_cov": np.ascontiguousarray(tracks.covariance[..., :2, :2]),
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est
@@ -294,6 +295,8 @@ def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
         "reference_length_m": ref.length_m,
         "reference_duration_s": ref.duration_s,
         "robot_radius_m": params.radius_m,
+        "reference": ref,
+        "robot_params": params,
         **batch.meta,
     }
     if batch.obstacles is not None:
@@ -301,4 +304,5 @@ def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
         meta["obstacle_active"] = batch.obstacles.active
     if batch.sonar is not None:
         meta["sonar_layout"] = batch.sonar.config.layout
+        meta["sonar_config"] = batch.sonar.config
     return meta
