@@ -124,7 +124,7 @@ def _animate(run_dir: Path, out: Path, fps: float, speed: float) -> None:
         _fail(str(exc), 2)
     except OSError as exc:
         _fail(f"{out}: cannot write ({exc.strerror or exc})", 2)
-    console.print(f"animation written: {result.describe()}")
+    console.print(f"animation written: {result.describe()}", soft_wrap=True)
 
 
 @app.command()
@@ -189,10 +189,11 @@ def export(
     res = done.mcap
     console.print(
         f"{res.path}: {len(res.counts)} topics, {res.n_messages} messages, "
-        f"{res.span_s:.2f} s simulated, in {wall:.2f} s"
+        f"{res.span_s:.2f} s simulated, in {wall:.2f} s",
+        soft_wrap=True,
     )
     if done.layout is not None:
-        console.print(f"Foxglove layout: {done.layout}")
+        console.print(f"Foxglove layout: {done.layout}", soft_wrap=True)
 
 
 PLAN_ROWS = (
@@ -323,7 +324,10 @@ def reproduce(
         "runs/reproduce"
     ),
 ) -> None:
-    """Reproduce the paper's Examples 1 and 2: report.md with its Tables 2, 3 and Figs. 7-10."""
+    """Reproduce the paper's Examples 1 and 2: report.md with its Tables 2, 3 and Figs. 7-10.
+
+    Also writes example1.gif and example2.gif, animations of the paper's method.
+    """
     from mecanav.reproduce import (
         ENCOUNTER_HEADER,
         TOTAL_HEADER,

@@ -3,7 +3,8 @@
 Each example runs three times: without its obstacles (the twin every extra length and time is
 measured against), with the paper's priority method (``priority``) and with the improved
 variant (``priority_predictive``). The report (``report.md``) puts the paper's rows and ours in
-adjacent columns; the figures are drawn from the recorded runs.
+adjacent columns; the figures are drawn from the recorded runs, and ``example1.gif`` and
+``example2.gif`` animate the paper's method from its run folder.
 """
 
 from __future__ import annotations
@@ -21,10 +22,13 @@ from mecanav.runner import full_summary, run_writers, simulate, write_json, writ
 from mecanav.scenario.config import AvoidanceConfig, Scenario, load_scenario
 from mecanav.scenario.validate import build
 from mecanav.sim.recording import Recording
+from mecanav.viz.animate import animate
 from mecanav.viz.report import plot_paths_side_by_side, plot_tracking_side_by_side
 
 VARIANTS = ("priority", "priority_predictive")
 """The faithful method and the improved variant, in report order."""
+ANIMATED = "priority"
+"""The run of each example drawn into ``exampleN.gif``: the paper's method."""
 
 
 @dataclass(frozen=True)
@@ -221,6 +225,9 @@ def reproduce(out_dir: Path) -> tuple[list[ExampleResult], list[Path]]:
         writers += _run_folder(f"example{n}/free", r.twin, r.twin_summary, f"example{n}_free")
         for m in VARIANTS:
             writers += _run_folder(f"example{n}/{m}", r.runs[m], r.summaries[m], f"example{n}_{m}")
+    for r in results:  # drawn from the run folders just written, as `mecanav animate` would
+        n = r.paper.number
+        writers.append(lambda d, n=n: animate(d / f"example{n}" / ANIMATED, d / f"example{n}.gif"))
     writers.append(lambda d: (d / "report.md").write_text(report_markdown(results, fig_names)))
     writers.append(lambda d: write_json(d / "reproduce.json", _json(results)))
     return results, write_outputs(out_dir, writers)
