@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.colors import to_rgb
 
+from mecanav.viz.labels import BADGE_ALPHA
 from mecanav.viz.run_files import RunFiles, load_run, prepare_output, temp_beside
 from mecanav.viz.scene import MODE_COLOURS, OBSTACLE_COLOUR, OTHER_MODE_COLOUR, Scene
 
@@ -126,10 +127,13 @@ def _palette(scene: Scene, ticks: np.ndarray):
     """A 256-colour palette: the scene's key colours exactly, the rest fitted to probe frames."""
     from PIL import Image
 
-    keys = [*MODE_COLOURS.values(), OTHER_MODE_COLOUR, OBSTACLE_COLOUR, "#000000", "#ffffff"]
-    key_rgb = (np.array([to_rgb(c) for c in keys]) * 255).round().astype(np.uint8)
+    body = np.array([to_rgb(c) for c in (*MODE_COLOURS.values(), OTHER_MODE_COLOUR)])
+    badge = BADGE_ALPHA * body + (1.0 - BADGE_ALPHA)  # the badge over white
+    fixed = np.array([to_rgb(c) for c in (OBSTACLE_COLOUR, "#000000", "#ffffff")])
+    keys = np.vstack([body, badge, fixed])
+    key_rgb = (keys * 255).round().astype(np.uint8)
     picks = ticks[np.linspace(0, len(ticks) - 1, 5).astype(int)]
-    probes = np.vstack([scene.draw(int(k))[..., :3].copy() for k in picks])
+    probes = np.vstack([scene.draw(int(k))[::2, ::2, :3].copy() for k in picks])
     fitted = Image.fromarray(probes).quantize(256 - len(keys), method=Image.Quantize.MEDIANCUT)
     rest = np.array(fitted.getpalette()[: 3 * (256 - len(keys))], dtype=np.uint8)
     palette = Image.new("P", (1, 1))

@@ -15,6 +15,9 @@ from matplotlib.font_manager import FontProperties
 from matplotlib.patches import Rectangle
 from matplotlib.transforms import Bbox
 
+BADGE_ALPHA = 0.35
+"""Opacity of the badge's colour over the white figure."""
+
 
 class RegionCache:
     """Pixels of a canvas region per key, drawn on first use and pasted afterwards."""
@@ -56,12 +59,20 @@ class Clock:
                              transform=None)  # fmt: skip
         self.text.set_animated(True)
         self.fig = fig
+        self._shown: list[str | None] = [None] * width
 
     def draw(self, value: str) -> None:
-        """Draw ``value`` right-aligned in the cells (longer values keep their last cells)."""
+        """Draw ``value`` right-aligned in the cells (longer values keep their last cells).
+
+        Only the cells whose character differs from the last one drawn are pasted: the caller
+        must not paint over the clock between draws.
+        """
         value = value.rjust(self.width)[-self.width :]
         renderer = self.fig.canvas.get_renderer()
         for i, char in enumerate(value):
+            if self._shown[i] == char:
+                continue
+            self._shown[i] = char
             x = self.x0 + i * self.cell_px
             bbox = Bbox([[x, self.y0], [x + self.cell_px, self.y1]])
 
@@ -80,16 +91,20 @@ class Badge:
         self.fig = fig
         self.cache = RegionCache(fig.canvas)
         x, y, w, h = rect
-        self.box = Rectangle((x, y), w, h, transform=fig.transFigure, lw=0, alpha=0.35)
+        self.box = Rectangle((x, y), w, h, transform=fig.transFigure, lw=0, alpha=BADGE_ALPHA)
         self.text = fig.text(x + 0.005, y + h / 2, "", fontsize=fontsize, va="center")
         for artist in (self.box, self.text):
             artist.set_animated(True)
         fig.add_artist(self.box)
         size = fig.canvas.get_width_height()
         self.bbox = Bbox.from_bounds(x * size[0], y * size[1], w * size[0], h * size[1])
+        self._shown: tuple[str, str] | None = None
 
     def draw(self, word: str, colour: str) -> None:
-        """Draw the badge with ``word`` on ``colour``."""
+        """Draw the badge with ``word`` on ``colour`` (nothing to do if it shows them already)."""
+        if self._shown == (word, colour):
+            return
+        self._shown = (word, colour)
         renderer = self.fig.canvas.get_renderer()
 
         def draw_badge() -> None:

@@ -15,7 +15,7 @@ from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Polygon
+from matplotlib.patches import Patch
 
 from mecanav.viz.labels import Badge, Clock
 from mecanav.viz.run_files import RunFiles
@@ -36,6 +36,11 @@ CONE_ECHO = to_rgba("#17becf", 0.45)
 CONE_SILENT = to_rgba("#17becf", 0.04)
 """Face of a cone that fired and heard nothing."""
 CONE_IDLE = (0.0, 0.0, 0.0, 0.0)
+CONE_EDGE = to_rgba("#17becf", 0.3)
+OBSTACLE_FACE = to_rgba(OBSTACLE_COLOUR, 0.6)
+OBSTACLE_EDGE = to_rgba("0.3")
+ELLIPSE_FACE = to_rgba(TRACK_COLOUR, 0.15)
+WHEEL_COLOUR = "#202020"
 TRAIL_COLOUR = "#404040"
 PATH_COLOUR = "#a0a0a0"
 ELLIPSE_SIGMA = 2.0
@@ -93,6 +98,9 @@ class Scene:
         self._track_index()
         self.canvas.draw()
         self._background = self.canvas.copy_from_bbox(self.fig.bbox)
+        self._axes_background = self.canvas.copy_from_bbox(self.ax.bbox)
+        self._fresh = True
+        """Whether the canvas shows only the background (then the whole of it is restored)."""
 
     # construction ---------------------------------------------------------------------------
 
@@ -134,24 +142,22 @@ class Scene:
     def _moving(self) -> None:
         ax = self.ax
         self.trail = Line2D([], [], color=TRAIL_COLOUR, lw=1.2, zorder=2)
-        self.obstacles = PolyCollection(
-            [], facecolors=to_rgba(OBSTACLE_COLOUR, 0.6), edgecolors="0.3", lw=0.8, zorder=3
-        )
-        self.cones = PolyCollection([], edgecolors=to_rgba("#17becf", 0.3), lw=0.5, zorder=4)
-        self.ellipses = PolyCollection(
-            [], facecolors=to_rgba(TRACK_COLOUR, 0.15), edgecolors=TRACK_COLOUR, lw=0.8, zorder=5
-        )
+        # One collection for the world's shapes (obstacles, then cones, then track ellipses, in
+        # drawing order) and one for the robot (body, then wheels): few artists, fast frames.
+        self.shapes = PolyCollection([], zorder=3)
         self.arrows = LineCollection([], colors=TRACK_COLOUR, lw=1.2, zorder=5)
         self.track_dots = Line2D([], [], ls="", marker="o", ms=3, color=TRACK_COLOUR, zorder=5)
         self.echoes = Line2D([], [], ls="", marker="x", ms=5, mew=1.2, color="k", zorder=6)
-        self.body = Polygon(np.zeros((3, 2)), closed=True, lw=0, zorder=7)
-        self.wheels = PolyCollection([], facecolors="#202020", edgecolors="none", zorder=8)
+        self.robot = PolyCollection([], edgecolors="none", zorder=7)
         self.heading = Line2D([], [], color="k", lw=1.6, zorder=9, solid_capstyle="butt")
-        for artist in (
-            self.trail, self.obstacles, self.cones, self.ellipses, self.arrows, self.track_dots,
-            self.echoes, self.body, self.wheels, self.heading,
-        ):  # fmt: skip
+        self.artists = [
+            self.trail, self.shapes, self.arrows, self.track_dots, self.echoes, self.robot,
+            self.heading,
+        ]  # fmt: skip
+        for artist in self.artists:
             ax.add_artist(artist)
+            artist.set_animated(True)
+        self._shape_parts: dict[str, tuple[list, list, list, list]] = {}
         # The labels' fixed parts are in the background; the clock and the mode badge are
         # pasted from cached pixels (see mecanav.viz.labels).
         fig = self.fig
@@ -159,15 +165,9 @@ class Scene:
         fig.text(0.585, 0.935, "t =", fontsize=8, va="center", ha="right")
         fig.text(0.715, 0.935, "s", fontsize=8, va="center")
         fig.text(0.76, 0.935, "mode:", fontsize=8, va="center")
-        self.artists = [
-            self.trail, self.obstacles, self.cones, self.ellipses, self.arrows, self.track_dots,
-            self.echoes, self.body, self.wheels, self.heading,
-        ]  # fmt: skip
         w, h = self.size_px
         self.clock = Clock(fig, 0.705 * w, 0.935 * h, 8, 8)
         self.badge = Badge(fig, (0.825, 0.915, 0.155, 0.04), 8)
-        for artist in self.artists:
-            artist.set_animated(True)
         robot = self.run.meta["robot"]
         a, b = robot.get("half_wheelbase_m", 0.15), robot.get("half_track_m", 0.15)
         r = robot.get("wheel_radius_m", 0.05)
@@ -177,14 +177,28 @@ class Scene:
         self._wheel_body = centres[:, None, :] + wheel[None, :, :]
 
     def _sonar_index(self) -> None:
-        """Per sensor, the rows of its readings in time order."""
+        """Per tick and sensor, the latest reading and whether it is recent; echo positions."""
         sonar, meta = self.run.sonar, self.run.meta.get("sonar")
-        self._sonar_rows: list[np.ndarray] = []
-        if sonar is None or meta is None:
+        self._sonar = None
+        if sonar is None or meta is None or len(sonar.t_s) == 0:
             return
-        n = len(meta["mount_angle_rad"])
-        self._sonar_rows = [np.flatnonzero(sonar.sensor == s + 1) for s in range(n)]
-        self._sonar_window_s = float(meta["cycle_s"])
+        n, t = len(meta["mount_angle_rad"]), self.run.t_s
+        latest = np.full((len(t), n), -1)
+        for s in range(n):
+            rows = np.flatnonzero(sonar.sensor == s + 1)
+            i = np.searchsorted(sonar.t_s[rows], t + 1e-6, side="right") - 1
+            latest[:, s] = np.where(i >= 0, rows[np.maximum(i, 0)], -1)
+        recent = (latest >= 0) & (sonar.t_s[latest] > t[:, None] - float(meta["cycle_s"]) - 1e-6)
+        # where each echo was, from the pose the robot had when it was heard
+        sensor = np.clip(sonar.sensor - 1, 0, n - 1)
+        th = sonar.pose[:, 2]
+        mount = th + np.asarray(meta["mount_angle_rad"])[sensor]
+        axis = th + np.asarray(meta["pointing_angle_rad"])[sensor]
+        r0, rng = float(meta["mount_radius_m"]), sonar.range_m
+        echo_xy = sonar.pose[:, :2] + np.column_stack(
+            [r0 * np.cos(mount) + rng * np.cos(axis), r0 * np.sin(mount) + rng * np.sin(axis)]
+        )
+        self._sonar = (latest, recent, echo_xy, meta)
 
     def _track_index(self) -> None:
         """Track rows of each tick: tick k owns rows [start[k], stop[k])."""
@@ -217,67 +231,49 @@ class Scene:
     def _update_robot(self, k: int) -> None:
         x, y, th = self.run.pose[k]
         radius = self.run.robot_radius_m
-        self.body.set_xy(np.array([x, y]) + radius * _CIRCLE)
-        self.body.set_facecolor(self.body_colour(k))
-        rot = _rot(th)
-        self.wheels.set_verts(self._wheel_body @ rot.T + np.array([x, y]))
+        body = np.array([x, y]) + radius * _CIRCLE
+        wheels = self._wheel_body @ _rot(th).T + np.array([x, y])
+        self.robot.set_verts([body, *wheels])
+        self.robot.set_facecolors([self.body_colour(k), *[WHEEL_COLOUR] * len(wheels)])
         self.heading.set_data([x, x + radius * np.cos(th)], [y, y + radius * np.sin(th)])
         self.trail.set_data(self.run.pose[: k + 1, 0], self.run.pose[: k + 1, 1])
 
-    def _update_obstacles(self, k: int) -> None:
+    def _update_obstacles(self, k: int) -> list[np.ndarray]:
+        """Outlines of the true obstacles at tick k."""
         obs = self.run.obstacles
         if obs is None:
-            return
+            return []
         active = self.run.obstacle_active[: obs.shape[1]]
         radius = self.run.obstacle_radius_m[: obs.shape[1]]
         centres = obs[k][active]
-        self.obstacles.set_verts(centres[:, None, :] + radius[active, None, None] * _CIRCLE)
+        return list(centres[:, None, :] + radius[active, None, None] * _CIRCLE)
 
-    def _update_sonar(self, k: int) -> None:
-        meta, sonar = self.run.meta.get("sonar"), self.run.sonar
-        if meta is None or sonar is None or not self._sonar_rows:
-            return
-        t = self.run.t_s[k]
+    def _update_sonar(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(S, 10, 2) cone outlines and (S, 4) faces at tick k; sets the echo marks."""
+        if self._sonar is None:
+            return np.zeros((0, 10, 2)), np.zeros((0, 4))
+        latest, recent, echo_xy, meta = self._sonar
+        rows, fired = latest[k], recent[k]
+        rng = self.run.sonar.range_m[rows]
+        echo = fired & np.isfinite(rng)
+        rmax = float(meta["range_max_m"])
+        length = np.where(echo, rng, np.where(fired, rmax, min(IDLE_CONE_LENGTH_M, rmax)))
+        faces = np.where(echo[:, None], CONE_ECHO, np.where(fired[:, None], CONE_SILENT, CONE_IDLE))
         x, y, th = self.run.pose[k]
         mount = th + np.asarray(meta["mount_angle_rad"])
         axis = th + np.asarray(meta["pointing_angle_rad"])
-        apex = np.column_stack([np.cos(mount), np.sin(mount)]) * meta["mount_radius_m"] + [x, y]
-        half = 0.5 * float(meta["fov_rad"])
-        verts, faces, echoes = [], [], []
-        for s, rows in enumerate(self._sonar_rows):
-            i = int(np.searchsorted(sonar.t_s[rows], t + 1e-6, side="right")) - 1
-            fired = i >= 0 and sonar.t_s[rows[i]] > t - self._sonar_window_s - 1e-6
-            rng = sonar.range_m[rows[i]] if fired else np.nan
-            if fired and np.isfinite(rng):
-                length, face = rng, CONE_ECHO
-                echoes.append(self._echo_point(s, rows[i], meta))
-            elif fired:
-                length, face = float(meta["range_max_m"]), CONE_SILENT
-            else:
-                length, face = min(IDLE_CONE_LENGTH_M, float(meta["range_max_m"])), CONE_IDLE
-            ang = axis[s] + half * _ARC
-            arc = apex[s] + length * np.column_stack([np.cos(ang), np.sin(ang)])
-            verts.append(np.vstack([apex[s], arc]))
-            faces.append(face)
-        self.cones.set_verts(verts)
-        self.cones.set_facecolors(faces)
-        pts = np.array(echoes).reshape(-1, 2)
+        r0 = float(meta["mount_radius_m"])
+        apex = np.column_stack([x + r0 * np.cos(mount), y + r0 * np.sin(mount)])
+        ang = axis[:, None] + 0.5 * float(meta["fov_rad"]) * _ARC[None, :]
+        arc = apex[:, None, :] + length[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], -1)
+        pts = echo_xy[rows[echo]]
         self.echoes.set_data(pts[:, 0], pts[:, 1])
+        return np.concatenate([apex[:, None, :], arc], axis=1), faces
 
-    def _echo_point(self, s: int, row: int, meta: dict) -> np.ndarray:
-        """World position of the echo of reading ``row`` of sensor s, from the pose it was read at."""
-        x, y, th = self.run.sonar.pose[row]
-        m = th + meta["mount_angle_rad"][s]
-        p = th + meta["pointing_angle_rad"][s]
-        r0 = meta["mount_radius_m"]
-        rng = self.run.sonar.range_m[row]
-        return np.array(
-            [x + r0 * np.cos(m) + rng * np.cos(p), y + r0 * np.sin(m) + rng * np.sin(p)]
-        )
-
-    def _update_tracks(self, k: int) -> None:
+    def _update_tracks(self, k: int) -> list[np.ndarray]:
+        """Covariance ellipses of the tracks at tick k; sets their dots and arrows."""
         if self._track_span is None:
-            return
+            return []
         tr = self.run.tracks
         rows = slice(int(self._track_span[0][k]), int(self._track_span[1][k]))
         pos, vel, cov = tr.position_m[rows], tr.velocity_m_s[rows], tr.cov_m2[rows]
@@ -286,8 +282,23 @@ class Scene:
         mats = np.stack([cov[ok, 0], cov[ok, 1], cov[ok, 1], cov[ok, 2]], axis=1).reshape(-1, 2, 2)
         lam, vec = np.linalg.eigh(mats)
         axes = vec * (ELLIPSE_SIGMA * np.sqrt(np.clip(lam, 0.0, None)))[:, None, :]
-        self.ellipses.set_verts(pos[ok, None, :] + _CIRCLE[None] @ np.transpose(axes, (0, 2, 1)))
         self.arrows.set_segments(_arrows(pos, vel * ARROW_HORIZON_S))
+        return list(pos[ok, None, :] + _CIRCLE[None] @ np.transpose(axes, (0, 2, 1)))
+
+    def _update_shapes(self, k: int) -> None:
+        """Obstacles, then sonar cones, then track ellipses, into the one shape collection."""
+        obstacles = self._update_obstacles(k)
+        cones, cone_faces = self._update_sonar(k)
+        ellipses = self._update_tracks(k)
+        n_o, n_c, n_e = len(obstacles), len(cones), len(ellipses)
+        self.shapes.set_verts([*obstacles, *cones, *ellipses])  # list: outlines differ in length
+        self.shapes.set_facecolors(
+            [*[OBSTACLE_FACE] * n_o, *map(tuple, cone_faces), *[ELLIPSE_FACE] * n_e] or ["none"]
+        )
+        self.shapes.set_edgecolors(
+            [*[OBSTACLE_EDGE] * n_o, *[CONE_EDGE] * n_c, *[TRACK_COLOUR] * n_e] or ["none"]
+        )
+        self.shapes.set_linewidths([*[0.8] * n_o, *[0.5] * n_c, *[0.8] * n_e] or [0.0])
 
     def draw(self, k: int, t_s: float | None = None) -> np.ndarray:
         """Render tick k, labelled with time ``t_s`` (default the tick's).
@@ -297,10 +308,12 @@ class Scene:
         """
         t_s = float(self.run.t_s[k]) if t_s is None else t_s
         self._update_robot(k)
-        self._update_obstacles(k)
-        self._update_sonar(k)
-        self._update_tracks(k)
-        self.canvas.restore_region(self._background)
+        self._update_shapes(k)
+        if self._fresh:  # the labels then change only where they differ from the last frame
+            self.canvas.restore_region(self._background)
+            self._fresh = False
+        else:
+            self.canvas.restore_region(self._axes_background)
         self.clock.draw(f"{t_s:.2f}")
         self.badge.draw(self.mode_at(k) or "—", self.body_colour(k))
         for artist in self.artists:
