@@ -31,7 +31,7 @@ def layout(run: RunFiles) -> dict[str, Any]:
     extent = float(np.max(pts.max(axis=0) - pts.min(axis=0))) + 2.0
     n_sensors = len(run.meta.get("sonar", {}).get("mount_angle_rad", []))
     sonar_topics = [f"/sonar/{s + 1}" for s in range(n_sensors)]
-    topics = {t: {"visible": True} for t in ("/plan", "/obstacles", "/tracks", *sonar_topics)}
+    topics = {t: {"visible": True} for t in ("/plan", "/obstacles", "/tracks")}
     view = {
         "cameraState": {
             "distance": 1.2 * extent, "perspective": False, "phi": 0.0, "thetaOffset": 0.0,
