@@ -412,8 +412,9 @@ class SonarArray:
         return self.config.range_max_m
 
     def meta(self) -> dict[str, Any]:
-        """The layout, kept by a recording as ``sonar_layout``."""
-        return {"sonar_layout": self.config.layout}
+        """The layout and the whole configuration, kept by a recording as ``sonar_layout`` and
+        ``sonar_config``."""
+        return {"sonar_layout": self.config.layout, "sonar_config": self.config}
 
     def read(
         self,

@@ -209,6 +209,7 @@ class _Run:
                 "track_pos": tracks.position_m,
                 "track_vel": tracks.velocity_m_s,
                 "track_dir": tracks.direction,
+                "track_cov": np.ascontiguousarray(tracks.covariance[..., :2, :2]),
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est
@@ -287,6 +288,8 @@ def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
         "reference_length_m": ref.length_m,
         "reference_duration_s": ref.duration_s,
         "robot_radius_m": params.radius_m,
+        "reference": ref,
+        "robot_params": params,
         **batch.meta,
     }
     if batch.obstacles is not None:
