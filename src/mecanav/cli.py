@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from mecanav import __version__
-from mecanav.scenario.config import default_scenario, load_scenario
+from mecanav.scenario.config import Scenario, default_scenario, load_scenario
 from mecanav.scenario.validate import ConfigError
 
 app = typer.Typer(
@@ -57,6 +57,26 @@ SUMMARY_ROWS = (
 )
 
 
+SET_HELP = (
+    "Override a scenario value, as section.key=value (e.g. sonar.fov_deg=20, "
+    "avoidance.method=priority); repeatable; the value is read as TOML."
+)
+SetOption = Annotated[list[str] | None, typer.Option("--set", help=SET_HELP)]
+
+
+def _with_overrides(sc: Scenario, items: list[str] | None) -> Scenario:
+    """``sc`` with the ``--set`` overrides applied (exit 2 with one line on a bad one)."""
+    if not items:
+        return sc
+    from mecanav.scenario.overrides import apply_overrides, parse_overrides
+
+    try:
+        return apply_overrides(sc, parse_overrides(items))
+    except ConfigError as exc:
+        _fail(str(exc), 2)
+        raise  # unreachable: _fail exits
+
+
 def summary_table(summary: dict[str, Any], title: str) -> Table:
     """A rich table of a run summary."""
     table = Table(title=title, show_header=True, header_style="bold")
@@ -83,6 +103,7 @@ def run(
     seed: Annotated[
         int | None, typer.Option("--seed", help="Random seed; overrides [simulation] seed.")
     ] = None,
+    set_: SetOption = None,
 ) -> None:
     """Run one scenario; write summary.json, trace.csv and plots."""
     from mecanav.runner import run_scenario
@@ -91,6 +112,7 @@ def run(
         sc = default_scenario() if scenario is None else load_scenario(scenario)
     except ConfigError as exc:
         _fail(str(exc), 2)
+    sc = _with_overrides(sc, set_)
     if seed is not None:
         sc = sc.with_seed(seed)
     if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
@@ -163,6 +185,7 @@ def plan(
         Path | None,
         typer.Option("--out", "-o", help="Output folder [default: runs/<name>_plan]."),
     ] = None,
+    set_: SetOption = None,
 ) -> None:
     """Plan a short, smooth, obstacle-free path with ABC; write path.csv, plan.json and plots.
 
@@ -180,6 +203,7 @@ def plan(
         sc = load_scenario(scenario)
     except ConfigError as exc:
         _fail(str(exc), 2)
+    sc = _with_overrides(sc, set_)
     try:
         start, goal = endpoints(sc)
     except ValueError as exc:
@@ -255,6 +279,121 @@ def reproduce(
         )
         _print_table(f"Example {n}: totals", TOTAL_HEADER, total_rows(r))
     console.print(f"{len(files)} files written to {out}/; the report is {out / 'report.md'}")
+
+
+@app.command()
+def bench(
+    suite: Annotated[
+        str, typer.Option("--suite", help="Suite: standard (every family, 100 runs) or quick.")
+    ] = "standard",
+    families: Annotated[
+        str | None,
+        typer.Option("--families", help="Comma-separated families [default: the suite's]."),
+    ] = None,
+    methods: Annotated[
+        str | None,
+        typer.Option(
+            "--methods", help="Comma-separated avoidance methods [default: all registered]."
+        ),
+    ] = None,
+    perception: Annotated[
+        str | None,
+        typer.Option("--perception", help="Comma-separated trackers [default: oracle,kalman]."),
+    ] = None,
+    runs: Annotated[
+        int | None, typer.Option("--runs", help="Episodes per family [default: the suite's].")
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Benchmark seed.")] = 0,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("runs/bench"),
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Processes [default: the CPU count].")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help='Run on Dask: "local" starts a LocalCluster, tcp://host:8786 joins a scheduler.',
+        ),
+    ] = None,
+    batch_size: Annotated[
+        int, typer.Option("--batch-size", help="Episodes per batch (one commit each).")
+    ] = 25,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="section.key=value: a scenario value (sonar.fov_deg=20), a family option "
+            "(crossing.length_m=4) or every family's (family.length_m=4); repeatable.",
+        ),
+    ] = None,
+    report: Annotated[
+        Path | None,
+        typer.Option("--report", help="Only redraw DIR/report.md and figures from DIR's store."),
+    ] = None,
+    no_report: Annotated[
+        bool, typer.Option("--no-report", help="Store the rows only; draw no report.")
+    ] = False,
+) -> None:
+    """Benchmark avoidance methods on seeded scenario families; resumable.
+
+    Writes OUT/results.sqlite (one row per episode, committed batch by batch), OUT/report.md
+    and its figures. Running the same command again computes only the missing rows.
+    """
+    import os
+
+    from mecanav.bench.config import BenchError, resolve
+    from mecanav.bench.report import write_report
+    from mecanav.bench.run import BenchInterruptedError, parse_list, run_bench
+    from mecanav.bench.store import StoreError
+    from mecanav.scenario.overrides import parse_overrides
+
+    if report is not None:
+        try:
+            files = write_report(report)
+        except (BenchError, StoreError) as exc:
+            _fail(str(exc), 2)
+        console.print(f"report redrawn in {report}/: {len(files)} files")
+        return
+    try:
+        config = resolve(
+            suite=suite,
+            families=parse_list(families),
+            methods=parse_list(methods),
+            perceptions=parse_list(perception),
+            runs=runs,
+            seed=seed,
+            overrides=parse_overrides(set_ or []),
+        )
+    except (BenchError, ConfigError) as exc:
+        _fail(str(exc), 2)
+    from mecanav.bench.progress import RichProgress
+
+    n_workers = workers if workers is not None else (os.cpu_count() or 1)
+    where = f"Dask ({scheduler})" if scheduler else f"{n_workers} worker(s)"
+    err_console.print(
+        f"mecanav bench: {len(config.families)} families × {len(config.methods)} methods × "
+        f"{len(config.perceptions)} trackers × {config.runs} runs on {where}",
+        highlight=False,
+    )
+    try:
+        with RichProgress(err_console) as bar:
+            outcome = run_bench(config, out, n_workers, scheduler, batch_size, bar)
+    except (BenchError, StoreError) as exc:
+        _fail(str(exc), 2)
+    except BenchInterruptedError as exc:
+        err_console.print(
+            f"mecanav bench: interrupted; {exc.stored} rows stored in {exc.path}; "
+            "run the same command again to resume",
+            highlight=False,
+        )
+        raise typer.Exit(130) from None
+    console.print(
+        f"{outcome.computed} episodes computed, {outcome.stored} rows in {outcome.store_path}"
+    )
+    if not no_report:
+        with console.status("drawing the report..."):
+            files = write_report(out)
+        console.print(f"report: {out / 'report.md'} ({len(files)} files)")
 
 
 def _version(value: bool) -> None:

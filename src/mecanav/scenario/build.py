@@ -79,6 +79,11 @@ def _shared_key(s: Scenario) -> tuple:
     return key
 
 
+def batch_key(scenario: Scenario) -> tuple:
+    """What scenarios must have in common to run in one :func:`build_batch` call."""
+    return _shared_key(scenario)
+
+
 def build_batch(scenarios: Sequence[Scenario]) -> Batch:
     """One batch whose world i is ``scenarios[i]``.
 
