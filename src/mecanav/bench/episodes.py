@@ -85,17 +85,24 @@ def _group_key(s: Scenario) -> tuple:
     return (batch_key(s), dataclasses.replace(s.simulation, seed=0))
 
 
-def simulate_worlds(worlds: list[Scenario]) -> list[Recording]:
-    """Each scenario's run (one world, cut at arrival), batched where they can share a batch."""
+def simulate_worlds(worlds: list[Scenario]) -> list[tuple[Recording, np.ndarray]]:
+    """Each scenario's run (one world, cut at arrival) and its reference's vertices (P, 2),
+    batched where they can share a batch.
+
+    The vertices are read from the whole batch's recording: ``Recording.world`` takes any
+    meta array whose length is the number of worlds for a per-world one, a 2-point path in a
+    2-world batch included.
+    """
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(worlds):
         groups.setdefault(_group_key(s), []).append(i)
-    out: list[Recording | None] = [None] * len(worlds)
+    out: list[tuple[Recording, np.ndarray] | None] = [None] * len(worlds)
     for members in groups.values():
         scenarios = [worlds[i] for i in members]
         rec = run(build_batch(scenarios), scenarios[0].simulation)
+        points = np.asarray(rec.meta["reference_points_m"])
         for j, i in enumerate(members):
-            out[i] = rec.world(j)
+            out[i] = (rec.world(j), points)
     return out  # type: ignore[return-value]
 
 
@@ -108,8 +115,9 @@ def _index_of(items: list[Scenario], item: Scenario) -> int:
     return len(items) - 1
 
 
-def trajectory(rec: Recording) -> dict[str, Any]:
-    """A run's robot and obstacle positions every TRAJECTORY_STEP_S, for example figures."""
+def trajectory(rec: Recording, path_m: np.ndarray) -> dict[str, Any]:
+    """A run's robot and obstacle positions every TRAJECTORY_STEP_S, and its path's vertices
+    ``path_m`` (P, 2), for example figures."""
     step = max(1, round(TRAJECTORY_STEP_S / float(rec.meta["control_period_s"])))
     ticks = np.unique(np.append(np.arange(0, len(rec.t), step), len(rec.t) - 1))
     robot = rec.channels["state"][ticks, 0, :2]
@@ -129,9 +137,7 @@ def trajectory(rec: Recording) -> dict[str, Any]:
         "robot_radius_m": float(rec.meta["robot_radius_m"]),
         "obstacles_m": obstacles,
         "obstacle_radius_m": radii,
-        "path_m": np.round(
-            np.asarray(rec.meta["reference_points_m"]), TRAJECTORY_DECIMALS
-        ).tolist(),
+        "path_m": np.round(path_m, TRAJECTORY_DECIMALS).tolist(),
     }
 
 
@@ -167,11 +173,12 @@ def run_batch(spec: BatchSpec) -> BatchResult:
     recs = simulate_worlds(worlds)
     rows, trajectories = [], []
     for k, (index, episode) in enumerate(zip(spec.indices, episodes, strict=True)):
-        row = _row(spec, index, episode, episode_metrics(recs[k], recs[twin_index[k]]))
+        (rec, path_m), (twin, _) = recs[k], recs[twin_index[k]]
+        row = _row(spec, index, episode, episode_metrics(rec, twin))
         rows.append(row)
         if index < EXAMPLE_EPISODES:
             key = {c: row[c] for c in KEY_COLUMNS}
-            trajectories.append(key | {"data": canonical_json(trajectory(recs[k]))})
+            trajectories.append(key | {"data": canonical_json(trajectory(rec, path_m))})
     wall = (time.perf_counter() - t0) / len(rows)
     for row in rows:
         row["wall_time_s"] = wall
