@@ -34,8 +34,10 @@ ROBOT_RADIUS_M = 0.25
 """Body radius of the default robot [m], used to keep drawn obstacles off the start and goal."""
 START_CLEARANCE_M = 0.3
 """Smallest edge-to-edge distance of a drawn obstacle from the robot's start and goal [m]."""
-MAX_DRAWS = 1000
+MAX_DRAWS = 100
 """Draws an episode may take before its options are declared unsatisfiable."""
+MAX_PLACEMENTS = 20
+"""Tries per obstacle of a draw that places obstacles one by one."""
 
 
 @dataclass(frozen=True)

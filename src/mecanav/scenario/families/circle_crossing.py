@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mecanav.scenario.families.base import (
-    MAX_DRAWS,
+    MAX_PLACEMENTS,
     DrawnFamily,
     Episode,
     Family,
@@ -86,7 +86,7 @@ def _draw(o: CircleCrossingOptions, rng: np.random.Generator) -> Episode | None:
     ends = ((-r, 0.0), (r, 0.0))
     n = integer(rng, o.n_obstacles)
     placed: list[ObstacleSpec] = []
-    for _ in range(MAX_DRAWS):
+    for _ in range(MAX_PLACEMENTS * n):
         if len(placed) == n:
             break
         x, y, _angle = _start(o, rng)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mecanav.scenario.families.base import (
-    MAX_DRAWS,
+    MAX_PLACEMENTS,
     DrawnFamily,
     Episode,
     Family,
@@ -86,7 +86,7 @@ def _draw(o: StaticClutterOptions, rng: np.random.Generator) -> Episode | None:
     ends = ((0.0, 0.0), (o.length_m, 0.0))
     placed: list[ObstacleSpec] = []
     kinds: list[str] = []
-    for _ in range(MAX_DRAWS):
+    for _ in range(MAX_PLACEMENTS * n):
         if len(placed) == n:
             break
         disc, kind = _disc(o, rng, placed)
