@@ -245,9 +245,8 @@ def test_options_scale_the_path_and_bad_options_are_refused() -> None:
 
 
 def test_unsatisfiable_options_fail_with_a_message() -> None:
-    family = make_family(
-        "static_clutter", {"length_m": 1.0, "spread_m": 0.0, "radius_m": (0.5, 0.5)}
-    )
+    options = {"length_m": 1.0, "spread_m": 0.0, "radius_m": (0.5, 0.5), "n_obstacles": (1, 1)}
+    family = make_family("static_clutter", options)
     with pytest.raises(ValueError, match="no episode fits"):
         family.episode(0, 0)
 
