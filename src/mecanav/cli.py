@@ -369,6 +369,9 @@ def bench(
     from mecanav.bench.progress import RichProgress
 
     n_workers = workers if workers is not None else (os.cpu_count() or 1)
+    if n_workers < 1 or batch_size < 1:
+        flag, value = ("--workers", n_workers) if n_workers < 1 else ("--batch-size", batch_size)
+        _fail(f"{flag}: must be >= 1 (got {value})", 2)
     where = f"Dask ({scheduler})" if scheduler else f"{n_workers} worker(s)"
     err_console.print(
         f"mecanav bench: {len(config.families)} families × {len(config.methods)} methods × "

@@ -65,9 +65,12 @@ def plot_success_vs_speed(
 ) -> Path | None:
     """Success rate against the fastest obstacle's speed; None if every obstacle is static."""
     speeds = np.array([r["obstacle_speed_m_s"] for r in rows], dtype=float)
-    if not np.any(speeds > 0) or np.ptp(speeds) <= 0:
+    if not np.any(speeds > 0):
         return None
-    edges = np.linspace(speeds.min(), speeds.max() + 1e-9, SPEED_BINS + 1)
+    lo, hi = speeds.min(), speeds.max()
+    if hi - lo < 1e-6:
+        lo, hi = lo - 0.025, hi + 0.025
+    edges = np.linspace(lo, hi + 1e-9, SPEED_BINS + 1)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for j, ((method, perception), group) in enumerate(_series(rows).items()):
         v = np.array([r["obstacle_speed_m_s"] for r in group], dtype=float)
@@ -117,14 +120,11 @@ def _shade_sonar(ax: Any, sonar: dict[str, Any]) -> None:
 def plot_success_vs_bearing(
     rows: Sequence[dict[str, Any]], sonar: dict[str, Any] | None, title: str, path: Path
 ) -> Path | None:
-    """Polar success rate against approach bearing; None without two bearing bins."""
+    """Polar success rate against approach bearing; None if no row has a bearing."""
     rows = [r for r in rows if r.get("bearing_deg") is not None]
     if not rows:
         return None
     edges = np.arange(-180.0, 180.0 + BEARING_BIN_DEG, BEARING_BIN_DEG)
-    bearings = np.array([r["bearing_deg"] for r in rows], dtype=float)
-    if len(np.unique(np.clip(np.digitize(bearings, edges) - 1, 0, len(edges) - 2))) < 2:
-        return None
     fig = plt.figure(figsize=(6.4, 7.4))
     ax = fig.add_subplot(projection="polar")
     ax.set_theta_zero_location("N")

@@ -6,7 +6,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats
 
 Z95 = 1.959963984540054
 """The standard normal's 97.5 % quantile."""
@@ -32,6 +31,8 @@ def mean_ci(values: Sequence[float], level: float = 0.95) -> tuple[float, float,
         return (math.nan, math.nan, 0)
     if n == 1:
         return (float(x[0]), math.nan, 1)
+    from scipy import stats  # imported here: scipy.stats alone takes seconds to import
+
     half = float(stats.t.ppf(0.5 + level / 2, n - 1) * x.std(ddof=1) / math.sqrt(n))
     return (float(x.mean()), half, n)
 

@@ -1,0 +1,110 @@
+"""Resuming and distributing a benchmark gives the same rows as one uninterrupted local run."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from bench_helpers import TINY_ARGS, TINY_SET
+
+from mecanav.bench import Store, resolve, run_bench
+from mecanav.bench.store import comparable
+from mecanav.scenario.overrides import parse_overrides
+
+TOTAL = 4
+
+
+def tiny_config():
+    return resolve(
+        families=["head_on"],
+        methods=["none", "priority"],
+        perceptions=["kalman"],
+        runs=2,
+        seed=3,
+        overrides=parse_overrides(TINY_SET),
+    )
+
+
+def contents(out: Path) -> tuple[list[dict], list[dict]]:
+    with Store(out / "results.sqlite", create=False) as store:
+        return comparable(store.rows()), store.trajectories()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[dict], list[dict]]:
+    """One uninterrupted in-process run, one episode per batch."""
+    out = tmp_path_factory.mktemp("reference")
+    outcome = run_bench(tiny_config(), out, workers=1, batch_size=1)
+    assert outcome.computed == outcome.stored == TOTAL
+    return contents(out)
+
+
+def start(out: Path) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "mecanav.cli", "bench", *TINY_ARGS, "--out", str(out),
+           "--workers", "1", "--batch-size", "1", "--no-report"]  # fmt: skip
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def rows_in(out: Path) -> int:
+    path = out / "results.sqlite"
+    if not path.exists():
+        return 0
+    try:
+        with sqlite3.connect(path, timeout=5) as conn:
+            return int(conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+    except sqlite3.OperationalError:  # the table is not created yet
+        return 0
+
+
+def wait_for_rows(proc: subprocess.Popen, out: Path, n: int, timeout_s: float = 240) -> int:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        count = rows_in(out)
+        if count >= n or proc.poll() is not None:
+            return count
+        time.sleep(0.05)
+    raise AssertionError("no rows stored in time")
+
+
+def test_killed_run_resumes_to_the_same_rows(tmp_path: Path, reference) -> None:
+    proc = start(tmp_path)
+    seen = wait_for_rows(proc, tmp_path, 1)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    kept = rows_in(tmp_path)
+    assert seen <= kept < TOTAL
+    outcome = run_bench(tiny_config(), tmp_path, workers=1, batch_size=2)
+    assert outcome.computed == TOTAL - kept and outcome.stored == TOTAL
+    assert contents(tmp_path) == reference
+    assert run_bench(tiny_config(), tmp_path, workers=1).computed == 0
+
+
+def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path: Path) -> None:
+    proc = start(tmp_path)
+    wait_for_rows(proc, tmp_path, 1)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    stored = rows_in(tmp_path)
+    assert f"{stored} rows stored" in err and "run the same command again" in err
+
+
+def test_dask_local_cluster_gives_the_same_rows(tmp_path: Path, reference) -> None:
+    outcome = run_bench(tiny_config(), tmp_path, workers=1, scheduler="local", batch_size=2)
+    assert outcome.computed == TOTAL
+    assert contents(tmp_path) == reference
+
+
+def test_process_pool_gives_the_same_rows(tmp_path: Path, reference) -> None:
+    outcome = run_bench(tiny_config(), tmp_path, workers=2, batch_size=2)
+    assert outcome.computed == TOTAL
+    assert contents(tmp_path) == reference
