@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint format bench clean
+.PHONY: demo test lint format bench bench-quick clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,11 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_perception.py
 	$(BIN)/python benchmarks/bench_avoidance.py
 	$(BIN)/python benchmarks/bench_abc.py
+	$(BIN)/mecanav bench --suite standard --out runs/bench
+
+# the scenario-family benchmark's small suite (a few runs per family)
+bench-quick: $(STAMP)
+	$(BIN)/mecanav bench --suite quick --out runs/bench_quick
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .ruff_cache

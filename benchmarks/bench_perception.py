@@ -57,6 +57,8 @@ from multiprocessing import get_context
 import numpy as np
 
 from mecanav.perception import PerceptionConfig, make_tracker
+from mecanav.scenario.overrides import parse_value, rebuild
+from mecanav.scenario.validate import ConfigError
 from mecanav.sensing.sonar import SonarArray, SonarConfig
 from mecanav.world.obstacles import ObstacleField, ObstacleSpec, obstacle_states
 
@@ -345,19 +347,18 @@ def cost_table(
     return out
 
 
-def parse_overrides(items: list[str]) -> dict[str, float | str]:
-    """``field=value`` pairs as PerceptionConfig keyword arguments."""
-    types = {f.name: f.type for f in dataclasses.fields(PerceptionConfig)}
-    out: dict[str, float | str] = {}
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    """``field=value`` (or ``perception.field=value``) pairs as PerceptionConfig keyword
+    arguments, read and checked as the command line's ``--set perception.field=value``."""
+    table = {}
     for item in items:
         name, _, value = item.partition("=")
-        if name not in types:
-            raise SystemExit(f"unknown PerceptionConfig field {name!r}")
-        kind = types[name]
-        out[name] = (
-            int(value) if kind in ("int", int) else value if kind in ("str", str) else float(value)
-        )
-    return out
+        table[name.strip().removeprefix("perception.")] = parse_value(value.strip())
+    try:
+        config = rebuild(PerceptionConfig(), table, "perception")
+    except ConfigError as exc:
+        raise SystemExit(f"--set {exc}") from exc
+    return {name: getattr(config, name) for name in table}
 
 
 def main() -> None:

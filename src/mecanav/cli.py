@@ -339,20 +339,12 @@ def bench(
     Writes OUT/results.sqlite (one row per episode, committed batch by batch), OUT/report.md
     and its figures. Running the same command again computes only the missing rows.
     """
-    import os
-
     from mecanav.bench.config import BenchError, resolve
-    from mecanav.bench.report import write_report
-    from mecanav.bench.run import BenchInterruptedError, parse_list, run_bench
-    from mecanav.bench.store import StoreError
+    from mecanav.bench.run import parse_list
     from mecanav.scenario.overrides import parse_overrides
 
     if report is not None:
-        try:
-            files = write_report(report)
-        except (BenchError, StoreError) as exc:
-            _fail(str(exc), 2)
-        console.print(f"report redrawn in {report}/: {len(files)} files")
+        _bench_report(report)
         return
     try:
         config = resolve(
@@ -366,7 +358,37 @@ def bench(
         )
     except (BenchError, ConfigError) as exc:
         _fail(str(exc), 2)
+    _bench_run(config, out, workers, scheduler, batch_size, not no_report)
+
+
+def _bench_report(out: Path) -> None:
+    """``mecanav bench --report OUT``: redraw the report from OUT's store."""
+    from mecanav.bench.config import BenchError
+    from mecanav.bench.report import write_report
+
+    try:
+        files = write_report(out)
+    except BenchError as exc:
+        _fail(str(exc), 2)
+    console.print(f"report redrawn in {out}/: {len(files)} files")
+
+
+def _bench_run(
+    config: Any,
+    out: Path,
+    workers: int | None,
+    scheduler: str | None,
+    batch_size: int,
+    report: bool,
+) -> None:
+    """Run a resolved benchmark with a progress bar; exit 130 on Ctrl-C, 2 on bad input."""
+    import os
+
+    from mecanav.bench.config import BenchError
     from mecanav.bench.progress import RichProgress
+    from mecanav.bench.report import write_report
+    from mecanav.bench.run import BenchInterruptedError, run_bench
+    from mecanav.bench.store import StoreError
 
     n_workers = workers if workers is not None else (os.cpu_count() or 1)
     if n_workers < 1 or batch_size < 1:
@@ -393,7 +415,7 @@ def bench(
     console.print(
         f"{outcome.computed} episodes computed, {outcome.stored} rows in {outcome.store_path}"
     )
-    if not no_report:
+    if report:
         with console.status("drawing the report..."):
             files = write_report(out)
         console.print(f"report: {out / 'report.md'} ({len(files)} files)")
