@@ -27,6 +27,8 @@ SPEED_BINS = 6
 """Bins of obstacle speed in the success-vs-speed figure."""
 BEARING_BIN_DEG = 15.0
 """Width of a bearing bin in the polar figure [deg]."""
+EXAMPLE_MARGIN_M = 1.5
+"""Margin around the path and the robot's paths in the example figures [m]."""
 
 
 def _label(method: str, perception: str) -> str:
@@ -120,7 +122,8 @@ def _shade_sonar(ax: Any, sonar: dict[str, Any]) -> None:
 def plot_success_vs_bearing(
     rows: Sequence[dict[str, Any]], sonar: dict[str, Any] | None, title: str, path: Path
 ) -> Path | None:
-    """Polar success rate against approach bearing; None if no row has a bearing."""
+    """Polar success rate against approach bearing (bars per bin, one per method × tracker,
+    a sliver for 0); None if no row has a bearing."""
     rows = [r for r in rows if r.get("bearing_deg") is not None]
     if not rows:
         return None
@@ -130,11 +133,15 @@ def plot_success_vs_bearing(
     ax.set_theta_zero_location("N")
     if sonar is not None and sonar.get("enabled", True):
         _shade_sonar(ax, sonar)
-    for (method, perception), group in _series(rows).items():
+    series = _series(rows)
+    width = math.radians(BEARING_BIN_DEG) / (len(series) + 1)
+    for j, ((method, perception), group) in enumerate(series.items()):
         b = np.array([r["bearing_deg"] for r in group], dtype=float)
         ok = np.array([bool(r["success"]) for r in group])
         c, rate, _, _ = _binned_rates(b, ok, edges)
-        ax.plot(np.radians(c), rate, "o-", ms=3, lw=1.1, label=_label(method, perception))
+        theta = np.radians(c) + (j - (len(series) - 1) / 2) * width
+        ax.bar(theta, np.maximum(rate, 0.015), width=width, color=f"C{j % 10}", alpha=0.85,
+               label=_label(method, perception))  # fmt: skip
     ax.set_ylim(0, 1.0)
     ax.set_rlabel_position(200)
     ax.set_thetamin(-180)
@@ -164,8 +171,8 @@ def plot_examples(
     fig, axes = plt.subplots(1, len(episodes), figsize=(5.2 * len(episodes), 4.6), squeeze=False)
     for ax, episode in zip(axes[0], episodes, strict=True):
         _draw_episode(ax, by_episode[episode], success)
-        ax.set_title(f"episode {episode}", fontsize=9)
-    axes[0][0].legend(fontsize=7, loc="best")
+        ax.set_title(f"episode {episode} (✓ success, ✗ not)", fontsize=9)
+        ax.legend(fontsize=6, loc="best")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -193,6 +200,10 @@ def _draw_episode(ax: Any, runs: list[dict[str, Any]], success: dict[tuple, bool
         ax.plot(xy[:, 0], xy[:, 1], "-", color=f"C{j % 10}", lw=1.3, label=r["method"] + mark)
     ax.plot(*pts[0], "g^", ms=7)
     ax.plot(*pts[-1], "r*", ms=9)
+    robot = np.vstack([pts, *(np.asarray(json.loads(r["data"])["robot_m"]) for r in runs)])
+    lo, hi = robot.min(axis=0) - EXAMPLE_MARGIN_M, robot.max(axis=0) + EXAMPLE_MARGIN_M
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.set_xlabel("x [m]")

@@ -13,18 +13,36 @@ from rich.progress import (
     Task,
     TextColumn,
     TimeElapsedColumn,
-    TimeRemainingColumn,
 )
 from rich.text import Text
 
 
+def _rate(task: Task) -> float | None:
+    """Episodes per second computed by this run (stored ones excluded), None before any."""
+    done = task.completed - task.fields.get("initial", 0)
+    elapsed = task.elapsed
+    return done / elapsed if done > 0 and elapsed else None
+
+
 class RateColumn(ProgressColumn):
-    """Episodes per second (of this run's, not the stored ones)."""
+    """Episodes per second of this run, over its whole elapsed time (batches end in bursts)."""
 
     def render(self, task: Task) -> Text:
         """The rate, or a dash before the first batch ends."""
-        speed = task.finished_speed or task.speed
-        return Text("— ep/s" if speed is None else f"{speed:.2f} ep/s")
+        rate = _rate(task)
+        return Text("— ep/s" if rate is None else f"{rate:.3g} ep/s")
+
+
+class EtaColumn(ProgressColumn):
+    """Time left at this run's rate."""
+
+    def render(self, task: Task) -> Text:
+        """h:mm:ss, or a dash before the first batch ends."""
+        rate = _rate(task)
+        if rate is None or task.total is None:
+            return Text("-:--:--")
+        left = round(max(task.total - task.completed, 0) / rate)
+        return Text(f"{left // 3600}:{left % 3600 // 60:02d}:{left % 60:02d}")
 
 
 class RichProgress:
@@ -39,7 +57,7 @@ class RichProgress:
             TextColumn("elapsed"),
             TimeElapsedColumn(),
             TextColumn("ETA"),
-            TimeRemainingColumn(),
+            EtaColumn(),
             console=console or Console(stderr=True),
             transient=False,
         )
@@ -55,7 +73,7 @@ class RichProgress:
 
     def start(self, total: int, done: int) -> None:
         """Show ``done`` of ``total`` episodes stored already."""
-        self.task = self.bar.add_task(self.label, total=total, completed=done)
+        self.task = self.bar.add_task(self.label, total=total, completed=done, initial=done)
 
     def advance(self, n: int) -> None:
         """``n`` more episodes stored."""
