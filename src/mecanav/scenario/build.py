@@ -110,7 +110,13 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         obstacles = ObstacleField.from_specs([list(s.obstacles) for s in scenarios])
     seeds = np.array([world_seeds(s.simulation.seed, 1)[0] for s in scenarios], dtype=np.uint64)
     layout = first.sonar.layout if sensing else None
-    context = PlannerContext(ref, first.robot, layout, first.simulation.control_period_s)
+    context = PlannerContext(
+        ref,
+        first.robot,
+        layout,
+        first.simulation.control_period_s,
+        obstacle_radius_m=first.perception.obstacle_radius_m,
+    )
     return Batch(
         params=first.robot,
         reference=ref,

@@ -1,6 +1,6 @@
 """Avoidance methods; importing this package registers the built-in ones."""
 
-from mecanav.planning.avoidance import priority
+from mecanav.planning.avoidance import apf, dwa, orca, priority, vo
 from mecanav.planning.avoidance.base import (
     Planner,
     PlannerContext,
@@ -16,8 +16,12 @@ __all__ = [
     "PlannerContext",
     "PlannerInput",
     "PlannerOutput",
+    "apf",
     "available_planners",
+    "dwa",
     "make_planner",
+    "orca",
     "priority",
     "register_planner",
+    "vo",
 ]

@@ -74,6 +74,8 @@ class PlannerContext:
     params: RobotParams
     sonar_layout: Any | None
     control_period_s: float
+    obstacle_radius_m: float = 0.15
+    """Obstacle radius the tracker assumes for its tracks [m] (``[perception]``)."""
 
 
 PlannerFactory = Callable[[Any, PlannerContext], Planner]

@@ -1,0 +1,151 @@
+"""``apf``: artificial potential fields, with a tangential term against local minima.
+
+The commanded velocity is the sum of
+
+* the attractive term: the preferred velocity toward the path's carrot (the negative gradient
+  of a quadratic well around the carrot, plus the path's own velocity);
+* for each obstacle whose gap d (rim to surface, less ``clearance_m``) is below
+  ``influence_m``, the repulsive term of Khatib (1986), the negative gradient of
+  ½ k (1/d − 1/d₀)²: ``repulsive_gain_m3_s`` (1/d − 1/d₀) / d² away from the obstacle;
+* a tangential term ``tangential_gain`` times each repulsive term, turned by 90°: this is the
+  usual escape from the local minima where attraction and repulsion cancel (an obstacle
+  straight ahead on the path). It turns the robot round a standing obstacle on the side the
+  attraction leans to (the left when it leans to neither), and behind a moving one.
+
+A moving obstacle is taken where it comes closest to the robot within ``prediction_s`` (both
+moving at constant velocity, the robot at its preferred one), so the field anticipates it;
+``prediction_s = 0`` is the classic static field. The sum is capped at ``max_speed_m_s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mecanav.planning.avoidance.base import (
+    PlannerContext,
+    PlannerInput,
+    PlannerOutput,
+    register_planner,
+)
+from mecanav.planning.avoidance.command import (
+    CommandOptions,
+    CommandState,
+    advance,
+    cap_speed,
+    init_state,
+    path_targets,
+)
+from mecanav.planning.avoidance.neighbours import Neighbours, ObstacleOptions, neighbours
+
+MIN_GAP_M = 0.01
+"""Gaps are floored here so the repulsion stays finite when the margin is used up [m]."""
+
+
+@dataclass(frozen=True)
+class ApfOptions(ObstacleOptions, CommandOptions):
+    """Options of ``apf`` (``[avoidance]`` table)."""
+
+    influence_m: float = 0.6
+    """d₀: obstacles whose gap exceeds this do not repel [m]."""
+    repulsive_gain_m3_s: float = 0.01
+    """k of the repulsive term k (1/d − 1/d₀) / d² [m³/s]."""
+    tangential_gain: float = 1.0
+    """Tangential term as a multiple of the repulsive one."""
+    prediction_s: float = 1.0
+    """Moving obstacles repel from their closest approach within this time [s]."""
+    static_side: int = 1
+    """Side round a standing obstacle dead ahead: +1 left, -1 right."""
+
+    def __post_init__(self) -> None:
+        CommandOptions.__post_init__(self)
+        self._check_obstacles()
+        if not self.influence_m > 0:
+            raise ValueError(f"influence_m: must be > 0 (got {self.influence_m})")
+        for name in ("repulsive_gain_m3_s", "tangential_gain", "prediction_s"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0 (got {getattr(self, name)})")
+        if self.static_side not in (-1, 1):
+            raise ValueError(f"static_side: must be 1 or -1 (got {self.static_side!r})")
+
+
+def apf_velocity(
+    position: np.ndarray,
+    preferred: np.ndarray,
+    obstacles: Neighbours,
+    robot_radius_m: float,
+    options: ApfOptions,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The field's velocity (N, 2) [m/s] and (N,) bool, True where an obstacle repels."""
+    p = position[:, None, :]
+    rel = p - obstacles.position_m  # obstacle to robot
+    dv = preferred[:, None, :] - obstacles.velocity_m_s
+    dv2 = dv[..., 0] ** 2 + dv[..., 1] ** 2
+    t = -(rel[..., 0] * dv[..., 0] + rel[..., 1] * dv[..., 1]) / np.where(dv2 > 0, dv2, 1.0)
+    t = np.clip(t, 0.0, options.prediction_s)
+    rel = rel + dv * t[..., None]
+    dist = np.hypot(rel[..., 0], rel[..., 1])
+    gap = dist - robot_radius_m - obstacles.radius_m - options.clearance_m
+    near = obstacles.valid & (gap < options.influence_m)
+    engaged = near.any(axis=1)
+    out = preferred.copy()
+    rows = np.nonzero(engaged)[0]
+    if not len(rows):
+        return out, engaged
+    near, rel, dist = near[rows], rel[rows], dist[rows]
+    d = np.maximum(gap[rows], MIN_GAP_M)
+    inv_d0 = 1.0 / options.influence_m
+    strength = np.where(near, options.repulsive_gain_m3_s * (1.0 / d - inv_d0) / (d * d), 0.0)
+    unit = rel / np.where(dist > 0, dist, 1.0)[..., None]
+    tangent = np.stack([-unit[..., 1], unit[..., 0]], axis=-1)  # +90° (left of the push)
+    side = _tangent_side(tangent, preferred[rows], obstacles.velocity_m_s[rows], options)
+    push = strength[..., None] * (unit + options.tangential_gain * side[..., None] * tangent)
+    out[rows] = cap_speed(preferred[rows] + push.sum(axis=1), options.max_speed_m_s)
+    return out, engaged
+
+
+def _tangent_side(
+    tangent: np.ndarray, preferred: np.ndarray, obstacle_vel: np.ndarray, options: ApfOptions
+) -> np.ndarray:
+    """(N, K) ±1: behind a moving obstacle, else toward the attraction's side of a standing
+    one (``static_side`` when it is dead ahead)."""
+    along_obstacle = np.sum(tangent * obstacle_vel, axis=-1)
+    along_pref = np.sum(tangent * preferred[:, None, :], axis=-1)
+    moving = np.hypot(obstacle_vel[..., 0], obstacle_vel[..., 1]) > 0
+    lean = np.where(np.abs(along_pref) > 1e-9, np.sign(along_pref), float(options.static_side))
+    return np.where(moving, np.where(along_obstacle > 0, -1.0, 1.0), lean)
+
+
+class ApfPlanner:
+    """Potential fields over N worlds (pure functions of a :class:`CommandState`)."""
+
+    def __init__(self, options: ApfOptions, context: PlannerContext) -> None:
+        self.o, self.ctx = options, context
+
+    def init(self, n_worlds: int) -> CommandState:
+        """All worlds tracking at the start of the path."""
+        return init_state(self.ctx.reference, n_worlds)
+
+    def plan(self, state: CommandState, inp: PlannerInput) -> tuple[CommandState, PlannerOutput]:
+        """One tick: attraction, repulsion and the tangential term; the reference."""
+        targets = path_targets(self.ctx.reference, state, self.o)
+        obstacles = neighbours(inp, self.ctx, self.o)
+        v, engaged = apf_velocity(
+            inp.pose[:, :2], targets.preferred_m_s, obstacles, self.ctx.params.radius_m, self.o
+        )
+        return advance(
+            self.ctx.reference,
+            state,
+            targets,
+            v,
+            engaged,
+            inp.pose,
+            self.o,
+            self.ctx.control_period_s,
+        )
+
+
+@register_planner("apf", ApfOptions)
+def _apf(options: ApfOptions, context: PlannerContext) -> ApfPlanner:
+    return ApfPlanner(options, context)
