@@ -9,8 +9,11 @@ The commanded velocity is the sum of
   ½ k (1/d − 1/d₀)²: ``repulsive_gain_m3_s`` (1/d − 1/d₀) / d² away from the obstacle;
 * a tangential term ``tangential_gain`` times each repulsive term, turned by 90°: this is the
   usual escape from the local minima where attraction and repulsion cancel (an obstacle
-  straight ahead on the path). It turns the robot round a standing obstacle on the side the
-  attraction leans to (the left when it leans to neither), and behind a moving one.
+  straight ahead on the path). It turns the robot round a standing obstacle on the side of it
+  (across the path's direction) the robot is on now, ``static_side`` when it is dead ahead,
+  and behind a moving one. Choosing the side from where the robot is, not from where the
+  attraction points, keeps the choice while the robot goes round (the attraction swings from
+  side to side and would make it oscillate in front of the obstacle).
 
 A moving obstacle is taken where it comes closest to the robot within ``prediction_s`` (both
 moving at constant velocity, the robot at its preferred one), so the field anticipates it;
@@ -73,11 +76,21 @@ class ApfOptions(ObstacleOptions, CommandOptions):
 def apf_velocity(
     position: np.ndarray,
     preferred: np.ndarray,
+    path_dir: np.ndarray,
     obstacles: Neighbours,
     robot_radius_m: float,
     options: ApfOptions,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The field's velocity (N, 2) [m/s] and (N,) bool, True where an obstacle repels."""
+    """The field's velocity (N, 2) [m/s] and (N,) bool, True where an obstacle repels.
+
+    Args:
+        position: (N, 2) robot centres [m].
+        preferred: (N, 2) the attraction: the preferred velocity [m/s].
+        path_dir: (N, 2) unit direction of the path at the robot's progress.
+        obstacles: The obstacle discs.
+        robot_radius_m: Robot radius [m].
+        options: The field's options.
+    """
     p = position[:, None, :]
     rel = p - obstacles.position_m  # obstacle to robot
     dv = preferred[:, None, :] - obstacles.velocity_m_s
@@ -93,28 +106,41 @@ def apf_velocity(
     rows = np.nonzero(engaged)[0]
     if not len(rows):
         return out, engaged
+    side = _tangent_side(
+        position[rows, None, :] - obstacles.position_m[rows],
+        path_dir[rows],
+        obstacles.velocity_m_s[rows],
+        rel[rows],
+        options,
+    )
     near, rel, dist = near[rows], rel[rows], dist[rows]
     d = np.maximum(gap[rows], MIN_GAP_M)
     inv_d0 = 1.0 / options.influence_m
     strength = np.where(near, options.repulsive_gain_m3_s * (1.0 / d - inv_d0) / (d * d), 0.0)
     unit = rel / np.where(dist > 0, dist, 1.0)[..., None]
     tangent = np.stack([-unit[..., 1], unit[..., 0]], axis=-1)  # +90° (left of the push)
-    side = _tangent_side(tangent, preferred[rows], obstacles.velocity_m_s[rows], options)
     push = strength[..., None] * (unit + options.tangential_gain * side[..., None] * tangent)
     out[rows] = cap_speed(preferred[rows] + push.sum(axis=1), options.max_speed_m_s)
     return out, engaged
 
 
 def _tangent_side(
-    tangent: np.ndarray, preferred: np.ndarray, obstacle_vel: np.ndarray, options: ApfOptions
+    now: np.ndarray,
+    path_dir: np.ndarray,
+    obstacle_vel: np.ndarray,
+    push: np.ndarray,
+    options: ApfOptions,
 ) -> np.ndarray:
-    """(N, K) ±1: behind a moving obstacle, else toward the attraction's side of a standing
-    one (``static_side`` when it is dead ahead)."""
-    along_obstacle = np.sum(tangent * obstacle_vel, axis=-1)
-    along_pref = np.sum(tangent * preferred[:, None, :], axis=-1)
+    """(N, K) ±1, the turn of the tangential term (+1: +90° from the ``push`` direction,
+    obstacle to robot, (N, K, 2)): behind a moving obstacle; round a standing one on the side
+    of it the robot is on now (``now``, obstacle to robot), ``static_side`` when dead ahead."""
+    tangent = np.stack([-push[..., 1], push[..., 0]], axis=-1)
+    behind = np.where(np.sum(tangent * obstacle_vel, axis=-1) > 0, -1.0, 1.0)
+    across = path_dir[:, None, 0] * now[..., 1] - path_dir[:, None, 1] * now[..., 0]
+    # the robot left of the obstacle goes round it clockwise: -90° from the push
+    left = np.where(np.abs(across) > 1e-6, across > 0, options.static_side > 0)
     moving = np.hypot(obstacle_vel[..., 0], obstacle_vel[..., 1]) > 0
-    lean = np.where(np.abs(along_pref) > 1e-9, np.sign(along_pref), float(options.static_side))
-    return np.where(moving, np.where(along_obstacle > 0, -1.0, 1.0), lean)
+    return np.where(moving, behind, np.where(left, -1.0, 1.0))
 
 
 class ApfPlanner:
@@ -132,7 +158,12 @@ class ApfPlanner:
         targets = path_targets(self.ctx.reference, state, self.o)
         obstacles = neighbours(inp, self.ctx, self.o)
         v, engaged = apf_velocity(
-            inp.pose[:, :2], targets.preferred_m_s, obstacles, self.ctx.params.radius_m, self.o
+            inp.pose[:, :2],
+            targets.preferred_m_s,
+            targets.direction,
+            obstacles,
+            self.ctx.params.radius_m,
+            self.o,
         )
         return advance(
             self.ctx.reference,

@@ -3,17 +3,20 @@
 Methods that decide a velocity each tick (velocity obstacles, ORCA, potential fields, the
 dynamic window, later a learned policy) share what is here:
 
-* the robot's **progress** tau on the timed path reference, and the **preferred velocity**
-  that follows the path: v_pref = r'(tau) + (r(tau) - x) / T, where x is the reference point
-  and T = ``lookahead_s``. It points from x to the **carrot** r(tau) + T r'(tau), a point T
-  ahead on the path's tangent, and reaches it in T; on the path it is the path's own velocity,
-  off the path it pulls back to it with time constant T;
+* the robot's **progress** tau on the timed path reference (the time at which the reference
+  passes the point of the path nearest the reference point x), and the **preferred
+  velocity** the method starts from. While the robot tracks the path it is the path's own
+  velocity r'(tau). Off the path it points from x to the **carrot** r(tau + L / v), the point
+  of the path ``lookahead_m`` = L further on (v the path's nominal speed), at the nominal
+  speed, slowing down within ``approach_s`` of the carrot when the carrot is the goal (pure
+  pursuit of the path). A longer lookahead lets the robot go wider round an obstacle that sits
+  on the path and makes the way back gentler;
 * the **reference**: while no obstacle constrains the choice and the reference point is on
   the path, the path reference at tau itself (mode tracking), so an obstacle-free run tracks
   exactly what the method ``none`` tracks. Otherwise a point x that moves with the chosen
   velocity, rate-limited to ``accel_m_s2`` so the reference stays smooth, and kept within
   ``max_lag_m`` of the robot (mode avoiding while an obstacle constrains the choice, stopped
-  when the chosen velocity is at rest, returning while it only follows v_pref back to the
+  when the chosen velocity is at rest, returning while it only pursues the carrot back to the
   path). Back on the path (within ``path_tolerance_m`` and moving with it) it tracks again.
 
 The heading follows the path's heading at tau, unless the method also chooses a yaw rate
@@ -43,9 +46,11 @@ class CommandOptions:
 
     max_speed_m_s: float = 0.5
     """Fastest the method may command [m/s]; the preferred velocity is capped at it too."""
-    lookahead_s: float = 1.0
-    """Time T to the carrot: the preferred velocity pulls back to the path with time constant
-    T [s]."""
+    lookahead_m: float = 1.0
+    """How far along the path the carrot is ahead of the progress point [m]."""
+    approach_s: float = 1.0
+    """Off the path, the preferred speed falls below the nominal speed within this time of the
+    carrot (which only happens when the carrot is the goal) [s]."""
     accel_m_s2: float = 2.0
     """Rate limit of the reference velocity when the chosen velocity changes [m/s²]."""
     path_tolerance_m: float = 0.01
@@ -55,7 +60,13 @@ class CommandOptions:
     """Farthest the reference point may run ahead of the robot [m]."""
 
     def __post_init__(self) -> None:
-        for name in ("max_speed_m_s", "lookahead_s", "accel_m_s2", "path_tolerance_m"):
+        for name in (
+            "max_speed_m_s",
+            "lookahead_m",
+            "approach_s",
+            "accel_m_s2",
+            "path_tolerance_m",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0 (got {getattr(self, name)})")
         if not self.max_lag_m > 0:
@@ -91,9 +102,9 @@ class PathTargets:
     point_m: np.ndarray
     """(N, 2) reference point x [m]."""
     preferred_m_s: np.ndarray
-    """(N, 2) preferred velocity toward the carrot, capped at max_speed_m_s [m/s]."""
+    """(N, 2) preferred velocity, capped at max_speed_m_s [m/s]."""
     carrot_m: np.ndarray
-    """(N, 2) the carrot r(tau) + T r'(tau) [m]."""
+    """(N, 2) the carrot, the point of the path lookahead_m ahead of the progress [m]."""
 
 
 def init_state(reference: TimedPolyline, n_worlds: int) -> CommandState:
@@ -120,19 +131,26 @@ def path_targets(
     reference: TimedPolyline, state: CommandState, options: CommandOptions
 ) -> PathTargets:
     """The path at each world's progress, its reference point, carrot and preferred velocity."""
-    base = reference.sample(state.progress_s)
+    n = len(state.progress_s)
+    speed = reference.speed_m_s
+    ahead = np.minimum(state.progress_s + options.lookahead_m / speed, reference.duration_s)
+    both = reference.sample(np.concatenate([state.progress_s, ahead]))
+    base = Reference(both.pose[:n], both.velocity[:n], both.acceleration[:n])
+    carrot = both.pose[n:, :2]
     tracking = state.mode == TRACKING
     x = np.where(tracking[:, None], base.pose[:, :2], state.point_m)
+    to_carrot = carrot - x
+    dist = np.hypot(to_carrot[:, 0], to_carrot[:, 1])
+    pursue_speed = speed * np.minimum(1.0, dist / (speed * options.approach_s))
+    pursue = to_carrot * (pursue_speed / np.where(dist > 0, dist, 1.0))[:, None]
     v_path = base.velocity[:, :2]
-    preferred = cap_speed(
-        v_path + (base.pose[:, :2] - x) / options.lookahead_s, options.max_speed_m_s
-    )
+    preferred = cap_speed(np.where(tracking[:, None], v_path, pursue), options.max_speed_m_s)
     return PathTargets(
         base=base,
         direction=path_direction(v_path, base.pose[:, 2]),
         point_m=x,
         preferred_m_s=preferred,
-        carrot_m=base.pose[:, :2] + options.lookahead_s * v_path,
+        carrot_m=carrot,
     )
 
 

@@ -12,12 +12,15 @@ controller and friction). Twists whose wheel speeds exceed the motors' no-load s
 Each sample is rolled out over ``horizon_s`` at constant body twist (an arc), against the
 tracked obstacles moving at constant velocity. A sample that comes within ``clearance_m`` of an
 obstacle within the horizon is inadmissible. The admissible ones are scored as in Fox et al.,
-G = α·progress + β·clearance + γ·speed + δ·yaw, where progress is how near the rollout ends to
-where the preferred velocity toward the path's carrot would take the robot, clearance the
-smallest gap along it (capped at ``clearance_cap_m``), speed its speed and yaw how near its
-final heading is to the path's; the best is taken. When no sample is admissible the one with
+G = α·progress + β·clearance + γ·speed + δ·yaw, where progress is how far the rollout ends
+along the path's direction (Fox et al.'s heading term, with the path in place of the goal),
+clearance the smallest gap along it (capped at ``clearance_cap_m``), speed its speed and yaw
+how near its final heading is to the path's; the best is taken. When no sample is admissible the one with
 the largest smallest gap is taken. When no obstacle comes within ``clearance_cap_m`` of any
-rollout, nothing constrains the robot and it follows the preferred velocity.
+rollout, nothing constrains the robot and it follows the preferred velocity (back to the path
+toward its carrot). Rewarding progress along the path rather than toward the carrot leaves
+the robot free to go to either side of an obstacle that sits on the path: toward the carrot,
+which then lies behind the obstacle, the two sides score alike and the robot dithers.
 """
 
 from __future__ import annotations
@@ -67,7 +70,7 @@ class DwaOptions(ObstacleOptions, CommandOptions):
     accel_fraction: float = 0.5
     """Share of the stall-torque acceleration the window spans."""
     heading_weight: float = 1.0
-    """α: weight of the progress toward the carrot."""
+    """α: weight of the progress along the path's direction."""
     clearance_weight: float = 0.5
     """β: weight of the clearance."""
     speed_weight: float = 0.1
@@ -196,7 +199,7 @@ class DwaPlanner:
     def choose(
         self,
         inp: PlannerInput,
-        preferred: np.ndarray,
+        path_dir: np.ndarray,
         path_heading: np.ndarray,
         rows: np.ndarray,
         rel: np.ndarray,
@@ -210,9 +213,10 @@ class DwaPlanner:
         twist, ok = self.samples(pose, velocity)
         gaps, ends = self._gaps(pose, twist, rel, vel, radius, active)
         horizon = o.horizon_s
-        goal = preferred[rows] * horizon
-        miss = np.hypot(ends[..., 0] - goal[:, None, 0], ends[..., 1] - goal[:, None, 1])
-        progress = np.clip(1.0 - miss / (2.0 * o.max_speed_m_s * horizon), 0.0, 1.0)
+        u = path_dir[rows]
+        progress = (ends[..., 0] * u[:, None, 0] + ends[..., 1] * u[:, None, 1]) / (
+            o.max_speed_m_s * horizon
+        )
         clearance = np.minimum(gaps, o.clearance_cap_m) / o.clearance_cap_m
         speed = np.hypot(twist[..., 0], twist[..., 1]) / o.max_speed_m_s
         yaw_err = wrap_angle(pose[:, 2:3] + twist[..., 2] * horizon - path_heading[rows, None])
@@ -242,7 +246,7 @@ class DwaPlanner:
         obstacles = neighbours(inp, self.ctx, o)
         # off the chosen twists, the heading turns back to the path's over the lookahead
         yaw_rate = (
-            base.velocity[:, 2] + wrap_angle(base.pose[:, 2] - state.heading_rad) / o.lookahead_s
+            base.velocity[:, 2] + wrap_angle(base.pose[:, 2] - state.heading_rad) / o.approach_s
         )
         command = pref.copy()
         engaged = np.zeros(len(pref), dtype=bool)
@@ -256,7 +260,7 @@ class DwaPlanner:
                 self.ctx.params.radius_m + gather(obstacles.radius_m[rows], order) + o.clearance_m
             )
             world, w, hit = self.choose(
-                inp, pref, base.pose[:, 2], rows, gather(rel[rows], order),
+                inp, targets.direction, base.pose[:, 2], rows, gather(rel[rows], order),
                 gather(obstacles.velocity_m_s[rows], order), radius, active,
             )  # fmt: skip
             sel = rows[hit]
