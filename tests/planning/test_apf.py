@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from planner_checks import check_planner, scenario
 
 from mecanav.planning.avoidance.apf import ApfOptions, apf_velocity
 from mecanav.planning.avoidance.neighbours import Neighbours
 from mecanav.runner import simulate
 from mecanav.scenario.validate import ConfigError
 from mecanav.types import TRACKING
-from planner_checks import check_planner, scenario
 
 ALONG_X = np.array([[1.0, 0.0]])
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from planner_checks import check_planner, context, planner_input, scenario, tracks_table
 
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
@@ -17,7 +18,6 @@ from mecanav.planning.avoidance.dwa import (
 from mecanav.runner import simulate
 from mecanav.scenario.validate import ConfigError
 from mecanav.types import AVOIDING, TRACKING
-from planner_checks import check_planner, context, planner_input, scenario, tracks_table
 
 
 def test_planner_contract() -> None:

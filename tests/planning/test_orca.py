@@ -6,13 +6,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from cli_helpers import mecanav
-from mecanav.planning.avoidance import make_planner
-from mecanav.planning.avoidance.orca import OrcaOptions
-from mecanav.runner import simulate
-from mecanav.scenario.validate import ConfigError
-from mecanav.types import AVOIDING, TRACKING
 from planner_checks import (
     check_planner,
     context,
@@ -20,6 +13,13 @@ from planner_checks import (
     scenario,
     tracks_table,
 )
+
+from cli_helpers import mecanav
+from mecanav.planning.avoidance import make_planner
+from mecanav.planning.avoidance.orca import OrcaOptions
+from mecanav.runner import simulate
+from mecanav.scenario.validate import ConfigError
+from mecanav.types import AVOIDING, TRACKING
 
 
 def test_planner_contract() -> None:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from planner_checks import check_planner, scenario
 
 from mecanav.planning.avoidance.neighbours import Neighbours
 from mecanav.planning.avoidance.vo import VoOptions, candidates, time_to_collision, vo_velocity
 from mecanav.runner import simulate
 from mecanav.scenario.validate import ConfigError
 from mecanav.types import TRACKING
-from planner_checks import check_planner, scenario
 
 
 def test_planner_contract() -> None:
