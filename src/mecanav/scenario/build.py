@@ -147,7 +147,13 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
     seeds = np.array([world_seeds(s.simulation.seed, 1)[0] for s in scenarios], dtype=np.uint64)
     sensor = make_sensor("sonar", first.sonar) if sensing else None
     layout = sensor.layout if sensor is not None else None
-    context = PlannerContext(ref, first.robot, layout, first.simulation.control_period_s)
+    context = PlannerContext(
+        ref,
+        first.robot,
+        layout,
+        first.simulation.control_period_s,
+        obstacle_radius_m=first.perception.obstacle_radius_m,
+    )
     return Batch(
         params=first.robot,
         reference=ref,
