@@ -83,10 +83,23 @@ def run(
     seed: Annotated[
         int | None, typer.Option("--seed", help="Random seed; overrides [simulation] seed.")
     ] = None,
+    plots: Annotated[
+        str,
+        typer.Option(
+            "--plots",
+            help="Plots to draw: all, none, or a comma-separated list of "
+            "path, tracking_error, wheels, sonar, estimates.",
+        ),
+    ] = "all",
 ) -> None:
-    """Run one scenario; write summary.json, trace.csv and plots."""
+    """Run one scenario; write summary.json, trace.csv, sonar.csv, tracks.csv and plots."""
     from mecanav.runner import run_scenario
+    from mecanav.viz.plots import parse_plots
 
+    try:
+        chosen = parse_plots(plots)
+    except ValueError as exc:
+        _fail(str(exc), 2)
     try:
         sc = default_scenario() if scenario is None else load_scenario(scenario)
     except ConfigError as exc:
@@ -102,7 +115,7 @@ def run(
         except ValueError as exc:
             _fail(f"{sc.source}: {exc}", 2)
     out_dir = out if out is not None else Path("runs") / sc.name
-    result = run_scenario(sc, out_dir)
+    result = run_scenario(sc, out_dir, plots=chosen)
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
 
@@ -255,6 +268,15 @@ def reproduce(
         )
         _print_table(f"Example {n}: totals", TOTAL_HEADER, total_rows(r))
     console.print(f"{len(files)} files written to {out}/; the report is {out / 'report.md'}")
+
+
+@app.command()
+def warmup() -> None:
+    """Compile the numba kernels now (or load them from numba's disk cache); print the times."""
+    from mecanav.warmup import warm_all
+
+    for name, seconds in warm_all():
+        console.print(f"{name:<28} {seconds:7.3f} s")
 
 
 def _version(value: bool) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,7 +17,6 @@ from mecanav.scenario.config import Scenario
 from mecanav.sim.export import write_sonar_csv, write_trace_csv, write_tracks_csv
 from mecanav.sim.recording import Recording
 from mecanav.sim.simulator import run
-from mecanav.viz.plots import plot_run
 
 
 @dataclass
@@ -76,24 +75,51 @@ def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
     return summary
 
 
-def run_scenario(scenario: Scenario, out_dir: Path | None, twin: bool = True) -> RunResult:
+def run_scenario(
+    scenario: Scenario,
+    out_dir: Path | None,
+    twin: bool = True,
+    plots: Sequence[str] | None = None,
+) -> RunResult:
     """Simulate ``scenario`` (and its obstacle-free twin when it has obstacles and ``twin``);
-    if ``out_dir`` is given, write summary, traces and plots there."""
+    if ``out_dir`` is given, write summary, traces and the plots named in ``plots`` there
+    (None: every standard plot; see ``mecanav.viz.plots.PLOTS``)."""
     rec = simulate(scenario)
     twin_rec = simulate(scenario.without_obstacles()) if twin and scenario.obstacles else None
     summary = full_summary(rec, twin_rec)
     files: list[Path] = []
     if out_dir is not None:
-        files = write_outputs(out_dir, run_writers(rec, summary, scenario.name))
+        files = write_outputs(out_dir, run_writers(rec, summary, scenario.name, plots))
     return RunResult(rec, summary, files, twin_rec)
 
 
-def run_writers(rec: Recording, summary: dict[str, Any], name: str) -> list[Callable[[Path], Any]]:
-    """The writers of one run's files (summary, traces, plots) into a folder."""
+def data_writers(rec: Recording, summary: dict[str, Any]) -> list[Callable[[Path], Any]]:
+    """The writers of one run's data files (summary, traces) into a folder."""
     return [
         lambda d: write_json(d / "summary.json", summary),
         lambda d: write_trace_csv(rec, d / "trace.csv"),
         lambda d: write_sonar_csv(rec, d / "sonar.csv"),
         lambda d: write_tracks_csv(rec, d / "tracks.csv"),
-        lambda d: plot_run(rec, d, name),
     ]
+
+
+def plot_writer(
+    rec: Recording, name: str, plots: Sequence[str] | None = None
+) -> Callable[[Path], Any]:
+    """The writer of the plots named in ``plots`` (None: all); matplotlib loads only if any."""
+
+    def write(d: Path) -> list[Path]:
+        if plots is not None and not plots:
+            return []
+        from mecanav.viz.plots import plot_run
+
+        return plot_run(rec, d, name, plots)
+
+    return write
+
+
+def run_writers(
+    rec: Recording, summary: dict[str, Any], name: str, plots: Sequence[str] | None = None
+) -> list[Callable[[Path], Any]]:
+    """The writers of one run's files (summary, traces, the plots asked for) into a folder."""
+    return [*data_writers(rec, summary), plot_writer(rec, name, plots)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -45,10 +46,23 @@ class BacksteppingController:
 
     gains: BacksteppingGains
     params: RobotParams
+    compiled: bool = True
+    """Use the numba kernel (else the numpy reference, ``backstepping_torque``)."""
 
     def torque(self, state: np.ndarray, ref: Reference) -> np.ndarray:
         """Wheel torques [N m] (N, 4)."""
+        if self.compiled:
+            from mecanav.control.compiled import backstepping_torque_compiled
+
+            return backstepping_torque_compiled(state, ref, self.gains, self.params)
         return backstepping_torque(state, ref, self.gains, self.params)
+
+
+def with_kernels(controller: Controller, compiled: bool) -> Controller:
+    """The same controller on compiled kernels or on the numpy reference, where it has both."""
+    if dataclasses.is_dataclass(controller) and hasattr(controller, "compiled"):
+        return dataclasses.replace(controller, compiled=compiled)
+    return controller
 
 
 @register_controller("backstepping", BacksteppingGains)

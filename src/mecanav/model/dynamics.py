@@ -256,6 +256,28 @@ def step(state: np.ndarray, tau: np.ndarray, dt: float, params: RobotParams) -> 
     return state + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
+def advance(
+    state: np.ndarray,
+    tau: np.ndarray,
+    dt: float,
+    substeps: int,
+    params: RobotParams,
+    compiled: bool = True,
+) -> np.ndarray:
+    """``substeps`` RK4 steps of dt [s] with torques ``tau`` (N, 4) held, from ``state`` (N, 6).
+
+    With ``compiled`` the numba kernel of :mod:`mecanav.model.compiled` runs (it agrees with
+    :func:`step` to about 1e-16 per step); otherwise :func:`step`, the numpy reference.
+    """
+    if compiled:
+        from mecanav.model import compiled as kernels  # numba loads only when it is used
+
+        return kernels.advance(state, tau, dt, substeps, params)
+    for _ in range(substeps):
+        state = step(state, tau, dt, params)
+    return state
+
+
 def kinetic_energy(state: np.ndarray, params: RobotParams) -> np.ndarray:
     """T = ½ q̇ᵀ M(theta) q̇ [J], shape (N,): platform, wheel hubs and wheel spin together."""
     qd = state[:, 3:]

@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
-from mecanav.control.registry import Controller
+from mecanav.control.registry import Controller, with_kernels
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracker
@@ -52,12 +52,16 @@ class SimConfig:
     """Seed from which every random stream of the run derives."""
     record: bool = True
     """Keep every channel at every tick (False keeps only the robot state, for speed)."""
+    kernels: Literal["compiled", "numpy"] = "compiled"
+    """Arithmetic of the dynamics and the controller: numba kernels, or the numpy reference."""
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "control_period_s", "goal_tolerance_m"):
             value = getattr(self, name)
             if not value > 0:
                 raise ValueError(f"{name}: must be > 0 (got {value})")
+        if self.kernels not in ("compiled", "numpy"):
+            raise ValueError(f"kernels: must be 'compiled' or 'numpy' (got {self.kernels!r})")
         if self.duration_s is not None and not self.duration_s > 0:
             raise ValueError(f"duration_s: must be > 0 (got {self.duration_s})")
         ratio = self.control_period_s / self.dt_s
@@ -160,6 +164,7 @@ class _Run:
         self.last_ranges = np.full((n, n_sensors), np.nan)
         self.recorder = Recorder()
         self.steps = 0
+        self.controller = with_kernels(batch.controller, config.kernels == "compiled")
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, sonar readings due in (t_prev, t], tracker update."""
@@ -205,7 +210,7 @@ class _Run:
         )
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
-        tau = b.controller.torque(self.state, out.reference)
+        tau = self.controller.torque(self.state, out.reference)
         progress = np.full(b.n_worlds, t) if out.progress_s is None else out.progress_s
         chans: dict[str, np.ndarray] = {
             "ref": out.reference.pose, "command": tau, "mode": out.mode, "progress": progress,
@@ -223,18 +228,21 @@ class _Run:
 
     def integrate(self, k: int, tau: np.ndarray) -> None:
         """Dynamics (and odometry) over one control period with torques held."""
-        b, dt = self.b, self.cfg.dt_s
-        for j in range(self.cfg.substeps):
-            if b.odometry:
+        b, dt, compiled = self.b, self.cfg.dt_s, self.cfg.kernels == "compiled"
+        if not b.odometry:
+            self.state = dynamics.advance(
+                self.state, tau, dt, self.cfg.substeps, b.params, compiled
+            )
+            self.pose_est = self.state[:, :3]
+        else:
+            for j in range(self.cfg.substeps):
                 wheels = dynamics.wheel_speeds(self.state, b.params)
                 if b.encoder_noise_std_rad_s > 0:
                     counter = k * self.cfg.substeps + j
                     wheels = encoder_noise(wheels, b.encoder_noise_std_rad_s, self.seeds, counter)
                 self.pose_est = odometry_step(self.pose_est, wheels, dt, b.params)
-            self.state = dynamics.step(self.state, tau, dt, b.params)
+                self.state = dynamics.advance(self.state, tau, dt, 1, b.params, compiled)
         self.steps += self.cfg.substeps
-        if not b.odometry:
-            self.pose_est = self.state[:, :3]
 
 
 def _derive_channels(rec: Recording, params: RobotParams) -> None:

@@ -1,32 +1,52 @@
-"""Plots drawn only from a recorded run (one world)."""
+"""Plots drawn only from a recorded run (one world), each chosen by name.
+
+matplotlib is imported only when a plot is drawn, and figures are drawn on the Agg canvas
+directly (no pyplot, no global backend switch) with fixed margins instead of a layout pass,
+which halves the drawing time of a figure.
+"""
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Circle
 
 from mecanav.model.kinematics import wrap_angle
 from mecanav.sim.recording import Recording
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 WHEELS = ("FL", "FR", "RL", "RR")
+DPI = 120
+"""Resolution of the PNG files [dots per inch]."""
 
 
-def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+def _figure(width_in: float, height_in: float, margins: dict[str, float]) -> Figure:
+    """A figure on an Agg canvas with fixed subplot margins (fractions of the figure)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width_in, height_in))
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(**margins)
+    return fig
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
     return path
 
 
 def plot_path(rec: Recording, path: Path, title: str = "") -> Path:
     """Desired path, reference, actual path and obstacle paths, equal axes."""
-    fig, ax = plt.subplots(figsize=(7, 7))
+    from matplotlib.patches import Circle
+
+    fig = _figure(7, 7, {"left": 0.11, "right": 0.97, "bottom": 0.08, "top": 0.95})
+    ax = fig.subplots()
     pts = np.asarray(rec.meta["reference_points_m"])
     ax.plot(pts[:, 0], pts[:, 1], "k--", lw=1, label="desired path")
     xy = rec.channels["state"][:, 0, :2]
@@ -59,7 +79,8 @@ def plot_tracking_errors(rec: Recording, path: Path, title: str = "") -> Path:
     st, ref = rec.channels["state"][:, 0], rec.channels["ref"][:, 0]
     ex, ey = ref[:, 0] - st[:, 0], ref[:, 1] - st[:, 1]
     eth = wrap_angle(ref[:, 2] - st[:, 2])
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
+    fig = _figure(8, 6.5, {"left": 0.1, "right": 0.98, "bottom": 0.08, "top": 0.95, "hspace": 0.1})
+    axes = fig.subplots(3, 1, sharex=True)
     for ax, e, lab in zip(axes, (ex, ey, eth), ("e_x [m]", "e_y [m]", "e_θ [rad]"), strict=True):
         ax.plot(rec.t, e, lw=1.2)
         ax.set_ylabel(lab)
@@ -71,7 +92,8 @@ def plot_tracking_errors(rec: Recording, path: Path, title: str = "") -> Path:
 
 def plot_wheels(rec: Recording, path: Path, title: str = "") -> Path:
     """Wheel speeds [rad/s] and applied wheel torques [N m] against time."""
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig = _figure(8, 6, {"left": 0.1, "right": 0.98, "bottom": 0.085, "top": 0.95, "hspace": 0.08})
+    a1, a2 = fig.subplots(2, 1, sharex=True)
     for i, name in enumerate(WHEELS):
         a1.plot(rec.t, rec.channels["wheel_speed"][:, 0, i], lw=1, label=name)
         a2.plot(rec.t, rec.channels["torque"][:, 0, i], lw=1, label=name)
@@ -85,24 +107,13 @@ def plot_wheels(rec: Recording, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
-def plot_run(rec: Recording, out_dir: Path, name: str = "") -> list[Path]:
-    """All standard plots of one world into ``out_dir``; returns the files written."""
-    files = [
-        plot_path(rec, out_dir / "path.png", f"{name}: desired and actual path" if name else ""),
-        plot_tracking_errors(rec, out_dir / "tracking_error.png"),
-        plot_wheels(rec, out_dir / "wheels.png"),
-        plot_sonar(rec, out_dir / "sonar.png"),
-        plot_estimates(rec, out_dir / "estimates.png"),
-    ]
-    return [f for f in files if f is not None]
-
-
 def plot_sonar(rec: Recording, path: Path) -> Path | None:
     """Sonar ranges of each sensor against time (no-echo readings are left out)."""
     if "sonar" not in rec.channels:
         return None
     ranges, fired = rec.channels["sonar"][:, 0], rec.channels["fired"][:, 0]
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig = _figure(8, 4.5, {"left": 0.09, "right": 0.98, "bottom": 0.11, "top": 0.93})
+    ax = fig.subplots()
     for s in range(ranges.shape[1]):
         hit = fired[:, s] & np.isfinite(ranges[:, s])
         ax.plot(rec.t[hit], ranges[hit, s], ".", ms=3, label=f"sonar {s + 1}")
@@ -135,7 +146,8 @@ def plot_estimates(rec: Recording, path: Path) -> Path | None:
         return None
     obs = rec.channels["obstacles"][:, 0]
     active = np.asarray(rec.meta["obstacle_active"])[0]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5))
+    fig = _figure(12, 5, {"left": 0.06, "right": 0.99, "bottom": 0.1, "top": 0.93, "wspace": 0.18})
+    a1, a2 = fig.subplots(1, 2)
     xy = rec.channels["state"][:, 0, :2]
     a1.plot(xy[:, 0], xy[:, 1], color="0.6", lw=1, label="robot")
     dt = np.gradient(rec.t) if len(rec.t) > 1 else np.ones(1)
@@ -165,3 +177,54 @@ def plot_estimates(rec: Recording, path: Path) -> Path | None:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
     return _save(fig, path)
+
+
+PlotFn = Callable[[Recording, Path, str], "Path | None"]
+PLOTS: dict[str, PlotFn] = {
+    "path": lambda rec, d, name: plot_path(
+        rec, d / "path.png", f"{name}: desired and actual path" if name else ""
+    ),
+    "tracking_error": lambda rec, d, name: plot_tracking_errors(rec, d / "tracking_error.png"),
+    "wheels": lambda rec, d, name: plot_wheels(rec, d / "wheels.png"),
+    "sonar": lambda rec, d, name: plot_sonar(rec, d / "sonar.png"),
+    "estimates": lambda rec, d, name: plot_estimates(rec, d / "estimates.png"),
+}
+"""The standard plots of one run, by name; each writes ``<name>.png`` (or nothing when the
+run lacks its channels: ``sonar`` needs the sonars, ``estimates`` a tracker and obstacles)."""
+
+
+def parse_plots(spec: str) -> tuple[str, ...]:
+    """Plot names from ``all``, ``none`` or a comma-separated list of names.
+
+    Raises:
+        ValueError: for an unknown name, suggesting the nearest one.
+    """
+    spec = spec.strip()
+    if spec == "all":
+        return tuple(PLOTS)
+    if spec == "none":
+        return ()
+    names = [n.strip() for n in spec.split(",") if n.strip()]
+    if not names:
+        raise ValueError("--plots: give all, none or a comma-separated list of plot names")
+    for n in names:
+        if n not in PLOTS:
+            near = difflib.get_close_matches(n, list(PLOTS), n=1, cutoff=0.5)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise ValueError(
+                f"--plots: unknown plot {n!r}{hint} (plots: all, none, {', '.join(PLOTS)})"
+            )
+    return tuple(dict.fromkeys(names))
+
+
+def plot_run(
+    rec: Recording, out_dir: Path, name: str = "", plots: Sequence[str] | None = None
+) -> list[Path]:
+    """The plots named in ``plots`` (default: all of :data:`PLOTS`) of one world into ``out_dir``.
+
+    Returns:
+        The files written (a plot whose channels the run lacks writes none).
+    """
+    chosen = tuple(PLOTS) if plots is None else plots
+    files: list[Any] = [PLOTS[p](rec, out_dir, name) for p in chosen]
+    return [f for f in files if f is not None]

@@ -1,0 +1,44 @@
+"""Compile every numba kernel ahead of time, so that the first run pays no compile time.
+
+numba compiles a kernel on its first call and keeps the machine code in its disk cache
+(``cache=True``); later processes load it from there. ``mecanav warmup`` (and ``make demo``)
+calls each kernel once on a tiny input. A kernel is compiled again after its source file
+changes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+
+def _dynamics() -> None:
+    from mecanav.model import compiled
+
+    compiled.warm()
+
+
+def _controller() -> None:
+    from mecanav.control import compiled
+
+    compiled.warm()
+
+
+KERNELS: dict[str, Callable[[], None]] = {
+    "dynamics (RK4)": _dynamics,
+    "controller (backstepping)": _controller,
+}
+"""Kernel groups by name, each warmed by calling it once."""
+
+
+def warm_all() -> list[tuple[str, float]]:
+    """Compile or load every kernel; returns (name, seconds) for each, numba's import first."""
+    t0 = time.perf_counter()
+    import numba  # noqa: F401  (its import time is part of what every first call pays)
+
+    times = [("import numba", time.perf_counter() - t0)]
+    for name, warm in KERNELS.items():
+        t0 = time.perf_counter()
+        warm()
+        times.append((name, time.perf_counter() - t0))
+    return times
