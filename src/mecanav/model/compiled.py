@@ -154,13 +154,27 @@ def rk4_steps(
     return out
 
 
+def kernel_array(x: np.ndarray, width: int) -> np.ndarray:
+    """``x`` as a writable C-contiguous float64 (N, width) array, copied only when it is not one.
+
+    The kernels are compiled for exactly this array type, so that no other input layout
+    (strided, read-only, broadcast) triggers a second compilation.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 2 and x.shape[1] == width and x.flags.c_contiguous and x.flags.writeable:
+        return x
+    out = np.empty((x.shape[0] if x.ndim == 2 else 1, width))
+    out[...] = x
+    return out
+
+
 def advance(
     state: np.ndarray, tau: np.ndarray, dt: float, substeps: int, params: RobotParams
 ) -> np.ndarray:
     """``substeps`` RK4 steps of dt [s] with the compiled kernel; shapes (N, 6) and (N, 4)."""
     return rk4_steps(
-        np.ascontiguousarray(state, dtype=np.float64),
-        np.ascontiguousarray(tau, dtype=np.float64),
+        kernel_array(state, 6),
+        kernel_array(tau, 4),
         float(dt),
         int(substeps),
         constants(params),
