@@ -18,8 +18,6 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 _REL_TOL = 1e-9
 """Relative tolerance for 'on the boundary' tests (touching a disc is allowed)."""
@@ -230,6 +228,9 @@ def _build_graph(start: np.ndarray, goal: np.ndarray, circles: np.ndarray) -> _G
 
 def _solve(start: np.ndarray, goal: np.ndarray, circles: np.ndarray) -> tuple[_Graph, float, list]:
     """Shortest route on the graph: graph, length [m] and node sequence (empty if unreachable)."""
+    from scipy.sparse import coo_matrix  # scipy.sparse loads only when a plan is made
+    from scipy.sparse.csgraph import dijkstra
+
     graph = _build_graph(start, goal, circles)
     n = graph.nodes.shape[0]
     w = np.maximum(graph.weights, _MIN_EDGE_M)

@@ -1,0 +1,76 @@
+"""Plots chosen by name: --plots all|none|LIST, drawn lazily; matplotlib and numba load late."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cli_helpers import mecanav
+from mecanav.viz.plots import PLOTS, parse_plots
+
+SHORT = """
+name = "plots"
+[path]
+shape = "polyline"
+points_m = [[0, 0], [0.6, 0]]
+speed_m_s = 0.3
+[[obstacles]]
+radius_m = 0.15
+position_m = [0.4, 0.8]
+velocity_m_s = [0.0, -0.05]
+"""
+DATA = {"summary.json", "trace.csv", "sonar.csv", "tracks.csv"}
+
+
+def test_parse_plots() -> None:
+    assert parse_plots("all") == tuple(PLOTS)
+    assert parse_plots("none") == ()
+    assert parse_plots(" wheels, path ,wheels") == ("wheels", "path")
+    with pytest.raises(ValueError, match="did you mean 'wheels'"):
+        parse_plots("wheel")
+    with pytest.raises(ValueError, match="comma-separated"):
+        parse_plots(",")
+
+
+@pytest.mark.parametrize(
+    ("spec", "pngs"),
+    [("none", set()), ("path,sonar", {"path.png", "sonar.png"})],
+)
+def test_run_writes_only_the_plots_asked_for(tmp_path: Path, spec: str, pngs: set[str]) -> None:
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(SHORT)
+    out = tmp_path / "out"
+    res = mecanav("run", str(scenario), "--out", str(out), "--plots", spec)
+    assert res.returncode == 0, res.stderr
+    assert {p.name for p in out.iterdir()} == DATA | pngs
+    for name in pngs:
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_unknown_plot_exits_2_with_one_line_and_no_output(tmp_path: Path) -> None:
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(SHORT)
+    out = tmp_path / "out"
+    res = mecanav("run", str(scenario), "--out", str(out), "--plots", "path,trackin_error")
+    assert res.returncode == 2
+    assert "did you mean 'tracking_error'" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_importing_the_command_loads_neither_matplotlib_nor_numba() -> None:
+    code = (
+        "import sys, mecanav.cli, mecanav.runner; "
+        "print(sorted(m for m in ('matplotlib', 'numba', 'scipy.sparse') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_warmup_compiles_every_kernel() -> None:
+    res = mecanav("warmup")
+    assert res.returncode == 0, res.stderr
+    assert "dynamics (RK4)" in res.stdout and "controller (backstepping)" in res.stdout
