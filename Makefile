@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint format bench clean
+.PHONY: demo test lint format bench bench-compare clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,6 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(BIN)/mecanav warmup
 	$(BIN)/mecanav reproduce --out runs/reproduce
 
 test: $(STAMP)
@@ -33,6 +34,12 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_perception.py
 	$(BIN)/python benchmarks/bench_avoidance.py
 	$(BIN)/python benchmarks/bench_abc.py
+	$(BIN)/python benchmarks/bench_kernels.py
+	$(BIN)/python benchmarks/bench_cli.py
+
+bench-compare: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[dev,compare]"
+	$(BIN)/python benchmarks/bench_vs_irsim.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .ruff_cache

@@ -15,8 +15,9 @@ The worlds, built from mecanav's scenarios:
 * Example 1: the question-mark path of 10.27 m at 0.28 m/s and the paper example's two moving
   obstacles (one at constant velocity, one patrolling up and down);
 * a crossing: a straight 8 m path crossed at 4 m by one obstacle at 0.3 m/s, 1 s ahead;
-* a batch of N crossings (seeded, crossing 1-2 m along the path so that every encounter falls
-  inside the timed window of ``--batch-seconds`` of simulated time).
+* a batch of N crossings (seeded; crossing 0.6-1.2 m along the path, so that the robot meets
+  its obstacle 2.4-4.5 s into the run, inside the timed window of ``--batch-seconds`` of
+  simulated time, and the obstacle is within sonar range from the start).
 
 What each figure includes:
 
@@ -31,7 +32,9 @@ What each figure includes:
   as ``dash`` omni objects (a patrol as a goal loop), collision checks with
   ``collision_mode: unobstructed``, headless (no figure, no recording). N worlds are N
   environments stepped in turn; at N ≥ 256 each steps the first ``--irsim-budget`` / N ticks
-  only (its cost per env-step does not depend on N).
+  only (its cost per env-step does not depend on N), and since building 1024 environments
+  takes minutes, they are built once, in one process, and timed over ``--repeats`` passes
+  (the median pass).
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ DT_S = 0.02
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ("none", "priority", "priority_predictive")
 BATCH_METHOD = "priority_predictive"
+LARGE_N = 256
+"""From this N on, IR-SIM's environments are built once and timed over several passes."""
 
 
 # --- the worlds, as mecanav scenarios -------------------------------------------------------
@@ -76,14 +81,14 @@ def one_crossing(method: str) -> Any:
 
 
 def crossings(n: int, method: str, seed: int) -> list[Any]:
-    """``n`` seeded crossings 1-2 m along the path (encounters 4-8 s into the run)."""
+    """``n`` seeded crossings 0.6-1.2 m along the path (met 2.4-4.5 s into the run)."""
     import numpy as np
 
     from mecanav.reproduce import with_method
     from mecanav.scenario.families import crossing_scenario, crossing_sweep, straight_base
 
     base = with_method(straight_base(), method)
-    sweep = crossing_sweep(n, np.random.default_rng(seed), crossing_m=(1.0, 2.0))
+    sweep = crossing_sweep(n, np.random.default_rng(seed), crossing_m=(0.6, 1.2))
     return [crossing_scenario(base, c) for c in sweep]
 
 
@@ -217,12 +222,16 @@ def child_irsim(case: dict) -> dict:
         ticks = round(case["seconds"] / DT_S)
     if case.get("budget") and len(envs) >= 256:
         ticks = min(ticks, max(10, case["budget"] // len(envs)))
-    w0, c0 = _clock()
-    for _ in range(ticks):
-        for env in envs:
-            env.step()
-    w1, c1 = _clock()
-    return {"world_steps": len(envs) * ticks, "wall_s": w1 - w0, "cpu_s": c1 - c0}
+    passes = []
+    for _ in range(case.get("passes", 1)):  # large N: several timed passes over one build
+        w0, c0 = _clock()
+        for _ in range(ticks):
+            for env in envs:
+                env.step()
+        w1, c1 = _clock()
+        passes.append((w1 - w0, c1 - c0))
+    wall, cpu = sorted(passes)[len(passes) // 2]
+    return {"world_steps": len(envs) * ticks, "wall_s": wall, "cpu_s": cpu}
 
 
 def child(case: dict) -> dict:
@@ -258,7 +267,10 @@ def cases(args: argparse.Namespace) -> list[dict]:
     for n in args.sizes:
         common = {"group": "batch", "world": "crossings", "n": n, "seed": args.seed}
         common["seconds"] = args.batch_seconds
-        out.append(common | {"engine": "irsim", "method": "none", "budget": args.irsim_budget})
+        peer = {"engine": "irsim", "method": "none", "budget": args.irsim_budget}
+        if n >= LARGE_N:  # making 1024 environments takes minutes: one process, timed passes
+            peer |= {"passes": args.repeats, "once": True}
+        out.append(common | peer)
         out.append(common | {"engine": "mecanav", "method": BATCH_METHOD})
     return out
 
@@ -274,6 +286,8 @@ def measure(args: argparse.Namespace) -> dict[tuple, dict[str, float]]:
     todo = cases(args)
     for r in range(args.repeats):
         for case in todo:
+            if case.get("once") and r > 0:
+                continue
             t0 = time.perf_counter()
             res = spawn(case)
             runs.setdefault(key(case), []).append(res)
@@ -338,7 +352,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5, help="fresh processes per case (median)")
     ap.add_argument("--sizes", default="1,16,256,1024", help="batch sizes N, comma-separated")
-    ap.add_argument("--batch-seconds", type=float, default=8.0, help="simulated time per batch")
+    ap.add_argument("--batch-seconds", type=float, default=4.0, help="simulated time per batch")
     ap.add_argument("--irsim-budget", type=int, default=20_000, help="IR-SIM env-steps at N>=256")
     ap.add_argument("--seed", type=int, default=0, help="seed of the crossing batch")
     ap.add_argument("--child", help=argparse.SUPPRESS)

@@ -100,3 +100,14 @@ def test_every_input_layout_uses_one_compiled_signature() -> None:
     ):
         compiled.advance(s, t, 0.02, 1, p)
     assert len(compiled.rk4_steps.signatures) == 1
+
+
+def test_the_scenario_chooses_the_kernels() -> None:
+    from mecanav.scenario.config import scenario_from_dict
+    from mecanav.scenario.validate import ConfigError
+
+    assert scenario_from_dict({"name": "k"}).simulation.kernels == "compiled"
+    sc = scenario_from_dict({"name": "k", "simulation": {"kernels": "numpy"}})
+    assert sc.simulation.kernels == "numpy"
+    with pytest.raises(ConfigError, match=r"simulation\.kernels: must be one of"):
+        scenario_from_dict({"name": "k", "simulation": {"kernels": "fast"}})
