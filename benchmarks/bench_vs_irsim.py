@@ -32,6 +32,7 @@ What each figure includes:
   as ``dash`` omni objects (a patrol as a goal loop), collision checks with
   ``collision_mode: unobstructed``, headless (no figure, no recording). N worlds are N
   environments stepped in turn; at N ≥ 256 each steps the first ``--irsim-budget`` / N ticks
+  (at least 5)
   only (its cost per env-step does not depend on N), and since building 1024 environments
   takes minutes, they are built once, in one process, and timed over ``--repeats`` passes
   (the median pass).
@@ -197,6 +198,8 @@ def child_mecanav(case: dict) -> dict:
     cfg = scs[0].simulation
     if case.get("seconds"):
         cfg = dataclasses.replace(cfg, duration_s=case["seconds"])
+    elif case.get("ticks"):
+        cfg = dataclasses.replace(cfg, duration_s=case["ticks"] * DT_S)
     batch = build_batch(scs)
     warm_all()
     w0, c0 = _clock()
@@ -220,8 +223,10 @@ def child_irsim(case: dict) -> dict:
             envs.append(irsim.make(str(path), headless=True, log_level="ERROR"))
     if case.get("seconds"):
         ticks = round(case["seconds"] / DT_S)
-    if case.get("budget") and len(envs) >= 256:
-        ticks = min(ticks, max(10, case["budget"] // len(envs)))
+    elif case.get("ticks"):
+        ticks = min(ticks, case["ticks"])
+    if case.get("budget") and len(envs) >= LARGE_N:
+        ticks = min(ticks, max(5, case["budget"] // len(envs)))
     passes = []
     for _ in range(case.get("passes", 1)):  # large N: several timed passes over one build
         w0, c0 = _clock()
@@ -260,11 +265,12 @@ def spawn(case: dict) -> dict:
 def cases(args: argparse.Namespace) -> list[dict]:
     """The single-world cases, then the batch cases."""
     out: list[dict] = []
-    for world in ("example1", "crossing"):
-        out.append({"group": "single", "world": world, "engine": "irsim", "method": "none"})
+    for world in ("example1", "crossing") if "single" in args.groups else ():
+        one = {"group": "single", "world": world, "ticks": args.ticks}
+        out.append(one | {"engine": "irsim", "method": "none"})
         for m in VARIANTS:
-            out.append({"group": "single", "world": world, "engine": "mecanav", "method": m})
-    for n in args.sizes:
+            out.append(one | {"engine": "mecanav", "method": m})
+    for n in args.sizes if "batch" in args.groups else ():
         common = {"group": "batch", "world": "crossings", "n": n, "seed": args.seed}
         common["seconds"] = args.batch_seconds
         peer = {"engine": "irsim", "method": "none", "budget": args.irsim_budget}
@@ -308,9 +314,10 @@ def measure(args: argparse.Namespace) -> dict[tuple, dict[str, float]]:
     }
 
 
-def print_single(res: dict[tuple, dict[str, float]]) -> None:
+def print_single(res: dict[tuple, dict[str, float]], ticks: int) -> None:
     """The N = 1 table: both worlds, IR-SIM and the three mecanav variants."""
-    print("\nOne world (N = 1), whole episode; ratio = mecanav / IR-SIM on the same world")
+    span = f"the first {ticks} ticks" if ticks else "the whole episode"
+    print(f"\nOne world (N = 1), {span}; ratio = mecanav / IR-SIM on the same world")
     print(
         f"{'world':<10}{'simulator':<32}{'steps/s':>10}{'× real time':>13}"
         f"{'ratio':>8}{'CPU steps/s':>13}{'CPU ratio':>11}"
@@ -353,14 +360,17 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5, help="fresh processes per case (median)")
     ap.add_argument("--sizes", default="1,16,256,1024", help="batch sizes N, comma-separated")
     ap.add_argument("--batch-seconds", type=float, default=4.0, help="simulated time per batch")
-    ap.add_argument("--irsim-budget", type=int, default=20_000, help="IR-SIM env-steps at N>=256")
+    ap.add_argument("--irsim-budget", type=int, default=20_000, help="IR-SIM env-steps at large N")
     ap.add_argument("--seed", type=int, default=0, help="seed of the crossing batch")
+    ap.add_argument("--ticks", type=int, default=0, help="N = 1: time only the first ticks")
+    ap.add_argument("--groups", default="single,batch", help="single, batch or both")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         print(json.dumps(child(json.loads(args.child))))
         return
     args.sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    args.groups = {g.strip() for g in args.groups.split(",")}
     try:
         import irsim  # noqa: F401
     except ImportError:
@@ -370,8 +380,10 @@ def main() -> None:
         f"(dt = {DT_S} s); see this file's docstring for what each figure includes"
     )
     res = measure(args)
-    print_single(res)
-    print_batch(res, args.sizes)
+    if "single" in args.groups:
+        print_single(res, args.ticks)
+    if "batch" in args.groups:
+        print_batch(res, args.sizes)
 
 
 if __name__ == "__main__":
