@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint format bench bench-quick clean
+.PHONY: demo test lint format bench bench-quick bench-compare clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,6 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(BIN)/mecanav warmup
 	$(BIN)/mecanav reproduce --out runs/reproduce
 
 test: $(STAMP)
@@ -33,7 +34,13 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_perception.py
 	$(BIN)/python benchmarks/bench_avoidance.py
 	$(BIN)/python benchmarks/bench_abc.py
+	$(BIN)/python benchmarks/bench_kernels.py
+	$(BIN)/python benchmarks/bench_cli.py
 	$(BIN)/mecanav bench --suite standard --out runs/bench
+
+bench-compare: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[dev,compare]"
+	$(BIN)/python benchmarks/bench_vs_irsim.py
 
 # the scenario-family benchmark's small suite (a few runs per family)
 bench-quick: $(STAMP)

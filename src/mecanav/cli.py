@@ -108,10 +108,23 @@ def run(
         typer.Option("--animate", help="Also draw the run into animation.gif in its folder."),
     ] = False,
     set_: SetOption = None,
+    plots: Annotated[
+        str,
+        typer.Option(
+            "--plots",
+            help="Plots to draw: all, none, or a comma-separated list of "
+            "path, tracking_error, wheels, sonar, estimates.",
+        ),
+    ] = "all",
 ) -> None:
-    """Run one scenario; write summary.json, trace.csv and plots."""
+    """Run one scenario; write summary.json, trace.csv, sonar.csv, tracks.csv and plots."""
     from mecanav.runner import run_scenario
+    from mecanav.viz.plots import parse_plots
 
+    try:
+        chosen = parse_plots(plots)
+    except ValueError as exc:
+        _fail(str(exc), 2)
     try:
         sc = default_scenario() if scenario is None else load_scenario(scenario)
     except ConfigError as exc:
@@ -128,7 +141,7 @@ def run(
         except ValueError as exc:
             _fail(f"{sc.source}: {exc}", 2)
     out_dir = out if out is not None else Path("runs") / sc.name
-    result = run_scenario(sc, out_dir)
+    result = run_scenario(sc, out_dir, plots=chosen)
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
     if animate:
@@ -405,6 +418,9 @@ def methods(
         if not info.options:
             table.add_row("(no options)", "", "", "", "")
         console.print(table)
+
+
+@app.command()
 def bench(
     suite: Annotated[
         str, typer.Option("--suite", help="Suite: standard (every family, 100 runs) or quick.")
@@ -542,6 +558,15 @@ def _bench_run(
         with console.status("drawing the report..."):
             files = write_report(out)
         console.print(f"report: {out / 'report.md'} ({len(files)} files)")
+
+
+@app.command()
+def warmup() -> None:
+    """Compile the numba kernels now (or load them from numba's disk cache); print the times."""
+    from mecanav.warmup import warm_all
+
+    for name, seconds in warm_all():
+        console.print(f"{name:<28} {seconds:7.3f} s")
 
 
 def _version(value: bool) -> None:
