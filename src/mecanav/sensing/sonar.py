@@ -392,9 +392,21 @@ class SonarArray:
 
     name = "sonar"
 
-    def __init__(self, config: SonarConfig) -> None:
-        """Store the configuration (validated by SonarConfig)."""
+    def __init__(self, config: SonarConfig, compiled: bool = True) -> None:
+        """Store the configuration (validated by SonarConfig).
+
+        Args:
+            config: The sensor model and schedule.
+            compiled: Read with the numba kernel of :mod:`mecanav.sensing.compiled` (else with
+                the numpy functions of this module, the reference it is tested against).
+        """
         self.config = config
+        self.compiled = compiled
+        self._constants: np.ndarray | None = None
+
+    def with_kernels(self, compiled: bool) -> SonarArray:
+        """The same sensor reading with the compiled kernel or with the numpy reference."""
+        return SonarArray(self.config, compiled)
 
     @property
     def layout(self) -> SonarLayout:
@@ -475,9 +487,34 @@ class SonarArray:
             if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
                 noise.check_draw(seeds, counter)
             return exact, fired
+        if self.compiled:
+            return self._compiled_ranges(robot_pose, centres, radii, active, seeds, counter, fired)
         poses = sensor_poses(cfg.layout, robot_pose)[:, fired]
         exact[:, fired] = exact_ranges(
             poses, centres, radii, active, cfg.fov_rad, cfg.range_min_m, cfg.range_max_m
         )
         # Noise is drawn for all S sensors so that a sensor's noise never depends on the others.
         return measure(exact, cfg, seeds, counter), fired
+
+    def _compiled_ranges(
+        self,
+        robot_pose: np.ndarray,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        active: np.ndarray,
+        seeds: np.ndarray,
+        counter: int,
+        fired: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`ranges` of fired sensors by the compiled kernel (numba loads on first use)."""
+        from mecanav.sensing import compiled
+
+        cfg = self.config
+        if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
+            seeds = noise.check_draw(seeds, counter)[0]  # the errors of the numpy draw
+        if self._constants is None:
+            self._constants = compiled.sonar_constants(cfg)
+        out = compiled.sonar_ranges(
+            cfg, self._constants, robot_pose, centres, radii, active, seeds, counter, fired
+        )
+        return out, fired
