@@ -244,16 +244,54 @@ class KalmanTracker(TrackerBase):
     name = "kalman"
     options: KalmanOptions
 
+    def __init__(
+        self, options: KalmanOptions, context: TrackerContext, compiled: bool = True
+    ) -> None:
+        """Store the options and the context.
+
+        Args:
+            options: The tracker's settings.
+            context: The shared settings and the sensor.
+            compiled: Update and read tables with the numba kernels of
+                :mod:`mecanav.perception.kalman.compiled` where they implement the options
+                (the "cone" model); else, and always for "centre", with the numpy functions
+                of this package, the reference the kernels are tested against.
+        """
+        super().__init__(options, context)
+        self.compiled = compiled
+        self._kernel_data: tuple[KalmanOptions, float, object] | None = None
+
+    def with_kernels(self, compiled: bool) -> KalmanTracker:
+        """The same tracker on the compiled kernels or on the numpy reference."""
+        return KalmanTracker(self.options, self.context, compiled)
+
+    def _kernels(self) -> object | None:
+        """The kernel module and its data for the current options, or None for numpy."""
+        if not self.compiled or self.options.measurement_model != "cone":
+            return None
+        from mecanav.perception.kalman import compiled  # numba loads only when it is used
+
+        key = (self.options, self.config.min_speed_m_s)
+        if self._kernel_data is None or self._kernel_data[:2] != key:
+            self._kernel_data = (*key, compiled.KernelData.of(*key))
+        return compiled
+
     def init_state(self, n_worlds: int) -> KalmanState:
         """Empty state for ``n_worlds`` worlds."""
         return init_state(n_worlds, self.config.max_tracks)
 
     def update_state(self, state: KalmanState, inp: TrackerInput) -> KalmanState:
         """New state after the input of time ``inp.t_s`` (see :func:`update_state`)."""
+        kernels = self._kernels()
+        if kernels is not None:
+            return kernels.update_state(state, inp, self.options, self._kernel_data[2])
         return update_state(state, inp, self.options)
 
     def table(self, state: KalmanState) -> Tracks:
         """The track table of ``state`` (see :func:`state_tracks`)."""
+        kernels = self._kernels()
+        if kernels is not None:
+            return kernels.state_tracks(state, self.options, self._kernel_data[2])
         return state_tracks(state, self.options, self.config.min_speed_m_s)
 
 

@@ -1,0 +1,164 @@
+"""numba-compiled Kalman tracker ("cone" model): the update and the track table as kernels.
+
+The numpy functions of :mod:`mecanav.perception.kalman` are the reference. The kernels repeat
+their arithmetic one world and one echo at a time, in the same order, so the two paths agree
+to the last bit but for ``exp``, ``pow``, ``erfc`` and ``erfcx``, whose numpy / scipy forms
+differ from the C library's by a unit in the last place now and then (and for the order of
+two-term sums in small matrix products); in a run they agree within 1e-12. Worlds are taken
+one after another, so world i's state never depends on N.
+
+The modules, one concept each:
+
+- :mod:`~mecanav.perception.kalman.compiled.constants`: the options as one vector, the nodes;
+- :mod:`~mecanav.perception.kalman.compiled.algebra`: geometry, corrections, truncations;
+- :mod:`~mecanav.perception.kalman.compiled.echoes`: association, births, re-acquisition;
+- :mod:`~mecanav.perception.kalman.compiled.locus`: the locus integration and the silences;
+- :mod:`~mecanav.perception.kalman.compiled.steps`: what an echo does to its track;
+- :mod:`~mecanav.perception.kalman.compiled.lifecycle`: prediction, silent cones, merging;
+- :mod:`~mecanav.perception.kalman.compiled.update`: the rounds and the whole update;
+- :mod:`~mecanav.perception.kalman.compiled.table`: the track table.
+
+Every kernel takes one array type per argument (the state's read-only C-contiguous arrays,
+the inputs as writable C-contiguous copies where they are not), so that it compiles once;
+the kernels are cached on disk (``cache=True``) and :func:`warm` compiles or loads them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from mecanav.perception.base import TrackerInput, normalize_fired
+from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
+from mecanav.perception.kalman.compiled.table import directions, predicted_table
+from mecanav.perception.kalman.compiled.update import kalman_update
+from mecanav.perception.kalman.options import KalmanOptions
+from mecanav.perception.kalman.state import KalmanState
+from mecanav.perception.kalman.tracker import _coast
+from mecanav.perception.tracks import Tracks, readonly, track_table
+from mecanav.sensing.compiled import kernel_array
+from mecanav.sensing.layout import SonarLayout
+
+
+def supported(cfg: KalmanOptions) -> bool:
+    """Whether the kernels implement these options (the "cone" measurement model)."""
+    return cfg.measurement_model == "cone"
+
+
+@dataclass
+class KernelData:
+    """What the kernels read besides the state: constants, nodes, sensor frames by layout."""
+
+    constants: np.ndarray
+    nodes: np.ndarray
+    frames: dict[SonarLayout, np.ndarray]
+
+    @classmethod
+    def of(cls, cfg: KalmanOptions, min_speed_m_s: float) -> KernelData:
+        """The constants and nodes of the options (frames are added per layout)."""
+        return cls(kalman_constants(cfg, min_speed_m_s), node_table(cfg), {})
+
+    def frame(self, layout: SonarLayout) -> np.ndarray:
+        """(5, S) mount offsets, pointing directions and angles, as the numpy rows form them."""
+        out = self.frames.get(layout)
+        if out is None:
+            mount = np.asarray(layout.mount_angle_rad, dtype=float)
+            point = np.asarray(layout.pointing_angle_rad, dtype=float)
+            rad = layout.mount_radius_m
+            rows = [rad * np.cos(mount), rad * np.sin(mount), np.cos(point), np.sin(point), point]
+            out = self.frames[layout] = np.ascontiguousarray(np.stack(rows))
+        return out
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only C-contiguous view (or copy) of a state array: the kernels' one input type."""
+    if not a.flags.c_contiguous:
+        a = np.ascontiguousarray(a)
+    if a.flags.writeable:
+        a = a.view()
+        a.flags.writeable = False
+    return a
+
+
+def _q(dt_s: float, q: float) -> np.ndarray:
+    """(q dt³/3, q dt²/2, q dt), formed as the numpy prediction forms them."""
+    return np.array([q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s])
+
+
+def update_state(
+    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData
+) -> KalmanState:
+    """:func:`mecanav.perception.kalman.tracker.update_state` by the kernels ("cone" model).
+
+    Raises:
+        ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
+    """
+    t_s = inp.t_s
+    dt = 0.0 if np.isnan(state.t_s) else float(t_s) - state.t_s
+    if dt < 0.0:
+        raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
+    r = np.asarray(inp.readings.ranges_m, dtype=float)
+    fired = normalize_fired(inp.readings.fired, r.shape[0], r.shape[1])
+    path = readonly(np.array(inp.path_dir, dtype=float))
+    t_s = float(t_s)
+    if not np.any(fired):
+        return _coast(state, t_s, path, cfg)
+    dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
+    out = kalman_update(
+        *(_frozen(a) for a in (state.track_id, state.x, state.P, state.birth_s)),
+        *(_frozen(a) for a in (state.last_seen_s, state.n_readings, state.next_id)),
+        kernel_array(r),
+        kernel_array(fired, np.bool_),
+        kernel_array(inp.pose_est),
+        kernel_array(path),
+        t_s,
+        dt_pred,
+        _q(dt_pred, cfg.process_noise_m2_s3),
+        data.constants,
+        data.nodes,
+        data.frame(inp.readings.layout),
+    )
+    tid, x, P, birth, seen, nread, next_id = (readonly(a) for a in out)
+    return KalmanState(t_s, t_s, tid, x, P, birth, seen, nread, next_id, path)
+
+
+def state_tracks(state: KalmanState, cfg: KalmanOptions, data: KernelData) -> Tracks:
+    """:func:`mecanav.perception.kalman.tracker.state_tracks` by the kernels."""
+    t = 0.0 if math.isnan(state.t_s) else state.t_s
+    dt = 0.0 if math.isnan(state.t_pred_s) else t - state.t_pred_s
+    tid, x, P, path = (_frozen(a) for a in (state.track_id, state.x, state.P, state.path_dir))
+    if dt > 0.0:
+        pos, cov, direction = predicted_table(
+            tid, x, P, path, dt, _q(dt, cfg.process_noise_m2_s3), data.constants
+        )
+        position, covariance = readonly(pos), readonly(cov)
+    else:
+        position, covariance = state.x[..., :2], state.P
+        direction = directions(tid, x, P, path, data.constants)
+    return track_table(
+        state.t_s,
+        track_id=state.track_id,
+        position_m=position,
+        velocity_m_s=state.x[..., 2:],
+        covariance=covariance,
+        birth_s=state.birth_s,
+        n_readings=state.n_readings,
+        last_seen_s=state.last_seen_s,
+        direction=readonly(direction),
+    )
+
+
+def warm() -> float:
+    """Compile (or load from the disk cache) the tracker's kernels; returns the seconds it took.
+
+    Runs a few updates of a scripted scene (births, updates near and far, silences, merging)
+    and reads their tables, so that every kernel the tracker calls is compiled.
+    """
+    from mecanav.perception.checks import check_tracker  # (imports the tracker registry)
+
+    t0 = time.perf_counter()
+    check_tracker("kalman")
+    return time.perf_counter() - t0
