@@ -8,17 +8,24 @@ for the same input, and world i of a batch equal to world i run alone, bit for b
 from __future__ import annotations
 
 import copy
+import dataclasses
+import functools
+import re
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mecanav.metrics.run_metrics import summarize
 from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracks, crossing_direction
 from mecanav.planning.avoidance import PlannerContext, PlannerInput, make_planner
 from mecanav.planning.reference import TimedPolyline
+from mecanav.runner import simulate
 from mecanav.scenario.config import Scenario, scenario_from_dict
+from mecanav.scenario.families import Crossing, crossing_scenario
 from mecanav.sensing.sonar import SonarLayout
-from mecanav.types import MODES
+from mecanav.types import AVOIDING, MODES, TRACKING
 
 STRAIGHT = np.array([[0.0, 0.0], [8.0, 0.0]])
 
@@ -161,3 +168,57 @@ def scenario(method: str, options: dict | None = None, **sections: Any) -> Scena
     }
     data.update(sections)
     return scenario_from_dict(data)
+
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "methods"
+
+
+def documented_options(page: str) -> dict[str, str]:
+    """Option name -> default as written in the option tables of ``docs/methods/<page>``."""
+    rows = re.findall(r"^\| `(\w+)` \| ([^|]+) \|", (DOCS / page).read_text(), re.MULTILINE)
+    return {name: default.strip() for name, default in rows}
+
+
+def check_doc_page(page: str, options: type, shared: tuple[type, ...] = ()) -> None:
+    """The page's tables list each option of ``options`` that is not one of ``shared`` with
+    the same default, with its default."""
+    inherited = {f.name: f.default for cls in shared for f in dataclasses.fields(cls)}
+    documented = documented_options(page)
+    for f in dataclasses.fields(options):
+        if f.name in inherited and inherited[f.name] == f.default:
+            continue  # documented with the shared options
+        assert f.name in documented, f"{page} does not list {f.name}"
+        value = f.default
+        text = str(value).lower() if isinstance(value, bool) else str(value)
+        assert documented[f.name] == text, (
+            f"{page}: {f.name} is {value}, page says {documented[f.name]}"
+        )
+
+
+FREE_PATH = {"shape": "polyline", "points_m": [[0.0, 0.0], [0.8, 0.0], [0.8, 0.5]]}
+"""A short obstacle-free path with a corner."""
+
+
+@functools.cache
+def none_run_state() -> np.ndarray:
+    """The recorded state of method ``none`` on FREE_PATH with kalman perception."""
+    return simulate(scenario("none", path=FREE_PATH)).channels["state"]
+
+
+def check_obstacle_free_run(method: str) -> None:
+    """``method`` on FREE_PATH reaches the goal, tracking all the way, as ``none`` does."""
+    rec = simulate(scenario(method, path=FREE_PATH))
+    assert rec.reached_goal[0] and (rec.channels["mode"] == TRACKING).all()
+    np.testing.assert_allclose(rec.channels["state"], none_run_state(), rtol=0, atol=1e-9)
+
+
+def check_crossing_passed(method: str, options: dict | None = None) -> None:
+    """``method`` gives way to an obstacle crossing a 2.4 m path on a collision course (kalman
+    perception): it avoids, reaches the goal and keeps clear of the obstacle."""
+    path = {"shape": "polyline", "points_m": [[0.0, 0.0], [2.4, 0.0]]}
+    rec = simulate(
+        crossing_scenario(scenario(method, options, path=path), Crossing(0.2, 1, 1.2, 0.0, 7))
+    )
+    summary = summarize(rec)
+    assert rec.reached_goal[0] and not summary["collided"]
+    assert (rec.channels["mode"] == AVOIDING).any()

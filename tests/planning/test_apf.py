@@ -4,13 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from planner_checks import check_planner, scenario
+from planner_checks import (
+    check_crossing_passed,
+    check_doc_page,
+    check_obstacle_free_run,
+    check_planner,
+    scenario,
+)
 
+from mecanav.metrics.run_metrics import summarize
 from mecanav.planning.avoidance.apf import ApfOptions, apf_velocity
-from mecanav.planning.avoidance.neighbours import Neighbours
+from mecanav.planning.avoidance.command import CommandOptions
+from mecanav.planning.avoidance.neighbours import Neighbours, ObstacleOptions
 from mecanav.runner import simulate
 from mecanav.scenario.validate import ConfigError
-from mecanav.types import TRACKING
 
 ALONG_X = np.array([[1.0, 0.0]])
 
@@ -86,7 +93,20 @@ def test_bad_options_name_the_field(options: dict, needle: str) -> None:
 
 
 def test_obstacle_free_run_tracks_what_none_tracks() -> None:
-    free = simulate(scenario("apf"))
-    none = simulate(scenario("none"))
-    assert free.reached_goal[0] and (free.channels["mode"] == TRACKING).all()
-    np.testing.assert_allclose(free.channels["state"], none.channels["state"], rtol=0, atol=1e-9)
+    check_obstacle_free_run("apf")
+
+
+def test_crossing_obstacle_is_given_way_without_contact() -> None:
+    check_crossing_passed("apf")
+
+
+def test_doc_page_lists_every_option_with_its_default() -> None:
+    check_doc_page("apf.md", ApfOptions, (CommandOptions, ObstacleOptions))
+
+
+def test_standing_obstacle_on_the_path_is_gone_round() -> None:
+    """Closed loop: the robot goes round an obstacle that stands on its path and arrives."""
+    path = {"shape": "polyline", "points_m": [[0.0, 0.0], [2.4, 0.0]]}
+    obstacle = {"radius_m": 0.15, "position_m": [1.2, 0.0]}
+    rec = simulate(scenario("apf", path=path, obstacles=[obstacle]))
+    assert rec.reached_goal[0] and not summarize(rec)["collided"]

@@ -4,20 +4,30 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from planner_checks import check_planner, context, planner_input, scenario, tracks_table
+from planner_checks import (
+    check_crossing_passed,
+    check_doc_page,
+    check_obstacle_free_run,
+    check_planner,
+    context,
+    planner_input,
+    scenario,
+    tracks_table,
+)
 
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
 from mecanav.planning.avoidance import make_planner
+from mecanav.planning.avoidance.command import CommandOptions
 from mecanav.planning.avoidance.dwa import (
     DwaOptions,
     rollout_offsets,
     window_offsets,
     window_size,
 )
-from mecanav.runner import simulate
+from mecanav.planning.avoidance.neighbours import ObstacleOptions
 from mecanav.scenario.validate import ConfigError
-from mecanav.types import AVOIDING, TRACKING
+from mecanav.types import AVOIDING
 
 
 def test_planner_contract() -> None:
@@ -98,7 +108,12 @@ def test_bad_options_name_the_field(options: dict, needle: str) -> None:
 
 
 def test_obstacle_free_run_tracks_what_none_tracks() -> None:
-    free = simulate(scenario("dwa"))
-    none = simulate(scenario("none"))
-    assert free.reached_goal[0] and (free.channels["mode"] == TRACKING).all()
-    np.testing.assert_allclose(free.channels["state"], none.channels["state"], rtol=0, atol=1e-9)
+    check_obstacle_free_run("dwa")
+
+
+def test_crossing_obstacle_is_given_way_without_contact() -> None:
+    check_crossing_passed("dwa")
+
+
+def test_doc_page_lists_every_option_with_its_default() -> None:
+    check_doc_page("dwa.md", DwaOptions, (CommandOptions, ObstacleOptions))

@@ -7,6 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 from planner_checks import (
+    check_crossing_passed,
+    check_doc_page,
+    check_obstacle_free_run,
     check_planner,
     context,
     planner_input,
@@ -16,18 +19,19 @@ from planner_checks import (
 
 from cli_helpers import mecanav
 from mecanav.planning.avoidance import make_planner
+from mecanav.planning.avoidance.command import CommandOptions
+from mecanav.planning.avoidance.neighbours import ObstacleOptions
 from mecanav.planning.avoidance.orca import OrcaOptions
-from mecanav.runner import simulate
 from mecanav.scenario.validate import ConfigError
-from mecanav.types import AVOIDING, TRACKING
+from mecanav.types import AVOIDING
 
 
 def test_planner_contract() -> None:
     check_planner("orca")
 
 
-def test_planner_contract_with_echo_points() -> None:
-    check_planner("orca", {"echo_points": True, "responsibility": 0.5})
+def test_planner_contract_without_echo_points() -> None:
+    check_planner("orca", {"echo_points": False, "responsibility": 0.5})
 
 
 def test_default_responsibility_is_full_because_obstacles_do_not_react() -> None:
@@ -87,8 +91,12 @@ def test_obstacle_off_the_path_is_passed_on_its_far_side_with_clearance() -> Non
 
 
 def test_obstacle_free_run_tracks_what_none_tracks() -> None:
-    free = simulate(scenario("orca"))
-    none = simulate(scenario("none"))
-    assert free.reached_goal[0]
-    assert (free.channels["mode"] == TRACKING).all()
-    np.testing.assert_allclose(free.channels["state"], none.channels["state"], rtol=0, atol=1e-9)
+    check_obstacle_free_run("orca")
+
+
+def test_crossing_obstacle_is_given_way_without_contact() -> None:
+    check_crossing_passed("orca")
+
+
+def test_doc_page_lists_every_option_with_its_default() -> None:
+    check_doc_page("orca.md", OrcaOptions, (CommandOptions, ObstacleOptions))

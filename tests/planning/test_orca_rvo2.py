@@ -203,7 +203,7 @@ def test_crossing_scenario_first_100_ticks_match_rvo2() -> None:
     """A crossing on a collision course: each of the first 100 decisions equals RVO2's
     (reciprocal responsibility, which is what RVO2 implements)."""
     base = with_method(straight_base(4.0), "orca")
-    options = OrcaOptions(responsibility=0.5, clearance_m=0.0)
+    options = OrcaOptions(responsibility=0.5, clearance_m=0.0, echo_points=False)
     base = dataclasses.replace(base, avoidance=dataclasses.replace(base.avoidance, options=options))
     scenario = crossing_scenario(base, Crossing(0.3, 1, 0.8, 0.0, 1))
     scenario = dataclasses.replace(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from planner_checks import check_doc_page
 
 from mecanav.planning.avoidance.command import (
     CommandOptions,
@@ -13,6 +14,7 @@ from mecanav.planning.avoidance.command import (
     init_state,
     path_targets,
 )
+from mecanav.planning.avoidance.neighbours import ObstacleOptions
 from mecanav.planning.reference import TimedPolyline
 from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
 
@@ -87,3 +89,8 @@ def test_reference_point_stays_on_a_leash_to_the_robot() -> None:
         )
     gap = np.hypot(*(state.point_m[0] - robot[0, :2]))
     assert gap <= OPTIONS.max_lag_m + 1e-12
+
+
+def test_doc_page_lists_every_shared_option_with_its_default() -> None:
+    check_doc_page("velocity_command.md", CommandOptions)
+    check_doc_page("velocity_command.md", ObstacleOptions)

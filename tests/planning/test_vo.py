@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from planner_checks import check_planner, scenario
+from planner_checks import (
+    check_crossing_passed,
+    check_doc_page,
+    check_obstacle_free_run,
+    check_planner,
+    scenario,
+)
 
-from mecanav.planning.avoidance.neighbours import Neighbours
+from mecanav.planning.avoidance.command import CommandOptions
+from mecanav.planning.avoidance.neighbours import Neighbours, ObstacleOptions
 from mecanav.planning.avoidance.vo import VoOptions, candidates, time_to_collision, vo_velocity
-from mecanav.runner import simulate
 from mecanav.scenario.validate import ConfigError
-from mecanav.types import TRACKING
 
 
 def test_planner_contract() -> None:
@@ -77,7 +82,12 @@ def test_bad_options_name_the_field(options: dict, needle: str) -> None:
 
 
 def test_obstacle_free_run_tracks_what_none_tracks() -> None:
-    free = simulate(scenario("vo"))
-    none = simulate(scenario("none"))
-    assert free.reached_goal[0] and (free.channels["mode"] == TRACKING).all()
-    np.testing.assert_allclose(free.channels["state"], none.channels["state"], rtol=0, atol=1e-9)
+    check_obstacle_free_run("vo")
+
+
+def test_crossing_obstacle_is_given_way_without_contact() -> None:
+    check_crossing_passed("vo")
+
+
+def test_doc_page_lists_every_option_with_its_default() -> None:
+    check_doc_page("vo.md", VoOptions, (CommandOptions, ObstacleOptions))

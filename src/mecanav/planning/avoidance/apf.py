@@ -22,7 +22,7 @@ moving at constant velocity, the robot at its preferred one), so the field antic
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,7 +52,7 @@ class ApfOptions(ObstacleOptions, CommandOptions):
 
     influence_m: float = 0.6
     """d₀: obstacles whose gap exceeds this do not repel [m]."""
-    repulsive_gain_m3_s: float = 0.01
+    repulsive_gain_m3_s: float = field(default=0.01, metadata={"unit": "m³/s"})
     """k of the repulsive term k (1/d − 1/d₀) / d² [m³/s]."""
     tangential_gain: float = 1.0
     """Tangential term as a multiple of the repulsive one."""

@@ -63,6 +63,9 @@ class OrcaOptions(ObstacleOptions, CommandOptions):
     time_step_s: float = 0.0
     """Horizon of the half-plane while the discs already overlap (move apart within it) [s];
     0 takes the control period."""
+    echo_points: bool = True
+    """Also avoid each sonar's latest echo as a standing disc on the sensor's axis (on by
+    default here: fewer contacts on the crossing sweep's seeds 1 and 2)."""
 
     def __post_init__(self) -> None:
         CommandOptions.__post_init__(self)
