@@ -124,19 +124,16 @@ def main() -> None:
         f"{args.repeats} interleaved repeats"
     )
     print(
-        f"{'method':<21}{'N=1 µs/tick':>13}{'× ' + REFERENCE_METHOD:>26}"
-        f"{f'N={args.large} world-ticks/s':>26}{'× ' + REFERENCE_METHOD:>26}"
+        f"{'method':<21}{'N=1 µs/tick':>13}{'speed-up':>10}"
+        f"{f'N={args.large} world-ticks/s':>26}{'speed-up':>10}"
     )
     for m in names:
         s, big = statistics.median(small[m]), statistics.median(large[m])
         print(
-            f"{m:<21}{s * 1e6:>13.0f}{s / ref_small:>26.2f}"
-            f"{args.large / big:>26,.0f}{ref_large / big:>26.2f}"
+            f"{m:<21}{s * 1e6:>13.0f}{ref_small / s:>10.2f}"
+            f"{args.large / big:>26,.0f}{ref_large / big:>10.2f}"
         )
-    print(
-        "× columns: the method's time per tick (N=1) and its world-ticks/s (large N) "
-        f"relative to {REFERENCE_METHOD}'s"
-    )
+    print(f"speed-up: how many times faster than {REFERENCE_METHOD} (> 1 is faster)")
 
 
 if __name__ == "__main__":
