@@ -54,6 +54,8 @@ def test_family_options_and_their_hash() -> None:
         ({"set": ["perception.method=kalman"]}, "with --perception"),
         ({"set": ["crossng.length_m=3"]}, "did you mean 'crossing'"),
         ({"set": ["crossing.lenght_m=3"]}, "did you mean 'length_m'"),
+        ({"set": ["family.lenght_m=3"]}, "family.lenght_m: unknown key; did you mean 'length_m'"),
+        ({"set": ["oblique.length_m=3"]}, "the family 'oblique' is not selected"),
         ({"set": ["crossing.length_m=0.5"]}, "length_m: must be >= 1 m"),
         ({"set": ["sonar.fov_deg=200"]}, "sonar.fov_deg"),
         ({"set": ["avoidance.no_such_option=1"]}, "avoidance.no_such_option"),

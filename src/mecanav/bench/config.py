@@ -116,6 +116,9 @@ def split_overrides(
             scenario[section] = dict(table)
         elif section == ALL_FAMILIES or section in families:
             family_options[section] = dict(table)
+        elif section in available_families():
+            key = next(iter(table))
+            raise BenchError(f"--set {section}.{key}: the family {section!r} is not selected")
         else:
             valid = (*SETTABLE, ALL_FAMILIES, *families)
             raise BenchError(f"--set {unknown_key_error('', section, valid)}")
@@ -152,6 +155,14 @@ def method_overrides(overrides: Overrides, method: str) -> Overrides:
     kept = {k: v for k, v in overrides["avoidance"].items() if k in fields}
     out = {k: v for k, v in overrides.items() if k != "avoidance"}
     return out | ({"avoidance": kept} if kept else {})
+
+
+def _check_all_family_keys(table: Mapping[str, Any], families: Sequence[str]) -> None:
+    """Every ``family.KEY`` must be an option of at least one selected family."""
+    fields = {f.name for name in families for f in dataclasses.fields(family_entry(name).options)}
+    for key in table:
+        if key not in fields:
+            raise BenchError(f"--set {unknown_key_error(ALL_FAMILIES, key, fields)}")
 
 
 def _check_avoidance_keys(overrides: Overrides, methods: Sequence[str]) -> None:
@@ -192,6 +203,7 @@ def resolve(
     if seed < 0:
         raise BenchError(f"--seed: must be >= 0 (got {seed})")
     set_family, scenario = split_overrides(overrides or {}, names)
+    _check_all_family_keys(set_family.get(ALL_FAMILIES, {}), names)
     _check_avoidance_keys(scenario, method_names)
     setups = []
     for name in names:
