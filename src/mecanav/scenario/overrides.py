@@ -17,7 +17,6 @@ set this way.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from collections.abc import Iterable, Mapping
 from typing import Any
@@ -121,15 +120,15 @@ def _sonar(config: Any, table: Mapping[str, Any]) -> Any:
             if radius is None
             else coerce(float, radius, "sonar.mount_radius_m")
         )
-        if layout is None:
-            pairs = tuple(
-                (math.degrees(m), math.degrees(p))
-                for m, p in zip(current.mount_angle_rad, current.pointing_angle_rad, strict=True)
-            )
-        else:
+        pairs = None
+        if layout is not None:
             pairs = coerce(tuple[tuple[float, float], ...], layout, "sonar.layout")
         try:
-            config = dataclasses.replace(config, layout=SonarLayout.from_degrees(pairs, r))
+            if pairs is None:
+                new = dataclasses.replace(current, mount_radius_m=r)
+            else:
+                new = SonarLayout.from_degrees(pairs, r)
+            config = dataclasses.replace(config, layout=new)
         except ValueError as exc:
             raise ConfigError(f"sonar.layout: {exc}") from exc
     return rebuild(config, table, "sonar") if table else config
