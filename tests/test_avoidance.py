@@ -223,7 +223,8 @@ def test_reproduce_writes_every_promised_file(tmp_path: Path) -> None:
             for f in ("summary.json", "trace.csv", "path.png", "tracking_error.png", "wheels.png"):
                 assert f"example{n}/{run}/{f}" in names
     for f in ("report.md", "reproduce.json", "fig7_example1_tracking_error.png", "fig8_example1_paths.png",
-              "fig9_example2_tracking_error.png", "fig10_example2_paths.png"):  # fmt: skip
+              "fig9_example2_tracking_error.png", "fig10_example2_paths.png", "example1.gif",
+              "example2.gif"):  # fmt: skip
         assert f in names
     report = (tmp_path / "rep" / "report.md").read_text()
     assert "Table 2" in report and "Table 3" in report and "0.368" in report and "0.626" in report
