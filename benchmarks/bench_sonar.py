@@ -1,8 +1,9 @@
 """Cost of the sonar per control tick: exact cone geometry plus the noisy sensor model.
 
 Times ``exact_ranges`` + ``measure`` (six paper sensors, K = 8 obstacles) for N = 1, 64 and
-1024 worlds, and the whole ``SonarArray.read`` (sensor poses and schedule included), and prints
-the median time per tick and the world-ticks per second.
+1024 worlds, and the whole ``SonarArray.read`` (sensor poses and schedule included) on the numpy
+reference and on the compiled kernel (warmed first), and prints the median time per tick and the
+world-ticks per second.
 
 Run: ``python benchmarks/bench_sonar.py [--repeats 200]``.
 """
@@ -45,8 +46,9 @@ def _scene(n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
     return pose, centres, radii, active, seeds
 
 
-def bench(n: int, repeats: int, rng: np.random.Generator) -> tuple[float, float]:
-    """Median seconds per tick of (exact_ranges + measure, SonarArray.read) for n worlds."""
+def bench(n: int, repeats: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    """Median seconds per tick of (exact_ranges + measure, SonarArray.read on numpy, the same on
+    the compiled kernel) for n worlds."""
     cfg = SonarConfig(dropout_prob=0.01)
     pose, centres, radii, active, seeds = _scene(n, rng)
     poses = sensor_poses(cfg.layout, pose)
@@ -55,13 +57,20 @@ def bench(n: int, repeats: int, rng: np.random.Generator) -> tuple[float, float]
     def core() -> np.ndarray:
         return measure(exact_ranges(poses, centres, radii, active, fov, lo, hi), cfg, seeds, 1)
 
-    array = SonarArray(cfg)
+    reference, compiled = SonarArray(cfg, compiled=False), SonarArray(cfg)
     world = WorldSnapshot(0.0, centres, np.zeros_like(centres), radii, active)
 
     def full() -> object:
-        return array.read(pose, world, seeds, 1, -0.01, 0.0)
+        return reference.read(pose, world, seeds, 1, -0.01, 0.0)
 
-    return _median_time_s(core, repeats), _median_time_s(full, repeats)
+    def kernel() -> object:
+        return compiled.read(pose, world, seeds, 1, -0.01, 0.0)
+
+    return (
+        _median_time_s(core, repeats),
+        _median_time_s(full, repeats),
+        _median_time_s(kernel, repeats),
+    )
 
 
 def main() -> None:
@@ -72,13 +81,15 @@ def main() -> None:
     rng = np.random.default_rng(0)
     print(f"sonar: S = 6 sensors, K = {N_OBSTACLES} obstacles, median of {args.repeats} ticks")
     header = f"{'N':>6} | {'geometry+noise [us]':>20} | {'world-ticks/s':>14} | "
-    print(header + f"{'read() [us]':>12} | {'world-ticks/s':>14}")
-    print("-" * (len(header) + 32))
+    header += f"{'read() [us]':>12} | {'world-ticks/s':>14} | "
+    print(header + f"{'compiled read() [us]':>21} | {'world-ticks/s':>14}")
+    print("-" * (len(header) + 40))
     for n in WORLD_COUNTS:
-        core_s, full_s = bench(n, args.repeats, rng)
+        core_s, full_s, kernel_s = bench(n, args.repeats, rng)
         print(
             f"{n:>6} | {core_s * 1e6:>20.1f} | {n / core_s:>14,.0f} | "
-            f"{full_s * 1e6:>12.1f} | {n / full_s:>14,.0f}"
+            f"{full_s * 1e6:>12.1f} | {n / full_s:>14,.0f} | "
+            f"{kernel_s * 1e6:>21.1f} | {n / kernel_s:>14,.0f}"
         )
 
 

@@ -12,6 +12,7 @@ from mecanav.perception import (
 )
 from mecanav.perception.base import crossing_direction
 from mecanav.perception.kalman import predict
+from mecanav.perception.kalman.correction import correct_scalar
 
 from .synthetic import (
     DT,
@@ -77,3 +78,14 @@ def test_kalman_direction_rule_matches_crossing_direction() -> None:
     )
     np.testing.assert_array_equal(tracks.direction, expected)
     assert np.all(tracks.direction[lazy.track_id >= 0] == 1)
+
+
+def test_correct_scalar_leaves_a_single_covariance_unchanged() -> None:
+    """One track (k = 1) is corrected into a copy, as k > 1 are: P itself stays as it was."""
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(1, 4, 4))
+    P = a @ np.swapaxes(a, 1, 2) + np.eye(4)
+    x, before = rng.normal(size=(1, 4)), P.copy()
+    _, P_new = correct_scalar(x, P, np.array([[0.6, 0.8]]), np.array([0.1]), np.array([0.01]))
+    assert np.array_equal(P, before)
+    assert not np.allclose(P_new, before)

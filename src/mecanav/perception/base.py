@@ -44,6 +44,7 @@ __all__ = [
     "crossing_direction",
     "make_tracker",
     "normalize_fired",
+    "with_kernels",
 ]
 
 
@@ -183,6 +184,12 @@ def make_tracker(
     cfg = PerceptionConfig() if config is None else config
     radius = RobotParams().radius_m if robot_radius_m is None else robot_radius_m
     return TRACKERS.make(cfg.method, cfg.options, TrackerContext(cfg, sensor, radius))
+
+
+def with_kernels(tracker: Tracker, compiled: bool) -> Tracker:
+    """The same tracker on its compiled kernels or on its numpy reference, where it has both."""
+    switch = getattr(tracker, "with_kernels", None)
+    return tracker if switch is None else switch(compiled)
 
 
 def normalize_fired(fired: np.ndarray, n_worlds: int, n_sensors: int) -> np.ndarray:

@@ -133,6 +133,12 @@ sensor_entry = SENSORS.entry
 available_sensors = SENSORS.names
 
 
+def with_kernels(sensor: Sensor, compiled: bool) -> Sensor:
+    """The same sensor on its compiled kernels or on its numpy reference, where it has both."""
+    switch = getattr(sensor, "with_kernels", None)
+    return sensor if switch is None else switch(compiled)
+
+
 def make_sensor(name: str, options: Any) -> Sensor:
     """Build the sensor ``name`` from its options object (or a dict of them).
 

@@ -53,11 +53,12 @@ def correct_scalar(
         innov: (k,) innovations z - h(x).
         var: (k,) measurement variances.
     """
-    # The covariance rows are a fresh copy, corrected in place (-=).
+    # The covariance rows are a fresh copy, corrected in place (-=): always a copy, since for
+    # k = 1 the transposed (16, 1) view is itself contiguous and would be P's own memory.
     # Component-major (one contiguous row per entry), without short broadcast loops; the states
     # come back as a transposed view.
     k = x.shape[0]
-    P_rows = np.ascontiguousarray(P.reshape(k, 16).T)
+    P_rows = np.array(P.reshape(k, 16).T, order="C")
     g0, g1 = g[:, 0], g[:, 1]
     Ph = g0 * np.take(P_rows, _COL0, axis=0)
     Ph += g1 * np.take(P_rows, _COL1, axis=0)

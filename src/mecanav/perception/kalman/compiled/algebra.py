@@ -6,8 +6,9 @@ the same operations in the same order. A track is its state ``x`` (4,) and covar
 (4, 4); a reading row ``g`` (9,) is the one of :mod:`mecanav.perception.kalman.readings`.
 
 ``erfcx`` and ``erfc`` are not scipy's (numba cannot call them and still cache its code): erfc
-is the C library's, and erfcx(z) = exp(z²) erfc(z) with z² split exactly into two doubles,
-a continued fraction beyond z = 10; both agree with scipy's to a few units in the last place.
+is the C library's, and erfcx(z) = exp(z²) erfc(z) for 0 <= z < 10 with z² split exactly into
+two doubles, a continued fraction beyond, scipy's reflection below 0; both agree with scipy's to
+a few units in the last place.
 """
 
 from __future__ import annotations
@@ -78,7 +79,17 @@ def pairwise_sum(a: np.ndarray) -> float:
 
 @numba.njit(cache=True)
 def erfcx(z: float) -> float:
-    """Scaled complementary error function exp(z²) erfc(z)."""
+    """Scaled complementary error function exp(z²) erfc(z).
+
+    For z < 0 as scipy forms it, 2 exp(z²) - erfcx(-z) (inf below -26.7), so that the two
+    agree to the last bits there too.
+    """
+    if z < 0.0:
+        if z < -26.7:
+            return np.inf
+        if z < -6.1:
+            return 2.0 * math.exp(z * z)
+        return 2.0 * math.exp(z * z) - erfcx(-z)
     if z < 10.0:
         hi = z * z
         c = 134217729.0 * z  # Veltkamp split: z = zh + zl exactly, z² = hi + lo

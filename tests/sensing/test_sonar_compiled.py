@@ -1,0 +1,84 @@
+"""The compiled sonar kernel against the numpy reference: same readings, same errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mecanav.sensing.sonar import SonarArray, SonarConfig
+
+CONFIGS = {
+    "default": SonarConfig(),
+    "dropout": SonarConfig(dropout_prob=0.2),
+    "exact": SonarConfig(noise_std_m=0.0, noise_range_frac=0.0, quantization_m=0.0),
+    "groups": SonarConfig(firing="groups", noise_range_frac=0.05, quantization_m=0.0),
+}
+
+
+def _scene(n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """Random poses, eight slots of discs (some inactive, NaN there) within range, seeds."""
+    pose = np.column_stack([rng.uniform(-1, 1, (n, 2)), rng.uniform(-7, 7, n)])
+    centres = rng.uniform(-3, 3, (n, 8, 2))
+    active = rng.random((n, 8)) < 0.7
+    centres[~active] = np.nan
+    radii = np.where(active, rng.uniform(0.05, 0.4, (n, 8)), 0.0)
+    seeds = rng.integers(0, 2**63, n, dtype=np.uint64)
+    return pose, centres, radii, active, seeds
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+@pytest.mark.parametrize("n", [1, 5, 700])
+def test_compiled_readings_equal_numpy(name: str, n: int) -> None:
+    cfg = CONFIGS[name]
+    compiled, reference = SonarArray(cfg), SonarArray(cfg, compiled=False)
+    rng = np.random.default_rng(n)
+    echoes = 0
+    for k in range(6):
+        pose, centres, radii, active, seeds = _scene(n, rng)
+        t = 0.02 * k
+        a, fa = compiled.ranges(pose, centres, radii, active, seeds, k, t - 0.02, t)
+        b, fb = reference.ranges(pose, centres, radii, active, seeds, k, t - 0.02, t)
+        assert np.array_equal(fa, fb)
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        if np.isfinite(b).any():
+            assert np.nanmax(np.abs(a - b)) <= 1e-12
+        echoes += int(np.isfinite(b).sum())
+    assert echoes > 0
+
+
+def test_compiled_world_alone_equals_world_in_batch() -> None:
+    sonar = SonarArray(SonarConfig(dropout_prob=0.1))
+    pose, centres, radii, active, seeds = _scene(40, np.random.default_rng(3))
+    batch, _ = sonar.ranges(pose, centres, radii, active, seeds, 7, -1.0, 0.0)
+    for i in (0, 17, 39):
+        s = slice(i, i + 1)
+        alone, _ = sonar.ranges(pose[s], centres[s], radii[s], active[s], seeds[s], 7, -1.0, 0.0)
+        assert np.array_equal(alone, batch[s], equal_nan=True)
+
+
+def test_compiled_takes_any_input_layout() -> None:
+    """Strided, read-only and broadcast inputs give the readings of their contiguous copies."""
+    sonar = SonarArray(SonarConfig())
+    pose, centres, radii, active, seeds = _scene(6, np.random.default_rng(4))
+    want, _ = sonar.ranges(pose, centres, radii, active, seeds, 3, -1.0, 0.0)
+    state = np.concatenate([pose, np.zeros((6, 3))], axis=1)
+    centres_ro = centres.copy()
+    centres_ro.flags.writeable = False
+    got, _ = sonar.ranges(state[:, :3], centres_ro, radii, active, list(seeds), 3, -1.0, 0.0)
+    assert np.array_equal(got, want, equal_nan=True)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_bad_seeds_raise_on_both_paths(compiled: bool) -> None:
+    sonar = SonarArray(SonarConfig(), compiled=compiled)
+    pose, centres, radii, active, _ = _scene(2, np.random.default_rng(5))
+    with pytest.raises(ValueError, match="seeds"):
+        sonar.ranges(pose, centres, radii, active, np.array([-1, 2]), 0, -1.0, 0.0)
+    with pytest.raises(ValueError, match="counter"):
+        sonar.ranges(pose, centres, radii, active, np.array([1, 2]), -3, -1.0, 0.0)
+
+
+def test_with_kernels_switches_path() -> None:
+    sonar = SonarArray(SonarConfig())
+    assert sonar.compiled and not sonar.with_kernels(False).compiled
+    assert sonar.with_kernels(False).config is sonar.config
