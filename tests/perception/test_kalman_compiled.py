@@ -25,7 +25,9 @@ def _field(n: int, rng: np.random.Generator) -> ObstacleField:
     for _ in range(n):
         k = int(rng.integers(1, 5))
         pos, vel = rng.uniform(-2.5, 2.5, (k, 2)), rng.uniform(-0.4, 0.4, (k, 2))
-        specs.append([ObstacleSpec(0.15, tuple(p), tuple(v)) for p, v in zip(pos, vel, strict=True)])
+        specs.append(
+            [ObstacleSpec(0.15, tuple(p), tuple(v)) for p, v in zip(pos, vel, strict=True)]
+        )
     return ObstacleField.from_specs(specs)
 
 
