@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_avoidance.py
 	$(BIN)/python benchmarks/bench_abc.py
 	$(BIN)/python benchmarks/bench_kernels.py
+	$(BIN)/python benchmarks/bench_sensing_kernels.py
 	$(BIN)/python benchmarks/bench_cli.py
 	$(BIN)/mecanav bench --suite standard --out runs/bench
 

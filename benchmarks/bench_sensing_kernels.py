@@ -12,7 +12,7 @@
 3. First-call compile time of the kernels: ``warm()`` of the sonar and the tracker in a fresh
    process with an empty numba cache folder, then again in a fresh process reading that cache.
 
-Run: ``python benchmarks/bench_kernels.py [--processes 5] [--duration 10]``.
+Run: ``python benchmarks/bench_sensing_kernels.py [--processes 5] [--duration 10]``.
 """
 
 from __future__ import annotations

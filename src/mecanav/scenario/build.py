@@ -152,7 +152,7 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         first.robot,
         layout,
         first.simulation.control_period_s,
-        obstacle_radius_m=first.perception.obstacle_radius_m,
+        obstacle_radius_m=getattr(first.perception.options, "obstacle_radius_m", 0.15),
     )
     return Batch(
         params=first.robot,
