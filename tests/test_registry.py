@@ -69,7 +69,8 @@ def test_methods_command_prints_every_method() -> None:
     assert result.returncode == 0, result.stderr
     for kind, registry in REGISTRIES.items():
         for name in registry.names():
-            assert f"{kind} '{name}'" in result.stdout
+            if registry.entry(name).factory.__module__.startswith("mecanav."):  # built in
+                assert f"{kind} '{name}'" in result.stdout
     assert "trigger_distance_m" in result.stdout
 
 

@@ -36,7 +36,8 @@ def test_sonar_is_registered_and_a_sensor() -> None:
     assert isinstance(sensor, SonarArray) and isinstance(sensor, Sensor)
     assert sensor.config.firing == "groups"
     assert sensor.range_max_m == 4.0 and sensor.n_sensors == 6
-    assert sensor.meta() == {"sonar_layout": SonarLayout.paper()}
+    assert sensor.meta()["sonar_layout"] == SonarLayout.paper()
+    assert sensor.meta()["sonar_config"] == sensor.config
     with pytest.raises(ValueError, match="sonar"):
         make_sensor("lidar", {})
     with pytest.raises(ValueError, match="registered already"):

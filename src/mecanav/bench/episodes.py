@@ -74,7 +74,9 @@ def episode_scenario(episode: Episode, spec: BatchSpec) -> Scenario:
 
 def twin_scenario(scenario: Scenario) -> Scenario:
     """The obstacle-free run an episode is compared with: no obstacles, seed 0."""
-    twin = scenario.without_obstacles()
+    from mecanav.scenario.build import obstacle_free_twin
+
+    twin = obstacle_free_twin(scenario)
     return dataclasses.replace(
         twin, name="twin", simulation=dataclasses.replace(twin.simulation, seed=0)
     )

@@ -22,7 +22,6 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from mecanav.control.registry import controller_entry
-from mecanav.perception import available_trackers
 from mecanav.planning.avoidance.base import planner_entry
 from mecanav.scenario.config import Scenario
 from mecanav.scenario.validate import ConfigError, build, check_keys, coerce, unknown_key_error
@@ -135,12 +134,17 @@ def _sonar(config: Any, table: Mapping[str, Any]) -> Any:
 
 
 def _perception(config: Any, table: Mapping[str, Any]) -> Any:
-    """``[perception]`` changed, its tracker checked against the registry."""
-    out = rebuild(config, table, "perception")
-    if out.method not in available_trackers():
-        names = ", ".join(available_trackers())
-        raise ConfigError(f"perception.method: unknown tracker {out.method!r} (available: {names})")
-    return out
+    """``[perception]`` changed (shared settings and the tracker's options in one flat table),
+    parsed and checked like the file's table."""
+    from mecanav.scenario.config import _perception as parse_perception
+
+    flat = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+    flat.pop("options", None)
+    if table.get("method", config.method) == config.method:
+        flat |= {
+            f.name: getattr(config.options, f.name) for f in dataclasses.fields(config.options)
+        }
+    return parse_perception(flat | dict(table))
 
 
 def _simulation(scenario: Scenario, table: Mapping[str, Any]) -> Scenario:
@@ -202,9 +206,13 @@ def with_methods(scenario: Scenario, avoidance: str | None, perception: str | No
         config = _method_section(scenario.avoidance, {"method": avoidance}, "avoidance")
         scenario = dataclasses.replace(scenario, avoidance=config)
     if perception is not None and perception != scenario.perception.method:
-        scenario = dataclasses.replace(
-            scenario, perception=_perception(scenario.perception, {"method": perception})
+        from mecanav.perception.config import perception_config
+
+        default = perception_config(method=perception)
+        config = dataclasses.replace(
+            scenario.perception, method=perception, options=default.options
         )
+        scenario = dataclasses.replace(scenario, perception=config)
     return scenario
 
 
