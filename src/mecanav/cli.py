@@ -394,7 +394,7 @@ def methods(
     ] = None,
 ) -> None:
     """Every method that can be chosen by name, with its options, defaults and units."""
-    from mecanav.methods import all_methods, kinds
+    from mecanav.methods import all_methods, kinds, method_table
 
     known = kinds()
     wanted = None
@@ -404,20 +404,7 @@ def methods(
                 _fail(f"unknown kind {k!r} (available: {', '.join(known)})", 2)
         wanted = tuple(kind)
     for info in all_methods(wanted):
-        table = Table(
-            title=f"{info.kind} {info.name!r} ({info.options_class})",
-            title_justify="left",
-            show_header=bool(info.options),
-            header_style="bold",
-        )
-        for column in ("option", "default", "unit", "range", "description"):
-            table.add_column(column, overflow="fold")
-        for o in info.options:
-            rng = "" if o.range is None else f"[{_fmt(o.range[0])}, {_fmt(o.range[1])}]"
-            table.add_row(o.name, _fmt(o.default), o.unit, rng, o.doc)
-        if not info.options:
-            table.add_row("(no options)", "", "", "", "")
-        console.print(table)
+        console.print(method_table(info, _fmt))
 
 
 @app.command()

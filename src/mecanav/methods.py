@@ -158,3 +158,23 @@ def kinds() -> tuple[str, ...]:
     """Every kind of method that has a registry."""
     load_plugins()
     return tuple(REGISTRIES)
+
+
+def method_table(info: MethodInfo, fmt: Any) -> Any:
+    """A rich table of one method's options; ``fmt`` formats a value for a cell."""
+    from rich.table import Table
+
+    table = Table(
+        title=f"{info.kind} {info.name!r} ({info.options_class})",
+        title_justify="left",
+        show_header=bool(info.options),
+        header_style="bold",
+    )
+    for column in ("option", "default", "unit", "range", "description"):
+        table.add_column(column, overflow="fold")
+    for o in info.options:
+        rng = "" if o.range is None else f"[{fmt(o.range[0])}, {fmt(o.range[1])}]"
+        table.add_row(o.name, fmt(o.default), o.unit, rng, o.doc)
+    if not info.options:
+        table.add_row("(no options)", "", "", "", "")
+    return table
