@@ -78,7 +78,7 @@ def test_improved_variant_takes_the_least_bad_candidate_when_none_is_feasible() 
 def test_registry_lists_the_methods() -> None:
     assert {"none", "priority", "priority_predictive"} <= set(available_planners())
     with pytest.raises(ValueError, match="unknown avoidance method"):
-        make_planner("orca", {}, None)  # type: ignore[arg-type]
+        make_planner("rrt", {}, None)  # type: ignore[arg-type]
 
 
 def test_feasibility_predicts_contact() -> None:

@@ -81,8 +81,8 @@ BAD = [
     ('name = "x"\n[controller]\nk1 = 2\n', "controller.k1: unknown key"),
     ('name = "x"\n[perception]\nmethod = "foo"\n', "perception.method: unknown tracker 'foo'"),
     (
-        'name = "x"\n[avoidance]\nmethod = "orca"\n',
-        "avoidance.method: unknown avoidance method 'orca'",
+        'name = "x"\n[avoidance]\nmethod = "rrt"\n',
+        "avoidance.method: unknown avoidance method 'rrt'",
     ),
     (
         'name = "x"\n[avoidance]\nmethod = "priority"\ntrigger_distanc_m = 1\n',
