@@ -18,6 +18,8 @@ The commanded velocity is the sum of
 A moving obstacle is taken where it comes closest to the robot within ``prediction_s`` (both
 moving at constant velocity, the robot at its preferred one), so the field anticipates it;
 ``prediction_s = 0`` is the classic static field. The sum is capped at ``max_speed_m_s``.
+
+What it assumes, its options and its known failure modes: docs/methods/apf.md.
 """
 
 from __future__ import annotations

@@ -21,6 +21,8 @@ dynamic window, later a learned policy) share what is here:
 
 The heading follows the path's heading at tau, unless the method also chooses a yaw rate
 (the dynamic window does): then the reference heading integrates it.
+
+The shared layer and its options are described in docs/methods/velocity_command.md.
 """
 
 from __future__ import annotations

@@ -21,6 +21,8 @@ rollout, nothing constrains the robot and it follows the preferred velocity (bac
 toward its carrot). Rewarding progress along the path rather than toward the carrot leaves
 the robot free to go to either side of an obstacle that sits on the path: toward the carrot,
 which then lies behind the obstacle, the two sides score alike and the robot dithers.
+
+What it assumes, its options and its known failure modes: docs/methods/dwa.md.
 """
 
 from __future__ import annotations

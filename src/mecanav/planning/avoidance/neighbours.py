@@ -9,6 +9,8 @@ covariance); otherwise it is taken to stand still. With ``echo_points``, each so
 echo nearer than ``echo_range_m`` is added as a standing disc of ``echo_radius_m`` on the
 sensor's axis at the measured range, which covers what the sonars see before a track has
 formed (or where a wrong track has drifted away).
+
+The shared layer and its options are described in docs/methods/velocity_command.md.
 """
 
 from __future__ import annotations

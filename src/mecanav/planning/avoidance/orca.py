@@ -13,6 +13,8 @@ reference the controller tracks.
 ``responsibility`` is the share of each avoidance the robot takes on. ORCA's 0.5 assumes the
 other side runs ORCA too and does the other half; the obstacles here do not react, so the
 default is 1.0, the robot doing all of it (with 0.5 it leaves half of each avoidance undone).
+
+What it assumes, its options and its known failure modes: docs/methods/orca.md.
 """
 
 from __future__ import annotations

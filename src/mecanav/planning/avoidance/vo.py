@@ -10,6 +10,8 @@ preferred velocity plus ``ttc_weight_m`` divided by its earliest time to collisi
 ``time_horizon_s`` (the sampling form of the velocity-obstacle cost of van den Berg, Lin and
 Manocha 2008, with the obstacles' own velocities); the cheapest candidate is taken. Where the
 preferred velocity collides with nothing within the horizon it costs nothing and is kept.
+
+What it assumes, its options and its known failure modes: docs/methods/vo.md.
 """
 
 from __future__ import annotations
