@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -127,15 +128,19 @@ _WARM = (
 
 
 def compile_times() -> list[tuple[str, list[float]]]:
-    """(label, [import s, sonar warm s, tracker warm s]) with an empty cache, then cached."""
+    """(label, [import s, sonar warm s, tracker warm s, process CPU s]) with an empty cache,
+    then with the cache it wrote."""
     out = []
     with tempfile.TemporaryDirectory() as cache:
         env = os.environ | {"NUMBA_CACHE_DIR": cache}
         for label in ("empty cache (compile)", "cache written (load)"):
+            cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             res = subprocess.run(
                 [sys.executable, "-c", _WARM], env=env, capture_output=True, text=True, check=True
             )
-            out.append((label, [float(v) for v in res.stdout.split()]))
+            cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+            out.append((label, [*(float(v) for v in res.stdout.split()), cpu]))
     return out
 
 
@@ -174,9 +179,11 @@ def main() -> None:
             u, w = statistics.median(r[0] for r in rs), statistics.median(r[1] for r in rs)
             print(f"{n:>6} | {p:>9} | {u:>12,.0f} | {w:>12,.0f}")
     if not args.skip_compile:
-        print("\nKernels' first call [s]: import, sonar warm(), tracker warm()")
-        for label, (imp, sonar, tracker) in compile_times():
-            print(f"  {label:>22}: {imp:.2f}, {sonar:.2f}, {tracker:.2f}")
+        print(
+            "\nKernels' first call [s wall]: import, sonar warm(), tracker warm(); process CPU [s]"
+        )
+        for label, (imp, sonar, tracker, cpu) in compile_times():
+            print(f"  {label:>22}: {imp:.2f}, {sonar:.2f}, {tracker:.2f}; {cpu:.1f}")
 
 
 if __name__ == "__main__":

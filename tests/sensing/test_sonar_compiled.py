@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mecanav.sensing.sonar import SonarArray, SonarConfig
+from mecanav.sensing.sonar import SonarArray, SonarConfig, due_sensors
 
 CONFIGS = {
     "default": SonarConfig(),
@@ -82,3 +82,19 @@ def test_with_kernels_switches_path() -> None:
     sonar = SonarArray(SonarConfig())
     assert sonar.compiled and not sonar.with_kernels(False).compiled
     assert sonar.with_kernels(False).config is sonar.config
+
+
+@pytest.mark.parametrize("firing", ["simultaneous", "groups"])
+def test_remembered_schedule_is_due_sensors(firing: str) -> None:
+    cfg = SonarConfig(firing=firing)
+    sonar = SonarArray(cfg)
+    rng = np.random.default_rng(6)
+    for t_prev, dt in zip(
+        rng.uniform(-0.1, 3.0, 300), rng.choice([0.0, 0.02, 0.05, 0.13, 0.4], 300), strict=True
+    ):
+        assert np.array_equal(
+            sonar._due(t_prev, t_prev + dt), due_sensors(t_prev, t_prev + dt, cfg)
+        )
+    for k in range(200):  # the simulator's clock: t = k dt, the first reading at t = 0
+        t_prev = -1.0 if k == 0 else (k - 1) * 0.02
+        assert np.array_equal(sonar._due(t_prev, k * 0.02), due_sensors(t_prev, k * 0.02, cfg))

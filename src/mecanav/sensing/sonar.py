@@ -403,6 +403,7 @@ class SonarArray:
         self.config = config
         self.compiled = compiled
         self._constants: np.ndarray | None = None
+        self._due_cache: dict[tuple[int, int], np.ndarray] = {}
 
     def with_kernels(self, compiled: bool) -> SonarArray:
         """The same sensor reading with the compiled kernel or with the numpy reference."""
@@ -479,7 +480,7 @@ class SonarArray:
             t_now: Current time [s].
         """
         cfg = self.config
-        fired = due_sensors(t_prev, t_now, cfg)
+        fired = self._due(t_prev, t_now) if self.compiled else due_sensors(t_prev, t_now, cfg)
         exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
         if not fired.any():
             # No echo: every reading is NaN whatever the noise, so none is drawn (the
@@ -495,6 +496,19 @@ class SonarArray:
         )
         # Noise is drawn for all S sensors so that a sensor's noise never depends on the others.
         return measure(exact, cfg, seeds, counter), fired
+
+    def _due(self, t_prev: float, t_now: float) -> np.ndarray:
+        """:func:`due_sensors`, remembered: which sensors fire depends only on the first slot's
+        place in the round, lo mod G, and on the number of slots, hi - lo (all fire from G on)."""
+        cfg = self.config
+        if not cfg.enabled or t_now <= t_prev:
+            return due_sensors(t_prev, t_now, cfg)
+        lo, hi = _slot(t_prev, cfg.cycle_s), _slot(t_now, cfg.cycle_s)
+        key = (lo % cfg.n_groups, min(hi - lo, cfg.n_groups))
+        cached = self._due_cache.get(key)
+        if cached is None:
+            cached = self._due_cache[key] = due_sensors(t_prev, t_now, cfg)
+        return cached.copy()
 
     def _compiled_ranges(
         self,

@@ -271,9 +271,9 @@ class KalmanTracker(TrackerBase):
             return None
         from mecanav.perception.kalman import compiled  # numba loads only when it is used
 
-        key = (self.options, self.config.min_speed_m_s)
-        if self._kernel_data is None or self._kernel_data[:2] != key:
-            self._kernel_data = (*key, compiled.KernelData.of(*key))
+        data, speed = self._kernel_data, self.config.min_speed_m_s
+        if data is None or data[0] is not self.options or data[1] != speed:
+            self._kernel_data = (self.options, speed, compiled.KernelData.of(self.options, speed))
         return compiled
 
     def init_state(self, n_worlds: int) -> KalmanState:

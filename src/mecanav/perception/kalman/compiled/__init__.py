@@ -33,7 +33,7 @@ import numpy as np
 
 from mecanav.perception.base import TrackerInput, normalize_fired
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
-from mecanav.perception.kalman.compiled.table import directions, predicted_table
+from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
 from mecanav.perception.kalman.compiled.update import kalman_update
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.state import KalmanState
@@ -97,19 +97,31 @@ def update_state(
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
     t_s = inp.t_s
-    dt = 0.0 if np.isnan(state.t_s) else float(t_s) - state.t_s
+    dt = 0.0 if math.isnan(state.t_s) else float(t_s) - state.t_s
     if dt < 0.0:
         raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
     r = np.asarray(inp.readings.ranges_m, dtype=float)
     fired = normalize_fired(inp.readings.fired, r.shape[0], r.shape[1])
     path = readonly(np.array(inp.path_dir, dtype=float))
     t_s = float(t_s)
-    if not np.any(fired):
-        return _coast(state, t_s, path, cfg)
-    dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
+    tid, seen = _frozen(state.track_id), _frozen(state.last_seen_s)
+    if not fired.any():
+        if any_stale(tid, seen, t_s, cfg.track_timeout_s):
+            return _coast(state, t_s, path, cfg)
+        # What _coast returns when nothing expires: only the time and the path change.
+        return KalmanState(
+            t_s, state.t_pred_s, state.track_id, state.x, state.P, state.birth_s,
+            state.last_seen_s, state.n_readings, state.next_id, path, state.compact,
+        )  # fmt: skip
+    dt_pred = 0.0 if math.isnan(state.t_pred_s) else t_s - state.t_pred_s
     out = kalman_update(
-        *(_frozen(a) for a in (state.track_id, state.x, state.P, state.birth_s)),
-        *(_frozen(a) for a in (state.last_seen_s, state.n_readings, state.next_id)),
+        tid,
+        _frozen(state.x),
+        _frozen(state.P),
+        _frozen(state.birth_s),
+        seen,
+        _frozen(state.n_readings),
+        _frozen(state.next_id),
         kernel_array(r),
         kernel_array(fired, np.bool_),
         kernel_array(inp.pose_est),
@@ -129,7 +141,12 @@ def state_tracks(state: KalmanState, cfg: KalmanOptions, data: KernelData) -> Tr
     """:func:`mecanav.perception.kalman.tracker.state_tracks` by the kernels."""
     t = 0.0 if math.isnan(state.t_s) else state.t_s
     dt = 0.0 if math.isnan(state.t_pred_s) else t - state.t_pred_s
-    tid, x, P, path = (_frozen(a) for a in (state.track_id, state.x, state.P, state.path_dir))
+    tid, x, P, path = (
+        _frozen(state.track_id),
+        _frozen(state.x),
+        _frozen(state.P),
+        _frozen(state.path_dir),
+    )
     if dt > 0.0:
         pos, cov, direction = predicted_table(
             tid, x, P, path, dt, _q(dt, cfg.process_noise_m2_s3), data.constants

@@ -70,3 +70,14 @@ def predicted_table(
                 predict_cov(P[i, t], cov[i, t], dt, q)
                 out[i, t] = _direction(x[i, t, 2:], cov[i, t], path[i], k)
     return pos, cov, out
+
+
+@numba.njit(cache=True)
+def any_stale(tid: np.ndarray, seen: np.ndarray, t_s: float, timeout_s: float) -> bool:
+    """Whether a valid track of (N, T) ids and last-seen times expires at ``t_s``."""
+    n, cap = tid.shape
+    for i in range(n):
+        for t in range(cap):
+            if tid[i, t] >= 0 and t_s - seen[i, t] > timeout_s:
+                return True
+    return False
