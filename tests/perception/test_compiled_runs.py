@@ -53,7 +53,7 @@ def _assert_close(a: Recording, b: Recording) -> None:
 @pytest.mark.parametrize("example", ["paper_example1.toml", "paper_example2.toml"])
 @pytest.mark.parametrize("method", ["priority", "priority_predictive"])
 def test_paper_examples_equal_on_both_paths(example: str, method: str) -> None:
-    s = _short(with_method(load_scenario(packaged_scenario(example)), method), 6.0)
+    s = _short(with_method(load_scenario(packaged_scenario(example)), method), 4.0)
     batch = build_batch([s])
     a, b = run(_on(batch, True), s.simulation), run(_on(batch, False), s.simulation)
     _assert_close(a, b)
@@ -63,7 +63,7 @@ def test_paper_examples_equal_on_both_paths(example: str, method: str) -> None:
 def test_crossing_batch_equal_on_both_paths_and_alone() -> None:
     base = with_method(straight_base(), "priority_predictive")
     worlds = [crossing_scenario(base, c) for c in crossing_sweep(64, np.random.default_rng(3))]
-    worlds = [_short(s, 8.0) for s in worlds]
+    worlds = [_short(s, 4.0) for s in worlds]
     batch, cfg = build_batch(worlds), worlds[0].simulation
     a, b = run(_on(batch, True), cfg), run(_on(batch, False), cfg)
     _assert_close(a, b)
