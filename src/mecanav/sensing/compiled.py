@@ -198,9 +198,18 @@ def sonar_rows(
     return out
 
 
+def layout_angles(config: object) -> tuple[np.ndarray, np.ndarray]:
+    """(mount bearings (S,), pointing angles (S,)) [rad] of the layout, as the kernel reads them."""
+    layout = config.layout
+    return (
+        np.array(layout.mount_angle_rad, dtype=float),
+        np.array(layout.pointing_angle_rad, dtype=float),
+    )
+
+
 def sonar_ranges(
-    config: object,
     constants: np.ndarray,
+    angles: tuple[np.ndarray, np.ndarray],
     robot_pose: np.ndarray,
     centres: np.ndarray,
     radii: np.ndarray,
@@ -209,19 +218,25 @@ def sonar_ranges(
     counter: int,
     fired: np.ndarray,
 ) -> np.ndarray:
-    """:func:`sonar_rows` from the arrays :meth:`SonarArray.ranges` receives (any layout)."""
+    """:func:`sonar_rows` from the arrays :meth:`SonarArray.ranges` receives (any layout).
+
+    ``constants`` and ``angles`` come from :func:`sonar_constants` and :func:`layout_angles`.
+    """
     n = robot_pose.shape[0]
-    layout = config.layout
+    if radii.shape != active.shape:
+        radii = np.broadcast_to(radii, active.shape)
+    if seeds.shape != (n,):
+        seeds = np.broadcast_to(seeds, (n,))
     return sonar_rows(
         kernel_array(robot_pose),
         kernel_array(centres),
-        kernel_array(np.broadcast_to(radii, active.shape)),
+        kernel_array(radii),
         kernel_array(active, np.bool_),
-        kernel_array(np.broadcast_to(seeds, (n,)), np.uint64),
+        kernel_array(seeds, np.uint64),
         np.uint64(counter),
         kernel_array(fired, np.bool_),
-        kernel_array(np.asarray(layout.mount_angle_rad, dtype=float)),
-        kernel_array(np.asarray(layout.pointing_angle_rad, dtype=float)),
+        angles[0],
+        angles[1],
         constants,
     )
 
@@ -233,8 +248,8 @@ def warm() -> float:
     t0 = time.perf_counter()
     cfg = SonarConfig(dropout_prob=0.5)
     sonar_ranges(
-        cfg,
         sonar_constants(cfg),
+        layout_angles(cfg),
         np.zeros((1, 3)),
         np.ones((1, 1, 2)),
         np.full((1, 1), 0.15),

@@ -386,6 +386,18 @@ def firing_times(config: SonarConfig, duration_s: float) -> tuple[np.ndarray, ..
     return tuple(slots[slots % config.n_groups == g] * config.cycle_s for g in groups)
 
 
+_COMPILED: list = []
+"""The kernel module, once imported (numba loads only when the kernel is first used)."""
+
+
+def _compiled_module() -> Any:
+    if not _COMPILED:
+        from mecanav.sensing import compiled
+
+        _COMPILED.append(compiled)
+    return _COMPILED[0]
+
+
 @register_sensor("sonar", SonarConfig)
 class SonarArray:
     """The sonar array of N robots: schedule, geometry and noise in one call (a Sensor)."""
@@ -402,7 +414,7 @@ class SonarArray:
         """
         self.config = config
         self.compiled = compiled
-        self._constants: np.ndarray | None = None
+        self._constants: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
         self._due_cache: dict[tuple[int, int], np.ndarray] = {}
 
     def with_kernels(self, compiled: bool) -> SonarArray:
@@ -521,14 +533,13 @@ class SonarArray:
         fired: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`ranges` of fired sensors by the compiled kernel (numba loads on first use)."""
-        from mecanav.sensing import compiled
-
+        compiled = _compiled_module()
         cfg = self.config
         if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
             seeds = noise.check_draw(seeds, counter)[0]  # the errors of the numpy draw
         if self._constants is None:
-            self._constants = compiled.sonar_constants(cfg)
+            self._constants = compiled.sonar_constants(cfg), compiled.layout_angles(cfg)
         out = compiled.sonar_ranges(
-            cfg, self._constants, robot_pose, centres, radii, active, seeds, counter, fired
+            *self._constants, robot_pose, centres, radii, active, np.asarray(seeds), counter, fired
         )
         return out, fired

@@ -269,8 +269,7 @@ class KalmanTracker(TrackerBase):
         """The kernel module and its data for the current options, or None for numpy."""
         if not self.compiled or self.options.measurement_model != "cone":
             return None
-        from mecanav.perception.kalman import compiled  # numba loads only when it is used
-
+        compiled = _compiled_module()
         data, speed = self._kernel_data, self.config.min_speed_m_s
         if data is None or data[0] is not self.options or data[1] != speed:
             self._kernel_data = (self.options, speed, compiled.KernelData.of(self.options, speed))
@@ -293,6 +292,18 @@ class KalmanTracker(TrackerBase):
         if kernels is not None:
             return kernels.state_tracks(state, self.options, self._kernel_data[2])
         return state_tracks(state, self.options, self.config.min_speed_m_s)
+
+
+_COMPILED: list = []
+"""The kernel module, once imported (numba loads only when the kernels are first used)."""
+
+
+def _compiled_module() -> object:
+    if not _COMPILED:
+        from mecanav.perception.kalman import compiled
+
+        _COMPILED.append(compiled)
+    return _COMPILED[0]
 
 
 @register_tracker("kalman", KalmanOptions)
