@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import resource
 import statistics
@@ -26,8 +27,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -114,9 +113,16 @@ def run_cost(compiled: bool, n: int) -> tuple[float, float]:
     return n / float(np.mean(steady)), n / float(np.mean(steady) + np.mean(read))
 
 
+_CHILDREN = {"example": run_example, "cost": run_cost}
+
+
 def _fresh(fn, *args):
-    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
-        return pool.submit(fn, *args).result()
+    """``fn(*args)`` in a fresh interpreter running this script (``--child``), its result read
+    back as JSON."""
+    name = next(k for k, v in _CHILDREN.items() if v is fn)
+    cmd = [sys.executable, __file__, "--child", name, json.dumps(args)]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.splitlines()[-1])
 
 
 _WARM = (
@@ -150,7 +156,11 @@ def main() -> None:
     ap.add_argument("--processes", type=int, default=5)
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds of Example 1")
     ap.add_argument("--skip-compile", action="store_true")
+    ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        print(json.dumps(_CHILDREN[args.child[0]](*json.loads(args.child[1]))))
+        return
     paths = {"compiled": True, "numpy": False}
     runs: dict[str, list[tuple[float, float, int]]] = {p: [] for p in paths}
     for i in range(args.processes):
