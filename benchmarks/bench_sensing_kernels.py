@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -113,9 +113,16 @@ def run_cost(compiled: bool, n: int) -> tuple[float, float]:
     return n / float(np.mean(steady)), n / float(np.mean(steady) + np.mean(read))
 
 
+_CHILDREN = {"example": run_example, "cost": run_cost}
+
+
 def _fresh(fn, *args):
-    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
-        return pool.submit(fn, *args).result()
+    """``fn(*args)`` in a fresh interpreter running this script (``--child``), its result read
+    back as JSON."""
+    name = next(k for k, v in _CHILDREN.items() if v is fn)
+    cmd = [sys.executable, __file__, "--child", name, json.dumps(args)]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.splitlines()[-1])
 
 
 _WARM = (
@@ -127,15 +134,19 @@ _WARM = (
 
 
 def compile_times() -> list[tuple[str, list[float]]]:
-    """(label, [import s, sonar warm s, tracker warm s]) with an empty cache, then cached."""
+    """(label, [import s, sonar warm s, tracker warm s, process CPU s]) with an empty cache,
+    then with the cache it wrote."""
     out = []
     with tempfile.TemporaryDirectory() as cache:
         env = os.environ | {"NUMBA_CACHE_DIR": cache}
         for label in ("empty cache (compile)", "cache written (load)"):
+            cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             res = subprocess.run(
                 [sys.executable, "-c", _WARM], env=env, capture_output=True, text=True, check=True
             )
-            out.append((label, [float(v) for v in res.stdout.split()]))
+            cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+            out.append((label, [*(float(v) for v in res.stdout.split()), cpu]))
     return out
 
 
@@ -145,7 +156,11 @@ def main() -> None:
     ap.add_argument("--processes", type=int, default=5)
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds of Example 1")
     ap.add_argument("--skip-compile", action="store_true")
+    ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        print(json.dumps(_CHILDREN[args.child[0]](*json.loads(args.child[1]))))
+        return
     paths = {"compiled": True, "numpy": False}
     runs: dict[str, list[tuple[float, float, int]]] = {p: [] for p in paths}
     for i in range(args.processes):
@@ -174,9 +189,11 @@ def main() -> None:
             u, w = statistics.median(r[0] for r in rs), statistics.median(r[1] for r in rs)
             print(f"{n:>6} | {p:>9} | {u:>12,.0f} | {w:>12,.0f}")
     if not args.skip_compile:
-        print("\nKernels' first call [s]: import, sonar warm(), tracker warm()")
-        for label, (imp, sonar, tracker) in compile_times():
-            print(f"  {label:>22}: {imp:.2f}, {sonar:.2f}, {tracker:.2f}")
+        print(
+            "\nKernels' first call [s wall]: import, sonar warm(), tracker warm(); process CPU [s]"
+        )
+        for label, (imp, sonar, tracker, cpu) in compile_times():
+            print(f"  {label:>22}: {imp:.2f}, {sonar:.2f}, {tracker:.2f}; {cpu:.1f}")
 
 
 if __name__ == "__main__":

@@ -386,6 +386,18 @@ def firing_times(config: SonarConfig, duration_s: float) -> tuple[np.ndarray, ..
     return tuple(slots[slots % config.n_groups == g] * config.cycle_s for g in groups)
 
 
+_COMPILED: list = []
+"""The kernel module, once imported (numba loads only when the kernel is first used)."""
+
+
+def _compiled_module() -> Any:
+    if not _COMPILED:
+        from mecanav.sensing import compiled
+
+        _COMPILED.append(compiled)
+    return _COMPILED[0]
+
+
 @register_sensor("sonar", SonarConfig)
 class SonarArray:
     """The sonar array of N robots: schedule, geometry and noise in one call (a Sensor)."""
@@ -402,7 +414,8 @@ class SonarArray:
         """
         self.config = config
         self.compiled = compiled
-        self._constants: np.ndarray | None = None
+        self._constants: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
+        self._due_cache: dict[tuple[int, int], np.ndarray] = {}
 
     def with_kernels(self, compiled: bool) -> SonarArray:
         """The same sensor reading with the compiled kernel or with the numpy reference."""
@@ -480,7 +493,7 @@ class SonarArray:
             t_now: Current time [s].
         """
         cfg = self.config
-        fired = due_sensors(t_prev, t_now, cfg)
+        fired = self._due(t_prev, t_now) if self.compiled else due_sensors(t_prev, t_now, cfg)
         exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
         if not fired.any():
             # No echo: every reading is NaN whatever the noise, so none is drawn (the
@@ -497,6 +510,19 @@ class SonarArray:
         # Noise is drawn for all S sensors so that a sensor's noise never depends on the others.
         return measure(exact, cfg, seeds, counter), fired
 
+    def _due(self, t_prev: float, t_now: float) -> np.ndarray:
+        """:func:`due_sensors`, remembered: which sensors fire depends only on the first slot's
+        place in the round, lo mod G, and on the number of slots, hi - lo (all fire from G on)."""
+        cfg = self.config
+        if not cfg.enabled or t_now <= t_prev:
+            return due_sensors(t_prev, t_now, cfg)
+        lo, hi = _slot(t_prev, cfg.cycle_s), _slot(t_now, cfg.cycle_s)
+        key = (lo % cfg.n_groups, min(hi - lo, cfg.n_groups))
+        cached = self._due_cache.get(key)
+        if cached is None:
+            cached = self._due_cache[key] = due_sensors(t_prev, t_now, cfg)
+        return cached.copy()
+
     def _compiled_ranges(
         self,
         robot_pose: np.ndarray,
@@ -508,14 +534,13 @@ class SonarArray:
         fired: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`ranges` of fired sensors by the compiled kernel (numba loads on first use)."""
-        from mecanav.sensing import compiled
-
+        compiled = _compiled_module()
         cfg = self.config
         if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
             seeds = noise.check_draw(seeds, counter)[0]  # the errors of the numpy draw
         if self._constants is None:
-            self._constants = compiled.sonar_constants(cfg)
+            self._constants = compiled.sonar_constants(cfg), compiled.layout_angles(cfg)
         out = compiled.sonar_ranges(
-            cfg, self._constants, robot_pose, centres, radii, active, seeds, counter, fired
+            *self._constants, robot_pose, centres, radii, active, np.asarray(seeds), counter, fired
         )
         return out, fired
