@@ -1,12 +1,12 @@
 """Where the time of ``mecanav run SCENARIO`` goes: the whole process, and its parts.
 
-Run: ``python benchmarks/bench_cli.py [--repeats 5] [--scenario scenarios/paper_example1.toml]``
+Run: ``python benchmarks/bench_cli.py [--repeats 5] [--with-none] [--scenario FILE.toml]``
 
 Prints, as medians over ``--repeats`` fresh processes (interleaved: one of each kind per
 repeat):
 
-* the wall time of the whole ``mecanav run SCENARIO --out DIR`` process with its default plots
-  (all), and with ``--plots none``;
+* the wall and CPU time of the whole ``mecanav run SCENARIO --out DIR`` process with its
+  default plots (all), and with ``--plots none`` when ``--with-none`` is given;
 * the same work done piece by piece in a fresh process, each piece timed: interpreter start,
   imports (what ``mecanav run`` imports before it starts working), reading the scenario, loading
   the compiled kernels (numba's import and its disk cache), the main run, the obstacle-free
@@ -128,6 +128,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5, help="fresh processes per figure (median)")
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "paper_example1.toml"))
+    ap.add_argument("--with-none", action="store_true", help="also time --plots none")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -137,8 +138,9 @@ def main() -> None:
     whole: dict[str, list[list[float]]] = {"all": [], "none": []}
     parts: list[dict[str, list[float]]] = []
     with tempfile.TemporaryDirectory(prefix="bench-cli-out-") as tmp:
+        kinds = ("all", "none") if args.with_none else ("all",)
         for r in range(args.repeats):
-            for plots in ("all", "none"):
+            for plots in kinds:
                 out = Path(tmp) / f"{plots}{r}"
                 cmd = [*MECANAV, "run", args.scenario, "--out", str(out), "--plots", plots]
                 whole[plots].append(_timed(cmd))
@@ -152,6 +154,8 @@ def main() -> None:
     print(f"mecanav run {name}: medians of {args.repeats} fresh processes, interleaved")
     print(f"{'':<38}{'wall s':>8}{'CPU s':>8}")
     for plots, label in (("all", "default plots (all)"), ("none", "--plots none")):
+        if not whole[plots]:
+            continue
         wall = statistics.median(x[0] for x in whole[plots])
         cpu = statistics.median(x[1] for x in whole[plots])
         print(f"  whole process, {label:<22}{wall:>8.2f}{cpu:>8.2f}")
