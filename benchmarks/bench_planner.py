@@ -13,7 +13,9 @@ Two cases:
 * one world on the paper's Example 1, the whole episode, every channel recorded (as ``mecanav
   run`` does); figure: steps/s;
 * the planner alone: the inputs it received in that episode, replayed to a fresh planner;
-  figure: ticks/s.
+  figure: ticks/s;
+* ``mecanav run`` on Example 1 as a user runs it (main run, obstacle-free twin, files and
+  plots); figure: seconds for the whole process.
 
 Each measurement is a fresh process (what ran before in a process moves timings through the
 allocator's state), after a short warm-up run in that process (imports, compiled kernels loaded
@@ -33,6 +35,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -119,8 +122,27 @@ def measure_planner(kernel: str | None) -> dict:
     return {"steps": len(inputs), "wall_s": wall, "per_s": len(inputs) / wall}
 
 
+def _cli(src: Path, env: dict, kernel: str | None) -> dict:
+    """Wall time of the whole ``mecanav run`` process on Example 1 (its twin and plots too)."""
+    scenario = src / "mecanav" / "scenarios" / "paper_example1.toml"
+    if kernel is not None:  # the packaged file with the kernel option added
+        text = scenario.read_text().replace(
+            'method = "priority"', f'method = "priority"\nkernel = "{kernel}"'
+        )
+        scenario = Path(tempfile.mkdtemp(prefix="bench_planner_")) / "example1.toml"
+        scenario.write_text(text)
+    with tempfile.TemporaryDirectory(prefix="bench_planner_") as out:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "mecanav.cli", "run", str(scenario), "--out", out],
+                       env=env, capture_output=True, check=True)  # fmt: skip
+        wall = time.perf_counter() - t0
+    return {"steps": 1, "wall_s": wall, "per_s": 1.0 / wall}
+
+
 def _spawn(src: Path, case: str, args: argparse.Namespace, kernel: str | None) -> dict:
     env = dict(os.environ, PYTHONPATH=str(src))
+    if case == "cli":
+        return _cli(src, env, kernel)
     cmd = [sys.executable, __file__, "--one", case, "--worlds", str(args.worlds),
            "--ticks", str(args.ticks)]  # fmt: skip
     if kernel is not None:
@@ -136,7 +158,7 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=1024)
     ap.add_argument("--base-src", type=Path, default=None, help="another checkout's src folder")
     ap.add_argument("--numpy", action="store_true", help="also this tree's numpy kernel")
-    ap.add_argument("--cases", default="crossings,example1,planner")
+    ap.add_argument("--cases", default="crossings,example1,planner,cli")
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--kernel", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -171,6 +193,7 @@ def _report(results: dict, cases: list[str], trees: list, args: argparse.Namespa
         "crossings": f"N = {args.worlds} crossings, {args.ticks} ticks [world-steps/s]",
         "example1": "N = 1 Example 1, whole episode [steps/s]",
         "planner": "the planner alone, N = 1, Example 1's inputs replayed [ticks/s]",
+        "cli": "mecanav run paper_example1.toml, the whole process [runs/s; 1/s = seconds]",
     }
     for case in cases:
         print(titles[case])
@@ -180,6 +203,11 @@ def _report(results: dict, cases: list[str], trees: list, args: argparse.Namespa
             med = statistics.median(r["per_s"] for r in runs)
             first = med if first is None else first
             ratio = f"  {med / first:6.2f}x {trees[0][0]}" if label != trees[0][0] else ""
+            if case == "cli":
+                wall = statistics.median(r["wall_s"] for r in runs)
+                spread = ", ".join(f"{r['wall_s']:.2f} s" for r in runs)
+                print(f"  {label:<26}{wall:>12.2f} s{ratio}   (runs: {spread})")
+                continue
             spread = ", ".join(f"{r['per_s']:,.0f}" for r in runs)
             print(f"  {label:<26}{med:>14,.0f}{ratio}   (runs: {spread})")
 

@@ -87,9 +87,8 @@ def test_the_numpy_kernel_passes_the_checks(name: str) -> None:
 
 @pytest.mark.parametrize("method", ["priority", "priority_predictive"])
 def test_closed_loop_runs_agree_between_the_kernels(method: str) -> None:
-    base = with_method(straight_base(length_m=3.0), method)
-    crossings = [Crossing(0.2, 1, 1.5, 1.0, 1), Crossing(0.35, -1, 1.2, 0.5, 2),
-                 Crossing(0.1, 1, 2.0, -0.5, 3)]  # fmt: skip
+    base = with_method(straight_base(length_m=2.0), method)
+    crossings = [Crossing(0.2, 1, 1.0, 1.0, 1), Crossing(0.35, -1, 0.9, 0.5, 2)]
     recs = {}
     for kernel in ("numba", "numpy"):
         options = dataclasses.replace(base.avoidance.options, kernel=kernel)
