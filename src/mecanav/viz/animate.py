@@ -208,30 +208,47 @@ def _write(
     fps: float,
     size_px: tuple[int, int],
 ) -> tuple[float, float]:
-    """Draw and encode every frame; (drawing, encoding) wall times [s]."""
-    writer = _mp4_writer(path, fps) if fmt == ".mp4" else None
+    """Draw and encode every frame; (drawing, encoding) wall times [s].
+
+    Drawing includes building the scene and, for a GIF, fitting the palette and mapping each
+    frame to it; encoding is the writer's time.
+    """
     t0 = time.perf_counter()
     scene = Scene(run, size_px)
+    setup = time.perf_counter() - t0
+    write = _write_mp4 if fmt == ".mp4" else _write_gif
+    render, encode = write(scene, path, ticks, times, fps)
+    return setup + render, encode
+
+
+def _write_mp4(
+    scene: Scene, path: Path, ticks: np.ndarray, times: np.ndarray, fps: float
+) -> tuple[float, float]:
+    """Stream the frames to an H.264 encoder; (drawing, encoding) wall times [s]."""
+    writer = _mp4_writer(path, fps)
     render = encode = 0.0
-    if writer is not None:
-        render = time.perf_counter() - t0
-        try:
-            for k, t in zip(ticks, times, strict=True):
-                a = time.perf_counter()
-                frame = scene.draw(int(k), float(t))
-                b = time.perf_counter()
-                writer.append_data(frame)
-                render += b - a
-                encode += time.perf_counter() - b
-        finally:
-            c = time.perf_counter()
-            writer.close()
-            encode += time.perf_counter() - c
-        return render, encode
+    try:
+        for k, t in zip(ticks, times, strict=True):
+            a = time.perf_counter()
+            frame = scene.draw(int(k), float(t))
+            b = time.perf_counter()
+            writer.append_data(frame)
+            render += b - a
+            encode += time.perf_counter() - b
+    finally:
+        c = time.perf_counter()
+        writer.close()
+        encode += time.perf_counter() - c
+    return render, encode
+
+
+def _write_gif(
+    scene: Scene, path: Path, ticks: np.ndarray, times: np.ndarray, fps: float
+) -> tuple[float, float]:
+    """Quantize every frame to one palette, then let Pillow write the GIF; wall times [s]."""
+    t0 = time.perf_counter()
     palette = _palette(scene, ticks)
-    frames = []
-    for frame in _gif_frames(scene, ticks, times, palette):  # draw + quantize
-        frames.append(frame)
+    frames = list(_gif_frames(scene, ticks, times, palette))
     render = time.perf_counter() - t0
     c = time.perf_counter()
     duration_ms = max(10, round(1000.0 / fps / 10.0) * 10)  # GIF delays are centiseconds
@@ -239,5 +256,4 @@ def _write(
         path, format="GIF", save_all=True, append_images=frames[1:], duration=duration_ms,
         loop=0, optimize=False, disposal=1,
     )  # fmt: skip
-    encode = time.perf_counter() - c
-    return render, encode
+    return render, time.perf_counter() - c
