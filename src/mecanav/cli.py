@@ -14,7 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 from mecanav import __version__, interrupts, numerics
-from mecanav.scenario.config import default_scenario, load_scenario
+from mecanav.scenario.config import Scenario, default_scenario, load_scenario
 from mecanav.scenario.validate import ConfigError
 
 app = typer.Typer(
@@ -58,6 +58,26 @@ SUMMARY_ROWS = (
     ("sim_steps", "dynamics steps", ""),
     ("wall_time_s", "wall time", "s"),
 )
+
+
+SET_HELP = (
+    "Override a scenario value, as section.key=value (e.g. sonar.fov_deg=20, "
+    "avoidance.method=priority); repeatable; the value is read as TOML."
+)
+SetOption = Annotated[list[str] | None, typer.Option("--set", help=SET_HELP)]
+
+
+def _with_overrides(sc: Scenario, items: list[str] | None) -> Scenario:
+    """``sc`` with the ``--set`` overrides applied (exit 2 with one line on a bad one)."""
+    if not items:
+        return sc
+    from mecanav.scenario.overrides import apply_overrides, parse_overrides
+
+    try:
+        return apply_overrides(sc, parse_overrides(items))
+    except ConfigError as exc:
+        _fail(str(exc), 2)
+        raise  # unreachable: _fail exits
 
 
 def summary_table(summary: dict[str, Any], title: str) -> Table:
@@ -116,12 +136,13 @@ def _warn(lines: list[str]) -> None:
         err_console.print(f"mecanav: warning: {line}", markup=False, highlight=False)
 
 
-def _load(scenario: Path | None, seed: int | None) -> Any:
+def _load(scenario: Path | None, seed: int | None, items: list[str] | None = None) -> Any:
     """The scenario of ``mecanav run`` (with the --seed override), or exit 2."""
     from mecanav.scenario.limits import check_scenario
 
     try:
         sc = default_scenario() if scenario is None else load_scenario(scenario)
+        sc = _with_overrides(sc, items)
         if seed is not None:
             sc = sc.with_seed(seed)
         _warn(check_scenario(sc))
@@ -149,18 +170,33 @@ def run(
         int | None,
         typer.Option("--seed", help="Random seed; overrides [simulation] seed.", **SEED_RANGE),
     ] = None,
+    animate: Annotated[
+        bool,
+        typer.Option("--animate", help="Also draw the run into animation.gif in its folder."),
+    ] = False,
+    set_: SetOption = None,
+    plots: Annotated[
+        str,
+        typer.Option(
+            "--plots",
+            help="Plots to draw: all, none, or a comma-separated list of "
+            "path, tracking_error, wheels, sonar, estimates.",
+        ),
+    ] = "all",
 ) -> None:
-    """Run one scenario; write summary.json, trace.csv and plots."""
+    """Run one scenario; write summary.json, trace.csv, sonar.csv, tracks.csv and plots."""
     from mecanav.outputs import OutputError, check_out_dir, default_out_dir
+    from mecanav.viz.plots import parse_plots
 
-    sc = _load(scenario, seed)
+    sc = _load(scenario, seed, set_)
     out_dir = out if out is not None else default_out_dir(sc.name)
     try:
         check_out_dir(out_dir)
-    except OutputError as exc:
+        chosen = parse_plots(plots)
+    except ValueError as exc:
         _fail(str(exc), 2)
     if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
-        from mecanav.planning.optimized import plan_for
+        from mecanav.scenario.optimized import plan_for
 
         try:
             with console.status("planning the optimized path with ABC..."):
@@ -172,7 +208,7 @@ def run(
 
     progress = RunProgress()
     try:
-        result = run_scenario(sc, out_dir, progress=progress)
+        result = run_scenario(sc, out_dir, plots=chosen, progress=progress)
     except OutputError as exc:
         _fail(str(exc), 2)
     except DivergenceError as exc:
@@ -181,6 +217,91 @@ def run(
         progress.close()
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
+    if animate:
+        _animate(out_dir, out_dir / "animation.gif", 10.0, 1.0)
+
+
+def _animate(run_dir: Path, out: Path, fps: float, speed: float) -> None:
+    """Draw ``run_dir`` into ``out``; bad input exits 2 with one line."""
+    from mecanav.viz.animate import animate as draw
+
+    try:
+        with console.status(f"drawing {out.name}..."):
+            result = draw(run_dir, out, fps=fps, speed=speed)
+    except ValueError as exc:
+        _fail(str(exc), 2)
+    except OSError as exc:
+        _fail(f"{out}: cannot write ({exc.strerror or exc})", 2)
+    console.print(f"animation written: {result.describe()}", soft_wrap=True)
+
+
+@app.command()
+def animate(
+    run_dir: Annotated[
+        Path, typer.Argument(help="A run folder (written by `mecanav run` or `reproduce`).")
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="A .gif or .mp4 file [default: RUN_DIR/animation.gif]."),
+    ] = None,
+    fps: Annotated[float, typer.Option("--fps", help="Frames per second of playback.")] = 10.0,
+    speed: Annotated[
+        float, typer.Option("--speed", help="Simulated seconds per second of playback.")
+    ] = 1.0,
+) -> None:
+    """Animate a recorded run: robot, sonar cones and echoes, obstacles, tracks, path, mode.
+
+    Drawn only from the run's files. GIF through Pillow; MP4 needs the `anim` extra
+    (imageio-ffmpeg).
+    """
+    _animate(run_dir, out if out is not None else run_dir / "animation.gif", fps, speed)
+
+
+@app.command()
+def export(
+    run_dir: Annotated[
+        Path, typer.Argument(help="A run folder (written by `mecanav run` or `reproduce`).")
+    ],
+    fmt: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            "-f",
+            help="mcap: a ROS 2 bag in MCAP; foxglove: the same and a Foxglove layout beside it.",
+        ),
+    ] = "mcap",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="The MCAP file [default: RUN_DIR/run.mcap]."),
+    ] = None,
+) -> None:
+    """Export a recorded run as a ROS 2 bag (MCAP) for Foxglove and ROS 2 bag tools.
+
+    Topics: /tf, /odom, /sonar/1../sonar/6, /plan, /obstacles, /tracks, /mode; frames map ->
+    odom -> base_link -> sonar_N; timestamps from the simulation clock. Needs the `mcap` extra.
+    """
+    import time
+
+    from mecanav.export import export_run
+
+    target = out if out is not None else run_dir / "run.mcap"
+    t0 = time.perf_counter()
+    try:
+        with console.status(f"writing {target.name}..."):
+            done = export_run(run_dir, fmt, out)
+    except ValueError as exc:
+        _fail(str(exc), 2)
+    except OSError as exc:
+        _fail(f"{target}: cannot write ({exc.strerror or exc})", 2)
+    wall = time.perf_counter() - t0
+    res = done.mcap
+    console.print(
+        f"{res.path}: {len(res.counts)} topics, {res.n_messages} messages, "
+        f"{res.span_s:.2f} s simulated, in {wall:.2f} s",
+        soft_wrap=True,
+    )
+    if done.layout is not None:
+        console.print(f"Foxglove layout: {done.layout}", soft_wrap=True)
 
 
 PLAN_ROWS = (
@@ -239,6 +360,7 @@ def plan(
         Path | None,
         typer.Option("--out", "-o", help="Output folder [default: runs/<name>_plan]."),
     ] = None,
+    set_: SetOption = None,
 ) -> None:
     """Plan a short, smooth, obstacle-free path with ABC; write path.csv, plan.json and plots.
 
@@ -253,12 +375,13 @@ def plan(
         write_json,
         write_outputs,
     )
-    from mecanav.planning.optimized import endpoints, plan_for, static_obstacles
+    from mecanav.scenario.optimized import endpoints, plan_for, static_obstacles
 
     try:
         sc = load_scenario(scenario)
     except ConfigError as exc:
         _fail(str(exc), 2)
+    sc = _with_overrides(sc, set_)
     try:
         start, goal = endpoints(sc)
     except ValueError as exc:
@@ -321,7 +444,10 @@ def reproduce(
         "runs/reproduce"
     ),
 ) -> None:
-    """Reproduce the paper's Examples 1 and 2: report.md with its Tables 2, 3 and Figs. 7-10."""
+    """Reproduce the paper's Examples 1 and 2: report.md with its Tables 2, 3 and Figs. 7-10.
+
+    Also writes example1.gif and example2.gif, animations of the paper's method.
+    """
     from mecanav.outputs import OutputError, check_out_dir
     from mecanav.reproduce import (
         ENCOUNTER_HEADER,
@@ -346,6 +472,176 @@ def reproduce(
         )
         _print_table(f"Example {n}: totals", TOTAL_HEADER, total_rows(r))
     console.print(f"{len(files)} files written to {out}/; the report is {out / 'report.md'}")
+
+
+@app.command()
+def methods(
+    kind: Annotated[
+        list[str] | None,
+        typer.Argument(help="Kinds to list (e.g. 'avoidance method', tracker); default: all."),
+    ] = None,
+) -> None:
+    """Every method that can be chosen by name, with its options, defaults and units."""
+    from mecanav.methods import all_methods, kinds, method_table
+
+    known = kinds()
+    wanted = None
+    if kind:
+        for k in kind:
+            if k not in known:
+                _fail(f"unknown kind {k!r} (available: {', '.join(known)})", 2)
+        wanted = tuple(kind)
+    for info in all_methods(wanted):
+        console.print(method_table(info, _fmt))
+
+
+@app.command()
+def bench(
+    suite: Annotated[
+        str, typer.Option("--suite", help="Suite: standard (every family, 100 runs) or quick.")
+    ] = "standard",
+    families: Annotated[
+        str | None,
+        typer.Option("--families", help="Comma-separated families [default: the suite's]."),
+    ] = None,
+    methods: Annotated[
+        str | None,
+        typer.Option(
+            "--methods", help="Comma-separated avoidance methods [default: all registered]."
+        ),
+    ] = None,
+    perception: Annotated[
+        str | None,
+        typer.Option("--perception", help="Comma-separated trackers [default: oracle,kalman]."),
+    ] = None,
+    runs: Annotated[
+        int | None, typer.Option("--runs", help="Episodes per family [default: the suite's].")
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Benchmark seed.")] = 0,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("runs/bench"),
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Processes [default: the CPU count].")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help='Run on Dask: "local" starts a LocalCluster, tcp://host:8786 joins a scheduler.',
+        ),
+    ] = None,
+    batch_size: Annotated[
+        int, typer.Option("--batch-size", help="Episodes per batch (one commit each).")
+    ] = 25,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="section.key=value: a scenario value (sonar.fov_deg=20), a family option "
+            "(crossing.length_m=4) or every family's (family.length_m=4); repeatable.",
+        ),
+    ] = None,
+    report: Annotated[
+        Path | None,
+        typer.Option("--report", help="Only redraw DIR/report.md and figures from DIR's store."),
+    ] = None,
+    no_report: Annotated[
+        bool, typer.Option("--no-report", help="Store the rows only; draw no report.")
+    ] = False,
+) -> None:
+    """Benchmark avoidance methods on seeded scenario families; resumable.
+
+    Writes OUT/results.sqlite (one row per episode, committed batch by batch), OUT/report.md
+    and its figures. Running the same command again computes only the missing rows.
+    """
+    from mecanav.bench.config import BenchError, resolve
+    from mecanav.bench.run import parse_list
+    from mecanav.scenario.overrides import parse_overrides
+
+    if report is not None:
+        _bench_report(report)
+        return
+    try:
+        config = resolve(
+            suite=suite,
+            families=parse_list(families),
+            methods=parse_list(methods),
+            perceptions=parse_list(perception),
+            runs=runs,
+            seed=seed,
+            overrides=parse_overrides(set_ or []),
+        )
+    except (BenchError, ConfigError) as exc:
+        _fail(str(exc), 2)
+    _bench_run(config, out, workers, scheduler, batch_size, not no_report)
+
+
+def _bench_report(out: Path) -> None:
+    """``mecanav bench --report OUT``: redraw the report from OUT's store."""
+    from mecanav.bench.config import BenchError
+    from mecanav.bench.report import write_report
+
+    try:
+        files = write_report(out)
+    except BenchError as exc:
+        _fail(str(exc), 2)
+    console.print(f"report redrawn in {out}/: {len(files)} files")
+
+
+def _bench_run(
+    config: Any,
+    out: Path,
+    workers: int | None,
+    scheduler: str | None,
+    batch_size: int,
+    report: bool,
+) -> None:
+    """Run a resolved benchmark with a progress bar; exit 130 on Ctrl-C, 2 on bad input."""
+    import os
+
+    from mecanav.bench.config import BenchError
+    from mecanav.bench.progress import RichProgress
+    from mecanav.bench.report import write_report
+    from mecanav.bench.run import BenchInterruptedError, run_bench
+    from mecanav.bench.store import StoreError
+
+    n_workers = workers if workers is not None else (os.cpu_count() or 1)
+    if n_workers < 1 or batch_size < 1:
+        flag, value = ("--workers", n_workers) if n_workers < 1 else ("--batch-size", batch_size)
+        _fail(f"{flag}: must be >= 1 (got {value})", 2)
+    where = f"Dask ({scheduler})" if scheduler else f"{n_workers} worker(s)"
+    err_console.print(
+        f"mecanav bench: {len(config.families)} families × {len(config.methods)} methods × "
+        f"{len(config.perceptions)} trackers × {config.runs} runs on {where}",
+        highlight=False,
+    )
+    try:
+        with RichProgress(err_console) as bar:
+            outcome = run_bench(config, out, n_workers, scheduler, batch_size, bar)
+    except (BenchError, StoreError) as exc:
+        _fail(str(exc), 2)
+    except BenchInterruptedError as exc:
+        err_console.print(
+            f"mecanav bench: interrupted; {exc.stored} rows stored in {exc.path}; "
+            "run the same command again to resume",
+            highlight=False,
+        )
+        raise typer.Exit(130) from None
+    console.print(
+        f"{outcome.computed} episodes computed, {outcome.stored} rows in {outcome.store_path}"
+    )
+    if report:
+        with console.status("drawing the report..."):
+            files = write_report(out)
+        console.print(f"report: {out / 'report.md'} ({len(files)} files)")
+
+
+@app.command()
+def warmup() -> None:
+    """Compile the numba kernels now (or load them from numba's disk cache); print the times."""
+    from mecanav.warmup import warm_all
+
+    for name, seconds in warm_all():
+        console.print(f"{name:<28} {seconds:7.3f} s")
 
 
 def _version(value: bool) -> None:

@@ -7,7 +7,7 @@ here.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,12 +16,16 @@ from mecanav.metrics.encounters import encounters, extra_totals, mode_time
 from mecanav.metrics.faults import fault_summary
 from mecanav.metrics.run_metrics import summarize
 from mecanav.outputs import OutputError, write_json, write_outputs
-from mecanav.scenario.build import build_batch
+from mecanav.scenario.build import build_batch, obstacle_free_twin
 from mecanav.scenario.config import Scenario
-from mecanav.sim.export import write_sonar_csv, write_trace_csv, write_tracks_csv
+from mecanav.sim.export import (
+    write_run_json,
+    write_sonar_csv,
+    write_trace_csv,
+    write_tracks_csv,
+)
 from mecanav.sim.recording import Recording
 from mecanav.sim.simulator import run
-from mecanav.viz.plots import plot_run
 
 __all__ = [
     "OutputError",
@@ -69,10 +73,15 @@ def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
 
 
 def run_scenario(
-    scenario: Scenario, out_dir: Path | None, twin: bool = True, progress: Progress | None = None
+    scenario: Scenario,
+    out_dir: Path | None,
+    twin: bool = True,
+    plots: Sequence[str] | None = None,
+    progress: Progress | None = None,
 ) -> RunResult:
     """Simulate ``scenario`` (and its obstacle-free twin when it has obstacles and ``twin``);
-    if ``out_dir`` is given, write summary, traces and plots there.
+    if ``out_dir`` is given, write summary, traces and the plots named in ``plots`` there
+    (None: every standard plot; see ``mecanav.viz.plots.PLOTS``).
 
     Raises:
         OutputError: if ``out_dir`` cannot be written.
@@ -86,21 +95,43 @@ def run_scenario(
     twin_rec = None
     if twin and scenario.obstacles:
         twin_rec = simulate(
-            scenario.without_obstacles(), report("simulating the obstacle-free twin")
+            obstacle_free_twin(scenario), report("simulating the obstacle-free twin")
         )
     summary = full_summary(rec, twin_rec)
     files: list[Path] = []
     if out_dir is not None:
-        files = write_outputs(out_dir, run_writers(rec, summary, scenario.name))
+        files = write_outputs(out_dir, run_writers(rec, summary, scenario.name, plots))
     return RunResult(rec, summary, files, twin_rec)
 
 
-def run_writers(rec: Recording, summary: dict[str, Any], name: str) -> list[Callable[[Path], Any]]:
-    """The writers of one run's files (summary, traces, plots) into a folder."""
+def data_writers(rec: Recording, summary: dict[str, Any]) -> list[Callable[[Path], Any]]:
+    """The writers of one run's data files (summary, traces) into a folder."""
     return [
         lambda d: write_json(d / "summary.json", summary),
         lambda d: write_trace_csv(rec, d / "trace.csv"),
         lambda d: write_sonar_csv(rec, d / "sonar.csv"),
         lambda d: write_tracks_csv(rec, d / "tracks.csv"),
-        lambda d: plot_run(rec, d, name),
+        lambda d: write_run_json(rec, d / "run.json"),
     ]
+
+
+def plot_writer(
+    rec: Recording, name: str, plots: Sequence[str] | None = None
+) -> Callable[[Path], Any]:
+    """The writer of the plots named in ``plots`` (None: all); matplotlib loads only if any."""
+
+    def write(d: Path) -> list[Path]:
+        if plots is not None and not plots:
+            return []
+        from mecanav.viz.plots import plot_run
+
+        return plot_run(rec, d, name, plots)
+
+    return write
+
+
+def run_writers(
+    rec: Recording, summary: dict[str, Any], name: str, plots: Sequence[str] | None = None
+) -> list[Callable[[Path], Any]]:
+    """The writers of one run's files (summary, traces, the plots asked for) into a folder."""
+    return [*data_writers(rec, summary), plot_writer(rec, name, plots)]

@@ -5,7 +5,7 @@ tau (N, 4) [N m], order FL, FR, RL, RR. The equations of motion are
 
     M(theta) q̈ + C(theta, thetadot) q̇ + F(q̇) = (1/r) Bᵀ(theta) tau_applied,
 
-with M and C as re-derived in NOTES §2 (the paper's C is only valid with M's theta-dependent
+with M and C as re-derived in docs/model.md (the paper's C is only valid with M's theta-dependent
 off-diagonal terms, and its third row is zero), B = J0 Rᵀ(theta), and friction at the wheels
 F = (1/r) Bᵀ [b_v φ̇ + tau_c tanh(φ̇ / epsilon)]. The applied torque is the command clipped to
 the motor's torque-speed envelope (stall torque at rest falling linearly to zero at the
@@ -254,6 +254,28 @@ def step(state: np.ndarray, tau: np.ndarray, dt: float, params: RobotParams) -> 
     k3 = derivative(state + (0.5 * dt) * k2, tau, params)
     k4 = derivative(state + dt * k3, tau, params)
     return state + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def advance(
+    state: np.ndarray,
+    tau: np.ndarray,
+    dt: float,
+    substeps: int,
+    params: RobotParams,
+    compiled: bool = True,
+) -> np.ndarray:
+    """``substeps`` RK4 steps of dt [s] with torques ``tau`` (N, 4) held, from ``state`` (N, 6).
+
+    With ``compiled`` the numba kernel of :mod:`mecanav.model.compiled` runs (it agrees with
+    :func:`step` to about 1e-16 per step); otherwise :func:`step`, the numpy reference.
+    """
+    if compiled:
+        from mecanav.model import compiled as kernels  # numba loads only when it is used
+
+        return kernels.advance(state, tau, dt, substeps, params)
+    for _ in range(substeps):
+        state = step(state, tau, dt, params)
+    return state
 
 
 def kinetic_energy(state: np.ndarray, params: RobotParams) -> np.ndarray:

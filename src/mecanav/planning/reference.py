@@ -125,9 +125,28 @@ class TimedPolyline:
         """Desired heading at t = 0 [rad]."""
         return self._t["theta0"] if self.heading == "tangent" else self.fixed_heading_rad
 
+    def packed(self) -> np.ndarray:
+        """The reference as one flat array for compiled samplers (planning/reference_kernel.py):
+        blend_s, heading_blend_s, theta0, 1.0 if the heading is constant, P, K, the first vertex
+        (2), then the vertex times (P), velocity steps x (P) and y (P), turn angles (K) and turn
+        times (K)."""
+        k = self._t
+        constant = self.heading == "fixed" or len(k["turns"]) == 0
+        theta = self.initial_heading_rad if constant else k["theta0"]
+        head = [k["blend"], k["hblend"], theta, float(constant), len(k["tv"]), len(k["turns"])]
+        return np.concatenate(
+            [head, self.points_m[0], k["tv"], k["dv"][:, 0], k["dv"][:, 1], k["turns"], k["t_turn"]]
+        ).astype(float)
+
     def sample(self, t: np.ndarray | float) -> Reference:
-        """Desired pose, velocity and acceleration at times t (N,) or scalar -> (N, 3) each."""
+        """Desired pose, velocity and acceleration at times t (N,) or scalar -> (N, 3) each.
+
+        A time's sample does not depend on the other times sampled with it, bit for bit.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        if len(t) == 1:  # a one-row matrix product takes another path whose last bit differs
+            two = self.sample(np.repeat(t, 2))
+            return Reference(two.pose[:1], two.velocity[:1], two.acceleration[:1])
         k = self._t
         u = (t[:, None] - k["tv"][None, :]) / k["blend"] + 0.5
         sigma, integral, dsigma = _smoothstep_parts(u)

@@ -1,4 +1,9 @@
-"""Turn validated scenarios into a simulator batch of N worlds."""
+"""Turn validated scenarios into a simulator batch of N worlds, and plan a scenario's twin.
+
+Whatever a scenario needs planned before it runs is planned here: the reference of an
+optimized path (ABC around the static obstacles) and the obstacle-free twin that a run's extra
+length and time are measured against.
+"""
 
 from __future__ import annotations
 
@@ -11,11 +16,11 @@ from mecanav.control.reallocation import WheelMonitor
 from mecanav.control.registry import make_controller
 from mecanav.perception import make_tracker
 from mecanav.planning.avoidance.base import PlannerContext, make_planner
-from mecanav.planning.optimized import plan_for, static_obstacles
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.planning.reference import TimedPolyline
 from mecanav.scenario.config import PathConfig, Scenario
-from mecanav.sensing.sonar import SonarArray
+from mecanav.scenario.optimized import plan_for, static_obstacles
+from mecanav.sensing import make_sensor
 from mecanav.sim.faults import FaultSchedule
 from mecanav.sim.simulator import Batch, start_state
 from mecanav.world.obstacles import ObstacleField
@@ -62,6 +67,32 @@ def make_reference(path: PathConfig, scenario: Scenario | None = None) -> TimedP
     )
 
 
+def obstacle_free_twin(scenario: Scenario) -> Scenario:
+    """The obstacle-free twin of a scenario: the same run with no obstacles and no sensing.
+
+    An optimized path is planned first (around this scenario's static obstacles) and the twin
+    follows its waypoints as a polyline, so both runs share one reference. The twin keeps the
+    robot, controller, clock, seed, pose source and avoidance method, and turns the sonars off:
+    without obstacles no sonar has an echo, the tracker holds no track and the avoidance method
+    never leaves its path, so the twin's states are bit for bit those it would have with
+    sensing on, without the cost of sensing and tracking.
+
+    Raises:
+        ValueError: if the path is optimized and its plan is infeasible.
+    """
+    path = scenario.path
+    if path.shape == "optimized":
+        waypoints = tuple((float(x), float(y)) for x, y in plan_for(scenario).waypoints)
+        path = dataclasses.replace(path, shape="polyline", points_m=waypoints)
+    return dataclasses.replace(
+        scenario,
+        name=f"{scenario.name}_free",
+        obstacles=(),
+        path=path,
+        sonar=dataclasses.replace(scenario.sonar, enabled=False),
+    )
+
+
 def world_seeds(seed: int, n_worlds: int) -> np.ndarray:
     """Per-world seeds (N,) derived from one run seed; world i's seed does not depend on N."""
     return np.array(
@@ -79,6 +110,11 @@ def _shared_key(s: Scenario) -> tuple:
     if s.path.shape == "optimized":  # the planned reference depends on these too
         key += (s.planner, static_obstacles(s).tobytes())
     return key
+
+
+def batch_key(scenario: Scenario) -> tuple:
+    """What scenarios must have in common to run in one :func:`build_batch` call."""
+    return _shared_key(scenario)
 
 
 def build_batch(scenarios: Sequence[Scenario]) -> Batch:
@@ -111,8 +147,15 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
     if sensing or any(s.obstacles for s in scenarios):
         obstacles = ObstacleField.from_specs([list(s.obstacles) for s in scenarios])
     seeds = np.array([world_seeds(s.simulation.seed, 1)[0] for s in scenarios], dtype=np.uint64)
-    layout = first.sonar.layout if sensing else None
-    context = PlannerContext(ref, first.robot, layout, first.simulation.control_period_s)
+    sensor = make_sensor("sonar", first.sonar) if sensing else None
+    layout = sensor.layout if sensor is not None else None
+    context = PlannerContext(
+        ref,
+        first.robot,
+        layout,
+        first.simulation.control_period_s,
+        obstacle_radius_m=getattr(first.perception.options, "obstacle_radius_m", 0.15),
+    )
     return Batch(
         params=first.robot,
         reference=ref,
@@ -120,8 +163,8 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         initial_state=states,
         obstacles=obstacles,
         seeds=seeds,
-        sonar=SonarArray(first.sonar) if sensing else None,
-        tracker=make_tracker(config=first.perception, layout=layout) if sensing else None,
+        sensor=sensor,
+        tracker=(make_tracker(first.perception, sensor, first.robot.radius_m) if sensing else None),
         planner=make_planner(first.avoidance.method, first.avoidance.options, context),
         odometry=first.perception.pose_source == "odometry",
         encoder_noise_std_rad_s=first.perception.encoder_noise_std_rad_s,

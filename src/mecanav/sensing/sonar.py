@@ -3,7 +3,9 @@
 Each sensor is modelled, as simulators usually do (e.g. Gazebo's sonar), as a planar cone of
 half-angle fov/2 returning the distance from its mount point to the nearest point of any
 obstacle disc inside the cone, within [range_min, range_max], plus range-dependent Gaussian
-noise, quantization and random dropouts. A missing echo is NaN.
+noise, quantization and random dropouts. A missing echo is NaN. :class:`SonarArray` is the
+sensor ``"sonar"`` of :data:`mecanav.sensing.base.SENSORS`; its layout lives in
+:mod:`mecanav.sensing.layout` (re-exported here).
 
 Shapes: N worlds, S sensors, K obstacle slots. Body frame X forward, Y left, angles CCW.
 """
@@ -11,15 +13,30 @@ Shapes: N worlds, S sensors, K obstacle slots. Body frame X forward, Y left, ang
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
 from mecanav.bounds import bounded
-from mecanav.model.kinematics import wrap_angle
 from mecanav.sensing import noise
+from mecanav.sensing.base import Readings, WorldSnapshot, register_sensor
+from mecanav.sensing.layout import SonarLayout, sensor_poses
+
+__all__ = [
+    "DROPOUT_STREAM",
+    "FIRING_MODES",
+    "NOISE_STREAM",
+    "SonarArray",
+    "SonarConfig",
+    "SonarLayout",
+    "due_sensors",
+    "exact_ranges",
+    "firing_times",
+    "measure",
+    "sensor_poses",
+]
 
 FIRING_MODES = ("simultaneous", "groups")
 NOISE_STREAM = 0
@@ -36,87 +53,11 @@ per-call overhead of blocks and of selecting the discs that may meet a cone exce
 
 
 @dataclass(frozen=True)
-class SonarLayout:
-    """Where the sensors sit on the body and where they point.
-
-    Attributes:
-        mount_angle_rad: Body-frame bearing of each sensor's mount point from the centre.
-        pointing_angle_rad: Body-frame heading of each sensor's axis.
-        mount_radius_m: Distance of the mount points from the body centre [m].
-    """
-
-    mount_angle_rad: tuple[float, ...]
-    pointing_angle_rad: tuple[float, ...]
-    mount_radius_m: float = 0.25
-
-    def __post_init__(self) -> None:
-        if len(self.mount_angle_rad) == 0:
-            raise ValueError(
-                f"mount_angle_rad: needs at least one sensor (got {self.mount_angle_rad!r})"
-            )
-        if len(self.pointing_angle_rad) != len(self.mount_angle_rad):
-            raise ValueError(
-                "pointing_angle_rad: needs one angle per mount angle "
-                f"(got {len(self.pointing_angle_rad)} for {len(self.mount_angle_rad)})"
-            )
-        if not (math.isfinite(self.mount_radius_m) and self.mount_radius_m >= 0):
-            raise ValueError(
-                f"mount_radius_m: must be finite and >= 0 (got {self.mount_radius_m!r})"
-            )
-
-    @property
-    def n_sensors(self) -> int:
-        """S, the number of sensors."""
-        return len(self.mount_angle_rad)
-
-    @classmethod
-    def from_degrees(
-        cls, pairs: Iterable[tuple[float, float]], mount_radius_m: float = 0.25
-    ) -> SonarLayout:
-        """Layout from (mount angle, pointing angle) pairs in degrees, one pair per sensor."""
-        pairs = list(pairs)
-        return cls(
-            mount_angle_rad=tuple(math.radians(m) for m, _ in pairs),
-            pointing_angle_rad=tuple(math.radians(p) for _, p in pairs),
-            mount_radius_m=mount_radius_m,
-        )
-
-    @classmethod
-    def paper(cls) -> SonarLayout:
-        """The paper's six sensors (Section 4), on the body radius R = 0.25 m.
-
-        Sensors 1 and 2 face forward, mounted at +10 and -10 degrees; sensors 3 and 4 at +45 and
-        -45 degrees; sensors 5 and 6 at +90 and -90 degrees, each pointing along its mount angle.
-        The +-10 degree mount angles are ours: the paper only says "two in front".
-        """
-        return cls.from_degrees([(10, 0), (-10, 0), (45, 45), (-45, -45), (90, 90), (-90, -90)])
-
-
-def sensor_poses(layout: SonarLayout, robot_pose: np.ndarray) -> np.ndarray:
-    """World poses of the sensors of N robots.
-
-    Args:
-        layout: Sensor mounting on the body.
-        robot_pose: Robot poses (x, y, theta) in the world, (N, 3).
-
-    Returns:
-        (N, S, 3) sensor (x, y, axis heading), headings wrapped to (-pi, pi].
-    """
-    theta = robot_pose[:, 2:3]
-    mount = theta + np.asarray(layout.mount_angle_rad)
-    r = layout.mount_radius_m
-    x = robot_pose[:, 0:1] + r * np.cos(mount)
-    y = robot_pose[:, 1:2] + r * np.sin(mount)
-    heading = wrap_angle(theta + np.asarray(layout.pointing_angle_rad))
-    return np.stack([x, y, heading], axis=-1)
-
-
-@dataclass(frozen=True)
 class SonarConfig:
     """Sensor model and firing schedule of the sonar array (SI units).
 
     Defaults follow the HC-SR04 datasheet (range 2-400 cm, ~3 mm resolution, 15 degree
-    measuring angle, measurement cycle > 60 ms) as collected in the project notes (NOTES §5).
+    measuring angle, measurement cycle > 60 ms); sources in docs/sonar.md.
     The noise standard deviation is ``noise_std_m + noise_range_frac * range``.
     """
 
@@ -126,9 +67,9 @@ class SonarConfig:
     range_max_m: float = bounded(4.0, "(0, 100]", "m")
     quantization_m: float = bounded(0.003, "[0, 1]", "m")
     noise_std_m: float = bounded(0.003, "[0, 10]", "m")
-    """Range-independent noise [m]; bench tests report sigma 0.1-0.5 cm (NOTES §5)."""
+    """Range-independent noise [m]; bench tests report sigma 0.1-0.5 cm (docs/sonar.md)."""
     noise_range_frac: float = bounded(0.01, "[0, 10]")
-    """Noise growing with range [1] (*assumed*; bench tests report a ~3.5% error, NOTES §5)."""
+    """Noise growing with range [1] (*assumed*; bench tests report ~3.5% error, docs/sonar.md)."""
     dropout_prob: float = bounded(0.0, "[0, 1]")
     cycle_s: float = bounded(0.06, "[0.001, 10]", "s")
     firing: str = "simultaneous"
@@ -219,6 +160,7 @@ def _may_meet_cone(
     discriminant is negative by much more than its error), so leaving them out changes
     nothing. NaN entries are kept.
     """
+    # In place (*=, -=) on the offset temporary.
     if along.size == 0:
         return np.zeros(0, dtype=np.intp)
     ch, sh = math.cos(half_angle_rad), math.sin(half_angle_rad)
@@ -327,6 +269,7 @@ def _nearest_small(
 ) -> np.ndarray:
     """(N, S) nearest hit of :func:`exact_ranges` (inf for none), every disc at once in
     (K, N, S) order: for small batches, where the per-call overhead dominates."""
+    # The (K, N, S) temporaries are overwritten by the helpers (in place) and reduced.
     heading = sensor_poses[..., 2]
     rel_x = np.ascontiguousarray(centres[..., 0].T)[..., None] - sensor_poses[..., 0]
     rel_y = np.ascontiguousarray(centres[..., 1].T)[..., None] - sensor_poses[..., 1]
@@ -346,6 +289,8 @@ def _nearest_blocked(
 ) -> np.ndarray:
     """(N, S) nearest hit of :func:`exact_ranges` (inf for none), by blocks of worlds, leaving
     out the discs that cannot meet a cone: for large batches."""
+    # The per-block temporaries are overwritten by the helpers (in place); the reduction
+    # writes into the preallocated result (out=).
     n, s = sensor_poses.shape[:2]
     k = centres.shape[1]
     heading = sensor_poses[..., 2]
@@ -442,19 +387,90 @@ def firing_times(config: SonarConfig, duration_s: float) -> tuple[np.ndarray, ..
     return tuple(slots[slots % config.n_groups == g] * config.cycle_s for g in groups)
 
 
-class SonarArray:
-    """The sonar array of N robots: schedule, geometry and noise in one call."""
+_COMPILED: list = []
+"""The kernel module, once imported (numba loads only when the kernel is first used)."""
 
-    def __init__(self, config: SonarConfig) -> None:
-        """Store the configuration (validated by SonarConfig)."""
+
+def _compiled_module() -> Any:
+    if not _COMPILED:
+        from mecanav.sensing import compiled
+
+        _COMPILED.append(compiled)
+    return _COMPILED[0]
+
+
+@register_sensor("sonar", SonarConfig)
+class SonarArray:
+    """The sonar array of N robots: schedule, geometry and noise in one call (a Sensor)."""
+
+    name = "sonar"
+
+    def __init__(self, config: SonarConfig, compiled: bool = True) -> None:
+        """Store the configuration (validated by SonarConfig).
+
+        Args:
+            config: The sensor model and schedule.
+            compiled: Read with the numba kernel of :mod:`mecanav.sensing.compiled` (else with
+                the numpy functions of this module, the reference it is tested against).
+        """
         self.config = config
+        self.compiled = compiled
+        self._constants: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
+        self._due_cache: dict[tuple[int, int], np.ndarray] = {}
+
+    def with_kernels(self, compiled: bool) -> SonarArray:
+        """The same sensor reading with the compiled kernel or with the numpy reference."""
+        return SonarArray(self.config, compiled)
+
+    @property
+    def layout(self) -> SonarLayout:
+        """Where the sensors sit and point."""
+        return self.config.layout
 
     @property
     def n_sensors(self) -> int:
         """S, the number of sensors."""
         return self.config.layout.n_sensors
 
+    @property
+    def range_max_m(self) -> float:
+        """Longest range a sensor reports [m]."""
+        return self.config.range_max_m
+
+    def meta(self) -> dict[str, Any]:
+        """The layout and the whole configuration, kept by a recording as ``sonar_layout`` and
+        ``sonar_config``."""
+        return {"sonar_layout": self.config.layout, "sonar_config": self.config}
+
     def read(
+        self,
+        poses: np.ndarray,
+        world: WorldSnapshot,
+        seeds: np.ndarray,
+        tick: int,
+        t_prev: float,
+        t: float,
+    ) -> Readings:
+        """Readings of the sensors due in (t_prev, t] (see :class:`mecanav.sensing.base.Sensor`).
+
+        Args:
+            poses: Robot poses (N, 3) in the world.
+            world: The obstacles at ``t`` (centres, radii, active mask).
+            seeds: Per-world noise seeds (N,).
+            tick: Noise counter of this reading, e.g. the tick index.
+            t_prev: End of the previous reading interval [s].
+            t: Current time [s].
+
+        Returns:
+            Ranges (N, S) [m], NaN for no echo, dropout or a sensor not fired; the fired mask
+            as an (N, S) broadcast of the schedule's (S,).
+        """
+        ranges, fired = self.ranges(
+            poses, world.centres_m, world.radii_m, world.active, seeds, tick, t_prev, t
+        )
+        return Readings(ranges, np.broadcast_to(fired, ranges.shape), self.config.layout)
+
+    def ranges(
         self,
         robot_pose: np.ndarray,
         centres: np.ndarray,
@@ -465,7 +481,7 @@ class SonarArray:
         t_prev: float,
         t_now: float,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Readings of the sensors due in (t_prev, t_now].
+        """:meth:`read` from the obstacle arrays, as (ranges (N, S) [m], fired (S,)).
 
         Args:
             robot_pose: Robot poses (N, 3) in the world.
@@ -476,12 +492,9 @@ class SonarArray:
             counter: Noise counter of this reading, e.g. the tick index.
             t_prev: End of the previous reading interval [s].
             t_now: Current time [s].
-
-        Returns:
-            (ranges (N, S) [m], NaN for no echo, dropout or a sensor not fired; fired (S,)).
         """
         cfg = self.config
-        fired = due_sensors(t_prev, t_now, cfg)
+        fired = self._due(t_prev, t_now) if self.compiled else due_sensors(t_prev, t_now, cfg)
         exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
         if not fired.any():
             # No echo: every reading is NaN whatever the noise, so none is drawn (the
@@ -489,9 +502,46 @@ class SonarArray:
             if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
                 noise.check_draw(seeds, counter)
             return exact, fired
+        if self.compiled:
+            return self._compiled_ranges(robot_pose, centres, radii, active, seeds, counter, fired)
         poses = sensor_poses(cfg.layout, robot_pose)[:, fired]
         exact[:, fired] = exact_ranges(
             poses, centres, radii, active, cfg.fov_rad, cfg.range_min_m, cfg.range_max_m
         )
         # Noise is drawn for all S sensors so that a sensor's noise never depends on the others.
         return measure(exact, cfg, seeds, counter), fired
+
+    def _due(self, t_prev: float, t_now: float) -> np.ndarray:
+        """:func:`due_sensors`, remembered: which sensors fire depends only on the first slot's
+        place in the round, lo mod G, and on the number of slots, hi - lo (all fire from G on)."""
+        cfg = self.config
+        if not cfg.enabled or t_now <= t_prev:
+            return due_sensors(t_prev, t_now, cfg)
+        lo, hi = _slot(t_prev, cfg.cycle_s), _slot(t_now, cfg.cycle_s)
+        key = (lo % cfg.n_groups, min(hi - lo, cfg.n_groups))
+        cached = self._due_cache.get(key)
+        if cached is None:
+            cached = self._due_cache[key] = due_sensors(t_prev, t_now, cfg)
+        return cached.copy()
+
+    def _compiled_ranges(
+        self,
+        robot_pose: np.ndarray,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        active: np.ndarray,
+        seeds: np.ndarray,
+        counter: int,
+        fired: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`ranges` of fired sensors by the compiled kernel (numba loads on first use)."""
+        compiled = _compiled_module()
+        cfg = self.config
+        if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
+            seeds = noise.check_draw(seeds, counter)[0]  # the errors of the numpy draw
+        if self._constants is None:
+            self._constants = compiled.sonar_constants(cfg), compiled.layout_angles(cfg)
+        out = compiled.sonar_ranges(
+            *self._constants, robot_pose, centres, radii, active, np.asarray(seeds), counter, fired
+        )
+        return out, fired

@@ -153,6 +153,11 @@ class FaultSchedule:
         """Whether any world has a sensor fault."""
         return bool(np.any(self.code <= _DROPOUT))
 
+    @property
+    def has_wheel_faults(self) -> bool:
+        """Whether any world has a wheel fault (dead or slipping)."""
+        return bool(np.any(np.isin(self.code, (_WHEEL_DEAD, _SLIP))))
+
 
 def wheel_factor(schedule: FaultSchedule | None, t_s: float) -> np.ndarray | None:
     """(N, 4) factor on the commanded torque at t_s (0 dead, the fraction slipping), or None

@@ -3,11 +3,11 @@
 Each control tick runs three phases, in this order:
 
 1. decide: every world reads the same snapshot at t_k: obstacles move to t_k (closed form), the
-   sonars due in (t_k-1, t_k] fire (the sensor faults of :mod:`mecanav.sim.faults` rewrite
-   their readings), the tracker absorbs their ranges, the avoidance method picks the reference,
-   the controller computes wheel torques (the wheel monitor of
-   :mod:`mecanav.control.reallocation` moves them off wheels it found failed), held until the
-   next tick;
+   batch's sensor reads what is due in (t_k-1, t_k] (the sensor faults of
+   :mod:`mecanav.sim.faults` rewrite its readings), the tracker takes the readings and the same
+   snapshot, the avoidance method picks the reference, the controller computes wheel torques
+   (the wheel monitor of :mod:`mecanav.control.reallocation` moves them off wheels it found
+   failed), held until the next tick;
 2. integrate: the dynamics advance with fixed RK4 steps of ``dt_s`` over the control period,
    each wheel fault scaling its wheel's torque (odometry integrates the measured wheel speeds
    alongside, with any encoder bias); a state that stops being finite stops the run;
@@ -24,21 +24,21 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from mecanav import numerics
 from mecanav.bounds import bounded, check_bounds
 from mecanav.control.reallocation import WheelMonitor
-from mecanav.control.registry import Controller
+from mecanav.control.registry import Controller, with_kernels
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
-from mecanav.perception.base import Tracker
+from mecanav.perception.base import Tracker, TrackerInput
 from mecanav.perception.odometry import encoder_noise, odometry_step
 from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, path_direction
 from mecanav.planning.reference import TimedPolyline
-from mecanav.sensing.sonar import SonarArray
+from mecanav.sensing.base import Readings, Sensor, WorldSnapshot
 from mecanav.sim.faults import (
     FaultSchedule,
     apply_sensor_faults,
@@ -67,12 +67,16 @@ class SimConfig:
     """Seed from which every random stream of the run derives (0 to 2^63 - 1)."""
     record: bool = True
     """Keep every channel at every tick (False keeps only the robot state, for speed)."""
+    kernels: Literal["compiled", "numpy"] = "compiled"
+    """Arithmetic of the dynamics and the controller: numba kernels, or the numpy reference."""
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "control_period_s", "goal_tolerance_m"):
             value = getattr(self, name)
             if not value > 0:
                 raise ValueError(f"{name}: must be > 0 (got {value})")
+        if self.kernels not in ("compiled", "numpy"):
+            raise ValueError(f"kernels: must be 'compiled' or 'numpy' (got {self.kernels!r})")
         if self.duration_s is not None and not self.duration_s > 0:
             raise ValueError(f"duration_s: must be > 0 (got {self.duration_s})")
         check_bounds(self)
@@ -101,7 +105,8 @@ class Batch:
     obstacles: ObstacleField | None = None
     seeds: np.ndarray | None = None
     """(N,) per-world seeds for random streams."""
-    sonar: SonarArray | None = None
+    sensor: Sensor | None = None
+    """The sensor every world reads (None: no sensing)."""
     tracker: Tracker | None = None
     planner: Planner = field(default_factory=TrackOnly)
     odometry: bool = False
@@ -176,42 +181,38 @@ class _Run:
             path_direction(self.base.velocity, self.base.pose[:, 2]), self.base.velocity
         )
         self.path_dir = np.broadcast_to(self.base_dir[0], (n, 2))
-        n_sensors = batch.sonar.n_sensors if batch.sonar is not None else 0
+        n_sensors = batch.sensor.n_sensors if batch.sensor is not None else 0
         self.last_ranges = np.full((n, n_sensors), np.nan)
         self.held = stuck_init(batch.faults, n_sensors)
         self.monitor_state = batch.monitor.init(n) if batch.monitor is not None else None
         self.recorder = Recorder()
         self.steps = 0
+        self.controller = with_kernels(batch.controller, config.kernels == "compiled")
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
-        """Obstacles at t, sonar readings due in (t_prev, t], tracker update."""
+        """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
         b, out = self.b, {}
         if b.obstacles is None:
             return out
-        centres, _ = obstacle_states(b.obstacles, t)
+        centres, velocities = obstacle_states(b.obstacles, t)
         out["obstacles"] = centres
-        if b.sonar is None:
+        if b.sensor is None:
             return out
+        world = WorldSnapshot(t, centres, velocities, b.obstacles.radius_m, b.obstacles.active)
         t_prev = -1.0 if k == 0 else (k - 1) * self.cfg.control_period_s
-        ranges, fired = b.sonar.read(
-            self.state[:, :3],
-            centres,
-            b.obstacles.radius_m,
-            b.obstacles.active,
-            self.seeds,
-            k,
-            t_prev,
-            t,
-        )
-        ranges, fired, self.held = apply_sensor_faults(b.faults, self.held, t, ranges, fired)
-        fired_nw = np.broadcast_to(fired, ranges.shape)
-        self.last_ranges = np.where(fired_nw, ranges, self.last_ranges)
-        out["sonar"] = ranges
-        out["fired"] = fired_nw
-        if b.tracker is not None:
-            self.tracker_state = b.tracker.update(
-                self.tracker_state, t, ranges, fired, self.pose_est, self.path_dir
+        pose = self.state[:, :3]
+        readings = b.sensor.read(pose, world, self.seeds, k, t_prev, t)
+        if b.faults is not None and b.faults.has_sensor_faults:
+            ranges, fired, self.held = apply_sensor_faults(
+                b.faults, self.held, t, readings.ranges_m, readings.fired
             )
+            fired = np.broadcast_to(fired, ranges.shape)
+            readings = Readings(ranges, fired, readings.layout)
+        self.last_ranges = readings.latest_ranges(self.last_ranges)
+        out |= readings.channels()
+        if b.tracker is not None:
+            inp = TrackerInput(t, readings, world, pose, self.pose_est, self.path_dir)
+            self.tracker_state = b.tracker.update(self.tracker_state, inp)
         return out
 
     def decide(self, k: int, t: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -225,11 +226,11 @@ class _Run:
             base=_tick_reference(self.base, k, b.n_worlds),
             base_dir=np.broadcast_to(self.base_dir[k], (b.n_worlds, 2)),
             tracks=tracks,
-            ranges=self.last_ranges if b.sonar is not None else None,
+            ranges=self.last_ranges if b.sensor is not None else None,
         )
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
-        tau = b.controller.torque(self.state, out.reference)
+        tau = self.controller.torque(self.state, out.reference)
         if b.monitor is not None:
             self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
         progress = np.full(b.n_worlds, t) if out.progress_s is None else out.progress_s
@@ -242,6 +243,7 @@ class _Run:
                 "track_pos": tracks.position_m,
                 "track_vel": tracks.velocity_m_s,
                 "track_dir": tracks.direction,
+                "track_cov": np.ascontiguousarray(tracks.covariance[..., :2, :2]),
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est
@@ -251,24 +253,32 @@ class _Run:
 
     def integrate(self, k: int, tau: np.ndarray) -> None:
         """Dynamics (and odometry) over one control period with torques held."""
-        b, dt = self.b, self.cfg.dt_s
-        for j in range(self.cfg.substeps):
-            t_sub = (k * self.cfg.substeps + j) * dt
-            if b.odometry:
-                wheels = dynamics.wheel_speeds(self.state, b.params)
-                if b.encoder_noise_std_rad_s > 0:
-                    counter = k * self.cfg.substeps + j
-                    wheels = encoder_noise(wheels, b.encoder_noise_std_rad_s, self.seeds, counter)
-                bias = encoder_bias(b.faults, t_sub)
-                if bias is not None:
-                    wheels = wheels + bias
-                self.pose_est = odometry_step(self.pose_est, wheels, dt, b.params)
-            factor = wheel_factor(b.faults, t_sub)
-            applied = tau if factor is None else tau * factor
-            self.state = dynamics.step(self.state, applied, dt, b.params)
-        self.steps += self.cfg.substeps
-        if not b.odometry:
+        b, dt, compiled = self.b, self.cfg.dt_s, self.cfg.kernels == "compiled"
+        if not b.odometry and (b.faults is None or not b.faults.has_wheel_faults):
+            self.state = dynamics.advance(
+                self.state, tau, dt, self.cfg.substeps, b.params, compiled
+            )
             self.pose_est = self.state[:, :3]
+        else:
+            for j in range(self.cfg.substeps):
+                t_sub = (k * self.cfg.substeps + j) * dt
+                if b.odometry:
+                    wheels = dynamics.wheel_speeds(self.state, b.params)
+                    if b.encoder_noise_std_rad_s > 0:
+                        counter = k * self.cfg.substeps + j
+                        wheels = encoder_noise(
+                            wheels, b.encoder_noise_std_rad_s, self.seeds, counter
+                        )
+                    bias = encoder_bias(b.faults, t_sub)
+                    if bias is not None:
+                        wheels = wheels + bias
+                    self.pose_est = odometry_step(self.pose_est, wheels, dt, b.params)
+                factor = wheel_factor(b.faults, t_sub)
+                applied = tau if factor is None else tau * factor
+                self.state = dynamics.advance(self.state, applied, dt, 1, b.params, compiled)
+            if not b.odometry:
+                self.pose_est = self.state[:, :3]
+        self.steps += self.cfg.substeps
 
 
 def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule | None) -> None:
@@ -378,13 +388,15 @@ def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
         "reference_length_m": ref.length_m,
         "reference_duration_s": ref.duration_s,
         "robot_radius_m": params.radius_m,
+        "reference": ref,
+        "robot_params": params,
         **batch.meta,
     }
     if batch.obstacles is not None:
         meta["obstacle_radius_m"] = batch.obstacles.radius_m
         meta["obstacle_active"] = batch.obstacles.active
-    if batch.sonar is not None:
-        meta["sonar_layout"] = batch.sonar.config.layout
+    if batch.sensor is not None:
+        meta |= batch.sensor.meta()
     if batch.faults is not None:
         meta["faults"] = list(batch.faults.specs)
     return meta
