@@ -10,10 +10,12 @@ from typing import Annotated, Any
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from mecanav import __version__, interrupts, numerics
+from mecanav.cli_io import console, err_console
+from mecanav.cli_io import fail as _fail
+from mecanav.cli_io import fmt as _fmt
 from mecanav.scenario.config import Scenario, default_scenario, load_scenario
 from mecanav.scenario.validate import ConfigError
 
@@ -24,24 +26,6 @@ app = typer.Typer(
     rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-console = Console()
-err_console = Console(stderr=True, soft_wrap=True)
-
-
-def _fail(message: str, code: int) -> None:
-    err_console.print(f"mecanav: error: {message}", markup=False, highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
-
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "—"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
-
 
 SUMMARY_ROWS = (
     ("reached_goal", "reached goal", ""),
@@ -304,49 +288,6 @@ def export(
         console.print(f"Foxglove layout: {done.layout}", soft_wrap=True)
 
 
-PLAN_ROWS = (
-    ("length_m", "path length", "m"),
-    ("yardstick_length_m", "shortest (visibility graph)", "m"),
-    ("length_ratio", "length / shortest", ""),
-    ("smoothness_rad", "smoothness Σ|Δheading|", "rad"),
-    ("min_clearance_m", "min clearance", "m"),
-    ("evaluations", "cost evaluations", ""),
-    ("wall_time_s", "wall time", "s"),
-)
-
-
-def _plan_summary(result: Any, config: Any, wall_time_s: float) -> dict[str, Any]:
-    """plan.json of a plan (non-finite numbers become null)."""
-    import dataclasses
-    import math
-
-    def num(value: float) -> float | None:
-        return float(value) if math.isfinite(value) else None
-
-    yardstick = result.yardstick_length_m
-    ratio = result.length_m / yardstick if math.isfinite(yardstick) and yardstick > 0 else None
-    return {
-        "length_m": num(result.length_m),
-        "smoothness_rad": num(result.smoothness_rad),
-        "min_clearance_m": num(result.min_clearance_m),
-        "cost": num(result.cost),
-        "evaluations": int(result.evaluations),
-        "yardstick_length_m": num(yardstick),
-        "length_ratio": ratio,
-        "feasible": bool(result.feasible),
-        "waypoints_m": [[float(x), float(y)] for x, y in result.waypoints],
-        "planner": dataclasses.asdict(config),
-        "wall_time_s": wall_time_s,
-    }
-
-
-def _write_path_csv(path: Path, points: Any) -> Path:
-    """The dense planned path as ``x,y`` rows [m]."""
-    lines = ["x,y"] + [f"{float(x):.6f},{float(y):.6f}" for x, y in points]
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
 @app.command()
 def plan(
     scenario: Annotated[
@@ -375,6 +316,7 @@ def plan(
         write_json,
         write_outputs,
     )
+    from mecanav.plan_files import PLAN_ROWS, plan_summary, write_path_csv
     from mecanav.scenario.optimized import endpoints, plan_for, static_obstacles
 
     try:
@@ -405,10 +347,10 @@ def plan(
     except ValueError as exc:
         _fail(f"{scenario}: {exc}", 2)
     wall = time.perf_counter() - t0
-    summary = _plan_summary(result, cfg, wall)
+    summary = plan_summary(result, cfg, wall)
     radius = sc.robot.radius_m
     writers = [
-        lambda d: _write_path_csv(d / "path.csv", result.path),
+        lambda d: write_path_csv(d / "path.csv", result.path),
         lambda d: write_json(d / "plan.json", summary),
         lambda d: plot_plan(
             result, start, goal, obstacles, radius, cfg.clearance_m, d / "plan.png"
@@ -558,7 +500,9 @@ def bench(
     from mecanav.scenario.overrides import parse_overrides
 
     if report is not None:
-        _bench_report(report)
+        from mecanav.bench.command import bench_report
+
+        bench_report(report)
         return
     try:
         config = resolve(
@@ -572,67 +516,9 @@ def bench(
         )
     except (BenchError, ConfigError) as exc:
         _fail(str(exc), 2)
-    _bench_run(config, out, workers, scheduler, batch_size, not no_report)
+    from mecanav.bench.command import bench_run
 
-
-def _bench_report(out: Path) -> None:
-    """``mecanav bench --report OUT``: redraw the report from OUT's store."""
-    from mecanav.bench.config import BenchError
-    from mecanav.bench.report import write_report
-
-    try:
-        files = write_report(out)
-    except BenchError as exc:
-        _fail(str(exc), 2)
-    console.print(f"report redrawn in {out}/: {len(files)} files")
-
-
-def _bench_run(
-    config: Any,
-    out: Path,
-    workers: int | None,
-    scheduler: str | None,
-    batch_size: int,
-    report: bool,
-) -> None:
-    """Run a resolved benchmark with a progress bar; exit 130 on Ctrl-C, 2 on bad input."""
-    import os
-
-    from mecanav.bench.config import BenchError
-    from mecanav.bench.progress import RichProgress
-    from mecanav.bench.report import write_report
-    from mecanav.bench.run import BenchInterruptedError, run_bench
-    from mecanav.bench.store import StoreError
-
-    n_workers = workers if workers is not None else (os.cpu_count() or 1)
-    if n_workers < 1 or batch_size < 1:
-        flag, value = ("--workers", n_workers) if n_workers < 1 else ("--batch-size", batch_size)
-        _fail(f"{flag}: must be >= 1 (got {value})", 2)
-    where = f"Dask ({scheduler})" if scheduler else f"{n_workers} worker(s)"
-    err_console.print(
-        f"mecanav bench: {len(config.families)} families × {len(config.methods)} methods × "
-        f"{len(config.perceptions)} trackers × {config.runs} runs on {where}",
-        highlight=False,
-    )
-    try:
-        with RichProgress(err_console) as bar:
-            outcome = run_bench(config, out, n_workers, scheduler, batch_size, bar)
-    except (BenchError, StoreError) as exc:
-        _fail(str(exc), 2)
-    except BenchInterruptedError as exc:
-        err_console.print(
-            f"mecanav bench: interrupted; {exc.stored} rows stored in {exc.path}; "
-            "run the same command again to resume",
-            highlight=False,
-        )
-        raise typer.Exit(130) from None
-    console.print(
-        f"{outcome.computed} episodes computed, {outcome.stored} rows in {outcome.store_path}"
-    )
-    if report:
-        with console.status("drawing the report..."):
-            files = write_report(out)
-        console.print(f"report: {out / 'report.md'} ({len(files)} files)")
+    bench_run(config, out, workers, scheduler, batch_size, not no_report)
 
 
 @app.command()
@@ -668,6 +554,7 @@ def main() -> None:
             if numerics.float_mode() != "raise":
                 warnings.simplefilter("ignore")  # a user never sees a library's warning spew
             code = app(standalone_mode=False)
+        interrupts.check()  # the command line turns a KeyboardInterrupt into exit code 130
         sys.exit(code if isinstance(code, int) else 0)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)

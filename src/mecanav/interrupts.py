@@ -43,7 +43,22 @@ def _handler(signum: int, frame: FrameType | None) -> None:
     if _state["depth"]:
         _state["pending"] = 1  # inside deferred(): raised when the block ends
         return
+    if _in_compiler(frame):
+        return  # an exception there would be printed and lost: raised at the next check()
     raise Interrupted(signum)
+
+
+_COMPILER_PARTS = ("/numba/", "/llvmlite/")
+
+
+def _in_compiler(frame: FrameType | None) -> bool:
+    """Whether ``frame`` or a caller runs inside the kernel compiler (numba, llvmlite)."""
+    while frame is not None:
+        name = frame.f_code.co_filename.replace("\\", "/")
+        if any(part in name for part in _COMPILER_PARTS):
+            return True
+        frame = frame.f_back
+    return False
 
 
 def install() -> None:

@@ -203,7 +203,8 @@ def in_process(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):
         raise AssertionError("the input was accepted: it would run")
 
     monkeypatch.setattr("mecanav.runner.run_scenario", accepted)
-    monkeypatch.setattr("mecanav.planning.optimized.plan_for", accepted)
+    monkeypatch.setattr("mecanav.scenario.optimized.plan_for", accepted)
+    monkeypatch.setattr("mecanav.scenario.build.plan_for", accepted)
 
     def call(capsys: pytest.CaptureFixture, *args: str) -> tuple[int, str, str, float]:
         monkeypatch.setattr(sys, "argv", ["mecanav", *args])
