@@ -185,6 +185,8 @@ class _Run:
         self.last_ranges = np.full((n, n_sensors), np.nan)
         self.held = stuck_init(batch.faults, n_sensors)
         self.monitor_state = batch.monitor.init(n) if batch.monitor is not None else None
+        self.readings: Readings | None = None
+        self.sensor_ok: np.ndarray | None = None
         self.recorder = Recorder()
         self.steps = 0
         self.controller = with_kernels(batch.controller, config.kernels == "compiled")
@@ -209,6 +211,7 @@ class _Run:
             fired = np.broadcast_to(fired, ranges.shape)
             readings = Readings(ranges, fired, readings.layout)
         self.last_ranges = readings.latest_ranges(self.last_ranges)
+        self.readings = readings
         out |= readings.channels()
         if b.tracker is not None:
             inp = TrackerInput(t, readings, world, pose, self.pose_est, self.path_dir)
@@ -227,6 +230,8 @@ class _Run:
             base_dir=np.broadcast_to(self.base_dir[k], (b.n_worlds, 2)),
             tracks=tracks,
             ranges=self.last_ranges if b.sensor is not None else None,
+            readings=self.readings,
+            sensor_ok=self.sensor_ok,
         )
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir

@@ -17,6 +17,7 @@ from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracks
 from mecanav.planning.reference import TimedPolyline
 from mecanav.registry import Registry
+from mecanav.sensing.base import Readings
 from mecanav.types import Reference
 
 
@@ -38,6 +39,12 @@ class PlannerInput:
     """Obstacle tracks, or None without perception."""
     ranges: np.ndarray | None
     """(N, S) latest range of each sonar [m], NaN for no echo; None without sonar."""
+    readings: Readings | None = None
+    """This tick's readings (which sensors fired and what they heard); None without a sensor
+    or when none was due."""
+    sensor_ok: np.ndarray | None = None
+    """(N, S) bool, the sensors the health monitor trusts (None: all); a failed sensor's
+    silence is not evidence of free space."""
 
 
 @dataclass(frozen=True)
