@@ -8,6 +8,7 @@ length and time are measured against.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,12 +16,14 @@ import numpy as np
 from mecanav.control.reallocation import WheelMonitor
 from mecanav.control.registry import make_controller
 from mecanav.perception import make_tracker
+from mecanav.perception.health import SensorHealthMonitor
 from mecanav.planning.avoidance.base import PlannerContext, make_planner
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.planning.reference import TimedPolyline
 from mecanav.scenario.config import PathConfig, Scenario
 from mecanav.scenario.optimized import plan_for, static_obstacles
 from mecanav.sensing import make_sensor
+from mecanav.sensing.base import Sensor
 from mecanav.sim.faults import FaultSchedule
 from mecanav.sim.simulator import Batch, start_state
 from mecanav.world.obstacles import ObstacleField
@@ -106,7 +109,7 @@ def world_seeds(seed: int, n_worlds: int) -> np.ndarray:
 
 def _shared_key(s: Scenario) -> tuple:
     clock = (s.simulation.dt_s, s.simulation.control_period_s)
-    key = (s.robot, s.controller, s.path, s.sonar, s.perception, s.avoidance, clock)
+    key = (s.robot, s.controller, s.path, s.sonar, s.perception, s.avoidance, s.health, clock)
     if s.path.shape == "optimized":  # the planned reference depends on these too
         key += (s.planner, static_obstacles(s).tobytes())
     return key
@@ -170,10 +173,20 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         encoder_noise_std_rad_s=first.perception.encoder_noise_std_rad_s,
         faults=FaultSchedule.from_specs([s.faults for s in scenarios]),
         monitor=_monitor(first),
+        health=_health(first, sensor),
         meta={
             "name": [s.name for s in scenarios],
             "seed": np.array([s.simulation.seed for s in scenarios]),
         },
+    )
+
+
+def _health(s: Scenario, sensor: Sensor | None) -> SensorHealthMonitor | None:
+    """The sensor health monitor of the scenario, or None without sensing or when it is off."""
+    if sensor is None or not s.health.enabled:
+        return None
+    return SensorHealthMonitor(
+        s.health, sensor.layout, math.radians(s.sonar.fov_deg), sensor.range_max_m
     )
 
 

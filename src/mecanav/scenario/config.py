@@ -39,6 +39,7 @@ from mecanav.control.registry import controller_entry
 from mecanav.model.params import RobotParams
 from mecanav.perception import PerceptionConfig
 from mecanav.perception.config import option_names, owners_of, tracker_entry
+from mecanav.perception.health import HealthOptions
 from mecanav.planning.avoidance.base import NoOptions, planner_entry
 from mecanav.planning.path_optimization import PlannerConfig
 from mecanav.planning.paths import NAMED_PATHS
@@ -156,6 +157,8 @@ class Scenario:
     """ABC planner of ``[path] shape = "optimized"`` (unused by other shapes)."""
     faults: tuple[FaultSpec, ...] = ()
     """Sensor and wheel faults (``[[faults]]``)."""
+    health: HealthOptions = field(default_factory=HealthOptions)
+    """The sensor health monitor (``[health]``)."""
     source: str = "<built-in>"
 
     def with_seed(self, seed: int) -> Scenario:
@@ -167,7 +170,7 @@ _SCENARIO_FIELDS = {f.name: f for f in dataclasses.fields(Scenario)}
 
 SECTIONS = (
     "name", "simulation", "robot", "controller", "path", "obstacles", "sonar", "perception", "avoidance",
-    "planner", "faults",
+    "planner", "faults", "health",
 )  # fmt: skip
 
 
@@ -314,6 +317,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
             *_method_options(data.get("avoidance", {}), "avoidance", "none", planner_entry)
         ),
         planner=build(PlannerConfig, data.get("planner", {}), "planner"),
+        health=build(HealthOptions, data.get("health", {}), "health"),
         faults=_faults(data.get("faults", [])),
         source=source,
     )

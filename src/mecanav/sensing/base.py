@@ -53,11 +53,15 @@ class Readings:
         fired: (N, S) bool, the sensors that produced a reading (possibly a read-only
             broadcast view).
         layout: Where the S sensors sit and point: what places a range in the world.
+        invalid: (N, S) bool or None, the due sensors whose reading was invalid.
     """
 
     ranges_m: np.ndarray
     fired: np.ndarray
     layout: SonarLayout
+    invalid: np.ndarray | None = None
+    """(N, S) bool, sensors that were due but returned an invalid reading (a timeout: neither
+    an echo nor a silence; ``fired`` is False there); None when every due sensor fired."""
 
     RANGES_CHANNEL: ClassVar[str] = "sonar"
     """Name of the recorded channel of the ranges, (T, N, S)."""

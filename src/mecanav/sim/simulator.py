@@ -35,6 +35,7 @@ from mecanav.control.registry import Controller, with_kernels
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracker, TrackerInput
+from mecanav.perception.health import SensorHealthMonitor, trusted_readings
 from mecanav.perception.odometry import encoder_noise, odometry_step
 from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, path_direction
 from mecanav.planning.reference import TimedPolyline
@@ -117,6 +118,8 @@ class Batch:
     """Sensor and wheel faults of every world (None: none)."""
     monitor: WheelMonitor | None = None
     """Wheel fault detection and torque reallocation (None: off)."""
+    health: SensorHealthMonitor | None = None
+    """The sensor health monitor (None: every sensor trusted)."""
     meta: dict = field(default_factory=dict)
 
     @property
@@ -187,6 +190,7 @@ class _Run:
         self.monitor_state = batch.monitor.init(n) if batch.monitor is not None else None
         self.readings: Readings | None = None
         self.sensor_ok: np.ndarray | None = None
+        self.health_state = batch.health.init(n) if batch.health is not None else None
         self.recorder = Recorder()
         self.steps = 0
         self.controller = with_kernels(batch.controller, config.kernels == "compiled")
@@ -205,11 +209,9 @@ class _Run:
         pose = self.state[:, :3]
         readings = b.sensor.read(pose, world, self.seeds, k, t_prev, t)
         if b.faults is not None and b.faults.has_sensor_faults:
-            ranges, fired, self.held = apply_sensor_faults(
-                b.faults, self.held, t, readings.ranges_m, readings.fired
-            )
-            fired = np.broadcast_to(fired, ranges.shape)
-            readings = Readings(ranges, fired, readings.layout)
+            readings = self._faulty(readings, t)
+        if b.health is not None:
+            readings, out["sensor_ok"] = self._checked(readings, t)
         self.last_ranges = readings.latest_ranges(self.last_ranges)
         self.readings = readings
         out |= readings.channels()
@@ -217,6 +219,28 @@ class _Run:
             inp = TrackerInput(t, readings, world, pose, self.pose_est, self.path_dir)
             self.tracker_state = b.tracker.update(self.tracker_state, inp)
         return out
+
+    def _faulty(self, readings: Readings, t: float) -> Readings:
+        """The readings as the faulty sensors give them; a dead sensor's are invalid."""
+        due = np.broadcast_to(readings.fired, readings.ranges_m.shape)
+        ranges, fired, self.held = apply_sensor_faults(
+            self.b.faults, self.held, t, readings.ranges_m, readings.fired
+        )
+        fired = np.broadcast_to(fired, ranges.shape)
+        invalid = due & ~fired
+        return Readings(ranges, fired, readings.layout, invalid if invalid.any() else None)
+
+    def _checked(self, readings: Readings, t: float) -> tuple[Readings, np.ndarray]:
+        """The health monitor's verdict on this tick's readings, and the trusted readings."""
+        b = self.b
+        if np.any(readings.fired) or readings.invalid is not None:
+            tracks = b.tracker.tracks(self.tracker_state) if b.tracker is not None else None
+            self.health_state = b.health.step(self.health_state, readings, self.pose_est, tracks, t)
+            self.sensor_ok = self.health_state.ok
+        ok = self.health_state.ok if self.sensor_ok is None else self.sensor_ok
+        if not ok.all():
+            readings = trusted_readings(readings, ok)
+        return readings, ok
 
     def decide(self, k: int, t: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Planner and controller: the torques held over the next control period."""

@@ -2,13 +2,14 @@
 
 Importing this package registers the built-in families (one module each): ``crossing``,
 ``oblique``, ``head_on``, ``overtaking``, ``overtaken``, ``multi``, ``static_clutter``,
-``circle_crossing``, ``patrol`` and ``paper``. :mod:`~mecanav.scenario.families.base` holds the
+``circle_crossing``, ``patrol``, ``paper`` and ``faults``. :mod:`~mecanav.scenario.families.base` holds the
 registry, the :class:`Episode` and the suites.
 """
 
 from mecanav.scenario.families import (
     circle_crossing,
     crossing,
+    faults,
     head_on,
     multi,
     oblique,
@@ -49,6 +50,7 @@ __all__ = [
     "crossing_scenario",
     "crossing_sweep",
     "family_entry",
+    "faults",
     "head_on",
     "make_family",
     "multi",

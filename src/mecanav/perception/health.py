@@ -1,0 +1,242 @@
+"""Sensor health monitor: which range sensors of each world can still be trusted.
+
+A sensor is marked failed, per world, on any of three kinds of evidence:
+
+* **invalid** — ``invalid_count`` invalid readings in a row (a sensor whose echo line is
+  broken times out on every firing: it is due, but reports neither an echo nor a silence);
+* **stuck** — ``stuck_count`` echoes in a row with exactly the same range while the robot
+  moved at least ``stuck_motion_m`` along the sensor's axis since the first of them (an echo
+  off anything that is not moving with the robot changes by about that much);
+* **disagrees** — ``silent_count`` silences in a row while a track that other sensors keep
+  alive lies well inside the sensor's cone and range (the sensor should have heard it).
+
+A failed sensor is trusted again after ``recover_count`` readings in a row that contradict the
+evidence (valid readings; a changing range; an echo). The simulator gives the tracker only the
+readings of trusted sensors, and hands the planner the (N, S) ``sensor_ok`` mask, so that a
+failed sensor's sector counts as unseen, never as free. Everything is per world and
+vectorized over worlds × sensors (and, for the disagreement check, the occupied track slots
+only); world i's verdict depends on world i only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mecanav.bounds import bounded
+from mecanav.perception.tracks import Tracks
+from mecanav.sensing.base import Readings
+from mecanav.sensing.layout import SonarLayout, sensor_poses
+
+REASONS = ("ok", "invalid", "stuck", "disagrees")
+"""Names of the codes of :attr:`HealthState.reason`."""
+_OK, _INVALID, _STUCK, _DISAGREES = range(4)
+
+
+@dataclass(frozen=True)
+class HealthOptions:
+    """``[health]``: the sensor health monitor's thresholds."""
+
+    enabled: bool = True
+    """Run the monitor (False: every sensor is trusted, as without it)."""
+    invalid_count: int = bounded(3, "[1, 1000]")
+    """Invalid readings in a row that mark a sensor failed."""
+    stuck_count: int = bounded(6, "[2, 1000]")
+    """Identical echo ranges in a row that mark a sensor stuck (with the motion below)."""
+    stuck_motion_m: float = bounded(0.1, "[0, 100]", "m")
+    """Robot travel along the sensor's axis over the identical echoes that makes them
+    implausible [m]."""
+    silent_count: int = bounded(10, "[1, 1000]")
+    """Silences in a row with a track inside the cone that mark a sensor failed."""
+    track_min_readings: int = bounded(5, "[1, 100000]")
+    """Readings a track needs before it counts as evidence against a silent sensor."""
+    track_max_age_s: float = bounded(0.3, "(0, 100]", "s")
+    """A track counts as evidence only if it was seen within this time [s]."""
+    cone_fraction: float = bounded(0.35, "(0, 1]")
+    """Part of the cone's half-angle the track's centre must lie within."""
+    range_fraction: float = bounded(0.7, "(0, 1]")
+    """Part of the maximum range the track's near edge must lie within."""
+    recover_count: int = bounded(3, "[1, 1000]")
+    """Contradicting readings in a row after which a failed sensor is trusted again."""
+
+
+@dataclass(frozen=True)
+class HealthState:
+    """Per world and sensor (N, S): the monitor's counters and verdict."""
+
+    invalid_run: np.ndarray
+    """Invalid readings in a row."""
+    same_run: np.ndarray
+    """Echoes in a row with the same range as the first of them."""
+    same_range_m: np.ndarray
+    """The repeated range [m] (NaN: none)."""
+    same_from_m: np.ndarray
+    """(N, S, 2) robot position at the first of the repeated echoes [m]."""
+    silent_run: np.ndarray
+    """Silences in a row against a track inside the cone."""
+    good_run: np.ndarray
+    """Contradicting readings in a row (while failed)."""
+    reason: np.ndarray
+    """int8 code into REASONS: why the sensor is failed (0: trusted)."""
+
+    @property
+    def ok(self) -> np.ndarray:
+        """(N, S) bool, the trusted sensors."""
+        return self.reason == _OK
+
+
+class SensorHealthMonitor:
+    """Thin holder of the options and the sensors' geometry around :func:`health_step`."""
+
+    def __init__(
+        self, options: HealthOptions, layout: SonarLayout, fov_rad: float, range_max_m: float
+    ) -> None:
+        """Store the thresholds and the geometry the disagreement check needs.
+
+        Args:
+            options: Thresholds.
+            layout: Where the sensors sit and point.
+            fov_rad: Full cone angle of a sensor [rad].
+            range_max_m: Longest range a sensor reports [m].
+        """
+        self.options, self.layout = options, layout
+        self.fov_rad, self.range_max_m = fov_rad, range_max_m
+
+    def init(self, n_worlds: int) -> HealthState:
+        """Every sensor trusted, no evidence gathered."""
+        shape = (n_worlds, self.layout.n_sensors)
+        zeros = np.zeros(shape, dtype=np.int64)
+        return HealthState(
+            zeros, zeros, np.full(shape, np.nan), np.zeros((*shape, 2)), zeros, zeros,
+            np.zeros(shape, dtype=np.int8),
+        )  # fmt: skip
+
+    def step(
+        self,
+        state: HealthState,
+        readings: Readings,
+        pose: np.ndarray,
+        tracks: Tracks | None,
+        t_s: float,
+    ) -> HealthState:
+        """Absorb one tick's readings; see :func:`health_step`."""
+        expected = None
+        if tracks is not None:
+            expected = expected_echoes(
+                tracks, pose, self.layout, self.fov_rad, self.range_max_m, t_s, self.options
+            )
+        return health_step(state, readings, pose, expected, self.layout, self.options)
+
+
+def expected_echoes(
+    tracks: Tracks,
+    pose: np.ndarray,
+    layout: SonarLayout,
+    fov_rad: float,
+    range_max_m: float,
+    t_s: float,
+    options: HealthOptions,
+) -> np.ndarray:
+    """(N, S) bool: a well-established, recently seen track lies inside the sensor's cone core.
+
+    Only the occupied, established track slots are examined (compacted first).
+    """
+    n, s = pose.shape[0], layout.n_sensors
+    out = np.zeros((n, s), dtype=bool)
+    recent = (t_s - tracks.last_seen_s) <= options.track_max_age_s
+    w, k = np.nonzero(tracks.valid & (tracks.n_readings >= options.track_min_readings) & recent)
+    if w.size == 0:
+        return out
+    sensors = sensor_poses(layout, pose[w])  # (P, S, 3)
+    d = tracks.position_m[w, k][:, None, :] - sensors[..., :2]
+    dist = np.hypot(d[..., 0], d[..., 1])
+    bearing = np.arctan2(d[..., 1], d[..., 0]) - sensors[..., 2]
+    bearing = np.abs((bearing + np.pi) % (2 * np.pi) - np.pi)
+    inside = (bearing <= options.cone_fraction * fov_rad / 2) & (
+        dist <= options.range_fraction * range_max_m
+    )
+    np.logical_or.at(out, w, inside)
+    return out
+
+
+def _along_axis(displacement: np.ndarray, pose: np.ndarray, layout: SonarLayout) -> np.ndarray:
+    """(N, S) |displacement · sensor axis| for (N, S, 2) displacements [m]."""
+    heading = pose[:, 2:3] + np.asarray(layout.pointing_angle_rad)
+    return np.abs(displacement[..., 0] * np.cos(heading) + displacement[..., 1] * np.sin(heading))
+
+
+def health_step(
+    state: HealthState,
+    readings: Readings,
+    pose: np.ndarray,
+    expected: np.ndarray | None,
+    layout: SonarLayout,
+    options: HealthOptions,
+) -> HealthState:
+    """One tick of the monitor: update the counters from the readings, then the verdicts.
+
+    Args:
+        state: Previous state.
+        readings: This tick's readings (``fired`` valid readings, ``invalid`` the timeouts).
+        pose: (N, 3) robot pose the system believes [m, m, rad].
+        expected: (N, S) bool, sensors a confirmed track should echo in (None: no evidence).
+        layout: Where the sensors sit and point.
+        options: Thresholds.
+
+    Returns:
+        The new state (the inputs are not modified).
+    """
+    fired = np.broadcast_to(readings.fired, readings.ranges_m.shape)
+    invalid = readings.invalid if readings.invalid is not None else np.zeros_like(fired)
+    echo = fired & np.isfinite(readings.ranges_m)
+    silence = fired & ~echo
+    invalid_run = np.where(invalid, state.invalid_run + 1, np.where(fired, 0, state.invalid_run))
+    same = echo & (readings.ranges_m == state.same_range_m)
+    restart = echo & ~same
+    here = np.broadcast_to(pose[:, None, :2], state.same_from_m.shape)
+    same_run = np.where(same, state.same_run + 1, np.where(restart, 1, state.same_run))
+    same_range = np.where(restart, readings.ranges_m, state.same_range_m)
+    same_from = np.where(restart[..., None], here, state.same_from_m)
+    moved = _along_axis(here - same_from, pose, layout)
+    against = silence & (expected if expected is not None else False)
+    silent_run = np.where(against, state.silent_run + 1, np.where(echo, 0, state.silent_run))
+    evidence = np.select(
+        [
+            invalid_run >= options.invalid_count,
+            (same_run >= options.stuck_count) & (moved >= options.stuck_motion_m),
+            silent_run >= options.silent_count,
+        ],
+        [_INVALID, _STUCK, _DISAGREES],
+        _OK,
+    ).astype(np.int8)
+    reason, good_run = _verdict(state, evidence, fired, echo, restart, options)
+    return HealthState(invalid_run, same_run, same_range, same_from, silent_run, good_run, reason)
+
+
+def _verdict(
+    state: HealthState,
+    evidence: np.ndarray,
+    fired: np.ndarray,
+    echo: np.ndarray,
+    restart: np.ndarray,
+    options: HealthOptions,
+) -> tuple[np.ndarray, np.ndarray]:
+    """New failure codes and recovery counters: fail on evidence, recover on contradiction."""
+    contradicts = np.select(
+        [state.reason == _INVALID, state.reason == _STUCK, state.reason == _DISAGREES],
+        [fired, restart, echo],
+        False,
+    )
+    failed = state.reason != _OK
+    good_run = np.where(failed & contradicts, state.good_run + 1, 0)
+    recovered = failed & (good_run >= options.recover_count) & (evidence == _OK)
+    reason = np.where(evidence != _OK, evidence, np.where(recovered, _OK, state.reason))
+    good_run = np.where(reason == _OK, 0, good_run)
+    return reason.astype(np.int8), good_run
+
+
+def trusted_readings(readings: Readings, ok: np.ndarray) -> Readings:
+    """The readings of the trusted sensors only (a failed sensor reads as not fired)."""
+    fired = np.broadcast_to(readings.fired, readings.ranges_m.shape) & ok
+    return Readings(np.where(fired, readings.ranges_m, np.nan), fired, readings.layout)

@@ -1,0 +1,195 @@
+"""The sensor health monitor: each kind of evidence fails a sensor, contradiction recovers it,
+worlds are independent, and in a run a stuck or dead sensor is found and its readings dropped."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mecanav.perception.health import (
+    REASONS,
+    HealthOptions,
+    SensorHealthMonitor,
+    trusted_readings,
+)
+from mecanav.perception.tracks import Tracks
+from mecanav.scenario.build import build_batch
+from mecanav.scenario.config import scenario_from_dict
+from mecanav.scenario.validate import ConfigError
+from mecanav.sensing.base import Readings
+from mecanav.sensing.layout import SonarLayout
+from mecanav.sim.simulator import run
+
+LAYOUT = SonarLayout.paper()
+OPTS = HealthOptions()
+
+
+def monitor(options: HealthOptions = OPTS) -> SensorHealthMonitor:
+    return SensorHealthMonitor(options, LAYOUT, np.radians(15.0), 4.0)
+
+
+def readings(ranges: np.ndarray, fired: np.ndarray, invalid: np.ndarray | None = None) -> Readings:
+    return Readings(np.asarray(ranges, float), np.asarray(fired, bool), LAYOUT, invalid)
+
+
+def reason(state, world: int, sensor: int) -> str:
+    return REASONS[int(state.reason[world, sensor])]
+
+
+def test_invalid_readings_fail_a_sensor_and_valid_ones_recover_it() -> None:
+    m = monitor()
+    s = m.init(1)
+    pose = np.zeros((1, 3))
+    none = np.full((1, 6), np.nan)
+    invalid = np.zeros((1, 6), bool)
+    invalid[0, 2] = True
+    fired = ~invalid
+    for i in range(OPTS.invalid_count):
+        assert reason(s, 0, 2) == "ok", i
+        s = m.step(s, readings(none, fired, invalid), pose, None, 0.06 * i)
+    assert reason(s, 0, 2) == "invalid"
+    assert s.ok.sum() == 5
+    for i in range(OPTS.recover_count):
+        assert reason(s, 0, 2) == "invalid"
+        s = m.step(s, readings(none, np.ones((1, 6), bool)), pose, None, 1 + 0.06 * i)
+    assert s.ok.all()
+
+
+def test_a_repeated_range_fails_a_sensor_only_while_the_robot_moves_along_its_axis() -> None:
+    m = monitor()
+    fired = np.zeros((1, 6), bool)
+    fired[0, 0] = True
+    ranges = np.full((1, 6), np.nan)
+    ranges[0, 0] = 1.234
+    for axis_motion, expected in ((0.03, "stuck"), (0.0, "ok")):
+        s = m.init(1)
+        for i in range(OPTS.stuck_count + 2):
+            pose = np.array([[axis_motion * i, 0.05 * i * (axis_motion == 0), 0.0]])
+            s = m.step(s, readings(ranges, fired), pose, None, 0.06 * i)
+        assert reason(s, 0, 0) == expected
+    # a changing range contradicts: trusted again after recover_count of them
+    for i in range(OPTS.recover_count):
+        ranges = ranges.copy()
+        ranges[0, 0] = 1.0 - 0.01 * i
+        s = m.step(s, readings(ranges, fired), np.zeros((1, 3)), None, 2 + i)
+    assert s.ok.all()
+
+
+def one_track(position: tuple[float, float], t_s: float, n_readings: int = 20) -> Tracks:
+    n, k = 1, 2
+    track_id = np.array([[0, -1]])
+    pos = np.full((n, k, 2), np.nan)
+    pos[0, 0] = position
+    return Tracks(
+        track_id=track_id,
+        position_m=pos,
+        velocity_m_s=np.zeros((n, k, 2)),
+        covariance=np.zeros((n, k, 4, 4)),
+        age_s=np.array([[5.0, np.nan]]),
+        n_readings=np.array([[n_readings, 0]]),
+        last_seen_s=np.array([[t_s, np.nan]]),
+        direction=np.zeros((n, k), np.int8),
+    )
+
+
+def test_a_sensor_silent_on_a_track_inside_its_cone_is_failed() -> None:
+    m = monitor()
+    s = m.init(1)
+    pose = np.zeros((1, 3))
+    fired = np.ones((1, 6), bool)
+    silence = np.full((1, 6), np.nan)
+    for i in range(OPTS.silent_count):
+        t = 0.06 * i
+        s = m.step(s, readings(silence, fired), pose, one_track((1.5, 0.0), t), t)
+    # both forward sensors (at ±10°, pointing ahead) have the track in their cone core
+    assert [reason(s, 0, j) for j in range(6)] == ["disagrees"] * 2 + ["ok"] * 4
+    # a stale track or a young one is no evidence
+    for track in (one_track((1.5, 0.0), -10.0), one_track((1.5, 0.0), 0.0, n_readings=1)):
+        s = m.init(1)
+        for i in range(OPTS.silent_count + 2):
+            s = m.step(s, readings(silence, fired), pose, track, 0.06 * i)
+        assert s.ok.all()
+
+
+def test_world_i_does_not_depend_on_the_batch() -> None:
+    rng = np.random.default_rng(3)
+    n, ticks = 5, 40
+    m = monitor()
+    states = [m.init(n)] + [m.init(1) for _ in range(n)]
+    dead = rng.random((n, 6)) < 0.2
+    dead[0, 0] = True
+    for t in range(ticks):
+        ranges = np.where(
+            rng.random((n, 6)) < 0.5, np.round(rng.uniform(0.3, 3, (n, 6)), 1), np.nan
+        )
+        fired = (rng.random((n, 6)) < 0.7) & ~dead
+        invalid = ((rng.random((n, 6)) < 0.3) & ~fired) | dead
+        pose = rng.normal(size=(n, 3)) * 0.01 + np.array([[0.02 * t, 0, 0]])
+        states[0] = m.step(states[0], readings(ranges, fired, invalid), pose, None, 0.06 * t)
+        for i in range(n):
+            one = readings(ranges[i : i + 1], fired[i : i + 1], invalid[i : i + 1])
+            states[1 + i] = m.step(states[1 + i], one, pose[i : i + 1], None, 0.06 * t)
+    assert states[0].reason.any()
+    for i in range(n):
+        for f in dataclasses.fields(states[0]):
+            np.testing.assert_array_equal(
+                getattr(states[0], f.name)[i], getattr(states[1 + i], f.name)[0]
+            )
+
+
+def test_trusted_readings_drop_failed_sensors() -> None:
+    r = readings(np.array([[1.0, 2.0, np.nan, 3.0, np.nan, 4.0]]), np.ones((1, 6), bool))
+    ok = np.array([[True, False, True, True, True, True]])
+    t = trusted_readings(r, ok)
+    assert t.fired.tolist() == [[True, False, True, True, True, True]]
+    assert np.isnan(t.ranges_m[0, 1]) and t.ranges_m[0, 0] == 1.0
+
+
+STRAIGHT = {
+    "name": "health",
+    "path": {"points_m": [[0, 0], [5, 0]], "speed_m_s": 0.3},
+    "obstacles": [{"radius_m": 0.15, "position_m": [2.5, 1.5]}],
+    "avoidance": {"method": "priority_predictive"},
+    "simulation": {"duration_s": 8.0},
+}
+
+
+def _run(extra: dict):
+    sc = scenario_from_dict({**STRAIGHT, **extra})
+    return run(build_batch([sc]), sc.simulation).world(0)
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [{"kind": "sensor_stuck", "sensor": 1, "value": 0.8}, {"kind": "sensor_dead", "sensor": 2}],
+)
+def test_a_stuck_or_dead_forward_sensor_is_found_and_ignored(fault: dict) -> None:
+    rec = _run({"faults": [fault]})
+    ok = rec.channels["sensor_ok"][:, 0]
+    failed_at = rec.t[np.argmax(~ok[:, fault["sensor"] - 1])]
+    assert 0 < failed_at < 1.5
+    others = np.delete(ok, fault["sensor"] - 1, axis=1)
+    assert others.all()
+    assert not ok[-1, fault["sensor"] - 1]
+    if fault["kind"] == "sensor_stuck":
+        # after the verdict the tracker no longer gets the phantom echo
+        after = rec.t > failed_at + 0.1
+        assert not rec.channels["fired"][after, 0, 0].any()
+        assert rec.channels["fired"][after, 0, 1].any()
+
+
+def test_fault_free_run_trusts_every_sensor_and_the_monitor_can_be_switched_off() -> None:
+    rec = _run({})
+    assert rec.channels["sensor_ok"].all()
+    off = _run({"health": {"enabled": False}})
+    assert "sensor_ok" not in off.channels
+    np.testing.assert_array_equal(off.channels["state"], rec.channels["state"])
+
+
+def test_health_section_is_validated() -> None:
+    with pytest.raises(ConfigError, match=r"health\.silent_count"):
+        scenario_from_dict({**STRAIGHT, "health": {"silent_count": 0}})
+    with pytest.raises(ConfigError, match="did you mean 'stuck_count'"):
+        scenario_from_dict({**STRAIGHT, "health": {"stuck_cnt": 3}})
