@@ -1,6 +1,12 @@
-"""SIGINT and SIGTERM at random moments of ``mecanav run``: never a partial run folder.
+"""SIGINT and SIGTERM at random moments of ``mecanav run`` and ``mecanav bench``.
 
-Run: ``python benchmarks/bench_interrupts.py [--moments 20] [--seed 0]``
+Run: ``python benchmarks/bench_interrupts.py [--moments 20] [--seed 0] [--command run|bench]``
+
+``--command bench``: one benchmark (crossing, two methods, oracle, 24 runs, batches of 4, one
+worker) is interrupted again and again at moments drawn over an uninterrupted run's duration,
+each time resumed into the same store; after each interrupt the store must pass SQLite's
+integrity check and hold no row twice, and at the end, once run to completion, its rows must
+equal those of the uninterrupted run (all but the wall time).
 
 First one uninterrupted run measures how long a short run takes (start-up, simulation,
 writing). Then each of ``--moments`` runs gets SIGINT or SIGTERM (alternating) at a moment
@@ -16,6 +22,7 @@ from __future__ import annotations
 import argparse
 import shutil
 import signal
+import sqlite3
 import subprocess
 import sys
 import tempfile
@@ -78,12 +85,92 @@ def one_run(work: Path, sig: int | None, delay_s: float) -> tuple[str, float]:
     return outcome, wall
 
 
+BENCH_ARGS = [
+    "bench", "--families", "crossing", "--methods", "none,priority", "--perception", "oracle",
+    "--runs", "24", "--batch-size", "4", "--workers", "1", "--no-report",
+    "--set", "family.length_m=3",
+]  # fmt: skip
+
+
+def bench_call(out: Path, sig: int | None, delay_s: float) -> tuple[int, str, float]:
+    """``mecanav bench`` into ``out``, signalled after ``delay_s``: (exit code, stderr, wall)."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mecanav", *BENCH_ARGS, "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    if sig is not None:
+        time.sleep(delay_s)
+        proc.send_signal(sig)
+    _, stderr = proc.communicate()
+    return proc.returncode, stderr, time.perf_counter() - t0
+
+
+def store_problems(out: Path) -> tuple[list[str], int]:
+    """Integrity of ``out``'s store: (problems, rows)."""
+    path = out / "results.sqlite"
+    if not path.exists():
+        return [], 0
+    with sqlite3.connect(path) as db:
+        problems = [] if db.execute("PRAGMA integrity_check").fetchone()[0] == "ok" else ["corrupt"]
+        cols = [r[1] for r in db.execute("PRAGMA table_info(runs)") if r[5] > 0]
+        key = ", ".join(cols)
+        n = db.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+        distinct = db.execute(f"SELECT COUNT(*) FROM (SELECT DISTINCT {key} FROM runs)").fetchone()
+        if distinct[0] != n:
+            problems.append("duplicated rows")
+    return problems, n
+
+
+def bench_rows(out: Path) -> list[dict]:
+    """The store's rows, comparable between computations."""
+    from mecanav.bench.store import Store, comparable
+
+    with Store(out / "results.sqlite", create=False) as store:
+        return sorted(comparable(store.rows()), key=lambda r: sorted(map(str, r.items())))
+
+
+def main_bench(moments: int, rng: np.random.Generator) -> None:
+    """Interrupt one benchmark again and again; check the store each time and at the end."""
+    with tempfile.TemporaryDirectory() as root:
+        ref, out = Path(root) / "ref", Path(root) / "out"
+        code, _, full = bench_call(ref, None, 0.0)
+        _, expected = store_problems(ref)
+        print(f"uninterrupted bench: exit {code}, {expected} rows, {full:.2f} s")
+        broken = 0
+        for i in range(moments):
+            sig = signal.SIGINT if i % 2 == 0 else signal.SIGTERM
+            delay = float(rng.uniform(0.0, full))
+            code, stderr, _ = bench_call(out, sig, delay)
+            problems, n = store_problems(out)
+            if code not in (0, 128 + sig, 130, -sig, 1) or (
+                code == 1 and "init_import_site" not in stderr
+            ):
+                problems.append(f"exit {code}")
+            if "Traceback" in stderr and code != -sig:
+                problems.append("traceback")
+            broken += bool(problems)
+            state = f"BROKEN: {', '.join(problems)}" if problems else "ok"
+            print(f"  {sig.name:7s} at {delay:6.2f} s: exit {code}, {n} rows stored, {state}")
+        code, _, _ = bench_call(out, None, 0.0)
+        problems, n = store_problems(out)
+        same = bench_rows(out) == bench_rows(ref)
+        print(f"resumed to the end: exit {code}, {n} of {expected} rows, identical rows: {same}")
+        print(f"corrupt, duplicated or broken: {broken + (not same) + bool(problems)} of {moments}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--moments", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--command", choices=("run", "bench"), default="run")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
+    if args.command == "bench":
+        main_bench(args.moments, rng)
+        return
     counts: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as root:
         work = Path(root) / "ref"

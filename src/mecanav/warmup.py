@@ -24,9 +24,16 @@ def _controller() -> None:
     compiled.warm()
 
 
+def _health() -> None:
+    from mecanav.perception import health_compiled
+
+    health_compiled.warm()
+
+
 KERNELS: dict[str, Callable[[], None]] = {
     "dynamics (RK4)": _dynamics,
     "controller (backstepping)": _controller,
+    "sensor health monitor": _health,
 }
 """Kernel groups by name, each warmed by calling it once."""
 

@@ -12,6 +12,7 @@ from mecanav.perception.health import (
     REASONS,
     HealthOptions,
     SensorHealthMonitor,
+    health_step,
     trusted_readings,
 )
 from mecanav.perception.tracks import Tracks
@@ -26,8 +27,8 @@ LAYOUT = SonarLayout.paper()
 OPTS = HealthOptions()
 
 
-def monitor(options: HealthOptions = OPTS) -> SensorHealthMonitor:
-    return SensorHealthMonitor(options, LAYOUT, np.radians(15.0), 4.0)
+def monitor(options: HealthOptions = OPTS, compiled: bool = True) -> SensorHealthMonitor:
+    return SensorHealthMonitor(options, LAYOUT, np.radians(15.0), 4.0, compiled)
 
 
 def readings(ranges: np.ndarray, fired: np.ndarray, invalid: np.ndarray | None = None) -> Readings:
@@ -113,30 +114,59 @@ def test_a_sensor_silent_on_a_track_inside_its_cone_is_failed() -> None:
         assert s.ok.all()
 
 
-def test_world_i_does_not_depend_on_the_batch() -> None:
-    rng = np.random.default_rng(3)
-    n, ticks = 5, 40
-    m = monitor()
-    states = [m.init(n)] + [m.init(1) for _ in range(n)]
+def random_ticks(seed: int, n: int, ticks: int):
+    """Random readings with some sensors dead, repeated ranges and silences against tracks."""
+    rng = np.random.default_rng(seed)
     dead = rng.random((n, 6)) < 0.2
     dead[0, 0] = True
+    stuck = (rng.random((n, 6)) < 0.15) & ~dead
+    stuck[1, 0] = True
+    deaf = np.zeros((n, 6), bool)
+    deaf[2, 1] = True
     for t in range(ticks):
-        ranges = np.where(
-            rng.random((n, 6)) < 0.5, np.round(rng.uniform(0.3, 3, (n, 6)), 1), np.nan
-        )
-        fired = (rng.random((n, 6)) < 0.7) & ~dead
+        values = np.round(rng.uniform(0.3, 3, (n, 6)), 1)
+        ranges = np.where(stuck, 1.5, np.where(rng.random((n, 6)) < 0.5, values, np.nan))
+        ranges[deaf] = np.nan
+        fired = ((rng.random((n, 6)) < 0.7) | stuck | deaf) & ~dead
         invalid = ((rng.random((n, 6)) < 0.3) & ~fired) | dead
-        pose = rng.normal(size=(n, 3)) * 0.01 + np.array([[0.02 * t, 0, 0]])
-        states[0] = m.step(states[0], readings(ranges, fired, invalid), pose, None, 0.06 * t)
+        pose = rng.normal(size=(n, 3)) * 0.01 + np.array([[0.03 * t, 0, 0]])
+        expected = rng.random((n, 6)) < 0.8
+        yield readings(ranges, fired, invalid), pose, expected, 0.06 * t
+
+
+def _rows(r: Readings, i: int) -> Readings:
+    return readings(r.ranges_m[i : i + 1], r.fired[i : i + 1], r.invalid[i : i + 1])
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_world_i_does_not_depend_on_the_batch(compiled: bool) -> None:
+    n = 5
+    m = monitor(compiled=compiled)
+    states = [m.init(n)] + [m.init(1) for _ in range(n)]
+    for r, pose, _, t in random_ticks(3, n, 40):
+        states[0] = m.step(states[0], r, pose, None, t)
         for i in range(n):
-            one = readings(ranges[i : i + 1], fired[i : i + 1], invalid[i : i + 1])
-            states[1 + i] = m.step(states[1 + i], one, pose[i : i + 1], None, 0.06 * t)
+            states[1 + i] = m.step(states[1 + i], _rows(r, i), pose[i : i + 1], None, t)
     assert states[0].reason.any()
     for i in range(n):
         for f in dataclasses.fields(states[0]):
-            np.testing.assert_array_equal(
-                getattr(states[0], f.name)[i], getattr(states[1 + i], f.name)[0]
-            )
+            got, alone = getattr(states[0], f.name), getattr(states[1 + i], f.name)
+            axis = 1 if f.name == "counts" else 0
+            np.testing.assert_array_equal(np.take(got, [i], axis), alone)
+
+
+def test_kernel_agrees_with_the_numpy_reference() -> None:
+    fast, slow = monitor(compiled=True), monitor(compiled=False)
+    n = 8
+    a, b = fast.init(n), slow.init(n)
+    seen = set()
+    for r, pose, expected, _ in random_ticks(11, n, 80):
+        a = fast._kernel_step(a, r, pose, expected)
+        b = health_step(b, r, pose, expected, LAYOUT, OPTS)
+        for f in dataclasses.fields(a):
+            np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name))
+        seen |= set(np.unique(a.reason).tolist())
+    assert seen == {0, 1, 2, 3}
 
 
 def test_trusted_readings_drop_failed_sensors() -> None:

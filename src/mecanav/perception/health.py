@@ -65,20 +65,35 @@ class HealthOptions:
 class HealthState:
     """Per world and sensor (N, S): the monitor's counters and verdict."""
 
-    invalid_run: np.ndarray
-    """Invalid readings in a row."""
-    same_run: np.ndarray
-    """Echoes in a row with the same range as the first of them."""
+    counts: np.ndarray
+    """(4, N, S) int64 runs in a row: invalid readings, equal echoes, silences against a
+    track, contradicting readings while failed."""
     same_range_m: np.ndarray
     """The repeated range [m] (NaN: none)."""
     same_from_m: np.ndarray
     """(N, S, 2) robot position at the first of the repeated echoes [m]."""
-    silent_run: np.ndarray
-    """Silences in a row against a track inside the cone."""
-    good_run: np.ndarray
-    """Contradicting readings in a row (while failed)."""
     reason: np.ndarray
     """int8 code into REASONS: why the sensor is failed (0: trusted)."""
+
+    @property
+    def invalid_run(self) -> np.ndarray:
+        """Invalid readings in a row."""
+        return self.counts[0]
+
+    @property
+    def same_run(self) -> np.ndarray:
+        """Echoes in a row with the same range as the first of them."""
+        return self.counts[1]
+
+    @property
+    def silent_run(self) -> np.ndarray:
+        """Silences in a row against a track inside the cone."""
+        return self.counts[2]
+
+    @property
+    def good_run(self) -> np.ndarray:
+        """Contradicting readings in a row (while failed)."""
+        return self.counts[3]
 
     @property
     def ok(self) -> np.ndarray:
@@ -90,7 +105,12 @@ class SensorHealthMonitor:
     """Thin holder of the options and the sensors' geometry around :func:`health_step`."""
 
     def __init__(
-        self, options: HealthOptions, layout: SonarLayout, fov_rad: float, range_max_m: float
+        self,
+        options: HealthOptions,
+        layout: SonarLayout,
+        fov_rad: float,
+        range_max_m: float,
+        compiled: bool = True,
     ) -> None:
         """Store the thresholds and the geometry the disagreement check needs.
 
@@ -99,18 +119,26 @@ class SensorHealthMonitor:
             layout: Where the sensors sit and point.
             fov_rad: Full cone angle of a sensor [rad].
             range_max_m: Longest range a sensor reports [m].
+            compiled: Update with the numba kernel (False: the numpy reference).
         """
         self.options, self.layout = options, layout
         self.fov_rad, self.range_max_m = fov_rad, range_max_m
+        self.compiled = compiled
+        self.limits = np.array(
+            [options.invalid_count, options.stuck_count, options.silent_count,
+             options.recover_count], dtype=np.int64,
+        )  # fmt: skip
+        self.pointing = np.asarray(layout.pointing_angle_rad, dtype=float)
 
     def init(self, n_worlds: int) -> HealthState:
         """Every sensor trusted, no evidence gathered."""
         shape = (n_worlds, self.layout.n_sensors)
-        zeros = np.zeros(shape, dtype=np.int64)
         return HealthState(
-            zeros, zeros, np.full(shape, np.nan), np.zeros((*shape, 2)), zeros, zeros,
+            np.zeros((4, *shape), dtype=np.int64),
+            np.full(shape, np.nan),
+            np.zeros((*shape, 2)),
             np.zeros(shape, dtype=np.int8),
-        )  # fmt: skip
+        )
 
     def step(
         self,
@@ -126,7 +154,36 @@ class SensorHealthMonitor:
             expected = expected_echoes(
                 tracks, pose, self.layout, self.fov_rad, self.range_max_m, t_s, self.options
             )
-        return health_step(state, readings, pose, expected, self.layout, self.options)
+        if not self.compiled:
+            return health_step(state, readings, pose, expected, self.layout, self.options)
+        return self._kernel_step(state, readings, pose, expected)
+
+    def _kernel_step(
+        self,
+        state: HealthState,
+        readings: Readings,
+        pose: np.ndarray,
+        expected: np.ndarray | None,
+    ) -> HealthState:
+        """:func:`health_step` by the numba kernel, on copies of the state's arrays."""
+        from mecanav.perception.health_compiled import health_kernel
+
+        shape = readings.ranges_m.shape
+        fired = np.ascontiguousarray(np.broadcast_to(readings.fired, shape))
+        none = np.zeros(shape, dtype=np.bool_)
+        invalid = none if readings.invalid is None else np.ascontiguousarray(readings.invalid)
+        expected = none if expected is None else expected
+        new = HealthState(
+            state.counts.copy(), state.same_range_m.copy(), state.same_from_m.copy(),
+            state.reason.copy(),
+        )  # fmt: skip
+        health_kernel(
+            np.ascontiguousarray(readings.ranges_m, dtype=float), fired, invalid, expected,
+            np.ascontiguousarray(pose, dtype=float), self.pointing, new.counts,
+            new.same_range_m, new.same_from_m, new.reason, self.limits,
+            float(self.options.stuck_motion_m),
+        )  # fmt: skip
+        return new
 
 
 def expected_echoes(
@@ -211,7 +268,8 @@ def health_step(
         _OK,
     ).astype(np.int8)
     reason, good_run = _verdict(state, evidence, fired, echo, restart, options)
-    return HealthState(invalid_run, same_run, same_range, same_from, silent_run, good_run, reason)
+    counts = np.stack([invalid_run, same_run, silent_run, good_run])
+    return HealthState(counts, same_range, same_from, reason)
 
 
 def _verdict(

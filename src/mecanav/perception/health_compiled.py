@@ -1,0 +1,108 @@
+"""numba kernel of the sensor health monitor's counters and verdicts (one loop over worlds × sensors).
+
+:func:`mecanav.perception.health.health_step` is the reference: the kernel repeats its rules
+for one world and sensor at a time, in the same order, so the two agree exactly (but for the
+axis projection's ``cos``/``sin``, which may differ from numpy's in the last place). It is
+imported on the first step of a monitor, so importing the package does not load numba; the
+kernel is cached on disk (``cache=True``) and :func:`warm` compiles or loads it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_OK, _INVALID, _STUCK, _DISAGREES = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _verdict(old: int, evidence: int, fired: bool, echo: bool, restart: bool, good: int,
+             recover: int) -> tuple[int, int]:  # fmt: skip
+    """(new reason, new good-run counter) of one sensor."""
+    contradicts = False
+    if old == _INVALID:
+        contradicts = fired
+    elif old == _STUCK:
+        contradicts = restart
+    elif old == _DISAGREES:
+        contradicts = echo
+    failed = old != _OK
+    good = good + 1 if failed and contradicts else 0
+    recovered = failed and good >= recover and evidence == _OK
+    new = evidence if evidence != _OK else (_OK if recovered else old)
+    return new, (0 if new == _OK else good)
+
+
+@njit(cache=True)
+def health_kernel(
+    ranges: np.ndarray,
+    fired: np.ndarray,
+    invalid: np.ndarray,
+    expected: np.ndarray,
+    pose: np.ndarray,
+    pointing: np.ndarray,
+    counts: np.ndarray,
+    same_range: np.ndarray,
+    same_from: np.ndarray,
+    reason: np.ndarray,
+    limits: np.ndarray,
+    stuck_motion_m: float,
+) -> None:
+    """Update the monitor's arrays in place for one tick's readings.
+
+    Args:
+        ranges, fired, invalid, expected: (N, S) readings [m] and masks.
+        pose: (N, 3) believed robot poses.
+        pointing: (S,) sensor pointing angles on the body [rad].
+        counts: (4, N, S) int64 runs: invalid, same, silent, good.
+        same_range: (N, S) repeated range [m]; same_from: (N, S, 2) where it began [m].
+        reason: (N, S) int8 verdicts.
+        limits: int64 (invalid_count, stuck_count, silent_count, recover_count).
+        stuck_motion_m: Travel along the axis that makes repeated ranges implausible [m].
+    """
+    n, s = ranges.shape
+    for i in range(n):
+        for j in range(s):
+            f = fired[i, j]
+            r = ranges[i, j]
+            echo = f and r == r
+            ir = counts[0, i, j] + 1 if invalid[i, j] else (0 if f else counts[0, i, j])
+            same = echo and r == same_range[i, j]
+            restart = echo and not same
+            sr = counts[1, i, j] + 1 if same else (1 if restart else counts[1, i, j])
+            if restart:
+                same_range[i, j] = r
+                same_from[i, j, 0] = pose[i, 0]
+                same_from[i, j, 1] = pose[i, 1]
+            h = pose[i, 2] + pointing[j]
+            moved = abs(
+                (pose[i, 0] - same_from[i, j, 0]) * math.cos(h)
+                + (pose[i, 1] - same_from[i, j, 1]) * math.sin(h)
+            )
+            against = f and not echo and expected[i, j]
+            sl = counts[2, i, j] + 1 if against else (0 if echo else counts[2, i, j])
+            evidence = _OK
+            if ir >= limits[0]:
+                evidence = _INVALID
+            elif sr >= limits[1] and moved >= stuck_motion_m:
+                evidence = _STUCK
+            elif sl >= limits[2]:
+                evidence = _DISAGREES
+            new, good = _verdict(
+                int(reason[i, j]), evidence, f, echo, restart, counts[3, i, j], limits[3]
+            )
+            counts[0, i, j], counts[1, i, j], counts[2, i, j], counts[3, i, j] = ir, sr, sl, good
+            reason[i, j] = new
+
+
+def warm() -> None:
+    """Compile (or load from the disk cache) the kernel with the argument types a run uses."""
+    z = np.zeros((1, 1))
+    b = np.zeros((1, 1), dtype=np.bool_)
+    health_kernel(
+        z, b, b, b, np.zeros((1, 3)), np.zeros(1), np.zeros((4, 1, 1), dtype=np.int64),
+        np.full((1, 1), np.nan), np.zeros((1, 1, 2)), np.zeros((1, 1), dtype=np.int8),
+        np.array([3, 6, 10, 3], dtype=np.int64), 0.1,
+    )  # fmt: skip
