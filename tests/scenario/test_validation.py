@@ -265,3 +265,17 @@ def test_cli_bad_inputs_in_a_real_process(tmp_path: Path) -> None:
         assert len(res.stderr.strip().splitlines()) == 1 and fragment in res.stderr
         assert res.stdout == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad0.toml", "bad1.toml", "bad2.toml"]
+
+
+def test_a_sonar_that_drops_every_reading_is_warned_about() -> None:
+    from mecanav.scenario.config import scenario_from_dict
+    from mecanav.scenario.limits import check_scenario
+
+    base = {
+        "name": "blind",
+        "path": {"points_m": [[0, 0], [3, 0]]},
+        "obstacles": [{"radius_m": 0.2, "position_m": [1.5, 1.0]}],
+    }
+    blind = scenario_from_dict({**base, "sonar": {"dropout_prob": 1.0}})
+    assert any("blind to every obstacle" in w for w in check_scenario(blind))
+    assert not check_scenario(scenario_from_dict({**base, "sonar": {"dropout_prob": 0.5}}))

@@ -433,5 +433,22 @@ def check_scenario(scenario: Scenario) -> list[str]:
     check_dynamics(scenario)
     warnings = check_faults(scenario)
     warnings += check_goal(scenario)
+    warnings += check_blind(scenario)
     check_workload(scenario)
     return warnings
+
+
+def check_blind(scenario: Scenario) -> list[str]:
+    """A warning when the sonar can hear nothing although there are obstacles to hear.
+
+    A dropped HC-SR04 reading is a missing echo, which no sensor can tell from free space: with
+    every reading dropped the robot is blind, and the health monitor has no track to judge the
+    sensors against.
+    """
+    sonar = scenario.sonar
+    if scenario.obstacles and sonar.enabled and sonar.dropout_prob >= 1.0:
+        return [
+            f"{scenario.source}: sonar.dropout_prob = 1 drops every reading: the robot is "
+            "blind to every obstacle (lower it, or set sonar.enabled = false to say so)"
+        ]
+    return []
