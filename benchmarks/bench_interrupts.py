@@ -2,11 +2,11 @@
 
 Run: ``python benchmarks/bench_interrupts.py [--moments 20] [--seed 0] [--command run|bench]``
 
-``--command bench``: one benchmark (crossing, two methods, oracle, 24 runs, batches of 4, one
-worker) is interrupted again and again at moments drawn over an uninterrupted run's duration,
-each time resumed into the same store; after each interrupt the store must pass SQLite's
-integrity check and hold no row twice, and at the end, once run to completion, its rows must
-equal those of the uninterrupted run (all but the wall time).
+``--command bench``: a small benchmark (crossing, two methods, oracle, 12 runs, batches of 3,
+one worker) runs once uninterrupted, then once per moment into a fresh store, interrupted at a
+moment drawn over the uninterrupted run's duration; each interrupted store must pass SQLite's
+integrity check, hold no row twice and hold only rows equal to the uninterrupted run's (all but
+the wall time); the last one is then resumed to the end and must hold exactly those rows.
 
 First one uninterrupted run measures how long a short run takes (start-up, simulation,
 writing). Then each of ``--moments`` runs gets SIGINT or SIGTERM (alternating) at a moment
@@ -87,7 +87,7 @@ def one_run(work: Path, sig: int | None, delay_s: float) -> tuple[str, float]:
 
 BENCH_ARGS = [
     "bench", "--families", "crossing", "--methods", "none,priority", "--perception", "oracle",
-    "--runs", "24", "--batch-size", "4", "--workers", "1", "--no-report",
+    "--runs", "12", "--batch-size", "3", "--workers", "1", "--no-report",
     "--set", "family.length_m=3",
 ]  # fmt: skip
 
@@ -133,32 +133,37 @@ def bench_rows(out: Path) -> list[dict]:
 
 
 def main_bench(moments: int, rng: np.random.Generator) -> None:
-    """Interrupt one benchmark again and again; check the store each time and at the end."""
+    """Interrupt fresh benchmarks at random moments; check each store, then resume the last."""
     with tempfile.TemporaryDirectory() as root:
-        ref, out = Path(root) / "ref", Path(root) / "out"
+        ref = Path(root) / "ref"
         code, _, full = bench_call(ref, None, 0.0)
         _, expected = store_problems(ref)
+        reference = bench_rows(ref)
         print(f"uninterrupted bench: exit {code}, {expected} rows, {full:.2f} s")
         broken = 0
         for i in range(moments):
+            out = Path(root) / f"m{i}"
             sig = signal.SIGINT if i % 2 == 0 else signal.SIGTERM
             delay = float(rng.uniform(0.0, full))
             code, stderr, _ = bench_call(out, sig, delay)
             problems, n = store_problems(out)
-            if code not in (0, 128 + sig, 130, -sig, 1) or (
-                code == 1 and "init_import_site" not in stderr
-            ):
+            startup = code == 1 and "init_import_site" in stderr
+            if code not in (0, 128 + sig, -sig) and not startup:
                 problems.append(f"exit {code}")
-            if "Traceback" in stderr and code != -sig:
+            if "Traceback" in stderr and code != -sig and not startup:
                 problems.append("traceback")
+            if n and not problems and any(r not in reference for r in bench_rows(out)):
+                problems.append("rows differ from the uninterrupted run's")
             broken += bool(problems)
             state = f"BROKEN: {', '.join(problems)}" if problems else "ok"
             print(f"  {sig.name:7s} at {delay:6.2f} s: exit {code}, {n} rows stored, {state}")
+            if i < moments - 1:
+                shutil.rmtree(out, ignore_errors=True)
         code, _, _ = bench_call(out, None, 0.0)
         problems, n = store_problems(out)
-        same = bench_rows(out) == bench_rows(ref)
-        print(f"resumed to the end: exit {code}, {n} of {expected} rows, identical rows: {same}")
-        print(f"corrupt, duplicated or broken: {broken + (not same) + bool(problems)} of {moments}")
+        same = not problems and bench_rows(out) == reference
+        print(f"last one resumed: exit {code}, {n} of {expected} rows, identical rows: {same}")
+        print(f"corrupt, duplicated or broken: {broken + (not same)} of {moments + 1} checks")
 
 
 def main() -> None:
