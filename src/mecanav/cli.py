@@ -172,11 +172,14 @@ def run(
     from mecanav.outputs import OutputError, check_out_dir, default_out_dir
     from mecanav.viz.plots import parse_plots
 
+    try:
+        chosen = parse_plots(plots)
+    except ValueError as exc:
+        _fail(str(exc), 2)
     sc = _load(scenario, seed, set_)
     out_dir = out if out is not None else default_out_dir(sc.name)
     try:
         check_out_dir(out_dir)
-        chosen = parse_plots(plots)
     except ValueError as exc:
         _fail(str(exc), 2)
     if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
