@@ -74,13 +74,8 @@ def test_importing_the_command_loads_neither_matplotlib_nor_scipy_sparse() -> No
     assert _loaded_at_import(("matplotlib", "scipy.sparse")) == "[]"
 
 
-@pytest.mark.xfail(
-    reason="the planner's and the tracker's numba kernels are imported with their modules; "
-    "loading them on first use is open work (performance issue)",
-    strict=True,
-)
 def test_importing_the_command_does_not_load_numba() -> None:
-    assert _loaded_at_import(("numba",)) == "[]"
+    assert _loaded_at_import(("numba", "scipy.special")) == "[]"
 
 
 def test_warmup_compiles_every_kernel() -> None:

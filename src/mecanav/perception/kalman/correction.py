@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import special
 
 
 def correct_position(
@@ -100,6 +99,8 @@ def truncate_moments(
     with the returned innovation and variance moves it to exactly those moments (a variance
     that would grow is kept instead).
     """
+    from scipy import special  # scipy.special loads only when the numpy reference runs
+
     sw2 = s2 + bound_std**2
     sw = np.sqrt(sw2)
     alpha = (bound - value) / sw

@@ -50,7 +50,6 @@ from mecanav.planning.avoidance.base import (
     path_direction,
     register_planner,
 )
-from mecanav.planning.avoidance.priority_compiled import CompiledTick
 from mecanav.planning.avoidance.priority_options import (
     BACK,
     FINE_ORDERS,
@@ -157,7 +156,11 @@ class PriorityPlanner:
         self.pointing = (
             None if layout is None else np.asarray(layout.pointing_angle_rad, dtype=float)
         )
-        self._compiled = CompiledTick(self) if options.kernel == "numba" else None
+        self._compiled = None
+        if options.kernel == "numba":  # numba loads only when a compiled planner is made
+            from mecanav.planning.avoidance.priority_compiled import CompiledTick
+
+            self._compiled = CompiledTick(self)
 
     def init(self, n_worlds: int) -> PriorityState:
         """All worlds tracking at the start of the path."""
