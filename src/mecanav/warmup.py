@@ -24,9 +24,37 @@ def _controller() -> None:
     compiled.warm()
 
 
+def _obstacles() -> None:
+    from mecanav.world import compiled
+
+    compiled.warm()
+
+
+def _sonar() -> None:
+    from mecanav.sensing import compiled
+
+    compiled.warm()
+
+
+def _tracker() -> None:
+    from mecanav.perception.kalman import compiled
+
+    compiled.warm()
+
+
+def _planner() -> None:
+    from mecanav.planning.avoidance import priority_compiled
+
+    priority_compiled.warm()
+
+
 KERNELS: dict[str, Callable[[], None]] = {
     "dynamics (RK4)": _dynamics,
     "controller (backstepping)": _controller,
+    "obstacles (motion)": _obstacles,
+    "sonar (ranges)": _sonar,
+    "tracker (kalman)": _tracker,
+    "planner (priority)": _planner,
 }
 """Kernel groups by name, each warmed by calling it once."""
 

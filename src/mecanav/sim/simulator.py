@@ -173,7 +173,7 @@ class _Run:
         b, out = self.b, {}
         if b.obstacles is None:
             return out
-        centres, velocities = obstacle_states(b.obstacles, t)
+        centres, velocities = obstacle_states(b.obstacles, t, self.cfg.kernels == "compiled")
         out["obstacles"] = centres
         if b.sensor is None:
             return out

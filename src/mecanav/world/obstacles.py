@@ -350,17 +350,25 @@ def _patrol_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarr
     return pos, direction * (field.speed_m_s * sign)[..., None]
 
 
-def obstacle_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarray]:
+def obstacle_states(
+    field: ObstacleField, t: float, compiled: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """Exact obstacle positions and velocities at time t, every world and slot at once.
 
     Args:
         field: The obstacles of N worlds in K slots.
         t: Time [s]; negative times extrapolate (patrols run backwards along their period,
             accelerating obstacles before t = 0 are not capped).
+        compiled: Evaluate with the numba kernel of :mod:`mecanav.world.compiled` (equal bit
+            for bit; numba loads on the first such call) instead of these numpy formulas.
 
     Returns:
         (positions (N, K, 2) [m], velocities (N, K, 2) [m/s]); NaN in inactive slots.
     """
+    if compiled:
+        from mecanav.world.compiled import obstacle_states_compiled
+
+        return obstacle_states_compiled(field, t)
     pos_b, vel_b = _ballistic_states(field, t)
     pos_p, vel_p = _patrol_states(field, t)
     patrol = (field.kind == KIND_PATROL)[..., None]

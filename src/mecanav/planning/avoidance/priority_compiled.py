@@ -105,3 +105,19 @@ class CompiledTick:
         }  # fmt: skip
         out = PlannerOutput(Reference(pose, velocity, acc), u, mode.copy(), s.progress_s)
         return fields, out
+
+
+def warm() -> float:
+    """Compile (or load from the disk cache) the planner's kernel; returns the seconds it took."""
+    import time
+
+    from mecanav.planning.avoidance.base import make_planner
+    from mecanav.planning.avoidance.checks import check_problem
+
+    t0 = time.perf_counter()
+    problem = check_problem(n_worlds=2, n_ticks=2)
+    planner = make_planner("priority_predictive", {"kernel": "numba"}, problem.context)
+    state = planner.init(2)
+    for inp in problem.inputs:
+        state, _ = planner.plan(state, inp)
+    return time.perf_counter() - t0
