@@ -63,6 +63,7 @@ def child(scenario: str) -> dict[str, list[float]]:
     sw = _Stopwatch()
     import mecanav.cli  # noqa: F401
     from mecanav.runner import data_writers, full_summary, plot_writer, simulate, write_outputs
+    from mecanav.scenario.build import obstacle_free_twin
     from mecanav.scenario.config import load_scenario
 
     sw.lap("imports")
@@ -74,7 +75,7 @@ def child(scenario: str) -> dict[str, list[float]]:
     sw.lap("kernels")
     rec = simulate(sc)
     sw.lap("main run")
-    twin = simulate(sc.without_obstacles()) if sc.obstacles else None
+    twin = simulate(obstacle_free_twin(sc)) if sc.obstacles else None
     sw.lap("twin")
     summary = full_summary(rec, twin)
     sw.lap("summary")

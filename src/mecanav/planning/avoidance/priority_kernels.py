@@ -184,6 +184,27 @@ def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, o
 
 
 @njit(cache=True)
+def _same_option(v, robot, rates, opt, path):
+    """The first option before v whose motion equals option v's exactly (the same rollout
+    (M, 2) along the path, or the same velocity), or -1. Its closest approaches are then the
+    same numbers, so they are copied instead of computed again."""
+    for u in range(v):
+        if path:
+            if rates[u] != rates[v]:
+                continue
+            same = True
+            for m in range(robot.shape[1]):
+                if robot[u, m, 0] != robot[v, m, 0] or robot[u, m, 1] != robot[v, m, 1]:
+                    same = False
+                    break
+        else:
+            same = opt[u, 0] == opt[v, 0] and opt[u, 1] == opt[v, 1]
+        if same:
+            return u
+    return -1
+
+
+@njit(cache=True)
 def _predict(
     w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot,
     paths, rates,
@@ -220,6 +241,11 @@ def _predict(
             else:
                 paths[v] = paths[same]
             _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, prm, robot[v])
+        twin = _same_option(v, robot, rates, opt, flg[F_PATH] != 0)
+        if twin >= 0:  # an earlier option moves exactly alike: its results, bit for bit
+            for o in range(n_obj):
+                closest[v, o], when[v, o] = closest[twin, o], when[twin, o]
+            continue
         for o in range(n_obj):
             if obj[o, 4] == 0.0:
                 closest[v, o], when[v, o] = np.inf, 0.0
