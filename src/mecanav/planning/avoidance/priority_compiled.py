@@ -1,8 +1,9 @@
 """The priority planner's tick through the compiled kernel (priority_kernels.py).
 
 :class:`CompiledTick` turns a planner's options and context into the kernel's constant arrays
-once, and each tick hands the kernel its state and input as contiguous, writable arrays of
-fixed types (so that one compiled version serves every call), then wraps the results.
+once, and each tick hands the kernel its state and input as contiguous arrays of fixed types
+(so that one compiled version serves every call): the track table read-only, as the tracker
+hands it over (no copy), everything else writable; then it wraps the results.
 """
 
 from __future__ import annotations
@@ -21,6 +22,17 @@ def _c(x: np.ndarray, dtype: Any) -> np.ndarray:
     if x.dtype == dtype and x.flags.c_contiguous and x.flags.writeable:
         return x
     return np.array(x, dtype=dtype, order="C")
+
+
+def _r(x: np.ndarray, dtype: Any) -> np.ndarray:
+    """x as a read-only C-contiguous array of ``dtype``: a view of x when its layout fits (the
+    tracker's tables are read-only views of its state, which need no copy), else a copy."""
+    if not (x.dtype == dtype and x.flags.c_contiguous):
+        x = np.array(x, dtype=dtype, order="C")
+    if x.flags.writeable:
+        x = x.view()
+        x.flags.writeable = False
+    return x
 
 
 class CompiledTick:
@@ -71,10 +83,11 @@ class CompiledTick:
     def _no_tracks(self, n: int) -> tuple[np.ndarray, ...]:
         """Track arrays of capacity 0 for N worlds (no perception)."""
         if n not in self._empty:
-            self._empty[n] = (
+            tables = (
                 np.zeros((n, 0), np.int64), np.zeros((n, 0), np.int64), np.zeros((n, 0, 2)),
-                np.zeros((n, 0, 2)), np.zeros((n, 0, 4, 4)), np.zeros((n, 0)), np.zeros((n, 0)),
+                np.zeros((n, 0, 2)), np.zeros((n, 0, 4, 4)), np.zeros((n, 0)),
             )  # fmt: skip
+            self._empty[n] = (*(_r(a, a.dtype) for a in tables), np.zeros((n, 0)))
         return self._empty[n]
 
     def __call__(self, s: Any, inp: PlannerInput) -> tuple[dict[str, np.ndarray], PlannerOutput]:
@@ -84,9 +97,9 @@ class CompiledTick:
         if tr is None:
             tid, nread, pos, vel, cov, age, no_ranges = self._no_tracks(n)
         else:
-            tid, nread = _c(tr.track_id, np.int64), _c(tr.n_readings, np.int64)
-            pos, vel = _c(tr.position_m, np.float64), _c(tr.velocity_m_s, np.float64)
-            cov, age = _c(tr.covariance, np.float64), _c(tr.age_s, np.float64)
+            tid, nread = _r(tr.track_id, np.int64), _r(tr.n_readings, np.int64)
+            pos, vel = _r(tr.position_m, np.float64), _r(tr.velocity_m_s, np.float64)
+            cov, age = _r(tr.covariance, np.float64), _r(tr.age_s, np.float64)
             no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
         ranges = _c(inp.ranges, np.float64) if sonar else no_ranges
