@@ -81,4 +81,8 @@ def test_importing_the_command_does_not_load_numba() -> None:
 def test_warmup_compiles_every_kernel() -> None:
     res = mecanav("warmup")
     assert res.returncode == 0, res.stderr
-    assert "dynamics (RK4)" in res.stdout and "controller (backstepping)" in res.stdout
+    from mecanav.warmup import KERNELS
+
+    for name in ("dynamics (RK4)", "controller (backstepping)", "obstacles (motion)",
+                 "sonar (ranges)", "tracker (kalman)", "planner (priority)"):  # fmt: skip
+        assert name in KERNELS and name in res.stdout
