@@ -35,7 +35,10 @@ What each figure includes:
   (at least 5)
   only (its cost per env-step does not depend on N), and since building 1024 environments
   takes minutes, they are built once, in one process, and timed over ``--repeats`` passes
-  (the median pass).
+  (the median pass). With ``--irsim-max-n M`` IR-SIM is stepped only up to N = M and a
+  larger N is compared with IR-SIM's world-steps/s at the largest N it was stepped at (N
+  environments stepped in turn cost N times one, so its world-steps/s hardly depend on N;
+  on a loaded machine making hundreds of environments takes longer than the whole rest).
 """
 
 from __future__ import annotations
@@ -276,7 +279,8 @@ def cases(args: argparse.Namespace) -> list[dict]:
         peer = {"engine": "irsim", "method": "none", "budget": args.irsim_budget}
         if n >= LARGE_N:  # making 1024 environments takes minutes: one process, timed passes
             peer |= {"passes": args.repeats, "once": True}
-        out.append(common | peer)
+        if not args.irsim_max_n or n <= args.irsim_max_n:
+            out.append(common | peer)
         out.append(common | {"engine": "mecanav", "method": BATCH_METHOD})
     return out
 
@@ -345,13 +349,16 @@ def print_batch(res: dict[tuple, dict[str, float]], sizes: list[int]) -> None:
         f"{'N':>6}{'IR-SIM':>12}{'mecanav':>12}{'ratio':>8}{'CPU ratio':>11}"
         f"{'mecanav × real time':>21}{'IR-SIM steps timed':>20}"
     )
+    stepped = sorted(m for (g, _, m, e, _) in res if g == "batch" and e == "irsim")
     for n in sizes:
-        peer = res[("batch", "crossings", n, "irsim", "none")]
+        m = max([x for x in stepped if x <= n] or stepped[:1])  # IR-SIM at this N or below
+        peer = res[("batch", "crossings", m, "irsim", "none")]
         ours = res[("batch", "crossings", n, "mecanav", BATCH_METHOD)]
+        mark = "" if m == n else f" (IR-SIM stepped at N = {m})"
         print(
             f"{n:>6}{peer['wall']:>12,.0f}{ours['wall']:>12,.0f}{ours['wall'] / peer['wall']:>8.2f}"
             f"{ours['cpu'] / peer['cpu']:>11.2f}{ours['wall'] * DT_S / n:>21.1f}"
-            f"{peer['steps']:>20,.0f}"
+            f"{peer['steps']:>20,.0f}{mark}"
         )
 
 
@@ -364,6 +371,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="seed of the crossing batch")
     ap.add_argument("--ticks", type=int, default=0, help="N = 1: time only the first ticks")
     ap.add_argument("--groups", default="single,batch", help="single, batch or both")
+    ap.add_argument(
+        "--irsim-max-n", type=int, default=0,
+        help="step IR-SIM only up to this N; larger N are compared with its largest (0: all)",
+    )  # fmt: skip
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:

@@ -1,0 +1,102 @@
+"""Where one control tick's time goes: µs per tick of each stage, the full stack, N worlds.
+
+Run: ``python benchmarks/bench_tick.py [--sizes 1,1024] [--seconds 4]``
+
+For each N: Example 1 (N = 1) or N seeded crossings (the batch of ``bench_vs_irsim.py``),
+six sonars + the Kalman tracker + ``priority_predictive``, the compiled kernels loaded before
+timing (``warm_all``) and a short run made first. One run of ``--seconds`` of simulated time
+is then timed with each stage's entry point wrapped by a timer: obstacle motion, the sonar
+read, the tracker's update and its table, the planner, the controller, the dynamics and the
+recording; ``simulator loop`` is the rest of the run: the loop's own Python (snapshots,
+inputs, broadcasting the path reference, the arrival check) and the final stacking of the
+record. The timers add about a microsecond per stage and tick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bench_vs_irsim  # the same worlds
+
+METHOD = "priority_predictive"
+
+
+def _timer(acc: collections.Counter, name: str, f: Callable[..., Any]) -> Callable[..., Any]:
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter_ns()
+        out = f(*args, **kwargs)
+        acc[name] += time.perf_counter_ns() - t0
+        return out
+
+    return timed
+
+
+def profile(n: int, seconds: float) -> tuple[int, float, collections.Counter]:
+    """(ticks, wall seconds, ns per stage) of one timed run of N worlds."""
+    import mecanav.sim.simulator as sim
+    from mecanav.scenario.build import build_batch
+    from mecanav.warmup import warm_all
+
+    scs = [bench_vs_irsim.example1(METHOD)] if n == 1 else bench_vs_irsim.crossings(n, METHOD, 0)
+    cfg = dataclasses.replace(scs[0].simulation, duration_s=seconds)
+    warm_all()
+    sim.run(build_batch(scs), dataclasses.replace(cfg, duration_s=0.2))
+    batch = build_batch(scs)
+    acc: collections.Counter = collections.Counter()
+    for obj, name, label in (
+        (batch.sensor, "read", "sonar read"),
+        (batch.tracker, "update", "tracker update"),
+        (batch.tracker, "tracks", "tracker table"),
+        (batch.planner, "plan", "planner"),
+    ):
+        setattr(obj, name, _timer(acc, label, getattr(obj, name)))
+    saved = (sim.obstacle_states, sim.dynamics.advance, sim.Recorder.add, sim.with_kernels)
+
+    def with_kernels(controller: Any, compiled: bool) -> Any:
+        out = saved[3](controller, compiled)
+        object.__setattr__(out, "torque", _timer(acc, "controller", out.torque))
+        return out
+
+    sim.obstacle_states = _timer(acc, "obstacles", saved[0])
+    sim.dynamics.advance = _timer(acc, "dynamics", saved[1])
+    sim.Recorder.add = _timer(acc, "recording", saved[2])
+    sim.with_kernels = with_kernels
+    try:
+        t0 = time.perf_counter()
+        rec = sim.run(batch, cfg)
+        wall = time.perf_counter() - t0
+    finally:
+        sim.obstacle_states, sim.dynamics.advance, sim.Recorder.add, sim.with_kernels = saved
+    return rec.meta["sim_steps"] // cfg.substeps, wall, acc
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1,1024", help="batch sizes N, comma-separated")
+    ap.add_argument("--seconds", type=float, default=4.0, help="simulated time per run")
+    args = ap.parse_args()
+    for n in (int(x) for x in args.sizes.split(",")):
+        ticks, wall, acc = profile(n, args.seconds)
+        world = "Example 1" if n == 1 else "crossings"
+        print(
+            f"\nN = {n} ({world}, {METHOD}): {ticks} ticks, {wall / ticks * 1e6:,.0f} µs per "
+            f"tick, {n * ticks / wall:,.0f} world-steps/s"
+        )
+        acc["simulator loop"] = max(0, round(wall * 1e9) - sum(acc.values()))
+        for name, ns in acc.most_common():
+            print(
+                f"  {name:<16}{ns / 1e3 / ticks:>12,.1f} µs/tick{100 * ns / (wall * 1e9):>7.1f} %"
+            )
+
+
+if __name__ == "__main__":
+    main()
