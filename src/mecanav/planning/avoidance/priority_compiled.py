@@ -16,11 +16,16 @@ from mecanav.planning.avoidance import priority_kernels as k
 from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
 from mecanav.types import Reference
 
+F8, I8, I1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.int8)
+"""The kernel's dtypes, as the dtype objects arrays carry (compared by identity first)."""
+
 
 def _c(x: np.ndarray, dtype: Any) -> np.ndarray:
     """x as a C-contiguous writable array of ``dtype`` (x itself when it is one already)."""
-    if x.dtype == dtype and x.flags.c_contiguous and x.flags.writeable:
-        return x
+    if x.dtype is dtype or x.dtype == dtype:  # built-in dtypes are singletons: `is` is cheap
+        flags = x.flags
+        if flags.c_contiguous and flags.writeable:
+            return x
     return np.array(x, dtype=dtype, order="C")
 
 
@@ -97,17 +102,17 @@ class CompiledTick:
         if tr is None:
             tid, nread, pos, vel, cov, age, no_ranges = self._no_tracks(n)
         else:
-            tid, nread = _r(tr.track_id, np.int64), _r(tr.n_readings, np.int64)
-            pos, vel = _r(tr.position_m, np.float64), _r(tr.velocity_m_s, np.float64)
-            cov, age = _r(tr.covariance, np.float64), _r(tr.age_s, np.float64)
+            tid, nread = _r(tr.track_id, I8), _r(tr.n_readings, I8)
+            pos, vel = _r(tr.position_m, F8), _r(tr.velocity_m_s, F8)
+            cov, age = _r(tr.covariance, F8), _r(tr.age_s, F8)
             no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
-        ranges = _c(inp.ranges, np.float64) if sonar else no_ranges
+        ranges = _c(inp.ranges, F8) if sonar else no_ranges
         f, mode, choice, order, held, hold, pose, velocity, acc, u = k.plan_batch(
-            _c(s.progress_s, np.float64), _c(s.rate, np.float64), _c(s.offset_m, np.float64),
-            _c(s.lateral_m_s, np.float64), _c(s.ref_velocity, np.float64), _c(s.mode, np.int8),
-            _c(s.choice, np.int64), _c(s.order, np.int64), _c(s.held_s, np.float64), self.ref,
-            self.points, self.ts, _c(inp.pose, np.float64), tid, nread, pos, vel, cov, age,
+            _c(s.progress_s, F8), _c(s.rate, F8), _c(s.offset_m, F8),
+            _c(s.lateral_m_s, F8), _c(s.ref_velocity, F8), _c(s.mode, I1),
+            _c(s.choice, I8), _c(s.order, I8), _c(s.held_s, F8), self.ref,
+            self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age,
             ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
             self.prm, self.flg if sonar else self.flg_blind,
         )  # fmt: skip
