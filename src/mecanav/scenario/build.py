@@ -155,6 +155,7 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         layout,
         first.simulation.control_period_s,
         obstacle_radius_m=getattr(first.perception.options, "obstacle_radius_m", 0.15),
+        sonar_range_max_m=sensor.range_max_m if sensor is not None else None,
     )
     return Batch(
         params=first.robot,

@@ -88,6 +88,47 @@ def draw_keys(seeds: np.ndarray, counter: int, stream: int = 0) -> np.ndarray:
     return key
 
 
+def _unshift(z: np.ndarray, shift: int) -> np.ndarray:
+    """The inverse of ``z ^ (z >> shift)`` on uint64 values."""
+    x = z.copy()
+    for _ in range(64 // shift):
+        x = z ^ (x >> np.uint64(shift))
+    return x
+
+
+_INV1 = np.uint64(pow(int(_MUL1), -1, 2**64))
+_INV2 = np.uint64(pow(int(_MUL2), -1, 2**64))
+
+
+def unmix64(z: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`mix64`: ``unmix64(mix64(z)) == z`` for every uint64 z."""
+    with np.errstate(over="ignore"):
+        z = _unshift(np.asarray(z, dtype=np.uint64), 31) * _INV2
+        z = _unshift(z, 27) * _INV1
+    return _unshift(z, 30)
+
+
+def counter_seeds(seeds: np.ndarray, counters: np.ndarray) -> np.ndarray:
+    """Seeds (N,) whose draws at counter 0 are those of ``seeds`` at per-world ``counters``.
+
+    ``draw_keys(counter_seeds(s, c), 0, stream)[i] == draw_keys(s[i:i+1], c[i], stream)[0]``
+    for every stream, so a batch whose worlds are at different ticks draws each world's
+    numbers in one call with counter 0.
+
+    Args:
+        seeds: (N,) non-negative integer seeds.
+        counters: (N,) non-negative integer counters, below 2**64.
+    """
+    s = _as_seeds(seeds)
+    c = np.broadcast_to(np.asarray(counters), s.shape)
+    if c.size and (not np.issubdtype(c.dtype, np.integer) or c.min() < 0):
+        raise ValueError(f"counters: must be non-negative integers (got {c.dtype})")
+    c = c.astype(np.uint64)
+    with np.errstate(over="ignore"):
+        key = mix64(s + _GAMMA) ^ (c * _SALT_COUNTER + _GAMMA) ^ _GAMMA
+        return unmix64(key) - _GAMMA
+
+
 def _mix64_inplace(z: np.ndarray) -> np.ndarray:
     """:func:`mix64` of a uint64 array, computed in place (z is overwritten and returned)."""
     t = np.right_shift(z, np.uint64(30))

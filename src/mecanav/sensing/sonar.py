@@ -378,6 +378,25 @@ def due_sensors(t_prev: float, t_now: float, config: SonarConfig) -> np.ndarray:
     return count > 0
 
 
+def due_per_world(t_prev: np.ndarray, t_now: np.ndarray, config: SonarConfig) -> np.ndarray:
+    """:func:`due_sensors` of N worlds each on its own interval (t_prev[i], t_now[i]], (N, S).
+
+    Row i equals ``due_sensors(t_prev[i], t_now[i], config)``.
+    """
+    t_prev, t_now = np.asarray(t_prev, dtype=float), np.asarray(t_now, dtype=float)
+    n = config.layout.n_sensors
+    if not config.enabled:
+        return np.zeros((len(t_now), n), dtype=bool)
+
+    def slot(t: np.ndarray) -> np.ndarray:
+        return np.where(t < 0, -1, np.floor(t / config.cycle_s + _SLOT_EPS)).astype(np.int64)
+
+    lo, hi = slot(t_prev)[:, None], slot(t_now)[:, None]
+    g, n_groups = config.sensor_group[None, :], config.n_groups
+    count = np.floor_divide(hi - g, n_groups) - np.floor_divide(lo - g, n_groups)
+    return (count > 0) & (t_now > t_prev)[:, None]
+
+
 def firing_times(config: SonarConfig, duration_s: float) -> tuple[np.ndarray, ...]:
     """Firing instants in [0, duration_s] of each sensor, one array per sensor."""
     if not config.enabled:

@@ -330,19 +330,26 @@ def _fill_patrol(a: dict[str, np.ndarray], i: int, j: int, spec: ObstacleSpec) -
         a["arc_offset_m"][i, j] = s0
 
 
+def _world_time(t: float | np.ndarray) -> np.ndarray:
+    """A time as a 0-d array, or per-world times (N,) as an (N, 1) column against (N, K)."""
+    tw = np.asarray(t, dtype=float)
+    return tw[:, None] if tw.ndim == 1 else tw
+
+
 def _ballistic_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarray]:
     """Positions and velocities (N, K, 2) of static, constant-velocity and accelerating kinds."""
-    te = np.minimum(t, field.cap_time_s)[..., None]
+    tw = _world_time(t)
+    te = np.minimum(tw, field.cap_time_s)[..., None]
     acc, v0 = field.acceleration_m_s2, field.velocity_m_s
     v_end = v0 + acc * te
-    pos = field.position_m + v0 * te + 0.5 * acc * te**2 + v_end * (t - te)
+    pos = field.position_m + v0 * te + 0.5 * acc * te**2 + v_end * (tw[..., None] - te)
     return pos, v_end
 
 
 def _patrol_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarray]:
     """Positions and velocities (N, K, 2) of patrols; meaningless in non-patrol slots."""
     length = field.path_length_m
-    s = field.arc_offset_m + field.speed_m_s * t
+    s = field.arc_offset_m + field.speed_m_s * _world_time(t)
     # ping-pong: period 2L, forward on [0, L), backward on [L, 2L); loop: period L.
     s_pp = np.mod(s, 2.0 * length)
     forward = field.loop | (s_pp < length)
@@ -361,13 +368,14 @@ def _patrol_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarr
     return pos, direction * (field.speed_m_s * sign)[..., None]
 
 
-def obstacle_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarray]:
+def obstacle_states(field: ObstacleField, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact obstacle positions and velocities at time t, every world and slot at once.
 
     Args:
         field: The obstacles of N worlds in K slots.
-        t: Time [s]; negative times extrapolate (patrols run backwards along their period,
-            accelerating obstacles before t = 0 are not capped).
+        t: Time [s], one for every world or (N,) one per world; negative times extrapolate
+            (patrols run backwards along their period, accelerating obstacles before t = 0
+            are not capped).
 
     Returns:
         (positions (N, K, 2) [m], velocities (N, K, 2) [m/s]); NaN in inactive slots.
@@ -414,3 +422,34 @@ def clearance(
     """
     gap = centre_distances(robot_xy, field, positions) - field.radius_m - robot_radius_m
     return np.min(gap, axis=1, initial=np.inf)
+
+
+def _pad_field(field: ObstacleField, k: int, m: int) -> dict[str, np.ndarray]:
+    """The arrays of ``field`` padded to K = k slots and m patrol vertices (writable copies)."""
+    a = _empty_arrays(field.n_worlds, k, m)
+    k0, m0 = field.n_slots, field.vertices_m.shape[2]
+    for name, arr in a.items():
+        src = getattr(field, name)
+        if name == "vertices_m":
+            arr[:, :k0, :m0] = src
+            arr[:, :k0, m0:] = src[:, :, -1:]
+        elif name == "arc_m":
+            arr[:, :k0, :m0] = src
+            arr[:, :k0, m0:] = np.inf
+        else:
+            arr[:, :k0] = src
+    return a
+
+
+def splice_rows(field: ObstacleField, rows: np.ndarray, new: ObstacleField) -> ObstacleField:
+    """``field`` with worlds ``rows`` replaced by the worlds of ``new`` (in order).
+
+    Both are padded to the larger slot and vertex counts; padding never changes the states of
+    the slots that hold obstacles.
+    """
+    k = max(field.n_slots, new.n_slots)
+    m = max(field.vertices_m.shape[2], new.vertices_m.shape[2])
+    a, b = _pad_field(field, k, m), _pad_field(new, k, m)
+    for name, arr in a.items():
+        arr[rows] = b[name]
+    return ObstacleField(**{name: _readonly(arr) for name, arr in a.items()})

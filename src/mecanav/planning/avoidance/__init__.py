@@ -1,6 +1,6 @@
 """Avoidance methods; importing this package registers the built-in ones."""
 
-from mecanav.planning.avoidance import apf, dwa, orca, priority, vo
+from mecanav.planning.avoidance import apf, dwa, orca, policy, priority, vo
 from mecanav.planning.avoidance.base import (
     Planner,
     PlannerContext,
@@ -21,6 +21,7 @@ __all__ = [
     "dwa",
     "make_planner",
     "orca",
+    "policy",
     "priority",
     "register_planner",
     "vo",

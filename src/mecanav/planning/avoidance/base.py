@@ -83,6 +83,8 @@ class PlannerContext:
     control_period_s: float
     obstacle_radius_m: float = 0.15
     """Obstacle radius the tracker assumes for its tracks [m] (``[perception]``)."""
+    sonar_range_max_m: float | None = None
+    """Longest range the sonars report [m] (None without sonars)."""
 
 
 PlannerFactory = Callable[[Any, PlannerContext], Planner]
