@@ -57,8 +57,9 @@ Policy = Callable[[dict[str, np.ndarray]], np.ndarray]
 class PolicyOptions(CommandOptions):
     """Options of ``policy`` (``[avoidance]`` table) and the action limits of the environment."""
 
-    path: str = ""
-    """The policy: ``module:callable``, a TorchScript ``.pt`` or an ONNX ``.onnx`` file."""
+    path: str = "mecanav.planning.avoidance.policy:pursue_carrot"
+    """The policy: ``module:callable``, a TorchScript ``.pt`` or an ONNX ``.onnx`` file
+    (default: the scripted :func:`pursue_carrot`)."""
     max_yaw_rate_rad_s: float = 1.0
     """Largest yaw rate a command may ask for [rad/s]."""
 
@@ -66,6 +67,7 @@ class PolicyOptions(CommandOptions):
         CommandOptions.__post_init__(self)
         if not self.max_yaw_rate_rad_s > 0:
             raise ValueError(f"max_yaw_rate_rad_s: must be > 0 (got {self.max_yaw_rate_rad_s})")
+        load_policy(self.path)  # a policy that cannot be loaded is bad input, found early
 
 
 def body_to_world(action: np.ndarray, heading_rad: np.ndarray) -> np.ndarray:
@@ -177,6 +179,18 @@ def _table(
     out[:, :take, 4] = np.broadcast_to(table.radii_m, table.active.shape)[rows, idx]
     out[~mask] = 0.0
     return out, mask
+
+
+def pursue_carrot(obs: dict[str, np.ndarray]) -> np.ndarray:
+    """A scripted policy: head for the carrot at up to 0.3 m/s, no yaw, no avoidance.
+
+    The baseline a learned policy has to beat, and the policy the tests script
+    (``path = "mecanav.planning.avoidance.policy:pursue_carrot"``).
+    """
+    carrot = np.asarray(obs["carrot_m"], dtype=float)
+    dist = np.hypot(carrot[:, 0], carrot[:, 1])
+    scale = np.minimum(0.3, dist) / np.where(dist > 0, dist, 1.0)
+    return np.column_stack([carrot * scale[:, None], np.zeros(len(carrot))])
 
 
 def load_policy(path: str) -> Policy:
