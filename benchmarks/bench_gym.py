@@ -3,7 +3,8 @@
 Usage: ``python benchmarks/bench_gym.py [--sizes 1,16,256,1024] [--steps 50] [--repeats 3]``.
 Each measurement steps every world with random actions (autoreset included) after a warm-up
 step; the native env and the SyncVectorEnv run interleaved at each N and the median of the
-repeats is printed, as world-steps per second (N * steps / wall time).
+repeats is printed, as world-steps per second (N * steps / wall time). The SyncVectorEnv
+runs steps / (N / 16) steps (at least 2) at large N, to keep the run short.
 """
 
 from __future__ import annotations
@@ -48,7 +49,9 @@ def main() -> None:
     print(f"single env: {200 / (time.perf_counter() - t0):.0f} steps/s")
     print(f"{'N':>6} {'native [steps/s]':>18} {'sync [steps/s]':>16} {'speed-up':>9}")
     for n in (int(x) for x in args.sizes.split(",")):
-        native = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **OPTIONS)
+        native = gym.make_vec(
+            ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **OPTIONS
+        )
         sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **OPTIONS)
         rates: dict[str, list[float]] = {"native": [], "sync": []}
         for r in range(args.repeats):

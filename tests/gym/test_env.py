@@ -78,3 +78,46 @@ def test_torque_actions_move_the_robot() -> None:
 def test_unknown_option_suggests_the_nearest() -> None:
     with pytest.raises(ValueError, match="did you mean 'collision'"):
         gym.make(ENV_ID, family="oblique", reward={"colision": 1.0})
+
+
+def test_info_metrics_are_the_benchmark_metrics_of_the_episode() -> None:
+    """The metrics accumulated tick by tick equal mecanav.metrics.episode on the recorded
+    episode (to rounding: sums are taken in another order)."""
+    from mecanav.metrics.episode import episode_metrics
+    from mecanav.sim.recording import Recording
+
+    env = gym.make(ENV_ID, family="crossing", family_options={"length_m": 2.0},
+                   terminate_on_contact=False)  # fmt: skip
+    obs, _ = env.reset(seed=5)
+    worlds = env.unwrapped.worlds
+    states, centres = [worlds.stepper.state[0].copy()], [worlds.sensed.centres_m[0].copy()]
+    rng = np.random.default_rng(1)
+    while True:
+        action = _carrot_policy(obs) + rng.normal(0, 0.1, 3).astype(np.float32)
+        obs, _, terminated, truncated, info = env.step(action)
+        states.append(worlds.stepper.state[0].copy())
+        centres.append(worlds.sensed.centres_m[0].copy())
+        if terminated or truncated:
+            break
+    field = worlds.stepper.field
+    rec = Recording(
+        t=np.arange(len(states)) * worlds.template.simulation.control_period_s,
+        channels={"state": np.array(states)[:, None], "obstacles": np.array(centres)[:, None]},
+        reached_goal=np.array([terminated]),
+        arrival_index=np.array([len(states) - 1]),
+        meta={
+            "control_period_s": worlds.template.simulation.control_period_s,
+            "robot_radius_m": worlds.params.radius_m,
+            "obstacle_radius_m": field.radius_m,
+            "obstacle_active": field.active,
+        },
+    )
+    expect = episode_metrics(rec, None)
+    got = info["metrics"]
+    for name, value in expect.items():
+        if name == "encounters":
+            continue
+        if isinstance(value, float):
+            assert got[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+        else:
+            assert got[name] == value, name

@@ -91,4 +91,6 @@ def test_stepper_under_a_policy_is_the_simulator_with_the_policy_method() -> Non
     heard = np.isfinite(latest)
     assert heard.any()
     fired = rec.channels["fired"][:, 0]
-    assert np.array_equal(latest[1:, 0][fired[1:]], rec.channels["sonar"][1:, 0][fired[1:]], equal_nan=True)
+    assert np.array_equal(
+        latest[1:, 0][fired[1:]], rec.channels["sonar"][1:, 0][fired[1:]], equal_nan=True
+    )
