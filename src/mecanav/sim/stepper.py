@@ -35,7 +35,6 @@ from mecanav.planning.avoidance import command as cmd
 from mecanav.planning.avoidance.policy import body_to_world
 from mecanav.sensing import noise
 from mecanav.sensing.base import WorldSnapshot
-from mecanav.sensing.base import with_kernels as sensor_kernels
 from mecanav.sensing.sonar import due_per_world
 from mecanav.sim.simulator import Batch, SimConfig
 from mecanav.types import Reference
@@ -102,7 +101,7 @@ class Stepper:
         self.batch, self.cfg, self.options = batch, config, options
         compiled = config.kernels == "compiled"
         self.controller = with_kernels(batch.controller, compiled)
-        self.sensor = None if batch.sensor is None else sensor_kernels(batch.sensor, compiled)
+        self.sensor = batch.sensor  # as the simulator reads it
         n = batch.n_worlds
         n_sensors = self.sensor.n_sensors if self.sensor is not None else 0
         self.state = np.array(batch.initial_state, dtype=float)
