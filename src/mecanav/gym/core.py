@@ -239,28 +239,30 @@ class Worlds:
         return self.template.robot
 
     def start(self, rows: np.ndarray, seeds: np.ndarray, indices: np.ndarray) -> None:
-        """Start episode ``indices`` of ``seeds`` in worlds ``rows``."""
+        """Start episode ``indices`` of ``seeds`` in worlds ``rows``.
+
+        Raises:
+            ValueError: if the worlds' episodes do not share robot, path and clock.
+        """
         rows = np.asarray(rows, dtype=np.int64)
         scenarios = [self.source.scenario_of(s, i) for s, i in zip(seeds, indices, strict=True)]
-        batch = build_batch(scenarios)
         whole = len(rows) == self.n
-        if self.stepper is None or (
+        fresh = self.stepper is None or (
             whole and batch_key(scenarios[0]) != batch_key(self.scenarios[0])
-        ):
-            if not whole:
-                raise ValueError("start: the first start must cover every world")
+        )
+        key = batch_key(scenarios[0] if fresh else self.scenarios[0])
+        if any(batch_key(s) != key for s in scenarios):
+            raise ValueError(
+                f"{self.template.name}: these episodes do not share robot, path and clock, so "
+                "they cannot share a vector env; use num_envs = 1 or a family whose episodes "
+                "share a path"
+            )
+        batch = build_batch(scenarios)
+        if fresh:
             self.stepper = Stepper(batch, scenarios[0].simulation, self.command)
             self.sensed = self.stepper.sensed
         else:
-            key = batch_key(self.scenarios[0])
-            if any(batch_key(s) != key for s in scenarios):
-                raise ValueError(
-                    f"{self.template.name}: these episodes do not share robot, path and clock, "
-                    "so they cannot share a vector env; use num_envs = 1 or a family whose "
-                    "episodes share a path"
-                )
-            sensed = self.stepper.reset(rows, batch)
-            self._merge(rows, sensed)
+            self._merge(rows, self.stepper.reset(rows, batch))
         for j, r in enumerate(rows):
             self.scenarios[r] = scenarios[j]
         self.seed[rows], self.index[rows] = seeds, indices
