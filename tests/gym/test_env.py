@@ -12,10 +12,20 @@ from mecanav.gym import ENV_ID
 from mecanav.scenario.families import available_families
 
 
-@pytest.mark.parametrize("family", available_families())
+FAULTY = ("faults",)
+"""Families whose episodes carry faults, which the environments refuse."""
+
+
+@pytest.mark.parametrize("family", [f for f in available_families() if f not in FAULTY])
 def test_check_env_every_family(family: str) -> None:
     env = gym.make(ENV_ID, family=family, obstacle_slots=3, render_mode="rgb_array")
     check_env(env.unwrapped, skip_render_check=False)
+
+
+@pytest.mark.parametrize("family", FAULTY)
+def test_a_family_with_faults_is_refused_with_one_clear_error(family: str) -> None:
+    with pytest.raises(ValueError, match="do not simulate faults"):
+        gym.make(ENV_ID, family=family).reset(seed=0)
 
 
 def _carrot_policy(obs: dict[str, np.ndarray]) -> np.ndarray:
