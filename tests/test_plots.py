@@ -84,5 +84,6 @@ def test_warmup_compiles_every_kernel() -> None:
     from mecanav.warmup import KERNELS
 
     for name in ("dynamics (RK4)", "controller (backstepping)", "obstacles (motion)",
-                 "sonar (ranges)", "tracker (kalman)", "planner (priority)"):  # fmt: skip
+                 "sonar (ranges)", "tracker (kalman)", "planner (priority)",
+                 "sensor health monitor"):  # fmt: skip
         assert name in KERNELS and name in res.stdout

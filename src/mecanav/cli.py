@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import sys
+import time
+import warnings
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 import typer
-from rich.console import Console
 from rich.table import Table
 
-from mecanav import __version__
+from mecanav import __version__, interrupts, numerics
+from mecanav.cli_io import console, err_console
+from mecanav.cli_io import fail as _fail
+from mecanav.cli_io import fmt as _fmt
 from mecanav.scenario.config import Scenario, default_scenario, load_scenario
 from mecanav.scenario.validate import ConfigError
 
@@ -21,24 +26,6 @@ app = typer.Typer(
     rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-console = Console()
-err_console = Console(stderr=True, soft_wrap=True)
-
-
-def _fail(message: str, code: int) -> None:
-    err_console.print(f"mecanav: error: {message}", markup=False, highlight=False, soft_wrap=True)
-    raise typer.Exit(code)
-
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "—"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
-
 
 SUMMARY_ROWS = (
     ("reached_goal", "reached goal", ""),
@@ -89,6 +76,69 @@ def summary_table(summary: dict[str, Any], title: str) -> Table:
     return table
 
 
+class RunProgress:
+    """Progress of a run on stderr (rich), shown only on a terminal and only once the run has
+    lasted ``delay_s``; every call is also a checkpoint for a pending interrupt."""
+
+    def __init__(self, delay_s: float = 2.0) -> None:
+        """Start the clock; nothing is shown before ``delay_s`` [s]."""
+        self.t0, self.delay_s = time.monotonic(), delay_s
+        self.bar: Any = None
+        self.task: Any = None
+        self.what: str | None = None
+
+    def __call__(self, what: str, t_s: float, horizon_s: float) -> None:
+        """Report that ``what`` has reached simulated time ``t_s`` of ``horizon_s``."""
+        interrupts.check()
+        if self.bar is None:
+            if not err_console.is_terminal or time.monotonic() - self.t0 < self.delay_s:
+                return
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TextColumn("{task.completed:.1f} / {task.total:.1f} s simulated"),
+                TimeRemainingColumn(),
+                console=err_console,
+                transient=True,
+            )
+            self.bar.start()
+        if what != self.what:
+            self.task, self.what = self.bar.add_task(what, total=horizon_s), what
+        self.bar.update(self.task, completed=t_s)
+
+    def close(self) -> None:
+        """Remove the bar (if shown)."""
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+def _warn(lines: list[str]) -> None:
+    for line in lines:
+        err_console.print(f"mecanav: warning: {line}", markup=False, highlight=False)
+
+
+def _load(scenario: Path | None, seed: int | None, items: list[str] | None = None) -> Any:
+    """The scenario of ``mecanav run`` (with the --seed override), or exit 2."""
+    from mecanav.scenario.limits import check_scenario
+
+    try:
+        sc = default_scenario() if scenario is None else load_scenario(scenario)
+        sc = _with_overrides(sc, items)
+        if seed is not None:
+            sc = sc.with_seed(seed)
+        _warn(check_scenario(sc))
+    except ConfigError as exc:
+        _fail(str(exc), 2)
+    return sc
+
+
+SEED_RANGE = {"min": 0, "max": 2**63 - 1}
+"""Range of --seed (as of [simulation] seed)."""
+
+
 @app.command()
 def run(
     scenario: Annotated[
@@ -101,7 +151,8 @@ def run(
         Path | None, typer.Option("--out", "-o", help="Output folder [default: runs/<name>].")
     ] = None,
     seed: Annotated[
-        int | None, typer.Option("--seed", help="Random seed; overrides [simulation] seed.")
+        int | None,
+        typer.Option("--seed", help="Random seed; overrides [simulation] seed.", **SEED_RANGE),
     ] = None,
     animate: Annotated[
         bool,
@@ -118,20 +169,16 @@ def run(
     ] = "all",
 ) -> None:
     """Run one scenario; write summary.json, trace.csv, sonar.csv, tracks.csv and plots."""
-    from mecanav.runner import run_scenario
+    from mecanav.outputs import OutputError, check_out_dir, default_out_dir
     from mecanav.viz.plots import parse_plots
 
+    sc = _load(scenario, seed, set_)
+    out_dir = out if out is not None else default_out_dir(sc.name)
     try:
+        check_out_dir(out_dir)
         chosen = parse_plots(plots)
     except ValueError as exc:
         _fail(str(exc), 2)
-    try:
-        sc = default_scenario() if scenario is None else load_scenario(scenario)
-    except ConfigError as exc:
-        _fail(str(exc), 2)
-    sc = _with_overrides(sc, set_)
-    if seed is not None:
-        sc = sc.with_seed(seed)
     if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
         from mecanav.scenario.optimized import plan_for
 
@@ -140,8 +187,18 @@ def run(
                 plan_for(sc)
         except ValueError as exc:
             _fail(f"{sc.source}: {exc}", 2)
-    out_dir = out if out is not None else Path("runs") / sc.name
-    result = run_scenario(sc, out_dir, plots=chosen)
+    from mecanav.runner import run_scenario
+    from mecanav.sim.simulator import DivergenceError
+
+    progress = RunProgress()
+    try:
+        result = run_scenario(sc, out_dir, plots=chosen, progress=progress)
+    except OutputError as exc:
+        _fail(str(exc), 2)
+    except DivergenceError as exc:
+        _fail(f"{sc.source}: {exc}", 2)
+    finally:
+        progress.close()
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
     if animate:
@@ -231,49 +288,6 @@ def export(
         console.print(f"Foxglove layout: {done.layout}", soft_wrap=True)
 
 
-PLAN_ROWS = (
-    ("length_m", "path length", "m"),
-    ("yardstick_length_m", "shortest (visibility graph)", "m"),
-    ("length_ratio", "length / shortest", ""),
-    ("smoothness_rad", "smoothness Σ|Δheading|", "rad"),
-    ("min_clearance_m", "min clearance", "m"),
-    ("evaluations", "cost evaluations", ""),
-    ("wall_time_s", "wall time", "s"),
-)
-
-
-def _plan_summary(result: Any, config: Any, wall_time_s: float) -> dict[str, Any]:
-    """plan.json of a plan (non-finite numbers become null)."""
-    import dataclasses
-    import math
-
-    def num(value: float) -> float | None:
-        return float(value) if math.isfinite(value) else None
-
-    yardstick = result.yardstick_length_m
-    ratio = result.length_m / yardstick if math.isfinite(yardstick) and yardstick > 0 else None
-    return {
-        "length_m": num(result.length_m),
-        "smoothness_rad": num(result.smoothness_rad),
-        "min_clearance_m": num(result.min_clearance_m),
-        "cost": num(result.cost),
-        "evaluations": int(result.evaluations),
-        "yardstick_length_m": num(yardstick),
-        "length_ratio": ratio,
-        "feasible": bool(result.feasible),
-        "waypoints_m": [[float(x), float(y)] for x, y in result.waypoints],
-        "planner": dataclasses.asdict(config),
-        "wall_time_s": wall_time_s,
-    }
-
-
-def _write_path_csv(path: Path, points: Any) -> Path:
-    """The dense planned path as ``x,y`` rows [m]."""
-    lines = ["x,y"] + [f"{float(x):.6f},{float(y):.6f}" for x, y in points]
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
 @app.command()
 def plan(
     scenario: Annotated[
@@ -295,11 +309,15 @@ def plan(
     resampled path, x,y), plan.json (length, smoothness, min clearance, cost, evaluations, the
     visibility-graph shortest length), plan.png and convergence.png.
     """
-    import time
-
-    from mecanav.runner import write_json, write_outputs
+    from mecanav.outputs import (
+        OutputError,
+        check_out_dir,
+        default_out_dir,
+        write_json,
+        write_outputs,
+    )
+    from mecanav.plan_files import PLAN_ROWS, plan_summary, write_path_csv
     from mecanav.scenario.optimized import endpoints, plan_for, static_obstacles
-    from mecanav.viz.plan_plots import plot_convergence, plot_plan
 
     try:
         sc = load_scenario(scenario)
@@ -310,6 +328,13 @@ def plan(
         start, goal = endpoints(sc)
     except ValueError as exc:
         _fail(f"{scenario}: {exc}", 2)
+    out_dir = out if out is not None else default_out_dir(sc.name, "_plan")
+    try:
+        check_out_dir(out_dir)
+    except OutputError as exc:
+        _fail(str(exc), 2)
+    from mecanav.viz.plan_plots import plot_convergence, plot_plan
+
     obstacles = static_obstacles(sc)
     cfg = sc.planner
     t0 = time.perf_counter()
@@ -322,20 +347,20 @@ def plan(
     except ValueError as exc:
         _fail(f"{scenario}: {exc}", 2)
     wall = time.perf_counter() - t0
-    summary = _plan_summary(result, cfg, wall)
-    out_dir = out if out is not None else Path("runs") / f"{sc.name}_plan"
+    summary = plan_summary(result, cfg, wall)
     radius = sc.robot.radius_m
-    files = write_outputs(
-        out_dir,
-        [
-            lambda d: _write_path_csv(d / "path.csv", result.path),
-            lambda d: write_json(d / "plan.json", summary),
-            lambda d: plot_plan(
-                result, start, goal, obstacles, radius, cfg.clearance_m, d / "plan.png"
-            ),
-            lambda d: plot_convergence(result.history, d / "convergence.png"),
-        ],
-    )
+    writers = [
+        lambda d: write_path_csv(d / "path.csv", result.path),
+        lambda d: write_json(d / "plan.json", summary),
+        lambda d: plot_plan(
+            result, start, goal, obstacles, radius, cfg.clearance_m, d / "plan.png"
+        ),
+        lambda d: plot_convergence(result.history, d / "convergence.png"),
+    ]
+    try:
+        files = write_outputs(out_dir, writers)
+    except OutputError as exc:
+        _fail(str(exc), 2)
     table = Table(title=f"mecanav plan: {sc.name}", show_header=True, header_style="bold")
     table.add_column("metric")
     table.add_column("value", justify="right")
@@ -365,6 +390,7 @@ def reproduce(
 
     Also writes example1.gif and example2.gif, animations of the paper's method.
     """
+    from mecanav.outputs import OutputError, check_out_dir
     from mecanav.reproduce import (
         ENCOUNTER_HEADER,
         TOTAL_HEADER,
@@ -373,8 +399,12 @@ def reproduce(
         total_rows,
     )
 
-    with console.status("running the paper's examples (6 runs)..."):
-        results, files = reproduce(out)
+    try:
+        check_out_dir(out)
+        with console.status("running the paper's examples (6 runs)..."):
+            results, files = reproduce(out)
+    except OutputError as exc:
+        _fail(str(exc), 2)
     for r in results:
         n = r.paper.number
         _print_table(
@@ -470,7 +500,9 @@ def bench(
     from mecanav.scenario.overrides import parse_overrides
 
     if report is not None:
-        _bench_report(report)
+        from mecanav.bench.command import bench_report
+
+        bench_report(report)
         return
     try:
         config = resolve(
@@ -484,67 +516,9 @@ def bench(
         )
     except (BenchError, ConfigError) as exc:
         _fail(str(exc), 2)
-    _bench_run(config, out, workers, scheduler, batch_size, not no_report)
+    from mecanav.bench.command import bench_run
 
-
-def _bench_report(out: Path) -> None:
-    """``mecanav bench --report OUT``: redraw the report from OUT's store."""
-    from mecanav.bench.config import BenchError
-    from mecanav.bench.report import write_report
-
-    try:
-        files = write_report(out)
-    except BenchError as exc:
-        _fail(str(exc), 2)
-    console.print(f"report redrawn in {out}/: {len(files)} files")
-
-
-def _bench_run(
-    config: Any,
-    out: Path,
-    workers: int | None,
-    scheduler: str | None,
-    batch_size: int,
-    report: bool,
-) -> None:
-    """Run a resolved benchmark with a progress bar; exit 130 on Ctrl-C, 2 on bad input."""
-    import os
-
-    from mecanav.bench.config import BenchError
-    from mecanav.bench.progress import RichProgress
-    from mecanav.bench.report import write_report
-    from mecanav.bench.run import BenchInterruptedError, run_bench
-    from mecanav.bench.store import StoreError
-
-    n_workers = workers if workers is not None else (os.cpu_count() or 1)
-    if n_workers < 1 or batch_size < 1:
-        flag, value = ("--workers", n_workers) if n_workers < 1 else ("--batch-size", batch_size)
-        _fail(f"{flag}: must be >= 1 (got {value})", 2)
-    where = f"Dask ({scheduler})" if scheduler else f"{n_workers} worker(s)"
-    err_console.print(
-        f"mecanav bench: {len(config.families)} families × {len(config.methods)} methods × "
-        f"{len(config.perceptions)} trackers × {config.runs} runs on {where}",
-        highlight=False,
-    )
-    try:
-        with RichProgress(err_console) as bar:
-            outcome = run_bench(config, out, n_workers, scheduler, batch_size, bar)
-    except (BenchError, StoreError) as exc:
-        _fail(str(exc), 2)
-    except BenchInterruptedError as exc:
-        err_console.print(
-            f"mecanav bench: interrupted; {exc.stored} rows stored in {exc.path}; "
-            "run the same command again to resume",
-            highlight=False,
-        )
-        raise typer.Exit(130) from None
-    console.print(
-        f"{outcome.computed} episodes computed, {outcome.stored} rows in {outcome.store_path}"
-    )
-    if report:
-        with console.status("drawing the report..."):
-            files = write_report(out)
-        console.print(f"report: {out / 'report.md'} ({len(files)} files)")
+    bench_run(config, out, workers, scheduler, batch_size, not no_report)
 
 
 @app.command()
@@ -572,15 +546,21 @@ def _main(
 
 
 def main() -> None:
-    """Entry point: exit 0 on a finished run, 2 on bad input, 1 on an internal error."""
+    """Entry point: exit 0 on a finished run, 2 on bad input, 1 on an internal error,
+    130 or 143 when interrupted by SIGINT or SIGTERM (nothing partial is left)."""
+    interrupts.install()
     try:
-        code = app(standalone_mode=False)
+        with np.errstate(**numerics.float_errors()), warnings.catch_warnings():
+            if numerics.float_mode() != "raise":
+                warnings.simplefilter("ignore")  # a user never sees a library's warning spew
+            code = app(standalone_mode=False)
+        interrupts.check()  # the command line turns a KeyboardInterrupt into exit code 130
         sys.exit(code if isinstance(code, int) else 0)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except (typer.Abort, KeyboardInterrupt):
         err_console.print("mecanav: interrupted")
-        sys.exit(130)
+        sys.exit(interrupts.exit_code())
     except Exception as exc:  # usage errors carry their own exit code
         code = getattr(exc, "exit_code", None)
         if type(exc).__name__ == "NoArgsIsHelpError":

@@ -1,17 +1,21 @@
-"""Run a scenario end to end and write its files: the library face of ``mecanav run``."""
+"""Run a scenario end to end and write its files: the library face of ``mecanav run``.
+
+The output folder's safety (names as labels, checks before work, atomic folders) is in
+:mod:`mecanav.outputs`; ``OutputError``, ``write_outputs`` and ``write_json`` are re-exported
+here.
+"""
 
 from __future__ import annotations
 
-import json
-import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from mecanav.metrics.encounters import encounters, extra_totals, mode_time
+from mecanav.metrics.faults import fault_summary
 from mecanav.metrics.run_metrics import summarize
+from mecanav.outputs import OutputError, write_json, write_outputs
 from mecanav.scenario.build import build_batch, obstacle_free_twin
 from mecanav.scenario.config import Scenario
 from mecanav.sim.export import (
@@ -22,6 +26,16 @@ from mecanav.sim.export import (
 )
 from mecanav.sim.recording import Recording
 from mecanav.sim.simulator import run
+
+__all__ = [
+    "OutputError",
+    "RunResult",
+    "full_summary",
+    "run_scenario",
+    "simulate",
+    "write_json",
+    "write_outputs",
+]
 
 
 @dataclass
@@ -34,38 +48,15 @@ class RunResult:
     twin: Recording | None = None
 
 
-def simulate(scenario: Scenario) -> Recording:
+Progress = Callable[[str, float, float], None]
+"""Progress of a run: called with (what is being simulated, t [s], horizon [s])."""
+
+
+def simulate(
+    scenario: Scenario, progress: Callable[[float, float], None] | None = None
+) -> Recording:
     """Simulate one scenario (N = 1) and return world 0's recording, cut at arrival."""
-    return run(build_batch([scenario]), scenario.simulation).world(0)
-
-
-def write_outputs(out_dir: Path, writers: list[Callable[[Path], Any]]) -> list[Path]:
-    """Run each writer into a fresh temporary folder, then move its files into ``out_dir``.
-
-    Nothing lands in ``out_dir`` unless every writer succeeded.
-    """
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".mecanav-", dir=out_dir.parent))
-    try:
-        for writer in writers:
-            writer(tmp)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        files = []
-        for item in sorted(tmp.rglob("*")):
-            if item.is_file():
-                dest = out_dir / item.relative_to(tmp)
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                item.replace(dest)
-                files.append(dest)
-        return files
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def write_json(path: Path, data: Any) -> Path:
-    """Write ``data`` as indented JSON."""
-    path.write_text(json.dumps(data, indent=2) + "\n")
-    return path
+    return run(build_batch([scenario]), scenario.simulation, progress=progress).world(0)
 
 
 def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
@@ -77,6 +68,7 @@ def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
         encounters(rec, twin) if twin is not None and "mode" in rec.channels else []
     )
     summary["mode_time_s"] = mode_time(rec)
+    summary |= fault_summary(rec)
     return summary
 
 
@@ -85,12 +77,26 @@ def run_scenario(
     out_dir: Path | None,
     twin: bool = True,
     plots: Sequence[str] | None = None,
+    progress: Progress | None = None,
 ) -> RunResult:
     """Simulate ``scenario`` (and its obstacle-free twin when it has obstacles and ``twin``);
     if ``out_dir`` is given, write summary, traces and the plots named in ``plots`` there
-    (None: every standard plot; see ``mecanav.viz.plots.PLOTS``)."""
-    rec = simulate(scenario)
-    twin_rec = simulate(obstacle_free_twin(scenario)) if twin and scenario.obstacles else None
+    (None: every standard plot; see ``mecanav.viz.plots.PLOTS``).
+
+    Raises:
+        OutputError: if ``out_dir`` cannot be written.
+        DivergenceError: if the simulation's state stops being finite.
+    """
+
+    def report(what: str) -> Callable[[float, float], None] | None:
+        return None if progress is None else (lambda t, h: progress(what, t, h))
+
+    rec = simulate(scenario, report("simulating"))
+    twin_rec = None
+    if twin and scenario.obstacles:
+        twin_rec = simulate(
+            obstacle_free_twin(scenario), report("simulating the obstacle-free twin")
+        )
     summary = full_summary(rec, twin_rec)
     files: list[Path] = []
     if out_dir is not None:

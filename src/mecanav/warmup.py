@@ -48,6 +48,12 @@ def _planner() -> None:
     priority_compiled.warm()
 
 
+def _health() -> None:
+    from mecanav.perception import health_compiled
+
+    health_compiled.warm()
+
+
 KERNELS: dict[str, Callable[[], None]] = {
     "dynamics (RK4)": _dynamics,
     "controller (backstepping)": _controller,
@@ -55,6 +61,7 @@ KERNELS: dict[str, Callable[[], None]] = {
     "sonar (ranges)": _sonar,
     "tracker (kalman)": _tracker,
     "planner (priority)": _planner,
+    "sensor health monitor": _health,
 }
 """Kernel groups by name, each warmed by calling it once."""
 

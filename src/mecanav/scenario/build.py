@@ -8,18 +8,23 @@ length and time are measured against.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from mecanav.control.reallocation import WheelMonitor
 from mecanav.control.registry import make_controller
 from mecanav.perception import make_tracker
+from mecanav.perception.health import SensorHealthMonitor
 from mecanav.planning.avoidance.base import PlannerContext, make_planner
 from mecanav.planning.paths import NAMED_PATHS
 from mecanav.planning.reference import TimedPolyline
 from mecanav.scenario.config import PathConfig, Scenario
 from mecanav.scenario.optimized import plan_for, static_obstacles
 from mecanav.sensing import make_sensor
+from mecanav.sensing.base import Sensor
+from mecanav.sim.faults import FaultSchedule
 from mecanav.sim.simulator import Batch, start_state
 from mecanav.world.obstacles import ObstacleField
 
@@ -104,7 +109,7 @@ def world_seeds(seed: int, n_worlds: int) -> np.ndarray:
 
 def _shared_key(s: Scenario) -> tuple:
     clock = (s.simulation.dt_s, s.simulation.control_period_s)
-    key = (s.robot, s.controller, s.path, s.sonar, s.perception, s.avoidance, clock)
+    key = (s.robot, s.controller, s.path, s.sonar, s.perception, s.avoidance, s.health, clock)
     if s.path.shape == "optimized":  # the planned reference depends on these too
         key += (s.planner, static_obstacles(s).tobytes())
     return key
@@ -153,6 +158,7 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         layout,
         first.simulation.control_period_s,
         obstacle_radius_m=getattr(first.perception.options, "obstacle_radius_m", 0.15),
+        sonar_range_max_m=sensor.range_max_m if sensor is not None else None,
     )
     return Batch(
         params=first.robot,
@@ -166,11 +172,31 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         planner=make_planner(first.avoidance.method, first.avoidance.options, context),
         odometry=first.perception.pose_source == "odometry",
         encoder_noise_std_rad_s=first.perception.encoder_noise_std_rad_s,
+        faults=FaultSchedule.from_specs([s.faults for s in scenarios]),
+        monitor=_monitor(first),
+        health=_health(first, sensor),
         meta={
             "name": [s.name for s in scenarios],
             "seed": np.array([s.simulation.seed for s in scenarios]),
         },
     )
+
+
+def _health(s: Scenario, sensor: Sensor | None) -> SensorHealthMonitor | None:
+    """The sensor health monitor of the scenario, or None without sensing or when it is off."""
+    if sensor is None or not s.health.enabled:
+        return None
+    return SensorHealthMonitor(
+        s.health, sensor.layout, math.radians(s.sonar.fov_deg), sensor.range_max_m
+    )
+
+
+def _monitor(s: Scenario) -> WheelMonitor | None:
+    """The wheel monitor of the shared controller settings, or None when it is off."""
+    options = s.controller.reallocation
+    if not options.enabled:
+        return None
+    return WheelMonitor(options, s.robot, s.simulation.control_period_s)
 
 
 def _offset(ref: TimedPolyline, s: Scenario) -> np.ndarray:

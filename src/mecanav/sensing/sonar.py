@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from mecanav.bounds import bounded
 from mecanav.sensing import noise
 from mecanav.sensing.base import Readings, WorldSnapshot, register_sensor
 from mecanav.sensing.layout import SonarLayout, sensor_poses
@@ -61,16 +62,16 @@ class SonarConfig:
     """
 
     enabled: bool = True
-    fov_deg: float = 15.0
-    range_min_m: float = 0.02
-    range_max_m: float = 4.0
-    quantization_m: float = 0.003
-    noise_std_m: float = 0.003
+    fov_deg: float = bounded(15.0, "(0, 180)", "deg")
+    range_min_m: float = bounded(0.02, "[0, 100]", "m")
+    range_max_m: float = bounded(4.0, "(0, 100]", "m")
+    quantization_m: float = bounded(0.003, "[0, 1]", "m")
+    noise_std_m: float = bounded(0.003, "[0, 10]", "m")
     """Range-independent noise [m]; bench tests report sigma 0.1-0.5 cm (docs/sonar.md)."""
-    noise_range_frac: float = 0.01
+    noise_range_frac: float = bounded(0.01, "[0, 10]")
     """Noise growing with range [1] (*assumed*; bench tests report ~3.5% error, docs/sonar.md)."""
-    dropout_prob: float = 0.0
-    cycle_s: float = 0.06
+    dropout_prob: float = bounded(0.0, "[0, 1]")
+    cycle_s: float = bounded(0.06, "[0.001, 10]", "s")
     firing: str = "simultaneous"
     groups: tuple[tuple[int, ...], ...] = ((1, 2), (3, 6), (4, 5))
     """1-based sensor numbers fired together when firing="groups", in firing order."""
@@ -375,6 +376,25 @@ def due_sensors(t_prev: float, t_now: float, config: SonarConfig) -> np.ndarray:
     # Number of slots m in (lo, hi] with m = g (mod G).
     count = np.floor_divide(hi - g, n_groups) - np.floor_divide(lo - g, n_groups)
     return count > 0
+
+
+def due_per_world(t_prev: np.ndarray, t_now: np.ndarray, config: SonarConfig) -> np.ndarray:
+    """:func:`due_sensors` of N worlds each on its own interval (t_prev[i], t_now[i]], (N, S).
+
+    Row i equals ``due_sensors(t_prev[i], t_now[i], config)``.
+    """
+    t_prev, t_now = np.asarray(t_prev, dtype=float), np.asarray(t_now, dtype=float)
+    n = config.layout.n_sensors
+    if not config.enabled:
+        return np.zeros((len(t_now), n), dtype=bool)
+
+    def slot(t: np.ndarray) -> np.ndarray:
+        return np.where(t < 0, -1, np.floor(t / config.cycle_s + _SLOT_EPS)).astype(np.int64)
+
+    lo, hi = slot(t_prev)[:, None], slot(t_now)[:, None]
+    g, n_groups = config.sensor_group[None, :], config.n_groups
+    count = np.floor_divide(hi - g, n_groups) - np.floor_divide(lo - g, n_groups)
+    return (count > 0) & (t_now > t_prev)[:, None]
 
 
 def firing_times(config: SonarConfig, duration_s: float) -> tuple[np.ndarray, ...]:

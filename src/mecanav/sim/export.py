@@ -1,4 +1,10 @@
-"""Write a recorded world to files: the trace, the sensor's readings and the tracks (CSV), and run.json."""
+"""Write a recorded world to files: the trace, the sensor's readings and the tracks (CSV), and
+run.json.
+
+trace.csv has, after the obstacles' and the estimated pose's columns, the controller's believed
+wheel effectiveness ``health1``-``health4`` and the active faults (``faults``, ``;``-joined
+labels) when the run has faults or the controller corrected a wheel.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from mecanav.sensing.base import Readings
+from mecanav.sim.faults import active_labels
 from mecanav.sim.recording import Recording
 from mecanav.types import MODES
 
@@ -38,7 +45,17 @@ def trace_table(rec: Recording) -> tuple[list[str], np.ndarray]:
     if est is not None:  # the dead-reckoned pose perception and planning used
         cols += ["x_est", "y_est", "theta_est"]
         parts.append(est[:, 0])
+    health = rec.channels.get("wheel_health")
+    if health is not None and (_fault_specs(rec) or np.any(health < 1.0)):
+        cols += ["health1", "health2", "health3", "health4"]
+        parts.append(health[:, 0])
     return cols, np.hstack(parts)
+
+
+def _fault_specs(rec: Recording) -> tuple:
+    """The faults of a one-world recording (empty without)."""
+    specs = rec.meta.get("faults")
+    return tuple(specs[0]) if specs else ()
 
 
 def _mode_names(rec: Recording) -> list[str] | None:
@@ -55,6 +72,11 @@ def write_trace_csv(rec: Recording, path: Path) -> Path:
     if modes is not None:
         cols = [*cols, "mode"]
         values = [[*row, m] for row, m in zip(values, modes, strict=True)]
+    specs = _fault_specs(rec)
+    if specs:
+        cols = [*cols, "faults"]
+        labels = active_labels(specs, rec.t)
+        values = [[*row, f] for row, f in zip(values, labels, strict=True)]
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)

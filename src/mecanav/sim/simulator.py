@@ -3,11 +3,14 @@
 Each control tick runs three phases, in this order:
 
 1. decide: every world reads the same snapshot at t_k: obstacles move to t_k (closed form), the
-   batch's sensor reads what is due in (t_k-1, t_k], the tracker takes the readings and the
-   same snapshot, the avoidance method picks the reference, the controller computes wheel
-   torques, held until the next tick;
-2. integrate: the dynamics advance with fixed RK4 steps of ``dt_s`` over the control period
-   (odometry integrates the measured wheel speeds alongside);
+   batch's sensor reads what is due in (t_k-1, t_k] (the sensor faults of
+   :mod:`mecanav.sim.faults` rewrite its readings), the tracker takes the readings and the same
+   snapshot, the avoidance method picks the reference, the controller computes wheel torques
+   (the wheel monitor of :mod:`mecanav.control.reallocation` moves them off wheels it found
+   failed), held until the next tick;
+2. integrate: the dynamics advance with fixed RK4 steps of ``dt_s`` over the control period,
+   each wheel fault scaling its wheel's torque (odometry integrates the measured wheel speeds
+   alongside, with any encoder bias); a state that stops being finite stops the run;
 3. check: arrival at the goal; contacts (edge-to-edge distance < 0) are counted from the
    record, with no contact physics.
 
@@ -19,19 +22,31 @@ computes depends on any other world, so world i of a batch equals world i run al
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
+from mecanav import numerics
+from mecanav.bounds import bounded, check_bounds
+from mecanav.control.reallocation import WheelMonitor
 from mecanav.control.registry import Controller, with_kernels
 from mecanav.model import dynamics
 from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracker, TrackerInput
+from mecanav.perception.health import SensorHealthMonitor, trusted_readings
 from mecanav.perception.odometry import encoder_noise, odometry_step
 from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, path_direction
 from mecanav.planning.reference import TimedPolyline
-from mecanav.sensing.base import Sensor, WorldSnapshot
+from mecanav.sensing.base import Readings, Sensor, WorldSnapshot
+from mecanav.sim.faults import (
+    FaultSchedule,
+    apply_sensor_faults,
+    encoder_bias,
+    stuck_init,
+    wheel_factor,
+)
 from mecanav.sim.recording import Recorder, Recording
 from mecanav.types import Reference
 from mecanav.world.obstacles import ObstacleField, obstacle_states
@@ -41,16 +56,16 @@ from mecanav.world.obstacles import ObstacleField, obstacle_states
 class SimConfig:
     """Clock and stopping rules of a run."""
 
-    dt_s: float = 0.02
+    dt_s: float = bounded(0.02, "(0, 1]", "s")
     """Dynamics integration step [s]."""
-    control_period_s: float = 0.02
+    control_period_s: float = bounded(0.02, "(0, 1]", "s")
     """Controller period; torques are held between ticks [s]."""
-    duration_s: float | None = None
+    duration_s: float | None = bounded(None, "(0, 3600]", "s")
     """Longest simulated time [s]; None = reference duration + 10 s."""
-    goal_tolerance_m: float = 0.01
+    goal_tolerance_m: float = bounded(0.01, "(0, 10]", "m")
     """Distance to the goal that counts as arrival [m]."""
-    seed: int = 0
-    """Seed from which every random stream of the run derives."""
+    seed: int = bounded(0, "[0, 9223372036854775807]")
+    """Seed from which every random stream of the run derives (0 to 2^63 - 1)."""
     record: bool = True
     """Keep every channel at every tick (False keeps only the robot state, for speed)."""
     kernels: Literal["compiled", "numpy"] = "compiled"
@@ -65,6 +80,7 @@ class SimConfig:
             raise ValueError(f"kernels: must be 'compiled' or 'numpy' (got {self.kernels!r})")
         if self.duration_s is not None and not self.duration_s > 0:
             raise ValueError(f"duration_s: must be > 0 (got {self.duration_s})")
+        check_bounds(self)
         ratio = self.control_period_s / self.dt_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(
@@ -98,6 +114,12 @@ class Batch:
     """Give perception and planning the dead-reckoned pose instead of the true one."""
     encoder_noise_std_rad_s: float = 0.0
     """Wheel-encoder speed noise of the odometry [rad/s]."""
+    faults: FaultSchedule | None = None
+    """Sensor and wheel faults of every world (None: none)."""
+    monitor: WheelMonitor | None = None
+    """Wheel fault detection and torque reallocation (None: off)."""
+    health: SensorHealthMonitor | None = None
+    """The sensor health monitor (None: every sensor trusted)."""
     meta: dict = field(default_factory=dict)
 
     @property
@@ -164,6 +186,11 @@ class _Run:
         self.path_dir = np.broadcast_to(self.base_dir[0], (n, 2))
         n_sensors = batch.sensor.n_sensors if batch.sensor is not None else 0
         self.last_ranges = np.full((n, n_sensors), np.nan)
+        self.held = stuck_init(batch.faults, n_sensors)
+        self.monitor_state = batch.monitor.init(n) if batch.monitor is not None else None
+        self.readings: Readings | None = None
+        self.sensor_ok: np.ndarray | None = None
+        self.health_state = batch.health.init(n) if batch.health is not None else None
         self.recorder = Recorder()
         self.steps = 0
         self.controller = with_kernels(batch.controller, config.kernels == "compiled")
@@ -181,12 +208,39 @@ class _Run:
         t_prev = -1.0 if k == 0 else (k - 1) * self.cfg.control_period_s
         pose = self.state[:, :3]
         readings = b.sensor.read(pose, world, self.seeds, k, t_prev, t)
+        if b.faults is not None and b.faults.has_sensor_faults:
+            readings = self._faulty(readings, t)
+        if b.health is not None:
+            readings, out["sensor_ok"] = self._checked(readings, t)
         self.last_ranges = readings.latest_ranges(self.last_ranges)
+        self.readings = readings
         out |= readings.channels()
         if b.tracker is not None:
             inp = TrackerInput(t, readings, world, pose, self.pose_est, self.path_dir)
             self.tracker_state = b.tracker.update(self.tracker_state, inp)
         return out
+
+    def _faulty(self, readings: Readings, t: float) -> Readings:
+        """The readings as the faulty sensors give them; a dead sensor's are invalid."""
+        due = np.broadcast_to(readings.fired, readings.ranges_m.shape)
+        ranges, fired, self.held = apply_sensor_faults(
+            self.b.faults, self.held, t, readings.ranges_m, readings.fired
+        )
+        fired = np.broadcast_to(fired, ranges.shape)
+        invalid = due & ~fired
+        return Readings(ranges, fired, readings.layout, invalid if invalid.any() else None)
+
+    def _checked(self, readings: Readings, t: float) -> tuple[Readings, np.ndarray]:
+        """The health monitor's verdict on this tick's readings, and the trusted readings."""
+        b = self.b
+        if np.any(readings.fired) or readings.invalid is not None:
+            tracks = b.tracker.tracks(self.tracker_state) if b.tracker is not None else None
+            self.health_state = b.health.step(self.health_state, readings, self.pose_est, tracks, t)
+            self.sensor_ok = self.health_state.ok
+        ok = self.health_state.ok if self.sensor_ok is None else self.sensor_ok
+        if not ok.all():
+            readings = trusted_readings(readings, ok)
+        return readings, ok
 
     def decide(self, k: int, t: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Planner and controller: the torques held over the next control period."""
@@ -200,10 +254,14 @@ class _Run:
             base_dir=np.broadcast_to(self.base_dir[k], (b.n_worlds, 2)),
             tracks=tracks,
             ranges=self.last_ranges if b.sensor is not None else None,
+            readings=self.readings,
+            sensor_ok=self.sensor_ok,
         )
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
         tau = self.controller.torque(self.state, out.reference)
+        if b.monitor is not None:
+            self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
         progress = np.full(b.n_worlds, t) if out.progress_s is None else out.progress_s
         chans: dict[str, np.ndarray] = {
             "ref": out.reference.pose, "command": tau, "mode": out.mode, "progress": progress,
@@ -218,32 +276,51 @@ class _Run:
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est
+        if b.monitor is not None:
+            chans["wheel_health"] = self.monitor_state.effectiveness
         return tau, chans
 
     def integrate(self, k: int, tau: np.ndarray) -> None:
         """Dynamics (and odometry) over one control period with torques held."""
         b, dt, compiled = self.b, self.cfg.dt_s, self.cfg.kernels == "compiled"
-        if not b.odometry:
+        if not b.odometry and (b.faults is None or not b.faults.has_wheel_faults):
             self.state = dynamics.advance(
                 self.state, tau, dt, self.cfg.substeps, b.params, compiled
             )
             self.pose_est = self.state[:, :3]
         else:
             for j in range(self.cfg.substeps):
-                wheels = dynamics.wheel_speeds(self.state, b.params)
-                if b.encoder_noise_std_rad_s > 0:
-                    counter = k * self.cfg.substeps + j
-                    wheels = encoder_noise(wheels, b.encoder_noise_std_rad_s, self.seeds, counter)
-                self.pose_est = odometry_step(self.pose_est, wheels, dt, b.params)
-                self.state = dynamics.advance(self.state, tau, dt, 1, b.params, compiled)
+                t_sub = (k * self.cfg.substeps + j) * dt
+                if b.odometry:
+                    wheels = dynamics.wheel_speeds(self.state, b.params)
+                    if b.encoder_noise_std_rad_s > 0:
+                        counter = k * self.cfg.substeps + j
+                        wheels = encoder_noise(
+                            wheels, b.encoder_noise_std_rad_s, self.seeds, counter
+                        )
+                    bias = encoder_bias(b.faults, t_sub)
+                    if bias is not None:
+                        wheels = wheels + bias
+                    self.pose_est = odometry_step(self.pose_est, wheels, dt, b.params)
+                factor = wheel_factor(b.faults, t_sub)
+                applied = tau if factor is None else tau * factor
+                self.state = dynamics.advance(self.state, applied, dt, 1, b.params, compiled)
+            if not b.odometry:
+                self.pose_est = self.state[:, :3]
         self.steps += self.cfg.substeps
 
 
-def _derive_channels(rec: Recording, params: RobotParams) -> None:
-    """Wheel speeds and applied torques for every tick, in one vectorized pass."""
+def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule | None) -> None:
+    """Wheel speeds and applied torques for every tick, in one vectorized pass (a wheel fault
+    scales the command before the motor envelope, as in the integrate phase)."""
     if "command" not in rec.channels:
         return
     state, command = rec.channels["state"], rec.channels.pop("command")
+    if faults is not None:
+        factors = [wheel_factor(faults, float(t)) for t in rec.t]
+        if any(f is not None for f in factors):
+            ones = np.ones(command.shape[1:])
+            command = command * np.stack([ones if f is None else f for f in factors])
     flat_state = state.reshape(-1, 6)
     rec.channels["wheel_speed"] = dynamics.wheel_speeds(flat_state, params).reshape(
         *state.shape[:2], 4
@@ -252,9 +329,42 @@ def _derive_channels(rec: Recording, params: RobotParams) -> None:
     rec.channels["torque"] = applied.reshape(command.shape)
 
 
-def run(batch: Batch, config: SimConfig) -> Recording:
-    """Simulate every world of ``batch`` until all reach the goal or time runs out."""
+ProgressCallback = Callable[[float, float], None]
+"""Called after each tick with (simulated time [s], horizon [s])."""
+
+
+class DivergenceError(ValueError):
+    """The robot state of some world stopped being finite (unstable parameters)."""
+
+
+def run(
+    batch: Batch,
+    config: SimConfig,
+    progress: ProgressCallback | None = None,
+    float_errors: dict[str, str] | None = None,
+) -> Recording:
+    """Simulate every world of ``batch`` until all reach the goal or time runs out.
+
+    Args:
+        batch: The worlds.
+        config: Clock and stopping rules.
+        progress: Called after every tick with (t [s], horizon [s]).
+        float_errors: ``np.errstate`` settings of the loop; default
+            :func:`mecanav.numerics.float_errors` (silent, or raising in tests).
+
+    Raises:
+        DivergenceError: if a world's state becomes non-finite.
+    """
     wall0 = time.perf_counter()
+    with np.errstate(**(float_errors or numerics.float_errors())):
+        rec = _simulate(batch, config, progress)
+        _derive_channels(rec, batch.params, batch.faults)
+    rec.meta["wall_time_s"] = time.perf_counter() - wall0
+    return rec
+
+
+def _simulate(batch: Batch, config: SimConfig, progress: ProgressCallback | None) -> Recording:
+    """The tick loop of :func:`run`."""
     ref = batch.reference
     horizon = config.duration_s if config.duration_s is not None else ref.duration_s + 10.0
     n_ticks = int(np.floor(horizon / config.control_period_s + 1e-9))
@@ -275,15 +385,26 @@ def run(batch: Batch, config: SimConfig) -> Recording:
             loop.recorder.add(t, state=loop.state, **sensed, **decided)
         else:
             loop.recorder.add(t, state=loop.state)
+        if progress is not None:
+            progress(t, horizon)
         if reached.all() or k == n_ticks:
             break
         loop.integrate(k, tau)
-    rec = loop.recorder.finish(
+        _check_finite(loop.state, t + config.control_period_s)
+    return loop.recorder.finish(
         reached, np.minimum(arrival, loop.recorder.n_ticks - 1), _meta(batch, config, loop)
     )
-    _derive_channels(rec, batch.params)
-    rec.meta["wall_time_s"] = time.perf_counter() - wall0
-    return rec
+
+
+def _check_finite(state: np.ndarray, t_s: float) -> None:
+    """Raise DivergenceError if any world's state is not finite."""
+    if np.isfinite(state).all():
+        return
+    world = int(np.flatnonzero(~np.isfinite(state).all(axis=1))[0])
+    raise DivergenceError(
+        f"simulation diverged at t = {t_s:.3g} s (world {world}): the robot state is no longer "
+        "finite; reduce simulation.dt_s or check the [robot] and [controller] values"
+    )
 
 
 def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
@@ -305,4 +426,6 @@ def _meta(batch: Batch, config: SimConfig, loop: _Run) -> dict[str, Any]:
         meta["obstacle_active"] = batch.obstacles.active
     if batch.sensor is not None:
         meta |= batch.sensor.meta()
+    if batch.faults is not None:
+        meta["faults"] = list(batch.faults.specs)
     return meta

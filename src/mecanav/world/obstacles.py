@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.bounds import bounded, check_bounds
+
 KIND_STATIC = 0
 KIND_CONSTANT_VELOCITY = 1
 KIND_PATROL = 2
@@ -72,14 +74,22 @@ class ObstacleSpec:
     obstacle starts there at t = 0 heading towards the next waypoint of the polyline's order.
     """
 
-    radius_m: float
-    position_m: Vec2 | None = None
-    velocity_m_s: Vec2 | None = None
-    waypoints_m: tuple[Vec2, ...] | None = None
-    speed_m_s: float | None = None
+    radius_m: float = bounded(interval="(0, 100]", unit="m")
+    """Disc radius [m]."""
+    position_m: Vec2 | None = bounded(None, "[-10000, 10000]", "m")
+    """Position at t = 0 (x, y) [m]."""
+    velocity_m_s: Vec2 | None = bounded(None, "[-100, 100]", "m/s")
+    """Initial velocity (vx, vy) [m/s]."""
+    waypoints_m: tuple[Vec2, ...] | None = bounded(None, "[-10000, 10000]", "m")
+    """Patrol polyline (x, y) [m]."""
+    speed_m_s: float | None = bounded(None, "(0, 100]", "m/s")
+    """Patrol speed [m/s]."""
     patrol: str = "ping_pong"
-    acceleration_m_s2: Vec2 | None = None
-    max_speed_m_s: float | None = None
+    """"ping_pong" or "loop"."""
+    acceleration_m_s2: Vec2 | None = bounded(None, "[-100, 100]", "m/s^2")
+    """Constant acceleration (ax, ay) [m/s²]."""
+    max_speed_m_s: float | None = bounded(None, "(0, 100]", "m/s")
+    """Speed cap of an accelerating obstacle [m/s]."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.radius_m) and self.radius_m > 0):
@@ -87,6 +97,7 @@ class ObstacleSpec:
         if self.patrol not in PATROLS:
             raise ValueError(f"patrol: must be one of {PATROLS} (got {self.patrol!r})")
         self._normalize_pairs()
+        check_bounds(self)
         if self.waypoints_m is not None:
             self._check_patrol()
         else:
@@ -319,19 +330,26 @@ def _fill_patrol(a: dict[str, np.ndarray], i: int, j: int, spec: ObstacleSpec) -
         a["arc_offset_m"][i, j] = s0
 
 
+def _world_time(t: float | np.ndarray) -> np.ndarray:
+    """A time as a 0-d array, or per-world times (N,) as an (N, 1) column against (N, K)."""
+    tw = np.asarray(t, dtype=float)
+    return tw[:, None] if tw.ndim == 1 else tw
+
+
 def _ballistic_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarray]:
     """Positions and velocities (N, K, 2) of static, constant-velocity and accelerating kinds."""
-    te = np.minimum(t, field.cap_time_s)[..., None]
+    tw = _world_time(t)
+    te = np.minimum(tw, field.cap_time_s)[..., None]
     acc, v0 = field.acceleration_m_s2, field.velocity_m_s
     v_end = v0 + acc * te
-    pos = field.position_m + v0 * te + 0.5 * acc * te**2 + v_end * (t - te)
+    pos = field.position_m + v0 * te + 0.5 * acc * te**2 + v_end * (tw[..., None] - te)
     return pos, v_end
 
 
 def _patrol_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarray]:
     """Positions and velocities (N, K, 2) of patrols; meaningless in non-patrol slots."""
     length = field.path_length_m
-    s = field.arc_offset_m + field.speed_m_s * t
+    s = field.arc_offset_m + field.speed_m_s * _world_time(t)
     # ping-pong: period 2L, forward on [0, L), backward on [L, 2L); loop: period L.
     s_pp = np.mod(s, 2.0 * length)
     forward = field.loop | (s_pp < length)
@@ -351,21 +369,23 @@ def _patrol_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarr
 
 
 def obstacle_states(
-    field: ObstacleField, t: float, compiled: bool = False
+    field: ObstacleField, t: float | np.ndarray, compiled: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact obstacle positions and velocities at time t, every world and slot at once.
 
     Args:
         field: The obstacles of N worlds in K slots.
-        t: Time [s]; negative times extrapolate (patrols run backwards along their period,
-            accelerating obstacles before t = 0 are not capped).
+        t: Time [s], one for every world or (N,) one per world; negative times extrapolate
+            (patrols run backwards along their period, accelerating obstacles before t = 0
+            are not capped).
         compiled: Evaluate with the numba kernel of :mod:`mecanav.world.compiled` (equal bit
-            for bit; numba loads on the first such call) instead of these numpy formulas.
+            for bit; numba loads on the first such call) instead of these numpy formulas;
+            the kernel takes one time for every world (per-world times use the formulas).
 
     Returns:
         (positions (N, K, 2) [m], velocities (N, K, 2) [m/s]); NaN in inactive slots.
     """
-    if compiled:
+    if compiled and np.ndim(t) == 0:
         from mecanav.world.compiled import obstacle_states_compiled
 
         return obstacle_states_compiled(field, t)
@@ -411,3 +431,34 @@ def clearance(
     """
     gap = centre_distances(robot_xy, field, positions) - field.radius_m - robot_radius_m
     return np.min(gap, axis=1, initial=np.inf)
+
+
+def _pad_field(field: ObstacleField, k: int, m: int) -> dict[str, np.ndarray]:
+    """The arrays of ``field`` padded to K = k slots and m patrol vertices (writable copies)."""
+    a = _empty_arrays(field.n_worlds, k, m)
+    k0, m0 = field.n_slots, field.vertices_m.shape[2]
+    for name, arr in a.items():
+        src = getattr(field, name)
+        if name == "vertices_m":
+            arr[:, :k0, :m0] = src
+            arr[:, :k0, m0:] = src[:, :, -1:]
+        elif name == "arc_m":
+            arr[:, :k0, :m0] = src
+            arr[:, :k0, m0:] = np.inf
+        else:
+            arr[:, :k0] = src
+    return a
+
+
+def splice_rows(field: ObstacleField, rows: np.ndarray, new: ObstacleField) -> ObstacleField:
+    """``field`` with worlds ``rows`` replaced by the worlds of ``new`` (in order).
+
+    Both are padded to the larger slot and vertex counts; padding never changes the states of
+    the slots that hold obstacles.
+    """
+    k = max(field.n_slots, new.n_slots)
+    m = max(field.vertices_m.shape[2], new.vertices_m.shape[2])
+    a, b = _pad_field(field, k, m), _pad_field(new, k, m)
+    for name, arr in a.items():
+        arr[rows] = b[name]
+    return ObstacleField(**{name: _readonly(arr) for name, arr in a.items()})
