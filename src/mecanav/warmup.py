@@ -24,6 +24,30 @@ def _controller() -> None:
     compiled.warm()
 
 
+def _obstacles() -> None:
+    from mecanav.world import compiled
+
+    compiled.warm()
+
+
+def _sonar() -> None:
+    from mecanav.sensing import compiled
+
+    compiled.warm()
+
+
+def _tracker() -> None:
+    from mecanav.perception.kalman import compiled
+
+    compiled.warm()
+
+
+def _planner() -> None:
+    from mecanav.planning.avoidance import priority_compiled
+
+    priority_compiled.warm()
+
+
 def _health() -> None:
     from mecanav.perception import health_compiled
 
@@ -33,6 +57,10 @@ def _health() -> None:
 KERNELS: dict[str, Callable[[], None]] = {
     "dynamics (RK4)": _dynamics,
     "controller (backstepping)": _controller,
+    "obstacles (motion)": _obstacles,
+    "sonar (ranges)": _sonar,
+    "tracker (kalman)": _tracker,
+    "planner (priority)": _planner,
     "sensor health monitor": _health,
 }
 """Kernel groups by name, each warmed by calling it once."""
