@@ -27,6 +27,12 @@ def main() -> None:
     except KeyboardInterrupt:
         sys.stderr.write("mecanav: interrupted\n")
         sys.exit(interrupts.exit_code())
+    except ImportError:
+        # an interrupt inside a compiled extension's import surfaces as its ImportError
+        if interrupts.received() is None:
+            raise
+        sys.stderr.write("mecanav: interrupted\n")
+        sys.exit(interrupts.exit_code())
 
 
 if __name__ == "__main__":
