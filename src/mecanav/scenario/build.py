@@ -155,6 +155,8 @@ def build_batch(scenarios: Sequence[Scenario]) -> Batch:
         layout,
         first.simulation.control_period_s,
         obstacle_radius_m=getattr(first.perception.options, "obstacle_radius_m", 0.15),
+        sonar_fov_deg=first.sonar.fov_deg,
+        sonar_range_max_m=first.sonar.range_max_m,
     )
     return Batch(
         params=first.robot,

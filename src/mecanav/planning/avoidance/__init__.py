@@ -1,6 +1,6 @@
 """Avoidance methods; importing this package registers the built-in ones."""
 
-from mecanav.planning.avoidance import apf, dwa, orca, priority, vo
+from mecanav.planning.avoidance import apf, dwa, orca, priority, priority_active, vo
 from mecanav.planning.avoidance.base import (
     Planner,
     PlannerContext,
@@ -22,6 +22,7 @@ __all__ = [
     "make_planner",
     "orca",
     "priority",
+    "priority_active",
     "register_planner",
     "vo",
 ]

@@ -83,6 +83,10 @@ class PlannerContext:
     control_period_s: float
     obstacle_radius_m: float = 0.15
     """Obstacle radius the tracker assumes for its tracks [m] (``[perception]``)."""
+    sonar_fov_deg: float = 15.0
+    """Cone angle of each sonar [deg] (``[sonar] fov_deg``)."""
+    sonar_range_max_m: float = 4.0
+    """Farthest range of each sonar [m] (``[sonar] range_max_m``)."""
 
 
 PlannerFactory = Callable[[Any, PlannerContext], Planner]

@@ -1,0 +1,60 @@
+"""Options of ``priority_active`` (planning/avoidance/priority_active.py).
+
+``priority_active`` is ``priority_predictive`` plus what it knows it has not seen: a record of
+free space over bearing sectors, a heading scan that turns the sonars into the sectors no cone
+covers, and a path speed limited to what the stale sectors ahead leave verified.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mecanav.bounds import bounded, check_bounds
+from mecanav.planning.avoidance.priority_options import PredictiveOptions
+
+SCAN_TRIGGERS = ("always", "stale", "off")
+
+
+@dataclass(frozen=True)
+class ActiveOptions(PredictiveOptions):
+    """``priority_predictive``'s options and those of the visibility record, scan and speed."""
+
+    sectors: int = bounded(48, "[8, 720]")
+    """Number of world-frame bearing sectors of the visibility record [-]."""
+    unseen_speed_m_s: float = bounded(0.3, "[0, 10]", "m/s")
+    """Speed at which an unseen obstacle may close in: verified free space shrinks at this
+    rate (plus the robot's own motion toward it) until it is looked at again [m/s]."""
+    scan_trigger: str = "stale"
+    """"always": scan all the time; "stale": scan while some sector within scan_window_deg of
+    the direction of travel has less than stale_distance_m verified free; "off": never."""
+    scan_amplitude_deg: float = bounded(30.0, "[0, 90]", "deg")
+    """Amplitude of the heading oscillation about the path's heading [deg]."""
+    scan_period_s: float = bounded(4.0, "[0.5, 60]", "s")
+    """Period of the heading oscillation [s]."""
+    scan_window_deg: float = bounded(100.0, "[0, 180]", "deg")
+    """Half-angle around the direction of travel whose sectors the "stale" trigger watches
+    [deg]."""
+    stale_distance_m: float = bounded(1.5, "[0, 100]", "m")
+    """A sector with less verified free space than this counts as stale [m]."""
+    speed_limit: bool = True
+    """Limit the path speed so that the robot can stop within the distance verified free
+    ahead."""
+    brake_m_s2: float = bounded(0.8, "(0, 100]", "m/s^2")
+    """Deceleration the speed limit counts on; the smaller of this and the dynamics' own
+    (wheel stall torque over the translational inertia) is used [m/s²]."""
+    min_speed_fraction: float = bounded(0.35, "[0, 1]")
+    """Slowest the speed limit lets the path speed fall, as a fraction of the nominal speed
+    (the robot keeps creeping and scanning rather than freeze) [-]."""
+    lookahead_m: float = bounded(3.0, "(0, 100]", "m")
+    """Farthest distance ahead the speed limit looks at [m]."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.scan_trigger not in SCAN_TRIGGERS:
+            raise ValueError(
+                f"scan_trigger: must be one of {', '.join(SCAN_TRIGGERS)} "
+                f"(got {self.scan_trigger!r})"
+            )
+        if not isinstance(self.sectors, int):
+            raise ValueError(f"sectors: must be an integer (got {self.sectors!r})")
+        check_bounds(self)

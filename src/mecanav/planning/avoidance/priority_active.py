@@ -1,0 +1,188 @@
+"""``priority_active``: the predictive priority table, turning its sonars where it cannot see.
+
+Six 15° cones cover a quarter of the circle around the robot. An obstacle on a collision
+course keeps a constant bearing, so one that comes in from between two cones is not seen until
+it is almost in contact. A Mecanum base can turn its heading independently of its direction of
+travel; this method uses that freedom to look where it has not looked, and drives no faster
+than what it has seen allows. Each tick it
+
+1. ages and updates a per-world record of free space over world-frame bearing sectors
+   (:mod:`sectors`): a sector is free only out to what a trusted, fired cone verified, and
+   that shrinks with time;
+2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
+   and the mode;
+3. limits the path speed so that the robot can stop, at the deceleration it counts on, within
+   the distance that the sectors ahead leave verified (the along-path part of the reference is
+   slowed, sideways avoidance is not);
+4. adds a heading scan to the reference heading: an oscillation about the path's heading,
+   always or while sectors within the watch window ahead are stale, whose amplitude fades in and
+   out smoothly.
+
+The tracker already places every reading with the robot's pose, so tracks survive the turning,
+and the controller tracks the heading reference like any other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mecanav.planning.avoidance import sectors as sec
+from mecanav.planning.avoidance.active_options import ActiveOptions
+from mecanav.planning.avoidance.base import (
+    PlannerContext,
+    PlannerInput,
+    PlannerOutput,
+    register_planner,
+)
+from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
+from mecanav.types import Reference
+
+__all__ = ["ActivePlanner", "ActiveState", "dynamics_deceleration_m_s2"]
+
+
+@dataclass(frozen=True)
+class ActiveState:
+    """Per-world state: the predictive planner's, the visibility record, scan and speed."""
+
+    inner: PriorityState
+    """State of the underlying ``priority_predictive`` planner."""
+    record: sec.SectorRecord
+    """Free space seen over bearing sectors."""
+    scan_phase: np.ndarray
+    """(N,) phase of the heading oscillation [rad]."""
+    scan_gain: np.ndarray
+    """(N,) current fraction of the scan amplitude in use [-]."""
+    speed_factor: np.ndarray
+    """(N,) fraction of the along-path speed the speed limit leaves [-]."""
+    ref_velocity: np.ndarray
+    """(N, 3) reference velocity of the previous tick (for its acceleration)."""
+
+
+def dynamics_deceleration_m_s2(params: object) -> float:
+    """Straight-line deceleration of the base at the wheels' stall torque [m/s²]: four wheels
+    of torque τ on radius r against the translational inertia m̄."""
+    return 4.0 * params.max_wheel_torque_nm / (params.wheel_radius_m * params.mass_bar_kg)
+
+
+class ActivePlanner:
+    """``priority_predictive`` with a visibility record, a heading scan and a seen-speed limit."""
+
+    def __init__(self, options: ActiveOptions, context: PlannerContext) -> None:
+        self.o, self.ctx = options, context
+        self.inner = PriorityPlanner(options, context)
+        self.speed = context.reference.speed_m_s
+        self.dt = context.control_period_s
+        self.decel = min(options.brake_m_s2, dynamics_deceleration_m_s2(context.params))
+        self.half_width = context.params.radius_m + options.clearance_m
+        self.amplitude = np.deg2rad(options.scan_amplitude_deg)
+        self.omega = 2.0 * np.pi / options.scan_period_s
+        self.gain_step = self.dt / (0.5 * options.scan_period_s)
+        self.sensing = context.sonar_layout is not None
+        """Without sonars there is nothing to look at: no scan and no speed limit."""
+
+    def init(self, n_worlds: int) -> ActiveState:
+        """All worlds tracking at the start of the path, nothing seen yet, no scan."""
+        z = np.zeros(n_worlds)
+        return ActiveState(
+            inner=self.inner.init(n_worlds),
+            record=sec.empty_record(n_worlds, self.o.sectors),
+            scan_phase=z.copy(),
+            scan_gain=z.copy(),
+            speed_factor=np.ones(n_worlds),
+            ref_velocity=np.zeros((n_worlds, 3)),
+        )
+
+    def plan(self, state: ActiveState, inp: PlannerInput) -> tuple[ActiveState, PlannerOutput]:
+        """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
+        record = self._see(state.record, inp)
+        inner, out = self.inner.plan(state.inner, inp)
+        ref = out.reference
+        u = out.path_dir
+        normal = np.column_stack([-u[:, 1], u[:, 0]])
+        lateral = inner.lateral_m_s[:, None] * normal
+        along = ref.velocity[:, :2] - lateral
+        travel = _unit_or(ref.velocity[:, :2], u)
+        factor = self._speed_factor(state.speed_factor, record, travel, along)
+        vel = ref.velocity.copy()
+        vel[:, :2] = factor[:, None] * along + lateral
+        vel[:, 2] *= factor
+        phase, gain, offset, rate = self._scan(state, record, travel)
+        pose = ref.pose.copy()
+        pose[:, 2] += offset
+        vel[:, 2] += rate
+        acc = (vel - state.ref_velocity) / self.dt
+        old = state.inner.progress_s
+        inner = replace(inner, progress_s=old + (inner.progress_s - old) * factor)
+        new = ActiveState(inner, record, phase, gain, factor, vel)
+        return new, replace(out, reference=Reference(pose, vel, acc))
+
+    def _see(self, record: sec.SectorRecord, inp: PlannerInput) -> sec.SectorRecord:
+        """The record aged by one tick and updated with this tick's trusted readings."""
+        record = sec.age(record, inp.velocity, self.dt, self.o.unseen_speed_m_s)
+        rd = inp.readings
+        if rd is None:
+            return record
+        ok = inp.sensor_ok
+        return sec.observe(
+            record, inp.t_s, inp.pose[:, 2], rd.ranges_m, np.asarray(rd.fired, dtype=bool),
+            None if ok is None else np.asarray(ok, dtype=bool),
+            np.asarray(rd.layout.pointing_angle_rad, dtype=float), rd.layout.mount_radius_m,
+            0.5 * np.deg2rad(self.ctx.sonar_fov_deg), self.ctx.sonar_range_max_m,
+        )  # fmt: skip
+
+    def _speed_factor(
+        self,
+        previous: np.ndarray,
+        record: sec.SectorRecord,
+        travel: np.ndarray,
+        along: np.ndarray,
+    ) -> np.ndarray:
+        """(N,) fraction of the along-path speed this tick: what lets the robot stop within the
+        distance verified ahead, reached through the deceleration (down) and the reference's
+        acceleration limit (up)."""
+        if not (self.o.speed_limit and self.sensing):
+            return np.ones_like(previous)
+        ahead = sec.verified_ahead(record, travel, self.half_width, self.o.lookahead_m)
+        room = np.maximum(ahead - self.half_width, 0.0)
+        allowed = np.sqrt(2.0 * self.decel * room)
+        speed = np.hypot(along[:, 0], along[:, 1])
+        target = np.where(speed > 1e-6, allowed / np.maximum(speed, 1e-6), 1.0)
+        target = np.clip(target, self.o.min_speed_fraction, 1.0)
+        down = self.decel * self.dt / self.speed
+        up = self.o.accel_m_s2 * self.dt / self.speed
+        return previous + np.clip(target - previous, -down, up)
+
+    def _scan(
+        self, state: ActiveState, record: sec.SectorRecord, travel: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """New phase and gain (N,), the heading offset this tick [rad] and its rate [rad/s]."""
+        n = len(state.scan_phase)
+        if not self.sensing:
+            want = np.zeros(n)
+        elif self.o.scan_trigger == "always":
+            want = np.ones(n)
+        elif self.o.scan_trigger == "stale":
+            window = np.deg2rad(self.o.scan_window_deg)
+            want = sec.stale_within(record, travel, window, self.o.stale_distance_m) * 1.0
+        else:
+            want = np.zeros(n)
+        step = np.clip(want - state.scan_gain, -self.gain_step, self.gain_step)
+        gain = state.scan_gain + step
+        phase = np.mod(state.scan_phase + self.omega * self.dt, 2.0 * np.pi)
+        offset = self.amplitude * gain * np.sin(phase)
+        rate = self.amplitude * (gain * self.omega * np.cos(phase) + step / self.dt * np.sin(phase))
+        return phase, gain, offset, rate
+
+
+def _unit_or(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """(N, 2) unit vectors of v, or ``fallback`` where v is ~0."""
+    norm = np.hypot(v[:, 0], v[:, 1])
+    moving = norm > 1e-6
+    return np.where(moving[:, None], v / np.where(moving, norm, 1.0)[:, None], fallback)
+
+
+@register_planner("priority_active", ActiveOptions)
+def _active(options: ActiveOptions, context: PlannerContext) -> ActivePlanner:
+    return ActivePlanner(options, context)
