@@ -16,9 +16,10 @@ from mecanav.sensing.layout import SonarLayout
 
 SPEED = 0.28
 DT = 0.02
+PAPER = SonarLayout.paper()
 
 
-def _context(layout: SonarLayout | None = SonarLayout.paper()) -> PlannerContext:
+def _context(layout: SonarLayout | None = PAPER) -> PlannerContext:
     ref = TimedPolyline(np.array([[0.0, 0.0], [8.0, 0.0]]), speed_m_s=SPEED)
     return PlannerContext(ref, RobotParams(), layout, DT)
 

@@ -87,7 +87,8 @@ def test_world_i_does_not_depend_on_the_batch() -> None:
     ranges = np.where(rng.random((5, 6)) < 0.5, rng.uniform(0.1, 3.0, (5, 6)), np.nan)
     fired = rng.random((5, 6)) < 0.8
     heading = rng.uniform(-np.pi, np.pi, 5)
-    rec = sec.observe(sec.empty_record(5, 48), 0.5, heading, ranges, fired, None, POINTING, 0.25, HALF_FOV, 4.0)  # fmt: skip
+    rec = sec.observe(sec.empty_record(5, 48), 0.5, heading, ranges, fired, None, POINTING,
+                      0.25, HALF_FOV, 4.0)  # fmt: skip
     for i in range(5):
         one = sec.observe(sec.empty_record(1, 48), 0.5, heading[i : i + 1], ranges[i : i + 1],
                           fired[i : i + 1], None, POINTING, 0.25, HALF_FOV, 4.0)  # fmt: skip
