@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-MODES = ("tracking", "avoiding", "returning", "stopped")
+MODES = ("tracking", "avoiding", "returning", "stopped", "stalled")
 """Planner mode names; a recorded mode is stored as its index into this tuple (int8)."""
-TRACKING, AVOIDING, RETURNING, STOPPED = range(4)
+TRACKING, AVOIDING, RETURNING, STOPPED, STALLED = range(5)
 
 
 @dataclass(frozen=True)

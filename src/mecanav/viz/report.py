@@ -15,11 +15,13 @@ from matplotlib.patches import Circle
 from mecanav.model.kinematics import wrap_angle
 from mecanav.sim.recording import Recording
 
-STYLES = {"free": ("0.55", "-"), "priority": ("C0", "-"), "priority_predictive": ("C3", "--")}
+STYLES = {"free": ("0.55", "-"), "priority": ("C0", "-"), "priority_predictive": ("C3", "--"),
+          "priority_active": ("C2", "-.")}  # fmt: skip
 LABELS = {
     "free": "no obstacles",
     "priority": "priority (paper)",
     "priority_predictive": "priority_predictive",
+    "priority_active": "priority_active (improved)",
 }
 
 

@@ -21,6 +21,9 @@ class ActiveOptions(PredictiveOptions):
 
     sectors: int = bounded(48, "[8, 720]")
     """Number of world-frame bearing sectors of the visibility record [-]."""
+    start_free_m: float = bounded(1.5, "[0, 100]", "m")
+    """Free space taken as verified all round at the start (the robot was placed there), so
+    that it does not have to look round before it sets off [m]."""
     unseen_speed_m_s: float = bounded(0.3, "[0, 10]", "m/s")
     """Speed at which an unseen obstacle may close in: verified free space shrinks at this
     rate (plus the robot's own motion toward it) until it is looked at again [m/s]."""
@@ -42,11 +45,25 @@ class ActiveOptions(PredictiveOptions):
     brake_m_s2: float = bounded(0.8, "(0, 100]", "m/s^2")
     """Deceleration the speed limit counts on; the smaller of this and the dynamics' own
     (wheel stall torque over the translational inertia) is used [m/s²]."""
-    min_speed_fraction: float = bounded(0.35, "[0, 1]")
+    min_speed_fraction: float = bounded(0.5, "[0, 1]")
     """Slowest the speed limit lets the path speed fall, as a fraction of the nominal speed
     (the robot keeps creeping and scanning rather than freeze) [-]."""
     lookahead_m: float = bounded(3.0, "(0, 100]", "m")
     """Farthest distance ahead the speed limit looks at [m]."""
+    echo_known_s: float = bounded(1.0, "[0, 60]", "s")
+    """For this long after a sector's latest echo, what is there counts as known (the avoidance
+    keeps clear of it) and the sector does not limit the speed [s]."""
+
+    stall_time_s: float = bounded(8.0, "(0, 3600]", "s")
+    """Time without progress along the path (while not tracking) after which a world counts
+    as stalled and changes strategy [s]."""
+    stall_progress_s: float = bounded(0.5, "(0, 3600]", "s")
+    """Progress along the path, in path time, that counts as a real gain [s]."""
+    stall_recovery_s: float = bounded(8.0, "(0, 3600]", "s")
+    """How long a stalled world decides with the wider room of stall_offset_m [s]."""
+    stall_offset_m: float = bounded(2.5, "(0, 100]", "m")
+    """Farthest sideways offset from the path while recovering from a stall (so that the robot
+    can go round a whole cluster, on either side) [m]."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

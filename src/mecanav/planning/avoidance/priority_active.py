@@ -11,9 +11,10 @@ than what it has seen allows. Each tick it
    that shrinks with time;
 2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
    and the mode;
-3. limits the path speed so that the robot can stop, at the deceleration it counts on, within
-   the distance that the sectors ahead leave verified (the along-path part of the reference is
-   slowed, sideways avoidance is not);
+3. limits the speed so that the robot can stop, at the deceleration it counts on, within the
+   distance that the sectors ahead leave verified: the reference's whole motion (progress along
+   the path and offset from it) is slowed alike, so it keeps the path the predictive planner
+   checked and only its timing changes;
 4. adds a heading scan to the reference heading: an oscillation about the path's heading,
    always or while sectors within the watch window ahead are stale, whose amplitude fades in and
    out smoothly.
@@ -29,6 +30,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mecanav.planning.avoidance import sectors as sec
+from mecanav.planning.avoidance import stall
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import (
     PlannerContext,
@@ -37,7 +39,7 @@ from mecanav.planning.avoidance.base import (
     register_planner,
 )
 from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
-from mecanav.types import Reference
+from mecanav.types import STALLED, Reference
 
 __all__ = ["ActivePlanner", "ActiveState", "dynamics_deceleration_m_s2"]
 
@@ -58,6 +60,8 @@ class ActiveState:
     """(N,) fraction of the along-path speed the speed limit leaves [-]."""
     ref_velocity: np.ndarray
     """(N, 3) reference velocity of the previous tick (for its acceleration)."""
+    watch: stall.StallState
+    """Progress watch of the stall recovery."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -72,6 +76,9 @@ class ActivePlanner:
     def __init__(self, options: ActiveOptions, context: PlannerContext) -> None:
         self.o, self.ctx = options, context
         self.inner = PriorityPlanner(options, context)
+        self.relaxed = PriorityPlanner(
+            replace(options, max_offset_m=options.stall_offset_m), context
+        )
         self.speed = context.reference.speed_m_s
         self.dt = context.control_period_s
         self.decel = min(options.brake_m_s2, dynamics_deceleration_m_s2(context.params))
@@ -87,36 +94,58 @@ class ActivePlanner:
         z = np.zeros(n_worlds)
         return ActiveState(
             inner=self.inner.init(n_worlds),
-            record=sec.empty_record(n_worlds, self.o.sectors),
+            record=sec.empty_record(n_worlds, self.o.sectors, self.o.start_free_m),
             scan_phase=z.copy(),
             scan_gain=z.copy(),
             speed_factor=np.ones(n_worlds),
             ref_velocity=np.zeros((n_worlds, 3)),
+            watch=stall.stall_init(n_worlds),
         )
 
     def plan(self, state: ActiveState, inp: PlannerInput) -> tuple[ActiveState, PlannerOutput]:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
         record = self._see(state.record, inp)
-        inner, out = self.inner.plan(state.inner, inp)
+        inner, out = self._decide(state, inp)
         ref = out.reference
-        u = out.path_dir
-        normal = np.column_stack([-u[:, 1], u[:, 0]])
-        lateral = inner.lateral_m_s[:, None] * normal
-        along = ref.velocity[:, :2] - lateral
-        travel = _unit_or(ref.velocity[:, :2], u)
-        factor = self._speed_factor(state.speed_factor, record, travel, along)
-        vel = ref.velocity.copy()
-        vel[:, :2] = factor[:, None] * along + lateral
-        vel[:, 2] *= factor
+        travel = _unit_or(ref.velocity[:, :2], out.path_dir)
+        factor = self._speed_factor(state.speed_factor, record, travel, ref.velocity, inp.t_s)
+        # the whole reference motion is slowed alike: its path stays the one the predictive
+        # planner chose and checked, only its timing changes
+        vel = ref.velocity * factor[:, None]
         phase, gain, offset, rate = self._scan(state, record, travel)
         pose = ref.pose.copy()
         pose[:, 2] += offset
         vel[:, 2] += rate
         acc = (vel - state.ref_velocity) / self.dt
-        old = state.inner.progress_s
-        inner = replace(inner, progress_s=old + (inner.progress_s - old) * factor)
-        new = ActiveState(inner, record, phase, gain, factor, vel)
+        prev = state.inner
+        inner = replace(
+            inner,
+            progress_s=prev.progress_s + (inner.progress_s - prev.progress_s) * factor,
+            offset_m=prev.offset_m + (inner.offset_m - prev.offset_m) * factor,
+        )
+        o = self.o
+        watch = stall.stall_step(
+            state.watch, inner.progress_s, out.mode, self.dt, o.stall_time_s,
+            o.stall_progress_s, o.stall_recovery_s,
+        )  # fmt: skip
+        new = ActiveState(inner, record, phase, gain, factor, vel, watch)
         return new, replace(out, reference=Reference(pose, vel, acc))
+
+    def _decide(self, state: ActiveState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
+        """The predictive planner's decision; for the worlds recovering from a stall, that of
+        the planner with the wider room, their mode recorded as stalled."""
+        inner, out = self.inner.plan(state.inner, inp)
+        idx = np.flatnonzero(state.watch.recover_s > 0.0)
+        if idx.size == 0:
+            return inner, out
+        n = len(state.scan_phase)
+        part_state, part_out = self.relaxed.plan(
+            stall.take(state.inner, idx, n), stall.take(inp, idx, n)
+        )
+        inner, out = stall.put(inner, idx, part_state, n), stall.put(out, idx, part_out, n)
+        mode = out.mode.copy()
+        mode[idx] = STALLED
+        return inner, replace(out, mode=mode)
 
     def _see(self, record: sec.SectorRecord, inp: PlannerInput) -> sec.SectorRecord:
         """The record aged by one tick and updated with this tick's trusted readings."""
@@ -137,17 +166,20 @@ class ActivePlanner:
         previous: np.ndarray,
         record: sec.SectorRecord,
         travel: np.ndarray,
-        along: np.ndarray,
+        velocity: np.ndarray,
+        t_s: float,
     ) -> np.ndarray:
-        """(N,) fraction of the along-path speed this tick: what lets the robot stop within the
+        """(N,) fraction of the reference's speed this tick: what lets the robot stop within the
         distance verified ahead, reached through the deceleration (down) and the reference's
         acceleration limit (up)."""
         if not (self.o.speed_limit and self.sensing):
             return np.ones_like(previous)
-        ahead = sec.verified_ahead(record, travel, self.half_width, self.o.lookahead_m)
+        ahead = sec.verified_ahead(
+            record, travel, self.half_width, self.o.lookahead_m, t_s, self.o.echo_known_s
+        )
         room = np.maximum(ahead - self.half_width, 0.0)
         allowed = np.sqrt(2.0 * self.decel * room)
-        speed = np.hypot(along[:, 0], along[:, 1])
+        speed = np.hypot(velocity[:, 0], velocity[:, 1])
         target = np.where(speed > 1e-6, allowed / np.maximum(speed, 1e-6), 1.0)
         target = np.clip(target, self.o.min_speed_fraction, 1.0)
         down = self.decel * self.dt / self.speed

@@ -45,10 +45,10 @@ def sector_bearings(n_sectors: int) -> np.ndarray:
     return (np.arange(n_sectors) + 0.5) * (2.0 * np.pi / n_sectors)
 
 
-def empty_record(n_worlds: int, n_sectors: int) -> SectorRecord:
-    """A record in which nothing has been seen yet."""
+def empty_record(n_worlds: int, n_sectors: int, free_m: float = 0.0) -> SectorRecord:
+    """A record in which nothing has been seen yet (but ``free_m`` taken as free all round)."""
     return SectorRecord(
-        free_m=np.zeros((n_worlds, n_sectors)),
+        free_m=np.full((n_worlds, n_sectors), float(free_m)),
         seen_s=np.full((n_worlds, n_sectors), -np.inf),
         echo=np.zeros((n_worlds, n_sectors), dtype=bool),
     )
@@ -127,21 +127,29 @@ def confidence(rec: SectorRecord, t_s: float, range_m: float) -> np.ndarray:
 
 
 def verified_ahead(
-    rec: SectorRecord, direction: np.ndarray, half_width_m: float, lookahead_m: float
+    rec: SectorRecord,
+    direction: np.ndarray,
+    half_width_m: float,
+    lookahead_m: float,
+    t_s: float = 0.0,
+    known_s: float = 0.0,
 ) -> np.ndarray:
     """(N,) distance along ``direction`` (N, 2, unit) out to which a corridor of half-width
     ``half_width_m`` is verified free, capped at ``lookahead_m`` [m].
 
     A sector at angle a from the direction (taken at its edge nearest the direction) bounds the
     corridor where its unverified part begins inside it: at free·cos a, if free·|sin a| is
-    within the half-width. Sectors behind the robot do not bound it.
+    within the half-width. Sectors behind the robot do not bound it, nor do sectors whose
+    latest observation ended on an echo while it is still within ``known_s`` (what is there is
+    known, and the avoidance keeps clear of it; what it hides is not on the way).
     """
     n_sec = rec.free_m.shape[1]
     heading = np.arctan2(direction[:, 1], direction[:, 0])
     a = np.abs(wrap_angle(sector_bearings(n_sec)[None, :] - heading[:, None]))
     a = np.maximum(a - np.pi / n_sec, 0.0)
     free = rec.free_m
-    inside = (a < 0.5 * np.pi) & (free * np.sin(a) < half_width_m)
+    known = rec.echo & (rec.seen_s >= t_s - known_s)
+    inside = (a < 0.5 * np.pi) & (free * np.sin(a) < half_width_m) & ~known
     bound = np.where(inside, free * np.cos(a), np.inf)
     return np.minimum(np.min(bound, axis=1), lookahead_m)
 

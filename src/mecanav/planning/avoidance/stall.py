@@ -1,0 +1,85 @@
+"""Stall detection and the worlds-subset helpers the recovery runs on.
+
+A world stalls when it is not tracking its path and its progress along the path has not grown
+by ``stall_progress_s`` (path time) for ``stall_time_s``. It then recovers for
+``stall_recovery_s``: a second planner with wider room (a larger ``max_offset_m``, so that it
+can go round a whole cluster, on either side) decides for the stalled worlds only, and their
+mode is recorded as ``stalled``. The subset is gathered and scattered back with
+:func:`take` and :func:`put`, so the recovery costs only what the stalled worlds need.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mecanav.types import TRACKING
+
+
+@dataclass(frozen=True)
+class StallState:
+    """Per-world progress watch."""
+
+    best_progress_s: np.ndarray
+    """(N,) progress at the last real gain [s of path time]."""
+    since_s: np.ndarray
+    """(N,) time since that gain while not tracking [s]."""
+    recover_s: np.ndarray
+    """(N,) recovery time left [s] (0: not recovering)."""
+
+
+def stall_init(n_worlds: int) -> StallState:
+    """No world stalled."""
+    z = np.zeros(n_worlds)
+    return StallState(z.copy(), z.copy(), z.copy())
+
+
+def stall_step(
+    s: StallState,
+    progress_s: np.ndarray,
+    mode: np.ndarray,
+    dt_s: float,
+    stall_time_s: float,
+    stall_progress_s: float,
+    recovery_s: float,
+) -> StallState:
+    """The watch one tick later, given this tick's progress (N,) and mode (N,)."""
+    gained = progress_s >= s.best_progress_s + stall_progress_s
+    best = np.where(gained, progress_s, s.best_progress_s)
+    calm = gained | (mode == TRACKING)
+    since = np.where(calm, 0.0, s.since_s + dt_s)
+    start = (since >= stall_time_s) & (s.recover_s <= 0.0)
+    recover = np.where(start, recovery_s, np.maximum(s.recover_s - dt_s, 0.0))
+    best = np.where(start, progress_s, best)
+    return StallState(best, np.where(start, 0.0, since), recover)
+
+
+def take(obj: Any, idx: np.ndarray, n: int) -> Any:
+    """``obj`` with every array of leading size ``n`` (in it or its nested dataclasses) cut to
+    the rows ``idx``."""
+    if isinstance(obj, np.ndarray):
+        return obj[idx] if obj.ndim and obj.shape[0] == n else obj
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        changes = {f.name: take(getattr(obj, f.name), idx, n) for f in dataclasses.fields(obj)}
+        return dataclasses.replace(obj, **changes)
+    return obj
+
+
+def put(obj: Any, idx: np.ndarray, part: Any, n: int) -> Any:
+    """``obj`` with the rows ``idx`` of its arrays (leading size ``n``) replaced by ``part``'s."""
+    if isinstance(obj, np.ndarray):
+        if not (obj.ndim and obj.shape[0] == n) or part is None:
+            return obj
+        out = obj.copy()
+        out[idx] = part
+        return out
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        changes = {
+            f.name: put(getattr(obj, f.name), idx, getattr(part, f.name), n)
+            for f in dataclasses.fields(obj)
+        }
+        return dataclasses.replace(obj, **changes)
+    return obj
