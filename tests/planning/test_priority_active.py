@@ -83,7 +83,7 @@ def _along_speed(outs) -> np.ndarray:
 
 
 def test_speed_falls_when_nothing_is_verified_and_recovers_when_seen() -> None:
-    opts = {"scan_trigger": "off", "min_speed_fraction": 0.3}
+    opts = {"scan_trigger": "off", "min_speed_fraction": 0.3, "speed_limit": True}
     blind = _along_speed(_run(make_planner("priority_active", opts, _context()), 150, None))
     assert blind[-1] == pytest.approx(0.3 * SPEED, rel=1e-6)
     # the brake is no harder than the deceleration the limit counts on
@@ -117,3 +117,36 @@ def test_stale_trigger_scans_only_while_sectors_ahead_are_unverified() -> None:
         state, out = planner.plan(state, inp)
         pose = out.reference.pose.copy()
         assert abs(out.reference.pose[0, 2]) < 1e-12  # everything seen: no scan
+
+
+def test_a_world_without_progress_stalls_and_recovers_for_a_while() -> None:
+    from mecanav.planning.avoidance import stall
+    from mecanav.types import AVOIDING, TRACKING
+
+    s = stall.stall_init(2)
+    progress = np.zeros(2)
+    mode = np.array([AVOIDING, TRACKING], dtype=np.int8)
+    started = None
+    for k in range(600):
+        s = stall.stall_step(s, progress, mode, DT, 8.0, 0.5, 3.0)
+        if started is None and s.recover_s[0] > 0:
+            started = k
+    assert started == pytest.approx(8.0 / DT, abs=1)
+    assert s.recover_s[1] == 0.0  # tracking never stalls
+    # progress resets the watch
+    s = stall.stall_step(stall.stall_init(1), np.array([1.0]), mode[:1], DT, 8.0, 0.5, 3.0)
+    assert s.since_s[0] == 0.0 and s.best_progress_s[0] == 1.0
+
+
+def test_take_and_put_touch_only_the_chosen_worlds() -> None:
+    from mecanav.planning.avoidance import stall
+
+    planner = make_planner("priority_active", {}, _context())
+    state = planner.init(5)
+    idx = np.array([1, 3])
+    part = stall.take(state.inner, idx, 5)
+    assert part.progress_s.shape == (2,)
+    moved = replace(part, progress_s=part.progress_s + 1.0)
+    back = stall.put(state.inner, idx, moved, 5)
+    np.testing.assert_array_equal(back.progress_s, [0.0, 1.0, 0.0, 1.0, 0.0])
+    np.testing.assert_array_equal(state.inner.progress_s, 0.0)

@@ -39,9 +39,10 @@ class ActiveOptions(PredictiveOptions):
     [deg]."""
     stale_distance_m: float = bounded(1.5, "[0, 100]", "m")
     """A sector with less verified free space than this counts as stale [m]."""
-    speed_limit: bool = True
-    """Limit the path speed so that the robot can stop within the distance verified free
-    ahead."""
+    speed_limit: bool = False
+    """Limit the speed so that the robot can stop within the distance verified free ahead
+    (off by default: on the tuning seeds it cost more time and contacts with obstacles that
+    overtake or meet a slowed robot than it saved; see docs/methods/priority_active.md)."""
     brake_m_s2: float = bounded(0.8, "(0, 100]", "m/s^2")
     """Deceleration the speed limit counts on; the smaller of this and the dynamics' own
     (wheel stall torque over the translational inertia) is used [m/s²]."""
