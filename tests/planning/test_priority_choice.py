@@ -11,6 +11,9 @@ from mecanav.planning.avoidance.base import available_planners, make_planner
 from mecanav.planning.avoidance.priority import ORDER_KEYS, STOP
 from mecanav.reproduce import VARIANTS
 
+TABLE_VARIANTS = tuple(m for m in VARIANTS if m != "priority_active")
+"""The reproduced methods that are a priority table themselves (priority_active wraps one)."""
+
 TABLE_1 = {  # priority of each direction, as printed in the paper
     "right_to_left": {90.0: 4, 45.0: 5, 0.0: 1, -45.0: 2, -90.0: 3, STOP: 6},
     "left_to_right": {90.0: 3, 45.0: 2, 0.0: 1, -45.0: 5, -90.0: 4, STOP: 6},
@@ -40,7 +43,7 @@ def test_table_1_skips_infeasible_candidates(row: str) -> None:
 
 
 def test_stop_when_nothing_is_feasible() -> None:
-    for method in VARIANTS:
+    for method in TABLE_VARIANTS:
         planner = straight_planner(method)
         feasible = np.zeros((len(ORDER_KEYS), len(planner.names)), dtype=bool)
         chosen = planner._choose(np.arange(len(ORDER_KEYS)), feasible)

@@ -25,7 +25,7 @@ def test_twin_equals_a_run_without_obstacles() -> None:
     assert np.all(twin.channels["mode"] == MODES.index("tracking"))
 
 
-@pytest.mark.parametrize("method", VARIANTS)
+@pytest.mark.parametrize("method", [m for m in VARIANTS if m != "priority_active"])
 def test_twin_without_sensing_has_the_states_of_the_twin_with_sensing(method: str) -> None:
     """Without obstacles nothing is seen, so turning the sonars (and with them the tracker) off
     changes no state, also with the dead-reckoned pose and its encoder noise."""

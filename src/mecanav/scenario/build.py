@@ -75,7 +75,10 @@ def obstacle_free_twin(scenario: Scenario) -> Scenario:
     robot, controller, clock, seed, pose source and avoidance method, and turns the sonars off:
     without obstacles no sonar has an echo, the tracker holds no track and the avoidance method
     never leaves its path, so the twin's states are bit for bit those it would have with
-    sensing on, without the cost of sensing and tracking.
+    sensing on, without the cost of sensing and tracking. (A method that looks round when it
+    has sensors, as ``priority_active`` does, moves differently with them; its twin is then the
+    run without that looking, so the extra time and length against it include what looking
+    round costs.)
 
     Raises:
         ValueError: if the path is optimized and its plan is infeasible.
