@@ -150,3 +150,15 @@ def test_take_and_put_touch_only_the_chosen_worlds() -> None:
     back = stall.put(state.inner, idx, moved, 5)
     np.testing.assert_array_equal(back.progress_s, [0.0, 1.0, 0.0, 1.0, 0.0])
     np.testing.assert_array_equal(state.inner.progress_s, 0.0)
+
+
+def test_sensors_the_monitor_does_not_trust_verify_nothing() -> None:
+    planner = make_planner("priority_active", {"scan_trigger": "off"}, _context())
+    state = planner.init(1)
+    rd = Readings(np.full((1, 6), np.nan), np.ones((1, 6), bool), PAPER)
+    base = planner.ctx.reference.sample(np.zeros(1))
+    for ok, expect_seen in ((np.zeros((1, 6), bool), False), (None, True)):
+        inp = PlannerInput(0.0, np.zeros((1, 3)), np.zeros((1, 3)), base, np.array([[1.0, 0.0]]),
+                           None, rd.ranges_m, rd, ok)  # fmt: skip
+        new, _ = planner.plan(state, inp)
+        assert bool(np.isfinite(new.record.seen_s).any()) == expect_seen
