@@ -41,6 +41,7 @@ VARIANTS = [
     ("priority_predictive", {"prediction": "straight", "fallback": "stop"}),
     ("priority_predictive", {"echo_points": False, "escape": False, "trigger": "distance"}),
     ("priority", {"max_offset_m": 0.05, "min_hold_s": 0.0, "echo_extra_m": 0.1}),
+    ("priority_predictive", {"headings": "hurry"}),
 ]
 
 

@@ -54,6 +54,7 @@ from mecanav.planning.avoidance.priority_compiled import CompiledTick
 from mecanav.planning.avoidance.priority_options import (
     BACK,
     FINE_ORDERS,
+    HURRY_ORDERS,
     ORDER_KEYS,
     SPECIAL_MOTIONS,
     STOP,
@@ -134,7 +135,7 @@ class PriorityPlanner:
 
     def __init__(self, options: PriorityOptions, context: PlannerContext) -> None:
         self.o, self.ctx = options, context
-        orders = FINE_ORDERS if options.headings == "fine" else TABLE_ORDERS
+        orders = {"fine": FINE_ORDERS, "hurry": HURRY_ORDERS}.get(options.headings, TABLE_ORDERS)
         names = sorted({c for order in orders.values() for c in order}, key=sort_key)
         self.names = tuple(names)
         rl = [rate_lateral(c) for c in names]

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-STOP, YIELD, BACK = "stop", "yield", "back"
-SPECIAL_MOTIONS = {STOP: (0.0, 0.0), YIELD: (0.5, 0.0), BACK: (-0.5, 0.0)}
+STOP, YIELD, BACK, HURRY = "stop", "yield", "back", "hurry"
+SPECIAL_MOTIONS = {STOP: (0.0, 0.0), YIELD: (0.5, 0.0), BACK: (-0.5, 0.0), HURRY: (1.5, 0.0)}
 """Progress rate and lateral speed (units of the nominal speed) of the motions that are not a
 direction: stop; yield, going on along the path at half speed; back, reversing along it at half
-speed."""
+speed; hurry, going on along it at 1.5 times the speed (only in the "hurry" orders)."""
 
 
 def rate_lateral(candidate: float | str) -> tuple[float, float]:
@@ -61,6 +61,18 @@ unknown ("unknown_*"), the robot only edges away from it, else holds back, rathe
 to a side. When a new track first appears already close ahead ("escape_*", see
 ``PriorityOptions.escape``), the robot backs off first, else stops, else moves away sideways."""
 
+HURRY_ORDERS = {
+    key: (
+        (*order[: order.index(YIELD) + 1], HURRY, *order[order.index(YIELD) + 1 :])
+        if key in ("right_to_left", "left_to_right")
+        else (*order, HURRY)
+    )
+    for key, order in FINE_ORDERS.items()
+}
+"""``priority_active``'s candidates: the fine orders, and for a moving obstacle hurrying on
+right after slowing down (the feasibility check decides which of the two opens the gap); for
+the others hurrying is the last resort."""
+
 ORDER_KEYS = (
     "right_to_left",
     "left_to_right",
@@ -95,7 +107,8 @@ class PriorityOptions:
     horizon_samples: int = 7
     """Points of each predicted motion over the horizon (joined by straight pieces) [-]."""
     headings: str = "table"
-    """"table": Table 1's five directions and stop; "fine": with 22.5° steps in between."""
+    """"table": Table 1's five directions and stop; "fine": with 22.5° steps in between;
+    "hurry": "fine" and hurrying on at 1.5 times the speed."""
     echo_margin_m: float = 0.35
     """A direction with a sonar echo closer than this within echo_cone_deg is infeasible [m]."""
     echo_cone_deg: float = 30.0
@@ -152,8 +165,10 @@ class PriorityOptions:
     def __post_init__(self) -> None:
         if self.trigger not in ("distance", "predicted"):
             raise ValueError(f"trigger: must be 'distance' or 'predicted' (got {self.trigger!r})")
-        if self.headings not in ("table", "fine"):
-            raise ValueError(f"headings: must be 'table' or 'fine' (got {self.headings!r})")
+        if self.headings not in ("table", "fine", "hurry"):
+            raise ValueError(
+                f"headings: must be 'table', 'fine' or 'hurry' (got {self.headings!r})"
+            )
         for name in (
             "trigger_distance_m",
             "horizon_s",
