@@ -85,8 +85,8 @@ class PlannerContext:
     """Obstacle radius the tracker assumes for its tracks [m] (``[perception]``)."""
     sonar_fov_deg: float = 15.0
     """Cone angle of each sonar [deg] (``[sonar] fov_deg``)."""
-    sonar_range_max_m: float = 4.0
-    """Farthest range of each sonar [m] (``[sonar] range_max_m``)."""
+    sonar_range_max_m: float | None = None
+    """Longest range the sonars report [m] (None without sonars)."""
 
 
 PlannerFactory = Callable[[Any, PlannerContext], Planner]

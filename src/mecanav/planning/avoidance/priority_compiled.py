@@ -1,8 +1,9 @@
 """The priority planner's tick through the compiled kernel (priority_kernels.py).
 
 :class:`CompiledTick` turns a planner's options and context into the kernel's constant arrays
-once, and each tick hands the kernel its state and input as contiguous, writable arrays of
-fixed types (so that one compiled version serves every call), then wraps the results.
+once, and each tick hands the kernel its state and input as contiguous arrays of fixed types
+(so that one compiled version serves every call): the track table read-only, as the tracker
+hands it over (no copy), everything else writable; then it wraps the results.
 """
 
 from __future__ import annotations
@@ -15,12 +16,28 @@ from mecanav.planning.avoidance import priority_kernels as k
 from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
 from mecanav.types import Reference
 
+F8, I8, I1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.int8)
+"""The kernel's dtypes, as the dtype objects arrays carry (compared by identity first)."""
+
 
 def _c(x: np.ndarray, dtype: Any) -> np.ndarray:
     """x as a C-contiguous writable array of ``dtype`` (x itself when it is one already)."""
-    if x.dtype == dtype and x.flags.c_contiguous and x.flags.writeable:
-        return x
+    if x.dtype is dtype or x.dtype == dtype:  # built-in dtypes are singletons: `is` is cheap
+        flags = x.flags
+        if flags.c_contiguous and flags.writeable:
+            return x
     return np.array(x, dtype=dtype, order="C")
+
+
+def _r(x: np.ndarray, dtype: Any) -> np.ndarray:
+    """x as a read-only C-contiguous array of ``dtype``: a view of x when its layout fits (the
+    tracker's tables are read-only views of its state, which need no copy), else a copy."""
+    if not (x.dtype == dtype and x.flags.c_contiguous):
+        x = np.array(x, dtype=dtype, order="C")
+    if x.flags.writeable:
+        x = x.view()
+        x.flags.writeable = False
+    return x
 
 
 class CompiledTick:
@@ -71,10 +88,11 @@ class CompiledTick:
     def _no_tracks(self, n: int) -> tuple[np.ndarray, ...]:
         """Track arrays of capacity 0 for N worlds (no perception)."""
         if n not in self._empty:
-            self._empty[n] = (
+            tables = (
                 np.zeros((n, 0), np.int64), np.zeros((n, 0), np.int64), np.zeros((n, 0, 2)),
-                np.zeros((n, 0, 2)), np.zeros((n, 0, 4, 4)), np.zeros((n, 0)), np.zeros((n, 0)),
+                np.zeros((n, 0, 2)), np.zeros((n, 0, 4, 4)), np.zeros((n, 0)),
             )  # fmt: skip
+            self._empty[n] = (*(_r(a, a.dtype) for a in tables), np.zeros((n, 0)))
         return self._empty[n]
 
     def __call__(self, s: Any, inp: PlannerInput) -> tuple[dict[str, np.ndarray], PlannerOutput]:
@@ -84,17 +102,17 @@ class CompiledTick:
         if tr is None:
             tid, nread, pos, vel, cov, age, no_ranges = self._no_tracks(n)
         else:
-            tid, nread = _c(tr.track_id, np.int64), _c(tr.n_readings, np.int64)
-            pos, vel = _c(tr.position_m, np.float64), _c(tr.velocity_m_s, np.float64)
-            cov, age = _c(tr.covariance, np.float64), _c(tr.age_s, np.float64)
+            tid, nread = _r(tr.track_id, I8), _r(tr.n_readings, I8)
+            pos, vel = _r(tr.position_m, F8), _r(tr.velocity_m_s, F8)
+            cov, age = _r(tr.covariance, F8), _r(tr.age_s, F8)
             no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
-        ranges = _c(inp.ranges, np.float64) if sonar else no_ranges
+        ranges = _c(inp.ranges, F8) if sonar else no_ranges
         f, mode, choice, order, held, hold, pose, velocity, acc, u = k.plan_batch(
-            _c(s.progress_s, np.float64), _c(s.rate, np.float64), _c(s.offset_m, np.float64),
-            _c(s.lateral_m_s, np.float64), _c(s.ref_velocity, np.float64), _c(s.mode, np.int8),
-            _c(s.choice, np.int64), _c(s.order, np.int64), _c(s.held_s, np.float64), self.ref,
-            self.points, self.ts, _c(inp.pose, np.float64), tid, nread, pos, vel, cov, age,
+            _c(s.progress_s, F8), _c(s.rate, F8), _c(s.offset_m, F8),
+            _c(s.lateral_m_s, F8), _c(s.ref_velocity, F8), _c(s.mode, I1),
+            _c(s.choice, I8), _c(s.order, I8), _c(s.held_s, F8), self.ref,
+            self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age,
             ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
             self.prm, self.flg if sonar else self.flg_blind,
         )  # fmt: skip
@@ -105,3 +123,19 @@ class CompiledTick:
         }  # fmt: skip
         out = PlannerOutput(Reference(pose, velocity, acc), u, mode.copy(), s.progress_s)
         return fields, out
+
+
+def warm() -> float:
+    """Compile (or load from the disk cache) the planner's kernel; returns the seconds it took."""
+    import time
+
+    from mecanav.planning.avoidance.base import make_planner
+    from mecanav.planning.avoidance.checks import check_problem
+
+    t0 = time.perf_counter()
+    problem = check_problem(n_worlds=2, n_ticks=2)
+    planner = make_planner("priority_predictive", {"kernel": "numba"}, problem.context)
+    state = planner.init(2)
+    for inp in problem.inputs:
+        state, _ = planner.plan(state, inp)
+    return time.perf_counter() - t0
