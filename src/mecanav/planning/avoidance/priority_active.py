@@ -39,6 +39,7 @@ from mecanav.planning.avoidance.base import (
     register_planner,
 )
 from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
+from mecanav.sensing.sonar import SonarConfig
 from mecanav.types import STALLED, Reference
 
 __all__ = ["ActivePlanner", "ActiveState", "dynamics_deceleration_m_s2"]
@@ -147,6 +148,11 @@ class ActivePlanner:
         mode[idx] = STALLED
         return inner, replace(out, mode=mode)
 
+    def _range_max_m(self) -> float:
+        """The sonars' farthest range [m] (the sonar's default when the context has none)."""
+        known = self.ctx.sonar_range_max_m
+        return SonarConfig().range_max_m if known is None else float(known)
+
     def _see(self, record: sec.SectorRecord, inp: PlannerInput) -> sec.SectorRecord:
         """The record aged by one tick and updated with this tick's trusted readings."""
         record = sec.age(record, inp.velocity, self.dt, self.o.unseen_speed_m_s)
@@ -158,7 +164,7 @@ class ActivePlanner:
             record, inp.t_s, inp.pose[:, 2], rd.ranges_m, np.asarray(rd.fired, dtype=bool),
             None if ok is None else np.asarray(ok, dtype=bool),
             np.asarray(rd.layout.pointing_angle_rad, dtype=float), rd.layout.mount_radius_m,
-            0.5 * np.deg2rad(self.ctx.sonar_fov_deg), self.ctx.sonar_range_max_m,
+            0.5 * np.deg2rad(self.ctx.sonar_fov_deg), self._range_max_m(),
         )  # fmt: skip
 
     def _speed_factor(
