@@ -1,6 +1,6 @@
 """Avoidance methods; importing this package registers the built-in ones."""
 
-from mecanav.planning.avoidance import apf, dwa, orca, policy, priority, vo
+from mecanav.planning.avoidance import apf, dwa, orca, policy, priority, priority_active, vo
 from mecanav.planning.avoidance.base import (
     Planner,
     PlannerContext,
@@ -23,6 +23,7 @@ __all__ = [
     "orca",
     "policy",
     "priority",
+    "priority_active",
     "register_planner",
     "vo",
 ]
