@@ -51,24 +51,12 @@ def one_run(work: Path, sig: int | None, delay_s: float) -> tuple[str, float]:
     """Outcome of one run signalled after ``delay_s`` (None: not signalled) and its wall time."""
     scenario, out = work / "s.toml", work / "out"
     scenario.write_text(SCENARIO)
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "mecanav", "run", str(scenario), "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    if sig is not None:
-        time.sleep(delay_s)
-        proc.send_signal(sig)
-    _, stderr = proc.communicate()
-    wall = time.perf_counter() - t0
+    code, stderr, wall = signalled(["run", str(scenario), "--out", str(out)], sig, delay_s)
     problems = []
     if list(work.rglob(".mecanav-*")):
         problems.append("hidden temporary folder left")
     if out.exists() and not {p.name for p in out.iterdir()} >= PROMISED:
         problems.append("partial folder")
-    code = proc.returncode
     if sig is None and code != 0:
         problems.append(f"exit {code}")
     startup = code == 1 and "init_import_site" in stderr  # the interpreter's own start-up
@@ -92,11 +80,12 @@ BENCH_ARGS = [
 ]  # fmt: skip
 
 
-def bench_call(out: Path, sig: int | None, delay_s: float) -> tuple[int, str, float]:
-    """``mecanav bench`` into ``out``, signalled after ``delay_s``: (exit code, stderr, wall)."""
+def signalled(args: list[str], sig: int | None, delay_s: float) -> tuple[int, str, float]:
+    """``mecanav ARGS`` signalled with ``sig`` after ``delay_s`` (None: not signalled):
+    (exit code, stderr, wall time [s])."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "mecanav", *BENCH_ARGS, "--out", str(out)],
+        [sys.executable, "-m", "mecanav", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -106,6 +95,11 @@ def bench_call(out: Path, sig: int | None, delay_s: float) -> tuple[int, str, fl
         proc.send_signal(sig)
     _, stderr = proc.communicate()
     return proc.returncode, stderr, time.perf_counter() - t0
+
+
+def bench_call(out: Path, sig: int | None, delay_s: float) -> tuple[int, str, float]:
+    """``mecanav bench`` into ``out``, signalled after ``delay_s``: (exit code, stderr, wall)."""
+    return signalled([*BENCH_ARGS, "--out", str(out)], sig, delay_s)
 
 
 def store_problems(out: Path) -> tuple[list[str], int]:
