@@ -41,3 +41,9 @@ def test_mean_ci_is_the_t_interval_and_skips_missing_values() -> None:
 def test_percentiles_skip_missing_values() -> None:
     assert percentiles([None, 1.0, 2.0, 3.0], (0, 50, 100)) == [1.0, 2.0, 3.0]
     assert all(math.isnan(v) for v in percentiles([None], (5, 95)))
+
+
+def test_wilson_interval_reaches_the_ends_exactly_for_all_or_nothing() -> None:
+    for n in range(1, 200):
+        assert wilson(n, n)[1] == 1.0 and wilson(n, n)[0] <= 1.0
+        assert wilson(0, n)[0] == 0.0 and wilson(0, n)[1] >= 0.0

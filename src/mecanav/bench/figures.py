@@ -81,7 +81,7 @@ def plot_success_vs_speed(
         ax.errorbar(
             c + (j - 1) * 0.002,
             rate,
-            yerr=[rate - lo, hi - rate],
+            yerr=np.clip([rate - lo, hi - rate], 0.0, None),  # rounding of k = n or k = 0
             marker="o",
             ms=4,
             capsize=2,
