@@ -31,18 +31,15 @@ import numpy as np
 from mecanav.planning.avoidance.base import (
     PlannerContext,
     PlannerInput,
-    PlannerOutput,
     register_planner,
 )
 from mecanav.planning.avoidance.command import (
     CommandOptions,
-    CommandState,
-    advance,
+    PathTargets,
     cap_speed,
-    init_state,
-    path_targets,
 )
-from mecanav.planning.avoidance.neighbours import Neighbours, ObstacleOptions, neighbours
+from mecanav.planning.avoidance.neighbours import Neighbours, ObstacleOptions
+from mecanav.planning.avoidance.velocity_planner import VelocityPlanner
 
 MIN_GAP_M = 0.01
 """Gaps are floored here so the repulsion stays finite when the margin is used up [m]."""
@@ -145,38 +142,17 @@ def _tangent_side(
     return np.where(moving, behind, np.where(left, -1.0, 1.0))
 
 
-class ApfPlanner:
+class ApfPlanner(VelocityPlanner):
     """Potential fields over N worlds (pure functions of a :class:`CommandState`)."""
 
-    def __init__(self, options: ApfOptions, context: PlannerContext) -> None:
-        self.o, self.ctx = options, context
-
-    def init(self, n_worlds: int) -> CommandState:
-        """All worlds tracking at the start of the path."""
-        return init_state(self.ctx.reference, n_worlds)
-
-    def plan(self, state: CommandState, inp: PlannerInput) -> tuple[CommandState, PlannerOutput]:
-        """One tick: attraction, repulsion and the tangential term; the reference."""
-        targets = path_targets(self.ctx.reference, state, self.o)
-        obstacles = neighbours(inp, self.ctx, self.o)
-        v, engaged = apf_velocity(
-            inp.pose[:, :2],
-            targets.preferred_m_s,
-            targets.direction,
-            obstacles,
-            self.ctx.params.radius_m,
-            self.o,
-        )
-        return advance(
-            self.ctx.reference,
-            state,
-            targets,
-            v,
-            engaged,
-            inp.pose,
-            self.o,
-            self.ctx.control_period_s,
-        )
+    def velocity(
+        self, inp: PlannerInput, targets: PathTargets, obstacles: Neighbours
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Attraction, repulsion and the tangential term."""
+        return apf_velocity(
+            inp.pose[:, :2], targets.preferred_m_s, targets.direction, obstacles,
+            self.ctx.params.radius_m, self.o,
+        )  # fmt: skip
 
 
 @register_planner("apf", ApfOptions)

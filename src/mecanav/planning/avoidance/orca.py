@@ -27,23 +27,19 @@ from mecanav.planning.avoidance import orca_lp
 from mecanav.planning.avoidance.base import (
     PlannerContext,
     PlannerInput,
-    PlannerOutput,
     register_planner,
 )
 from mecanav.planning.avoidance.command import (
     CommandOptions,
-    CommandState,
-    advance,
-    init_state,
-    path_targets,
+    PathTargets,
 )
 from mecanav.planning.avoidance.neighbours import (
     Neighbours,
     ObstacleOptions,
     gather,
     nearest_first,
-    neighbours,
 )
+from mecanav.planning.avoidance.velocity_planner import VelocityPlanner
 
 CHANGED_M_S = 1e-9
 """A chosen velocity farther than this from the preferred one was constrained [m/s]."""
@@ -134,42 +130,23 @@ def _speed(n: int, options: OrcaOptions) -> np.ndarray:
     return np.full(n, options.max_speed_m_s)
 
 
-class OrcaPlanner:
+class OrcaPlanner(VelocityPlanner):
     """ORCA over N worlds (pure functions of a :class:`CommandState`)."""
 
     def __init__(self, options: OrcaOptions, context: PlannerContext) -> None:
-        self.o, self.ctx = options, context
+        super().__init__(options, context)
         self.time_step_s = options.time_step_s or context.control_period_s
 
-    def init(self, n_worlds: int) -> CommandState:
-        """All worlds tracking at the start of the path."""
-        return init_state(self.ctx.reference, n_worlds)
-
-    def plan(self, state: CommandState, inp: PlannerInput) -> tuple[CommandState, PlannerOutput]:
-        """One tick: half-planes, the linear programs, the reference."""
-        targets = path_targets(self.ctx.reference, state, self.o)
-        obstacles = neighbours(inp, self.ctx, self.o)
+    def velocity(
+        self, inp: PlannerInput, targets: PathTargets, obstacles: Neighbours
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Half-planes and the linear programs; avoiding where the velocity left the preferred."""
         pref = targets.preferred_m_s
         v, _ = orca_velocity(
-            inp.pose[:, :2],
-            inp.velocity[:, :2],
-            pref,
-            obstacles,
-            self.ctx.params.radius_m,
-            self.o,
-            self.time_step_s,
-        )
-        engaged = np.hypot(v[:, 0] - pref[:, 0], v[:, 1] - pref[:, 1]) > CHANGED_M_S
-        return advance(
-            self.ctx.reference,
-            state,
-            targets,
-            v,
-            engaged,
-            inp.pose,
-            self.o,
-            self.ctx.control_period_s,
-        )
+            inp.pose[:, :2], inp.velocity[:, :2], pref, obstacles, self.ctx.params.radius_m,
+            self.o, self.time_step_s,
+        )  # fmt: skip
+        return v, np.hypot(v[:, 0] - pref[:, 0], v[:, 1] - pref[:, 1]) > CHANGED_M_S
 
 
 @register_planner("orca", OrcaOptions)

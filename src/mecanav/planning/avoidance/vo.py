@@ -23,23 +23,19 @@ import numpy as np
 from mecanav.planning.avoidance.base import (
     PlannerContext,
     PlannerInput,
-    PlannerOutput,
     register_planner,
 )
 from mecanav.planning.avoidance.command import (
     CommandOptions,
-    CommandState,
-    advance,
-    init_state,
-    path_targets,
+    PathTargets,
 )
 from mecanav.planning.avoidance.neighbours import (
     Neighbours,
     ObstacleOptions,
     gather,
     nearest_first,
-    neighbours,
 )
+from mecanav.planning.avoidance.velocity_planner import VelocityPlanner
 
 MIN_TTC_S = 1e-6
 """Time to collision below which a candidate counts as colliding now [s]."""
@@ -146,32 +142,15 @@ def vo_velocity(
     return chosen, engaged
 
 
-class VoPlanner:
+class VoPlanner(VelocityPlanner):
     """Sampling velocity obstacles over N worlds (pure functions of a :class:`CommandState`)."""
 
-    def __init__(self, options: VoOptions, context: PlannerContext) -> None:
-        self.o, self.ctx = options, context
-
-    def init(self, n_worlds: int) -> CommandState:
-        """All worlds tracking at the start of the path."""
-        return init_state(self.ctx.reference, n_worlds)
-
-    def plan(self, state: CommandState, inp: PlannerInput) -> tuple[CommandState, PlannerOutput]:
-        """One tick: score the candidates, take the cheapest, move the reference."""
-        targets = path_targets(self.ctx.reference, state, self.o)
-        obstacles = neighbours(inp, self.ctx, self.o)
-        v, engaged = vo_velocity(
+    def velocity(
+        self, inp: PlannerInput, targets: PathTargets, obstacles: Neighbours
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Score the candidates, take the cheapest."""
+        return vo_velocity(
             inp.pose[:, :2], targets.preferred_m_s, obstacles, self.ctx.params.radius_m, self.o
-        )
-        return advance(
-            self.ctx.reference,
-            state,
-            targets,
-            v,
-            engaged,
-            inp.pose,
-            self.o,
-            self.ctx.control_period_s,
         )
 
 
