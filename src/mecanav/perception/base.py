@@ -192,6 +192,27 @@ def with_kernels(tracker: Tracker, compiled: bool) -> Tracker:
     return tracker if switch is None else switch(compiled)
 
 
+def tick_readings(state_t_s: float, inp: TrackerInput) -> tuple[float, np.ndarray, np.ndarray]:
+    """What every tracker's update starts from: the tick's time (checked against the state's),
+    the ranges and the (N, S) fired mask.
+
+    Args:
+        state_t_s: Time of the previous state [s] (NaN: none yet).
+        inp: The tick's input.
+
+    Returns:
+        (t [s], ranges (N, S) [m], fired (N, S) bool).
+
+    Raises:
+        ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
+    """
+    t_s = float(inp.t_s)
+    if not np.isnan(state_t_s) and t_s - state_t_s < 0.0:
+        raise ValueError(f"t_s: must not decrease (got {inp.t_s} after {state_t_s})")
+    r = np.asarray(inp.readings.ranges_m, dtype=float)
+    return t_s, r, normalize_fired(inp.readings.fired, r.shape[0], r.shape[1])
+
+
 def normalize_fired(fired: np.ndarray, n_worlds: int, n_sensors: int) -> np.ndarray:
     """Fired mask as (N, S) bool from an (S,) or (N, S) mask."""
     mask = np.asarray(fired, dtype=bool)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, normalize_fired
+from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, tick_readings
 from mecanav.perception.config import SonarTrackerOptions, register_tracker
 from mecanav.perception.geometry import detection_centres
 from mecanav.perception.tracks import Tracks, crossing_direction, readonly, track_table
@@ -201,11 +201,8 @@ def update_state(state: TwoPointState, inp: TrackerInput, cfg: TwoPointOptions) 
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
-    t_s = inp.t_s
-    if not np.isnan(state.t_s) and t_s < state.t_s:
-        raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
-    r = np.asarray(inp.readings.ranges_m, dtype=float)
-    r = np.where(normalize_fired(inp.readings.fired, r.shape[0], r.shape[1]), r, np.nan)
+    t_s, r, fired = tick_readings(state.t_s, inp)
+    r = np.where(fired, r, np.nan)
     a = {name: getattr(state, name).copy() for name in _ARRAYS}
     if np.any(np.isfinite(r)):
         z_all = detection_centres(r, inp.pose_est, inp.readings.layout, cfg.obstacle_radius_m)
@@ -219,7 +216,7 @@ def update_state(state: TwoPointState, inp: TrackerInput, cfg: TwoPointOptions) 
     _expire(a, t_s, cfg.track_timeout_s)
     frozen = {name: readonly(value) for name, value in a.items()}
     path = readonly(np.array(inp.path_dir, dtype=float))
-    return TwoPointState(t_s=float(t_s), path_dir=path, covariance=state.covariance, **frozen)
+    return TwoPointState(t_s=t_s, path_dir=path, covariance=state.covariance, **frozen)
 
 
 def state_tracks(state: TwoPointState, min_speed_m_s: float) -> Tracks:

@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, normalize_fired
+from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, tick_readings
 from mecanav.perception.config import register_tracker
 from mecanav.perception.kalman.association import associate, gate_check
 from mecanav.perception.kalman.lifecycle import birth_slots, expire_tracks, merge_tracks, reacquire
@@ -110,14 +110,8 @@ def update_state(state: KalmanState, inp: TrackerInput, cfg: KalmanOptions) -> K
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
-    t_s = inp.t_s
-    dt = 0.0 if np.isnan(state.t_s) else float(t_s) - state.t_s
-    if dt < 0.0:
-        raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
-    r = np.asarray(inp.readings.ranges_m, dtype=float)
-    fired_ns = normalize_fired(inp.readings.fired, r.shape[0], r.shape[1])
+    t_s, r, fired_ns = tick_readings(state.t_s, inp)
     path = readonly(np.array(inp.path_dir, dtype=float))
-    t_s = float(t_s)
     if not np.any(fired_ns):
         return _coast(state, t_s, path, cfg)
     w = Work(state, path)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mecanav.perception.base import TrackerInput, normalize_fired
+from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
 from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
 from mecanav.perception.kalman.compiled.update import kalman_update
@@ -96,14 +96,8 @@ def update_state(
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
-    t_s = inp.t_s
-    dt = 0.0 if math.isnan(state.t_s) else float(t_s) - state.t_s
-    if dt < 0.0:
-        raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
-    r = np.asarray(inp.readings.ranges_m, dtype=float)
-    fired = normalize_fired(inp.readings.fired, r.shape[0], r.shape[1])
+    t_s, r, fired = tick_readings(state.t_s, inp)
     path = readonly(np.array(inp.path_dir, dtype=float))
-    t_s = float(t_s)
     tid, seen = _frozen(state.track_id), _frozen(state.last_seen_s)
     if not fired.any():
         if any_stale(tid, seen, t_s, cfg.track_timeout_s):
