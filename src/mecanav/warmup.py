@@ -54,6 +54,12 @@ def _health() -> None:
     health_compiled.warm()
 
 
+def _wheels() -> None:
+    from mecanav.control import reallocation_compiled
+
+    reallocation_compiled.warm()
+
+
 KERNELS: dict[str, Callable[[], None]] = {
     "dynamics (RK4)": _dynamics,
     "controller (backstepping)": _controller,
@@ -62,6 +68,7 @@ KERNELS: dict[str, Callable[[], None]] = {
     "tracker (kalman)": _tracker,
     "planner (priority)": _planner,
     "sensor health monitor": _health,
+    "wheel monitor": _wheels,
 }
 """Kernel groups by name, each warmed by calling it once."""
 

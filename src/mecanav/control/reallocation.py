@@ -188,9 +188,25 @@ class MonitorState:
 class WheelMonitor:
     """Detects failed wheels from the tracking residual and reallocates torque away from them."""
 
-    def __init__(self, options: ReallocationOptions, params: RobotParams, period_s: float) -> None:
-        """Options, robot and control period [s] of the run."""
+    def __init__(
+        self,
+        options: ReallocationOptions,
+        params: RobotParams,
+        period_s: float,
+        compiled: bool = True,
+    ) -> None:
+        """Options, robot and control period [s] of the run; ``compiled`` observes with the
+        numba kernel of :mod:`mecanav.control.reallocation_compiled` (False: the numpy
+        reference)."""
         self.options, self.params, self.period_s = options, params, period_s
+        self.compiled = compiled
+        o = options
+        self.kernel_options = np.array(
+            [o.min_samples, o.min_change, o.min_fit, o.min_residual, o.residual_floor_n,
+             o.dead_below],
+            dtype=np.float64,
+        )  # fmt: skip
+        """The thresholds in the order the compiled kernel reads them."""
         self.decay = float(np.exp(-period_s / options.window_s))
         rows = wheel_rows(params)
         self.b2 = float(rows[0] @ rows[0]) / params.wheel_radius_m**2
@@ -226,13 +242,20 @@ class WheelMonitor:
             (new monitor state, torques to command (N, 4)).
         """
         if ms.prev_state is not None:
-            ms = self._observe(ms, state, t_s)
+            ms = (
+                self._observe_compiled(ms, state, t_s)
+                if self.compiled
+                else self._observe(ms, state, t_s)
+            )
         eta = ms.effectiveness
         degraded = np.flatnonzero(np.any(eta < 1.0, axis=1))
         if degraded.size:
             tau = tau.copy()
             tau[degraded] = reallocate(tau[degraded], eta[degraded], self.params)
-        return replace(ms, prev_state=state.copy(), prev_tau=tau), tau
+        return MonitorState(
+            ms.effectiveness, state.copy(), tau, ms.s_gg, ms.s_gd, ms.s_dd, ms.s_qq, ms.samples,
+            ms.detected_s,
+        ), tau  # fmt: skip
 
     def _residual(
         self, ms: MonitorState, state: np.ndarray
@@ -254,6 +277,24 @@ class WheelMonitor:
         rows = wheel_rows(p) / p.wheel_radius_m
         command = _times(eta * delivered, rows)
         return body, delivered, command
+
+    def _observe_compiled(self, ms: MonitorState, state: np.ndarray, t_s: float) -> MonitorState:
+        """:meth:`_observe` by the numba kernel, on copies of the state's arrays."""
+        from mecanav.control import reallocation_compiled as kc
+        from mecanav.model import compiled as dyn
+
+        out = MonitorState(
+            ms.effectiveness.copy(), ms.prev_state, ms.prev_tau, ms.s_gg.copy(), ms.s_gd.copy(),
+            ms.s_dd.copy(), ms.s_qq.copy(), ms.samples.copy(), ms.detected_s.copy(),
+        )  # fmt: skip
+        kc.observe_kernel(
+            dyn.kernel_array(ms.prev_state, 6), dyn.kernel_array(state, 6),
+            dyn.kernel_array(ms.prev_tau, 4), out.effectiveness, out.s_gg, out.s_gd, out.s_dd,
+            out.s_qq, out.samples, out.detected_s, float(t_s), float(self.period_s),
+            self.decay, self.b2, float(self.params.mass_bar_kg), self.kernel_options,
+            dyn.constants(self.params),
+        )  # fmt: skip
+        return out
 
     def _observe(self, ms: MonitorState, state: np.ndarray, t_s: float) -> MonitorState:
         """Accumulate the last period's residual and correct the wheels it points at."""

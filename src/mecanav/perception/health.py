@@ -129,6 +129,7 @@ class SensorHealthMonitor:
              options.recover_count], dtype=np.int64,
         )  # fmt: skip
         self.pointing = np.asarray(layout.pointing_angle_rad, dtype=float)
+        self.mount = np.asarray(layout.mount_angle_rad, dtype=float)
 
     def init(self, n_worlds: int) -> HealthState:
         """Every sensor trusted, no evidence gathered."""
@@ -149,14 +150,31 @@ class SensorHealthMonitor:
         t_s: float,
     ) -> HealthState:
         """Absorb one tick's readings; see :func:`health_step`."""
-        expected = None
-        if tracks is not None:
-            expected = expected_echoes(
-                tracks, pose, self.layout, self.fov_rad, self.range_max_m, t_s, self.options
-            )
         if not self.compiled:
+            expected = None
+            if tracks is not None:
+                expected = expected_echoes(
+                    tracks, pose, self.layout, self.fov_rad, self.range_max_m, t_s, self.options
+                )
             return health_step(state, readings, pose, expected, self.layout, self.options)
-        return self._kernel_step(state, readings, pose, expected)
+        return self._kernel_step(state, readings, pose, self._expected(tracks, pose, t_s))
+
+    def _expected(self, tracks: Tracks | None, pose: np.ndarray, t_s: float) -> np.ndarray | None:
+        """:func:`expected_echoes` by the numba kernel (None without tracks)."""
+        if tracks is None:
+            return None
+        from mecanav.perception.health_compiled import expected_kernel
+
+        o, lay = self.options, self.layout
+        return expected_kernel(
+            np.ascontiguousarray(tracks.valid), np.ascontiguousarray(tracks.n_readings),
+            np.ascontiguousarray(tracks.last_seen_s, dtype=float),
+            np.ascontiguousarray(tracks.position_m, dtype=float),
+            np.ascontiguousarray(pose, dtype=float), self.mount, self.pointing,
+            float(lay.mount_radius_m), int(o.track_min_readings), float(o.track_max_age_s),
+            float(t_s), float(o.cone_fraction * self.fov_rad / 2),
+            float(o.range_fraction * self.range_max_m),
+        )  # fmt: skip
 
     def _kernel_step(
         self,

@@ -97,6 +97,38 @@ def health_kernel(
             reason[i, j] = new
 
 
+@njit(cache=True)
+def expected_kernel(
+    valid: np.ndarray, n_readings: np.ndarray, last_seen: np.ndarray, position: np.ndarray,
+    pose: np.ndarray, mount: np.ndarray, pointing: np.ndarray, mount_radius: float,
+    min_readings: int, max_age: float, t_s: float, half_cone: float, reach: float,
+) -> np.ndarray:  # fmt: skip
+    """(N, S) bool: :func:`mecanav.perception.health.expected_echoes`, world by world, only for
+    the established and recent track slots (``half_cone`` = cone_fraction * fov / 2 [rad],
+    ``reach`` = range_fraction * range_max [m])."""
+    n, k = valid.shape
+    s = len(mount)
+    out = np.zeros((n, s), dtype=np.bool_)
+    for i in range(n):
+        for t in range(k):
+            if not (valid[i, t] and n_readings[i, t] >= min_readings):
+                continue
+            if not (t_s - last_seen[i, t]) <= max_age:
+                continue
+            for j in range(s):
+                m = pose[i, 2] + mount[j]
+                x = pose[i, 0] + mount_radius * math.cos(m)
+                y = pose[i, 1] + mount_radius * math.sin(m)
+                a = pose[i, 2] + pointing[j]
+                heading = math.pi - (math.pi - a) % (2 * math.pi)
+                dx, dy = position[i, t, 0] - x, position[i, t, 1] - y
+                bearing = math.atan2(dy, dx) - heading
+                bearing = abs((bearing + math.pi) % (2 * math.pi) - math.pi)
+                if bearing <= half_cone and math.hypot(dx, dy) <= reach:
+                    out[i, j] = True
+    return out
+
+
 def warm() -> None:
     """Compile (or load from the disk cache) the kernel with the argument types a run uses."""
     z = np.zeros((1, 1))
@@ -105,4 +137,9 @@ def warm() -> None:
         z, b, b, b, np.zeros((1, 3)), np.zeros(1), np.zeros((4, 1, 1), dtype=np.int64),
         np.full((1, 1), np.nan), np.zeros((1, 1, 2)), np.zeros((1, 1), dtype=np.int8),
         np.array([3, 6, 10, 3], dtype=np.int64), 0.1,
+    )  # fmt: skip
+    expected_kernel(
+        np.zeros((1, 1), dtype=np.bool_), np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1)),
+        np.zeros((1, 1, 2)), np.zeros((1, 3)), np.zeros(1), np.zeros(1), 0.25, 5, 0.3, 0.0,
+        0.1, 2.0,
     )  # fmt: skip

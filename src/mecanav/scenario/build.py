@@ -200,7 +200,9 @@ def _monitor(s: Scenario) -> WheelMonitor | None:
     options = s.controller.reallocation
     if not options.enabled:
         return None
-    return WheelMonitor(options, s.robot, s.simulation.control_period_s)
+    return WheelMonitor(
+        options, s.robot, s.simulation.control_period_s, s.simulation.kernels == "compiled"
+    )
 
 
 def _offset(ref: TimedPolyline, s: Scenario) -> np.ndarray:

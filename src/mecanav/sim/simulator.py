@@ -146,13 +146,15 @@ def start_state(
     return state
 
 
+def _rows(a: np.ndarray, k: int, n: int) -> np.ndarray:
+    """Row k of a read-only (T, W) array as an (N, W) read-only view (a slice for one world)."""
+    return a[k : k + 1] if n == 1 else np.broadcast_to(a[k], (n, a.shape[1]))
+
+
 def _tick_reference(plan: Reference, k: int, n: int) -> Reference:
-    """Row k of a precomputed reference, broadcast to N worlds."""
-    shape = (n, 3)
+    """Row k of a precomputed (read-only) reference, broadcast to N worlds."""
     return Reference(
-        np.broadcast_to(plan.pose[k], shape),
-        np.broadcast_to(plan.velocity[k], shape),
-        np.broadcast_to(plan.acceleration[k], shape),
+        _rows(plan.pose, k, n), _rows(plan.velocity, k, n), _rows(plan.acceleration, k, n)
     )
 
 
@@ -178,11 +180,14 @@ class _Run:
         self.pose_est = self.state[:, :3].copy()
         self.seeds = batch.world_seeds()
         self.base = batch.reference.sample(np.arange(n_ticks + 1) * config.control_period_s)
+        for a in (self.base.pose, self.base.velocity, self.base.acceleration):
+            a.setflags(write=False)
         self.tracker_state = batch.tracker.init(n) if batch.tracker is not None else None
         self.planner_state = batch.planner.init(n)
         self.base_dir = _forward_fill(
             path_direction(self.base.velocity, self.base.pose[:, 2]), self.base.velocity
         )
+        self.base_dir.setflags(write=False)
         self.path_dir = np.broadcast_to(self.base_dir[0], (n, 2))
         n_sensors = batch.sensor.n_sensors if batch.sensor is not None else 0
         self.last_ranges = np.full((n, n_sensors), np.nan)
@@ -251,7 +256,7 @@ class _Run:
             pose=self.pose_est,
             velocity=self.state[:, 3:],
             base=_tick_reference(self.base, k, b.n_worlds),
-            base_dir=np.broadcast_to(self.base_dir[k], (b.n_worlds, 2)),
+            base_dir=_rows(self.base_dir, k, b.n_worlds),
             tracks=tracks,
             ranges=self.last_ranges if b.sensor is not None else None,
             readings=self.readings,
