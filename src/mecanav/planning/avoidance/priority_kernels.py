@@ -468,6 +468,15 @@ def _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rat
 
 
 @njit(cache=True)
+def _any_valid(obj, n_obj):
+    """Whether any of the first n_obj objects is valid (a loop: numba compiles no generator)."""
+    for o in range(n_obj):  # noqa: SIM110
+        if obj[o, 4] != 0.0:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
                 cov, age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
                 ref_vel, new_f, out_ref, out_u):  # fmt: skip
@@ -487,12 +496,17 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     top = prm[P_RETURN_SPEED]
     ret_lat = -_sign(s_f[2]) * _npmin(top, abs(s_f[2]) * top / 0.1)
     _options(bvx, bvy, nx, ny, s_f[1], s_f[3], ret_lat, cand_rate, cand_lat, prm[P_SPEED], opt)
-    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest,
-             when, robot, paths, rates)  # fmt: skip
-    ret_ok = _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
-                          closest, cand_lat, prm, flg, feasible, score, now)  # fmt: skip
-    triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age, prm,
-                                   flg, scratch)  # fmt: skip
+    if s_i[0] == TRACKING and not _any_valid(obj, n_obj):
+        # nothing to avoid and nothing engaged: no trigger, and neither the options'
+        # feasibility nor the way back is read by the transition (the same result, sooner)
+        ret_ok, triggered, threat = False, False, 0
+    else:
+        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg,
+                 closest, when, robot, paths, rates)  # fmt: skip
+        ret_ok = _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+                              closest, cand_lat, prm, flg, feasible, score, now)  # fmt: skip
+        triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
+                                       prm, flg, scratch)  # fmt: skip
     engaged = s_i[0] == AVOIDING or s_i[0] == STOPPED
     due = engaged and (s_f[4] >= prm[P_MIN_HOLD] or not feasible[s_i[1]] or s_i[1] == flg[F_STOP])
     fresh = triggered and (not engaged or due)
