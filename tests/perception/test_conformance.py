@@ -23,7 +23,7 @@ from mecanav.perception import (
     Tracks,
     available_trackers,
 )
-from mecanav.perception.checks import TrackerCheckError, check_tracker
+from mecanav.perception.checks import TrackerCheckError, check_per_world_clocks, check_tracker
 from mecanav.perception.geometry import detection_centres
 from mecanav.perception.tracks import crossing_direction, readonly, track_table
 from mecanav.runner import simulate
@@ -37,6 +37,15 @@ def test_every_registered_tracker_passes_the_checks(name: str) -> None:
 
 def test_kalman_centre_model_passes_the_checks() -> None:
     check_tracker("kalman", {"measurement_model": "centre"})
+
+
+@pytest.mark.parametrize(
+    ("name", "options"),
+    [(name, None) for name in available_trackers()] + [("kalman", {"measurement_model": "centre"})],
+)
+def test_every_registered_tracker_runs_each_world_on_its_own_clock(name: str, options) -> None:
+    """Worlds started at different ticks, updated apart and reset, equal each world alone."""
+    check_per_world_clocks(name, options)
 
 
 @dataclass(frozen=True)

@@ -94,3 +94,57 @@ def test_stepper_under_a_policy_is_the_simulator_with_the_policy_method() -> Non
     assert np.array_equal(
         latest[1:, 0][fired[1:]], rec.channels["sonar"][1:, 0][fired[1:]], equal_nan=True
     )
+
+
+def _policy_run(scenario, options: PolicyOptions) -> tuple[np.ndarray, np.ndarray]:
+    """States (T, 1, 6) and latest ranges (T, 1, S) of the stepper driven by pursue_carrot for
+    as many ticks as the simulator records."""
+    stepper = Stepper(build_batch([scenario]), scenario.simulation, options)
+    states, ranges = [stepper.state.copy()], [stepper.ranges_m.copy()]
+    n_ticks = int(round(scenario.simulation.duration_s / scenario.simulation.control_period_s))
+    for _ in range(n_ticks):
+        obs = observation(
+            stepper.ranges_m, stepper.sensor.range_max_m, stepper.state[:, :3],
+            stepper.state[:, 3:], stepper.batch.reference.goal_m, stepper.targets.carrot_m,
+        )  # fmt: skip
+        stepper.step(pursue_carrot(obs), np.array([0]))
+        states.append(stepper.state.copy())
+        ranges.append(stepper.ranges_m.copy())
+    return np.array(states), np.array(ranges)
+
+
+@pytest.mark.parametrize("index", range(6))
+def test_stepper_with_a_fault_is_the_simulator_with_that_fault(index: int) -> None:
+    """Every fault kind of the `faults` family: the stepper's trajectory under the policy is
+    the simulator's bit for bit, and its readings equal the simulator's wherever the
+    simulator reports a sensor fired; a dead sensor's due readings are NaN."""
+    options = PolicyOptions(path=POLICY)
+    episode = make_family("faults", {"length_m": 3.0}).episode(2, index)
+    scenario = dataclasses.replace(
+        for_env(episode.scenario), avoidance=AvoidanceConfig("policy", options)
+    )
+    sim = dataclasses.replace(scenario.simulation, duration_s=8.0)
+    scenario = dataclasses.replace(scenario, simulation=sim)
+    rec = run(build_batch([scenario]), scenario.simulation)
+    states, latest = _policy_run(scenario, options)
+    assert len(rec.t) == len(states) > 300
+    assert np.array_equal(states, rec.channels["state"])
+    fired = rec.channels["fired"][:, 0]
+    assert np.array_equal(latest[:, 0][fired], rec.channels["sonar"][:, 0][fired], equal_nan=True)
+    clean = dataclasses.replace(scenario, faults=())
+    clean_states, clean_latest = _policy_run(clean, options)
+    kind, fault = episode.params["fault_kind"], episode.scenario.faults[0]
+    if kind in ("wheel_dead", "wheel_slip"):
+        assert not np.array_equal(states, clean_states)
+    elif kind == "encoder_bias":  # the environments' pose is the true one
+        assert np.array_equal(states, clean_states)
+    else:
+        s = fault.sensor - 1
+        if kind == "sensor_dead":
+            assert np.all(np.isnan(latest[:, 0, s]))
+        elif kind == "sensor_stuck":
+            assert np.all(latest[1:, 0, s] == fault.value)
+        else:  # a dropout burst: no echo inside its window, from the first reading in it
+            t = rec.t
+            inside = (t >= fault.start_s + 0.1) & (t < fault.end_s)
+            assert inside.sum() > 20 and np.all(np.isnan(latest[inside, 0, s]))

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from mecanav.metrics.episode import DANGER_M, EPISODE_METRICS, STOPPED_M_S
+from mecanav.perception import Tracker, available_trackers, make_tracker
 from mecanav.planning.avoidance.policy import (
     ObstacleTable,
     PolicyOptions,
@@ -86,18 +87,16 @@ class EpisodeSource:
 
 
 def for_env(s: Scenario) -> Scenario:
-    """The scenario as an environment runs it: without the wheel monitor (the environments
-    have no wheel faults), refusing faults.
-
-    Raises:
-        ValueError: if the scenario has faults.
-    """
-    if s.faults:
-        raise ValueError(f"{s.name}: the environments do not simulate faults ([[faults]])")
+    """The scenario as an environment runs it: its faults kept, but without the wheel monitor
+    and the sensor health monitor (the policy gets the faulty readings themselves and chooses
+    the commands) and with the true pose (``pose_source = "true"``: the policy observes the
+    true pose, so an encoder bias has no effect)."""
     controller = dataclasses.replace(
         s.controller, reallocation=dataclasses.replace(s.controller.reallocation, enabled=False)
     )
-    return dataclasses.replace(s, controller=controller)
+    perception = dataclasses.replace(s.perception, pose_source="true")
+    health = dataclasses.replace(s.health, enabled=False)
+    return dataclasses.replace(s, controller=controller, perception=perception, health=health)
 
 
 def horizon_ticks(s: Scenario, batch: Batch) -> int:
@@ -201,8 +200,15 @@ class Worlds:
         weights: Reward weights.
         action_repeat: Control ticks per step (the action is held).
         action_type: ``"velocity"`` (vx, vy, yaw rate in the body frame) or ``"torque"``.
-        obstacle_slots: K rows of the oracle's obstacle table (0: no table).
+        obstacle_slots: K rows of the obstacle table (0: no table).
         terminate_on_contact: End the episode at the first contact.
+        tracker: Whose table the ``obstacles`` rows show: None for the truth (every obstacle),
+            or a registered tracker's name ("oracle", "kalman", "two_point") for its tracks,
+            with the scenario's ``[perception]`` settings when it names that tracker, else the
+            tracker's defaults.
+
+    Raises:
+        ValueError: for a bad action type, action repeat or tracker name.
     """
 
     def __init__(
@@ -215,7 +221,13 @@ class Worlds:
         action_type: str = "velocity",
         obstacle_slots: int = 0,
         terminate_on_contact: bool = True,
+        tracker: str | None = None,
     ) -> None:
+        if tracker is not None and tracker not in available_trackers():
+            raise ValueError(
+                f"tracker: must be None or one of {', '.join(available_trackers())} "
+                f"(got {tracker!r})"
+            )
         if action_type not in ("velocity", "torque"):
             raise ValueError(f"action_type: must be 'velocity' or 'torque' (got {action_type!r})")
         if not isinstance(action_repeat, int) or action_repeat < 1:
@@ -224,6 +236,7 @@ class Worlds:
         self.command, self.weights = command, weights
         self.action_repeat, self.action_type = action_repeat, action_type
         self.slots, self.terminate_on_contact = obstacle_slots, terminate_on_contact
+        self.tracker = tracker
         self.template = source.first()
         self.seed = np.zeros(n_worlds, dtype=np.int64)
         self.index = np.zeros(n_worlds, dtype=np.int64)
@@ -259,7 +272,8 @@ class Worlds:
             )
         batch = build_batch(scenarios)
         if fresh:
-            self.stepper = Stepper(batch, scenarios[0].simulation, self.command)
+            tracker = _make_tracker(self.tracker, scenarios[0], batch)
+            self.stepper = Stepper(batch, scenarios[0].simulation, self.command, tracker)
             self.sensed = self.stepper.sensed
         else:
             self._merge(rows, self.stepper.reset(rows, batch))
@@ -337,7 +351,9 @@ class Worlds:
         rows = np.arange(self.n) if rows is None else np.asarray(rows, dtype=np.int64)
         state = st.state[rows]
         table = None
-        if self.slots:
+        if self.slots and st.tracker is not None:
+            table = _tracked(st, rows)
+        elif self.slots:
             s = self.sensed
             if st.field is None:
                 empty = np.zeros((len(rows), 0))
@@ -369,3 +385,39 @@ def _pad_slots(a: np.ndarray, k: int) -> np.ndarray:
     out = np.full((a.shape[0], k, a.shape[2]), np.nan)
     out[:, : a.shape[1]] = a
     return out
+
+
+def _make_tracker(name: str | None, s: Scenario, batch: Batch) -> Tracker | None:
+    """The tracker ``name`` for the episodes of ``s`` (None: none): the scenario's
+    ``[perception]`` settings when it names that tracker, else the tracker's defaults."""
+    if name is None:
+        return None
+    config = s.perception
+    if config.method != name:
+        config = dataclasses.replace(config, method=name, options=None)
+    return make_tracker(config, batch.sensor, batch.params.radius_m)
+
+
+def _tracked(st: Stepper, rows: np.ndarray) -> ObstacleTable:
+    """The tracker's table of worlds ``rows`` as an obstacle table (world frame).
+
+    The radius of a track is the tracker's assumed obstacle radius (``obstacle_radius_m`` of
+    its options); a tracker without one (the oracle, whose tracks are the true obstacles)
+    reports the radius of the obstacle at the track's position.
+    """
+    tracks = st.tracks
+    centres = np.asarray(tracks.position_m)[rows]
+    velocities = np.asarray(tracks.velocity_m_s)[rows]
+    valid = np.asarray(tracks.valid)[rows]
+    radius = getattr(st.tracker.options, "obstacle_radius_m", None)
+    if radius is not None:
+        radii = np.where(valid, float(radius), 0.0)
+    elif st.field is None:
+        radii = np.zeros(valid.shape)
+    else:
+        truth = _pad_slots(st.sensed.centres_m, st.field.n_slots)[rows]
+        same = np.all(centres[:, :, None, :] == truth[:, None, :, :], axis=-1)
+        same &= st.field.active[rows][:, None, :]
+        radius_of = np.where(same, st.field.radius_m[rows][:, None, :], 0.0)
+        radii = np.max(radius_of, axis=2, initial=0.0)
+    return ObstacleTable(centres, velocities, radii, valid)

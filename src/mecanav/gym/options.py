@@ -35,6 +35,7 @@ def make_worlds(
     reward: dict[str, float] | None = None,
     command: dict[str, Any] | None = None,
     terminate_on_contact: bool = True,
+    tracker: str | None = None,
 ) -> Worlds:
     """The worlds of an environment from its keyword options (see docs/gym.md).
 
@@ -52,4 +53,5 @@ def make_worlds(
         action_type=action_type,
         obstacle_slots=obstacle_slots,
         terminate_on_contact=terminate_on_contact,
+        tracker=tracker,
     )

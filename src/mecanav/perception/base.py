@@ -31,7 +31,7 @@ import numpy as np
 
 from mecanav.model.params import RobotParams
 from mecanav.perception.config import TRACKERS, PerceptionConfig
-from mecanav.perception.tracks import Tracks, crossing_direction
+from mecanav.perception.tracks import Tracks, crossing_direction, world_column, world_time
 from mecanav.sensing.base import Readings, Sensor, WorldSnapshot
 
 __all__ = [
@@ -45,6 +45,8 @@ __all__ = [
     "make_tracker",
     "normalize_fired",
     "with_kernels",
+    "world_column",
+    "world_time",
 ]
 
 
@@ -52,8 +54,9 @@ __all__ = [
 class TrackerInput:
     """What every world's tracker is given at one tick (arrays with a leading world axis)."""
 
-    t_s: float
-    """Time of the readings and of the snapshot [s], not earlier than the previous update."""
+    t_s: float | np.ndarray
+    """Time of the readings and of the snapshot [s], not earlier than the previous update: one
+    time for every world, or (N,) each world's own clock (see :func:`world_time`)."""
     readings: Readings
     """The sensor's readings due in the tick's interval."""
     world: WorldSnapshot
@@ -192,23 +195,41 @@ def with_kernels(tracker: Tracker, compiled: bool) -> Tracker:
     return tracker if switch is None else switch(compiled)
 
 
-def tick_readings(state_t_s: float, inp: TrackerInput) -> tuple[float, np.ndarray, np.ndarray]:
+def check_time(t_s: float | np.ndarray, state_t_s: float | np.ndarray) -> float | np.ndarray:
+    """The tick's time as a float, or (N,) floats for per-world clocks, checked against the
+    state's time (NaN: none yet).
+
+    Raises:
+        ValueError: If the time is earlier than the state's time (in some world).
+    """
+    if np.ndim(t_s) == 0 and np.ndim(state_t_s) == 0:
+        t = float(t_s)
+        if not np.isnan(state_t_s) and t - state_t_s < 0.0:
+            raise ValueError(f"t_s: must not decrease (got {t_s} after {state_t_s})")
+        return t
+    t = np.array(t_s, dtype=float)
+    if np.any(t - state_t_s < 0.0):
+        raise ValueError("t_s: must not decrease in any world")
+    return t
+
+
+def tick_readings(
+    state_t_s: float | np.ndarray, inp: TrackerInput
+) -> tuple[float | np.ndarray, np.ndarray, np.ndarray]:
     """What every tracker's update starts from: the tick's time (checked against the state's),
     the ranges and the (N, S) fired mask.
 
     Args:
-        state_t_s: Time of the previous state [s] (NaN: none yet).
+        state_t_s: Time of the previous state [s] (NaN: none yet), or (N,) per world.
         inp: The tick's input.
 
     Returns:
-        (t [s], ranges (N, S) [m], fired (N, S) bool).
+        (t [s] or (N,) [s], ranges (N, S) [m], fired (N, S) bool).
 
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
-    t_s = float(inp.t_s)
-    if not np.isnan(state_t_s) and t_s - state_t_s < 0.0:
-        raise ValueError(f"t_s: must not decrease (got {inp.t_s} after {state_t_s})")
+    t_s = check_time(inp.t_s, state_t_s)
     r = np.asarray(inp.readings.ranges_m, dtype=float)
     return t_s, r, normalize_fired(inp.readings.fired, r.shape[0], r.shape[1])
 

@@ -15,6 +15,9 @@ dropouts) and raises :class:`TrackerCheckError` at the first breach of the contr
 - time never runs backwards: an update earlier than the state's time raises ValueError;
 - the tracker sees something: some track appears for discs in plain view.
 
+:func:`check_per_world_clocks` checks what the environments' trackers need besides: each
+world on its own clock (an (N,) time), some worlds' rows updated alone, a world reset.
+
 The tests run it over every registered name, so a tracker is checked the moment it registers.
 """
 
@@ -238,3 +241,81 @@ def check_tracker(name: str, options: Any = None, sensor: Sensor | None = None) 
     for k, (a, b, c) in enumerate(zip(tables, again, alone, strict=True)):
         _same(name, a, b, f"tick {k}, the same input twice")
         _same(name, a, c, f"tick {k}, world 1 of the batch against world 1 alone", world=1)
+
+
+DELAYS = (0, 7, 19)
+"""Ticks by which worlds 0, 1, 2 start late in :func:`check_per_world_clocks`."""
+
+
+def _stack(inputs: list[TrackerInput]) -> TrackerInput:
+    """One input of the worlds of ``inputs`` (one world each), each at its own time."""
+    r = [i.readings for i in inputs]
+    invalid = None
+    if any(x.invalid is not None for x in r):
+        invalid = np.concatenate(
+            [np.zeros(x.ranges_m.shape, bool) if x.invalid is None else x.invalid for x in r]
+        )
+    readings = dataclasses.replace(
+        r[0],
+        ranges_m=np.concatenate([x.ranges_m for x in r]),
+        fired=np.concatenate([np.broadcast_to(x.fired, x.ranges_m.shape) for x in r]),
+        invalid=invalid,
+    )
+    w = [i.world for i in inputs]
+    world = WorldSnapshot(
+        0.0, *(np.concatenate([getattr(x, f) for x in w])
+               for f in ("centres_m", "velocities_m_s", "radii_m", "active")),
+    )  # fmt: skip
+    t = np.array([float(i.t_s) for i in inputs])
+    arrays = [
+        np.concatenate([getattr(i, f) for i in inputs]) for f in ("pose", "pose_est", "path_dir")
+    ]
+    return TrackerInput(t, readings, world, *arrays)
+
+
+def check_per_world_clocks(name: str, options: Any = None, sensor: Sensor | None = None) -> None:
+    """Check that the tracker ``name`` runs each world on its own clock.
+
+    The scene's three worlds start 0, 7 and 19 ticks apart, each at its own time (an (N,)
+    ``t_s``, the state's clock made per world by
+    :func:`mecanav.perception.rows.per_world_clock`); only the worlds whose episode runs are
+    updated (their rows taken out and put back), and at the end world 1 is reset and runs its
+    episode again while the others rest. Every world's table must equal, bit for bit, that
+    world run alone with a (1,) clock, tick for tick. This is what the environments'
+    ``tracker`` option needs (:mod:`mecanav.sim.stepper`).
+
+    Raises:
+        TrackerCheckError: naming the tracker and the first difference.
+    """
+    from mecanav.perception import rows as tracker_rows
+
+    config = PerceptionConfig(method=name, options=options)
+    sensor = make_sensor("sonar", SonarConfig(dropout_prob=0.05)) if sensor is None else sensor
+    tracker = make_tracker(config, sensor)
+    own = [list(scene_inputs(sensor, slice(i, i + 1))) for i in range(3)]
+    alone = []
+    for i in range(3):
+        state, tables = tracker_rows.per_world_clock(tracker.init(1), 1), []
+        for inp in own[i]:
+            state = tracker.update(state, _stack([inp]))
+            tables.append(tracker.tracks(state))
+        alone.append(tables)
+    plan = [(g, [i for i in range(3) if 0 <= g - DELAYS[i] < N_TICKS])
+            for g in range(N_TICKS + max(DELAYS))]  # fmt: skip
+    plan += [(g, [1]) for g in range(N_TICKS)]  # world 1 again, after its reset
+    state = tracker_rows.per_world_clock(tracker.init(3), 3)
+    seen = False
+    for step, (g, worlds) in enumerate(plan):
+        if step == N_TICKS + max(DELAYS):
+            state = tracker_rows.reset_rows(tracker, state, np.array([1]), 3)
+        rows = np.array(worlds)
+        ticks = [g - DELAYS[i] if step < N_TICKS + max(DELAYS) else g for i in worlds]
+        inp = _stack([own[i][k] for i, k in zip(worlds, ticks, strict=True)])
+        part = tracker.update(tracker_rows.take_rows(state, rows, 3), inp)
+        state = tracker_rows.put_rows(state, rows, part, 3)
+        tracks = tracker.tracks(state)
+        for i, k in zip(worlds, ticks, strict=True):
+            _same(name, tracks, alone[i][k], f"per-world clocks, world {i} at its tick {k}", i)
+        seen |= bool(np.any(tracks.valid[rows]))
+    if not seen:
+        raise _fail(name, "per-world clocks: no track for discs in plain view")

@@ -22,7 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput
+from mecanav.perception.base import (
+    TrackerBase,
+    TrackerContext,
+    TrackerInput,
+    check_time,
+    world_column,
+)
 from mecanav.perception.config import register_tracker
 from mecanav.perception.tracks import Tracks, crossing_direction, readonly, track_table
 
@@ -57,7 +63,7 @@ class OracleState:
         table: The track table of ``t_s``.
     """
 
-    t_s: float
+    t_s: float | np.ndarray
     obstacle_id: np.ndarray
     first_seen_s: np.ndarray
     last_seen_s: np.ndarray
@@ -122,7 +128,9 @@ def _reported(view: np.ndarray, gap: np.ndarray, capacity: int) -> np.ndarray:
     return view & (rank < capacity)
 
 
-def _remember(state: OracleState, seen: np.ndarray, t_s: float) -> dict[str, np.ndarray]:
+def _remember(
+    state: OracleState, seen: np.ndarray, t_s: float | np.ndarray
+) -> dict[str, np.ndarray]:
     """Ids, first and last sightings and counts per obstacle after the sightings ``seen``."""
     n, k = seen.shape
     old = state.obstacle_id.shape[1]
@@ -137,8 +145,8 @@ def _remember(state: OracleState, seen: np.ndarray, t_s: float) -> dict[str, np.
     new = seen & (ids < 0)
     # New ids in slot order within each world: next_id + the rank of the slot among the new.
     ids = np.where(new, state.next_id[:, None] + np.cumsum(new, axis=1) - 1, ids)
-    first = np.where(new, t_s, first)
-    last = np.where(seen, t_s, last)
+    first = np.where(new, world_column(t_s), first)
+    last = np.where(seen, world_column(t_s), last)
     count = count + seen
     next_id = state.next_id + np.sum(new, axis=1)
     return {"obstacle_id": ids, "first_seen_s": first, "last_seen_s": last,
@@ -146,8 +154,8 @@ def _remember(state: OracleState, seen: np.ndarray, t_s: float) -> dict[str, np.
 
 
 def _table(
-    inp: TrackerInput, seen: np.ndarray, memory: dict[str, np.ndarray], capacity: int,
-    min_speed_m_s: float,
+    inp: TrackerInput, t_s: float | np.ndarray, seen: np.ndarray, memory: dict[str, np.ndarray],
+    capacity: int, min_speed_m_s: float,
 ) -> Tracks:  # fmt: skip
     """The track table: the obstacles ``seen`` (N, K) in their slot order, T slots per world."""
     n = seen.shape[0]
@@ -170,7 +178,7 @@ def _table(
     last_seen[rows, slot] = memory["last_seen_s"][rows, cols]
     direction = crossing_direction(velocity, np.asarray(inp.path_dir, dtype=float), min_speed_m_s)
     return track_table(
-        inp.t_s,
+        t_s,
         track_id=readonly(track_id),
         position_m=readonly(position),
         velocity_m_s=readonly(velocity),
@@ -207,9 +215,7 @@ def update_state(
         ValueError: If the time is earlier than the state's time, or the snapshot has fewer
             obstacle slots than before.
     """
-    t_s = float(inp.t_s)
-    if not math.isnan(state.t_s) and t_s < state.t_s:
-        raise ValueError(f"t_s: must not decrease (got {t_s} after {state.t_s})")
+    t_s = check_time(inp.t_s, state.t_s)
     if inp.world.active.shape[1] < state.obstacle_id.shape[1]:
         raise ValueError(
             f"world: {inp.world.active.shape[1]} obstacle slots after {state.obstacle_id.shape[1]}"
@@ -217,7 +223,7 @@ def update_state(
     view, gap = in_view(inp, range_m, robot_radius_m)
     seen = _reported(view, gap, capacity)
     memory = _remember(state, seen, t_s)
-    table = _table(inp, seen, memory, capacity, min_speed_m_s)
+    table = _table(inp, t_s, seen, memory, capacity, min_speed_m_s)
     frozen = {name: readonly(value) for name, value in memory.items()}
     return OracleState(t_s=t_s, table=table, **frozen)
 

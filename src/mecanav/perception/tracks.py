@@ -4,6 +4,10 @@ A tracker keeps a fixed capacity of T track slots per world; empty slots carry
 ``track_id == -1``. The trackers keep their states with NaN in the empty slots (0 readings),
 so that :func:`track_table` can hand out read-only views of the state's arrays without copies
 or masks.
+
+A tracker's time is one float for every world (the simulator's clock) or (N,) floats, each
+world's own clock (:mod:`mecanav.sim.stepper`); :func:`world_time` and :func:`world_column`
+combine either with per-world arrays.
 """
 
 from __future__ import annotations
@@ -66,6 +70,22 @@ class Tracks:
         return int(self.track_id.shape[1])
 
 
+def world_time(t_s: float | np.ndarray, rows: np.ndarray) -> float | np.ndarray:
+    """The time of the worlds ``rows``: ``t_s`` itself when one time serves every world, else
+    its entries ``rows`` (per-world clocks)."""
+    return t_s if np.ndim(t_s) == 0 else t_s[rows]
+
+
+def world_column(t_s: float | np.ndarray) -> float | np.ndarray:
+    """A time to combine with (N, T) slot arrays: ``t_s`` itself, or (N, 1) per world."""
+    return t_s if np.ndim(t_s) == 0 else t_s[:, None]
+
+
+def _scalar(t_s: float) -> float:
+    """One time, NaN (never updated) as 0 [s]."""
+    return 0.0 if np.isnan(t_s) else float(t_s)
+
+
 def readonly(a: np.ndarray) -> np.ndarray:
     """``a`` with its writeable flag cleared, in place (states share arrays between updates)."""
     a.flags.writeable = False
@@ -73,7 +93,7 @@ def readonly(a: np.ndarray) -> np.ndarray:
 
 
 def track_table(
-    t_s: float,
+    t_s: float | np.ndarray,
     track_id: np.ndarray,
     position_m: np.ndarray,
     velocity_m_s: np.ndarray,
@@ -86,9 +106,10 @@ def track_table(
     """The track table from a state's arrays, which hold NaN in the empty slots (0 readings).
 
     The arrays are taken as they are (read-only views of the state, no copies); only the age
-    ``t_s - birth_s`` is computed. ``t_s`` NaN (a state never updated) counts as 0.
+    ``t_s - birth_s`` is computed. ``t_s`` NaN (a state never updated) counts as 0; it may be
+    (N,), each world's own time.
     """
-    t = 0.0 if np.isnan(t_s) else float(t_s)
+    t = world_column(np.where(np.isnan(t_s), 0.0, t_s)) if np.ndim(t_s) > 0 else _scalar(t_s)
     return Tracks(
         track_id=track_id,
         position_m=position_m,

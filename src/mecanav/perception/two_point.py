@@ -21,7 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, tick_readings
+from mecanav.perception.base import (
+    TrackerBase,
+    TrackerContext,
+    TrackerInput,
+    tick_readings,
+    world_column,
+    world_time,
+)
 from mecanav.perception.config import SonarTrackerOptions, register_tracker
 from mecanav.perception.geometry import detection_centres
 from mecanav.perception.tracks import Tracks, crossing_direction, readonly, track_table
@@ -65,7 +72,7 @@ class TwoPointState:
         covariance: (N, T, 4, 4) NaN, the covariance the table reports.
     """
 
-    t_s: float
+    t_s: float | np.ndarray
     track_id: np.ndarray
     position_m: np.ndarray
     anchor_m: np.ndarray
@@ -122,12 +129,12 @@ def init_state(n_worlds: int, capacity: int) -> TwoPointState:
 
 
 def _associate(
-    a: dict[str, np.ndarray], z: np.ndarray, has: np.ndarray, t_s: float, gate_m: float
+    a: dict[str, np.ndarray], z: np.ndarray, has: np.ndarray, t_s: float | np.ndarray, gate_m: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Nearest track within gate_m + speed · dt of each world's detection z (N, 2)."""
     gap = np.linalg.norm(a["position_m"] - z[:, None, :], axis=-1)
     speed = np.linalg.norm(a["velocity_m_s"], axis=-1)
-    gate = gate_m + speed * (t_s - a["last_seen_s"])
+    gate = gate_m + speed * (world_column(t_s) - a["last_seen_s"])
     gap = np.where((a["track_id"] >= 0) & has[:, None] & (gap <= gate), gap, np.inf)
     slot = np.argmin(gap, axis=1)
     return slot, has & np.isfinite(np.take_along_axis(gap, slot[:, None], axis=1)[:, 0])
@@ -138,10 +145,11 @@ def _refresh(
     rows: np.ndarray,
     slot: np.ndarray,
     z: np.ndarray,
-    t_s: float,
+    t_s: float | np.ndarray,
     min_dt_s: float,
 ) -> None:
     """Move tracks to their new detection; Eq. 19 velocity once Δt ≥ min_dt_s (in place)."""
+    t_s = world_time(t_s, rows)
     dt = t_s - a["anchor_s"][rows, slot]
     ready = (dt >= min_dt_s) & (dt > 0.0)
     safe_dt = np.where(ready, dt, 1.0)[:, None]
@@ -154,7 +162,9 @@ def _refresh(
     a["n_readings"][rows, slot] += 1
 
 
-def _birth(a: dict[str, np.ndarray], z: np.ndarray, want: np.ndarray, t_s: float) -> None:
+def _birth(
+    a: dict[str, np.ndarray], z: np.ndarray, want: np.ndarray, t_s: float | np.ndarray
+) -> None:
     """Start tracks at z (N, 2) where ``want``, in a free slot or the stalest one (in place)."""
     valid = a["track_id"] >= 0
     score = np.where(valid, a["last_seen_s"], -np.inf)
@@ -170,13 +180,13 @@ def _birth(a: dict[str, np.ndarray], z: np.ndarray, want: np.ndarray, t_s: float
         a[name][rows, slot] = z[rows]
     a["velocity_m_s"][rows, slot] = 0.0
     for name in ("anchor_s", "birth_s", "last_seen_s"):
-        a[name][rows, slot] = t_s
+        a[name][rows, slot] = world_time(t_s, rows)
     a["n_readings"][rows, slot] = 1
 
 
-def _expire(a: dict[str, np.ndarray], t_s: float, timeout_s: float) -> None:
+def _expire(a: dict[str, np.ndarray], t_s: float | np.ndarray, timeout_s: float) -> None:
     """Empty the slots of tracks not seen for ``timeout_s`` (in place)."""
-    stale = (a["track_id"] >= 0) & (t_s - a["last_seen_s"] > timeout_s)
+    stale = (a["track_id"] >= 0) & (world_column(t_s) - a["last_seen_s"] > timeout_s)
     if not np.any(stale):
         return
     a["track_id"][stale] = -1

@@ -17,7 +17,9 @@ A fault is active for start_s <= t < end_s (end_s None: to the end). Sensors are
 phase as an (N, 4) factor on the commanded torque and an (N, 4) bias on the encoder speeds;
 the sensor kinds act on the (N, S) readings right after the sonar reads. Faults are per world:
 the schedule holds every world's faults in flat arrays, and work is proportional to the
-faults active at t.
+faults active at t. A time may be one for all worlds (the simulator's clock) or (N,) each
+world's own (:mod:`mecanav.sim.stepper`), and the rows of some worlds may be taken out of a
+schedule or replaced by another's (:meth:`FaultSchedule.take`, :meth:`FaultSchedule.splice`).
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ _VALUE_NEEDED = {
 }
 _NO_VALUE = ("sensor_dead", "dropout_burst", "wheel_dead")
 _DEAD, _STUCK, _DROPOUT, _WHEEL_DEAD, _SLIP, _BIAS = range(6)
+_ARRAYS = ("code", "index", "start_s", "end_s", "value")
+"""The per-fault arrays of a schedule besides ``world``."""
 
 
 @dataclass(frozen=True)
@@ -140,11 +144,50 @@ class FaultSchedule:
             specs=tuple(tuple(f) for f in per_world),
         )
 
-    def active(self, t_s: float) -> np.ndarray:
-        """(F,) bool: the faults active at t_s."""
+    @classmethod
+    def empty(cls, n_worlds: int) -> FaultSchedule:
+        """A schedule of N worlds without faults (F = 0)."""
+        ints, floats = np.zeros(0, dtype=np.intp), np.zeros(0)
+        return cls(n_worlds, ints, ints, ints, floats, floats, floats, ((),) * n_worlds)
+
+    def active(self, t_s: float | np.ndarray) -> np.ndarray:
+        """(F,) bool: the faults active at t_s [s], one time for all worlds or (N,) each
+        world's own."""
+        if np.ndim(t_s) > 0:
+            t_s = np.asarray(t_s, dtype=float)[self.world]
         return (self.start_s <= t_s) & (t_s < self.end_s)
 
-    def _rows(self, t_s: float, codes: tuple[int, ...]) -> np.ndarray:
+    def take(self, rows: np.ndarray) -> tuple[FaultSchedule, np.ndarray]:
+        """The faults of the worlds ``rows`` (sorted, distinct indices), renumbered 0..R-1,
+        and the indices (F_r,) of those faults in this schedule."""
+        kept = np.flatnonzero(np.isin(self.world, rows))
+        world = np.searchsorted(rows, self.world[kept]).astype(np.intp)
+        arrays = {name: getattr(self, name)[kept] for name in _ARRAYS}
+        specs = tuple(self.specs[r] for r in rows)
+        return FaultSchedule(len(rows), world=world, specs=specs, **arrays), kept
+
+    def splice(self, rows: np.ndarray, other: FaultSchedule) -> FaultSchedule:
+        """This schedule with the faults of worlds ``rows`` replaced by ``other``'s worlds
+        0..R-1 (world j of ``other`` becomes world ``rows[j]``); the other worlds' faults keep
+        their order, the new ones follow."""
+        rows = np.asarray(rows, dtype=np.intp)
+        kept = np.flatnonzero(~np.isin(self.world, rows))
+        world = np.concatenate([self.world[kept], rows[other.world]]).astype(np.intp)
+        arrays = {
+            name: np.concatenate([getattr(self, name)[kept], getattr(other, name)])
+            for name in _ARRAYS
+        }
+        specs = list(self.specs)
+        for j, r in enumerate(rows):
+            specs[r] = other.specs[j]
+        return FaultSchedule(self.n_worlds, world=world, specs=tuple(specs), **arrays)
+
+    def stuck_values(self) -> np.ndarray:
+        """(F,) the ranges the stuck sensors start holding: the fault's value, NaN until
+        first read (and for the other kinds)."""
+        return np.where(self.code == _STUCK, self.value, np.nan)
+
+    def _rows(self, t_s: float | np.ndarray, codes: tuple[int, ...]) -> np.ndarray:
         """Indices of the faults of the given kind codes active at t_s."""
         return np.flatnonzero(self.active(t_s) & np.isin(self.code, codes))
 
@@ -159,9 +202,9 @@ class FaultSchedule:
         return bool(np.any(np.isin(self.code, (_WHEEL_DEAD, _SLIP))))
 
 
-def wheel_factor(schedule: FaultSchedule | None, t_s: float) -> np.ndarray | None:
-    """(N, 4) factor on the commanded torque at t_s (0 dead, the fraction slipping), or None
-    when no wheel fault is active."""
+def wheel_factor(schedule: FaultSchedule | None, t_s: float | np.ndarray) -> np.ndarray | None:
+    """(N, 4) factor on the commanded torque at t_s [s] (one time, or (N,) per world), 0 dead,
+    the fraction slipping, or None when no wheel fault is active."""
     if schedule is None:
         return None
     rows = schedule._rows(t_s, (_WHEEL_DEAD, _SLIP))
@@ -195,7 +238,7 @@ def stuck_init(schedule: FaultSchedule | None, n_sensors: int) -> np.ndarray | N
 def apply_sensor_faults(
     schedule: FaultSchedule | None,
     held: np.ndarray | None,
-    t_s: float,
+    t_s: float | np.ndarray,
     ranges: np.ndarray,
     fired: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -204,7 +247,7 @@ def apply_sensor_faults(
     Args:
         schedule: The run's faults (None: readings unchanged).
         held: (F,) ranges of stuck sensors from :func:`stuck_init` (updated copy returned).
-        t_s: Time of the reading [s].
+        t_s: Time of the reading [s], or (N,) each world's own.
         ranges: (N, S) ranges [m], NaN for no echo.
         fired: (S,) or (N, S) bool, the sensors that fired.
 

@@ -10,6 +10,14 @@ as an environment for learning needs. Each world therefore keeps its own tick ``
 * the sonar schedule is each world's own (the sensors due in ``(t_{i,k-1}, t_{i,k}]``), and
   the noise of world i is drawn at counter ``k_i`` (through
   :func:`mecanav.sensing.noise.counter_seeds`), exactly as the simulator draws it;
+* the faults of :mod:`mecanav.sim.faults` (``[[faults]]``) are evaluated against each world's
+  own time: the sensor kinds rewrite the readings of the sensors due at the world's tick (a
+  dead sensor's reading is invalid, so its latest range becomes NaN), the wheel kinds scale
+  the torques at each substep time ``(k_i * substeps + j) * dt_s`` as the simulator does; a
+  reset splices the new episodes' faults into the schedule;
+* an optional tracker (any registered one) takes each world's readings at the world's own
+  time: its state keeps an (N,) clock (:mod:`mecanav.perception.rows`), and a reset empties
+  the reset worlds' rows;
 * the velocity command follows the path through the shared layer of
   :mod:`mecanav.planning.avoidance.command` (progress, carrot, rate limit and leash), always
   engaged; its rows are re-initialised when a world is reset.
@@ -18,8 +26,9 @@ The phases of a step are those of a simulator tick: decide (command -> reference
 integrate (RK4 substeps), then sense at the new tick and check contact and arrival. A world's
 numbers depend only on its own episode, never on the other worlds or on N.
 
-Not supported here (a ValueError names them): sensor and wheel faults, odometry as the pose
-source, the wheel monitor and trackers (the table of obstacles comes from the truth).
+Not supported here (a ValueError names them): odometry as the pose source (an encoder bias
+therefore has no effect, as in the simulator with the true pose) and the wheel monitor. The
+batch's sensor health monitor is not applied: the readings are the faulty sensors' own.
 """
 
 from __future__ import annotations
@@ -31,11 +40,15 @@ import numpy as np
 
 from mecanav.control.registry import with_kernels
 from mecanav.model import dynamics
+from mecanav.perception import rows as tracker_rows
+from mecanav.perception.base import Tracker, TrackerInput
+from mecanav.perception.tracks import Tracks
 from mecanav.planning.avoidance import command as cmd
 from mecanav.planning.avoidance.policy import body_to_world
 from mecanav.sensing import noise
-from mecanav.sensing.base import WorldSnapshot
+from mecanav.sensing.base import Readings, WorldSnapshot
 from mecanav.sensing.sonar import due_per_world
+from mecanav.sim.faults import FaultSchedule, apply_sensor_faults, wheel_factor
 from mecanav.sim.simulator import Batch, SimConfig
 from mecanav.types import Reference
 from mecanav.world.obstacles import ObstacleField, obstacle_states, splice_rows
@@ -77,14 +90,17 @@ def _put_command(state: cmd.CommandState, rows: np.ndarray, new: cmd.CommandStat
 
 def _check_supported(batch: Batch) -> None:
     unsupported = [
-        ("faults", batch.faults is not None and (batch.faults.has_sensor_faults
-                                                  or batch.faults.has_wheel_faults)),
         ("perception.pose_source = 'odometry'", batch.odometry),
         ("controller.reallocation", batch.monitor is not None),
     ]  # fmt: skip
     names = [name for name, present in unsupported if present]
     if names:
         raise ValueError(f"stepper: not supported: {', '.join(names)}")
+
+
+def _schedule(batch: Batch) -> FaultSchedule:
+    """The faults of the batch's worlds (an empty schedule without any)."""
+    return batch.faults if batch.faults is not None else FaultSchedule.empty(batch.n_worlds)
 
 
 class Stepper:
@@ -94,9 +110,16 @@ class Stepper:
         batch: The worlds at their start (from :func:`mecanav.scenario.build.build_batch`).
         config: The clock (dt_s, control_period_s, goal tolerance, kernels).
         options: How velocity commands follow the path.
+        tracker: A tracker fed with every world's readings (None: none).
     """
 
-    def __init__(self, batch: Batch, config: SimConfig, options: cmd.CommandOptions) -> None:
+    def __init__(
+        self,
+        batch: Batch,
+        config: SimConfig,
+        options: cmd.CommandOptions,
+        tracker: Tracker | None = None,
+    ) -> None:
         _check_supported(batch)
         self.batch, self.cfg, self.options = batch, config, options
         compiled = config.kernels == "compiled"
@@ -108,6 +131,13 @@ class Stepper:
         self.tick = np.zeros(n, dtype=np.int64)
         self.seeds = batch.world_seeds().copy()
         self.field = batch.obstacles
+        self.faults = _schedule(batch)
+        self.held = self.faults.stuck_values()
+        """(F,) the ranges the stuck sensors hold [m] (NaN until first read)."""
+        self.tracker = tracker
+        self.tracker_state = None
+        if tracker is not None:
+            self.tracker_state = tracker_rows.per_world_clock(tracker.init(n), n)
         self.ranges_m = np.full((n, n_sensors), np.nan)
         self.command = cmd.init_state(batch.reference, n)
         self.targets = cmd.path_targets(batch.reference, self.command, options)
@@ -123,12 +153,19 @@ class Stepper:
         """(N,) each world's episode time [s]."""
         return self.tick * self.cfg.control_period_s
 
+    @property
+    def tracks(self) -> Tracks | None:
+        """The tracker's table of every world at its latest tick (None without a tracker)."""
+        if self.tracker is None:
+            return None
+        return self.tracker.tracks(self.tracker_state)
+
     def reset(self, rows: np.ndarray, batch: Batch) -> Sensed:
         """Start new episodes in worlds ``rows`` (indices) from the worlds of ``batch``.
 
         ``batch`` must share the reference, robot, controller and sensor of this stepper's
-        batch (:func:`mecanav.scenario.build.batch_key`); only its start states, obstacles and
-        seeds are taken.
+        batch (:func:`mecanav.scenario.build.batch_key`); only its start states, obstacles,
+        faults and seeds are taken.
 
         Returns:
             What the reset worlds sense at tick 0.
@@ -139,6 +176,14 @@ class Stepper:
         self.seeds[rows] = batch.world_seeds()
         if self.field is not None and batch.obstacles is not None:
             self.field = splice_rows(self.field, rows, batch.obstacles)
+        new = _schedule(batch)
+        kept = ~np.isin(self.faults.world, rows)
+        self.held = np.concatenate([self.held[kept], new.stuck_values()])
+        self.faults = self.faults.splice(rows, new)
+        if self.tracker is not None:
+            self.tracker_state = tracker_rows.reset_rows(
+                self.tracker, self.tracker_state, rows, self.n_worlds
+            )
         self.ranges_m[rows] = np.nan
         _put_command(self.command, rows, cmd.init_state(self.batch.reference, len(rows)))
         return self._refresh(rows)
@@ -172,11 +217,26 @@ class Stepper:
         )  # fmt: skip
         if not torques:
             tau = self.controller.torque(state, out.reference)
-        compiled = cfg.kernels == "compiled"
-        self.state[rows] = dynamics.advance(state, tau, cfg.dt_s, cfg.substeps, b.params, compiled)
+        self.state[rows] = self._integrate(rows, state, tau)
         _put_command(self.command, rows, new)
         self.tick[rows] += 1
         return self._refresh(rows)
+
+    def _integrate(self, rows: np.ndarray, state: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """RK4 over one control period with torques held; a wheel fault active at a substep's
+        time (the world's own) scales its wheel's torque there, as in the simulator."""
+        b, cfg = self.batch, self.cfg
+        compiled = cfg.kernels == "compiled"
+        faults = self.faults if self._all(rows) else self.faults.take(rows)[0]
+        if faults.has_wheel_faults:
+            first = self.tick[rows] * cfg.substeps
+            factors = [wheel_factor(faults, (first + j) * cfg.dt_s) for j in range(cfg.substeps)]
+            if any(f is not None for f in factors):
+                for factor in factors:
+                    applied = tau if factor is None else tau * factor
+                    state = dynamics.advance(state, applied, cfg.dt_s, 1, b.params, compiled)
+                return state
+        return dynamics.advance(state, tau, cfg.dt_s, cfg.substeps, b.params, compiled)
 
     def _all(self, rows: np.ndarray) -> bool:
         """Whether the sorted unique indices ``rows`` are every world."""
@@ -193,8 +253,7 @@ class Stepper:
         )
 
     def _refresh(self, rows: np.ndarray) -> Sensed:
-        """Sense ``rows`` and recompute their path targets."""
-        sensed = self._sense(rows)
+        """Recompute the path targets of ``rows``, then sense them."""
         fresh = cmd.path_targets(
             self.batch.reference, _take_command(self.command, rows), self.options
         )
@@ -208,13 +267,13 @@ class Stepper:
                         getattr(whole, name)[rows] = getattr(part, name)
                 else:
                     whole[rows] = part
-        return sensed
+        return self._sense(rows)
 
     def _sense(self, rows: np.ndarray) -> Sensed:
-        """Obstacles, sonar readings, clearance and arrival of ``rows`` at their ticks."""
+        """Obstacles, sonar readings (and the tracker), clearance and arrival of ``rows`` at
+        their ticks."""
         b, cfg = self.batch, self.cfg
-        ticks = self.tick[rows]
-        t = ticks * cfg.control_period_s
+        t = self.tick[rows] * cfg.control_period_s
         pose = self.state[rows, :3]
         n_r = len(rows)
         clearance = np.full(n_r, np.inf)
@@ -226,28 +285,55 @@ class Stepper:
             gap = np.where(field.active, d - field.radius_m - b.params.radius_m, np.inf)
             clearance = np.min(gap, axis=1, initial=np.inf)
             if self.sensor is not None:
-                self.ranges_m[rows] = self._read(rows, pose, field, centres, velocities, t)
+                world = WorldSnapshot(0.0, centres, velocities, field.radius_m, field.active)
+                readings = self._read(rows, pose, world, t)
+                if self.tracker is not None:
+                    self._track(rows, t, readings, world, pose)
         goal = b.reference.goal_m
         near = np.hypot(pose[:, 0] - goal[0], pose[:, 1] - goal[1]) < cfg.goal_tolerance_m
         arrived = near & (t >= b.reference.last_corner_time_s)
         return Sensed(self.ranges_m[rows].copy(), clearance, centres, velocities, arrived)
 
     def _read(
-        self,
-        rows: np.ndarray,
-        pose: np.ndarray,
-        field: ObstacleField,
-        centres: np.ndarray,
-        velocities: np.ndarray,
-        t: np.ndarray,
-    ) -> np.ndarray:
-        """Latest ranges (R, S): every sensor read at counter k_i, kept where it was due."""
+        self, rows: np.ndarray, pose: np.ndarray, world: WorldSnapshot, t: np.ndarray
+    ) -> Readings:
+        """The readings of ``rows`` at their ticks: every sensor read at counter k_i, kept
+        where it was due, rewritten by the active sensor faults; the latest ranges updated
+        (a due reading that is invalid, a dead sensor's, leaves NaN)."""
         sensor, config = self.sensor, self.sensor.config
         ticks = self.tick[rows]
         t_prev = np.where(ticks == 0, -1.0, (ticks - 1) * self.cfg.control_period_s)
         due = due_per_world(t_prev, t, config)
-        world = WorldSnapshot(0.0, centres, velocities, field.radius_m, field.active)
         seeds = noise.counter_seeds(self.seeds[rows], ticks)
         every = config.n_groups * config.cycle_s  # an interval in which every sensor fires
-        readings = sensor.read(pose, world, seeds, 0, -1.0, every)
-        return np.where(due, readings.ranges_m, self.ranges_m[rows])
+        ranges = np.where(due, sensor.read(pose, world, seeds, 0, -1.0, every).ranges_m, np.nan)
+        fired = due
+        if self.faults.has_sensor_faults:
+            whole = self._all(rows)
+            faults, kept = (self.faults, None) if whole else self.faults.take(rows)
+            held = self.held if whole else self.held[kept]
+            ranges, fired, held = apply_sensor_faults(faults, held, t, ranges, due)
+            if whole:
+                self.held = held
+            else:
+                self.held[kept] = held
+        self.ranges_m[rows] = np.where(due, ranges, self.ranges_m[rows])
+        invalid = due & ~fired
+        return Readings(ranges, fired, sensor.layout, invalid if invalid.any() else None)
+
+    def _track(
+        self,
+        rows: np.ndarray,
+        t: np.ndarray,
+        readings: Readings,
+        world: WorldSnapshot,
+        pose: np.ndarray,
+    ) -> None:
+        """The tracker's update of ``rows`` at their own times."""
+        inp = TrackerInput(t, readings, world, pose, pose, self.targets.direction[rows])
+        n = self.n_worlds
+        if self._all(rows):
+            self.tracker_state = self.tracker.update(self.tracker_state, inp)
+            return
+        part = self.tracker.update(tracker_rows.take_rows(self.tracker_state, rows, n), inp)
+        self.tracker_state = tracker_rows.put_rows(self.tracker_state, rows, part, n)

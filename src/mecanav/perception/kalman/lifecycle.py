@@ -14,6 +14,7 @@ from mecanav.perception.kalman.frames import nonzero2, to_echo_frame
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.readings import ReadingRows
 from mecanav.perception.kalman.state import Work
+from mecanav.perception.tracks import world_column
 
 
 def crowded(
@@ -45,7 +46,7 @@ def crowded(
         delta = pos - rd.centre(g)
         gap = np.hypot(delta[:, 0], delta[:, 1])
     near = gap < cfg.birth_radius_m
-    recent = rd.t_s - w.last_seen_s[worlds[k], slots] <= cfg.crowd_stale_s
+    recent = rd.time_of(worlds[k]) - w.last_seen_s[worlds[k], slots] <= cfg.crowd_stale_s
     fresh[k[near & recent]] = True
     far = np.full((echoes.size, w.capacity), np.inf)
     old = near & ~recent
@@ -83,7 +84,7 @@ def birth_slots(
     again = ~fresh & (coasting >= 0)
     score = np.where(w.track_id[rows] >= 0, w.last_seen_s[rows], -np.inf)
     slot = np.argmin(score, axis=1)
-    born = ~fresh & ~again & (score[np.arange(rows.size), slot] < rd.t_s)
+    born = ~fresh & ~again & (score[np.arange(rows.size), slot] < rd.time_of(rows))
     return echoes[born], slot[born], echoes[again], coasting[again]
 
 
@@ -133,14 +134,14 @@ def start_tracks(
     P[:, 2:, 2:] = _velocity_prior(w.path_dir[rows], cfg)
     w.x[rows, slots] = np.concatenate([centre, np.zeros((rows.size, 2))], axis=1)
     w.P[rows, slots] = P
-    w.birth_s[rows, slots] = rd.t_s
-    w.last_seen_s[rows, slots] = rd.t_s
+    w.birth_s[rows, slots] = rd.time_of(rows)
+    w.last_seen_s[rows, slots] = rd.time_of(rows)
     w.n_readings[rows, slots] = 1
 
 
-def expire_tracks(w: Work, t_s: float, cfg: KalmanOptions) -> None:
-    """Delete tracks not seen for ``track_timeout_s`` (in place)."""
-    stale = (w.track_id >= 0) & (t_s - w.last_seen_s > cfg.track_timeout_s)
+def expire_tracks(w: Work, t_s: float | np.ndarray, cfg: KalmanOptions) -> None:
+    """Delete tracks not seen for ``track_timeout_s`` (in place); ``t_s`` [s] may be (N,)."""
+    stale = (w.track_id >= 0) & (world_column(t_s) - w.last_seen_s > cfg.track_timeout_s)
     if np.any(stale):
         w.delete(stale)
 

@@ -130,19 +130,25 @@ def predict_cov_rows(P_rows: np.ndarray, dt_s: float, q: float) -> np.ndarray:
     return out
 
 
-def predict_valid(w: Work, compact: Compact | None, dt_s: float, q: float) -> None:
+def predict_valid(w: Work, compact: Compact | None, dt_s: float | np.ndarray, q: float) -> None:
     """:func:`predict` the valid tracks of ``w`` in place; empty slots hold NaN as they are.
 
     ``compact``, the gathered valid tracks of the state ``w`` copies (None to gather them),
-    spares the gather.
+    spares the gather. ``dt_s`` [s] may be (N,), one step per world (per-world clocks); the
+    worlds whose step is not > 0 are left as they are.
     """
-    if not dt_s > 0.0:
+    per_world = np.ndim(dt_s) > 0
+    if not per_world and not dt_s > 0.0:
         return
     if compact is None:
         flat = np.flatnonzero(w.track_id >= 0)
         x_rows, P_rows = np.take(w.xf, flat, axis=0).T, np.take(w.P16, flat, axis=0).T
     else:
         flat, x_rows, P_rows = compact.flat, compact.x_rows, compact.P_rows
+    if per_world:
+        dt_rows = dt_s[flat // w.capacity]
+        moved = dt_rows > 0.0
+        flat, x_rows, P_rows, dt_s = flat[moved], x_rows[:, moved], P_rows[:, moved], dt_rows[moved]
     if flat.size == 0:
         return
     x_new, P_new = _predict_rows(x_rows, P_rows, dt_s, q)

@@ -14,6 +14,7 @@ import numpy as np
 from mecanav.perception.geometry import beam_covariance, cone_bearing_std, sensor_frame_components
 from mecanav.perception.kalman.frames import nonzero2
 from mecanav.perception.kalman.options import KalmanOptions
+from mecanav.perception.tracks import world_time
 from mecanav.sensing.layout import SonarLayout
 
 _COLUMNS = ("x", "y", "heading", "ux", "uy", "range", "range_std", "clear_limit", "var_across")
@@ -36,8 +37,8 @@ class ReadingRows:
     (s, n) is ``cols[:, s, n]``, and each column is contiguous."""
     fired: np.ndarray
     """(S_f, N) bool, True where the sensor fired."""
-    t_s: float
-    """Time of the readings [s]."""
+    t_s: float | np.ndarray
+    """Time of the readings [s], or (N,) each world's own."""
     sensor: np.ndarray
     """(E,) fired-sensor index (into ``cols``) of each echo; echoes are ordered by sensor, then
     world."""
@@ -47,6 +48,10 @@ class ReadingRows:
     """(E, 9) reading rows of the echoes."""
     radius_m: float
     """Obstacle radius R_ob [m]."""
+
+    def time_of(self, worlds: np.ndarray) -> float | np.ndarray:
+        """Time of the readings of ``worlds`` [s]: the one time, or each world's own."""
+        return world_time(self.t_s, worlds)
 
     @property
     def n_fired(self) -> int:
@@ -77,7 +82,7 @@ def reading_rows(
     r: np.ndarray,
     fired: np.ndarray,
     pose: np.ndarray,
-    t_s: float,
+    t_s: float | np.ndarray,
     cfg: KalmanOptions,
     layout: SonarLayout,
 ) -> ReadingRows:

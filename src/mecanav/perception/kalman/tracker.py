@@ -22,7 +22,7 @@ from mecanav.perception.kalman.readings import ReadingRows, reading_rows
 from mecanav.perception.kalman.silence import clear_cones
 from mecanav.perception.kalman.state import Compact, KalmanState, Work, clear_slots, init_state
 from mecanav.perception.kalman.update import centre_step, cone_step
-from mecanav.perception.tracks import Tracks, readonly, track_table
+from mecanav.perception.tracks import Tracks, readonly, track_table, world_column
 
 
 def _assimilate(w: Work, rd: ReadingRows, cfg: KalmanOptions) -> np.ndarray:
@@ -115,7 +115,13 @@ def update_state(state: KalmanState, inp: TrackerInput, cfg: KalmanOptions) -> K
     if not np.any(fired_ns):
         return _coast(state, t_s, path, cfg)
     w = Work(state, path)
-    dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
+    if np.ndim(t_s) > 0:  # per-world clocks: a world predicts when it has readings
+        has = np.any(fired_ns, axis=1)
+        dt_pred = np.where(has & ~np.isnan(state.t_pred_s), t_s - state.t_pred_s, 0.0)
+        t_pred = np.where(has, t_s, state.t_pred_s)
+    else:
+        dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
+        t_pred = t_s
     predict_valid(w, state.compact, dt_pred, cfg.process_noise_m2_s3)
     r = np.where(fired_ns, r, np.nan)
     pose = np.asarray(inp.pose_est, dtype=float)
@@ -125,15 +131,17 @@ def update_state(state: KalmanState, inp: TrackerInput, cfg: KalmanOptions) -> K
         clear_cones(w, rd, touched, cfg)
     merge_tracks(w, np.any(touched, axis=0), cfg)
     expire_tracks(w, t_s, cfg)
-    return w.freeze(t_s, t_s)
+    return w.freeze(t_s, t_pred)
 
 
-def _coast(state: KalmanState, t_s: float, path: np.ndarray, cfg: KalmanOptions) -> KalmanState:
+def _coast(
+    state: KalmanState, t_s: float | np.ndarray, path: np.ndarray, cfg: KalmanOptions
+) -> KalmanState:
     """An update without readings: only time passes (prediction is lazy), stale tracks expire.
 
     The arrays nothing changed are shared with ``state``.
     """
-    stale = (state.track_id >= 0) & (t_s - state.last_seen_s > cfg.track_timeout_s)
+    stale = (state.track_id >= 0) & (world_column(t_s) - state.last_seen_s > cfg.track_timeout_s)
     if not np.any(stale):
         return replace(state, t_s=t_s, path_dir=path)
     arrays = [
@@ -165,9 +173,14 @@ def state_tracks(state: KalmanState, cfg: KalmanOptions, min_speed_m_s: float) -
     Returns:
         The tracks.
     """
-    t = 0.0 if math.isnan(state.t_s) else state.t_s
-    dt = 0.0 if math.isnan(state.t_pred_s) else t - state.t_pred_s
     n, cap = state.track_id.shape
+    if np.ndim(state.t_s) > 0:  # per-world clocks: each world's slots over its own interval
+        t = np.where(np.isnan(state.t_s), 0.0, state.t_s)
+        dt_w = np.where(np.isnan(state.t_pred_s), 0.0, t - state.t_pred_s)
+        dt, dt_slots = bool(np.any(dt_w > 0.0)), np.repeat(dt_w, cap)
+    else:
+        t = 0.0 if math.isnan(state.t_s) else state.t_s
+        dt = dt_slots = dt_w = 0.0 if math.isnan(state.t_pred_s) else t - state.t_pred_s
     c = state.compact
     if c is None:
         c = Compact.of(state.track_id, state.x, state.P)
@@ -176,10 +189,10 @@ def state_tracks(state: KalmanState, cfg: KalmanOptions, min_speed_m_s: float) -
         # Into fresh arrays with out=: the extrapolation of every slot, NaN staying NaN.
         xf = state.x.reshape(-1, 4)
         position = np.empty((xf.shape[0], 2))
-        np.add(xf[:, 0], dt * xf[:, 2], out=position[:, 0])
-        np.add(xf[:, 1], dt * xf[:, 3], out=position[:, 1])
+        np.add(xf[:, 0], dt_slots * xf[:, 2], out=position[:, 0])
+        np.add(xf[:, 1], dt_slots * xf[:, 3], out=position[:, 1])
         position = readonly(position.reshape(velocity.shape))
-        cov_c = predict_cov_rows(c.P_rows, dt, cfg.process_noise_m2_s3)
+        cov_c = _predicted_cov(c, dt_w, cfg.process_noise_m2_s3)
         covariance = state.P.copy()  # NaN in the empty slots
         covariance.reshape(-1, 16)[c.flat] = cov_c.T
         covariance = readonly(covariance)
@@ -205,6 +218,18 @@ def state_tracks(state: KalmanState, cfg: KalmanOptions, min_speed_m_s: float) -
         last_seen_s=state.last_seen_s,
         direction=readonly(direction.reshape(n, cap)),
     )
+
+
+def _predicted_cov(c: Compact, dt_s: float | np.ndarray, q: float) -> np.ndarray:
+    """(16, k) covariances of the valid tracks ``c`` predicted over ``dt_s`` [s]; with (N,)
+    steps (per-world clocks) only those of worlds whose step is > 0, the others as they are."""
+    if np.ndim(dt_s) == 0:
+        return predict_cov_rows(c.P_rows, dt_s, q)
+    dt_rows = dt_s[c.rows]
+    moved = dt_rows > 0.0
+    out = c.P_rows.copy()
+    out[:, moved] = predict_cov_rows(c.P_rows[:, moved], dt_rows[moved], q)
+    return out
 
 
 def track_direction(
@@ -259,9 +284,10 @@ class KalmanTracker(TrackerBase):
         """The same tracker on the compiled kernels or on the numpy reference."""
         return KalmanTracker(self.options, self.context, compiled)
 
-    def _kernels(self) -> object | None:
-        """The kernel module and its data for the current options, or None for numpy."""
-        if not self.compiled or self.options.measurement_model != "cone":
+    def _kernels(self, t_s: float | np.ndarray = 0.0) -> object | None:
+        """The kernel module and its data for the current options, or None for numpy (also
+        for per-world clocks, a time ``t_s`` of shape (N,), which only numpy implements)."""
+        if not self.compiled or self.options.measurement_model != "cone" or np.ndim(t_s) > 0:
             return None
         compiled = _compiled_module()
         data, speed = self._kernel_data, self.config.min_speed_m_s
@@ -275,14 +301,14 @@ class KalmanTracker(TrackerBase):
 
     def update_state(self, state: KalmanState, inp: TrackerInput) -> KalmanState:
         """New state after the input of time ``inp.t_s`` (see :func:`update_state`)."""
-        kernels = self._kernels()
+        kernels = self._kernels(inp.t_s)
         if kernels is not None:
             return kernels.update_state(state, inp, self.options, self._kernel_data[2])
         return update_state(state, inp, self.options)
 
     def table(self, state: KalmanState) -> Tracks:
         """The track table of ``state`` (see :func:`state_tracks`)."""
-        kernels = self._kernels()
+        kernels = self._kernels(state.t_s)
         if kernels is not None:
             return kernels.state_tracks(state, self.options, self._kernel_data[2])
         return state_tracks(state, self.options, self.config.min_speed_m_s)

@@ -227,7 +227,7 @@ def cone_step(
         )  # fmt: skip
         if near_b.size:
             mean_b[near_b], cov_b[near_b] = mean_nb, cov_nb
-    w.last_seen_s.reshape(-1)[flat] = rd.t_s
+    w.last_seen_s.reshape(-1)[flat] = rd.time_of(flat // w.capacity)
     w.n_readings.reshape(-1)[flat] += 1
     if born.size:
         start_tracks(w, rd, born_rows, born_slots, mean_b, cov_b, cfg)
@@ -304,7 +304,7 @@ def centre_step(
     flat = rows * w.capacity + slots
     x, P = w.gather(flat)
     w.xf[flat], w.Pf[flat] = correct_position(x, P, rd.centre(g), rd.cov(g))
-    w.last_seen_s[rows, slots] = rd.t_s
+    w.last_seen_s[rows, slots] = rd.time_of(rows)
     w.n_readings[rows, slots] += 1
     g_b = rd.g[born]
     start_tracks(w, rd, rd.world[born], born_slots, rd.centre(g_b), rd.cov(g_b), cfg)
