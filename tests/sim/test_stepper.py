@@ -101,7 +101,7 @@ def _policy_run(scenario, options: PolicyOptions) -> tuple[np.ndarray, np.ndarra
     as many ticks as the simulator records."""
     stepper = Stepper(build_batch([scenario]), scenario.simulation, options)
     states, ranges = [stepper.state.copy()], [stepper.ranges_m.copy()]
-    n_ticks = int(round(scenario.simulation.duration_s / scenario.simulation.control_period_s))
+    n_ticks = round(scenario.simulation.duration_s / scenario.simulation.control_period_s)
     for _ in range(n_ticks):
         obs = observation(
             stepper.ranges_m, stepper.sensor.range_max_m, stepper.state[:, :3],
@@ -132,7 +132,7 @@ def test_stepper_with_a_fault_is_the_simulator_with_that_fault(index: int) -> No
     fired = rec.channels["fired"][:, 0]
     assert np.array_equal(latest[:, 0][fired], rec.channels["sonar"][:, 0][fired], equal_nan=True)
     clean = dataclasses.replace(scenario, faults=())
-    clean_states, clean_latest = _policy_run(clean, options)
+    clean_states, _ = _policy_run(clean, options)
     kind, fault = episode.params["fault_kind"], episode.scenario.faults[0]
     if kind in ("wheel_dead", "wheel_slip"):
         assert not np.array_equal(states, clean_states)
