@@ -9,22 +9,74 @@ from gymnasium.utils.env_checker import check_env
 
 import mecanav.gym  # noqa: F401  (registers the id)
 from mecanav.gym import ENV_ID
+from mecanav.perception import available_trackers
 from mecanav.scenario.families import available_families
 
-FAULTY = ("faults",)
-"""Families whose episodes carry faults, which the environments refuse."""
 
-
-@pytest.mark.parametrize("family", [f for f in available_families() if f not in FAULTY])
+@pytest.mark.parametrize("family", available_families())
 def test_check_env_every_family(family: str) -> None:
     env = gym.make(ENV_ID, family=family, obstacle_slots=3, render_mode="rgb_array")
     check_env(env.unwrapped, skip_render_check=False)
 
 
-@pytest.mark.parametrize("family", FAULTY)
-def test_a_family_with_faults_is_refused_with_one_clear_error(family: str) -> None:
-    with pytest.raises(ValueError, match="do not simulate faults"):
-        gym.make(ENV_ID, family=family).reset(seed=0)
+@pytest.mark.parametrize("tracker", available_trackers())
+def test_check_env_with_every_trackers_table(tracker: str) -> None:
+    env = gym.make(ENV_ID, family="faults", obstacle_slots=3, tracker=tracker)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_an_unknown_tracker_is_refused() -> None:
+    with pytest.raises(ValueError, match="tracker: must be None or one of"):
+        gym.make(ENV_ID, tracker="kalmann")
+
+
+def test_a_dead_sensor_shows_as_invalid_and_a_stuck_one_reads_its_value() -> None:
+    """Episodes 0 and 1 of `faults` kill and stick one sensor from the start."""
+    env = gym.make(ENV_ID, family="faults")
+    for index, kind in ((0, "sensor_dead"), (1, "sensor_stuck")):
+        obs, info = env.reset(seed=0, options={"index": index})
+        fault = env.unwrapped.worlds.scenarios[0].faults[0]
+        assert fault.kind == kind
+        s = fault.sensor - 1
+        valid, sonar = [], []
+        for _ in range(2000):
+            obs, _, terminated, truncated, _ = env.step(_carrot_policy(obs))
+            valid.append(obs["sonar_valid"].copy())
+            sonar.append(obs["sonar_m"].copy())
+            if terminated or truncated:
+                break
+        valid, sonar = np.array(valid), np.array(sonar)
+        if kind == "sensor_dead":
+            assert not valid[:, s].any()
+        else:
+            assert valid[:, s].all() and np.allclose(sonar[:, s], fault.value)
+        others = np.delete(valid, s, axis=1)
+        assert others.any()
+
+
+def test_tracker_table_holds_the_tracks_in_the_body_frame() -> None:
+    """The kalman table's rows are its tracks seen from the robot, nearest first."""
+    env = gym.make(ENV_ID, family="crossing", obstacle_slots=2, tracker="kalman")
+    env.reset(seed=4)
+    worlds = env.unwrapped.worlds
+    found = False
+    for _ in range(300):
+        obs, _, terminated, truncated, _ = env.step(np.array([0.3, 0.0, 0.0], dtype=np.float32))
+        tracks = worlds.stepper.tracks
+        valid = tracks.valid[0]
+        assert obs["obstacles_mask"].sum() == min(2, valid.sum())
+        if valid.any():
+            found = True
+            pose = worlds.stepper.state[0, :3]
+            rel = tracks.position_m[0, valid] - pose[:2]
+            c, s = np.cos(pose[2]), np.sin(pose[2])
+            body = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], 1)
+            nearest = body[np.argmin(np.hypot(body[:, 0], body[:, 1]))]
+            assert np.allclose(obs["obstacles"][0, :2], nearest, atol=1e-5)
+            assert obs["obstacles"][0, 4] == np.float32(0.15)
+        if terminated or truncated:
+            break
+    assert found
 
 
 def _carrot_policy(obs: dict[str, np.ndarray]) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium.vector.utils import batch_space
 
 import mecanav.gym  # noqa: F401  (registers the id)
@@ -13,10 +14,19 @@ from mecanav.gym.vector import NavigateVectorEnv
 SHORT = {"length_m": 2.0, "time_limit_factor": 1.0}
 """Episodes of at most about 8 s (40 steps of 10 ticks)."""
 OPTIONS = {"family": "crossing", "family_options": SHORT, "action_repeat": 10, "obstacle_slots": 2}
+VARIANTS = {
+    "truth": OPTIONS,
+    "faults": OPTIONS | {"family": "faults"},
+    **{
+        f"faults+{name}": OPTIONS | {"family": "faults", "tracker": name}
+        for name in ("oracle", "kalman", "two_point")
+    },
+}
+"""The truth's table on crossing episodes; faulty episodes with the truth's or a tracker's."""
 
 
-def _vec(n: int) -> NavigateVectorEnv:
-    env = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **OPTIONS)
+def _vec(n: int, options: dict = OPTIONS) -> NavigateVectorEnv:
+    env = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **options)
     assert isinstance(env, NavigateVectorEnv)
     return env
 
@@ -25,8 +35,9 @@ def _equal(a: dict, b: dict, i: int) -> bool:
     return all(np.array_equal(a[k], b[k][i]) for k in a)
 
 
-def test_spaces_are_the_batched_single_spaces() -> None:
-    venv, env = _vec(3), gym.make(ENV_ID, **OPTIONS)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_spaces_are_the_batched_single_spaces(variant: str) -> None:
+    venv, env = _vec(3, VARIANTS[variant]), gym.make(ENV_ID, **VARIANTS[variant])
     assert venv.single_observation_space == env.observation_space
     assert venv.single_action_space == env.action_space
     assert venv.observation_space == batch_space(env.observation_space, 3)
@@ -34,15 +45,17 @@ def test_spaces_are_the_batched_single_spaces() -> None:
     assert venv.observation_space.contains(obs)
 
 
-def test_world_i_is_the_single_env_with_seed_s_plus_i_across_autoresets() -> None:
-    venv, env = _vec(3), gym.make(ENV_ID, **OPTIONS)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_world_i_is_the_single_env_with_seed_s_plus_i_across_autoresets(variant: str) -> None:
+    venv, env = _vec(3, VARIANTS[variant]), gym.make(ENV_ID, **VARIANTS[variant])
+    wanted = 5 if "faults" in variant else 2  # episodes 0-5 of `faults`: every fault kind
     obs, _ = venv.reset(seed=10)
     single, _ = env.reset(seed=12)
     assert _equal(single, obs, 2)
     rng = np.random.default_rng(0)
-    resets = 0
+    resets = masked = 0
     ended = False
-    for _ in range(200):
+    for _ in range(500):
         actions = rng.uniform(-0.3, 0.5, (3, 3)).astype(np.float32)
         obs, reward, terminated, truncated, _ = venv.step(actions)
         if ended:  # next-step autoreset: world 2 restarts, reward 0, not done
@@ -53,16 +66,19 @@ def test_world_i_is_the_single_env_with_seed_s_plus_i_across_autoresets() -> Non
             single, r, te, tr, _ = env.step(actions[2])
             assert (r, te, tr) == (reward[2], terminated[2], truncated[2])
         assert _equal(single, obs, 2)
+        masked += int(obs["obstacles_mask"][2].sum())
         ended = bool(terminated[2] or truncated[2]) and not ended
-        if resets == 2:
+        if resets == wanted:
             break
-    assert resets == 2
+    assert resets == wanted
+    assert masked > 0  # the table held something
 
 
-def test_same_seed_same_rollout() -> None:
+@pytest.mark.parametrize("variant", ["truth", "faults+kalman"])
+def test_same_seed_same_rollout(variant: str) -> None:
     runs = []
     for _ in range(2):
-        venv = _vec(4)
+        venv = _vec(4, VARIANTS[variant])
         obs, _ = venv.reset(seed=3)
         trace = [obs["sonar_m"].copy()]
         for k in range(25):
@@ -70,6 +86,7 @@ def test_same_seed_same_rollout() -> None:
                 np.tile([0.4, 0.1 * (k % 3), 0.0], (4, 1)).astype(np.float32)
             )
             trace.append(reward.copy())
+            trace.append(obs.get("obstacles", reward).copy())
         runs.append(np.concatenate([np.ravel(t) for t in trace]))
     assert np.array_equal(runs[0], runs[1])
 

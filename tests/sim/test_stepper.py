@@ -8,6 +8,9 @@ import numpy as np
 import pytest
 
 from mecanav.gym.core import for_env
+from mecanav.perception import available_trackers
+from mecanav.perception.base import with_kernels
+from mecanav.perception.config import PerceptionConfig
 from mecanav.planning.avoidance.policy import PolicyOptions, observation, pursue_carrot
 from mecanav.scenario.build import build_batch
 from mecanav.scenario.config import AvoidanceConfig
@@ -148,3 +151,34 @@ def test_stepper_with_a_fault_is_the_simulator_with_that_fault(index: int) -> No
             t = rec.t
             inside = (t >= fault.start_s + 0.1) & (t < fault.end_s)
             assert inside.sum() > 20 and np.all(np.isnan(latest[inside, 0, s]))
+
+
+@pytest.mark.parametrize("index", [0, 3])
+@pytest.mark.parametrize("name", available_trackers())
+def test_one_worlds_tracker_on_its_own_clock_is_the_simulators(name: str, index: int) -> None:
+    """One world with a fault (a dead sensor, a dead wheel): the stepper's tracker, on its
+    per-world clock, gives the table the simulator records, bit for bit (both on the numpy
+    arithmetic; the simulator's compiled kalman kernels agree with it to about 1e-15 m)."""
+    options = PolicyOptions(path=POLICY)
+    episode = make_family("faults", {"length_m": 3.0}).episode(2, index).scenario
+    sim = dataclasses.replace(episode.simulation, duration_s=8.0, kernels="numpy")
+    scenario = dataclasses.replace(
+        for_env(episode), avoidance=AvoidanceConfig("policy", options),
+        perception=PerceptionConfig(method=name), simulation=sim,
+    )  # fmt: skip
+    batch = build_batch([scenario])
+    batch.tracker = with_kernels(batch.tracker, False)
+    rec = run(batch, scenario.simulation)
+    stepper = Stepper(build_batch([scenario]), sim, options, with_kernels(batch.tracker, False))
+    ids, pos = [stepper.tracks.track_id.copy()], [stepper.tracks.position_m.copy()]
+    for _ in range(len(rec.t) - 1):
+        obs = observation(
+            stepper.ranges_m, stepper.sensor.range_max_m, stepper.state[:, :3],
+            stepper.state[:, 3:], stepper.batch.reference.goal_m, stepper.targets.carrot_m,
+        )  # fmt: skip
+        stepper.step(pursue_carrot(obs), np.array([0]))
+        ids.append(stepper.tracks.track_id.copy())
+        pos.append(stepper.tracks.position_m.copy())
+    assert np.array_equal(np.array(ids), rec.channels["track_id"])
+    assert np.any(rec.channels["track_id"] >= 0)
+    assert np.array_equal(np.array(pos), rec.channels["track_pos"], equal_nan=True)
