@@ -34,7 +34,7 @@ def test_a_dead_sensor_shows_as_invalid_and_a_stuck_one_reads_its_value() -> Non
     """Episodes 0 and 1 of `faults` kill and stick one sensor from the start."""
     env = gym.make(ENV_ID, family="faults")
     for index, kind in ((0, "sensor_dead"), (1, "sensor_stuck")):
-        obs, info = env.reset(seed=0, options={"index": index})
+        obs, _ = env.reset(seed=0, options={"index": index})
         fault = env.unwrapped.worlds.scenarios[0].faults[0]
         assert fault.kind == kind
         s = fault.sensor - 1
