@@ -193,7 +193,7 @@ def test_sensor_faults_in_a_run_are_recorded() -> None:
     assert [f["kind"] for f in full_summary(rec, None)["faults"]] == ["sensor_dead", "sensor_stuck"]
 
 
-def _schedule(*per_world: tuple[FaultSpec, ...]) -> FaultSchedule:
+def _of_worlds(*per_world: tuple[FaultSpec, ...]) -> FaultSchedule:
     schedule = FaultSchedule.from_specs(per_world)
     assert schedule is not None
     return schedule
@@ -202,12 +202,12 @@ def _schedule(*per_world: tuple[FaultSpec, ...]) -> FaultSchedule:
 def test_faults_at_per_world_times_match_each_world_at_its_time() -> None:
     slip = FaultSpec("wheel_slip", wheel=2, start_s=1.0, end_s=2.0, value=0.5)
     dead = FaultSpec("wheel_dead", wheel=4, start_s=3.0)
-    schedule = _schedule((slip,), (dead,), (slip, dead))
+    schedule = _of_worlds((slip,), (dead,), (slip, dead))
     t = np.array([1.5, 2.5, 3.5])
     factor = wheel_factor(schedule, t)
     for i in range(3):
         alone = wheel_factor(schedule, float(t[i]))
-        assert np.array_equal(factor[i], alone[i])
+        assert np.array_equal(factor[i], np.ones(4) if alone is None else alone[i])
     assert factor[0, 1] == 0.5 and factor[1, 3] == 1.0 and factor[2, 3] == 0.0
     assert factor[2, 1] == 1.0  # world 2's slip ended at 2 s
 
@@ -216,14 +216,14 @@ def test_take_and_splice_keep_each_worlds_faults() -> None:
     stuck = FaultSpec("sensor_stuck", sensor=3, value=0.7)
     dead = FaultSpec("sensor_dead", sensor=1, start_s=0.5)
     slip = FaultSpec("wheel_slip", wheel=1, value=0.25)
-    schedule = _schedule((stuck,), (), (dead, slip))
+    schedule = _of_worlds((stuck,), (), (dead, slip))
     part, kept = schedule.take(np.array([0, 2]))
     assert part.n_worlds == 2 and part.specs == ((stuck,), (dead, slip))
     assert np.array_equal(part.world, [0, 1, 1]) and np.array_equal(kept, [0, 1, 2])
-    other = _schedule((slip,), (stuck,))
+    other = _of_worlds((slip,), (stuck,))
     spliced = schedule.splice(np.array([2, 1]), other)
     assert spliced.specs == ((stuck,), (stuck,), (slip,))
-    again = _schedule((stuck,), (stuck,), (slip,))
+    again = _of_worlds((stuck,), (stuck,), (slip,))
     for t in (0.0, 1.0):
         assert np.array_equal(wheel_factor(spliced, t), wheel_factor(again, t))
         ranges = np.full((3, 6), 2.0)

@@ -134,6 +134,8 @@ class Stepper:
         self.faults = _schedule(batch)
         self.held = self.faults.stuck_values()
         """(F,) the ranges the stuck sensors hold [m] (NaN until first read)."""
+        self.has_faults = (self.faults.has_sensor_faults, self.faults.has_wheel_faults)
+        """Whether some world has sensor faults, wheel faults."""
         self.tracker = tracker
         self.tracker_state = None
         if tracker is not None:
@@ -180,6 +182,7 @@ class Stepper:
         kept = ~np.isin(self.faults.world, rows)
         self.held = np.concatenate([self.held[kept], new.stuck_values()])
         self.faults = self.faults.splice(rows, new)
+        self.has_faults = (self.faults.has_sensor_faults, self.faults.has_wheel_faults)
         if self.tracker is not None:
             self.tracker_state = tracker_rows.reset_rows(
                 self.tracker, self.tracker_state, rows, self.n_worlds
@@ -224,11 +227,13 @@ class Stepper:
 
     def _integrate(self, rows: np.ndarray, state: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """RK4 over one control period with torques held; a wheel fault active at a substep's
-        time (the world's own) scales its wheel's torque there, as in the simulator."""
+        time (the world's own) scales its wheel's torque there, as in the simulator. (Four
+        substeps in one call equal four calls of one, and a factor 1 leaves a torque as it
+        is, bit for bit, so the other worlds' faults never change a world's numbers.)"""
         b, cfg = self.batch, self.cfg
         compiled = cfg.kernels == "compiled"
-        faults = self.faults if self._all(rows) else self.faults.take(rows)[0]
-        if faults.has_wheel_faults:
+        if self.has_faults[1]:
+            faults = self.faults if self._all(rows) else self.faults.take(rows)[0]
             first = self.tick[rows] * cfg.substeps
             factors = [wheel_factor(faults, (first + j) * cfg.dt_s) for j in range(cfg.substeps)]
             if any(f is not None for f in factors):
@@ -296,19 +301,23 @@ class Stepper:
 
     def _read(
         self, rows: np.ndarray, pose: np.ndarray, world: WorldSnapshot, t: np.ndarray
-    ) -> Readings:
+    ) -> Readings | None:
         """The readings of ``rows`` at their ticks: every sensor read at counter k_i, kept
         where it was due, rewritten by the active sensor faults; the latest ranges updated
-        (a due reading that is invalid, a dead sensor's, leaves NaN)."""
+        (a due reading that is invalid, a dead sensor's, leaves NaN). None without faults
+        and tracker (only the latest ranges are needed)."""
         sensor, config = self.sensor, self.sensor.config
         ticks = self.tick[rows]
         t_prev = np.where(ticks == 0, -1.0, (ticks - 1) * self.cfg.control_period_s)
         due = due_per_world(t_prev, t, config)
         seeds = noise.counter_seeds(self.seeds[rows], ticks)
         every = config.n_groups * config.cycle_s  # an interval in which every sensor fires
-        ranges = np.where(due, sensor.read(pose, world, seeds, 0, -1.0, every).ranges_m, np.nan)
-        fired = due
-        if self.faults.has_sensor_faults:
+        read = sensor.read(pose, world, seeds, 0, -1.0, every).ranges_m
+        if not self.has_faults[0] and self.tracker is None:  # the latest ranges only
+            self.ranges_m[rows] = np.where(due, read, self.ranges_m[rows])
+            return None
+        ranges, fired = np.where(due, read, np.nan), due
+        if self.has_faults[0]:
             whole = self._all(rows)
             faults, kept = (self.faults, None) if whole else self.faults.take(rows)
             held = self.held if whole else self.held[kept]
