@@ -31,7 +31,13 @@ import numpy as np
 
 from mecanav.model.params import RobotParams
 from mecanav.perception.config import TRACKERS, PerceptionConfig
-from mecanav.perception.tracks import Tracks, crossing_direction, world_column, world_time
+from mecanav.perception.tracks import (
+    Tracks,
+    crossing_direction,
+    readonly,
+    world_column,
+    world_time,
+)
 from mecanav.sensing.base import Readings, Sensor, WorldSnapshot
 
 __all__ = [
@@ -196,8 +202,8 @@ def with_kernels(tracker: Tracker, compiled: bool) -> Tracker:
 
 
 def check_time(t_s: float | np.ndarray, state_t_s: float | np.ndarray) -> float | np.ndarray:
-    """The tick's time as a float, or (N,) floats for per-world clocks, checked against the
-    state's time (NaN: none yet).
+    """The tick's time as a float, or (N,) read-only floats for per-world clocks, checked
+    against the state's time (NaN: none yet).
 
     Raises:
         ValueError: If the time is earlier than the state's time (in some world).
@@ -207,7 +213,7 @@ def check_time(t_s: float | np.ndarray, state_t_s: float | np.ndarray) -> float 
         if not np.isnan(state_t_s) and t - state_t_s < 0.0:
             raise ValueError(f"t_s: must not decrease (got {t_s} after {state_t_s})")
         return t
-    t = np.array(t_s, dtype=float)
+    t = readonly(np.array(t_s, dtype=float))
     if np.any(t - state_t_s < 0.0):
         raise ValueError("t_s: must not decrease in any world")
     return t

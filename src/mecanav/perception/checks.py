@@ -314,6 +314,8 @@ def check_per_world_clocks(name: str, options: Any = None, sensor: Sensor | None
         part = tracker.update(tracker_rows.take_rows(state, rows, 3), inp)
         state = tracker_rows.put_rows(state, rows, part, 3)
         tracks = tracker.tracks(state)
+        _read_only(name, part, "per-world clocks: state")
+        _read_only(name, tracks, "per-world clocks: tracks")
         for i, k in zip(worlds, ticks, strict=True):
             _same(name, tracks, alone[i][k], f"per-world clocks, world {i} at its tick {k}", i)
         seen |= bool(np.any(tracks.valid[rows]))

@@ -118,7 +118,7 @@ def update_state(state: KalmanState, inp: TrackerInput, cfg: KalmanOptions) -> K
     if np.ndim(t_s) > 0:  # per-world clocks: a world predicts when it has readings
         has = np.any(fired_ns, axis=1)
         dt_pred = np.where(has & ~np.isnan(state.t_pred_s), t_s - state.t_pred_s, 0.0)
-        t_pred = np.where(has, t_s, state.t_pred_s)
+        t_pred = readonly(np.where(has, t_s, state.t_pred_s))
     else:
         dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
         t_pred = t_s
