@@ -1,10 +1,13 @@
 """Steps per second of the native vector env against Gymnasium's SyncVectorEnv of single envs.
 
-Usage: ``python benchmarks/bench_gym.py [--sizes 1,16,256,1024] [--steps 50] [--repeats 3]``.
+Usage: ``python benchmarks/bench_gym.py [--sizes 1,16,256,1024] [--steps 50] [--repeats 3]
+[--family crossing] [--tracker kalman]``.
 Each measurement steps every world with random actions (autoreset included) after a warm-up
 step; the native env and the SyncVectorEnv run interleaved at each N and the median of the
 repeats is printed, as world-steps per second (N * steps / wall time). The SyncVectorEnv
-runs steps / (N / 16) steps (at least 2) at large N, to keep the run short.
+runs steps / (N / 16) steps (at least 2) at large N, to keep the run short. ``--family`` picks
+the episodes (``faults`` simulates a sensor or wheel fault in each) and ``--tracker`` the source
+of the observation's obstacle table (default: the true obstacles).
 """
 
 from __future__ import annotations
@@ -18,8 +21,6 @@ import numpy as np
 
 import mecanav.gym  # noqa: F401  (registers the id)
 from mecanav.gym import ENV_ID
-
-OPTIONS = {"family": "crossing"}
 
 
 def _rate(env: gym.vector.VectorEnv, n: int, steps: int, seed: int) -> float:
@@ -38,8 +39,12 @@ def main() -> None:
     parser.add_argument("--sizes", default="1,16,256,1024")
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--family", default="crossing", help="scenario family of the episodes")
+    parser.add_argument("--tracker", default=None, help="oracle, kalman or two_point table")
     args = parser.parse_args()
-    single = gym.make(ENV_ID, **OPTIONS)
+    options = {"family": args.family} | ({"tracker": args.tracker} if args.tracker else {})
+    print(f"options: {options}")
+    single = gym.make(ENV_ID, **options)
     single.reset(seed=0)
     t0 = time.perf_counter()
     for _ in range(200):
@@ -50,9 +55,9 @@ def main() -> None:
     print(f"{'N':>6} {'native [steps/s]':>18} {'sync [steps/s]':>16} {'speed-up':>9}")
     for n in (int(x) for x in args.sizes.split(",")):
         native = gym.make_vec(
-            ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **OPTIONS
+            ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **options
         )
-        sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **OPTIONS)
+        sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **options)
         rates: dict[str, list[float]] = {"native": [], "sync": []}
         for r in range(args.repeats):
             rates["native"].append(_rate(native, n, args.steps, r))
