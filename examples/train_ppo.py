@@ -6,9 +6,13 @@ Needs ``pip install stable-baselines3`` (not a dependency of mecanav). Usage::
     mecanav bench --suite quick --families crossing --methods priority,policy \\
         --set avoidance.path=examples.train_ppo:policy  # run from the repository root
 
-The native vector env is wrapped for SB3 with Gymnasium's own adapter of a VectorEnv; the
-trained model is loaded by :func:`policy`, the entry point ``[avoidance] method = "policy"``
-calls with a batch of observations.
+SB3 trains on its own vectorized env of 16 single envs (``make_vec_env``; the native vector
+env is the faster choice for libraries that take a Gymnasium ``VectorEnv``); the trained model
+is loaded by :func:`policy`, the entry point ``[avoidance] method = "policy"`` calls with a
+batch of observations. On this project's 2-core machine (torch 2.13 CPU, Stable-Baselines3
+2.9) PPO trained at 75-140 env steps/s; 4,096 steps took 1 min 39 s and, that short, gave a
+policy that neither collided nor reached the goal in its 5 evaluation episodes: learning this
+task takes far more steps than a smoke run.
 """
 
 from __future__ import annotations
