@@ -12,6 +12,7 @@ from mecanav.planning.avoidance.policy import (
     clip_action,
     load_policy,
     observation,
+    probe_policy,
     pursue_carrot,
 )
 
@@ -32,6 +33,30 @@ def test_an_entry_point_loads_and_bad_paths_are_value_errors(tmp_path) -> None:
             load_policy(path)
     with pytest.raises(ValueError, match="cannot load"):
         PolicyOptions(path="no_such_module_x:act")
+
+
+def _wrong_shape(obs: dict) -> np.ndarray:
+    return np.zeros((len(obs["twist"]), 2))
+
+
+def _not_finite(obs: dict) -> np.ndarray:
+    return np.full((len(obs["twist"]), 3), np.inf)
+
+
+def _raises(obs: dict) -> np.ndarray:
+    raise KeyError("lidar")
+
+
+def test_a_policy_that_cannot_answer_an_observation_is_a_value_error() -> None:
+    for fn, message in [
+        (_wrong_shape, "one .vx, vy, omega. row per world"),
+        (_not_finite, "non-finite command"),
+        (_raises, "failed on a one-world observation .KeyError"),
+        (print, "failed|must return"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            probe_policy(fn, "test:fn")
+    probe_policy(pursue_carrot, "mecanav.planning.avoidance.policy:pursue_carrot")
 
 
 def test_commands_are_clipped_to_the_limits() -> None:

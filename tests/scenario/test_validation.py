@@ -188,6 +188,10 @@ BAD_INPUTS = [
     ('name = "x"\nfaults = 3\n', "faults: must be an array of tables"),
     # types and keys
     ('name = "x"\n[simulation]\nduraton_s = 3\n', "did you mean 'duration_s'?"),
+    (
+        'name = "x"\n[perception]\ntracker = "oracle"\n',
+        "perception.tracker: unknown key; did you mean 'method'?",
+    ),
     ('name = "x"\n[robot]\nradius_m = "big"\n', "robot.radius_m: must be a number"),
     ('name = "x"\n[planner]\nvia_points = 2.5\n', "planner.via_points: must be an integer"),
 ]

@@ -24,10 +24,17 @@ class ConfigError(ValueError):
     """A scenario value is missing, unknown, of the wrong type or out of range."""
 
 
+METHOD_WORDS = ("tracker", "planner", "controller", "algorithm", "type", "kind", "name")
+"""Words a user may write for the ``method`` key of a table that chooses a method by name."""
+
+
 def unknown_key_error(where: str, key: str, valid: Iterable[str]) -> ConfigError:
-    """The error for ``key`` not being one of ``valid``, with the nearest suggestion."""
+    """The error for ``key`` not being one of ``valid``, with the nearest suggestion (a word
+    for the method, such as ``tracker``, suggests ``method`` where the table has one)."""
     valid = sorted(valid)
     near = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
+    if key.lower() in METHOD_WORDS and "method" in valid:
+        near = ["method"]
     hint = f"; did you mean {near[0]!r}?" if near else f" (valid keys: {', '.join(valid)})"
     return ConfigError(f"{_join(where, key)}: unknown key{hint}")
 

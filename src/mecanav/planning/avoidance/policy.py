@@ -67,7 +67,7 @@ class PolicyOptions(CommandOptions):
         CommandOptions.__post_init__(self)
         if not self.max_yaw_rate_rad_s > 0:
             raise ValueError(f"max_yaw_rate_rad_s: must be > 0 (got {self.max_yaw_rate_rad_s})")
-        load_policy(self.path)  # a policy that cannot be loaded is bad input, found early
+        probe_policy(load_policy(self.path), self.path)  # bad input, found early
 
 
 def body_to_world(action: np.ndarray, heading_rad: np.ndarray) -> np.ndarray:
@@ -200,31 +200,56 @@ def load_policy(path: str) -> Policy:
         ValueError: if it cannot be loaded (missing module, file or library).
     """
     if not path:
-        raise ValueError(
-            "avoidance.path: the policy method needs path = 'module:callable' or a file"
-        )
+        raise ValueError("path: the policy method needs path = 'module:callable' or a file")
     suffix = Path(path).suffix.lower()
     if suffix in (".pt", ".ts", ".onnx"):
         if not Path(path).is_file():
-            raise ValueError(f"avoidance.path: no such file {path!r}")
+            raise ValueError(f"path: no such file {path!r}")
         return _onnx(path) if suffix == ".onnx" else _torchscript(path)
     module_name, _, attr = path.partition(":")
     if not attr:
-        raise ValueError(f"avoidance.path: expected 'module:callable' (got {path!r})")
+        raise ValueError(f"path: expected 'module:callable' (got {path!r})")
     try:
         target = getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as exc:
-        raise ValueError(f"avoidance.path: cannot load {path!r} ({exc})") from None
+        raise ValueError(f"path: cannot load {path!r} ({exc})") from None
     if not callable(target):
-        raise ValueError(f"avoidance.path: {path!r} is not callable")
+        raise ValueError(f"path: {path!r} is not callable")
     return target
+
+
+def probe_policy(policy: Policy, path: str) -> None:
+    """Call ``policy`` once on a one-world observation (six silent sonars, at rest, the goal
+    ahead) and check that it answers with one finite (vx, vy, omega) command.
+
+    Raises:
+        ValueError: naming the policy, when it fails or answers with anything else.
+    """
+    obs = observation(
+        np.full((1, 6), np.nan), 4.0, np.zeros((1, 3)), np.zeros((1, 3)), np.array([1.0, 0.0]),
+        np.array([[0.5, 0.0]]),
+    )  # fmt: skip
+    try:
+        action = np.asarray(policy(obs), dtype=float)
+    except Exception as exc:  # any failure of user code is that policy's
+        raise ValueError(
+            f"path: the policy {path!r} failed on a one-world observation "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
+    if action.shape != (1, 3):
+        raise ValueError(
+            f"path: the policy {path!r} must return one (vx, vy, omega) row per world "
+            f"(got shape {action.shape} for one world)"
+        )
+    if not np.isfinite(action).all():
+        raise ValueError(f"path: the policy {path!r} returned a non-finite command {action[0]}")
 
 
 def _torchscript(path: str) -> Policy:
     try:
         import torch
     except ImportError:
-        raise ValueError("avoidance.path: a TorchScript policy needs torch installed") from None
+        raise ValueError("path: a TorchScript policy needs torch installed") from None
     module = torch.jit.load(path)
 
     def run(obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -239,7 +264,7 @@ def _onnx(path: str) -> Policy:
     try:
         import onnxruntime
     except ImportError:
-        raise ValueError("avoidance.path: an ONNX policy needs onnxruntime installed") from None
+        raise ValueError("path: an ONNX policy needs onnxruntime installed") from None
     session = onnxruntime.InferenceSession(path)
     names = [i.name for i in session.get_inputs()]
 
