@@ -46,14 +46,15 @@ def bench_run(
     if n_workers < 1 or batch_size < 1:
         flag, value = ("--workers", n_workers) if n_workers < 1 else ("--batch-size", batch_size)
         fail(f"{flag}: must be >= 1 (got {value})", 2)
+    if out.exists() and not out.is_dir():
+        fail(f"--out {out}: exists and is not a folder", 2)
     where = f"Dask ({scheduler})" if scheduler else f"{n_workers} worker(s)"
-    err_console.print(
+    header = (
         f"mecanav bench: {len(config.families)} families × {len(config.methods)} methods × "
-        f"{len(config.perceptions)} trackers × {config.runs} runs on {where}",
-        highlight=False,
+        f"{len(config.perceptions)} trackers × {config.runs} runs on {where}"
     )
     try:
-        with RichProgress(err_console) as bar:
+        with RichProgress(err_console, header=header) as bar:
             outcome = run_bench(config, out, n_workers, scheduler, batch_size, bar)
     except (BenchError, StoreError) as exc:
         fail(str(exc), 2)

@@ -89,6 +89,10 @@ class ProcessPool:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+CONNECT_TIMEOUT_S = 3.0
+"""How long to wait for a Dask scheduler to answer before giving up [s]."""
+
+
 class DaskExecutor:
     """A dask.distributed client: of a new LocalCluster (address "local") or of a scheduler."""
 
@@ -111,7 +115,7 @@ class DaskExecutor:
                 )
                 self.client = Client(self.cluster)
             else:
-                self.client = Client(address, timeout="20s")
+                self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as exc:
             self._close_cluster()
             raise BenchError(f"--scheduler {address}: cannot connect ({exc})") from exc

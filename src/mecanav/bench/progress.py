@@ -48,7 +48,13 @@ class EtaColumn(ProgressColumn):
 class RichProgress:
     """A rich progress bar for :func:`mecanav.bench.run.run_bench`; use as a context manager."""
 
-    def __init__(self, console: Console | None = None, label: str = "episodes") -> None:
+    def __init__(
+        self, console: Console | None = None, label: str = "episodes", header: str = ""
+    ) -> None:
+        """The bar on ``console`` (stderr by default); ``header`` is printed above it when the
+        work starts (after the store was opened and the workers or the cluster reached), so
+        that a bad input gives its one error line only."""
+        self.header = header
         self.bar = Progress(
             TextColumn("[bold]{task.description}"),
             BarColumn(),
@@ -65,14 +71,17 @@ class RichProgress:
         self.task: Any = None
 
     def __enter__(self) -> RichProgress:
-        self.bar.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self.bar.stop()
+        if self.task is not None:
+            self.bar.stop()
 
     def start(self, total: int, done: int) -> None:
-        """Show ``done`` of ``total`` episodes stored already."""
+        """Print the header and show ``done`` of ``total`` episodes stored already."""
+        if self.header:
+            self.bar.console.print(self.header, highlight=False)
+        self.bar.start()
         self.task = self.bar.add_task(self.label, total=total, completed=done, initial=done)
 
     def advance(self, n: int) -> None:

@@ -8,6 +8,7 @@ batched. Batches are committed one by one, so an interrupted run keeps every fin
 from __future__ import annotations
 
 import dataclasses
+import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -142,6 +143,7 @@ def run_bench(
     progress = progress or NoProgress()
     if out_dir.exists() and not out_dir.is_dir():
         raise BenchError(f"--out {out_dir}: exists and is not a folder")
+    created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / FILENAME
     with Store(path) as store:
@@ -150,7 +152,13 @@ def run_bench(
         specs = plan_batches(config, store, batch_size)
         todo = sum(len(s.indices) for s in specs)
         computed = 0
-        executor = make_executor(workers, scheduler) if specs else None
+        try:
+            executor = make_executor(workers, scheduler) if specs else None
+        except BenchError:
+            if created:  # nothing was computed: leave no folder behind
+                store.close()
+                shutil.rmtree(out_dir, ignore_errors=True)
+            raise
         progress.start(config.n_episodes, config.n_episodes - todo)
         try:
             for result in executor.results(run_batch, specs) if executor else ():
