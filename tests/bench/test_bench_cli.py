@@ -52,11 +52,18 @@ def test_bad_bench_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
         (["--families", "crossing,obliqe"], "did you mean 'oblique'"),
         (["--set", "crossing.speed=1"], "did you mean 'speed_m_s'"),
         (["--workers", "0", "--families", "crossing", "--runs", "1"], "--workers: must be >= 1"),
-    ]:
+        (["--families", "crossing", "--runs", "1", "--scheduler", "tcp://127.0.0.1:1"],
+         "--scheduler tcp://127.0.0.1:1: cannot connect"),
+    ]:  # fmt: skip
         res = mecanav("bench", "--out", str(out), *args)
         assert res.returncode == 2, (args, res.stderr)
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and message in lines[0], (args, res.stderr)
-    assert not (out / "report.md").exists()
+    assert not out.exists()
+    (tmp_path / "a_file").write_text("")
+    res = mecanav("bench", "--suite", "quick", "--out", str(tmp_path / "a_file"))
+    assert res.returncode == 2 and res.stderr.strip() == (
+        f"mecanav: error: --out {tmp_path / 'a_file'}: exists and is not a folder"
+    ), res.stderr
     res = mecanav("bench", "--report", str(tmp_path / "nothing"))
     assert res.returncode == 2 and "no such benchmark store" in res.stderr
