@@ -31,13 +31,16 @@ def test_overrides_equal_the_same_values_in_the_file() -> None:
         "avoidance": {"method": "priority"},
         "robot": {"radius_m": 0.3},
         "path": {"shape": "question_mark_2"},
+        "health": {"enabled": False},
+        "controller": {"reallocation": {"min_fit": 0.8}},
     }
     from_file = scenario_from_dict(table)
     items = [
         "simulation.dt_s=0.01", "simulation.control_period_s=0.03",
         "simulation.initial_pose=[0.1, 0, 0]", "sonar.fov_deg=21", "sonar.layout=[[0, 0], [90, 90]]",
         "perception.method=two_point", "perception.gate_m=0.5", "avoidance.method=priority",
-        "robot.radius_m=0.3", "path.shape=question_mark_2",
+        "robot.radius_m=0.3", "path.shape=question_mark_2", "health.enabled=false",
+        "controller.reallocation.min_fit=0.8",
     ]  # fmt: skip
     from_set = apply_overrides(scenario_from_dict({"name": "t"}), parse_overrides(items))
     assert from_set == from_file
@@ -67,6 +70,9 @@ def test_method_options_follow_the_method() -> None:
         ("obstacles.radius_m=1", "obstacles: cannot be set with --set"),
         ("fov_deg=20", "expected section.key=value"),
         ("sonar.fov_deg", "expected section.key=value"),
+        ("controller.reallocation.min_fit=2", "--set controller.reallocation.min_fit: must be"),
+        ("controller.reallocation.a.b=1", "expected section.key=value"),
+        ("health.enabled=maybe", "--set health.enabled: must be true or false"),
     ],
 )
 def test_bad_overrides_name_the_key(item: str, message: str) -> None:

@@ -7,8 +7,9 @@ scenario file, so a wrong type, an out-of-range value or an unknown key fails th
 one :class:`~mecanav.scenario.validate.ConfigError` naming ``section.key``, an unknown key with
 the nearest valid one.
 
-Sections: ``simulation`` (and its ``initial_pose``), ``robot``, ``controller``, ``path``,
-``sonar`` (and its ``layout``/``mount_radius_m``), ``perception``, ``avoidance``, ``planner``.
+Sections: ``simulation`` (and its ``initial_pose``), ``robot``, ``controller`` (and its
+``reallocation`` table: ``controller.reallocation.min_fit=0.8``), ``path``, ``sonar`` (and its
+``layout``/``mount_radius_m``), ``perception``, ``avoidance``, ``planner``, ``health``.
 In ``controller`` and ``avoidance`` a ``method`` key changes the method (its options start
 from their defaults) and every other key is one of the method's options. Obstacles are not
 set this way.
@@ -32,6 +33,7 @@ Overrides = dict[str, dict[str, Any]]
 
 SETTABLE = (
     "simulation", "robot", "controller", "path", "sonar", "perception", "avoidance", "planner",
+    "health",
 )  # fmt: skip
 """Scenario sections ``--set`` can change."""
 
@@ -57,9 +59,17 @@ def parse_overrides(items: Iterable[str]) -> Overrides:
     for item in items:
         name, eq, text = item.partition("=")
         section, dot, key = name.strip().partition(".")
-        if not eq or not dot or not section or not key or "." in key:
+        sub, _, leaf = key.partition(".")
+        if not eq or not dot or not section or not sub or (key != sub and not leaf):
             raise ConfigError(f"--set {item!r}: expected section.key=value (e.g. sonar.fov_deg=20)")
-        out.setdefault(section, {})[key] = parse_value(text.strip())
+        table = out.setdefault(section, {})
+        value = parse_value(text.strip())
+        if key == sub:
+            table[key] = value
+        elif isinstance(table.setdefault(sub, {}), dict) and "." not in leaf:
+            table[sub][leaf] = value  # a sub-table, such as controller.reallocation.min_fit
+        else:
+            raise ConfigError(f"--set {item!r}: expected section.key=value (e.g. sonar.fov_deg=20)")
     return out
 
 
@@ -90,6 +100,11 @@ def rebuild(obj: Any, table: Mapping[str, Any], where: str) -> Any:
 def _method_section(config: Any, table: Mapping[str, Any], where: str) -> Any:
     """A ``[controller]``/``[avoidance]`` config with its method and/or options changed."""
     table = dict(table)
+    for name, sub in list(table.items()):  # a sub-table of the section, not of its options
+        if isinstance(sub, dict) and dataclasses.is_dataclass(getattr(config, name, None)):
+            table.pop(name)
+            value = rebuild(getattr(config, name), sub, f"{where}.{name}")
+            config = dataclasses.replace(config, **{name: value})
     method = config.method
     options = config.options
     if "method" in table:
