@@ -19,6 +19,7 @@ from mecanav.sim.faults import (
     encoder_bias,
     stuck_init,
     wheel_factor,
+    wheel_factors,
 )
 from mecanav.sim.simulator import run
 
@@ -68,6 +69,13 @@ def test_wheel_faults_act_per_world_inside_their_window() -> None:
     assert encoder_bias(faults, 0.4) is None
     np.testing.assert_array_equal(encoder_bias(faults, 0.5)[1], [0.5, 0, 0, 0])
     assert wheel_factor(None, 1.0) is None and encoder_bias(None, 1.0) is None
+    t = np.arange(0.0, 3.0, 0.02)
+    many = wheel_factors(faults, t)
+    ones = np.ones((3, 4))
+    singles = [wheel_factor(faults, float(x)) for x in t]
+    np.testing.assert_array_equal(many, np.stack([ones if f is None else f for f in singles]))
+    assert wheel_factors(faults, np.array([5.0])) is not None  # the slip never ends
+    assert wheel_factors(None, t) is None
     labels = active_labels(faults.specs[0], np.array([0.0, 1.5, 2.5]))
     assert labels == ["", "wheel_dead:w2", ""]
 

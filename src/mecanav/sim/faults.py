@@ -189,7 +189,10 @@ class FaultSchedule:
 
     def _rows(self, t_s: float | np.ndarray, codes: tuple[int, ...]) -> np.ndarray:
         """Indices of the faults of the given kind codes active at t_s."""
-        return np.flatnonzero(self.active(t_s) & np.isin(self.code, codes))
+        kind = self.code == codes[0]
+        for c in codes[1:]:
+            kind |= self.code == c
+        return np.flatnonzero(self.active(t_s) & kind)
 
     @property
     def has_sensor_faults(self) -> bool:
@@ -213,6 +216,23 @@ def wheel_factor(schedule: FaultSchedule | None, t_s: float | np.ndarray) -> np.
     factor = np.ones((schedule.n_worlds, 4))
     value = np.where(schedule.code[rows] == _WHEEL_DEAD, 0.0, schedule.value[rows])
     np.multiply.at(factor, (schedule.world[rows], schedule.index[rows]), value)
+    return factor
+
+
+def wheel_factors(schedule: FaultSchedule | None, t_s: np.ndarray) -> np.ndarray | None:
+    """(T, N, 4) :func:`wheel_factor` at each of the times t_s (T,) [s] at once, or None when
+    no wheel fault is active at any of them."""
+    if schedule is None:
+        return None
+    kind = (schedule.code == _WHEEL_DEAD) | (schedule.code == _SLIP)
+    t = np.asarray(t_s, dtype=float)[:, None]
+    active = (schedule.start_s <= t) & (t < schedule.end_s) & kind  # (T, F)
+    if not active.any():
+        return None
+    value = np.where(schedule.code == _WHEEL_DEAD, 0.0, schedule.value)
+    factor = np.ones((len(t), schedule.n_worlds, 4))
+    ticks, rows = np.nonzero(active)
+    np.multiply.at(factor, (ticks, schedule.world[rows], schedule.index[rows]), value[rows])
     return factor
 
 

@@ -46,6 +46,7 @@ from mecanav.sim.faults import (
     encoder_bias,
     stuck_init,
     wheel_factor,
+    wheel_factors,
 )
 from mecanav.sim.recording import Recorder, Recording
 from mecanav.types import Reference
@@ -321,11 +322,9 @@ def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule 
     if "command" not in rec.channels:
         return
     state, command = rec.channels["state"], rec.channels.pop("command")
-    if faults is not None:
-        factors = [wheel_factor(faults, float(t)) for t in rec.t]
-        if any(f is not None for f in factors):
-            ones = np.ones(command.shape[1:])
-            command = command * np.stack([ones if f is None else f for f in factors])
+    factors = wheel_factors(faults, rec.t)
+    if factors is not None:
+        command = command * factors
     flat_state = state.reshape(-1, 6)
     rec.channels["wheel_speed"] = dynamics.wheel_speeds(flat_state, params).reshape(
         *state.shape[:2], 4
