@@ -68,8 +68,12 @@ class Registry(Generic[F]):
             ValueError: for an unknown name, listing the registered ones.
         """
         if name not in self._entries:
+            import difflib
+
+            near = difflib.get_close_matches(str(name), self.names(), n=1, cutoff=0.5)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
             raise ValueError(
-                f"method: unknown {self.kind} {name!r} (available: {', '.join(self.names())})"
+                f"method: unknown {self.kind} {name!r}{hint} (available: {', '.join(self.names())})"
             )
         return self._entries[name]
 

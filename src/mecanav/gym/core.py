@@ -72,7 +72,10 @@ class EpisodeSource:
         if scenario is not None:
             self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         else:
-            self.family = make_family(family, family_options)
+            try:
+                self.family = make_family(family, family_options)
+            except ValueError as exc:
+                raise ValueError(f"family: {exc}".replace("family: method: ", "family: ")) from None
 
     def scenario_of(self, seed: int, index: int) -> Scenario:
         """The scenario of episode ``index`` for ``seed`` (seed and index >= 0), as the

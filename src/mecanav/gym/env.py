@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from mecanav.gym import spaces
-from mecanav.gym.options import make_worlds
+from mecanav.gym.options import check_options, make_worlds
 from mecanav.gym.render import EpisodeTrace
 
 SEED_LIMIT = 2**31 - 1
@@ -29,6 +29,7 @@ class NavigateEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: must be one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
+        check_options(options)
         self.worlds = make_worlds(1, **options)
         self.observation_space = spaces.observation_space(self.worlds)
         self.action_space = spaces.action_space(self.worlds)

@@ -24,6 +24,23 @@ def _build(cls: type, values: dict[str, Any] | None, where: str) -> Any:
     return cls(**values)
 
 
+def check_options(options: dict[str, Any]) -> None:
+    """Refuse an unknown keyword option of the environments, naming the nearest valid one.
+
+    Raises:
+        ValueError: for a key :func:`make_worlds` does not take.
+    """
+    import difflib
+    import inspect
+
+    names = [p for p in inspect.signature(make_worlds).parameters if p != "n_worlds"]
+    for key in options:
+        if key not in names:
+            near = difflib.get_close_matches(key, names, n=1)
+            hint = f"did you mean {near[0]!r}?" if near else f"options: {', '.join(names)}"
+            raise ValueError(f"{key}: unknown option of mecanav/Navigate-v0; {hint}")
+
+
 def make_worlds(
     n_worlds: int,
     family: str = "oblique",

@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from mecanav.gym import spaces
 from mecanav.gym.env import SEED_LIMIT
-from mecanav.gym.options import make_worlds
+from mecanav.gym.options import check_options, make_worlds
 
 
 class NavigateVectorEnv(VectorEnv):
@@ -43,6 +43,7 @@ class NavigateVectorEnv(VectorEnv):
             raise ValueError("render_mode: the vector env does not render; use the single env")
         self.num_envs = num_envs
         self.render_mode = None
+        check_options(options)
         self.worlds = make_worlds(num_envs, **options)
         self.single_observation_space = spaces.observation_space(self.worlds)
         self.single_action_space = spaces.action_space(self.worlds)
