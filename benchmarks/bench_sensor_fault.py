@@ -8,7 +8,8 @@ contacts, success (goal reached without contact), the 1st percentile and median 
 edge-to-edge clearance, and the median time the monitor took to mark the faulty sensor failed.
 
 Run: ``python benchmarks/bench_sensor_fault.py [--runs 500] [--seed 0]
-[--methods priority_predictive] [--no-health]``.
+[--methods priority_predictive] [--no-health] [--set avoidance.key=value ...]``; ``--set``
+changes a scenario value of every episode (e.g. ``avoidance.failed_speed_limit=false``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from mecanav.metrics.run_metrics import summarize
 from mecanav.perception.health import HealthOptions
 from mecanav.scenario.build import build_batch
 from mecanav.scenario.families import make_family
-from mecanav.scenario.overrides import with_methods
+from mecanav.scenario.overrides import apply_overrides, parse_overrides, with_methods
 from mecanav.sim.faults import FaultSpec
 from mecanav.sim.simulator import run
 
@@ -46,11 +47,18 @@ def crossings(seed: int, runs: int) -> list:
     return out
 
 
-def measure(scenarios: list, fault: FaultSpec | None, method: str, health: bool) -> dict:
-    """One batch: the condition's fault on every episode, the method with kalman tracking."""
+def measure(
+    scenarios: list,
+    fault: FaultSpec | None,
+    method: str,
+    health: bool,
+    overrides: dict | None = None,
+) -> dict:
+    """One batch: the condition's fault on every episode, the method with kalman tracking
+    (and the ``--set`` overrides, applied after the method is chosen)."""
     worlds = [
         dataclasses.replace(
-            with_methods(s, method, "kalman"),
+            apply_overrides(with_methods(s, method, "kalman"), overrides or {}),
             faults=() if fault is None else (fault,),
             health=HealthOptions(enabled=health),
         )
@@ -87,12 +95,18 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--methods", default="priority_predictive")
     ap.add_argument("--no-health", action="store_true", help="Run with the monitor off.")
+    ap.add_argument(
+        "--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+        help="A scenario value for every episode, e.g. avoidance.failed_scan=false; repeatable.",
+    )  # fmt: skip
     args = ap.parse_args()
+    overrides = parse_overrides(args.set)
     scenarios = crossings(args.seed, args.runs)
     health = not args.no_health
     print(
         f"{args.runs} crossings (obstacle no faster than the robot), seed {args.seed}; six sonars"
         f" + kalman; health monitor {'on' if health else 'off'}; no recording beyond the run"
+        + (f"; set {' '.join(args.set)}" if args.set else "")
     )
     print(
         f"{'method':<22} {'condition':<28} {'contacts':>8} {'success':>8} "
@@ -100,7 +114,7 @@ def main() -> None:
     )
     for method in args.methods.split(","):
         for name, fault in CONDITIONS.items():
-            m = measure(scenarios, fault, method, health)
+            m = measure(scenarios, fault, method, health, overrides)
             print(
                 f"{method:<22} {name:<28} {m['contacts']:>8d} {m['success']:>8.3f} "
                 f"{m['p1']:>12.3f} {m['median']:>10.3f} {m['detect']:>12.2f} {m['wall']:>8.1f}",

@@ -43,6 +43,12 @@ class ActiveOptions(PredictiveOptions):
     """Limit the speed so that the robot can stop within the distance verified free ahead
     (off by default: on the tuning seeds it cost more time and contacts with obstacles that
     overtake or meet a slowed robot than it saved; see docs/methods/priority_active.md)."""
+    failed_scan: bool = True
+    """While the health monitor holds any of a world's sensors failed, scan all the time in
+    that world, whatever scan_trigger says (its record is missing a cone's worth of looks)."""
+    failed_speed_limit: bool = True
+    """While the health monitor holds any of a world's sensors failed, limit that world's speed
+    as speed_limit does (the other worlds keep their speed unless speed_limit is on)."""
     brake_m_s2: float = bounded(0.8, "(0, 100]", "m/s^2")
     """Deceleration the speed limit counts on; the smaller of this and the dynamics' own
     (wheel stall torque over the translational inertia) is used [m/s²]."""

@@ -109,11 +109,14 @@ class ActivePlanner:
         inner, out = self._decide(state, inp)
         ref = out.reference
         travel = _unit_or(ref.velocity[:, :2], out.path_dir)
-        factor = self._speed_factor(state.speed_factor, record, travel, ref.velocity, inp.t_s)
+        failed = _any_failed(inp.sensor_ok, len(state.scan_phase))
+        factor = self._speed_factor(
+            state.speed_factor, record, travel, ref.velocity, inp.t_s, failed
+        )
         # the whole reference motion is slowed alike: its path stays the one the predictive
         # planner chose and checked, only its timing changes
         vel = ref.velocity * factor[:, None]
-        phase, gain, offset, rate = self._scan(state, record, travel)
+        phase, gain, offset, rate = self._scan(state, record, travel, failed)
         pose = ref.pose.copy()
         pose[:, 2] += offset
         vel[:, 2] += rate
@@ -174,11 +177,15 @@ class ActivePlanner:
         travel: np.ndarray,
         velocity: np.ndarray,
         t_s: float,
+        failed: np.ndarray,
     ) -> np.ndarray:
         """(N,) fraction of the reference's speed this tick: what lets the robot stop within the
         distance verified ahead, reached through the deceleration (down) and the reference's
-        acceleration limit (up)."""
-        if not (self.o.speed_limit and self.sensing):
+        acceleration limit (up). The limit applies to every world with ``speed_limit``, else
+        (``failed_speed_limit``) to the worlds with a failed sensor (N,) only; the others return
+        to full speed through the same acceleration limit."""
+        limited = np.full(len(previous), self.o.speed_limit) | (self.o.failed_speed_limit & failed)
+        if not (self.sensing and (limited.any() or (previous < 1.0).any())):
             return np.ones_like(previous)
         ahead = sec.verified_ahead(
             record, travel, self.half_width, self.o.lookahead_m, t_s, self.o.echo_known_s
@@ -187,15 +194,16 @@ class ActivePlanner:
         allowed = np.sqrt(2.0 * self.decel * room)
         speed = np.hypot(velocity[:, 0], velocity[:, 1])
         target = np.where(speed > 1e-6, allowed / np.maximum(speed, 1e-6), 1.0)
-        target = np.clip(target, self.o.min_speed_fraction, 1.0)
+        target = np.where(limited, np.clip(target, self.o.min_speed_fraction, 1.0), 1.0)
         down = self.decel * self.dt / self.speed
         up = self.o.accel_m_s2 * self.dt / self.speed
         return previous + np.clip(target - previous, -down, up)
 
     def _scan(
-        self, state: ActiveState, record: sec.SectorRecord, travel: np.ndarray
+        self, state: ActiveState, record: sec.SectorRecord, travel: np.ndarray, failed: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """New phase and gain (N,), the heading offset this tick [rad] and its rate [rad/s]."""
+        """New phase and gain (N,), the heading offset this tick [rad] and its rate [rad/s];
+        with ``failed_scan``, the worlds with a failed sensor (N,) scan whatever the trigger."""
         n = len(state.scan_phase)
         if not self.sensing:
             want = np.zeros(n)
@@ -206,12 +214,21 @@ class ActivePlanner:
             want = sec.stale_within(record, travel, window, self.o.stale_distance_m) * 1.0
         else:
             want = np.zeros(n)
+        if self.sensing and self.o.failed_scan:
+            want = np.where(failed, 1.0, want)
         step = np.clip(want - state.scan_gain, -self.gain_step, self.gain_step)
         gain = state.scan_gain + step
         phase = np.mod(state.scan_phase + self.omega * self.dt, 2.0 * np.pi)
         offset = self.amplitude * gain * np.sin(phase)
         rate = self.amplitude * (gain * self.omega * np.cos(phase) + step / self.dt * np.sin(phase))
         return phase, gain, offset, rate
+
+
+def _any_failed(sensor_ok: np.ndarray | None, n_worlds: int) -> np.ndarray:
+    """(N,) bool: the health monitor holds some sensor of the world failed (None: none)."""
+    if sensor_ok is None:
+        return np.zeros(n_worlds, dtype=bool)
+    return ~np.asarray(sensor_ok, dtype=bool).all(axis=1)
 
 
 def _unit_or(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
