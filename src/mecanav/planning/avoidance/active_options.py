@@ -2,7 +2,8 @@
 
 ``priority_active`` is ``priority_predictive`` plus what it knows it has not seen: a record of
 free space over bearing sectors, a heading scan that turns the sonars into the sectors no cone
-covers, and a path speed limited to what the stale sectors ahead leave verified.
+covers, and a path speed limited to what the stale sectors ahead leave verified (in every
+world, or only in those with a sensor the health monitor holds failed).
 """
 
 from __future__ import annotations

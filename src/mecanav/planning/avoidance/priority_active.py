@@ -19,6 +19,10 @@ than what it has seen allows. Each tick it
    always or while sectors within the watch window ahead are stale, whose amplitude fades in and
    out smoothly.
 
+In a world in which the health monitor holds a sensor failed (``PlannerInput.sensor_ok``), the
+scan runs all the time and the speed limit applies (``failed_scan``, ``failed_speed_limit``),
+whatever ``scan_trigger`` and ``speed_limit`` say; the other worlds are not touched.
+
 The tracker already places every reading with the robot's pose, so tracks survive the turning,
 and the controller tracks the heading reference like any other.
 """
