@@ -19,6 +19,14 @@ SCAN_TRIGGERS = ("always", "stale", "off")
 class ActiveOptions(PredictiveOptions):
     """``priority_predictive``'s options and those of the visibility record, scan and speed."""
 
+    static_speed_m_s: float = bounded(0.15, "[0, 10]", "m/s")
+    """Tracks estimated slower than this are predicted to stand still [m/s]. Higher than
+    ``priority_predictive``'s 0.05: a disc larger than the tracker's assumed radius seen from a
+    moving robot echoes from a point that slides over its surface, and its track takes up
+    that slide as a velocity of up to about 0.1 m/s (see docs/methods/priority_active.md)."""
+    max_offset_m: float = bounded(2.5, "(0, 100]", "m")
+    """Farthest the robot may move sideways from its path [m]: wide enough to go round a
+    cluster of discs whose centres lie up to 1 m from the path."""
     sectors: int = bounded(48, "[8, 720]")
     """Number of world-frame bearing sectors of the visibility record [-]."""
     start_free_m: float = bounded(1.5, "[0, 100]", "m")
@@ -62,9 +70,16 @@ class ActiveOptions(PredictiveOptions):
     """Progress along the path, in path time, that counts as a real gain [s]."""
     stall_recovery_s: float = bounded(8.0, "(0, 3600]", "s")
     """How long a stalled world decides with the wider room of stall_offset_m [s]."""
-    stall_offset_m: float = bounded(2.5, "(0, 100]", "m")
+    stall_offset_m: float = bounded(3.5, "(0, 100]", "m")
     """Farthest sideways offset from the path while recovering from a stall (so that the robot
     can go round a whole cluster, on either side) [m]."""
+    cluster_ahead_m: float = bounded(3.0, "(0, 100]", "m")
+    """Tracks up to this far ahead along the path count as the cluster a stall's side is
+    chosen for [m]."""
+    backoff_s: float = bounded(0.0, "[0, 3600]", "s")
+    """How long a recovery first backs off along the path before it passes on its side [s]
+    (0, the default: it passes at once; the sonars do not see behind the robot, and on the
+    tuning seeds backing off for 1-2 s did not raise the success)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -132,9 +132,18 @@ class PriorityPlanner:
     (index C), then the current course (index C + 1).
     """
 
-    def __init__(self, options: PriorityOptions, context: PlannerContext) -> None:
+    def __init__(
+        self,
+        options: PriorityOptions,
+        context: PlannerContext,
+        orders: dict[str, tuple] | None = None,
+    ) -> None:
+        """``orders`` replaces the priority orders the headings name (the same candidates)."""
         self.o, self.ctx = options, context
-        orders = {"fine": FINE_ORDERS, "hurry": HURRY_ORDERS}.get(options.headings, TABLE_ORDERS)
+        if orders is None:
+            orders = {"fine": FINE_ORDERS, "hurry": HURRY_ORDERS}.get(
+                options.headings, TABLE_ORDERS
+            )
         names = sorted({c for order in orders.values() for c in order}, key=sort_key)
         self.names = tuple(names)
         rl = [rate_lateral(c) for c in names]

@@ -29,8 +29,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from mecanav.planning.avoidance import detour, stall
 from mecanav.planning.avoidance import sectors as sec
-from mecanav.planning.avoidance import stall
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import (
     PlannerContext,
@@ -77,9 +77,7 @@ class ActivePlanner:
     def __init__(self, options: ActiveOptions, context: PlannerContext) -> None:
         self.o, self.ctx = options, context
         self.inner = PriorityPlanner(options, context)
-        self.relaxed = PriorityPlanner(
-            replace(options, max_offset_m=options.stall_offset_m), context
-        )
+        self.detours = detour.Detours(self.inner, options, context)
         self.speed = context.reference.speed_m_s
         self.dt = context.control_period_s
         self.decel = min(options.brake_m_s2, dynamics_deceleration_m_s2(context.params))
@@ -127,25 +125,28 @@ class ActivePlanner:
         o = self.o
         watch = stall.stall_step(
             state.watch, inner.progress_s, out.mode, self.dt, o.stall_time_s,
-            o.stall_progress_s, o.stall_recovery_s,
+            o.stall_progress_s, o.stall_recovery_s, self.detours.side(inp, inner),
         )  # fmt: skip
         new = ActiveState(inner, record, phase, gain, factor, vel, watch)
         return new, replace(out, reference=Reference(pose, vel, acc))
 
     def _decide(self, state: ActiveState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
         """The predictive planner's decision; for the worlds recovering from a stall, that of
-        the planner with the wider room, their mode recorded as stalled."""
+        the recovery strategy (:mod:`detour`), their mode recorded as stalled."""
         inner, out = self.inner.plan(state.inner, inp)
-        idx = np.flatnonzero(state.watch.recover_s > 0.0)
-        if idx.size == 0:
+        w = state.watch
+        recovering = w.recover_s > 0.0
+        if not recovering.any():
             return inner, out
         n = len(state.scan_phase)
-        part_state, part_out = self.relaxed.plan(
-            stall.take(state.inner, idx, n), stall.take(inp, idx, n)
-        )
-        inner, out = stall.put(inner, idx, part_state, n), stall.put(out, idx, part_out, n)
+        backing = w.recover_s > self.o.stall_recovery_s - self.o.backoff_s
+        for planner, idx in self.detours.groups(recovering, backing, w.side):
+            part_state, part_out = planner.plan(
+                stall.take(state.inner, idx, n), stall.take(inp, idx, n)
+            )
+            inner, out = stall.put(inner, idx, part_state, n), stall.put(out, idx, part_out, n)
         mode = out.mode.copy()
-        mode[idx] = STALLED
+        mode[recovering] = STALLED
         return inner, replace(out, mode=mode)
 
     def _range_max_m(self) -> float:

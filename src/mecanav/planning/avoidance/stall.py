@@ -2,10 +2,12 @@
 
 A world stalls when it is not tracking its path and its progress along the path has not grown
 by ``stall_progress_s`` (path time) for ``stall_time_s``. It then recovers for
-``stall_recovery_s``: a second planner with wider room (a larger ``max_offset_m``, so that it
-can go round a whole cluster, on either side) decides for the stalled worlds only, and their
-mode is recorded as ``stalled``. The subset is gathered and scattered back with
-:func:`take` and :func:`put`, so the recovery costs only what the stalled worlds need.
+``stall_recovery_s`` with another strategy (:mod:`detour`: back off, then pass the cluster on
+one side with wider room), decided for the stalled worlds only, and their mode is recorded as
+``stalled``. Each stall picks its side: the first the side its caller names (see
+:func:`detour.cluster_side`), each later one the other side of the previous. The subset is
+gathered and scattered back with :func:`take` and :func:`put`, so the recovery costs only what
+the stalled worlds need.
 """
 
 from __future__ import annotations
@@ -29,12 +31,19 @@ class StallState:
     """(N,) time since that gain while not tracking [s]."""
     recover_s: np.ndarray
     """(N,) recovery time left [s] (0: not recovering)."""
+    count: np.ndarray | None = None
+    """(N,) int64 stalls so far (None: 0 everywhere)."""
+    side: np.ndarray | None = None
+    """(N,) side the current (or latest) recovery passes on: +1 left of the path, -1 right
+    (None: +1 everywhere)."""
 
 
 def stall_init(n_worlds: int) -> StallState:
     """No world stalled."""
     z = np.zeros(n_worlds)
-    return StallState(z.copy(), z.copy(), z.copy())
+    return StallState(
+        z.copy(), z.copy(), z.copy(), np.zeros(n_worlds, dtype=np.int64), np.ones(n_worlds)
+    )
 
 
 def stall_step(
@@ -45,8 +54,14 @@ def stall_step(
     stall_time_s: float,
     stall_progress_s: float,
     recovery_s: float,
+    first_side: np.ndarray | None = None,
 ) -> StallState:
-    """The watch one tick later, given this tick's progress (N,) and mode (N,)."""
+    """The watch one tick later, given this tick's progress (N,) and mode (N,); a world's
+    first stall passes on ``first_side`` (N,) (+1 left, -1 right; None: left), a later one on
+    the other side of the previous."""
+    n = len(progress_s)
+    count = np.zeros(n, dtype=np.int64) if s.count is None else s.count
+    side = np.ones(n) if s.side is None else s.side
     gained = progress_s >= s.best_progress_s + stall_progress_s
     best = np.where(gained, progress_s, s.best_progress_s)
     calm = gained | (mode == TRACKING)
@@ -54,7 +69,10 @@ def stall_step(
     start = (since >= stall_time_s) & (s.recover_s <= 0.0)
     recover = np.where(start, recovery_s, np.maximum(s.recover_s - dt_s, 0.0))
     best = np.where(start, progress_s, best)
-    return StallState(best, np.where(start, 0.0, since), recover)
+    first = np.ones(n) if first_side is None else first_side
+    side = np.where(start, np.where(count == 0, first, -side), side)
+    count = count + start
+    return StallState(best, np.where(start, 0.0, since), recover, count, side)
 
 
 def take(obj: Any, idx: np.ndarray, n: int) -> Any:

@@ -1,0 +1,139 @@
+"""The strategies of ``priority_active``'s stall recovery: back off, then pass on one side.
+
+A stalled world (:mod:`stall`) has been avoiding without progress along its path: it is in a
+pocket of a cluster, or it keeps choosing between two sides. For ``stall_recovery_s`` it is
+decided by a priority planner with wider room (``stall_offset_m`` from the path) whose
+priority orders are fixed whatever the obstacle:
+
+1. for the first ``backoff_s`` of the recovery it backs off along the path (reversing at half
+   speed), else moves toward the chosen side, else goes on, yields or stops;
+2. then it passes on the chosen side: the directions toward that side first (the shallowest
+   first, so that it keeps progressing where it can), then straight on, yielding, backing off
+   and stopping, and only then the directions toward the other side.
+
+The side is chosen when the stall begins (:func:`cluster_side`): the one on which the tracks
+ahead (the cluster the robot could not get through) are cleared with the smaller sideways
+move from where the robot is, within the recovery's room; a later stall of the same world
+takes the other side of the previous one.
+
+The feasibility check is the predictive planner's, unchanged: a strategy only reorders what
+is feasible, it never makes an infeasible motion acceptable. One planner per (phase, side)
+pair decides for its worlds only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from mecanav.perception.tracks import Tracks
+from mecanav.planning.avoidance import geometry as geo
+from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
+from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
+from mecanav.planning.avoidance.priority_options import (
+    BACK,
+    ORDER_KEYS,
+    STOP,
+    YIELD,
+)
+
+SIDES = (1.0, -1.0)
+"""The sides a recovery may pass on: +1 left of the path, -1 right."""
+
+
+def side_order(candidates: tuple, side: float, back_first: bool) -> tuple:
+    """One priority order over ``candidates`` that passes on ``side`` (+1 left, -1 right),
+    backing off first when ``back_first``; special motions the set lacks are left out."""
+    dirs = [c for c in candidates if not isinstance(c, str)]
+    toward = sorted((d for d in dirs if d * side > 0), key=abs)
+    away = sorted((d for d in dirs if d * side < 0), key=abs)
+    special = [c for c in (YIELD, BACK, STOP) if c in candidates]
+    rest = [c for c in candidates if isinstance(c, str) and c not in special]
+    if back_first and BACK in special:
+        head = [BACK, *toward, 0.0, *(c for c in special if c != BACK)]
+    else:
+        head = [*toward, 0.0, *special]
+    return (*head, *away, *rest)
+
+
+def side_orders(candidates: tuple, side: float, back_first: bool) -> dict[str, tuple]:
+    """The same order (:func:`side_order`) for every situation of ORDER_KEYS."""
+    order = side_order(candidates, side, back_first)
+    return dict.fromkeys(ORDER_KEYS, order)
+
+
+class Detours:
+    """The recovery planners, one per (backing off, side), over the candidates of ``base``."""
+
+    def __init__(self, base: PriorityPlanner, options: Any, context: PlannerContext) -> None:
+        """``options``: ``priority_active``'s (the stall and cluster fields)."""
+        room = replace(options, max_offset_m=options.stall_offset_m)
+        self.planners = {
+            (back, side): PriorityPlanner(room, context, side_orders(base.names, side, back))
+            for back in (True, False)
+            for side in SIDES
+        }
+        for p in self.planners.values():  # choices are candidate indices: the same set
+            assert p.names == base.names
+        self.o, self.ctx = options, context
+        self.clear_m = base.safe_m
+
+    def side(self, inp: PlannerInput, state: PriorityState) -> np.ndarray:
+        """(N,) side a stall beginning now would pass on (:func:`cluster_side`)."""
+        o = self.o
+        return cluster_side(
+            inp.tracks, self.ctx, state.progress_s, state.offset_m, self.clear_m,
+            o.cluster_ahead_m, o.stall_offset_m, o.min_track_readings,
+        )  # fmt: skip
+
+    def groups(
+        self, recovering: np.ndarray, backing: np.ndarray, side: np.ndarray
+    ) -> list[tuple[PriorityPlanner, np.ndarray]]:
+        """The planner of each (phase, side) pair and the indices of the worlds it decides
+        for, among the ``recovering`` (N,) worlds; ``backing`` (N,) bool, ``side`` (N,) ±1."""
+        out = []
+        for (back, s), planner in self.planners.items():
+            idx = np.flatnonzero(recovering & (backing == back) & (side == s))
+            if idx.size:
+                out.append((planner, idx))
+        return out
+
+
+def cluster_side(
+    tracks: Tracks | None,
+    context: PlannerContext,
+    progress_s: np.ndarray,
+    offset_m: np.ndarray,
+    clear_m: float,
+    ahead_m: float,
+    room_m: float,
+    min_readings: int,
+) -> np.ndarray:
+    """(N,) side (+1 left, -1 right) on which the tracks ahead are passed with the smaller
+    sideways move.
+
+    In the path's frame at each world's progress, the tracks from 0.5 m behind to ``ahead_m``
+    ahead along the path ask for an offset above their largest lateral position plus
+    ``clear_m`` (their assumed radius, the robot's and the clearance) to pass on the left, or
+    below their smallest less ``clear_m`` on the right; the side whose offset lies nearer the
+    current one ``offset_m`` (N,) [m] wins, a side beyond ``room_m`` only if both are. Without
+    tracks ahead: the side opposite the current offset (the other side of what it met).
+    """
+    n = len(offset_m)
+    other = np.where(offset_m > 0.0, -1.0, 1.0)
+    if tracks is None or tracks.capacity == 0:
+        return other
+    base = context.reference.sample(progress_s)
+    u, normal = geo.frame(base, context.reference.heading == "tangent")
+    rel = np.where(np.isfinite(tracks.position_m), tracks.position_m, 0.0) - base.pose[:, None, :2]
+    along = np.sum(rel * u[:, None, :], axis=2)
+    lat = np.sum(rel * normal[:, None, :], axis=2)
+    use = tracks.valid & (tracks.n_readings >= min_readings) & (along > -0.5) & (along < ahead_m)
+    left = np.max(np.where(use, lat + clear_m, -np.inf), axis=1, initial=-np.inf)
+    right = np.min(np.where(use, lat - clear_m, np.inf), axis=1, initial=np.inf)
+    cost_left = np.maximum(left - offset_m, 0.0) + np.where(left > room_m, 1e3, 0.0)
+    cost_right = np.maximum(offset_m - right, 0.0) + np.where(right < -room_m, 1e3, 0.0)
+    side = np.where(cost_left < cost_right, 1.0, np.where(cost_right < cost_left, -1.0, other))
+    return np.where(use.any(axis=1), side, other)[:n]
