@@ -13,6 +13,7 @@ from mecanav.bounds import bounded, check_bounds
 from mecanav.planning.avoidance.priority_options import PredictiveOptions
 
 SCAN_TRIGGERS = ("always", "stale", "off")
+STALL_SIDES = ("alternate", "cluster")
 
 
 @dataclass(frozen=True)
@@ -21,12 +22,13 @@ class ActiveOptions(PredictiveOptions):
 
     static_speed_m_s: float = bounded(0.15, "[0, 10]", "m/s")
     """Tracks estimated slower than this are predicted to stand still [m/s]. Higher than
-    ``priority_predictive``'s 0.05: a disc larger than the tracker's assumed radius seen from a
-    moving robot echoes from a point that slides over its surface, and its track takes up
-    that slide as a velocity of up to about 0.1 m/s (see docs/methods/priority_active.md)."""
+    ``priority_predictive``'s 0.05: a disc of another size than the tracker's assumed radius,
+    seen from a moving robot, echoes from a point that slides over its surface, and its track
+    takes up that slide as a velocity (static discs' tracks near the robot are estimated at
+    0.16 m/s or more half of the time; see docs/methods/priority_active.md)."""
     max_offset_m: float = bounded(2.5, "(0, 100]", "m")
-    """Farthest the robot may move sideways from its path [m]: wide enough to go round a
-    cluster of discs whose centres lie up to 1 m from the path."""
+    """Farthest the robot may move sideways from its path [m]: room to go round a cluster on
+    its far side (a 0.5 m disc 1 m from the path asks for 1 + 0.5 + R + clearance = 1.85 m)."""
     sectors: int = bounded(48, "[8, 720]")
     """Number of world-frame bearing sectors of the visibility record [-]."""
     start_free_m: float = bounded(1.5, "[0, 100]", "m")
@@ -73,6 +75,9 @@ class ActiveOptions(PredictiveOptions):
     stall_offset_m: float = bounded(3.5, "(0, 100]", "m")
     """Farthest sideways offset from the path while recovering from a stall (so that the robot
     can go round a whole cluster, on either side) [m]."""
+    stall_sides: str = "cluster"
+    """Side of a world's later stalls: "alternate", the other side of the previous stall's;
+    "cluster", the side the tracks ahead then call for, as for the first."""
     cluster_ahead_m: float = bounded(3.0, "(0, 100]", "m")
     """Tracks up to this far ahead along the path count as the cluster a stall's side is
     chosen for [m]."""
@@ -87,6 +92,10 @@ class ActiveOptions(PredictiveOptions):
             raise ValueError(
                 f"scan_trigger: must be one of {', '.join(SCAN_TRIGGERS)} "
                 f"(got {self.scan_trigger!r})"
+            )
+        if self.stall_sides not in STALL_SIDES:
+            raise ValueError(
+                f"stall_sides: must be one of {', '.join(STALL_SIDES)} (got {self.stall_sides!r})"
             )
         if not isinstance(self.sectors, int):
             raise ValueError(f"sectors: must be an integer (got {self.sectors!r})")

@@ -126,6 +126,7 @@ class ActivePlanner:
         watch = stall.stall_step(
             state.watch, inner.progress_s, out.mode, self.dt, o.stall_time_s,
             o.stall_progress_s, o.stall_recovery_s, self.detours.side(inp, inner),
+            o.stall_sides == "alternate",
         )  # fmt: skip
         new = ActiveState(inner, record, phase, gain, factor, vel, watch)
         return new, replace(out, reference=Reference(pose, vel, acc))

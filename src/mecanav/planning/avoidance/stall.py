@@ -55,10 +55,11 @@ def stall_step(
     stall_progress_s: float,
     recovery_s: float,
     first_side: np.ndarray | None = None,
+    alternate: bool = True,
 ) -> StallState:
     """The watch one tick later, given this tick's progress (N,) and mode (N,); a world's
     first stall passes on ``first_side`` (N,) (+1 left, -1 right; None: left), a later one on
-    the other side of the previous."""
+    the other side of the previous (``alternate``) or on ``first_side`` again."""
     n = len(progress_s)
     count = np.zeros(n, dtype=np.int64) if s.count is None else s.count
     side = np.ones(n) if s.side is None else s.side
@@ -70,7 +71,8 @@ def stall_step(
     recover = np.where(start, recovery_s, np.maximum(s.recover_s - dt_s, 0.0))
     best = np.where(start, progress_s, best)
     first = np.ones(n) if first_side is None else first_side
-    side = np.where(start, np.where(count == 0, first, -side), side)
+    later = -side if alternate else first
+    side = np.where(start, np.where(count == 0, first, later), side)
     count = count + start
     return StallState(best, np.where(start, 0.0, since), recover, count, side)
 
