@@ -7,12 +7,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from priority_helpers import one_track_input, straight_planner
 
 from mecanav.perception.base import Tracks
 from mecanav.planning.avoidance import detour, stall
 from mecanav.planning.avoidance.priority_options import BACK, FINE_ORDERS, STOP, YIELD
 from mecanav.types import AVOIDING, STALLED
-from tests.planning.priority_helpers import one_track_input, straight_planner
 
 DT = 0.02
 
