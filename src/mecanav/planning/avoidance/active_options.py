@@ -20,12 +20,14 @@ STALL_SIDES = ("alternate", "cluster")
 class ActiveOptions(PredictiveOptions):
     """``priority_predictive``'s options and those of the visibility record, scan and speed."""
 
-    static_speed_m_s: float = bounded(0.15, "[0, 10]", "m/s")
+    static_speed_m_s: float = bounded(0.1, "[0, 10]", "m/s")
     """Tracks estimated slower than this are predicted to stand still [m/s]. Higher than
     ``priority_predictive``'s 0.05: a disc of another size than the tracker's assumed radius,
     seen from a moving robot, echoes from a point that slides over its surface, and its track
     takes up that slide as a velocity (static discs' tracks near the robot are estimated at
-    0.16 m/s or more half of the time; see docs/methods/priority_active.md)."""
+    0.16 m/s or more half of the time). Not higher: 0.15 m/s passed a little more clutter but
+    made the paper's Example 1 take a slow obstacle for a standing one (see
+    docs/methods/priority_active.md)."""
     max_offset_m: float = bounded(2.5, "(0, 100]", "m")
     """Farthest the robot may move sideways from its path [m]: room to go round a cluster on
     its far side (a 0.5 m disc 1 m from the path asks for 1 + 0.5 + R + clearance = 1.85 m)."""
