@@ -112,3 +112,13 @@ def test_with_cluster_sides_every_stall_takes_the_side_named_then() -> None:
         if k * DT == pytest.approx(10.0):
             assert s.count[0] == 1 and s.side[0] == 1.0
     assert s.count[0] == 3 and s.side[0] == -1.0  # at 16 s and 24 s: the side named then
+
+
+def test_an_unknown_stall_sides_value_is_refused() -> None:
+    from mecanav.planning.avoidance.active_options import ActiveOptions
+
+    assert ActiveOptions().stall_sides == "cluster"
+    with pytest.raises(ValueError, match="stall_sides"):
+        ActiveOptions(stall_sides="random")
+    with pytest.raises(ValueError, match="backoff_s"):
+        ActiveOptions(backoff_s=-1.0)
