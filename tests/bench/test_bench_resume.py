@@ -108,3 +108,36 @@ def test_process_pool_gives_the_same_rows(tmp_path: Path, reference) -> None:
     outcome = run_bench(tiny_config(), tmp_path, workers=2, batch_size=2)
     assert outcome.computed == TOTAL
     assert contents(tmp_path) == reference
+
+
+def test_rows_of_other_method_settings_are_not_reused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A method whose resolved settings differ (new defaults, another version) gets its rows
+    computed again; the report then reads only the settings stored last."""
+    import mecanav.bench.run as bench_run
+    from mecanav.bench.episodes import BatchSpec, method_hash
+    from mecanav.scenario.families import make_family
+
+    out = tmp_path / "b"
+    assert run_bench(tiny_config(), out, workers=1).computed == TOTAL
+    assert run_bench(tiny_config(), out, workers=1).computed == 0  # same settings: reused
+    real = bench_run.method_hash
+    monkeypatch.setattr(bench_run, "method_hash", lambda e, s: real(e, s) + "-changed")
+    assert run_bench(tiny_config(), out, workers=1).computed == TOTAL
+    with Store(out / "results.sqlite", create=False) as store:
+        assert store.count() == 2 * TOTAL
+        latest = store.rows(latest=True)
+        assert len(latest) == TOTAL
+        assert {r["method_hash"] for r in latest} == {
+            h for h in (r["method_hash"] for r in store.rows()) if h.endswith("-changed")
+        }
+    # the hash follows the method's settings, defaults included, and nothing else
+    episode = make_family("head_on").episode(3, 0)
+    spec = BatchSpec("head_on", None, "x", "priority", "kalman", 3, ())
+    assert method_hash(episode, spec) == method_hash(episode, spec)
+    other = BatchSpec("head_on", None, "x", "priority_predictive", "kalman", 3, ())
+    assert method_hash(episode, spec) != method_hash(episode, other)
+    changed = BatchSpec("head_on", None, "x", "priority", "kalman", 3, (),
+                        parse_overrides(["avoidance.clearance_m=0.2"]))  # fmt: skip
+    assert method_hash(episode, spec) != method_hash(episode, changed)

@@ -15,7 +15,8 @@ def row(episode: int, **values) -> dict:
     base = {name: None for name, _ in run_columns()}
     base |= {
         "family": "crossing", "episode": episode, "params_hash": f"h{episode}", "method": "none",
-        "perception": "kalman", "options_hash": "o", "seed": 0, "params_json": "{}",
+        "perception": "kalman", "options_hash": "o", "method_hash": "m", "seed": 0,
+        "params_json": "{}",
         "success": True, "collided": False, "wall_time_s": 1.5,
     }  # fmt: skip
     return base | values
@@ -26,12 +27,13 @@ def test_rows_are_stored_once_per_key(tmp_path: Path) -> None:
         assert store.add(BatchResult([row(0), row(1)], [])) == 2
         assert store.add(BatchResult([row(1, wall_time_s=9.0), row(2)], [])) == 1
         assert store.count() == 3
-        assert store.stored("crossing", "none", "kalman", "o", 0) == {
+        assert store.stored("crossing", "none", "kalman", "o", 0, "m") == {
             (0, "h0"),
             (1, "h1"),
             (2, "h2"),
         }
-        assert store.stored("crossing", "none", "kalman", "o", 1) == set()
+        assert store.stored("crossing", "none", "kalman", "o", 1, "m") == set()
+        assert store.stored("crossing", "none", "kalman", "o", 0, "other settings") == set()
         rows = store.rows()
     assert rows[1]["wall_time_s"] == 1.5  # the first computation is kept
     assert rows[0]["success"] == 1 and rows[0]["collided"] == 0
@@ -52,7 +54,7 @@ def test_nan_is_stored_as_null_and_rows_survive_reopening(tmp_path: Path) -> Non
 
 def test_trajectories_share_the_row_key(tmp_path: Path) -> None:
     key = {k: row(0)[k] for k in ("family", "episode", "params_hash", "method", "perception",
-                                  "options_hash", "seed")}  # fmt: skip
+                                  "options_hash", "method_hash", "seed")}  # fmt: skip
     with Store(tmp_path / "r.sqlite") as store:
         store.add(BatchResult([row(0)], [key | {"data": "[1]"}]))
         store.add(BatchResult([row(0)], [key | {"data": "[2]"}]))

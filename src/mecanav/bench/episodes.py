@@ -29,7 +29,8 @@ from mecanav.sim.recording import Recording
 from mecanav.sim.simulator import run
 
 KEY_COLUMNS = (
-    "family", "episode", "params_hash", "method", "perception", "options_hash", "seed",
+    "family", "episode", "params_hash", "method", "perception", "options_hash", "method_hash",
+    "seed",
 )  # fmt: skip
 """The columns that identify a row: re-running a command computes only the missing keys."""
 EXAMPLE_EPISODES = 3
@@ -54,6 +55,8 @@ class BatchSpec:
     indices: tuple[int, ...]
     overrides: Overrides = field(default_factory=dict)
     """Scenario overrides of the command (avoidance keys the method lacks are dropped)."""
+    method_hash: str = ""
+    """Hash of the method's and the tracker's resolved settings (:func:`method_hash`)."""
 
 
 @dataclass
@@ -70,6 +73,14 @@ def episode_scenario(episode: Episode, spec: BatchSpec) -> Scenario:
     scenario = apply_overrides(scenario, method_overrides(spec.overrides, spec.method))
     sim = dataclasses.replace(scenario.simulation, record=True)
     return dataclasses.replace(scenario, simulation=sim)
+
+
+def method_hash(episode: Episode, spec: BatchSpec) -> str:
+    """Hash of what the batch's method and tracker run with in ``episode``: the resolved
+    avoidance, perception, controller and health settings, defaults included, so that rows
+    computed with other defaults are never taken for this command's."""
+    s = episode_scenario(episode, spec)
+    return short_hash(repr((s.avoidance, s.perception, s.controller, s.health)))
 
 
 def twin_scenario(scenario: Scenario) -> Scenario:
@@ -153,6 +164,7 @@ def _row(spec: BatchSpec, index: int, episode: Episode, metrics: dict[str, Any])
         "method": spec.method,
         "perception": spec.perception,
         "options_hash": spec.options_hash,
+        "method_hash": spec.method_hash,
         "seed": spec.seed,
         "params_json": params_json,
         "sim_seed": p["sim_seed"],

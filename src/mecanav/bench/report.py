@@ -19,7 +19,7 @@ from typing import Any
 
 from mecanav.bench.config import BenchError
 from mecanav.bench.stats import mean_ci, percentiles, wilson
-from mecanav.bench.store import FILENAME, Store, StoreError
+from mecanav.bench.store import FILENAME, GROUP_COLUMNS, Store, StoreError
 
 SPLITS: tuple[tuple[str, Callable[[dict[str, Any]], bool]], ...] = (
     ("all episodes", lambda r: True),
@@ -144,7 +144,12 @@ def write_report(out_dir: Path) -> list[Path]:
 
     try:
         with Store(Path(out_dir) / FILENAME, create=False) as store:
-            rows, trajectories, setups = store.rows(), store.trajectories(), store.setups()
+            rows, setups = store.rows(latest=True), store.setups()
+            last = store.latest_settings()
+            trajectories = [
+                t for t in store.trajectories()
+                if last.get(tuple(t[c] for c in GROUP_COLUMNS)) == t["method_hash"]
+            ]  # fmt: skip
     except StoreError as exc:
         raise BenchError(str(exc)) from exc
     if not rows:

@@ -18,7 +18,7 @@ import numpy as np
 
 from mecanav.bench.config import BenchConfig, BenchError, canonical_json, method_overrides
 from mecanav.bench.config import short_hash as _hash
-from mecanav.bench.episodes import BatchSpec, run_batch
+from mecanav.bench.episodes import BatchSpec, method_hash, run_batch
 from mecanav.bench.executors import make_executor
 from mecanav.bench.store import FILENAME, Store
 from mecanav.scenario.families import make_family
@@ -104,9 +104,17 @@ def plan_batches(config: BenchConfig, store: Store, batch_size: int) -> list[Bat
         hashes = [
             _hash(canonical_json(family.episode(config.seed, i).params)) for i in range(config.runs)
         ]
+        first = family.episode(config.seed, 0)
         for method in config.methods:
             for perception in config.perceptions:
-                have = store.stored(setup.name, method, perception, setup.options_hash, config.seed)
+                probe = BatchSpec(
+                    setup.name, setup.options, setup.options_hash, method, perception,
+                    config.seed, (), config.overrides,
+                )  # fmt: skip
+                settings = method_hash(first, probe)
+                have = store.stored(
+                    setup.name, method, perception, setup.options_hash, config.seed, settings
+                )
                 missing = [i for i in range(config.runs) if (i, hashes[i]) not in have]
                 for k in range(0, len(missing), batch_size):
                     specs.append(
@@ -119,6 +127,7 @@ def plan_batches(config: BenchConfig, store: Store, batch_size: int) -> list[Bat
                             seed=config.seed,
                             indices=tuple(missing[k : k + batch_size]),
                             overrides=config.overrides,
+                            method_hash=settings,
                         )
                     )
     return specs

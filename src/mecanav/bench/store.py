@@ -2,7 +2,8 @@
 
 Tables:
 
-* ``runs``: one row per (family, episode, params_hash, method, perception, options_hash, seed),
+* ``runs``: one row per (family, episode, params_hash, method, perception, options_hash,
+  method_hash, seed),
   with what the episode drew and its metrics; ``wall_time_s`` is the only column that differs
   between two computations of the same row;
 * ``trajectories``: the kept example trajectories (JSON), under the same key;
@@ -27,7 +28,7 @@ from mecanav.bench.episodes import KEY_COLUMNS, BatchResult
 from mecanav.metrics.episode import EPISODE_METRICS
 
 SQL_TYPES = {"bool": "INTEGER", "int": "INTEGER", "float": "REAL", "str": "TEXT"}
-KEY_TYPES = ("TEXT", "INTEGER", "TEXT", "TEXT", "TEXT", "TEXT", "INTEGER")
+KEY_TYPES = ("TEXT", "INTEGER", "TEXT", "TEXT", "TEXT", "TEXT", "TEXT", "INTEGER")
 INFO_COLUMNS = (
     ("params_json", "TEXT"),
     ("sim_seed", "INTEGER"),
@@ -40,6 +41,8 @@ INFO_COLUMNS = (
 """What the episode drew: all of it as JSON, and the fields the report splits by."""
 WALL_COLUMNS = ("wall_time_s",)
 """Columns that depend on the machine, not on the command: left out of row equality."""
+GROUP_COLUMNS = ("family", "options_hash", "method", "perception", "seed")
+"""The columns of a group of rows that one command computes with one set of method settings."""
 FILENAME = "results.sqlite"
 """The store's file name in a benchmark's output folder."""
 
@@ -91,8 +94,8 @@ class Store:
         if have != want:
             missing = sorted(set(want) - set(have)) or sorted(set(have) - set(want))
             raise StoreError(
-                f"{self.path}: its runs table has other columns ({', '.join(missing[:5])}); "
-                "use another --out folder"
+                f"{self.path}: its runs table has other columns ({', '.join(missing[:5])}): "
+                "written by another version of mecanav; use another --out folder"
             )
 
     def close(self) -> None:
@@ -110,13 +113,20 @@ class Store:
         return int(self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
 
     def stored(
-        self, family: str, method: str, perception: str, options_hash: str, seed: int
+        self,
+        family: str,
+        method: str,
+        perception: str,
+        options_hash: str,
+        seed: int,
+        method_hash: str = "",
     ) -> set[tuple[int, str]]:
-        """(episode, params_hash) of the rows stored for one family × method × tracker."""
+        """(episode, params_hash) of the rows stored for one family × method × tracker with
+        the method's settings ``method_hash``."""
         cur = self.conn.execute(
             "SELECT episode, params_hash FROM runs WHERE family = ? AND method = ? AND "
-            "perception = ? AND options_hash = ? AND seed = ?",
-            (family, method, perception, options_hash, seed),
+            "perception = ? AND options_hash = ? AND method_hash = ? AND seed = ?",
+            (family, method, perception, options_hash, method_hash, seed),
         )
         return {(int(e), str(h)) for e, h in cur}
 
@@ -131,6 +141,8 @@ class Store:
     def add(self, result: BatchResult) -> int:
         """Store a batch's rows and trajectories in one transaction; the rows new to the store."""
         names = [name for name, _ in run_columns()]
+        if any(row.get(c) is None for row in result.rows for c in KEY_COLUMNS):
+            raise ValueError("Store.add: every row needs every key column")
         rows = [tuple(_sql(row.get(n)) for n in names) for row in result.rows]
         marks = ", ".join("?" for _ in names)
         traj_cols = (*KEY_COLUMNS, "data")
@@ -148,13 +160,31 @@ class Store:
             )
         return added
 
-    def rows(self, columns: Sequence[str] | None = None) -> list[dict[str, Any]]:
-        """Every row of ``runs`` as a dict, in key order."""
+    def rows(
+        self, columns: Sequence[str] | None = None, latest: bool = False
+    ) -> list[dict[str, Any]]:
+        """Every row of ``runs`` as a dict, in key order; with ``latest``, of each family ×
+        options × method × tracker × seed only the rows of the method settings stored last
+        (a store resumed after a method's defaults changed holds both)."""
         names = list(columns) if columns else [name for name, _ in run_columns()]
         cur = self.conn.execute(
-            f"SELECT {', '.join(names)} FROM runs ORDER BY {', '.join(KEY_COLUMNS)}"
+            f"SELECT {', '.join(names)}, {', '.join(GROUP_COLUMNS)}, method_hash FROM runs "
+            f"ORDER BY {', '.join(KEY_COLUMNS)}"
         )
-        return [dict(zip(names, r, strict=True)) for r in cur]
+        n, out = len(names), []
+        last = self.latest_settings() if latest else {}
+        for r in cur:
+            if latest and last[tuple(r[n : n + len(GROUP_COLUMNS)])] != r[-1]:
+                continue
+            out.append(dict(zip(names, r[:n], strict=True)))
+        return out
+
+    def latest_settings(self) -> dict[tuple, str]:
+        """The method_hash written last for each group of :data:`GROUP_COLUMNS`."""
+        cur = self.conn.execute(
+            f"SELECT {', '.join(GROUP_COLUMNS)}, method_hash FROM runs ORDER BY rowid"
+        )
+        return {tuple(r[:-1]): r[-1] for r in cur}
 
     def trajectories(self) -> list[dict[str, Any]]:
         """Every kept trajectory with its key, in key order."""
