@@ -139,9 +139,9 @@ def test_torque_actions_move_the_robot() -> None:
 def test_unknown_option_suggests_the_nearest() -> None:
     with pytest.raises(ValueError, match="did you mean 'collision'"):
         gym.make(ENV_ID, family="oblique", reward={"colision": 1.0})
-    with pytest.raises(ValueError, match=r"trackr: unknown option .*did you mean 'tracker'"):
+    with pytest.raises(ValueError, match="trackr: unknown key; did you mean 'tracker'"):
         gym.make(ENV_ID, family="oblique", trackr="kalman")
-    with pytest.raises(ValueError, match=r"trackr: unknown option .*did you mean 'tracker'"):
+    with pytest.raises(ValueError, match="trackr: unknown key; did you mean 'tracker'"):
         gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", trackr="x")
     with pytest.raises(ValueError, match="family: unknown family 'obliqe'; did you mean 'oblique'"):
         gym.make(ENV_ID, family="obliqe")

@@ -8,19 +8,13 @@ from typing import Any
 
 from mecanav.gym.core import EpisodeSource, RewardWeights, Worlds
 from mecanav.planning.avoidance.policy import PolicyOptions
+from mecanav.scenario.validate import check_keys
 
 
 def _build(cls: type, values: dict[str, Any] | None, where: str) -> Any:
     """``cls(**values)``, refusing unknown keys with the nearest valid one."""
-    import difflib
-
     values = dict(values or {})
-    names = [f.name for f in dataclasses.fields(cls)]
-    for key in values:
-        if key not in names:
-            near = difflib.get_close_matches(key, names, n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else ""
-            raise ValueError(f"{where}: unknown key {key!r}{hint}")
+    check_keys(values, [f.name for f in dataclasses.fields(cls)], where)
     return cls(**values)
 
 
@@ -30,15 +24,10 @@ def check_options(options: dict[str, Any]) -> None:
     Raises:
         ValueError: for a key :func:`make_worlds` does not take.
     """
-    import difflib
     import inspect
 
     names = [p for p in inspect.signature(make_worlds).parameters if p != "n_worlds"]
-    for key in options:
-        if key not in names:
-            near = difflib.get_close_matches(key, names, n=1)
-            hint = f"did you mean {near[0]!r}?" if near else f"options: {', '.join(names)}"
-            raise ValueError(f"{key}: unknown option of mecanav/Navigate-v0; {hint}")
+    check_keys(options, names, "")
 
 
 def make_worlds(

@@ -214,9 +214,15 @@ def wheel_factor(schedule: FaultSchedule | None, t_s: float | np.ndarray) -> np.
     if rows.size == 0:
         return None
     factor = np.ones((schedule.n_worlds, 4))
-    value = np.where(schedule.code[rows] == _WHEEL_DEAD, 0.0, schedule.value[rows])
+    value = _traction(schedule)[rows]
     np.multiply.at(factor, (schedule.world[rows], schedule.index[rows]), value)
     return factor
+
+
+def _traction(schedule: FaultSchedule) -> np.ndarray:
+    """(F,) the torque factor of each fault while active: 0 dead, the value slipping (the
+    other kinds' entries are not read)."""
+    return np.where(schedule.code == _WHEEL_DEAD, 0.0, schedule.value)
 
 
 def wheel_factors(schedule: FaultSchedule | None, t_s: np.ndarray) -> np.ndarray | None:
@@ -229,10 +235,10 @@ def wheel_factors(schedule: FaultSchedule | None, t_s: np.ndarray) -> np.ndarray
     active = (schedule.start_s <= t) & (t < schedule.end_s) & kind  # (T, F)
     if not active.any():
         return None
-    value = np.where(schedule.code == _WHEEL_DEAD, 0.0, schedule.value)
     factor = np.ones((len(t), schedule.n_worlds, 4))
     ticks, rows = np.nonzero(active)
-    np.multiply.at(factor, (ticks, schedule.world[rows], schedule.index[rows]), value[rows])
+    value = _traction(schedule)[rows]
+    np.multiply.at(factor, (ticks, schedule.world[rows], schedule.index[rows]), value)
     return factor
 
 

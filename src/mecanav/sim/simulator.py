@@ -37,6 +37,7 @@ from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracker, TrackerInput
 from mecanav.perception.health import SensorHealthMonitor, trusted_readings
 from mecanav.perception.odometry import encoder_noise, odometry_step
+from mecanav.perception.tracks import Tracks
 from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, path_direction
 from mecanav.planning.reference import TimedPolyline
 from mecanav.sensing.base import Readings, Sensor, WorldSnapshot
@@ -196,6 +197,8 @@ class _Run:
         self.monitor_state = batch.monitor.init(n) if batch.monitor is not None else None
         self.readings: Readings | None = None
         self.sensor_ok: np.ndarray | None = None
+        self.tracks: Tracks | None = None
+        """The track table of the last decide phase (the tracker's state since then)."""
         self.health_state = batch.health.init(n) if batch.health is not None else None
         self.recorder = Recorder()
         self.steps = 0
@@ -240,8 +243,10 @@ class _Run:
         """The health monitor's verdict on this tick's readings, and the trusted readings."""
         b = self.b
         if np.any(readings.fired) or readings.invalid is not None:
-            tracks = b.tracker.tracks(self.tracker_state) if b.tracker is not None else None
-            self.health_state = b.health.step(self.health_state, readings, self.pose_est, tracks, t)
+            # the tracker has not been updated since the last decide: its table is still that one
+            self.health_state = b.health.step(
+                self.health_state, readings, self.pose_est, self.tracks, t
+            )
             self.sensor_ok = self.health_state.ok
         ok = self.health_state.ok if self.sensor_ok is None else self.sensor_ok
         if not ok.all():
@@ -252,6 +257,7 @@ class _Run:
         """Planner and controller: the torques held over the next control period."""
         b = self.b
         tracks = b.tracker.tracks(self.tracker_state) if b.tracker is not None else None
+        self.tracks = tracks
         inp = PlannerInput(
             t_s=t,
             pose=self.pose_est,
