@@ -23,16 +23,6 @@ O_MIN_SAMPLES, O_MIN_CHANGE, O_MIN_FIT, O_MIN_RESIDUAL, O_FLOOR, O_DEAD = range(
 
 
 @njit(cache=True)
-def _envelope(w: float, tau: float, k: np.ndarray) -> float:
-    """The motor's torque-speed envelope applied to ``tau`` at wheel speed ``w`` [N m]."""
-    tmax = k[dyn.TMAX]
-    tr = w * k[dyn.TSLOPE]
-    upper = min(max(tmax - tr, 0.0), tmax)
-    lower = max(min(-tmax - tr, 0.0), -tmax)
-    return min(max(tau, lower), upper)
-
-
-@njit(cache=True)
 def _residual_row(
     s0: np.ndarray, s1: np.ndarray, tau: np.ndarray, eta: np.ndarray, period: float,
     mass: float, k: np.ndarray, body: np.ndarray, delivered: np.ndarray, command: np.ndarray,
@@ -62,7 +52,7 @@ def _residual_row(
     speeds = ((bx - by - lw) * inv_r, (bx + by + lw) * inv_r,
               (bx + by - lw) * inv_r, (bx - by + lw) * inv_r)  # fmt: skip
     for j in range(4):
-        delivered[j] = _envelope(speeds[j], tau[j], k)
+        delivered[j] = dyn.envelope(speeds[j], tau[j], k)
     e0, e1, e2, e3 = (eta[0] * delivered[0], eta[1] * delivered[1],
                       eta[2] * delivered[2], eta[3] * delivered[3])  # fmt: skip
     command[0] = ((e0 * inv_r + e1 * inv_r) + e2 * inv_r) + e3 * inv_r

@@ -52,14 +52,19 @@ def constants(params: RobotParams) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _net_torque(w: float, tau: float, k: np.ndarray) -> float:
-    """Motor envelope applied to ``tau`` at wheel speed ``w``, minus wheel friction [N m]."""
+def envelope(w: float, tau: float, k: np.ndarray) -> float:
+    """The motor's torque-speed envelope applied to ``tau`` at wheel speed ``w`` [N m]."""
     tmax = k[TMAX]
     tr = w * k[TSLOPE]
     upper = min(max(tmax - tr, 0.0), tmax)
     lower = max(min(-tmax - tr, 0.0), -tmax)
-    applied = min(max(tau, lower), upper)
-    return applied - (k[BV] * w + k[TC] * np.tanh(w * k[INV_EPS]))
+    return min(max(tau, lower), upper)
+
+
+@numba.njit(cache=True)
+def _net_torque(w: float, tau: float, k: np.ndarray) -> float:
+    """Motor envelope applied to ``tau`` at wheel speed ``w``, minus wheel friction [N m]."""
+    return envelope(w, tau, k) - (k[BV] * w + k[TC] * np.tanh(w * k[INV_EPS]))
 
 
 @numba.njit(cache=True)
