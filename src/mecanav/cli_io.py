@@ -2,12 +2,26 @@
 
 from __future__ import annotations
 
+import os
+import sys
 from typing import Any
 
 import typer
 from rich.console import Console
 
-console = Console()
+PIPE_WIDTH = 160
+"""Columns of the output when it goes to a file or a pipe (not a terminal) and ``COLUMNS`` is
+unset: wide enough that the comparison tables are not folded cell by cell."""
+
+
+def _stdout_width() -> int | None:
+    """The terminal's width (None: rich asks it), or :data:`PIPE_WIDTH` when not a terminal."""
+    if os.environ.get("COLUMNS") or sys.stdout.isatty():
+        return None
+    return PIPE_WIDTH
+
+
+console = Console(width=_stdout_width())
 err_console = Console(stderr=True, soft_wrap=True)
 
 
