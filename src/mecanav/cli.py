@@ -190,22 +190,38 @@ def run(
                 plan_for(sc)
         except ValueError as exc:
             _fail(f"{sc.source}: {exc}", 2)
+    workers = _plot_workers(chosen)  # first: matplotlib loads there while the run goes on
     from mecanav.runner import run_scenario
     from mecanav.sim.simulator import DivergenceError
 
     progress = RunProgress()
     try:
-        result = run_scenario(sc, out_dir, plots=chosen, progress=progress)
+        result = run_scenario(
+            sc, out_dir, plots=chosen, progress=progress, workers=workers, twin_beside=True
+        )
     except OutputError as exc:
         _fail(str(exc), 2)
     except DivergenceError as exc:
         _fail(f"{sc.source}: {exc}", 2)
     finally:
         progress.close()
+        if workers is not None:
+            workers.close()
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
     if animate:
         _animate(out_dir, out_dir / "animation.gif", 10.0, 1.0)
+
+
+def _plot_workers(plots: tuple[str, ...]) -> Any:
+    """Forked processes that get ready to draw ``plots`` now (None: no plot, or no fork here)."""
+    from mecanav import forked
+
+    if not plots or not forked.available():
+        return None
+    from mecanav.viz.plot_workers import PlotWorkers
+
+    return PlotWorkers()
 
 
 def _animate(run_dir: Path, out: Path, fps: float, speed: float) -> None:

@@ -10,8 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from mecanav import forked
 from mecanav.metrics.encounters import encounters, extra_totals, mode_time
 from mecanav.metrics.faults import fault_summary
 from mecanav.metrics.run_metrics import summarize
@@ -26,6 +27,9 @@ from mecanav.sim.export import (
 )
 from mecanav.sim.recording import Recording
 from mecanav.sim.simulator import run
+
+if TYPE_CHECKING:
+    from mecanav.viz.plot_workers import PlotWorkers
 
 __all__ = [
     "OutputError",
@@ -59,6 +63,29 @@ def simulate(
     return run(build_batch([scenario]), scenario.simulation, progress=progress).world(0)
 
 
+def _simulate_with_twin(
+    scenario: Scenario, twin: bool, report: Callable[[str], Any], beside: bool
+) -> tuple[Recording, Recording | None]:
+    """The run of ``scenario`` and of its obstacle-free twin (None when it has no obstacles
+    or ``twin`` is false); with ``beside``, the twin runs in a forked child meanwhile."""
+    twin = twin and bool(scenario.obstacles)
+    batch = build_batch([scenario])
+    if not (twin and beside and forked.available()):
+        rec = run(batch, scenario.simulation, progress=report("simulating")).world(0)
+        if not twin:
+            return rec, None
+        return rec, simulate(
+            obstacle_free_twin(scenario), report("simulating the obstacle-free twin")
+        )
+    from mecanav.warmup import first_dispatch
+
+    first_dispatch()  # numba's set-up once, before the fork: the child has it too
+    twin_sc = obstacle_free_twin(scenario)
+    with forked.Forked(job=lambda: simulate(twin_sc)) as child:
+        rec = run(batch, scenario.simulation, progress=report("simulating")).world(0)
+        return rec, child.result()
+
+
 def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
     """summary.json of a run: its metrics, plus extra length/time against its obstacle-free twin."""
     summary = summarize(rec)
@@ -78,10 +105,16 @@ def run_scenario(
     twin: bool = True,
     plots: Sequence[str] | None = None,
     progress: Progress | None = None,
+    workers: PlotWorkers | None = None,
+    twin_beside: bool = False,
 ) -> RunResult:
     """Simulate ``scenario`` (and its obstacle-free twin when it has obstacles and ``twin``);
     if ``out_dir`` is given, write summary, traces and the plots named in ``plots`` there
     (None: every standard plot; see ``mecanav.viz.plots.PLOTS``).
+
+    With ``workers`` (started by the caller, as early as it can), the plots are drawn by
+    those forked processes; with ``twin_beside``, the twin is simulated in a forked child
+    beside the main run (:mod:`mecanav.forked`). The files are the same either way.
 
     Raises:
         OutputError: if ``out_dir`` cannot be written.
@@ -91,16 +124,18 @@ def run_scenario(
     def report(what: str) -> Callable[[float, float], None] | None:
         return None if progress is None else (lambda t, h: progress(what, t, h))
 
-    rec = simulate(scenario, report("simulating"))
-    twin_rec = None
-    if twin and scenario.obstacles:
-        twin_rec = simulate(
-            obstacle_free_twin(scenario), report("simulating the obstacle-free twin")
-        )
+    rec, twin_rec = _simulate_with_twin(scenario, twin, report, twin_beside)
     summary = full_summary(rec, twin_rec)
     files: list[Path] = []
     if out_dir is not None:
-        files = write_outputs(out_dir, run_writers(rec, summary, scenario.name, plots))
+        if workers is None:
+            writers = run_writers(rec, summary, scenario.name, plots)
+        else:  # the plots are drawn while the data files are written
+            from mecanav.viz.plots import PLOTS
+
+            workers.submit(rec, scenario.name, tuple(PLOTS) if plots is None else plots)
+            writers = [*data_writers(rec, summary), workers.write]
+        files = write_outputs(out_dir, writers)
     return RunResult(rec, summary, files, twin_rec)
 
 

@@ -8,8 +8,10 @@ changes.
 
 from __future__ import annotations
 
+import contextlib
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 
 def _dynamics() -> None:
@@ -71,6 +73,40 @@ KERNELS: dict[str, Callable[[], None]] = {
     "wheel monitor": _wheels,
 }
 """Kernel groups by name, each warmed by calling it once."""
+
+
+_BLAS_MODULE = "scipy.linalg.cython_blas"
+
+
+@contextlib.contextmanager
+def _no_blas_probe() -> Iterator[None]:
+    """Make numba's BLAS probe fail at once for the block.
+
+    numba's first dispatch imports ``numba.np.arraymath``, which imports scipy.linalg to learn
+    whether ``np.dot`` and friends can be compiled (about 0.25 s). No kernel of mecanav uses
+    them (tested), so the probe is answered "no" by a ``None`` entry in ``sys.modules`` for
+    the module it imports; the entry is removed afterwards, so scipy.linalg imports normally
+    later. If scipy.linalg is already loaded, nothing is changed.
+    """
+    if _BLAS_MODULE in sys.modules or "numba.np.arraymath" in sys.modules:
+        yield
+        return
+    sys.modules[_BLAS_MODULE] = None  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        if _BLAS_MODULE in sys.modules and sys.modules[_BLAS_MODULE] is None:
+            del sys.modules[_BLAS_MODULE]
+
+
+def first_dispatch() -> float:
+    """numba's import and its one-time set-up of a process (its typing and lowering
+    registries), done by loading the dynamics kernel, without its BLAS probe; returns the
+    seconds it took. A process that forks afterwards gives its children all of it."""
+    t0 = time.perf_counter()
+    with _no_blas_probe():
+        _dynamics()
+    return time.perf_counter() - t0
 
 
 def warm_all() -> list[tuple[str, float]]:

@@ -8,9 +8,10 @@ which halves the drawing time of a figure.
 from __future__ import annotations
 
 import difflib
+import io
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
@@ -36,12 +37,16 @@ def _figure(width_in: float, height_in: float, margins: dict[str, float]) -> Fig
     return fig
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI)
+Target = Path | BinaryIO
+"""Where a plot goes: a PNG file, or a binary stream."""
+
+
+def _save(fig: Figure, path: Target) -> Target:
+    fig.savefig(path, dpi=DPI, format="png")
     return path
 
 
-def plot_path(rec: Recording, path: Path, title: str = "") -> Path:
+def plot_path(rec: Recording, path: Target, title: str = "") -> Target:
     """Desired path, reference, actual path and obstacle paths, equal axes."""
     from matplotlib.patches import Circle
 
@@ -74,7 +79,7 @@ def plot_path(rec: Recording, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
-def plot_tracking_errors(rec: Recording, path: Path, title: str = "") -> Path:
+def plot_tracking_errors(rec: Recording, path: Target, title: str = "") -> Target:
     """Tracking errors ex, ey [m] and e_theta [rad] against time (the paper's Figs. 7, 9)."""
     st, ref = rec.channels["state"][:, 0], rec.channels["ref"][:, 0]
     ex, ey = ref[:, 0] - st[:, 0], ref[:, 1] - st[:, 1]
@@ -90,7 +95,7 @@ def plot_tracking_errors(rec: Recording, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
-def plot_wheels(rec: Recording, path: Path, title: str = "") -> Path:
+def plot_wheels(rec: Recording, path: Target, title: str = "") -> Target:
     """Wheel speeds [rad/s] and applied wheel torques [N m] against time."""
     fig = _figure(8, 6, {"left": 0.1, "right": 0.98, "bottom": 0.085, "top": 0.95, "hspace": 0.08})
     a1, a2 = fig.subplots(2, 1, sharex=True)
@@ -107,7 +112,7 @@ def plot_wheels(rec: Recording, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
-def plot_sonar(rec: Recording, path: Path) -> Path | None:
+def plot_sonar(rec: Recording, path: Target) -> Target | None:
     """Sonar ranges of each sensor against time (no-echo readings are left out)."""
     if "sonar" not in rec.channels:
         return None
@@ -140,7 +145,7 @@ def _matched_tracks(rec: Recording, j: int) -> tuple[np.ndarray, np.ndarray]:
     return est_p, est_v
 
 
-def plot_estimates(rec: Recording, path: Path) -> Path | None:
+def plot_estimates(rec: Recording, path: Target) -> Target | None:
     """Estimated vs true obstacle paths, and estimated vs true obstacle speeds."""
     if "track_id" not in rec.channels or "obstacles" not in rec.channels:
         return None
@@ -179,17 +184,17 @@ def plot_estimates(rec: Recording, path: Path) -> Path | None:
     return _save(fig, path)
 
 
-PlotFn = Callable[[Recording, Path, str], "Path | None"]
+PlotFn = Callable[[Recording, Target, str], "Target | None"]
 PLOTS: dict[str, PlotFn] = {
-    "path": lambda rec, d, name: plot_path(
-        rec, d / "path.png", f"{name}: desired and actual path" if name else ""
+    "path": lambda rec, f, name: plot_path(
+        rec, f, f"{name}: desired and actual path" if name else ""
     ),
-    "tracking_error": lambda rec, d, name: plot_tracking_errors(rec, d / "tracking_error.png"),
-    "wheels": lambda rec, d, name: plot_wheels(rec, d / "wheels.png"),
-    "sonar": lambda rec, d, name: plot_sonar(rec, d / "sonar.png"),
-    "estimates": lambda rec, d, name: plot_estimates(rec, d / "estimates.png"),
+    "tracking_error": lambda rec, f, name: plot_tracking_errors(rec, f),
+    "wheels": lambda rec, f, name: plot_wheels(rec, f),
+    "sonar": lambda rec, f, name: plot_sonar(rec, f),
+    "estimates": lambda rec, f, name: plot_estimates(rec, f),
 }
-"""The standard plots of one run, by name; each writes ``<name>.png`` (or nothing when the
+"""The standard plots of one run, by name; each draws ``<name>.png`` (or nothing when the
 run lacks its channels: ``sonar`` needs the sonars, ``estimates`` a tracker and obstacles)."""
 
 
@@ -226,5 +231,16 @@ def plot_run(
         The files written (a plot whose channels the run lacks writes none).
     """
     chosen = tuple(PLOTS) if plots is None else plots
-    files: list[Any] = [PLOTS[p](rec, out_dir, name) for p in chosen]
+    files: list[Any] = [PLOTS[p](rec, out_dir / f"{p}.png", name) for p in chosen]
     return [f for f in files if f is not None]
+
+
+def plot_pngs(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
+    """The PNG bytes of the plots named in ``plots``, by name (a plot whose channels the run
+    lacks is left out)."""
+    out = {}
+    for p in plots:
+        buf = io.BytesIO()
+        if PLOTS[p](rec, buf, name) is not None:
+            out[p] = buf.getvalue()
+    return out

@@ -1,0 +1,109 @@
+"""The standard plots of a run drawn in two forked processes while the run is simulated.
+
+:class:`PlotWorkers` forks one child as soon as it is made (before the simulation): the
+child imports matplotlib and draws a tiny figure (fonts, the text layout), which are half the
+cost of the plots, while the parent loads its kernels and simulates. When the recording is
+ready, :meth:`PlotWorkers.submit` sends it to the child, which forks a second child (a copy,
+matplotlib loaded) so that the plots are drawn two at a time on two cores; the PNG bytes come
+back to the parent, which writes the files (:meth:`PlotWorkers.write`, into the run's temporary folder: see
+:func:`mecanav.outputs.write_outputs`). The children follow :mod:`mecanav.forked`'s rules.
+
+The files are the same as :func:`mecanav.viz.plots.plot_run`'s, byte for byte.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from mecanav.forked import Forked
+from mecanav.sim.recording import Recording
+
+COST = {"path": 3, "tracking_error": 2, "wheels": 3, "sonar": 2, "estimates": 3}
+"""Rough relative drawing time of each standard plot (measured on Example 1), to share them."""
+
+
+def prepare() -> None:
+    """Import matplotlib's figure, Agg canvas and patches, and draw a tiny figure with text."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
+    fig = Figure(figsize=(1, 1))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.plot([0.0, 1.0], [0.0, 1.0], "k--", label="a")
+    ax.add_patch(Circle((0.5, 0.5), 0.1))
+    ax.set_title("θ −")
+    ax.legend(fontsize=8)
+    fig.canvas.draw()
+
+
+def share(plots: Sequence[str]) -> tuple[list[str], list[str]]:
+    """The plots split in two groups of about equal drawing time (largest first)."""
+    groups: tuple[list[str], list[str]] = ([], [])
+    load = [0, 0]
+    for p in sorted(plots, key=lambda p: -COST.get(p, 2)):
+        i = 0 if load[0] <= load[1] else 1
+        groups[i].append(p)
+        load[i] += COST.get(p, 2)
+    return groups
+
+
+def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
+    """In the first child: draw one group here and the other in a forked copy."""
+    from mecanav.viz.plots import plot_pngs
+
+    mine, theirs = share(plots)
+    if not theirs:
+        return plot_pngs(rec, name, mine)
+    with Forked(job=lambda: plot_pngs(rec, name, theirs)) as other:
+        pngs = plot_pngs(rec, name, mine)
+        pngs |= other.result()
+    return pngs
+
+
+class PlotWorkers:
+    """A child that gets ready to draw now and draws a recording's plots when asked."""
+
+    def __init__(self) -> None:
+        """Fork the child (it imports matplotlib while the caller goes on)."""
+        self._plots: tuple[str, ...] | None = None
+        self._child: Forked | None = Forked(prepare)
+
+    def submit(self, rec: Recording, name: str, plots: Sequence[str]) -> None:
+        """Start drawing ``plots`` of ``rec`` (once only); :meth:`write` writes them."""
+        if self._child is None or self._plots is not None:
+            raise RuntimeError("these plot workers have been used or closed")
+        self._plots = tuple(plots)
+        self._child.send(_draw_shared, rec, name, self._plots)
+
+    def write(self, out_dir: Path) -> list[Path]:
+        """Wait for the plots submitted and write them into ``out_dir``; returns the files
+        in the order of the plots asked for (a plot whose channels the run lacks writes
+        none)."""
+        if self._child is None or self._plots is None:
+            raise RuntimeError("no plots were submitted to these plot workers")
+        try:
+            pngs = self._child.result()
+        finally:
+            self.close()
+        files = []
+        for p in self._plots:
+            if p in pngs:
+                path = Path(out_dir) / f"{p}.png"
+                path.write_bytes(pngs[p])
+                files.append(path)
+        return files
+
+    def close(self) -> None:
+        """End the child (it has ended already if its plots were written)."""
+        if self._child is not None:
+            self._child.close()
+            self._child = None
+
+    def __enter__(self) -> PlotWorkers:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
