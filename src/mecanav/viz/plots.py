@@ -24,6 +24,9 @@ if TYPE_CHECKING:
 WHEELS = ("FL", "FR", "RL", "RR")
 DPI = 120
 """Resolution of the PNG files [dots per inch]."""
+PNG_COMPRESS_LEVEL = 1
+"""zlib level of the PNG files, 0-9: 1 encodes in about half the time of Pillow's default
+(6), for files about 15 % larger (measured on Example 1's five plots)."""
 
 
 def _figure(width_in: float, height_in: float, margins: dict[str, float]) -> Figure:
@@ -42,7 +45,7 @@ Target = Path | BinaryIO
 
 
 def _save(fig: Figure, path: Target) -> Target:
-    fig.savefig(path, dpi=DPI, format="png")
+    fig.savefig(path, dpi=DPI, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
 
