@@ -193,3 +193,15 @@ def test_the_files_are_the_same_with_forked_workers(tmp_path: Path) -> None:
         if name != "summary.json":
             a = (tmp_path / "serial" / name).read_bytes()
             assert a == (tmp_path / "beside" / name).read_bytes(), name
+
+
+def test_the_plots_are_shared_in_two_groups_of_about_equal_time() -> None:
+    from mecanav.viz.plot_workers import COST, share
+    from mecanav.viz.plots import PLOTS
+
+    a, b = share(list(PLOTS))
+    assert sorted(a + b) == sorted(PLOTS) and not set(a) & set(b)
+    load = sorted(sum(COST[p] for p in g) for g in (a, b))
+    assert load[1] - load[0] <= min(COST.values())
+    assert share(["path"]) == (["path"], [])
+    assert share([]) == ([], [])

@@ -190,12 +190,12 @@ def run(
                 plan_for(sc)
         except ValueError as exc:
             _fail(f"{sc.source}: {exc}", 2)
-    workers = _plot_workers(chosen)  # first: matplotlib loads there while the run goes on
     from mecanav.runner import run_scenario
     from mecanav.sim.simulator import DivergenceError
 
-    progress = RunProgress()
+    progress, workers = RunProgress(), None
     try:
+        workers = _plot_workers(chosen)  # matplotlib loads there while the run goes on
         result = run_scenario(
             sc, out_dir, plots=chosen, progress=progress, workers=workers, twin_beside=True
         )

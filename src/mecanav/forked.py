@@ -128,6 +128,7 @@ class Forked:
                     break
                 self._grandchildren.append(value)
         except (EOFError, pickle.UnpicklingError) as exc:
+            interrupts.check()  # a signal to the whole group ended the child: that is the news
             raise ChildError("a worker process ended without a result") from exc
         if kind == "error":
             raise value

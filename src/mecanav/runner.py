@@ -77,9 +77,10 @@ def _simulate_with_twin(
         return rec, simulate(
             obstacle_free_twin(scenario), report("simulating the obstacle-free twin")
         )
-    from mecanav.warmup import first_dispatch
+    if scenario.simulation.kernels == "compiled":
+        from mecanav.warmup import first_dispatch
 
-    first_dispatch()  # numba's set-up once, before the fork: the child has it too
+        first_dispatch()  # numba's set-up once, before the fork: the child has it too
     twin_sc = obstacle_free_twin(scenario)
     with forked.Forked(job=lambda: simulate(twin_sc)) as child:
         rec = run(batch, scenario.simulation, progress=report("simulating")).world(0)

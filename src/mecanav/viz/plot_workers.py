@@ -19,8 +19,8 @@ from pathlib import Path
 from mecanav.forked import Forked
 from mecanav.sim.recording import Recording
 
-COST = {"path": 3, "tracking_error": 2, "wheels": 3, "sonar": 2, "estimates": 3}
-"""Rough relative drawing time of each standard plot (measured on Example 1), to share them."""
+COST = {"path": 12, "tracking_error": 15, "wheels": 17, "sonar": 10, "estimates": 19}
+"""Drawing time of each standard plot [10 ms], measured on Example 1, to share them out."""
 
 
 def prepare() -> None:
@@ -40,14 +40,18 @@ def prepare() -> None:
 
 
 def share(plots: Sequence[str]) -> tuple[list[str], list[str]]:
-    """The plots split in two groups of about equal drawing time (largest first)."""
-    groups: tuple[list[str], list[str]] = ([], [])
-    load = [0, 0]
-    for p in sorted(plots, key=lambda p: -COST.get(p, 2)):
-        i = 0 if load[0] <= load[1] else 1
-        groups[i].append(p)
-        load[i] += COST.get(p, 2)
-    return groups
+    """The plots split in two groups whose drawing times (:data:`COST`) are the closest
+    (the larger group first; ties go to the first such split in order)."""
+    plots = list(plots)
+    best: tuple[int, list[str], list[str]] | None = None
+    for mask in range(2 ** len(plots)):
+        a = [p for i, p in enumerate(plots) if mask >> i & 1]
+        b = [p for i, p in enumerate(plots) if not mask >> i & 1]
+        cost = (sum(COST.get(p, 15) for p in a), sum(COST.get(p, 15) for p in b))
+        if cost[0] >= cost[1] and (best is None or cost[0] < best[0]):
+            best = (cost[0], a, b)
+    assert best is not None
+    return best[1], best[2]
 
 
 def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
