@@ -14,7 +14,8 @@ drawn uniformly over that duration, and is checked: the exit code is 0 (finished
 128 + the signal (or the signal itself, when it came before Python let the command handle
 it, or 1 when SIGINT came while the interpreter itself was starting, before any mecanav code);
 the output folder is absent or complete; no hidden ``.mecanav-*`` folder is left; no
-traceback from mecanav on stderr. Prints each moment's outcome and the counts.
+process of the command's session (its forked children) outlives it; no traceback from
+mecanav on stderr. Prints each moment's outcome and the counts.
 """
 
 from __future__ import annotations
@@ -64,6 +65,8 @@ def one_run(work: Path, sig: int | None, delay_s: float) -> tuple[str, float]:
         problems.append(f"exit {code}")
     if "Traceback" in stderr and code != -(sig or 0) and not startup:
         problems.append("traceback")
+    if "\nleft: " in stderr:
+        problems.append("a child process outlived the command")
     outcome = "finished" if code == 0 else ("interrupted" if code > 1 else "killed by signal")
     if startup:
         outcome = "interpreter start-up (Python exits 1 itself)"
@@ -82,19 +85,38 @@ BENCH_ARGS = [
 
 def signalled(args: list[str], sig: int | None, delay_s: float) -> tuple[int, str, float]:
     """``mecanav ARGS`` signalled with ``sig`` after ``delay_s`` (None: not signalled):
-    (exit code, stderr, wall time [s])."""
+    (exit code, stderr, wall time [s]). The command runs in a session of its own; a process
+    of that session still there once it has exited is reported on stderr as ``left: PIDS``."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(
         [sys.executable, "-m", "mecanav", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=True,
     )
     if sig is not None:
         time.sleep(delay_s)
         proc.send_signal(sig)
     _, stderr = proc.communicate()
-    return proc.returncode, stderr, time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    left = session_processes(proc.pid)
+    if left:
+        stderr += f"\nleft: {' '.join(map(str, left))}"
+    return proc.returncode, stderr, wall
+
+
+def session_processes(session: int) -> list[int]:
+    """Live processes (not zombies) of a session (Linux; elsewhere none are seen)."""
+    found = []
+    for entry in Path("/proc").glob("[0-9]*"):
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == session and fields[0] != "Z":
+            found.append(int(entry.name))
+    return found
 
 
 def bench_call(out: Path, sig: int | None, delay_s: float) -> tuple[int, str, float]:
