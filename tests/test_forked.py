@@ -205,3 +205,9 @@ def test_the_plots_are_shared_in_two_groups_of_about_equal_time() -> None:
     assert load[1] - load[0] <= min(COST.values())
     assert share(["path"]) == (["path"], [])
     assert share([]) == ([], [])
+
+
+def test_mecanav_fork_never_turns_forking_off(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert forked.available()
+    monkeypatch.setenv(forked.FORK_ENV, "never")
+    assert not forked.available()

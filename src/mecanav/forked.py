@@ -22,8 +22,8 @@ The parent ends a child with :meth:`Forked.close` (SIGKILL, then waits for it), 
 the parent becomes a sub-reaper (``PR_SET_CHILD_SUBREAPER``) so that such a grandchild, whose
 own parent was killed, is handed to it and waited for too.
 
-Forking is used only on Linux (:func:`available`); elsewhere the same work runs in turn in
-the process itself.
+Forking is used only on Linux with two CPUs or more, and not with ``MECANAV_FORK=never``
+(:func:`available`); otherwise the same work runs in turn in the process itself.
 """
 
 from __future__ import annotations
@@ -43,9 +43,18 @@ _PR_SET_PDEATHSIG = 1
 _PR_SET_CHILD_SUBREAPER = 36
 
 
+FORK_ENV = "MECANAV_FORK"
+"""Environment variable: "never" makes :func:`available` false (the work runs in turn)."""
+
+
 def available() -> bool:
-    """Whether jobs may run in forked children (Linux: fork and the parent-death signal)."""
-    return sys.platform.startswith("linux") and hasattr(os, "fork")
+    """Whether jobs may run in forked children: on Linux (fork and the parent-death signal),
+    with at least two CPUs to run on, unless ``MECANAV_FORK=never``."""
+    if os.environ.get(FORK_ENV, "").strip().lower() == "never":
+        return False
+    if not (sys.platform.startswith("linux") and hasattr(os, "fork")):
+        return False
+    return len(os.sched_getaffinity(0)) >= 2
 
 
 def _prctl(option: int, value: int) -> None:
