@@ -221,7 +221,10 @@ def _plot_workers(plots: tuple[str, ...]) -> Any:
         return None
     from mecanav.viz.plot_workers import PlotWorkers
 
-    return PlotWorkers()
+    try:
+        return PlotWorkers()
+    except OSError:  # no process to be had (EAGAIN, ENOMEM): the plots are drawn here
+        return None
 
 
 def _animate(run_dir: Path, out: Path, fps: float, speed: float) -> None:

@@ -7,6 +7,7 @@ here.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -70,21 +71,25 @@ def _simulate_with_twin(
     or ``twin`` is false); with ``beside``, the twin runs in a forked child meanwhile."""
     twin = twin and bool(scenario.obstacles)
     batch = build_batch([scenario])
-    if not (twin and beside and forked.available()):
-        rec = run(batch, scenario.simulation, progress=report("simulating")).world(0)
-        if not twin:
-            return rec, None
-        return rec, simulate(
-            obstacle_free_twin(scenario), report("simulating the obstacle-free twin")
-        )
-    if scenario.simulation.kernels == "compiled":
-        from mecanav.warmup import first_dispatch
+    child = None
+    if twin and beside and forked.available():
+        if scenario.simulation.kernels == "compiled":
+            from mecanav.warmup import first_dispatch
 
-        first_dispatch()  # numba's set-up once, before the fork: the child has it too
-    twin_sc = obstacle_free_twin(scenario)
-    with forked.Forked(job=lambda: simulate(twin_sc)) as child:
+            first_dispatch()  # numba's set-up once, before the fork: the child has it too
+        twin_sc = obstacle_free_twin(scenario)
+        with contextlib.suppress(OSError):  # no process to be had: the twin runs here after
+            child = forked.Forked(job=lambda: simulate(twin_sc))
+    try:
         rec = run(batch, scenario.simulation, progress=report("simulating")).world(0)
-        return rec, child.result()
+        if child is not None:
+            return rec, child.result()
+    finally:
+        if child is not None:
+            child.close()
+    if not twin:
+        return rec, None
+    return rec, simulate(obstacle_free_twin(scenario), report("simulating the obstacle-free twin"))
 
 
 def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
