@@ -73,8 +73,8 @@ def test_close_kills_a_busy_child_and_its_own_child() -> None:
     assert pid is not None and _alive(pid)
     child.close()
     assert not _alive(pid)
-    for g in child._grandchildren:
-        assert not _alive(g)
+    assert len(child._grandchildren) == 1  # read from the dead child's pipe
+    assert not _alive(child._grandchildren[0])
 
 
 CHILD_PRINTS = """

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import io
 import os
 import pickle
 import signal
@@ -146,13 +147,18 @@ class Forked:
     def close(self) -> None:
         """End the child (SIGKILL) and wait for it, and for its children handed to us."""
         with interrupts.deferred():
-            for f in (self._job, self._result):
-                if f is not None and not f.closed:
-                    with contextlib.suppress(OSError):
-                        f.close()
+            if self._job is not None and not self._job.closed:
+                with contextlib.suppress(OSError):
+                    self._job.close()
             if self.pid is not None:
-                _kill_and_wait(self.pid, self._grandchildren)
+                _kill(self.pid)
                 self.pid = None
+            if self._result is not None and not self._result.closed:
+                self._grandchildren += _pids_left(self._result)  # the child is dead: EOF
+                self._result.close()
+            for g in self._grandchildren:  # killed by their parent-death signal
+                with contextlib.suppress(ChildProcessError):  # their own parent waited for them
+                    os.waitpid(g, 0)
 
     def __enter__(self) -> Forked:
         return self
@@ -161,16 +167,29 @@ class Forked:
         self.close()
 
 
-def _kill_and_wait(pid: int, grandchildren: list[int]) -> None:
-    """Kill child ``pid`` and wait for it; then wait for those of its own children that were
-    handed to this process when it died (the parent-death signal kills them)."""
+def _kill(pid: int) -> None:
+    """Kill child ``pid`` and wait for it."""
     with contextlib.suppress(ProcessLookupError):
         os.kill(pid, signal.SIGKILL)
     with contextlib.suppress(ChildProcessError):
         os.waitpid(pid, 0)
-    for g in grandchildren:
-        with contextlib.suppress(ChildProcessError):  # its own parent had waited for it
-            os.waitpid(g, 0)
+
+
+def _pids_left(pipe: Any) -> list[int]:
+    """The grandchildren's pids still unread in a dead child's result pipe."""
+    try:
+        data = pipe.read()
+    except OSError:
+        return []
+    stream, pids = io.BytesIO(data), []
+    while stream.tell() < len(data):
+        try:
+            kind, value = pickle.load(stream)
+        except Exception:  # a message cut short by the kill
+            break
+        if kind == "pid":
+            pids.append(value)
+    return pids
 
 
 def _serve(
@@ -186,6 +205,8 @@ def _serve(
         _become_child(parent)
         for fd in parent_ends:
             os.close(fd)
+        for up in _upstream:  # a grandchild: its parent's pipe to its own parent is not its
+            os.close(up.fileno())
         out = os.fdopen(res_w, "wb")
         _upstream[:] = [out]
         try:
