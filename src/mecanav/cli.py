@@ -192,10 +192,11 @@ def run(
             _fail(f"{sc.source}: {exc}", 2)
     from mecanav.runner import run_scenario
     from mecanav.sim.simulator import DivergenceError
+    from mecanav.viz.plot_workers import start_plot_workers
 
     progress, workers = RunProgress(), None
     try:
-        workers = _plot_workers(chosen)  # matplotlib loads there while the run goes on
+        workers = start_plot_workers(chosen)  # matplotlib loads there while the run goes on
         result = run_scenario(
             sc, out_dir, plots=chosen, progress=progress, workers=workers, twin_beside=True
         )
@@ -211,20 +212,6 @@ def run(
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
     if animate:
         _animate(out_dir, out_dir / "animation.gif", 10.0, 1.0)
-
-
-def _plot_workers(plots: tuple[str, ...]) -> Any:
-    """Forked processes that get ready to draw ``plots`` now (None: no plot, or no fork here)."""
-    from mecanav import forked
-
-    if not plots or not forked.available():
-        return None
-    from mecanav.viz.plot_workers import PlotWorkers
-
-    try:
-        return PlotWorkers()
-    except OSError:  # no process to be had (EAGAIN, ENOMEM): the plots are drawn here
-        return None
 
 
 def _animate(run_dir: Path, out: Path, fps: float, speed: float) -> None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from mecanav import forked
 from mecanav.forked import Forked
 from mecanav.sim.recording import Recording
 
@@ -111,3 +112,14 @@ class PlotWorkers:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def start_plot_workers(plots: Sequence[str]) -> PlotWorkers | None:
+    """Plot workers getting ready to draw ``plots`` now; None when there is no plot to draw,
+    no forking here (:func:`mecanav.forked.available`) or no process to be had."""
+    if not plots or not forked.available():
+        return None
+    try:
+        return PlotWorkers()
+    except OSError:  # EAGAIN, ENOMEM: the plots are drawn by the caller
+        return None

@@ -26,7 +26,8 @@ DPI = 120
 """Resolution of the PNG files [dots per inch]."""
 PNG_COMPRESS_LEVEL = 1
 """zlib level of the PNG files, 0-9: 1 encodes in about half the time of Pillow's default
-(6), for files about 15 % larger (measured on Example 1's five plots)."""
+(6), for files about 18 % larger (Example 1's five plots: 497 KB instead of 423 KB; the
+same pixels)."""
 
 
 def _figure(width_in: float, height_in: float, margins: dict[str, float]) -> Figure:
