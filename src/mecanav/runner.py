@@ -68,15 +68,17 @@ def _simulate_with_twin(
     scenario: Scenario, twin: bool, report: Callable[[str], Any], beside: bool
 ) -> tuple[Recording, Recording | None]:
     """The run of ``scenario`` and of its obstacle-free twin (None when it has no obstacles
-    or ``twin`` is false); with ``beside``, the twin runs in a forked child meanwhile."""
+    or ``twin`` is false); with ``beside`` (the command's way), numba's first dispatch skips
+    its BLAS probe (:func:`mecanav.warmup.first_dispatch`) and the twin runs in a forked
+    child meanwhile."""
     twin = twin and bool(scenario.obstacles)
     batch = build_batch([scenario])
     child = None
-    if twin and beside and forked.available():
-        if scenario.simulation.kernels == "compiled":
-            from mecanav.warmup import first_dispatch
+    if beside and scenario.simulation.kernels == "compiled":
+        from mecanav.warmup import first_dispatch
 
-            first_dispatch()  # numba's set-up once, before the fork: the child has it too
+        first_dispatch()  # numba's set-up once, before the fork: the child has it too
+    if twin and beside and forked.available():
         twin_sc = obstacle_free_twin(scenario)
         with contextlib.suppress(OSError):  # no process to be had: the twin runs here after
             child = forked.Forked(job=lambda: simulate(twin_sc))
@@ -120,7 +122,10 @@ def run_scenario(
 
     With ``workers`` (started by the caller, as early as it can), the plots are drawn by
     those forked processes; with ``twin_beside``, the twin is simulated in a forked child
-    beside the main run (:mod:`mecanav.forked`). The files are the same either way.
+    beside the main run (:mod:`mecanav.forked`), and numba's first dispatch skips its BLAS
+    probe, which the kernels do not need (:func:`mecanav.warmup.first_dispatch`; a process
+    that compiles its own numba code with ``np.dot`` should leave it false). The files are
+    the same either way.
 
     Raises:
         OutputError: if ``out_dir`` cannot be written.

@@ -86,7 +86,7 @@ def _no_blas_probe() -> Iterator[None]:
     whether ``np.dot`` and friends can be compiled (about 0.25 s). No kernel of mecanav uses
     them (tested), so the probe is answered "no" by a ``None`` entry in ``sys.modules`` for
     the module it imports; the entry is removed afterwards, so scipy.linalg imports normally
-    later. If scipy.linalg is already loaded, nothing is changed.
+    later. If the probe has run already or scipy's BLAS module is loaded, nothing changes.
     """
     if _BLAS_MODULE in sys.modules or "numba.np.arraymath" in sys.modules:
         yield
