@@ -36,6 +36,20 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _children_of(pid: int | None) -> list[int]:
+    """Live processes whose parent is ``pid``."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
 def test_a_job_sent_later_and_a_job_given_at_the_fork_both_return() -> None:
     with Forked() as child:
         child.send(_twice, 21)
@@ -68,7 +82,10 @@ def test_close_kills_a_busy_child_and_its_own_child() -> None:
             inner.result()
 
     child = Forked(job=nested)
-    time.sleep(0.3)  # the grandchild exists and its pid reached us
+    for _ in range(200):  # until the grandchild exists
+        if _children_of(child.pid):
+            break
+        time.sleep(0.025)
     pid = child.pid
     assert pid is not None and _alive(pid)
     child.close()
