@@ -192,16 +192,22 @@ def run(
             _fail(f"{sc.source}: {exc}", 2)
     from mecanav.runner import run_scenario
     from mecanav.sim.simulator import DivergenceError
+    from mecanav.viz.plot_workers import start_plot_workers
 
-    progress = RunProgress()
+    progress, workers = RunProgress(), None
     try:
-        result = run_scenario(sc, out_dir, plots=chosen, progress=progress)
+        workers = start_plot_workers(chosen)  # matplotlib loads there while the run goes on
+        result = run_scenario(
+            sc, out_dir, plots=chosen, progress=progress, workers=workers, twin_beside=True
+        )
     except OutputError as exc:
         _fail(str(exc), 2)
     except DivergenceError as exc:
         _fail(f"{sc.source}: {exc}", 2)
     finally:
         progress.close()
+        if workers is not None:
+            workers.close()
     console.print(summary_table(result.summary, f"mecanav run: {sc.name}"))
     console.print(f"files written to {out_dir}/: " + ", ".join(p.name for p in result.files))
     if animate:
