@@ -87,3 +87,15 @@ def test_warmup_compiles_every_kernel() -> None:
                  "sonar (ranges)", "tracker (kalman)", "planner (priority)",
                  "sensor health monitor"):  # fmt: skip
         assert name in KERNELS and name in res.stdout
+    assert "bytecode of the package" in res.stdout
+
+
+def test_byte_compile_writes_the_bytecode_of_every_module() -> None:
+    import importlib.util
+
+    import mecanav
+    from mecanav.warmup import byte_compile
+
+    assert byte_compile()
+    sources = list(Path(mecanav.__file__).parent.rglob("*.py"))
+    assert sources and all(Path(importlib.util.cache_from_source(str(p))).exists() for p in sources)

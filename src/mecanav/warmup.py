@@ -109,12 +109,33 @@ def first_dispatch() -> float:
     return time.perf_counter() - t0
 
 
+def byte_compile() -> bool:
+    """Write the bytecode of every module of the package next to its source (``__pycache__``),
+    so that later processes load it instead of compiling the sources on every start (Python
+    writes it itself on import, except where ``PYTHONDONTWRITEBYTECODE`` is set). Returns
+    whether every file was compiled; a folder that cannot be written is skipped quietly."""
+    import compileall
+    import io
+    from pathlib import Path
+
+    package = Path(__file__).resolve().parent
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        try:
+            return bool(compileall.compile_dir(package, quiet=2, workers=1))
+        except OSError:
+            return False
+
+
 def warm_all() -> list[tuple[str, float]]:
-    """Compile or load every kernel; returns (name, seconds) for each, numba's import first."""
+    """Byte-compile the package, then compile or load every kernel; returns (name, seconds)
+    for each step, numba's import after the bytecode."""
+    t0 = time.perf_counter()
+    byte_compile()
+    times = [("bytecode of the package", time.perf_counter() - t0)]
     t0 = time.perf_counter()
     import numba  # noqa: F401  (its import time is part of what every first call pays)
 
-    times = [("import numba", time.perf_counter() - t0)]
+    times.append(("import numba", time.perf_counter() - t0))
     for name, warm in KERNELS.items():
         t0 = time.perf_counter()
         warm()
