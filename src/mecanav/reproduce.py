@@ -80,9 +80,22 @@ class ExampleResult:
     summaries: dict[str, dict[str, Any]]
 
 
+def with_fixed_extent(scenario: Scenario) -> Scenario:
+    """The scenario with its tracker assuming the one obstacle radius of the paper
+    (``extent = "fixed"``, where the tracker has that option): the tables reproduce the
+    paper's perception, whatever size estimate the tracker's default makes."""
+    perception = scenario.perception
+    if not hasattr(perception.options, "extent"):
+        return scenario
+    options = dataclasses.replace(perception.options, extent="fixed")
+    return dataclasses.replace(
+        scenario, perception=dataclasses.replace(perception, options=options)
+    )
+
+
 def run_example(paper: PaperExample) -> ExampleResult:
     """Run one example: its obstacle-free twin and both variants."""
-    base = load_scenario(packaged_scenario(paper.scenario_file))
+    base = with_fixed_extent(load_scenario(packaged_scenario(paper.scenario_file)))
     twin = simulate(obstacle_free_twin(base))
     runs, summaries = {}, {}
     for method in VARIANTS:

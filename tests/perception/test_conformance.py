@@ -98,6 +98,7 @@ class EchoTracker(TrackerBase):
             n_readings=readonly(valid.astype(np.int64)),
             last_seen_s=readonly(np.where(valid, t, np.nan)),
             direction=readonly(direction),
+            radius_m=readonly(np.where(valid, self.options.obstacle_radius_m, np.nan)),
         )
 
     def update_state(self, state: EchoState, inp: TrackerInput) -> EchoState:

@@ -7,7 +7,8 @@ dropouts) and raises :class:`TrackerCheckError` at the first breach of the contr
 
 - shapes and dtypes of the track table, and its invariants (ids unique within a world, empty
   slots NaN with 0 readings and direction 0, valid slots finite with at least one reading,
-  directions in {-1, 0, 1}, a covariance all finite or all NaN per slot);
+  directions in {-1, 0, 1}, a covariance all finite or all NaN per slot, a radius NaN in the
+  empty slots and > 0 in the valid ones);
 - purity: ``update`` leaves the previous state and every array of its input as they were;
 - read-only state: every array of a state and of a table is read-only;
 - determinism: the same input (same seeds) gives the same tables, bit for bit;
@@ -164,6 +165,11 @@ def check_table(name: str, tracks: Tracks, n_worlds: int, capacity: int, t_s: fl
         raise _fail(name, "a valid track without readings")
     if not np.all(np.isin(tracks.direction, (-1, 0, 1))):
         raise _fail(name, "a direction outside {-1, 0, 1}")
+    radius = tracks.radius_m
+    if not isinstance(radius, np.ndarray) or radius.shape != (n_worlds, capacity):
+        raise _fail(name, f"tracks.radius_m: expected ({n_worlds}, {capacity}) floats")
+    if not np.all(np.isnan(radius[empty])) or not np.all(radius[valid] > 0.0):
+        raise _fail(name, "tracks.radius_m: not NaN in an empty slot or not > 0 in a valid one")
     cov = tracks.covariance[valid].reshape(-1, 16)
     finite = np.isfinite(cov)
     if not np.all(finite.all(axis=1) | np.isnan(cov).all(axis=1)):

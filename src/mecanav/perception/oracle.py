@@ -84,6 +84,7 @@ def _empty_table(n: int, capacity: int) -> Tracks:
         n_readings=readonly(np.zeros((n, capacity), dtype=np.int64)),
         last_seen_s=readonly(np.full((n, capacity), np.nan)),
         direction=readonly(np.zeros((n, capacity), dtype=np.int8)),
+        radius_m=readonly(np.full((n, capacity), np.nan)),
     )
 
 
@@ -169,6 +170,7 @@ def _table(
     birth = np.full(shape, np.nan)
     n_readings = np.zeros(shape, dtype=np.int64)
     last_seen = np.full(shape, np.nan)
+    radius = np.full(shape, np.nan)
     track_id[rows, slot] = memory["obstacle_id"][rows, cols]
     position[rows, slot] = inp.world.centres_m[rows, cols]
     velocity[rows, slot] = inp.world.velocities_m_s[rows, cols]
@@ -176,6 +178,7 @@ def _table(
     birth[rows, slot] = memory["first_seen_s"][rows, cols]
     n_readings[rows, slot] = memory["n_readings"][rows, cols]
     last_seen[rows, slot] = memory["last_seen_s"][rows, cols]
+    radius[rows, slot] = inp.world.radii_m[rows, cols]
     direction = crossing_direction(velocity, np.asarray(inp.path_dir, dtype=float), min_speed_m_s)
     return track_table(
         t_s,
@@ -187,6 +190,7 @@ def _table(
         n_readings=readonly(n_readings),
         last_seen_s=readonly(last_seen),
         direction=readonly(direction),
+        radius_m=readonly(radius),
     )
 
 

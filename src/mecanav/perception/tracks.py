@@ -38,6 +38,10 @@ class Tracks:
         direction: (N, T) int8 crossing direction relative to the path direction: +1 when
             cross(path_dir, v) > 0 (the obstacle moves right to left, toward the path's left
             side), -1 for left to right, 0 when unknown, too slow or static.
+        radius_m: (N, T) estimated obstacle radius [m], NaN in empty slots: the kalman
+            tracker's size estimate (its assumed ``obstacle_radius_m`` while it has none or with
+            ``extent = "fixed"``), the truth for the oracle, the assumed radius for two_point.
+            None (a table built by hand) means unknown: readers take their assumed radius.
     """
 
     track_id: np.ndarray
@@ -48,6 +52,7 @@ class Tracks:
     n_readings: np.ndarray
     last_seen_s: np.ndarray
     direction: np.ndarray
+    radius_m: np.ndarray | None = None
 
     @property
     def valid(self) -> np.ndarray:
@@ -102,6 +107,7 @@ def track_table(
     n_readings: np.ndarray,
     last_seen_s: np.ndarray,
     direction: np.ndarray,
+    radius_m: np.ndarray | None = None,
 ) -> Tracks:
     """The track table from a state's arrays, which hold NaN in the empty slots (0 readings).
 
@@ -119,7 +125,14 @@ def track_table(
         n_readings=n_readings,
         last_seen_s=last_seen_s,
         direction=direction,
+        radius_m=radius_m,
     )
+
+
+def assumed_radius(track_id: np.ndarray, radius_m: float) -> np.ndarray:
+    """(N, T) read-only radius column of a tracker that assumes one radius: ``radius_m`` [m] on
+    the occupied slots, NaN on the empty ones."""
+    return readonly(np.where(track_id >= 0, float(radius_m), np.nan))
 
 
 def crossing_direction(

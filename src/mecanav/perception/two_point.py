@@ -31,7 +31,13 @@ from mecanav.perception.base import (
 )
 from mecanav.perception.config import SonarTrackerOptions, register_tracker
 from mecanav.perception.geometry import detection_centres
-from mecanav.perception.tracks import Tracks, crossing_direction, readonly, track_table
+from mecanav.perception.tracks import (
+    Tracks,
+    assumed_radius,
+    crossing_direction,
+    readonly,
+    track_table,
+)
 
 
 @dataclass(frozen=True)
@@ -229,8 +235,9 @@ def update_state(state: TwoPointState, inp: TrackerInput, cfg: TwoPointOptions) 
     return TwoPointState(t_s=t_s, path_dir=path, covariance=state.covariance, **frozen)
 
 
-def state_tracks(state: TwoPointState, min_speed_m_s: float) -> Tracks:
-    """Track table of a two-point state: views of its arrays; NaN covariance."""
+def state_tracks(state: TwoPointState, min_speed_m_s: float, radius_m: float) -> Tracks:
+    """Track table of a two-point state: views of its arrays; NaN covariance; the assumed
+    obstacle radius ``radius_m`` [m] for every track."""
     direction = crossing_direction(state.velocity_m_s, state.path_dir, min_speed_m_s)
     return track_table(
         state.t_s,
@@ -242,6 +249,7 @@ def state_tracks(state: TwoPointState, min_speed_m_s: float) -> Tracks:
         n_readings=state.n_readings,
         last_seen_s=state.last_seen_s,
         direction=readonly(direction),
+        radius_m=assumed_radius(state.track_id, radius_m),
     )
 
 
@@ -261,7 +269,7 @@ class TwoPointTracker(TrackerBase):
 
     def table(self, state: TwoPointState) -> Tracks:
         """The track table of ``state`` (see :func:`state_tracks`)."""
-        return state_tracks(state, self.config.min_speed_m_s)
+        return state_tracks(state, self.config.min_speed_m_s, self.options.obstacle_radius_m)
 
 
 @register_tracker("two_point", TwoPointOptions)

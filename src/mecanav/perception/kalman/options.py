@@ -13,10 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.bounds import bounded, check_bounds
 from mecanav.perception.config import SonarTrackerOptions
 
 MEASUREMENT_MODELS = ("cone", "centre")
 """Accepted values of :attr:`KalmanOptions.measurement_model`."""
+EXTENTS = ("fixed", "estimated")
+"""Accepted values of :attr:`KalmanOptions.extent`."""
 
 
 @dataclass(frozen=True)
@@ -85,9 +88,43 @@ class KalmanOptions(SonarTrackerOptions):
     """A direction is reported only when the cross-path velocity exceeds this many of its
     standard deviations; below, 0 (unknown). 1 cuts the ticks with a wrong direction on the
     benchmark's crossings from about 6% to under 1%."""
+    extent: str = "estimated"
+    """"estimated": each track's echo points are fitted with a standing circle
+    (:mod:`mecanav.perception.kalman.extent`), and while the fit holds the table reports its
+    centre, velocity 0 and its radius; "fixed": every disc has ``obstacle_radius_m`` and the
+    table is the filter's."""
+    extent_memory_s: float = bounded(1.0, "(0, 600]", "s")
+    """Time constant of the exponential fading of the circle fit's older echo points [s]. On a
+    pass-by of a static disc of 0.15, 0.3 and 0.45 m, 1 s ends within 0.05 m of the radius,
+    3 s up to 0.1 m above it (the first echoes are placed toward a poor centre)."""
+    extent_gate_m: float = bounded(0.2, "(0, 10]", "m")
+    """An echo point farther than this from every track's rim is not fitted [m]."""
+    extent_min_points: float = bounded(8.0, "[3, 1000]")
+    """The fit holds only with at least this many (faded) echo points [-]."""
+    extent_std_m: float = bounded(0.05, "(0, 10]", "m")
+    """... and a standard deviation of its centre below this [m]."""
+    extent_residual_m: float = bounded(0.03, "(0, 10]", "m")
+    """... and an RMS distance of its echo points from the circle below this [m]: a moving
+    disc's echo points do not lie on one standing circle."""
+    extent_max_alignment: float = bounded(0.95, "(0, 1]")
+    """... and the points spread over the rim: the mean of their unit directions from the
+    centre shorter than this (1: all from one side; 0.95 is an even spread over ±32°) [-]."""
+    extent_min_m: float = bounded(0.12, "(0, 10]", "m")
+    """A fitted circle smaller than this does not hold [m]: early fits of a few echoes of a far
+    or moving disc come out at 0.05-0.1 m; a smaller disc keeps the assumed radius."""
+    extent_max_m: float = bounded(0.5, "(0, 10]", "m")
+    """Largest radius the fit reports (larger fits are clamped to it) [m]."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.extent not in EXTENTS:
+            raise ValueError(f"extent: must be one of {EXTENTS} (got {self.extent!r})")
+        check_bounds(self)
+        if not self.extent_min_m <= self.obstacle_radius_m <= self.extent_max_m:
+            raise ValueError(
+                "extent_min_m, extent_max_m: must hold obstacle_radius_m between them "
+                f"(got {self.extent_min_m}, {self.extent_max_m})"
+            )
         if self.measurement_model not in MEASUREMENT_MODELS:
             raise ValueError(
                 f"measurement_model: must be one of {MEASUREMENT_MODELS} "

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mecanav.perception.kalman.extent import Extent
 from mecanav.perception.tracks import readonly
 
 
@@ -38,6 +39,8 @@ class KalmanState:
         path_dir: (N, 2) unit path direction of the latest update.
         compact: The valid tracks of ``x`` and ``P`` gathered (:class:`Compact`), for
             :func:`state_tracks` and the next update; None to gather them there.
+        extent: The tracks' size fit (:class:`mecanav.perception.kalman.extent.Extent`) with
+            ``extent = "estimated"``; None before the first update or with "fixed".
     """
 
     t_s: float
@@ -51,6 +54,7 @@ class KalmanState:
     next_id: np.ndarray
     path_dir: np.ndarray
     compact: Compact | None = field(default=None, repr=False, compare=False)
+    extent: Extent | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)

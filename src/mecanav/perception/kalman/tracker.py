@@ -15,6 +15,7 @@ import numpy as np
 from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, tick_readings
 from mecanav.perception.config import register_tracker
 from mecanav.perception.kalman.association import associate, gate_check
+from mecanav.perception.kalman.extent import init_extent, update_extent, with_extent
 from mecanav.perception.kalman.lifecycle import birth_slots, expire_tracks, merge_tracks, reacquire
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.prediction import predict_cov_rows, predict_valid
@@ -22,7 +23,13 @@ from mecanav.perception.kalman.readings import ReadingRows, reading_rows
 from mecanav.perception.kalman.silence import clear_cones
 from mecanav.perception.kalman.state import Compact, KalmanState, Work, clear_slots, init_state
 from mecanav.perception.kalman.update import centre_step, cone_step
-from mecanav.perception.tracks import Tracks, readonly, track_table, world_column
+from mecanav.perception.tracks import (
+    Tracks,
+    assumed_radius,
+    readonly,
+    track_table,
+    world_column,
+)
 
 
 def _assimilate(w: Work, rd: ReadingRows, cfg: KalmanOptions) -> np.ndarray:
@@ -296,22 +303,37 @@ class KalmanTracker(TrackerBase):
         return compiled
 
     def init_state(self, n_worlds: int) -> KalmanState:
-        """Empty state for ``n_worlds`` worlds."""
-        return init_state(n_worlds, self.config.max_tracks)
+        """Empty state for ``n_worlds`` worlds (with empty size fits for "estimated")."""
+        state = init_state(n_worlds, self.config.max_tracks)
+        if self.options.extent != "estimated":
+            return state
+        return replace(state, extent=init_extent(n_worlds, self.config.max_tracks))
 
     def update_state(self, state: KalmanState, inp: TrackerInput) -> KalmanState:
-        """New state after the input of time ``inp.t_s`` (see :func:`update_state`)."""
+        """New state after the input of time ``inp.t_s`` (see :func:`update_state`), with the
+        tracks' size fit updated (``extent = "estimated"``)."""
         kernels = self._kernels(inp.t_s)
         if kernels is not None:
-            return kernels.update_state(state, inp, self.options, self._kernel_data[2])
-        return update_state(state, inp, self.options)
+            new = kernels.update_state(state, inp, self.options, self._kernel_data[2])
+        else:
+            new = update_state(state, inp, self.options)
+        if self.options.extent != "estimated":
+            return new
+        fit = update_extent(state.extent, new.track_id, new.x[..., :2], inp, self.options)
+        return replace(new, extent=fit)
 
     def table(self, state: KalmanState) -> Tracks:
-        """The track table of ``state`` (see :func:`state_tracks`)."""
+        """The track table of ``state`` (see :func:`state_tracks`); with ``extent =
+        "estimated"`` the fitted centres, velocities and radii where the fit holds."""
         kernels = self._kernels(state.t_s)
         if kernels is not None:
-            return kernels.state_tracks(state, self.options, self._kernel_data[2])
-        return state_tracks(state, self.options, self.config.min_speed_m_s)
+            tracks = kernels.state_tracks(state, self.options, self._kernel_data[2])
+        else:
+            tracks = state_tracks(state, self.options, self.config.min_speed_m_s)
+        cfg = self.options
+        if cfg.extent != "estimated":
+            return replace(tracks, radius_m=assumed_radius(state.track_id, cfg.obstacle_radius_m))
+        return with_extent(tracks, state.extent, cfg)
 
 
 _COMPILED: list = []

@@ -15,6 +15,8 @@ from mecanav.planning.avoidance.priority_options import PredictiveOptions
 
 SCAN_TRIGGERS = ("always", "stale", "off")
 STALL_SIDES = ("alternate", "cluster")
+TRACK_RADII = ("reported", "assumed")
+"""Accepted values of :attr:`ActiveOptions.track_radius`."""
 
 
 @dataclass(frozen=True)
@@ -95,8 +97,17 @@ class ActiveOptions(PredictiveOptions):
     (0, the default: it passes at once; the sonars do not see behind the robot, and on the
     tuning seeds backing off for 1-2 s did not raise the success)."""
 
+    track_radius: str = "reported"
+    """"reported": each track's safety distance is robot radius + the radius the tracker reports
+    for it (``Tracks.radius_m``: the kalman tracker's size estimate, the oracle's truth) +
+    clearance; "assumed": every track has ``obstacle_radius_m``, as ``priority_predictive``."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.track_radius not in TRACK_RADII:
+            raise ValueError(
+                f"track_radius: must be one of {', '.join(TRACK_RADII)} (got {self.track_radius!r})"
+            )
         if self.scan_trigger not in SCAN_TRIGGERS:
             raise ValueError(
                 f"scan_trigger: must be one of {', '.join(SCAN_TRIGGERS)} "

@@ -120,7 +120,7 @@ class Objects:
     valid: np.ndarray
     """(N, O) bool: the column holds an object."""
     safe_m: np.ndarray
-    """(O,) centre distance each column must keep [m]."""
+    """(N, O) centre distance each column must keep [m]."""
     n_tracks: int
     """T, the number of track columns."""
 
@@ -154,6 +154,9 @@ class PriorityPlanner:
         self.straight_index = names.index(0.0)
         self.speed = context.reference.speed_m_s
         self.safe_m = context.params.radius_m + options.obstacle_radius_m + options.clearance_m
+        self.track_radius = getattr(options, "track_radius", "assumed") == "reported"
+        """Whether each track's safety distance takes its reported radius (``priority_active``'s
+        ``track_radius``); else every track has ``obstacle_radius_m``."""
         self.echo_safe_m = context.params.radius_m + options.clearance_m + options.echo_extra_m
         self.trigger_safe_m = self.safe_m + options.trigger_margin_m
         self.return_speed = self.speed * np.tan(np.deg2rad(options.return_angle_deg))
@@ -211,6 +214,15 @@ class PriorityPlanner:
             state, triggered, threat, feasible, ret_ok, inp, pos, direction, normal, score
         )
         return self._advance(state, base, u, normal, ret_lat)
+
+    def extra_radius(self, tracks: object) -> np.ndarray:
+        """(N, T) how much larger than ``obstacle_radius_m`` each track's disc is [m]: its
+        reported radius less the assumed one with ``track_radius = "reported"`` (0 where the
+        table reports none), else 0."""
+        radius = getattr(tracks, "radius_m", None)
+        if not self.track_radius or radius is None:
+            return np.zeros(tracks.track_id.shape)
+        return np.nan_to_num(radius - self.o.obstacle_radius_m)
 
     # -- what is predicted --------------------------------------------------------------------
 
@@ -275,15 +287,22 @@ class PriorityPlanner:
         """The tracks, then the sonar echoes as standing points."""
         echo_pos, echo_near = self._echo_points(inp)
         n_tracks, n_echoes = pos.shape[1], echo_pos.shape[1]
+        extra = self._extra(inp, n_tracks)
         return Objects(
             pos=np.concatenate([pos, echo_pos], axis=1),
             vel=np.concatenate([vel, np.zeros_like(echo_pos)], axis=1),
             valid=np.concatenate([valid, echo_near], axis=1),
             safe_m=np.concatenate(
-                [np.full(n_tracks, self.safe_m), np.full(n_echoes, self.echo_safe_m)]
+                [self.safe_m + extra, np.full((len(pos), n_echoes), self.echo_safe_m)], axis=1
             ),
             n_tracks=n_tracks,
         )
+
+    def _extra(self, inp: PlannerInput, n_tracks: int) -> np.ndarray:
+        """(N, T) :meth:`extra_radius` of this tick's tracks (N, 0 without perception)."""
+        if inp.tracks is None or n_tracks == 0:
+            return np.zeros((inp.pose.shape[0], n_tracks))
+        return self.extra_radius(inp.tracks)
 
     def _predict(
         self, s: PriorityState, inp: PlannerInput, options: np.ndarray, obj: Objects
@@ -366,7 +385,7 @@ class PriorityPlanner:
         feasible = np.where(current, keep[:, :c], switch) & corridor
         score = None
         if self.o.fallback == "best":  # only needed to pick the least bad candidate
-            gaps = np.where(obj.valid[:, None, :], closest[:, :c] - obj.safe_m, np.inf)
+            gaps = np.where(obj.valid[:, None, :], closest[:, :c] - obj.safe_m[:, None], np.inf)
             score = np.where(corridor, np.min(gaps, axis=2, initial=np.inf), -np.inf)
         return feasible, keep[:, c], score
 
@@ -409,19 +428,21 @@ class PriorityPlanner:
             return np.zeros(p.shape[0], dtype=bool), np.zeros(p.shape[0], int)
         rel = pos - p[:, None, :]
         ahead = np.sum(rel * u[:, None, :], axis=2) > -0.1  # not yet passed
+        extra = self._extra(inp, valid.shape[1])
         rim = (
             np.hypot(rel[..., 0], rel[..., 1]) - self.ctx.params.radius_m - self.o.obstacle_radius_m
-        )
+        ) - extra
         rim = np.where(valid & ahead, rim, np.inf)
         measured = rim < self.o.trigger_distance_m
         score = rim
+        safe = self.safe_m + extra
         if self.o.trigger == "predicted":
             mature = inp.tracks.age_s >= self.o.min_track_age_s
-            close = valid & ahead & mature & (course < self.trigger_safe_m)
+            close = valid & ahead & mature & (course < self.trigger_safe_m + extra)
             measured = measured | close
-            score = np.where(close, course - self.safe_m, rim)
+            score = np.where(close, course - safe, rim)
         # the threat is the track that blocks going straight on soonest, else the nearest trigger
-        blocking = valid & ahead & (straight[0] < self.safe_m)
+        blocking = valid & ahead & (straight[0] < safe)
         soonest = np.argmin(np.where(blocking, straight[1], np.inf), axis=1)
         nearest = np.argmin(np.where(measured, score, np.inf), axis=1)
         return measured.any(axis=1), np.where(blocking.any(axis=1), soonest, nearest)
@@ -449,6 +470,7 @@ class PriorityPlanner:
             return order
         rel = pos[rows, threat] - inp.pose[:, :2]
         gap = np.hypot(rel[:, 0], rel[:, 1]) - self.ctx.params.radius_m - self.o.obstacle_radius_m
+        gap = gap - self._extra(inp, pos.shape[1])[rows, threat]
         u = np.column_stack([normal[:, 1], -normal[:, 0]])  # the path direction
         ahead = np.sum(rel * u, axis=1) > 0.0
         close = (

@@ -74,6 +74,7 @@ class CompiledTick:
         flg[k.F_ESCAPE] = o.escape
         flg[k.F_TANGENT] = ref.heading == "tangent"
         self.prm, self.flg = prm, flg
+        self.extra_radius = planner.extra_radius
         self.flg_blind = flg.copy()  # a tick without sonar ranges
         self.flg[k.F_SONAR] = layout is not None
         self.ref, self.points = ref.packed(), _c(ref.points_m, np.float64)
@@ -90,7 +91,7 @@ class CompiledTick:
         if n not in self._empty:
             tables = (
                 np.zeros((n, 0), np.int64), np.zeros((n, 0), np.int64), np.zeros((n, 0, 2)),
-                np.zeros((n, 0, 2)), np.zeros((n, 0, 4, 4)), np.zeros((n, 0)),
+                np.zeros((n, 0, 2)), np.zeros((n, 0, 4, 4)), np.zeros((n, 0)), np.zeros((n, 0)),
             )  # fmt: skip
             self._empty[n] = (*(_r(a, a.dtype) for a in tables), np.zeros((n, 0)))
         return self._empty[n]
@@ -100,11 +101,12 @@ class CompiledTick:
         n = len(s.progress_s)
         tr = inp.tracks
         if tr is None:
-            tid, nread, pos, vel, cov, age, no_ranges = self._no_tracks(n)
+            tid, nread, pos, vel, cov, age, extra, no_ranges = self._no_tracks(n)
         else:
             tid, nread = _r(tr.track_id, I8), _r(tr.n_readings, I8)
             pos, vel = _r(tr.position_m, F8), _r(tr.velocity_m_s, F8)
             cov, age = _r(tr.covariance, F8), _r(tr.age_s, F8)
+            extra = _r(self.extra_radius(tr), F8)
             no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
         ranges = _c(inp.ranges, F8) if sonar else no_ranges
@@ -112,7 +114,7 @@ class CompiledTick:
             _c(s.progress_s, F8), _c(s.rate, F8), _c(s.offset_m, F8),
             _c(s.lateral_m_s, F8), _c(s.ref_velocity, F8), _c(s.mode, I1),
             _c(s.choice, I8), _c(s.order, I8), _c(s.held_s, F8), self.ref,
-            self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age,
+            self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age, extra,
             ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
             self.prm, self.flg if sonar else self.flg_blind,
         )  # fmt: skip

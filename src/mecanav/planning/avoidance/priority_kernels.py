@@ -78,9 +78,10 @@ def _velocity_std(cov: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _threats(w, track_id, n_readings, position, velocity, cov, prm, flg, ux, uy, obj, dirn):
-    """Usable tracks of world w into obj[:T] (x, y, vx, vy, valid) and their crossing direction
-    relative to the path direction (ux, uy)."""
+def _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, ux, uy, obj,
+             dirn):  # fmt: skip
+    """Usable tracks of world w into obj[:T] (x, y, vx, vy, valid, extra radius) and their
+    crossing direction relative to the path direction (ux, uy)."""
     for t in range(track_id.shape[1]):
         valid = track_id[w, t] >= 0 and n_readings[w, t] >= flg[F_MIN_READINGS]
         x = position[w, t, 0] if valid else 0.0
@@ -92,6 +93,7 @@ def _threats(w, track_id, n_readings, position, velocity, cov, prm, flg, ux, uy,
         vx, vy = (vx, vy) if moving else (0.0, 0.0)
         obj[t, 0], obj[t, 1], obj[t, 2], obj[t, 3] = x, y, vx, vy
         obj[t, 4] = 1.0 if valid else 0.0
+        obj[t, 5] = extra[w, t] if valid else 0.0
         dirn[t] = _sign(ux * vy - uy * vx) if moving else 0.0
 
 
@@ -110,7 +112,7 @@ def _echoes(w, pose, ranges, mount, pointing, prm, obj, first):
         o = first + s
         obj[o, 0] = x + r * math.cos(heading)
         obj[o, 1] = y + r * math.sin(heading)
-        obj[o, 2], obj[o, 3], obj[o, 4] = 0.0, 0.0, 1.0 if near else 0.0
+        obj[o, 2], obj[o, 3], obj[o, 4], obj[o, 5] = 0.0, 0.0, 1.0 if near else 0.0, 0.0
 
 
 @njit(cache=True)
@@ -266,7 +268,7 @@ def _clear(closest_v, obj, n_obj, now, margin, prm, n_tracks):
     it, than it is now less 1 cm) over the horizon."""
     for o in range(n_obj):
         if obj[o, 4] != 0.0:
-            safe = prm[P_SAFE] if o < n_tracks else prm[P_ECHO_SAFE]
+            safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
             if not closest_v[o] >= _npmin(safe + margin, now[o] - 0.01):
                 return False
     return True
@@ -314,7 +316,7 @@ def _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
             gap = np.inf
             for o in range(n_obj):
                 if obj[o, 4] != 0.0:
-                    safe = prm[P_SAFE] if o < n_tracks else prm[P_ECHO_SAFE]
+                    safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
                     gap = _npmin(gap, closest[v, o] - safe)
             score[v] = gap if corridor else -np.inf
     return ret_ok
@@ -333,17 +335,17 @@ def _triggered(w, pose, ux, uy, obj, n_tracks, closest, when, age, prm, flg, wor
         rx, ry = obj[t, 0] - pose[w, 0], obj[t, 1] - pose[w, 1]
         ahead = rx * ux + ry * uy > -0.1
         rim = (
-            math.hypot(rx, ry) - prm[P_RADIUS] - prm[P_OBSTACLE_RADIUS]
+            math.hypot(rx, ry) - prm[P_RADIUS] - prm[P_OBSTACLE_RADIUS] - obj[t, 5]
             if valid and ahead
             else np.inf
         )
         measured, score = rim < prm[P_TRIGGER], rim
         if flg[F_PREDICTED] != 0:
             close = valid and ahead and age[w, t] >= prm[P_MIN_AGE]
-            close = close and course[t] < prm[P_TRIGGER_SAFE]
+            close = close and course[t] < prm[P_TRIGGER_SAFE] + obj[t, 5]
             measured = measured or close
-            score = course[t] - prm[P_SAFE] if close else rim
-        block = valid and ahead and closest[straight, t] < prm[P_SAFE]
+            score = course[t] - (prm[P_SAFE] + obj[t, 5]) if close else rim
+        block = valid and ahead and closest[straight, t] < prm[P_SAFE] + obj[t, 5]
         blocking_t[t] = when[straight, t] if block else np.inf
         measured_s[t] = score if measured else np.inf
         triggered, blocking = triggered or measured, blocking or block
@@ -382,7 +384,7 @@ def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_trac
     if flg[F_ESCAPE] == 0:
         return order
     rx, ry = obj[threat, 0] - pose[w, 0], obj[threat, 1] - pose[w, 1]
-    gap = math.hypot(rx, ry) - prm[P_RADIUS] - prm[P_OBSTACLE_RADIUS]
+    gap = math.hypot(rx, ry) - prm[P_RADIUS] - prm[P_OBSTACLE_RADIUS] - obj[threat, 5]
     ahead = rx * ny + ry * -nx > 0.0
     close = age[w, threat] < prm[P_ESCAPE_AGE] and ahead and gap < prm[P_ESCAPE_GAP]
     if close:
@@ -478,7 +480,7 @@ def _any_valid(obj, n_obj):
 
 @njit(cache=True)
 def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
-                cov, age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
+                cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
                 ref_vel, new_f, out_ref, out_u):  # fmt: skip
     """One world's tick; returns the new mode, choice, order, held time and hold flag."""
     obj, dirn, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work
@@ -488,7 +490,8 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     ux, uy = (math.cos(th), math.sin(th)) if flg[F_TANGENT] != 0 else (mx, my)
     nx, ny = -uy, ux
     n_tracks = track_id.shape[1]
-    _threats(w, track_id, n_readings, position, velocity, cov, prm, flg, mx, my, obj, dirn)
+    _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, mx, my, obj,
+             dirn)  # fmt: skip
     n_obj = n_tracks
     if flg[F_ECHO_POINTS] != 0 and flg[F_SONAR] != 0:
         _echoes(w, pose, ranges, mount, pointing, prm, obj, n_tracks)
@@ -528,7 +531,7 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
     """Per-world scratch arrays, allocated once per call and reused by every world."""
     n_obj = n_tracks + n_sensors
     return (
-        np.zeros((n_obj, 5)),
+        np.zeros((n_obj, 6)),
         np.zeros(n_tracks),
         np.zeros((n_options, 2)),
         np.zeros((n_options, n_obj)),
@@ -545,7 +548,7 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
 
 @njit(cache=True)
 def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
-               ts, pose, track_id, n_readings, position, velocity, cov, age, ranges, mount,
+               ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges, mount,
                pointing, cand_rate, cand_lat, orders, prm, flg):  # fmt: skip
     """One tick of N worlds (arguments as priority_compiled.CompiledTick passes them).
 
@@ -577,7 +580,7 @@ def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, he
         s_i[0], s_i[1], s_i[2] = mode[w], choice[w], order[w]
         m, ch, o, h, hold = _plan_world(
             w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity, cov,
-            age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work, ref_vel,
+            age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work, ref_vel,
             out_f[w], out_ref[w], out_u[w],
         )  # fmt: skip
         out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold

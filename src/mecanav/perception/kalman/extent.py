@@ -1,0 +1,258 @@
+"""Each Kalman track's size and place, fitted as a standing circle through its echo points.
+
+The filter assumes every disc has the radius R0 = ``obstacle_radius_m``. For a larger disc its
+range model is wrong, and as the robot passes, the cones' echoes and silences push the
+filter's centre around (it slides along with the robot, or off the disc): the track takes up
+a false velocity, often above 0.3 m/s for a static disc beside the path.
+
+Downstream of the filter, each echo is placed where it came from: the echo point, at the
+reported range from the sensor, toward the track's centre where that direction lies inside the
+cone, else on the nearer edge ray (the first part of the cone to meet a disc outside it). The
+echo points of a standing disc lie on its rim. Each echo goes to the track whose rim it lies
+nearest (within ``extent_gate_m``), and per track a circle is fitted to its echo points by
+linear least squares (|q|² = 2 q·c + (R² - |c|²), three unknowns) with weights that fade
+exponentially with age (``extent_memory_s``); the weighted sums it needs are kept per slot
+(:data:`N_SUMS`), so an update costs a few array operations over all worlds, sensors and
+tracks, with no loop over them.
+
+The fit holds while it has at least ``extent_min_points`` (faded) echo points, the standard
+deviations of its centre and of its radius are below ``extent_std_m``, its RMS radial residual
+is below ``extent_residual_m`` (a moving disc's echo points do not lie on one circle) and the
+points cover enough of the rim: the mean of their unit directions from the centre is shorter
+than ``extent_max_alignment`` (a cluster of echoes from one side fits a small circle well). A circle smaller
+than ``extent_min_m`` does not hold either (a few echoes of a far or moving disc fit a small
+circle well). While the fit holds, the track table reports the circle's centre, velocity 0,
+and its radius (at most ``extent_max_m``); otherwise the filter's centre and velocity and R0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mecanav.perception.tracks import Tracks, readonly, world_column
+from mecanav.sensing.layout import sensor_poses
+
+if TYPE_CHECKING:
+    from mecanav.perception.base import TrackerInput
+
+N_SUMS = 10
+"""Weighted sums per slot, of echo points q relative to the slot's origin o (p = q - o):
+w, w px, w py, w px², w px py, w py², w px y, w py y, w y, w y² with y = |p|²."""
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The solved circle of every slot (N, T)."""
+
+    holds: np.ndarray
+    """(N, T) bool: the fit holds (see the module docstring)."""
+    centre_m: np.ndarray
+    """(N, T, 2) the circle's centre [m] (NaN where the sums do not determine it)."""
+    radius_m: np.ndarray
+    """(N, T) its radius, clamped to the allowed range [m]."""
+
+
+@dataclass(frozen=True)
+class Extent:
+    """The circle fits of N worlds' T track slots (read-only arrays)."""
+
+    track_id: np.ndarray
+    """(N, T) int64 the track each slot's sums belong to, -1 for none."""
+    origin_m: np.ndarray
+    """(N, T, 2) the point the slot's echo points are taken relative to [m]."""
+    sums: np.ndarray
+    """(N, T, N_SUMS) the weighted sums (see :data:`N_SUMS`), faded to ``t_last_s``."""
+    t_last_s: np.ndarray
+    """(N, T) time of the latest echo point in the sums [s], NaN for none."""
+    fit: Fit
+    """The sums solved (:func:`solve`)."""
+
+
+def init_extent(n_worlds: int, capacity: int) -> Extent:
+    """No fits for ``n_worlds`` worlds of ``capacity`` slots."""
+    n, t = n_worlds, capacity
+    fit = Fit(
+        holds=readonly(np.zeros((n, t), dtype=bool)),
+        centre_m=readonly(np.full((n, t, 2), np.nan)),
+        radius_m=readonly(np.full((n, t), np.nan)),
+    )
+    return Extent(
+        track_id=readonly(np.full((n, t), -1, dtype=np.int64)),
+        origin_m=readonly(np.zeros((n, t, 2))),
+        sums=readonly(np.zeros((n, t, N_SUMS))),
+        t_last_s=readonly(np.full((n, t), np.nan)),
+        fit=fit,
+    )
+
+
+def solve(sums: np.ndarray, origin_m: np.ndarray, cfg: object) -> Fit:
+    """The weighted least-squares circle of every slot from its sums (N, T, N_SUMS) relative to
+    ``origin_m`` (N, T, 2), by Cramer's rule on the 3 × 3 normal equations in
+    (c - o, R² - |c - o|²)."""
+    s = sums
+    w, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz = (s[..., i] for i in range(N_SUMS))
+    # rows of x = (2 px, 2 py, 1) against y = |p|²: M = Σ w x xᵀ, b = Σ w x y
+    m00, m01, m02, m11, m12, m22 = 4.0 * sxx, 4.0 * sxy, 2.0 * sx, 4.0 * syy, 2.0 * sy, w
+    b0, b1, b2 = 2.0 * sxz, 2.0 * syz, sz
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m02 * m11
+    det = m00 * c00 + m01 * c01 + m02 * c02
+    ok = (w >= cfg.extent_min_points) & (det > 1e-12 * np.maximum(m00 * m11 * m22, 1e-300))
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), np.nan)
+    c11, c12, c22 = m00 * m22 - m02 * m02, m01 * m02 - m00 * m12, m00 * m11 - m01 * m01
+    px = (c00 * b0 + c01 * b1 + c02 * b2) * inv
+    py = (c01 * b0 + c11 * b1 + c12 * b2) * inv
+    alpha = (c02 * b0 + c12 * b1 + c22 * b2) * inv
+    radius = np.sqrt(np.maximum(alpha + px * px + py * py, 0.0))
+    rss = np.maximum(szz - (px * b0 + py * b1 + alpha * b2), 0.0)
+    dof = np.maximum(w - 3.0, 1e-9)
+    var_y = rss / dof
+    centre_std = np.sqrt(var_y * (c00 + c11) * np.abs(inv))
+    # R² = alpha + |p|²: dR = (dalpha + 2 p·dp) / 2R, with g = (2 px, 2 py, 1) / 2R
+    gx, gy, ga = 2.0 * px, 2.0 * py, np.ones_like(px)
+    quad = (gx * (c00 * gx + c01 * gy + c02 * ga) + gy * (c01 * gx + c11 * gy + c12 * ga)
+            + ga * (c02 * gx + c12 * gy + c22 * ga))  # fmt: skip
+    two_r = np.maximum(2.0 * radius, 1e-9)
+    radius_std = np.sqrt(var_y * np.abs(quad * inv)) / two_r
+    residual = np.sqrt(rss / np.maximum(w, 1e-300)) / two_r
+    # how much of the rim the points cover: the length of their mean direction from the centre
+    spread = np.hypot(sx - w * px, sy - w * py) / np.maximum(w * radius, 1e-300)
+    holds = (
+        ok
+        & (centre_std < cfg.extent_std_m)
+        & (radius_std < cfg.extent_std_m)
+        & (residual < cfg.extent_residual_m)
+        & (spread < cfg.extent_max_alignment)
+        & (radius >= cfg.extent_min_m)
+    )
+    centre = np.stack([px, py], axis=-1) + origin_m
+    return Fit(
+        holds=readonly(holds),
+        centre_m=readonly(centre),
+        radius_m=readonly(np.clip(radius, cfg.extent_min_m, cfg.extent_max_m)),
+    )
+
+
+def echo_points(
+    centre: np.ndarray, inp: TrackerInput, cfg: object
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every echo placed toward every track: where it came from if the track made it.
+
+    Args:
+        centre: (N, T, 2) the tracks' centres [m] (NaN in empty slots).
+        inp: The update's input (ranges, fired sensors, layout, the estimated pose).
+        cfg: The tracker's options (``fov_rad``).
+
+    Returns:
+        (N, S, T, 2) echo points [m] and (N, S) bool, the sensors that heard an echo.
+    """
+    rd = inp.readings
+    pose = np.asarray(inp.pose_est, dtype=float)
+    sp = sensor_poses(rd.layout, pose)  # (N, S, 3)
+    ranges = np.asarray(rd.ranges_m, dtype=float)
+    fired = np.broadcast_to(np.asarray(rd.fired, dtype=bool), ranges.shape)
+    heard = fired & np.isfinite(ranges)
+    rel = centre[:, None, :, :] - sp[:, :, None, :2]  # (N, S, T, 2)
+    axis = sp[..., 2][:, :, None]
+    bearing = np.arctan2(rel[..., 1], rel[..., 0]) - axis
+    half = 0.5 * cfg.fov_rad
+    heading = axis + np.clip((bearing + np.pi) % (2.0 * np.pi) - np.pi, -half, half)
+    r = np.where(heard, ranges, 0.0)[:, :, None]
+    q = sp[:, :, None, :2] + r[..., None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    return q, heard
+
+
+def update_extent(
+    extent: Extent | None,
+    track_id: np.ndarray,
+    position_m: np.ndarray,
+    inp: TrackerInput,
+    cfg: object,
+) -> Extent:
+    """The fits after an update: this update's echoes added to the tracks they fit best.
+
+    Args:
+        extent: The previous fits (None: none); where one holds, its circle is the centre
+            echoes are placed toward and the rim they are gated on.
+        track_id: (N, T) the filter's new track ids.
+        position_m: (N, T, 2) the filter's new centres [m].
+        inp: The update's input.
+        cfg: The tracker's options.
+
+    Returns:
+        The new fits (slots whose track changed start anew).
+    """
+    n, cap = track_id.shape
+    if extent is None:
+        extent = init_extent(n, cap)
+    valid = track_id >= 0
+    same = (extent.track_id == track_id) & valid
+    holds = extent.fit.holds & same
+    centre = np.where(holds[..., None], extent.fit.centre_m, position_m)
+    radius = np.where(holds, extent.fit.radius_m, cfg.obstacle_radius_m)
+    origin = np.where(same[..., None], extent.origin_m, np.nan_to_num(position_m))
+    sums = np.where(same[..., None], extent.sums, 0.0)
+    t_last = np.where(same, extent.t_last_s, np.nan)
+    if inp.readings.n_sensors and cap:
+        q, heard = echo_points(np.where(valid[..., None], centre, np.nan), inp, cfg)
+        miss = np.abs(np.hypot(q[..., 0] - centre[:, None, :, 0],
+                               q[..., 1] - centre[:, None, :, 1]) - radius[:, None, :])  # fmt: skip
+        miss = np.where(heard[..., None] & valid[:, None, :], miss, np.inf)  # (N, S, T)
+        best = np.argmin(miss, axis=2)
+        rows, sens = np.nonzero(np.take_along_axis(miss, best[..., None], axis=2)[..., 0]
+                                < cfg.extent_gate_m)  # fmt: skip
+        if rows.size:
+            slots = best[rows, sens]
+            p = q[rows, sens, slots] - origin[rows, slots]
+            t = np.broadcast_to(world_column(inp.t_s), (n, cap))
+            got = np.zeros((n, cap), dtype=bool)
+            got[rows, slots] = True
+            fade = np.exp(-np.nan_to_num(t - t_last) / cfg.extent_memory_s)
+            sums = np.where(got[..., None], sums * fade[..., None], sums)
+            t_last = np.where(got, t, t_last)
+            z = p[:, 0] ** 2 + p[:, 1] ** 2
+            terms = np.stack(
+                [np.ones_like(z), p[:, 0], p[:, 1], p[:, 0] ** 2, p[:, 0] * p[:, 1],
+                 p[:, 1] ** 2, p[:, 0] * z, p[:, 1] * z, z, z * z], axis=1,
+            )  # fmt: skip
+            np.add.at(sums, (rows, slots), terms)
+    return Extent(
+        track_id=readonly(np.where(valid, track_id, -1)),
+        origin_m=readonly(origin),
+        sums=readonly(sums),
+        t_last_s=readonly(t_last),
+        fit=solve(sums, origin, cfg),
+    )
+
+
+def with_extent(tracks: Tracks, extent: Extent | None, cfg: object) -> Tracks:
+    """The filter's table with the circle's centre, velocity 0 and radius where the fit holds.
+
+    Args:
+        tracks: The filter's table of the state.
+        extent: The state's fits (None: none yet).
+        cfg: The tracker's options.
+
+    Returns:
+        The table; its radius is R0 on the slots where no fit holds.
+    """
+    valid = tracks.track_id >= 0
+    r0 = np.where(valid, cfg.obstacle_radius_m, np.nan)
+    if extent is None:
+        return replace(tracks, radius_m=readonly(r0))
+    fit = extent.fit
+    holds = fit.holds & valid & (extent.track_id == tracks.track_id)
+    if not np.any(holds):
+        return replace(tracks, radius_m=readonly(r0))
+    h2 = holds[..., None]
+    return replace(
+        tracks,
+        position_m=readonly(np.where(h2, fit.centre_m, tracks.position_m)),
+        velocity_m_s=readonly(np.where(h2, 0.0, tracks.velocity_m_s)),
+        radius_m=readonly(np.where(holds, fit.radius_m, r0)),
+        direction=readonly(np.where(holds, 0, tracks.direction).astype(np.int8)),
+    )
