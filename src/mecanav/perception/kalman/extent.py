@@ -23,6 +23,8 @@ than ``extent_max_alignment`` (a cluster of echoes from one side fits a small ci
 than ``extent_min_m`` does not hold either (a few echoes of a far or moving disc fit a small
 circle well). While the fit holds, the track table reports the circle's centre, velocity 0,
 and its radius (at most ``extent_max_m``); otherwise the filter's centre and velocity and R0.
+A track whose filter centre lies inside a held circle of another track of its world (the
+filter started a second track on the same disc, its first one off it) reports that circle too.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mecanav.perception.tracks import Tracks, readonly, world_column
+from mecanav.perception.tracks import Tracks, assumed_radius, readonly, world_column
 from mecanav.sensing.layout import sensor_poses
 
 if TYPE_CHECKING:
@@ -166,6 +168,15 @@ def echo_points(
     return q, heard
 
 
+def unchanged(extent: Extent | None, track_id: np.ndarray, inp: TrackerInput) -> bool:
+    """Whether an update leaves the fits as they are: no sensor heard an echo and every slot
+    holds the track it held (then :func:`update_extent` would return the same arrays)."""
+    if extent is None or not np.array_equal(extent.track_id, np.where(track_id >= 0, track_id, -1)):
+        return False
+    rd = inp.readings
+    return not np.any(np.asarray(rd.fired, dtype=bool) & ~np.isnan(rd.ranges_m))
+
+
 def update_extent(
     extent: Extent | None,
     track_id: np.ndarray,
@@ -240,19 +251,27 @@ def with_extent(tracks: Tracks, extent: Extent | None, cfg: object) -> Tracks:
     Returns:
         The table; its radius is R0 on the slots where no fit holds.
     """
-    valid = tracks.track_id >= 0
-    r0 = np.where(valid, cfg.obstacle_radius_m, np.nan)
+    r0 = assumed_radius(tracks.track_id, cfg.obstacle_radius_m)
     if extent is None:
-        return replace(tracks, radius_m=readonly(r0))
+        return replace(tracks, radius_m=r0)
     fit = extent.fit
-    holds = fit.holds & valid & (extent.track_id == tracks.track_id)
+    holds = fit.holds & (extent.track_id == tracks.track_id)  # empty slots never hold
     if not np.any(holds):
-        return replace(tracks, radius_m=readonly(r0))
-    h2 = holds[..., None]
+        return replace(tracks, radius_m=r0)
+    # a track of the filter's inside a held circle (a duplicate the filter started on the
+    # same disc, its own estimate off it) reports that circle too
+    rel = tracks.position_m[:, :, None, :] - fit.centre_m[:, None, :, :]  # (N, k, j, 2)
+    inside = holds[:, None, :] & (np.hypot(rel[..., 0], rel[..., 1]) < fit.radius_m[:, None, :])
+    dup = ~holds & (tracks.track_id >= 0) & np.any(inside, axis=2)
+    src = np.where(dup, np.argmax(inside, axis=2), np.arange(holds.shape[1])[None, :])
+    shown = holds | dup
+    centre = np.take_along_axis(fit.centre_m, src[..., None], axis=1)
+    radius = np.take_along_axis(fit.radius_m, src, axis=1)
+    h2 = shown[..., None]
     return replace(
         tracks,
-        position_m=readonly(np.where(h2, fit.centre_m, tracks.position_m)),
+        position_m=readonly(np.where(h2, centre, tracks.position_m)),
         velocity_m_s=readonly(np.where(h2, 0.0, tracks.velocity_m_s)),
-        radius_m=readonly(np.where(holds, fit.radius_m, r0)),
-        direction=readonly(np.where(holds, 0, tracks.direction).astype(np.int8)),
+        radius_m=readonly(np.where(shown, radius, r0)),
+        direction=readonly(np.where(shown, 0, tracks.direction).astype(np.int8)),
     )

@@ -15,7 +15,12 @@ import numpy as np
 from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, tick_readings
 from mecanav.perception.config import register_tracker
 from mecanav.perception.kalman.association import associate, gate_check
-from mecanav.perception.kalman.extent import init_extent, update_extent, with_extent
+from mecanav.perception.kalman.extent import (
+    init_extent,
+    unchanged,
+    update_extent,
+    with_extent,
+)
 from mecanav.perception.kalman.lifecycle import birth_slots, expire_tracks, merge_tracks, reacquire
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.prediction import predict_cov_rows, predict_valid
@@ -319,7 +324,15 @@ class KalmanTracker(TrackerBase):
             new = update_state(state, inp, self.options)
         if self.options.extent != "estimated":
             return new
-        fit = update_extent(state.extent, new.track_id, new.x[..., :2], inp, self.options)
+        if unchanged(state.extent, new.track_id, inp):
+            fit = state.extent
+        elif kernels is not None and state.extent is not None:
+            fit = kernels.update_fits(
+                state.extent, new.track_id, new.x[..., :2], inp, self.options,
+                self._kernel_data[2],
+            )  # fmt: skip
+        else:
+            fit = update_extent(state.extent, new.track_id, new.x[..., :2], inp, self.options)
         return replace(new, extent=fit)
 
     def table(self, state: KalmanState) -> Tracks:

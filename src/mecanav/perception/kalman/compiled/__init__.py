@@ -16,7 +16,8 @@ The modules, one concept each:
 - :mod:`~mecanav.perception.kalman.compiled.steps`: what an echo does to its track;
 - :mod:`~mecanav.perception.kalman.compiled.lifecycle`: prediction, silent cones, merging;
 - :mod:`~mecanav.perception.kalman.compiled.update`: the rounds and the whole update;
-- :mod:`~mecanav.perception.kalman.compiled.table`: the track table.
+- :mod:`~mecanav.perception.kalman.compiled.table`: the track table;
+- :mod:`~mecanav.perception.kalman.compiled.extent`: the tracks' circle fits.
 
 Every kernel takes one array type per argument (the state's read-only C-contiguous arrays,
 the inputs as writable C-contiguous copies where they are not), so that it compiles once;
@@ -33,8 +34,10 @@ import numpy as np
 
 from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
+from mecanav.perception.kalman.compiled.extent import extent_params, extent_update
 from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
 from mecanav.perception.kalman.compiled.update import kalman_update
+from mecanav.perception.kalman.extent import Extent, Fit
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.state import KalmanState
 from mecanav.perception.kalman.tracker import _coast
@@ -55,11 +58,13 @@ class KernelData:
     constants: np.ndarray
     nodes: np.ndarray
     frames: dict[SonarLayout, np.ndarray]
+    extent: np.ndarray
+    """The circle fits' parameter vector (:func:`extent_params`)."""
 
     @classmethod
     def of(cls, cfg: KalmanOptions, min_speed_m_s: float) -> KernelData:
         """The constants and nodes of the options (frames are added per layout)."""
-        return cls(kalman_constants(cfg, min_speed_m_s), node_table(cfg), {})
+        return cls(kalman_constants(cfg, min_speed_m_s), node_table(cfg), {}, extent_params(cfg))
 
     def frame(self, layout: SonarLayout) -> np.ndarray:
         """(5, S) mount offsets, pointing directions and angles, as the numpy rows form them."""
@@ -160,6 +165,28 @@ def state_tracks(state: KalmanState, cfg: KalmanOptions, data: KernelData) -> Tr
         last_seen_s=state.last_seen_s,
         direction=readonly(direction),
     )
+
+
+def update_fits(
+    extent: Extent, track_id: np.ndarray, position_m: np.ndarray, inp: TrackerInput,
+    cfg: KalmanOptions, data: KernelData,
+) -> Extent:  # fmt: skip
+    """:func:`mecanav.perception.kalman.extent.update_extent` by the kernel."""
+    rd, n = inp.readings, track_id.shape[0]
+    layout = rd.layout
+    t = np.broadcast_to(np.asarray(inp.t_s, dtype=float), (n,))
+    fired = np.broadcast_to(np.asarray(rd.fired, dtype=bool), rd.ranges_m.shape)
+    f = extent.fit
+    out = extent_update(
+        _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
+        _frozen(extent.t_last_s), _frozen(f.holds), _frozen(f.centre_m), _frozen(f.radius_m),
+        _frozen(track_id), np.array(position_m, dtype=float), np.array(t, dtype=float),
+        np.array(inp.pose_est, dtype=float), np.array(layout.mount_angle_rad, dtype=float),
+        np.array(layout.pointing_angle_rad, dtype=float), float(layout.mount_radius_m),
+        np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
+    )  # fmt: skip
+    new_id, origin, sums, t_last, holds, centre, radius = (readonly(a) for a in out)
+    return Extent(new_id, origin, sums, t_last, Fit(holds, centre, radius))
 
 
 def warm() -> float:
