@@ -15,7 +15,8 @@ exponentially with age (``extent_memory_s``); the weighted sums it needs are kep
 (:data:`N_SUMS`), so an update costs a few array operations over all worlds, sensors and
 tracks, with no loop over them.
 
-The fit holds while it has at least ``extent_min_points`` (faded) echo points, the standard
+The fit holds while it has at least ``extent_min_points`` (faded) echo points spread over at
+least ``extent_min_span_s`` in time (standard deviation of their times), the standard
 deviations of its centre and of its radius are below ``extent_std_m``, its RMS radial residual
 is below ``extent_residual_m`` (a moving disc's echo points do not lie on one circle) and the
 points cover enough of the rim: the mean of their unit directions from the centre is shorter
@@ -40,9 +41,10 @@ from mecanav.sensing.layout import sensor_poses
 if TYPE_CHECKING:
     from mecanav.perception.base import TrackerInput
 
-N_SUMS = 10
+N_SUMS = 12
 """Weighted sums per slot, of echo points q relative to the slot's origin o (p = q - o):
-w, w px, w py, w px², w px py, w py², w px y, w py y, w y, w y² with y = |p|²."""
+w, w px, w py, w px², w px py, w py², w px y, w py y, w y, w y² with y = |p|², and of their
+times τ relative to the latest one (τ <= 0): w τ, w τ²."""
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,7 @@ def solve(sums: np.ndarray, origin_m: np.ndarray, cfg: object) -> Fit:
     ``origin_m`` (N, T, 2), by Cramer's rule on the 3 × 3 normal equations in
     (c - o, R² - |c - o|²)."""
     s = sums
-    w, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz = (s[..., i] for i in range(N_SUMS))
+    w, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz, st, stt = (s[..., i] for i in range(N_SUMS))
     # rows of x = (2 px, 2 py, 1) against y = |p|²: M = Σ w x xᵀ, b = Σ w x y
     m00, m01, m02, m11, m12, m22 = 4.0 * sxx, 4.0 * sxy, 2.0 * sx, 4.0 * syy, 2.0 * sy, w
     b0, b1, b2 = 2.0 * sxz, 2.0 * syz, sz
@@ -123,8 +125,11 @@ def solve(sums: np.ndarray, origin_m: np.ndarray, cfg: object) -> Fit:
     residual = np.sqrt(rss / np.maximum(w, 1e-300)) / two_r
     # how much of the rim the points cover: the length of their mean direction from the centre
     spread = np.hypot(sx - w * px, sy - w * py) / np.maximum(w * radius, 1e-300)
+    mean_t = st / np.maximum(w, 1e-300)
+    span = np.sqrt(np.maximum(stt / np.maximum(w, 1e-300) - mean_t * mean_t, 0.0))
     holds = (
         ok
+        & (span >= cfg.extent_min_span_s)
         & (centre_std < cfg.extent_std_m)
         & (radius_std < cfg.extent_std_m)
         & (residual < cfg.extent_residual_m)
@@ -222,13 +227,20 @@ def update_extent(
             t = np.broadcast_to(world_column(inp.t_s), (n, cap))
             got = np.zeros((n, cap), dtype=bool)
             got[rows, slots] = True
-            fade = np.exp(-np.nan_to_num(t - t_last) / cfg.extent_memory_s)
+            step = np.nan_to_num(t - t_last)
+            fade = np.exp(-step / cfg.extent_memory_s)
             sums = np.where(got[..., None], sums * fade[..., None], sums)
+            # the times become relative to this update's: τ - step
+            shift_t = sums[..., 10] - step * sums[..., 0]
+            shift_tt = sums[..., 11] - 2.0 * step * sums[..., 10] + step * step * sums[..., 0]
+            sums[..., 10] = np.where(got, shift_t, sums[..., 10])
+            sums[..., 11] = np.where(got, shift_tt, sums[..., 11])
             t_last = np.where(got, t, t_last)
             z = p[:, 0] ** 2 + p[:, 1] ** 2
             terms = np.stack(
                 [np.ones_like(z), p[:, 0], p[:, 1], p[:, 0] ** 2, p[:, 0] * p[:, 1],
-                 p[:, 1] ** 2, p[:, 0] * z, p[:, 1] * z, z, z * z], axis=1,
+                 p[:, 1] ** 2, p[:, 0] * z, p[:, 1] * z, z, z * z, np.zeros_like(z),
+                 np.zeros_like(z)], axis=1,
             )  # fmt: skip
             np.add.at(sums, (rows, slots), terms)
     return Extent(

@@ -101,6 +101,9 @@ class KalmanOptions(SonarTrackerOptions):
     """An echo point farther than this from every track's rim is not fitted [m]."""
     extent_min_points: float = bounded(8.0, "[3, 1000]")
     """The fit holds only with at least this many (faded) echo points [-]."""
+    extent_min_span_s: float = bounded(0.5, "[0, 60]", "s")
+    """... spread over at least this in time (standard deviation of their times, faded) [s]:
+    the echoes of a moving disc over a short time fit a standing circle too."""
     extent_std_m: float = bounded(0.05, "(0, 10]", "m")
     """... and a standard deviation of its centre below this [m]."""
     extent_residual_m: float = bounded(0.03, "(0, 10]", "m")

@@ -16,8 +16,8 @@ from numba import njit
 
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
-    E_MAX_R, N_EXTENT,
-) = range(11)  # fmt: skip
+    E_MAX_R, E_SPAN, N_EXTENT,
+) = range(12)  # fmt: skip
 """Indices of the options in the kernel's parameter vector (:func:`extent_params`)."""
 
 
@@ -32,6 +32,7 @@ def extent_params(cfg: object) -> np.ndarray:
     p[E_ALIGN], p[E_MIN_R], p[E_MAX_R] = (
         cfg.extent_max_alignment, cfg.extent_min_m, cfg.extent_max_m
     )  # fmt: skip
+    p[E_SPAN] = cfg.extent_min_span_s
     return p
 
 
@@ -46,8 +47,8 @@ def _wrap(a: float) -> float:
 def _solve(s, ox, oy, p, holds_out, centre_out, radius_out, w_idx, t_idx):
     """The circle of one slot's sums s (N_SUMS,) relative to (ox, oy) into the outputs at
     (w_idx, t_idx) (the formulas of ``extent.solve``, in its order)."""
-    w, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz = (
-        s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9]
+    w, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz, st, stt = (
+        s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11]
     )  # fmt: skip
     m00, m01, m02, m11, m12, m22 = 4.0 * sxx, 4.0 * sxy, 2.0 * sx, 4.0 * syy, 2.0 * sy, w
     b0, b1, b2 = 2.0 * sxz, 2.0 * syz, sz
@@ -72,8 +73,10 @@ def _solve(s, ox, oy, p, holds_out, centre_out, radius_out, w_idx, t_idx):
     radius_std = math.sqrt(var_y * abs(quad * inv)) / two_r if ok else np.nan
     residual = math.sqrt(rss / max(w, 1e-300)) / two_r if ok else np.nan
     spread = math.hypot(sx - w * px, sy - w * py) / max(w * radius, 1e-300) if ok else np.nan
+    mean_t = st / max(w, 1e-300)
+    span = math.sqrt(max(stt / max(w, 1e-300) - mean_t * mean_t, 0.0))
     holds = (
-        ok and centre_std < p[E_STD] and radius_std < p[E_STD] and residual < p[E_RESIDUAL]
+        ok and span >= p[E_SPAN] and centre_std < p[E_STD] and radius_std < p[E_STD] and residual < p[E_RESIDUAL]
         and spread < p[E_ALIGN] and radius >= p[E_MIN_R]
     )  # fmt: skip
     holds_out[w_idx, t_idx] = holds
@@ -166,9 +169,13 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_cent
         for t in range(cap):
             if got[t]:
                 dt = t_s[w] - t_last[w, t]
-                fade = math.exp(-(dt if dt == dt else 0.0) / p[E_MEMORY])
+                step = dt if dt == dt else 0.0
+                fade = math.exp(-step / p[E_MEMORY])
                 for k in range(n_sums):
                     sums[w, t, k] = sums[w, t, k] * fade
+                s0, s1 = sums[w, t, 0], sums[w, t, 10]
+                sums[w, t, 10] = s1 - step * s0
+                sums[w, t, 11] = sums[w, t, 11] - 2.0 * step * s1 + step * step * s0
                 t_last[w, t] = t_s[w]
         for s in range(n_s):
             t = best[s]
@@ -176,7 +183,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_cent
                 continue
             px, py = qx[s] - origin[w, t, 0], qy[s] - origin[w, t, 1]
             z = px * px + py * py
-            terms = (1.0, px, py, px * px, px * py, py * py, px * z, py * z, z, z * z)
+            terms = (1.0, px, py, px * px, px * py, py * py, px * z, py * z, z, z * z, 0.0, 0.0)
             for k in range(n_sums):
                 sums[w, t, k] += terms[k]
         for t in range(cap):
