@@ -55,10 +55,10 @@ def nearest(table, xy: np.ndarray) -> int | None:
 
 def alongside(run, centre: np.ndarray) -> list[tuple[float, float, float]]:
     """(radius, speed, distance from the true centre) of the track nearest the disc, at the
-    ticks the robot drives alongside it (from 0.15 m before to 0.4 m past its centre)."""
+    ticks the robot drives alongside it (from 0.05 m before to 0.4 m past its centre)."""
     rows = []
     for x, table in run:
-        if centre[0] - 0.15 <= x <= centre[0] + 0.4:
+        if centre[0] - 0.05 <= x <= centre[0] + 0.4:
             k = nearest(table, centre)
             assert k is not None, f"no track at x = {x:.2f}"
             dist = float(np.hypot(*(table.position_m[0, k] - centre)))

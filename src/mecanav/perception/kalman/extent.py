@@ -53,6 +53,9 @@ class Fit:
 
     holds: np.ndarray
     """(N, T) bool: the fit holds (see the module docstring)."""
+    fits: np.ndarray
+    """(N, T) bool: the circle fits its points (every condition but the drift's); echoes are
+    placed toward it and gated on its rim."""
     centre_m: np.ndarray
     """(N, T, 2) the circle's centre [m] (NaN where the sums do not determine it)."""
     radius_m: np.ndarray
@@ -71,6 +74,9 @@ class Extent:
     """(N, T, N_SUMS) the weighted sums (see :data:`N_SUMS`), faded to ``t_last_s``."""
     t_last_s: np.ndarray
     """(N, T) time of the latest echo point in the sums [s], NaN for none."""
+    drift_m_s: np.ndarray
+    """(N, T, 2) how fast the circle's centre moves, averaged over ``extent_memory_s`` [m/s]
+    (NaN until two solved circles follow each other)."""
     fit: Fit
     """The sums solved (:func:`solve`)."""
 
@@ -80,6 +86,7 @@ def init_extent(n_worlds: int, capacity: int) -> Extent:
     n, t = n_worlds, capacity
     fit = Fit(
         holds=readonly(np.zeros((n, t), dtype=bool)),
+        fits=readonly(np.zeros((n, t), dtype=bool)),
         centre_m=readonly(np.full((n, t, 2), np.nan)),
         radius_m=readonly(np.full((n, t), np.nan)),
     )
@@ -88,6 +95,7 @@ def init_extent(n_worlds: int, capacity: int) -> Extent:
         origin_m=readonly(np.zeros((n, t, 2))),
         sums=readonly(np.zeros((n, t, N_SUMS))),
         t_last_s=readonly(np.full((n, t), np.nan)),
+        drift_m_s=readonly(np.full((n, t, 2), np.nan)),
         fit=fit,
     )
 
@@ -139,6 +147,7 @@ def solve(sums: np.ndarray, origin_m: np.ndarray, cfg: object) -> Fit:
     centre = np.stack([px, py], axis=-1) + origin_m
     return Fit(
         holds=readonly(holds),
+        fits=readonly(holds),
         centre_m=readonly(centre),
         radius_m=readonly(np.clip(radius, cfg.extent_min_m, cfg.extent_max_m)),
     )
@@ -192,8 +201,8 @@ def update_extent(
     """The fits after an update: this update's echoes added to the tracks they fit best.
 
     Args:
-        extent: The previous fits (None: none); where one holds, its circle is the centre
-            echoes are placed toward and the rim they are gated on.
+        extent: The previous fits (None: none); where a circle fits its points, it is the
+            centre echoes are placed toward and the rim they are gated on.
         track_id: (N, T) the filter's new track ids.
         position_m: (N, T, 2) the filter's new centres [m].
         inp: The update's input.
@@ -207,12 +216,13 @@ def update_extent(
         extent = init_extent(n, cap)
     valid = track_id >= 0
     same = (extent.track_id == track_id) & valid
-    holds = extent.fit.holds & same
-    centre = np.where(holds[..., None], extent.fit.centre_m, position_m)
-    radius = np.where(holds, extent.fit.radius_m, cfg.obstacle_radius_m)
+    fits = extent.fit.fits & same
+    centre = np.where(fits[..., None], extent.fit.centre_m, position_m)
+    radius = np.where(fits, extent.fit.radius_m, cfg.obstacle_radius_m)
     origin = np.where(same[..., None], extent.origin_m, np.nan_to_num(position_m))
     sums = np.where(same[..., None], extent.sums, 0.0)
     t_last = np.where(same, extent.t_last_s, np.nan)
+    got, step = np.zeros((n, cap), dtype=bool), np.zeros((n, cap))
     if inp.readings.n_sensors and cap:
         q, heard = echo_points(np.where(valid[..., None], centre, np.nan), inp, cfg)
         miss = np.abs(np.hypot(q[..., 0] - centre[:, None, :, 0],
@@ -225,7 +235,6 @@ def update_extent(
             slots = best[rows, sens]
             p = q[rows, sens, slots] - origin[rows, slots]
             t = np.broadcast_to(world_column(inp.t_s), (n, cap))
-            got = np.zeros((n, cap), dtype=bool)
             got[rows, slots] = True
             step = np.nan_to_num(t - t_last)
             fade = np.exp(-step / cfg.extent_memory_s)
@@ -243,13 +252,33 @@ def update_extent(
                  np.zeros_like(z)], axis=1,
             )  # fmt: skip
             np.add.at(sums, (rows, slots), terms)
+    fit = solve(sums, origin, cfg)
+    drift = _drift(extent, same, got, step, fit.centre_m, cfg)
+    holds = fit.holds & (np.hypot(drift[..., 0], drift[..., 1]) < cfg.extent_max_drift_m_s)
     return Extent(
         track_id=readonly(np.where(valid, track_id, -1)),
         origin_m=readonly(origin),
         sums=readonly(sums),
         t_last_s=readonly(t_last),
-        fit=solve(sums, origin, cfg),
+        drift_m_s=readonly(drift),
+        fit=replace(fit, holds=readonly(holds)),
     )
+
+
+def _drift(
+    extent: Extent, same: np.ndarray, got: np.ndarray, step: np.ndarray, centre: np.ndarray,
+    cfg: object,
+) -> np.ndarray:  # fmt: skip
+    """(N, T, 2) the new drift: where a slot took points, its circle's displacement over the
+    time since its previous points, averaged exponentially over ``extent_memory_s`` (the first
+    displacement as it is); elsewhere as it was (NaN for a new slot)."""
+    prev = np.where(same[..., None], extent.drift_m_s, np.nan)
+    old = extent.fit.centre_m
+    moved = got & same & (step > 0.0) & np.isfinite(old[..., 0]) & np.isfinite(centre[..., 0])
+    d = (centre - old) / np.where(moved, step, 1.0)[..., None]
+    alpha = (1.0 - np.exp(-step / cfg.extent_memory_s))[..., None]
+    mean = np.where(np.isnan(prev), d, prev + alpha * (d - prev))
+    return np.where(moved[..., None], mean, prev)
 
 
 def with_extent(tracks: Tracks, extent: Extent | None, cfg: object) -> Tracks:

@@ -104,6 +104,10 @@ class KalmanOptions(SonarTrackerOptions):
     extent_min_span_s: float = bounded(0.5, "[0, 60]", "s")
     """... spread over at least this in time (standard deviation of their times, faded) [s]:
     the echoes of a moving disc over a short time fit a standing circle too."""
+    extent_max_drift_m_s: float = bounded(0.05, "(0, 10]", "m/s")
+    """... and its centre standing: moving slower than this, averaged over extent_memory_s
+    [m/s]. Without it, a crossing disc's circle held in 9 of 100 crossings of benchmark seed
+    100 (sensor 1 stuck), reporting a moving disc as standing."""
     extent_std_m: float = bounded(0.05, "(0, 10]", "m")
     """... and a standard deviation of its centre below this [m]."""
     extent_residual_m: float = bounded(0.03, "(0, 10]", "m")

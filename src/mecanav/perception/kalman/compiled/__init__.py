@@ -179,14 +179,15 @@ def update_fits(
     f = extent.fit
     out = extent_update(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
-        _frozen(extent.t_last_s), _frozen(f.holds), _frozen(f.centre_m), _frozen(f.radius_m),
+        _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.fits),
+        _frozen(f.centre_m), _frozen(f.radius_m),
         _frozen(track_id), np.array(position_m, dtype=float), np.array(t, dtype=float),
         np.array(inp.pose_est, dtype=float), np.array(layout.mount_angle_rad, dtype=float),
         np.array(layout.pointing_angle_rad, dtype=float), float(layout.mount_radius_m),
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
     )  # fmt: skip
-    new_id, origin, sums, t_last, holds, centre, radius = (readonly(a) for a in out)
-    return Extent(new_id, origin, sums, t_last, Fit(holds, centre, radius))
+    new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
+    return Extent(new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius))
 
 
 def warm() -> float:

@@ -16,8 +16,8 @@ from numba import njit
 
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
-    E_MAX_R, E_SPAN, N_EXTENT,
-) = range(12)  # fmt: skip
+    E_MAX_R, E_SPAN, E_DRIFT, N_EXTENT,
+) = range(13)  # fmt: skip
 """Indices of the options in the kernel's parameter vector (:func:`extent_params`)."""
 
 
@@ -32,7 +32,7 @@ def extent_params(cfg: object) -> np.ndarray:
     p[E_ALIGN], p[E_MIN_R], p[E_MAX_R] = (
         cfg.extent_max_alignment, cfg.extent_min_m, cfg.extent_max_m
     )  # fmt: skip
-    p[E_SPAN] = cfg.extent_min_span_s
+    p[E_SPAN], p[E_DRIFT] = cfg.extent_min_span_s, cfg.extent_max_drift_m_s
     return p
 
 
@@ -44,7 +44,7 @@ def _wrap(a: float) -> float:
 
 
 @njit(cache=True)
-def _solve(s, ox, oy, p, holds_out, centre_out, radius_out, w_idx, t_idx):
+def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_idx):
     """The circle of one slot's sums s (N_SUMS,) relative to (ox, oy) into the outputs at
     (w_idx, t_idx) (the formulas of ``extent.solve``, in its order)."""
     w, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz, st, stt = (
@@ -80,21 +80,23 @@ def _solve(s, ox, oy, p, holds_out, centre_out, radius_out, w_idx, t_idx):
         and spread < p[E_ALIGN] and radius >= p[E_MIN_R]
     )  # fmt: skip
     holds_out[w_idx, t_idx] = holds
+    fits_out[w_idx, t_idx] = holds
     centre_out[w_idx, t_idx, 0] = px + ox
     centre_out[w_idx, t_idx, 1] = py + oy
     radius_out[w_idx, t_idx] = min(max(radius, p[E_MIN_R]), p[E_MAX_R]) if ok else np.nan
 
 
 @njit(cache=True)
-def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_centre, prev_radius,
-                  track_id, position, t_s, pose, mount, pointing, mount_radius, ranges, fired,
-                  p):  # fmt: skip
+def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
+                  prev_radius, track_id, position, t_s, pose, mount, pointing, mount_radius,
+                  ranges, fired, p):  # fmt: skip
     """One update of the fits of N worlds.
 
     Args:
-        prev_id, prev_origin, prev_sums, prev_t: The previous fits' arrays (N, T), (N, T, 2),
-            (N, T, N_SUMS), (N, T).
-        prev_holds, prev_centre, prev_radius: Their solution (N, T) bool, (N, T, 2), (N, T).
+        prev_id, prev_origin, prev_sums, prev_t, prev_drift: The previous fits' arrays (N, T),
+            (N, T, 2), (N, T, N_SUMS), (N, T), (N, T, 2).
+        prev_fits, prev_centre, prev_radius: Their solution: where the circle fits its points
+            (N, T) bool, centre (N, T, 2), radius (N, T).
         track_id, position: (N, T) the filter's new ids, (N, T, 2) its new centres.
         t_s: (N,) each world's time [s].
         pose: (N, 3) the estimated robot poses; mount, pointing (S,) the sensors' body-frame
@@ -103,7 +105,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_cent
         p: The parameter vector (:func:`extent_params`).
 
     Returns:
-        The new (track_id, origin, sums, t_last, holds, centre, radius) arrays.
+        The new (track_id, origin, sums, t_last, drift, holds, fits, centre, radius) arrays.
     """
     n, cap = track_id.shape
     n_s, n_sums = len(mount), prev_sums.shape[2]
@@ -111,7 +113,10 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_cent
     origin = np.zeros((n, cap, 2))
     sums = np.zeros((n, cap, n_sums))
     t_last = np.full((n, cap), np.nan)
+    drift = np.full((n, cap, 2), np.nan)
+    steps = np.zeros(cap)
     holds_out = np.zeros((n, cap), dtype=np.bool_)
+    fits_out = np.zeros((n, cap), dtype=np.bool_)
     centre_out = np.empty((n, cap, 2))
     radius_out = np.empty((n, cap))
     cx, cy, rr = np.empty(cap), np.empty(cap), np.empty(cap)
@@ -124,7 +129,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_cent
             same = valid and prev_id[w, t] == track_id[w, t]
             if valid:
                 new_id[w, t] = track_id[w, t]
-            holds = same and prev_holds[w, t]
+            holds = same and prev_fits[w, t]
             cx[t] = prev_centre[w, t, 0] if holds else position[w, t, 0]
             cy[t] = prev_centre[w, t, 1] if holds else position[w, t, 1]
             rr[t] = prev_radius[w, t] if holds else p[E_R0]
@@ -133,11 +138,13 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_cent
                 for k in range(n_sums):
                     sums[w, t, k] = prev_sums[w, t, k]
                 t_last[w, t] = prev_t[w, t]
+                drift[w, t, 0], drift[w, t, 1] = prev_drift[w, t, 0], prev_drift[w, t, 1]
             else:
                 x0, y0 = position[w, t, 0], position[w, t, 1]
                 origin[w, t, 0] = x0 if x0 == x0 else 0.0
                 origin[w, t, 1] = y0 if y0 == y0 else 0.0
             got[t] = False
+            steps[t] = 0.0
         theta = pose[w, 2]
         for s in range(n_s):
             best[s] = -1
@@ -170,6 +177,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_cent
             if got[t]:
                 dt = t_s[w] - t_last[w, t]
                 step = dt if dt == dt else 0.0
+                steps[t] = step
                 fade = math.exp(-step / p[E_MEMORY])
                 for k in range(n_sums):
                     sums[w, t, k] = sums[w, t, k] * fade
@@ -187,6 +195,21 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_holds, prev_cent
             for k in range(n_sums):
                 sums[w, t, k] += terms[k]
         for t in range(cap):
-            _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, centre_out,
-                   radius_out, w, t)  # fmt: skip
-    return new_id, origin, sums, t_last, holds_out, centre_out, radius_out
+            _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
+                   centre_out, radius_out, w, t)  # fmt: skip
+            same = track_id[w, t] >= 0 and prev_id[w, t] == track_id[w, t]
+            ox, oy = prev_centre[w, t, 0], prev_centre[w, t, 1]
+            nx, ny = centre_out[w, t, 0], centre_out[w, t, 1]
+            step = steps[t]
+            if got[t] and same and step > 0.0 and ox == ox and nx == nx:
+                dx, dy = (nx - ox) / step, (ny - oy) / step
+                alpha = 1.0 - math.exp(-step / p[E_MEMORY])
+                if drift[w, t, 0] != drift[w, t, 0]:
+                    drift[w, t, 0], drift[w, t, 1] = dx, dy
+                else:
+                    drift[w, t, 0] = drift[w, t, 0] + alpha * (dx - drift[w, t, 0])
+                    drift[w, t, 1] = drift[w, t, 1] + alpha * (dy - drift[w, t, 1])
+            fast = not (math.hypot(drift[w, t, 0], drift[w, t, 1]) < p[E_DRIFT])
+            if fast:
+                holds_out[w, t] = False
+    return new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out
