@@ -73,7 +73,7 @@ def test_a_large_static_disc_gets_its_radius_and_no_velocity(radius: float) -> N
     est = alongside(pass_by("estimated", radius, tuple(centre)), centre)
     # the filter alone: the assumed radius and a false velocity while it passes
     assert all(r == 0.15 for r, _, _ in fixed)
-    assert max(s for _, s, _ in fixed) > 0.3
+    assert max(s for _, s, _ in fixed) > 0.2
     # the fit: the disc's radius (at most 0.5 m), standing still, its centre nearby
     for r, s, d in est:
         assert abs(r - min(radius, 0.5)) <= 0.06

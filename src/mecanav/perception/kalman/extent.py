@@ -254,7 +254,9 @@ def update_extent(
             np.add.at(sums, (rows, slots), terms)
     fit = solve(sums, origin, cfg)
     drift = _drift(extent, same, got, step, fit.centre_m, cfg)
-    holds = fit.holds & (np.hypot(drift[..., 0], drift[..., 1]) < cfg.extent_max_drift_m_s)
+    # hysteresis: a circle that held goes on holding up to twice the drift
+    limit = np.where(extent.fit.holds & same, 2.0, 1.0) * cfg.extent_max_drift_m_s
+    holds = fit.holds & (np.hypot(drift[..., 0], drift[..., 1]) < limit)
     return Extent(
         track_id=readonly(np.where(valid, track_id, -1)),
         origin_m=readonly(origin),

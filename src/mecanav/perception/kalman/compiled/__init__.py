@@ -179,7 +179,7 @@ def update_fits(
     f = extent.fit
     out = extent_update(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
-        _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.fits),
+        _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
         _frozen(f.centre_m), _frozen(f.radius_m),
         _frozen(track_id), np.array(position_m, dtype=float), np.array(t, dtype=float),
         np.array(inp.pose_est, dtype=float), np.array(layout.mount_angle_rad, dtype=float),

@@ -87,16 +87,16 @@ def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_i
 
 
 @njit(cache=True)
-def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
-                  prev_radius, track_id, position, t_s, pose, mount, pointing, mount_radius,
+def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
+                  prev_centre, prev_radius, track_id, position, t_s, pose, mount, pointing, mount_radius,
                   ranges, fired, p):  # fmt: skip
     """One update of the fits of N worlds.
 
     Args:
         prev_id, prev_origin, prev_sums, prev_t, prev_drift: The previous fits' arrays (N, T),
             (N, T, 2), (N, T, N_SUMS), (N, T), (N, T, 2).
-        prev_fits, prev_centre, prev_radius: Their solution: where the circle fits its points
-            (N, T) bool, centre (N, T, 2), radius (N, T).
+        prev_holds, prev_fits, prev_centre, prev_radius: Their solution: where it holds and
+            where the circle fits its points (N, T) bool, centre (N, T, 2), radius (N, T).
         track_id, position: (N, T) the filter's new ids, (N, T, 2) its new centres.
         t_s: (N,) each world's time [s].
         pose: (N, 3) the estimated robot poses; mount, pointing (S,) the sensors' body-frame
@@ -209,7 +209,8 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits
                 else:
                     drift[w, t, 0] = drift[w, t, 0] + alpha * (dx - drift[w, t, 0])
                     drift[w, t, 1] = drift[w, t, 1] + alpha * (dy - drift[w, t, 1])
-            fast = not (math.hypot(drift[w, t, 0], drift[w, t, 1]) < p[E_DRIFT])
+            limit = (2.0 if prev_holds[w, t] and same else 1.0) * p[E_DRIFT]
+            fast = not (math.hypot(drift[w, t, 0], drift[w, t, 1]) < limit)
             if fast:
                 holds_out[w, t] = False
     return new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out
