@@ -346,6 +346,8 @@ class KalmanTracker(TrackerBase):
         cfg = self.options
         if cfg.extent != "estimated":
             return replace(tracks, radius_m=assumed_radius(state.track_id, cfg.obstacle_radius_m))
+        if kernels is not None:
+            return kernels.table_with_fits(tracks, state.extent, cfg)
         return with_extent(tracks, state.extent, cfg)
 
 

@@ -28,13 +28,13 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
-from mecanav.perception.kalman.compiled.extent import extent_params, extent_update
+from mecanav.perception.kalman.compiled.extent import extent_params, extent_update, merge_table
 from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
 from mecanav.perception.kalman.compiled.update import kalman_update
 from mecanav.perception.kalman.extent import Extent, Fit
@@ -188,6 +188,23 @@ def update_fits(
     )  # fmt: skip
     new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
     return Extent(new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius))
+
+
+def table_with_fits(tracks: Tracks, extent: Extent | None, cfg: KalmanOptions) -> Tracks:
+    """:func:`mecanav.perception.kalman.extent.with_extent` by the kernel."""
+    valid = tracks.track_id >= 0
+    if extent is None or not np.any(extent.fit.holds):
+        return replace(tracks, radius_m=readonly(np.where(valid, cfg.obstacle_radius_m, np.nan)))
+    f = extent.fit
+    out = merge_table(
+        _frozen(tracks.track_id), _frozen(tracks.position_m), _frozen(tracks.velocity_m_s),
+        _frozen(tracks.direction), _frozen(extent.track_id), _frozen(f.holds),
+        _frozen(f.centre_m), _frozen(f.radius_m), float(cfg.obstacle_radius_m),
+    )  # fmt: skip
+    position, velocity, direction, radius = (readonly(a) for a in out)
+    return replace(
+        tracks, position_m=position, velocity_m_s=velocity, direction=direction, radius_m=radius
+    )
 
 
 def warm() -> float:

@@ -214,3 +214,37 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
             if fast:
                 holds_out[w, t] = False
     return new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out
+
+
+@njit(cache=True)
+def merge_table(track_id, position, velocity, direction, fit_id, holds, centre, radius, r0):  # fmt: skip
+    """:func:`mecanav.perception.kalman.extent.with_extent`'s table columns: the held circles'
+    centre, velocity 0, direction 0 and radius on their tracks and on the tracks whose filter
+    centre lies inside one (the first such circle), the filter's values and ``r0`` elsewhere.
+
+    Returns:
+        (position (N, T, 2), velocity (N, T, 2), direction (N, T) int8, radius (N, T)).
+    """
+    n, cap = track_id.shape
+    pos, vel, dirn = position.copy(), velocity.copy(), direction.copy()
+    rad = np.full((n, cap), np.nan)
+    for w in range(n):
+        for k in range(cap):
+            if track_id[w, k] < 0:
+                continue
+            rad[w, k] = r0
+            src = k if holds[w, k] and fit_id[w, k] == track_id[w, k] else -1
+            if src < 0:
+                for j in range(cap):
+                    if not (holds[w, j] and fit_id[w, j] == track_id[w, j]):
+                        continue
+                    d = math.hypot(position[w, k, 0] - centre[w, j, 0],
+                                   position[w, k, 1] - centre[w, j, 1])  # fmt: skip
+                    if d < radius[w, j]:
+                        src = j
+                        break
+            if src >= 0:
+                pos[w, k, 0], pos[w, k, 1] = centre[w, src, 0], centre[w, src, 1]
+                vel[w, k, 0], vel[w, k, 1] = 0.0, 0.0
+                dirn[w, k], rad[w, k] = 0, radius[w, src]
+    return pos, vel, dirn, rad
