@@ -87,6 +87,90 @@ def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_i
 
 
 @njit(cache=True)
+def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p, best,
+            qx, qy, got):  # fmt: skip
+    """World w's echoes: each heard echo placed toward every slot's centre (cx, cy), and given to
+    the slot whose rim (radius rr) it lies nearest within the gate: best (S,) its slot or -1,
+    (qx, qy) (S,) its point, got (T,) the slots given an echo."""
+    theta = pose[w, 2]
+    for s in range(len(mount)):
+        best[s] = -1
+        r = ranges[w, s]
+        if not (fired[w, s] and r == r):
+            continue
+        m = theta + mount[s]
+        sx, sy = pose[w, 0] + mount_radius * math.cos(m), pose[w, 1] + mount_radius * math.sin(m)
+        axis = _wrap(theta + pointing[s])
+        miss_best, slot = np.inf, 0
+        bx, by = 0.0, 0.0
+        for t in range(track_id.shape[1]):
+            if track_id[w, t] < 0:
+                continue
+            rx, ry = cx[t] - sx, cy[t] - sy
+            bearing = math.atan2(ry, rx) - axis
+            bearing = (bearing + math.pi) % (2.0 * math.pi) - math.pi
+            h = axis + min(max(bearing, -p[E_HALF_FOV]), p[E_HALF_FOV])
+            x, y = sx + r * math.cos(h), sy + r * math.sin(h)
+            miss = abs(math.hypot(x - cx[t], y - cy[t]) - rr[t])
+            if miss < miss_best:
+                miss_best, slot, bx, by = miss, t, x, y
+        if miss_best < p[E_GATE]:
+            best[s], qx[s], qy[s] = slot, bx, by
+            got[slot] = True
+
+
+@njit(cache=True)
+def _fade(w, t_s, sums, t_last, got, steps, p):
+    """The sums of world w's slots given echoes faded to this update and their times made
+    relative to it; steps (T,) the time since each one's previous points [s]."""
+    for t in range(sums.shape[1]):
+        if got[t]:
+            dt = t_s[w] - t_last[w, t]
+            step = dt if dt == dt else 0.0
+            steps[t] = step
+            fade = math.exp(-step / p[E_MEMORY])
+            for k in range(sums.shape[2]):
+                sums[w, t, k] = sums[w, t, k] * fade
+            s0, s1 = sums[w, t, 0], sums[w, t, 10]
+            sums[w, t, 10] = s1 - step * s0
+            sums[w, t, 11] = sums[w, t, 11] - 2.0 * step * s1 + step * step * s0
+            t_last[w, t] = t_s[w]
+
+
+@njit(cache=True)
+def _add(w, best, qx, qy, origin, sums):
+    """World w's echo points added to their slots' sums, in sensor order."""
+    for s in range(len(best)):
+        t = best[s]
+        if t < 0:
+            continue
+        px, py = qx[s] - origin[w, t, 0], qy[s] - origin[w, t, 1]
+        z = px * px + py * py
+        terms = (1.0, px, py, px * px, px * py, py * py, px * z, py * z, z, z * z, 0.0, 0.0)
+        for k in range(sums.shape[2]):
+            sums[w, t, k] += terms[k]
+
+
+@njit(cache=True)
+def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, holds):  # fmt: skip
+    """Slot (w, t)'s drift averaged with its circle's new displacement, and its hold withdrawn
+    if the circle moves faster than the drift limit (twice it for a circle that held)."""
+    ox, oy = prev_centre[w, t, 0], prev_centre[w, t, 1]
+    nx, ny = centre[w, t, 0], centre[w, t, 1]
+    if got and same and step > 0.0 and ox == ox and nx == nx:
+        dx, dy = (nx - ox) / step, (ny - oy) / step
+        alpha = 1.0 - math.exp(-step / p[E_MEMORY])
+        if drift[w, t, 0] != drift[w, t, 0]:
+            drift[w, t, 0], drift[w, t, 1] = dx, dy
+        else:
+            drift[w, t, 0] = drift[w, t, 0] + alpha * (dx - drift[w, t, 0])
+            drift[w, t, 1] = drift[w, t, 1] + alpha * (dy - drift[w, t, 1])
+    limit = (2.0 if prev_holds[w, t] and same else 1.0) * p[E_DRIFT]
+    if not (math.hypot(drift[w, t, 0], drift[w, t, 1]) < limit):
+        holds[w, t] = False
+
+
+@njit(cache=True)
 def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
                   prev_centre, prev_radius, track_id, position, t_s, pose, mount, pointing, mount_radius,
                   ranges, fired, p):  # fmt: skip
@@ -145,74 +229,16 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
                 origin[w, t, 1] = y0 if y0 == y0 else 0.0
             got[t] = False
             steps[t] = 0.0
-        theta = pose[w, 2]
-        for s in range(n_s):
-            best[s] = -1
-            r = ranges[w, s]
-            if not (fired[w, s] and r == r):
-                continue
-            m = theta + mount[s]
-            sx, sy = (
-                pose[w, 0] + mount_radius * math.cos(m),
-                pose[w, 1] + mount_radius * math.sin(m),
-            )
-            axis = _wrap(theta + pointing[s])
-            miss_best, slot = np.inf, 0
-            bx, by = 0.0, 0.0
-            for t in range(cap):
-                if track_id[w, t] < 0:
-                    continue
-                rx, ry = cx[t] - sx, cy[t] - sy
-                bearing = math.atan2(ry, rx) - axis
-                bearing = (bearing + math.pi) % (2.0 * math.pi) - math.pi
-                h = axis + min(max(bearing, -p[E_HALF_FOV]), p[E_HALF_FOV])
-                x, y = sx + r * math.cos(h), sy + r * math.sin(h)
-                miss = abs(math.hypot(x - cx[t], y - cy[t]) - rr[t])
-                if miss < miss_best:
-                    miss_best, slot, bx, by = miss, t, x, y
-            if miss_best < p[E_GATE]:
-                best[s], qx[s], qy[s] = slot, bx, by
-                got[slot] = True
-        for t in range(cap):
-            if got[t]:
-                dt = t_s[w] - t_last[w, t]
-                step = dt if dt == dt else 0.0
-                steps[t] = step
-                fade = math.exp(-step / p[E_MEMORY])
-                for k in range(n_sums):
-                    sums[w, t, k] = sums[w, t, k] * fade
-                s0, s1 = sums[w, t, 0], sums[w, t, 10]
-                sums[w, t, 10] = s1 - step * s0
-                sums[w, t, 11] = sums[w, t, 11] - 2.0 * step * s1 + step * step * s0
-                t_last[w, t] = t_s[w]
-        for s in range(n_s):
-            t = best[s]
-            if t < 0:
-                continue
-            px, py = qx[s] - origin[w, t, 0], qy[s] - origin[w, t, 1]
-            z = px * px + py * py
-            terms = (1.0, px, py, px * px, px * py, py * py, px * z, py * z, z, z * z, 0.0, 0.0)
-            for k in range(n_sums):
-                sums[w, t, k] += terms[k]
+        _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p,
+                best, qx, qy, got)  # fmt: skip
+        _fade(w, t_s, sums, t_last, got, steps, p)
+        _add(w, best, qx, qy, origin, sums)
         for t in range(cap):
             _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
                    centre_out, radius_out, w, t)  # fmt: skip
             same = track_id[w, t] >= 0 and prev_id[w, t] == track_id[w, t]
-            ox, oy = prev_centre[w, t, 0], prev_centre[w, t, 1]
-            nx, ny = centre_out[w, t, 0], centre_out[w, t, 1]
-            step = steps[t]
-            if got[t] and same and step > 0.0 and ox == ox and nx == nx:
-                dx, dy = (nx - ox) / step, (ny - oy) / step
-                alpha = 1.0 - math.exp(-step / p[E_MEMORY])
-                if drift[w, t, 0] != drift[w, t, 0]:
-                    drift[w, t, 0], drift[w, t, 1] = dx, dy
-                else:
-                    drift[w, t, 0] = drift[w, t, 0] + alpha * (dx - drift[w, t, 0])
-                    drift[w, t, 1] = drift[w, t, 1] + alpha * (dy - drift[w, t, 1])
-            limit = (2.0 if prev_holds[w, t] and same else 1.0) * p[E_DRIFT]
-            fast = not (math.hypot(drift[w, t, 0], drift[w, t, 1]) < limit)
-            if fast:
-                holds_out[w, t] = False
+            _stands(w, t, same, got[t], steps[t], prev_centre, prev_holds, centre_out, drift, p,
+                    holds_out)  # fmt: skip
     return new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out
 
 
