@@ -155,8 +155,7 @@ class PriorityPlanner:
         self.speed = context.reference.speed_m_s
         self.safe_m = context.params.radius_m + options.obstacle_radius_m + options.clearance_m
         self.track_radius = getattr(options, "track_radius", "assumed") == "reported"
-        """Whether each track's safety distance takes its reported radius (``priority_active``'s
-        ``track_radius``); else every track has ``obstacle_radius_m``."""
+        """Each track keeps its reported radius clear (else ``obstacle_radius_m``)."""
         self.echo_safe_m = context.params.radius_m + options.clearance_m + options.echo_extra_m
         self.trigger_safe_m = self.safe_m + options.trigger_margin_m
         self.return_speed = self.speed * np.tan(np.deg2rad(options.return_angle_deg))
