@@ -21,6 +21,7 @@ from multiprocessing import get_context
 from typing import Any, Protocol
 
 from mecanav.bench.config import BenchError
+from mecanav.threads import set_kernel_threads
 
 Task = Callable[[Any], Any]
 
@@ -57,8 +58,10 @@ class InProcess:
 
 
 def _ignore_sigint() -> None:
-    """Pool worker initializer: Ctrl-C is the command's to handle, not the workers'."""
+    """Pool worker initializer: Ctrl-C is the command's to handle, not the workers'; each
+    worker's kernels run on one thread (the workers share the cores already)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    set_kernel_threads(1)
 
 
 class ProcessPool:

@@ -7,7 +7,8 @@ same order; results differ from it only by rounding (the reference sampler's mat
 and numpy's own power and arctangent routines), about 1e-16 relative.
 
 The scalar options travel in one float array (``P_*`` indices) and the flags in one int array
-(``F_*``), so that a call has few arguments. The loop over worlds is compiled code; each world
+(``F_*``), so that a call has few arguments (indices in ``priority_rollouts.py``, which also
+holds each option's rollout and closest approaches). The loop over worlds is compiled code; each world
 only evaluates the objects it has (no rollout at all for a world with nothing near).
 """
 
@@ -16,24 +17,47 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
+from mecanav.planning.avoidance.priority_rollouts import (
+    F_BEST,
+    F_ECHO_POINTS,
+    F_ESCAPE,
+    F_MIN_READINGS,
+    F_PREDICTED,
+    F_SONAR,
+    F_STOP,
+    F_STRAIGHT,
+    F_TANGENT,
+    P_DT,
+    P_DV,
+    P_DV_RATE,
+    P_ECHO_CONE,
+    P_ECHO_MARGIN,
+    P_ECHO_RANGE,
+    P_ECHO_SAFE,
+    P_ESCAPE_AGE,
+    P_ESCAPE_GAP,
+    P_MAX_OFFSET,
+    P_MIN_AGE,
+    P_MIN_HOLD,
+    P_MOUNT_RADIUS,
+    P_OBSTACLE_RADIUS,
+    P_RADIUS,
+    P_RETURN_SPEED,
+    P_SAFE,
+    P_SPEED,
+    P_STATIC_SPEED,
+    P_SWITCH,
+    P_TRIGGER,
+    P_TRIGGER_SAFE,
+    _clip,
+    _npmin,
+    _predict,
+    _sign,
+)  # fmt: skip
 from mecanav.planning.reference_kernel import path_direction_at, sample_at, wrap
 from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
-
-(
-    P_SPEED, P_SAFE, P_ECHO_SAFE, P_RETURN_SPEED, P_HORIZON, P_TRIGGER, P_TRIGGER_SAFE,
-    P_MIN_AGE, P_STATIC_SPEED, P_ECHO_MARGIN, P_ECHO_CONE, P_ECHO_RANGE, P_SWITCH, P_MIN_HOLD,
-    P_MAX_OFFSET, P_DV, P_DV_RATE, P_DT, P_RADIUS, P_OBSTACLE_RADIUS, P_ESCAPE_GAP, P_ESCAPE_AGE,
-    P_DURATION, P_MOUNT_RADIUS, N_PARAMS,
-) = range(25)  # fmt: skip
-"""Indices of the float parameters (see ``PriorityPlanner._kernel_params``)."""
-
-(
-    F_STOP, F_STRAIGHT, F_MIN_READINGS, F_PREDICTED, F_PATH, F_BEST, F_ECHO_POINTS, F_ESCAPE,
-    F_TANGENT, F_SONAR, N_FLAGS,
-) = range(11)  # fmt: skip
-"""Indices of the int parameters."""
 
 
 @njit(cache=True)
@@ -46,25 +70,6 @@ def _argmin(x: np.ndarray, n: int) -> int:
         if x[i] < best:
             k, best = i, x[i]
     return k
-
-
-@njit(cache=True)
-def _npmin(a: float, b: float) -> float:
-    """np.minimum of two floats (NaN propagates)."""
-    if a != a or b != b:
-        return np.nan
-    return a if a <= b else b
-
-
-@njit(cache=True)
-def _clip(x: float, lo: float, hi: float) -> float:
-    """np.clip of a float."""
-    return min(max(x, lo), hi)
-
-
-@njit(cache=True)
-def _sign(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else x)
 
 
 @njit(cache=True)
@@ -114,63 +119,6 @@ def _echoes(w, pose, ranges, mount, pointing, prm, obj, first):
 
 
 @njit(cache=True)
-def _path_samples(ref, ts, progress, rate, prm, tangent, out):
-    """The path reference over the horizon at a progress rate: x, y and the frame's direction
-    (ux, uy) at each sample time, into out (M, 4)."""
-    for m in range(len(ts)):
-        tau = _clip(progress + rate * ts[m], 0.0, prm[P_DURATION])
-        x, y, th, vx, vy, _ = sample_at(ref, tau)
-        if tangent:
-            ux, uy = math.cos(th), math.sin(th)
-        else:
-            ux, uy = path_direction_at(vx, vy, th)
-        out[m, 0], out[m, 1], out[m, 2], out[m, 3] = x, y, ux, uy
-
-
-@njit(cache=True)
-def _rollout(path, ts, px, py, offset, lat, is_return, prm, out):
-    """One option's positions over the horizon into out (M, 2): the path samples (M, 4) moved
-    sideways by the option's offset, shifted to start at the robot (px, py)."""
-    x0, y0 = 0.0, 0.0
-    for m in range(len(ts)):
-        back = _sign(offset) * max(abs(offset) - prm[P_RETURN_SPEED] * ts[m], 0.0)
-        d = back if is_return else offset + lat * ts[m]
-        x, y = path[m, 0] + d * -path[m, 3], path[m, 1] + d * path[m, 2]
-        if m == 0:
-            x0, y0 = x, y
-        out[m, 0], out[m, 1] = x - x0 + px, y - y0 + py
-
-
-@njit(cache=True)
-def _closest_along(robot, ox, oy, ovx, ovy, ts):
-    """Closest distance and its time between a rollout (M, 2) and a moving point."""
-    k, best, best_frac = 0, np.inf, 0.0
-    for m in range(len(ts) - 1):
-        d0x = robot[m, 0] - (ox + ovx * ts[m])
-        d0y = robot[m, 1] - (oy + ovy * ts[m])
-        ddx = robot[m + 1, 0] - (ox + ovx * ts[m + 1]) - d0x
-        ddy = robot[m + 1, 1] - (oy + ovy * ts[m + 1]) - d0y
-        dd2 = ddx * ddx + ddy * ddy
-        frac = _clip(-(d0x * ddx + d0y * ddy) / max(dd2, 1e-12), 0.0, 1.0)
-        dist = math.hypot(d0x + ddx * frac, d0y + ddy * frac)
-        if dist != dist:
-            return dist, (m + frac) * (ts[1] - ts[0])
-        if m == 0 or dist < best:
-            k, best, best_frac = m, dist, frac
-    return best, (k + best_frac) * (ts[1] - ts[0])
-
-
-@njit(cache=True)
-def _closest_straight(px, py, vx, vy, ox, oy, ovx, ovy, horizon):
-    """Closest distance and its time, robot and point at constant velocity."""
-    dpx, dpy = px - ox, py - oy
-    dvx, dvy = vx - ovx, vy - ovy
-    dv2 = dvx * dvx + dvy * dvy
-    t = _clip(-(dpx * dvx + dpy * dvy) / max(dv2, 1e-12), 0.0, horizon)
-    return math.hypot(dpx + dvx * t, dpy + dvy * t), t
-
-
-@njit(cache=True)
 def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, opt):
     """World velocity of each candidate, the way back and the current course into opt."""
     c = len(cand_rate)
@@ -181,83 +129,6 @@ def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, o
     opt[c, 0], opt[c, 1] = bvx + ret_lat * nx, bvy + ret_lat * ny
     opt[c + 1, 0] = rate * bvx + lat * nx
     opt[c + 1, 1] = rate * bvy + lat * ny
-
-
-@njit(cache=True)
-def _same_option(v, robot, rates, opt, path):
-    """The first option before v whose motion equals option v's exactly (the same rollout
-    (M, 2) along the path, or the same velocity), or -1. Its closest approaches are then the
-    same numbers, so they are copied instead of computed again."""
-    for u in range(v):
-        if path:
-            if rates[u] != rates[v]:
-                continue
-            same = True
-            for m in range(robot.shape[1]):
-                if robot[u, m, 0] != robot[v, m, 0] or robot[u, m, 1] != robot[v, m, 1]:
-                    same = False
-                    break
-        else:
-            same = opt[u, 0] == opt[v, 0] and opt[u, 1] == opt[v, 1]
-        if same:
-            return u
-    return -1
-
-
-@njit(cache=True)
-def _predict(
-    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot,
-    paths, rates,
-):  # fmt: skip
-    """Closest approach and its time (V, O) of every option to every valid object, +inf and 0
-    where there is none; the rollouts (robot (V, M, 2), from the path samples paths (V, M, 4)
-    of each option's rate, rates (V,)) are made only if there is an object."""
-    c = len(cand_rate)
-    any_obj = False
-    for o in range(n_obj):
-        any_obj = any_obj or obj[o, 4] != 0.0
-    if not any_obj:
-        closest[:, :n_obj] = np.inf
-        when[:, :n_obj] = 0.0
-        return
-    px, py = pose[w, 0], pose[w, 1]
-    tangent = flg[F_TANGENT] != 0
-    for v in range(c + 2):
-        if flg[F_PATH] != 0:
-            if v < c:
-                rate, lat = cand_rate[v], cand_lat[v] * prm[P_SPEED]
-            elif v == c:
-                rate, lat = 1.0, 0.0
-            else:
-                rate, lat = s_f[1], s_f[3]
-            rates[v] = rate
-            same = v  # options of one progress rate share their path samples
-            for u in range(v):
-                if rates[u] == rate:
-                    same = u
-                    break
-            if same == v:
-                _path_samples(ref, ts, s_f[0], rate, prm, tangent, paths[v])
-            else:
-                paths[v] = paths[same]
-            _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, prm, robot[v])
-        twin = _same_option(v, robot, rates, opt, flg[F_PATH] != 0)
-        if twin >= 0:  # an earlier option moves exactly alike: its results, bit for bit
-            for o in range(n_obj):
-                closest[v, o], when[v, o] = closest[twin, o], when[twin, o]
-            continue
-        for o in range(n_obj):
-            if obj[o, 4] == 0.0:
-                closest[v, o], when[v, o] = np.inf, 0.0
-            elif flg[F_PATH] != 0:
-                closest[v, o], when[v, o] = _closest_along(
-                    robot[v], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3], ts
-                )
-            else:
-                closest[v, o], when[v, o] = _closest_straight(
-                    px, py, opt[v, 0], opt[v, 1], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3],
-                    prm[P_HORIZON],
-                )  # fmt: skip
 
 
 @njit(cache=True)
@@ -288,18 +159,31 @@ def _echo_free(w, vx, vy, pose, ranges, pointing, prm):
 
 
 @njit(cache=True)
+def _echo_near(w, ranges, prm):
+    """Whether any sonar of world w has an echo closer than the echo margin (without one, no
+    motion direction is blocked by an echo)."""
+    for s in range(ranges.shape[1]):
+        r = ranges[w, s]
+        if r == r and r < prm[P_ECHO_MARGIN]:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
                  cand_lat, prm, flg, feasible, score, now):  # fmt: skip
     """Feasible candidates and their scores into feasible, score (C,); returns whether the way
     back is free."""
     c = len(cand_lat)
-    for o in range(n_obj):
-        now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
+    for o in range(n_obj):  # only a valid object's distance is read
+        if obj[o, 4] != 0.0:
+            now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
+    check_echoes = flg[F_SONAR] != 0 and _echo_near(w, ranges, prm)
     offset = s_f[2]
     sign = _sign(offset)
     ret_ok = False
     for v in range(c + 1):
-        echo_ok = flg[F_SONAR] == 0 or _echo_free(
+        echo_ok = not check_echoes or _echo_free(
             w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm
         )
         keep = echo_ok and _clear(closest[v], obj, n_obj, now, 0.0, prm, n_tracks)
@@ -481,11 +365,14 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
                 cov, age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
                 ref_vel, new_f, out_ref, out_u):  # fmt: skip
     """One world's tick; returns the new mode, choice, order, held time and hold flag."""
-    obj, dirn, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work
+    obj, dirn, opt, closest, when, robot, paths, rates, feasible, score, now, scratch, memo, sq = (
+        work
+    )
     base = sample_at(ref, s_f[0])
-    _, _, th, bvx, bvy, _ = base
+    bx, by, th, bvx, bvy, _ = base
     mx, my = path_direction_at(bvx, bvy, th)
     ux, uy = (math.cos(th), math.sin(th)) if flg[F_TANGENT] != 0 else (mx, my)
+    memo[0, 0], memo[0, 1], memo[0, 2], memo[0, 3], memo[0, 4] = s_f[0], bx, by, ux, uy
     nx, ny = -uy, ux
     n_tracks = track_id.shape[1]
     _threats(w, track_id, n_readings, position, velocity, cov, prm, flg, mx, my, obj, dirn)
@@ -502,7 +389,7 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
         ret_ok, triggered, threat = False, False, 0
     else:
         _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg,
-                 closest, when, robot, paths, rates)  # fmt: skip
+                 closest, when, robot, paths, rates, memo, sq)  # fmt: skip
         ret_ok = _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
                               closest, cand_lat, prm, flg, feasible, score, now)  # fmt: skip
         triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
@@ -540,7 +427,52 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
         np.zeros(n_options - 2),
         np.zeros(n_obj),
         (np.zeros(n_tracks), np.zeros(n_tracks)),
+        np.zeros((4, 5)),
+        np.zeros(n_samples),
     )
+
+
+@njit(cache=True)
+def _outputs(n):
+    """The batch's result arrays: floats (N, 4), mode, choice, order, held time, hold flag
+    (N,) each, reference (N, 9) and path direction (N, 2)."""
+    return (
+        np.empty((n, 4)), np.empty(n, dtype=np.int8), np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64), np.empty(n), np.empty(n, dtype=np.bool_),
+        np.empty((n, 9)), np.empty((n, 2)),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held,
+               ref, points, ts, pose, track_id, n_readings, position, velocity, cov, age,
+               ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, outs):  # fmt: skip
+    """Worlds lo..hi-1 into their rows of outs, with one scratch of their own (a world's
+    numbers do not depend on which worlds shared it before)."""
+    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
+    c = len(cand_rate)
+    work = _work(track_id.shape[1], len(mount) if flg[F_SONAR] != 0 else 0, c + 2, len(ts))
+    s_f, s_i = np.empty(5), np.empty(3, dtype=np.int64)
+    for w in range(lo, hi):
+        s_f[0], s_f[1], s_f[2], s_f[3], s_f[4] = (
+            progress[w], rate[w], offset[w], lateral[w], held[w],
+        )  # fmt: skip
+        s_i[0], s_i[1], s_i[2] = mode[w], choice[w], order[w]
+        m, ch, o, h, hold = _plan_world(
+            w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity, cov,
+            age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work, ref_vel,
+            out_f[w], out_ref[w], out_u[w],
+        )  # fmt: skip
+        out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold
+
+
+@njit(cache=True)
+def _results(outs):
+    """The returned tuple of :func:`plan_batch` from the result arrays."""
+    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
+    floats = (out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), out_f[:, 3].copy())
+    pose, vel, acc = out_ref[:, 0:3].copy(), out_ref[:, 3:6].copy(), out_ref[:, 6:9].copy()
+    return floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u
 
 
 @njit(cache=True)
@@ -555,32 +487,32 @@ def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, he
         acceleration (N, 3) each (the velocity is also the new state's reference velocity) and
         the path direction (N, 2).
     """
-    n, c = len(progress), len(cand_rate)
-    out_f = np.empty((n, 4))
-    out_mode = np.empty(n, dtype=np.int8)
-    out_choice = np.empty(n, dtype=np.int64)
-    out_order = np.empty(n, dtype=np.int64)
-    out_held = np.empty(n)
-    out_hold = np.empty(n, dtype=np.bool_)
-    out_ref = np.empty((n, 9))
-    out_u = np.empty((n, 2))
-    work = _work(track_id.shape[1], len(mount) if flg[F_SONAR] != 0 else 0, c + 2, len(ts))
-    s_f, s_i = np.empty(5), np.empty(3, dtype=np.int64)
-    for w in range(n):
-        s_f[0], s_f[1], s_f[2], s_f[3], s_f[4] = (
-            progress[w],
-            rate[w],
-            offset[w],
-            lateral[w],
-            held[w],
-        )
-        s_i[0], s_i[1], s_i[2] = mode[w], choice[w], order[w]
-        m, ch, o, h, hold = _plan_world(
-            w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity, cov,
-            age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work, ref_vel,
-            out_f[w], out_ref[w], out_u[w],
+    n = len(progress)
+    outs = _outputs(n)
+    _plan_span(
+        0, n, progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
+        ts, pose, track_id, n_readings, position, velocity, cov, age, ranges, mount, pointing,
+        cand_rate, cand_lat, orders, prm, flg, outs,
+    )  # fmt: skip
+    return _results(outs)
+
+
+@njit(cache=True, parallel=True)
+def plan_batch_threads(progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref,
+                       points, ts, pose, track_id, n_readings, position, velocity, cov, age,
+                       ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
+                       n_spans):  # fmt: skip
+    """:func:`plan_batch` with the worlds cut into n_spans contiguous spans run on numba's
+    threads, each span with its own scratch. Every world runs the same code on the same
+    inputs as in the serial loop and writes only its own rows, so the results are the serial
+    ones bit for bit, whatever the spans and the threads."""
+    n = len(progress)
+    outs = _outputs(n)
+    for b in prange(n_spans):
+        _plan_span(
+            b * n // n_spans, (b + 1) * n // n_spans, progress, rate, offset, lateral, ref_vel,
+            mode, choice, order, held, ref, points, ts, pose, track_id, n_readings, position,
+            velocity, cov, age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
+            outs,
         )  # fmt: skip
-        out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold
-    floats = (out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), out_f[:, 3].copy())
-    pose, vel, acc = out_ref[:, 0:3].copy(), out_ref[:, 3:6].copy(), out_ref[:, 6:9].copy()
-    return floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u
+    return _results(outs)

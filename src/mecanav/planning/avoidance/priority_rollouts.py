@@ -1,0 +1,251 @@
+"""Compiled rollouts of the priority avoidance: each option's motion over the horizon and its
+closest approach to every object, for the tick of ``priority_kernels.py``.
+
+Also the indices of the kernel's parameter arrays (``P_*`` floats, ``F_*`` flags) and the
+scalar helpers both modules use. The path reference is sampled once per distinct sample time
+of a world: options of one progress rate share their samples, and a sample time equal to the
+world's progress or to a clipped end of the reference (0 or the duration) reuses the sample
+already taken there (the same function of the same number, so the same bits).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from mecanav.planning.reference_kernel import path_direction_at, sample_at
+
+(
+    P_SPEED, P_SAFE, P_ECHO_SAFE, P_RETURN_SPEED, P_HORIZON, P_TRIGGER, P_TRIGGER_SAFE,
+    P_MIN_AGE, P_STATIC_SPEED, P_ECHO_MARGIN, P_ECHO_CONE, P_ECHO_RANGE, P_SWITCH, P_MIN_HOLD,
+    P_MAX_OFFSET, P_DV, P_DV_RATE, P_DT, P_RADIUS, P_OBSTACLE_RADIUS, P_ESCAPE_GAP, P_ESCAPE_AGE,
+    P_DURATION, P_MOUNT_RADIUS, N_PARAMS,
+) = range(25)  # fmt: skip
+"""Indices of the float parameters (see ``PriorityPlanner._kernel_params``)."""
+
+(
+    F_STOP, F_STRAIGHT, F_MIN_READINGS, F_PREDICTED, F_PATH, F_BEST, F_ECHO_POINTS, F_ESCAPE,
+    F_TANGENT, F_SONAR, N_FLAGS,
+) = range(11)  # fmt: skip
+"""Indices of the int parameters."""
+
+
+@njit(cache=True)
+def _npmin(a: float, b: float) -> float:
+    """np.minimum of two floats (NaN propagates)."""
+    if a != a or b != b:
+        return np.nan
+    return a if a <= b else b
+
+
+@njit(cache=True)
+def _clip(x: float, lo: float, hi: float) -> float:
+    """np.clip of a float."""
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True)
+def _sign(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else x)
+
+
+@njit(cache=True)
+def _known(memo, n_memo, tau):
+    """Row of memo[:n_memo] taken at exactly the time tau (the same float, sign of zero
+    included), or -1."""
+    for i in range(n_memo):
+        t = memo[i, 0]
+        if t == tau and math.copysign(1.0, t) == math.copysign(1.0, tau):
+            return i
+    return -1
+
+
+@njit(cache=True)
+def _path_samples(ref, ts, progress, rate, prm, tangent, out, memo, n_memo):
+    """The path reference over the horizon at a progress rate: x, y and the frame's direction
+    (ux, uy) at each sample time, into out (M, 4). A time already in memo[:n_memo] (rows of
+    time, x, y, ux, uy) is copied from there; a sample at a clipped end (0 or the duration)
+    is added to it. Returns the new count of memo rows."""
+    end = prm[P_DURATION]
+    for m in range(len(ts)):
+        tau = _clip(progress + rate * ts[m], 0.0, end)
+        i = _known(memo, n_memo, tau)
+        if i >= 0:
+            out[m, 0], out[m, 1], out[m, 2], out[m, 3] = (
+                memo[i, 1],
+                memo[i, 2],
+                memo[i, 3],
+                memo[i, 4],
+            )
+            continue
+        x, y, th, vx, vy, _ = sample_at(ref, tau)
+        if tangent:
+            ux, uy = math.cos(th), math.sin(th)
+        else:
+            ux, uy = path_direction_at(vx, vy, th)
+        out[m, 0], out[m, 1], out[m, 2], out[m, 3] = x, y, ux, uy
+        if (tau == 0.0 or tau == end) and n_memo < memo.shape[0]:
+            memo[n_memo, 0], memo[n_memo, 1], memo[n_memo, 2] = tau, x, y
+            memo[n_memo, 3], memo[n_memo, 4] = ux, uy
+            n_memo += 1
+    return n_memo
+
+
+@njit(cache=True)
+def _rollout(path, ts, px, py, offset, lat, is_return, prm, out):
+    """One option's positions over the horizon into out (M, 2): the path samples (M, 4) moved
+    sideways by the option's offset, shifted to start at the robot (px, py)."""
+    x0, y0 = 0.0, 0.0
+    for m in range(len(ts)):
+        back = _sign(offset) * max(abs(offset) - prm[P_RETURN_SPEED] * ts[m], 0.0)
+        d = back if is_return else offset + lat * ts[m]
+        x, y = path[m, 0] + d * -path[m, 3], path[m, 1] + d * path[m, 2]
+        if m == 0:
+            x0, y0 = x, y
+        out[m, 0], out[m, 1] = x - x0 + px, y - y0 + py
+
+
+@njit(cache=True)
+def _closest_exact(robot, ox, oy, ovx, ovy, ts):
+    """Closest distance and its time between a rollout (M, 2) and a moving point, every
+    segment's distance taken (the reference loop, also the one that meets a NaN first)."""
+    k, best, best_frac = 0, np.inf, 0.0
+    for m in range(len(ts) - 1):
+        qx, qy, frac = _segment_gap(robot, ox, oy, ovx, ovy, ts, m)
+        dist = math.hypot(qx, qy)
+        if dist != dist:
+            return dist, (m + frac) * (ts[1] - ts[0])
+        if m == 0 or dist < best:
+            k, best, best_frac = m, dist, frac
+    return best, (k + best_frac) * (ts[1] - ts[0])
+
+
+@njit(cache=True)
+def _segment_gap(robot, ox, oy, ovx, ovy, ts, m):
+    """Offset (x, y) from a moving point to a rollout (M, 2) where segment m passes it
+    closest, and that point's fraction along the segment."""
+    d0x = robot[m, 0] - (ox + ovx * ts[m])
+    d0y = robot[m, 1] - (oy + ovy * ts[m])
+    ddx = robot[m + 1, 0] - (ox + ovx * ts[m + 1]) - d0x
+    ddy = robot[m + 1, 1] - (oy + ovy * ts[m + 1]) - d0y
+    dd2 = ddx * ddx + ddy * ddy
+    frac = _clip(-(d0x * ddx + d0y * ddy) / max(dd2, 1e-12), 0.0, 1.0)
+    return d0x + ddx * frac, d0y + ddy * frac, frac
+
+
+@njit(cache=True)
+def _closest_along(robot, ox, oy, ovx, ovy, ts, sq):
+    """Closest distance and its time between a rollout (M, 2) and a moving point: the numbers
+    of :func:`_closest_exact`, with the distance (a hypot) taken only on the segments whose
+    squared distance (sq, M - 1 scratch) is within 1e-12 relative of the least. The others
+    are farther than that margin, far beyond the rounding of either number, so they could be
+    neither the first minimum nor tie with it. A NaN goes to the reference loop."""
+    n, low = len(ts) - 1, np.inf
+    for m in range(n):
+        qx, qy, _ = _segment_gap(robot, ox, oy, ovx, ovy, ts, m)
+        s = qx * qx + qy * qy
+        if s != s:
+            return _closest_exact(robot, ox, oy, ovx, ovy, ts)
+        sq[m] = s
+        low = min(low, s)
+    bound = low * (1.0 + 1e-12) + 1e-300
+    k, best, best_frac, first = 0, np.inf, 0.0, True
+    for m in range(n):
+        if sq[m] <= bound:
+            qx, qy, frac = _segment_gap(robot, ox, oy, ovx, ovy, ts, m)
+            dist = math.hypot(qx, qy)
+            if first or dist < best:
+                k, best, best_frac, first = m, dist, frac, False
+    return best, (k + best_frac) * (ts[1] - ts[0])
+
+
+@njit(cache=True)
+def _closest_straight(px, py, vx, vy, ox, oy, ovx, ovy, horizon):
+    """Closest distance and its time, robot and point at constant velocity."""
+    dpx, dpy = px - ox, py - oy
+    dvx, dvy = vx - ovx, vy - ovy
+    dv2 = dvx * dvx + dvy * dvy
+    t = _clip(-(dpx * dvx + dpy * dvy) / max(dv2, 1e-12), 0.0, horizon)
+    return math.hypot(dpx + dvx * t, dpy + dvy * t), t
+
+
+@njit(cache=True)
+def _same_option(v, robot, rates, opt, path):
+    """The first option before v whose motion equals option v's exactly (the same rollout
+    (M, 2) along the path, or the same velocity), or -1. Its closest approaches are then the
+    same numbers, so they are copied instead of computed again."""
+    for u in range(v):
+        if path:
+            if rates[u] != rates[v]:
+                continue
+            same = True
+            for m in range(robot.shape[1]):
+                if robot[u, m, 0] != robot[v, m, 0] or robot[u, m, 1] != robot[v, m, 1]:
+                    same = False
+                    break
+        else:
+            same = opt[u, 0] == opt[v, 0] and opt[u, 1] == opt[v, 1]
+        if same:
+            return u
+    return -1
+
+
+@njit(cache=True)
+def _predict(
+    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot,
+    paths, rates, memo, sq,
+):  # fmt: skip
+    """Closest approach and its time (V, O) of every option to every valid object, +inf and 0
+    where there is none; the rollouts (robot (V, M, 2), from the path samples paths (V, M, 4)
+    of each option's rate, rates (V,)) are made only if there is an object. memo[0] holds the
+    path sample at the world's progress (time, x, y, ux, uy), the other rows keep samples at
+    the reference's ends; sq (>= M - 1) is the closest approaches' scratch."""
+    c = len(cand_rate)
+    any_obj = False
+    for o in range(n_obj):
+        any_obj = any_obj or obj[o, 4] != 0.0
+    if not any_obj:
+        closest[:, :n_obj] = np.inf
+        when[:, :n_obj] = 0.0
+        return
+    px, py = pose[w, 0], pose[w, 1]
+    tangent = flg[F_TANGENT] != 0
+    n_memo = 1
+    for v in range(c + 2):
+        if flg[F_PATH] != 0:
+            if v < c:
+                rate, lat = cand_rate[v], cand_lat[v] * prm[P_SPEED]
+            elif v == c:
+                rate, lat = 1.0, 0.0
+            else:
+                rate, lat = s_f[1], s_f[3]
+            rates[v] = rate
+            same = v  # options of one progress rate share their path samples
+            for u in range(v):
+                if rates[u] == rate:
+                    same = u
+                    break
+            if same == v:
+                n_memo = _path_samples(ref, ts, s_f[0], rate, prm, tangent, paths[v], memo, n_memo)
+            else:
+                paths[v] = paths[same]
+            _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, prm, robot[v])
+        twin = _same_option(v, robot, rates, opt, flg[F_PATH] != 0)
+        if twin >= 0:  # an earlier option moves exactly alike: its results, bit for bit
+            for o in range(n_obj):
+                closest[v, o], when[v, o] = closest[twin, o], when[twin, o]
+            continue
+        for o in range(n_obj):
+            if obj[o, 4] == 0.0:
+                closest[v, o], when[v, o] = np.inf, 0.0
+            elif flg[F_PATH] != 0:
+                closest[v, o], when[v, o] = _closest_along(
+                    robot[v], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3], ts, sq
+                )
+            else:
+                closest[v, o], when[v, o] = _closest_straight(
+                    px, py, opt[v, 0], opt[v, 1], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3],
+                    prm[P_HORIZON],
+                )  # fmt: skip

@@ -1,0 +1,45 @@
+"""How many threads a compiled kernel may spread one batch's worlds over.
+
+The priority planner's kernel can cut a large batch into contiguous spans of worlds and run
+them on numba's threads (``plan_batch_threads``); the results are the serial loop's bit for bit.
+The default is one thread: nothing runs in parallel unless asked, so that processes run side by
+side (``mecanav bench --workers W``, vectorised environments) never oversubscribe the cores.
+``MECANAV_THREADS=2`` in the environment, or :func:`set_kernel_threads`, allows two. A worker
+process of ``mecanav bench`` always uses one.
+"""
+
+from __future__ import annotations
+
+import os
+
+THREADS_ENV = "MECANAV_THREADS"
+"""Environment variable with the number of threads (a whole number >= 1; default 1)."""
+MIN_WORLDS = 64
+"""Smallest batch that is spread over threads (a smaller one is not worth the hand-over)."""
+
+_override: int | None = None
+
+
+def set_kernel_threads(n: int | None) -> None:
+    """Use ``n`` threads from now on in this process (None: back to the environment's)."""
+    global _override
+    if n is not None and (not isinstance(n, int) or n < 1):
+        raise ValueError(f"threads: must be a whole number >= 1 (got {n!r})")
+    _override = n
+
+
+def kernel_threads() -> int:
+    """The number of threads a batch may use (1 when the environment's value is not valid)."""
+    if _override is not None:
+        return _override
+    try:
+        n = int(os.environ.get(THREADS_ENV, "1"))
+    except ValueError:
+        return 1
+    return max(n, 1)
+
+
+def spans(n_worlds: int) -> int:
+    """The number of spans a batch of ``n_worlds`` is cut into (1: the serial loop)."""
+    threads = kernel_threads()
+    return 1 if threads == 1 or n_worlds < MIN_WORLDS else threads

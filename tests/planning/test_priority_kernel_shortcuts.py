@@ -1,0 +1,143 @@
+"""The compiled priority planner's shortcuts give the plain loops' numbers bit for bit: the
+closest approach that takes a hypot only near the least squared distance, the path samples
+reused at equal times, and the batch spread over threads in spans."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+from mecanav import threads
+from mecanav.planning.avoidance import priority_kernels as k
+from mecanav.planning.avoidance import priority_rollouts as r
+from mecanav.planning.avoidance.base import make_planner
+from mecanav.planning.avoidance.checks import check_problem
+from mecanav.planning.reference import TimedPolyline
+from mecanav.reproduce import with_method
+from mecanav.scenario.build import build_batch
+from mecanav.scenario.families import Crossing, crossing_scenario, straight_base
+from mecanav.sim.simulator import run
+
+TS = np.linspace(0.0, 3.0, 7)
+
+
+def _same_bits(a: object, b: object) -> bool:
+    """Equal floats, NaN included, and the same sign of zero."""
+    return np.array_equal(np.asarray(a, float).view(np.int64), np.asarray(b, float).view(np.int64))
+
+
+def _cases(rng: np.random.Generator) -> list[tuple[np.ndarray, tuple[float, ...]]]:
+    """Rollouts (M, 2) and moving points: random ones at several scales, exact ties, a NaN
+    and an infinity."""
+    cases = []
+    for scale in (1e-160, 1e-3, 1.0, 1e3, 1e150):
+        for _ in range(300):
+            robot = np.cumsum(rng.normal(size=(len(TS), 2)), axis=0) * scale
+            point = tuple(rng.normal(size=4) * scale)
+            cases.append((robot, point))
+    vee = np.array([[-1.0, 1.0], [1.0, 1.0], [-1.0, 1.0], [1.0, 1.0], [3, 1], [5, 1], [7, 1]])
+    cases.append((vee, (0.0, 0.0, 0.0, 0.0)))  # segments 0, 1 and 2 tie at distance 1
+    still = np.ones((len(TS), 2))
+    cases.append((still, (0.0, 0.0, 0.0, 0.0)))  # every segment ties
+    nan = np.ones((len(TS), 2))
+    nan[3, 1] = np.nan
+    cases.append((nan, (0.0, 0.0, 0.1, 0.0)))
+    inf = np.ones((len(TS), 2))
+    inf[2, 0] = np.inf
+    cases.append((inf, (0.0, 0.0, 0.1, 0.0)))
+    return cases
+
+
+def test_the_closest_approach_equals_the_reference_loop_bit_for_bit() -> None:
+    sq = np.zeros(len(TS))
+    for robot, point in _cases(np.random.default_rng(3)):
+        expected = r._closest_exact(robot, *point, TS)
+        got = r._closest_along(robot, *point, TS, sq)
+        assert _same_bits(got, expected), (robot, point, got, expected)
+    vee = _cases(np.random.default_rng(0))[-4][0]
+    assert r._closest_along(vee, 0.0, 0.0, 0.0, 0.0, TS, sq) == (1.0, 0.25)  # the first tie
+
+
+@pytest.mark.parametrize("heading", ["tangent", "fixed"])
+def test_path_samples_reused_at_equal_times_are_the_samples(heading: str) -> None:
+    ref = TimedPolyline(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.5]]), 0.28, heading=heading)
+    packed, prm = ref.packed(), np.zeros(r.N_PARAMS)
+    prm[r.P_DURATION] = ref.duration_s
+    tangent = heading == "tangent"
+    rates = [0.0, 6.123e-17, 0.4, 1.0, -0.5, 1.0, 0.5]
+    for progress in (0.0, 0.3, ref.duration_s - 0.2, ref.duration_s, ref.duration_s + 1.0):
+        memo, n_memo = np.zeros((4, 5)), 0
+        for rate in rates:
+            got, alone = np.zeros((len(TS), 4)), np.zeros((len(TS), 4))
+            n_memo = r._path_samples(packed, TS, progress, rate, prm, tangent, got, memo, n_memo)
+            r._path_samples(packed, TS, progress, rate, prm, tangent, alone, np.zeros((0, 5)), 0)
+            assert _same_bits(got, alone)
+        assert n_memo >= 1  # the reference's ends were sampled once and reused
+
+
+def _kernel_args(n: int) -> list[tuple]:
+    """The kernel's arguments over the ticks of the check problem (planned serially)."""
+    problem = check_problem(n_worlds=n, n_ticks=40, seed=4)
+    planner = make_planner("priority_predictive", {"kernel": "numba"}, problem.context)
+    state, out = planner.init(n), []
+    for inp in problem.inputs:
+        out.append(planner._compiled.args(state, inp))
+        state, _ = planner.plan(state, inp)
+    return out
+
+
+def _flat(result: tuple) -> list[np.ndarray]:
+    return [*result[0], *result[1:]]
+
+
+def test_the_threaded_kernel_equals_the_serial_loop_bit_for_bit() -> None:
+    engaged = 0
+    for args in _kernel_args(9):
+        serial = _flat(k.plan_batch(*args))
+        engaged += int(np.count_nonzero(serial[4]))
+        for n_spans in (1, 2, 4, 9):
+            spread = _flat(k.plan_batch_threads(*args, n_spans))
+            for a, b in zip(serial, spread, strict=True):
+                assert a.dtype == b.dtype and np.array_equal(a.view(np.uint8), b.view(np.uint8))
+    assert engaged > 0  # the worlds do avoid
+
+
+def test_a_run_on_two_threads_records_the_serial_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    base = with_method(straight_base(length_m=2.0), "priority_predictive")
+    crossings = [Crossing(0.2, 1, 1.0, 1.0, 1), Crossing(0.35, -1, 0.9, 0.5, 2)] * 2
+    worlds = [crossing_scenario(base, c) for c in crossings]
+    cfg = dataclasses.replace(worlds[0].simulation, duration_s=4.0)
+    recs = []
+    monkeypatch.setattr(threads, "MIN_WORLDS", 2)
+    for n in (1, 2):
+        threads.set_kernel_threads(n)
+        try:
+            recs.append(run(build_batch(worlds), cfg))
+        finally:
+            threads.set_kernel_threads(None)
+    a, b = recs
+    assert a.channels.keys() == b.channels.keys()
+    for key, x in a.channels.items():
+        assert np.array_equal(x, b.channels[key], equal_nan=True), key
+    assert np.any(a.channels["mode"] != 0)
+
+
+def test_threads_come_from_the_environment_or_the_setter(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(threads.THREADS_ENV, raising=False)
+    assert threads.kernel_threads() == 1 and threads.spans(4096) == 1
+    monkeypatch.setenv(threads.THREADS_ENV, "2")
+    assert threads.kernel_threads() == 2
+    assert threads.spans(threads.MIN_WORLDS) == 2 and threads.spans(threads.MIN_WORLDS - 1) == 1
+    monkeypatch.setenv(threads.THREADS_ENV, "many")
+    assert threads.kernel_threads() == 1
+    threads.set_kernel_threads(3)
+    try:
+        assert threads.kernel_threads() == 3
+        with pytest.raises(ValueError, match="threads"):
+            threads.set_kernel_threads(0)
+    finally:
+        threads.set_kernel_threads(None)
+    assert os.environ[threads.THREADS_ENV] == "many" and threads.kernel_threads() == 1
