@@ -102,20 +102,21 @@ def _threats(w, track_id, n_readings, position, velocity, cov, prm, flg, ux, uy,
 
 @njit(cache=True)
 def _echoes(w, pose, ranges, mount, pointing, prm, obj, first):
-    """Each sonar's latest echo of world w as a standing point into obj[first:]."""
+    """Each sonar's latest echo of world w as a standing point into obj[first:]; a sonar
+    without an echo in range gives an invalid point at 0 (no one reads its place)."""
     theta = pose[w, 2]
     for s in range(len(mount)):
+        r, o = ranges[w, s], first + s
+        obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3], obj[o, 4] = 0.0, 0.0, 0.0, 0.0, 0.0
+        if not (r == r and r < prm[P_ECHO_RANGE]):
+            continue
         m = theta + mount[s]
         x = pose[w, 0] + prm[P_MOUNT_RADIUS] * math.cos(m)
         y = pose[w, 1] + prm[P_MOUNT_RADIUS] * math.sin(m)
         heading = wrap(theta + pointing[s])
-        r = ranges[w, s]
-        near = r == r and r < prm[P_ECHO_RANGE]
-        r = r if near else 0.0
-        o = first + s
         obj[o, 0] = x + r * math.cos(heading)
         obj[o, 1] = y + r * math.sin(heading)
-        obj[o, 2], obj[o, 3], obj[o, 4] = 0.0, 0.0, 1.0 if near else 0.0
+        obj[o, 4] = 1.0
 
 
 @njit(cache=True)
