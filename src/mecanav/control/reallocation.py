@@ -211,6 +211,8 @@ class WheelMonitor:
         rows = wheel_rows(params)
         self.b2 = float(rows[0] @ rows[0]) / params.wheel_radius_m**2
         """|b_i|², the same for every wheel."""
+        self._kernel: tuple | None = None
+        """The compiled observation, its input conversion and the robot's constants."""
 
     def init(self, n_worlds: int) -> MonitorState:
         """Every wheel healthy, no evidence yet."""
@@ -248,8 +250,9 @@ class WheelMonitor:
                 else self._observe(ms, state, t_s)
             )
         eta = ms.effectiveness
-        degraded = np.flatnonzero(np.any(eta < 1.0, axis=1))
-        if degraded.size:
+        low = eta < 1.0
+        if low.any():  # (one reduction on the common path: every wheel believed healthy)
+            degraded = np.flatnonzero(low.any(axis=1))
             tau = tau.copy()
             tau[degraded] = reallocate(tau[degraded], eta[degraded], self.params)
         return MonitorState(
@@ -280,19 +283,22 @@ class WheelMonitor:
 
     def _observe_compiled(self, ms: MonitorState, state: np.ndarray, t_s: float) -> MonitorState:
         """:meth:`_observe` by the numba kernel, on copies of the state's arrays."""
-        from mecanav.control import reallocation_compiled as kc
-        from mecanav.model import compiled as dyn
+        if self._kernel is None:  # numba loads only when a compiled monitor first observes
+            from mecanav.control import reallocation_compiled as kc
+            from mecanav.model import compiled as dyn
 
+            self._kernel = (kc.observe_kernel, dyn.kernel_array, dyn.constants(self.params))
+        observe_kernel, kernel_array, constants = self._kernel
         out = MonitorState(
             ms.effectiveness.copy(), ms.prev_state, ms.prev_tau, ms.s_gg.copy(), ms.s_gd.copy(),
             ms.s_dd.copy(), ms.s_qq.copy(), ms.samples.copy(), ms.detected_s.copy(),
         )  # fmt: skip
-        kc.observe_kernel(
-            dyn.kernel_array(ms.prev_state, 6), dyn.kernel_array(state, 6),
-            dyn.kernel_array(ms.prev_tau, 4), out.effectiveness, out.s_gg, out.s_gd, out.s_dd,
+        observe_kernel(
+            kernel_array(ms.prev_state, 6), kernel_array(state, 6),
+            kernel_array(ms.prev_tau, 4), out.effectiveness, out.s_gg, out.s_gd, out.s_dd,
             out.s_qq, out.samples, out.detected_s, float(t_s), float(self.period_s),
             self.decay, self.b2, float(self.params.mass_bar_kg), self.kernel_options,
-            dyn.constants(self.params),
+            constants,
         )  # fmt: skip
         return out
 
