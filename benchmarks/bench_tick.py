@@ -1,6 +1,6 @@
 """Where one control tick's time goes: µs per tick of each stage, the full stack, N worlds.
 
-Run: ``python benchmarks/bench_tick.py [--sizes 1,1024] [--seconds 4]``
+Run: ``python benchmarks/bench_tick.py [--sizes 1,1024] [--seconds 4] [--threads 1]``
 
 For each N: Example 1 (N = 1) or N seeded crossings (the batch of ``bench_vs_irsim.py``),
 six sonars + the Kalman tracker + ``priority_predictive``, the compiled kernels loaded before
@@ -9,7 +9,9 @@ is then timed with each stage's entry point wrapped by a timer: obstacle motion,
 read, the tracker's update and its table, the planner, the controller, the dynamics and the
 recording; ``simulator loop`` is the rest of the run: the loop's own Python (snapshots,
 inputs, broadcasting the path reference, the arrival check) and the final stacking of the
-record. The timers add about a microsecond per stage and tick.
+record. The timers add about a microsecond per stage and tick. ``--threads 2`` lets the
+planner's kernel spread a batch of at least ``mecanav.threads.MIN_WORLDS`` worlds over two
+threads (:mod:`mecanav.threads`; the default, 1, is the serial loop).
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ def _timer(acc: collections.Counter, name: str, f: Callable[..., Any]) -> Callab
     return timed
 
 
-def profile(n: int, seconds: float) -> tuple[int, float, collections.Counter]:
-    """(ticks, wall seconds, ns per stage) of one timed run of N worlds."""
+def profile(n: int, seconds: float) -> tuple[int, float, float, collections.Counter]:
+    """(ticks, wall seconds, process CPU seconds, ns per stage) of one timed run of N worlds."""
     import mecanav.sim.simulator as sim
     from mecanav.scenario.build import build_batch
     from mecanav.warmup import warm_all
@@ -71,25 +73,30 @@ def profile(n: int, seconds: float) -> tuple[int, float, collections.Counter]:
     sim.Recorder.add = _timer(acc, "recording", saved[2])
     sim.with_kernels = with_kernels
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         rec = sim.run(batch, cfg)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         sim.obstacle_states, sim.dynamics.advance, sim.Recorder.add, sim.with_kernels = saved
-    return rec.meta["sim_steps"] // cfg.substeps, wall, acc
+    return rec.meta["sim_steps"] // cfg.substeps, wall, cpu, acc
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1,1024", help="batch sizes N, comma-separated")
     ap.add_argument("--seconds", type=float, default=4.0, help="simulated time per run")
+    ap.add_argument("--threads", type=int, default=1, help="threads of the planner's kernel")
     args = ap.parse_args()
+    from mecanav.threads import set_kernel_threads
+
+    set_kernel_threads(args.threads)
     for n in (int(x) for x in args.sizes.split(",")):
-        ticks, wall, acc = profile(n, args.seconds)
+        ticks, wall, cpu, acc = profile(n, args.seconds)
         world = "Example 1" if n == 1 else "crossings"
         print(
-            f"\nN = {n} ({world}, {METHOD}): {ticks} ticks, {wall / ticks * 1e6:,.0f} µs per "
-            f"tick, {n * ticks / wall:,.0f} world-steps/s"
+            f"\nN = {n} ({world}, {METHOD}, {args.threads} thread(s)): {ticks} ticks, "
+            f"{wall / ticks * 1e6:,.0f} µs per tick, {n * ticks / wall:,.0f} world-steps/s "
+            f"(CPU time of all threads: {cpu / ticks * 1e6:,.0f} µs per tick)"
         )
         acc["simulator loop"] = max(0, round(wall * 1e9) - sum(acc.values()))
         for name, ns in acc.most_common():

@@ -6,6 +6,11 @@ The default is one thread: nothing runs in parallel unless asked, so that proces
 side (``mecanav bench --workers W``, vectorised environments) never oversubscribe the cores.
 ``MECANAV_THREADS=2`` in the environment, or :func:`set_kernel_threads`, allows two. A worker
 process of ``mecanav bench`` always uses one.
+
+Before a batch first goes to the threads, ``OMP_WAIT_POLICY`` is set to ``PASSIVE`` unless the
+environment sets it: numba's OpenMP threads then sleep between ticks instead of spinning, so
+they leave the cores to the tick's serial stages and to other processes (spinning, they took
+about half again the kernel's CPU time on a loaded machine).
 """
 
 from __future__ import annotations
@@ -42,4 +47,7 @@ def kernel_threads() -> int:
 def spans(n_worlds: int) -> int:
     """The number of spans a batch of ``n_worlds`` is cut into (1: the serial loop)."""
     threads = kernel_threads()
-    return 1 if threads == 1 or n_worlds < MIN_WORLDS else threads
+    if threads == 1 or n_worlds < MIN_WORLDS:
+        return 1
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # read when numba starts its threads
+    return threads

@@ -127,10 +127,13 @@ def test_a_run_on_two_threads_records_the_serial_run(monkeypatch: pytest.MonkeyP
 
 def test_threads_come_from_the_environment_or_the_setter(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv(threads.THREADS_ENV, raising=False)
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
     assert threads.kernel_threads() == 1 and threads.spans(4096) == 1
+    assert "OMP_WAIT_POLICY" not in os.environ  # the serial loop starts no threads
     monkeypatch.setenv(threads.THREADS_ENV, "2")
     assert threads.kernel_threads() == 2
     assert threads.spans(threads.MIN_WORLDS) == 2 and threads.spans(threads.MIN_WORLDS - 1) == 1
+    assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"  # numba's threads sleep between ticks
     monkeypatch.setenv(threads.THREADS_ENV, "many")
     assert threads.kernel_threads() == 1
     threads.set_kernel_threads(3)

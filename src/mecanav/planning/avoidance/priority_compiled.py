@@ -15,7 +15,7 @@ import numpy as np
 from mecanav.planning.avoidance import priority_kernels as k
 from mecanav.planning.avoidance import priority_rollouts as p
 from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
-from mecanav.threads import kernel_threads, spans
+from mecanav.threads import MIN_WORLDS, spans
 from mecanav.types import Reference
 
 F8, I8, I1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.int8)
@@ -148,6 +148,6 @@ def warm() -> float:
     state = planner.init(2)
     for inp in problem.inputs:
         state, _ = planner.plan(state, inp)
-    if kernel_threads() > 1:  # the threaded kernel too, when batches will use it
+    if spans(MIN_WORLDS) > 1:  # the threaded kernel too, when large batches will use it
         k.plan_batch_threads(*planner._compiled.args(planner.init(2), problem.inputs[0]), 2)
     return time.perf_counter() - t0
