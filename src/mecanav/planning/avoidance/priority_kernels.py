@@ -187,12 +187,12 @@ def _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
         echo_ok = not check_echoes or _echo_free(
             w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm
         )
-        keep = echo_ok and _clear(closest[v], obj, n_obj, now, 0.0, prm, n_tracks)
+        # the way back and the current choice are kept without margin, a switch needs one
+        margin = 0.0 if v == c or v == s_i[1] else prm[P_SWITCH]
+        keep = echo_ok and _clear(closest[v], obj, n_obj, now, margin, prm, n_tracks)
         if v == c:
             ret_ok = keep
             break
-        if v != s_i[1]:
-            keep = echo_ok and _clear(closest[v], obj, n_obj, now, prm[P_SWITCH], prm, n_tracks)
         corridor = not (cand_lat[v] * sign > 0.0 and abs(offset) >= prm[P_MAX_OFFSET])
         feasible[v] = keep and corridor
         if flg[F_BEST] != 0:
