@@ -105,6 +105,8 @@ def main() -> None:
         f"{wall / len(calls) * 1e6:,.0f} µs per tick wall, {cpu / len(calls) * 1e6:,.0f} µs CPU "
         f"(replay {'equals' if same_bits(serial, results) else 'DIFFERS FROM'} the run)"
     )
+    if args.threads == 1:
+        return
     from mecanav.threads import set_kernel_threads, spans
 
     set_kernel_threads(args.threads)
