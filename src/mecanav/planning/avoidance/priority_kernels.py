@@ -171,38 +171,36 @@ def _echo_near(w, ranges, prm):
 
 
 @njit(cache=True)
-def _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
-                 cand_lat, prm, flg, feasible, score, now):  # fmt: skip
-    """Feasible candidates and their scores into feasible, score (C,); returns whether the way
-    back is free."""
-    c = len(cand_lat)
-    for o in range(n_obj):  # only a valid object's distance is read
+def _now(w, pose, obj, n_obj, now):
+    """Distance now (n_obj,) from world w's robot to each valid object (only those are read)."""
+    for o in range(n_obj):
         if obj[o, 4] != 0.0:
             now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
-    check_echoes = flg[F_SONAR] != 0 and _echo_near(w, ranges, prm)
+
+
+@njit(cache=True)
+def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
+               cand_lat, prm, flg, feasible, score, now, check_echoes):  # fmt: skip
+    """Whether option v keeps clear: for a candidate v < C also its feasibility and score into
+    feasible[v], score[v]; v == C is the way back. The current choice and the way back are
+    kept without margin, a switch to another candidate needs the switch margin."""
+    c = len(cand_lat)
+    echo_ok = not check_echoes or _echo_free(w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm)
+    margin = 0.0 if v == c or v == s_i[1] else prm[P_SWITCH]
+    keep = echo_ok and _clear(closest[v], obj, n_obj, now, margin, prm, n_tracks)
+    if v == c:
+        return keep
     offset = s_f[2]
-    sign = _sign(offset)
-    ret_ok = False
-    for v in range(c + 1):
-        echo_ok = not check_echoes or _echo_free(
-            w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm
-        )
-        # the way back and the current choice are kept without margin, a switch needs one
-        margin = 0.0 if v == c or v == s_i[1] else prm[P_SWITCH]
-        keep = echo_ok and _clear(closest[v], obj, n_obj, now, margin, prm, n_tracks)
-        if v == c:
-            ret_ok = keep
-            break
-        corridor = not (cand_lat[v] * sign > 0.0 and abs(offset) >= prm[P_MAX_OFFSET])
-        feasible[v] = keep and corridor
-        if flg[F_BEST] != 0:
-            gap = np.inf
-            for o in range(n_obj):
-                if obj[o, 4] != 0.0:
-                    safe = prm[P_SAFE] if o < n_tracks else prm[P_ECHO_SAFE]
-                    gap = _npmin(gap, closest[v, o] - safe)
-            score[v] = gap if corridor else -np.inf
-    return ret_ok
+    corridor = not (cand_lat[v] * _sign(offset) > 0.0 and abs(offset) >= prm[P_MAX_OFFSET])
+    feasible[v] = keep and corridor
+    if flg[F_BEST] != 0:
+        gap = np.inf
+        for o in range(n_obj):
+            if obj[o, 4] != 0.0:
+                safe = prm[P_SAFE] if o < n_tracks else prm[P_ECHO_SAFE]
+                gap = _npmin(gap, closest[v, o] - safe)
+        score[v] = gap if corridor else -np.inf
+    return keep
 
 
 @njit(cache=True)
@@ -362,13 +360,48 @@ def _any_valid(obj, n_obj):
 
 
 @njit(cache=True)
+def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
+              prm, flg, work, n_obj, n_tracks, mx, my):  # fmt: skip
+    """The options' closest approaches and feasibility, the trigger and the threat of world w:
+    (way back free, triggered, threatening track). Options the transition does not read are
+    not evaluated (their numbers would be the same whenever they are)."""
+    obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work[:12]
+    memo, sq, need, done = work[12:]
+    # first what the trigger and a kept choice read: going straight on, the way back, the
+    # current course (and the current choice); the other candidates only if the transition
+    # chooses again (it reads their feasibility and scores then only)
+    c, choice = len(cand_rate), s_i[1]
+    need[:], done[:] = False, False
+    need[flg[F_STRAIGHT]], need[c], need[c + 1] = True, True, True
+    need[choice] = need[choice] or engaged
+    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg,
+             closest, when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
+    _now(w, pose, obj, n_obj, now)
+    echoes = flg[F_SONAR] != 0 and _echo_near(w, ranges, prm)
+    ret_ok = _option_ok(w, c, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+                        closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+    if engaged:
+        _option_ok(w, choice, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+                   closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+    triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
+                                   prm, flg, scratch)  # fmt: skip
+    held_out = s_f[4] >= prm[P_MIN_HOLD] or not feasible[choice] or choice == flg[F_STOP]
+    if (triggered and not engaged) or (engaged and held_out):  # the transition chooses
+        need[:] = True
+        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg,
+                 closest, when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
+        for v in range(c):
+            _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+                       closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+    return ret_ok, triggered, threat
+
+
+@njit(cache=True)
 def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
                 cov, age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
                 ref_vel, new_f, out_ref, out_u):  # fmt: skip
     """One world's tick; returns the new mode, choice, order, held time and hold flag."""
-    obj, dirn, opt, closest, when, robot, paths, rates, feasible, score, now, scratch, memo, sq = (
-        work
-    )
+    obj, dirn, opt, feasible, score, memo = work[0], work[1], work[2], work[8], work[9], work[12]
     base = sample_at(ref, s_f[0])
     bx, by, th, bvx, bvy, _ = base
     mx, my = path_direction_at(bvx, bvy, th)
@@ -384,18 +417,16 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     top = prm[P_RETURN_SPEED]
     ret_lat = -_sign(s_f[2]) * _npmin(top, abs(s_f[2]) * top / 0.1)
     _options(bvx, bvy, nx, ny, s_f[1], s_f[3], ret_lat, cand_rate, cand_lat, prm[P_SPEED], opt)
+    engaged = s_i[0] == AVOIDING or s_i[0] == STOPPED
     if s_i[0] == TRACKING and not _any_valid(obj, n_obj):
         # nothing to avoid and nothing engaged: no trigger, and neither the options'
         # feasibility nor the way back is read by the transition (the same result, sooner)
         ret_ok, triggered, threat = False, False, 0
     else:
-        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg,
-                 closest, when, robot, paths, rates, memo, sq)  # fmt: skip
-        ret_ok = _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
-                              closest, cand_lat, prm, flg, feasible, score, now)  # fmt: skip
-        triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
-                                       prm, flg, scratch)  # fmt: skip
-    engaged = s_i[0] == AVOIDING or s_i[0] == STOPPED
+        ret_ok, triggered, threat = _evaluate(
+            w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
+            prm, flg, work, n_obj, n_tracks, mx, my,
+        )  # fmt: skip
     due = engaged and (s_f[4] >= prm[P_MIN_HOLD] or not feasible[s_i[1]] or s_i[1] == flg[F_STOP])
     fresh = triggered and (not engaged or due)
     order = (
@@ -430,6 +461,8 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
         (np.zeros(n_tracks), np.zeros(n_tracks)),
         np.zeros((4, 5)),
         np.zeros(n_samples),
+        np.zeros(n_options, dtype=np.bool_),
+        np.zeros(n_options, dtype=np.bool_),
     )
 
 

@@ -172,11 +172,13 @@ def _closest_straight(px, py, vx, vy, ox, oy, ovx, ovy, horizon):
 
 
 @njit(cache=True)
-def _same_option(v, robot, rates, opt, path):
-    """The first option before v whose motion equals option v's exactly (the same rollout
-    (M, 2) along the path, or the same velocity), or -1. Its closest approaches are then the
-    same numbers, so they are copied instead of computed again."""
-    for u in range(v):
+def _same_option(v, robot, rates, opt, path, done):
+    """The first option already done (done (V,)) whose motion equals option v's exactly (the
+    same rollout (M, 2) along the path, or the same velocity), or -1. Its closest approaches
+    are then the same numbers, so they are copied instead of computed again."""
+    for u in range(len(done)):
+        if not done[u] or u == v:
+            continue
         if path:
             if rates[u] != rates[v]:
                 continue
@@ -195,26 +197,31 @@ def _same_option(v, robot, rates, opt, path):
 @njit(cache=True)
 def _predict(
     w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot,
-    paths, rates, memo, sq,
+    paths, rates, memo, sq, need, done,
 ):  # fmt: skip
-    """Closest approach and its time (V, O) of every option to every valid object, +inf and 0
-    where there is none; the rollouts (robot (V, M, 2), from the path samples paths (V, M, 4)
-    of each option's rate, rates (V,)) are made only if there is an object. memo[0] holds the
-    path sample at the world's progress (time, x, y, ux, uy), the other rows keep samples at
-    the reference's ends; sq (>= M - 1) is the closest approaches' scratch."""
+    """Closest approach and its time (V, O) to every valid object (+inf and 0 where there is
+    none) of each option v with need[v] that is not done[v] yet; marks them done. The rollouts
+    (robot (V, M, 2), from the path samples paths (V, M, 4) of each option's rate, rates (V,))
+    are made only if there is an object. An option's numbers depend on its own motion only, so
+    any subset, in any order, gets the numbers the loop over every option gives it. memo[0]
+    holds the path sample at the world's progress (time, x, y, ux, uy), the other rows keep
+    samples at the reference's ends; sq (>= M - 1) is the closest approaches' scratch."""
     c = len(cand_rate)
     any_obj = False
     for o in range(n_obj):
         any_obj = any_obj or obj[o, 4] != 0.0
-    if not any_obj:
-        closest[:, :n_obj] = np.inf
-        when[:, :n_obj] = 0.0
-        return
     px, py = pose[w, 0], pose[w, 1]
-    tangent = flg[F_TANGENT] != 0
+    tangent, path = flg[F_TANGENT] != 0, flg[F_PATH] != 0
     n_memo = 1
     for v in range(c + 2):
-        if flg[F_PATH] != 0:
+        if not need[v] or done[v]:
+            continue
+        if not any_obj:
+            closest[v, :n_obj] = np.inf
+            when[v, :n_obj] = 0.0
+            done[v] = True
+            continue
+        if path:
             if v < c:
                 rate, lat = cand_rate[v], cand_lat[v] * prm[P_SPEED]
             elif v == c:
@@ -222,25 +229,26 @@ def _predict(
             else:
                 rate, lat = s_f[1], s_f[3]
             rates[v] = rate
-            same = v  # options of one progress rate share their path samples
-            for u in range(v):
-                if rates[u] == rate:
+            same = -1  # options of one progress rate share their path samples
+            for u in range(c + 2):
+                if done[u] and rates[u] == rate:
                     same = u
                     break
-            if same == v:
+            if same < 0:
                 n_memo = _path_samples(ref, ts, s_f[0], rate, prm, tangent, paths[v], memo, n_memo)
             else:
                 paths[v] = paths[same]
             _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, prm, robot[v])
-        twin = _same_option(v, robot, rates, opt, flg[F_PATH] != 0)
-        if twin >= 0:  # an earlier option moves exactly alike: its results, bit for bit
+        twin = _same_option(v, robot, rates, opt, path, done)
+        done[v] = True
+        if twin >= 0:  # an option done moves exactly alike: its results, bit for bit
             for o in range(n_obj):
                 closest[v, o], when[v, o] = closest[twin, o], when[twin, o]
             continue
         for o in range(n_obj):
             if obj[o, 4] == 0.0:
                 closest[v, o], when[v, o] = np.inf, 0.0
-            elif flg[F_PATH] != 0:
+            elif path:
                 closest[v, o], when[v, o] = _closest_along(
                     robot[v], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3], ts, sq
                 )
