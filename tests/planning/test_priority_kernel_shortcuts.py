@@ -64,16 +64,15 @@ def test_the_closest_approach_equals_the_reference_loop_bit_for_bit() -> None:
 @pytest.mark.parametrize("heading", ["tangent", "fixed"])
 def test_path_samples_reused_at_equal_times_are_the_samples(heading: str) -> None:
     ref = TimedPolyline(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.5]]), 0.28, heading=heading)
-    packed, prm = ref.packed(), np.zeros(r.N_PARAMS)
-    prm[r.P_DURATION] = ref.duration_s
+    packed, end = ref.packed(), ref.duration_s
     tangent = heading == "tangent"
     rates = [0.0, 6.123e-17, 0.4, 1.0, -0.5, 1.0, 0.5]
     for progress in (0.0, 0.3, ref.duration_s - 0.2, ref.duration_s, ref.duration_s + 1.0):
         memo, n_memo = np.zeros((4, 5)), 0
         for rate in rates:
             got, alone = np.zeros((len(TS), 4)), np.zeros((len(TS), 4))
-            n_memo = r._path_samples(packed, TS, progress, rate, prm, tangent, got, memo, n_memo)
-            r._path_samples(packed, TS, progress, rate, prm, tangent, alone, np.zeros((0, 5)), 0)
+            n_memo = r._path_samples(packed, TS, progress, rate, end, tangent, got, memo, n_memo)
+            r._path_samples(packed, TS, progress, rate, end, tangent, alone, np.zeros((0, 5)), 0)
             assert _same_bits(got, alone)
         assert n_memo >= 1  # the reference's ends were sampled once and reused
 

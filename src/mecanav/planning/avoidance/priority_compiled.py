@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 
 from mecanav.planning.avoidance import priority_kernels as k
-from mecanav.planning.avoidance import priority_rollouts as p
 from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
 from mecanav.threads import MIN_WORLDS, spans
 from mecanav.types import Reference
@@ -48,36 +47,36 @@ class CompiledTick:
     def __init__(self, planner: Any) -> None:
         o, ctx = planner.o, planner.ctx
         ref = ctx.reference
-        prm = np.zeros(p.N_PARAMS)
-        prm[p.P_SPEED], prm[p.P_SAFE], prm[p.P_ECHO_SAFE] = (
+        prm = np.zeros(k.N_PARAMS)
+        prm[k.P_SPEED], prm[k.P_SAFE], prm[k.P_ECHO_SAFE] = (
             planner.speed, planner.safe_m, planner.echo_safe_m
         )  # fmt: skip
-        prm[p.P_RETURN_SPEED], prm[p.P_HORIZON] = planner.return_speed, o.horizon_s
-        prm[p.P_TRIGGER], prm[p.P_TRIGGER_SAFE] = o.trigger_distance_m, planner.trigger_safe_m
-        prm[p.P_MIN_AGE], prm[p.P_STATIC_SPEED] = o.min_track_age_s, o.static_speed_m_s
-        prm[p.P_ECHO_MARGIN], prm[p.P_ECHO_CONE] = o.echo_margin_m, np.deg2rad(o.echo_cone_deg)
-        prm[p.P_ECHO_RANGE], prm[p.P_SWITCH] = o.echo_points_range_m, o.switch_margin_m
-        prm[p.P_MIN_HOLD], prm[p.P_MAX_OFFSET] = o.min_hold_s, o.max_offset_m
+        prm[k.P_RETURN_SPEED], prm[k.P_HORIZON] = planner.return_speed, o.horizon_s
+        prm[k.P_TRIGGER], prm[k.P_TRIGGER_SAFE] = o.trigger_distance_m, planner.trigger_safe_m
+        prm[k.P_MIN_AGE], prm[k.P_STATIC_SPEED] = o.min_track_age_s, o.static_speed_m_s
+        prm[k.P_ECHO_MARGIN], prm[k.P_ECHO_CONE] = o.echo_margin_m, np.deg2rad(o.echo_cone_deg)
+        prm[k.P_ECHO_RANGE], prm[k.P_SWITCH] = o.echo_points_range_m, o.switch_margin_m
+        prm[k.P_MIN_HOLD], prm[k.P_MAX_OFFSET] = o.min_hold_s, o.max_offset_m
         dt = ctx.control_period_s
         dv = o.accel_m_s2 * dt
-        prm[p.P_DV], prm[p.P_DV_RATE], prm[p.P_DT] = dv, dv / planner.speed, dt
-        prm[p.P_RADIUS], prm[p.P_OBSTACLE_RADIUS] = ctx.params.radius_m, o.obstacle_radius_m
-        prm[p.P_ESCAPE_GAP], prm[p.P_ESCAPE_AGE] = o.escape_distance_m, o.escape_age_s
-        prm[p.P_DURATION] = ref.duration_s
+        prm[k.P_DV], prm[k.P_DV_RATE], prm[k.P_DT] = dv, dv / planner.speed, dt
+        prm[k.P_RADIUS], prm[k.P_OBSTACLE_RADIUS] = ctx.params.radius_m, o.obstacle_radius_m
+        prm[k.P_ESCAPE_GAP], prm[k.P_ESCAPE_AGE] = o.escape_distance_m, o.escape_age_s
+        prm[k.P_DURATION] = ref.duration_s
         layout = ctx.sonar_layout
-        prm[p.P_MOUNT_RADIUS] = 0.0 if layout is None else layout.mount_radius_m
-        flg = np.zeros(p.N_FLAGS, dtype=np.int64)
-        flg[p.F_STOP], flg[p.F_STRAIGHT] = planner.stop_index, planner.straight_index
-        flg[p.F_MIN_READINGS] = o.min_track_readings
-        flg[p.F_PREDICTED] = o.trigger == "predicted"
-        flg[p.F_PATH] = o.prediction == "path"
-        flg[p.F_BEST] = o.fallback == "best"
-        flg[p.F_ECHO_POINTS] = o.echo_points
-        flg[p.F_ESCAPE] = o.escape
-        flg[p.F_TANGENT] = ref.heading == "tangent"
+        prm[k.P_MOUNT_RADIUS] = 0.0 if layout is None else layout.mount_radius_m
+        flg = np.zeros(k.N_FLAGS, dtype=np.int64)
+        flg[k.F_STOP], flg[k.F_STRAIGHT] = planner.stop_index, planner.straight_index
+        flg[k.F_MIN_READINGS] = o.min_track_readings
+        flg[k.F_PREDICTED] = o.trigger == "predicted"
+        flg[k.F_PATH] = o.prediction == "path"
+        flg[k.F_BEST] = o.fallback == "best"
+        flg[k.F_ECHO_POINTS] = o.echo_points
+        flg[k.F_ESCAPE] = o.escape
+        flg[k.F_TANGENT] = ref.heading == "tangent"
         self.prm, self.flg = prm, flg
         self.flg_blind = flg.copy()  # a tick without sonar ranges
-        self.flg[p.F_SONAR] = layout is not None
+        self.flg[k.F_SONAR] = layout is not None
         self.ref, self.points = ref.packed(), _c(ref.points_m, np.float64)
         self.ts = _c(planner.ts, np.float64)
         self.cand_rate, self.cand_lat = planner.cand_rate.copy(), planner.cand_lat.copy()
@@ -108,7 +107,7 @@ class CompiledTick:
             pos, vel = _r(tr.position_m, F8), _r(tr.velocity_m_s, F8)
             cov, age = _r(tr.covariance, F8), _r(tr.age_s, F8)
             no_ranges = self._no_tracks(n)[-1]
-        sonar = inp.ranges is not None and self.flg[p.F_SONAR]
+        sonar = inp.ranges is not None and self.flg[k.F_SONAR]
         ranges = _c(inp.ranges, F8) if sonar else no_ranges
         return (
             _c(s.progress_s, F8), _c(s.rate, F8), _c(s.offset_m, F8),

@@ -7,8 +7,8 @@ same order; results differ from it only by rounding (the reference sampler's mat
 and numpy's own power and arctangent routines), about 1e-16 relative.
 
 The scalar options travel in one float array (``P_*`` indices) and the flags in one int array
-(``F_*``), so that a call has few arguments (indices in ``priority_rollouts.py``, which also
-holds each option's rollout and closest approaches). The loop over worlds is compiled code; each world
+(``F_*``), so that a call has few arguments; ``priority_rollouts.py`` holds each option's
+rollout and closest approaches. The loop over worlds is compiled code; each world
 only evaluates the objects it has (no rollout at all for a world with nothing near).
 """
 
@@ -19,45 +19,23 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mecanav.planning.avoidance.priority_rollouts import (
-    F_BEST,
-    F_ECHO_POINTS,
-    F_ESCAPE,
-    F_MIN_READINGS,
-    F_PREDICTED,
-    F_SONAR,
-    F_STOP,
-    F_STRAIGHT,
-    F_TANGENT,
-    P_DT,
-    P_DV,
-    P_DV_RATE,
-    P_ECHO_CONE,
-    P_ECHO_MARGIN,
-    P_ECHO_RANGE,
-    P_ECHO_SAFE,
-    P_ESCAPE_AGE,
-    P_ESCAPE_GAP,
-    P_MAX_OFFSET,
-    P_MIN_AGE,
-    P_MIN_HOLD,
-    P_MOUNT_RADIUS,
-    P_OBSTACLE_RADIUS,
-    P_RADIUS,
-    P_RETURN_SPEED,
-    P_SAFE,
-    P_SPEED,
-    P_STATIC_SPEED,
-    P_SWITCH,
-    P_TRIGGER,
-    P_TRIGGER_SAFE,
-    _clip,
-    _npmin,
-    _predict,
-    _sign,
-)  # fmt: skip
+from mecanav.planning.avoidance.priority_rollouts import _clip, _npmin, _predict, _sign
 from mecanav.planning.reference_kernel import path_direction_at, sample_at, wrap
 from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
+
+(
+    P_SPEED, P_SAFE, P_ECHO_SAFE, P_RETURN_SPEED, P_HORIZON, P_TRIGGER, P_TRIGGER_SAFE,
+    P_MIN_AGE, P_STATIC_SPEED, P_ECHO_MARGIN, P_ECHO_CONE, P_ECHO_RANGE, P_SWITCH, P_MIN_HOLD,
+    P_MAX_OFFSET, P_DV, P_DV_RATE, P_DT, P_RADIUS, P_OBSTACLE_RADIUS, P_ESCAPE_GAP, P_ESCAPE_AGE,
+    P_DURATION, P_MOUNT_RADIUS, N_PARAMS,
+) = range(25)  # fmt: skip
+"""Indices of the float parameters (see ``PriorityPlanner._kernel_params``)."""
+
+(
+    F_STOP, F_STRAIGHT, F_MIN_READINGS, F_PREDICTED, F_PATH, F_BEST, F_ECHO_POINTS, F_ESCAPE,
+    F_TANGENT, F_SONAR, N_FLAGS,
+) = range(11)  # fmt: skip
+"""Indices of the int parameters."""
 
 
 @njit(cache=True)
@@ -371,11 +349,13 @@ def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, 
     # current course (and the current choice); the other candidates only if the transition
     # chooses again (it reads their feasibility and scores then only)
     c, choice = len(cand_rate), s_i[1]
+    rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
+               flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
     need[:], done[:] = False, False
     need[flg[F_STRAIGHT]], need[c], need[c + 1] = True, True, True
     need[choice] = need[choice] or engaged
-    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg,
-             closest, when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
+    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout, closest, when,
+             robot, paths, rates, memo, sq, need, done)  # fmt: skip
     _now(w, pose, obj, n_obj, now)
     echoes = flg[F_SONAR] != 0 and _echo_near(w, ranges, prm)
     ret_ok = _option_ok(w, c, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
@@ -388,8 +368,8 @@ def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, 
     held_out = s_f[4] >= prm[P_MIN_HOLD] or not feasible[choice] or choice == flg[F_STOP]
     if (triggered and not engaged) or (engaged and held_out):  # the transition chooses
         need[:] = True
-        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg,
-                 closest, when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
+        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout, closest,
+                 when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
         for v in range(c):
             _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
                        closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip

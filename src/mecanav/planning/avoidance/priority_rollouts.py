@@ -1,8 +1,9 @@
 """Compiled rollouts of the priority avoidance: each option's motion over the horizon and its
 closest approach to every object, for the tick of ``priority_kernels.py``.
 
-Also the indices of the kernel's parameter arrays (``P_*`` floats, ``F_*`` flags) and the
-scalar helpers both modules use. The path reference is sampled once per distinct sample time
+Also the scalar helpers both modules use. The options reach these functions as plain numbers
+(the parameter arrays' indices are ``priority_kernels.py``'s own constants, and numba renews a
+kernel's disk cache only when its own source file changes). The path reference is sampled once per distinct sample time
 of a world: options of one progress rate share their samples, and a sample time equal to the
 world's progress or to a clipped end of the reference (0 or the duration) reuses the sample
 already taken there (the same function of the same number, so the same bits).
@@ -16,20 +17,6 @@ import numpy as np
 from numba import njit
 
 from mecanav.planning.reference_kernel import path_direction_at, sample_at
-
-(
-    P_SPEED, P_SAFE, P_ECHO_SAFE, P_RETURN_SPEED, P_HORIZON, P_TRIGGER, P_TRIGGER_SAFE,
-    P_MIN_AGE, P_STATIC_SPEED, P_ECHO_MARGIN, P_ECHO_CONE, P_ECHO_RANGE, P_SWITCH, P_MIN_HOLD,
-    P_MAX_OFFSET, P_DV, P_DV_RATE, P_DT, P_RADIUS, P_OBSTACLE_RADIUS, P_ESCAPE_GAP, P_ESCAPE_AGE,
-    P_DURATION, P_MOUNT_RADIUS, N_PARAMS,
-) = range(25)  # fmt: skip
-"""Indices of the float parameters (see ``PriorityPlanner._kernel_params``)."""
-
-(
-    F_STOP, F_STRAIGHT, F_MIN_READINGS, F_PREDICTED, F_PATH, F_BEST, F_ECHO_POINTS, F_ESCAPE,
-    F_TANGENT, F_SONAR, N_FLAGS,
-) = range(11)  # fmt: skip
-"""Indices of the int parameters."""
 
 
 @njit(cache=True)
@@ -63,12 +50,12 @@ def _known(memo, n_memo, tau):
 
 
 @njit(cache=True)
-def _path_samples(ref, ts, progress, rate, prm, tangent, out, memo, n_memo):
+def _path_samples(ref, ts, progress, rate, end, tangent, out, memo, n_memo):
     """The path reference over the horizon at a progress rate: x, y and the frame's direction
-    (ux, uy) at each sample time, into out (M, 4). A time already in memo[:n_memo] (rows of
+    (ux, uy) at each sample time (clipped to [0, end], the reference's duration), into out
+    (M, 4). A time already in memo[:n_memo] (rows of
     time, x, y, ux, uy) is copied from there; a sample at a clipped end (0 or the duration)
     is added to it. Returns the new count of memo rows."""
-    end = prm[P_DURATION]
     for m in range(len(ts)):
         tau = _clip(progress + rate * ts[m], 0.0, end)
         i = _known(memo, n_memo, tau)
@@ -94,12 +81,12 @@ def _path_samples(ref, ts, progress, rate, prm, tangent, out, memo, n_memo):
 
 
 @njit(cache=True)
-def _rollout(path, ts, px, py, offset, lat, is_return, prm, out):
+def _rollout(path, ts, px, py, offset, lat, is_return, return_speed, out):
     """One option's positions over the horizon into out (M, 2): the path samples (M, 4) moved
     sideways by the option's offset, shifted to start at the robot (px, py)."""
     x0, y0 = 0.0, 0.0
     for m in range(len(ts)):
-        back = _sign(offset) * max(abs(offset) - prm[P_RETURN_SPEED] * ts[m], 0.0)
+        back = _sign(offset) * max(abs(offset) - return_speed * ts[m], 0.0)
         d = back if is_return else offset + lat * ts[m]
         x, y = path[m, 0] + d * -path[m, 3], path[m, 1] + d * path[m, 2]
         if m == 0:
@@ -196,8 +183,8 @@ def _same_option(v, robot, rates, opt, path, done):
 
 @njit(cache=True)
 def _predict(
-    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot,
-    paths, rates, memo, sq, need, done,
+    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, speed, return_speed, end,
+    horizon, tangent, path, closest, when, robot, paths, rates, memo, sq, need, done,
 ):  # fmt: skip
     """Closest approach and its time (V, O) to every valid object (+inf and 0 where there is
     none) of each option v with need[v] that is not done[v] yet; marks them done. The rollouts
@@ -205,13 +192,14 @@ def _predict(
     are made only if there is an object. An option's numbers depend on its own motion only, so
     any subset, in any order, gets the numbers the loop over every option gives it. memo[0]
     holds the path sample at the world's progress (time, x, y, ux, uy), the other rows keep
-    samples at the reference's ends; sq (>= M - 1) is the closest approaches' scratch."""
+    samples at the reference's ends; sq (>= M - 1) is the closest approaches' scratch. The
+    options: the cruise speed [m/s], the way back's lateral speed [m/s], the reference's
+    duration and the horizon [s], the tangent heading and the path prediction (bool)."""
     c = len(cand_rate)
     any_obj = False
     for o in range(n_obj):
         any_obj = any_obj or obj[o, 4] != 0.0
     px, py = pose[w, 0], pose[w, 1]
-    tangent, path = flg[F_TANGENT] != 0, flg[F_PATH] != 0
     n_memo = 1
     for v in range(c + 2):
         if not need[v] or done[v]:
@@ -223,7 +211,7 @@ def _predict(
             continue
         if path:
             if v < c:
-                rate, lat = cand_rate[v], cand_lat[v] * prm[P_SPEED]
+                rate, lat = cand_rate[v], cand_lat[v] * speed
             elif v == c:
                 rate, lat = 1.0, 0.0
             else:
@@ -235,10 +223,10 @@ def _predict(
                     same = u
                     break
             if same < 0:
-                n_memo = _path_samples(ref, ts, s_f[0], rate, prm, tangent, paths[v], memo, n_memo)
+                n_memo = _path_samples(ref, ts, s_f[0], rate, end, tangent, paths[v], memo, n_memo)
             else:
                 paths[v] = paths[same]
-            _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, prm, robot[v])
+            _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, return_speed, robot[v])
         twin = _same_option(v, robot, rates, opt, path, done)
         done[v] = True
         if twin >= 0:  # an option done moves exactly alike: its results, bit for bit
@@ -255,5 +243,5 @@ def _predict(
             else:
                 closest[v, o], when[v, o] = _closest_straight(
                     px, py, opt[v, 0], opt[v, 1], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3],
-                    prm[P_HORIZON],
+                    horizon,
                 )  # fmt: skip
