@@ -111,6 +111,7 @@ def test_a_run_on_two_threads_records_the_serial_run(monkeypatch: pytest.MonkeyP
     cfg = dataclasses.replace(worlds[0].simulation, duration_s=4.0)
     recs = []
     monkeypatch.setattr(threads, "MIN_WORLDS", 2)
+    monkeypatch.setenv("OMP_WAIT_POLICY", "PASSIVE")  # (restored after the test)
     for n in (1, 2):
         threads.set_kernel_threads(n)
         try:
