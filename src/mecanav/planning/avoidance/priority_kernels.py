@@ -252,11 +252,32 @@ def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_trac
 
 
 @njit(cache=True)
-def _choose(order, feasible, score, orders, flg):
+def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, prm, flg,
+               work, n_obj, n_tracks, echoes):  # fmt: skip
+    """Candidate v's closest approaches (unless done already), feasibility and score."""
+    obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, _ = work[:12]
+    memo, sq, need, done = work[12:]
+    if not done[v]:
+        need[v] = True
+        rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
+                   flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
+        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout,
+                 closest, when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
+    _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
+               cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+
+
+@njit(cache=True)
+def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat,
+            prm, flg, work, n_obj, n_tracks, echoes):  # fmt: skip
     """First feasible candidate of the priority order; if none, stop, or with the "best"
-    fallback the candidate of largest score (first in the order on a tie)."""
+    fallback the candidate of largest score (first in the order on a tie). Candidates are
+    evaluated as the order reaches them: those after the first feasible one are not read."""
+    feasible, score = work[8], work[9]
     ranked = orders[order]
     for j in range(len(ranked)):
+        _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
+                   cand_lat, prm, flg, work, n_obj, n_tracks, echoes)  # fmt: skip
         if feasible[ranked[j]]:
             return ranked[j]
     if flg[F_BEST] == 0:
@@ -272,10 +293,11 @@ def _choose(order, feasible, score, orders, flg):
 
 
 @njit(cache=True)
-def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, score, orders, prm, flg):
+def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, chosen, prm, flg):
     """New mode, choice, order, held time and hold flag of one world (see
     ``PriorityPlanner._transition``); ``threat_order`` is the order of the threatening track,
-    computed only when a fresh order is taken (-1 otherwise)."""
+    computed only when a fresh order is taken (-1 otherwise), ``chosen`` the candidate
+    :func:`_choose` picks when the world chooses again (read only then)."""
     mode, choice, order = s_i[0], s_i[1], s_i[2]
     held = s_f[4]
     engaged = (mode == AVOIDING) | (mode == STOPPED)
@@ -284,7 +306,7 @@ def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, score, orde
     due = engaged and (held >= prm[P_MIN_HOLD] or not still_ok)
     rechoose = start or due
     new_order = threat_order if rechoose and triggered else order
-    new_choice = _choose(new_order, feasible, score, orders, flg) if rechoose else choice
+    new_choice = chosen if rechoose else choice
     changed = rechoose and (new_choice != choice or start)
     new_held = 0.0 if changed else held + prm[P_DT]
     new_mode = mode
@@ -340,14 +362,13 @@ def _any_valid(obj, n_obj):
 @njit(cache=True)
 def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
               prm, flg, work, n_obj, n_tracks, mx, my):  # fmt: skip
-    """The options' closest approaches and feasibility, the trigger and the threat of world w:
-    (way back free, triggered, threatening track). Options the transition does not read are
-    not evaluated (their numbers would be the same whenever they are)."""
+    """What the trigger and a kept choice read, for world w: going straight on, the way back,
+    the current course (and the current choice) evaluated; returns (way back free, triggered,
+    threatening track, an echo near). The other candidates are evaluated only if the world
+    chooses again, by :func:`_choose` as it reaches them (an option's numbers are the same
+    whenever and in whatever order it is evaluated)."""
     obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work[:12]
     memo, sq, need, done = work[12:]
-    # first what the trigger and a kept choice read: going straight on, the way back, the
-    # current course (and the current choice); the other candidates only if the transition
-    # chooses again (it reads their feasibility and scores then only)
     c, choice = len(cand_rate), s_i[1]
     rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
                flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
@@ -365,15 +386,7 @@ def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, 
                    closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
     triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
                                    prm, flg, scratch)  # fmt: skip
-    held_out = s_f[4] >= prm[P_MIN_HOLD] or not feasible[choice] or choice == flg[F_STOP]
-    if (triggered and not engaged) or (engaged and held_out):  # the transition chooses
-        need[:] = True
-        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout, closest,
-                 when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
-        for v in range(c):
-            _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
-                       closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
-    return ret_ok, triggered, threat
+    return ret_ok, triggered, threat, echoes
 
 
 @njit(cache=True)
@@ -381,7 +394,7 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
                 cov, age, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
                 ref_vel, new_f, out_ref, out_u):  # fmt: skip
     """One world's tick; returns the new mode, choice, order, held time and hold flag."""
-    obj, dirn, opt, feasible, score, memo = work[0], work[1], work[2], work[8], work[9], work[12]
+    obj, dirn, opt, feasible, memo = work[0], work[1], work[2], work[8], work[12]
     base = sample_at(ref, s_f[0])
     bx, by, th, bvx, bvy, _ = base
     mx, my = path_direction_at(bvx, bvy, th)
@@ -401,9 +414,9 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     if s_i[0] == TRACKING and not _any_valid(obj, n_obj):
         # nothing to avoid and nothing engaged: no trigger, and neither the options'
         # feasibility nor the way back is read by the transition (the same result, sooner)
-        ret_ok, triggered, threat = False, False, 0
+        ret_ok, triggered, threat, echoes = False, False, 0, False
     else:
-        ret_ok, triggered, threat = _evaluate(
+        ret_ok, triggered, threat, echoes = _evaluate(
             w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
             prm, flg, work, n_obj, n_tracks, mx, my,
         )  # fmt: skip
@@ -414,7 +427,13 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
         if fresh
         else -1
     )
-    result = _transition(s_f, s_i, triggered, order, feasible, ret_ok, score, orders, prm, flg)
+    chosen = s_i[1]
+    if (triggered and not engaged) or due:  # the world chooses again, in the order it takes
+        chosen = _choose(
+            order if fresh else s_i[2], orders, w, s_f, s_i, ref, ts, pose, ranges, pointing,
+            cand_rate, cand_lat, prm, flg, work, n_obj, n_tracks, echoes,
+        )  # fmt: skip
+    result = _transition(s_f, s_i, triggered, order, feasible, ret_ok, chosen, prm, flg)
     mode, choice, _, _, hold = result
     _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rate, cand_lat,
              prm, ref_vel, new_f, out_ref)  # fmt: skip
