@@ -14,6 +14,7 @@ import numpy as np
 
 from mecanav.planning.avoidance import priority_kernels as k
 from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
+from mecanav.threads import MIN_WORLDS, spans
 from mecanav.types import Reference
 
 F8, I8, I1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.int8)
@@ -96,8 +97,8 @@ class CompiledTick:
             self._empty[n] = (*(_r(a, a.dtype) for a in tables), np.zeros((n, 0)))
         return self._empty[n]
 
-    def __call__(self, s: Any, inp: PlannerInput) -> tuple[dict[str, np.ndarray], PlannerOutput]:
-        """The new state's fields and this tick's output."""
+    def args(self, s: Any, inp: PlannerInput) -> tuple[Any, ...]:
+        """The kernel's arguments for state s and input inp."""
         n = len(s.progress_s)
         tr = inp.tracks
         if tr is None:
@@ -110,7 +111,7 @@ class CompiledTick:
             no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
         ranges = _c(inp.ranges, F8) if sonar else no_ranges
-        f, mode, choice, order, held, hold, pose, velocity, acc, u = k.plan_batch(
+        return (
             _c(s.progress_s, F8), _c(s.rate, F8), _c(s.offset_m, F8),
             _c(s.lateral_m_s, F8), _c(s.ref_velocity, F8), _c(s.mode, I1),
             _c(s.choice, I8), _c(s.order, I8), _c(s.held_s, F8), self.ref,
@@ -118,6 +119,14 @@ class CompiledTick:
             ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
             self.prm, self.flg if sonar else self.flg_blind,
         )  # fmt: skip
+
+    def __call__(self, s: Any, inp: PlannerInput) -> tuple[dict[str, np.ndarray], PlannerOutput]:
+        """The new state's fields and this tick's output (the worlds spread over
+        :func:`mecanav.threads.spans` spans, the serial loop for one)."""
+        n_spans = spans(len(s.progress_s))
+        args = self.args(s, inp)
+        result = k.plan_batch(*args) if n_spans == 1 else k.plan_batch_threads(*args, n_spans)
+        f, mode, choice, order, held, hold, pose, velocity, acc, u = result
         fields = {
             "progress_s": f[0], "rate": f[1], "offset_m": f[2], "lateral_m_s": f[3],
             "ref_velocity": velocity, "mode": mode, "choice": choice, "order": order,
@@ -140,4 +149,6 @@ def warm() -> float:
     state = planner.init(2)
     for inp in problem.inputs:
         state, _ = planner.plan(state, inp)
+    if spans(MIN_WORLDS) > 1:  # the threaded kernel too, when large batches will use it
+        k.plan_batch_threads(*planner._compiled.args(planner.init(2), problem.inputs[0]), 2)
     return time.perf_counter() - t0

@@ -7,7 +7,8 @@ same order; results differ from it only by rounding (the reference sampler's mat
 and numpy's own power and arctangent routines), about 1e-16 relative.
 
 The scalar options travel in one float array (``P_*`` indices) and the flags in one int array
-(``F_*``), so that a call has few arguments. The loop over worlds is compiled code; each world
+(``F_*``), so that a call has few arguments; ``priority_rollouts.py`` holds each option's
+rollout and closest approaches. The loop over worlds is compiled code; each world
 only evaluates the objects it has (no rollout at all for a world with nothing near).
 """
 
@@ -16,8 +17,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
+from mecanav.planning.avoidance.priority_rollouts import _clip, _npmin, _predict, _sign
 from mecanav.planning.reference_kernel import path_direction_at, sample_at, wrap
 from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
 
@@ -46,25 +48,6 @@ def _argmin(x: np.ndarray, n: int) -> int:
         if x[i] < best:
             k, best = i, x[i]
     return k
-
-
-@njit(cache=True)
-def _npmin(a: float, b: float) -> float:
-    """np.minimum of two floats (NaN propagates)."""
-    if a != a or b != b:
-        return np.nan
-    return a if a <= b else b
-
-
-@njit(cache=True)
-def _clip(x: float, lo: float, hi: float) -> float:
-    """np.clip of a float."""
-    return min(max(x, lo), hi)
-
-
-@njit(cache=True)
-def _sign(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else x)
 
 
 @njit(cache=True)
@@ -99,77 +82,21 @@ def _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, 
 
 @njit(cache=True)
 def _echoes(w, pose, ranges, mount, pointing, prm, obj, first):
-    """Each sonar's latest echo of world w as a standing point into obj[first:]."""
+    """Each sonar's latest echo of world w as a standing point into obj[first:]; a sonar
+    without an echo in range gives an invalid point at 0 (no one reads its place)."""
     theta = pose[w, 2]
     for s in range(len(mount)):
+        r, o = ranges[w, s], first + s
+        obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3], obj[o, 4], obj[o, 5] = (0.0,) * 6
+        if not (r == r and r < prm[P_ECHO_RANGE]):
+            continue
         m = theta + mount[s]
         x = pose[w, 0] + prm[P_MOUNT_RADIUS] * math.cos(m)
         y = pose[w, 1] + prm[P_MOUNT_RADIUS] * math.sin(m)
         heading = wrap(theta + pointing[s])
-        r = ranges[w, s]
-        near = r == r and r < prm[P_ECHO_RANGE]
-        r = r if near else 0.0
-        o = first + s
         obj[o, 0] = x + r * math.cos(heading)
         obj[o, 1] = y + r * math.sin(heading)
-        obj[o, 2], obj[o, 3], obj[o, 4], obj[o, 5] = 0.0, 0.0, 1.0 if near else 0.0, 0.0
-
-
-@njit(cache=True)
-def _path_samples(ref, ts, progress, rate, prm, tangent, out):
-    """The path reference over the horizon at a progress rate: x, y and the frame's direction
-    (ux, uy) at each sample time, into out (M, 4)."""
-    for m in range(len(ts)):
-        tau = _clip(progress + rate * ts[m], 0.0, prm[P_DURATION])
-        x, y, th, vx, vy, _ = sample_at(ref, tau)
-        if tangent:
-            ux, uy = math.cos(th), math.sin(th)
-        else:
-            ux, uy = path_direction_at(vx, vy, th)
-        out[m, 0], out[m, 1], out[m, 2], out[m, 3] = x, y, ux, uy
-
-
-@njit(cache=True)
-def _rollout(path, ts, px, py, offset, lat, is_return, prm, out):
-    """One option's positions over the horizon into out (M, 2): the path samples (M, 4) moved
-    sideways by the option's offset, shifted to start at the robot (px, py)."""
-    x0, y0 = 0.0, 0.0
-    for m in range(len(ts)):
-        back = _sign(offset) * max(abs(offset) - prm[P_RETURN_SPEED] * ts[m], 0.0)
-        d = back if is_return else offset + lat * ts[m]
-        x, y = path[m, 0] + d * -path[m, 3], path[m, 1] + d * path[m, 2]
-        if m == 0:
-            x0, y0 = x, y
-        out[m, 0], out[m, 1] = x - x0 + px, y - y0 + py
-
-
-@njit(cache=True)
-def _closest_along(robot, ox, oy, ovx, ovy, ts):
-    """Closest distance and its time between a rollout (M, 2) and a moving point."""
-    k, best, best_frac = 0, np.inf, 0.0
-    for m in range(len(ts) - 1):
-        d0x = robot[m, 0] - (ox + ovx * ts[m])
-        d0y = robot[m, 1] - (oy + ovy * ts[m])
-        ddx = robot[m + 1, 0] - (ox + ovx * ts[m + 1]) - d0x
-        ddy = robot[m + 1, 1] - (oy + ovy * ts[m + 1]) - d0y
-        dd2 = ddx * ddx + ddy * ddy
-        frac = _clip(-(d0x * ddx + d0y * ddy) / max(dd2, 1e-12), 0.0, 1.0)
-        dist = math.hypot(d0x + ddx * frac, d0y + ddy * frac)
-        if dist != dist:
-            return dist, (m + frac) * (ts[1] - ts[0])
-        if m == 0 or dist < best:
-            k, best, best_frac = m, dist, frac
-    return best, (k + best_frac) * (ts[1] - ts[0])
-
-
-@njit(cache=True)
-def _closest_straight(px, py, vx, vy, ox, oy, ovx, ovy, horizon):
-    """Closest distance and its time, robot and point at constant velocity."""
-    dpx, dpy = px - ox, py - oy
-    dvx, dvy = vx - ovx, vy - ovy
-    dv2 = dvx * dvx + dvy * dvy
-    t = _clip(-(dpx * dvx + dpy * dvy) / max(dv2, 1e-12), 0.0, horizon)
-    return math.hypot(dpx + dvx * t, dpy + dvy * t), t
+        obj[o, 4] = 1.0
 
 
 @njit(cache=True)
@@ -183,83 +110,6 @@ def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, o
     opt[c, 0], opt[c, 1] = bvx + ret_lat * nx, bvy + ret_lat * ny
     opt[c + 1, 0] = rate * bvx + lat * nx
     opt[c + 1, 1] = rate * bvy + lat * ny
-
-
-@njit(cache=True)
-def _same_option(v, robot, rates, opt, path):
-    """The first option before v whose motion equals option v's exactly (the same rollout
-    (M, 2) along the path, or the same velocity), or -1. Its closest approaches are then the
-    same numbers, so they are copied instead of computed again."""
-    for u in range(v):
-        if path:
-            if rates[u] != rates[v]:
-                continue
-            same = True
-            for m in range(robot.shape[1]):
-                if robot[u, m, 0] != robot[v, m, 0] or robot[u, m, 1] != robot[v, m, 1]:
-                    same = False
-                    break
-        else:
-            same = opt[u, 0] == opt[v, 0] and opt[u, 1] == opt[v, 1]
-        if same:
-            return u
-    return -1
-
-
-@njit(cache=True)
-def _predict(
-    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg, closest, when, robot,
-    paths, rates,
-):  # fmt: skip
-    """Closest approach and its time (V, O) of every option to every valid object, +inf and 0
-    where there is none; the rollouts (robot (V, M, 2), from the path samples paths (V, M, 4)
-    of each option's rate, rates (V,)) are made only if there is an object."""
-    c = len(cand_rate)
-    any_obj = False
-    for o in range(n_obj):
-        any_obj = any_obj or obj[o, 4] != 0.0
-    if not any_obj:
-        closest[:, :n_obj] = np.inf
-        when[:, :n_obj] = 0.0
-        return
-    px, py = pose[w, 0], pose[w, 1]
-    tangent = flg[F_TANGENT] != 0
-    for v in range(c + 2):
-        if flg[F_PATH] != 0:
-            if v < c:
-                rate, lat = cand_rate[v], cand_lat[v] * prm[P_SPEED]
-            elif v == c:
-                rate, lat = 1.0, 0.0
-            else:
-                rate, lat = s_f[1], s_f[3]
-            rates[v] = rate
-            same = v  # options of one progress rate share their path samples
-            for u in range(v):
-                if rates[u] == rate:
-                    same = u
-                    break
-            if same == v:
-                _path_samples(ref, ts, s_f[0], rate, prm, tangent, paths[v])
-            else:
-                paths[v] = paths[same]
-            _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, prm, robot[v])
-        twin = _same_option(v, robot, rates, opt, flg[F_PATH] != 0)
-        if twin >= 0:  # an earlier option moves exactly alike: its results, bit for bit
-            for o in range(n_obj):
-                closest[v, o], when[v, o] = closest[twin, o], when[twin, o]
-            continue
-        for o in range(n_obj):
-            if obj[o, 4] == 0.0:
-                closest[v, o], when[v, o] = np.inf, 0.0
-            elif flg[F_PATH] != 0:
-                closest[v, o], when[v, o] = _closest_along(
-                    robot[v], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3], ts
-                )
-            else:
-                closest[v, o], when[v, o] = _closest_straight(
-                    px, py, opt[v, 0], opt[v, 1], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3],
-                    prm[P_HORIZON],
-                )  # fmt: skip
 
 
 @njit(cache=True)
@@ -290,36 +140,47 @@ def _echo_free(w, vx, vy, pose, ranges, pointing, prm):
 
 
 @njit(cache=True)
-def _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
-                 cand_lat, prm, flg, feasible, score, now):  # fmt: skip
-    """Feasible candidates and their scores into feasible, score (C,); returns whether the way
-    back is free."""
-    c = len(cand_lat)
+def _echo_near(w, ranges, prm):
+    """Whether any sonar of world w has an echo closer than the echo margin (without one, no
+    motion direction is blocked by an echo)."""
+    for s in range(ranges.shape[1]):
+        r = ranges[w, s]
+        if r == r and r < prm[P_ECHO_MARGIN]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _now(w, pose, obj, n_obj, now):
+    """Distance now (n_obj,) from world w's robot to each valid object (only those are read)."""
     for o in range(n_obj):
-        now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
+        if obj[o, 4] != 0.0:
+            now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
+
+
+@njit(cache=True)
+def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
+               cand_lat, prm, flg, feasible, score, now, check_echoes):  # fmt: skip
+    """Whether option v keeps clear: for a candidate v < C also its feasibility and score into
+    feasible[v], score[v]; v == C is the way back. The current choice and the way back are
+    kept without margin, a switch to another candidate needs the switch margin."""
+    c = len(cand_lat)
+    echo_ok = not check_echoes or _echo_free(w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm)
+    margin = 0.0 if v == c or v == s_i[1] else prm[P_SWITCH]
+    keep = echo_ok and _clear(closest[v], obj, n_obj, now, margin, prm, n_tracks)
+    if v == c:
+        return keep
     offset = s_f[2]
-    sign = _sign(offset)
-    ret_ok = False
-    for v in range(c + 1):
-        echo_ok = flg[F_SONAR] == 0 or _echo_free(
-            w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm
-        )
-        keep = echo_ok and _clear(closest[v], obj, n_obj, now, 0.0, prm, n_tracks)
-        if v == c:
-            ret_ok = keep
-            break
-        if v != s_i[1]:
-            keep = echo_ok and _clear(closest[v], obj, n_obj, now, prm[P_SWITCH], prm, n_tracks)
-        corridor = not (cand_lat[v] * sign > 0.0 and abs(offset) >= prm[P_MAX_OFFSET])
-        feasible[v] = keep and corridor
-        if flg[F_BEST] != 0:
-            gap = np.inf
-            for o in range(n_obj):
-                if obj[o, 4] != 0.0:
-                    safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
-                    gap = _npmin(gap, closest[v, o] - safe)
-            score[v] = gap if corridor else -np.inf
-    return ret_ok
+    corridor = not (cand_lat[v] * _sign(offset) > 0.0 and abs(offset) >= prm[P_MAX_OFFSET])
+    feasible[v] = keep and corridor
+    if flg[F_BEST] != 0:
+        gap = np.inf
+        for o in range(n_obj):
+            if obj[o, 4] != 0.0:
+                safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
+                gap = _npmin(gap, closest[v, o] - safe)
+        score[v] = gap if corridor else -np.inf
+    return keep
 
 
 @njit(cache=True)
@@ -393,11 +254,32 @@ def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_trac
 
 
 @njit(cache=True)
-def _choose(order, feasible, score, orders, flg):
+def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, prm, flg,
+               work, n_obj, n_tracks, echoes):  # fmt: skip
+    """Candidate v's closest approaches (unless done already), feasibility and score."""
+    obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, _ = work[:12]
+    memo, sq, need, done = work[12:]
+    if not done[v]:
+        need[v] = True
+        rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
+                   flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
+        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout,
+                 closest, when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
+    _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
+               cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+
+
+@njit(cache=True)
+def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat,
+            prm, flg, work, n_obj, n_tracks, echoes):  # fmt: skip
     """First feasible candidate of the priority order; if none, stop, or with the "best"
-    fallback the candidate of largest score (first in the order on a tie)."""
+    fallback the candidate of largest score (first in the order on a tie). Candidates are
+    evaluated as the order reaches them: those after the first feasible one are not read."""
+    feasible, score = work[8], work[9]
     ranked = orders[order]
     for j in range(len(ranked)):
+        _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
+                   cand_lat, prm, flg, work, n_obj, n_tracks, echoes)  # fmt: skip
         if feasible[ranked[j]]:
             return ranked[j]
     if flg[F_BEST] == 0:
@@ -413,10 +295,11 @@ def _choose(order, feasible, score, orders, flg):
 
 
 @njit(cache=True)
-def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, score, orders, prm, flg):
+def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, chosen, prm, flg):
     """New mode, choice, order, held time and hold flag of one world (see
     ``PriorityPlanner._transition``); ``threat_order`` is the order of the threatening track,
-    computed only when a fresh order is taken (-1 otherwise)."""
+    computed only when a fresh order is taken (-1 otherwise), ``chosen`` the candidate
+    :func:`_choose` picks when the world chooses again (read only then)."""
     mode, choice, order = s_i[0], s_i[1], s_i[2]
     held = s_f[4]
     engaged = (mode == AVOIDING) | (mode == STOPPED)
@@ -425,7 +308,7 @@ def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, score, orde
     due = engaged and (held >= prm[P_MIN_HOLD] or not still_ok)
     rechoose = start or due
     new_order = threat_order if rechoose and triggered else order
-    new_choice = _choose(new_order, feasible, score, orders, flg) if rechoose else choice
+    new_choice = chosen if rechoose else choice
     changed = rechoose and (new_choice != choice or start)
     new_held = 0.0 if changed else held + prm[P_DT]
     new_mode = mode
@@ -479,15 +362,46 @@ def _any_valid(obj, n_obj):
 
 
 @njit(cache=True)
+def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
+              prm, flg, work, n_obj, n_tracks, mx, my):  # fmt: skip
+    """What the trigger and a kept choice read, for world w: going straight on, the way back,
+    the current course (and the current choice) evaluated; returns (way back free, triggered,
+    threatening track, an echo near). The other candidates are evaluated only if the world
+    chooses again, by :func:`_choose` as it reaches them (an option's numbers are the same
+    whenever and in whatever order it is evaluated)."""
+    obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work[:12]
+    memo, sq, need, done = work[12:]
+    c, choice = len(cand_rate), s_i[1]
+    rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
+               flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
+    need[:], done[:] = False, False
+    need[flg[F_STRAIGHT]], need[c], need[c + 1] = True, True, True
+    need[choice] = need[choice] or engaged
+    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout, closest, when,
+             robot, paths, rates, memo, sq, need, done)  # fmt: skip
+    _now(w, pose, obj, n_obj, now)
+    echoes = flg[F_SONAR] != 0 and _echo_near(w, ranges, prm)
+    ret_ok = _option_ok(w, c, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+                        closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+    if engaged:
+        _option_ok(w, choice, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+                   closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+    triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
+                                   prm, flg, scratch)  # fmt: skip
+    return ret_ok, triggered, threat, echoes
+
+
+@njit(cache=True)
 def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
-                cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
-                ref_vel, new_f, out_ref, out_u):  # fmt: skip
+                cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
+                work, ref_vel, new_f, out_ref, out_u):  # fmt: skip
     """One world's tick; returns the new mode, choice, order, held time and hold flag."""
-    obj, dirn, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work
+    obj, dirn, opt, feasible, memo = work[0], work[1], work[2], work[8], work[12]
     base = sample_at(ref, s_f[0])
-    _, _, th, bvx, bvy, _ = base
+    bx, by, th, bvx, bvy, _ = base
     mx, my = path_direction_at(bvx, bvy, th)
     ux, uy = (math.cos(th), math.sin(th)) if flg[F_TANGENT] != 0 else (mx, my)
+    memo[0, 0], memo[0, 1], memo[0, 2], memo[0, 3], memo[0, 4] = s_f[0], bx, by, ux, uy
     nx, ny = -uy, ux
     n_tracks = track_id.shape[1]
     _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, mx, my, obj,
@@ -499,18 +413,16 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     top = prm[P_RETURN_SPEED]
     ret_lat = -_sign(s_f[2]) * _npmin(top, abs(s_f[2]) * top / 0.1)
     _options(bvx, bvy, nx, ny, s_f[1], s_f[3], ret_lat, cand_rate, cand_lat, prm[P_SPEED], opt)
+    engaged = s_i[0] == AVOIDING or s_i[0] == STOPPED
     if s_i[0] == TRACKING and not _any_valid(obj, n_obj):
         # nothing to avoid and nothing engaged: no trigger, and neither the options'
         # feasibility nor the way back is read by the transition (the same result, sooner)
-        ret_ok, triggered, threat = False, False, 0
+        ret_ok, triggered, threat, echoes = False, False, 0, False
     else:
-        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm, flg,
-                 closest, when, robot, paths, rates)  # fmt: skip
-        ret_ok = _feasibility(w, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
-                              closest, cand_lat, prm, flg, feasible, score, now)  # fmt: skip
-        triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
-                                       prm, flg, scratch)  # fmt: skip
-    engaged = s_i[0] == AVOIDING or s_i[0] == STOPPED
+        ret_ok, triggered, threat, echoes = _evaluate(
+            w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
+            prm, flg, work, n_obj, n_tracks, mx, my,
+        )  # fmt: skip
     due = engaged and (s_f[4] >= prm[P_MIN_HOLD] or not feasible[s_i[1]] or s_i[1] == flg[F_STOP])
     fresh = triggered and (not engaged or due)
     order = (
@@ -518,7 +430,13 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
         if fresh
         else -1
     )
-    result = _transition(s_f, s_i, triggered, order, feasible, ret_ok, score, orders, prm, flg)
+    chosen = s_i[1]
+    if (triggered and not engaged) or due:  # the world chooses again, in the order it takes
+        chosen = _choose(
+            order if fresh else s_i[2], orders, w, s_f, s_i, ref, ts, pose, ranges, pointing,
+            cand_rate, cand_lat, prm, flg, work, n_obj, n_tracks, echoes,
+        )  # fmt: skip
+    result = _transition(s_f, s_i, triggered, order, feasible, ret_ok, chosen, prm, flg)
     mode, choice, _, _, hold = result
     _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rate, cand_lat,
              prm, ref_vel, new_f, out_ref)  # fmt: skip
@@ -543,13 +461,61 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
         np.zeros(n_options - 2),
         np.zeros(n_obj),
         (np.zeros(n_tracks), np.zeros(n_tracks)),
+        np.zeros((4, 5)),
+        np.zeros(n_samples),
+        np.zeros(n_options, dtype=np.bool_),
+        np.zeros(n_options, dtype=np.bool_),
     )
 
 
 @njit(cache=True)
+def _outputs(n):
+    """The batch's result arrays: floats (N, 4), mode, choice, order, held time, hold flag
+    (N,) each, reference (N, 9) and path direction (N, 2)."""
+    return (
+        np.empty((n, 4)), np.empty(n, dtype=np.int8), np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64), np.empty(n), np.empty(n, dtype=np.bool_),
+        np.empty((n, 9)), np.empty((n, 2)),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held,
+               ref, points, ts, pose, track_id, n_readings, position, velocity, cov, age,
+               extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
+               outs):  # fmt: skip
+    """Worlds lo..hi-1 into their rows of outs, with one scratch of their own (a world's
+    numbers do not depend on which worlds shared it before)."""
+    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
+    c = len(cand_rate)
+    work = _work(track_id.shape[1], len(mount) if flg[F_SONAR] != 0 else 0, c + 2, len(ts))
+    s_f, s_i = np.empty(5), np.empty(3, dtype=np.int64)
+    for w in range(lo, hi):
+        s_f[0], s_f[1], s_f[2], s_f[3], s_f[4] = (
+            progress[w], rate[w], offset[w], lateral[w], held[w],
+        )  # fmt: skip
+        s_i[0], s_i[1], s_i[2] = mode[w], choice[w], order[w]
+        m, ch, o, h, hold = _plan_world(
+            w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity, cov,
+            age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
+            ref_vel, out_f[w], out_ref[w], out_u[w],
+        )  # fmt: skip
+        out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold
+
+
+@njit(cache=True)
+def _results(outs):
+    """The returned tuple of :func:`plan_batch` from the result arrays."""
+    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
+    floats = (out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), out_f[:, 3].copy())
+    pose, vel, acc = out_ref[:, 0:3].copy(), out_ref[:, 3:6].copy(), out_ref[:, 6:9].copy()
+    return floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u
+
+
+@njit(cache=True)
 def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
-               ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges, mount,
-               pointing, cand_rate, cand_lat, orders, prm, flg):  # fmt: skip
+               ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges,
+               mount, pointing, cand_rate, cand_lat, orders, prm, flg):  # fmt: skip
     """One tick of N worlds (arguments as priority_compiled.CompiledTick passes them).
 
     Returns:
@@ -558,32 +524,32 @@ def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, he
         acceleration (N, 3) each (the velocity is also the new state's reference velocity) and
         the path direction (N, 2).
     """
-    n, c = len(progress), len(cand_rate)
-    out_f = np.empty((n, 4))
-    out_mode = np.empty(n, dtype=np.int8)
-    out_choice = np.empty(n, dtype=np.int64)
-    out_order = np.empty(n, dtype=np.int64)
-    out_held = np.empty(n)
-    out_hold = np.empty(n, dtype=np.bool_)
-    out_ref = np.empty((n, 9))
-    out_u = np.empty((n, 2))
-    work = _work(track_id.shape[1], len(mount) if flg[F_SONAR] != 0 else 0, c + 2, len(ts))
-    s_f, s_i = np.empty(5), np.empty(3, dtype=np.int64)
-    for w in range(n):
-        s_f[0], s_f[1], s_f[2], s_f[3], s_f[4] = (
-            progress[w],
-            rate[w],
-            offset[w],
-            lateral[w],
-            held[w],
-        )
-        s_i[0], s_i[1], s_i[2] = mode[w], choice[w], order[w]
-        m, ch, o, h, hold = _plan_world(
-            w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity, cov,
-            age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work, ref_vel,
-            out_f[w], out_ref[w], out_u[w],
+    n = len(progress)
+    outs = _outputs(n)
+    _plan_span(
+        0, n, progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
+        ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges, mount,
+        pointing, cand_rate, cand_lat, orders, prm, flg, outs,
+    )  # fmt: skip
+    return _results(outs)
+
+
+@njit(cache=True, parallel=True)
+def plan_batch_threads(progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref,
+                       points, ts, pose, track_id, n_readings, position, velocity, cov, age,
+                       extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
+                       n_spans):  # fmt: skip
+    """:func:`plan_batch` with the worlds cut into n_spans contiguous spans run on numba's
+    threads, each span with its own scratch. Every world runs the same code on the same
+    inputs as in the serial loop and writes only its own rows, so the results are the serial
+    ones bit for bit, whatever the spans and the threads."""
+    n = len(progress)
+    outs = _outputs(n)
+    for b in prange(n_spans):
+        _plan_span(
+            b * n // n_spans, (b + 1) * n // n_spans, progress, rate, offset, lateral, ref_vel,
+            mode, choice, order, held, ref, points, ts, pose, track_id, n_readings, position,
+            velocity, cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm,
+            flg, outs,
         )  # fmt: skip
-        out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold
-    floats = (out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), out_f[:, 3].copy())
-    pose, vel, acc = out_ref[:, 0:3].copy(), out_ref[:, 3:6].copy(), out_ref[:, 6:9].copy()
-    return floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u
+    return _results(outs)
