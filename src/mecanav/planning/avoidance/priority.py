@@ -32,9 +32,8 @@ Files: the options and candidate tables are in ``priority_options.py``, the pure
 (predicted motions, closest approaches, sonar echoes) in ``geometry.py``; this module holds the
 per-world state and the mode machine, written with numpy over the whole batch. That is the
 reference; by default (``kernel = "numba"``) a tick runs as compiled loops over the worlds
-(``priority_kernels.py`` with the rollouts of ``priority_rollouts.py``, called through
-``priority_compiled.py``), the same formulas in the same order, equal to the reference but for
-rounding.
+(``priority_kernels.py``, ``priority_rollouts.py``, called through ``priority_compiled.py``),
+the same formulas in the same order, equal to the reference but for rounding.
 """
 
 from __future__ import annotations
