@@ -291,6 +291,7 @@ class KalmanTracker(TrackerBase):
         super().__init__(options, context)
         self.compiled = compiled
         self._kernel_data: tuple[KalmanOptions, float, object] | None = None
+        self._radius_column: tuple[np.ndarray, np.ndarray] | None = None
 
     def with_kernels(self, compiled: bool) -> KalmanTracker:
         """The same tracker on the compiled kernels or on the numpy reference."""
@@ -335,17 +336,28 @@ class KalmanTracker(TrackerBase):
             fit = update_extent(state.extent, new.track_id, new.x[..., :2], inp, self.options)
         return replace(new, extent=fit)
 
+    def _assumed_radius(self, track_id: np.ndarray) -> np.ndarray:
+        """:func:`assumed_radius` of a state's ids, kept while the next states share the same
+        (read-only) id array, as they do until a track is born or ends."""
+        kept = self._radius_column
+        if kept is not None and kept[0] is track_id and not track_id.flags.writeable:
+            return kept[1]
+        kept = (track_id, assumed_radius(track_id, self.options.obstacle_radius_m))
+        self._radius_column = kept
+        return kept[1]
+
     def table(self, state: KalmanState) -> Tracks:
         """The track table of ``state`` (see :func:`state_tracks`); with ``extent =
         "estimated"`` the fitted centres, velocities and radii where the fit holds."""
         kernels = self._kernels(state.t_s)
-        if kernels is not None:
-            tracks = kernels.state_tracks(state, self.options, self._kernel_data[2])
-        else:
-            tracks = state_tracks(state, self.options, self.config.min_speed_m_s)
         cfg = self.options
+        radius = self._assumed_radius(state.track_id)
+        if kernels is not None:
+            tracks = kernels.state_tracks(state, cfg, self._kernel_data[2], radius)
+        else:
+            tracks = replace(state_tracks(state, cfg, self.config.min_speed_m_s), radius_m=radius)
         if cfg.extent != "estimated":
-            return replace(tracks, radius_m=assumed_radius(state.track_id, cfg.obstacle_radius_m))
+            return tracks
         if kernels is not None:
             return kernels.table_with_fits(tracks, state.extent, cfg)
         return with_extent(tracks, state.extent, cfg)

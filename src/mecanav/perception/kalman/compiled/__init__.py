@@ -41,7 +41,7 @@ from mecanav.perception.kalman.extent import Extent, Fit
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.state import KalmanState
 from mecanav.perception.kalman.tracker import _coast
-from mecanav.perception.tracks import Tracks, readonly, track_table
+from mecanav.perception.tracks import Tracks, assumed_radius, readonly, track_table
 from mecanav.sensing.compiled import kernel_array
 from mecanav.sensing.layout import SonarLayout
 
@@ -136,8 +136,11 @@ def update_state(
     return KalmanState(t_s, t_s, tid, x, P, birth, seen, nread, next_id, path)
 
 
-def state_tracks(state: KalmanState, cfg: KalmanOptions, data: KernelData) -> Tracks:
-    """:func:`mecanav.perception.kalman.tracker.state_tracks` by the kernels."""
+def state_tracks(
+    state: KalmanState, cfg: KalmanOptions, data: KernelData, radius_m: np.ndarray | None = None
+) -> Tracks:
+    """:func:`mecanav.perception.kalman.tracker.state_tracks` by the kernels (with the radius
+    column ``radius_m``, if given)."""
     t = 0.0 if math.isnan(state.t_s) else state.t_s
     dt = 0.0 if math.isnan(state.t_pred_s) else t - state.t_pred_s
     tid, x, P, path = (
@@ -164,6 +167,7 @@ def state_tracks(state: KalmanState, cfg: KalmanOptions, data: KernelData) -> Tr
         n_readings=state.n_readings,
         last_seen_s=state.last_seen_s,
         direction=readonly(direction),
+        radius_m=radius_m,
     )
 
 
@@ -187,14 +191,17 @@ def update_fits(
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
     )  # fmt: skip
     new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
+    if not track_id.flags.writeable and np.array_equal(new_id, track_id):
+        new_id = track_id  # the state's own ids: the next update's check is then one `is`
     return Extent(new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius))
 
 
 def table_with_fits(tracks: Tracks, extent: Extent | None, cfg: KalmanOptions) -> Tracks:
     """:func:`mecanav.perception.kalman.extent.with_extent` by the kernel."""
-    valid = tracks.track_id >= 0
     if extent is None or not np.any(extent.fit.holds):
-        return replace(tracks, radius_m=readonly(np.where(valid, cfg.obstacle_radius_m, np.nan)))
+        if tracks.radius_m is not None:
+            return tracks
+        return replace(tracks, radius_m=assumed_radius(tracks.track_id, cfg.obstacle_radius_m))
     f = extent.fit
     out = merge_table(
         _frozen(tracks.track_id), _frozen(tracks.position_m), _frozen(tracks.velocity_m_s),
