@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import subprocess
 import sys
@@ -23,8 +25,11 @@ def test_animate_writes_the_gif_and_says_so(run_dir: Path, tmp_path: Path) -> No
     out = tmp_path / "sub" / "a.gif"
     res = mecanav("animate", str(run_dir), "--out", str(out), "--fps", "4", "--speed", "2")
     assert res.returncode == 0, res.stderr
-    assert Image.open(out).n_frames == 12  # 5.9 s at 2 s/s and 4 fps: frames at 0, 0.5, ..., 5.5
-    assert "12 frames" in res.stdout and "640×512" in res.stdout
+    duration = json.loads((run_dir / "summary.json").read_text())["duration_s"]
+    frames = math.floor(duration * 4 / 2 + 1e-9) + 1  # 4 fps at 2 s/s: one frame per 0.5 s
+    assert 10 <= frames <= 14  # the recorded run lasts about 6 s
+    assert Image.open(out).n_frames == frames
+    assert f"{frames} frames" in res.stdout and "640×512" in res.stdout
 
 
 def _bad_cases(run_dir: Path, tmp: Path) -> list[tuple[list[str], str, Path]]:
