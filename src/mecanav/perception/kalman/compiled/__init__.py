@@ -218,10 +218,35 @@ def warm() -> float:
     """Compile (or load from the disk cache) the tracker's kernels; returns the seconds it took.
 
     Runs a few updates of a scripted scene (births, updates near and far, silences, merging)
-    and reads their tables, so that every kernel the tracker calls is compiled.
+    and reads their tables, then drives past a standing disc until its size fit holds, so that
+    every kernel the tracker calls is compiled (the fit's update and table merge too).
     """
     from mecanav.perception.checks import check_tracker  # (imports the tracker registry)
 
     t0 = time.perf_counter()
     check_tracker("kalman")
+    _warm_fits()
     return time.perf_counter() - t0
+
+
+def _warm_fits() -> None:
+    """The robot at 0.28 m/s past a standing disc of 0.3 m radius, read by the sonar array,
+    until the kalman tracker's table reports the disc's fitted radius (a few hundred ticks)."""
+    from mecanav.perception import PerceptionConfig, make_tracker
+    from mecanav.perception.base import TrackerInput, with_kernels
+    from mecanav.sensing.base import WorldSnapshot, make_sensor
+    from mecanav.sensing.sonar import SonarConfig
+
+    sensor = make_sensor("sonar", SonarConfig())
+    tracker = with_kernels(make_tracker(PerceptionConfig(method="kalman"), sensor), True)
+    state, dt = tracker.init(1), 0.02
+    centre, still, radius = np.array([[[2.0, 0.65]]]), np.zeros((1, 1, 2)), np.array([[0.3]])
+    for k in range(int(12.0 / dt)):
+        t = k * dt
+        pose = np.array([[0.28 * t, 0.0, 0.0]])
+        world = WorldSnapshot(t, centre, still, radius, np.ones((1, 1), dtype=bool))
+        readings = sensor.read(pose, world, np.array([5], np.uint64), k, t - dt, t)
+        inp = TrackerInput(t, readings, world, pose, pose, np.array([[1.0, 0.0]]))
+        state = tracker.update(state, inp)
+        if np.nanmax(tracker.tracks(state).radius_m, initial=0.0) > 0.2:
+            return
