@@ -5,11 +5,15 @@ silent: a user never sees a numpy warning, and the simulator reports a state tha
 finite as a divergence of its own. With the environment variable ``MECANAV_FLOAT_ERRORS=raise``
 (the test suite sets it) every such error raises ``FloatingPointError`` where it happens, so a
 NaN cannot propagate silently; ``warn`` restores numpy's warnings.
+
+It also holds :func:`is_scalar`, the tick loop's cheap test for one time serving every world.
 """
 
 from __future__ import annotations
 
 import os
+
+import numpy as np
 
 FLOAT_ERRORS_ENV = "MECANAV_FLOAT_ERRORS"
 """Environment variable choosing the mode: "ignore" (default), "warn" or "raise"."""
@@ -26,3 +30,8 @@ def float_errors() -> dict[str, str]:
     """``np.errstate`` keyword arguments of the current mode (underflow is always ignored)."""
     mode = float_mode()
     return {"divide": mode, "over": mode, "invalid": mode, "under": "ignore"}
+
+
+def is_scalar(x: object) -> bool:
+    """``np.ndim(x) == 0``, answered without numpy for a Python float (one time per tick)."""
+    return type(x) is float or np.ndim(x) == 0

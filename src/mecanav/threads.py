@@ -46,8 +46,10 @@ def kernel_threads() -> int:
 
 def spans(n_worlds: int) -> int:
     """The number of spans a batch of ``n_worlds`` is cut into (1: the serial loop)."""
+    if n_worlds < MIN_WORLDS:  # (before the environment is read: small batches are serial)
+        return 1
     threads = kernel_threads()
-    if threads == 1 or n_worlds < MIN_WORLDS:
+    if threads == 1:
         return 1
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # read when numba starts its threads
     return threads

@@ -30,6 +30,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 from mecanav.model.params import RobotParams
+from mecanav.numerics import is_scalar
 from mecanav.perception.config import TRACKERS, PerceptionConfig
 from mecanav.perception.tracks import (
     Tracks,
@@ -208,7 +209,7 @@ def check_time(t_s: float | np.ndarray, state_t_s: float | np.ndarray) -> float 
     Raises:
         ValueError: If the time is earlier than the state's time (in some world).
     """
-    if np.ndim(t_s) == 0 and np.ndim(state_t_s) == 0:
+    if is_scalar(t_s) and is_scalar(state_t_s):
         t = float(t_s)
         if not np.isnan(state_t_s) and t - state_t_s < 0.0:
             raise ValueError(f"t_s: must not decrease (got {t_s} after {state_t_s})")

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.numerics import is_scalar
+
 
 @dataclass(frozen=True)
 class Tracks:
@@ -115,7 +117,7 @@ def track_table(
     ``t_s - birth_s`` is computed. ``t_s`` NaN (a state never updated) counts as 0; it may be
     (N,), each world's own time.
     """
-    t = world_column(np.where(np.isnan(t_s), 0.0, t_s)) if np.ndim(t_s) > 0 else _scalar(t_s)
+    t = _scalar(t_s) if is_scalar(t_s) else world_column(np.where(np.isnan(t_s), 0.0, t_s))
     return Tracks(
         track_id=track_id,
         position_m=position_m,

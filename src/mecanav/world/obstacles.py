@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mecanav.bounds import bounded, check_bounds
+from mecanav.numerics import is_scalar
 
 KIND_STATIC = 0
 KIND_CONSTANT_VELOCITY = 1
@@ -385,7 +386,7 @@ def obstacle_states(
     Returns:
         (positions (N, K, 2) [m], velocities (N, K, 2) [m/s]); NaN in inactive slots.
     """
-    if compiled and np.ndim(t) == 0:
+    if compiled and is_scalar(t):
         from mecanav.world.compiled import obstacle_states_compiled
 
         return obstacle_states_compiled(field, t)

@@ -185,7 +185,11 @@ def echo_points(
 def unchanged(extent: Extent | None, track_id: np.ndarray, inp: TrackerInput) -> bool:
     """Whether an update leaves the fits as they are: no sensor heard an echo and every slot
     holds the track it held (then :func:`update_extent` would return the same arrays)."""
-    if extent is None or not np.array_equal(extent.track_id, np.where(track_id >= 0, track_id, -1)):
+    if extent is None:
+        return False
+    # the fits' own (read-only) ids, as update_fits hands them on, hold the same tracks
+    same = extent.track_id is track_id and not track_id.flags.writeable
+    if not (same or np.array_equal(extent.track_id, np.where(track_id >= 0, track_id, -1))):
         return False
     rd = inp.readings
     return not np.any(np.asarray(rd.fired, dtype=bool) & ~np.isnan(rd.ranges_m))

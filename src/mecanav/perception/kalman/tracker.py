@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from mecanav.numerics import is_scalar
 from mecanav.perception.base import TrackerBase, TrackerContext, TrackerInput, tick_readings
 from mecanav.perception.config import register_tracker
 from mecanav.perception.kalman.association import associate, gate_check
@@ -300,7 +301,7 @@ class KalmanTracker(TrackerBase):
     def _kernels(self, t_s: float | np.ndarray = 0.0) -> object | None:
         """The kernel module and its data for the current options, or None for numpy (also
         for per-world clocks, a time ``t_s`` of shape (N,), which only numpy implements)."""
-        if not self.compiled or self.options.measurement_model != "cone" or np.ndim(t_s) > 0:
+        if not self.compiled or self.options.measurement_model != "cone" or not is_scalar(t_s):
             return None
         compiled = _compiled_module()
         data, speed = self._kernel_data, self.config.min_speed_m_s
@@ -334,7 +335,10 @@ class KalmanTracker(TrackerBase):
             )  # fmt: skip
         else:
             fit = update_extent(state.extent, new.track_id, new.x[..., :2], inp, self.options)
-        return replace(new, extent=fit)
+        return KalmanState(  # (built directly: dataclasses.replace costs more per tick)
+            new.t_s, new.t_pred_s, new.track_id, new.x, new.P, new.birth_s, new.last_seen_s,
+            new.n_readings, new.next_id, new.path_dir, new.compact, fit,
+        )  # fmt: skip
 
     def _assumed_radius(self, track_id: np.ndarray) -> np.ndarray:
         """:func:`assumed_radius` of a state's ids, kept while the next states share the same

@@ -209,9 +209,11 @@ def table_with_fits(tracks: Tracks, extent: Extent | None, cfg: KalmanOptions) -
         _frozen(f.centre_m), _frozen(f.radius_m), float(cfg.obstacle_radius_m),
     )  # fmt: skip
     position, velocity, direction, radius = (readonly(a) for a in out)
-    return replace(
-        tracks, position_m=position, velocity_m_s=velocity, direction=direction, radius_m=radius
-    )
+    t = tracks  # (built directly: dataclasses.replace costs more per tick)
+    return Tracks(
+        t.track_id, position, velocity, t.covariance, t.age_s, t.n_readings, t.last_seen_s,
+        direction, radius,
+    )  # fmt: skip
 
 
 def warm() -> float:
