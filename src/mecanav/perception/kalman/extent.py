@@ -187,12 +187,13 @@ def unchanged(extent: Extent | None, track_id: np.ndarray, inp: TrackerInput) ->
     holds the track it held (then :func:`update_extent` would return the same arrays)."""
     if extent is None:
         return False
-    # the fits' own (read-only) ids, as update_fits hands them on, hold the same tracks
-    same = extent.track_id is track_id and not track_id.flags.writeable
-    if not (same or np.array_equal(extent.track_id, np.where(track_id >= 0, track_id, -1))):
+    rd = inp.readings  # the echoes first: a tick that heard one is decided without the ids
+    if np.any(np.asarray(rd.fired, dtype=bool) & ~np.isnan(rd.ranges_m)):
         return False
-    rd = inp.readings
-    return not np.any(np.asarray(rd.fired, dtype=bool) & ~np.isnan(rd.ranges_m))
+    # the fits' own (read-only) ids, as update_fits hands them on, hold the same tracks
+    if extent.track_id is track_id and not track_id.flags.writeable:
+        return True
+    return np.array_equal(extent.track_id, np.where(track_id >= 0, track_id, -1))
 
 
 def update_extent(

@@ -86,6 +86,8 @@ class CompiledTick:
         self.mount = empty if layout is None else np.asarray(layout.mount_angle_rad, float)
         self.pointing = empty if layout is None else np.asarray(layout.pointing_angle_rad, float)
         self._empty: dict[int, tuple[np.ndarray, ...]] = {}
+        self._extra: tuple[np.ndarray, np.ndarray] | None = None
+        """(a table's read-only radius column, its extra radius), kept while tables share it."""
 
     def _no_tracks(self, n: int) -> tuple[np.ndarray, ...]:
         """Track arrays of capacity 0 for N worlds (no perception)."""
@@ -97,6 +99,18 @@ class CompiledTick:
             self._empty[n] = (*(_r(a, a.dtype) for a in tables), np.zeros((n, 0)))
         return self._empty[n]
 
+    def _extra_radius(self, tr: Any) -> np.ndarray:
+        """The planner's extra radius of table ``tr`` (N, T) [m], read-only; the last one again
+        while the tables hand over the same read-only radius column (the tracker keeps it until
+        a track is born, ends or its size fit changes)."""
+        radius, kept = getattr(tr, "radius_m", None), self._extra
+        if kept is not None and kept[0] is radius and not radius.flags.writeable:
+            return kept[1]
+        extra = _r(self.extra_radius(tr), F8)
+        if isinstance(radius, np.ndarray) and not radius.flags.writeable:
+            self._extra = (radius, extra)
+        return extra
+
     def args(self, s: Any, inp: PlannerInput) -> tuple[Any, ...]:
         """The kernel's arguments for state s and input inp."""
         n = len(s.progress_s)
@@ -107,7 +121,7 @@ class CompiledTick:
             tid, nread = _r(tr.track_id, I8), _r(tr.n_readings, I8)
             pos, vel = _r(tr.position_m, F8), _r(tr.velocity_m_s, F8)
             cov, age = _r(tr.covariance, F8), _r(tr.age_s, F8)
-            extra = _r(self.extra_radius(tr), F8)
+            extra = self._extra_radius(tr)
             no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
         ranges = _c(inp.ranges, F8) if sonar else no_ranges
