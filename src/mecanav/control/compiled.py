@@ -163,10 +163,15 @@ def backstepping_torque_compiled(
     state: np.ndarray, ref: Reference, gains: BacksteppingGains, params: RobotParams
 ) -> np.ndarray:
     """Wheel torques [N m] (N, 4) that track ``ref`` from ``state`` (N, 6), compiled."""
-    cache = params.__dict__.setdefault("_backstepping_constants", {})
-    g = cache.get(gains)
-    if g is None:
-        g = cache[gains] = controller_constants(gains, params)
+    last = params.__dict__.get("_backstepping_last")  # (gains, constants) of the last call
+    if last is not None and last[0] is gains:  # (one `is`: hashing the gains costs more)
+        g = last[1]
+    else:
+        cache = params.__dict__.setdefault("_backstepping_constants", {})
+        g = cache.get(gains)
+        if g is None:
+            g = cache[gains] = controller_constants(gains, params)
+        params.__dict__["_backstepping_last"] = (gains, g)
     state = kernel_array(state, 6)
     n = state.shape[0]
     return torque_rows(
