@@ -14,6 +14,7 @@ import pytest
 from mecanav.perception import PerceptionConfig, make_tracker
 from mecanav.perception.base import TrackerInput, with_kernels
 from mecanav.perception.kalman import KalmanOptions
+from mecanav.perception.kalman.extent import unchanged
 from mecanav.sensing.base import WorldSnapshot, make_sensor
 from mecanav.sensing.sonar import SonarConfig
 
@@ -130,3 +131,28 @@ def test_extent_options_are_checked() -> None:
     with pytest.raises(ValueError, match="extent_min_m"):
         KalmanOptions(extent_min_m=0.2)  # above the assumed 0.15 m
     assert dataclasses.replace(KalmanOptions(), extent="fixed").extent == "fixed"
+
+
+def test_the_no_echo_check_answers_alike_for_the_fits_own_ids_and_an_equal_copy() -> None:
+    """``unchanged`` takes the fits' own read-only id array by identity: its answer must be the
+    one the full comparison gives for an equal, writable copy of the ids, tick by tick."""
+    sensor = make_sensor("sonar", SonarConfig())
+    tracker = make_tracker(
+        PerceptionConfig(method="kalman", options={"extent": "estimated"}), sensor
+    )
+    state, c0 = tracker.init(1), np.array([[[2.0, 0.65]]])
+    answers, shared = [], 0
+    for k in range(int(12.0 / DT)):
+        t = k * DT
+        pose = np.array([[SPEED * t, 0.0, 0.0]])
+        world = WorldSnapshot(t, c0, np.zeros((1, 1, 2)), np.array([[0.3]]), np.ones((1, 1), bool))
+        readings = sensor.read(pose, world, np.array([5], np.uint64), k, t - DT, t)
+        inp = TrackerInput(t, readings, world, pose, pose, np.array([[1.0, 0.0]]))
+        if state.extent is not None:
+            ids = state.track_id
+            shared += int(state.extent.track_id is ids)
+            fast = unchanged(state.extent, ids, inp)
+            assert fast == unchanged(state.extent, ids.copy(), inp), f"tick {k}"
+            answers.append(fast)
+        state = tracker.update(state, inp)
+    assert shared > 100 and any(answers) and not all(answers)  # both answers, both paths
