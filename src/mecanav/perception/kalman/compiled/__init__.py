@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,7 +41,7 @@ from mecanav.perception.kalman.extent import Extent, Fit
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.state import KalmanState
 from mecanav.perception.kalman.tracker import _coast
-from mecanav.perception.tracks import Tracks, assumed_radius, readonly, track_table
+from mecanav.perception.tracks import Tracks, readonly, track_table
 from mecanav.sensing.compiled import kernel_array
 from mecanav.sensing.layout import SonarLayout
 
@@ -197,11 +197,10 @@ def update_fits(
 
 
 def table_with_fits(tracks: Tracks, extent: Extent | None, cfg: KalmanOptions) -> Tracks:
-    """:func:`mecanav.perception.kalman.extent.with_extent` by the kernel."""
+    """:func:`mecanav.perception.kalman.extent.with_extent` by the kernel, for a table that
+    carries the assumed radius column already (as the tracker's own table does)."""
     if extent is None or not np.any(extent.fit.holds):
-        if tracks.radius_m is not None:
-            return tracks
-        return replace(tracks, radius_m=assumed_radius(tracks.track_id, cfg.obstacle_radius_m))
+        return tracks
     f = extent.fit
     out = merge_table(
         _frozen(tracks.track_id), _frozen(tracks.position_m), _frozen(tracks.velocity_m_s),
