@@ -68,6 +68,8 @@ class ProcessPool:
     """A pool of ``workers`` spawned processes (concurrent.futures)."""
 
     def __init__(self, workers: int) -> None:
+        self.workers = workers
+        """The number of processes [-]."""
         self.pool = ProcessPoolExecutor(
             max_workers=workers, mp_context=get_context("spawn"), initializer=_ignore_sigint
         )
@@ -149,14 +151,66 @@ class DaskExecutor:
         self._close_cluster()
 
 
-def make_executor(workers: int, scheduler: str | None) -> Executor:
-    """The executor of ``--workers`` and ``--scheduler``.
+WORKER_MEMORY_BYTES = 400 * 2**20
+"""Memory to allow for one local worker process [B]: one holding mecanav, numpy and numba's
+kernels, running a batch, peaked at about 280 MiB (``/usr/bin/time -v``)."""
+
+
+def available_memory_bytes() -> int | None:
+    """The memory this machine has available now [B] (``MemAvailable``), None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_local_workers(
+    workers: int, available_bytes: int | None, requested: int | None = None
+) -> None:
+    """Refuse more local worker processes than the available memory holds.
+
+    Args:
+        workers: The processes that would start [-].
+        available_bytes: The memory available [B], None if unknown (nothing is checked).
+        requested: The ``--workers`` value the user gave, if it differs from ``workers``.
 
     Raises:
-        BenchError: for a bad worker count, a missing Dask install or an unreachable scheduler.
+        BenchError: naming the count that fits, when ``workers`` processes would not.
+    """
+    if available_bytes is None or workers <= 1:
+        return
+    fit = max(1, available_bytes // WORKER_MEMORY_BYTES)
+    if workers > fit:
+        need = workers * WORKER_MEMORY_BYTES / 2**30
+        raise BenchError(
+            f"--workers {requested or workers}: {workers} processes need about {need:,.0f} GiB "
+            f"of memory, this machine has {available_bytes / 2**30:,.1f} GiB available; "
+            f"use at most {fit}"
+        )
+
+
+def make_executor(workers: int, scheduler: str | None, batches: int | None = None) -> Executor:
+    """The executor of ``--workers`` and ``--scheduler``.
+
+    A local pool or cluster never starts more processes than there are ``batches`` to run
+    (when given): the others would have nothing to do.
+
+    Raises:
+        BenchError: for a bad worker count, more local processes than the memory holds, a
+            missing Dask install or an unreachable scheduler.
     """
     if workers < 1:
         raise BenchError(f"--workers: must be >= 1 (got {workers})")
+    local = scheduler is None or scheduler == "local"
+    requested = workers
+    if local and batches is not None:
+        workers = max(1, min(workers, batches))
+    if local:
+        check_local_workers(workers, available_memory_bytes(), requested)
     if scheduler is not None:
         return DaskExecutor(scheduler, workers)
     return InProcess() if workers == 1 else ProcessPool(workers)

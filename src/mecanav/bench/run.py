@@ -162,7 +162,7 @@ def run_bench(
         todo = sum(len(s.indices) for s in specs)
         computed = 0
         try:
-            executor = make_executor(workers, scheduler) if specs else None
+            executor = make_executor(workers, scheduler, len(specs)) if specs else None
         except BenchError:
             if created:  # nothing was computed: leave no folder behind
                 store.close()
