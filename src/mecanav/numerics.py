@@ -6,7 +6,8 @@ finite as a divergence of its own. With the environment variable ``MECANAV_FLOAT
 (the test suite sets it) every such error raises ``FloatingPointError`` where it happens, so a
 NaN cannot propagate silently; ``warn`` restores numpy's warnings.
 
-It also holds :func:`is_scalar`, the tick loop's cheap test for one time serving every world.
+It also holds the tick loop's cheap helpers: :func:`is_scalar`, the test for one time serving
+every world, and :func:`row_broadcast`, one row seen as N identical rows.
 """
 
 from __future__ import annotations
@@ -35,3 +36,13 @@ def float_errors() -> dict[str, str]:
 def is_scalar(x: object) -> bool:
     """``np.ndim(x) == 0``, answered without numpy for a Python float (one time per tick)."""
     return type(x) is float or np.ndim(x) == 0
+
+
+def row_broadcast(row: np.ndarray, n: int) -> np.ndarray:
+    """``np.broadcast_to(row, (n, *row.shape))``, read-only; for n = 1 a plain view of ``row``
+    with a leading axis, which costs a tenth of a broadcast (the same values either way)."""
+    if n != 1:
+        return np.broadcast_to(row, (n, *row.shape))
+    view = row[None]
+    view.flags.writeable = False
+    return view

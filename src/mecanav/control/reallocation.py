@@ -212,7 +212,7 @@ class WheelMonitor:
         self.b2 = float(rows[0] @ rows[0]) / params.wheel_radius_m**2
         """|b_i|², the same for every wheel."""
         self._kernel: tuple | None = None
-        """The compiled observation, its input conversion and the robot's constants."""
+        """The compiled observation, its input conversion, the robot's constants and m̄."""
 
     def init(self, n_worlds: int) -> MonitorState:
         """Every wheel healthy, no evidence yet."""
@@ -287,8 +287,11 @@ class WheelMonitor:
             from mecanav.control import reallocation_compiled as kc
             from mecanav.model import compiled as dyn
 
-            self._kernel = (kc.observe_kernel, dyn.kernel_array, dyn.constants(self.params))
-        observe_kernel, kernel_array, constants = self._kernel
+            self._kernel = (
+                kc.observe_kernel, dyn.kernel_array, dyn.constants(self.params),
+                float(self.params.mass_bar_kg),
+            )  # fmt: skip
+        observe_kernel, kernel_array, constants, mass_bar_kg = self._kernel
         out = MonitorState(
             ms.effectiveness.copy(), ms.prev_state, ms.prev_tau, ms.s_gg.copy(), ms.s_gd.copy(),
             ms.s_dd.copy(), ms.s_qq.copy(), ms.samples.copy(), ms.detected_s.copy(),
@@ -297,7 +300,7 @@ class WheelMonitor:
             kernel_array(ms.prev_state, 6), kernel_array(state, 6),
             kernel_array(ms.prev_tau, 4), out.effectiveness, out.s_gg, out.s_gd, out.s_dd,
             out.s_qq, out.samples, out.detected_s, float(t_s), float(self.period_s),
-            self.decay, self.b2, float(self.params.mass_bar_kg), self.kernel_options,
+            self.decay, self.b2, mass_bar_kg, self.kernel_options,
             constants,
         )  # fmt: skip
         return out

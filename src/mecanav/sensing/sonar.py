@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from mecanav.bounds import bounded
+from mecanav.numerics import row_broadcast
 from mecanav.sensing import noise
 from mecanav.sensing.base import Readings, WorldSnapshot, register_sensor
 from mecanav.sensing.layout import SonarLayout, sensor_poses
@@ -487,7 +488,7 @@ class SonarArray:
         ranges, fired = self.ranges(
             poses, world.centres_m, world.radii_m, world.active, seeds, tick, t_prev, t
         )
-        return Readings(ranges, np.broadcast_to(fired, ranges.shape), self.config.layout)
+        return Readings(ranges, row_broadcast(fired, ranges.shape[0]), self.config.layout)
 
     def ranges(
         self,

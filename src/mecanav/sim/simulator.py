@@ -21,6 +21,7 @@ computes depends on any other world, so world i of a batch equals world i run al
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -242,7 +243,7 @@ class _Run:
     def _checked(self, readings: Readings, t: float) -> tuple[Readings, np.ndarray]:
         """The health monitor's verdict on this tick's readings, and the trusted readings."""
         b = self.b
-        if np.any(readings.fired) or readings.invalid is not None:
+        if readings.fired.any() or readings.invalid is not None:
             # the tracker has not been updated since the last decide: its table is still that one
             self.health_state = b.health.step(
                 self.health_state, readings, self.pose_est, self.tracks, t
@@ -408,8 +409,8 @@ def _simulate(batch: Batch, config: SimConfig, progress: ProgressCallback | None
 
 def _check_finite(state: np.ndarray, t_s: float) -> None:
     """Raise DivergenceError if any world's state is not finite."""
-    if np.isfinite(state).all():
-        return
+    if math.isfinite(state.sum()) or np.isfinite(state).all():
+        return  # (a NaN or an infinity makes the sum so; a finite sum needs no other look)
     world = int(np.flatnonzero(~np.isfinite(state).all(axis=1))[0])
     raise DivergenceError(
         f"simulation diverged at t = {t_s:.3g} s (world {world}): the robot state is no longer "

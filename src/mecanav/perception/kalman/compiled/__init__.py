@@ -28,10 +28,11 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from mecanav.numerics import is_scalar
 from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
 from mecanav.perception.kalman.compiled.extent import extent_params, extent_update, merge_table
@@ -60,11 +61,24 @@ class KernelData:
     frames: dict[SonarLayout, np.ndarray]
     extent: np.ndarray
     """The circle fits' parameter vector (:func:`extent_params`)."""
+    angles: dict[SonarLayout, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    """(mount bearings (S,), pointing angles (S,)) [rad] by layout, as the fits' kernel reads
+    them (which never writes them)."""
 
     @classmethod
     def of(cls, cfg: KalmanOptions, min_speed_m_s: float) -> KernelData:
         """The constants and nodes of the options (frames are added per layout)."""
         return cls(kalman_constants(cfg, min_speed_m_s), node_table(cfg), {}, extent_params(cfg))
+
+    def layout_angles(self, layout: SonarLayout) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`angles` of ``layout``, made on first use."""
+        out = self.angles.get(layout)
+        if out is None:
+            out = self.angles[layout] = (
+                np.array(layout.mount_angle_rad, dtype=float),
+                np.array(layout.pointing_angle_rad, dtype=float),
+            )
+        return out
 
     def frame(self, layout: SonarLayout) -> np.ndarray:
         """(5, S) mount offsets, pointing directions and angles, as the numpy rows form them."""
@@ -178,16 +192,21 @@ def update_fits(
     """:func:`mecanav.perception.kalman.extent.update_extent` by the kernel."""
     rd, n = inp.readings, track_id.shape[0]
     layout = rd.layout
-    t = np.broadcast_to(np.asarray(inp.t_s, dtype=float), (n,))
-    fired = np.broadcast_to(np.asarray(rd.fired, dtype=bool), rd.ranges_m.shape)
+    if is_scalar(inp.t_s):  # (the fresh arrays the broadcasts below were copied into)
+        t = np.full(n, float(inp.t_s))
+    else:
+        t = np.array(np.broadcast_to(np.asarray(inp.t_s, dtype=float), (n,)), dtype=float)
+    fired = np.asarray(rd.fired, dtype=bool)
+    if fired.shape != rd.ranges_m.shape:
+        fired = np.broadcast_to(fired, rd.ranges_m.shape)
+    mount, pointing = data.layout_angles(layout)
     f = extent.fit
     out = extent_update(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
         _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
         _frozen(f.centre_m), _frozen(f.radius_m),
-        _frozen(track_id), np.array(position_m, dtype=float), np.array(t, dtype=float),
-        np.array(inp.pose_est, dtype=float), np.array(layout.mount_angle_rad, dtype=float),
-        np.array(layout.pointing_angle_rad, dtype=float), float(layout.mount_radius_m),
+        _frozen(track_id), np.array(position_m, dtype=float), t,
+        np.array(inp.pose_est, dtype=float), mount, pointing, float(layout.mount_radius_m),
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
     )  # fmt: skip
     new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
@@ -199,7 +218,7 @@ def update_fits(
 def table_with_fits(tracks: Tracks, extent: Extent | None, cfg: KalmanOptions) -> Tracks:
     """:func:`mecanav.perception.kalman.extent.with_extent` by the kernel, for a table that
     carries the assumed radius column already (as the tracker's own table does)."""
-    if extent is None or not np.any(extent.fit.holds):
+    if extent is None or not extent.fit.holds.any():
         return tracks
     f = extent.fit
     out = merge_table(
