@@ -163,10 +163,8 @@ class SensorHealthMonitor:
         """:func:`expected_echoes` by the numba kernel (None without tracks)."""
         if tracks is None:
             return None
-        from mecanav.perception.health_compiled import expected_kernel
-
         o, lay = self.options, self.layout
-        return expected_kernel(
+        return _kernels().expected_kernel(
             np.ascontiguousarray(tracks.valid), np.ascontiguousarray(tracks.n_readings),
             np.ascontiguousarray(tracks.last_seen_s, dtype=float),
             np.ascontiguousarray(tracks.position_m, dtype=float),
@@ -184,8 +182,6 @@ class SensorHealthMonitor:
         expected: np.ndarray | None,
     ) -> HealthState:
         """:func:`health_step` by the numba kernel, on copies of the state's arrays."""
-        from mecanav.perception.health_compiled import health_kernel
-
         shape = readings.ranges_m.shape
         fired = np.ascontiguousarray(np.broadcast_to(readings.fired, shape))
         none = np.zeros(shape, dtype=np.bool_)
@@ -195,13 +191,25 @@ class SensorHealthMonitor:
             state.counts.copy(), state.same_range_m.copy(), state.same_from_m.copy(),
             state.reason.copy(),
         )  # fmt: skip
-        health_kernel(
+        _kernels().health_kernel(
             np.ascontiguousarray(readings.ranges_m, dtype=float), fired, invalid, expected,
             np.ascontiguousarray(pose, dtype=float), self.pointing, new.counts,
             new.same_range_m, new.same_from_m, new.reason, self.limits,
             float(self.options.stuck_motion_m),
         )  # fmt: skip
         return new
+
+
+_KERNELS: list = []
+"""The kernel module, once imported (numba loads only when a compiled monitor first steps)."""
+
+
+def _kernels() -> object:
+    if not _KERNELS:
+        from mecanav.perception import health_compiled
+
+        _KERNELS.append(health_compiled)
+    return _KERNELS[0]
 
 
 def expected_echoes(

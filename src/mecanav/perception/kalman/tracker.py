@@ -326,7 +326,7 @@ class KalmanTracker(TrackerBase):
             new = update_state(state, inp, self.options)
         if self.options.extent != "estimated":
             return new
-        if unchanged(state.extent, new.track_id, inp):
+        if _quiet(state.extent, new.track_id, inp) or unchanged(state.extent, new.track_id, inp):
             fit = state.extent
         elif kernels is not None and state.extent is not None:
             fit = kernels.update_fits(
@@ -365,6 +365,17 @@ class KalmanTracker(TrackerBase):
         if kernels is not None:
             return kernels.table_with_fits(tracks, state.extent, cfg)
         return with_extent(tracks, state.extent, cfg)
+
+
+def _quiet(extent: object, track_id: np.ndarray, inp: TrackerInput) -> bool:
+    """A cheap case of :func:`unchanged`: no sensor fired and the fits hold the state's own
+    (read-only) ids. (False says nothing: :func:`unchanged` then decides.)"""
+    return (
+        extent is not None
+        and extent.track_id is track_id
+        and not track_id.flags.writeable
+        and not np.asarray(inp.readings.fired).any()
+    )
 
 
 _COMPILED: list = []

@@ -134,18 +134,16 @@ class CompiledTick:
             self.prm, self.flg if sonar else self.flg_blind,
         )  # fmt: skip
 
-    def __call__(self, s: Any, inp: PlannerInput) -> tuple[dict[str, np.ndarray], PlannerOutput]:
-        """The new state's fields and this tick's output (the worlds spread over
-        :func:`mecanav.threads.spans` spans, the serial loop for one)."""
+    def __call__(self, s: Any, inp: PlannerInput) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
+        """The new state's fields, in the order of the planner state's fields (progress, rate,
+        offset, lateral speed, reference velocity, mode, choice, order, hold time, held
+        offset), and this tick's output (the worlds spread over :func:`mecanav.threads.spans`
+        spans, the serial loop for one)."""
         n_spans = spans(len(s.progress_s))
         args = self.args(s, inp)
         result = k.plan_batch(*args) if n_spans == 1 else k.plan_batch_threads(*args, n_spans)
         f, mode, choice, order, held, hold, pose, velocity, acc, u = result
-        fields = {
-            "progress_s": f[0], "rate": f[1], "offset_m": f[2], "lateral_m_s": f[3],
-            "ref_velocity": velocity, "mode": mode, "choice": choice, "order": order,
-            "held_s": held, "hold_offset": hold,
-        }  # fmt: skip
+        fields = (f[0], f[1], f[2], f[3], velocity, mode, choice, order, held, hold)
         out = PlannerOutput(Reference(pose, velocity, acc), u, mode.copy(), s.progress_s)
         return fields, out
 
