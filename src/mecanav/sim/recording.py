@@ -74,6 +74,15 @@ class Recorder:
             self._rows.setdefault(key, []).append(value)
 
     def finish(self, reached: np.ndarray, arrival: np.ndarray, meta: dict[str, Any]) -> Recording:
-        """Stack the collected ticks."""
-        chans = {k: np.stack(v) for k, v in self._rows.items()}
+        """Stack the collected ticks (``np.array`` of the list: what ``np.stack`` gives, at a
+        third of its time for hundreds of small arrays; arrays of unequal shapes raise)."""
+        chans = {k: _stack(v) for k, v in self._rows.items()}
         return Recording(np.asarray(self._t), chans, reached, arrival, meta)
+
+
+def _stack(rows: list[np.ndarray]) -> np.ndarray:
+    """``np.stack(rows)`` for arrays of one shape and dtype, by ``np.array``."""
+    out = np.array(rows)
+    if out.dtype == object or out.shape[1:] != np.shape(rows[0]):
+        return np.stack(rows)  # (the error, or whatever np.stack makes of such rows)
+    return out

@@ -203,14 +203,17 @@ class _Run:
         self.health_state = batch.health.init(n) if batch.health is not None else None
         self.recorder = Recorder()
         self.steps = 0
-        self.controller = with_kernels(batch.controller, config.kernels == "compiled")
+        self.compiled = config.kernels == "compiled"
+        self.controller = with_kernels(batch.controller, self.compiled)
+        self.all_ok = True
+        """Whether the health monitor's latest verdict trusts every sensor."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
         b, out = self.b, {}
         if b.obstacles is None:
             return out
-        centres, velocities = obstacle_states(b.obstacles, t, self.cfg.kernels == "compiled")
+        centres, velocities = obstacle_states(b.obstacles, t, self.compiled)
         out["obstacles"] = centres
         if b.sensor is None:
             return out
@@ -249,8 +252,9 @@ class _Run:
                 self.health_state, readings, self.pose_est, self.tracks, t
             )
             self.sensor_ok = self.health_state.ok
+            self.all_ok = bool(self.sensor_ok.all())
         ok = self.health_state.ok if self.sensor_ok is None else self.sensor_ok
-        if not ok.all():
+        if not self.all_ok:
             readings = trusted_readings(readings, ok)
         return readings, ok
 
