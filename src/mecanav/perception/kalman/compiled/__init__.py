@@ -210,7 +210,11 @@ def update_fits(
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
     )  # fmt: skip
     new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
-    if not track_id.flags.writeable and np.array_equal(new_id, track_id):
+    if (
+        not track_id.flags.writeable
+        and new_id.shape == track_id.shape
+        and (new_id == track_id).all()
+    ):
         new_id = track_id  # the state's own ids: the next update's check is then one `is`
     return Extent(new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius))
 
