@@ -1,6 +1,6 @@
 """Where one control tick's time goes: µs per tick of each stage, the full stack, N worlds.
 
-Run: ``python benchmarks/bench_tick.py [--sizes 1,1024] [--seconds 4] [--threads 1]``
+Run: ``python benchmarks/bench_tick.py [--sizes 1,1024] [--seconds 4] [--threads 1] [--kernels]``
 
 For each N: Example 1 (N = 1) or N seeded crossings (the batch of ``bench_vs_irsim.py``),
 six sonars + the Kalman tracker + ``priority_predictive``, the compiled kernels loaded before
@@ -12,6 +12,12 @@ inputs, broadcasting the path reference, the arrival check) and the final stacki
 record. The timers add about a microsecond per stage and tick. ``--threads 2`` lets the
 planner's kernel spread a batch of at least ``mecanav.threads.MIN_WORLDS`` worlds over two
 threads (:mod:`mecanav.threads`; the default, 1, is the serial loop).
+
+``--kernels`` times the same run another way: every call of a compiled kernel from Python (each
+numba dispatcher a module of the package holds, wrapped by a timer; a kernel calling another
+inside compiled code is not counted twice), µs per tick by kernel and in all. That sum — the
+kernels' arithmetic plus the dispatch of their arguments and results — is what a tick would
+still cost if all the Python between the kernels were gone.
 """
 
 from __future__ import annotations
@@ -81,16 +87,75 @@ def profile(n: int, seconds: float) -> tuple[int, float, float, collections.Coun
     return rec.meta["sim_steps"] // cfg.substeps, wall, cpu, acc
 
 
+def wrap_kernels(acc: collections.Counter) -> list[tuple[Any, str, Any]]:
+    """Wrap every numba dispatcher held by a loaded module of the package with a timer (one
+    timer per dispatcher, labelled by its module and name); returns what to put back."""
+    from numba.core.registry import CPUDispatcher
+
+    timers: dict[int, Callable[..., Any]] = {}
+    saved = []
+    for mod_name, mod in list(sys.modules.items()):
+        if not mod_name.startswith("mecanav"):
+            continue
+        for attr, value in list(vars(mod).items()):
+            if isinstance(value, CPUDispatcher):
+                label = f"{value.py_func.__module__.removeprefix('mecanav.')}.{value.__name__}"
+                timed = timers.setdefault(id(value), _timer(acc, label, value))
+                saved.append((mod, attr, value))
+                setattr(mod, attr, timed)
+    return saved
+
+
+def profile_kernels(n: int, seconds: float) -> tuple[int, float, collections.Counter]:
+    """(ticks, wall seconds, ns per kernel) of one run of N worlds with the kernels timed."""
+    import mecanav.sim.simulator as sim
+    from mecanav.scenario.build import build_batch
+    from mecanav.warmup import warm_all
+
+    scs = [bench_vs_irsim.example1(METHOD)] if n == 1 else bench_vs_irsim.crossings(n, METHOD, 0)
+    cfg = dataclasses.replace(scs[0].simulation, duration_s=seconds)
+    warm_all()
+    sim.run(build_batch(scs), dataclasses.replace(cfg, duration_s=0.2))
+    batch = build_batch(scs)
+    acc: collections.Counter = collections.Counter()
+    saved = wrap_kernels(acc)
+    try:
+        t0 = time.perf_counter()
+        rec = sim.run(batch, cfg)
+        wall = time.perf_counter() - t0
+    finally:
+        for mod, attr, value in saved:
+            setattr(mod, attr, value)
+    return rec.meta["sim_steps"] // cfg.substeps, wall, acc
+
+
+def print_kernels(n: int, seconds: float) -> None:
+    """The ``--kernels`` table of N worlds."""
+    ticks, wall, acc = profile_kernels(n, seconds)
+    inside = sum(acc.values())
+    print(
+        f"\nN = {n}: {ticks} ticks, {wall / ticks * 1e6:,.0f} µs per tick, of which "
+        f"{inside / 1e3 / ticks:,.1f} µs inside compiled kernels "
+        f"({100 * inside / (wall * 1e9):.0f} %; the rest is Python between them)"
+    )
+    for name, ns in acc.most_common():
+        print(f"  {name:<48}{ns / 1e3 / ticks:>10,.1f} µs/tick")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1,1024", help="batch sizes N, comma-separated")
     ap.add_argument("--seconds", type=float, default=4.0, help="simulated time per run")
     ap.add_argument("--threads", type=int, default=1, help="threads of the planner's kernel")
+    ap.add_argument("--kernels", action="store_true", help="time the compiled kernels instead")
     args = ap.parse_args()
     from mecanav.threads import set_kernel_threads
 
     set_kernel_threads(args.threads)
     for n in (int(x) for x in args.sizes.split(",")):
+        if args.kernels:
+            print_kernels(n, args.seconds)
+            continue
         ticks, wall, cpu, acc = profile(n, args.seconds)
         world = "Example 1" if n == 1 else "crossings"
         print(
