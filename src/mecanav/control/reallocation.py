@@ -243,21 +243,20 @@ class WheelMonitor:
         Returns:
             (new monitor state, torques to command (N, 4)).
         """
-        if ms.prev_state is not None:
-            ms = (
-                self._observe_compiled(ms, state, t_s)
-                if self.compiled
-                else self._observe(ms, state, t_s)
-            )
-        eta = ms.effectiveness
+        if ms.prev_state is not None and self.compiled:
+            eta, s_gg, s_gd, s_dd, s_qq, samples, detected = self._observe_compiled(ms, state, t_s)
+        else:
+            if ms.prev_state is not None:
+                ms = self._observe(ms, state, t_s)
+            eta, s_gg, s_gd, s_dd, s_qq = ms.effectiveness, ms.s_gg, ms.s_gd, ms.s_dd, ms.s_qq
+            samples, detected = ms.samples, ms.detected_s
         low = eta < 1.0
         if low.any():  # (one reduction on the common path: every wheel believed healthy)
             degraded = np.flatnonzero(low.any(axis=1))
             tau = tau.copy()
             tau[degraded] = reallocate(tau[degraded], eta[degraded], self.params)
         return MonitorState(
-            ms.effectiveness, state.copy(), tau, ms.s_gg, ms.s_gd, ms.s_dd, ms.s_qq, ms.samples,
-            ms.detected_s,
+            eta, state.copy(), tau, s_gg, s_gd, s_dd, s_qq, samples, detected
         ), tau  # fmt: skip
 
     def _residual(
@@ -281,8 +280,11 @@ class WheelMonitor:
         command = _times(eta * delivered, rows)
         return body, delivered, command
 
-    def _observe_compiled(self, ms: MonitorState, state: np.ndarray, t_s: float) -> MonitorState:
-        """:meth:`_observe` by the numba kernel, on copies of the state's arrays."""
+    def _observe_compiled(
+        self, ms: MonitorState, state: np.ndarray, t_s: float
+    ) -> tuple[np.ndarray, ...]:
+        """:meth:`_observe` by the numba kernel, on copies of the state's arrays: the new
+        (effectiveness, s_gg, s_gd, s_dd, s_qq, samples, detected_s)."""
         if self._kernel is None:  # numba loads only when a compiled monitor first observes
             from mecanav.control import reallocation_compiled as kc
             from mecanav.model import compiled as dyn
@@ -292,14 +294,13 @@ class WheelMonitor:
                 float(self.params.mass_bar_kg),
             )  # fmt: skip
         observe_kernel, kernel_array, constants, mass_bar_kg = self._kernel
-        out = MonitorState(
-            ms.effectiveness.copy(), ms.prev_state, ms.prev_tau, ms.s_gg.copy(), ms.s_gd.copy(),
-            ms.s_dd.copy(), ms.s_qq.copy(), ms.samples.copy(), ms.detected_s.copy(),
+        out = (
+            ms.effectiveness.copy(), ms.s_gg.copy(), ms.s_gd.copy(), ms.s_dd.copy(),
+            ms.s_qq.copy(), ms.samples.copy(), ms.detected_s.copy(),
         )  # fmt: skip
         observe_kernel(
             kernel_array(ms.prev_state, 6), kernel_array(state, 6),
-            kernel_array(ms.prev_tau, 4), out.effectiveness, out.s_gg, out.s_gd, out.s_dd,
-            out.s_qq, out.samples, out.detected_s, float(t_s), float(self.period_s),
+            kernel_array(ms.prev_tau, 4), *out, float(t_s), float(self.period_s),
             self.decay, self.b2, mass_bar_kg, self.kernel_options,
             constants,
         )  # fmt: skip

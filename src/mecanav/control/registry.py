@@ -52,10 +52,16 @@ class BacksteppingController:
     def torque(self, state: np.ndarray, ref: Reference) -> np.ndarray:
         """Wheel torques [N m] (N, 4)."""
         if self.compiled:
-            from mecanav.control.compiled import backstepping_torque_compiled
+            if not _COMPILED:  # numba loads only when a compiled controller first runs
+                from mecanav.control.compiled import backstepping_torque_compiled
 
-            return backstepping_torque_compiled(state, ref, self.gains, self.params)
+                _COMPILED.append(backstepping_torque_compiled)
+            return _COMPILED[0](state, ref, self.gains, self.params)
         return backstepping_torque(state, ref, self.gains, self.params)
+
+
+_COMPILED: list = []
+"""The compiled control law, once imported."""
 
 
 def with_kernels(controller: Controller, compiled: bool) -> Controller:
