@@ -21,7 +21,6 @@ computes depends on any other world, so world i of a batch equals world i run al
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -413,8 +412,8 @@ def _simulate(batch: Batch, config: SimConfig, progress: ProgressCallback | None
 
 def _check_finite(state: np.ndarray, t_s: float) -> None:
     """Raise DivergenceError if any world's state is not finite."""
-    if math.isfinite(state.sum()) or np.isfinite(state).all():
-        return  # (a NaN or an infinity makes the sum so; a finite sum needs no other look)
+    if np.isfinite(state).all():
+        return
     world = int(np.flatnonzero(~np.isfinite(state).all(axis=1))[0])
     raise DivergenceError(
         f"simulation diverged at t = {t_s:.3g} s (world {world}): the robot state is no longer "
