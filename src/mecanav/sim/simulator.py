@@ -202,14 +202,17 @@ class _Run:
         self.health_state = batch.health.init(n) if batch.health is not None else None
         self.recorder = Recorder()
         self.steps = 0
-        self.controller = with_kernels(batch.controller, config.kernels == "compiled")
+        self.compiled = config.kernels == "compiled"
+        self.controller = with_kernels(batch.controller, self.compiled)
+        self.all_ok = True
+        """Whether the health monitor's latest verdict trusts every sensor."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
         b, out = self.b, {}
         if b.obstacles is None:
             return out
-        centres, velocities = obstacle_states(b.obstacles, t, self.cfg.kernels == "compiled")
+        centres, velocities = obstacle_states(b.obstacles, t, self.compiled)
         out["obstacles"] = centres
         if b.sensor is None:
             return out
@@ -242,14 +245,15 @@ class _Run:
     def _checked(self, readings: Readings, t: float) -> tuple[Readings, np.ndarray]:
         """The health monitor's verdict on this tick's readings, and the trusted readings."""
         b = self.b
-        if np.any(readings.fired) or readings.invalid is not None:
+        if readings.fired.any() or readings.invalid is not None:
             # the tracker has not been updated since the last decide: its table is still that one
             self.health_state = b.health.step(
                 self.health_state, readings, self.pose_est, self.tracks, t
             )
             self.sensor_ok = self.health_state.ok
+            self.all_ok = bool(self.sensor_ok.all())
         ok = self.health_state.ok if self.sensor_ok is None else self.sensor_ok
-        if not ok.all():
+        if not self.all_ok:
             readings = trusted_readings(readings, ok)
         return readings, ok
 
