@@ -97,6 +97,42 @@ class ActiveOptions(PredictiveOptions):
     (0, the default: it passes at once; the sonars do not see behind the robot, and on the
     tuning seeds backing off for 1-2 s did not raise the success)."""
 
+    rear_look: bool = True
+    """Turn the heading now and then so that a side sonar looks straight back (see
+    :mod:`behind`)."""
+    rear_window_deg: float = bounded(10.0, "[0, 90]", "deg")
+    """Half-angle around straight back whose sectors the rear look watches [deg]."""
+    rear_need_m: float = bounded(2.5, "[0, 100]", "m")
+    """A rear sector with less verified free space than this (and no fresh echo) is stale [m]."""
+    rear_stale_s: float = bounded(2.0, "[0, 3600]", "s")
+    """How long the rear sectors stay stale before a look begins [s]."""
+    rear_look_deg: float = bounded(90.0, "[0, 180]", "deg")
+    """How far the heading turns off the path's heading for a look [deg]."""
+    rear_turn_s: float = bounded(2.0, "(0, 60]", "s")
+    """Time to turn to the look's heading, and back [s]."""
+    rear_hold_s: float = bounded(0.5, "[0, 3600]", "s")
+    """Shortest time a look holds its heading before it may turn back [s]."""
+    give_way: bool = True
+    """Give way sideways to a track that closes in from behind on a line that meets the
+    robot (see :mod:`behind`)."""
+    give_way_horizon_s: float = bounded(8.0, "(0, 3600]", "s")
+    """A track due to reach the robot's safety distance within this long is given way to [s]."""
+    give_way_closing_m_s: float = bounded(0.03, "[0, 10]", "m/s")
+    """Least speed along the path above the robot's at which a track counts as closing in
+    [m/s]."""
+    give_way_range_m: float = bounded(6.0, "(0, 100]", "m")
+    """Farthest behind the robot a track is watched [m]."""
+    give_way_margin_m: float = bounded(0.1, "[0, 10]", "m")
+    """Lateral separation kept from the overtaker's line beyond the safety distance [m]."""
+    give_way_hold_s: float = bounded(1.0, "[0, 3600]", "s")
+    """Shortest time giving way goes on after the latest threat or track alongside [s]."""
+    give_way_pass_max_s: float = bounded(20.0, "[0, 3600]", "s")
+    """Longest time giving way goes on, after the latest threat or track alongside, for that
+    track's predicted pass (its track may be lost while it goes by) [s]."""
+    give_way_look_slack_m: float = bounded(0.45, "[0, 100]", "m")
+    """With the rear look turned, the robot gives way to the side that leaves the overtaker
+    in view of its forward sonars, unless that asks for this much more sideways move [m]."""
+
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports
     for it (``Tracks.radius_m``: the kalman tracker's size estimate, the oracle's truth) +

@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mecanav.planning.avoidance import detour, stall
+from mecanav.planning.avoidance import behind, detour, stall
 from mecanav.planning.avoidance import sectors as sec
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import (
@@ -44,7 +44,7 @@ from mecanav.planning.avoidance.base import (
 )
 from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
 from mecanav.sensing.sonar import SonarConfig
-from mecanav.types import STALLED, Reference
+from mecanav.types import AVOIDING, STALLED, STOPPED, TRACKING, Reference
 
 __all__ = ["ActivePlanner", "ActiveState", "dynamics_deceleration_m_s2"]
 
@@ -67,6 +67,10 @@ class ActiveState:
     """(N, 3) reference velocity of the previous tick (for its acceleration)."""
     watch: stall.StallState
     """Progress watch of the stall recovery."""
+    look: behind.LookState
+    """The rear look."""
+    give_way: behind.GiveWayState
+    """Giving way to a track that overtakes from behind."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -103,12 +107,15 @@ class ActivePlanner:
             speed_factor=np.ones(n_worlds),
             ref_velocity=np.zeros((n_worlds, 3)),
             watch=stall.stall_init(n_worlds),
+            look=behind.look_init(n_worlds),
+            give_way=behind.give_way_init(n_worlds),
         )
 
     def plan(self, state: ActiveState, inp: PlannerInput) -> tuple[ActiveState, PlannerOutput]:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
         record = self._see(state.record, inp)
-        inner, out = self._decide(state, inp)
+        give_way, closing = self._give_way(state, inp)
+        inner, out = self._decide(state, inp, give_way)
         ref = out.reference
         travel = _unit_or(ref.velocity[:, :2], out.path_dir)
         failed = _any_failed(inp.sensor_ok, len(state.scan_phase))
@@ -118,10 +125,14 @@ class ActivePlanner:
         # the whole reference motion is slowed alike: its path stays the one the predictive
         # planner chose and checked, only its timing changes
         vel = ref.velocity * factor[:, None]
-        phase, gain, offset, rate = self._scan(state, record, travel, failed)
+        look, look_offset, look_rate = self._look(
+            state, record, travel, inp.t_s, closing, give_way, out.mode
+        )
+        busy = look.looking | (look.gain > 0.0)
+        phase, gain, offset, rate = self._scan(state, record, travel, failed, busy)
         pose = ref.pose.copy()
-        pose[:, 2] += offset
-        vel[:, 2] += rate
+        pose[:, 2] += offset + look_offset
+        vel[:, 2] += rate + look_rate
         acc = (vel - state.ref_velocity) / self.dt
         prev = state.inner
         inner = replace(
@@ -135,15 +146,22 @@ class ActivePlanner:
             o.stall_progress_s, o.stall_recovery_s, self.detours.side(inp, inner),
             o.stall_sides == "alternate",
         )  # fmt: skip
-        new = ActiveState(inner, record, phase, gain, factor, vel, watch)
+        new = ActiveState(inner, record, phase, gain, factor, vel, watch, look, give_way)
         return new, replace(out, reference=Reference(pose, vel, acc))
 
-    def _decide(self, state: ActiveState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
-        """The predictive planner's decision; for the worlds recovering from a stall, that of
-        the recovery strategy (:mod:`detour`), their mode recorded as stalled."""
-        inner, out = self.inner.plan(state.inner, inp)
+    def _decide(
+        self, state: ActiveState, inp: PlannerInput, give_way: behind.GiveWayState
+    ) -> tuple[PriorityState, PlannerOutput]:
+        """The predictive planner's decision, in the worlds giving way from the state
+        :func:`behind.impose` sets; for the worlds recovering from a stall, that of the
+        recovery strategy (:mod:`detour`), their mode recorded as stalled."""
         w = state.watch
         recovering = w.recover_s > 0.0
+        free = behind.free_to_impose(state.inner.mode, state.give_way.active)
+        start = behind.impose(
+            state.inner, give_way, give_way.active & free & ~recovering, self.inner.names
+        )
+        inner, out = self.inner.plan(start, inp)
         if not recovering.any():
             return inner, out
         n = len(state.scan_phase)
@@ -156,6 +174,56 @@ class ActivePlanner:
         mode = out.mode.copy()
         mode[recovering] = STALLED
         return inner, replace(out, mode=mode)
+
+    def _give_way(
+        self, state: ActiveState, inp: PlannerInput
+    ) -> tuple[behind.GiveWayState, np.ndarray]:
+        """Giving way one tick later (:mod:`behind`), and (N,) bool: a track behind closes
+        in (what the rear look keeps watching)."""
+        n = len(state.scan_phase)
+        tracks = inp.tracks
+        if tracks is None or tracks.capacity == 0:
+            return state.give_way, np.zeros(n, dtype=bool)
+        inner = state.inner
+        base_xy, u, normal = behind.frame_at(self.ctx.reference, inner.progress_s)
+        safe = self.inner.safe_m + self.inner.extra_radius(tracks)
+        blocking, lat, alongside, closing, pass_s = behind.threats(
+            tracks, base_xy, u, normal, inp.pose, inp.velocity, inner.offset_m, safe, self.o
+        )
+        may = behind.free_to_impose(inner.mode, np.zeros(n, dtype=bool)) & (
+            state.watch.recover_s <= 0.0
+        )
+        gw = behind.give_way_step(
+            state.give_way, blocking, lat, alongside, pass_s, safe, inner.offset_m, inp.t_s,
+            self.o, may, np.where(state.look.gain > 0.0, state.look.side, 0.0),
+        )  # fmt: skip
+        return gw, closing.any(axis=1) | gw.active
+
+    def _look(
+        self,
+        state: ActiveState,
+        record: sec.SectorRecord,
+        travel: np.ndarray,
+        t_s: float,
+        closing: np.ndarray,
+        give_way: behind.GiveWayState,
+        mode: np.ndarray,
+    ) -> tuple[behind.LookState, np.ndarray, np.ndarray]:
+        """The rear look one tick later and its heading offset [rad] and rate [rad/s] (N,):
+        it begins only while the world tracks its path or gives way, and turns back while it
+        avoids something of its own."""
+        n = len(state.scan_phase)
+        if not self.sensing:
+            z = np.zeros(n)
+            return state.look, z, z.copy()
+        o = self.o
+        window = np.deg2rad(o.rear_window_deg)
+        stale = behind.rear_stale(record, travel, window, o.rear_need_m, t_s, o.echo_known_s)
+        own = (mode == AVOIDING) | (mode == STOPPED) | (mode == STALLED)
+        go_on = ~own | give_way.active
+        may_start = go_on & ((state.inner.mode == TRACKING) | give_way.active)
+        prefer = np.where(give_way.active, -give_way.side, 0.0)
+        return behind.look_step(state.look, stale, may_start, go_on, closing, prefer, o, self.dt)
 
     def _range_max_m(self) -> float:
         """The sonars' farthest range [m] (the sonar's default when the context has none)."""
@@ -206,10 +274,16 @@ class ActivePlanner:
         return previous + np.clip(target - previous, -down, up)
 
     def _scan(
-        self, state: ActiveState, record: sec.SectorRecord, travel: np.ndarray, failed: np.ndarray
+        self,
+        state: ActiveState,
+        record: sec.SectorRecord,
+        travel: np.ndarray,
+        failed: np.ndarray,
+        busy: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """New phase and gain (N,), the heading offset this tick [rad] and its rate [rad/s];
-        with ``failed_scan``, the worlds with a failed sensor (N,) scan whatever the trigger."""
+        with ``failed_scan``, the worlds with a failed sensor (N,) scan whatever the trigger;
+        the worlds ``busy`` (N,) with a rear look fade their scan out."""
         n = len(state.scan_phase)
         if not self.sensing:
             want = np.zeros(n)
@@ -222,6 +296,7 @@ class ActivePlanner:
             want = np.zeros(n)
         if self.sensing and self.o.failed_scan:
             want = np.where(failed, 1.0, want)
+        want = np.where(busy, 0.0, want)
         step = np.clip(want - state.scan_gain, -self.gain_step, self.gain_step)
         gain = state.scan_gain + step
         phase = np.mod(state.scan_phase + self.omega * self.dt, 2.0 * np.pi)
