@@ -184,7 +184,9 @@ def threats(
 
     Returns:
         blocking (N, T) bool: closing in, due within the horizon, on a line that meets the
-        robot; lateral position on the path's normal when level with the robot (N, T) [m];
+        robot; the band of its lateral position on the path's normal (2, N, T) [m], from the
+        smaller to the larger of where it is now and where it is predicted level with the
+        robot;
         alongside (N, T) bool: faster than the robot and not yet clear ahead of it, on a line
         within the safety distance plus the margin and 0.15 m; closing (N, T) bool: behind
         and closing in (what the rear look keeps watching); the time until each track is
@@ -206,7 +208,11 @@ def threats(
     contact_s = np.maximum(-along - safe_m, 0.0) / np.maximum(closing_m_s, 1e-6)
     due = closing & (contact_s <= o.give_way_horizon_s)
     lat_level = lat + v_lat * np.minimum(level_s, o.give_way_horizon_s)
-    apart = np.abs(lat_level - offset_m[:, None])
+    # a track seen from behind by one narrow cone has a poor lateral velocity: the line it
+    # is on now counts as much as the one it is predicted on
+    lo, hi = np.minimum(lat, lat_level), np.maximum(lat, lat_level)
+    off = offset_m[:, None]
+    apart = np.maximum(np.maximum(lo - off, off - hi), 0.0)
     blocking = due & (apart < safe_m + o.give_way_margin_m)
     ahead_clear = safe_m + o.trigger_distance_m + 0.1
     near_line = np.abs(lat - offset_m[:, None]) < safe_m + o.give_way_margin_m + 0.15
@@ -214,7 +220,7 @@ def threats(
     pass_s = np.where(
         blocking | alongside, (ahead_clear - along) / np.maximum(closing_m_s, 1e-6), np.inf
     )
-    return blocking, lat_level, alongside, closing, pass_s
+    return blocking, np.stack([lo, hi]), alongside, closing, pass_s
 
 
 def give_way_step(
@@ -230,8 +236,8 @@ def give_way_step(
     may_start: np.ndarray,
     look_side: np.ndarray,
 ) -> GiveWayState:
-    """Giving way one tick later, from :func:`threats`' blocking (N, T), lateral positions
-    (N, T) [m], alongside (N, T) and time to pass (N, T) [s], the tracks' safety distances
+    """Giving way one tick later, from :func:`threats`' blocking (N, T), lateral bands
+    (2, N, T) [m], alongside (N, T) and time to pass (N, T) [s], the tracks' safety distances
     (N, T) [m] and the reference's offset (N,) [m]; a world not giving way begins only where
     ``may_start`` (N,).
 
@@ -245,8 +251,10 @@ def give_way_step(
     if not o.give_way:
         return s
     room = o.give_way_margin_m
-    left = np.max(np.where(blocking, lat_level + safe_m + room, -np.inf), axis=1, initial=-np.inf)
-    right = np.min(np.where(blocking, lat_level - safe_m - room, np.inf), axis=1, initial=np.inf)
+    left = np.max(
+        np.where(blocking, lat_level[1] + safe_m + room, -np.inf), axis=1, initial=-np.inf
+    )
+    right = np.min(np.where(blocking, lat_level[0] - safe_m - room, np.inf), axis=1, initial=np.inf)
     cost_left = np.abs(left - offset_m) + np.where(left > o.max_offset_m, 1e3, 0.0)
     cost_right = np.abs(offset_m - right) + np.where(right < -o.max_offset_m, 1e3, 0.0)
     threat = blocking.any(axis=1)
@@ -263,6 +271,10 @@ def give_way_step(
     near = alongside.any(axis=1)
     keep = s.active & (threat | near | (t_s < s.until_s))
     active = start | keep
+    # while it goes on, the target only moves outward: a later, worse estimate of the
+    # overtaker's line does not bring the robot back into it
+    ratchet = s.active & ~start
+    target = np.where(ratchet, side * np.maximum(side * target, side * s.target_m), target)
     target_m = np.where(threat & active, target, s.target_m)
     wait_s = np.clip(
         np.min(np.where(np.isfinite(pass_s), pass_s, np.inf), axis=1, initial=np.inf),
