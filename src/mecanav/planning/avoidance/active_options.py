@@ -120,6 +120,13 @@ class ActiveOptions(PredictiveOptions):
     give_way_closing_m_s: float = bounded(0.03, "[0, 10]", "m/s")
     """Least speed along the path above the robot's at which a track counts as closing in
     [m/s]."""
+    give_way_min_readings: int = bounded(5, "[1, 100000]")
+    """Readings a track needs before it can make the robot give way [-] (with an age of
+    ``min_track_age_s`` and a speed above ``static_speed_m_s`` and twice its velocity's
+    standard deviation)."""
+    give_way_max_speed_m_s: float = bounded(1.5, "(0, 100]", "m/s")
+    """A track estimated faster than this is taken for a tracker's artefact, not given way
+    to [m/s]."""
     give_way_range_m: float = bounded(6.0, "(0, 100]", "m")
     """Farthest behind the robot a track is watched [m]."""
     give_way_margin_m: float = bounded(0.1, "[0, 10]", "m")
@@ -152,6 +159,10 @@ class ActiveOptions(PredictiveOptions):
         if self.stall_sides not in STALL_SIDES:
             raise ValueError(
                 f"stall_sides: must be one of {', '.join(STALL_SIDES)} (got {self.stall_sides!r})"
+            )
+        if not isinstance(self.give_way_min_readings, int):
+            raise ValueError(
+                f"give_way_min_readings: must be an integer (got {self.give_way_min_readings!r})"
             )
         if not isinstance(self.sectors, int):
             raise ValueError(f"sectors: must be an integer (got {self.sectors!r})")

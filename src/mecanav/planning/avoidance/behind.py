@@ -179,8 +179,8 @@ def threats(
         pose: (N, 3) robot pose; velocity: (N, 3) robot world velocity.
         offset_m: (N,) the reference's offset from the path [m], + left.
         safe_m: (N, T) centre distance each track must keep (radii and clearance) [m].
-        o: ``priority_active``'s options (``give_way_*``, ``min_track_readings``,
-            ``trigger_distance_m``).
+        o: ``priority_active``'s options (``give_way_*``, ``min_track_age_s``,
+            ``static_speed_m_s``, ``trigger_distance_m``).
 
     Returns:
         blocking (N, T) bool: closing in, due within the horizon, on a line that meets the
@@ -192,9 +192,14 @@ def threats(
         and closing in (what the rear look keeps watching); the time until each track is
         predicted clear ahead (N, T) [s] (+inf for those neither blocking nor alongside).
     """
-    valid = tracks.valid & (tracks.n_readings >= o.min_track_readings)
+    valid = tracks.valid & (tracks.n_readings >= o.give_way_min_readings)
+    valid = valid & (tracks.age_s >= o.min_track_age_s)
     pos = np.where(valid[..., None], tracks.position_m, 0.0)
     vel = np.where(valid[..., None], np.nan_to_num(tracks.velocity_m_s), 0.0)
+    # only a track that is surely moving, at a speed an obstacle can have, overtakes
+    speed = np.hypot(vel[..., 0], vel[..., 1])
+    sure = speed >= np.maximum(o.static_speed_m_s, 2.0 * geo.velocity_std(tracks.covariance))
+    valid = valid & sure & (speed <= o.give_way_max_speed_m_s)
     rel = pos - pose[:, None, :2]
     along = np.sum(rel * u[:, None, :], axis=2)
     lat = np.sum((pos - base_xy[:, None, :]) * normal[:, None, :], axis=2)
