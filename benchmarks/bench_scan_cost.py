@@ -2,7 +2,8 @@
 
 A straight 8 m path at 0.28 m/s, the paper's six sonars and kalman tracking, no obstacles (so
 every difference is the scan's). For ``priority_predictive`` (no scan) and ``priority_active``
-with its scan on trigger "stale" (the default) and "always", prints the time to the goal, the
+with its scan on trigger "stale" (the default, without and with the rear look) and "always",
+prints the time to the goal, the
 RMS and largest position tracking error, the RMS heading error against the reference heading
 (which includes the scan), and the largest wheel speed as a fraction of the motor's no-load
 speed (the headroom the scan leaves).
@@ -21,6 +22,7 @@ from mecanav.scenario.config import scenario_from_dict
 
 CASES = (
     ("priority_predictive", {}),
+    ("priority_active", {"scan_trigger": "stale", "rear_look": False}),
     ("priority_active", {"scan_trigger": "stale"}),
     ("priority_active", {"scan_trigger": "always"}),
     ("priority_active", {"scan_trigger": "always", "scan_period_s": 2.5}),
