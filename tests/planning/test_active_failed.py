@@ -35,6 +35,7 @@ def _ticks(
 
 def test_failed_scan_and_speed_limit_follow_the_monitor() -> None:
     opts = {"scan_trigger": "off", "failed_scan": True, "failed_speed_limit": True}
+    opts["rear_look"] = False  # the scan alone turns the heading
     planner = straight_planner("priority_active", **opts)
     inp = one_track_input(planner, (20.0, 5.0), age_s=2.0, robot_x=1.0)
     ok = np.ones((1, 6), bool)

@@ -57,7 +57,9 @@ def test_without_sonars_it_is_priority_predictive() -> None:
 
 def test_always_scan_oscillates_the_heading_within_its_amplitude() -> None:
     planner = make_planner(
-        "priority_active", {"scan_trigger": "always", "scan_period_s": 2.0}, _context()
+        "priority_active",
+        {"scan_trigger": "always", "scan_period_s": 2.0, "rear_look": False},  # the scan alone
+        _context(),
     )
     outs = _run(planner, 400)
     heading = np.array([o.reference.pose[0, 2] for o in outs])
@@ -73,8 +75,10 @@ def test_always_scan_oscillates_the_heading_within_its_amplitude() -> None:
 
 
 def test_off_scan_keeps_the_path_heading() -> None:
-    planner = make_planner("priority_active", {"scan_trigger": "off"}, _context())
-    heading = np.array([o.reference.pose[0, 2] for o in _run(planner, 100)])
+    planner = make_planner(
+        "priority_active", {"scan_trigger": "off", "rear_look": False}, _context()
+    )
+    heading = np.array([o.reference.pose[0, 2] for o in _run(planner, 300)])
     np.testing.assert_array_equal(heading, 0.0)
 
 
