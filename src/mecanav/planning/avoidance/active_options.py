@@ -108,7 +108,7 @@ class ActiveOptions(PredictiveOptions):
     """How long the rear sectors stay stale before a look begins [s]."""
     rear_look_deg: float = bounded(90.0, "[0, 180]", "deg")
     """How far the heading turns off the path's heading for a look [deg]."""
-    rear_turn_s: float = bounded(2.5, "(0, 60]", "s")
+    rear_turn_s: float = bounded(2.0, "(0, 60]", "s")
     """Time to turn to the look's heading, and back [s]."""
     rear_hold_s: float = bounded(0.5, "[0, 3600]", "s")
     """Shortest time a look holds its heading before it may turn back [s]."""
