@@ -89,27 +89,20 @@ def test_giving_way_takes_the_side_of_the_smaller_move_and_only_moves_outward() 
     band = np.full((2, 1, 1), 0.2)  # the overtaker's line is 0.2 m left of the path
     safe, offset, never = np.full((1, 1), 0.5), np.zeros(1), np.ones(1, bool)
     args = (np.zeros((1, 1), bool), np.full((1, 1), 5.0), safe, offset)
-    s = behind.give_way_step(s, blocking, band, *args, 0.0, o, never, np.zeros(1))
+    s = behind.give_way_step(s, blocking, band, *args, 0.0, o, never)
     assert s.active[0] and s.side[0] == -1.0
     assert s.target_m[0] == pytest.approx(0.2 - 0.5 - o.give_way_margin_m)
     assert s.until_s[0] == pytest.approx(5.0)  # the predicted pass
     # a later estimate nearer the path does not bring the target back in
-    s2 = behind.give_way_step(s, blocking, band + 0.3, *args, 0.1, o, never, np.zeros(1))
+    s2 = behind.give_way_step(s, blocking, band + 0.3, *args, 0.1, o, never)
     assert s2.target_m[0] == s.target_m[0] and s2.side[0] == -1.0
-    # with the look turned counter-clockwise, the side that leaves the overtaker in view of
-    # the forward sonars wins, as the cost is within the slack
-    s3 = behind.give_way_step(
-        behind.give_way_init(1), blocking, band, *args, 0.0, o, never, np.ones(1)
-    )
-    assert s3.side[0] == -1.0
-    s4 = behind.give_way_step(
-        behind.give_way_init(1), blocking, band, *args, 0.0, o, never, -np.ones(1)
-    )
-    assert s4.side[0] == 1.0
+    # the side away from the line, whichever it is
+    s3 = behind.give_way_step(behind.give_way_init(1), blocking, -band, *args, 0.0, o, never)
+    assert s3.side[0] == 1.0 and s3.target_m[0] == pytest.approx(-0.2 + 0.5 + o.give_way_margin_m)
     # the threat gone, it lasts until the predicted pass, then ends
     quiet = (np.zeros((1, 1), bool), band, np.zeros((1, 1), bool), np.full((1, 1), np.inf))
-    assert behind.give_way_step(s, *quiet, safe, offset, 4.9, o, never, np.zeros(1)).active[0]
-    assert not behind.give_way_step(s, *quiet, safe, offset, 5.1, o, never, np.zeros(1)).active[0]
+    assert behind.give_way_step(s, *quiet, safe, offset, 4.9, o, never).active[0]
+    assert not behind.give_way_step(s, *quiet, safe, offset, 5.1, o, never).active[0]
 
 
 def _overtaker_input(planner, t: float, n: int, overtaken: np.ndarray, state) -> PlannerInput:

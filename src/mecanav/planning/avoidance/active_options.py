@@ -136,9 +136,6 @@ class ActiveOptions(PredictiveOptions):
     give_way_pass_max_s: float = bounded(20.0, "[0, 3600]", "s")
     """Longest time giving way goes on, after the latest threat or track alongside, for that
     track's predicted pass (its track may be lost while it goes by) [s]."""
-    give_way_look_slack_m: float = bounded(0.45, "[0, 100]", "m")
-    """With the rear look turned, the robot gives way to the side that leaves the overtaker
-    in view of its forward sonars, unless that asks for this much more sideways move [m]."""
 
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports

@@ -239,18 +239,14 @@ def give_way_step(
     t_s: float,
     o: object,
     may_start: np.ndarray,
-    look_side: np.ndarray,
 ) -> GiveWayState:
     """Giving way one tick later, from :func:`threats`' blocking (N, T), lateral bands
     (2, N, T) [m], alongside (N, T) and time to pass (N, T) [s], the tracks' safety distances
     (N, T) [m] and the reference's offset (N,) [m]; a world not giving way begins only where
     ``may_start`` (N,).
 
-    The side is the one whose offset lies nearer the current one, but in a world whose rear
-    look is turned (``look_side`` (N,) ±1, 0 where none) the side that leaves the overtaker
-    on the side the forward sonars face (-``look_side``) unless it costs more than
-    ``give_way_look_slack_m`` more or lies across the overtaker's line (the mean centre of
-    the blocking tracks' bands lies on that side of the current offset). Giving way lasts while a track threatens or is
+    The side is the one whose offset lies nearer the current one (for one track, the side
+    away from its line: it never crosses it). Giving way lasts while a track threatens or is
     alongside, and then as long as the latest one's predicted time to pass (at most
     ``give_way_pass_max_s``, at least ``give_way_hold_s``): a track the sonars lose is still
     let past."""
@@ -266,15 +262,7 @@ def give_way_step(
     threat = blocking.any(axis=1)
     start = threat & ~s.active & may_start
     nearer = np.where(cost_left <= cost_right, 1.0, -1.0)
-    facing = -look_side
-    cost_facing = np.where(facing > 0.0, cost_left, cost_right)
-    # never across the overtaker's line: its centre must not lie between here and the target
-    centre = np.where(blocking, 0.5 * (lat_level[0] + lat_level[1]), 0.0)
-    middle = np.sum(centre, axis=1) / np.maximum(np.sum(blocking, axis=1), 1)
-    crosses = facing * (middle - offset_m) > 0.0
-    fits = (look_side != 0.0) & ~crosses
-    fits = fits & (cost_facing <= np.minimum(cost_left, cost_right) + o.give_way_look_slack_m)
-    side = np.where(start, np.where(fits, facing, nearer), s.side)
+    side = np.where(start, nearer, s.side)
     target = np.where(side > 0.0, left, right)
     target = np.clip(target, -o.max_offset_m, o.max_offset_m)
     near = alongside.any(axis=1)

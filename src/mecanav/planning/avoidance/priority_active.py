@@ -195,7 +195,7 @@ class ActivePlanner:
         )
         gw = behind.give_way_step(
             state.give_way, blocking, lat, alongside, pass_s, safe, inner.offset_m, inp.t_s,
-            self.o, may, np.where(state.look.gain > 0.0, state.look.side, 0.0),
+            self.o, may,
         )  # fmt: skip
         return gw, closing.any(axis=1) | gw.active
 
