@@ -10,14 +10,18 @@ than what it has seen allows. Each tick it
    (:mod:`sectors`): a sector is free only out to what a trusted, fired cone verified, and
    that shrinks with time;
 2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
-   and the mode;
+   and the mode, but in the worlds giving way to a track that overtakes from behind
+   (:mod:`behind`) from a state set to avoiding sideways, away from the track's line;
 3. limits the speed so that the robot can stop, at the deceleration it counts on, within the
    distance that the sectors ahead leave verified: the reference's whole motion (progress along
    the path and offset from it) is slowed alike, so it keeps the path the predictive planner
    checked and only its timing changes;
 4. adds a heading scan to the reference heading: an oscillation about the path's heading,
    always or while sectors within the watch window ahead are stale, whose amplitude fades in and
-   out smoothly.
+   out smoothly;
+5. adds the rear look (:mod:`behind`): while the sectors straight behind stay stale, a turn of
+   the heading by ``rear_look_deg`` that points a side sonar back, held while a track behind
+   closes in (the scan fades out meanwhile).
 
 In a world in which the health monitor holds a sensor failed (``PlannerInput.sensor_ok``), the
 scan runs all the time and the speed limit applies (``failed_scan``, ``failed_speed_limit``),
