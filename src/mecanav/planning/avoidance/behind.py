@@ -22,9 +22,10 @@ from behind. Two per-world policies, over arrays with a leading world axis:
   current offset, then straight on (which holds the offset) once there. The planner's own
   feasibility check still decides every tick (an infeasible candidate is replaced by the
   first feasible one of the side's priority order), and once the track has gone past (it is
-  ahead by more than the safety distance plus the trigger distance) the world is released
-  and returns to its path through the planner's own return, which waits until the way back
-  is free of the overtaker's predicted motion.
+  ahead by more than the safety distance plus the trigger distance), or its predicted time to
+  pass has run out when the sonars lost it, the world is released and returns to its path
+  through the planner's own return, which waits until the way back is free of the
+  overtaker's predicted motion.
 """
 
 from __future__ import annotations
