@@ -1,5 +1,5 @@
 """Cost of the kalman tracker's size estimate: update and table per tick, "fixed" against
-"estimated".
+"estimated" without and with the moving-circle fit (``extent_moving``).
 
 N worlds of five static discs of 0.25 m within 1-4 m ahead, read by the six sonars while the
 robot drives along +x for 300 ticks; the readings are made once, then each setting runs through
@@ -47,8 +47,13 @@ def main() -> None:
     args = ap.parse_args()
     sensor = make_sensor("sonar", SonarConfig())
     ticks = inputs(args.worlds)
-    for extent in ("fixed", "estimated"):
-        config = PerceptionConfig(method="kalman", options={"extent": extent})
+    settings = (
+        ("fixed", {"extent": "fixed"}),
+        ("estimated, standing only", {"extent": "estimated", "extent_moving": False}),
+        ("estimated", {"extent": "estimated"}),
+    )
+    for label, options in settings:
+        config = PerceptionConfig(method="kalman", options=options)
         tracker = with_kernels(make_tracker(config, sensor), not args.numpy)
         for _ in range(2):
             state = tracker.init(args.worlds)
@@ -57,7 +62,7 @@ def main() -> None:
                 state = tracker.update(state, inp)
                 tracker.tracks(state)
             elapsed = time.perf_counter() - t0
-        print(f"extent = {extent!r:12} N = {args.worlds}: {elapsed / TICKS * 1e6:7.0f} µs per tick")
+        print(f"{label:26} N = {args.worlds}: {elapsed / TICKS * 1e6:7.0f} µs per tick")
 
 
 if __name__ == "__main__":

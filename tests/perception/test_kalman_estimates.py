@@ -115,14 +115,11 @@ def test_kalman_close_pass_track_stays_on_the_disc(side: int) -> None:
     assert np.mean(o["dir"][near] == side) > 0.8
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known limit of the size fit (docs/perception.md): on this close pass the echo "
-    "points of the crossing disc of the assumed radius fit a standing circle for three ticks, "
-    "and the table reports the disc standing 0.16 m from where it is",
-)
 def test_kalman_close_pass_table_with_the_size_fit_stays_on_the_disc() -> None:
-    """The default table (``extent = "estimated"``) on the same close pass."""
+    """The default table (``extent = "estimated"``) on the same close pass: the echo points
+    the crossing disc left over the last second fit a standing circle for a few ticks, but the
+    moving-circle fit of the same echoes moves, and withdraws that hold (without it the table
+    reported the disc standing 0.16 m from where it is)."""
     o = _close_pass("kalman", 1, extent="estimated")
     near = (o["gap"] < 0.6) & (o["n"] >= 5)
     assert near.sum() >= 60

@@ -35,6 +35,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mecanav.perception.kalman.motion import (
+    Motion,
+    centre_at,
+    init_motion,
+    record,
+    update_motion,
+)
 from mecanav.perception.tracks import Tracks, assumed_radius, readonly, world_column
 from mecanav.sensing.layout import sensor_poses
 
@@ -79,10 +86,14 @@ class Extent:
     (NaN until two solved circles follow each other)."""
     fit: Fit
     """The sums solved (:func:`solve`)."""
+    motion: Motion | None = None
+    """The moving-circle fits (:mod:`mecanav.perception.kalman.motion`), None without
+    ``extent_moving``."""
 
 
-def init_extent(n_worlds: int, capacity: int) -> Extent:
-    """No fits for ``n_worlds`` worlds of ``capacity`` slots."""
+def init_extent(n_worlds: int, capacity: int, cfg: object | None = None) -> Extent:
+    """No fits for ``n_worlds`` worlds of ``capacity`` slots (and no moving fits, with
+    ``cfg.extent_moving``)."""
     n, t = n_worlds, capacity
     fit = Fit(
         holds=readonly(np.zeros((n, t), dtype=bool)),
@@ -97,6 +108,7 @@ def init_extent(n_worlds: int, capacity: int) -> Extent:
         t_last_s=readonly(np.full((n, t), np.nan)),
         drift_m_s=readonly(np.full((n, t, 2), np.nan)),
         fit=fit,
+        motion=init_motion(n, t, cfg.extent_points) if cfg and cfg.extent_moving else None,
     )
 
 
@@ -155,7 +167,7 @@ def solve(sums: np.ndarray, origin_m: np.ndarray, cfg: object) -> Fit:
 
 def echo_points(
     centre: np.ndarray, inp: TrackerInput, cfg: object
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every echo placed toward every track: where it came from if the track made it.
 
     Args:
@@ -164,7 +176,8 @@ def echo_points(
         cfg: The tracker's options (``fov_rad``).
 
     Returns:
-        (N, S, T, 2) echo points [m] and (N, S) bool, the sensors that heard an echo.
+        (N, S, T, 2) echo points [m], (N, S) bool, the sensors that heard an echo, and (N, S, 3)
+        the sensors' world poses.
     """
     rd = inp.readings
     pose = np.asarray(inp.pose_est, dtype=float)
@@ -179,7 +192,7 @@ def echo_points(
     heading = axis + np.clip((bearing + np.pi) % (2.0 * np.pi) - np.pi, -half, half)
     r = np.where(heard, ranges, 0.0)[:, :, None]
     q = sp[:, :, None, :2] + r[..., None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-    return q, heard
+    return q, heard, sp
 
 
 def unchanged(extent: Extent | None, track_id: np.ndarray, inp: TrackerInput) -> bool:
@@ -202,34 +215,49 @@ def update_extent(
     position_m: np.ndarray,
     inp: TrackerInput,
     cfg: object,
+    velocity_m_s: np.ndarray | None = None,
+    min_speed_m_s: float = 0.0,
 ) -> Extent:
     """The fits after an update: this update's echoes added to the tracks they fit best.
 
     Args:
         extent: The previous fits (None: none); where a circle fits its points, it is the
-            centre echoes are placed toward and the rim they are gated on.
+            centre echoes are placed toward and the rim they are gated on (a moving circle
+            that fits where no standing one does, or that moves, carried to the update's time).
         track_id: (N, T) the filter's new track ids.
         position_m: (N, T, 2) the filter's new centres [m].
         inp: The update's input.
         cfg: The tracker's options.
+        velocity_m_s: (N, T, 2) the filter's new velocities [m/s] (the moving fit's first
+            guess; None: zero).
+        min_speed_m_s: Moving circles slower than this have crossing direction 0 [m/s].
 
     Returns:
         The new fits (slots whose track changed start anew).
     """
     n, cap = track_id.shape
     if extent is None:
-        extent = init_extent(n, cap)
+        extent = init_extent(n, cap, cfg)
     valid = track_id >= 0
     same = (extent.track_id == track_id) & valid
     fits = extent.fit.fits & same
     centre = np.where(fits[..., None], extent.fit.centre_m, position_m)
     radius = np.where(fits, extent.fit.radius_m, cfg.obstacle_radius_m)
+    t = np.broadcast_to(world_column(inp.t_s), (n, cap))
+    mo = extent.motion
+    if mo is not None:
+        use = same & mo.fits & (mo.moving | ~fits)
+        centre = np.where(use[..., None], centre_at(mo, t), centre)
+        radius = np.where(use, np.clip(mo.radius_m, cfg.extent_min_m, cfg.extent_max_m), radius)
     origin = np.where(same[..., None], extent.origin_m, np.nan_to_num(position_m))
     sums = np.where(same[..., None], extent.sums, 0.0)
     t_last = np.where(same, extent.t_last_s, np.nan)
     got, step = np.zeros((n, cap), dtype=bool), np.zeros((n, cap))
+    rows = sens = slots = np.zeros(0, dtype=np.int64)
+    sp = ranges = None
     if inp.readings.n_sensors and cap:
-        q, heard = echo_points(np.where(valid[..., None], centre, np.nan), inp, cfg)
+        q, heard, sp = echo_points(np.where(valid[..., None], centre, np.nan), inp, cfg)
+        ranges = np.asarray(inp.readings.ranges_m, dtype=float)
         miss = np.abs(np.hypot(q[..., 0] - centre[:, None, :, 0],
                                q[..., 1] - centre[:, None, :, 1]) - radius[:, None, :])  # fmt: skip
         miss = np.where(heard[..., None] & valid[:, None, :], miss, np.inf)  # (N, S, T)
@@ -238,30 +266,31 @@ def update_extent(
                                 < cfg.extent_gate_m)  # fmt: skip
         if rows.size:
             slots = best[rows, sens]
-            p = q[rows, sens, slots] - origin[rows, slots]
-            t = np.broadcast_to(world_column(inp.t_s), (n, cap))
-            got[rows, slots] = True
-            step = np.nan_to_num(t - t_last)
-            fade = np.exp(-step / cfg.extent_memory_s)
-            sums = np.where(got[..., None], sums * fade[..., None], sums)
-            # the times become relative to this update's: τ - step
-            shift_t = sums[..., 10] - step * sums[..., 0]
-            shift_tt = sums[..., 11] - 2.0 * step * sums[..., 10] + step * step * sums[..., 0]
-            sums[..., 10] = np.where(got, shift_t, sums[..., 10])
-            sums[..., 11] = np.where(got, shift_tt, sums[..., 11])
-            t_last = np.where(got, t, t_last)
-            z = p[:, 0] ** 2 + p[:, 1] ** 2
-            terms = np.stack(
-                [np.ones_like(z), p[:, 0], p[:, 1], p[:, 0] ** 2, p[:, 0] * p[:, 1],
-                 p[:, 1] ** 2, p[:, 0] * z, p[:, 1] * z, z, z * z, np.zeros_like(z),
-                 np.zeros_like(z)], axis=1,
-            )  # fmt: skip
-            np.add.at(sums, (rows, slots), terms)
+            sums, t_last, step = _add_points(
+                sums, t_last, got, q, origin, rows, sens, slots, t, cfg
+            )
     fit = solve(sums, origin, cfg)
     drift = _drift(extent, same, got, step, fit.centre_m, cfg)
     # hysteresis: a circle that held goes on holding up to twice the drift
     limit = np.where(extent.fit.holds & same, 2.0, 1.0) * cfg.extent_max_drift_m_s
     holds = fit.holds & (np.hypot(drift[..., 0], drift[..., 1]) < limit)
+    motion = None
+    if mo is not None:
+        rec, count = (
+            record(mo, same, rows, sens, slots, sp, ranges, t) if sp is not None
+            else (np.where(same[..., None, None], mo.records, np.nan), np.where(same, mo.count, 0))
+        )  # fmt: skip
+        vel = np.zeros_like(position_m) if velocity_m_s is None else velocity_m_s
+        f2 = fit.fits[..., None]
+        start = (
+            np.where(f2, fit.centre_m, position_m)[..., 0],
+            np.where(f2, fit.centre_m, position_m)[..., 1],
+            np.where(fit.fits, 0.0, vel[..., 0]), np.where(fit.fits, 0.0, vel[..., 1]),
+            np.where(fit.fits, fit.radius_m, cfg.obstacle_radius_m),
+        )  # fmt: skip
+        path_dir = np.asarray(inp.path_dir, dtype=float)
+        motion = update_motion(mo, same, got, rec, count, t, start, path_dir, cfg, min_speed_m_s)
+        holds &= ~motion.moving
     return Extent(
         track_id=readonly(np.where(valid, track_id, -1)),
         origin_m=readonly(origin),
@@ -269,7 +298,36 @@ def update_extent(
         t_last_s=readonly(t_last),
         drift_m_s=readonly(drift),
         fit=replace(fit, holds=readonly(holds)),
+        motion=motion,
     )
+
+
+def _add_points(
+    sums: np.ndarray, t_last: np.ndarray, got: np.ndarray, q: np.ndarray, origin: np.ndarray,
+    rows: np.ndarray, sens: np.ndarray, slots: np.ndarray, t: np.ndarray, cfg: object,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """The sums after the assigned echo points (rows, sens, slots) are added; ``got`` (N, T)
+    is set where a slot took points. Returns (sums, t_last, step), step the time since each
+    slot's previous points [s]."""
+    p = q[rows, sens, slots] - origin[rows, slots]
+    got[rows, slots] = True
+    step = np.nan_to_num(t - t_last)
+    fade = np.exp(-step / cfg.extent_memory_s)
+    sums = np.where(got[..., None], sums * fade[..., None], sums)
+    # the times become relative to this update's: τ - step
+    shift_t = sums[..., 10] - step * sums[..., 0]
+    shift_tt = sums[..., 11] - 2.0 * step * sums[..., 10] + step * step * sums[..., 0]
+    sums[..., 10] = np.where(got, shift_t, sums[..., 10])
+    sums[..., 11] = np.where(got, shift_tt, sums[..., 11])
+    t_last = np.where(got, t, t_last)
+    z = p[:, 0] ** 2 + p[:, 1] ** 2
+    terms = np.stack(
+        [np.ones_like(z), p[:, 0], p[:, 1], p[:, 0] ** 2, p[:, 0] * p[:, 1],
+         p[:, 1] ** 2, p[:, 0] * z, p[:, 1] * z, z, z * z, np.zeros_like(z),
+         np.zeros_like(z)], axis=1,
+    )  # fmt: skip
+    np.add.at(sums, (rows, slots), terms)
+    return sums, t_last, step
 
 
 def _drift(
@@ -288,13 +346,15 @@ def _drift(
     return np.where(moved[..., None], mean, prev)
 
 
-def with_extent(tracks: Tracks, extent: Extent | None, cfg: object) -> Tracks:
-    """The filter's table with the circle's centre, velocity 0 and radius where the fit holds.
+def with_extent(tracks: Tracks, extent: Extent | None, cfg: object, t_s=None) -> Tracks:
+    """The filter's table with the held circles: a standing one's centre, velocity 0 and
+    radius, a moving one's centre at ``t_s``, velocity, radius and crossing direction.
 
     Args:
         tracks: The filter's table of the state.
         extent: The state's fits (None: none yet).
         cfg: The tracker's options.
+        t_s: The state's time [s] (a float or (N,)); needed where a moving circle holds.
 
     Returns:
         The table; its radius is R0 on the slots where no fit holds.
@@ -302,24 +362,35 @@ def with_extent(tracks: Tracks, extent: Extent | None, cfg: object) -> Tracks:
     r0 = assumed_radius(tracks.track_id, cfg.obstacle_radius_m)
     if extent is None:
         return replace(tracks, radius_m=r0)
-    fit = extent.fit
-    holds = fit.holds & (extent.track_id == tracks.track_id)  # empty slots never hold
+    fit, mo = extent.fit, extent.motion
+    mine = extent.track_id == tracks.track_id
+    stand = fit.holds & mine  # empty slots never hold
+    moves = (mo.holds & mine & ~stand) if mo is not None else np.zeros_like(stand)
+    holds = stand | moves
     if not np.any(holds):
         return replace(tracks, radius_m=r0)
+    centre, velocity, radius = fit.centre_m, np.zeros_like(fit.centre_m), fit.radius_m
+    direction = np.zeros(holds.shape, dtype=np.int8)
+    if mo is not None and np.any(moves):
+        t = np.broadcast_to(world_column(t_s), holds.shape)
+        m2 = moves[..., None]
+        centre = np.where(m2, centre_at(mo, t), centre)
+        velocity = np.where(m2, mo.velocity_m_s, velocity)
+        radius = np.where(moves, np.clip(mo.radius_m, cfg.extent_min_m, cfg.extent_max_m), radius)
+        direction = np.where(moves, mo.direction, direction)
     # a track of the filter's inside a held circle (a duplicate the filter started on the
     # same disc, its own estimate off it) reports that circle too
-    rel = tracks.position_m[:, :, None, :] - fit.centre_m[:, None, :, :]  # (N, k, j, 2)
-    inside = holds[:, None, :] & (np.hypot(rel[..., 0], rel[..., 1]) < fit.radius_m[:, None, :])
+    rel = tracks.position_m[:, :, None, :] - centre[:, None, :, :]  # (N, k, j, 2)
+    inside = holds[:, None, :] & (np.hypot(rel[..., 0], rel[..., 1]) < radius[:, None, :])
     dup = ~holds & (tracks.track_id >= 0) & np.any(inside, axis=2)
     src = np.where(dup, np.argmax(inside, axis=2), np.arange(holds.shape[1])[None, :])
     shown = holds | dup
-    centre = np.take_along_axis(fit.centre_m, src[..., None], axis=1)
-    radius = np.take_along_axis(fit.radius_m, src, axis=1)
     h2 = shown[..., None]
+    take = lambda a: np.take_along_axis(a, src[..., None] if a.ndim == 3 else src, axis=1)  # noqa: E731
     return replace(
         tracks,
-        position_m=readonly(np.where(h2, centre, tracks.position_m)),
-        velocity_m_s=readonly(np.where(h2, 0.0, tracks.velocity_m_s)),
-        radius_m=readonly(np.where(shown, radius, r0)),
-        direction=readonly(np.where(shown, 0, tracks.direction).astype(np.int8)),
+        position_m=readonly(np.where(h2, take(centre), tracks.position_m)),
+        velocity_m_s=readonly(np.where(h2, take(velocity), tracks.velocity_m_s)),
+        radius_m=readonly(np.where(shown, take(radius), r0)),
+        direction=readonly(np.where(shown, take(direction), tracks.direction).astype(np.int8)),
     )

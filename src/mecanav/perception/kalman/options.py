@@ -121,6 +121,25 @@ class KalmanOptions(SonarTrackerOptions):
     or moving disc come out at 0.05-0.1 m; a smaller disc keeps the assumed radius."""
     extent_max_m: float = bounded(0.5, "(0, 10]", "m")
     """Largest radius the fit reports (larger fits are clamped to it) [m]."""
+    extent_moving: bool = True
+    """With "estimated", also fit each track's recent echoes with a moving circle
+    (:mod:`mecanav.perception.kalman.motion`): where it holds and no standing circle does, the
+    table reports its centre, velocity and radius; a held circle that moves withdraws the
+    standing circle's hold."""
+    extent_points: int = bounded(32, "[8, 256]")
+    """Echoes each track slot keeps for the moving fit (its ring buffer) [-]."""
+    extent_moving_span_s: float = bounded(0.25, "[0, 60]", "s")
+    """The moving fit holds only with its echoes spread over at least this in time (standard
+    deviation of their times, faded) [s]."""
+    extent_speed_std_m_s: float = bounded(0.1, "(0, 10]", "m/s")
+    """The moving fit holds only with a standard deviation of its velocity below this [m/s]."""
+    extent_moving_min_m: float = bounded(0.12, "(0, 10]", "m")
+    """... and a radius of at least this [m]."""
+    extent_moving_speed_m_s: float = bounded(0.1, "[0, 10]", "m/s")
+    """A held moving circle faster than this ... [m/s]"""
+    extent_moving_sigma: float = bounded(3.0, "[0, 100]")
+    """... and than this many standard deviations of its speed moves: it withdraws the
+    standing circle's hold [-]."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

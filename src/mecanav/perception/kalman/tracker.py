@@ -314,7 +314,7 @@ class KalmanTracker(TrackerBase):
         state = init_state(n_worlds, self.config.max_tracks)
         if self.options.extent != "estimated":
             return state
-        return replace(state, extent=init_extent(n_worlds, self.config.max_tracks))
+        return replace(state, extent=init_extent(n_worlds, self.config.max_tracks, self.options))
 
     def update_state(self, state: KalmanState, inp: TrackerInput) -> KalmanState:
         """New state after the input of time ``inp.t_s`` (see :func:`update_state`), with the
@@ -331,10 +331,13 @@ class KalmanTracker(TrackerBase):
         elif kernels is not None and state.extent is not None:
             fit = kernels.update_fits(
                 state.extent, new.track_id, new.x[..., :2], inp, self.options,
-                self._kernel_data[2],
+                self._kernel_data[2], new.x[..., 2:],
             )  # fmt: skip
         else:
-            fit = update_extent(state.extent, new.track_id, new.x[..., :2], inp, self.options)
+            fit = update_extent(
+                state.extent, new.track_id, new.x[..., :2], inp, self.options, new.x[..., 2:],
+                self.config.min_speed_m_s,
+            )  # fmt: skip
         return KalmanState(  # (built directly: dataclasses.replace costs more per tick)
             new.t_s, new.t_pred_s, new.track_id, new.x, new.P, new.birth_s, new.last_seen_s,
             new.n_readings, new.next_id, new.path_dir, new.compact, fit,
@@ -363,8 +366,10 @@ class KalmanTracker(TrackerBase):
         if cfg.extent != "estimated":
             return tracks
         if kernels is not None:
-            return kernels.table_with_fits(tracks, state.extent, cfg)
-        return with_extent(tracks, state.extent, cfg)
+            return kernels.table_with_fits(
+                tracks, state.extent, cfg, state.t_s, self._kernel_data[2]
+            )
+        return with_extent(tracks, state.extent, cfg, state.t_s)
 
 
 _COMPILED: list = []

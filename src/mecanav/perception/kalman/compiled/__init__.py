@@ -35,9 +35,11 @@ import numpy as np
 from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
 from mecanav.perception.kalman.compiled.extent import extent_params, extent_update, merge_table
+from mecanav.perception.kalman.compiled.motion import motion_params
 from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
 from mecanav.perception.kalman.compiled.update import kalman_update
 from mecanav.perception.kalman.extent import Extent, Fit
+from mecanav.perception.kalman.motion import Motion, init_motion
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.state import KalmanState
 from mecanav.perception.kalman.tracker import _coast
@@ -60,11 +62,16 @@ class KernelData:
     frames: dict[SonarLayout, np.ndarray]
     extent: np.ndarray
     """The circle fits' parameter vector (:func:`extent_params`)."""
+    motion: np.ndarray
+    """The moving fits' parameter vector (:func:`motion_params`)."""
 
     @classmethod
     def of(cls, cfg: KalmanOptions, min_speed_m_s: float) -> KernelData:
         """The constants and nodes of the options (frames are added per layout)."""
-        return cls(kalman_constants(cfg, min_speed_m_s), node_table(cfg), {}, extent_params(cfg))
+        return cls(
+            kalman_constants(cfg, min_speed_m_s), node_table(cfg), {}, extent_params(cfg),
+            motion_params(cfg, min_speed_m_s),
+        )  # fmt: skip
 
     def frame(self, layout: SonarLayout) -> np.ndarray:
         """(5, S) mount offsets, pointing directions and angles, as the numpy rows form them."""
@@ -173,15 +180,21 @@ def state_tracks(
 
 def update_fits(
     extent: Extent, track_id: np.ndarray, position_m: np.ndarray, inp: TrackerInput,
-    cfg: KalmanOptions, data: KernelData,
+    cfg: KalmanOptions, data: KernelData, velocity_m_s: np.ndarray,
 ) -> Extent:  # fmt: skip
     """:func:`mecanav.perception.kalman.extent.update_extent` by the kernel."""
     rd, n = inp.readings, track_id.shape[0]
     layout = rd.layout
     t = np.broadcast_to(np.asarray(inp.t_s, dtype=float), (n,))
     fired = np.broadcast_to(np.asarray(rd.fired, dtype=bool), rd.ranges_m.shape)
-    f = extent.fit
-    out = extent_update(
+    f, mo = extent.fit, extent.motion
+    moving_on = mo is not None
+    m = mo if moving_on else init_motion(n, track_id.shape[1], 1)
+    m_in = tuple(_frozen(a) for a in (
+        m.records, m.count, m.fits, m.holds, m.moving, m.t_ref_s, m.centre_m, m.velocity_m_s,
+        m.radius_m, m.direction,
+    ))  # fmt: skip
+    out, m_out = extent_update(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
         _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
         _frozen(f.centre_m), _frozen(f.radius_m),
@@ -189,23 +202,44 @@ def update_fits(
         np.array(inp.pose_est, dtype=float), np.array(layout.mount_angle_rad, dtype=float),
         np.array(layout.pointing_angle_rad, dtype=float), float(layout.mount_radius_m),
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
+        m_in, np.array(velocity_m_s, dtype=float), np.array(inp.path_dir, dtype=float),
+        data.motion, moving_on,
     )  # fmt: skip
     new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
     if not track_id.flags.writeable and np.array_equal(new_id, track_id):
         new_id = track_id  # the state's own ids: the next update's check is then one `is`
-    return Extent(new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius))
+    motion = Motion(*(readonly(a) for a in m_out)) if moving_on else None
+    return Extent(new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius), motion)
 
 
-def table_with_fits(tracks: Tracks, extent: Extent | None, cfg: KalmanOptions) -> Tracks:
+_NO_MOTION = tuple(
+    np.zeros((0, 0, *tail), dtype=dt) for tail, dt in (
+        ((), np.bool_), ((), float), ((2,), float), ((2,), float), ((), float), ((), np.int8),
+    )
+)  # fmt: skip
+"""The table kernel's moving fits where there are none."""
+
+
+def table_with_fits(
+    tracks: Tracks, extent: Extent | None, cfg: KalmanOptions, t_s: float | np.ndarray,
+    data: KernelData,
+) -> Tracks:  # fmt: skip
     """:func:`mecanav.perception.kalman.extent.with_extent` by the kernel, for a table that
     carries the assumed radius column already (as the tracker's own table does)."""
-    if extent is None or not np.any(extent.fit.holds):
+    if extent is None:
         return tracks
-    f = extent.fit
+    mo = extent.motion
+    if not np.any(extent.fit.holds) and (mo is None or not np.any(mo.holds)):
+        return tracks
+    f, n = extent.fit, tracks.track_id.shape[0]
+    m_in = _NO_MOTION if mo is None else tuple(_frozen(a) for a in (
+        mo.holds, mo.t_ref_s, mo.centre_m, mo.velocity_m_s, mo.radius_m, mo.direction,
+    ))  # fmt: skip
     out = merge_table(
         _frozen(tracks.track_id), _frozen(tracks.position_m), _frozen(tracks.velocity_m_s),
         _frozen(tracks.direction), _frozen(extent.track_id), _frozen(f.holds),
-        _frozen(f.centre_m), _frozen(f.radius_m), float(cfg.obstacle_radius_m),
+        _frozen(f.centre_m), _frozen(f.radius_m), float(cfg.obstacle_radius_m), m_in,
+        np.array(np.broadcast_to(np.asarray(t_s, dtype=float), (n,))), data.extent,
     )  # fmt: skip
     position, velocity, direction, radius = (readonly(a) for a in out)
     t = tracks  # (built directly: dataclasses.replace costs more per tick)

@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
+from mecanav.perception.kalman.compiled.motion import record_echo, solve_slot
+
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
     E_MAX_R, E_SPAN, E_DRIFT, N_EXTENT,
@@ -171,9 +173,98 @@ def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, ho
 
 
 @njit(cache=True)
+def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
+           prev_radius, track_id, position, t_s, p, m_in, moving_on, new_id, origin, sums, t_last,
+           drift, rec, count, cx, cy, rr, got, steps):  # fmt: skip
+    """World w's slots carried over (or started anew), and the centre and rim each one's
+    echoes are placed toward: the standing circle where it fits, the moving circle carried
+    to t_s where it fits and moves or no standing one fits, else the filter's centre and R0."""
+    m_rec, m_count, m_fits, m_moving, m_tref, m_centre, m_vel, m_rad = m_in
+    for t in range(track_id.shape[1]):
+        valid = track_id[w, t] >= 0
+        same = valid and prev_id[w, t] == track_id[w, t]
+        if valid:
+            new_id[w, t] = track_id[w, t]
+        holds = same and prev_fits[w, t]
+        cx[t] = prev_centre[w, t, 0] if holds else position[w, t, 0]
+        cy[t] = prev_centre[w, t, 1] if holds else position[w, t, 1]
+        rr[t] = prev_radius[w, t] if holds else p[E_R0]
+        if moving_on and same and m_fits[w, t] and (m_moving[w, t] or not holds):
+            dt = t_s[w] - m_tref[w, t]
+            cx[t] = m_centre[w, t, 0] + m_vel[w, t, 0] * dt
+            cy[t] = m_centre[w, t, 1] + m_vel[w, t, 1] * dt
+            rr[t] = min(max(m_rad[w, t], p[E_MIN_R]), p[E_MAX_R])
+        if same:
+            origin[w, t, 0], origin[w, t, 1] = prev_origin[w, t, 0], prev_origin[w, t, 1]
+            for k in range(sums.shape[2]):
+                sums[w, t, k] = prev_sums[w, t, k]
+            t_last[w, t] = prev_t[w, t]
+            drift[w, t, 0], drift[w, t, 1] = prev_drift[w, t, 0], prev_drift[w, t, 1]
+            if moving_on:
+                count[w, t] = m_count[w, t]
+                for k in range(rec.shape[2]):
+                    for j in range(rec.shape[3]):
+                        rec[w, t, k, j] = m_rec[w, t, k, j]
+        else:
+            x0, y0 = position[w, t, 0], position[w, t, 1]
+            origin[w, t, 0] = x0 if x0 == x0 else 0.0
+            origin[w, t, 1] = y0 if y0 == y0 else 0.0
+        got[t] = False
+        steps[t] = 0.0
+
+
+@njit(cache=True)
+def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count):
+    """World w's assigned echoes written to their slots' ring buffers, in sensor order."""
+    theta = pose[w, 2]
+    for s in range(len(best)):
+        if best[s] < 0:
+            continue
+        m = theta + mount[s]
+        sx, sy = pose[w, 0] + mount_radius * math.cos(m), pose[w, 1] + mount_radius * math.sin(m)
+        record_echo(rec, count, w, best[s], t_s[w], sx, sy, _wrap(theta + pointing[s]),
+                    ranges[w, s])  # fmt: skip
+
+
+@njit(cache=True)
+def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, velocity, path_dir,
+            p, pm, m_in, m_out, rec, start, prior, par, res):  # fmt: skip
+    """Slot (w, t)'s moving circle: solved again if it took echoes (from its previous circle
+    where that fits, else from the standing circle that fits, else the filter's state), kept
+    if not, none for a slot that changed track."""
+    _, _, m_fits, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad, m_dir = m_in
+    o_fits, o_holds, o_moving, o_tref, o_centre, o_vel, o_rad, o_dir = m_out
+    if got:
+        if fits_out[w, t]:
+            prior[0], prior[1] = centre_out[w, t, 0], centre_out[w, t, 1]
+            prior[2], prior[3], prior[4] = 0.0, 0.0, radius_out[w, t]
+        else:
+            prior[0], prior[1] = position[w, t, 0], position[w, t, 1]
+            prior[2], prior[3], prior[4] = velocity[w, t, 0], velocity[w, t, 1], p[E_R0]
+        if same and m_fits[w, t]:
+            dt = t_s[w] - m_tref[w, t]
+            start[0] = m_centre[w, t, 0] + m_vel[w, t, 0] * dt
+            start[1] = m_centre[w, t, 1] + m_vel[w, t, 1] * dt
+            start[2], start[3], start[4] = m_vel[w, t, 0], m_vel[w, t, 1], m_rad[w, t]
+        else:
+            for i in range(5):
+                start[i] = prior[i]
+        solve_slot(rec[w, t], t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1], pm, par, res)
+        o_fits[w, t], o_holds[w, t], o_moving[w, t] = res[0] > 0.0, res[1] > 0.0, res[2] > 0.0
+        o_tref[w, t], o_dir[w, t] = t_s[w], np.int8(res[3])
+        o_centre[w, t, 0], o_centre[w, t, 1], o_rad[w, t] = par[0], par[1], par[4]
+        o_vel[w, t, 0], o_vel[w, t, 1] = par[2], par[3]
+    elif same:
+        o_fits[w, t], o_holds[w, t], o_moving[w, t] = m_fits[w, t], m_holds[w, t], m_moving[w, t]
+        o_tref[w, t], o_dir[w, t], o_rad[w, t] = m_tref[w, t], m_dir[w, t], m_rad[w, t]
+        for j in range(2):
+            o_centre[w, t, j], o_vel[w, t, j] = m_centre[w, t, j], m_vel[w, t, j]
+
+
+@njit(cache=True)
 def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
                   prev_centre, prev_radius, track_id, position, t_s, pose, mount, pointing, mount_radius,
-                  ranges, fired, p):  # fmt: skip
+                  ranges, fired, p, m_in, velocity, path_dir, pm, moving_on):  # fmt: skip
     """One update of the fits of N worlds.
 
     Args:
@@ -187,9 +278,16 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
             mount bearings and axis headings [rad]; mount_radius the mount radius [m].
         ranges, fired: (N, S) the readings (NaN: no echo) and the fired sensors.
         p: The parameter vector (:func:`extent_params`).
+        m_in: The previous moving fits (records, count, fits, holds, moving, t_ref, centre,
+            velocity, radius, direction), as :class:`~mecanav.perception.kalman.motion.Motion`
+            holds them.
+        velocity: (N, T, 2) the filter's new velocities; path_dir (N, 2) the path directions.
+        pm: The moving fit's parameter vector (:func:`motion_params`).
+        moving_on: Whether the moving fits are kept (else ``m_in`` is passed on as it is).
 
     Returns:
-        The new (track_id, origin, sums, t_last, drift, holds, fits, centre, radius) arrays.
+        The new (track_id, origin, sums, t_last, drift, holds, fits, centre, radius) arrays
+        and the new moving fits (in ``m_in``'s order; empty ones without ``moving_on``).
     """
     n, cap = track_id.shape
     n_s, n_sums = len(mount), prev_sums.shape[2]
@@ -207,46 +305,76 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
     best = np.empty(n_s, dtype=np.int64)
     qx, qy = np.empty(n_s), np.empty(n_s)
     got = np.zeros(cap, dtype=np.bool_)
+    m_in4 = (m_in[0], m_in[1], m_in[2], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
+    rec, count = np.full(m_in[0].shape, np.nan), np.zeros((n, cap), dtype=np.int64)
+    m_out = (
+        np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
+        np.zeros((n, cap), dtype=np.bool_), np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
+        np.full((n, cap, 2), np.nan), np.full((n, cap), np.nan), np.zeros((n, cap), dtype=np.int8),
+    )  # fmt: skip
+    start, prior, par, res = np.empty(5), np.empty(5), np.empty(5), np.empty(4)
     for w in range(n):
-        for t in range(cap):
-            valid = track_id[w, t] >= 0
-            same = valid and prev_id[w, t] == track_id[w, t]
-            if valid:
-                new_id[w, t] = track_id[w, t]
-            holds = same and prev_fits[w, t]
-            cx[t] = prev_centre[w, t, 0] if holds else position[w, t, 0]
-            cy[t] = prev_centre[w, t, 1] if holds else position[w, t, 1]
-            rr[t] = prev_radius[w, t] if holds else p[E_R0]
-            if same:
-                origin[w, t, 0], origin[w, t, 1] = prev_origin[w, t, 0], prev_origin[w, t, 1]
-                for k in range(n_sums):
-                    sums[w, t, k] = prev_sums[w, t, k]
-                t_last[w, t] = prev_t[w, t]
-                drift[w, t, 0], drift[w, t, 1] = prev_drift[w, t, 0], prev_drift[w, t, 1]
-            else:
-                x0, y0 = position[w, t, 0], position[w, t, 1]
-                origin[w, t, 0] = x0 if x0 == x0 else 0.0
-                origin[w, t, 1] = y0 if y0 == y0 else 0.0
-            got[t] = False
-            steps[t] = 0.0
+        _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
+               prev_radius, track_id, position, t_s, p, m_in4, moving_on, new_id, origin,
+               sums, t_last, drift, rec, count, cx, cy, rr, got, steps)  # fmt: skip
         _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p,
                 best, qx, qy, got)  # fmt: skip
         _fade(w, t_s, sums, t_last, got, steps, p)
         _add(w, best, qx, qy, origin, sums)
+        if moving_on:
+            _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count)
         for t in range(cap):
             _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
                    centre_out, radius_out, w, t)  # fmt: skip
             same = track_id[w, t] >= 0 and prev_id[w, t] == track_id[w, t]
             _stands(w, t, same, got[t], steps[t], prev_centre, prev_holds, centre_out, drift, p,
                     holds_out)  # fmt: skip
-    return new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out
+            if moving_on:
+                _motion(w, t, same, got[t], t_s, fits_out, centre_out, radius_out, position,
+                        velocity, path_dir, p, pm, m_in, m_out, rec, start, prior, par, res)  # fmt: skip
+                if m_out[2][w, t]:
+                    holds_out[w, t] = False
+    fits = (new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out)
+    return fits, (rec, count, m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5],
+                  m_out[6], m_out[7])  # fmt: skip
 
 
 @njit(cache=True)
-def merge_table(track_id, position, velocity, direction, fit_id, holds, centre, radius, r0):  # fmt: skip
+def _circles(w, track_id, fit_id, holds, centre, radius, m_in, t_s, p, c_hold, c_xy, c_v, c_r,
+             c_dir):  # fmt: skip
+    """World w's shown circles: the held standing circle of each slot (velocity 0), else its
+    held moving circle carried to t_s (clamped radius, its direction), as ``with_extent``."""
+    m_holds, m_tref, m_centre, m_vel, m_rad, m_dir = m_in
+    for j in range(track_id.shape[1]):
+        mine = fit_id[w, j] == track_id[w, j]
+        stand = holds[w, j] and mine
+        moves = m_holds.shape[0] > 0 and m_holds[w, j] and mine and not stand
+        c_hold[j] = stand or moves
+        if stand:
+            c_xy[j, 0], c_xy[j, 1], c_v[j, 0], c_v[j, 1] = (
+                centre[w, j, 0],
+                centre[w, j, 1],
+                0.0,
+                0.0,
+            )
+            c_r[j], c_dir[j] = radius[w, j], 0
+        elif moves:
+            dt = t_s[w] - m_tref[w, j]
+            c_xy[j, 0] = m_centre[w, j, 0] + m_vel[w, j, 0] * dt
+            c_xy[j, 1] = m_centre[w, j, 1] + m_vel[w, j, 1] * dt
+            c_v[j, 0], c_v[j, 1] = m_vel[w, j, 0], m_vel[w, j, 1]
+            c_r[j], c_dir[j] = min(max(m_rad[w, j], p[E_MIN_R]), p[E_MAX_R]), m_dir[w, j]
+
+
+@njit(cache=True)
+def merge_table(track_id, position, velocity, direction, fit_id, holds, centre, radius, r0, m_in,
+                t_s, p):  # fmt: skip
     """:func:`mecanav.perception.kalman.extent.with_extent`'s table columns: the held circles'
-    centre, velocity 0, direction 0 and radius on their tracks and on the tracks whose filter
-    centre lies inside one (the first such circle), the filter's values and ``r0`` elsewhere.
+    centre, velocity, direction and radius (a standing circle's velocity and direction 0, a
+    moving circle's carried to t_s (N,)) on their tracks and on the tracks whose filter centre
+    lies inside one (the first such circle), the filter's values and ``r0`` elsewhere; m_in
+    the moving fits' (holds, t_ref, centre, velocity, radius, direction), empty (0 worlds)
+    without them.
 
     Returns:
         (position (N, T, 2), velocity (N, T, 2), direction (N, T) int8, radius (N, T)).
@@ -254,23 +382,27 @@ def merge_table(track_id, position, velocity, direction, fit_id, holds, centre, 
     n, cap = track_id.shape
     pos, vel, dirn = position.copy(), velocity.copy(), direction.copy()
     rad = np.full((n, cap), np.nan)
+    c_hold = np.zeros(cap, dtype=np.bool_)
+    c_xy, c_v, c_r = np.empty((cap, 2)), np.empty((cap, 2)), np.empty(cap)
+    c_dir = np.zeros(cap, dtype=np.int8)
     for w in range(n):
+        _circles(w, track_id, fit_id, holds, centre, radius, m_in, t_s, p, c_hold, c_xy, c_v,
+                 c_r, c_dir)  # fmt: skip
         for k in range(cap):
             if track_id[w, k] < 0:
                 continue
             rad[w, k] = r0
-            src = k if holds[w, k] and fit_id[w, k] == track_id[w, k] else -1
+            src = k if c_hold[k] else -1
             if src < 0:
                 for j in range(cap):
-                    if not (holds[w, j] and fit_id[w, j] == track_id[w, j]):
+                    if not c_hold[j]:
                         continue
-                    d = math.hypot(position[w, k, 0] - centre[w, j, 0],
-                                   position[w, k, 1] - centre[w, j, 1])  # fmt: skip
-                    if d < radius[w, j]:
+                    d = math.hypot(position[w, k, 0] - c_xy[j, 0], position[w, k, 1] - c_xy[j, 1])
+                    if d < c_r[j]:
                         src = j
                         break
             if src >= 0:
-                pos[w, k, 0], pos[w, k, 1] = centre[w, src, 0], centre[w, src, 1]
-                vel[w, k, 0], vel[w, k, 1] = 0.0, 0.0
-                dirn[w, k], rad[w, k] = 0, radius[w, src]
+                pos[w, k, 0], pos[w, k, 1] = c_xy[src, 0], c_xy[src, 1]
+                vel[w, k, 0], vel[w, k, 1] = c_v[src, 0], c_v[src, 1]
+                dirn[w, k], rad[w, k] = c_dir[src], c_r[src]
     return pos, vel, dirn, rad

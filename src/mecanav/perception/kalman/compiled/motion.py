@@ -1,0 +1,229 @@
+"""The moving-circle fits of :mod:`mecanav.perception.kalman.motion` as compiled kernels.
+
+:func:`record_echo` and :func:`solve_slot` repeat :func:`mecanav.perception.kalman.motion.record`
+and :func:`~mecanav.perception.kalman.motion.solve_motion` for one slot, with the same
+operations in the same order (each sum over the ring buffer added in its index order, as the
+reference's ``total`` adds), so the two agree but for the last bits of ``exp`` and the
+trigonometry; :func:`mecanav.perception.kalman.compiled.extent.extent_update` calls them world
+by world, so world i's fit never depends on N.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from mecanav.perception.kalman.motion import (
+    ECHO_STD_M,
+    MAX_STEP,
+    N_ITER,
+    N_PAR,
+    PRIOR_STD,
+    RADIUS_LIMITS_M,
+    RIDGE,
+)
+
+(
+    M_COS_H, M_SIN_H, M_MEMORY, M_MIN_POINTS, M_SPAN, M_RESIDUAL, M_ALIGN, M_STD, M_SPEED_STD,
+    M_MIN_R, M_SPEED, M_SIGMA, M_DIR_SIGMA, M_MIN_SPEED, N_MOTION,
+) = range(15)  # fmt: skip
+"""Indices of the options in the moving fit's parameter vector (:func:`motion_params`)."""
+
+_INFO = np.array([(ECHO_STD_M / s) ** 2 for s in PRIOR_STD])
+"""The prior's information per unknown, in units of echoes (as the reference computes it)."""
+
+
+def motion_params(cfg: object, min_speed_m_s: float) -> np.ndarray:
+    """The moving fit's parameter vector of a tracker's options and its static-speed limit."""
+    p = np.zeros(N_MOTION)
+    half = 0.5 * cfg.fov_rad
+    p[M_COS_H], p[M_SIN_H], p[M_MEMORY] = math.cos(half), math.sin(half), cfg.extent_memory_s
+    p[M_MIN_POINTS], p[M_SPAN] = cfg.extent_min_points, cfg.extent_moving_span_s
+    p[M_RESIDUAL], p[M_ALIGN], p[M_STD] = (
+        cfg.extent_residual_m, cfg.extent_max_alignment, cfg.extent_std_m
+    )  # fmt: skip
+    p[M_SPEED_STD], p[M_MIN_R] = cfg.extent_speed_std_m_s, cfg.extent_moving_min_m
+    p[M_SPEED], p[M_SIGMA] = cfg.extent_moving_speed_m_s, cfg.extent_moving_sigma
+    p[M_DIR_SIGMA], p[M_MIN_SPEED] = cfg.direction_sigma, min_speed_m_s
+    return p
+
+
+@njit(cache=True)
+def record_echo(rec, count, w, t, t_s, sx, sy, axis, r):
+    """One echo (time t_s, sensor at (sx, sy) with axis heading ``axis``, range r) written to
+    slot (w, t)'s ring buffer at its count modulo the buffer's length."""
+    k = count[w, t] % rec.shape[2]
+    rec[w, t, k, 0], rec[w, t, k, 1], rec[w, t, k, 2] = t_s, sx, sy
+    rec[w, t, k, 3], rec[w, t, k, 4], rec[w, t, k, 5] = math.cos(axis), math.sin(axis), r
+    count[w, t] += 1
+
+
+@njit(cache=True)
+def _residual(rec, par, t_ref, cos_h, sin_h):
+    """(tau, e, jx, jy) of one echo record under par (the reference's ``residuals``)."""
+    tau = rec[0] - t_ref
+    px, py = par[0] + par[2] * tau, par[1] + par[3] * tau
+    dx, dy = px - rec[1], py - rec[2]
+    ax, ay, r = rec[3], rec[4], rec[5]
+    dist = math.sqrt(dx * dx + dy * dy)
+    inside = dx * ax + dy * ay >= dist * cos_h
+    side = 1.0 if ax * dy - ay * dx >= 0.0 else -1.0
+    ex, ey = ax * cos_h - side * ay * sin_h, ay * cos_h + side * ax * sin_h
+    gx, gy = rec[1] + r * ex - px, rec[2] + r * ey - py
+    gd = math.sqrt(gx * gx + gy * gy)
+    inv_d, inv_g = 1.0 / max(dist, 1e-9), 1.0 / max(gd, 1e-9)
+    if inside:
+        return tau, dist - r - par[4], dx * inv_d, dy * inv_d
+    return tau, gd - par[4], -gx * inv_g, -gy * inv_g
+
+
+@njit(cache=True)
+def _normal(recs, wts, par, prior, t_ref, cos_h, sin_h, a, b, jrow):
+    """The normal matrix a (5, 5) and gradient b (5,) of the slot's records recs (K, N_REC)
+    with weights wts (K,) and of the prior about ``prior`` (the reference's ``normal``)."""
+    for i in range(N_PAR):
+        b[i] = 0.0
+        for j in range(N_PAR):
+            a[i, j] = 0.0
+    for k in range(recs.shape[0]):
+        if wts[k] == 0.0:
+            continue  # (the reference adds its zero terms: the sums are the same)
+        tau, e, jx, jy = _residual(recs[k], par, t_ref, cos_h, sin_h)
+        jrow[0], jrow[1], jrow[2], jrow[3], jrow[4] = jx, jy, tau * jx, tau * jy, -1.0
+        for i in range(N_PAR):
+            wi = wts[k] * jrow[i]
+            b[i] += wi * e
+            for j in range(i + 1):
+                a[i, j] += wi * jrow[j]
+    for i in range(N_PAR):
+        b[i] = b[i] + _INFO[i] * (par[i] - prior[i])
+        a[i, i] += _INFO[i]
+        for j in range(i):
+            a[j, i] = a[i, j]
+
+
+@njit(cache=True)
+def _cholesky(a, low):
+    """low (5, 5) the lower Cholesky factor of a with RIDGE on its diagonal."""
+    for j in range(N_PAR):
+        s = a[j, j] + RIDGE
+        for k in range(j):
+            s = s - low[j, k] * low[j, k]
+        d = math.sqrt(max(s, 1e-300))
+        low[j, j] = d
+        for i in range(j + 1, N_PAR):
+            s = a[i, j]
+            for k in range(j):
+                s = s - low[i, k] * low[j, k]
+            low[i, j] = s / d
+
+
+@njit(cache=True)
+def _chol_solve(low, b, y, x):
+    """x with (L Lᵀ) x = b; y is scratch."""
+    for i in range(N_PAR):
+        s = b[i]
+        for k in range(i):
+            s = s - low[i, k] * y[k]
+        y[i] = s / low[i, i]
+    for i in range(N_PAR - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, N_PAR):
+            s = s - low[k, i] * x[k]
+        x[i] = s / low[i, i]
+
+
+@njit(cache=True)
+def _step(par, low, b, y, x):
+    """One Gauss–Newton step of par in place (the reference's ``step``)."""
+    _chol_solve(low, b, y, x)
+    for i in range(N_PAR):
+        x[i] = -x[i]
+    dc, dv, dr = math.hypot(x[0], x[1]), math.hypot(x[2], x[3]), abs(x[4])
+    scale = min(1.0, MAX_STEP[0] / max(dc, 1e-300))
+    scale = min(scale, MAX_STEP[1] / max(dv, 1e-300))
+    scale = min(scale, MAX_STEP[2] / max(dr, 1e-300))
+    for i in range(N_PAR):
+        par[i] = par[i] + scale * x[i]
+    par[4] = min(max(par[4], RADIUS_LIMITS_M[0]), RADIUS_LIMITS_M[1])
+
+
+@njit(cache=True)
+def _weights(recs, t_ref, memory, wts):
+    """wts (K,) each record's fading weight at t_ref, 0 for an empty one."""
+    for k in range(recs.shape[0]):
+        age = t_ref - recs[k, 0]
+        wts[k] = math.exp(-age / memory) if age == age else 0.0
+
+
+@njit(cache=True)
+def _stats(recs, wts, par, t_ref, cos_h, sin_h):
+    """(sw, rss, Σ w tau, Σ w tau², Σ w ux, Σ w uy) of the slot's records at par."""
+    sw = rss = st = stt = sux = suy = 0.0
+    for k in range(recs.shape[0]):
+        if wts[k] == 0.0:
+            continue
+        tau, e, jx, jy = _residual(recs[k], par, t_ref, cos_h, sin_h)
+        w = wts[k]
+        sw += w
+        rss += w * e * e
+        st += w * tau
+        stt += w * tau * tau
+        sux += w * -jx
+        suy += w * -jy
+    return sw, rss, st, stt, sux, suy
+
+
+@njit(cache=True)
+def solve_slot(recs, t_ref, start, prior, pdx, pdy, p, par, out):
+    """The moving circle of one slot's records recs (K, N_REC) given at t_ref: par (5,) the
+    solved (cx, cy, vx, vy, R) from ``start``, with ``prior`` (5,) the prior's means; out (4,)
+    fits, holds, moving (0/1) and the crossing direction for the unit path direction
+    (pdx, pdy)."""
+    a, low = np.empty((N_PAR, N_PAR)), np.zeros((N_PAR, N_PAR))
+    b, y, x, jrow = np.empty(N_PAR), np.empty(N_PAR), np.empty(N_PAR), np.empty(N_PAR)
+    wts = np.empty(recs.shape[0])
+    _weights(recs, t_ref, p[M_MEMORY], wts)
+    cos_h, sin_h = p[M_COS_H], p[M_SIN_H]
+    pri = np.empty(N_PAR)
+    for i in range(N_PAR):
+        par[i] = start[i] if start[i] == start[i] else 0.0
+        pri[i] = prior[i] if prior[i] == prior[i] else 0.0
+    for _ in range(N_ITER):
+        _normal(recs, wts, par, pri, t_ref, cos_h, sin_h, a, b, jrow)
+        _cholesky(a, low)
+        _step(par, low, b, y, x)
+    _normal(recs, wts, par, pri, t_ref, cos_h, sin_h, a, b, jrow)
+    _cholesky(a, low)
+    cov = np.empty((N_PAR, N_PAR))
+    for i in range(N_PAR):
+        for k in range(N_PAR):
+            b[k] = 1.0 if k == i else 0.0
+        _chol_solve(low, b, y, x)
+        for k in range(N_PAR):
+            cov[k, i] = x[k]
+    sw, rss, st, stt, sux, suy = _stats(recs, wts, par, t_ref, cos_h, sin_h)
+    w_safe = max(sw, 1e-300)
+    var = max(rss / max(sw - N_PAR, 1e-9), ECHO_STD_M**2)
+    mean_t = st / w_safe
+    span = math.sqrt(max(stt / w_safe - mean_t * mean_t, 0.0))
+    rms = math.sqrt(rss / w_safe)
+    spread = math.hypot(sux, suy) / w_safe
+    centre_std = math.sqrt(var * max(cov[0, 0] + cov[1, 1], 0.0))
+    speed_std = math.sqrt(var * max(cov[2, 2] + cov[3, 3], 0.0))
+    radius_std = math.sqrt(var * max(cov[4, 4], 0.0))
+    fits = sw >= p[M_MIN_POINTS] and span >= p[M_SPAN]
+    fits = fits and rms < p[M_RESIDUAL] and spread < p[M_ALIGN]
+    holds = fits and centre_std < p[M_STD] and radius_std < p[M_STD]
+    holds = holds and speed_std < p[M_SPEED_STD] and par[4] >= p[M_MIN_R]
+    speed = math.hypot(par[2], par[3])
+    moving = holds and speed > p[M_SPEED] and speed > p[M_SIGMA] * speed_std
+    nx, ny = -pdy, pdx
+    cross = nx * par[2] + ny * par[3]
+    cross_var = var * (nx * nx * cov[2, 2] + 2.0 * nx * ny * cov[2, 3]
+                       + ny * ny * cov[3, 3])  # fmt: skip
+    decided = speed >= p[M_MIN_SPEED] and cross * cross > p[M_DIR_SIGMA] ** 2 * max(cross_var, 0.0)
+    out[0], out[1], out[2] = 1.0 if fits else 0.0, 1.0 if holds else 0.0, 1.0 if moving else 0.0
+    out[3] = (1.0 if cross > 0.0 else (-1.0 if cross < 0.0 else 0.0)) if decided else 0.0
