@@ -354,5 +354,5 @@ def update_motion(
         centre_m=pick(sol["centre"], motion.centre_m, np.nan),
         velocity_m_s=pick(sol["velocity"], motion.velocity_m_s, np.nan),
         radius_m=pick(sol["radius"], motion.radius_m, np.nan),
-        direction=pick(sol["direction"], motion.direction, 0).astype(np.int8),
+        direction=readonly(pick(sol["direction"], motion.direction, 0).astype(np.int8)),
     )  # fmt: skip
