@@ -276,20 +276,9 @@ def update_extent(
     holds = fit.holds & (np.hypot(drift[..., 0], drift[..., 1]) < limit)
     motion = None
     if mo is not None:
-        rec, count = (
-            record(mo, same, rows, sens, slots, sp, ranges, t) if sp is not None
-            else (np.where(same[..., None, None], mo.records, np.nan), np.where(same, mo.count, 0))
-        )  # fmt: skip
-        vel = np.zeros_like(position_m) if velocity_m_s is None else velocity_m_s
-        f2 = fit.fits[..., None]
-        start = (
-            np.where(f2, fit.centre_m, position_m)[..., 0],
-            np.where(f2, fit.centre_m, position_m)[..., 1],
-            np.where(fit.fits, 0.0, vel[..., 0]), np.where(fit.fits, 0.0, vel[..., 1]),
-            np.where(fit.fits, fit.radius_m, cfg.obstacle_radius_m),
-        )  # fmt: skip
-        path_dir = np.asarray(inp.path_dir, dtype=float)
-        motion = update_motion(mo, same, got, rec, count, t, start, path_dir, cfg, min_speed_m_s)
+        echoes = (rows, sens, slots, sp, ranges)
+        motion = _moving(mo, same, got, echoes, t, fit, position_m, velocity_m_s, inp, cfg,
+                         min_speed_m_s)  # fmt: skip
         holds &= ~motion.moving
     return Extent(
         track_id=readonly(np.where(valid, track_id, -1)),
@@ -300,6 +289,33 @@ def update_extent(
         fit=replace(fit, holds=readonly(holds)),
         motion=motion,
     )
+
+
+def _moving(
+    mo: Motion, same: np.ndarray, got: np.ndarray, echoes: tuple, t: np.ndarray, fit: Fit,
+    position_m: np.ndarray, velocity_m_s: np.ndarray | None, inp: TrackerInput, cfg: object,
+    min_speed_m_s: float,
+) -> Motion:  # fmt: skip
+    """The moving fits after an update: the assigned echoes (rows, sens, slots, sensor poses,
+    ranges; poses None without sensors) recorded, and the slots that took echoes solved again,
+    first guess and prior the standing circle where it fits (velocity 0), else the filter's
+    centre and velocity (``velocity_m_s``; None: zero) with R0."""
+    rows, sens, slots, sp, ranges = echoes
+    if sp is not None:
+        rec, count = record(mo, same, rows, sens, slots, sp, ranges, t)
+    else:
+        rec = np.where(same[..., None, None], mo.records, np.nan)
+        count = np.where(same, mo.count, 0)
+    vel = np.zeros_like(position_m) if velocity_m_s is None else velocity_m_s
+    f2 = fit.fits[..., None]
+    centre = np.where(f2, fit.centre_m, position_m)
+    start = (
+        centre[..., 0], centre[..., 1],
+        np.where(fit.fits, 0.0, vel[..., 0]), np.where(fit.fits, 0.0, vel[..., 1]),
+        np.where(fit.fits, fit.radius_m, cfg.obstacle_radius_m),
+    )  # fmt: skip
+    path_dir = np.asarray(inp.path_dir, dtype=float)
+    return update_motion(mo, same, got, rec, count, t, start, path_dir, cfg, min_speed_m_s)
 
 
 def _add_points(
