@@ -38,6 +38,7 @@ import numpy as np
 from mecanav.perception.kalman.motion import (
     Motion,
     centre_at,
+    fresh,
     init_motion,
     record,
     update_motion,
@@ -246,7 +247,7 @@ def update_extent(
     t = np.broadcast_to(world_column(inp.t_s), (n, cap))
     mo = extent.motion
     if mo is not None:
-        use = same & mo.fits & (mo.moving | ~fits)
+        use = same & mo.fits & fresh(mo, t, cfg) & (mo.moving | ~fits)
         centre = np.where(use[..., None], centre_at(mo, t), centre)
         radius = np.where(use, np.clip(mo.radius_m, cfg.extent_min_m, cfg.extent_max_m), radius)
     origin = np.where(same[..., None], extent.origin_m, np.nan_to_num(position_m))
@@ -381,14 +382,16 @@ def with_extent(tracks: Tracks, extent: Extent | None, cfg: object, t_s=None) ->
     fit, mo = extent.fit, extent.motion
     mine = extent.track_id == tracks.track_id
     stand = fit.holds & mine  # empty slots never hold
-    moves = (mo.holds & mine & ~stand) if mo is not None else np.zeros_like(stand)
+    moves = np.zeros_like(stand)
+    if mo is not None:
+        t = np.broadcast_to(world_column(t_s), stand.shape)
+        moves = mo.holds & mine & ~stand
     holds = stand | moves
     if not np.any(holds):
         return replace(tracks, radius_m=r0)
     centre, velocity, radius = fit.centre_m, np.zeros_like(fit.centre_m), fit.radius_m
     direction = np.zeros(holds.shape, dtype=np.int8)
-    if mo is not None and np.any(moves):
-        t = np.broadcast_to(world_column(t_s), holds.shape)
+    if np.any(moves):
         m2 = moves[..., None]
         centre = np.where(m2, centre_at(mo, t), centre)
         velocity = np.where(m2, mo.velocity_m_s, velocity)

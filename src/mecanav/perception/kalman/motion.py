@@ -102,6 +102,12 @@ def init_motion(n_worlds: int, capacity: int, points: int) -> Motion:
     )
 
 
+def fresh(motion: Motion, t_s: np.ndarray, cfg: object) -> np.ndarray:
+    """(N, T) bool: the slots whose circle was solved at most ``extent_moving_coast_s`` before
+    the worlds' times ``t_s`` (N, 1) (a circle carried on longer places no echoes)."""
+    return t_s - motion.t_ref_s <= cfg.extent_moving_coast_s
+
+
 def centre_at(motion: Motion, t_s: np.ndarray) -> np.ndarray:
     """(N, T, 2) each slot's moving centre carried to the worlds' times ``t_s`` (N, 1) [m]."""
     dt = t_s - motion.t_ref_s
@@ -316,7 +322,8 @@ def update_motion(
     t: np.ndarray, start: tuple, path_dir: np.ndarray, cfg: object, min_speed_m_s: float,
 ) -> Motion:  # fmt: skip
     """The fits after an update: solved again on the slots given echoes (``got``), as they were
-    on the others that keep their track, none on the slots that changed.
+    on the others that keep their track (but no longer fitting once ``extent_moving_coast_s``
+    old), none on the slots that changed.
 
     Args:
         motion: The previous fits.
@@ -329,8 +336,9 @@ def update_motion(
         cfg: The tracker's options.
         min_speed_m_s: Slower circles have crossing direction 0 [m/s].
     """
+    recent = fresh(motion, t, cfg)
     keep = same & ~got
-    prev_ok = same & motion.fits
+    prev_ok = same & recent & motion.fits
     c_now = centre_at(motion, t)
     guess = (
         np.where(prev_ok, c_now[..., 0], start[0]), np.where(prev_ok, c_now[..., 1], start[1]),
@@ -347,7 +355,7 @@ def update_motion(
 
     return Motion(
         records=readonly(rec), count=readonly(count),
-        fits=pick(sol["fits"], motion.fits, False),
+        fits=pick(sol["fits"], motion.fits & recent, False),
         holds=pick(sol["holds"], motion.holds, False),
         moving=pick(sol["moving"], motion.moving, False),
         t_ref_s=pick(t, motion.t_ref_s, np.nan),

@@ -131,6 +131,10 @@ class KalmanOptions(SonarTrackerOptions):
     extent_moving_span_s: float = bounded(0.25, "[0, 60]", "s")
     """The moving fit holds only with its echoes spread over at least this in time (standard
     deviation of their times, faded) [s]."""
+    extent_moving_coast_s: float = bounded(0.5, "(0, 60]", "s")
+    """A moving circle that took no echo for longer than this no longer places the echoes nor
+    starts the next fit (the filter's centre does) [s]: carried on at a wrong velocity, its rim
+    would leave the disc and no echo would come to it again. A held circle is still reported."""
     extent_speed_std_m_s: float = bounded(0.1, "(0, 10]", "m/s")
     """The moving fit holds only with a standard deviation of its velocity below this [m/s]."""
     extent_moving_min_m: float = bounded(0.12, "(0, 10]", "m")

@@ -18,8 +18,8 @@ from mecanav.perception.kalman.compiled.motion import record_echo, solve_slot
 
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
-    E_MAX_R, E_SPAN, E_DRIFT, N_EXTENT,
-) = range(13)  # fmt: skip
+    E_MAX_R, E_SPAN, E_DRIFT, E_COAST, N_EXTENT,
+) = range(14)  # fmt: skip
 """Indices of the options in the kernel's parameter vector (:func:`extent_params`)."""
 
 
@@ -35,6 +35,7 @@ def extent_params(cfg: object) -> np.ndarray:
         cfg.extent_max_alignment, cfg.extent_min_m, cfg.extent_max_m
     )  # fmt: skip
     p[E_SPAN], p[E_DRIFT] = cfg.extent_min_span_s, cfg.extent_max_drift_m_s
+    p[E_COAST] = cfg.extent_moving_coast_s
     return p
 
 
@@ -189,8 +190,14 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
         cx[t] = prev_centre[w, t, 0] if holds else position[w, t, 0]
         cy[t] = prev_centre[w, t, 1] if holds else position[w, t, 1]
         rr[t] = prev_radius[w, t] if holds else p[E_R0]
-        if moving_on and same and m_fits[w, t] and (m_moving[w, t] or not holds):
-            dt = t_s[w] - m_tref[w, t]
+        dt = t_s[w] - m_tref[w, t]
+        if (
+            moving_on
+            and same
+            and m_fits[w, t]
+            and dt <= p[E_COAST]
+            and (m_moving[w, t] or not holds)
+        ):
             cx[t] = m_centre[w, t, 0] + m_vel[w, t, 0] * dt
             cy[t] = m_centre[w, t, 1] + m_vel[w, t, 1] * dt
             rr[t] = min(max(m_rad[w, t], p[E_MIN_R]), p[E_MAX_R])
@@ -241,8 +248,8 @@ def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, ve
         else:
             prior[0], prior[1] = position[w, t, 0], position[w, t, 1]
             prior[2], prior[3], prior[4] = velocity[w, t, 0], velocity[w, t, 1], p[E_R0]
-        if same and m_fits[w, t]:
-            dt = t_s[w] - m_tref[w, t]
+        dt = t_s[w] - m_tref[w, t]
+        if same and m_fits[w, t] and dt <= p[E_COAST]:
             start[0] = m_centre[w, t, 0] + m_vel[w, t, 0] * dt
             start[1] = m_centre[w, t, 1] + m_vel[w, t, 1] * dt
             start[2], start[3], start[4] = m_vel[w, t, 0], m_vel[w, t, 1], m_rad[w, t]
@@ -255,7 +262,9 @@ def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, ve
         o_centre[w, t, 0], o_centre[w, t, 1], o_rad[w, t] = par[0], par[1], par[4]
         o_vel[w, t, 0], o_vel[w, t, 1] = par[2], par[3]
     elif same:
-        o_fits[w, t], o_holds[w, t], o_moving[w, t] = m_fits[w, t], m_holds[w, t], m_moving[w, t]
+        recent = t_s[w] - m_tref[w, t] <= p[E_COAST]
+        o_fits[w, t], o_holds[w, t] = m_fits[w, t] and recent, m_holds[w, t]
+        o_moving[w, t] = m_moving[w, t]
         o_tref[w, t], o_dir[w, t], o_rad[w, t] = m_tref[w, t], m_dir[w, t], m_rad[w, t]
         for j in range(2):
             o_centre[w, t, j], o_vel[w, t, j] = m_centre[w, t, j], m_vel[w, t, j]
