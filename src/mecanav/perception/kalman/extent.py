@@ -224,7 +224,8 @@ def update_extent(
     Args:
         extent: The previous fits (None: none); where a circle fits its points, it is the
             centre echoes are placed toward and the rim they are gated on (a moving circle
-            that fits where no standing one does, or that moves, carried to the update's time).
+            that holds where no standing one fits, or that moves, carried to the update's time,
+            if solved at most ``extent_moving_coast_s`` before).
         track_id: (N, T) the filter's new track ids.
         position_m: (N, T, 2) the filter's new centres [m].
         inp: The update's input.
@@ -247,7 +248,7 @@ def update_extent(
     t = np.broadcast_to(world_column(inp.t_s), (n, cap))
     mo = extent.motion
     if mo is not None:
-        use = same & mo.fits & fresh(mo, t, cfg) & (mo.moving | ~fits)
+        use = same & mo.holds & fresh(mo, t, cfg) & (mo.moving | ~fits)
         centre = np.where(use[..., None], centre_at(mo, t), centre)
         radius = np.where(use, np.clip(mo.radius_m, cfg.extent_min_m, cfg.extent_max_m), radius)
     origin = np.where(same[..., None], extent.origin_m, np.nan_to_num(position_m))
@@ -385,7 +386,7 @@ def with_extent(tracks: Tracks, extent: Extent | None, cfg: object, t_s=None) ->
     moves = np.zeros_like(stand)
     if mo is not None:
         t = np.broadcast_to(world_column(t_s), stand.shape)
-        moves = mo.holds & mine & ~stand
+        moves = mo.holds & mine & ~stand & (t - mo.t_ref_s <= cfg.extent_moving_report_s)
     holds = stand | moves
     if not np.any(holds):
         return replace(tracks, radius_m=r0)

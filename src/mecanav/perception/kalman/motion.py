@@ -18,7 +18,7 @@ The fit starts from the slot's previous moving circle (carried to the update's t
 from the standing circle where one fits, else from the filter's centre, velocity and R0. It
 holds where it has at least ``extent_min_points`` (faded) echoes spread over at least
 ``extent_moving_span_s``, an RMS residual below ``extent_residual_m``, standard deviations of the
-centre and the radius below ``extent_std_m`` and of the velocity below
+centre and the radius below ``extent_moving_std_m`` and of the velocity below
 ``extent_speed_std_m_s``, echoes over enough of the rim (in the disc's own frame) and a radius
 of at least ``extent_moving_min_m``. A standing disc is the case v = 0; a held moving circle
 whose speed exceeds ``extent_moving_speed_m_s`` and ``extent_moving_sigma`` of its standard
@@ -294,7 +294,7 @@ def solve_motion(rec: np.ndarray, t_ref: np.ndarray, start: tuple, prior: tuple,
     rad = par[4]
     fits = (sw >= cfg.extent_min_points) & (span >= cfg.extent_moving_span_s)
     fits &= (rms < cfg.extent_residual_m) & (spread < cfg.extent_max_alignment)
-    holds = fits & (centre_std < cfg.extent_std_m) & (radius_std < cfg.extent_std_m)
+    holds = fits & (centre_std < cfg.extent_moving_std_m) & (radius_std < cfg.extent_moving_std_m)
     holds &= (speed_std < cfg.extent_speed_std_m_s) & (rad >= cfg.extent_moving_min_m)
     speed = np.hypot(par[2], par[3])
     moving = holds & (speed > cfg.extent_moving_speed_m_s)

@@ -134,9 +134,16 @@ class KalmanOptions(SonarTrackerOptions):
     extent_moving_coast_s: float = bounded(0.5, "(0, 60]", "s")
     """A moving circle that took no echo for longer than this no longer places the echoes nor
     starts the next fit (the filter's centre does) [s]: carried on at a wrong velocity, its rim
-    would leave the disc and no echo would come to it again. A held circle is still reported."""
+    would leave the disc and no echo would come to it again."""
+    extent_moving_report_s: float = bounded(1.0, "(0, 60]", "s")
+    """A held moving circle is reported for at most this after the update that solved it [s]
+    (then the filter's table again: a disc out of every cone is still predicted for a while, a
+    wrong circle that no echo corrects does not stay)."""
+    extent_moving_std_m: float = bounded(0.05, "(0, 10]", "m")
+    """The moving fit holds only with standard deviations of its centre and of its radius
+    below this [m] ..."""
     extent_speed_std_m_s: float = bounded(0.1, "(0, 10]", "m/s")
-    """The moving fit holds only with a standard deviation of its velocity below this [m/s]."""
+    """... and of its velocity below this [m/s]."""
     extent_moving_min_m: float = bounded(0.12, "(0, 10]", "m")
     """... and a radius of at least this [m]."""
     extent_moving_speed_m_s: float = bounded(0.1, "[0, 10]", "m/s")

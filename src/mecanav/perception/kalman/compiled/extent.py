@@ -18,8 +18,8 @@ from mecanav.perception.kalman.compiled.motion import record_echo, solve_slot
 
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
-    E_MAX_R, E_SPAN, E_DRIFT, E_COAST, N_EXTENT,
-) = range(14)  # fmt: skip
+    E_MAX_R, E_SPAN, E_DRIFT, E_COAST, E_REPORT, N_EXTENT,
+) = range(15)  # fmt: skip
 """Indices of the options in the kernel's parameter vector (:func:`extent_params`)."""
 
 
@@ -35,7 +35,7 @@ def extent_params(cfg: object) -> np.ndarray:
         cfg.extent_max_alignment, cfg.extent_min_m, cfg.extent_max_m
     )  # fmt: skip
     p[E_SPAN], p[E_DRIFT] = cfg.extent_min_span_s, cfg.extent_max_drift_m_s
-    p[E_COAST] = cfg.extent_moving_coast_s
+    p[E_COAST], p[E_REPORT] = cfg.extent_moving_coast_s, cfg.extent_moving_report_s
     return p
 
 
@@ -179,8 +179,9 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
            drift, rec, count, cx, cy, rr, got, steps):  # fmt: skip
     """World w's slots carried over (or started anew), and the centre and rim each one's
     echoes are placed toward: the standing circle where it fits, the moving circle carried
-    to t_s where it fits and moves or no standing one fits, else the filter's centre and R0."""
-    m_rec, m_count, m_fits, m_moving, m_tref, m_centre, m_vel, m_rad = m_in
+    to t_s where it holds (solved at most ``extent_moving_coast_s`` ago) and moves or no
+    standing one fits, else the filter's centre and R0."""
+    m_rec, m_count, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad = m_in
     for t in range(track_id.shape[1]):
         valid = track_id[w, t] >= 0
         same = valid and prev_id[w, t] == track_id[w, t]
@@ -194,7 +195,7 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
         if (
             moving_on
             and same
-            and m_fits[w, t]
+            and m_holds[w, t]
             and dt <= p[E_COAST]
             and (m_moving[w, t] or not holds)
         ):
@@ -314,7 +315,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
     best = np.empty(n_s, dtype=np.int64)
     qx, qy = np.empty(n_s), np.empty(n_s)
     got = np.zeros(cap, dtype=np.bool_)
-    m_in4 = (m_in[0], m_in[1], m_in[2], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
+    m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
     rec, count = np.full(m_in[0].shape, np.nan), np.zeros((n, cap), dtype=np.int64)
     m_out = (
         np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
@@ -358,6 +359,7 @@ def _circles(w, track_id, fit_id, holds, centre, radius, m_in, t_s, p, c_hold, c
         mine = fit_id[w, j] == track_id[w, j]
         stand = holds[w, j] and mine
         moves = m_holds.shape[0] > 0 and m_holds[w, j] and mine and not stand
+        moves = moves and t_s[w] - m_tref[w, j] <= p[E_REPORT]
         c_hold[j] = stand or moves
         if stand:
             c_xy[j, 0], c_xy[j, 1], c_v[j, 0], c_v[j, 1] = (

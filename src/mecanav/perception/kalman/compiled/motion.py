@@ -42,7 +42,7 @@ def motion_params(cfg: object, min_speed_m_s: float) -> np.ndarray:
     p[M_COS_H], p[M_SIN_H], p[M_MEMORY] = math.cos(half), math.sin(half), cfg.extent_memory_s
     p[M_MIN_POINTS], p[M_SPAN] = cfg.extent_min_points, cfg.extent_moving_span_s
     p[M_RESIDUAL], p[M_ALIGN], p[M_STD] = (
-        cfg.extent_residual_m, cfg.extent_max_alignment, cfg.extent_std_m
+        cfg.extent_residual_m, cfg.extent_max_alignment, cfg.extent_moving_std_m
     )  # fmt: skip
     p[M_SPEED_STD], p[M_MIN_R] = cfg.extent_speed_std_m_s, cfg.extent_moving_min_m
     p[M_SPEED], p[M_SIGMA] = cfg.extent_moving_speed_m_s, cfg.extent_moving_sigma
