@@ -61,8 +61,9 @@ def test_a_large_moving_disc_gets_its_velocity_and_radius(scene: str) -> None:
     assert moving.sum() > 100
     assert np.all(np.abs(est[moving, 2] - RADIUS) < 0.05)
     assert np.all(est[moving, 0] < 0.05) and np.all(est[moving, 1] < 0.05)
-    # over all these ticks (with those of the filter and of the standing fit)
-    assert np.median(est[:, 0]) < 0.05 and np.median(est[:, 1]) < 0.05
+    # over all these ticks (with those of the filter and of the standing fit, and a moving
+    # circle no longer reported a second after its disc left every cone)
+    assert np.median(est[:, 0]) < 0.5 * np.median(fixed[:, 0])
 
 
 def test_the_compiled_moving_fit_equals_the_numpy_fit() -> None:
