@@ -17,7 +17,8 @@ The modules, one concept each:
 - :mod:`~mecanav.perception.kalman.compiled.lifecycle`: prediction, silent cones, merging;
 - :mod:`~mecanav.perception.kalman.compiled.update`: the rounds and the whole update;
 - :mod:`~mecanav.perception.kalman.compiled.table`: the track table;
-- :mod:`~mecanav.perception.kalman.compiled.extent`: the tracks' circle fits.
+- :mod:`~mecanav.perception.kalman.compiled.extent`: the tracks' circle fits;
+- :mod:`~mecanav.perception.kalman.compiled.motion`: the moving-circle fit of one slot.
 
 Every kernel takes one array type per argument (the state's read-only C-contiguous arrays,
 the inputs as writable C-contiguous copies where they are not), so that it compiles once;
