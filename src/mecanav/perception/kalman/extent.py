@@ -90,6 +90,9 @@ class Extent:
     motion: Motion | None = None
     """The moving-circle fits (:mod:`mecanav.perception.kalman.motion`), None without
     ``extent_moving``."""
+    any_held: bool = False
+    """Whether a standing or a moving circle holds on some slot (else the table is the
+    filter's, and is built without looking at the fits)."""
 
 
 def init_extent(n_worlds: int, capacity: int, cfg: object | None = None) -> Extent:
@@ -290,6 +293,7 @@ def update_extent(
         drift_m_s=readonly(drift),
         fit=replace(fit, holds=readonly(holds)),
         motion=motion,
+        any_held=bool(np.any(holds) or (motion is not None and np.any(motion.holds))),
     )
 
 
@@ -378,7 +382,7 @@ def with_extent(tracks: Tracks, extent: Extent | None, cfg: object, t_s=None) ->
         The table; its radius is R0 on the slots where no fit holds.
     """
     r0 = assumed_radius(tracks.track_id, cfg.obstacle_radius_m)
-    if extent is None:
+    if extent is None or not extent.any_held:
         return replace(tracks, radius_m=r0)
     fit, mo = extent.fit, extent.motion
     mine = extent.track_id == tracks.track_id

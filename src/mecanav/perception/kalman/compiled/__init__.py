@@ -210,7 +210,10 @@ def update_fits(
     if not track_id.flags.writeable and np.array_equal(new_id, track_id):
         new_id = track_id  # the state's own ids: the next update's check is then one `is`
     motion = Motion(*(readonly(a) for a in m_out)) if moving_on else None
-    return Extent(new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius), motion)
+    held = bool(holds.any() or (moving_on and motion.holds.any()))
+    return Extent(
+        new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius), motion, held
+    )
 
 
 _NO_MOTION = tuple(
@@ -227,12 +230,9 @@ def table_with_fits(
 ) -> Tracks:  # fmt: skip
     """:func:`mecanav.perception.kalman.extent.with_extent` by the kernel, for a table that
     carries the assumed radius column already (as the tracker's own table does)."""
-    if extent is None:
+    if extent is None or not extent.any_held:
         return tracks
-    mo = extent.motion
-    if not np.any(extent.fit.holds) and (mo is None or not np.any(mo.holds)):
-        return tracks
-    f, n = extent.fit, tracks.track_id.shape[0]
+    f, mo, n = extent.fit, extent.motion, tracks.track_id.shape[0]
     m_in = _NO_MOTION if mo is None else tuple(_frozen(a) for a in (
         mo.holds, mo.t_ref_s, mo.centre_m, mo.velocity_m_s, mo.radius_m, mo.direction,
     ))  # fmt: skip
@@ -240,7 +240,8 @@ def table_with_fits(
         _frozen(tracks.track_id), _frozen(tracks.position_m), _frozen(tracks.velocity_m_s),
         _frozen(tracks.direction), _frozen(extent.track_id), _frozen(f.holds),
         _frozen(f.centre_m), _frozen(f.radius_m), float(cfg.obstacle_radius_m), m_in,
-        np.array(np.broadcast_to(np.asarray(t_s, dtype=float), (n,))), data.extent,
+        np.full(n, float(t_s)) if np.ndim(t_s) == 0 else np.array(t_s, dtype=float),
+        data.extent,
     )  # fmt: skip
     position, velocity, direction, radius = (readonly(a) for a in out)
     t = tracks  # (built directly: dataclasses.replace costs more per tick)
