@@ -190,7 +190,7 @@ def update_fits(
     fired = np.broadcast_to(np.asarray(rd.fired, dtype=bool), rd.ranges_m.shape)
     f, mo = extent.fit, extent.motion
     moving_on = mo is not None
-    m = mo if moving_on else init_motion(n, track_id.shape[1], 1)
+    m = mo if moving_on else _no_motion(n, track_id.shape[1])
     m_in = tuple(_frozen(a) for a in (
         m.records, m.count, m.fits, m.holds, m.moving, m.t_ref_s, m.centre_m, m.velocity_m_s,
         m.radius_m, m.direction,
@@ -214,6 +214,19 @@ def update_fits(
     return Extent(
         new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius), motion, held
     )
+
+
+_EMPTY_MOTION: dict[tuple[int, int], Motion] = {}
+"""Empty moving fits (buffers of one echo) by (worlds, slots), passed to the kernel when the
+moving fit is off (it reads them but writes nothing the tracker keeps)."""
+
+
+def _no_motion(n_worlds: int, capacity: int) -> Motion:
+    """The empty moving fits of that shape (made once)."""
+    key = (n_worlds, capacity)
+    if key not in _EMPTY_MOTION:
+        _EMPTY_MOTION[key] = init_motion(n_worlds, capacity, 1)
+    return _EMPTY_MOTION[key]
 
 
 _NO_MOTION = tuple(
