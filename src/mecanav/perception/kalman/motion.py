@@ -157,9 +157,9 @@ def residuals(par: tuple, rec: np.ndarray, t_ref: np.ndarray, cos_h: float, sin_
 
     Returns:
         (tau, e, jx, jy, ux, uy) (N, T, K): the echo's time from t_ref [s], its residual [m]
-        (model minus nothing: the distance of the placed echo point from the rim), the
-        residual's gradient in the centre at the echo's time, and the unit direction from that
-        centre to the echo point.
+        (the signed distance of the echo, placed toward the centre at its time, from the rim),
+        the residual's gradient in that centre, and the unit direction from that centre to the
+        echo point.
     """
     cx, cy, vx, vy, rad = (a[..., None] for a in par)
     tau = rec[..., 0] - t_ref[..., None]
@@ -261,7 +261,8 @@ def solve_motion(rec: np.ndarray, t_ref: np.ndarray, start: tuple, prior: tuple,
 
     Returns:
         Arrays (N, T) fits, holds, moving, direction and (N, T, 2) centre, velocity, (N, T)
-        radius.
+        radius; under "stats", the (N, T) quantities the conditions test (points, span, rms,
+        spread, centre_std, speed_std, radius_std).
     """
     half = 0.5 * cfg.fov_rad
     cos_h, sin_h = math.cos(half), math.sin(half)
