@@ -27,12 +27,13 @@ from mecanav.perception.kalman.motion import (
 
 (
     M_COS_H, M_SIN_H, M_MEMORY, M_MIN_POINTS, M_SPAN, M_RESIDUAL, M_ALIGN, M_STD, M_SPEED_STD,
-    M_MIN_R, M_SPEED, M_SIGMA, M_DIR_SIGMA, M_MIN_SPEED, N_MOTION,
-) = range(15)  # fmt: skip
-"""Indices of the options in the moving fit's parameter vector (:func:`motion_params`)."""
-
-_INFO = np.array([(ECHO_STD_M / s) ** 2 for s in PRIOR_STD])
-"""The prior's information per unknown, in units of echoes (as the reference computes it)."""
+    M_MIN_R, M_SPEED, M_SIGMA, M_DIR_SIGMA, M_MIN_SPEED, M_ITER, M_RIDGE, M_ECHO_VAR,
+    M_STEP_C, M_STEP_V, M_STEP_R, M_R_LOW, M_R_HIGH, M_INFO,
+) = range(23)  # fmt: skip
+"""Indices of the options and of the reference's constants in the moving fit's parameter
+vector (:func:`motion_params`; the constants pass through it, so that the kernels' disk cache
+never keeps old ones); M_INFO is the first of N_PAR: the prior's information per unknown."""
+N_MOTION = M_INFO + N_PAR
 
 
 def motion_params(cfg: object, min_speed_m_s: float) -> np.ndarray:
@@ -47,6 +48,11 @@ def motion_params(cfg: object, min_speed_m_s: float) -> np.ndarray:
     p[M_SPEED_STD], p[M_MIN_R] = cfg.extent_speed_std_m_s, cfg.extent_moving_min_m
     p[M_SPEED], p[M_SIGMA] = cfg.extent_moving_speed_m_s, cfg.extent_moving_sigma
     p[M_DIR_SIGMA], p[M_MIN_SPEED] = cfg.direction_sigma, min_speed_m_s
+    p[M_ITER], p[M_RIDGE], p[M_ECHO_VAR] = N_ITER, RIDGE, ECHO_STD_M**2
+    p[M_STEP_C], p[M_STEP_V], p[M_STEP_R] = MAX_STEP
+    p[M_R_LOW], p[M_R_HIGH] = RADIUS_LIMITS_M
+    # the prior's information in units of echoes, computed as the reference computes it
+    p[M_INFO : M_INFO + N_PAR] = [(ECHO_STD_M / s) ** 2 for s in PRIOR_STD]
     return p
 
 
@@ -80,9 +86,10 @@ def _residual(rec, par, t_ref, cos_h, sin_h):
 
 
 @njit(cache=True)
-def _normal(recs, wts, par, prior, t_ref, cos_h, sin_h, a, b, jrow):
+def _normal(recs, wts, par, prior, t_ref, cos_h, sin_h, a, b, jrow, p):
     """The normal matrix a (5, 5) and gradient b (5,) of the slot's records recs (K, N_REC)
-    with weights wts (K,) and of the prior about ``prior`` (the reference's ``normal``)."""
+    with weights wts (K,) and of the prior about ``prior`` (the reference's ``normal``; p the
+    parameter vector)."""
     for i in range(N_PAR):
         b[i] = 0.0
         for j in range(N_PAR):
@@ -98,17 +105,17 @@ def _normal(recs, wts, par, prior, t_ref, cos_h, sin_h, a, b, jrow):
             for j in range(i + 1):
                 a[i, j] += wi * jrow[j]
     for i in range(N_PAR):
-        b[i] = b[i] + _INFO[i] * (par[i] - prior[i])
-        a[i, i] += _INFO[i]
+        b[i] = b[i] + p[M_INFO + i] * (par[i] - prior[i])
+        a[i, i] += p[M_INFO + i]
         for j in range(i):
             a[j, i] = a[i, j]
 
 
 @njit(cache=True)
-def _cholesky(a, low):
-    """low (5, 5) the lower Cholesky factor of a with RIDGE on its diagonal."""
+def _cholesky(a, low, ridge):
+    """low (5, 5) the lower Cholesky factor of a with ``ridge`` on its diagonal."""
     for j in range(N_PAR):
-        s = a[j, j] + RIDGE
+        s = a[j, j] + ridge
         for k in range(j):
             s = s - low[j, k] * low[j, k]
         d = math.sqrt(max(s, 1e-300))
@@ -136,18 +143,18 @@ def _chol_solve(low, b, y, x):
 
 
 @njit(cache=True)
-def _step(par, low, b, y, x):
+def _step(par, low, b, y, x, p):
     """One Gauss–Newton step of par in place (the reference's ``step``)."""
     _chol_solve(low, b, y, x)
     for i in range(N_PAR):
         x[i] = -x[i]
     dc, dv, dr = math.hypot(x[0], x[1]), math.hypot(x[2], x[3]), abs(x[4])
-    scale = min(1.0, MAX_STEP[0] / max(dc, 1e-300))
-    scale = min(scale, MAX_STEP[1] / max(dv, 1e-300))
-    scale = min(scale, MAX_STEP[2] / max(dr, 1e-300))
+    scale = min(1.0, p[M_STEP_C] / max(dc, 1e-300))
+    scale = min(scale, p[M_STEP_V] / max(dv, 1e-300))
+    scale = min(scale, p[M_STEP_R] / max(dr, 1e-300))
     for i in range(N_PAR):
         par[i] = par[i] + scale * x[i]
-    par[4] = min(max(par[4], RADIUS_LIMITS_M[0]), RADIUS_LIMITS_M[1])
+    par[4] = min(max(par[4], p[M_R_LOW]), p[M_R_HIGH])
 
 
 @njit(cache=True)
@@ -191,12 +198,12 @@ def solve_slot(recs, t_ref, start, prior, pdx, pdy, p, par, out):
     for i in range(N_PAR):
         par[i] = start[i] if start[i] == start[i] else 0.0
         pri[i] = prior[i] if prior[i] == prior[i] else 0.0
-    for _ in range(N_ITER):
-        _normal(recs, wts, par, pri, t_ref, cos_h, sin_h, a, b, jrow)
-        _cholesky(a, low)
-        _step(par, low, b, y, x)
-    _normal(recs, wts, par, pri, t_ref, cos_h, sin_h, a, b, jrow)
-    _cholesky(a, low)
+    for _ in range(int(p[M_ITER])):
+        _normal(recs, wts, par, pri, t_ref, cos_h, sin_h, a, b, jrow, p)
+        _cholesky(a, low, p[M_RIDGE])
+        _step(par, low, b, y, x, p)
+    _normal(recs, wts, par, pri, t_ref, cos_h, sin_h, a, b, jrow, p)
+    _cholesky(a, low, p[M_RIDGE])
     cov = np.empty((N_PAR, N_PAR))
     for i in range(N_PAR):
         for k in range(N_PAR):
@@ -206,7 +213,7 @@ def solve_slot(recs, t_ref, start, prior, pdx, pdy, p, par, out):
             cov[k, i] = x[k]
     sw, rss, st, stt, sux, suy = _stats(recs, wts, par, t_ref, cos_h, sin_h)
     w_safe = max(sw, 1e-300)
-    var = max(rss / max(sw - N_PAR, 1e-9), ECHO_STD_M**2)
+    var = max(rss / max(sw - N_PAR, 1e-9), p[M_ECHO_VAR])
     mean_t = st / w_safe
     span = math.sqrt(max(stt / w_safe - mean_t * mean_t, 0.0))
     rms = math.sqrt(rss / w_safe)
