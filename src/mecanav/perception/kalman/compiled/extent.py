@@ -217,6 +217,10 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
             x0, y0 = position[w, t, 0], position[w, t, 1]
             origin[w, t, 0] = x0 if x0 == x0 else 0.0
             origin[w, t, 1] = y0 if y0 == y0 else 0.0
+        if not same or not moving_on:  # an empty buffer (the kernel's is allocated unset)
+            for k in range(rec.shape[2]):
+                for j in range(rec.shape[3]):
+                    rec[w, t, k, j] = np.nan
         got[t] = False
         steps[t] = 0.0
 
@@ -316,7 +320,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
     qx, qy = np.empty(n_s), np.empty(n_s)
     got = np.zeros(cap, dtype=np.bool_)
     m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
-    rec, count = np.full(m_in[0].shape, np.nan), np.zeros((n, cap), dtype=np.int64)
+    rec, count = np.empty(m_in[0].shape), np.zeros((n, cap), dtype=np.int64)  # (see _setup)
     m_out = (
         np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
         np.zeros((n, cap), dtype=np.bool_), np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
