@@ -192,14 +192,25 @@ def echo_free(
     return ~(np.any(inside & near[:, None, :], axis=2) & moving)
 
 
-def path_side(points: np.ndarray, xy: np.ndarray) -> np.ndarray:
+def path_side(
+    points: np.ndarray, xy: np.ndarray, held: np.ndarray | None = None, hold_m: float = 0.0
+) -> np.ndarray:
     """(N,) +1 where xy (N, 2) lies left of the path polyline points (P, 2) at its nearest
-    segment, -1 right (an obstacle's side of the path, whatever way the robot faces)."""
+    segment, -1 right (an obstacle's side of the path, whatever way the robot faces).
+
+    ``held`` (N,) is the ORDER_KEYS index a world already avoids with (-1: none): a side-based
+    order (index 2 and up: even left, odd right) keeps its side where xy lies less than
+    ``hold_m`` [m] from the path."""
     a, d = points[:-1], np.diff(points, axis=0)
     rel = xy[:, None, :] - a[None]
     t = np.clip(np.sum(rel * d, axis=2) / np.sum(d * d, axis=1), 0.0, 1.0)
     gap = rel - t[..., None] * d
-    k = np.argmin(np.hypot(gap[..., 0], gap[..., 1]), axis=1)
+    dist = np.hypot(gap[..., 0], gap[..., 1])
+    k = np.argmin(dist, axis=1)
     rows = np.arange(len(xy))
     cross = d[k, 0] * rel[rows, k, 1] - d[k, 1] * rel[rows, k, 0]
-    return np.where(cross > 0, 1.0, -1.0)
+    side = np.where(cross > 0, 1.0, -1.0)
+    if held is None:
+        return side
+    keep = (held >= 2) & (dist[rows, k] < hold_m)
+    return np.where(keep, np.where(held % 2 == 0, 1.0, -1.0), side)

@@ -154,6 +154,7 @@ class PriorityPlanner:
         self.straight_index = names.index(0.0)
         self.speed = context.reference.speed_m_s
         self.safe_m = context.params.radius_m + options.obstacle_radius_m + options.clearance_m
+        self.side_hold_m = getattr(options, "side_hold_m", 0.0)  # [m], 0: sides never held
         self.track_radius = getattr(options, "track_radius", "assumed") == "reported"
         """Each track keeps its reported radius clear (else ``obstacle_radius_m``)."""
         self.echo_safe_m = context.params.radius_m + options.clearance_m + options.echo_extra_m
@@ -453,14 +454,16 @@ class PriorityPlanner:
         pos: np.ndarray,
         direction: np.ndarray,
         normal: np.ndarray,
+        held: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(N,) index into ORDER_KEYS for the threatening track's crossing direction."""
+        """(N,) index into ORDER_KEYS for the threatening track's crossing direction; ``held``
+        (N,): the order of each world already avoiding (-1: none, see ``side_hold_m``)."""
         n = inp.pose.shape[0]
         if pos.shape[1] == 0:
             return np.full(n, 2)
         rows = np.arange(n)
         d = direction[rows, threat]
-        side = geo.path_side(self.ctx.reference.points_m, pos[rows, threat])
+        side = geo.path_side(self.ctx.reference.points_m, pos[rows, threat], held, self.side_hold_m)
         young = inp.tracks.age_s[rows, threat] < self.o.min_track_age_s
         d = np.where(young, 0, d)  # a direction from a track this young is not yet trusted
         still = np.where(young, np.where(side > 0, 4, 5), np.where(side > 0, 2, 3))
@@ -535,7 +538,8 @@ class PriorityPlanner:
         due = engaged & ((s.held_s >= self.o.min_hold_s) | ~still_ok)
         rechoose = start | due
         fresh = rechoose & triggered  # the threat's crossing direction as it is estimated now
-        order = np.where(fresh, self._order_for(inp, threat, pos, direction, normal), s.order)
+        kept = np.where(engaged, s.order, -1)
+        order = np.where(fresh, self._order_for(inp, threat, pos, direction, normal, kept), s.order)
         choice = np.where(rechoose, self._choose(order, feasible, score), s.choice)
         changed = rechoose & ((choice != s.choice) | start)
         held = np.where(changed, 0.0, s.held_s + dt)

@@ -27,8 +27,8 @@ from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
     P_SPEED, P_SAFE, P_ECHO_SAFE, P_RETURN_SPEED, P_HORIZON, P_TRIGGER, P_TRIGGER_SAFE,
     P_MIN_AGE, P_STATIC_SPEED, P_ECHO_MARGIN, P_ECHO_CONE, P_ECHO_RANGE, P_SWITCH, P_MIN_HOLD,
     P_MAX_OFFSET, P_DV, P_DV_RATE, P_DT, P_RADIUS, P_OBSTACLE_RADIUS, P_ESCAPE_GAP, P_ESCAPE_AGE,
-    P_DURATION, P_MOUNT_RADIUS, N_PARAMS,
-) = range(25)  # fmt: skip
+    P_DURATION, P_MOUNT_RADIUS, P_SIDE_HOLD, N_PARAMS,
+) = range(26)  # fmt: skip
 """Indices of the float parameters (see ``PriorityPlanner._kernel_params``)."""
 
 (
@@ -217,7 +217,8 @@ def _triggered(w, pose, ux, uy, obj, n_tracks, closest, when, age, prm, flg, wor
 
 @njit(cache=True)
 def _path_side(points, x, y):
-    """+1 where (x, y) lies left of the path polyline at its nearest segment, else -1."""
+    """+1 where (x, y) lies left of the path polyline at its nearest segment, else -1, and
+    its distance from that segment [m]."""
     best, cross = np.inf, 0.0
     for j in range(points.shape[0] - 1):
         ax, ay = points[j, 0], points[j, 1]
@@ -226,18 +227,22 @@ def _path_side(points, x, y):
         t = _clip((rx * dx + ry * dy) / (dx * dx + dy * dy), 0.0, 1.0)
         dist = math.hypot(rx - t * dx, ry - t * dy)
         if dist != dist:
-            return 1.0 if dx * ry - dy * rx > 0.0 else -1.0
+            return (1.0 if dx * ry - dy * rx > 0.0 else -1.0), dist
         if j == 0 or dist < best:
             best, cross = dist, dx * ry - dy * rx
-    return 1.0 if cross > 0.0 else -1.0
+    return (1.0 if cross > 0.0 else -1.0), best
 
 
 @njit(cache=True)
-def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks):
-    """Index into ORDER_KEYS for the threatening track's crossing direction (or its side)."""
+def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks, held):
+    """Index into ORDER_KEYS for the threatening track's crossing direction (or its side);
+    ``held`` (-1: none) is the order of a world already avoiding, whose side a track within
+    ``side_hold_m`` of the path keeps."""
     if n_tracks == 0:
         return 2
-    side = _path_side(points, obj[threat, 0], obj[threat, 1])
+    side, dist = _path_side(points, obj[threat, 0], obj[threat, 1])
+    if held >= 2 and dist < prm[P_SIDE_HOLD]:
+        side = 1.0 if held % 2 == 0 else -1.0
     young = age[w, threat] < prm[P_MIN_AGE]
     d = 0.0 if young else dirn[threat]
     still = (4 if side > 0 else 5) if young else (2 if side > 0 else 3)
@@ -425,11 +430,11 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
         )  # fmt: skip
     due = engaged and (s_f[4] >= prm[P_MIN_HOLD] or not feasible[s_i[1]] or s_i[1] == flg[F_STOP])
     fresh = triggered and (not engaged or due)
-    order = (
-        _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks)
-        if fresh
-        else -1
-    )
+    held = s_i[2] if engaged else -1
+    order = -1
+    if fresh:
+        order = _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks,
+                           held)  # fmt: skip
     chosen = s_i[1]
     if (triggered and not engaged) or due:  # the world chooses again, in the order it takes
         chosen = _choose(
