@@ -138,10 +138,11 @@ class ActiveOptions(PredictiveOptions):
     track's predicted pass (its track may be lost while it goes by) [s]."""
 
     side_hold_m: float = bounded(0.1, "[0, 10]", "m")
-    """A world already avoiding a standing track (or a young one) whose centre lies less than
-    this from the path keeps passing it on the side it chose: a re-estimate of the centre that
-    crosses the path line does not turn the robot back across the obstacle's way [m] (0: the
-    side follows every estimate, as ``priority_predictive``)."""
+    """A world avoiding a standing track (or a young one) whose centre lies less than this from
+    the path, and already this far out from the path on the side it chose, keeps passing it on
+    that side: a re-estimate of the centre that crosses the path line does not turn the robot
+    back across the obstacle's way [m] (0: the side follows every estimate, as
+    ``priority_predictive``)."""
 
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports

@@ -236,8 +236,8 @@ def _path_side(points, x, y):
 @njit(cache=True)
 def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks, held):
     """Index into ORDER_KEYS for the threatening track's crossing direction (or its side);
-    ``held`` (-1: none) is the order of a world already avoiding, whose side a track within
-    ``side_hold_m`` of the path keeps."""
+    ``held`` (-1: none) is the order of a world avoiding and out on its side by
+    ``side_hold_m``, whose side a track within ``side_hold_m`` of the path keeps."""
     if n_tracks == 0:
         return 2
     side, dist = _path_side(points, obj[threat, 0], obj[threat, 1])
@@ -430,7 +430,8 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
         )  # fmt: skip
     due = engaged and (s_f[4] >= prm[P_MIN_HOLD] or not feasible[s_i[1]] or s_i[1] == flg[F_STOP])
     fresh = triggered and (not engaged or due)
-    held = s_i[2] if engaged else -1
+    out = s_f[2] if s_i[2] % 2 == 1 else -s_f[2]  # the offset out on the order's side
+    held = s_i[2] if engaged and out >= prm[P_SIDE_HOLD] else -1
     order = -1
     if fresh:
         order = _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks,
