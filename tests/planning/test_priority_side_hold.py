@@ -14,6 +14,7 @@ from mecanav.planning.avoidance import geometry as geo
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.checks import check_problem
 from mecanav.planning.avoidance.priority import ORDER_KEYS, PriorityPlanner
+from mecanav.types import AVOIDING
 
 LINE = np.array([[0.0, 0.0], [8.0, 0.0]])
 RIGHT, LEFT = ORDER_KEYS.index("static_right"), ORDER_KEYS.index("static_left")
@@ -71,3 +72,23 @@ def test_compiled_tick_equals_the_numpy_tick_with_a_side_hold(hold_m: float) -> 
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f.name)
         engaged += int(np.count_nonzero(oa.mode))
     assert engaged > 0
+
+
+@pytest.mark.parametrize(("offset_m", "expected"), [(0.2, "static_right"), (0.05, "static_left")])
+def test_the_side_is_held_only_once_the_robot_is_out_on_it(offset_m: float, expected: str) -> None:
+    planner = straight_planner("priority_active").inner
+    inp = one_track_input(planner, (3.8, 0.03), age_s=1.5)
+    _, pos, _, direction = planner._threat_tables(inp, np.array([[1.0, 0.0]]))
+    state = dataclasses.replace(
+        planner.init(1),
+        mode=np.array([AVOIDING], dtype=np.int8),
+        order=np.array([RIGHT]),  # passing on the left of a track right of the path
+        offset_m=np.array([offset_m]),
+        held_s=np.array([10.0]),  # due to choose again
+    )
+    feasible = np.ones((1, len(planner.names)), dtype=bool)
+    new = planner._transition(
+        state, np.array([True]), np.array([0]), feasible, np.array([False]), inp, pos,
+        direction, np.array([[0.0, 1.0]]),
+    )  # fmt: skip
+    assert ORDER_KEYS[new.order[0]] == expected
