@@ -192,6 +192,16 @@ def echo_free(
     return ~(np.any(inside & near[:, None, :], axis=2) & moving)
 
 
+def held_order(
+    order: np.ndarray, offset_m: np.ndarray, engaged: np.ndarray, hold_m: float
+) -> np.ndarray:
+    """(N,) the ORDER_KEYS index whose side :func:`path_side` keeps: a world's order where it
+    is engaged (N,) and its offset (N,) [m] is at least ``hold_m`` out on that order's side
+    (odd orders pass on the left, even on the right), else -1."""
+    out = np.where(order % 2 == 1, offset_m, -offset_m)
+    return np.where(engaged & (out >= hold_m), order, -1)
+
+
 def path_side(
     points: np.ndarray, xy: np.ndarray, held: np.ndarray | None = None, hold_m: float = 0.0
 ) -> np.ndarray:

@@ -456,8 +456,7 @@ class PriorityPlanner:
         normal: np.ndarray,
         held: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(N,) index into ORDER_KEYS for the threatening track's crossing direction; ``held``
-        (N,): the order of each world avoiding, out on its side (-1: none, see side_hold_m)."""
+        """(N,) index into ORDER_KEYS for the threatening track's crossing direction (or side)."""
         n = inp.pose.shape[0]
         if pos.shape[1] == 0:
             return np.full(n, 2)
@@ -538,8 +537,7 @@ class PriorityPlanner:
         due = engaged & ((s.held_s >= self.o.min_hold_s) | ~still_ok)
         rechoose = start | due
         fresh = rechoose & triggered  # the threat's crossing direction as it is estimated now
-        out = np.where(s.order % 2 == 1, s.offset_m, -s.offset_m)  # out on the order's side
-        kept = np.where(engaged & (out >= self.side_hold_m), s.order, -1)
+        kept = geo.held_order(s.order, s.offset_m, engaged, self.side_hold_m)
         order = np.where(fresh, self._order_for(inp, threat, pos, direction, normal, kept), s.order)
         choice = np.where(rechoose, self._choose(order, feasible, score), s.choice)
         changed = rechoose & ((choice != s.choice) | start)

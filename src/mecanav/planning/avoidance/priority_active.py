@@ -11,7 +11,9 @@ than what it has seen allows. Each tick it
    that shrinks with time;
 2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
    and the mode, but in the worlds giving way to a track that overtakes from behind
-   (:mod:`behind`) from a state set to avoiding sideways, away from the track's line;
+   (:mod:`behind`) from a state set to avoiding sideways, away from the track's line; with
+   ``side_hold_m``, a world out on the side it passes a standing track on keeps that side
+   while the track's estimated centre lies near the path (it wobbles across the path line);
 3. limits the speed so that the robot can stop, at the deceleration it counts on, within the
    distance that the sectors ahead leave verified: the reference's whole motion (progress along
    the path and offset from it) is slowed alike, so it keeps the path the predictive planner
