@@ -28,12 +28,11 @@ reference stays smooth. Returning drives d back to zero once the obstacle is pas
 nothing is within the trigger distance and the way back is itself feasible (so the robot does
 not cut back into the obstacle).
 
-Files: the options and candidate tables are in ``priority_options.py``, the pure geometry
-(predicted motions, closest approaches, sonar echoes) in ``geometry.py``; this module holds the
-per-world state and the mode machine, written with numpy over the whole batch. That is the
-reference; by default (``kernel = "numba"``) a tick runs as compiled loops over the worlds
-(``priority_kernels.py``, ``priority_rollouts.py``, called through ``priority_compiled.py``),
-the same formulas in the same order, equal to the reference but for rounding.
+Files: options and candidate tables in ``priority_options.py``, pure geometry (predicted
+motions, closest approaches, echoes) in ``geometry.py``; this module holds the per-world state
+and the mode machine in numpy over the batch, the reference of the compiled loops over worlds
+(``kernel = "numba"``, the default: ``priority_kernels.py``, ``priority_rollouts.py``, through
+``priority_compiled.py``), the same formulas in the same order, equal but for rounding.
 """
 
 from __future__ import annotations
@@ -165,10 +164,8 @@ class PriorityPlanner:
         # current course's own rate: options sharing a rate share their reference samples
         self.fixed_rates, group = np.unique(np.append(self.cand_rate, 1.0), return_inverse=True)
         self.rate_group = np.append(group.reshape(-1), len(self.fixed_rates))
-        layout = context.sonar_layout
-        self.pointing = (
-            None if layout is None else np.asarray(layout.pointing_angle_rad, dtype=float)
-        )
+        lay = context.sonar_layout
+        self.pointing = None if lay is None else np.asarray(lay.pointing_angle_rad, dtype=float)
         self._compiled = None
         if options.kernel == "numba":  # numba loads only when a compiled planner is made
             from mecanav.planning.avoidance.priority_compiled import CompiledTick
