@@ -504,13 +504,12 @@ def bench(
     Writes OUT/results.sqlite (one row per episode, committed batch by batch), OUT/report.md
     and its figures. Running the same command again computes only the missing rows.
     """
+    from mecanav.bench.command import bench_report, bench_run
     from mecanav.bench.config import BenchError, resolve
     from mecanav.bench.run import parse_list
     from mecanav.scenario.overrides import parse_overrides
 
     if report is not None:
-        from mecanav.bench.command import bench_report
-
         bench_report(report)
         return
     try:
@@ -525,8 +524,6 @@ def bench(
         )
     except (BenchError, ConfigError) as exc:
         _fail(str(exc), 2)
-    from mecanav.bench.command import bench_run
-
     bench_run(config, out, workers, scheduler, batch_size, not no_report)
 
 

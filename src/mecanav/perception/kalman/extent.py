@@ -213,6 +213,23 @@ def unchanged(extent: Extent | None, track_id: np.ndarray, inp: TrackerInput) ->
     return np.array_equal(extent.track_id, np.where(track_id >= 0, track_id, -1))
 
 
+def _placing(
+    extent: Extent, same: np.ndarray, position_m: np.ndarray, t: np.ndarray, cfg: object
+) -> tuple[np.ndarray, np.ndarray]:
+    """(N, T, 2) centres [m] and (N, T) radii [m] this update's echoes are placed toward and
+    gated on: a slot's circle where one fits, a fresh moving circle that holds where it moves
+    or no standing one fits, else the filter's centre and the assumed radius."""
+    fits = extent.fit.fits & same
+    centre = np.where(fits[..., None], extent.fit.centre_m, position_m)
+    radius = np.where(fits, extent.fit.radius_m, cfg.obstacle_radius_m)
+    mo = extent.motion
+    if mo is not None:
+        use = same & mo.holds & fresh(mo, t, cfg) & (mo.moving | ~fits)
+        centre = np.where(use[..., None], centre_at(mo, t), centre)
+        radius = np.where(use, np.clip(mo.radius_m, cfg.extent_min_m, cfg.extent_max_m), radius)
+    return centre, radius
+
+
 def update_extent(
     extent: Extent | None,
     track_id: np.ndarray,
@@ -245,15 +262,9 @@ def update_extent(
         extent = init_extent(n, cap, cfg)
     valid = track_id >= 0
     same = (extent.track_id == track_id) & valid
-    fits = extent.fit.fits & same
-    centre = np.where(fits[..., None], extent.fit.centre_m, position_m)
-    radius = np.where(fits, extent.fit.radius_m, cfg.obstacle_radius_m)
     t = np.broadcast_to(world_column(inp.t_s), (n, cap))
     mo = extent.motion
-    if mo is not None:
-        use = same & mo.holds & fresh(mo, t, cfg) & (mo.moving | ~fits)
-        centre = np.where(use[..., None], centre_at(mo, t), centre)
-        radius = np.where(use, np.clip(mo.radius_m, cfg.extent_min_m, cfg.extent_max_m), radius)
+    centre, radius = _placing(extent, same, position_m, t, cfg)
     origin = np.where(same[..., None], extent.origin_m, np.nan_to_num(position_m))
     sums = np.where(same[..., None], extent.sums, 0.0)
     t_last = np.where(same, extent.t_last_s, np.nan)
