@@ -39,9 +39,11 @@ class ActiveOptions(PredictiveOptions):
     start_free_m: float = bounded(1.5, "[0, 100]", "m")
     """Free space taken as verified all round at the start (the robot was placed there), so
     that it does not have to look round before it sets off [m]."""
-    unseen_speed_m_s: float = bounded(0.3, "[0, 10]", "m/s")
+    unseen_speed_m_s: float = bounded(0.8, "[0, 10]", "m/s")
     """Speed at which an unseen obstacle may close in: verified free space shrinks at this
-    rate (plus the robot's own motion toward it) until it is looked at again [m/s]."""
+    rate (plus the robot's own motion toward it) until it is looked at again [m/s]. Above
+    the speed of the fastest obstacle expected (twice the robot's path speed in the
+    benchmark's families), so that a faster one is not hidden in a sector taken as free."""
     scan_trigger: str = "stale"
     """"always": scan all the time; "stale": scan while some sector within scan_window_deg of
     the direction of travel has less than stale_distance_m verified free; "off": never."""
