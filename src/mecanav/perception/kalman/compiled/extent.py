@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from mecanav.perception.kalman.compiled.motion import record_echo, solve_slot
+from mecanav.perception.kalman.compiled.motion import motion_scratch, record_echo, solve_slot
 
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
@@ -240,7 +240,7 @@ def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, coun
 
 @njit(cache=True)
 def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, velocity, path_dir,
-            p, pm, m_in, m_out, rec, start, prior, par, res):  # fmt: skip
+            p, pm, m_in, m_out, rec, start, prior, par, res, scratch):  # fmt: skip
     """Slot (w, t)'s moving circle: solved again if it took echoes (from its previous circle
     where that fits, else from the standing circle that fits, else the filter's state), kept
     if not, none for a slot that changed track."""
@@ -261,7 +261,8 @@ def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, ve
         else:
             for i in range(5):
                 start[i] = prior[i]
-        solve_slot(rec[w, t], t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1], pm, par, res)
+        solve_slot(rec[w, t], t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1], pm, par, res,
+                   scratch)  # fmt: skip
         o_fits[w, t], o_holds[w, t], o_moving[w, t] = res[0] > 0.0, res[1] > 0.0, res[2] > 0.0
         o_tref[w, t], o_dir[w, t] = t_s[w], np.int8(res[3])
         o_centre[w, t, 0], o_centre[w, t, 1], o_rad[w, t] = par[0], par[1], par[4]
@@ -327,6 +328,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
         np.full((n, cap, 2), np.nan), np.full((n, cap), np.nan), np.zeros((n, cap), dtype=np.int8),
     )  # fmt: skip
     start, prior, par, res = np.empty(5), np.empty(5), np.empty(5), np.empty(4)
+    scratch = motion_scratch(rec.shape[2])
     for w in range(n):
         _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
                prev_radius, track_id, position, t_s, p, m_in4, moving_on, new_id, origin,
@@ -345,7 +347,8 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
                     holds_out)  # fmt: skip
             if moving_on:
                 _motion(w, t, same, got[t], t_s, fits_out, centre_out, radius_out, position,
-                        velocity, path_dir, p, pm, m_in, m_out, rec, start, prior, par, res)  # fmt: skip
+                        velocity, path_dir, p, pm, m_in, m_out, rec, start, prior, par, res,
+                        scratch)  # fmt: skip
                 if m_out[2][w, t]:
                     holds_out[w, t] = False
     fits = (new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out)

@@ -5,7 +5,9 @@ and :func:`~mecanav.perception.kalman.motion.solve_motion` for one slot, with th
 operations in the same order (each sum over the ring buffer added in its index order, as the
 reference's ``total`` adds), so the two agree but for the last bits of ``exp`` and the
 trigonometry; :func:`mecanav.perception.kalman.compiled.extent.extent_update` calls them world
-by world, so world i's fit never depends on N.
+by world, so world i's fit never depends on N. For speed (same bits): the scratch arrays are
+made once per update (:func:`motion_scratch`), the normal matrix's sums are scalar locals,
+only the cone branch an echo takes is computed, and the last pass gives the statistics too.
 """
 
 from __future__ import annotations
@@ -67,43 +69,84 @@ def record_echo(rec, count, w, t, t_s, sx, sy, axis, r):
 
 
 @njit(cache=True)
-def _residual(rec, par, t_ref, cos_h, sin_h):
-    """(tau, e, jx, jy) of one echo record under par (the reference's ``residuals``)."""
-    tau = rec[0] - t_ref
-    px, py = par[0] + par[2] * tau, par[1] + par[3] * tau
-    dx, dy = px - rec[1], py - rec[2]
-    ax, ay, r = rec[3], rec[4], rec[5]
+def motion_scratch(points):
+    """The scratch arrays of :func:`solve_slot`, made once per update and reused by every slot:
+    (a, low, cov) (5, 5) the normal matrix, its factor and the inverse, (b, y, x, pri) (5,)
+    the gradient, two solve vectors and the prior's means, wts (points,) the echoes' weights."""
+    mats = np.zeros((3, N_PAR, N_PAR))
+    vecs = np.zeros((4, N_PAR))
+    return mats[0], mats[1], mats[2], vecs[0], vecs[1], vecs[2], vecs[3], np.zeros(points)
+
+
+@njit(cache=True, inline="always")
+def _residual(recs, k, c0, c1, v0, v1, rad, t_ref, cos_h, sin_h):
+    """(tau, e, jx, jy) of echo record k of recs (K, N_REC) under the circle (c0, c1, v0, v1,
+    rad) (the reference's ``residuals``; only the branch the echo takes is computed)."""
+    tau = recs[k, 0] - t_ref
+    px, py = c0 + v0 * tau, c1 + v1 * tau
+    sx, sy, ax, ay, r = recs[k, 1], recs[k, 2], recs[k, 3], recs[k, 4], recs[k, 5]
+    dx, dy = px - sx, py - sy
     dist = math.sqrt(dx * dx + dy * dy)
-    inside = dx * ax + dy * ay >= dist * cos_h
+    if dx * ax + dy * ay >= dist * cos_h:
+        inv_d = 1.0 / max(dist, 1e-9)
+        return tau, dist - r - rad, dx * inv_d, dy * inv_d
     side = 1.0 if ax * dy - ay * dx >= 0.0 else -1.0
     ex, ey = ax * cos_h - side * ay * sin_h, ay * cos_h + side * ax * sin_h
-    gx, gy = rec[1] + r * ex - px, rec[2] + r * ey - py
+    gx, gy = sx + r * ex - px, sy + r * ey - py
     gd = math.sqrt(gx * gx + gy * gy)
-    inv_d, inv_g = 1.0 / max(dist, 1e-9), 1.0 / max(gd, 1e-9)
-    if inside:
-        return tau, dist - r - par[4], dx * inv_d, dy * inv_d
-    return tau, gd - par[4], -gx * inv_g, -gy * inv_g
+    inv_g = 1.0 / max(gd, 1e-9)
+    return tau, gd - rad, -gx * inv_g, -gy * inv_g
 
 
 @njit(cache=True)
-def _normal(recs, wts, par, prior, t_ref, cos_h, sin_h, a, b, jrow, p):
-    """The normal matrix a (5, 5) and gradient b (5,) of the slot's records recs (K, N_REC)
-    with weights wts (K,) and of the prior about ``prior`` (the reference's ``normal``; p the
-    parameter vector)."""
-    for i in range(N_PAR):
-        b[i] = 0.0
-        for j in range(N_PAR):
-            a[i, j] = 0.0
+def _normal(recs, wts, par, t_ref, cos_h, sin_h, a, b):
+    """The echoes' part of the normal matrix a (5, 5) and gradient b (5,) of the slot's
+    records recs (K, N_REC) with weights wts (K,) (the reference's ``normal`` without the
+    prior; each entry a scalar sum added in record order), and (sw, rss, Σ w tau, Σ w tau²,
+    Σ w ux, Σ w uy) at par."""
+    c0, c1, v0, v1, rad = par[0], par[1], par[2], par[3], par[4]
+    b0 = b1 = b2 = b3 = b4 = 0.0
+    a00 = a10 = a11 = a20 = a21 = a22 = a30 = a31 = a32 = a33 = 0.0
+    a40 = a41 = a42 = a43 = a44 = 0.0
+    sw = rss = st = stt = sux = suy = 0.0
     for k in range(recs.shape[0]):
-        if wts[k] == 0.0:
+        w = wts[k]
+        if w == 0.0:
             continue  # (the reference adds its zero terms: the sums are the same)
-        tau, e, jx, jy = _residual(recs[k], par, t_ref, cos_h, sin_h)
-        jrow[0], jrow[1], jrow[2], jrow[3], jrow[4] = jx, jy, tau * jx, tau * jy, -1.0
-        for i in range(N_PAR):
-            wi = wts[k] * jrow[i]
-            b[i] += wi * e
-            for j in range(i + 1):
-                a[i, j] += wi * jrow[j]
+        tau, e, j0, j1 = _residual(recs, k, c0, c1, v0, v1, rad, t_ref, cos_h, sin_h)
+        j2, j3, j4 = tau * j0, tau * j1, -1.0
+        w0 = w * j0
+        b0 += w0 * e
+        a00 += w0 * j0
+        w1 = w * j1
+        b1 += w1 * e
+        a10, a11 = a10 + w1 * j0, a11 + w1 * j1
+        w2 = w * j2
+        b2 += w2 * e
+        a20, a21, a22 = a20 + w2 * j0, a21 + w2 * j1, a22 + w2 * j2
+        w3 = w * j3
+        b3 += w3 * e
+        a30, a31, a32, a33 = a30 + w3 * j0, a31 + w3 * j1, a32 + w3 * j2, a33 + w3 * j3
+        w4 = w * j4
+        b4 += w4 * e
+        a40, a41, a42 = a40 + w4 * j0, a41 + w4 * j1, a42 + w4 * j2
+        a43, a44 = a43 + w4 * j3, a44 + w4 * j4
+        sw += w
+        rss += w * e * e
+        st += w * tau
+        stt += w * tau * tau
+        sux += w * -j0
+        suy += w * -j1
+    b[0], b[1], b[2], b[3], b[4] = b0, b1, b2, b3, b4
+    a[0, 0], a[1, 0], a[1, 1], a[2, 0], a[2, 1], a[2, 2] = a00, a10, a11, a20, a21, a22
+    a[3, 0], a[3, 1], a[3, 2], a[3, 3] = a30, a31, a32, a33
+    a[4, 0], a[4, 1], a[4, 2], a[4, 3], a[4, 4] = a40, a41, a42, a43, a44
+    return sw, rss, st, stt, sux, suy
+
+
+@njit(cache=True)
+def _prior(a, b, par, prior, p):
+    """The prior about ``prior`` added to a and b (5, 5), (5,), a's upper half filled."""
     for i in range(N_PAR):
         b[i] = b[i] + p[M_INFO + i] * (par[i] - prior[i])
         a[i, i] += p[M_INFO + i]
@@ -166,52 +209,39 @@ def _weights(recs, t_ref, memory, wts):
 
 
 @njit(cache=True)
-def _stats(recs, wts, par, t_ref, cos_h, sin_h):
-    """(sw, rss, Σ w tau, Σ w tau², Σ w ux, Σ w uy) of the slot's records at par."""
-    sw = rss = st = stt = sux = suy = 0.0
-    for k in range(recs.shape[0]):
-        if wts[k] == 0.0:
-            continue
-        tau, e, jx, jy = _residual(recs[k], par, t_ref, cos_h, sin_h)
-        w = wts[k]
-        sw += w
-        rss += w * e * e
-        st += w * tau
-        stt += w * tau * tau
-        sux += w * -jx
-        suy += w * -jy
-    return sw, rss, st, stt, sux, suy
-
-
-@njit(cache=True)
-def solve_slot(recs, t_ref, start, prior, pdx, pdy, p, par, out):
+def solve_slot(recs, t_ref, start, prior, pdx, pdy, p, par, out, scratch):
     """The moving circle of one slot's records recs (K, N_REC) given at t_ref: par (5,) the
     solved (cx, cy, vx, vy, R) from ``start``, with ``prior`` (5,) the prior's means; out (4,)
     fits, holds, moving (0/1) and the crossing direction for the unit path direction
-    (pdx, pdy)."""
-    a, low = np.empty((N_PAR, N_PAR)), np.zeros((N_PAR, N_PAR))
-    b, y, x, jrow = np.empty(N_PAR), np.empty(N_PAR), np.empty(N_PAR), np.empty(N_PAR)
-    wts = np.empty(recs.shape[0])
+    (pdx, pdy); scratch the arrays of :func:`motion_scratch`."""
+    a, low, cov, b, y, x, pri, wts = scratch
     _weights(recs, t_ref, p[M_MEMORY], wts)
     cos_h, sin_h = p[M_COS_H], p[M_SIN_H]
-    pri = np.empty(N_PAR)
     for i in range(N_PAR):
         par[i] = start[i] if start[i] == start[i] else 0.0
         pri[i] = prior[i] if prior[i] == prior[i] else 0.0
     for _ in range(int(p[M_ITER])):
-        _normal(recs, wts, par, pri, t_ref, cos_h, sin_h, a, b, jrow, p)
+        _normal(recs, wts, par, t_ref, cos_h, sin_h, a, b)
+        _prior(a, b, par, pri, p)
         _cholesky(a, low, p[M_RIDGE])
         _step(par, low, b, y, x, p)
-    _normal(recs, wts, par, pri, t_ref, cos_h, sin_h, a, b, jrow, p)
+    # the last pass's sums are those of the reference's ``normal`` and its statistics at par
+    sw, rss, st, stt, sux, suy = _normal(recs, wts, par, t_ref, cos_h, sin_h, a, b)
+    _prior(a, b, par, pri, p)
     _cholesky(a, low, p[M_RIDGE])
-    cov = np.empty((N_PAR, N_PAR))
     for i in range(N_PAR):
         for k in range(N_PAR):
             b[k] = 1.0 if k == i else 0.0
         _chol_solve(low, b, y, x)
         for k in range(N_PAR):
             cov[k, i] = x[k]
-    sw, rss, st, stt, sux, suy = _stats(recs, wts, par, t_ref, cos_h, sin_h)
+    _decide(sw, rss, st, stt, sux, suy, cov, par, pdx, pdy, p, out)
+
+
+@njit(cache=True)
+def _decide(sw, rss, st, stt, sux, suy, cov, par, pdx, pdy, p, out):
+    """out (4,) fits, holds, moving and the crossing direction of the solved circle par with
+    the echoes' statistics and the inverse normal matrix cov (see :func:`solve_slot`)."""
     w_safe = max(sw, 1e-300)
     var = max(rss / max(sw - N_PAR, 1e-9), p[M_ECHO_VAR])
     mean_t = st / w_safe
