@@ -345,7 +345,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
             same = track_id[w, t] >= 0 and prev_id[w, t] == track_id[w, t]
             _stands(w, t, same, got[t], steps[t], prev_centre, prev_holds, centre_out, drift, p,
                     holds_out)  # fmt: skip
-            if moving_on:
+            if moving_on and (got[t] or same):  # (_motion leaves the other slots empty)
                 _motion(w, t, same, got[t], t_s, fits_out, centre_out, radius_out, position,
                         velocity, path_dir, p, pm, m_in, m_out, rec, start, prior, par, res,
                         scratch)  # fmt: skip
