@@ -63,7 +63,7 @@ def main() -> None:
     rec = np.array(state.extent.motion.records)
     full = np.isfinite(rec[..., 0]).sum(axis=-1) >= 8
     idx = np.argwhere(full)[:50]
-    pm = tracker._kernel_data[2].motion
+    pm = cm.motion_params(tracker.options, config.min_speed_m_s)
     t_s = float(ticks[-1].t_s) + 0.01
     check = _loop(rec, idx, t_s, pm, 1)
     times = []
