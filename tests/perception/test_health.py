@@ -59,18 +59,29 @@ def test_invalid_readings_fail_a_sensor_and_valid_ones_recover_it() -> None:
     assert s.ok.all()
 
 
-def test_a_repeated_range_fails_a_sensor_only_while_the_robot_moves_along_its_axis() -> None:
+def test_a_repeated_range_fails_a_sensor_only_while_the_robot_moves() -> None:
     m = monitor()
     fired = np.zeros((1, 6), bool)
     fired[0, 0] = True
     ranges = np.full((1, 6), np.nan)
     ranges[0, 0] = 1.234
-    for axis_motion, expected in ((0.03, "stuck"), (0.0, "ok")):
+    # sensor 1 points along +x: standing still proves nothing; moving across its axis (y)
+    # or along it (x) by stuck_motion_m over the equal echoes marks it stuck
+    for step, expected in (((0.0, 0.0), "ok"), ((0.0, 0.03), "stuck"), ((0.03, 0.0), "stuck")):
         s = m.init(1)
         for i in range(OPTS.stuck_count + 2):
-            pose = np.array([[axis_motion * i, 0.05 * i * (axis_motion == 0), 0.0]])
+            pose = np.array([[step[0] * i, step[1] * i, 0.0]])
             s = m.step(s, readings(ranges, fired), pose, None, 0.06 * i)
         assert reason(s, 0, 0) == expected
+    # too little travel over the equal echoes: not stuck
+    s = m.init(1)
+    for i in range(OPTS.stuck_count + 2):
+        pose = np.array([[0.0, 0.5 * OPTS.stuck_motion_m * i / (OPTS.stuck_count + 1), 0.0]])
+        s = m.step(s, readings(ranges, fired), pose, None, 0.06 * i)
+    assert reason(s, 0, 0) == "ok"
+    for i in range(OPTS.stuck_count + 2):  # and stuck again from a real stuck run
+        s = m.step(s, readings(ranges, fired), np.array([[0.03 * i, 0.0, 0.0]]), None, 1 + i)
+    assert reason(s, 0, 0) == "stuck"
     # a changing range contradicts: trusted again after recover_count of them
     for i in range(OPTS.recover_count):
         ranges = ranges.copy()

@@ -5,8 +5,9 @@ A sensor is marked failed, per world, on any of three kinds of evidence:
 * **invalid** — ``invalid_count`` invalid readings in a row (a sensor whose echo line is
   broken times out on every firing: it is due, but reports neither an echo nor a silence);
 * **stuck** — ``stuck_count`` echoes in a row with exactly the same range while the robot
-  moved at least ``stuck_motion_m`` along the sensor's axis since the first of them (an echo
-  off anything that is not moving with the robot changes by about that much);
+  moved at least ``stuck_motion_m`` (in any direction) since the first of them: an echo off
+  anything that is not moving with the robot changes with the robot's motion, and the range
+  noise makes equal ranges of a live sensor rare once the robot moves at all;
 * **disagrees** — ``silent_count`` silences in a row while a track that other sensors keep
   alive lies well inside the sensor's cone and range (the sensor should have heard it).
 
@@ -45,8 +46,10 @@ class HealthOptions:
     stuck_count: int = bounded(6, "[2, 1000]")
     """Identical echo ranges in a row that mark a sensor stuck (with the motion below)."""
     stuck_motion_m: float = bounded(0.1, "[0, 100]", "m")
-    """Robot travel along the sensor's axis over the identical echoes that makes them
-    implausible [m]."""
+    """Robot travel (straight-line distance, any direction) over the identical echoes that
+    makes them implausible [m]. Counting only the travel along the sensor's axis left a
+    sensor stuck on an echo undetected for seconds while the robot drove across its axis
+    (heading scan, rear look)."""
     silent_count: int = bounded(10, "[1, 1000]")
     """Silences in a row with a track inside the cone that mark a sensor failed."""
     track_min_readings: int = bounded(5, "[1, 100000]")
@@ -193,7 +196,7 @@ class SensorHealthMonitor:
         )  # fmt: skip
         _kernels().health_kernel(
             np.ascontiguousarray(readings.ranges_m, dtype=float), fired, invalid, expected,
-            np.ascontiguousarray(pose, dtype=float), self.pointing, new.counts,
+            np.ascontiguousarray(pose, dtype=float), new.counts,
             new.same_range_m, new.same_from_m, new.reason, self.limits,
             float(self.options.stuck_motion_m),
         )  # fmt: skip
@@ -243,12 +246,6 @@ def expected_echoes(
     return out
 
 
-def _along_axis(displacement: np.ndarray, pose: np.ndarray, layout: SonarLayout) -> np.ndarray:
-    """(N, S) |displacement · sensor axis| for (N, S, 2) displacements [m]."""
-    heading = pose[:, 2:3] + np.asarray(layout.pointing_angle_rad)
-    return np.abs(displacement[..., 0] * np.cos(heading) + displacement[..., 1] * np.sin(heading))
-
-
 def health_step(
     state: HealthState,
     readings: Readings,
@@ -281,7 +278,7 @@ def health_step(
     same_run = np.where(same, state.same_run + 1, np.where(restart, 1, state.same_run))
     same_range = np.where(restart, readings.ranges_m, state.same_range_m)
     same_from = np.where(restart[..., None], here, state.same_from_m)
-    moved = _along_axis(here - same_from, pose, layout)
+    moved = np.hypot(here[..., 0] - same_from[..., 0], here[..., 1] - same_from[..., 1])
     against = silence & (expected if expected is not None else False)
     silent_run = np.where(against, state.silent_run + 1, np.where(echo, 0, state.silent_run))
     evidence = np.select(

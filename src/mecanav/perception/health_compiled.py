@@ -1,8 +1,8 @@
 """numba kernel of the sensor health monitor's counters and verdicts (one loop over worlds × sensors).
 
 :func:`mecanav.perception.health.health_step` is the reference: the kernel repeats its rules
-for one world and sensor at a time, in the same order, so the two agree exactly (but for the
-axis projection's ``cos``/``sin``, which may differ from numpy's in the last place). It is
+for one world and sensor at a time, in the same order, so the two agree exactly (the travel
+is a ``hypot`` in both). It is
 imported on the first step of a monitor, so importing the package does not load numba; the
 kernel is cached on disk (``cache=True``) and :func:`warm` compiles or loads it.
 """
@@ -42,7 +42,6 @@ def health_kernel(
     invalid: np.ndarray,
     expected: np.ndarray,
     pose: np.ndarray,
-    pointing: np.ndarray,
     counts: np.ndarray,
     same_range: np.ndarray,
     same_from: np.ndarray,
@@ -55,12 +54,11 @@ def health_kernel(
     Args:
         ranges, fired, invalid, expected: (N, S) readings [m] and masks.
         pose: (N, 3) believed robot poses.
-        pointing: (S,) sensor pointing angles on the body [rad].
         counts: (4, N, S) int64 runs: invalid, same, silent, good.
         same_range: (N, S) repeated range [m]; same_from: (N, S, 2) where it began [m].
         reason: (N, S) int8 verdicts.
         limits: int64 (invalid_count, stuck_count, silent_count, recover_count).
-        stuck_motion_m: Travel along the axis that makes repeated ranges implausible [m].
+        stuck_motion_m: Robot travel (any direction) that makes repeated ranges implausible [m].
     """
     n, s = ranges.shape
     for i in range(n):
@@ -76,11 +74,7 @@ def health_kernel(
                 same_range[i, j] = r
                 same_from[i, j, 0] = pose[i, 0]
                 same_from[i, j, 1] = pose[i, 1]
-            h = pose[i, 2] + pointing[j]
-            moved = abs(
-                (pose[i, 0] - same_from[i, j, 0]) * math.cos(h)
-                + (pose[i, 1] - same_from[i, j, 1]) * math.sin(h)
-            )
+            moved = math.hypot(pose[i, 0] - same_from[i, j, 0], pose[i, 1] - same_from[i, j, 1])
             against = f and not echo and expected[i, j]
             sl = counts[2, i, j] + 1 if against else (0 if echo else counts[2, i, j])
             evidence = _OK
@@ -134,7 +128,7 @@ def warm() -> None:
     z = np.zeros((1, 1))
     b = np.zeros((1, 1), dtype=np.bool_)
     health_kernel(
-        z, b, b, b, np.zeros((1, 3)), np.zeros(1), np.zeros((4, 1, 1), dtype=np.int64),
+        z, b, b, b, np.zeros((1, 3)), np.zeros((4, 1, 1), dtype=np.int64),
         np.full((1, 1), np.nan), np.zeros((1, 1, 2)), np.zeros((1, 1), dtype=np.int8),
         np.array([3, 6, 10, 3], dtype=np.int64), 0.1,
     )  # fmt: skip
