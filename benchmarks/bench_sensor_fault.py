@@ -8,8 +8,9 @@ contacts, success (goal reached without contact), the 1st percentile and median 
 edge-to-edge clearance, and the median time the monitor took to mark the faulty sensor failed.
 
 Run: ``python benchmarks/bench_sensor_fault.py [--runs 500] [--seed 0]
-[--methods priority_predictive] [--no-health] [--set avoidance.key=value ...]``; ``--set``
-changes a scenario value of every episode (e.g. ``avoidance.failed_speed_limit=false``).
+[--methods priority_predictive] [--no-health] [--episodes] [--set avoidance.key=value ...]``;
+``--set`` changes a scenario value of every episode (e.g. ``avoidance.failed_speed_limit=false``);
+``--episodes`` lists which of the crossings ended in contact.
 """
 
 from __future__ import annotations
@@ -69,7 +70,8 @@ def measure(
     wall = time.perf_counter() - t0
     rows = [summarize(rec.world(i)) for i in range(len(worlds))]
     clearance = np.array([r["min_clearance_m"] for r in rows])
-    contacts = sum(bool(r["collided"]) for r in rows)
+    hits = [i for i, r in enumerate(rows) if r["collided"]]
+    contacts = len(hits)
     success = np.mean([bool(r["reached_goal"]) and not r["collided"] for r in rows])
     detect = float("nan")
     ok = rec.channels.get("sensor_ok")
@@ -80,6 +82,7 @@ def measure(
             detect = float(np.median(rec.t[np.argmax(failed[:, found], axis=0)]))
     return {
         "contacts": contacts,
+        "episodes": hits,
         "success": success,
         "p1": float(np.percentile(clearance, 1)),
         "median": float(np.median(clearance)),
@@ -95,6 +98,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--methods", default="priority_predictive")
     ap.add_argument("--no-health", action="store_true", help="Run with the monitor off.")
+    ap.add_argument(
+        "--episodes", action="store_true",
+        help="After each row, list the runs with contact (index among the crossings drawn).",
+    )  # fmt: skip
     ap.add_argument(
         "--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
         help="A scenario value for every episode, e.g. avoidance.failed_scan=false; repeatable.",
@@ -120,6 +127,8 @@ def main() -> None:
                 f"{m['p1']:>12.3f} {m['median']:>10.3f} {m['detect']:>12.2f} {m['wall']:>8.1f}",
                 flush=True,
             )
+            if args.episodes:
+                print(f"{'':<22} runs with contact: {m['episodes']}", flush=True)
 
 
 if __name__ == "__main__":
