@@ -261,7 +261,8 @@ def health_step(
         readings: This tick's readings (``fired`` valid readings, ``invalid`` the timeouts).
         pose: (N, 3) robot pose the system believes [m, m, rad].
         expected: (N, S) bool, sensors a confirmed track should echo in (None: no evidence).
-        layout: Where the sensors sit and point.
+        layout: Where the sensors sit and point (the counters do not depend on it since the
+            stuck check counts travel in any direction; kept for the callers).
         options: Thresholds.
 
     Returns:
