@@ -48,8 +48,9 @@ def _timer(acc: collections.Counter, name: str, f: Callable[..., Any]) -> Callab
     return timed
 
 
-def profile(n: int, seconds: float) -> tuple[int, float, float, collections.Counter]:
-    """(ticks, wall seconds, process CPU seconds, ns per stage) of one timed run of N worlds."""
+def warmed_batch(n: int, seconds: float) -> tuple[object, object]:
+    """(batch, simulation config) of N worlds for ``seconds``, the kernels warmed and a short
+    run made first (Example 1 for N = 1, else N crossings)."""
     import mecanav.sim.simulator as sim
     from mecanav.scenario.build import build_batch
     from mecanav.warmup import warm_all
@@ -58,7 +59,14 @@ def profile(n: int, seconds: float) -> tuple[int, float, float, collections.Coun
     cfg = dataclasses.replace(scs[0].simulation, duration_s=seconds)
     warm_all()
     sim.run(build_batch(scs), dataclasses.replace(cfg, duration_s=0.2))
-    batch = build_batch(scs)
+    return build_batch(scs), cfg
+
+
+def profile(n: int, seconds: float) -> tuple[int, float, float, collections.Counter]:
+    """(ticks, wall seconds, process CPU seconds, ns per stage) of one timed run of N worlds."""
+    import mecanav.sim.simulator as sim
+
+    batch, cfg = warmed_batch(n, seconds)
     acc: collections.Counter = collections.Counter()
     for obj, name, label in (
         (batch.sensor, "read", "sonar read"),
@@ -109,14 +117,8 @@ def wrap_kernels(acc: collections.Counter) -> list[tuple[Any, str, Any]]:
 def profile_kernels(n: int, seconds: float) -> tuple[int, float, collections.Counter]:
     """(ticks, wall seconds, ns per kernel) of one run of N worlds with the kernels timed."""
     import mecanav.sim.simulator as sim
-    from mecanav.scenario.build import build_batch
-    from mecanav.warmup import warm_all
 
-    scs = [bench_vs_irsim.example1(METHOD)] if n == 1 else bench_vs_irsim.crossings(n, METHOD, 0)
-    cfg = dataclasses.replace(scs[0].simulation, duration_s=seconds)
-    warm_all()
-    sim.run(build_batch(scs), dataclasses.replace(cfg, duration_s=0.2))
-    batch = build_batch(scs)
+    batch, cfg = warmed_batch(n, seconds)
     acc: collections.Counter = collections.Counter()
     saved = wrap_kernels(acc)
     try:
