@@ -94,3 +94,54 @@ def test_reference_point_stays_on_a_leash_to_the_robot() -> None:
 def test_doc_page_lists_every_shared_option_with_its_default() -> None:
     check_doc_page("velocity_command.md", CommandOptions)
     check_doc_page("velocity_command.md", ObstacleOptions)
+
+
+def _tracks_with_radius(radius_m: float) -> object:
+    """One world, one standing track 2 m ahead that the tracker sizes at ``radius_m``."""
+    from mecanav.perception.tracks import track_table
+
+    one = np.ones((1, 1))
+    return track_table(
+        0.0,
+        track_id=np.zeros((1, 1), dtype=np.int64),
+        position_m=np.array([[[2.0, 0.0]]]),
+        velocity_m_s=np.zeros((1, 1, 2)),
+        covariance=np.zeros((1, 1, 4, 4)),
+        birth_s=0.0 * one,
+        n_readings=np.full((1, 1), 5, dtype=np.int64),
+        last_seen_s=0.0 * one,
+        direction=np.zeros((1, 1), dtype=np.int64),
+        radius_m=np.array([[radius_m]]),
+    )
+
+
+def test_a_tracks_disc_is_its_reported_radius_unless_assumed() -> None:
+    from mecanav.model.params import RobotParams
+    from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
+    from mecanav.planning.avoidance.neighbours import neighbours
+
+    ctx = PlannerContext(REF, RobotParams(), None, DT, obstacle_radius_m=0.15)
+    inp = PlannerInput(
+        t_s=0.0,
+        pose=np.zeros((1, 3)),
+        velocity=np.zeros((1, 3)),
+        base=None,
+        base_dir=None,
+        tracks=_tracks_with_radius(0.4),
+        ranges=None,
+    )
+    got = neighbours(inp, ctx, ObstacleOptions())
+    assert got.valid[0, 0] and got.radius_m[0, 0] == 0.4
+    assumed = neighbours(inp, ctx, ObstacleOptions(track_radius="assumed"))
+    assert assumed.radius_m[0, 0] == 0.15
+    unsized = dataclasses.replace(inp, tracks=_tracks_with_radius(np.nan))
+    assert neighbours(unsized, ctx, ObstacleOptions()).radius_m[0, 0] == 0.15
+
+
+def test_track_radius_names_its_choices() -> None:
+    import pytest
+
+    from mecanav.planning.avoidance.vo import VoOptions
+
+    with pytest.raises(ValueError, match="track_radius: must be one of reported, assumed"):
+        VoOptions(track_radius="true")

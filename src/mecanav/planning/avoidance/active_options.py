@@ -11,12 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from mecanav.bounds import bounded, check_bounds
+from mecanav.planning.avoidance.neighbours import TRACK_RADII
 from mecanav.planning.avoidance.priority_options import PredictiveOptions
 
 SCAN_TRIGGERS = ("always", "stale", "off")
 STALL_SIDES = ("alternate", "cluster")
-TRACK_RADII = ("reported", "assumed")
-"""Accepted values of :attr:`ActiveOptions.track_radius`."""
 
 
 @dataclass(frozen=True)

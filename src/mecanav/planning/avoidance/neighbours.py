@@ -2,8 +2,10 @@
 
 Every method reads the same table built here from :class:`~mecanav.perception.base.Tracks`,
 so any tracker serves any method: a track counts once it has absorbed ``min_track_readings``
-sonar readings, its disc has the radius the tracker assumes (``PlannerContext.
-obstacle_radius_m``), and its velocity is used only when it is significant (faster than
+sonar readings, its disc has the radius the tracker reports (``Tracks.radius_m``: the Kalman
+tracker's size estimate, the oracle's true radius) with ``track_radius = "reported"``, or the
+one every track is assumed to have (``PlannerContext.obstacle_radius_m``) with ``"assumed"``
+or where the table reports none, and its velocity is used only when it is significant (faster than
 ``static_speed_m_s`` and than twice its standard deviation, where the tracker keeps a
 covariance); otherwise it is taken to stand still. With ``echo_points``, each sonar's latest
 echo nearer than ``echo_range_m`` is added as a standing disc of ``echo_radius_m`` on the
@@ -21,6 +23,9 @@ import numpy as np
 
 from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
 from mecanav.sensing.sonar import sensor_poses
+
+TRACK_RADII = ("reported", "assumed")
+"""The values of ``ObstacleOptions.track_radius`` (and ``ActiveOptions.track_radius``)."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +46,9 @@ class ObstacleOptions:
     """Echoes farther than this are left to the tracks [m]."""
     echo_radius_m: float = 0.05
     """Radius of the disc put at an echo [m]."""
+    track_radius: str = "reported"
+    """A track's disc: "reported" (the table's ``radius_m`` where it gives one) or "assumed"
+    (``PlannerContext.obstacle_radius_m`` for every track)."""
 
     def _check_obstacles(self) -> None:
         for name in ("clearance_m", "static_speed_m_s", "echo_radius_m"):
@@ -51,6 +59,10 @@ class ObstacleOptions:
         if not isinstance(self.min_track_readings, int) or self.min_track_readings < 1:
             raise ValueError(
                 f"min_track_readings: must be an integer >= 1 (got {self.min_track_readings!r})"
+            )
+        if self.track_radius not in TRACK_RADII:
+            raise ValueError(
+                f"track_radius: must be one of {', '.join(TRACK_RADII)} (got {self.track_radius!r})"
             )
 
 
@@ -74,6 +86,15 @@ def _velocity_std(covariance: np.ndarray) -> np.ndarray:
     return np.sqrt(np.nan_to_num(np.maximum(var, 0.0) / 2.0, nan=0.0))
 
 
+def _track_radius(tracks: object, valid: np.ndarray, assumed_m: float, mode: str) -> np.ndarray:
+    """(N, T) disc radius of each track slot [m]: the reported one where valid and given."""
+    reported = None if tracks is None else getattr(tracks, "radius_m", None)
+    if mode == "assumed" or reported is None:
+        return np.full(valid.shape, assumed_m)
+    given = valid & np.isfinite(reported) & (reported > 0.0)
+    return np.where(given, reported, assumed_m)
+
+
 def neighbours(inp: PlannerInput, context: PlannerContext, options: ObstacleOptions) -> Neighbours:
     """The obstacle table of this tick from the tracks (and the echoes, if asked)."""
     n = inp.pose.shape[0]
@@ -89,7 +110,7 @@ def neighbours(inp: PlannerInput, context: PlannerContext, options: ObstacleOpti
             speed >= np.maximum(options.static_speed_m_s, 2.0 * _velocity_std(tr.covariance))
         )
         vel = np.where(moving[..., None], tr.velocity_m_s, 0.0)
-    radius = np.full(valid.shape, context.obstacle_radius_m)
+    radius = _track_radius(tr, valid, context.obstacle_radius_m, options.track_radius)
     if options.echo_points and inp.ranges is not None and context.sonar_layout is not None:
         poses = sensor_poses(context.sonar_layout, inp.pose)
         r = inp.ranges
