@@ -170,6 +170,7 @@ def threats(
     offset_m: np.ndarray,
     safe_m: np.ndarray,
     o: object,
+    remaining_s: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Tracks behind closing in on the robot, in the path's frame at its progress.
 
@@ -182,6 +183,9 @@ def threats(
         safe_m: (N, T) centre distance each track must keep (radii and clearance) [m].
         o: ``priority_active``'s options (``give_way_*``, ``min_track_age_s``,
             ``static_speed_m_s``, ``trigger_distance_m``).
+        remaining_s: (N,) path time left to the robot's goal [s] (None: unbounded). A track
+            due only after the robot has reached its goal does not block: the robot stops
+            there, and a detour so late only walks it off its goal.
 
     Returns:
         blocking (N, T) bool: closing in, due within the horizon, on a line that meets the
@@ -212,7 +216,10 @@ def threats(
     closing = valid & faster & (along < 0.0) & (along > -o.give_way_range_m)
     level_s = np.where(closing, -along / np.maximum(closing_m_s, 1e-6), np.inf)
     contact_s = np.maximum(-along - safe_m, 0.0) / np.maximum(closing_m_s, 1e-6)
-    due = closing & (contact_s <= o.give_way_horizon_s)
+    horizon_s = np.full(len(pose), o.give_way_horizon_s)
+    if remaining_s is not None:
+        horizon_s = np.minimum(horizon_s, np.maximum(remaining_s, 0.0))
+    due = closing & (contact_s <= horizon_s[:, None])
     lat_level = lat + v_lat * np.minimum(level_s, o.give_way_horizon_s)
     # a track seen from behind by one narrow cone has a poor lateral velocity: the line it
     # is on now counts as much as the one it is predicted on
@@ -240,6 +247,7 @@ def give_way_step(
     t_s: float,
     o: object,
     may_start: np.ndarray,
+    arrived: np.ndarray | None = None,
 ) -> GiveWayState:
     """Giving way one tick later, from :func:`threats`' blocking (N, T), lateral bands
     (2, N, T) [m], alongside (N, T) and time to pass (N, T) [s], the tracks' safety distances
@@ -250,7 +258,9 @@ def give_way_step(
     away from its line: it never crosses it). Giving way lasts while a track threatens or is
     alongside, and then as long as the latest one's predicted time to pass (at most
     ``give_way_pass_max_s``, at least ``give_way_hold_s``): a track the sonars lose is still
-    let past."""
+    let past. In the worlds ``arrived`` (N,) (the reference has reached its goal), only a
+    blocking track keeps giving way: the wait for a pass and a track alongside end there,
+    and the world returns to its goal."""
     if not o.give_way:
         return s
     room = o.give_way_margin_m
@@ -267,7 +277,10 @@ def give_way_step(
     target = np.where(side > 0.0, left, right)
     target = np.clip(target, -o.max_offset_m, o.max_offset_m)
     near = alongside.any(axis=1)
-    keep = s.active & (threat | near | (t_s < s.until_s))
+    hold = near | (t_s < s.until_s)
+    if arrived is not None:
+        hold = hold & ~arrived
+    keep = s.active & (threat | hold)
     active = start | keep
     # while it goes on, the target only moves outward: a later, worse estimate of the
     # overtaker's line does not bring the robot back into it

@@ -193,15 +193,17 @@ class ActivePlanner:
         inner = state.inner
         base_xy, u, normal = behind.frame_at(self.ctx.reference, inner.progress_s)
         safe = self.inner.safe_m + self.inner.extra_radius(tracks)
+        remaining = self.ctx.reference.duration_s - inner.progress_s
         blocking, lat, alongside, closing, pass_s = behind.threats(
-            tracks, base_xy, u, normal, inp.pose, inp.velocity, inner.offset_m, safe, self.o
-        )
+            tracks, base_xy, u, normal, inp.pose, inp.velocity, inner.offset_m, safe, self.o,
+            remaining,
+        )  # fmt: skip
         may = behind.free_to_impose(inner.mode, np.zeros(n, dtype=bool)) & (
             state.watch.recover_s <= 0.0
         )
         gw = behind.give_way_step(
             state.give_way, blocking, lat, alongside, pass_s, safe, inner.offset_m, inp.t_s,
-            self.o, may,
+            self.o, may, remaining <= 0.0,
         )  # fmt: skip
         return gw, closing.any(axis=1) | gw.active
 
