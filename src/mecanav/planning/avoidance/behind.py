@@ -49,6 +49,7 @@ __all__ = [
     "impose",
     "look_init",
     "look_step",
+    "near_ahead",
     "rear_stale",
     "threats",
 ]
@@ -117,6 +118,36 @@ def rear_stale(
     a = np.abs(wrap_angle(sec.sector_bearings(rec.free_m.shape[1])[None, :] - back[:, None]))
     known = rec.echo & (rec.seen_s >= t_s - known_s)
     return np.any((a <= window_rad) & (rec.free_m < need_m) & ~known, axis=1)
+
+
+def near_ahead(
+    tracks: object | None,
+    rec: sec.SectorRecord,
+    pose: np.ndarray,
+    travel: np.ndarray,
+    rim_m: float,
+    within_m: float,
+    t_s: float,
+    known_s: float,
+) -> np.ndarray:
+    """(N,) bool: something lies ahead within ``within_m`` of the robot's rim (robot radius
+    ``rim_m``): a track whose surface (its reported radius) is that near in the half-plane
+    ahead of the direction of travel ``travel`` (N, 2, unit), or an echo younger than
+    ``known_s`` that near in a sector within 90° of it. A look would turn the forward sonars
+    away from it."""
+    heading = np.arctan2(travel[:, 1], travel[:, 0])
+    a = np.abs(wrap_angle(sec.sector_bearings(rec.free_m.shape[1])[None, :] - heading[:, None]))
+    fresh = rec.echo & (rec.seen_s >= t_s - known_s)
+    near = np.any(fresh & (a < 0.5 * np.pi) & (rec.free_m - rim_m < within_m), axis=1)
+    if tracks is None or tracks.capacity == 0:
+        return near
+    valid = tracks.valid
+    pos = np.where(valid[..., None], tracks.position_m, 0.0)
+    rel = pos - pose[:, None, :2]
+    ahead = np.sum(rel * travel[:, None, :], axis=2) > 0.0
+    radius = np.zeros(valid.shape) if tracks.radius_m is None else tracks.radius_m
+    gap = np.hypot(rel[..., 0], rel[..., 1]) - rim_m - np.nan_to_num(radius)
+    return near | np.any(valid & ahead & (gap < within_m), axis=1)
 
 
 def look_step(

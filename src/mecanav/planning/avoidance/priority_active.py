@@ -132,7 +132,7 @@ class ActivePlanner:
         # planner chose and checked, only its timing changes
         vel = ref.velocity * factor[:, None]
         look, look_offset, look_rate = self._look(
-            state, record, travel, inp.t_s, closing, give_way, out.mode
+            state, record, travel, inp, closing, give_way, out.mode
         )
         busy = look.looking | (look.gain > 0.0)
         phase, gain, offset, rate = self._scan(state, record, travel, failed, busy)
@@ -212,22 +212,31 @@ class ActivePlanner:
         state: ActiveState,
         record: sec.SectorRecord,
         travel: np.ndarray,
-        t_s: float,
+        inp: PlannerInput,
         closing: np.ndarray,
         give_way: behind.GiveWayState,
         mode: np.ndarray,
     ) -> tuple[behind.LookState, np.ndarray, np.ndarray]:
         """The rear look one tick later and its heading offset [rad] and rate [rad/s] (N,):
         it begins only while the world tracks its path or gives way, and turns back while it
-        avoids something of its own."""
+        avoids something of its own; with ``rear_clear_m`` > 0 it neither begins nor goes on
+        (unless the world gives way) while something lies that near ahead
+        (:func:`behind.near_ahead`)."""
         n = len(state.scan_phase)
         if not self.sensing:
             z = np.zeros(n)
             return state.look, z, z.copy()
         o = self.o
         window = np.deg2rad(o.rear_window_deg)
+        t_s = inp.t_s
         stale = behind.rear_stale(record, travel, window, o.rear_need_m, t_s, o.echo_known_s)
         own = (mode == AVOIDING) | (mode == STOPPED) | (mode == STALLED)
+        if o.rear_clear_m > 0.0:
+            rim = self.ctx.params.radius_m
+            near = behind.near_ahead(
+                inp.tracks, record, inp.pose, travel, rim, o.rear_clear_m, t_s, o.echo_known_s
+            )
+            own = own | (near & ~give_way.active)
         go_on = ~own | give_way.active
         may_start = go_on & ((state.inner.mode == TRACKING) | give_way.active)
         prefer = np.where(give_way.active, -give_way.side, 0.0)
