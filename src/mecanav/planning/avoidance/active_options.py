@@ -114,10 +114,12 @@ class ActiveOptions(PredictiveOptions):
     """Time to turn to the look's heading, and back [s]."""
     rear_hold_s: float = bounded(0.5, "[0, 3600]", "s")
     """Shortest time a look holds its heading before it may turn back [s]."""
-    rear_clear_m: float = bounded(1.5, "[0, 100]", "m")
+    rear_clear_m: float = bounded(0.0, "[0, 100]", "m")
     """A look neither begins nor goes on (unless the robot gives way) while a track's surface or
-    a fresh echo lies ahead within this distance of the robot's rim: it would turn the forward
-    sonars away from what the robot is about to pass [m] (0: no such condition)."""
+    a fresh echo lies ahead within this distance of the robot's rim, where it would turn the
+    forward sonars away from what the robot is about to pass [m] (0, the default: no such
+    condition; 0.75 and 1.5 m did not raise the success in static_clutter on the tuning seeds,
+    see docs/methods/priority_active.md)."""
     give_way: bool = True
     """Give way sideways to a track that closes in from behind on a line that meets the
     robot (see :mod:`behind`)."""
