@@ -12,7 +12,8 @@ from behind. Two per-world policies, over arrays with a leading world axis:
   along a smooth half-cosine in ``rear_turn_s``, while the base keeps translating along its
   path; it holds there at least ``rear_hold_s``, as long as the rear is stale or a track
   behind is closing in, and turns back. Looks start only while the robot tracks its path or
-  gives way (never while it avoids something ahead).
+  gives way (never while it avoids something ahead); with ``rear_clear_m`` (off by default),
+  neither while something lies near ahead (:func:`near_ahead`).
 * **Giving way** (:func:`threats` and :func:`impose`). A track behind the robot, closing in
   along the path faster than ``give_way_closing_m_s``, that would reach the robot within
   ``give_way_horizon_s`` with a lateral separation below the safety distance (robot radius +
@@ -25,7 +26,10 @@ from behind. Two per-world policies, over arrays with a leading world axis:
   ahead by more than the safety distance plus the trigger distance), or its predicted time to
   pass has run out when the sonars lost it, the world is released and returns to its path
   through the planner's own return, which waits until the way back is free of the
-  overtaker's predicted motion.
+  overtaker's predicted motion. Near the goal, a track blocks only if it is due before the
+  reference reaches its goal, and at the goal only a blocking track keeps the world giving
+  way (a track of a standing disc with a false speed behind a robot that has stopped at its
+  goal had kept it giving way there until the time ran out).
 """
 
 from __future__ import annotations
