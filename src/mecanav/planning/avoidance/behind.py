@@ -12,7 +12,8 @@ from behind. Two per-world policies, over arrays with a leading world axis:
   along a smooth half-cosine in ``rear_turn_s``, while the base keeps translating along its
   path; it holds there at least ``rear_hold_s``, as long as the rear is stale or a track
   behind is closing in, and turns back. Looks start only while the robot tracks its path or
-  gives way (never while it avoids something ahead).
+  gives way (never while it avoids something ahead); with ``rear_clear_m`` (off by default),
+  neither while something lies near ahead (:func:`near_ahead`).
 * **Giving way** (:func:`threats` and :func:`impose`). A track behind the robot, closing in
   along the path faster than ``give_way_closing_m_s``, that would reach the robot within
   ``give_way_horizon_s`` with a lateral separation below the safety distance (robot radius +
@@ -25,7 +26,10 @@ from behind. Two per-world policies, over arrays with a leading world axis:
   ahead by more than the safety distance plus the trigger distance), or its predicted time to
   pass has run out when the sonars lost it, the world is released and returns to its path
   through the planner's own return, which waits until the way back is free of the
-  overtaker's predicted motion.
+  overtaker's predicted motion. Near the goal, a track blocks only if it is due before the
+  reference reaches its goal, and at the goal only a blocking track keeps the world giving
+  way (a track of a standing disc with a false speed behind a robot that has stopped at its
+  goal had kept it giving way there until the time ran out).
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ __all__ = [
     "impose",
     "look_init",
     "look_step",
+    "near_ahead",
     "rear_stale",
     "threats",
 ]
@@ -119,6 +124,36 @@ def rear_stale(
     return np.any((a <= window_rad) & (rec.free_m < need_m) & ~known, axis=1)
 
 
+def near_ahead(
+    tracks: object | None,
+    rec: sec.SectorRecord,
+    pose: np.ndarray,
+    travel: np.ndarray,
+    rim_m: float,
+    within_m: float,
+    t_s: float,
+    known_s: float,
+) -> np.ndarray:
+    """(N,) bool: something lies ahead within ``within_m`` of the robot's rim (robot radius
+    ``rim_m``): a track whose surface (its reported radius) is that near in the half-plane
+    ahead of the direction of travel ``travel`` (N, 2, unit), or an echo younger than
+    ``known_s`` that near in a sector within 90° of it. A look would turn the forward sonars
+    away from it."""
+    heading = np.arctan2(travel[:, 1], travel[:, 0])
+    a = np.abs(wrap_angle(sec.sector_bearings(rec.free_m.shape[1])[None, :] - heading[:, None]))
+    fresh = rec.echo & (rec.seen_s >= t_s - known_s)
+    near = np.any(fresh & (a < 0.5 * np.pi) & (rec.free_m - rim_m < within_m), axis=1)
+    if tracks is None or tracks.capacity == 0:
+        return near
+    valid = tracks.valid
+    pos = np.where(valid[..., None], tracks.position_m, 0.0)
+    rel = pos - pose[:, None, :2]
+    ahead = np.sum(rel * travel[:, None, :], axis=2) > 0.0
+    radius = np.zeros(valid.shape) if tracks.radius_m is None else tracks.radius_m
+    gap = np.hypot(rel[..., 0], rel[..., 1]) - rim_m - np.nan_to_num(radius)
+    return near | np.any(valid & ahead & (gap < within_m), axis=1)
+
+
 def look_step(
     s: LookState,
     stale: np.ndarray,
@@ -170,6 +205,7 @@ def threats(
     offset_m: np.ndarray,
     safe_m: np.ndarray,
     o: object,
+    remaining_s: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Tracks behind closing in on the robot, in the path's frame at its progress.
 
@@ -182,6 +218,9 @@ def threats(
         safe_m: (N, T) centre distance each track must keep (radii and clearance) [m].
         o: ``priority_active``'s options (``give_way_*``, ``min_track_age_s``,
             ``static_speed_m_s``, ``trigger_distance_m``).
+        remaining_s: (N,) path time left to the robot's goal [s] (None: unbounded). A track
+            due only after the robot has reached its goal does not block: the robot stops
+            there, and a detour so late only walks it off its goal.
 
     Returns:
         blocking (N, T) bool: closing in, due within the horizon, on a line that meets the
@@ -212,7 +251,10 @@ def threats(
     closing = valid & faster & (along < 0.0) & (along > -o.give_way_range_m)
     level_s = np.where(closing, -along / np.maximum(closing_m_s, 1e-6), np.inf)
     contact_s = np.maximum(-along - safe_m, 0.0) / np.maximum(closing_m_s, 1e-6)
-    due = closing & (contact_s <= o.give_way_horizon_s)
+    horizon_s = np.full(len(pose), o.give_way_horizon_s)
+    if remaining_s is not None:
+        horizon_s = np.minimum(horizon_s, np.maximum(remaining_s, 0.0))
+    due = closing & (contact_s <= horizon_s[:, None])
     lat_level = lat + v_lat * np.minimum(level_s, o.give_way_horizon_s)
     # a track seen from behind by one narrow cone has a poor lateral velocity: the line it
     # is on now counts as much as the one it is predicted on
@@ -240,6 +282,7 @@ def give_way_step(
     t_s: float,
     o: object,
     may_start: np.ndarray,
+    arrived: np.ndarray | None = None,
 ) -> GiveWayState:
     """Giving way one tick later, from :func:`threats`' blocking (N, T), lateral bands
     (2, N, T) [m], alongside (N, T) and time to pass (N, T) [s], the tracks' safety distances
@@ -250,7 +293,9 @@ def give_way_step(
     away from its line: it never crosses it). Giving way lasts while a track threatens or is
     alongside, and then as long as the latest one's predicted time to pass (at most
     ``give_way_pass_max_s``, at least ``give_way_hold_s``): a track the sonars lose is still
-    let past."""
+    let past. In the worlds ``arrived`` (N,) (the reference has reached its goal), only a
+    blocking track keeps giving way: the wait for a pass and a track alongside end there,
+    and the world returns to its goal."""
     if not o.give_way:
         return s
     room = o.give_way_margin_m
@@ -267,7 +312,10 @@ def give_way_step(
     target = np.where(side > 0.0, left, right)
     target = np.clip(target, -o.max_offset_m, o.max_offset_m)
     near = alongside.any(axis=1)
-    keep = s.active & (threat | near | (t_s < s.until_s))
+    hold = near | (t_s < s.until_s)
+    if arrived is not None:
+        hold = hold & ~arrived
+    keep = s.active & (threat | hold)
     active = start | keep
     # while it goes on, the target only moves outward: a later, worse estimate of the
     # overtaker's line does not bring the robot back into it
