@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mecanav.sim import recording
 from mecanav.sim.recording import Recorder
 
 
@@ -45,3 +46,80 @@ def test_finish_rejects_unequal_shapes() -> None:
     rec.add(0.02, x=np.zeros((1, 4)))
     with pytest.raises(ValueError):
         rec.finish(np.zeros(1, bool), np.zeros(1, int), {})
+
+
+def _wide_ticks(rng: np.random.Generator, n_ticks: int, n: int) -> list[dict[str, np.ndarray]]:
+    """Channels of N worlds (enough to be preallocated), one of them a strided view."""
+    cov = rng.normal(size=(n_ticks, n, 3, 4, 4))
+    return [
+        {
+            "state": rng.normal(size=(n, 6)),
+            "mode": rng.integers(0, 3, size=n).astype(np.int8),
+            "fired": np.broadcast_to(np.array([True, False]), (n, 2)),
+            "track_cov": cov[k][..., :2, :2],
+            "small": rng.normal(size=(2, 3)),
+        }
+        for k in range(n_ticks)
+    ]
+
+
+@pytest.mark.parametrize(("n_ticks", "capacity"), [(1, 1), (5, 9), (9, 9), (12, 9)])
+def test_preallocated_channels_equal_np_stack(n_ticks: int, capacity: int) -> None:
+    n = recording.BUFFER_MIN_WORLDS
+    ticks = _wide_ticks(np.random.default_rng(4), n_ticks, n)
+    rec = Recorder(capacity)
+    for k, channels in enumerate(ticks):
+        rec.add(0.02 * k, **channels)
+    assert set(rec._buffers) == (
+        {"state", "mode", "fired", "track_cov"} if n_ticks <= capacity else set()
+    )
+    out = rec.finish(np.zeros(n, bool), np.zeros(n, int), {})
+    assert list(out.channels) == list(ticks[0])
+    for name in ticks[0]:
+        expected = np.stack([t[name] for t in ticks])
+        got = out.channels[name]
+        assert got.dtype == expected.dtype and got.shape == expected.shape
+        assert got.tobytes() == expected.tobytes()
+        assert got.flags.writeable and got.flags.c_contiguous
+
+
+def test_a_tick_of_another_shape_or_dtype_turns_the_channel_back_into_a_list() -> None:
+    n = recording.BUFFER_MIN_WORLDS
+    rows = [np.arange(2.0 * n).reshape(n, 2), np.ones((n, 2)), np.ones((n, 2), dtype=np.int64)]
+    rec = Recorder(8)
+    for k, row in enumerate(rows):
+        rec.add(0.02 * k, x=row)
+    out = rec.finish(np.zeros(n, bool), np.zeros(n, int), {})
+    expected = np.stack(rows)
+    assert out.channels["x"].dtype == expected.dtype
+    assert out.channels["x"].tobytes() == expected.tobytes()
+    rec = Recorder(8)
+    rec.add(0.0, x=np.zeros((n, 3)))
+    rec.add(0.02, x=np.zeros((n, 4)))
+    with pytest.raises(ValueError):
+        rec.finish(np.zeros(n, bool), np.zeros(n, int), {})
+
+
+def test_a_run_records_the_same_channels_preallocated_as_stacked(monkeypatch) -> None:
+    """Every channel of a tracked, planned batch run, byte for byte, both ways (the strided
+    covariance block passed as it is to a preallocated channel)."""
+    import dataclasses
+
+    from mecanav.reproduce import with_method
+    from mecanav.scenario.build import build_batch
+    from mecanav.scenario.families import crossing_scenario, crossing_sweep, straight_base
+    from mecanav.sim import simulator
+
+    base = with_method(straight_base(), "priority_predictive")
+    sweep = crossing_sweep(3, np.random.default_rng(2), crossing_m=(0.6, 1.2))
+    worlds = [crossing_scenario(base, c) for c in sweep]
+    cfg = dataclasses.replace(worlds[0].simulation, duration_s=4.0)
+    stacked = simulator.run(build_batch(worlds), cfg)
+    for module in (recording, simulator):
+        monkeypatch.setattr(module, "BUFFER_MIN_WORLDS", 1)
+    buffered = simulator.run(build_batch(worlds), cfg)
+    assert "track_cov" in stacked.channels and "sonar" in stacked.channels
+    assert list(buffered.channels) == list(stacked.channels)
+    for name, a in stacked.channels.items():
+        b = buffered.channels[name]
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name

@@ -55,12 +55,29 @@ def _per_world(value: Any, n: int) -> bool:
     return isinstance(value, list) and len(value) == n and n > 1
 
 
-class Recorder:
-    """Collects per-tick arrays; ``finish`` stacks them into a :class:`Recording`."""
+BUFFER_MIN_WORLDS = 64
+"""A channel of at least this many worlds is written into one preallocated (ticks, N, ...)
+array as it is recorded (when the recorder knows its number of ticks); smaller ones are kept
+as lists of ticks and stacked at the end, which costs less for small arrays."""
 
-    def __init__(self) -> None:
+
+class Recorder:
+    """Collects per-tick arrays; ``finish`` stacks them into a :class:`Recording`.
+
+    With ``capacity`` (the most ticks a run records), a channel of at least
+    :data:`BUFFER_MIN_WORLDS` worlds is copied at each tick into a preallocated array of
+    ``capacity`` ticks (the tick's arrays are then still in the cache, and the end has no
+    stacking to do); a tick whose shape or dtype differs from the first tick's turns the
+    channel back into a list. Either way ``finish`` gives what ``np.stack`` of the ticks gives.
+    """
+
+    def __init__(self, capacity: int | None = None) -> None:
+        """Start empty; ``capacity``: the most ticks that will be added (None: unknown)."""
         self._t: list[float] = []
         self._rows: dict[str, list[np.ndarray]] = {}
+        self._buffers: dict[str, list] = {}
+        """Preallocated channels: name -> [array (capacity, N, ...), ticks written]."""
+        self._capacity = capacity
 
     @property
     def n_ticks(self) -> int:
@@ -70,13 +87,38 @@ class Recorder:
     def add(self, t: float, **arrays: np.ndarray) -> None:
         """Append one tick of every channel (arrays with a leading world axis)."""
         self._t.append(t)
+        buffers = self._buffers
         for key, value in arrays.items():
-            self._rows.setdefault(key, []).append(value)
+            kept = buffers.get(key)
+            if kept is not None:
+                buf, k = kept
+                if value.shape == buf.shape[1:] and value.dtype == buf.dtype and k < len(buf):
+                    buf[k] = value
+                    kept[1] = k + 1
+                    continue
+                del buffers[key]  # back to a list of ticks: those written, then this one
+                self._rows[key].extend(buf[:k])
+            rows = self._rows.setdefault(key, [])
+            if (
+                not rows
+                and self._capacity
+                and isinstance(value, np.ndarray)
+                and value.ndim
+                and len(value) >= BUFFER_MIN_WORLDS
+            ):
+                buf = np.empty((self._capacity, *value.shape), dtype=value.dtype)
+                buf[0] = value
+                buffers[key] = [buf, 1]
+            else:
+                rows.append(value)
 
     def finish(self, reached: np.ndarray, arrival: np.ndarray, meta: dict[str, Any]) -> Recording:
         """Stack the collected ticks (``np.array`` of the list: what ``np.stack`` gives, at a
         third of its time for hundreds of small arrays; arrays of unequal shapes raise)."""
-        chans = {k: _stack(v) for k, v in self._rows.items()}
+        chans = {}
+        for k, v in self._rows.items():
+            kept = self._buffers.get(k)
+            chans[k] = kept[0][: kept[1]] if kept is not None else _stack(v)
         return Recording(np.asarray(self._t), chans, reached, arrival, meta)
 
 

@@ -49,7 +49,7 @@ from mecanav.sim.faults import (
     wheel_factor,
     wheel_factors,
 )
-from mecanav.sim.recording import Recorder, Recording
+from mecanav.sim.recording import BUFFER_MIN_WORLDS, Recorder, Recording
 from mecanav.types import Reference
 from mecanav.world.obstacles import ObstacleField, obstacle_states
 
@@ -200,7 +200,7 @@ class _Run:
         self.tracks: Tracks | None = None
         """The track table of the last decide phase (the tracker's state since then)."""
         self.health_state = batch.health.init(n) if batch.health is not None else None
-        self.recorder = Recorder()
+        self.recorder = Recorder(n_ticks + 1)
         self.steps = 0
         self.compiled = config.kernels == "compiled"
         self.controller = with_kernels(batch.controller, self.compiled)
@@ -288,7 +288,7 @@ class _Run:
                 "track_pos": tracks.position_m,
                 "track_vel": tracks.velocity_m_s,
                 "track_dir": tracks.direction,
-                "track_cov": np.ascontiguousarray(tracks.covariance[..., :2, :2]),
+                "track_cov": _cov_channel(tracks.covariance, b.n_worlds),
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est
@@ -324,6 +324,14 @@ class _Run:
             if not b.odometry:
                 self.pose_est = self.state[:, :3]
         self.steps += self.cfg.substeps
+
+
+def _cov_channel(covariance: np.ndarray, n_worlds: int) -> np.ndarray:
+    """The recorded 2×2 position block of the tracks' covariances: the view itself where the
+    recorder copies it into its preallocated channel (:data:`BUFFER_MIN_WORLDS` worlds or
+    more), else a C-contiguous copy (the lists of small ticks stack faster so)."""
+    block = covariance[..., :2, :2]
+    return block if n_worlds >= BUFFER_MIN_WORLDS else np.ascontiguousarray(block)
 
 
 def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule | None) -> None:
