@@ -38,6 +38,7 @@ from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
 from mecanav.perception.kalman.compiled.extent import extent_params, extent_update, merge_table
 from mecanav.perception.kalman.compiled.motion import motion_params
+from mecanav.perception.kalman.compiled.rings import RING_MIN_WORLDS, RingStore, records_view
 from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
 from mecanav.perception.kalman.compiled.update import kalman_update
 from mecanav.perception.kalman.extent import Extent, Fit
@@ -66,6 +67,10 @@ class KernelData:
     """The circle fits' parameter vector (:func:`extent_params`)."""
     motion: np.ndarray
     """The moving fits' parameter vector (:func:`motion_params`)."""
+    rings: RingStore = field(default_factory=RingStore)
+    """The moving fits' ring buffers of large batches, written in place by turns."""
+    no_stamp: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
+    """(N, T) scratch stamps by shape, for the fits' kernel when the store is not used."""
     angles: dict[SonarLayout, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     """(mount bearings (S,), pointing angles (S,)) [rad] by layout, as the fits' kernel reads
     them (which never writes them)."""
@@ -215,6 +220,7 @@ def update_fits(
         m.records, m.count, m.fits, m.holds, m.moving, m.t_ref_s, m.centre_m, m.velocity_m_s,
         m.radius_m, m.direction,
     ))  # fmt: skip
+    ring, stamp, gen = _ring(data, m_in[0], moving_on)
     out, m_out = extent_update(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
         _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
@@ -223,7 +229,7 @@ def update_fits(
         np.array(inp.pose_est, dtype=float), mount, pointing, float(layout.mount_radius_m),
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
         m_in, np.array(velocity_m_s, dtype=float), np.array(inp.path_dir, dtype=float),
-        data.motion, moving_on,
+        data.motion, moving_on, ring, stamp, gen,
     )  # fmt: skip
     new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
     if (
@@ -232,11 +238,23 @@ def update_fits(
         and (new_id == track_id).all()
     ):
         new_id = track_id  # the state's own ids: the next update's check is then one `is`
-    motion = Motion(*(readonly(a) for a in m_out)) if moving_on else None
+    motion = Motion(records_view(ring), *(readonly(a) for a in m_out[1:])) if moving_on else None
     held = bool(holds.any() or (moving_on and motion.holds.any()))
     return Extent(
         new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius), motion, held
     )
+
+
+def _ring(data: KernelData, records: np.ndarray, moving_on: bool) -> tuple:
+    """(buffer, stamp, number) the fits' kernel writes the ring buffers into: the tracker's
+    :class:`~mecanav.perception.kalman.compiled.rings.RingStore` for a batch of at least
+    :data:`~mecanav.perception.kalman.compiled.rings.RING_MIN_WORLDS` worlds, else a copy."""
+    if moving_on and records.shape[0] >= RING_MIN_WORLDS:
+        return data.rings.prepare(records)
+    stamp = data.no_stamp.get(records.shape[:2])
+    if stamp is None:
+        stamp = data.no_stamp[records.shape[:2]] = np.zeros(records.shape[:2], dtype=np.int64)
+    return np.array(records), stamp, 0
 
 
 _EMPTY_MOTION: dict[tuple[int, int], Motion] = {}

@@ -176,12 +176,14 @@ def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, ho
 @njit(cache=True)
 def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
            prev_radius, track_id, position, t_s, p, m_in, moving_on, new_id, origin, sums, t_last,
-           drift, rec, count, cx, cy, rr, got, steps):  # fmt: skip
+           drift, rec, count, cx, cy, rr, got, steps, stamp, gen):  # fmt: skip
     """World w's slots carried over (or started anew), and the centre and rim each one's
     echoes are placed toward: the standing circle where it fits, the moving circle carried
     to t_s where it holds (solved at most ``extent_moving_coast_s`` ago) and moves or no
-    standing one fits, else the filter's centre and R0."""
-    m_rec, m_count, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad = m_in
+    standing one fits, else the filter's centre and R0. ``rec`` holds the previous ring
+    buffers already: a slot that changed track is emptied (and stamped ``gen``) if it held
+    echoes (a slot holds echoes exactly when its count is above 0)."""
+    _, m_count, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad = m_in
     for t in range(track_id.shape[1]):
         valid = track_id[w, t] >= 0
         same = valid and prev_id[w, t] == track_id[w, t]
@@ -210,17 +212,15 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
             drift[w, t, 0], drift[w, t, 1] = prev_drift[w, t, 0], prev_drift[w, t, 1]
             if moving_on:
                 count[w, t] = m_count[w, t]
-                for k in range(rec.shape[2]):
-                    for j in range(rec.shape[3]):
-                        rec[w, t, k, j] = m_rec[w, t, k, j]
         else:
             x0, y0 = position[w, t, 0], position[w, t, 1]
             origin[w, t, 0] = x0 if x0 == x0 else 0.0
             origin[w, t, 1] = y0 if y0 == y0 else 0.0
-        if not same or not moving_on:  # an empty buffer (the kernel's is allocated unset)
+        if not moving_on or (not same and m_count[w, t] > 0):  # an empty buffer
             for k in range(rec.shape[2]):
                 for j in range(rec.shape[3]):
                     rec[w, t, k, j] = np.nan
+            stamp[w, t] = gen
         got[t] = False
         steps[t] = 0.0
 
@@ -279,7 +279,8 @@ def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, ve
 @njit(cache=True)
 def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
                   prev_centre, prev_radius, track_id, position, t_s, pose, mount, pointing, mount_radius,
-                  ranges, fired, p, m_in, velocity, path_dir, pm, moving_on):  # fmt: skip
+                  ranges, fired, p, m_in, velocity, path_dir, pm, moving_on, rec, stamp,
+                  gen):  # fmt: skip
     """One update of the fits of N worlds.
 
     Args:
@@ -299,6 +300,10 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
         velocity: (N, T, 2) the filter's new velocities; path_dir (N, 2) the path directions.
         pm: The moving fit's parameter vector (:func:`motion_params`).
         moving_on: Whether the moving fits are kept (else ``m_in`` is passed on as it is).
+        rec: (N, T, K, N_REC) writable, holding ``m_in``'s records: the new records are
+            written into it (without ``moving_on``, any buffer of ``m_in``'s records' shape).
+        stamp, gen: (N, T) int64, the slots whose records this update changes are set to
+            ``gen`` (:class:`~mecanav.perception.kalman.compiled.rings.RingStore`).
 
     Returns:
         The new (track_id, origin, sums, t_last, drift, holds, fits, centre, radius) arrays
@@ -321,7 +326,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
     qx, qy = np.empty(n_s), np.empty(n_s)
     got = np.zeros(cap, dtype=np.bool_)
     m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
-    rec, count = np.empty(m_in[0].shape), np.zeros((n, cap), dtype=np.int64)  # (see _setup)
+    count = np.zeros((n, cap), dtype=np.int64)
     m_out = (
         np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
         np.zeros((n, cap), dtype=np.bool_), np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
@@ -332,13 +337,16 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
     for w in range(n):
         _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
                prev_radius, track_id, position, t_s, p, m_in4, moving_on, new_id, origin,
-               sums, t_last, drift, rec, count, cx, cy, rr, got, steps)  # fmt: skip
+               sums, t_last, drift, rec, count, cx, cy, rr, got, steps, stamp, gen)  # fmt: skip
         _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p,
                 best, qx, qy, got)  # fmt: skip
         _fade(w, t_s, sums, t_last, got, steps, p)
         _add(w, best, qx, qy, origin, sums)
         if moving_on:
             _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count)
+            for t in range(cap):
+                if got[t]:
+                    stamp[w, t] = gen
         for t in range(cap):
             _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
                    centre_out, radius_out, w, t)  # fmt: skip
