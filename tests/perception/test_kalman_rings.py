@@ -41,13 +41,13 @@ def _copied_run(monkeypatch) -> list[dict[str, bytes]]:
 def test_in_place_rings_give_the_copied_fits(monkeypatch) -> None:
     expected = _copied_run(monkeypatch)
     synced = []
-    copy = rings.copy_stamped
+    copy = rings.copy_logged
 
     def counted(*args):
         synced.append(1)
         return copy(*args)
 
-    monkeypatch.setattr(rings, "copy_stamped", counted)
+    monkeypatch.setattr(rings, "copy_logged", counted)
     tracker, echoes = _tracker(), 0
     state = tracker.init(N)
     for k, inp in enumerate(_inputs(N, TICKS, SonarConfig(), seed=3)):
@@ -59,7 +59,7 @@ def test_in_place_rings_give_the_copied_fits(monkeypatch) -> None:
     store = tracker._kernel_data[2].rings
     assert any(state.extent.motion.records.base is b for b in store._bufs)
     assert echoes > 100  # the buffers took many echoes
-    assert len(synced) > 20  # most updates reused a buffer, copying only the changed slots
+    assert len(synced) > 20  # most updates reused a buffer, copying only the changed entries
 
 
 @pytest.mark.parametrize("keep_every", [1, 3])

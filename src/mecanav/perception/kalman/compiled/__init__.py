@@ -38,7 +38,13 @@ from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
 from mecanav.perception.kalman.compiled.extent import extent_params, extent_update, merge_table
 from mecanav.perception.kalman.compiled.motion import motion_params
-from mecanav.perception.kalman.compiled.rings import RING_MIN_WORLDS, RingStore, records_view
+from mecanav.perception.kalman.compiled.rings import (
+    RING_MIN_WORLDS,
+    RingStore,
+    copy_logged,
+    log_array,
+    records_view,
+)
 from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
 from mecanav.perception.kalman.compiled.update import kalman_update
 from mecanav.perception.kalman.extent import Extent, Fit
@@ -69,8 +75,8 @@ class KernelData:
     """The moving fits' parameter vector (:func:`motion_params`)."""
     rings: RingStore = field(default_factory=RingStore)
     """The moving fits' ring buffers of large batches, written in place by turns."""
-    no_stamp: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
-    """(N, T) scratch stamps by shape, for the fits' kernel when the store is not used."""
+    no_log: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
+    """Scratch logs by (N, T, S), for the fits' kernel when the store is not used."""
     angles: dict[SonarLayout, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     """(mount bearings (S,), pointing angles (S,)) [rad] by layout, as the fits' kernel reads
     them (which never writes them)."""
@@ -220,7 +226,7 @@ def update_fits(
         m.records, m.count, m.fits, m.holds, m.moving, m.t_ref_s, m.centre_m, m.velocity_m_s,
         m.radius_m, m.direction,
     ))  # fmt: skip
-    ring, stamp, gen = _ring(data, m_in[0], moving_on)
+    ring, log = _ring(data, m_in[0], moving_on, len(mount))
     out, m_out = extent_update(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
         _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
@@ -229,7 +235,7 @@ def update_fits(
         np.array(inp.pose_est, dtype=float), mount, pointing, float(layout.mount_radius_m),
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
         m_in, np.array(velocity_m_s, dtype=float), np.array(inp.path_dir, dtype=float),
-        data.motion, moving_on, ring, stamp, gen,
+        data.motion, moving_on, ring, log,
     )  # fmt: skip
     new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
     if (
@@ -245,16 +251,18 @@ def update_fits(
     )
 
 
-def _ring(data: KernelData, records: np.ndarray, moving_on: bool) -> tuple:
-    """(buffer, stamp, number) the fits' kernel writes the ring buffers into: the tracker's
-    :class:`~mecanav.perception.kalman.compiled.rings.RingStore` for a batch of at least
-    :data:`~mecanav.perception.kalman.compiled.rings.RING_MIN_WORLDS` worlds, else a copy."""
+def _ring(data: KernelData, records: np.ndarray, moving_on: bool, n_sensors: int) -> tuple:
+    """(buffer, log) the fits' kernel writes the ring buffers and its log of them into: the
+    tracker's :class:`~mecanav.perception.kalman.compiled.rings.RingStore` for a batch of at
+    least :data:`~mecanav.perception.kalman.compiled.rings.RING_MIN_WORLDS` worlds, else a copy
+    and a log of no use."""
     if moving_on and records.shape[0] >= RING_MIN_WORLDS:
-        return data.rings.prepare(records)
-    stamp = data.no_stamp.get(records.shape[:2])
-    if stamp is None:
-        stamp = data.no_stamp[records.shape[:2]] = np.zeros(records.shape[:2], dtype=np.int64)
-    return np.array(records), stamp, 0
+        return data.rings.prepare(records, n_sensors)
+    key = (*records.shape[:2], n_sensors)
+    log = data.no_log.get(key)
+    if log is None:
+        log = data.no_log[key] = log_array(records.shape[0], n_sensors, records.shape[1])
+    return np.array(records), log
 
 
 _EMPTY_MOTION: dict[tuple[int, int], Motion] = {}
@@ -310,13 +318,15 @@ def warm() -> float:
 
     Runs a few updates of a scripted scene (births, updates near and far, silences, merging)
     and reads their tables, then drives past a standing disc until its size fit holds, so that
-    every kernel the tracker calls is compiled (the fit's update and table merge too).
+    every kernel the tracker calls is compiled (the fit's update and table merge too, and the
+    copy of the ring buffers' changed entries).
     """
     from mecanav.perception.checks import check_tracker  # (imports the tracker registry)
 
     t0 = time.perf_counter()
     check_tracker("kalman")
     _warm_fits()
+    copy_logged(np.zeros((1, 1, 1, 6)), np.zeros((1, 1, 1, 6)), log_array(1, 1, 1))
     return time.perf_counter() - t0
 
 

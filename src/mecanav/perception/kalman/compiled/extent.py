@@ -176,13 +176,13 @@ def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, ho
 @njit(cache=True)
 def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
            prev_radius, track_id, position, t_s, p, m_in, moving_on, new_id, origin, sums, t_last,
-           drift, rec, count, cx, cy, rr, got, steps, stamp, gen):  # fmt: skip
+           drift, rec, count, cx, cy, rr, got, steps, log):  # fmt: skip
     """World w's slots carried over (or started anew), and the centre and rim each one's
     echoes are placed toward: the standing circle where it fits, the moving circle carried
     to t_s where it holds (solved at most ``extent_moving_coast_s`` ago) and moves or no
     standing one fits, else the filter's centre and R0. ``rec`` holds the previous ring
-    buffers already: a slot that changed track is emptied (and stamped ``gen``) if it held
-    echoes (a slot holds echoes exactly when its count is above 0)."""
+    buffers already: a slot that changed track is emptied (and logged) if it held echoes (a
+    slot holds echoes exactly when its count is above 0)."""
     _, m_count, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad = m_in
     for t in range(track_id.shape[1]):
         valid = track_id[w, t] >= 0
@@ -220,18 +220,29 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
             for k in range(rec.shape[2]):
                 for j in range(rec.shape[3]):
                     rec[w, t, k, j] = np.nan
-            stamp[w, t] = gen
+            _log(log, w, t, -1)
         got[t] = False
         steps[t] = 0.0
 
 
 @njit(cache=True)
-def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count):
-    """World w's assigned echoes written to their slots' ring buffers, in sensor order."""
+def _log(log, w, t, k):
+    """Entry (w, t, k) of the ring buffers (k = -1: the whole slot) added to the update's log
+    of changed entries (log[-1, 0] counts them)."""
+    i = log[-1, 0]
+    log[i, 0], log[i, 1], log[i, 2] = w, t, k
+    log[-1, 0] = i + 1
+
+
+@njit(cache=True)
+def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log):
+    """World w's assigned echoes written to their slots' ring buffers, in sensor order (and
+    logged)."""
     theta = pose[w, 2]
     for s in range(len(best)):
         if best[s] < 0:
             continue
+        _log(log, w, best[s], count[w, best[s]] % rec.shape[2])
         m = theta + mount[s]
         sx, sy = pose[w, 0] + mount_radius * math.cos(m), pose[w, 1] + mount_radius * math.sin(m)
         record_echo(rec, count, w, best[s], t_s[w], sx, sy, _wrap(theta + pointing[s]),
@@ -279,8 +290,8 @@ def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, ve
 @njit(cache=True)
 def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
                   prev_centre, prev_radius, track_id, position, t_s, pose, mount, pointing, mount_radius,
-                  ranges, fired, p, m_in, velocity, path_dir, pm, moving_on, rec, stamp,
-                  gen):  # fmt: skip
+                  ranges, fired, p, m_in, velocity, path_dir, pm, moving_on, rec,
+                  log):  # fmt: skip
     """One update of the fits of N worlds.
 
     Args:
@@ -302,8 +313,10 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
         moving_on: Whether the moving fits are kept (else ``m_in`` is passed on as it is).
         rec: (N, T, K, N_REC) writable, holding ``m_in``'s records: the new records are
             written into it (without ``moving_on``, any buffer of ``m_in``'s records' shape).
-        stamp, gen: (N, T) int64, the slots whose records this update changes are set to
-            ``gen`` (:class:`~mecanav.perception.kalman.compiled.rings.RingStore`).
+        log: (N (S + T) + 1, 3) int64, the log the entries of ``rec`` this update changes
+            are written to, (world, slot, record) or (world, slot, -1) for a whole slot, their
+            number in ``log[-1, 0]`` (:class:`~mecanav.perception.kalman.compiled.rings.RingStore`;
+            set to 0 here).
 
     Returns:
         The new (track_id, origin, sums, t_last, drift, holds, fits, centre, radius) arrays
@@ -327,6 +340,7 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
     got = np.zeros(cap, dtype=np.bool_)
     m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
     count = np.zeros((n, cap), dtype=np.int64)
+    log[-1, 0] = 0
     m_out = (
         np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
         np.zeros((n, cap), dtype=np.bool_), np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
@@ -337,16 +351,13 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
     for w in range(n):
         _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
                prev_radius, track_id, position, t_s, p, m_in4, moving_on, new_id, origin,
-               sums, t_last, drift, rec, count, cx, cy, rr, got, steps, stamp, gen)  # fmt: skip
+               sums, t_last, drift, rec, count, cx, cy, rr, got, steps, log)  # fmt: skip
         _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p,
                 best, qx, qy, got)  # fmt: skip
         _fade(w, t_s, sums, t_last, got, steps, p)
         _add(w, best, qx, qy, origin, sums)
         if moving_on:
-            _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count)
-            for t in range(cap):
-                if got[t]:
-                    stamp[w, t] = gen
+            _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log)
         for t in range(cap):
             _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
                    centre_out, radius_out, w, t)  # fmt: skip

@@ -8,10 +8,11 @@ new state into the one the previous-but-one state used, once nothing else can se
 
 * a buffer is reused only when no array but the store's own refers to it (the state of two
   updates ago, and every view of its records, is gone); else a fresh buffer is taken;
-* it then holds the state the update starts from after copying only the slots the last
-  update changed (each update stamps the slots it changes with its number), when the update
-  starts from the newest state and the buffer holds that state's parent; else (an update from
-  an older state, a state from elsewhere, another shape) the whole buffer is copied, as before.
+* it then holds the state the update starts from after copying only the entries the last
+  update changed (the kernel logs each echo it writes and each slot it empties), when the
+  update starts from the newest state and the buffer holds that state's parent; else (an
+  update from an older state, a state from elsewhere, another shape) the whole buffer is
+  copied, as before.
 
 So a state's records never change once it is returned (the tracker's updates stay pure), and
 the records are the same numbers as a copy would give. Small batches (fewer than
@@ -31,16 +32,21 @@ RING_MIN_WORLDS = 16
 
 
 @njit(cache=True)
-def copy_stamped(src, dst, stamp, gen):
-    """Slots (w, t) of ``src`` (N, T, K, N_REC) stamped ``gen`` in stamp (N, T) copied to
-    ``dst``."""
-    n, cap = stamp.shape
-    for w in range(n):
-        for t in range(cap):
-            if stamp[w, t] == gen:
-                for k in range(src.shape[2]):
-                    for j in range(src.shape[3]):
-                        dst[w, t, k, j] = src[w, t, k, j]
+def copy_logged(src, dst, log):
+    """The entries of ``src`` (N, T, K, N_REC) the log names (see
+    :func:`~mecanav.perception.kalman.compiled.extent.extent_update`) copied to ``dst``."""
+    for i in range(log[-1, 0]):
+        w, t, k = log[i, 0], log[i, 1], log[i, 2]
+        lo, hi = (0, src.shape[2]) if k < 0 else (k, k + 1)
+        for r in range(lo, hi):
+            for j in range(src.shape[3]):
+                dst[w, t, r, j] = src[w, t, r, j]
+
+
+def log_array(n_worlds: int, n_sensors: int, capacity: int) -> np.ndarray:
+    """A log of an update's changed ring-buffer entries: at most one per echo and one per
+    slot, and the count in the last row."""
+    return np.zeros((n_worlds * (n_sensors + capacity) + 1, 3), dtype=np.int64)
 
 
 def _free(bufs: list[np.ndarray | None], j: int) -> bool:
@@ -57,17 +63,17 @@ class RingStore:
         self._bufs: list[np.ndarray | None] = [None, None]
         self._version = [-1, -1]
         """The update whose records each buffer holds (-1: none known)."""
-        self._stamp: np.ndarray | None = None
-        """(N, T) int64: the last update that changed each slot."""
+        self._log: np.ndarray | None = None
+        """The newest update's log of the entries it changed (:func:`log_array`)."""
         self._gen = 0
         """The number of the newest update."""
         self._parent = -1
         """The update the newest one started from (-1: a state from elsewhere)."""
 
-    def prepare(self, records: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """(buffer, stamp, number) for the update from a state of ``records``: a writable
-        buffer holding the same numbers as ``records``, the stamp array, the update's number
-        (the kernel stamps the slots it changes with it)."""
+    def prepare(self, records: np.ndarray, n_sensors: int) -> tuple[np.ndarray, np.ndarray]:
+        """(buffer, log) for the update from a state of ``records`` with ``n_sensors``
+        sensors: a writable buffer holding the same numbers as ``records`` and the log the
+        kernel writes the entries it changes to."""
         src = self._find(records)
         j = (1 - src) if src is not None else int(self._version[0] > self._version[1])
         old = self._bufs[j]
@@ -77,18 +83,18 @@ class RingStore:
             self._bufs[j] = np.empty(records.shape)
             self._version[j] = -1
         buf = self._bufs[j]
-        shape = records.shape[:2]
-        if self._stamp is None or self._stamp.shape != shape:
-            self._stamp = np.full(shape, -1, dtype=np.int64)
+        n, cap = records.shape[:2]
+        if self._log is None or len(self._log) != n * (n_sensors + cap) + 1:
+            self._log = log_array(n, n_sensors, cap)
             self._version = [-1, -1]
         v = self._version[src] if src is not None else -1
         if v >= 0 and v == self._gen and self._version[j] == self._parent >= 0:
-            copy_stamped(records, buf, self._stamp, v)
+            copy_logged(records, buf, self._log)
         else:
             np.copyto(buf, records)
         self._gen += 1
         self._parent, self._version[j] = v, self._gen
-        return buf, self._stamp, self._gen
+        return buf, self._log
 
     def _find(self, records: np.ndarray) -> int | None:
         """The buffer ``records`` is the whole of (a state this store made), if any."""
