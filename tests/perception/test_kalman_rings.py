@@ -97,3 +97,16 @@ def test_updates_from_an_older_state_branch_without_changing_it(monkeypatch) -> 
     d = tracker.update(b, inputs[101])  # b is older than c, the newest
     assert _snapshot(d) == expected[101] and _snapshot(c) == expected[101]
     assert _snapshot(b) == expected[100]
+
+
+@pytest.mark.parametrize("n_spans", [2, 3])
+def test_fits_on_threads_equal_the_serial_fits(monkeypatch, n_spans: int) -> None:
+    """The size fits' kernel on threads (the worlds cut into spans): the serial fits, bit for
+    bit, at every tick."""
+    expected = _copied_run(monkeypatch)
+    monkeypatch.setattr(compiled, "spans", lambda n: n_spans)
+    tracker = _tracker()
+    state = tracker.init(N)
+    for k, inp in enumerate(_inputs(N, TICKS, SonarConfig(), seed=3)):
+        state = tracker.update(state, inp)
+        assert _snapshot(state) == expected[k], f"tick {k}"

@@ -36,7 +36,12 @@ import numpy as np
 from mecanav.numerics import is_scalar
 from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
-from mecanav.perception.kalman.compiled.extent import extent_params, extent_update, merge_table
+from mecanav.perception.kalman.compiled.extent import (
+    extent_params,
+    extent_update,
+    extent_update_threads,
+    merge_table,
+)
 from mecanav.perception.kalman.compiled.motion import motion_params
 from mecanav.perception.kalman.compiled.rings import (
     RING_MIN_WORLDS,
@@ -55,6 +60,7 @@ from mecanav.perception.kalman.tracker import _coast
 from mecanav.perception.tracks import Tracks, readonly, track_table
 from mecanav.sensing.compiled import kernel_array
 from mecanav.sensing.layout import SonarLayout
+from mecanav.threads import MIN_WORLDS, spans
 
 
 def supported(cfg: KalmanOptions) -> bool:
@@ -206,9 +212,10 @@ def state_tracks(
 
 def update_fits(
     extent: Extent, track_id: np.ndarray, position_m: np.ndarray, inp: TrackerInput,
-    cfg: KalmanOptions, data: KernelData, velocity_m_s: np.ndarray,
+    cfg: KalmanOptions, data: KernelData, velocity_m_s: np.ndarray, n_spans: int | None = None,
 ) -> Extent:  # fmt: skip
-    """:func:`mecanav.perception.kalman.extent.update_extent` by the kernel."""
+    """:func:`mecanav.perception.kalman.extent.update_extent` by the kernel, the worlds spread
+    over ``n_spans`` threads' spans (None: :func:`mecanav.threads.spans` of the batch)."""
     rd, n = inp.readings, track_id.shape[0]
     layout = rd.layout
     if is_scalar(inp.t_s):  # (the fresh arrays the broadcasts below were copied into)
@@ -227,7 +234,8 @@ def update_fits(
         m.radius_m, m.direction,
     ))  # fmt: skip
     ring, log = _ring(data, m_in[0], moving_on, len(mount))
-    out, m_out = extent_update(
+    n_spans = spans(n) if n_spans is None else n_spans
+    out, m_out = (extent_update if n_spans == 1 else _threaded(n_spans))(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
         _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
         _frozen(f.centre_m), _frozen(f.radius_m),
@@ -249,6 +257,11 @@ def update_fits(
     return Extent(
         new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius), motion, held
     )
+
+
+def _threaded(n_spans: int):
+    """:func:`extent_update_threads` with its last argument, ``n_spans``, given."""
+    return lambda *args: extent_update_threads(*args, n_spans)
 
 
 def _ring(data: KernelData, records: np.ndarray, moving_on: bool, n_sensors: int) -> tuple:
@@ -348,6 +361,12 @@ def _warm_fits() -> None:
         world = WorldSnapshot(t, centre, still, radius, np.ones((1, 1), dtype=bool))
         readings = sensor.read(pose, world, np.array([5], np.uint64), k, t - dt, t)
         inp = TrackerInput(t, readings, world, pose, pose, np.array([[1.0, 0.0]]))
-        state = tracker.update(state, inp)
-        if np.nanmax(tracker.tracks(state).radius_m, initial=0.0) > 0.2:
+        new = tracker.update(state, inp)
+        if np.nanmax(tracker.tracks(new).radius_m, initial=0.0) > 0.2:
+            if spans(MIN_WORLDS) > 1:  # the threaded fit too, when large batches will use it
+                data = tracker._kernel_data[2]
+                x = new.x
+                update_fits(state.extent, new.track_id, x[..., :2], inp, tracker.options, data,
+                            x[..., 2:], n_spans=2)  # fmt: skip
             return
+        state = new

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from mecanav.perception.kalman.compiled.motion import motion_scratch, record_echo, solve_slot
 
@@ -227,11 +227,11 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
 
 @njit(cache=True)
 def _log(log, w, t, k):
-    """Entry (w, t, k) of the ring buffers (k = -1: the whole slot) added to the update's log
-    of changed entries (log[-1, 0] counts them)."""
-    i = log[-1, 0]
-    log[i, 0], log[i, 1], log[i, 2] = w, t, k
-    log[-1, 0] = i + 1
+    """Entry (w, t, k) of the ring buffers (k = -1: the whole slot) added to world w's log of
+    changed entries (log[w, -1, 0] counts them)."""
+    i = log[w, -1, 0]
+    log[w, i, 0], log[w, i, 1], log[w, i, 2] = w, t, k
+    log[w, -1, 0] = i + 1
 
 
 @njit(cache=True)
@@ -313,42 +313,94 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
         moving_on: Whether the moving fits are kept (else ``m_in`` is passed on as it is).
         rec: (N, T, K, N_REC) writable, holding ``m_in``'s records: the new records are
             written into it (without ``moving_on``, any buffer of ``m_in``'s records' shape).
-        log: (N (S + T) + 1, 3) int64, the log the entries of ``rec`` this update changes
-            are written to, (world, slot, record) or (world, slot, -1) for a whole slot, their
-            number in ``log[-1, 0]`` (:class:`~mecanav.perception.kalman.compiled.rings.RingStore`;
-            set to 0 here).
+        log: (N, S + T + 1, 3) int64, the log each world's entries of ``rec`` this update
+            changes are written to, (world, slot, record) or (world, slot, -1) for a whole
+            slot, their number in ``log[w, -1, 0]``
+            (:class:`~mecanav.perception.kalman.compiled.rings.RingStore`).
 
     Returns:
         The new (track_id, origin, sums, t_last, drift, holds, fits, centre, radius) arrays
         and the new moving fits (in ``m_in``'s order; empty ones without ``moving_on``).
     """
-    n, cap = track_id.shape
-    n_s, n_sums = len(mount), prev_sums.shape[2]
-    new_id = np.full((n, cap), -1, dtype=np.int64)
-    origin = np.zeros((n, cap, 2))
-    sums = np.zeros((n, cap, n_sums))
-    t_last = np.full((n, cap), np.nan)
-    drift = np.full((n, cap, 2), np.nan)
+    prev = (prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
+            prev_centre, prev_radius)  # fmt: skip
+    fits, m_out = _fit_outputs(track_id.shape[0], track_id.shape[1], prev_sums.shape[2])
+    _fit_span(0, track_id.shape[0], prev, track_id, position, t_s, pose, mount, pointing,
+              mount_radius, ranges, fired, p, m_in, velocity, path_dir, pm, moving_on, rec, log,
+              fits, m_out)  # fmt: skip
+    return fits, (rec, m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5], m_out[6],
+                  m_out[7], m_out[8])  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def extent_update_threads(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds,
+                          prev_fits, prev_centre, prev_radius, track_id, position, t_s, pose,
+                          mount, pointing, mount_radius, ranges, fired, p, m_in, velocity,
+                          path_dir, pm, moving_on, rec, log, n_spans):  # fmt: skip
+    """:func:`extent_update` with the worlds cut into n_spans contiguous spans run on numba's
+    threads, each span with its own scratch: every world runs the same code on the same
+    inputs and writes only its own rows (and its own rows of the log), so the results are the
+    serial ones bit for bit."""
+    prev = (prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
+            prev_centre, prev_radius)  # fmt: skip
+    n = track_id.shape[0]
+    fits, m_out = _fit_outputs(n, track_id.shape[1], prev_sums.shape[2])
+    for b in prange(n_spans):
+        _fit_span(b * n // n_spans, (b + 1) * n // n_spans, prev, track_id, position, t_s, pose,
+                  mount, pointing, mount_radius, ranges, fired, p, m_in, velocity, path_dir, pm,
+                  moving_on, rec, log, fits, m_out)  # fmt: skip
+    return fits, (rec, m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5], m_out[6],
+                  m_out[7], m_out[8])  # fmt: skip
+
+
+@njit(cache=True)
+def _fit_outputs(n, cap, n_sums):
+    """The update's result arrays: the fits' (track_id, origin, sums, t_last, drift, holds,
+    fits, centre, radius) and the moving fits' (count, fits, holds, moving, t_ref, centre,
+    velocity, radius, direction), as the worlds not written keep them."""
+    fits = (
+        np.full((n, cap), -1, dtype=np.int64), np.zeros((n, cap, 2)), np.zeros((n, cap, n_sums)),
+        np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
+        np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
+        np.empty((n, cap, 2)), np.empty((n, cap)),
+    )  # fmt: skip
+    m_out = (
+        np.zeros((n, cap), dtype=np.int64),
+        np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
+        np.zeros((n, cap), dtype=np.bool_), np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
+        np.full((n, cap, 2), np.nan), np.full((n, cap), np.nan), np.zeros((n, cap), dtype=np.int8),
+    )  # fmt: skip
+    return fits, m_out
+
+
+@njit(cache=True)
+def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mount_radius, ranges,
+              fired, p, m_in, velocity, path_dir, pm, moving_on, rec, log, fits,
+              m_all):  # fmt: skip
+    """Worlds lo..hi-1 of :func:`extent_update` into their rows of the outputs, with a scratch
+    of their own (a world's numbers do not depend on the worlds that used it before)."""
+    prev_id, prev_origin, prev_sums, prev_t, prev_drift = (
+        prev[0],
+        prev[1],
+        prev[2],
+        prev[3],
+        prev[4],
+    )
+    prev_holds, prev_fits, prev_centre, prev_radius = prev[5], prev[6], prev[7], prev[8]
+    new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out = fits
+    count = m_all[0]
+    m_out = (m_all[1], m_all[2], m_all[3], m_all[4], m_all[5], m_all[6], m_all[7], m_all[8])
+    cap, n_s = track_id.shape[1], len(mount)
     steps = np.zeros(cap)
-    holds_out = np.zeros((n, cap), dtype=np.bool_)
-    fits_out = np.zeros((n, cap), dtype=np.bool_)
-    centre_out = np.empty((n, cap, 2))
-    radius_out = np.empty((n, cap))
     cx, cy, rr = np.empty(cap), np.empty(cap), np.empty(cap)
     best = np.empty(n_s, dtype=np.int64)
     qx, qy = np.empty(n_s), np.empty(n_s)
     got = np.zeros(cap, dtype=np.bool_)
     m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
-    count = np.zeros((n, cap), dtype=np.int64)
-    log[-1, 0] = 0
-    m_out = (
-        np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
-        np.zeros((n, cap), dtype=np.bool_), np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
-        np.full((n, cap, 2), np.nan), np.full((n, cap), np.nan), np.zeros((n, cap), dtype=np.int8),
-    )  # fmt: skip
     start, prior, par, res = np.empty(5), np.empty(5), np.empty(5), np.empty(4)
     scratch = motion_scratch(rec.shape[2])
-    for w in range(n):
+    for w in range(lo, hi):
+        log[w, -1, 0] = 0
         _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
                prev_radius, track_id, position, t_s, p, m_in4, moving_on, new_id, origin,
                sums, t_last, drift, rec, count, cx, cy, rr, got, steps, log)  # fmt: skip
@@ -370,9 +422,6 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
                         scratch)  # fmt: skip
                 if m_out[2][w, t]:
                     holds_out[w, t] = False
-    fits = (new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out)
-    return fits, (rec, count, m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5],
-                  m_out[6], m_out[7])  # fmt: skip
 
 
 @njit(cache=True)

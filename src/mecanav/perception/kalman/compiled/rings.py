@@ -35,18 +35,19 @@ RING_MIN_WORLDS = 16
 def copy_logged(src, dst, log):
     """The entries of ``src`` (N, T, K, N_REC) the log names (see
     :func:`~mecanav.perception.kalman.compiled.extent.extent_update`) copied to ``dst``."""
-    for i in range(log[-1, 0]):
-        w, t, k = log[i, 0], log[i, 1], log[i, 2]
-        lo, hi = (0, src.shape[2]) if k < 0 else (k, k + 1)
-        for r in range(lo, hi):
-            for j in range(src.shape[3]):
-                dst[w, t, r, j] = src[w, t, r, j]
+    for w in range(log.shape[0]):
+        for i in range(log[w, -1, 0]):
+            t, k = log[w, i, 1], log[w, i, 2]
+            lo, hi = (0, src.shape[2]) if k < 0 else (k, k + 1)
+            for r in range(lo, hi):
+                for j in range(src.shape[3]):
+                    dst[w, t, r, j] = src[w, t, r, j]
 
 
 def log_array(n_worlds: int, n_sensors: int, capacity: int) -> np.ndarray:
-    """A log of an update's changed ring-buffer entries: at most one per echo and one per
-    slot, and the count in the last row."""
-    return np.zeros((n_worlds * (n_sensors + capacity) + 1, 3), dtype=np.int64)
+    """A log of an update's changed ring-buffer entries, by world: at most one per echo and
+    one per slot, and the world's count in its last row."""
+    return np.zeros((n_worlds, n_sensors + capacity + 1, 3), dtype=np.int64)
 
 
 def _free(bufs: list[np.ndarray | None], j: int) -> bool:
@@ -84,7 +85,7 @@ class RingStore:
             self._version[j] = -1
         buf = self._bufs[j]
         n, cap = records.shape[:2]
-        if self._log is None or len(self._log) != n * (n_sensors + cap) + 1:
+        if self._log is None or self._log.shape != (n, n_sensors + cap + 1, 3):
             self._log = log_array(n, n_sensors, cap)
             self._version = [-1, -1]
         v = self._version[src] if src is not None else -1
