@@ -22,8 +22,8 @@ def _tracker():
 
 
 def _snapshot(state) -> dict[str, bytes]:
-    """Every array of a state's size fits, as bytes, by path."""
-    return {w: a.tobytes() for w, a in _arrays(state.extent, "extent")}
+    """Every array of a state (its size fits' too), as bytes, by path."""
+    return {w: a.tobytes() for w, a in _arrays(state, "")}
 
 
 def _copied_run(monkeypatch) -> list[dict[str, bytes]]:
@@ -101,8 +101,8 @@ def test_updates_from_an_older_state_branch_without_changing_it(monkeypatch) -> 
 
 @pytest.mark.parametrize("n_spans", [2, 3])
 def test_fits_on_threads_equal_the_serial_fits(monkeypatch, n_spans: int) -> None:
-    """The size fits' kernel on threads (the worlds cut into spans): the serial fits, bit for
-    bit, at every tick."""
+    """The update's and the size fits' kernels on threads (the worlds cut into spans): the
+    serial state, bit for bit, at every tick."""
     expected = _copied_run(monkeypatch)
     monkeypatch.setattr(compiled, "spans", lambda n: n_spans)
     tracker = _tracker()

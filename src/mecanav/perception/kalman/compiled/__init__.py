@@ -29,7 +29,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +54,7 @@ from mecanav.perception.kalman.compiled.rings import (
     records_view,
 )
 from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
-from mecanav.perception.kalman.compiled.update import kalman_update
+from mecanav.perception.kalman.compiled.update import kalman_update, kalman_update_threads
 from mecanav.perception.kalman.extent import Extent, Fit
 from mecanav.perception.kalman.motion import Motion, init_motion
 from mecanav.perception.kalman.options import KalmanOptions
@@ -133,9 +136,11 @@ def _q(dt_s: float, q: float) -> np.ndarray:
 
 
 def update_state(
-    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData
-) -> KalmanState:
-    """:func:`mecanav.perception.kalman.tracker.update_state` by the kernels ("cone" model).
+    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData,
+    n_spans: int | None = None,
+) -> KalmanState:  # fmt: skip
+    """:func:`mecanav.perception.kalman.tracker.update_state` by the kernels ("cone" model),
+    the worlds spread over ``n_spans`` threads' spans (None: :func:`mecanav.threads.spans`).
 
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
@@ -152,7 +157,9 @@ def update_state(
             state.last_seen_s, state.n_readings, state.next_id, path, state.compact,
         )  # fmt: skip
     dt_pred = 0.0 if math.isnan(state.t_pred_s) else t_s - state.t_pred_s
-    out = kalman_update(
+    n_spans = spans(tid.shape[0]) if n_spans is None else n_spans
+    update = kalman_update if n_spans == 1 else partial(_with_spans, kalman_update_threads, n_spans)
+    out = update(
         tid,
         _frozen(state.x),
         _frozen(state.P),
@@ -235,7 +242,9 @@ def update_fits(
     ))  # fmt: skip
     ring, log = _ring(data, m_in[0], moving_on, len(mount))
     n_spans = spans(n) if n_spans is None else n_spans
-    out, m_out = (extent_update if n_spans == 1 else _threaded(n_spans))(
+    out, m_out = (
+        extent_update if n_spans == 1 else partial(_with_spans, extent_update_threads, n_spans)
+    )(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
         _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
         _frozen(f.centre_m), _frozen(f.radius_m),
@@ -259,9 +268,9 @@ def update_fits(
     )
 
 
-def _threaded(n_spans: int):
-    """:func:`extent_update_threads` with its last argument, ``n_spans``, given."""
-    return lambda *args: extent_update_threads(*args, n_spans)
+def _with_spans(kernel: Callable[..., Any], n_spans: int, *args: Any) -> Any:
+    """``kernel(*args, n_spans)``: a threaded kernel called with its spans last."""
+    return kernel(*args, n_spans)
 
 
 def _ring(data: KernelData, records: np.ndarray, moving_on: bool, n_sensors: int) -> tuple:
@@ -363,9 +372,9 @@ def _warm_fits() -> None:
         inp = TrackerInput(t, readings, world, pose, pose, np.array([[1.0, 0.0]]))
         new = tracker.update(state, inp)
         if np.nanmax(tracker.tracks(new).radius_m, initial=0.0) > 0.2:
-            if spans(MIN_WORLDS) > 1:  # the threaded fit too, when large batches will use it
+            if spans(MIN_WORLDS) > 1:  # the threaded kernels too, when large batches use them
                 data = tracker._kernel_data[2]
-                x = new.x
+                x = update_state(state, inp, tracker.options, data, n_spans=2).x
                 update_fits(state.extent, new.track_id, x[..., :2], inp, tracker.options, data,
                             x[..., 2:], n_spans=2)  # fmt: skip
             return

@@ -5,7 +5,8 @@ for N worlds with readings: the prediction of the valid tracks, the reading rows
 taken in rounds (association, update or birth, lowest sensor first), the silences, merging
 and expiry. The rounds follow those of ``_assimilate`` for each world on its own, which is
 what the vectorized rounds do for all worlds together, so world i's state never depends on N.
-The scratch arrays are allocated once per call and reused by every world.
+The scratch arrays are allocated once per call and reused by every world;
+:func:`kalman_update_threads` spreads the worlds over threads' spans, each with its own.
 """
 
 from __future__ import annotations
@@ -182,10 +183,36 @@ def kalman_update(
         nodes: The locus nodes (:func:`mecanav.perception.kalman.compiled.constants.node_table`).
         frame: (5, S) body-frame sensor geometry (see :func:`reading_rows`).
     """
-    n, cap = tid0.shape
-    n_s = fired.shape[1]
     tid, x, P = tid0.copy(), x0.copy(), P0.copy()
     birth, seen, nread, next_id = birth0.copy(), seen0.copy(), nread0.copy(), next0.copy()
+    state = (tid, x, P, birth, seen, nread, next_id)
+    _update_span(0, tid.shape[0], state, ranges, fired, pose, path, t_s, dt_pred, q, k, nodes,
+                 frame)  # fmt: skip
+    return tid, x, P, birth, seen, nread, next_id
+
+
+@numba.njit(cache=True, parallel=True)
+def kalman_update_threads(tid0, x0, P0, birth0, seen0, nread0, next0, ranges, fired, pose, path,
+                          t_s, dt_pred, q, k, nodes, frame, n_spans):  # fmt: skip
+    """:func:`kalman_update` with the worlds cut into n_spans contiguous spans run on numba's
+    threads, each span with its own scratch: every world runs the same code on the same
+    inputs and writes only its own rows, so the results are the serial ones bit for bit."""
+    tid, x, P = tid0.copy(), x0.copy(), P0.copy()
+    birth, seen, nread, next_id = birth0.copy(), seen0.copy(), nread0.copy(), next0.copy()
+    state = (tid, x, P, birth, seen, nread, next_id)
+    n = tid.shape[0]
+    for b in numba.prange(n_spans):
+        _update_span(b * n // n_spans, (b + 1) * n // n_spans, state, ranges, fired, pose, path,
+                     t_s, dt_pred, q, k, nodes, frame)  # fmt: skip
+    return tid, x, P, birth, seen, nread, next_id
+
+
+@numba.njit(cache=True)
+def _update_span(lo, hi, state, ranges, fired, pose, path, t_s, dt_pred, q, k, nodes, frame):
+    """Worlds lo..hi-1 of :func:`kalman_update` updated in place in the state's copies, with a
+    scratch of their own (allocated once and reused by each of these worlds)."""
+    tid, x, P, birth, seen, nread, next_id = state
+    cap, n_s = tid.shape[1], fired.shape[1]
     G = np.zeros((n_s, 9))
     echo = np.zeros(n_s, dtype=np.int64)
     status = np.zeros(n_s, dtype=np.int64)
@@ -202,7 +229,7 @@ def kalman_update(
         np.zeros(n_s, dtype=np.bool_),
         np.zeros(cap, dtype=np.bool_),
     )
-    for i in range(n):
+    for i in range(lo, hi):
         predict_world(tid[i], x[i], P[i], dt_pred, q)
         n_echo = reading_rows(ranges[i], fired[i], pose[i], frame, k, G, echo)
         touched[:, :] = False
@@ -217,4 +244,3 @@ def kalman_update(
             touched_any[t] = np.any(touched[:, t])
         merge_and_expire(touched_any, t_s, tid[i], x[i], P[i], birth[i], seen[i], nread[i], k,
                          drop)  # fmt: skip
-    return tid, x, P, birth, seen, nread, next_id
