@@ -10,8 +10,9 @@ read, the tracker's update and its table, the planner, the controller, the dynam
 recording; ``simulator loop`` is the rest of the run: the loop's own Python (snapshots,
 inputs, broadcasting the path reference, the arrival check) and the final stacking of the
 record. The timers add about a microsecond per stage and tick. ``--threads 2`` lets the
-planner's kernel spread a batch of at least ``mecanav.threads.MIN_WORLDS`` worlds over two
-threads (:mod:`mecanav.threads`; the default, 1, is the serial loop).
+planner's kernel and the Kalman tracker's update and size fit spread a batch of at least
+``mecanav.threads.MIN_WORLDS`` worlds over two threads (:mod:`mecanav.threads`; the default, 1,
+is the serial loop).
 
 ``--kernels`` times the same run another way: every call of a compiled kernel from Python (each
 numba dispatcher a module of the package holds, wrapped by a timer; a kernel calling another
@@ -148,7 +149,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1,1024", help="batch sizes N, comma-separated")
     ap.add_argument("--seconds", type=float, default=4.0, help="simulated time per run")
-    ap.add_argument("--threads", type=int, default=1, help="threads of the planner's kernel")
+    ap.add_argument("--threads", type=int, default=1, help="threads of the threaded kernels")
     ap.add_argument("--kernels", action="store_true", help="time the compiled kernels instead")
     args = ap.parse_args()
     from mecanav.threads import set_kernel_threads
