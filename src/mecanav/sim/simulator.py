@@ -343,11 +343,10 @@ def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule 
     factors = wheel_factors(faults, rec.t)
     if factors is not None:
         command = command * factors
-    flat_state = state.reshape(-1, 6)
-    rec.channels["wheel_speed"] = dynamics.wheel_speeds(flat_state, params).reshape(
-        *state.shape[:2], 4
-    )
-    applied = dynamics.applied_torque(flat_state, command.reshape(-1, 4), params)
+    speeds = dynamics.wheel_speeds(state.reshape(-1, 6), params)
+    rec.channels["wheel_speed"] = speeds.reshape(*state.shape[:2], 4)
+    # dynamics.applied_torque of the same rows, with the wheel speeds just made
+    applied = dynamics.motor_envelope(command.reshape(-1, 4), speeds, params)
     rec.channels["torque"] = applied.reshape(command.shape)
 
 
