@@ -87,6 +87,16 @@ class Recorder:
     def add(self, t: float, **arrays: np.ndarray) -> None:
         """Append one tick of every channel (arrays with a leading world axis)."""
         self._t.append(t)
+        if self._buffers or len(self._t) == 1:
+            self._add_each(arrays)
+            return
+        rows = self._rows  # (no channel preallocated: a list each, as the first tick chose)
+        for key, value in arrays.items():
+            rows.setdefault(key, []).append(value)
+
+    def _add_each(self, arrays: dict[str, np.ndarray]) -> None:
+        """One tick of every channel into its preallocated array or list (the first tick
+        preallocates the channels of at least :data:`BUFFER_MIN_WORLDS` worlds)."""
         buffers = self._buffers
         for key, value in arrays.items():
             kept = buffers.get(key)
@@ -100,7 +110,7 @@ class Recorder:
                 self._rows[key].extend(buf[:k])
             rows = self._rows.setdefault(key, [])
             if (
-                not rows
+                len(self._t) == 1
                 and self._capacity
                 and isinstance(value, np.ndarray)
                 and value.ndim
