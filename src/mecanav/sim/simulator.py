@@ -49,7 +49,7 @@ from mecanav.sim.faults import (
     wheel_factor,
     wheel_factors,
 )
-from mecanav.sim.recording import Recorder, Recording
+from mecanav.sim.recording import BUFFER_MIN_WORLDS, Recorder, Recording
 from mecanav.types import Reference
 from mecanav.world.obstacles import ObstacleField, obstacle_states
 
@@ -200,7 +200,7 @@ class _Run:
         self.tracks: Tracks | None = None
         """The track table of the last decide phase (the tracker's state since then)."""
         self.health_state = batch.health.init(n) if batch.health is not None else None
-        self.recorder = Recorder()
+        self.recorder = Recorder(n_ticks + 1)
         self.steps = 0
         self.compiled = config.kernels == "compiled"
         self.controller = with_kernels(batch.controller, self.compiled)
@@ -288,7 +288,7 @@ class _Run:
                 "track_pos": tracks.position_m,
                 "track_vel": tracks.velocity_m_s,
                 "track_dir": tracks.direction,
-                "track_cov": np.ascontiguousarray(tracks.covariance[..., :2, :2]),
+                "track_cov": _cov_channel(tracks.covariance, b.n_worlds),
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est
@@ -326,6 +326,14 @@ class _Run:
         self.steps += self.cfg.substeps
 
 
+def _cov_channel(covariance: np.ndarray, n_worlds: int) -> np.ndarray:
+    """The recorded 2×2 position block of the tracks' covariances: the view itself where the
+    recorder copies it into its preallocated channel (:data:`BUFFER_MIN_WORLDS` worlds or
+    more), else a C-contiguous copy (the lists of small ticks stack faster so)."""
+    block = covariance[..., :2, :2]
+    return block if n_worlds >= BUFFER_MIN_WORLDS else np.ascontiguousarray(block)
+
+
 def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule | None) -> None:
     """Wheel speeds and applied torques for every tick, in one vectorized pass (a wheel fault
     scales the command before the motor envelope, as in the integrate phase)."""
@@ -335,11 +343,10 @@ def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule 
     factors = wheel_factors(faults, rec.t)
     if factors is not None:
         command = command * factors
-    flat_state = state.reshape(-1, 6)
-    rec.channels["wheel_speed"] = dynamics.wheel_speeds(flat_state, params).reshape(
-        *state.shape[:2], 4
-    )
-    applied = dynamics.applied_torque(flat_state, command.reshape(-1, 4), params)
+    speeds = dynamics.wheel_speeds(state.reshape(-1, 6), params)
+    rec.channels["wheel_speed"] = speeds.reshape(*state.shape[:2], 4)
+    # dynamics.applied_torque of the same rows, with the wheel speeds just made
+    applied = dynamics.motor_envelope(command.reshape(-1, 4), speeds, params)
     rec.channels["torque"] = applied.reshape(command.shape)
 
 

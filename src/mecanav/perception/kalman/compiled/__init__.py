@@ -29,17 +29,32 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
 
 import numpy as np
 
 from mecanav.numerics import is_scalar
 from mecanav.perception.base import TrackerInput, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
-from mecanav.perception.kalman.compiled.extent import extent_params, extent_update, merge_table
+from mecanav.perception.kalman.compiled.extent import (
+    extent_params,
+    extent_update,
+    extent_update_threads,
+    merge_table,
+)
 from mecanav.perception.kalman.compiled.motion import motion_params
+from mecanav.perception.kalman.compiled.rings import (
+    RING_MIN_WORLDS,
+    RingStore,
+    copy_logged,
+    log_array,
+    records_view,
+)
 from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
-from mecanav.perception.kalman.compiled.update import kalman_update
+from mecanav.perception.kalman.compiled.update import kalman_update, kalman_update_threads
 from mecanav.perception.kalman.extent import Extent, Fit
 from mecanav.perception.kalman.motion import Motion, init_motion
 from mecanav.perception.kalman.options import KalmanOptions
@@ -48,6 +63,7 @@ from mecanav.perception.kalman.tracker import _coast
 from mecanav.perception.tracks import Tracks, readonly, track_table
 from mecanav.sensing.compiled import kernel_array
 from mecanav.sensing.layout import SonarLayout
+from mecanav.threads import MIN_WORLDS, spans
 
 
 def supported(cfg: KalmanOptions) -> bool:
@@ -66,6 +82,10 @@ class KernelData:
     """The circle fits' parameter vector (:func:`extent_params`)."""
     motion: np.ndarray
     """The moving fits' parameter vector (:func:`motion_params`)."""
+    rings: RingStore = field(default_factory=RingStore)
+    """The moving fits' ring buffers of large batches, written in place by turns."""
+    no_log: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
+    """Scratch logs by (N, T, S), for the fits' kernel when the store is not used."""
     angles: dict[SonarLayout, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     """(mount bearings (S,), pointing angles (S,)) [rad] by layout, as the fits' kernel reads
     them (which never writes them)."""
@@ -116,9 +136,11 @@ def _q(dt_s: float, q: float) -> np.ndarray:
 
 
 def update_state(
-    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData
-) -> KalmanState:
-    """:func:`mecanav.perception.kalman.tracker.update_state` by the kernels ("cone" model).
+    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData,
+    n_spans: int | None = None,
+) -> KalmanState:  # fmt: skip
+    """:func:`mecanav.perception.kalman.tracker.update_state` by the kernels ("cone" model),
+    the worlds spread over ``n_spans`` threads' spans (None: :func:`mecanav.threads.spans`).
 
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
@@ -135,7 +157,9 @@ def update_state(
             state.last_seen_s, state.n_readings, state.next_id, path, state.compact,
         )  # fmt: skip
     dt_pred = 0.0 if math.isnan(state.t_pred_s) else t_s - state.t_pred_s
-    out = kalman_update(
+    n_spans = spans(tid.shape[0]) if n_spans is None else n_spans
+    update = kalman_update if n_spans == 1 else partial(_with_spans, kalman_update_threads, n_spans)
+    out = update(
         tid,
         _frozen(state.x),
         _frozen(state.P),
@@ -195,9 +219,10 @@ def state_tracks(
 
 def update_fits(
     extent: Extent, track_id: np.ndarray, position_m: np.ndarray, inp: TrackerInput,
-    cfg: KalmanOptions, data: KernelData, velocity_m_s: np.ndarray,
+    cfg: KalmanOptions, data: KernelData, velocity_m_s: np.ndarray, n_spans: int | None = None,
 ) -> Extent:  # fmt: skip
-    """:func:`mecanav.perception.kalman.extent.update_extent` by the kernel."""
+    """:func:`mecanav.perception.kalman.extent.update_extent` by the kernel, the worlds spread
+    over ``n_spans`` threads' spans (None: :func:`mecanav.threads.spans` of the batch)."""
     rd, n = inp.readings, track_id.shape[0]
     layout = rd.layout
     if is_scalar(inp.t_s):  # (the fresh arrays the broadcasts below were copied into)
@@ -215,7 +240,11 @@ def update_fits(
         m.records, m.count, m.fits, m.holds, m.moving, m.t_ref_s, m.centre_m, m.velocity_m_s,
         m.radius_m, m.direction,
     ))  # fmt: skip
-    out, m_out = extent_update(
+    ring, log = _ring(data, m_in[0], moving_on, len(mount))
+    n_spans = spans(n) if n_spans is None else n_spans
+    out, m_out = (
+        extent_update if n_spans == 1 else partial(_with_spans, extent_update_threads, n_spans)
+    )(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
         _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
         _frozen(f.centre_m), _frozen(f.radius_m),
@@ -223,7 +252,7 @@ def update_fits(
         np.array(inp.pose_est, dtype=float), mount, pointing, float(layout.mount_radius_m),
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
         m_in, np.array(velocity_m_s, dtype=float), np.array(inp.path_dir, dtype=float),
-        data.motion, moving_on,
+        data.motion, moving_on, ring, log,
     )  # fmt: skip
     new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
     if (
@@ -232,11 +261,30 @@ def update_fits(
         and (new_id == track_id).all()
     ):
         new_id = track_id  # the state's own ids: the next update's check is then one `is`
-    motion = Motion(*(readonly(a) for a in m_out)) if moving_on else None
+    motion = Motion(records_view(ring), *(readonly(a) for a in m_out[1:])) if moving_on else None
     held = bool(holds.any() or (moving_on and motion.holds.any()))
     return Extent(
         new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius), motion, held
     )
+
+
+def _with_spans(kernel: Callable[..., Any], n_spans: int, *args: Any) -> Any:
+    """``kernel(*args, n_spans)``: a threaded kernel called with its spans last."""
+    return kernel(*args, n_spans)
+
+
+def _ring(data: KernelData, records: np.ndarray, moving_on: bool, n_sensors: int) -> tuple:
+    """(buffer, log) the fits' kernel writes the ring buffers and its log of them into: the
+    tracker's :class:`~mecanav.perception.kalman.compiled.rings.RingStore` for a batch of at
+    least :data:`~mecanav.perception.kalman.compiled.rings.RING_MIN_WORLDS` worlds, else a copy
+    and a log of no use."""
+    if moving_on and records.shape[0] >= RING_MIN_WORLDS:
+        return data.rings.prepare(records, n_sensors)
+    key = (*records.shape[:2], n_sensors)
+    log = data.no_log.get(key)
+    if log is None:
+        log = data.no_log[key] = log_array(records.shape[0], n_sensors, records.shape[1])
+    return np.array(records), log
 
 
 _EMPTY_MOTION: dict[tuple[int, int], Motion] = {}
@@ -292,13 +340,15 @@ def warm() -> float:
 
     Runs a few updates of a scripted scene (births, updates near and far, silences, merging)
     and reads their tables, then drives past a standing disc until its size fit holds, so that
-    every kernel the tracker calls is compiled (the fit's update and table merge too).
+    every kernel the tracker calls is compiled (the fit's update and table merge too, and the
+    copy of the ring buffers' changed entries).
     """
     from mecanav.perception.checks import check_tracker  # (imports the tracker registry)
 
     t0 = time.perf_counter()
     check_tracker("kalman")
     _warm_fits()
+    copy_logged(np.zeros((1, 1, 1, 6)), np.zeros((1, 1, 1, 6)), log_array(1, 1, 1))
     return time.perf_counter() - t0
 
 
@@ -320,6 +370,12 @@ def _warm_fits() -> None:
         world = WorldSnapshot(t, centre, still, radius, np.ones((1, 1), dtype=bool))
         readings = sensor.read(pose, world, np.array([5], np.uint64), k, t - dt, t)
         inp = TrackerInput(t, readings, world, pose, pose, np.array([[1.0, 0.0]]))
-        state = tracker.update(state, inp)
-        if np.nanmax(tracker.tracks(state).radius_m, initial=0.0) > 0.2:
+        new = tracker.update(state, inp)
+        if np.nanmax(tracker.tracks(new).radius_m, initial=0.0) > 0.2:
+            if spans(MIN_WORLDS) > 1:  # the threaded kernels too, when large batches use them
+                data = tracker._kernel_data[2]
+                x = update_state(state, inp, tracker.options, data, n_spans=2).x
+                update_fits(state.extent, new.track_id, x[..., :2], inp, tracker.options, data,
+                            x[..., 2:], n_spans=2)  # fmt: skip
             return
+        state = new
