@@ -154,6 +154,7 @@ class PriorityPlanner:
         self.speed = context.reference.speed_m_s
         self.safe_m = context.params.radius_m + options.obstacle_radius_m + options.clearance_m
         self.side_hold_m = getattr(options, "side_hold_m", 0.0)  # [m], 0: sides never held
+        self.cross_speed_m_s = getattr(options, "cross_speed_m_s", 0.0)  # [m/s] 0: sign orders
         self.track_radius = getattr(options, "track_radius", "assumed") == "reported"
         """Each track keeps its reported radius clear (else ``obstacle_radius_m``)."""
         self.echo_safe_m = context.params.radius_m + options.clearance_m + options.echo_extra_m
@@ -264,7 +265,9 @@ class PriorityPlanner:
         )
         vel = np.where(moving[..., None], tr.velocity_m_s, 0.0)
         cross = u[:, None, 0] * vel[..., 1] - u[:, None, 1] * vel[..., 0]
-        return valid, pos, vel, np.where(moving, np.sign(cross), 0).astype(np.int8)
+        along = u[:, None, 0] * vel[..., 0] + u[:, None, 1] * vel[..., 1]
+        crossing = moving & ~((along < 0.0) & (np.abs(cross) < self.cross_speed_m_s))
+        return valid, pos, vel, np.where(crossing, np.sign(cross), 0).astype(np.int8)
 
     def _echo_points(self, inp: PlannerInput) -> tuple[np.ndarray, np.ndarray]:
         """Each sonar's latest echo as a point on its axis (N, S, 2), and which are near (N, S).

@@ -64,6 +64,7 @@ class CompiledTick:
         prm[k.P_ESCAPE_GAP], prm[k.P_ESCAPE_AGE] = o.escape_distance_m, o.escape_age_s
         prm[k.P_DURATION] = ref.duration_s
         prm[k.P_SIDE_HOLD] = planner.side_hold_m
+        prm[k.P_CROSS_SPEED] = planner.cross_speed_m_s
         layout = ctx.sonar_layout
         prm[k.P_MOUNT_RADIUS] = 0.0 if layout is None else layout.mount_radius_m
         flg = np.zeros(k.N_FLAGS, dtype=np.int64)

@@ -27,8 +27,8 @@ from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
     P_SPEED, P_SAFE, P_ECHO_SAFE, P_RETURN_SPEED, P_HORIZON, P_TRIGGER, P_TRIGGER_SAFE,
     P_MIN_AGE, P_STATIC_SPEED, P_ECHO_MARGIN, P_ECHO_CONE, P_ECHO_RANGE, P_SWITCH, P_MIN_HOLD,
     P_MAX_OFFSET, P_DV, P_DV_RATE, P_DT, P_RADIUS, P_OBSTACLE_RADIUS, P_ESCAPE_GAP, P_ESCAPE_AGE,
-    P_DURATION, P_MOUNT_RADIUS, P_SIDE_HOLD, N_PARAMS,
-) = range(26)  # fmt: skip
+    P_DURATION, P_MOUNT_RADIUS, P_SIDE_HOLD, P_CROSS_SPEED, N_PARAMS,
+) = range(27)  # fmt: skip
 """Indices of the float parameters (see ``PriorityPlanner._kernel_params``)."""
 
 (
@@ -77,7 +77,9 @@ def _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, 
         obj[t, 0], obj[t, 1], obj[t, 2], obj[t, 3] = x, y, vx, vy
         obj[t, 4] = 1.0 if valid else 0.0
         obj[t, 5] = extra[w, t] if valid else 0.0
-        dirn[t] = _sign(ux * vy - uy * vx) if moving else 0.0
+        cross = ux * vy - uy * vx
+        oncoming = ux * vx + uy * vy < 0.0 and abs(cross) < prm[P_CROSS_SPEED]
+        dirn[t] = _sign(cross) if moving and not oncoming else 0.0
 
 
 @njit(cache=True)
