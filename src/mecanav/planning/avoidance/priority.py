@@ -28,11 +28,10 @@ reference stays smooth. Returning drives d back to zero once the obstacle is pas
 nothing is within the trigger distance and the way back is itself feasible (so the robot does
 not cut back into the obstacle).
 
-Files: options and candidate tables in ``priority_options.py``, pure geometry (predicted
-motions, closest approaches, echoes) in ``geometry.py``; this module holds the per-world state
-and the mode machine in numpy over the batch, the reference of the compiled loops over worlds
-(``kernel = "numba"``, the default: ``priority_kernels.py``, ``priority_rollouts.py``, through
-``priority_compiled.py``), the same formulas in the same order, equal but for rounding.
+Files: options in ``priority_options.py``, pure geometry in ``geometry.py``; this module holds
+the state and mode machine in numpy, the reference of the compiled loops (``kernel = "numba"``,
+default: ``priority_kernels.py``, ``priority_rollouts.py``, via ``priority_compiled.py``): the
+same formulas in the same order, equal but for rounding.
 """
 
 from __future__ import annotations
@@ -154,8 +153,8 @@ class PriorityPlanner:
         self.speed = context.reference.speed_m_s
         self.safe_m = context.params.radius_m + options.obstacle_radius_m + options.clearance_m
         self.side_hold_m = getattr(options, "side_hold_m", 0.0)  # [m], 0: sides never held
-        self.track_radius = getattr(options, "track_radius", "assumed") == "reported"
-        """Each track keeps its reported radius clear (else ``obstacle_radius_m``)."""
+        self.cross_speed_m_s = getattr(options, "cross_speed_m_s", 0.0)  # [m/s] 0: sign orders
+        self.track_radius = getattr(options, "track_radius", "assumed") == "reported"  # own radii
         self.echo_safe_m = context.params.radius_m + options.clearance_m + options.echo_extra_m
         self.trigger_safe_m = self.safe_m + options.trigger_margin_m
         self.return_speed = self.speed * np.tan(np.deg2rad(options.return_angle_deg))
@@ -264,7 +263,9 @@ class PriorityPlanner:
         )
         vel = np.where(moving[..., None], tr.velocity_m_s, 0.0)
         cross = u[:, None, 0] * vel[..., 1] - u[:, None, 1] * vel[..., 0]
-        return valid, pos, vel, np.where(moving, np.sign(cross), 0).astype(np.int8)
+        along = u[:, None, 0] * vel[..., 0] + u[:, None, 1] * vel[..., 1]
+        crossing = moving & ~((along < 0.0) & (np.abs(cross) < self.cross_speed_m_s))
+        return valid, pos, vel, np.where(crossing, np.sign(cross), 0).astype(np.int8)
 
     def _echo_points(self, inp: PlannerInput) -> tuple[np.ndarray, np.ndarray]:
         """Each sonar's latest echo as a point on its axis (N, S, 2), and which are near (N, S).
@@ -417,8 +418,7 @@ class PriorityPlanner:
             u: (N, 2) path direction at the robot's progress.
             course: (N, T) closest approach to each track on the current course [m].
             straight: (closest approach, its time) (N, T) each, going straight on along the path.
-            valid: (N, T) usable tracks.
-            pos: (N, T, 2) track centres.
+            valid: (N, T) usable tracks; pos: (N, T, 2) their centres.
         """
         p = inp.pose[:, :2]
         if not valid.shape[1]:  # no tracks (no perception): nothing triggers
