@@ -24,6 +24,17 @@ def _ticks(rng: np.random.Generator, n_ticks: int) -> list[dict[str, np.ndarray]
     ]
 
 
+def assert_stacked(channels: dict[str, np.ndarray], ticks: list[dict[str, np.ndarray]]) -> None:
+    """Each recorded channel is its ticks' arrays stacked: same dtype, shape and bytes, a
+    writable C-contiguous array."""
+    for name in ticks[0]:
+        expected = np.stack([t[name] for t in ticks])
+        got = channels[name]
+        assert got.dtype == expected.dtype and got.shape == expected.shape
+        assert got.tobytes() == expected.tobytes()
+        assert got.flags.writeable and got.flags.c_contiguous
+
+
 @pytest.mark.parametrize("n_ticks", [1, 7, 300])
 def test_finish_equals_np_stack(n_ticks: int) -> None:
     ticks = _ticks(np.random.default_rng(3), n_ticks)
@@ -31,12 +42,7 @@ def test_finish_equals_np_stack(n_ticks: int) -> None:
     for k, channels in enumerate(ticks):
         rec.add(0.02 * k, **channels)
     out = rec.finish(np.zeros(2, bool), np.zeros(2, int), {})
-    for name in ticks[0]:
-        expected = np.stack([t[name] for t in ticks])
-        got = out.channels[name]
-        assert got.dtype == expected.dtype and got.shape == expected.shape
-        assert got.tobytes() == expected.tobytes()
-        assert got.flags.writeable and got.flags.c_contiguous
+    assert_stacked(out.channels, ticks)
     assert np.array_equal(out.t, 0.02 * np.arange(n_ticks))
 
 
@@ -75,12 +81,7 @@ def test_preallocated_channels_equal_np_stack(n_ticks: int, capacity: int) -> No
     )
     out = rec.finish(np.zeros(n, bool), np.zeros(n, int), {})
     assert list(out.channels) == list(ticks[0])
-    for name in ticks[0]:
-        expected = np.stack([t[name] for t in ticks])
-        got = out.channels[name]
-        assert got.dtype == expected.dtype and got.shape == expected.shape
-        assert got.tobytes() == expected.tobytes()
-        assert got.flags.writeable and got.flags.c_contiguous
+    assert_stacked(out.channels, ticks)
 
 
 def test_a_tick_of_another_shape_or_dtype_turns_the_channel_back_into_a_list() -> None:
