@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from priority_helpers import one_track_input, straight_planner
 
-from mecanav.planning.avoidance import geometry as geo
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.checks import check_problem
 from mecanav.planning.avoidance.priority import ORDER_KEYS, PriorityPlanner
@@ -89,65 +88,3 @@ def test_head_on_episode_passes_with_clearance() -> None:
     assert summary["collisions"] == 0
     assert summary["reached_goal"]
     assert summary["min_clearance_m"] >= 0.10
-
-
-def test_a_crossing_order_is_kept_for_the_same_track_while_avoiding_it() -> None:
-    """A slow oncoming track gets the side order, unless the world avoids that very track with
-    a crossing order already (then its crossing direction, whatever its crossing speed)."""
-    active = straight_planner("priority_active").inner
-    inp = _moving(active, (-0.22, 0.04))
-    _, pos, _, direction = active._threat_tables(inp, np.array([[1.0, 0.0]]))
-    assert direction[0, 0] == 2  # slow: marked for the side order
-    tid = inp.tracks.track_id[:, 0]
-    threat, engaged = np.array([0]), np.array([True])
-    cases = [  # (latched id, current order, engaged) -> kept
-        ((tid, 0, True), True),
-        ((tid, 1, True), True),
-        ((tid, 2, True), False),  # a side order is not kept
-        ((tid + 1, 0, True), False),  # another track
-        ((tid, 0, False), False),  # not avoiding
-        ((np.array([-1]), 0, True), False),
-    ]
-    for (latch_id, order, eng), kept in cases:
-        keep, latch = geo.kept_crossing(
-            latch_id, np.array([order]), np.array([eng]), inp.tracks, threat, direction, 0.5
-        )
-        assert keep[0] == kept
-        assert latch[0] == tid[0]  # moving and old enough: latched
-    normal = np.array([[0.0, 1.0]])
-    keep = np.array([True])
-    order = active._order_for(inp, threat, pos, direction, normal, None, keep)
-    assert ORDER_KEYS[order[0]] == "right_to_left"
-    order = active._order_for(inp, threat, pos, direction, normal, None, ~keep)
-    assert ORDER_KEYS[order[0]] == "static_right"
-    standing = np.zeros_like(direction)
-    _, latch = geo.kept_crossing(tid, np.array([0]), engaged, inp.tracks, threat, standing, 0.5)
-    assert latch[0] == -1  # a standing track latches nothing
-
-
-def test_compiled_tick_equals_the_numpy_tick_with_a_latched_crossing_order() -> None:
-    """The standing track ahead of the check problem made a slow oncoming one whose crossing
-    speed swings across ``cross_speed_m_s`` (0.1 m/s): both kernels latch and keep alike."""
-    problem = check_problem(n_worlds=9, n_ticks=60, seed=5)
-    planners = [
-        PriorityPlanner(ActiveOptions(cross_speed_m_s=0.1, kernel=k), problem.context)
-        for k in ("numba", "numpy")
-    ]
-    states = [p.init(9) for p in planners]
-    latched = kept = 0
-    for i, inp in enumerate(problem.inputs):
-        if inp.tracks is not None:
-            vel = inp.tracks.velocity_m_s.copy()
-            vel[:, 0] = (-0.2, 0.1 + 0.06 * (-1) ** (i // 5))  # 0.16 then 0.04 m/s across
-            inp = dataclasses.replace(inp, tracks=dataclasses.replace(inp.tracks, velocity_m_s=vel))
-        (sa, oa), (sb, ob) = (p.plan(s, inp) for p, s in zip(planners, states, strict=True))
-        states = [sa, sb]
-        np.testing.assert_allclose(oa.reference.pose, ob.reference.pose, rtol=0, atol=1e-12)
-        for f in dataclasses.fields(sa):
-            x, y = getattr(sa, f.name), getattr(sb, f.name)
-            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f.name)
-        latched += int(np.count_nonzero(sa.latch_id >= 0))
-        slow = i // 5 % 2 == 1
-        kept += int(np.count_nonzero((sa.latch_id == 0) & (sa.order < 2))) if slow else 0
-    assert latched > 0
-    assert kept > 0  # a crossing order held for track 0 while it crosses slowly

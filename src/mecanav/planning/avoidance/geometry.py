@@ -19,8 +19,6 @@ Only (world, object) pairs whose object is usable are evaluated: the callers com
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from mecanav.model.kinematics import wrap_angle
@@ -202,36 +200,6 @@ def held_order(
     (odd orders pass on the left, even on the right), else -1."""
     out = np.where(order % 2 == 1, offset_m, -offset_m)
     return np.where(engaged & (out >= hold_m), order, -1)
-
-
-def kept_crossing(
-    latch_id: np.ndarray,
-    order: np.ndarray,
-    engaged: np.ndarray,
-    tracks: Any,
-    threat: np.ndarray,
-    direction: np.ndarray,
-    min_age_s: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Whether a new order for the threatening track stays a crossing order, and the track id
-    the new order latches; all (N,).
-
-    A world avoiding (``engaged``) the same moving track (the id of track ``threat`` of the
-    table ``tracks`` equal to the ``latch_id`` its ``order`` was fixed from) with a crossing
-    order (ORDER_KEYS 0, 1) keeps crossing, whatever the track's crossing speed; else the
-    order is decided afresh. So a track whose crossing speed sits near ``cross_speed_m_s``
-    does not switch to the side order each time the order is chosen again. The new order
-    latches the track's id where the track moves (``direction`` (N, T) != 0) and is no younger
-    than ``min_age_s`` [s], else -1.
-    """
-    n = len(order)
-    if tracks is None or direction.shape[1] == 0:
-        return np.zeros(n, dtype=bool), np.full(n, -1, dtype=np.int64)
-    rows = np.arange(n)
-    track_id, moving = tracks.track_id[rows, threat], direction[rows, threat] != 0
-    latch = np.where(moving & (tracks.age_s[rows, threat] >= min_age_s), track_id, -1)
-    keep = engaged & (latch_id >= 0) & (latch_id == track_id) & (order < 2)
-    return keep, latch.astype(np.int64)
 
 
 def path_side(

@@ -104,9 +104,6 @@ class PriorityState:
     """(N,) time since the last choice [s]."""
     hold_offset: np.ndarray
     """(N,) bool: returning, but the way back is blocked, so the offset is held."""
-    latch_id: np.ndarray
-    """(N,) int: id of the moving track the current order was fixed from (-1: none); while the
-    world avoids it, a crossing order stays a crossing order (``geometry.kept_crossing``)."""
 
 
 @dataclass(frozen=True)
@@ -188,7 +185,6 @@ class PriorityPlanner:
             order=np.zeros(n_worlds, dtype=int),
             held_s=z.copy(),
             hold_offset=np.zeros(n_worlds, dtype=bool),
-            latch_id=np.full(n_worlds, -1, dtype=np.int64),
         )
 
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, PlannerOutput]:
@@ -249,9 +245,7 @@ class PriorityPlanner:
         self, inp: PlannerInput, u: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Usable tracks: valid (N, T), centre (N, T, 2), velocity (N, T, 2), and crossing
-        direction (N, T) relative to the path direction u (N, 2) at the robot's progress: the
-        sign of the velocity across the path, doubled for an oncoming track that crosses slower
-        than ``cross_speed_m_s`` (given a side order), 0 for a track taken as standing."""
+        direction (N, T) relative to the path direction u (N, 2) at the robot's progress."""
         tr = inp.tracks
         if tr is None:
             n = inp.pose.shape[0]
@@ -270,9 +264,8 @@ class PriorityPlanner:
         vel = np.where(moving[..., None], tr.velocity_m_s, 0.0)
         cross = u[:, None, 0] * vel[..., 1] - u[:, None, 1] * vel[..., 0]
         along = u[:, None, 0] * vel[..., 0] + u[:, None, 1] * vel[..., 1]
-        slow = moving & (along < 0.0) & (np.abs(cross) < self.cross_speed_m_s)
-        direction = np.where(moving, np.sign(cross) * np.where(slow, 2, 1), 0)
-        return valid, pos, vel, direction.astype(np.int8)
+        crossing = moving & ~((along < 0.0) & (np.abs(cross) < self.cross_speed_m_s))
+        return valid, pos, vel, np.where(crossing, np.sign(cross), 0).astype(np.int8)
 
     def _echo_points(self, inp: PlannerInput) -> tuple[np.ndarray, np.ndarray]:
         """Each sonar's latest echo as a point on its axis (N, S, 2), and which are near (N, S).
@@ -459,19 +452,13 @@ class PriorityPlanner:
         direction: np.ndarray,
         normal: np.ndarray,
         held: np.ndarray | None = None,
-        keep: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(N,) index into ORDER_KEYS for the threatening track's crossing direction (or side);
-        where ``keep`` (N,) (:func:`geometry.kept_crossing`), a crossing order whatever the
-        crossing speed."""
+        """(N,) index into ORDER_KEYS for the threatening track's crossing direction (or side)."""
         n = inp.pose.shape[0]
         if pos.shape[1] == 0:
             return np.full(n, 2)
         rows = np.arange(n)
-        raw = direction[rows, threat]
-        d = np.where(np.abs(raw) == 2, 0, raw)
-        if keep is not None:
-            d = np.where(keep, np.sign(raw), d)
+        d = direction[rows, threat]
         side = geo.path_side(self.ctx.reference.points_m, pos[rows, threat], held, self.side_hold_m)
         young = inp.tracks.age_s[rows, threat] < self.o.min_track_age_s
         d = np.where(young, 0, d)  # a direction from a track this young is not yet trusted
@@ -548,13 +535,7 @@ class PriorityPlanner:
         rechoose = start | due
         fresh = rechoose & triggered  # the threat's crossing direction as it is estimated now
         kept = geo.held_order(s.order, s.offset_m, engaged, self.side_hold_m)
-        young_s = self.o.min_track_age_s
-        keep, latch = geo.kept_crossing(
-            s.latch_id, s.order, engaged, inp.tracks, threat, direction, young_s
-        )
-        fresh_order = self._order_for(inp, threat, pos, direction, normal, kept, keep)
-        order = np.where(fresh, fresh_order, s.order)
-        latch = np.where(fresh, latch, s.latch_id)
+        order = np.where(fresh, self._order_for(inp, threat, pos, direction, normal, kept), s.order)
         choice = np.where(rechoose, self._choose(order, feasible, score), s.choice)
         changed = rechoose & ((choice != s.choice) | start)
         held = np.where(changed, 0.0, s.held_s + dt)
@@ -564,9 +545,9 @@ class PriorityPlanner:
         back = (np.abs(s.offset_m) < 0.005) & (np.abs(s.lateral_m_s) < 0.02)
         mode = np.where((mode == RETURNING) & back & (np.abs(s.rate - 1.0) < 0.02), TRACKING, mode)
         hold = (mode == RETURNING) & ~ret_ok
-        mode = mode.astype(np.int8)
-        return replace(s, mode=mode, choice=choice, order=order, held_s=held, hold_offset=hold,
-                       latch_id=latch)  # fmt: skip
+        return replace(
+            s, mode=mode.astype(np.int8), choice=choice, order=order, held_s=held, hold_offset=hold
+        )
 
     def _advance(
         self,

@@ -130,7 +130,7 @@ class CompiledTick:
         return (
             _c(s.progress_s, F8), _c(s.rate, F8), _c(s.offset_m, F8),
             _c(s.lateral_m_s, F8), _c(s.ref_velocity, F8), _c(s.mode, I1),
-            _c(s.choice, I8), _c(s.order, I8), _c(s.held_s, F8), _c(s.latch_id, I8), self.ref,
+            _c(s.choice, I8), _c(s.order, I8), _c(s.held_s, F8), self.ref,
             self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age, extra,
             ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
             self.prm, self.flg if sonar else self.flg_blind,
@@ -139,13 +139,13 @@ class CompiledTick:
     def __call__(self, s: Any, inp: PlannerInput) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
         """The new state's fields, in the order of the planner state's fields (progress, rate,
         offset, lateral speed, reference velocity, mode, choice, order, hold time, held
-        offset, latched track id), and this tick's output (the worlds spread over
-        :func:`mecanav.threads.spans` spans, the serial loop for one)."""
+        offset), and this tick's output (the worlds spread over :func:`mecanav.threads.spans`
+        spans, the serial loop for one)."""
         n_spans = spans(len(s.progress_s))
         args = self.args(s, inp)
         result = k.plan_batch(*args) if n_spans == 1 else k.plan_batch_threads(*args, n_spans)
-        f, mode, choice, order, held, hold, pose, velocity, acc, u, latch = result
-        fields = (f[0], f[1], f[2], f[3], velocity, mode, choice, order, held, hold, latch)
+        f, mode, choice, order, held, hold, pose, velocity, acc, u = result
+        fields = (f[0], f[1], f[2], f[3], velocity, mode, choice, order, held, hold)
         out = PlannerOutput(Reference(pose, velocity, acc), u, mode.copy(), s.progress_s)
         return fields, out
 

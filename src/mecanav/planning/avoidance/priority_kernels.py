@@ -78,8 +78,8 @@ def _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, 
         obj[t, 4] = 1.0 if valid else 0.0
         obj[t, 5] = extra[w, t] if valid else 0.0
         cross = ux * vy - uy * vx
-        slow = ux * vx + uy * vy < 0.0 and abs(cross) < prm[P_CROSS_SPEED]
-        dirn[t] = _sign(cross) * (2.0 if slow else 1.0) if moving else 0.0
+        oncoming = ux * vx + uy * vy < 0.0 and abs(cross) < prm[P_CROSS_SPEED]
+        dirn[t] = _sign(cross) if moving and not oncoming else 0.0
 
 
 @njit(cache=True)
@@ -236,23 +236,17 @@ def _path_side(points, x, y):
 
 
 @njit(cache=True)
-def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks, held,
-               keep):  # fmt: skip
+def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks, held):
     """Index into ORDER_KEYS for the threatening track's crossing direction (or its side);
     ``held`` (-1: none) is the order of a world avoiding and out on its side by
-    ``side_hold_m``, whose side a track within ``side_hold_m`` of the path keeps; with
-    ``keep`` (see :func:`_latched`) a crossing order whatever the crossing speed."""
+    ``side_hold_m``, whose side a track within ``side_hold_m`` of the path keeps."""
     if n_tracks == 0:
         return 2
     side, dist = _path_side(points, obj[threat, 0], obj[threat, 1])
     if held >= 2 and dist < prm[P_SIDE_HOLD]:
         side = 1.0 if held % 2 == 0 else -1.0
     young = age[w, threat] < prm[P_MIN_AGE]
-    raw = dirn[threat]
-    d = 0.0 if abs(raw) == 2.0 else raw
-    if keep:
-        d = _sign(raw)
-    d = 0.0 if young else d
+    d = 0.0 if young else dirn[threat]
     still = (4 if side > 0 else 5) if young else (2 if side > 0 else 3)
     order = 0 if d > 0 else (1 if d < 0 else still)
     if flg[F_ESCAPE] == 0:
@@ -305,18 +299,6 @@ def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_ra
         if value > best:
             k, best = j, value
     return ranked[k]
-
-
-@njit(cache=True)
-def _latched(w, threat, engaged, s_i, track_id, age, dirn, prm, n_tracks):
-    """Whether a new order for the threat stays a crossing order, and the track id it latches
-    (-1: none); see ``geometry.kept_crossing``."""
-    if n_tracks == 0:
-        return False, -1
-    tid = track_id[w, threat]
-    latch = tid if dirn[threat] != 0.0 and age[w, threat] >= prm[P_MIN_AGE] else -1
-    keep = engaged and s_i[3] >= 0 and s_i[3] == tid and s_i[2] < 2
-    return keep, latch
 
 
 @njit(cache=True)
@@ -420,8 +402,7 @@ def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, 
 def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
                 cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
                 work, ref_vel, new_f, out_ref, out_u):  # fmt: skip
-    """One world's tick; returns the new mode, choice, order, held time and hold flag, and
-    the latched track id."""
+    """One world's tick; returns the new mode, choice, order, held time and hold flag."""
     obj, dirn, opt, feasible, memo = work[0], work[1], work[2], work[8], work[12]
     base = sample_at(ref, s_f[0])
     bx, by, th, bvx, bvy, _ = base
@@ -453,11 +434,10 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     fresh = triggered and (not engaged or due)
     out = s_f[2] if s_i[2] % 2 == 1 else -s_f[2]  # the offset out on the order's side
     held = s_i[2] if engaged and out >= prm[P_SIDE_HOLD] else -1
-    order, latch = -1, s_i[3]
+    order = -1
     if fresh:
-        keep, latch = _latched(w, threat, engaged, s_i, track_id, age, dirn, prm, n_tracks)
         order = _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks,
-                           held, keep)  # fmt: skip
+                           held)  # fmt: skip
     chosen = s_i[1]
     if (triggered and not engaged) or due:  # the world chooses again, in the order it takes
         chosen = _choose(
@@ -469,7 +449,7 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rate, cand_lat,
              prm, ref_vel, new_f, out_ref)  # fmt: skip
     out_u[0], out_u[1] = ux, uy
-    return result, latch
+    return result
 
 
 @njit(cache=True)
@@ -499,31 +479,31 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
 @njit(cache=True)
 def _outputs(n):
     """The batch's result arrays: floats (N, 4), mode, choice, order, held time, hold flag
-    (N,) each, reference (N, 9), path direction (N, 2) and latched track id (N,)."""
+    (N,) each, reference (N, 9) and path direction (N, 2)."""
     return (
         np.empty((n, 4)), np.empty(n, dtype=np.int8), np.empty(n, dtype=np.int64),
         np.empty(n, dtype=np.int64), np.empty(n), np.empty(n, dtype=np.bool_),
-        np.empty((n, 9)), np.empty((n, 2)), np.empty(n, dtype=np.int64),
+        np.empty((n, 9)), np.empty((n, 2)),
     )  # fmt: skip
 
 
 @njit(cache=True)
 def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held,
-               latch, ref, points, ts, pose, track_id, n_readings, position, velocity, cov, age,
+               ref, points, ts, pose, track_id, n_readings, position, velocity, cov, age,
                extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
                outs):  # fmt: skip
     """Worlds lo..hi-1 into their rows of outs, with one scratch of their own (a world's
     numbers do not depend on which worlds shared it before)."""
-    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u, out_latch = outs
+    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
     c = len(cand_rate)
     work = _work(track_id.shape[1], len(mount) if flg[F_SONAR] != 0 else 0, c + 2, len(ts))
-    s_f, s_i = np.empty(5), np.empty(4, dtype=np.int64)
+    s_f, s_i = np.empty(5), np.empty(3, dtype=np.int64)
     for w in range(lo, hi):
         s_f[0], s_f[1], s_f[2], s_f[3], s_f[4] = (
             progress[w], rate[w], offset[w], lateral[w], held[w],
         )  # fmt: skip
-        s_i[0], s_i[1], s_i[2], s_i[3] = mode[w], choice[w], order[w], latch[w]
-        (m, ch, o, h, hold), out_latch[w] = _plan_world(
+        s_i[0], s_i[1], s_i[2] = mode[w], choice[w], order[w]
+        m, ch, o, h, hold = _plan_world(
             w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity, cov,
             age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
             ref_vel, out_f[w], out_ref[w], out_u[w],
@@ -534,18 +514,15 @@ def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, o
 @njit(cache=True)
 def _results(outs):
     """The returned tuple of :func:`plan_batch` from the result arrays."""
-    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u, out_latch = outs
+    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
     floats = (out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), out_f[:, 3].copy())
     pose, vel, acc = out_ref[:, 0:3].copy(), out_ref[:, 3:6].copy(), out_ref[:, 6:9].copy()
-    return (
-        floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u,
-        out_latch,
-    )  # fmt: skip
+    return floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u
 
 
 @njit(cache=True)
-def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, held, latch, ref,
-               points, ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges,
+def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
+               ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges,
                mount, pointing, cand_rate, cand_lat, orders, prm, flg):  # fmt: skip
     """One tick of N worlds (arguments as priority_compiled.CompiledTick passes them).
 
@@ -553,23 +530,23 @@ def plan_batch(progress, rate, offset, lateral, ref_vel, mode, choice, order, he
         (progress, rate, offset, lateral) (N,) each, mode (N,) int8, choice and order (N,)
         int64, held time (N,), hold flag (N,) bool, then the reference pose, velocity and
         acceleration (N, 3) each (the velocity is also the new state's reference velocity) and
-        the path direction (N, 2), and the latched track id (N,) int64.
+        the path direction (N, 2).
     """
     n = len(progress)
     outs = _outputs(n)
     _plan_span(
-        0, n, progress, rate, offset, lateral, ref_vel, mode, choice, order, held, latch, ref,
-        points, ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges,
-        mount, pointing, cand_rate, cand_lat, orders, prm, flg, outs,
+        0, n, progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
+        ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges, mount,
+        pointing, cand_rate, cand_lat, orders, prm, flg, outs,
     )  # fmt: skip
     return _results(outs)
 
 
 @njit(cache=True, parallel=True)
-def plan_batch_threads(progress, rate, offset, lateral, ref_vel, mode, choice, order, held,
-                       latch, ref, points, ts, pose, track_id, n_readings, position, velocity,
-                       cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders,
-                       prm, flg, n_spans):  # fmt: skip
+def plan_batch_threads(progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref,
+                       points, ts, pose, track_id, n_readings, position, velocity, cov, age,
+                       extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
+                       n_spans):  # fmt: skip
     """:func:`plan_batch` with the worlds cut into n_spans contiguous spans run on numba's
     threads, each span with its own scratch. Every world runs the same code on the same
     inputs as in the serial loop and writes only its own rows, so the results are the serial
@@ -579,8 +556,8 @@ def plan_batch_threads(progress, rate, offset, lateral, ref_vel, mode, choice, o
     for b in prange(n_spans):
         _plan_span(
             b * n // n_spans, (b + 1) * n // n_spans, progress, rate, offset, lateral, ref_vel,
-            mode, choice, order, held, latch, ref, points, ts, pose, track_id, n_readings,
-            position, velocity, cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat,
-            orders, prm, flg, outs,
+            mode, choice, order, held, ref, points, ts, pose, track_id, n_readings, position,
+            velocity, cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm,
+            flg, outs,
         )  # fmt: skip
     return _results(outs)
