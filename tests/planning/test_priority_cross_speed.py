@@ -15,7 +15,10 @@ from mecanav.planning.avoidance.checks import check_problem
 from mecanav.planning.avoidance.priority import ORDER_KEYS, PriorityPlanner
 from mecanav.runner import full_summary, simulate
 from mecanav.scenario.families import family_entry, make_family
-from mecanav.scenario.overrides import with_methods
+from mecanav.scenario.overrides import apply_overrides, with_methods
+
+CROSS_M_S = 0.1
+"""The crossing speed below which an oncoming track is passed by its side here [m/s]."""
 
 
 def _moving(planner: PriorityPlanner, velocity: tuple[float, float]):
@@ -39,8 +42,9 @@ def _order(planner: PriorityPlanner, velocity: tuple[float, float]) -> str:
 
 @pytest.mark.parametrize("vy", [0.04, -0.04])
 def test_a_head_on_track_is_passed_on_the_side_away_from_its_centre(vy: float) -> None:
-    active = straight_planner("priority_active").inner
-    assert active.cross_speed_m_s == ActiveOptions().cross_speed_m_s > abs(vy)
+    assert ActiveOptions().cross_speed_m_s == 0.0  # off by default
+    active = straight_planner("priority_active", cross_speed_m_s=CROSS_M_S).inner
+    assert active.cross_speed_m_s == CROSS_M_S > abs(vy)
     assert _order(active, (-0.22, vy)) == "static_right"  # centre right of the path: pass left
     predictive = straight_planner("priority_predictive")
     assert predictive.cross_speed_m_s == 0.0
@@ -49,7 +53,7 @@ def test_a_head_on_track_is_passed_on_the_side_away_from_its_centre(vy: float) -
 
 
 def test_a_crossing_track_keeps_its_crossing_order() -> None:
-    active = straight_planner("priority_active").inner
+    active = straight_planner("priority_active", cross_speed_m_s=CROSS_M_S).inner
     assert _order(active, (0.0, 0.15)) == "right_to_left"
     assert _order(active, (-0.1, -0.15)) == "left_to_right"
 
@@ -82,9 +86,9 @@ def test_head_on_episode_passes_with_clearance() -> None:
     0.023 m edge to edge; by the side of the track's centre it passes at 0.15 m."""
     options = dataclasses.replace(family_entry("head_on").options(), speed_m_s=(0.1, 0.28))
     episode = make_family("head_on", options).episode(100, 57)
-    summary = full_summary(
-        simulate(with_methods(episode.scenario, "priority_active", "kalman")), None
-    )
+    scenario = with_methods(episode.scenario, "priority_active", "kalman")
+    scenario = apply_overrides(scenario, {"avoidance": {"cross_speed_m_s": CROSS_M_S}})
+    summary = full_summary(simulate(scenario), None)
     assert summary["collisions"] == 0
     assert summary["reached_goal"]
     assert summary["min_clearance_m"] >= 0.10

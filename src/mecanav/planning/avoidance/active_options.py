@@ -151,13 +151,14 @@ class ActiveOptions(PredictiveOptions):
     back across the obstacle's way [m] (0: the side follows every estimate, as
     ``priority_predictive``)."""
 
-    cross_speed_m_s: float = bounded(0.1, "[0, 10]", "m/s")
+    cross_speed_m_s: float = bounded(0.0, "[0, 10]", "m/s")
     """A moving track coming against the path's direction whose velocity across the path is
     slower than this has its priority order chosen from the side of the path its centre lies
     on, as a standing track's (with ``side_hold_m``); its predicted motion is checked as before
     [m/s]. A disc coming head on has a crossing velocity of noise whose sign flips, and with it
-    the side to pass on (0: the sign of any crossing velocity decides, as
-    ``priority_predictive``)."""
+    the side to pass on (0, the default: the sign of any crossing velocity decides, as
+    ``priority_predictive``; 0.1 m/s helps head-on encounters and costs oblique and
+    static-clutter ones, docs/methods/priority_active.md)."""
 
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports
