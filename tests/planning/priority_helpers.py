@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from mecanav.model.params import RobotParams
 from mecanav.perception.base import Tracks
+from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import PlannerContext, PlannerInput, make_planner
+from mecanav.planning.avoidance.checks import check_problem
 from mecanav.planning.avoidance.priority import PriorityPlanner
 from mecanav.planning.reference import TimedPolyline
 from mecanav.sensing.sonar import SonarLayout
@@ -32,3 +36,26 @@ def one_track_input(
     ref = planner.ctx.reference.sample(t)
     return PlannerInput(t, np.array([[robot_x, 0.0, 0.0]]), np.zeros((1, 3)), ref,
                         np.array([[1.0, 0.0]]), tracks, np.full((1, 6), np.nan))  # fmt: skip
+
+
+def assert_kernels_agree(**options: object) -> None:
+    """``priority_active`` with ``options`` ticks equally on its numba and numpy kernels (every
+    state field and the reference within 1e-12, the same modes) over 50 ticks of 9 worlds of
+    the conformance problem, and avoids something on the way."""
+    problem = check_problem(n_worlds=9, n_ticks=50, seed=4)
+    planners = [
+        PriorityPlanner(ActiveOptions(**options, kernel=k), problem.context)
+        for k in ("numba", "numpy")
+    ]
+    states = [p.init(9) for p in planners]
+    engaged = 0
+    for inp in problem.inputs:
+        (sa, oa), (sb, ob) = (p.plan(s, inp) for p, s in zip(planners, states, strict=True))
+        states = [sa, sb]
+        np.testing.assert_allclose(oa.reference.pose, ob.reference.pose, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(oa.mode, ob.mode)
+        for f in dataclasses.fields(sa):
+            x, y = getattr(sa, f.name), getattr(sb, f.name)
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f.name)
+        engaged += int(np.count_nonzero(oa.mode))
+    assert engaged > 0

@@ -8,10 +8,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from priority_helpers import one_track_input, straight_planner
+from priority_helpers import assert_kernels_agree, one_track_input, straight_planner
 
 from mecanav.planning.avoidance.active_options import ActiveOptions
-from mecanav.planning.avoidance.checks import check_problem
 from mecanav.planning.avoidance.priority import ORDER_KEYS, PriorityPlanner
 from mecanav.runner import full_summary, simulate
 from mecanav.scenario.families import family_entry, make_family
@@ -60,23 +59,7 @@ def test_a_crossing_track_keeps_its_crossing_order() -> None:
 
 @pytest.mark.parametrize("cross_m_s", [0.06, 0.3])
 def test_compiled_tick_equals_the_numpy_tick_with_a_crossing_speed(cross_m_s: float) -> None:
-    problem = check_problem(n_worlds=9, n_ticks=50, seed=4)
-    planners = [
-        PriorityPlanner(ActiveOptions(cross_speed_m_s=cross_m_s, kernel=k), problem.context)
-        for k in ("numba", "numpy")
-    ]
-    states = [p.init(9) for p in planners]
-    engaged = 0
-    for inp in problem.inputs:
-        (sa, oa), (sb, ob) = (p.plan(s, inp) for p, s in zip(planners, states, strict=True))
-        states = [sa, sb]
-        np.testing.assert_allclose(oa.reference.pose, ob.reference.pose, rtol=0, atol=1e-12)
-        np.testing.assert_array_equal(oa.mode, ob.mode)
-        for f in dataclasses.fields(sa):
-            x, y = getattr(sa, f.name), getattr(sb, f.name)
-            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f.name)
-        engaged += int(np.count_nonzero(oa.mode))
-    assert engaged > 0
+    assert_kernels_agree(cross_speed_m_s=cross_m_s)
 
 
 def test_head_on_episode_passes_with_clearance() -> None:

@@ -8,12 +8,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-from priority_helpers import one_track_input, straight_planner
+from priority_helpers import assert_kernels_agree, one_track_input, straight_planner
 
 from mecanav.planning.avoidance import geometry as geo
 from mecanav.planning.avoidance.active_options import ActiveOptions
-from mecanav.planning.avoidance.checks import check_problem
-from mecanav.planning.avoidance.priority import ORDER_KEYS, PriorityPlanner
+from mecanav.planning.avoidance.priority import ORDER_KEYS
 from mecanav.types import AVOIDING
 
 LINE = np.array([[0.0, 0.0], [8.0, 0.0]])
@@ -55,23 +54,7 @@ def test_an_avoiding_world_keeps_its_side_across_the_path_line() -> None:
 
 @pytest.mark.parametrize("hold_m", [0.1, 0.5])
 def test_compiled_tick_equals_the_numpy_tick_with_a_side_hold(hold_m: float) -> None:
-    problem = check_problem(n_worlds=9, n_ticks=50, seed=4)
-    planners = [
-        PriorityPlanner(ActiveOptions(side_hold_m=hold_m, kernel=k), problem.context)
-        for k in ("numba", "numpy")
-    ]
-    states = [p.init(9) for p in planners]
-    engaged = 0
-    for inp in problem.inputs:
-        (sa, oa), (sb, ob) = (p.plan(s, inp) for p, s in zip(planners, states, strict=True))
-        states = [sa, sb]
-        np.testing.assert_allclose(oa.reference.pose, ob.reference.pose, rtol=0, atol=1e-12)
-        np.testing.assert_array_equal(oa.mode, ob.mode)
-        for f in dataclasses.fields(sa):
-            x, y = getattr(sa, f.name), getattr(sb, f.name)
-            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f.name)
-        engaged += int(np.count_nonzero(oa.mode))
-    assert engaged > 0
+    assert_kernels_agree(side_hold_m=hold_m)
 
 
 @pytest.mark.parametrize(("offset_m", "expected"), [(0.2, "static_right"), (0.05, "static_left")])
