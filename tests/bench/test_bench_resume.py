@@ -45,8 +45,11 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[dict], lis
     return contents(out)
 
 
-def start(out: Path) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "mecanav.cli", "bench", *TINY_ARGS, "--out", str(out),
+def start(out: Path, runs: int = 2) -> subprocess.Popen:
+    """The tiny bench (``runs`` episodes per method) in a process of its own, one row a batch."""
+    args = [str(runs) if a == "2" and TINY_ARGS[i - 1] == "--runs" else a
+            for i, a in enumerate(TINY_ARGS)]  # fmt: skip
+    cmd = [sys.executable, "-m", "mecanav.cli", "bench", *args, "--out", str(out),
            "--workers", "1", "--batch-size", "1", "--no-report"]  # fmt: skip
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -87,7 +90,7 @@ def test_killed_run_resumes_to_the_same_rows(tmp_path: Path, reference) -> None:
 
 
 def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path: Path) -> None:
-    proc = start(tmp_path)
+    proc = start(tmp_path, runs=20)  # 40 episodes: the signal comes while they run
     wait_for_rows(proc, tmp_path, 1)
     assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
@@ -141,3 +144,23 @@ def test_rows_of_other_method_settings_are_not_reused(
     changed = BatchSpec("head_on", None, "x", "priority", "kalman", 3, (),
                         parse_overrides(["avoidance.clearance_m=0.2"]))  # fmt: skip
     assert method_hash(episode, spec) != method_hash(episode, changed)
+
+
+def test_ctrl_c_while_the_report_is_drawn_says_every_row_is_stored(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import typer
+
+    import mecanav.bench.report as bench_report
+    from mecanav.bench.command import bench_run
+
+    def interrupted(out: Path) -> list[Path]:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench_report, "write_report", interrupted)
+    with pytest.raises(typer.Exit) as exit_info:
+        bench_run(tiny_config(), tmp_path, 1, None, 2, report=True)
+    assert exit_info.value.exit_code == 130
+    err = " ".join(capsys.readouterr().err.split())
+    assert f"{TOTAL} rows stored" in err and "run the same command again to draw it" in err
+    assert rows_in(tmp_path) == TOTAL

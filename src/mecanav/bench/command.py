@@ -10,6 +10,7 @@ from typing import Any
 
 import typer
 
+from mecanav import interrupts
 from mecanav.cli_io import console, err_console, fail
 
 
@@ -65,10 +66,18 @@ def bench_run(
             highlight=False,
         )
         raise typer.Exit(130) from None
-    console.print(
-        f"{outcome.computed} episodes computed, {outcome.stored} rows in {outcome.store_path}"
-    )
-    if report:
-        with console.status("drawing the report..."):
-            files = write_report(out)
-        console.print(f"report: {out / 'report.md'} ({len(files)} files)")
+    try:
+        console.print(
+            f"{outcome.computed} episodes computed, {outcome.stored} rows in {outcome.store_path}"
+        )
+        if report:
+            with console.status("drawing the report..."):
+                files = write_report(out)
+            console.print(f"report: {out / 'report.md'} ({len(files)} files)")
+    except KeyboardInterrupt:  # every row is stored: only the report is missing
+        err_console.print(
+            f"mecanav bench: interrupted before the report; {outcome.stored} rows stored in "
+            f"{outcome.store_path}; run the same command again to draw it",
+            highlight=False,
+        )
+        raise typer.Exit(interrupts.exit_code()) from None
