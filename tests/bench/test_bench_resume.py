@@ -164,3 +164,23 @@ def test_ctrl_c_while_the_report_is_drawn_says_every_row_is_stored(
     err = " ".join(capsys.readouterr().err.split())
     assert f"{TOTAL} rows stored" in err and "run the same command again to draw it" in err
     assert rows_in(tmp_path) == TOTAL
+
+
+def test_a_signal_recorded_inside_the_kernel_compiler_stops_the_run_after_its_batch(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A signal that arrives while numba compiles is only recorded (an exception raised there
+    would be lost); the run stops at the end of that batch, its rows stored."""
+    from mecanav import interrupts
+    from mecanav.bench.run import BenchInterruptedError, NoProgress
+
+    class SignalDuringFirstBatch(NoProgress):
+        def advance(self, n: int) -> None:
+            interrupts._state["signum"] = signal.SIGINT  # as the handler does in the compiler
+
+    monkeypatch.setitem(interrupts._state, "signum", None)
+    with pytest.raises(BenchInterruptedError) as info:
+        run_bench(
+            tiny_config(), tmp_path, workers=1, batch_size=1, progress=SignalDuringFirstBatch()
+        )
+    assert info.value.stored == rows_in(tmp_path) == 1

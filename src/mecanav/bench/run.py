@@ -16,6 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
+from mecanav import interrupts
 from mecanav.bench.config import BenchConfig, BenchError, canonical_json, method_overrides
 from mecanav.bench.config import short_hash as _hash
 from mecanav.bench.episodes import BatchSpec, method_hash, run_batch
@@ -173,6 +174,7 @@ def run_bench(
             for result in executor.results(run_batch, specs) if executor else ():
                 computed += store.add(result)
                 progress.advance(len(result.rows))
+                interrupts.check()  # a signal that came while a kernel compiled stops here
         except KeyboardInterrupt:
             if executor is not None:
                 executor.abort()
