@@ -102,16 +102,22 @@ def test_a_crossing_disc_keeps_the_filters_velocity(radius: float) -> None:
     assert len(speeds) > 100 and np.median(speeds) > 0.2
 
 
+def assert_tables_agree(ta: object, tb: object, atol: float) -> None:
+    """Two track tables report the same ids and directions, and positions, velocities and
+    radii within ``atol``."""
+    np.testing.assert_array_equal(ta.track_id, tb.track_id)
+    for f in ("position_m", "velocity_m_s", "radius_m"):
+        np.testing.assert_allclose(getattr(ta, f), getattr(tb, f), rtol=0, atol=atol)
+    np.testing.assert_array_equal(ta.direction, tb.direction)
+
+
 def test_the_compiled_fit_equals_the_numpy_fit() -> None:
     centre = (2.0, 0.65)
     a = pass_by("estimated", 0.3, centre, compiled=True)
     b = pass_by("estimated", 0.3, centre, compiled=False)
     held = 0
     for (_, ta), (_, tb) in zip(a, b, strict=True):
-        np.testing.assert_array_equal(ta.track_id, tb.track_id)
-        for f in ("position_m", "velocity_m_s", "radius_m"):
-            np.testing.assert_allclose(getattr(ta, f), getattr(tb, f), rtol=0, atol=1e-9)
-        np.testing.assert_array_equal(ta.direction, tb.direction)
+        assert_tables_agree(ta, tb, atol=1e-9)
         held += int(np.any(ta.radius_m[ta.valid] != 0.15))
     assert held > 50  # the fit held on many ticks
 

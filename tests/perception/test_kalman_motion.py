@@ -16,7 +16,7 @@ from mecanav.perception.kalman.motion import init_motion, record
 from mecanav.sensing.base import WorldSnapshot, make_sensor
 from mecanav.sensing.sonar import SonarConfig
 
-from .test_kalman_extent import DT, SPEED, nearest, pass_by
+from .test_kalman_extent import DT, SPEED, assert_tables_agree, nearest, pass_by
 
 RADIUS = 0.3
 SCENES = {
@@ -72,10 +72,7 @@ def test_the_compiled_moving_fit_equals_the_numpy_fit() -> None:
     b = pass_by("estimated", RADIUS, centre, velocity, compiled=False)
     moving = 0
     for (_, ta), (_, tb) in zip(a, b, strict=True):
-        np.testing.assert_array_equal(ta.track_id, tb.track_id)
-        for f in ("position_m", "velocity_m_s", "radius_m"):
-            np.testing.assert_allclose(getattr(ta, f), getattr(tb, f), rtol=0, atol=1e-12)
-        np.testing.assert_array_equal(ta.direction, tb.direction)
+        assert_tables_agree(ta, tb, atol=1e-12)
         moving += int(np.any((ta.radius_m[ta.valid] != 0.15) & (ta.speed_m_s[ta.valid] > 0.1)))
     assert moving > 100  # the moving fit held on many ticks
 
