@@ -36,6 +36,7 @@ def record_inputs(n: int, seconds: float, every: int) -> tuple[list[tuple], list
     crossings."""
     import mecanav.planning.avoidance.priority_kernels as k
     import mecanav.sim.simulator as sim
+    from mecanav.planning.avoidance.priority_compiled import CompiledTick
     from mecanav.scenario.build import build_batch
     from mecanav.warmup import warm_all
 
@@ -55,10 +56,12 @@ def record_inputs(n: int, seconds: float, every: int) -> tuple[list[tuple], list
         return out
 
     k.plan_batch = recording
+    CompiledTick.packed = False  # every tick through plan_batch, as the replay calls it
     try:
         sim.run(build_batch(scs), cfg)
     finally:
         k.plan_batch = kernel
+        CompiledTick.packed = True
     return calls, results
 
 

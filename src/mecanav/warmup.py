@@ -62,6 +62,12 @@ def _wheels() -> None:
     reallocation_compiled.warm()
 
 
+def _actuation() -> None:
+    from mecanav.control import actuation_compiled
+
+    actuation_compiled.warm()
+
+
 KERNELS: dict[str, Callable[[], None]] = {
     "dynamics (RK4)": _dynamics,
     "controller (backstepping)": _controller,
@@ -71,6 +77,7 @@ KERNELS: dict[str, Callable[[], None]] = {
     "planner (priority)": _planner,
     "sensor health monitor": _health,
     "wheel monitor": _wheels,
+    "actuation (controller, wheel monitor, RK4)": _actuation,
 }
 """Kernel groups by name, each warmed by calling it once."""
 

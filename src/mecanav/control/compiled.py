@@ -159,19 +159,24 @@ def _rows(x: np.ndarray, n: int) -> np.ndarray:
     return kernel_array(x, 3)
 
 
+def law_constants(gains: BacksteppingGains, params: RobotParams) -> np.ndarray:
+    """:func:`controller_constants`, made once per (gains, params) and kept on ``params``."""
+    last = params.__dict__.get("_backstepping_last")  # (gains, constants) of the last call
+    if last is not None and last[0] is gains:  # (one `is`: hashing the gains costs more)
+        return last[1]
+    cache = params.__dict__.setdefault("_backstepping_constants", {})
+    g = cache.get(gains)
+    if g is None:
+        g = cache[gains] = controller_constants(gains, params)
+    params.__dict__["_backstepping_last"] = (gains, g)
+    return g
+
+
 def backstepping_torque_compiled(
     state: np.ndarray, ref: Reference, gains: BacksteppingGains, params: RobotParams
 ) -> np.ndarray:
     """Wheel torques [N m] (N, 4) that track ``ref`` from ``state`` (N, 6), compiled."""
-    last = params.__dict__.get("_backstepping_last")  # (gains, constants) of the last call
-    if last is not None and last[0] is gains:  # (one `is`: hashing the gains costs more)
-        g = last[1]
-    else:
-        cache = params.__dict__.setdefault("_backstepping_constants", {})
-        g = cache.get(gains)
-        if g is None:
-            g = cache[gains] = controller_constants(gains, params)
-        params.__dict__["_backstepping_last"] = (gains, g)
+    g = law_constants(gains, params)
     state = kernel_array(state, 6)
     n = state.shape[0]
     return torque_rows(

@@ -214,6 +214,17 @@ class WheelMonitor:
         self._kernel: tuple | None = None
         """The compiled observation, its input conversion, the robot's constants and m̄."""
 
+    def fused(self) -> tuple[float, float, float, float, np.ndarray] | None:
+        """(control period [s], window factor per tick, |b_i|², m̄ [kg], thresholds): what a
+        kernel running the compiled observation in a loop of its own reads
+        (:mod:`mecanav.control.actuation`); None when the monitor observes on numpy."""
+        if not self.compiled:
+            return None
+        return (
+            float(self.period_s), self.decay, self.b2, float(self.params.mass_bar_kg),
+            self.kernel_options,
+        )  # fmt: skip
+
     def init(self, n_worlds: int) -> MonitorState:
         """Every wheel healthy, no evidence yet."""
         z4, z1 = np.zeros((n_worlds, 4)), np.zeros(n_worlds)

@@ -89,50 +89,65 @@ def observe_kernel(
         k: The robot's constants (:func:`mecanav.model.compiled.constants`).
     """
     body, delivered, command = np.empty(3), np.empty(4), np.empty(3)
-    inv_r, lever = k[dyn.INV_R], k[dyn.LEVER] / k[dyn.R]
     fit, change = np.empty(4), np.empty(4)
     for n in range(state.shape[0]):
-        _residual_row(prev_state[n], state[n], prev_tau[n], eta[n], period, mass, k, body,
-                      delivered, command)  # fmt: skip
-        proj = ((body[0] * inv_r + body[1] * -inv_r) + body[2] * -lever,
-                (body[0] * inv_r + body[1] * inv_r) + body[2] * lever,
-                (body[0] * inv_r + body[1] * inv_r) + body[2] * -lever,
-                (body[0] * inv_r + body[1] * -inv_r) + body[2] * lever)  # fmt: skip
-        dd = decay * s_dd[n] + ((body[0] * body[0] + body[1] * body[1]) + body[2] * body[2])
-        qq = decay * s_qq[n] + (
-            (command[0] * command[0] + command[1] * command[1]) + command[2] * command[2]
-        )
-        s_dd[n], s_qq[n] = dd, qq
-        samples[n] += 1
-        for j in range(4):
-            s_gg[n, j] = decay * s_gg[n, j] + delivered[j] * delivered[j]
-            s_gd[n, j] = decay * s_gd[n, j] + delivered[j] * proj[j]
-            energy = b2 * s_gg[n, j]
-            change[j] = s_gd[n, j] / (b2 * s_gg[n, j]) if energy > 0 else 0.0
-            ok = energy > 0 and dd > 0
-            fit[j] = s_gd[n, j] * s_gd[n, j] / max(energy * dd, 1e-300) if ok else 0.0
-        best = 0
-        for j in range(1, 4):
-            if fit[j] > fit[best]:
-                best = j
-        floor = opts[O_FLOOR] ** 2 * (1 - decay ** samples[n]) / (1 - decay)
-        act = (
-            samples[n] >= opts[O_MIN_SAMPLES]
-            and dd > opts[O_MIN_RESIDUAL] ** 2 * qq
-            and dd > floor
-            and fit[best] >= opts[O_MIN_FIT]
-            and abs(change[best]) >= opts[O_MIN_CHANGE]
-            and eta[n, best] > 0.0
-        )
-        if not act:
-            continue
-        new = min(max(eta[n, best] + change[best], 0.0), 1.0)
-        eta[n, best] = 0.0 if new < opts[O_DEAD] else new
-        if math.isnan(detected[n, best]):
-            detected[n, best] = t_s
-        for j in range(4):
-            s_gg[n, j], s_gd[n, j] = 0.0, 0.0
-        s_dd[n], s_qq[n], samples[n] = 0.0, 0.0, 0
+        observe_world(n, prev_state, state, prev_tau, eta, s_gg, s_gd, s_dd, s_qq, samples,
+                      detected, t_s, period, decay, b2, mass, opts, k, body, delivered,
+                      command, fit, change)  # fmt: skip
+
+
+@njit(cache=True)
+def observe_world(
+    n: int, prev_state: np.ndarray, state: np.ndarray, prev_tau: np.ndarray, eta: np.ndarray,
+    s_gg: np.ndarray, s_gd: np.ndarray, s_dd: np.ndarray, s_qq: np.ndarray,
+    samples: np.ndarray, detected: np.ndarray, t_s: float, period: float, decay: float,
+    b2: float, mass: float, opts: np.ndarray, k: np.ndarray, body: np.ndarray,
+    delivered: np.ndarray, command: np.ndarray, fit: np.ndarray, change: np.ndarray,
+) -> None:  # fmt: skip
+    """World n of :func:`observe_kernel` (its arguments, then five scratch arrays: body (3,),
+    delivered (4,), command (3,), fit (4,) and change (4,))."""
+    inv_r, lever = k[dyn.INV_R], k[dyn.LEVER] / k[dyn.R]
+    _residual_row(prev_state[n], state[n], prev_tau[n], eta[n], period, mass, k, body,
+                  delivered, command)  # fmt: skip
+    proj = ((body[0] * inv_r + body[1] * -inv_r) + body[2] * -lever,
+            (body[0] * inv_r + body[1] * inv_r) + body[2] * lever,
+            (body[0] * inv_r + body[1] * inv_r) + body[2] * -lever,
+            (body[0] * inv_r + body[1] * -inv_r) + body[2] * lever)  # fmt: skip
+    dd = decay * s_dd[n] + ((body[0] * body[0] + body[1] * body[1]) + body[2] * body[2])
+    qq = decay * s_qq[n] + (
+        (command[0] * command[0] + command[1] * command[1]) + command[2] * command[2]
+    )
+    s_dd[n], s_qq[n] = dd, qq
+    samples[n] += 1
+    for j in range(4):
+        s_gg[n, j] = decay * s_gg[n, j] + delivered[j] * delivered[j]
+        s_gd[n, j] = decay * s_gd[n, j] + delivered[j] * proj[j]
+        energy = b2 * s_gg[n, j]
+        change[j] = s_gd[n, j] / (b2 * s_gg[n, j]) if energy > 0 else 0.0
+        ok = energy > 0 and dd > 0
+        fit[j] = s_gd[n, j] * s_gd[n, j] / max(energy * dd, 1e-300) if ok else 0.0
+    best = 0
+    for j in range(1, 4):
+        if fit[j] > fit[best]:
+            best = j
+    floor = opts[O_FLOOR] ** 2 * (1 - decay ** samples[n]) / (1 - decay)
+    act = (
+        samples[n] >= opts[O_MIN_SAMPLES]
+        and dd > opts[O_MIN_RESIDUAL] ** 2 * qq
+        and dd > floor
+        and fit[best] >= opts[O_MIN_FIT]
+        and abs(change[best]) >= opts[O_MIN_CHANGE]
+        and eta[n, best] > 0.0
+    )
+    if not act:
+        return
+    new = min(max(eta[n, best] + change[best], 0.0), 1.0)
+    eta[n, best] = 0.0 if new < opts[O_DEAD] else new
+    if math.isnan(detected[n, best]):
+        detected[n, best] = t_s
+    for j in range(4):
+        s_gg[n, j], s_gd[n, j] = 0.0, 0.0
+    s_dd[n], s_qq[n], samples[n] = 0.0, 0.0, 0
 
 
 def warm() -> float:

@@ -59,6 +59,15 @@ class BacksteppingController:
             return _COMPILED[0](state, ref, self.gains, self.params)
         return backstepping_torque(state, ref, self.gains, self.params)
 
+    def law_constants(self) -> np.ndarray | None:
+        """The compiled law's constant vector, for a kernel that runs it in a loop of its own
+        (:mod:`mecanav.control.actuation`); None on the numpy reference."""
+        if not self.compiled:
+            return None
+        from mecanav.control.compiled import law_constants
+
+        return law_constants(self.gains, self.params)
+
 
 _COMPILED: list = []
 """The compiled control law, once imported."""

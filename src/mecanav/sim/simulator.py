@@ -30,6 +30,7 @@ import numpy as np
 
 from mecanav import numerics
 from mecanav.bounds import bounded, check_bounds
+from mecanav.control.actuation import fuse
 from mecanav.control.reallocation import WheelMonitor
 from mecanav.control.registry import Controller, with_kernels
 from mecanav.model import dynamics
@@ -206,6 +207,19 @@ class _Run:
         self.controller = with_kernels(batch.controller, self.compiled)
         self.all_ok = True
         """Whether the health monitor's latest verdict trusts every sensor."""
+        plain = not batch.odometry and (batch.faults is None or not batch.faults.has_wheel_faults)
+        self.actuation = (
+            fuse(self.controller, batch.monitor, batch.params, config.dt_s, config.substeps)
+            if self.compiled and plain
+            else None
+        )
+        """Controller, wheel monitor and RK4 in one kernel call (None: one after another)."""
+        self.next_state: np.ndarray | None = None
+        """The state one period on, when the decide phase's actuation integrated it."""
+        self.finite = False
+        """Whether the fused actuation found the state it integrated finite."""
+        self.checked = False
+        """Whether the last integrate phase's state is known to be finite."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
@@ -275,9 +289,14 @@ class _Run:
         )
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
-        tau = self.controller.torque(self.state, out.reference)
-        if b.monitor is not None:
-            self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
+        if self.actuation is not None:
+            self.monitor_state, tau, self.next_state, self.finite = self.actuation.step(
+                self.monitor_state, self.state, out.reference, t
+            )
+        else:
+            tau = self.controller.torque(self.state, out.reference)
+            if b.monitor is not None:
+                self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
         progress = np.full(b.n_worlds, t) if out.progress_s is None else out.progress_s
         chans: dict[str, np.ndarray] = {
             "ref": out.reference.pose, "command": tau, "mode": out.mode, "progress": progress,
@@ -299,7 +318,11 @@ class _Run:
     def integrate(self, k: int, tau: np.ndarray) -> None:
         """Dynamics (and odometry) over one control period with torques held."""
         b, dt, compiled = self.b, self.cfg.dt_s, self.cfg.kernels == "compiled"
-        if not b.odometry and (b.faults is None or not b.faults.has_wheel_faults):
+        self.checked = False
+        if self.next_state is not None:  # integrated by the decide phase's actuation
+            self.state, self.next_state, self.checked = self.next_state, None, self.finite
+            self.pose_est = self.state[:, :3]
+        elif not b.odometry and (b.faults is None or not b.faults.has_wheel_faults):
             self.state = dynamics.advance(
                 self.state, tau, dt, self.cfg.substeps, b.params, compiled
             )
@@ -411,7 +434,8 @@ def _simulate(batch: Batch, config: SimConfig, progress: ProgressCallback | None
         if reached.all() or k == n_ticks:
             break
         loop.integrate(k, tau)
-        _check_finite(loop.state, t + config.control_period_s)
+        if not loop.checked:
+            _check_finite(loop.state, t + config.control_period_s)
     return loop.recorder.finish(
         reached, np.minimum(arrival, loop.recorder.n_ticks - 1), _meta(batch, config, loop)
     )

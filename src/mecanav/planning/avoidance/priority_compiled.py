@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from mecanav.planning.avoidance import priority_kernels as k
+from mecanav.planning.avoidance import priority_packed as kp
 from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
 from mecanav.threads import MIN_WORLDS, spans
 from mecanav.types import Reference
@@ -43,6 +44,9 @@ def _r(x: np.ndarray, dtype: Any) -> np.ndarray:
 
 class CompiledTick:
     """The kernel's constants for one planner, and its call."""
+
+    packed = True
+    """Run a one-span tick through :func:`priority_packed.plan_packed` (False: ``plan_batch``)."""
 
     def __init__(self, planner: Any) -> None:
         o, ctx = planner.o, planner.ctx
@@ -88,6 +92,8 @@ class CompiledTick:
         self.mount = empty if layout is None else np.asarray(layout.mount_angle_rad, float)
         self.pointing = empty if layout is None else np.asarray(layout.pointing_angle_rad, float)
         self._empty: dict[int, tuple[np.ndarray, ...]] = {}
+        self._last: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]] | None = None
+        """(float block, int block, their field views) of the last packed tick."""
         self._extra: tuple[np.ndarray, np.ndarray] | None = None
         """(a table's read-only radius column, its extra radius), kept while tables share it."""
 
@@ -115,7 +121,15 @@ class CompiledTick:
 
     def args(self, s: Any, inp: PlannerInput) -> tuple[Any, ...]:
         """The kernel's arguments for state s and input inp."""
-        n = len(s.progress_s)
+        return (
+            _c(s.progress_s, F8), _c(s.rate, F8), _c(s.offset_m, F8),
+            _c(s.lateral_m_s, F8), _c(s.ref_velocity, F8), _c(s.mode, I1),
+            _c(s.choice, I8), _c(s.order, I8), _c(s.held_s, F8),
+            *self._inputs(inp, len(s.progress_s)),
+        )  # fmt: skip
+
+    def _inputs(self, inp: PlannerInput, n: int) -> tuple[Any, ...]:
+        """The kernel's arguments after the state's: the constants and this tick's input."""
         tr = inp.tracks
         if tr is None:
             tid, nread, pos, vel, cov, age, extra, no_ranges = self._no_tracks(n)
@@ -128,12 +142,9 @@ class CompiledTick:
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
         ranges = _c(inp.ranges, F8) if sonar else no_ranges
         return (
-            _c(s.progress_s, F8), _c(s.rate, F8), _c(s.offset_m, F8),
-            _c(s.lateral_m_s, F8), _c(s.ref_velocity, F8), _c(s.mode, I1),
-            _c(s.choice, I8), _c(s.order, I8), _c(s.held_s, F8), self.ref,
-            self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age, extra,
-            ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
-            self.prm, self.flg if sonar else self.flg_blind,
+            self.ref, self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age,
+            extra, ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat,
+            self.orders, self.prm, self.flg if sonar else self.flg_blind,
         )  # fmt: skip
 
     def __call__(self, s: Any, inp: PlannerInput) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
@@ -142,12 +153,49 @@ class CompiledTick:
         offset), and this tick's output (the worlds spread over :func:`mecanav.threads.spans`
         spans, the serial loop for one)."""
         n_spans = spans(len(s.progress_s))
+        if n_spans == 1 and self.packed:
+            return self._packed_call(s, inp)
         args = self.args(s, inp)
         result = k.plan_batch(*args) if n_spans == 1 else k.plan_batch_threads(*args, n_spans)
         f, mode, choice, order, held, hold, pose, velocity, acc, u = result
         fields = (f[0], f[1], f[2], f[3], velocity, mode, choice, order, held, hold)
         out = PlannerOutput(Reference(pose, velocity, acc), u, mode.copy(), s.progress_s)
         return fields, out
+
+    def _blocks(self, s: Any) -> tuple[np.ndarray, np.ndarray]:
+        """State s as the packed kernel's (float block, int64 block): the blocks themselves
+        when every packed field of s is still the view of them the last tick returned."""
+        last = self._last
+        if last is not None:
+            fb, ib, views = last
+            fields = (s.progress_s, s.rate, s.offset_m, s.lateral_m_s, s.held_s,
+                      s.ref_velocity, s.choice, s.order)  # fmt: skip
+            if all(a is b for a, b in zip(fields, views, strict=True)):
+                return fb, ib
+        n = len(s.progress_s)
+        fb, ib = np.zeros((n, kp.NF)), np.zeros((n, 2), dtype=np.int64)
+        fb[:, kp.PROGRESS], fb[:, kp.RATE], fb[:, kp.OFFSET] = s.progress_s, s.rate, s.offset_m
+        fb[:, kp.LATERAL], fb[:, kp.HELD] = s.lateral_m_s, s.held_s
+        fb[:, kp.VEL : kp.VEL + 3] = s.ref_velocity
+        ib[:, kp.CHOICE], ib[:, kp.ORDER] = s.choice, s.order
+        return fb, ib
+
+    def _packed_call(
+        self, s: Any, inp: PlannerInput
+    ) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
+        """:meth:`__call__` through the packed kernel (one span)."""
+        fprev, iprev = self._blocks(s)
+        fb, ib, mode, hold = kp.plan_packed(
+            fprev, iprev, _c(s.mode, I1), *self._inputs(inp, len(s.progress_s))
+        )
+        velocity = fb[:, kp.VEL : kp.VEL + 3]
+        views = (fb[:, kp.PROGRESS], fb[:, kp.RATE], fb[:, kp.OFFSET], fb[:, kp.LATERAL],
+                 fb[:, kp.HELD], velocity, ib[:, kp.CHOICE], ib[:, kp.ORDER])  # fmt: skip
+        self._last = (fb, ib, views)
+        p, r, o, lat, held, _, choice, order = views
+        fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)
+        ref = Reference(fb[:, kp.POSE : kp.POSE + 3], velocity, fb[:, kp.ACC : kp.ACC + 3])
+        return fields, PlannerOutput(ref, fb[:, kp.U : kp.U + 2], mode.copy(), s.progress_s)
 
 
 def warm() -> float:
@@ -163,6 +211,8 @@ def warm() -> float:
     state = planner.init(2)
     for inp in problem.inputs:
         state, _ = planner.plan(state, inp)
+    args = planner._compiled.args(planner.init(2), problem.inputs[0])
+    k.plan_batch(*args)  # the unpacked kernel, which the benchmarks and tests call
     if spans(MIN_WORLDS) > 1:  # the threaded kernel too, when large batches will use it
-        k.plan_batch_threads(*planner._compiled.args(planner.init(2), problem.inputs[0]), 2)
+        k.plan_batch_threads(*args, 2)
     return time.perf_counter() - t0

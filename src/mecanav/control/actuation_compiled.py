@@ -1,0 +1,118 @@
+"""numba kernel of one tick's actuation: control law, wheel monitor and RK4 in one call.
+
+:func:`act_kernel` runs, world after world, the same row functions as the three separate
+kernels — the backstepping law's :func:`mecanav.control.compiled._torque_row`, the wheel
+monitor's :func:`mecanav.control.reallocation_compiled.observe_world` and the dynamics'
+:func:`mecanav.model.compiled._rk4_row` — on the same numbers in the same order, so its results
+are theirs bit for bit; only the dispatch from Python happens once instead of three times.
+The wheel monitor's state between ticks is one float block per world (columns below) and its
+evidence count; the kernel writes a fresh block and never changes the one it reads.
+It is imported on first use, so importing the package does not load numba.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from mecanav.control.compiled import _torque_row
+from mecanav.control.reallocation_compiled import observe_world
+from mecanav.model.compiled import _rk4_row
+
+# Columns of the block (N, W): the state the torques were computed from (the monitor's
+# previous state at the next tick), the torques, then the monitor's arrays.
+STATE, TAU, ETA, GG, GD, DD, QQ, DET = 0, 6, 10, 14, 18, 22, 23, 24
+W = 28
+
+OK, REALLOCATE, NOT_FINITE = 0, 1, 2
+"""The kernel's status: integrated and finite; a wheel is believed degraded (the torques must
+be reallocated and the state is not integrated); integrated, some world not finite."""
+
+
+@njit(cache=True)
+def act_kernel(
+    state: np.ndarray, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray, g: np.ndarray,
+    old: np.ndarray, old_samples: np.ndarray, observe: bool, monitor: bool, t_s: float,
+    period: float, decay: float, b2: float, mass: float, opts: np.ndarray, k: np.ndarray,
+    dt: float, substeps: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:  # fmt: skip
+    """Torques, the monitor's observation and the next state of every world.
+
+    Args:
+        state: (N, 6) states now.
+        pose: (N, 3) reference pose; vel, acc: its velocity and acceleration (N, 3) each.
+        g: The control law's constants (:func:`mecanav.control.compiled.controller_constants`).
+        old: (N, W) the block of the previous tick (read only).
+        old_samples: (N,) int64 the monitor's ticks of evidence at the previous tick.
+        observe: Whether the monitor observes (False at its first tick).
+        monitor: Whether there is a monitor (False: only the torques and the state).
+        t_s: Time now [s].
+        period, decay, b2, mass, opts: The monitor's constants
+            (:meth:`mecanav.control.reallocation.WheelMonitor.fused`).
+        k: The robot's constants (:func:`mecanav.model.compiled.constants`).
+        dt: RK4 step [s].
+        substeps: RK4 steps per tick.
+
+    Returns:
+        (the new block (N, W), the new evidence counts (N,), the next states (N, 6), status:
+        :data:`OK`, :data:`REALLOCATE` or :data:`NOT_FINITE`).
+    """
+    n = state.shape[0]
+    block = np.empty((n, W))
+    samples = old_samples.copy()
+    body, delivered, command = np.empty(3), np.empty(4), np.empty(3)
+    fit, change = np.empty(4), np.empty(4)
+    low = False
+    for i in range(n):
+        row = block[i]
+        for j in range(W):
+            row[j] = old[i, j]
+        if monitor and observe:
+            observe_world(
+                i, old[:, STATE:TAU], state, old[:, TAU:ETA], block[:, ETA:GG], block[:, GG:GD],
+                block[:, GD:DD], block[:, DD], block[:, QQ], samples, block[:, DET:W], t_s,
+                period, decay, b2, mass, opts, k, body, delivered, command, fit, change,
+            )  # fmt: skip
+        _torque_row(state[i], pose[i], vel[i], acc[i], g, row[TAU:ETA])
+        for j in range(6):
+            row[STATE + j] = state[i, j]
+        if monitor:
+            for j in range(4):
+                low = low or row[ETA + j] < 1.0
+    nxt = state.copy()
+    if low:
+        return block, samples, nxt, REALLOCATE
+    finite = True
+    for i in range(n):
+        srow = nxt[i]
+        torque = block[i, TAU:ETA]
+        for _ in range(substeps):
+            _rk4_row(srow, torque, dt, k)
+        for j in range(6):
+            finite = finite and math.isfinite(srow[j])
+    return block, samples, nxt, OK if finite else NOT_FINITE
+
+
+def warm() -> float:
+    """Compile (or load from the disk cache) the kernel; returns the seconds it took."""
+    from mecanav.control.backstepping import BacksteppingGains
+    from mecanav.control.compiled import controller_constants
+    from mecanav.control.reallocation import ReallocationOptions, WheelMonitor
+    from mecanav.model import compiled as dyn
+    from mecanav.model.params import RobotParams
+
+    t0 = time.perf_counter()
+    params = RobotParams()
+    period, decay, b2, mass, opts = WheelMonitor(ReallocationOptions(), params, 0.02).fused()
+    z = np.zeros((1, 3))
+    old = np.zeros((1, W))
+    old[:, ETA:GG] = 1.0
+    act_kernel(
+        np.zeros((1, 6)), z, z.copy(), z.copy(), controller_constants(BacksteppingGains(), params),
+        old, np.zeros(1, dtype=np.int64), True, True, 0.0, period, decay, b2, mass, opts,
+        dyn.constants(params), 0.02, 1,
+    )  # fmt: skip
+    return time.perf_counter() - t0

@@ -1,0 +1,143 @@
+"""The fused actuation (control law, wheel monitor, RK4 in one kernel) against the three
+stages run one after another, bit for bit, tick by tick."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mecanav.control.actuation import fuse
+from mecanav.control.backstepping import BacksteppingGains
+from mecanav.control.reallocation import MonitorState, ReallocationOptions, WheelMonitor
+from mecanav.control.registry import BacksteppingController
+from mecanav.model import dynamics
+from mecanav.model.params import RobotParams
+from mecanav.types import Reference
+
+N, PERIOD, DT, SUBSTEPS = 6, 0.02, 0.01, 2
+
+
+def _references(ticks: int) -> list[Reference]:
+    """A seeded reference per tick: poses near the origin, moving and accelerating."""
+    rng = np.random.default_rng(3)
+    size = (N, 3)
+    return [
+        Reference(
+            rng.uniform(-0.2, 0.2, size), rng.uniform(-0.3, 0.3, size), rng.uniform(-0.5, 0.5, size)
+        )
+        for _ in range(ticks)
+    ]
+
+
+def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _states_equal(a: MonitorState, b: MonitorState) -> None:
+    for f in dataclasses.fields(MonitorState):
+        assert _same(getattr(a, f.name), getattr(b, f.name)), f.name
+
+
+def _stages(params: RobotParams, monitor: WheelMonitor | None, ticks: int, dead_from: int):
+    """(torques, monitor states, states) of the three stages one after another; wheel
+    (world % 4) delivers nothing from tick ``dead_from`` on (its torque scaled by 0)."""
+    ctrl = BacksteppingController(BacksteppingGains(), params)
+    state = np.zeros((N, 6))
+    state[:, 2] = np.linspace(-1.0, 1.0, N)
+    ms = monitor.init(N) if monitor is not None else None
+    factor, out = np.ones((N, 4)), []
+    for k, ref in enumerate(_references(ticks)):
+        tau = ctrl.torque(state, ref)
+        if monitor is not None:
+            ms, tau = monitor.step(ms, state, tau, k * PERIOD)
+        out.append((tau, ms, state))
+        if k == dead_from:
+            factor[np.arange(N), np.arange(N) % 4] = 0.0
+        state = dynamics.advance(state, tau * factor, DT, SUBSTEPS, params)
+    return out
+
+
+def _fused(params: RobotParams, monitor: WheelMonitor | None, ticks: int, dead_from: int):
+    """The same through :class:`mecanav.control.actuation.Actuation` (the caller integrating
+    the ticks it hands back without a next state, as the simulator does)."""
+    ctrl = BacksteppingController(BacksteppingGains(), params)
+    act = fuse(ctrl, monitor, params, DT, SUBSTEPS)
+    assert act is not None
+    state = np.zeros((N, 6))
+    state[:, 2] = np.linspace(-1.0, 1.0, N)
+    ms = monitor.init(N) if monitor is not None else None
+    factor, out, handed = np.ones((N, 4)), [], 0
+    for k, ref in enumerate(_references(ticks)):
+        ms, tau, nxt, finite = act.step(ms, state, ref, k * PERIOD)
+        out.append((tau, ms, state))
+        if k == dead_from:
+            factor[np.arange(N), np.arange(N) % 4] = 0.0
+        if k < dead_from and nxt is not None:  # the fused RK4 is the plain one
+            assert finite
+            assert _same(nxt, dynamics.advance(state, tau, DT, SUBSTEPS, params))
+            handed += 1
+        state = dynamics.advance(state, tau * factor, DT, SUBSTEPS, params)
+    assert handed > dead_from // 2
+    return out
+
+
+@pytest.mark.parametrize("offset", [False, True])
+@pytest.mark.parametrize("with_monitor", [True, False])
+def test_fused_actuation_equals_the_stages(
+    params: RobotParams, offset: bool, with_monitor: bool
+) -> None:
+    if offset:
+        params = dataclasses.replace(params, com_offset_x_m=0.02, com_offset_y_m=-0.01)
+    monitor = WheelMonitor(ReallocationOptions(), params, PERIOD) if with_monitor else None
+    ref, fused = _stages(params, monitor, 60, 20), _fused(params, monitor, 60, 20)
+    for (ta, ma, sa), (tb, mb, sb) in zip(ref, fused, strict=True):
+        assert _same(sa, sb) and _same(ta, tb)
+        if with_monitor:
+            _states_equal(ma, mb)
+    if with_monitor:  # the dead wheels were found and the torques reallocated away from them
+        eta = fused[-1][1].effectiveness
+        assert np.all(eta[np.arange(N), np.arange(N) % 4] == 0.0)
+        assert np.all(fused[-1][0][np.arange(N), np.arange(N) % 4] == 0.0)
+
+
+def test_a_monitor_state_from_elsewhere_is_read_as_it_is(params: RobotParams) -> None:
+    monitor = WheelMonitor(ReallocationOptions(), params, PERIOD)
+    act = fuse(BacksteppingController(BacksteppingGains(), params), monitor, params, DT, 2)
+    ref = _references(1)[0]
+    state = np.zeros((N, 6))
+    ms, _, nxt, _ = act.step(monitor.init(N), state, ref, 0.0)
+    other = dataclasses.replace(ms, s_dd=ms.s_dd + 0.5, samples=ms.samples + 2)
+    got, tau, _, _ = act.step(other, nxt, ref, PERIOD)
+    want, want_tau = monitor.step(other, nxt, tau.copy(), PERIOD)
+    _states_equal(got, want)
+    assert _same(tau, want_tau)
+    kept = {f.name: np.copy(getattr(other, f.name)) for f in dataclasses.fields(other)}
+    act.step(other, nxt, ref, PERIOD)
+    for name, value in kept.items():  # the kernel never writes the state it reads
+        assert _same(getattr(other, name), value)
+
+
+def test_a_state_that_stops_being_finite_is_reported(params: RobotParams) -> None:
+    act = fuse(BacksteppingController(BacksteppingGains(), params), None, params, DT, 2)
+    state = np.zeros((N, 6))
+    state[2, 3] = np.inf
+    with np.errstate(all="ignore"):
+        _, _, nxt, finite = act.step(None, state, _references(1)[0], 0.0)
+    assert not finite and not np.isfinite(nxt[2]).all()
+    _, _, _, finite = act.step(None, np.zeros((N, 6)), _references(1)[0], 0.0)
+    assert finite
+
+
+def test_only_compiled_stages_are_fused(params: RobotParams) -> None:
+    numpy_law = BacksteppingController(BacksteppingGains(), params, compiled=False)
+    law = BacksteppingController(BacksteppingGains(), params)
+    numpy_monitor = WheelMonitor(ReallocationOptions(), params, PERIOD, compiled=False)
+    assert fuse(numpy_law, None, params, DT, 2) is None
+    assert fuse(law, numpy_monitor, params, DT, 2) is None
+    assert fuse(object(), None, params, DT, 2) is None
+    assert fuse(law, None, params, DT, 2) is not None

@@ -1,0 +1,55 @@
+"""The compiled priority planner's packed tick (priority_packed.plan_packed, its state in two
+blocks) gives plan_batch's states and outputs bit for bit."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mecanav.planning.avoidance.base import make_planner
+from mecanav.planning.avoidance.checks import check_problem
+from mecanav.planning.avoidance.priority_compiled import CompiledTick
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _run(method: str, n: int, packed: bool, perturb: bool = False) -> list[tuple]:
+    """(state, output) of every tick of the check problem, through the packed tick or not;
+    with ``perturb`` every fifth state is rebuilt with a changed offset (a state that is not
+    the last tick's blocks)."""
+    problem = check_problem(n_worlds=n, n_ticks=40, seed=4)
+    planner = make_planner(method, {"kernel": "numba"}, problem.context)
+    planner._compiled.packed = packed
+    state, out = planner.init(n), []
+    for i, inp in enumerate(problem.inputs):
+        if perturb and i % 5 == 4:
+            state = dataclasses.replace(state, offset_m=state.offset_m + 0.01)
+        state, o = planner.plan(state, inp)
+        out.append((state, o))
+    return out
+
+
+@pytest.mark.parametrize("method", ["priority", "priority_predictive"])
+@pytest.mark.parametrize("perturb", [False, True])
+def test_the_packed_tick_equals_plan_batch(method: str, perturb: bool) -> None:
+    plain = _run(method, 7, packed=False, perturb=perturb)
+    packed = _run(method, 7, packed=True, perturb=perturb)
+    engaged = 0
+    for (sa, oa), (sb, ob) in zip(plain, packed, strict=True):
+        for f in dataclasses.fields(sa):
+            assert _same(getattr(sa, f.name), getattr(sb, f.name)), f.name
+        for name in ("pose", "velocity", "acceleration"):
+            assert _same(getattr(oa.reference, name), getattr(ob.reference, name)), name
+        assert _same(oa.path_dir, ob.path_dir) and _same(oa.mode, ob.mode)
+        assert _same(oa.progress_s, ob.progress_s)
+        engaged += int(np.count_nonzero(sa.mode))
+    assert engaged > 0  # the worlds do avoid
+
+
+def test_the_packed_tick_is_the_default() -> None:
+    assert CompiledTick.packed
