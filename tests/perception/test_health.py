@@ -203,6 +203,41 @@ def test_expected_echoes_kernel_agrees_with_the_numpy_reference() -> None:
     assert 0 < slow.sum() < slow.size
 
 
+def _random_tracks(rng: np.random.Generator, n: int, k: int) -> Tracks:
+    track_id = np.where(rng.random((n, k)) < 0.7, 1, -1)
+    return Tracks(
+        track_id=track_id,
+        position_m=rng.uniform(-3, 3, (n, k, 2)),
+        velocity_m_s=np.zeros((n, k, 2)),
+        covariance=np.zeros((n, k, 4, 4)),
+        age_s=np.full((n, k), 5.0),
+        n_readings=rng.integers(0, 12, (n, k)),
+        last_seen_s=np.where(rng.random((n, k)) < 0.8, rng.uniform(0.5, 1.0, (n, k)), np.nan),
+        direction=np.zeros((n, k), np.int8),
+    )
+
+
+def test_the_fused_step_with_tracks_agrees_with_the_numpy_reference() -> None:
+    rng = np.random.default_rng(9)
+    fast, n = monitor(compiled=True), 8
+    a, b = fast.init(n), fast.init(n)
+    seen, expected_any = set(), 0
+    for r, pose, _, _ in random_ticks(12, n, 80):
+        tracks = _random_tracks(rng, n, 3)
+        before = {f.name: np.copy(getattr(a, f.name)) for f in dataclasses.fields(a)}
+        new = fast.step(a, r, pose, tracks, 1.0)
+        for name, value in before.items():  # the state passed in is left as it was
+            np.testing.assert_array_equal(getattr(a, name), value)
+        expected = expected_echoes(tracks, pose, LAYOUT, np.radians(15.0), 4.0, 1.0, OPTS)
+        b = health_step(b, r, pose, expected, LAYOUT, OPTS)
+        a = new
+        for f in dataclasses.fields(a):
+            np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name))
+        seen |= set(np.unique(a.reason).tolist())
+        expected_any += int(expected.any())
+    assert expected_any > 0 and len(seen) >= 3
+
+
 def test_trusted_readings_drop_failed_sensors() -> None:
     r = readings(np.array([[1.0, 2.0, np.nan, 3.0, np.nan, 4.0]]), np.ones((1, 6), bool))
     ok = np.array([[True, False, True, True, True, True]])

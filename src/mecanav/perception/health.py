@@ -133,6 +133,8 @@ class SensorHealthMonitor:
         )  # fmt: skip
         self.pointing = np.asarray(layout.pointing_angle_rad, dtype=float)
         self.mount = np.asarray(layout.mount_angle_rad, dtype=float)
+        self._no_invalid = np.zeros((0, 0), dtype=np.bool_)
+        """The invalid mask the fused kernel is handed when no reading is invalid (unread)."""
 
     def init(self, n_worlds: int) -> HealthState:
         """Every sensor trusted, no evidence gathered."""
@@ -160,7 +162,34 @@ class SensorHealthMonitor:
                     tracks, pose, self.layout, self.fov_rad, self.range_max_m, t_s, self.options
                 )
             return health_step(state, readings, pose, expected, self.layout, self.options)
-        return self._kernel_step(state, readings, pose, self._expected(tracks, pose, t_s))
+        if tracks is not None:
+            return self._fused_step(state, readings, pose, tracks, t_s)
+        return self._kernel_step(state, readings, pose, None)
+
+    def _fused_step(
+        self, state: HealthState, readings: Readings, pose: np.ndarray, tracks: Tracks, t_s: float
+    ) -> HealthState:
+        """:meth:`_kernel_step` with :meth:`_expected`, in one kernel call (the same
+        arithmetic on the same arrays)."""
+        shape = readings.ranges_m.shape
+        fired = readings.fired
+        if fired.shape != shape:
+            fired = np.broadcast_to(fired, shape)
+        invalid = readings.invalid
+        has_invalid = invalid is not None
+        o, lay = self.options, self.layout
+        c = np.ascontiguousarray
+        new = _kernels().step_kernel(
+            c(readings.ranges_m, dtype=float), c(fired),
+            c(invalid) if has_invalid else self._no_invalid, has_invalid, c(tracks.valid),
+            c(tracks.n_readings), c(tracks.last_seen_s, dtype=float),
+            c(tracks.position_m, dtype=float), c(pose, dtype=float), self.mount,
+            self.pointing, float(lay.mount_radius_m), int(o.track_min_readings),
+            float(o.track_max_age_s), float(t_s), float(o.cone_fraction * self.fov_rad / 2),
+            float(o.range_fraction * self.range_max_m), state.counts, state.same_range_m,
+            state.same_from_m, state.reason, self.limits, float(o.stuck_motion_m),
+        )  # fmt: skip
+        return HealthState(*new)
 
     def _expected(self, tracks: Tracks | None, pose: np.ndarray, t_s: float) -> np.ndarray | None:
         """:func:`expected_echoes` by the numba kernel (None without tracks)."""
