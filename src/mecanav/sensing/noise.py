@@ -53,6 +53,8 @@ def _as_seeds(seeds: np.ndarray | list[int]) -> np.ndarray:
 
 def _check_word(name: str, value: int) -> np.uint64:
     """A Python int in [0, 2**64) as np.uint64; ValueError otherwise."""
+    if type(value) is int and 0 <= value <= _U64_MAX:  # (the common case, without conversions)
+        return np.uint64(value)
     if not isinstance(value, int | np.integer) or not 0 <= int(value) <= _U64_MAX:
         raise ValueError(f"{name}: must be an integer in [0, 2**64) (got {value!r})")
     return np.uint64(int(value))

@@ -515,8 +515,8 @@ class SonarArray:
         """
         cfg = self.config
         fired = self._due(t_prev, t_now) if self.compiled else due_sensors(t_prev, t_now, cfg)
-        exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
         if not fired.any():
+            exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
             # No echo: every reading is NaN whatever the noise, so none is drawn (the
             # arguments of the draw are still checked, as they are when sensors fire).
             if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
@@ -524,6 +524,7 @@ class SonarArray:
             return exact, fired
         if self.compiled:
             return self._compiled_ranges(robot_pose, centres, radii, active, seeds, counter, fired)
+        exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
         poses = sensor_poses(cfg.layout, robot_pose)[:, fired]
         exact[:, fired] = exact_ranges(
             poses, centres, radii, active, cfg.fov_rad, cfg.range_min_m, cfg.range_max_m

@@ -92,7 +92,11 @@ class Recorder:
             return
         rows = self._rows  # (no channel preallocated: a list each, as the first tick chose)
         for key, value in arrays.items():
-            rows.setdefault(key, []).append(value)
+            kept = rows.get(key)
+            if kept is None:
+                rows[key] = [value]
+            else:
+                kept.append(value)
 
     def _add_each(self, arrays: dict[str, np.ndarray]) -> None:
         """One tick of every channel into its preallocated array or list (the first tick

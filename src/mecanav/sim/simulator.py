@@ -178,7 +178,7 @@ class _Run:
 
     def __init__(self, batch: Batch, config: SimConfig, n_ticks: int) -> None:
         self.b, self.cfg = batch, config
-        n = batch.n_worlds
+        self.n = n = batch.n_worlds
         self.state = np.array(batch.initial_state, dtype=float)
         self.pose_est = self.state[:, :3].copy()
         self.seeds = batch.world_seeds()
@@ -280,8 +280,8 @@ class _Run:
             t_s=t,
             pose=self.pose_est,
             velocity=self.state[:, 3:],
-            base=_tick_reference(self.base, k, b.n_worlds),
-            base_dir=_rows(self.base_dir, k, b.n_worlds),
+            base=_tick_reference(self.base, k, self.n),
+            base_dir=_rows(self.base_dir, k, self.n),
             tracks=tracks,
             ranges=self.last_ranges if b.sensor is not None else None,
             readings=self.readings,
@@ -297,7 +297,7 @@ class _Run:
             tau = self.controller.torque(self.state, out.reference)
             if b.monitor is not None:
                 self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
-        progress = np.full(b.n_worlds, t) if out.progress_s is None else out.progress_s
+        progress = np.full(self.n, t) if out.progress_s is None else out.progress_s
         chans: dict[str, np.ndarray] = {
             "ref": out.reference.pose, "command": tau, "mode": out.mode, "progress": progress,
         }  # fmt: skip
@@ -307,7 +307,7 @@ class _Run:
                 "track_pos": tracks.position_m,
                 "track_vel": tracks.velocity_m_s,
                 "track_dir": tracks.direction,
-                "track_cov": _cov_channel(tracks.covariance, b.n_worlds),
+                "track_cov": _cov_channel(tracks.covariance, self.n),
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est

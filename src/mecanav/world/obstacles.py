@@ -369,6 +369,10 @@ def _patrol_states(field: ObstacleField, t: float) -> tuple[np.ndarray, np.ndarr
     return pos, direction * (field.speed_m_s * sign)[..., None]
 
 
+_COMPILED: list = []
+"""The compiled motion, once imported."""
+
+
 def obstacle_states(
     field: ObstacleField, t: float | np.ndarray, compiled: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -387,9 +391,11 @@ def obstacle_states(
         (positions (N, K, 2) [m], velocities (N, K, 2) [m/s]); NaN in inactive slots.
     """
     if compiled and is_scalar(t):
-        from mecanav.world.compiled import obstacle_states_compiled
+        if not _COMPILED:  # numba loads only when the compiled motion first runs
+            from mecanav.world.compiled import obstacle_states_compiled
 
-        return obstacle_states_compiled(field, t)
+            _COMPILED.append(obstacle_states_compiled)
+        return _COMPILED[0](field, t)
     pos_b, vel_b = _ballistic_states(field, t)
     pos_p, vel_p = _patrol_states(field, t)
     patrol = (field.kind == KIND_PATROL)[..., None]

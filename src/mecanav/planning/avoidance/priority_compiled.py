@@ -34,6 +34,9 @@ def _c(x: np.ndarray, dtype: Any) -> np.ndarray:
 def _r(x: np.ndarray, dtype: Any) -> np.ndarray:
     """x as a read-only C-contiguous array of ``dtype``: a view of x when its layout fits (the
     tracker's tables are read-only views of its state, which need no copy), else a copy."""
+    flags = x.flags
+    if flags.c_contiguous and not flags.writeable and (x.dtype is dtype or x.dtype == dtype):
+        return x  # (the tracker's tables, as they come)
     if not (x.dtype == dtype and x.flags.c_contiguous):
         x = np.array(x, dtype=dtype, order="C")
     if x.flags.writeable:
