@@ -6,8 +6,10 @@ For each N: Example 1 (N = 1) or N seeded crossings (the batch of ``bench_vs_irs
 six sonars + the Kalman tracker + ``priority_predictive``, the compiled kernels loaded before
 timing (``warm_all``) and a short run made first. One run of ``--seconds`` of simulated time
 is then timed with each stage's entry point wrapped by a timer: obstacle motion, the sonar
-read, the tracker's update and its table, the planner, the controller, the dynamics and the
-recording; ``simulator loop`` is the rest of the run: the loop's own Python (snapshots,
+read, the tracker's update and its table, the planner, the controller, the dynamics, the
+fused actuation (controller, wheel monitor and RK4 in one kernel call, which takes the place
+of the controller and the dynamics where the run fuses them, :mod:`mecanav.control.actuation`)
+and the recording; ``simulator loop`` is the rest of the run: the loop's own Python (snapshots,
 inputs, broadcasting the path reference, the arrival check) and the final stacking of the
 record. The timers add about a microsecond per stage and tick. ``--threads 2`` lets the
 planner's kernel and the Kalman tracker's update and size fit spread a batch of at least
@@ -87,12 +89,17 @@ def profile(n: int, seconds: float) -> tuple[int, float, float, collections.Coun
     sim.dynamics.advance = _timer(acc, "dynamics", saved[1])
     sim.Recorder.add = _timer(acc, "recording", saved[2])
     sim.with_kernels = with_kernels
+    from mecanav.control.actuation import Actuation
+
+    fused = Actuation.step
+    Actuation.step = _timer(acc, "actuation", fused)  # type: ignore[method-assign]
     try:
         t0, c0 = time.perf_counter(), time.process_time()
         rec = sim.run(batch, cfg)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         sim.obstacle_states, sim.dynamics.advance, sim.Recorder.add, sim.with_kernels = saved
+        Actuation.step = fused  # type: ignore[method-assign]
     return rec.meta["sim_steps"] // cfg.substeps, wall, cpu, acc
 
 

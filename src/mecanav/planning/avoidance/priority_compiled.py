@@ -170,10 +170,12 @@ class CompiledTick:
         when every packed field of s is still the view of them the last tick returned."""
         last = self._last
         if last is not None:
-            fb, ib, views = last
-            fields = (s.progress_s, s.rate, s.offset_m, s.lateral_m_s, s.held_s,
-                      s.ref_velocity, s.choice, s.order)  # fmt: skip
-            if all(a is b for a, b in zip(fields, views, strict=True)):
+            fb, ib, (p, r, o, lat, held, vel, choice, order) = last
+            if (
+                s.progress_s is p and s.rate is r and s.offset_m is o and s.lateral_m_s is lat
+                and s.held_s is held and s.ref_velocity is vel and s.choice is choice
+                and s.order is order
+            ):  # fmt: skip
                 return fb, ib
         n = len(s.progress_s)
         fb, ib = np.zeros((n, kp.NF)), np.zeros((n, 2), dtype=np.int64)
