@@ -66,15 +66,19 @@ def act_kernel(
     body, delivered, command = np.empty(3), np.empty(4), np.empty(3)
     fit, change = np.empty(4), np.empty(4)
     low = False
+    prev_state, prev_tau = old[:, STATE:TAU], old[:, TAU:ETA]
+    eta, s_gg, s_gd, s_dd, s_qq = (
+        block[:, ETA:GG], block[:, GG:GD], block[:, GD:DD], block[:, DD], block[:, QQ]
+    )  # fmt: skip
+    detected = block[:, DET:W]
     for i in range(n):
         row = block[i]
         for j in range(W):
             row[j] = old[i, j]
         if monitor and observe:
             observe_world(
-                i, old[:, STATE:TAU], state, old[:, TAU:ETA], block[:, ETA:GG], block[:, GG:GD],
-                block[:, GD:DD], block[:, DD], block[:, QQ], samples, block[:, DET:W], t_s,
-                period, decay, b2, mass, opts, k, body, delivered, command, fit, change,
+                i, prev_state, state, prev_tau, eta, s_gg, s_gd, s_dd, s_qq, samples, detected,
+                t_s, period, decay, b2, mass, opts, k, body, delivered, command, fit, change,
             )  # fmt: skip
         _torque_row(state[i], pose[i], vel[i], acc[i], g, row[TAU:ETA])
         for j in range(6):
