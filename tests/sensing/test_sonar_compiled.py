@@ -89,12 +89,15 @@ def test_remembered_schedule_is_due_sensors(firing: str) -> None:
     cfg = SonarConfig(firing=firing)
     sonar = SonarArray(cfg)
     rng = np.random.default_rng(6)
+
+    def check(t_prev: float, t_now: float) -> None:
+        fired, any_fired = sonar._due(t_prev, t_now)
+        want = due_sensors(t_prev, t_now, cfg)
+        assert np.array_equal(fired, want) and any_fired == bool(want.any())
+
     for t_prev, dt in zip(
         rng.uniform(-0.1, 3.0, 300), rng.choice([0.0, 0.02, 0.05, 0.13, 0.4], 300), strict=True
     ):
-        assert np.array_equal(
-            sonar._due(t_prev, t_prev + dt), due_sensors(t_prev, t_prev + dt, cfg)
-        )
+        check(t_prev, t_prev + dt)
     for k in range(200):  # the simulator's clock: t = k dt, the first reading at t = 0
-        t_prev = -1.0 if k == 0 else (k - 1) * 0.02
-        assert np.array_equal(sonar._due(t_prev, k * 0.02), due_sensors(t_prev, k * 0.02, cfg))
+        check(-1.0 if k == 0 else (k - 1) * 0.02, k * 0.02)

@@ -28,12 +28,16 @@ from mecanav.types import Reference
 F8 = np.dtype(np.float64)
 
 
-def _ready(a: np.ndarray, n: int, width: int) -> bool:
-    """Whether ``a`` is already the kernel's writable C-contiguous float64 (N, width) array."""
-    if a.shape != (n, width) or (a.dtype is not F8 and a.dtype != F8):
-        return False  # (numba's arrays carry dtype objects of their own: `is` alone fails)
-    flags = a.flags
-    return flags.c_contiguous and flags.writeable
+def _ready(n: int, width: int, *arrays: np.ndarray) -> bool:
+    """Whether every array is already the kernel's writable C-contiguous float64 (N, width)."""
+    shape = (n, width)
+    for a in arrays:
+        if a.shape != shape or (a.dtype is not F8 and a.dtype != F8):
+            return False  # (numba's arrays carry dtype objects of their own: `is` alone fails)
+        flags = a.flags
+        if not (flags.c_contiguous and flags.writeable):
+            return False
+    return True
 
 
 class Actuation:
@@ -99,10 +103,10 @@ class Actuation:
             the reallocated torques), whether those states are all finite).
         """
         n = state.shape[0]
-        if not _ready(state, n, 6):
+        if not _ready(n, 6, state):
             state = self.kernel_array(state, 6)
         pose, vel, acc = ref.pose, ref.velocity, ref.acceleration
-        if not (_ready(pose, n, 3) and _ready(vel, n, 3) and _ready(acc, n, 3)):
+        if not _ready(n, 3, pose, vel, acc):
             pose, vel, acc = self._rows(pose, n), self._rows(vel, n), self._rows(acc, n)
         old, old_samples = self._packed(ms, n)
         observe = ms is not None and ms.prev_state is not None

@@ -436,7 +436,7 @@ class SonarArray:
         self.config = config
         self.compiled = compiled
         self._constants: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
-        self._due_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._due_cache: dict[tuple[int, int], tuple[np.ndarray, bool]] = {}
 
     def with_kernels(self, compiled: bool) -> SonarArray:
         """The same sensor reading with the compiled kernel or with the numpy reference."""
@@ -514,8 +514,12 @@ class SonarArray:
             t_now: Current time [s].
         """
         cfg = self.config
-        fired = self._due(t_prev, t_now) if self.compiled else due_sensors(t_prev, t_now, cfg)
-        if not fired.any():
+        if self.compiled:
+            fired, any_fired = self._due(t_prev, t_now)
+        else:
+            fired = due_sensors(t_prev, t_now, cfg)
+            any_fired = bool(fired.any())
+        if not any_fired:
             exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
             # No echo: every reading is NaN whatever the noise, so none is drawn (the
             # arguments of the draw are still checked, as they are when sensors fire).
@@ -532,18 +536,22 @@ class SonarArray:
         # Noise is drawn for all S sensors so that a sensor's noise never depends on the others.
         return measure(exact, cfg, seeds, counter), fired
 
-    def _due(self, t_prev: float, t_now: float) -> np.ndarray:
-        """:func:`due_sensors`, remembered: which sensors fire depends only on the first slot's
-        place in the round, lo mod G, and on the number of slots, hi - lo (all fire from G on)."""
+    def _due(self, t_prev: float, t_now: float) -> tuple[np.ndarray, bool]:
+        """(:func:`due_sensors`, whether any sensor is due), remembered: which sensors fire
+        depends only on the first slot's place in the round, lo mod G, and on the number of
+        slots, hi - lo (all fire from G on)."""
         cfg = self.config
         if not cfg.enabled or t_now <= t_prev:
-            return due_sensors(t_prev, t_now, cfg)
+            fired = due_sensors(t_prev, t_now, cfg)
+            return fired, bool(fired.any())
         lo, hi = _slot(t_prev, cfg.cycle_s), _slot(t_now, cfg.cycle_s)
-        key = (lo % cfg.n_groups, min(hi - lo, cfg.n_groups))
+        groups = cfg.n_groups
+        key = (lo % groups, min(hi - lo, groups))
         cached = self._due_cache.get(key)
         if cached is None:
-            cached = self._due_cache[key] = due_sensors(t_prev, t_now, cfg)
-        return cached.copy()
+            fired = due_sensors(t_prev, t_now, cfg)
+            cached = self._due_cache[key] = (fired, bool(fired.any()))
+        return cached[0].copy(), cached[1]
 
     def _compiled_ranges(
         self,
