@@ -105,6 +105,23 @@ def test_fused_actuation_equals_the_stages(
         assert np.all(fused[-1][0][np.arange(N), np.arange(N) % 4] == 0.0)
 
 
+def test_the_held_state_ticks_as_the_pure_step(params: RobotParams) -> None:
+    monitor = WheelMonitor(ReallocationOptions(), params, PERIOD)
+    ctrl = BacksteppingController(BacksteppingGains(), params)
+    pure, held = fuse(ctrl, monitor, params, DT, 2), fuse(ctrl, monitor, params, DT, 2)
+    ms, state = monitor.init(N), np.zeros((N, 6))
+    held.hold(ms, N)
+    assert _same(held.effectiveness, ms.effectiveness)
+    _states_equal(held.monitor_state(), ms)
+    for k, ref in enumerate(_references(30)):
+        ms, tau, nxt, finite = pure.step(ms, state, ref, k * PERIOD)
+        tau_h, nxt_h, finite_h = held.tick(state, ref, k * PERIOD)
+        assert _same(tau, tau_h) and _same(nxt, nxt_h) and finite == finite_h
+        assert _same(held.effectiveness, ms.effectiveness)
+        _states_equal(held.monitor_state(), ms)
+        state = nxt
+
+
 def test_a_monitor_state_from_elsewhere_is_read_as_it_is(params: RobotParams) -> None:
     monitor = WheelMonitor(ReallocationOptions(), params, PERIOD)
     act = fuse(BacksteppingController(BacksteppingGains(), params), monitor, params, DT, 2)

@@ -62,21 +62,20 @@ class Actuation:
         fused = monitor.fused() if monitor is not None else None
         self.consts = fused if fused is not None else (1.0, 0.0, 0.0, 0.0, np.zeros(6))
         self.k, self.dt_s, self.substeps = dyn.constants(params), float(dt_s), int(substeps)
-        self._last: tuple[Any, np.ndarray, np.ndarray] | None = None
-        """(the monitor state last returned, its block, its evidence counts)."""
-        self._blank: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._held: tuple[np.ndarray, np.ndarray, bool, bool] | None = None
+        """(block, evidence counts, whether the monitor has a previous tick, whether there is a
+        monitor) of the monitor state the next tick continues from."""
+        self._returned: MonitorState | None = None
+        """The monitor state :meth:`step` last returned (its block is the one held)."""
+        self.effectiveness: np.ndarray | None = None
+        """(N, 4) the held monitor state's believed effectiveness (None without a monitor)."""
 
-    def _packed(self, ms: MonitorState | None, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """The kernel's (block, evidence counts) of monitor state ``ms``."""
-        last = self._last
-        if last is not None and last[0] is ms:
-            return last[1], last[2]
+    def _pack(self, ms: MonitorState | None, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The kernel's (block, evidence counts) of monitor state ``ms`` (None: none)."""
         kc = self.kc
-        if ms is None:
-            if n not in self._blank:
-                self._blank[n] = (np.zeros((n, kc.W)), np.zeros(n, dtype=np.int64))
-            return self._blank[n]
         block = np.zeros((n, kc.W))
+        if ms is None:
+            return block, np.zeros(n, dtype=np.int64)
         if ms.prev_state is not None:
             block[:, kc.STATE : kc.TAU] = ms.prev_state
             block[:, kc.TAU : kc.ETA] = ms.prev_tau
@@ -86,34 +85,49 @@ class Actuation:
         block[:, kc.DET : kc.W] = ms.detected_s
         return block, np.array(ms.samples, dtype=np.int64)
 
-    def step(
-        self, ms: MonitorState | None, state: np.ndarray, ref: Reference, t_s: float
-    ) -> tuple[MonitorState | None, np.ndarray, np.ndarray | None, bool]:
-        """One tick from state (N, 6) toward reference ``ref`` at time t_s [s].
+    def hold(self, ms: MonitorState | None, n: int) -> None:
+        """Continue the next tick from monitor state ``ms`` of N worlds (None: no monitor)."""
+        block, samples = self._pack(ms, n)
+        self._held = (block, samples, ms is not None and ms.prev_state is not None, ms is not None)
+        self.effectiveness = block[:, self.kc.ETA : self.kc.GG] if ms is not None else None
 
-        Args:
-            ms: The monitor's state (None without a monitor).
-            state: (N, 6) states now.
-            ref: This tick's reference (N, 3) rows.
-            t_s: Time now [s].
+    def monitor_state(self) -> MonitorState | None:
+        """The held monitor state (its fields views of the held block; None without one)."""
+        assert self._held is not None, "hold() a monitor state first"
+        block, samples, previous, monitored = self._held
+        if not monitored:
+            return None
+        kc = self.kc
+        return MonitorState(
+            block[:, kc.ETA : kc.GG], block[:, kc.STATE : kc.TAU] if previous else None,
+            block[:, kc.TAU : kc.ETA] if previous else None, block[:, kc.GG : kc.GD],
+            block[:, kc.GD : kc.DD], block[:, kc.DD], block[:, kc.QQ], samples,
+            block[:, kc.DET : kc.W],
+        )  # fmt: skip
+
+    def tick(
+        self, state: np.ndarray, ref: Reference, t_s: float
+    ) -> tuple[np.ndarray, np.ndarray | None, bool]:
+        """One tick from state (N, 6) toward reference ``ref`` at time t_s [s], from the held
+        monitor state, whose successor it then holds (:attr:`effectiveness` its belief).
 
         Returns:
-            (the monitor's new state, the torques to command (N, 4) [N m], the states one
-            control period later (None: a wheel is believed degraded, the caller integrates
-            the reallocated torques), whether those states are all finite).
+            (the torques to command (N, 4) [N m], the states one control period later (None:
+            a wheel is believed degraded, the caller integrates the reallocated torques),
+            whether those states are all finite).
         """
+        assert self._held is not None, "hold() a monitor state first"
         n = state.shape[0]
         if not _ready(n, 6, state):
             state = self.kernel_array(state, 6)
         pose, vel, acc = ref.pose, ref.velocity, ref.acceleration
         if not _ready(n, 3, pose, vel, acc):
             pose, vel, acc = self._rows(pose, n), self._rows(vel, n), self._rows(acc, n)
-        old, old_samples = self._packed(ms, n)
-        observe = ms is not None and ms.prev_state is not None
+        old, old_samples, previous, monitored = self._held
         period, decay, b2, mass, opts = self.consts
         kc = self.kc
         block, samples, nxt, status = kc.act_kernel(
-            state, pose, vel, acc, self.law, old, old_samples, observe, ms is not None, t_s,
+            state, pose, vel, acc, self.law, old, old_samples, previous, monitored, t_s,
             period, decay, b2, mass, opts, self.k, self.dt_s, self.substeps,
         )  # fmt: skip
         tau = block[:, kc.TAU : kc.ETA]
@@ -121,18 +135,25 @@ class Actuation:
             eta = block[:, kc.ETA : kc.GG]
             degraded = np.flatnonzero((eta < 1.0).any(axis=1))
             tau[degraded] = reallocate(tau[degraded], eta[degraded], self.params)
-        if ms is None:
-            new = None
-        else:
-            new = MonitorState(
-                block[:, kc.ETA : kc.GG], block[:, kc.STATE : kc.TAU], tau,
-                block[:, kc.GG : kc.GD], block[:, kc.GD : kc.DD], block[:, kc.DD],
-                block[:, kc.QQ], samples, block[:, kc.DET : kc.W],
-            )  # fmt: skip
-            self._last = (new, block, samples)
+        self._held, self._returned = (block, samples, monitored, monitored), None
+        self.effectiveness = block[:, kc.ETA : kc.GG] if monitored else None
         if status == kc.REALLOCATE:
-            return new, tau, None, True
-        return new, tau, nxt, status == kc.OK
+            return tau, None, True
+        return tau, nxt, status == kc.OK
+
+    def step(
+        self, ms: MonitorState | None, state: np.ndarray, ref: Reference, t_s: float
+    ) -> tuple[MonitorState | None, np.ndarray, np.ndarray | None, bool]:
+        """:meth:`tick` from monitor state ``ms`` (None: no monitor), as a pure function of it.
+
+        Returns:
+            (the monitor's new state, then what :meth:`tick` returns).
+        """
+        if ms is None or ms is not self._returned:  # (the last one returned is held already)
+            self.hold(ms, state.shape[0])
+        tau, nxt, finite = self.tick(state, ref, t_s)
+        self._returned = self.monitor_state()
+        return self._returned, tau, nxt, finite
 
 
 def fuse(

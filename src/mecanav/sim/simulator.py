@@ -213,7 +213,10 @@ class _Run:
             if self.compiled and plain
             else None
         )
-        """Controller, wheel monitor and RK4 in one kernel call (None: one after another)."""
+        """Controller, wheel monitor and RK4 in one kernel call (None: one after another);
+        it then holds the wheel monitor's state (``monitor_state`` is only the initial one)."""
+        if self.actuation is not None:
+            self.actuation.hold(self.monitor_state, n)
         self.next_state: np.ndarray | None = None
         """The state one period on, when the decide phase's actuation integrated it."""
         self.finite = False
@@ -290,9 +293,7 @@ class _Run:
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
         if self.actuation is not None:
-            self.monitor_state, tau, self.next_state, self.finite = self.actuation.step(
-                self.monitor_state, self.state, out.reference, t
-            )
+            tau, self.next_state, self.finite = self.actuation.tick(self.state, out.reference, t)
         else:
             tau = self.controller.torque(self.state, out.reference)
             if b.monitor is not None:
@@ -312,7 +313,8 @@ class _Run:
         if b.odometry:
             chans["pose_est"] = self.pose_est
         if b.monitor is not None:
-            chans["wheel_health"] = self.monitor_state.effectiveness
+            holder = self.actuation if self.actuation is not None else self.monitor_state
+            chans["wheel_health"] = holder.effectiveness
         return tau, chans
 
     def integrate(self, k: int, tau: np.ndarray) -> None:
