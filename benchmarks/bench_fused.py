@@ -19,6 +19,12 @@ Two comparisons, each alternating the two ways round after round (CPU time of th
   update on copies of the state), on the monitor's calls recorded from the same run, µs per
   call (it steps on the ticks a sensor fires or reads invalid).
 
+``--whole N`` times instead whole runs of the full stack (Example 1 for N = 1, else N
+crossings; 4 s, every channel recorded), alternating round after round between the fused
+actuation with the packed planner and the same tree with both switched off (the controller,
+wheel monitor and RK4 called one after another, the planner through ``plan_batch``): CPU µs
+per tick. Everything else is the same code in both.
+
 ``--stages`` prints instead the other stages of Example 1's tick replayed alone on one run's
 recorded calls (obstacle motion, sonar read, health monitor, the tracker's update and its
 table; CPU µs per tick, best of the rounds) and the whole run's CPU µs per tick. A stage
@@ -213,13 +219,47 @@ def stages(rounds: int) -> tuple[float, dict[str, float]]:
     return min(whole), out
 
 
+def whole_runs(n: int, rounds: int) -> dict[str, list[float]]:
+    """CPU µs per tick of whole runs of N worlds, the fused stages on and off in turn."""
+    import mecanav.sim.simulator as sim
+    from mecanav.planning.avoidance.priority_compiled import CompiledTick
+    from mecanav.scenario.build import build_batch
+    from mecanav.warmup import warm_all
+
+    method = "priority_predictive"
+    scs = [bench_vs_irsim.example1(method)] if n == 1 else bench_vs_irsim.crossings(n, method, 0)
+    cfg = dataclasses.replace(scs[0].simulation, duration_s=4.0)
+    warm_all()
+    fuse = sim.fuse
+    out: dict[str, list[float]] = {"fused": [], "unfused": []}
+    try:
+        for r in range(rounds + 1):
+            for name in ("fused", "unfused"):
+                CompiledTick.packed = name == "fused"
+                sim.fuse = fuse if name == "fused" else (lambda *args, **kw: None)
+                batch = build_batch(scs)
+                t0 = time.thread_time_ns()
+                ticks = len(sim.run(batch, cfg).t)
+                if r:  # (the first round loads what the run needs and is not kept)
+                    out[name].append((time.thread_time_ns() - t0) / ticks / 1e3)
+    finally:
+        sim.fuse, CompiledTick.packed = fuse, True
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1,1024", help="batch sizes N of the actuation")
     ap.add_argument("--rounds", type=int, default=7, help="alternating rounds of each")
     ap.add_argument("--planner-n", type=int, default=1, help="N of the planner comparison")
     ap.add_argument("--stages", action="store_true", help="replay Example 1's other stages")
+    ap.add_argument("--whole", type=int, default=0, help="time whole runs of N worlds instead")
     args = ap.parse_args()
+    if args.whole:
+        print(f"whole runs, N = {args.whole}, CPU µs per tick:")
+        for name, values in whole_runs(args.whole, args.rounds).items():
+            print(f"  {name:<11}{_summary(values)}  {[round(v) for v in values]}")
+        return
     if args.stages:
         whole, alone = stages(args.rounds)
         print(f"Example 1, the whole run: {whole:,.1f} µs/tick of CPU (best of 3); alone:")

@@ -10,7 +10,7 @@ import pytest
 
 from mecanav.planning.avoidance.base import make_planner
 from mecanav.planning.avoidance.checks import check_problem
-from mecanav.planning.avoidance.priority_compiled import CompiledTick
+from mecanav.planning.avoidance.priority_compiled import PACKED_MAX_WORLDS, CompiledTick
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -51,5 +51,10 @@ def test_the_packed_tick_equals_plan_batch(method: str, perturb: bool) -> None:
     assert engaged > 0  # the worlds do avoid
 
 
-def test_the_packed_tick_is_the_default() -> None:
+def test_the_packed_tick_is_the_default_below_its_batch_size() -> None:
     assert CompiledTick.packed
+    for n, packed in ((PACKED_MAX_WORLDS - 1, True), (PACKED_MAX_WORLDS, False)):
+        problem = check_problem(n_worlds=n, n_ticks=2, seed=4)
+        planner = make_planner("priority_predictive", {"kernel": "numba"}, problem.context)
+        planner.plan(planner.init(n), problem.inputs[0])
+        assert (planner._compiled._last is not None) == packed

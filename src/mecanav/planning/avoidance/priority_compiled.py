@@ -18,6 +18,11 @@ from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
 from mecanav.threads import MIN_WORLDS, spans
 from mecanav.types import Reference
 
+PACKED_MAX_WORLDS = 64
+"""Batches this large take ``plan_batch`` even on one span: the packed tick saves Python per
+call (a few µs, which matter for one world), and its column copies and strided views are
+not worth it where the kernel's arithmetic is milliseconds."""
+
 F8, I8, I1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.int8)
 """The kernel's dtypes, as the dtype objects arrays carry (compared by identity first)."""
 
@@ -49,7 +54,8 @@ class CompiledTick:
     """The kernel's constants for one planner, and its call."""
 
     packed = True
-    """Run a one-span tick through :func:`priority_packed.plan_packed` (False: ``plan_batch``)."""
+    """Run a one-span tick of fewer than :data:`PACKED_MAX_WORLDS` worlds through
+    :func:`priority_packed.plan_packed` (False: always ``plan_batch``)."""
 
     def __init__(self, planner: Any) -> None:
         o, ctx = planner.o, planner.ctx
@@ -155,8 +161,9 @@ class CompiledTick:
         offset, lateral speed, reference velocity, mode, choice, order, hold time, held
         offset), and this tick's output (the worlds spread over :func:`mecanav.threads.spans`
         spans, the serial loop for one)."""
-        n_spans = spans(len(s.progress_s))
-        if n_spans == 1 and self.packed:
+        n = len(s.progress_s)
+        n_spans = spans(n)
+        if n_spans == 1 and self.packed and n < PACKED_MAX_WORLDS:
             return self._packed_call(s, inp)
         args = self.args(s, inp)
         result = k.plan_batch(*args) if n_spans == 1 else k.plan_batch_threads(*args, n_spans)
