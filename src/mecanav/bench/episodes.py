@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from mecanav.bench.config import canonical_json, method_overrides, short_hash
-from mecanav.metrics.episode import episode_metrics
+from mecanav.metrics.episode import EPISODE_CHANNELS, episode_metrics
 from mecanav.scenario.build import batch_key, build_batch
 from mecanav.scenario.config import Scenario
 from mecanav.scenario.families import Episode, make_family
@@ -35,6 +36,10 @@ KEY_COLUMNS = (
 """The columns that identify a row: re-running a command computes only the missing keys."""
 EXAMPLE_EPISODES = 3
 """Episodes 0..EXAMPLE_EPISODES-1 of each family keep their trajectories for the report."""
+RECORDED = EPISODE_CHANNELS
+"""The channels an episode's run records: what its metrics and example trajectory read (the
+trajectory reads ``state`` and ``obstacles``)."""
+
 TRAJECTORY_STEP_S = 0.1
 """Sampling interval of a kept trajectory [s]."""
 TRAJECTORY_DECIMALS = 3
@@ -98,9 +103,16 @@ def _group_key(s: Scenario) -> tuple:
     return (batch_key(s), dataclasses.replace(s.simulation, seed=0))
 
 
-def simulate_worlds(worlds: list[Scenario]) -> list[tuple[Recording, np.ndarray]]:
+PartProgress = Callable[[float], None]
+"""Called now and then while a batch runs with the share of its work done so far [0, 1]."""
+
+
+def simulate_worlds(
+    worlds: list[Scenario], progress: PartProgress | None = None
+) -> list[tuple[Recording, np.ndarray]]:
     """Each scenario's run (one world, cut at arrival) and its reference's vertices (P, 2),
-    batched where they can share a batch.
+    batched where they can share a batch; ``progress`` is told the share of the worlds'
+    simulated time done (each group's clock against its time limit).
 
     The vertices are read from the whole batch's recording: ``Recording.world`` takes any
     meta array whose length is the number of worlds for a per-world one, a 2-point path in a
@@ -110,13 +122,35 @@ def simulate_worlds(worlds: list[Scenario]) -> list[tuple[Recording, np.ndarray]
     for i, s in enumerate(worlds):
         groups.setdefault(_group_key(s), []).append(i)
     out: list[tuple[Recording, np.ndarray] | None] = [None] * len(worlds)
+    done = 0
     for members in groups.values():
         scenarios = [worlds[i] for i in members]
-        rec = run(build_batch(scenarios), scenarios[0].simulation)
+        tick = _group_progress(progress, done, len(members), len(worlds))
+        rec = run(build_batch(scenarios), scenarios[0].simulation, tick, channels=RECORDED)
+        done += len(members)
         points = np.asarray(rec.meta["reference_points_m"])
         for j, i in enumerate(members):
             out[i] = (rec.world(j), points)
     return out  # type: ignore[return-value]
+
+
+def _group_progress(
+    progress: PartProgress | None, before: int, size: int, total: int
+) -> Callable[[float, float], None] | None:
+    """A simulator progress callback telling ``progress`` the batch's share done, for a
+    group of ``size`` of its ``total`` worlds run after ``before`` others (about 20 calls
+    per group)."""
+    if progress is None:
+        return None
+    last = [-1.0]
+
+    def tick(t_s: float, horizon_s: float) -> None:
+        part = min(t_s / horizon_s, 1.0) if horizon_s > 0 else 1.0
+        if part - last[0] >= 0.05:
+            last[0] = part
+            progress((before + size * part) / total)
+
+    return tick
 
 
 def _index_of(items: list[Scenario], item: Scenario) -> int:
@@ -177,14 +211,15 @@ def _row(spec: BatchSpec, index: int, episode: Episode, metrics: dict[str, Any])
     }
 
 
-def run_batch(spec: BatchSpec) -> BatchResult:
-    """Run a batch's episodes and their twins; their rows and example trajectories."""
+def run_batch(spec: BatchSpec, progress: PartProgress | None = None) -> BatchResult:
+    """Run a batch's episodes and their twins; their rows and example trajectories
+    (``progress``: told the share of the batch's work done, now and then)."""
     t0 = time.perf_counter()
     family = make_family(spec.family, spec.options)
     episodes = [family.episode(spec.seed, i) for i in spec.indices]
     worlds = [episode_scenario(e, spec) for e in episodes]
     twin_index = [_index_of(worlds, twin_scenario(s)) for s in list(worlds)]
-    recs = simulate_worlds(worlds)
+    recs = simulate_worlds(worlds, progress)
     rows, trajectories = [], []
     for k, (index, episode) in enumerate(zip(spec.indices, episodes, strict=True)):
         (rec, path_m), (twin, _) = recs[k], recs[twin_index[k]]

@@ -8,6 +8,8 @@ batched. Batches are committed one by one, so an interrupted run keeps every fin
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import math
 import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,14 +21,16 @@ import numpy as np
 from mecanav import interrupts
 from mecanav.bench.config import BenchConfig, BenchError, canonical_json, method_overrides
 from mecanav.bench.config import short_hash as _hash
-from mecanav.bench.episodes import BatchSpec, method_hash, run_batch
-from mecanav.bench.executors import make_executor
+from mecanav.bench.episodes import BatchResult, BatchSpec, method_hash, run_batch
+from mecanav.bench.executors import InProcess, make_executor
 from mecanav.bench.store import FILENAME, Store
 from mecanav.scenario.families import make_family
 from mecanav.scenario.overrides import apply_overrides, with_methods
 
-DEFAULT_BATCH_SIZE = 25
-"""Episodes of one family × method × tracker per batch."""
+DEFAULT_BATCH_SIZE = 100
+"""Most episodes of one family × method × tracker per batch: a batch steps its worlds together,
+so larger batches run faster per episode (``benchmarks/bench_batch_size.py``), while a batch
+is stored only when it ends."""
 
 
 class Progress(Protocol):
@@ -37,7 +41,7 @@ class Progress(Protocol):
         ...
 
     def advance(self, n: int) -> None:
-        """``n`` more rows stored."""
+        """``n`` more rows stored (or, while a batch runs in this process, done)."""
         ...
 
 
@@ -97,9 +101,31 @@ def setup_facts(config: BenchConfig, index: int) -> str:
     return canonical_json(facts)
 
 
-def plan_batches(config: BenchConfig, store: Store, batch_size: int) -> list[BatchSpec]:
-    """The batches of the rows ``store`` lacks, each of up to ``batch_size`` episodes."""
+def plan_batches(
+    config: BenchConfig, store: Store, batch_size: int, workers: int = 1
+) -> list[BatchSpec]:
+    """The batches of the rows ``store`` lacks: each group's (family × method × tracker)
+    missing episodes in batches of as equal sizes as can be of at most ``batch_size``
+    episodes, and smaller where needed for every one of ``workers`` to get a batch."""
+    groups = _missing(config, store)
+    total = sum(len(missing) for _, missing in groups)
+    size = max(1, min(batch_size, math.ceil(total / max(workers, 1))))
     specs = []
+    for probe, missing in groups:
+        for part in _split(missing, math.ceil(len(missing) / size)):
+            specs.append(dataclasses.replace(probe, indices=tuple(part)))
+    return specs
+
+
+def _split(items: list[int], parts: int) -> list[list[int]]:
+    """``items`` in ``parts`` consecutive runs whose lengths differ by at most one."""
+    bounds = [round(j * len(items) / parts) for j in range(parts + 1)] if parts else [0]
+    return [items[a:b] for a, b in itertools.pairwise(bounds)]
+
+
+def _missing(config: BenchConfig, store: Store) -> list[tuple[BatchSpec, list[int]]]:
+    """Each group's spec (no episodes yet) and the indices of its episodes ``store`` lacks."""
+    out = []
     for setup in config.families:
         family = make_family(setup.name, setup.options)
         hashes = [
@@ -117,21 +143,9 @@ def plan_batches(config: BenchConfig, store: Store, batch_size: int) -> list[Bat
                     setup.name, method, perception, setup.options_hash, config.seed, settings
                 )
                 missing = [i for i in range(config.runs) if (i, hashes[i]) not in have]
-                for k in range(0, len(missing), batch_size):
-                    specs.append(
-                        BatchSpec(
-                            family=setup.name,
-                            options=setup.options,
-                            options_hash=setup.options_hash,
-                            method=method,
-                            perception=perception,
-                            seed=config.seed,
-                            indices=tuple(missing[k : k + batch_size]),
-                            overrides=config.overrides,
-                            method_hash=settings,
-                        )
-                    )
-    return specs
+                if missing:
+                    out.append((dataclasses.replace(probe, method_hash=settings), missing))
+    return out
 
 
 def run_bench(
@@ -159,7 +173,7 @@ def run_bench(
     with Store(path) as store:
         for i, setup in enumerate(config.families):
             store.add_setup(setup.options_hash, setup_facts(config, i))
-        specs = plan_batches(config, store, batch_size)
+        specs = plan_batches(config, store, batch_size, workers)
         todo = sum(len(s.indices) for s in specs)
         computed = 0
         try:
@@ -170,10 +184,12 @@ def run_bench(
                 shutil.rmtree(out_dir, ignore_errors=True)
             raise
         progress.start(config.n_episodes, config.n_episodes - todo)
+        shown = _Shown(progress)
+        task = shown.run if isinstance(executor, InProcess) else run_batch
         try:
-            for result in executor.results(run_batch, specs) if executor else ():
+            for result in executor.results(task, specs) if executor else ():
                 computed += store.add(result)
-                progress.advance(len(result.rows))
+                shown.done(len(result.rows))
                 interrupts.check()  # a signal that came while a kernel compiled stops here
         except KeyboardInterrupt:
             if executor is not None:
@@ -183,6 +199,36 @@ def run_bench(
             if executor is not None:
                 executor.close()
         return BenchOutcome(config.n_episodes, computed, store.count(), path)
+
+
+class _Shown:
+    """The progress shown of the batch running in this process, in whole episodes: the
+    share of its work done as it goes (:func:`mecanav.bench.episodes.run_batch`), made up to
+    its rows when it ends."""
+
+    def __init__(self, progress: Progress) -> None:
+        self.progress = progress
+        self.shown = 0
+        """Episodes of the running batch shown so far."""
+        self.size = 0
+        """Episodes of the running batch."""
+
+    def run(self, spec: BatchSpec) -> BatchResult:
+        """:func:`~mecanav.bench.episodes.run_batch` of ``spec`` here, showing its progress."""
+        self.size, self.shown = len(spec.indices), 0
+        return run_batch(spec, progress=self.part)
+
+    def part(self, share: float) -> None:
+        """The running batch has done ``share`` of its work (short of its last episode)."""
+        target = min(int(share * self.size), self.size - 1)
+        if target > self.shown:
+            self.progress.advance(target - self.shown)
+            self.shown = target
+
+    def done(self, rows: int) -> None:
+        """The running batch ended with ``rows`` rows stored."""
+        self.progress.advance(rows - self.shown)
+        self.shown = 0
 
 
 def parse_list(text: str | None) -> Sequence[str] | None:

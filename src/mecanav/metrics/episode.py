@@ -36,6 +36,10 @@ DANGER_M = 0.2
 STOPPED_M_S = 0.02
 """Speed below which the robot counts as stopped [m/s]."""
 
+EPISODE_CHANNELS = ("state", "obstacles", "mode")
+"""The recorded channels :func:`episode_metrics` reads (a run recording only these gives the
+same metrics)."""
+
 EPISODE_METRICS: tuple[tuple[str, str, str], ...] = (
     ("success", "bool", "goal reached within the time limit, no contact"),
     ("collided", "bool", "some contact (edge-to-edge distance < 0)"),

@@ -84,8 +84,14 @@ class Recorder:
         """Ticks recorded so far."""
         return len(self._t)
 
-    def add(self, t: float, **arrays: np.ndarray) -> None:
-        """Append one tick of every channel (arrays with a leading world axis)."""
+    def add(self, t: float, world_rows: np.ndarray | None = None, **arrays: np.ndarray) -> None:
+        """Append one tick of every channel (arrays with a leading world axis).
+
+        ``world_rows``: the worlds (indices into the first tick's rows) the arrays hold, the
+        other worlds keeping their previous tick's values (None: every world).
+        """
+        if world_rows is not None:
+            arrays = self._held(arrays, world_rows)
         self._t.append(t)
         if self._buffers or len(self._t) == 1:
             self._add_each(arrays)
@@ -121,6 +127,27 @@ class Recorder:
                 buffers[key] = [buf, 1]
             else:
                 rows.append(value)
+
+    def _held(self, arrays: dict[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Whole ticks of every channel: the previous tick's, with ``rows`` replaced by
+        ``arrays`` (written straight into a preallocated channel's next tick)."""
+        whole = {}
+        for key, value in arrays.items():
+            kept = self._buffers.get(key)
+            if kept is not None and kept[1] < len(kept[0]):
+                buf, k = kept
+                if value.shape[1:] == buf.shape[2:] and value.dtype == buf.dtype:
+                    buf[k] = buf[k - 1]
+                    buf[k, rows] = value
+                    whole[key] = buf[k]
+                    continue
+                prev = buf[k - 1]
+            else:
+                prev = self._rows[key][-1]
+            out = np.array(prev, dtype=np.result_type(prev, value))
+            out[rows] = value
+            whole[key] = out
+        return whole
 
     def finish(self, reached: np.ndarray, arrival: np.ndarray, meta: dict[str, Any]) -> Recording:
         """Stack the collected ticks (``np.array`` of the list: what ``np.stack`` gives, at a

@@ -14,15 +14,18 @@ Each control tick runs three phases, in this order:
 3. check: arrival at the goal; contacts (edge-to-edge distance < 0) are counted from the
    record, with no contact physics.
 
-A world that has reached its goal keeps being simulated (its reference rests at the goal) so
-that the batch stays rectangular; its metrics are cut at its arrival tick. Nothing a world
-computes depends on any other world, so world i of a batch equals world i run alone.
+A world's metrics are cut at its arrival tick. Once enough worlds have arrived, the run steps
+only those still on their way (:mod:`mecanav.sim.compaction`); the record keeps the batch
+rectangular, each arrived world's channels holding their values of its arrival tick (a run
+with odometry or faults steps every world to the end, its reference resting at the goal).
+Nothing a world computes depends on any other world, so world i of a batch equals world i
+run alone.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -41,6 +44,7 @@ from mecanav.perception.tracks import Tracks
 from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, path_direction
 from mecanav.planning.reference import TimedPolyline
 from mecanav.sensing.base import Readings, Sensor, WorldSnapshot
+from mecanav.sim import compaction
 from mecanav.sim.faults import (
     FaultSchedule,
     apply_sensor_faults,
@@ -206,17 +210,26 @@ class _Run:
         self.controller = with_kernels(batch.controller, self.compiled)
         self.all_ok = True
         """Whether the health monitor's latest verdict trusts every sensor."""
+        self.n = n
+        """Worlds stepped (fewer than the batch's once arrived worlds are taken out)."""
+        self.rows: np.ndarray | None = None
+        """The batch's worlds stepped, in order (None: all of them)."""
+        self.obstacles = batch.obstacles
+        """The obstacles of the worlds stepped."""
+        self.droppable = not batch.odometry and batch.faults is None
+        """Whether arrived worlds may be taken out (:mod:`mecanav.sim.compaction`)."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
         b, out = self.b, {}
-        if b.obstacles is None:
+        obstacles = self.obstacles
+        if obstacles is None:
             return out
-        centres, velocities = obstacle_states(b.obstacles, t, self.compiled)
+        centres, velocities = obstacle_states(obstacles, t, self.compiled)
         out["obstacles"] = centres
         if b.sensor is None:
             return out
-        world = WorldSnapshot(t, centres, velocities, b.obstacles.radius_m, b.obstacles.active)
+        world = WorldSnapshot(t, centres, velocities, obstacles.radius_m, obstacles.active)
         t_prev = -1.0 if k == 0 else (k - 1) * self.cfg.control_period_s
         pose = self.state[:, :3]
         readings = b.sensor.read(pose, world, self.seeds, k, t_prev, t)
@@ -266,8 +279,8 @@ class _Run:
             t_s=t,
             pose=self.pose_est,
             velocity=self.state[:, 3:],
-            base=_tick_reference(self.base, k, b.n_worlds),
-            base_dir=_rows(self.base_dir, k, b.n_worlds),
+            base=_tick_reference(self.base, k, self.n),
+            base_dir=_rows(self.base_dir, k, self.n),
             tracks=tracks,
             ranges=self.last_ranges if b.sensor is not None else None,
             readings=self.readings,
@@ -278,7 +291,7 @@ class _Run:
         tau = self.controller.torque(self.state, out.reference)
         if b.monitor is not None:
             self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
-        progress = np.full(b.n_worlds, t) if out.progress_s is None else out.progress_s
+        progress = np.full(self.n, t) if out.progress_s is None else out.progress_s
         chans: dict[str, np.ndarray] = {
             "ref": out.reference.pose, "command": tau, "mode": out.mode, "progress": progress,
         }  # fmt: skip
@@ -295,6 +308,25 @@ class _Run:
         if b.monitor is not None:
             chans["wheel_health"] = self.monitor_state.effectiveness
         return tau, chans
+
+    def drop(self, keep: np.ndarray) -> None:
+        """Step only the rows ``keep`` (indices into the rows stepped now) from here on; the
+        rest have arrived. Leaves the run as it was if some state cannot be taken apart."""
+        n, rows = self.n, np.asarray(keep)
+        names = (
+            "state", "seeds", "path_dir", "last_ranges", "tracker_state", "planner_state",
+            "monitor_state", "health_state", "sensor_ok", "tracks", "obstacles",
+        )  # fmt: skip
+        try:
+            taken = {name: compaction.take_rows(getattr(self, name), rows, n) for name in names}
+        except compaction.NotCompactableError:
+            self.droppable = False
+            return
+        for name, value in taken.items():
+            setattr(self, name, value)
+        self.pose_est = self.state[:, :3]
+        self.rows = rows if self.rows is None else self.rows[rows]
+        self.n = len(rows)
 
     def integrate(self, k: int, tau: np.ndarray) -> None:
         """Dynamics (and odometry) over one control period with torques held."""
@@ -363,6 +395,7 @@ def run(
     config: SimConfig,
     progress: ProgressCallback | None = None,
     float_errors: dict[str, str] | None = None,
+    channels: Collection[str] | None = None,
 ) -> Recording:
     """Simulate every world of ``batch`` until all reach the goal or time runs out.
 
@@ -372,20 +405,24 @@ def run(
         progress: Called after every tick with (t [s], horizon [s]).
         float_errors: ``np.errstate`` settings of the loop; default
             :func:`mecanav.numerics.float_errors` (silent, or raising in tests).
+        channels: The channels to record besides ``state`` when ``config.record`` is on
+            (None: every channel; ``wheel_speed`` and ``torque`` are made from ``command``).
 
     Raises:
         DivergenceError: if a world's state becomes non-finite.
     """
     wall0 = time.perf_counter()
     with np.errstate(**(float_errors or numerics.float_errors())):
-        rec = _simulate(batch, config, progress)
+        rec = _simulate(batch, config, progress, None if channels is None else set(channels))
         _derive_channels(rec, batch.params, batch.faults)
     rec.meta["wall_time_s"] = time.perf_counter() - wall0
     return rec
 
 
-def _simulate(batch: Batch, config: SimConfig, progress: ProgressCallback | None) -> Recording:
-    """The tick loop of :func:`run`."""
+def _simulate(
+    batch: Batch, config: SimConfig, progress: ProgressCallback | None, keep: set[str] | None
+) -> Recording:
+    """The tick loop of :func:`run`, recording the channels ``keep`` (None: all)."""
     ref = batch.reference
     horizon = config.duration_s if config.duration_s is not None else ref.duration_s + 10.0
     n_ticks = int(np.floor(horizon / config.control_period_s + 1e-9))
@@ -396,16 +433,16 @@ def _simulate(batch: Batch, config: SimConfig, progress: ProgressCallback | None
     for k in range(n_ticks + 1):
         t = k * config.control_period_s
         if t >= last_corner:  # check: arrival of the state just integrated
-            xy = loop.state[:, :2]
-            near = np.hypot(xy[:, 0] - goal[0], xy[:, 1] - goal[1]) < config.goal_tolerance_m
-            arrival[near & ~reached] = k
-            reached |= near
+            _arrivals(loop, goal, config.goal_tolerance_m, k, reached, arrival)
         sensed = loop.sense(k, t)
         tau, decided = loop.decide(k, t)
-        if config.record:
-            loop.recorder.add(t, state=loop.state, **sensed, **decided)
+        if config.record and keep is not None:
+            chans = {c: v for c, v in (sensed | decided).items() if c in keep}
+            loop.recorder.add(t, loop.rows, state=loop.state, **chans)
+        elif config.record:
+            loop.recorder.add(t, loop.rows, state=loop.state, **sensed, **decided)
         else:
-            loop.recorder.add(t, state=loop.state)
+            loop.recorder.add(t, loop.rows, state=loop.state)
         if progress is not None:
             progress(t, horizon)
         if reached.all() or k == n_ticks:
@@ -415,6 +452,24 @@ def _simulate(batch: Batch, config: SimConfig, progress: ProgressCallback | None
     return loop.recorder.finish(
         reached, np.minimum(arrival, loop.recorder.n_ticks - 1), _meta(batch, config, loop)
     )
+
+
+def _arrivals(
+    loop: _Run, goal: np.ndarray, tolerance_m: float, k: int, reached: np.ndarray,
+    arrival: np.ndarray,
+) -> None:  # fmt: skip
+    """Mark the worlds within the goal tolerance at tick k (their first such tick is their
+    arrival), and take out of the run the worlds that arrived before tick k: their record
+    ends at their arrival tick."""
+    xy = loop.state[:, :2]
+    near = np.hypot(xy[:, 0] - goal[0], xy[:, 1] - goal[1]) < tolerance_m
+    worlds = np.arange(len(reached)) if loop.rows is None else loop.rows
+    arrival[worlds[near & ~reached[worlds]]] = k
+    reached[worlds[near]] = True
+    if loop.droppable:
+        keep = np.flatnonzero(~reached[worlds] | (arrival[worlds] == k))
+        if compaction.should_drop(len(keep), loop.n):
+            loop.drop(keep)
 
 
 def _check_finite(state: np.ndarray, t_s: float) -> None:
