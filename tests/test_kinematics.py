@@ -60,3 +60,24 @@ def test_wrap_angle_range() -> None:
     assert np.all(w > -np.pi) and np.all(w <= np.pi)
     np.testing.assert_allclose(np.cos(w), np.cos(a), atol=1e-12)
     assert kin.wrap_angle(np.array(-np.pi)) == np.pi
+
+
+def test_a_row_of_the_kinematics_never_depends_on_the_other_rows() -> None:
+    """Forward and inverse kinematics (and the odometry built on them) give a row the same
+    bits in a batch of any size as alone (a BLAS product adds in an order of its own choosing
+    for each row count)."""
+    from mecanav.model.kinematics import forward_kinematics, inverse_kinematics
+    from mecanav.perception.odometry import odometry_step
+
+    params = RobotParams()
+    rng = np.random.default_rng(11)
+    for n in (2, 3, 17, 300):
+        wheels, twist = rng.normal(size=(n, 4)) * 5, rng.normal(size=(n, 3))
+        pose = rng.normal(size=(n, 3))
+        fk, ik = forward_kinematics(wheels, params), inverse_kinematics(twist, params)
+        odo = odometry_step(pose, wheels, 0.02, params)
+        for i in (0, n // 2, n - 1):
+            assert fk[i].tobytes() == forward_kinematics(wheels[i : i + 1], params)[0].tobytes()
+            assert ik[i].tobytes() == inverse_kinematics(twist[i : i + 1], params)[0].tobytes()
+            one = odometry_step(pose[i : i + 1], wheels[i : i + 1], 0.02, params)
+            assert odo[i].tobytes() == one[0].tobytes()

@@ -53,14 +53,26 @@ def world_to_body(qdot: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return np.stack([c * xd + s * yd, -s * xd + c * yd, qdot[..., 2]], axis=-1)
 
 
+def rows_times(a: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``a @ m.T`` for rows ``a`` (..., K) and a matrix ``m`` (J, K), each row's sums taken
+    in one fixed order, so that a row's result never depends on how many rows there are (a
+    BLAS product may add in another order for another row count)."""
+    out = a[..., 0:1] * m[:, 0]
+    for k in range(1, m.shape[1]):
+        out = out + a[..., k : k + 1] * m[:, k]
+    return out
+
+
 def inverse_kinematics(twist_body: np.ndarray, params: RobotParams) -> np.ndarray:
     """Wheel speeds [rad/s] (N, 4) from the body twist (N, 3) (Eq. 2)."""
-    return twist_body @ j0(params).T / params.wheel_radius_m
+    return rows_times(np.asarray(twist_body, dtype=float), j0(params)) / params.wheel_radius_m
 
 
 def forward_kinematics(wheel_speeds: np.ndarray, params: RobotParams) -> np.ndarray:
     """Body twist (N, 3) from wheel speeds [rad/s] (N, 4) with the pseudo-inverse (Eq. 3)."""
-    return params.wheel_radius_m * wheel_speeds @ j0_pinv(params).T
+    return params.wheel_radius_m * rows_times(
+        np.asarray(wheel_speeds, dtype=float), j0_pinv(params)
+    )
 
 
 def forward_kinematics_world(
