@@ -184,17 +184,7 @@ def test_kernel_agrees_with_the_numpy_reference() -> None:
 def test_expected_echoes_kernel_agrees_with_the_numpy_reference() -> None:
     rng = np.random.default_rng(5)
     n, k = 64, 6
-    track_id = np.where(rng.random((n, k)) < 0.7, 1, -1)
-    tracks = Tracks(
-        track_id=track_id,
-        position_m=rng.uniform(-3, 3, (n, k, 2)),
-        velocity_m_s=np.zeros((n, k, 2)),
-        covariance=np.zeros((n, k, 4, 4)),
-        age_s=np.full((n, k), 5.0),
-        n_readings=rng.integers(0, 12, (n, k)),
-        last_seen_s=np.where(rng.random((n, k)) < 0.8, rng.uniform(0.5, 1.0, (n, k)), np.nan),
-        direction=np.zeros((n, k), np.int8),
-    )
+    tracks = _random_tracks(rng, n, k)
     pose = np.column_stack([rng.normal(size=(n, 2)), rng.uniform(-4, 4, n)])
     m = monitor()
     fast = m._expected(tracks, pose, 1.0)
