@@ -481,8 +481,13 @@ def bench(
         ),
     ] = None,
     batch_size: Annotated[
-        int, typer.Option("--batch-size", help="Episodes per batch (one commit each).")
-    ] = 25,
+        int,
+        typer.Option(
+            "--batch-size",
+            help="Most episodes per batch (one commit each); a group's episodes are cut into "
+            "batches of near-equal size, at least one per worker.",
+        ),
+    ] = 100,
     set_: Annotated[
         list[str] | None,
         typer.Option(

@@ -64,3 +64,12 @@ def test_a_batch_run_in_this_process_shows_its_progress_as_it_goes(tmp_path: Pat
     assert outcome.computed == 4
     assert sum(progress.steps) == 4 and all(isinstance(n, int) and n > 0 for n in progress.steps)
     assert len(progress.steps) > 1  # one batch, shown in more than one step
+
+
+def test_the_command_s_default_batch_size_is_the_library_s() -> None:
+    import inspect
+
+    from mecanav.bench.run import DEFAULT_BATCH_SIZE
+    from mecanav.cli import bench
+
+    assert inspect.signature(bench).parameters["batch_size"].default == DEFAULT_BATCH_SIZE
