@@ -93,3 +93,57 @@ def test_kalman_silence_below_range_min_says_nothing() -> None:
     )
     moved = tracker.tracks(state).position_m[0, 0] - centre
     assert np.hypot(*moved) < 1e-9
+
+
+def _two_tracks(state, behind_velocity_m_s: float):
+    """``state`` with two confident tracks 0.16 m apart 1 m ahead: track 0 on a disc crossing
+    to the left at 0.2 m/s, track 1 just behind it, crossing at ``behind_velocity_m_s``."""
+    P = np.diag([0.02**2, 0.02**2, 0.03**2, 0.03**2])
+    x = np.full((1, 8, 4), np.nan)
+    x[0, 0] = [1.2, 0.0, 0.0, 0.2]
+    x[0, 1] = [1.35, 0.05, 0.0, behind_velocity_m_s]
+    cov = np.full((1, 8, 4, 4), np.nan)
+    cov[0, :2] = P
+    return replace(
+        state,
+        t_s=0.0,
+        t_pred_s=0.0,
+        compact=None,
+        track_id=np.array([[0, 1] + [-1] * 6]),
+        x=x,
+        P=cov,
+        birth_s=np.array([[0.0, 0.0] + [np.nan] * 6]),
+        last_seen_s=np.array([[0.0, 0.0] + [np.nan] * 6]),
+        n_readings=np.array([[40, 40] + [0] * 6]),
+        next_id=np.array([2]),
+    )
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_kalman_track_behind_another_disc_is_not_merged_into_it(compiled: bool) -> None:
+    """A disc shadowed by a nearer one keeps its track when their velocities differ.
+
+    Two discs cross the path 1 m ahead, the far one 0.16 m behind the near one, in opposite
+    directions; only the near one echoes in the forward cones. The echo updates the near
+    disc's track, the far one coasts, and the two tracks lie closer than merge_radius_m.
+    Their velocities differ by 0.4 m/s, 9 standard deviations of the difference: both tracks
+    stay, the coasting one with its velocity. A duplicate of the near track (the same
+    velocity) is still merged, and so is the far track when ``merge_velocity_chi2`` lets
+    every close pair merge, as before that option.
+    """
+    fired = np.zeros(6, bool)
+    fired[:2] = True  # the two forward sensors
+    near = np.array([[[1.2, 0.006]]])
+    pose, path = np.zeros((1, 3)), np.array([[1.0, 0.0]])
+    kept = []
+    for options, behind in (({}, -0.2), ({}, 0.2), ({"merge_velocity_chi2": 1e12}, -0.2)):
+        tracker = make_tracker(PerceptionConfig(options=options)).with_kernels(compiled)
+        state = _two_tracks(tracker.init(1), behind)
+        state = update(tracker, state, 0.03, synthetic_ranges(pose, near), fired, pose, path)
+        tracks = tracker.tracks(state)
+        kept.append(sorted(tracks.track_id[0][tracks.valid[0]].tolist()))
+        if kept[-1] == [0, 1]:
+            np.testing.assert_allclose(tracks.velocity_m_s[0, 1], [0.0, behind], atol=1e-9)
+            assert tracks.last_seen_s[0, 1] == 0.0
+            assert tracks.last_seen_s[0, 0] == pytest.approx(0.03)
+    assert kept == [[0, 1], [0], [0]]

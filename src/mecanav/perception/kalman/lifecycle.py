@@ -146,12 +146,34 @@ def expire_tracks(w: Work, t_s: float | np.ndarray, cfg: KalmanOptions) -> None:
         w.delete(stale)
 
 
+def _same_velocity(w: Work, own_and_all: object, chi2: float) -> np.ndarray:
+    """(T, k) bool: the velocities of each touched track and of the slots of its world agree.
+
+    The squared Mahalanobis distance of their difference under the sum of their velocity
+    covariances is at most ``chi2``; ``own_and_all`` gathers an (N, T) field as in
+    :func:`merge_tracks`.
+    """
+    vx_a, vx_b = own_and_all(w.x[..., 2])
+    vy_a, vy_b = own_and_all(w.x[..., 3])
+    p = w.P16.reshape(*w.track_id.shape, 16)
+    s00_a, s00_b = own_and_all(p[..., 10])
+    s01_a, s01_b = own_and_all(p[..., 11])
+    s11_a, s11_b = own_and_all(p[..., 15])
+    s00, s01, s11 = s00_a + s00_b, s01_a + s01_b, s11_a + s11_b
+    dvx, dvy = vx_b - vx_a, vy_b - vy_a
+    num = s11 * dvx * dvx - 2.0 * s01 * dvx * dvy + s00 * dvy * dvy
+    return num <= chi2 * (s00 * s11 - s01 * s01)  # False for the NaN of empty slots
+
+
 def merge_tracks(w: Work, touched: np.ndarray, cfg: KalmanOptions) -> None:
     """Drop the weaker of close duplicates and tracks whose covariance diverged (in place).
 
-    Of two tracks closer than ``merge_radius_m`` the one seen less recently goes, then the
-    one with fewer readings, then the younger: where a coasting track and one fed by echoes
-    meet, the echoes' one holds the obstacle. Only pairs with a track ``touched`` (N, T) in
+    Of two tracks closer than ``merge_radius_m`` whose velocities agree (the squared
+    Mahalanobis distance of their difference within ``merge_velocity_chi2``) the one seen
+    less recently goes, then the one with fewer readings, then the younger: where a coasting
+    track and one fed by echoes meet, the echoes' one holds the obstacle. Two discs passing
+    close to each other at different velocities keep their tracks. Only pairs with a track
+    ``touched`` (N, T) in
     this update are compared: tracks that were only predicted keep their mutual distances but
     for their velocities' differences.
     """
@@ -172,6 +194,7 @@ def merge_tracks(w: Work, touched: np.ndarray, cfg: KalmanOptions) -> None:
         dx, dy = x_b - x_a, y_b - y_a
         other = np.arange(cap)[:, None] != slots
         close = np.take(valid.T, rows, axis=1) & other & (dx * dx + dy * dy < cfg.merge_radius_m**2)
+        close &= _same_velocity(w, own_and_all, cfg.merge_velocity_chi2)
         s_a, s_b = own_and_all(w.last_seen_s)
         n_a, n_b = own_and_all(w.n_readings)
         id_a, id_b = own_and_all(w.track_id)

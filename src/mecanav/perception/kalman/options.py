@@ -76,7 +76,13 @@ class KalmanOptions(SonarTrackerOptions):
     """No track is born within this distance of an existing track [m] (see crowd_stale_s)."""
     merge_radius_m: float = 0.2
     """Of two tracks closer than this, the one seen less recently (then the one with fewer
-    readings) is dropped [m]."""
+    readings) is dropped [m], if their velocities agree (``merge_velocity_chi2``)."""
+    merge_velocity_chi2: float = bounded(9.21, "(0, 1e12]")
+    """Two close tracks merge only if the squared Mahalanobis distance of their velocities'
+    difference, under the sum of their velocity covariances, is at most this [-] (9.21: 99%
+    of chi² with 2 degrees of freedom; 1e12 merges every close pair). A disc that passes
+    behind another in the same cone coasts while the nearer one echoes; merged with it, it
+    lost its track and came back young, without its velocity."""
     crowd_stale_s: float = 0.25
     """An unassociated echo within birth_radius_m of a track seen within this time is dropped
     (a duplicate from just outside the gate); of a track not seen for longer, it re-acquires

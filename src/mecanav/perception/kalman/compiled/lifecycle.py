@@ -24,6 +24,7 @@ from mecanav.perception.kalman.compiled.constants import (
     E2,
     MAXPOS2,
     MERGE_R2,
+    MERGE_V2,
     MISS,
     R_MIN2,
     SH,
@@ -160,6 +161,17 @@ def _weaker(a: int, b: int, tid: np.ndarray, seen: np.ndarray, nread: np.ndarray
 
 
 @numba.njit(cache=True)
+def _same_velocity(a: int, b: int, x: np.ndarray, P: np.ndarray, chi2: float) -> bool:
+    """``_same_velocity`` of tracks a and b: their velocities agree within ``chi2``."""
+    s00 = P[a, 2, 2] + P[b, 2, 2]
+    s01 = P[a, 2, 3] + P[b, 2, 3]
+    s11 = P[a, 3, 3] + P[b, 3, 3]
+    dvx, dvy = x[b, 2] - x[a, 2], x[b, 3] - x[a, 3]
+    num = s11 * dvx * dvx - 2.0 * s01 * dvx * dvy + s00 * dvy * dvy
+    return num <= chi2 * (s00 * s11 - s01 * s01)
+
+
+@numba.njit(cache=True)
 def merge_and_expire(
     touched_any: np.ndarray,
     t_s: float,
@@ -183,7 +195,7 @@ def merge_and_expire(
             if b == a or tid[b] < 0:
                 continue
             dx, dy = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1]
-            if dx * dx + dy * dy < k[MERGE_R2]:
+            if dx * dx + dy * dy < k[MERGE_R2] and _same_velocity(a, b, x, P, k[MERGE_V2]):
                 if _weaker(a, b, tid, seen, nread):
                     drop[a] = True
                 else:

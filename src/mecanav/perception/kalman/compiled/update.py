@@ -7,6 +7,10 @@ and expiry. The rounds follow those of ``_assimilate`` for each world on its own
 what the vectorized rounds do for all worlds together, so world i's state never depends on N.
 The scratch arrays are allocated once per call and reused by every world;
 :func:`kalman_update_threads` spreads the worlds over threads' spans, each with its own.
+
+Numba's disk cache checks only the file that defines a kernel: a change to a kernel this one
+calls (in :mod:`~mecanav.perception.kalman.compiled.lifecycle`, say) must come with a change
+to this file, or a stale compiled update is loaded.
 """
 
 from __future__ import annotations
