@@ -26,6 +26,15 @@ EXTENTS = ("fixed", "estimated")
 class KalmanOptions(SonarTrackerOptions):
     """Settings of the constant-velocity Kalman tracker (see :mod:`mecanav.perception.kalman`)."""
 
+    track_timeout_s: float = 8.0
+    """Delete a track not seen for this long [s] (the shared default is 2.5 s). A disc at
+    walking pace that the robot stops for or turns from often leaves every cone (the sectors
+    between them, behind the robot) for several seconds; a track with a known velocity is still
+    near it then (position standard deviation about 0.6 m after 8 s of coasting at 0.03 m/s
+    velocity standard deviation), and re-acquired it keeps that velocity, where a new track
+    comes back young and without one. A track that does not know its velocity is dropped
+    earlier by ``max_position_std_m``. Tuned with the benchmark (seeds 200 and 300, see
+    docs/perception.md)."""
     fov_deg: float = 15.0
     """Full opening angle of a sonar cone [deg] (HC-SR04 datasheet)."""
     range_std_m: float = 0.003
