@@ -26,15 +26,6 @@ EXTENTS = ("fixed", "estimated")
 class KalmanOptions(SonarTrackerOptions):
     """Settings of the constant-velocity Kalman tracker (see :mod:`mecanav.perception.kalman`)."""
 
-    track_timeout_s: float = 8.0
-    """Delete a track not seen for this long [s] (the shared default is 2.5 s). A disc at
-    walking pace that the robot stops for or turns from often leaves every cone (the sectors
-    between them, behind the robot) for several seconds; a track with a known velocity is still
-    near it then (position standard deviation about 0.6 m after 8 s of coasting at 0.03 m/s
-    velocity standard deviation), and re-acquired it keeps that velocity, where a new track
-    comes back young and without one. A track that does not know its velocity is dropped
-    earlier by ``max_position_std_m``. Tuned with the benchmark (seeds 200 and 300, see
-    docs/perception.md)."""
     fov_deg: float = 15.0
     """Full opening angle of a sonar cone [deg] (HC-SR04 datasheet)."""
     range_std_m: float = 0.003
@@ -86,12 +77,15 @@ class KalmanOptions(SonarTrackerOptions):
     merge_radius_m: float = 0.2
     """Of two tracks closer than this, the one seen less recently (then the one with fewer
     readings) is dropped [m], if their velocities agree (``merge_velocity_chi2``)."""
-    merge_velocity_chi2: float = bounded(9.21, "(0, 1e12]")
+    merge_velocity_chi2: float = bounded(30.0, "(0, 1e12]")
     """Two close tracks merge only if the squared Mahalanobis distance of their velocities'
-    difference, under the sum of their velocity covariances, is at most this [-] (9.21: 99%
-    of chi² with 2 degrees of freedom; 1e12 merges every close pair). A disc that passes
-    behind another in the same cone coasts while the nearer one echoes; merged with it, it
-    lost its track and came back young, without its velocity."""
+    difference, under the sum of their velocity covariances, is at most this [-] (1e12 merges
+    every close pair, as before this option). A disc that passes behind another in the same
+    cone coasts while the nearer one echoes; merged with it, it lost its track and came back
+    young, without its velocity. Far above the 9.21 of chi² (99 %, 2 degrees of freedom): the
+    duplicates of one large disc (0.3 m, the filter assuming 0.15 m) differ by more than their
+    covariances say, and 9.21 kept them apart, leaving the moving-circle fit a third of its
+    ticks; two discs of benchmark seed 100 (circle_crossing episode 9) differ by 30-100."""
     crowd_stale_s: float = 0.25
     """An unassociated echo within birth_radius_m of a track seen within this time is dropped
     (a duplicate from just outside the gate); of a track not seen for longer, it re-acquires
