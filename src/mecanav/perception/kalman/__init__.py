@@ -57,9 +57,11 @@ a track lies within ``birth_radius_m`` of it. If that track was seen within
 spawning duplicates; if it has been coasting longer (through the blind sectors between the
 cones) it may have drifted off its obstacle, and the detection re-acquires it: its position
 covariance widens by a newborn's spread and the detection updates it, so that it keeps its
-identity and its velocity. Of two tracks closer than ``merge_radius_m`` the one seen less
-recently, then the one with fewer readings, is dropped. A track is deleted when not seen for ``track_timeout_s`` or when
-its position standard deviation exceeds ``max_position_std_m``. A track reports a crossing
+identity and its velocity. Of two tracks closer than ``merge_radius_m`` whose velocities agree
+within ``merge_velocity_chi2`` the one seen less recently, then the one with fewer readings, is
+dropped (a disc coasting behind a nearer one keeps its track). A track is deleted when not
+seen for ``track_timeout_s`` or when its position standard deviation exceeds
+``max_position_std_m``. A track reports a crossing
 direction only when its cross-path velocity exceeds ``min_speed_m_s`` and ``direction_sigma``
 of its standard deviation.
 

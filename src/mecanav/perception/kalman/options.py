@@ -85,7 +85,8 @@ class KalmanOptions(SonarTrackerOptions):
     young, without its velocity. Far above the 9.21 of chi² (99 %, 2 degrees of freedom): the
     duplicates of one large disc (0.3 m, the filter assuming 0.15 m) differ by more than their
     covariances say, and 9.21 kept them apart, leaving the moving-circle fit a third of its
-    ticks; two discs of benchmark seed 100 (circle_crossing episode 9) differ by 30-100."""
+    ticks. With 30 the two discs of benchmark seed 100, circle_crossing episode 9, keep their
+    tracks; with 100 they merge (see docs/perception.md)."""
     crowd_stale_s: float = 0.25
     """An unassociated echo within birth_radius_m of a track seen within this time is dropped
     (a duplicate from just outside the gate); of a track not seen for longer, it re-acquires
