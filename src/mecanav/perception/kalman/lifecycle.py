@@ -7,6 +7,8 @@ diverged covariance or not seen for ``track_timeout_s`` are deleted.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from mecanav.perception.geometry import beam_covariance, range_locus_distance, range_locus_moments
@@ -146,7 +148,9 @@ def expire_tracks(w: Work, t_s: float | np.ndarray, cfg: KalmanOptions) -> None:
         w.delete(stale)
 
 
-def _same_velocity(w: Work, own_and_all: object, chi2: float) -> np.ndarray:
+def _same_velocity(
+    w: Work, own_and_all: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], chi2: float
+) -> np.ndarray:
     """(T, k) bool: the velocities of each touched track and of the slots of its world agree.
 
     The squared Mahalanobis distance of their difference under the sum of their velocity
@@ -173,9 +177,8 @@ def merge_tracks(w: Work, touched: np.ndarray, cfg: KalmanOptions) -> None:
     less recently goes, then the one with fewer readings, then the younger: where a coasting
     track and one fed by echoes meet, the echoes' one holds the obstacle. Two discs passing
     close to each other at different velocities keep their tracks. Only pairs with a track
-    ``touched`` (N, T) in
-    this update are compared: tracks that were only predicted keep their mutual distances but
-    for their velocities' differences.
+    ``touched`` (N, T) in this update are compared: tracks that were only predicted keep
+    their mutual distances but for their velocities' differences.
     """
     cap = w.capacity
     valid = w.track_id >= 0
