@@ -160,6 +160,16 @@ class ActiveOptions(PredictiveOptions):
     ``priority_predictive``; 0.1 m/s helps head-on encounters and costs oblique and
     static-clutter ones, docs/methods/priority_active.md)."""
 
+    reverse_range_m: float = bounded(1.0, "[0, 100]", "m")
+    """A moving track whose surface lies within this distance of the robot's rim and that moves
+    away from the robot is predicted standing where it is, grown by ``reverse_lag_s`` of its
+    speed: a disc seen moving may turn round (a patrol at the end of its beat), and its track
+    shows the turn late (:mod:`priority_active_reverse`) [m] (0: tracks are predicted at their
+    velocity, as ``priority_predictive``)."""
+    reverse_lag_s: float = bounded(1.0, "[0, 60]", "s")
+    """How long a held track's disc may come back before its track shows the turn: its radius
+    grows by its speed times this [s]."""
+
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports
     for it (``Tracks.radius_m``: the kalman tracker's size estimate, the oracle's truth) +

@@ -10,8 +10,10 @@ than what it has seen allows. Each tick it
    (:mod:`sectors`): a sector is free only out to what a trusted, fired cone verified, and
    that shrinks with time;
 2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
-   and the mode, but in the worlds giving way to a track that overtakes from behind
-   (:mod:`behind`) from a state set to avoiding sideways, away from the track's line; with
+   and the mode, with the moving tracks near the robot that move away from it predicted
+   standing and grown (they may turn round, :mod:`priority_active_reverse`), and in the
+   worlds giving way to a track that overtakes from behind (:mod:`behind`) from a state set
+   to avoiding sideways, away from the track's line; with
    ``side_hold_m``, a world out on the side it passes a standing track on keeps that side
    while the track's estimated centre lies near the path (it wobbles across the path line);
 3. limits the speed so that the robot can stop, at the deceleration it counts on, within the
@@ -40,6 +42,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mecanav.planning.avoidance import behind, detour, stall
+from mecanav.planning.avoidance import priority_active_reverse as rev
 from mecanav.planning.avoidance import sectors as sec
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import (
@@ -121,7 +124,7 @@ class ActivePlanner:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
         record = self._see(state.record, inp)
         give_way, closing = self._give_way(state, inp)
-        inner, out = self._decide(state, inp, give_way)
+        inner, out = self._decide(state, self._reversed(inp), give_way)
         ref = out.reference
         travel = _unit_or(ref.velocity[:, :2], out.path_dir)
         failed = _any_failed(inp.sensor_ok, len(state.scan_phase))
@@ -180,6 +183,20 @@ class ActivePlanner:
         mode = out.mode.copy()
         mode[recovering] = STALLED
         return inner, replace(out, mode=mode)
+
+    def _reversed(self, inp: PlannerInput) -> PlannerInput:
+        """``inp`` with the moving tracks that move away from the robot near it held where
+        they are (:mod:`priority_active_reverse`); unchanged with ``reverse_range_m`` 0 or
+        without tracks."""
+        tracks, o = inp.tracks, self.o
+        if tracks is None or tracks.capacity == 0 or o.reverse_range_m <= 0.0:
+            return inp
+        mask = rev.reversal_mask(
+            tracks, inp.pose[:, :2], self.ctx.params.radius_m, o.reverse_range_m,
+            o.static_speed_m_s, o.min_track_readings, o.min_track_age_s,
+        )  # fmt: skip
+        held = rev.held(tracks, mask, o.reverse_lag_s, o.obstacle_radius_m)
+        return replace(inp, tracks=held)
 
     def _give_way(
         self, state: ActiveState, inp: PlannerInput
