@@ -32,11 +32,12 @@ def _tracks(xy: list[tuple[float, float]], v: list[tuple[float, float]]) -> Trac
     )  # fmt: skip
 
 
-def _mask(tracks: Tracks) -> list[bool]:
+def _mask(tracks: Tracks, robot_v: tuple[float, float] = (0.0, 0.0)) -> list[bool]:
+    """Which tracks are held with the robot at the origin moving at ``robot_v``."""
     o = ActiveOptions()
     return reversal_mask(
-        tracks, np.zeros((1, 2)), ROBOT_R, o.reverse_range_m, o.static_speed_m_s,
-        o.min_track_readings, o.min_track_age_s,
+        tracks, np.zeros((1, 2)), np.array([robot_v]), ROBOT_R, o.reverse_range_m,
+        o.reverse_opening_m_s, o.static_speed_m_s, o.min_track_readings, o.min_track_age_s,
     )[0].tolist()  # fmt: skip
 
 
@@ -47,6 +48,15 @@ def test_only_moving_tracks_near_the_robot_that_move_away_are_held() -> None:
     )
     # away, toward, too slow (standing already), too far (2.5 m - rims > 1 m), away behind-right
     assert _mask(tracks) == [True, False, False, False, True]
+
+
+def test_a_track_keeping_pace_beside_the_robot_is_not_held() -> None:
+    """Moving away in the world frame, but at the robot's own velocity: it does not move away
+    from the robot."""
+    tracks = _tracks([(0.3, -0.7), (0.3, -0.7)], [(0.26, -0.1), (0.26, -0.35)])
+    assert _mask(tracks) == [True, True]
+    # the second still moves away from the robot, at 0.25 m/s to its right
+    assert _mask(tracks, robot_v=(0.26, -0.1)) == [False, True]
 
 
 def test_young_or_uncertain_tracks_are_not_held() -> None:

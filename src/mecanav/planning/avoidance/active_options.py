@@ -166,6 +166,10 @@ class ActiveOptions(PredictiveOptions):
     speed: a disc seen moving may turn round (a patrol at the end of its beat), and its track
     shows the turn late (:mod:`priority_active_reverse`) [m] (0: tracks are predicted at their
     velocity, as ``priority_predictive``)."""
+    reverse_opening_m_s: float = bounded(0.05, "[0, 10]", "m/s")
+    """Least speed, relative to the robot and along the line from it, at which a track counts
+    as moving away from it for ``reverse_range_m`` [m/s] (a disc keeping pace beside the robot
+    is not held)."""
     reverse_lag_s: float = bounded(1.0, "[0, 60]", "s")
     """How long a held track's disc may come back before its track shows the turn: its radius
     grows by its speed times this [s]."""

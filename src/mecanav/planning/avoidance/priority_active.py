@@ -192,8 +192,9 @@ class ActivePlanner:
         if tracks is None or tracks.capacity == 0 or o.reverse_range_m <= 0.0:
             return inp
         mask = rev.reversal_mask(
-            tracks, inp.pose[:, :2], self.ctx.params.radius_m, o.reverse_range_m,
-            o.static_speed_m_s, o.min_track_readings, o.min_track_age_s,
+            tracks, inp.pose[:, :2], inp.velocity[:, :2], self.ctx.params.radius_m,
+            o.reverse_range_m, o.reverse_opening_m_s, o.static_speed_m_s, o.min_track_readings,
+            o.min_track_age_s,
         )  # fmt: skip
         held = rev.held(tracks, mask, o.reverse_lag_s, o.obstacle_radius_m)
         return replace(inp, tracks=held)

@@ -7,7 +7,8 @@ only after a lag (longer still when the turn happens in a sector no cone covers)
 time the track keeps moving away while the disc comes back. Near the robot that is exactly
 when it matters.
 
-:func:`reversal_mask` picks the moving tracks near the robot that move away from it;
+:func:`reversal_mask` picks the moving tracks near the robot that move away from it (relative to
+the robot's own motion);
 :func:`held` predicts them standing where they are now, grown by the distance they would come
 back during the tracker's lag. A standing disc lies between where the disc is if it goes on
 and where it is if it turns round; the planner keeps clear of it and, having no crossing
@@ -35,8 +36,10 @@ __all__ = ["held", "reversal_mask"]
 def reversal_mask(
     tracks: Tracks,
     position_m: np.ndarray,
+    velocity_m_s: np.ndarray,
     robot_radius_m: float,
     range_m: float,
+    opening_m_s: float,
     static_speed_m_s: float,
     min_readings: int,
     min_age_s: float,
@@ -45,14 +48,17 @@ def reversal_mask(
 
     A track qualifies when it is usable (``min_readings`` readings, ``min_age_s`` old), moving
     (speed at least ``static_speed_m_s`` and twice its velocity's standard deviation), its
-    surface within ``range_m`` of the robot's rim, and it is moving away from the robot
-    (positive speed along the line from the robot's centre to it).
+    surface within ``range_m`` of the robot's rim, and it is moving away from the robot: its
+    velocity relative to the robot's has a component of more than ``opening_m_s`` along the
+    line from the robot's centre to it (a disc keeping pace beside the robot is not held).
 
     Args:
         tracks: This tick's track table.
         position_m: (N, 2) the robot's centre [m].
+        velocity_m_s: (N, 2) the robot's velocity [m/s].
         robot_radius_m: The robot's radius [m].
         range_m: Rim-to-surface distance within which a track qualifies [m].
+        opening_m_s: Least speed at which a track moves away from the robot [m/s].
         static_speed_m_s: Tracks slower than this are taken as standing [m/s].
         min_readings: Readings a track needs [-].
         min_age_s: Age a track needs [s].
@@ -66,8 +72,8 @@ def reversal_mask(
     dist = np.hypot(rel[..., 0], rel[..., 1])
     radius = np.zeros(dist.shape) if tracks.radius_m is None else np.nan_to_num(tracks.radius_m)
     gap = dist - robot_radius_m - radius
-    vel = np.where(moving[..., None], tracks.velocity_m_s, 0.0)
-    opening = np.sum(rel * vel, axis=-1) > 0.0
+    vel = np.where(moving[..., None], tracks.velocity_m_s - velocity_m_s[:, None, :], 0.0)
+    opening = np.sum(rel * vel, axis=-1) > opening_m_s * dist
     return moving & opening & (gap < range_m)
 
 
