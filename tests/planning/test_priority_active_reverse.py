@@ -33,10 +33,10 @@ def _tracks(xy: list[tuple[float, float]], v: list[tuple[float, float]]) -> Trac
 
 
 def _mask(tracks: Tracks, robot_v: tuple[float, float] = (0.0, 0.0)) -> list[bool]:
-    """Which tracks are held with the robot at the origin moving at ``robot_v``."""
+    """Which tracks are held with the robot at the origin moving at ``robot_v`` (1 m range)."""
     o = ActiveOptions()
     return reversal_mask(
-        tracks, np.zeros((1, 2)), np.array([robot_v]), ROBOT_R, o.reverse_range_m,
+        tracks, np.zeros((1, 2)), np.array([robot_v]), ROBOT_R, 1.0,
         o.reverse_opening_m_s, o.static_speed_m_s, o.min_track_readings, o.min_track_age_s,
     )[0].tolist()  # fmt: skip
 
@@ -89,16 +89,18 @@ def _patrol_summary(reverse_range_m: float | None) -> dict:
     return full_summary(simulate(scenario), None)
 
 
-@pytest.mark.parametrize("reverse_range_m", [0.0, None])
+@pytest.mark.parametrize("reverse_range_m", [None, 1.0])
 def test_patrol_episode_turning_round_beside_the_robot(reverse_range_m: float | None) -> None:
     """``patrol`` episode 34 of benchmark seed 100, patrols no faster than the robot (kalman):
     a 0.11 m disc patrolling at 0.22 m/s turns round at the end of its beat 0.2 m from the
     robot's rim. Its track kept the old velocity, away from the robot, for over a second
     while the disc came back, and ran into the robot. Held where it is, the disc is passed
-    with clearance."""
+    with clearance (``reverse_range_m`` 1 m; the default, 0, predicts every track at its
+    velocity)."""
+    assert ActiveOptions().reverse_range_m == 0.0
     summary = _patrol_summary(reverse_range_m)
     assert summary["reached_goal"]
-    if reverse_range_m == 0.0:  # tracks predicted at their velocity: contact
+    if reverse_range_m is None:  # the default: tracks predicted at their velocity, contact
         assert summary["collisions"] >= 1
         assert summary["min_clearance_m"] < 0.0
     else:

@@ -16,6 +16,7 @@ from mecanav.planning.avoidance.priority_options import PredictiveOptions
 
 SCAN_TRIGGERS = ("always", "stale", "off")
 STALL_SIDES = ("alternate", "cluster")
+REVERSE_FRAMES = ("robot", "world")
 
 
 @dataclass(frozen=True)
@@ -160,16 +161,21 @@ class ActiveOptions(PredictiveOptions):
     ``priority_predictive``; 0.1 m/s helps head-on encounters and costs oblique and
     static-clutter ones, docs/methods/priority_active.md)."""
 
-    reverse_range_m: float = bounded(1.0, "[0, 100]", "m")
+    reverse_range_m: float = bounded(0.0, "[0, 100]", "m")
     """A moving track whose surface lies within this distance of the robot's rim and that moves
     away from the robot is predicted standing where it is, grown by ``reverse_lag_s`` of its
     speed: a disc seen moving may turn round (a patrol at the end of its beat), and its track
-    shows the turn late (:mod:`priority_active_reverse`) [m] (0: tracks are predicted at their
-    velocity, as ``priority_predictive``)."""
+    shows the turn late (:mod:`priority_active_reverse`) [m] (0, the default: tracks are
+    predicted at their velocity, as ``priority_predictive``; 1 m removed 4 of 18 `patrol`
+    contacts on the tuning seeds, added 2 on seed 500 and changed the paper's Example 1, see
+    docs/methods/priority_active.md)."""
     reverse_opening_m_s: float = bounded(0.05, "[0, 10]", "m/s")
     """Least speed, relative to the robot and along the line from it, at which a track counts
     as moving away from it for ``reverse_range_m`` [m/s] (a disc keeping pace beside the robot
     is not held)."""
+    reverse_frame: str = "robot"
+    """Velocity a track's moving away is judged by for ``reverse_range_m``: "robot", relative to
+    the robot's; "world", the track's own."""
     reverse_lag_s: float = bounded(1.0, "[0, 60]", "s")
     """How long a held track's disc may come back before its track shows the turn: its radius
     grows by its speed times this [s]."""
@@ -189,6 +195,11 @@ class ActiveOptions(PredictiveOptions):
             raise ValueError(
                 f"scan_trigger: must be one of {', '.join(SCAN_TRIGGERS)} "
                 f"(got {self.scan_trigger!r})"
+            )
+        if self.reverse_frame not in REVERSE_FRAMES:
+            raise ValueError(
+                f"reverse_frame: must be one of {', '.join(REVERSE_FRAMES)} "
+                f"(got {self.reverse_frame!r})"
             )
         if self.stall_sides not in STALL_SIDES:
             raise ValueError(

@@ -192,7 +192,8 @@ class ActivePlanner:
         if tracks is None or tracks.capacity == 0 or o.reverse_range_m <= 0.0:
             return inp
         mask = rev.reversal_mask(
-            tracks, inp.pose[:, :2], inp.velocity[:, :2], self.ctx.params.radius_m,
+            tracks, inp.pose[:, :2], inp.velocity[:, :2] * (o.reverse_frame == "robot"),
+            self.ctx.params.radius_m,
             o.reverse_range_m, o.reverse_opening_m_s, o.static_speed_m_s, o.min_track_readings,
             o.min_track_age_s,
         )  # fmt: skip
