@@ -10,8 +10,9 @@ than what it has seen allows. Each tick it
    (:mod:`sectors`): a sector is free only out to what a trusted, fired cone verified, and
    that shrinks with time;
 2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
-   and the mode, with the moving tracks near the robot that move away from it predicted
-   standing and grown (they may turn round, :mod:`priority_active_reverse`), and in the
+   and the mode (with ``reverse_range_m`` > 0, off by default, the moving tracks near the
+   robot that move away from it predicted standing and grown, as they may turn round:
+   :mod:`priority_active_reverse`), and in the
    worlds giving way to a track that overtakes from behind (:mod:`behind`) from a state set
    to avoiding sideways, away from the track's line; with
    ``side_hold_m``, a world out on the side it passes a standing track on keeps that side
