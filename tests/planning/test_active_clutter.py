@@ -65,12 +65,14 @@ def test_no_look_with_discs_near_ahead_passes_a_gap_that_stalled() -> None:
     # seed 400 episode 13: a look begun with discs 1.3 m ahead had the forward sonars turned
     # away when the avoidance began, and the robot stalled in front of a gap; with
     # rear_clear_m (off by default: on the tuning seeds it did not raise the success) no
-    # look begins then and the robot passes
+    # look begins then and the robot passes. Since close tracks merge only when their
+    # velocities agree (the kalman tracker's merge_velocity_chi2), the default passes too.
     rec, scenarios = _clutter([(400, 13)], {"rear_clear_m": 1.5})
     assert rec.reached_goal[0]
     assert _clearance(rec, scenarios)[0] >= 0.10
-    rec_off, _ = _clutter([(400, 13)], {})
-    assert not rec_off.reached_goal[0]
+    rec_off, scenarios_off = _clutter([(400, 13)], {})
+    assert rec_off.reached_goal[0]
+    assert _clearance(rec_off, scenarios_off)[0] > 0.0
 
 
 def test_a_track_due_after_the_goal_does_not_block() -> None:
