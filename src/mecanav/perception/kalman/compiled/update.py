@@ -8,9 +8,9 @@ what the vectorized rounds do for all worlds together, so world i's state never 
 The scratch arrays are allocated once per call and reused by every world;
 :func:`kalman_update_threads` spreads the worlds over threads' spans, each with its own.
 
-Numba's disk cache checks only the file that defines a kernel: a change to a kernel this one
-calls (in :mod:`~mecanav.perception.kalman.compiled.lifecycle`, say) must come with a change
-to this file, or a stale compiled update is loaded.
+Numba's disk cache checks only the file that defines a kernel; a change to a kernel this one
+calls (in :mod:`~mecanav.perception.kalman.compiled.lifecycle`, say) is caught by
+:mod:`mecanav.kernel_cache`, which deletes the cached kernels when any kernel source changes.
 """
 
 from __future__ import annotations
