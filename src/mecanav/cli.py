@@ -481,12 +481,7 @@ def bench(
         ),
     ] = None,
     batch_size: Annotated[
-        int,
-        typer.Option(
-            "--batch-size",
-            help="Most episodes per batch (one commit each); a group's episodes are cut into "
-            "batches of near-equal size, at least one per worker.",
-        ),
+        int, typer.Option("--batch-size", help="Most episodes per batch (one commit each).")
     ] = 100,
     set_: Annotated[
         list[str] | None,
