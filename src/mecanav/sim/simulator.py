@@ -16,7 +16,7 @@ Each control tick runs three phases, in this order:
 
 A world's metrics are cut at its arrival tick. Once enough worlds have arrived, the run steps
 only those still on their way (:mod:`mecanav.sim.compaction`); the record keeps the batch
-rectangular, each arrived world's channels holding their values of its arrival tick (a run
+rectangular, each arrived world's channels holding their values of its last tick stepped (a run
 with odometry or faults steps every world to the end, its reference resting at the goal).
 Nothing a world computes depends on any other world, so world i of a batch equals world i
 run alone.
@@ -183,6 +183,7 @@ class _Run:
     def __init__(self, batch: Batch, config: SimConfig, n_ticks: int) -> None:
         self.b, self.cfg = batch, config
         self.n = n = batch.n_worlds
+        """Worlds stepped (fewer than the batch's once arrived worlds are taken out)."""
         self.state = np.array(batch.initial_state, dtype=float)
         self.pose_est = self.state[:, :3].copy()
         self.seeds = batch.world_seeds()
@@ -227,8 +228,6 @@ class _Run:
         """Whether the fused actuation found the state it integrated finite."""
         self.checked = False
         """Whether the last integrate phase's state is known to be finite."""
-        self.n = n
-        """Worlds stepped (fewer than the batch's once arrived worlds are taken out)."""
         self.rows: np.ndarray | None = None
         """The batch's worlds stepped, in order (None: all of them)."""
         self.obstacles = batch.obstacles
@@ -321,7 +320,7 @@ class _Run:
                 "track_pos": tracks.position_m,
                 "track_vel": tracks.velocity_m_s,
                 "track_dir": tracks.direction,
-                "track_cov": _cov_channel(tracks.covariance, self.n),
+                "track_cov": _cov_channel(tracks.covariance, b.n_worlds),
             }
         if b.odometry:
             chans["pose_est"] = self.pose_est
