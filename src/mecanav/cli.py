@@ -580,4 +580,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from mecanav.entry import main as process_main
+
+    process_main(main)  # as the ``mecanav`` command: signals handled, no teardown at the end

@@ -3,24 +3,56 @@
 SIGINT and SIGTERM are handled from the first moment (before the heavy imports of the command
 line), so that an interrupt during start-up exits 130 or 143 like one at any later moment,
 and any temporary folder left when the process ends is removed.
+
+When the command has finished, the process ends without the interpreter's teardown
+(:func:`end_process`): with numba's compiled libraries loaded, freeing every module and
+object one by one takes 0.2–0.5 s, longer than many a command's work. The exit functions
+still run and the standard streams are flushed first, so nothing a command writes is lost.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
+import os
 import sys
+from collections.abc import Callable
 
 from mecanav import interrupts
 
 
-def main() -> None:
-    """Run the ``mecanav`` command; exit 130 (SIGINT) or 143 (SIGTERM) when interrupted."""
+def exit_code(exc: SystemExit) -> int:
+    """The process exit code of a ``SystemExit``, as the interpreter gives it: None is 0,
+    an int is itself, anything else is printed on stderr and gives 1."""
+    if exc.code is None:
+        return 0
+    if isinstance(exc.code, int):
+        return exc.code
+    sys.stderr.write(f"{exc.code}\n")
+    return 1
+
+
+def end_process(code: int) -> None:
+    """Run the exit functions, flush the standard streams and end the process with ``code``
+    at once (no teardown of the interpreter's modules and objects)."""
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        # a closed pipe or stream: nothing more can be written
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(code)
+
+
+def _run(command: Callable[[], None] | None) -> None:
+    """The command line, with the temporary folders removed however it ends."""
     interrupts.install()
     try:
         try:
-            from mecanav.cli import main as cli_main
+            if command is None:
+                from mecanav.cli import main as command
 
             interrupts.check()
-            cli_main()
+            command()
         finally:
             with interrupts.deferred():
                 interrupts.remove_tracked()
@@ -33,6 +65,16 @@ def main() -> None:
             raise
         sys.stderr.write("mecanav: interrupted\n")
         sys.exit(interrupts.exit_code())
+
+
+def main(command: Callable[[], None] | None = None) -> None:
+    """Run the ``mecanav`` command (``command``: the command line's ``main``, imported here
+    when None); exit 130 (SIGINT) or 143 (SIGTERM) when interrupted."""
+    try:
+        _run(command)
+    except SystemExit as exc:
+        end_process(exit_code(exc))
+    end_process(0)
 
 
 if __name__ == "__main__":
