@@ -196,7 +196,7 @@ def run(
 
     progress, workers = RunProgress(), None
     try:
-        workers = start_plot_workers(chosen)  # matplotlib loads there while the run goes on
+        workers = start_plot_workers(chosen, sc.name)  # ready to draw while the run goes on
         result = run_scenario(
             sc, out_dir, plots=chosen, progress=progress, workers=workers, twin_beside=True
         )
@@ -580,4 +580,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from mecanav.entry import main as process_main
+
+    process_main(main)  # as the ``mecanav`` command: signals handled, no teardown at the end
