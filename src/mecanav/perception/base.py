@@ -209,6 +209,10 @@ def check_time(t_s: float | np.ndarray, state_t_s: float | np.ndarray) -> float 
     Raises:
         ValueError: If the time is earlier than the state's time (in some world).
     """
+    if type(t_s) is float and type(state_t_s) is float:  # the simulator's clock, every tick
+        if t_s - state_t_s < 0.0:  # (False for a NaN state time: none yet)
+            raise ValueError(f"t_s: must not decrease (got {t_s} after {state_t_s})")
+        return t_s
     if is_scalar(t_s) and is_scalar(state_t_s):
         t = float(t_s)
         if not np.isnan(state_t_s) and t - state_t_s < 0.0:

@@ -24,6 +24,7 @@ from mecanav.perception.kalman.extent import (
 )
 from mecanav.perception.kalman.lifecycle import birth_slots, expire_tracks, merge_tracks, reacquire
 from mecanav.perception.kalman.options import KalmanOptions
+from mecanav.perception.kalman.packed import PACKED_MAX_WORLDS, blocks_of, packable, packed_table
 from mecanav.perception.kalman.prediction import predict_cov_rows, predict_valid
 from mecanav.perception.kalman.readings import ReadingRows, reading_rows
 from mecanav.perception.kalman.silence import clear_cones
@@ -275,6 +276,9 @@ class KalmanTracker(TrackerBase):
 
     name = "kalman"
     options: KalmanOptions
+    packed_max_worlds: int = PACKED_MAX_WORLDS
+    """Batches of fewer worlds take the packed tick (:mod:`mecanav.perception.kalman.packed`)
+    with the compiled kernels; 0 runs the kernels stage by stage."""
 
     def __init__(
         self, options: KalmanOptions, context: TrackerContext, compiled: bool = True
@@ -320,6 +324,8 @@ class KalmanTracker(TrackerBase):
         """New state after the input of time ``inp.t_s`` (see :func:`update_state`), with the
         tracks' size fit updated (``extent = "estimated"``)."""
         kernels = self._kernels(inp.t_s)
+        if kernels is not None and self._packs(state):
+            return kernels.update_packed(state, inp, self.options, self._kernel_data[2])
         if kernels is not None:
             new = kernels.update_state(state, inp, self.options, self._kernel_data[2])
         else:
@@ -343,6 +349,18 @@ class KalmanTracker(TrackerBase):
             new.n_readings, new.next_id, new.path_dir, new.compact, fit,
         )  # fmt: skip
 
+    def _packs(self, state: KalmanState) -> bool:
+        """Whether the update of ``state`` takes the packed tick: a state this tracker
+        packed, or one :func:`packable`, with size fits of moving circles."""
+        if blocks_of(state, self._kernel_data[2]) is not None:
+            return True
+        cfg = self.options
+        return (
+            cfg.extent == "estimated"
+            and cfg.extent_moving
+            and packable(state, self.packed_max_worlds)
+        )
+
     def _assumed_radius(self, track_id: np.ndarray) -> np.ndarray:
         """:func:`assumed_radius` of a state's ids, kept while the next states share the same
         (read-only) id array, as they do until a track is born or ends."""
@@ -357,6 +375,8 @@ class KalmanTracker(TrackerBase):
         """The track table of ``state`` (see :func:`state_tracks`); with ``extent =
         "estimated"`` the fitted centres, velocities and radii where the fit holds."""
         kernels = self._kernels(state.t_s)
+        if kernels is not None and blocks_of(state, self._kernel_data[2]) is not None:
+            return packed_table(state)  # made by the tick that made the state
         cfg = self.options
         radius = self._assumed_radius(state.track_id)
         if kernels is not None:

@@ -46,6 +46,7 @@ from mecanav.perception.kalman.compiled.extent import (
     merge_table,
 )
 from mecanav.perception.kalman.compiled.motion import motion_params
+from mecanav.perception.kalman.compiled.packed import tick
 from mecanav.perception.kalman.compiled.rings import (
     RING_MIN_WORLDS,
     RingStore,
@@ -58,6 +59,7 @@ from mecanav.perception.kalman.compiled.update import kalman_update, kalman_upda
 from mecanav.perception.kalman.extent import Extent, Fit
 from mecanav.perception.kalman.motion import Motion, init_motion
 from mecanav.perception.kalman.options import KalmanOptions
+from mecanav.perception.kalman.packed import PackedState, blocks_of, constant_blocks, pack
 from mecanav.perception.kalman.state import KalmanState
 from mecanav.perception.kalman.tracker import _coast
 from mecanav.perception.tracks import Tracks, readonly, track_table
@@ -89,6 +91,10 @@ class KernelData:
     angles: dict[SonarLayout, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     """(mount bearings (S,), pointing angles (S,)) [rad] by layout, as the fits' kernel reads
     them (which never writes them)."""
+    packed: dict[tuple, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    """The packed tick's constant blocks by (layout, state shape)."""
+    last_packed: tuple | None = None
+    """(layout, shape, blocks) of the latest packed tick, found again by identity."""
 
     @classmethod
     def of(cls, cfg: KalmanOptions, min_speed_m_s: float) -> KernelData:
@@ -106,6 +112,26 @@ class KernelData:
                 np.array(layout.mount_angle_rad, dtype=float),
                 np.array(layout.pointing_angle_rad, dtype=float),
             )
+        return out
+
+    def packed_constants(
+        self, layout: SonarLayout, shape: tuple[int, int, int], cfg: KalmanOptions
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The packed tick's constant blocks (:func:`constant_blocks`) for ``layout`` and
+        states of ``shape``, made on first use (``cfg``: the options these data are of)."""
+        last = self.last_packed
+        if last is not None and last[0] is layout and last[1] == shape:
+            return last[2]
+        out = self.packed.get((layout, shape))
+        if out is None:
+            mount, pointing = self.layout_angles(layout)
+            arrays = (self.constants, self.nodes, self.frame(layout), self.extent, self.motion,
+                      mount, pointing)  # fmt: skip
+            out = self.packed[(layout, shape)] = constant_blocks(
+                shape, float(cfg.track_timeout_s), float(cfg.obstacle_radius_m),
+                float(layout.mount_radius_m), arrays,
+            )  # fmt: skip
+        self.last_packed = (layout, shape, out)
         return out
 
     def frame(self, layout: SonarLayout) -> np.ndarray:
@@ -180,6 +206,33 @@ def update_state(
     )
     tid, x, P, birth, seen, nread, next_id = (readonly(a) for a in out)
     return KalmanState(t_s, t_s, tid, x, P, birth, seen, nread, next_id, path)
+
+
+def update_packed(
+    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData
+) -> PackedState:
+    """:func:`update_state` and :func:`update_fits` (where the tracker calls it) and the new
+    state's table in one kernel call (:func:`mecanav.perception.kalman.compiled.packed.tick`),
+    for a state :func:`~mecanav.perception.kalman.packed.packable` or packed by this
+    tracker's ``data``.
+
+    Raises:
+        ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
+    """
+    held = blocks_of(state, data)
+    blocks, shape = pack(state) if held is None else held
+    t_s, r, fired = tick_readings(state.t_s, inp)
+    t_pred = state.t_pred_s
+    dt = 0.0 if math.isnan(t_pred) else t_s - t_pred
+    cf, ci = data.packed_constants(inp.readings.layout, shape, cfg)
+    out = tick(
+        *blocks, cf, ci, kernel_array(r), kernel_array(fired, np.bool_),
+        kernel_array(inp.pose_est), kernel_array(inp.path_dir), t_s, dt,
+        _q(dt, cfg.process_noise_m2_s3),
+    )  # fmt: skip
+    for a in out:
+        a.flags.writeable = False
+    return PackedState.of(out, shape, t_s, float(out[0][1]), data)
 
 
 def state_tracks(
@@ -341,13 +394,21 @@ def warm() -> float:
     Runs a few updates of a scripted scene (births, updates near and far, silences, merging)
     and reads their tables, then drives past a standing disc until its size fit holds, so that
     every kernel the tracker calls is compiled (the fit's update and table merge too, and the
-    copy of the ring buffers' changed entries).
+    copy of the ring buffers' changed entries): once with the packed tick of small batches,
+    once with the kernels stage by stage, as larger batches call them.
     """
     from mecanav.perception.checks import check_tracker  # (imports the tracker registry)
+    from mecanav.perception.kalman.tracker import KalmanTracker
 
     t0 = time.perf_counter()
-    check_tracker("kalman")
-    _warm_fits()
+    packed = KalmanTracker.packed_max_worlds
+    try:
+        for max_worlds in (packed, 0):  # the packed tick, then the kernels stage by stage
+            KalmanTracker.packed_max_worlds = max_worlds
+            check_tracker("kalman")
+            _warm_fits()
+    finally:
+        KalmanTracker.packed_max_worlds = packed
     copy_logged(np.zeros((1, 1, 1, 6)), np.zeros((1, 1, 1, 6)), log_array(1, 1, 1))
     return time.perf_counter() - t0
 
