@@ -16,6 +16,7 @@ from mecanav.sensing.sonar import SonarConfig
 def test_quiet_implies_unchanged() -> None:
     sensor = make_sensor("sonar", SonarConfig())
     tracker = with_kernels(make_tracker(PerceptionConfig(method="kalman"), sensor), True)
+    tracker.packed_max_worlds = 0  # the stages' shortcut (the packed tick decides in its kernel)
     state, dt = tracker.init(1), 0.02
     centre = np.array([[[2.0, 0.65], [3.0, -0.8]]])
     velocity = np.array([[[0.0, 0.0], [0.0, 0.2]]])

@@ -21,13 +21,16 @@ from .synthetic import (
 )
 
 
-def _lazy_state():
-    """A Kalman state with two tracks, 0.04 s after its latest readings.
+def _lazy_state(packed: bool = True):
+    """A Kalman state with two tracks, 0.04 s after its latest readings (by the packed tick,
+    or by the kernels stage by stage).
 
     The discs move along +x at 0.2 m/s, along the forward axis and across the +45 degree one;
     the path runs along -y, so both cross it right to left (direction +1).
     """
     tracker = make_tracker(PerceptionConfig())
+    if not packed:
+        tracker.packed_max_worlds = 0
     state = tracker.init(2)
     centres = np.array([[[1.2, 0.0]], [[1.0, 1.0]]])
     path = np.tile([0.0, -1.0], (2, 1))
@@ -40,12 +43,14 @@ def _lazy_state():
     return tracker, state
 
 
-def test_kalman_tracks_are_views_or_predictions() -> None:
-    tracker, lazy = _lazy_state()
+@pytest.mark.parametrize("packed", [False, True])
+def test_kalman_tracks_are_views_or_predictions(packed: bool) -> None:
+    tracker, lazy = _lazy_state(packed)
     assert lazy.t_s - lazy.t_pred_s == pytest.approx(0.04)
     tracks = tracker.tracks(lazy)
     assert np.shares_memory(tracks.track_id, lazy.track_id)
-    assert np.shares_memory(tracks.velocity_m_s, lazy.x)
+    # (the packed tick's table is in its own segments of the state's blocks)
+    assert np.shares_memory(tracks.velocity_m_s, lazy.x) != packed
     for name in ("track_id", "position_m", "velocity_m_s", "covariance", "direction"):
         assert not getattr(tracks, name).flags.writeable
     # Predicted as by predict() on the valid tracks; NaN elsewhere.
@@ -63,7 +68,8 @@ def test_kalman_tracks_are_views_or_predictions() -> None:
         lazy.path_dir,
     )  # fmt: skip
     assert current.t_pred_s == current.t_s
-    assert np.shares_memory(tracker.tracks(current).covariance, current.P)
+    assert np.shares_memory(tracker.tracks(current).covariance, current.P) != packed
+    np.testing.assert_array_equal(tracker.tracks(current).covariance, current.P)
 
 
 def test_kalman_direction_rule_matches_crossing_direction() -> None:
