@@ -125,7 +125,7 @@ def load(rounds: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = str(Path(tmp) / "run.pkl")
         with open(path, "wb") as f:
-            pickle.dump(record_inputs(2.0), f)
+            pickle.dump(record_inputs(), f)
         for _ in range(rounds):
             for way in out:
                 cmd = [sys.executable, __file__, "--load-child", way, path]
