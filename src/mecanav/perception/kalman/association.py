@@ -8,9 +8,10 @@ that misses, a second look at the prior's Mahalanobis distance to the locus' nod
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from mecanav.perception.geometry import range_locus_distance
 from mecanav.perception.kalman.frames import inverse2, nonzero2, rotate_abd, to_echo_frame
 from mecanav.perception.kalman.locus import locus_nodes
 from mecanav.perception.kalman.options import KalmanOptions
@@ -25,6 +26,63 @@ def _centre_distance2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
     return (d * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / (a * d - b * b)
 
 
+def locus_offset(
+    along: np.ndarray, across: np.ndarray, ranges: np.ndarray, radius: float, fov_rad: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance of points from the locus of centres that echo at a range, and its direction.
+
+    As :func:`mecanav.perception.geometry.range_locus_distance` (same distance, same nearest
+    point), but the direction returned is that of the point's offset from its nearest locus
+    point. Where that point lies within an arc's span the two agree (the offset is along the
+    arc's normal); beyond an arc's end (a centre off the cone's side, past the edge arc) the
+    locus' normal there can be across the offset, and a variance taken along it is not the
+    offset's.
+
+    Args:
+        along: (k,) point coordinates along the sensor axis [m].
+        across: (k,) point coordinates across the axis (left +) [m].
+        ranges: (k,) ranges r [m].
+        radius: Disc radius R [m].
+        fov_rad: Full cone angle [rad].
+
+    Returns:
+        (distance (k,) [m], unit direction (u_along, u_across) (k,) each).
+    """
+    half = 0.5 * fov_rad
+    ch, sh = math.cos(half), math.sin(half)
+    y, x = np.abs(across), along
+    dist_c = np.maximum(np.sqrt(x * x + y * y), 1e-12)
+    within = y * ch <= x * sh
+    in_x = np.where(within, x / dist_c, ch)
+    in_y = np.where(within, y / dist_c, sh)
+    rho = ranges + radius
+    ix, iy = x - rho * in_x, y - rho * in_y
+    d_in = np.sqrt(ix * ix + iy * iy)
+    vx, vy = x - ranges * ch, y - ranges * sh
+    a1, a2 = vx * ch + vy * sh, vy * ch - vx * sh
+    norm_v = np.maximum(np.sqrt(a1 * a1 + a2 * a2), 1e-12)
+    span = (a1 >= 0.0) & (a2 >= 0.0)
+    head_on = ~span & (a2 < 0.0) & (a1 > a2)
+    b1 = np.where(span, a1 / norm_v, head_on.astype(float))
+    b2 = np.where(span, a2 / norm_v, (~head_on & ~span).astype(float))
+    ex, ey = a1 - radius * b1, a2 - radius * b2
+    d_edge = np.sqrt(ex * ex + ey * ey)
+    edge = d_edge < d_in
+    dist = np.where(edge, d_edge, d_in)
+    safe = np.maximum(dist, 1e-12)
+    side = np.copysign(1.0, across)
+    # Normals (within a span, or on the locus), then the offsets' directions past an end.
+    u_a = np.where(edge, b1 * ch - b2 * sh, in_x)
+    u_c = np.copysign(np.where(edge, b1 * sh + b2 * ch, in_y), across)
+    past_edge = edge & ~span & (d_edge >= 1e-12)
+    past_in = ~edge & ~within & (d_in >= 1e-12)
+    u_a = np.where(past_edge, (ex * ch - ey * sh) / safe, np.where(past_in, ix / safe, u_a))
+    u_c = np.where(
+        past_edge, side * (ex * sh + ey * ch) / safe, np.where(past_in, side * iy / safe, u_c)
+    )
+    return dist, u_a, u_c
+
+
 def _cone_distance2(
     x: np.ndarray,
     cov: tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -37,9 +95,11 @@ def _cone_distance2(
     The tracks are given by their states x (k, >= 2) (only the position is read) and the
     entries (P_xx, P_xy, P_yy) (k,) each of their position covariances. The distance of the
     track's centre from the locus of centres that echo at r
-    (:func:`mecanav.perception.geometry.range_locus_distance`) over its standard deviation
-    along the locus' normal there, range noise included: inside the cone the range innovation
-    of d - R_ob over its standard deviation. With ``second_look``, where that exceeds
+    (:func:`locus_offset`) over its standard deviation along the offset from the nearest
+    locus point, range noise included: inside the cone the range innovation of d - R_ob over
+    its standard deviation. Past an arc's end the offset is not along the locus' normal there,
+    and the normal's variance (of a prior wide across the beam, say) would pass a centre far
+    behind or ahead of the locus along the beam. With ``second_look``, where that exceeds
     ``gate_chi2`` although the locus comes within reach of the prior (distance² /
     (λ_max + σ_r²) within the gate, λ_max the largest variance of the position), the smallest
     Mahalanobis distance of the locus' nodes is taken instead: a prior elongated across the
@@ -50,7 +110,7 @@ def _cone_distance2(
     radius = cfg.obstacle_radius_m
     along, across = to_echo_frame(g, x)
     ux, uy, r, var_r = g[:, 3], g[:, 4], g[:, 5], g[:, 6] ** 2
-    dist, n_a, n_c = range_locus_distance(along, across, r, radius, cfg.fov_rad)
+    dist, n_a, n_c = locus_offset(along, across, r, radius, cfg.fov_rad)
     a, b, d = cov
     # wx, wy = n_a ux - n_c uy, n_a uy + n_c ux; var_n = wx² a + 2 wx wy b + wy² d.
     wx = n_a * ux

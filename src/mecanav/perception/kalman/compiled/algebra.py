@@ -188,6 +188,44 @@ def locus_distance(
 
 
 @numba.njit(cache=True)
+def locus_offset(
+    along: float, across: float, r: float, k: np.ndarray
+) -> tuple[float, float, float]:
+    """``locus_offset`` of one point: (distance, unit direction along, across)."""
+    radius, ch, sh = k[R], k[CH], k[SH]
+    y = abs(across)
+    x = along
+    dist_c = max(math.sqrt(x * x + y * y), 1e-12)
+    within = y * ch <= x * sh
+    in_x = x / dist_c if within else ch
+    in_y = y / dist_c if within else sh
+    rho = r + radius
+    ix, iy = x - rho * in_x, y - rho * in_y
+    d_in = math.sqrt(ix * ix + iy * iy)
+    vx, vy = x - r * ch, y - r * sh
+    a1 = vx * ch + vy * sh
+    a2 = vy * ch - vx * sh
+    norm_v = max(math.sqrt(a1 * a1 + a2 * a2), 1e-12)
+    span = a1 >= 0.0 and a2 >= 0.0
+    head_on = (not span) and a2 < 0.0 and a1 > a2
+    if span:
+        b1, b2 = a1 / norm_v, a2 / norm_v
+    else:
+        b1 = 1.0 if head_on else 0.0
+        b2 = 0.0 if head_on else 1.0
+    ex, ey = a1 - radius * b1, a2 - radius * b2
+    d_edge = math.sqrt(ex * ex + ey * ey)
+    side = math.copysign(1.0, across)
+    if d_edge < d_in:
+        if span or d_edge < 1e-12:
+            return d_edge, b1 * ch - b2 * sh, math.copysign(b1 * sh + b2 * ch, across)
+        return d_edge, (ex * ch - ey * sh) / d_edge, side * (ex * sh + ey * ch) / d_edge
+    if within or d_in < 1e-12:
+        return d_in, in_x, math.copysign(in_y, across)
+    return d_in, ix / d_in, side * iy / d_in
+
+
+@numba.njit(cache=True)
 def quad2(nx: float, ny: float, P: np.ndarray) -> float:
     """nᵀ P n over the position block of P (``quad2``)."""
     return nx * nx * P[0, 0] + 2.0 * nx * ny * P[0, 1] + ny * ny * P[1, 1]
