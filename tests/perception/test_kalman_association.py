@@ -8,14 +8,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mecanav.perception import PerceptionConfig, make_tracker
+from mecanav.perception import PerceptionConfig, make_tracker, perception_config
 from mecanav.perception.geometry import range_locus_distance
 from mecanav.perception.kalman.association import locus_offset
 from mecanav.perception.kalman.compiled.algebra import locus_offset as locus_offset_one
 from mecanav.perception.kalman.compiled.constants import kalman_constants
 from mecanav.perception.kalman.options import KalmanOptions
+from mecanav.sensing.sonar import SonarConfig
 
 from .synthetic import R_OB, sensor_world_poses, synthetic_ranges, update
+from .test_kalman_compiled import _compare
 
 FOV = math.radians(15.0)
 
@@ -81,17 +83,18 @@ def _wide_track(state, centre: np.ndarray):
 
 @pytest.mark.parametrize("compiled", [True, False])
 def test_kalman_far_echo_past_the_cone_side_starts_its_own_track(compiled: bool) -> None:
-    """A farther disc's echo does not drag a track that has just slid off the cone's side.
+    """With ``gate_along_offset`` a farther disc's echo does not drag a track that has just
+    slid off the cone's side.
 
     Sensor 6 (pointing right, -y) has a tracked disc 0.82 m out along its axis and 0.40 m
     behind it (off the cone's side), the track wide along x (across the beam), narrow along
     y. A second disc stands on the axis 1.47 m out, and the sensor echoes it at about
     1.32 m. The nearest point of that range's locus is the end of the rear edge arc, 0.48 m
     from the track almost along the beam, where the track is narrow; along the locus' normal
-    there (across the beam) it is wide, and the gate measured with that normal passed the
-    echo, pulling the track 0.5 m and giving it a velocity of about 2 m/s (benchmark seed
-    100, circle_crossing episode 49). Measured along the offset the echo fails the gate: it
-    starts a track on the far disc, and the near track only takes the sensor's silence.
+    there (across the beam) it is wide. The default gate, with that normal, passes the echo
+    and the track takes it (benchmark seed 100, circle_crossing episode 49: pulled 0.8 m, to
+    2.2 m/s). Measured along the offset the echo fails the gate: it starts a track on the
+    far disc, and the near track only takes the sensor's silence.
     """
     pose, path = np.zeros((1, 3)), np.array([[1.0, 0.0]])
     sensor = sensor_world_poses(pose)[0, 5]
@@ -104,7 +107,7 @@ def test_kalman_far_echo_past_the_cone_side_starts_its_own_track(compiled: bool)
     fired[5] = True
     assert np.isfinite(ranges[0, 5])
     ranges[0, ~fired] = np.nan
-    # The old gate: the locus' normal at the arc's end, with the track's variance along it.
+    # The default gate: the locus' normal at the arc's end, with the track's variance along it.
     rel = near - sensor[:2]
     dist, n_a, n_c = range_locus_distance(
         np.array([rel @ axis]), np.array([rel @ left]), ranges[0, 5:6], R_OB, FOV
@@ -112,20 +115,32 @@ def test_kalman_far_echo_past_the_cone_side_starts_its_own_track(compiled: bool)
     normal = n_a[0] * axis + n_c[0] * left
     var_n = normal @ np.diag([0.2**2, 0.05**2]) @ normal
     assert dist[0] ** 2 / var_n < KalmanOptions().gate_chi2
-    tracker = make_tracker(PerceptionConfig()).with_kernels(compiled)
-    state = _wide_track(tracker.init(1), near)
-    before = tracker.tracks(state)
-    state = update(tracker, state, 0.06, ranges, fired, pose, path)
-    tracks = tracker.tracks(state)
-    ids = tracks.track_id[0][tracks.valid[0]].tolist()
-    assert ids == [0, 1]
-    kept, born = 0, int(np.flatnonzero(tracks.track_id[0] == 1)[0])
-    assert tracks.last_seen_s[0, kept] == 0.0
-    # The sensor's silence short of 1.32 m pushes the near track further off the cone's side
-    # (across the beam); along the beam, toward the far locus, it stays where it was.
-    predicted = before.position_m[0, kept] + 0.06 * before.velocity_m_s[0, kept]
-    moved = tracks.position_m[0, kept] - predicted
-    assert abs(moved @ axis) < 0.01
-    assert moved @ left < 0.0
-    assert tracks.speed_m_s[0, kept] < 0.3
-    assert np.linalg.norm(tracks.position_m[0, born] - far) < 0.15
+    moves = []
+    for offset in (False, True):
+        config = PerceptionConfig(options={"gate_along_offset": offset})
+        tracker = make_tracker(config).with_kernels(compiled)
+        state = _wide_track(tracker.init(1), near)
+        before = tracker.tracks(state)
+        state = update(tracker, state, 0.06, ranges, fired, pose, path)
+        tracks = tracker.tracks(state)
+        ids = tracks.track_id[0][tracks.valid[0]].tolist()
+        assert ids == ([0, 1] if offset else [0])
+        predicted = before.position_m[0, 0] + 0.06 * before.velocity_m_s[0, 0]
+        moves.append(tracks.position_m[0, 0] - predicted)
+        if offset:
+            assert tracks.last_seen_s[0, 0] == 0.0
+            born = int(np.flatnonzero(tracks.track_id[0] == 1)[0])
+            assert np.linalg.norm(tracks.position_m[0, born] - far) < 0.15
+        else:
+            assert tracks.last_seen_s[0, 0] == pytest.approx(0.06)
+    # Taken, the echo pulls the track along the beam toward the far locus; not taken, the
+    # sensor's silence short of 1.32 m only pushes it further off the cone's side.
+    assert moves[0] @ axis > 0.1
+    assert abs(moves[1] @ axis) < 0.01
+    assert moves[1] @ left < 0.0
+
+
+def test_compiled_offset_gate_equals_numpy() -> None:
+    """With ``gate_along_offset`` both paths give the same tables."""
+    config = perception_config(gate_along_offset=True)
+    assert _compare(config, SonarConfig(), n=6, ticks=90) > 50

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from mecanav.perception.geometry import range_locus_distance
 from mecanav.perception.kalman.frames import inverse2, nonzero2, rotate_abd, to_echo_frame
 from mecanav.perception.kalman.locus import locus_nodes
 from mecanav.perception.kalman.options import KalmanOptions
@@ -95,11 +96,12 @@ def _cone_distance2(
     The tracks are given by their states x (k, >= 2) (only the position is read) and the
     entries (P_xx, P_xy, P_yy) (k,) each of their position covariances. The distance of the
     track's centre from the locus of centres that echo at r
-    (:func:`locus_offset`) over its standard deviation along the offset from the nearest
-    locus point, range noise included: inside the cone the range innovation of d - R_ob over
-    its standard deviation. Past an arc's end the offset is not along the locus' normal there,
-    and the normal's variance (of a prior wide across the beam, say) would pass a centre far
-    behind or ahead of the locus along the beam. With ``second_look``, where that exceeds
+    (:func:`mecanav.perception.geometry.range_locus_distance`) over its standard deviation
+    along the locus' normal there, or with ``gate_along_offset`` along the offset from the
+    nearest locus point (:func:`locus_offset`), range noise included: inside the cone the
+    range innovation of d - R_ob over its standard deviation. Past an arc's end the offset is
+    not along the normal, and the normal's variance (of a prior wide across the beam, say)
+    passes a centre far behind or ahead of the locus along the beam. With ``second_look``, where that exceeds
     ``gate_chi2`` although the locus comes within reach of the prior (distance² /
     (λ_max + σ_r²) within the gate, λ_max the largest variance of the position), the smallest
     Mahalanobis distance of the locus' nodes is taken instead: a prior elongated across the
@@ -110,7 +112,8 @@ def _cone_distance2(
     radius = cfg.obstacle_radius_m
     along, across = to_echo_frame(g, x)
     ux, uy, r, var_r = g[:, 3], g[:, 4], g[:, 5], g[:, 6] ** 2
-    dist, n_a, n_c = locus_offset(along, across, r, radius, cfg.fov_rad)
+    locus = locus_offset if cfg.gate_along_offset else range_locus_distance
+    dist, n_a, n_c = locus(along, across, r, radius, cfg.fov_rad)
     a, b, d = cov
     # wx, wy = n_a ux - n_c uy, n_a uy + n_c ux; var_n = wx² a + 2 wx wy b + wy² d.
     wx = n_a * ux

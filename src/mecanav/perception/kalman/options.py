@@ -59,6 +59,12 @@ class KalmanOptions(SonarTrackerOptions):
     gate_chi2: float = 9.21
     """Association gate on the squared Mahalanobis distance (9.21: 99% of chi² with 2 degrees
     of freedom, the "centre" model; about 3 σ of the range innovation for "cone")."""
+    gate_along_offset: bool = False
+    """"cone": measure the gate's variance along the track's offset from the nearest point of
+    the echo's locus rather than along the locus' normal there. The two differ only past an
+    arc's end (a centre off the cone's side); there the normal's variance lets a track wide
+    across the beam take echoes far along it. Off by default: with the assumed radius wrong
+    for most discs, the stricter gate gave no fewer contacts (see docs/perception.md)."""
     process_noise_m2_s3: float = 0.002
     """White-acceleration spectral density q [m²/s³]. Tuned with the benchmark: a crossing's
     lateral position goes unobserved while it is well inside both forward cones, and a small q

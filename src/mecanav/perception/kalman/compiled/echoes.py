@@ -31,6 +31,7 @@ from mecanav.perception.kalman.compiled.constants import (
     C_RHO,
     CROWD,
     GATE,
+    GATE_OFFSET,
     R,
 )
 
@@ -46,7 +47,10 @@ def cone_distance2(
     a, b, d = P[0, 0], P[0, 1], P[1, 1]
     along, across = echo_frame(g, x[0], x[1])
     ux, uy, r, var_r = g[3], g[4], g[5], g[6] * g[6]
-    dist, n_a, n_c = locus_offset(along, across, r, k)
+    if k[GATE_OFFSET] > 0.0:
+        dist, n_a, n_c = locus_offset(along, across, r, k)
+    else:
+        dist, n_a, n_c = locus_distance(along, across, r, k)
     wx = n_a * ux - n_c * uy
     wy = n_a * uy + n_c * ux
     var_n = wx * wx * a + 2.0 * wx * wy * b + wy * wy * d + var_r
