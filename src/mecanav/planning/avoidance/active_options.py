@@ -144,6 +144,24 @@ class ActiveOptions(PredictiveOptions):
     give_way_pass_max_s: float = bounded(20.0, "[0, 3600]", "s")
     """Longest time giving way goes on, after the latest threat or track alongside, for that
     track's predicted pass (its track may be lost while it goes by) [s]."""
+    lost_hold_s: float = bounded(8.0, "[0, 3600]", "s")
+    """How long the place a standing track last stood at is kept as a standing disc once the
+    track is gone or moves off it, unless a sonar sees it free first [s] (0: never; see
+    planning/avoidance/stand_memory.py)."""
+    lost_min_readings: int = bounded(10, "[1, 100000]")
+    """Readings a standing track needs before its place is kept [-]."""
+    lost_min_age_s: float = bounded(1.0, "[0, 3600]", "s")
+    """Age a standing track needs before its place is kept [s]."""
+    lost_see_m: float = bounded(0.1, "[0, 10]", "m")
+    """A cone on a remembered disc sees it free when it hears nothing before the disc's surface
+    plus this [m]."""
+    lost_near_m: float = bounded(0.1, "[-1, 10]", "m")
+    """A track whose disc comes within this of a remembered disc or of another track's
+    standing place is not taken for an overtaker (giving way) [m] (negative: every track
+    may be)."""
+    lost_see_readings: int = bounded(2, "[1, 100000]")
+    """Readings in a row that must see a remembered disc free before it is forgotten (one
+    silence may be a dropout) [-]."""
 
     side_hold_m: float = bounded(0.1, "[0, 10]", "m")
     """A world avoiding a standing track (or a young one) whose centre lies less than this from

@@ -45,6 +45,7 @@ import numpy as np
 from mecanav.planning.avoidance import behind, detour, stall
 from mecanav.planning.avoidance import priority_active_reverse as rev
 from mecanav.planning.avoidance import sectors as sec
+from mecanav.planning.avoidance import stand_memory as mem
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import (
     PlannerContext,
@@ -81,6 +82,8 @@ class ActiveState:
     """The rear look."""
     give_way: behind.GiveWayState
     """Giving way to a track that overtakes from behind."""
+    memory: mem.StandMemory | None = None
+    """Where standing tracks last stood (None: no tracks seen yet, or ``lost_hold_s`` 0)."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -124,8 +127,9 @@ class ActivePlanner:
     def plan(self, state: ActiveState, inp: PlannerInput) -> tuple[ActiveState, PlannerOutput]:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
         record = self._see(state.record, inp)
-        give_way, closing = self._give_way(state, inp)
-        inner, out = self._decide(state, self._reversed(inp), give_way)
+        memory, seen = self._remember(state.memory, inp)
+        give_way, closing = self._give_way(state, self._not_standing(inp, memory))
+        inner, out = self._decide(state, self._reversed(seen), give_way)
         ref = out.reference
         travel = _unit_or(ref.velocity[:, :2], out.path_dir)
         failed = _any_failed(inp.sensor_ok, len(state.scan_phase))
@@ -153,10 +157,10 @@ class ActivePlanner:
         o = self.o
         watch = stall.stall_step(
             state.watch, inner.progress_s, out.mode, self.dt, o.stall_time_s,
-            o.stall_progress_s, o.stall_recovery_s, self.detours.side(inp, inner),
+            o.stall_progress_s, o.stall_recovery_s, self.detours.side(seen, inner),
             o.stall_sides == "alternate",
         )  # fmt: skip
-        new = ActiveState(inner, record, phase, gain, factor, vel, watch, look, give_way)
+        new = ActiveState(inner, record, phase, gain, factor, vel, watch, look, give_way, memory)
         return new, replace(out, reference=Reference(pose, vel, acc))
 
     def _decide(
@@ -184,6 +188,36 @@ class ActivePlanner:
         mode = out.mode.copy()
         mode[recovering] = STALLED
         return inner, replace(out, mode=mode)
+
+    def _remember(
+        self, memory: mem.StandMemory | None, inp: PlannerInput
+    ) -> tuple[mem.StandMemory | None, PlannerInput]:
+        """The memory of where standing tracks last stood (:mod:`stand_memory`) one tick later,
+        and ``inp`` with its remembered discs among the tracks; unchanged with ``lost_hold_s``
+        0 or without tracks."""
+        tracks, o = inp.tracks, self.o
+        if tracks is None or tracks.capacity == 0 or o.lost_hold_s <= 0.0:
+            return memory, inp
+        if memory is None:
+            memory = mem.memory_init(tracks.n_worlds, tracks.capacity)
+        half_fov = 0.5 * np.deg2rad(self.ctx.sonar_fov_deg)
+        memory = mem.memory_step(
+            memory, tracks, inp.t_s, inp.pose, inp.readings, inp.sensor_ok, half_fov,
+            self._range_max_m(), o.obstacle_radius_m, o,
+        )  # fmt: skip
+        return memory, replace(inp, tracks=mem.with_remembered(tracks, memory, inp.t_s))
+
+    def _not_standing(self, inp: PlannerInput, memory: mem.StandMemory | None) -> PlannerInput:
+        """``inp`` without the tracks at a standing disc's place (:func:`mem.at_standing_place`:
+        a track there is likely that disc's, with a false speed, and no overtaker); unchanged
+        without a memory or with ``lost_near_m`` < 0."""
+        tracks = inp.tracks
+        if memory is None or tracks is None or self.o.lost_near_m < 0.0:
+            return inp
+        at = mem.at_standing_place(
+            tracks, memory, inp.t_s, self.o.obstacle_radius_m, self.o.lost_near_m
+        )
+        return replace(inp, tracks=replace(tracks, track_id=np.where(at, -1, tracks.track_id)))
 
     def _reversed(self, inp: PlannerInput) -> PlannerInput:
         """``inp`` with the moving tracks that move away from the robot near it held where
