@@ -8,6 +8,7 @@ import numpy as np
 from test_active_behind import _tracks
 from test_active_clutter import _clearance, _clutter
 
+from mecanav.perception.tracks import Tracks
 from mecanav.planning.avoidance import stand_memory as mem
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.sensing.base import Readings
@@ -117,3 +118,40 @@ def test_a_track_at_a_standing_place_is_no_overtaker() -> None:
     assert at[0].tolist() == [True, True, False]
     # a standing track is never "at" its own place
     assert not mem.at_standing_place(only_first, m, 1.1, 0.15, 0.1)[0, 0]
+
+
+def _row(obj, i: int):
+    """World ``i`` of a batch dataclass (every array's leading axis cut to [i])."""
+    return dataclasses.replace(
+        obj, **{f.name: getattr(obj, f.name)[i : i + 1] for f in dataclasses.fields(obj)}
+    )
+
+
+def test_each_world_remembers_on_its_own() -> None:
+    # three worlds; in world 1 track 1 goes and a fast track comes to its place
+    one = _tracks([(1.0, 0.5), (3.0, 0.0)], [(0.0, 0.0), (0.0, 0.0)])
+    one = dataclasses.replace(one, radius_m=np.array([[0.2, 0.3]]))
+    batch = Tracks(
+        **{f.name: np.concatenate([getattr(one, f.name)] * 3) for f in dataclasses.fields(one)}
+    )
+    pose = np.zeros((3, 3))
+
+    def step(m, tracks, t_s):
+        return mem.memory_step(m, tracks, t_s, pose[: tracks.n_worlds], None, None, HALF_FOV,
+                               3.0, 0.15, OPTS)  # fmt: skip
+
+    m = step(mem.memory_init(3, 2), batch, 1.0)
+    ids = batch.track_id.copy()
+    ids[1, 1] = 7
+    vel = batch.velocity_m_s.copy()
+    vel[1, 1] = (0.5, 0.0)
+    later = dataclasses.replace(batch, track_id=ids, velocity_m_s=vel)
+    m = step(m, later, 1.1)
+    assert (m.until_s > 1.1).tolist() == [[False, False], [False, True], [False, False]]
+    at = mem.at_standing_place(later, m, 1.1, 0.15, 0.1)
+    assert at.tolist() == [[False, False], [False, True], [False, False]]
+    for w in range(3):
+        alone = step(step(mem.memory_init(1, 2), _row(batch, w), 1.0), _row(later, w), 1.1)
+        assert (alone.until_s == m.until_s[w : w + 1]).all()
+        at_w = mem.at_standing_place(_row(later, w), alone, 1.1, 0.15, 0.1)
+        assert (at_w == at[w : w + 1]).all()

@@ -203,7 +203,7 @@ def at_standing_place(
         radius = np.full((n, t), default_radius_m)
     radius = np.nan_to_num(radius, nan=default_radius_m)
     remembered = m.until_s > t_s
-    other = (m.stand_id >= 0) & (m.stand_id[:, :, None] != tracks.track_id[:, None, :])
+    other = (m.stand_id >= 0)[:, :, None] & (m.stand_id[:, :, None] != tracks.track_id[:, None, :])
     # places (N, P): the remembered discs, then the standing places (each but the track's own)
     xy = np.concatenate([m.disc_xy, m.stand_xy], axis=1)
     r = np.concatenate([m.disc_r, m.stand_r], axis=1)
