@@ -150,7 +150,7 @@ class ActiveOptions(PredictiveOptions):
     planning/avoidance/stand_memory.py)."""
     lost_min_readings: int = bounded(10, "[1, 100000]")
     """Readings a standing track needs before its place is kept [-]."""
-    lost_min_age_s: float = bounded(1.0, "[0, 3600]", "s")
+    lost_min_age_s: float = bounded(2.0, "[0, 3600]", "s")
     """Age a standing track needs before its place is kept [s]."""
     lost_see_m: float = bounded(0.1, "[0, 10]", "m")
     """A cone on a remembered disc sees it free when it hears nothing before the disc's surface
