@@ -80,12 +80,15 @@ def test_a_held_track_stands_grown_by_its_lag() -> None:
     np.testing.assert_allclose(bare.radius_m, [[0.35, 0.15]], rtol=0, atol=1e-12)
 
 
-def _patrol_summary(reverse_range_m: float | None) -> dict:
+def _patrol_summary(reverse_range_m: float | None, extra: dict | None = None) -> dict:
     options = dataclasses.replace(family_entry("patrol").options(), speed_m_s=(0.1, 0.28))
     episode = make_family("patrol", options).episode(100, 34)
     scenario = with_methods(episode.scenario, "priority_active", "kalman")
+    avoidance = dict(extra or {})
     if reverse_range_m is not None:
-        scenario = apply_overrides(scenario, {"avoidance": {"reverse_range_m": reverse_range_m}})
+        avoidance["reverse_range_m"] = reverse_range_m
+    if avoidance:
+        scenario = apply_overrides(scenario, {"avoidance": avoidance})
     return full_summary(simulate(scenario), None)
 
 
@@ -96,13 +99,16 @@ def test_patrol_episode_turning_round_beside_the_robot(reverse_range_m: float | 
     robot's rim. Its track kept the old velocity, away from the robot, for over a second
     while the disc came back, and ran into the robot. Held where it is, the disc is passed
     with clearance (``reverse_range_m`` 1 m; the default, 0, predicts every track at its
-    velocity)."""
+    velocity). Without the memory of standing tracks (``lost_hold_s`` 0): with it the default
+    passes this episode too (0.135 m measured)."""
     assert ActiveOptions().reverse_range_m == 0.0
-    summary = _patrol_summary(reverse_range_m)
+    summary = _patrol_summary(reverse_range_m, {"lost_hold_s": 0.0})
     assert summary["reached_goal"]
     if reverse_range_m is None:  # the default: tracks predicted at their velocity, contact
         assert summary["collisions"] >= 1
         assert summary["min_clearance_m"] < 0.0
+        with_memory = _patrol_summary(None)
+        assert with_memory["collisions"] == 0 and with_memory["min_clearance_m"] >= 0.10
     else:
         assert summary["collisions"] == 0
         assert summary["min_clearance_m"] >= 0.10
