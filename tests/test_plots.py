@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 
 from cli_helpers import mecanav
-from mecanav.runner import simulate
 from mecanav.viz.plots import PLOTS, parse_plots
 
 SHORT = """
@@ -100,30 +99,3 @@ def test_byte_compile_writes_the_bytecode_of_every_module() -> None:
     assert byte_compile()
     sources = list(Path(mecanav.__file__).parent.rglob("*.py"))
     assert sources and all(Path(importlib.util.cache_from_source(str(p))).exists() for p in sources)
-
-
-def test_a_frame_drawn_empty_first_gives_the_same_png_bytes() -> None:
-    from mecanav.scenario.config import scenario_from_dict
-    from mecanav.viz.plots import plot_pngs, ready_frames
-    from recorded_run import scenario_table
-
-    rec = simulate(scenario_from_dict(scenario_table(method="kalman")))
-    fresh = plot_pngs(rec, "short", tuple(PLOTS))
-    assert set(fresh) == set(PLOTS)
-    frames = ready_frames("short", tuple(PLOTS))
-    assert set(frames) == set(PLOTS)
-    for frame in frames.values():  # drawn once: its ticks exist already
-        assert all(ax.xaxis.majorTicks for ax in frame.axes)
-    assert plot_pngs(rec, "short", tuple(PLOTS), frames) == fresh
-    assert frames == {}  # each used once
-
-
-def test_a_run_without_sonar_draws_no_sonar_plot_from_its_frame() -> None:
-    from mecanav.scenario.config import scenario_from_dict
-    from mecanav.viz.plots import plot_pngs, ready_frames
-    from recorded_run import scenario_table
-
-    table = scenario_table() | {"sonar": {"enabled": False}}
-    rec = simulate(scenario_from_dict(table))
-    frames = ready_frames("short", ("sonar", "path"))
-    assert set(plot_pngs(rec, "short", ("sonar", "path"), frames)) == {"path"}

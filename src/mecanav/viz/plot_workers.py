@@ -1,13 +1,11 @@
 """The standard plots of a run drawn in two forked processes while the run is simulated.
 
 :class:`PlotWorkers` forks one child as soon as it is made (before the simulation): the
-child imports matplotlib, forks a copy of itself (matplotlib loaded) and the two make the
-frames of their share of the plots (figures, axes, labels, titles) and draw each once empty
-(tick objects, text layout, fonts: what a figure's first drawing costs), while the parent
-loads its kernels and simulates. When the recording is ready, :meth:`PlotWorkers.submit`
-sends it to the child, which hands it to its copy, and the two fill their frames with the
-run's data and draw them on two cores; the PNG bytes come back to the parent, which writes
-the files (:meth:`PlotWorkers.write`, into the run's temporary folder: see
+child imports matplotlib and draws a tiny figure (fonts, the text layout), which are half the
+cost of the plots, while the parent loads its kernels and simulates. When the recording is
+ready, :meth:`PlotWorkers.submit` sends it to the child, which forks a second child (a copy,
+matplotlib loaded) so that the plots are drawn two at a time on two cores; the PNG bytes come
+back to the parent, which writes the files (:meth:`PlotWorkers.write`, into the run's temporary folder: see
 :func:`mecanav.outputs.write_outputs`). The children follow :mod:`mecanav.forked`'s rules.
 
 The files are the same as :func:`mecanav.viz.plots.plot_run`'s, byte for byte.
@@ -17,7 +15,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from mecanav import forked
 from mecanav.forked import Forked
@@ -25,10 +22,6 @@ from mecanav.sim.recording import Recording
 
 COST = {"path": 12, "tracking_error": 15, "wheels": 17, "sonar": 10, "estimates": 19}
 """Drawing time of each standard plot [10 ms], measured on Example 1, to share them out."""
-
-_ready: dict[str, Any] = {}
-"""In a plot worker only (a forked child): the run's name and plots it got ready for, its
-frames drawn empty, and the first worker's copy of itself."""
 
 
 def prepare() -> None:
@@ -62,45 +55,15 @@ def share(plots: Sequence[str]) -> tuple[list[str], list[str]]:
     return best[1], best[2]
 
 
-def _frames_for(name: str, plots: Sequence[str]) -> None:
-    """In a worker: make the frames of ``plots`` for a run called ``name`` and draw them."""
-    from mecanav.viz.plots import ready_frames
-
-    _ready.update(name=name, plots=tuple(plots), frames=ready_frames(name, plots))
-
-
-def _get_ready(name: str, plots: Sequence[str]) -> None:
-    """The first worker's preparation: matplotlib, then its copy for the second share of
-    ``plots`` (if any), then the frames of the first share."""
-    prepare()
-    mine, theirs = share(plots)
-    if theirs:
-        _ready["copy"] = Forked(lambda: _frames_for(name, theirs))
-    _frames_for(name, mine)
-
-
-def _draw(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
-    """In a worker: the PNGs of ``plots``, its frames filled where they were made for them."""
+def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
+    """In the first child: draw one group here and the other in a forked copy."""
     from mecanav.viz.plots import plot_pngs
 
-    same = _ready.get("name") == name
-    frames = {p: f for p, f in _ready.pop("frames", {}).items() if same and p in plots}
-    return plot_pngs(rec, name, plots, frames)
-
-
-def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
-    """In the first worker: draw one share here and the other in its copy (made now if the
-    shares are not those it got ready for)."""
     mine, theirs = share(plots)
-    copy = _ready.pop("copy", None)
-    if copy is not None and (_ready.get("name"), _ready.get("plots")) != (name, tuple(mine)):
-        copy.close()
-        copy = None
     if not theirs:
-        return _draw(rec, name, mine)
-    with copy if copy is not None else Forked() as other:
-        other.send(_draw, rec, name, theirs)
-        pngs = _draw(rec, name, mine)
+        return plot_pngs(rec, name, mine)
+    with Forked(job=lambda: plot_pngs(rec, name, theirs)) as other:
+        pngs = plot_pngs(rec, name, mine)
         pngs |= other.result()
     return pngs
 
@@ -108,12 +71,10 @@ def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, b
 class PlotWorkers:
     """A child that gets ready to draw now and draws a recording's plots when asked."""
 
-    def __init__(self, plots: Sequence[str] = (), name: str = "") -> None:
-        """Fork the child (it imports matplotlib while the caller goes on and, if ``plots``
-        are named, gets their frames ready for a run called ``name``)."""
+    def __init__(self) -> None:
+        """Fork the child (it imports matplotlib while the caller goes on)."""
         self._plots: tuple[str, ...] | None = None
-        ready = (lambda: _get_ready(name, tuple(plots))) if plots else prepare
-        self._child: Forked | None = Forked(ready)
+        self._child: Forked | None = Forked(prepare)
 
     def submit(self, rec: Recording, name: str, plots: Sequence[str]) -> None:
         """Start drawing ``plots`` of ``rec`` (once only); :meth:`write` writes them."""
@@ -153,13 +114,12 @@ class PlotWorkers:
         self.close()
 
 
-def start_plot_workers(plots: Sequence[str], name: str = "") -> PlotWorkers | None:
-    """Plot workers getting ready to draw ``plots`` of a run called ``name`` now; None when
-    there is no plot to draw, no forking here (:func:`mecanav.forked.available`) or no
-    process to be had."""
+def start_plot_workers(plots: Sequence[str]) -> PlotWorkers | None:
+    """Plot workers getting ready to draw ``plots`` now; None when there is no plot to draw,
+    no forking here (:func:`mecanav.forked.available`) or no process to be had."""
     if not plots or not forked.available():
         return None
     try:
-        return PlotWorkers(plots, name)
+        return PlotWorkers()
     except OSError:  # EAGAIN, ENOMEM: the plots are drawn by the caller
         return None

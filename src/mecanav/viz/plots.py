@@ -10,9 +10,8 @@ from __future__ import annotations
 import difflib
 import io
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, BinaryIO, NamedTuple
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
@@ -20,7 +19,6 @@ from mecanav.model.kinematics import wrap_angle
 from mecanav.sim.recording import Recording
 
 if TYPE_CHECKING:
-    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 WHEELS = ("FL", "FR", "RL", "RR")
@@ -52,29 +50,12 @@ def _save(fig: Figure, path: Target) -> Target:
     return path
 
 
-@dataclass
-class Frame:
-    """A plot's figure with what does not depend on the run (axes, labels, title, grid)."""
-
-    fig: Figure
-    axes: tuple[Axes, ...]
-
-
-def _path_frame(title: str) -> Frame:
-    fig = _figure(7, 7, {"left": 0.11, "right": 0.97, "bottom": 0.08, "top": 0.95})
-    ax = fig.subplots()
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
-    ax.set_title(title or "Desired and actual path")
-    return Frame(fig, (ax,))
-
-
-def _path_fill(frame: Frame, rec: Recording) -> bool:
+def plot_path(rec: Recording, path: Target, title: str = "") -> Target:
+    """Desired path, reference, actual path and obstacle paths, equal axes."""
     from matplotlib.patches import Circle
 
-    (ax,) = frame.axes
+    fig = _figure(7, 7, {"left": 0.11, "right": 0.97, "bottom": 0.08, "top": 0.95})
+    ax = fig.subplots()
     pts = np.asarray(rec.meta["reference_points_m"])
     ax.plot(pts[:, 0], pts[:, 1], "k--", lw=1, label="desired path")
     xy = rec.channels["state"][:, 0, :2]
@@ -93,72 +74,64 @@ def _path_fill(frame: Frame, rec: Recording) -> bool:
             ax.plot([], [], "o", color=color, label=f"obstacle {j + 1}")
     ax.plot(*pts[0], "g^", ms=9, label="start")
     ax.plot(*pts[-1], "r*", ms=12, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    return True
+    ax.set_title(title or "Desired and actual path")
+    return _save(fig, path)
 
 
-def _tracking_frame(title: str) -> Frame:
+def plot_tracking_errors(rec: Recording, path: Target, title: str = "") -> Target:
+    """Tracking errors ex, ey [m] and e_theta [rad] against time (the paper's Figs. 7, 9)."""
+    st, ref = rec.channels["state"][:, 0], rec.channels["ref"][:, 0]
+    ex, ey = ref[:, 0] - st[:, 0], ref[:, 1] - st[:, 1]
+    eth = wrap_angle(ref[:, 2] - st[:, 2])
     fig = _figure(8, 6.5, {"left": 0.1, "right": 0.98, "bottom": 0.08, "top": 0.95, "hspace": 0.1})
     axes = fig.subplots(3, 1, sharex=True)
-    for ax, lab in zip(axes, ("e_x [m]", "e_y [m]", "e_θ [rad]"), strict=True):
+    for ax, e, lab in zip(axes, (ex, ey, eth), ("e_x [m]", "e_y [m]", "e_θ [rad]"), strict=True):
+        ax.plot(rec.t, e, lw=1.2)
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title(title or "Tracking error (desired − actual)")
-    return Frame(fig, tuple(axes))
+    return _save(fig, path)
 
 
-def _tracking_fill(frame: Frame, rec: Recording) -> bool:
-    st, ref = rec.channels["state"][:, 0], rec.channels["ref"][:, 0]
-    ex, ey = ref[:, 0] - st[:, 0], ref[:, 1] - st[:, 1]
-    eth = wrap_angle(ref[:, 2] - st[:, 2])
-    for ax, e in zip(frame.axes, (ex, ey, eth), strict=True):
-        ax.plot(rec.t, e, lw=1.2)
-    return True
-
-
-def _wheels_frame(title: str) -> Frame:
+def plot_wheels(rec: Recording, path: Target, title: str = "") -> Target:
+    """Wheel speeds [rad/s] and applied wheel torques [N m] against time."""
     fig = _figure(8, 6, {"left": 0.1, "right": 0.98, "bottom": 0.085, "top": 0.95, "hspace": 0.08})
     a1, a2 = fig.subplots(2, 1, sharex=True)
+    for i, name in enumerate(WHEELS):
+        a1.plot(rec.t, rec.channels["wheel_speed"][:, 0, i], lw=1, label=name)
+        a2.plot(rec.t, rec.channels["torque"][:, 0, i], lw=1, label=name)
     a1.set_ylabel("wheel speed [rad/s]")
     a2.set_ylabel("wheel torque [N m]")
     a2.set_xlabel("t [s]")
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
-    a1.set_title(title or "Wheel speeds and torques")
-    return Frame(fig, (a1, a2))
-
-
-def _wheels_fill(frame: Frame, rec: Recording) -> bool:
-    a1, a2 = frame.axes
-    for i, name in enumerate(WHEELS):
-        a1.plot(rec.t, rec.channels["wheel_speed"][:, 0, i], lw=1, label=name)
-        a2.plot(rec.t, rec.channels["torque"][:, 0, i], lw=1, label=name)
-    for ax in (a1, a2):
         ax.legend(ncol=4, fontsize=8)
-    return True
+    a1.set_title(title or "Wheel speeds and torques")
+    return _save(fig, path)
 
 
-def _sonar_frame(title: str) -> Frame:
+def plot_sonar(rec: Recording, path: Target) -> Target | None:
+    """Sonar ranges of each sensor against time (no-echo readings are left out)."""
+    if "sonar" not in rec.channels:
+        return None
+    ranges, fired = rec.channels["sonar"][:, 0], rec.channels["fired"][:, 0]
     fig = _figure(8, 4.5, {"left": 0.09, "right": 0.98, "bottom": 0.11, "top": 0.93})
     ax = fig.subplots()
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("range [m]")
-    ax.set_title(title or "Sonar ranges (no echo not shown)")
-    ax.grid(alpha=0.3)
-    return Frame(fig, (ax,))
-
-
-def _sonar_fill(frame: Frame, rec: Recording) -> bool:
-    if "sonar" not in rec.channels:
-        return False
-    (ax,) = frame.axes
-    ranges, fired = rec.channels["sonar"][:, 0], rec.channels["fired"][:, 0]
     for s in range(ranges.shape[1]):
         hit = fired[:, s] & np.isfinite(ranges[:, s])
         ax.plot(rec.t[hit], ranges[hit, s], ".", ms=3, label=f"sonar {s + 1}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("range [m]")
+    ax.set_title("Sonar ranges (no echo not shown)")
+    ax.grid(alpha=0.3)
     ax.legend(ncol=3, fontsize=8)
-    return True
+    return _save(fig, path)
 
 
 def _matched_tracks(rec: Recording, j: int) -> tuple[np.ndarray, np.ndarray]:
@@ -176,27 +149,14 @@ def _matched_tracks(rec: Recording, j: int) -> tuple[np.ndarray, np.ndarray]:
     return est_p, est_v
 
 
-def _estimates_frame(title: str) -> Frame:
-    fig = _figure(12, 5, {"left": 0.06, "right": 0.99, "bottom": 0.1, "top": 0.93, "wspace": 0.18})
-    a1, a2 = fig.subplots(1, 2)
-    a1.set_aspect("equal")
-    a1.set_xlabel("x [m]")
-    a1.set_ylabel("y [m]")
-    a1.set_title("Obstacle paths: true and tracked")
-    a2.set_xlabel("t [s]")
-    a2.set_ylabel("speed [m/s]")
-    a2.set_title("Obstacle speed: true and tracked")
-    for ax in (a1, a2):
-        ax.grid(alpha=0.3)
-    return Frame(fig, (a1, a2))
-
-
-def _estimates_fill(frame: Frame, rec: Recording) -> bool:
+def plot_estimates(rec: Recording, path: Target) -> Target | None:
+    """Estimated vs true obstacle paths, and estimated vs true obstacle speeds."""
     if "track_id" not in rec.channels or "obstacles" not in rec.channels:
-        return False
-    a1, a2 = frame.axes
+        return None
     obs = rec.channels["obstacles"][:, 0]
     active = np.asarray(rec.meta["obstacle_active"])[0]
+    fig = _figure(12, 5, {"left": 0.06, "right": 0.99, "bottom": 0.1, "top": 0.93, "wspace": 0.18})
+    a1, a2 = fig.subplots(1, 2)
     xy = rec.channels["state"][:, 0, :2]
     a1.plot(xy[:, 0], xy[:, 1], color="0.6", lw=1, label="robot")
     dt = np.gradient(rec.t) if len(rec.t) > 1 else np.ones(1)
@@ -214,77 +174,32 @@ def _estimates_fill(frame: Frame, rec: Recording) -> bool:
         a2.plot(
             rec.t, np.linalg.norm(est_v, axis=1), ".", color=color, ms=2, label=f"{j + 1} estimated"
         )
+    a1.set_aspect("equal")
+    a1.set_xlabel("x [m]")
+    a1.set_ylabel("y [m]")
+    a1.set_title("Obstacle paths: true and tracked")
+    a2.set_xlabel("t [s]")
+    a2.set_ylabel("speed [m/s]")
+    a2.set_title("Obstacle speed: true and tracked")
     for ax in (a1, a2):
+        ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    return True
+    return _save(fig, path)
 
 
-class Plot(NamedTuple):
-    """A standard plot in two parts: its frame, which needs only the run's name, and what the
-    run's data add to it (False: the run lacks the channels, and no file is drawn)."""
-
-    frame: Callable[[str], Frame]
-    fill: Callable[[Frame, Recording], bool]
-
-
-PLOTS: dict[str, Plot] = {
-    "path": Plot(
-        lambda name: _path_frame(f"{name}: desired and actual path" if name else ""), _path_fill
+PlotFn = Callable[[Recording, Target, str], "Target | None"]
+PLOTS: dict[str, PlotFn] = {
+    "path": lambda rec, f, name: plot_path(
+        rec, f, f"{name}: desired and actual path" if name else ""
     ),
-    "tracking_error": Plot(lambda name: _tracking_frame(""), _tracking_fill),
-    "wheels": Plot(lambda name: _wheels_frame(""), _wheels_fill),
-    "sonar": Plot(lambda name: _sonar_frame(""), _sonar_fill),
-    "estimates": Plot(lambda name: _estimates_frame(""), _estimates_fill),
+    "tracking_error": lambda rec, f, name: plot_tracking_errors(rec, f),
+    "wheels": lambda rec, f, name: plot_wheels(rec, f),
+    "sonar": lambda rec, f, name: plot_sonar(rec, f),
+    "estimates": lambda rec, f, name: plot_estimates(rec, f),
 }
 """The standard plots of one run, by name; each draws ``<name>.png`` (or nothing when the
 run lacks its channels: ``sonar`` needs the sonars, ``estimates`` a tracker and obstacles)."""
-
-
-def _drawn(
-    frame: Frame, fill: Callable[[Frame, Recording], bool], rec: Recording, to: Target
-) -> Target | None:
-    """The frame filled with the run's data and saved to ``to`` (None: the run lacks them)."""
-    return _save(frame.fig, to) if fill(frame, rec) else None
-
-
-def plot_path(rec: Recording, path: Target, title: str = "") -> Target:
-    """Desired path, reference, actual path and obstacle paths, equal axes."""
-    return _drawn(_path_frame(title), _path_fill, rec, path)
-
-
-def plot_tracking_errors(rec: Recording, path: Target, title: str = "") -> Target:
-    """Tracking errors ex, ey [m] and e_theta [rad] against time (the paper's Figs. 7, 9)."""
-    return _drawn(_tracking_frame(title), _tracking_fill, rec, path)
-
-
-def plot_wheels(rec: Recording, path: Target, title: str = "") -> Target:
-    """Wheel speeds [rad/s] and applied wheel torques [N m] against time."""
-    return _drawn(_wheels_frame(title), _wheels_fill, rec, path)
-
-
-def plot_sonar(rec: Recording, path: Target) -> Target | None:
-    """Sonar ranges of each sensor against time (no-echo readings are left out)."""
-    return _drawn(_sonar_frame(""), _sonar_fill, rec, path)
-
-
-def plot_estimates(rec: Recording, path: Target) -> Target | None:
-    """Estimated vs true obstacle paths, and estimated vs true obstacle speeds."""
-    return _drawn(_estimates_frame(""), _estimates_fill, rec, path)
-
-
-def ready_frames(name: str, plots: Sequence[str]) -> dict[str, Frame]:
-    """The frames of ``plots`` for a run called ``name``, each drawn once empty.
-
-    The first drawing of a figure makes its tick objects, lays out its texts and fills
-    matplotlib's caches; done before the run's data are in (by a plot worker while the run is
-    simulated), it leaves less to do once they are. A frame drawn so gives the same PNG
-    bytes when filled as a fresh one.
-    """
-    frames = {p: PLOTS[p].frame(name) for p in plots}
-    for frame in frames.values():
-        frame.fig.canvas.draw()
-    return frames
 
 
 def parse_plots(spec: str) -> tuple[str, ...]:
@@ -320,22 +235,16 @@ def plot_run(
         The files written (a plot whose channels the run lacks writes none).
     """
     chosen = tuple(PLOTS) if plots is None else plots
-    files: list[Any] = [
-        _drawn(PLOTS[p].frame(name), PLOTS[p].fill, rec, out_dir / f"{p}.png") for p in chosen
-    ]
+    files: list[Any] = [PLOTS[p](rec, out_dir / f"{p}.png", name) for p in chosen]
     return [f for f in files if f is not None]
 
 
-def plot_pngs(
-    rec: Recording, name: str, plots: Sequence[str], frames: dict[str, Frame] | None = None
-) -> dict[str, bytes]:
+def plot_pngs(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
     """The PNG bytes of the plots named in ``plots``, by name (a plot whose channels the run
-    lacks is left out); ``frames`` (from :func:`ready_frames`, each used once) are filled
-    instead of new ones where given."""
+    lacks is left out)."""
     out = {}
     for p in plots:
         buf = io.BytesIO()
-        frame = frames.pop(p) if frames and p in frames else PLOTS[p].frame(name)
-        if _drawn(frame, PLOTS[p].fill, rec, buf) is not None:
+        if PLOTS[p](rec, buf, name) is not None:
             out[p] = buf.getvalue()
     return out
