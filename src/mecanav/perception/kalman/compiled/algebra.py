@@ -155,10 +155,11 @@ def cone_range(g: np.ndarray, px: float, py: float, k: np.ndarray) -> tuple[floa
 
 
 @numba.njit(cache=True)
-def locus_distance(
-    along: float, across: float, r: float, k: np.ndarray
-) -> tuple[float, float, float]:
-    """``range_locus_distance`` of one point: (distance, normal along, normal across)."""
+def _locus_geometry(along: float, across: float, r: float, k: np.ndarray) -> tuple:
+    """The nearest points of the range locus to one point (as ``range_locus_distance``
+    finds them): the inner arc's (within the cone, its unit normal in_x, in_y, the offset
+    ix, iy and its length d_in) and the edge's (on its span, the unit normal b1, b2, the
+    offset ex, ey and its length d_edge)."""
     radius, ch, sh = k[R], k[CH], k[SH]
     y = abs(across)
     x = along
@@ -182,6 +183,16 @@ def locus_distance(
         b2 = 0.0 if head_on else 1.0
     ex, ey = a1 - radius * b1, a2 - radius * b2
     d_edge = math.sqrt(ex * ex + ey * ey)
+    return within, in_x, in_y, ix, iy, d_in, span, b1, b2, ex, ey, d_edge
+
+
+@numba.njit(cache=True)
+def locus_distance(
+    along: float, across: float, r: float, k: np.ndarray
+) -> tuple[float, float, float]:
+    """``range_locus_distance`` of one point: (distance, normal along, normal across)."""
+    ch, sh = k[CH], k[SH]
+    _, in_x, in_y, _, _, d_in, _, b1, b2, _, _, d_edge = _locus_geometry(along, across, r, k)
     if d_edge < d_in:
         return d_edge, b1 * ch - b2 * sh, math.copysign(b1 * sh + b2 * ch, across)
     return d_in, in_x, math.copysign(in_y, across)
@@ -192,29 +203,9 @@ def locus_offset(
     along: float, across: float, r: float, k: np.ndarray
 ) -> tuple[float, float, float]:
     """``locus_offset`` of one point: (distance, unit direction along, across)."""
-    radius, ch, sh = k[R], k[CH], k[SH]
-    y = abs(across)
-    x = along
-    dist_c = max(math.sqrt(x * x + y * y), 1e-12)
-    within = y * ch <= x * sh
-    in_x = x / dist_c if within else ch
-    in_y = y / dist_c if within else sh
-    rho = r + radius
-    ix, iy = x - rho * in_x, y - rho * in_y
-    d_in = math.sqrt(ix * ix + iy * iy)
-    vx, vy = x - r * ch, y - r * sh
-    a1 = vx * ch + vy * sh
-    a2 = vy * ch - vx * sh
-    norm_v = max(math.sqrt(a1 * a1 + a2 * a2), 1e-12)
-    span = a1 >= 0.0 and a2 >= 0.0
-    head_on = (not span) and a2 < 0.0 and a1 > a2
-    if span:
-        b1, b2 = a1 / norm_v, a2 / norm_v
-    else:
-        b1 = 1.0 if head_on else 0.0
-        b2 = 0.0 if head_on else 1.0
-    ex, ey = a1 - radius * b1, a2 - radius * b2
-    d_edge = math.sqrt(ex * ex + ey * ey)
+    ch, sh = k[CH], k[SH]
+    geometry = _locus_geometry(along, across, r, k)
+    within, in_x, in_y, ix, iy, d_in, span, b1, b2, ex, ey, d_edge = geometry
     side = math.copysign(1.0, across)
     if d_edge < d_in:
         if span or d_edge < 1e-12:
