@@ -37,18 +37,19 @@ Both ways give the same numbers bit for bit (``tests/control/test_actuation.py``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_vs_irsim  # the same worlds
+from recorded_calls import recorded_calls
 
 
 def _summary(values: list[float]) -> str:
@@ -104,16 +105,9 @@ def planner(n: int, rounds: int) -> dict[str, list[float]]:
     cfg = dataclasses.replace(scs[0].simulation, duration_s=seconds, record=False)
     warm_all()
     batch = build_batch(scs)
-    inputs: list[Any] = []
-    plan = batch.planner.plan
-
-    def recording(state: Any, inp: Any) -> Any:
-        inputs.append(inp)
-        return plan(state, inp)
-
-    batch.planner.plan = recording
-    sim.run(batch, cfg)
-    batch.planner.plan = plan
+    with recorded_calls(batch.planner, "plan") as calls:
+        sim.run(batch, cfg)
+    inputs = [inp for _, inp in calls]
     out: dict[str, list[float]] = {"packed": [], "plan_batch": []}
     try:
         for _ in range(rounds + 1):
@@ -140,16 +134,9 @@ def health(rounds: int) -> dict[str, list[float]]:
     cfg = dataclasses.replace(scs[0].simulation, duration_s=20.0, record=False)
     warm_all()
     batch = build_batch(scs)
-    mon, calls = batch.health, []
-    step = mon.step
-
-    def recording(*args: Any) -> Any:
-        calls.append(args)
-        return step(*args)
-
-    mon.step = recording
-    sim.run(batch, cfg)
-    mon.step = step
+    mon = batch.health
+    with recorded_calls(mon, "step") as calls:
+        sim.run(batch, cfg)
     calls = [c for c in calls if c[3] is not None]  # (the fused step needs a track table)
     out: dict[str, list[float]] = {"fused": [], "two calls": []}
     for _ in range(rounds + 1):
@@ -177,30 +164,15 @@ def stages(rounds: int) -> tuple[float, dict[str, float]]:
     warm_all()
     sim.run(build_batch(scs), dataclasses.replace(cfg, duration_s=0.2))
     batch = build_batch(scs)
-    calls: dict[str, list[tuple]] = {}
-    kept: dict[str, Any] = {}
-
-    def hook(name: str, obj: Any, attr: str) -> None:
-        fn = kept[name] = getattr(obj, attr)
-
-        def recording(*args: Any) -> Any:
-            calls.setdefault(name, []).append(args)
-            return fn(*args)
-
-        setattr(obj, attr, recording)
-
-    hook("obstacle motion", sim, "obstacle_states")
-    hook("sonar read", batch.sensor, "read")
-    hook("health monitor", batch.health, "step")
-    hook("tracker update", batch.tracker, "update")
-    hook("tracker table", batch.tracker, "tracks")
-    ticks = len(sim.run(batch, cfg).t)
-    sim.obstacle_states = kept["obstacle motion"]
-    for obj, attr, name in (
-        (batch.sensor, "read", "sonar read"), (batch.health, "step", "health monitor"),
-        (batch.tracker, "update", "tracker update"), (batch.tracker, "tracks", "tracker table"),
-    ):  # fmt: skip
-        setattr(obj, attr, kept[name])
+    hooks = {
+        "obstacle motion": (sim, "obstacle_states"), "sonar read": (batch.sensor, "read"),
+        "health monitor": (batch.health, "step"), "tracker update": (batch.tracker, "update"),
+        "tracker table": (batch.tracker, "tracks"),
+    }  # fmt: skip
+    kept = {name: getattr(obj, attr) for name, (obj, attr) in hooks.items()}
+    with contextlib.ExitStack() as stack:
+        calls = {name: stack.enter_context(recorded_calls(*h)) for name, h in hooks.items()}
+        ticks = len(sim.run(batch, cfg).t)
     out = {}
     for name, fn in kept.items():
         best = []

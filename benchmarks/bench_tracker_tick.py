@@ -31,6 +31,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_vs_irsim  # the same worlds
+from recorded_calls import recorded_calls
 
 
 def record_inputs(seconds: float = 20.0) -> tuple[Any, list[Any]]:
@@ -41,17 +42,9 @@ def record_inputs(seconds: float = 20.0) -> tuple[Any, list[Any]]:
     scs = [bench_vs_irsim.example1("priority_predictive")]
     cfg = dataclasses.replace(scs[0].simulation, duration_s=seconds)
     batch = build_batch(scs)
-    inputs: list[Any] = []
-    update = batch.tracker.update
-
-    def recording(state: Any, inp: Any) -> Any:
-        inputs.append(inp)
-        return update(state, inp)
-
-    batch.tracker.update = recording
-    sim.run(batch, cfg)
-    del batch.tracker.update
-    return batch.tracker, inputs
+    with recorded_calls(batch.tracker, "update") as calls:
+        sim.run(batch, cfg)
+    return batch.tracker, [inp for _, inp in calls]
 
 
 def replay(tracker: Any, inputs: list[Any]) -> tuple[float, list[Any]]:
