@@ -122,6 +122,30 @@ def test_the_held_state_ticks_as_the_pure_step(params: RobotParams) -> None:
         state = nxt
 
 
+def test_the_held_ticks_write_two_sets_of_arrays_in_turn(params: RobotParams) -> None:
+    monitor = WheelMonitor(ReallocationOptions(), params, PERIOD)
+    ctrl = BacksteppingController(BacksteppingGains(), params)
+    held, pure = fuse(ctrl, monitor, params, DT, 2), fuse(ctrl, monitor, params, DT, 2)
+    ms, state = monitor.init(N), np.zeros((N, 6))
+    held.hold(ms, N)
+    states, taus = [], []
+    for k, ref in enumerate(_references(8)):
+        tau, nxt, _ = held.tick(state, ref, k * PERIOD)
+        ms, tau_p, nxt_p, _ = pure.step(ms, state, ref, k * PERIOD)
+        assert _same(tau, tau_p) and _same(nxt, nxt_p)
+        if states:  # the last tick's arrays still hold what it wrote
+            assert _same(states[-1][0], states[-1][1]) and _same(taus[-1][0], taus[-1][1])
+        states.append((nxt, nxt.copy()))
+        taus.append((tau, tau.copy()))
+        state = nxt
+    assert all(states[k][0] is states[k + 2][0] for k in range(6))
+    assert all(taus[k][0].base is taus[k + 2][0].base for k in range(6))
+    held.hold(pure.monitor_state(), N)  # a state from elsewhere: new arrays
+    tau, nxt, _ = held.tick(state, _references(9)[-1], 8 * PERIOD)
+    assert nxt is not states[-2][0] and nxt is not states[-1][0]
+    assert _same(states[-1][0], states[-1][1])
+
+
 def test_a_monitor_state_from_elsewhere_is_read_as_it_is(params: RobotParams) -> None:
     monitor = WheelMonitor(ReallocationOptions(), params, PERIOD)
     act = fuse(BacksteppingController(BacksteppingGains(), params), monitor, params, DT, 2)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import pickle
 
@@ -149,6 +150,29 @@ def test_packed_state_reads_pickles_and_rebuilds() -> None:
     _assert_same(rebuilt, state, "rebuilt")
     with pytest.raises(ValueError, match="must not decrease"):
         packed.update(state, dataclasses.replace(inp, t_s=inp.t_s - 1.0))
+
+
+def test_packed_ticks_write_two_block_sets_in_turn() -> None:
+    packed, staged = _trackers()
+    inputs = scene(80, packed.context.sensor)
+    sa, sb = packed.init(3), staged.init(3)
+    blocks = []
+    for inp in inputs[:60]:
+        sa, sb = packed.update(sa, inp), staged.update(sb, inp)
+        blocks.append(sa.__dict__["_packed"][0].base)
+    assert blocks[0] is not blocks[1] and blocks[1] is not blocks[2]
+    assert all(blocks[k] is blocks[k + 2] for k in range(58))
+    kept = dataclasses.replace(sa)  # (its arrays copied out of the blocks)
+    kept = KalmanState(*[copy.deepcopy(getattr(kept, f.name)) for f in dataclasses.fields(kept)])
+    older = sa
+    sa = packed.update(sa, inputs[60])
+    fork = packed.update(older, inputs[60])  # not the last state returned: new blocks
+    base = fork.__dict__["_packed"][0].base
+    assert base is not blocks[-1] and base is not blocks[-2]
+    _assert_same(fork, sa, "the same update again")
+    _assert_same(older, kept, "the state the update continued from")
+    sb = staged.update(sb, inputs[60])
+    _assert_same(sa, sb, "after the fork")
 
 
 def test_segment_numbers_agree() -> None:

@@ -67,6 +67,11 @@ class Actuation:
         monitor) of the monitor state the next tick continues from."""
         self._returned: MonitorState | None = None
         """The monitor state :meth:`step` last returned (its block is the one held)."""
+        self._written: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        """(block, evidence counts, next states) the last :meth:`tick` wrote."""
+        self._spare: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        """What the tick before it wrote, which the next tick overwrites when it continues
+        from the block the last one wrote (None: the next tick writes new arrays)."""
         self.effectiveness: np.ndarray | None = None
         """(N, 4) the held monitor state's believed effectiveness (None without a monitor)."""
 
@@ -105,11 +110,27 @@ class Actuation:
             block[:, kc.DET : kc.W],
         )  # fmt: skip
 
+    def _outputs(self, n: int, state: np.ndarray, old: np.ndarray, reuse: bool) -> tuple:
+        """The (block, evidence counts, next states) the kernel writes: those of the tick
+        before the last one when ``reuse`` and this tick continues from the last one's block
+        (each array written every other tick), else new ones."""
+        spare, written = self._spare, self._written
+        going_on = reuse and written is not None and old is written[0]
+        self._spare = written if going_on else None
+        if going_on and spare is not None and len(spare[0]) == n and state is not spare[2]:
+            return spare
+        kc = self.kc
+        return np.empty((n, kc.W)), np.empty(n, dtype=np.int64), np.empty((n, 6))
+
     def tick(
-        self, state: np.ndarray, ref: Reference, t_s: float
+        self, state: np.ndarray, ref: Reference, t_s: float, reuse: bool = True
     ) -> tuple[np.ndarray, np.ndarray | None, bool]:
         """One tick from state (N, 6) toward reference ``ref`` at time t_s [s], from the held
         monitor state, whose successor it then holds (:attr:`effectiveness` its belief).
+
+        With ``reuse`` the arrays returned (and the held state's) are written into those of
+        the tick before the last one where this tick continues from the last one: they hold
+        until the next-but-one tick (False: new arrays).
 
         Returns:
             (the torques to command (N, 4) [N m], the states one control period later (None:
@@ -126,10 +147,14 @@ class Actuation:
         old, old_samples, previous, monitored = self._held
         period, decay, b2, mass, opts = self.consts
         kc = self.kc
-        block, samples, nxt, status = kc.act_kernel(
+        out = self._outputs(n, state, old, reuse)
+        block, samples, nxt = out
+        status = kc.act_kernel(
             state, pose, vel, acc, self.law, old, old_samples, previous, monitored, t_s,
-            period, decay, b2, mass, opts, self.k, self.dt_s, self.substeps,
+            period, decay, b2, mass, opts, self.k, self.dt_s, self.substeps, block, samples,
+            nxt,
         )  # fmt: skip
+        self._written = out
         tau = block[:, kc.TAU : kc.ETA]
         if status == kc.REALLOCATE:  # as WheelMonitor.step does, on the degraded worlds
             eta = block[:, kc.ETA : kc.GG]
@@ -151,7 +176,7 @@ class Actuation:
         """
         if ms is None or ms is not self._returned:  # (the last one returned is held already)
             self.hold(ms, state.shape[0])
-        tau, nxt, finite = self.tick(state, ref, t_s)
+        tau, nxt, finite = self.tick(state, ref, t_s, reuse=False)
         self._returned = self.monitor_state()
         return self._returned, tau, nxt, finite
 

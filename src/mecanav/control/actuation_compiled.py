@@ -6,7 +6,9 @@ monitor's :func:`mecanav.control.reallocation_compiled.observe_world` and the dy
 :func:`mecanav.model.compiled._rk4_row` — on the same numbers in the same order, so its results
 are theirs bit for bit; only the dispatch from Python happens once instead of three times.
 The wheel monitor's state between ticks is one float block per world (columns below) and its
-evidence count; the kernel writes a fresh block and never changes the one it reads.
+evidence count; the kernel writes the new block, counts and states into arrays the caller
+hands it (no array is then boxed for Python on return, about a microsecond apiece) and never
+changes the ones it reads.
 It is imported on first use, so importing the package does not load numba.
 """
 
@@ -37,9 +39,10 @@ def act_kernel(
     state: np.ndarray, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray, g: np.ndarray,
     old: np.ndarray, old_samples: np.ndarray, observe: bool, monitor: bool, t_s: float,
     period: float, decay: float, b2: float, mass: float, opts: np.ndarray, k: np.ndarray,
-    dt: float, substeps: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:  # fmt: skip
-    """Torques, the monitor's observation and the next state of every world.
+    dt: float, substeps: int, block: np.ndarray, samples: np.ndarray, nxt: np.ndarray,
+) -> int:  # fmt: skip
+    """Torques, the monitor's observation and the next state of every world, written into
+    ``block``, ``samples`` and ``nxt`` (none of them an input array).
 
     Args:
         state: (N, 6) states now.
@@ -55,14 +58,14 @@ def act_kernel(
         k: The robot's constants (:func:`mecanav.model.compiled.constants`).
         dt: RK4 step [s].
         substeps: RK4 steps per tick.
+        block: (N, W) the new block; samples: (N,) int64 the new evidence counts; nxt: (N, 6)
+            the next states (the states now where the status is :data:`REALLOCATE`).
 
     Returns:
-        (the new block (N, W), the new evidence counts (N,), the next states (N, 6), status:
-        :data:`OK`, :data:`REALLOCATE` or :data:`NOT_FINITE`).
+        The status: :data:`OK`, :data:`REALLOCATE` or :data:`NOT_FINITE`.
     """
     n = state.shape[0]
-    block = np.empty((n, W))
-    samples = old_samples.copy()
+    samples[:] = old_samples
     body, delivered, command = np.empty(3), np.empty(4), np.empty(3)
     fit, change = np.empty(4), np.empty(4)
     low = False
@@ -86,9 +89,9 @@ def act_kernel(
         if monitor:
             for j in range(4):
                 low = low or row[ETA + j] < 1.0
-    nxt = state.copy()
+    nxt[:] = state
     if low:
-        return block, samples, nxt, REALLOCATE
+        return REALLOCATE
     finite = True
     for i in range(n):
         srow = nxt[i]
@@ -97,7 +100,7 @@ def act_kernel(
             _rk4_row(srow, torque, dt, k)
         for j in range(6):
             finite = finite and math.isfinite(srow[j])
-    return block, samples, nxt, OK if finite else NOT_FINITE
+    return OK if finite else NOT_FINITE
 
 
 def warm() -> float:
@@ -117,6 +120,7 @@ def warm() -> float:
     act_kernel(
         np.zeros((1, 6)), z, z.copy(), z.copy(), controller_constants(BacksteppingGains(), params),
         old, np.zeros(1, dtype=np.int64), True, True, 0.0, period, decay, b2, mass, opts,
-        dyn.constants(params), 0.02, 1,
+        dyn.constants(params), 0.02, 1, np.empty((1, W)), np.empty(1, dtype=np.int64),
+        np.empty((1, 6)),
     )  # fmt: skip
     return time.perf_counter() - t0

@@ -234,6 +234,11 @@ class _Run:
         """The obstacles of the worlds stepped."""
         self.droppable = not batch.odometry and batch.faults is None
         """Whether arrived worlds may be taken out (:mod:`mecanav.sim.compaction`)."""
+        self.keeps = n < BUFFER_MIN_WORLDS
+        """Whether the recorder keeps the arrays it is handed (lists of ticks) instead of
+        copying them into its channels: the loop then hands it copies of the arrays the
+        tracker, the planner and the actuation hand over, which they may write again two
+        ticks later."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
@@ -310,23 +315,31 @@ class _Run:
             tau = self.controller.torque(self.state, out.reference)
             if b.monitor is not None:
                 self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
-        progress = np.full(self.n, t) if out.progress_s is None else out.progress_s
+        keeps, pose, progress = self.keeps, out.reference.pose, out.progress_s
+        if progress is None:
+            progress = np.full(self.n, t)
+        elif keeps:
+            progress = progress.copy()
         chans: dict[str, np.ndarray] = {
-            "ref": out.reference.pose, "command": tau, "mode": out.mode, "progress": progress,
+            "ref": pose.copy() if keeps else pose, "command": tau.copy() if keeps else tau,
+            "mode": out.mode, "progress": progress,
         }  # fmt: skip
         if tracks is not None:
+            tid, pos, vel, dirn = (
+                tracks.track_id, tracks.position_m, tracks.velocity_m_s, tracks.direction
+            )  # fmt: skip
+            if keeps:
+                tid, pos, vel, dirn = tid.copy(), pos.copy(), vel.copy(), dirn.copy()
             chans |= {
-                "track_id": tracks.track_id,
-                "track_pos": tracks.position_m,
-                "track_vel": tracks.velocity_m_s,
-                "track_dir": tracks.direction,
+                "track_id": tid, "track_pos": pos, "track_vel": vel, "track_dir": dirn,
                 "track_cov": _cov_channel(tracks.covariance, b.n_worlds),
-            }
+            }  # fmt: skip
         if b.odometry:
             chans["pose_est"] = self.pose_est
         if b.monitor is not None:
             holder = self.actuation if self.actuation is not None else self.monitor_state
-            chans["wheel_health"] = holder.effectiveness
+            eta = holder.effectiveness
+            chans["wheel_health"] = eta.copy() if keeps else eta
         return tau, chans
 
     def drop(self, keep: np.ndarray) -> None:
@@ -458,22 +471,24 @@ def _simulate(
     goal, last_corner = ref.goal_m, ref.last_corner_time_s
     reached = np.zeros(batch.n_worlds, dtype=bool)
     arrival = np.full(batch.n_worlds, n_ticks, dtype=int)
+    done = False  # (whether every world has arrived: only _arrivals marks arrivals)
     for k in range(n_ticks + 1):
         t = k * config.control_period_s
         if t >= last_corner:  # check: arrival of the state just integrated
-            _arrivals(loop, goal, config.goal_tolerance_m, k, reached, arrival)
+            done = _arrivals(loop, goal, config.goal_tolerance_m, k, reached, arrival)
         sensed = loop.sense(k, t)
         tau, decided = loop.decide(k, t)
+        state = loop.state.copy() if loop.keeps else loop.state  # (see _Run.keeps)
         if config.record and keep is not None:
             chans = {c: v for c, v in (sensed | decided).items() if c in keep}
-            loop.recorder.add(t, loop.rows, state=loop.state, **chans)
+            loop.recorder.add(t, loop.rows, state=state, **chans)
         elif config.record:
-            loop.recorder.add(t, loop.rows, state=loop.state, **sensed, **decided)
+            loop.recorder.add(t, loop.rows, state=state, **sensed, **decided)
         else:
-            loop.recorder.add(t, loop.rows, state=loop.state)
+            loop.recorder.add(t, loop.rows, state=state)
         if progress is not None:
             progress(t, horizon)
-        if reached.all() or k == n_ticks:
+        if done or k == n_ticks:
             break
         loop.integrate(k, tau)
         if not loop.checked:
@@ -486,10 +501,10 @@ def _simulate(
 def _arrivals(
     loop: _Run, goal: np.ndarray, tolerance_m: float, k: int, reached: np.ndarray,
     arrival: np.ndarray,
-) -> None:  # fmt: skip
+) -> bool:  # fmt: skip
     """Mark the worlds within the goal tolerance at tick k (their first such tick is their
     arrival), and take out of the run the worlds that arrived before tick k: their record
-    ends at their arrival tick."""
+    ends at their arrival tick. Returns whether every world has arrived."""
     xy = loop.state[:, :2]
     near = np.hypot(xy[:, 0] - goal[0], xy[:, 1] - goal[1]) < tolerance_m
     worlds = np.arange(len(reached)) if loop.rows is None else loop.rows
@@ -499,6 +514,7 @@ def _arrivals(
         keep = np.flatnonzero(~reached[worlds] | (arrival[worlds] == k))
         if compaction.should_drop(len(keep), loop.n):
             loop.drop(keep)
+    return bool(reached.all())
 
 
 def _check_finite(state: np.ndarray, t_s: float) -> None:

@@ -103,6 +103,11 @@ class CompiledTick:
         self._empty: dict[int, tuple[np.ndarray, ...]] = {}
         self._last: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]] | None = None
         """(float block, int block, their field views) of the last packed tick."""
+        self._spare: tuple[np.ndarray, ...] | None = None
+        """(float block, int block, mode, hold flag) the last packed tick read, which the next
+        one overwrites when it continues from the state the last one returned (None: none)."""
+        self._written: tuple[np.ndarray, ...] | None = None
+        """(float block, int block, mode, hold flag) the last packed tick wrote."""
         self._extra: tuple[np.ndarray, np.ndarray] | None = None
         """(a table's read-only radius column, its extra radius), kept while tables share it."""
 
@@ -172,9 +177,10 @@ class CompiledTick:
         out = PlannerOutput(Reference(pose, velocity, acc), u, mode.copy(), s.progress_s)
         return fields, out
 
-    def _blocks(self, s: Any) -> tuple[np.ndarray, np.ndarray]:
-        """State s as the packed kernel's (float block, int64 block): the blocks themselves
-        when every packed field of s is still the view of them the last tick returned."""
+    def _blocks(self, s: Any) -> tuple[np.ndarray, np.ndarray, bool]:
+        """State s as the packed kernel's (float block, int64 block, whether they are the
+        blocks the last tick wrote): the blocks themselves when every packed field of s is
+        still the view of them the last tick returned."""
         last = self._last
         if last is not None:
             fb, ib, (p, r, o, lat, held, vel, choice, order) = last
@@ -183,23 +189,31 @@ class CompiledTick:
                 and s.held_s is held and s.ref_velocity is vel and s.choice is choice
                 and s.order is order
             ):  # fmt: skip
-                return fb, ib
+                return fb, ib, True
         n = len(s.progress_s)
         fb, ib = np.zeros((n, kp.NF)), np.zeros((n, 2), dtype=np.int64)
         fb[:, kp.PROGRESS], fb[:, kp.RATE], fb[:, kp.OFFSET] = s.progress_s, s.rate, s.offset_m
         fb[:, kp.LATERAL], fb[:, kp.HELD] = s.lateral_m_s, s.held_s
         fb[:, kp.VEL : kp.VEL + 3] = s.ref_velocity
         ib[:, kp.CHOICE], ib[:, kp.ORDER] = s.choice, s.order
-        return fb, ib
+        return fb, ib, False
 
     def _packed_call(
         self, s: Any, inp: PlannerInput
     ) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
-        """:meth:`__call__` through the packed kernel (one span)."""
-        fprev, iprev = self._blocks(s)
-        fb, ib, mode, hold = kp.plan_packed(
-            fprev, iprev, _c(s.mode, I1), *self._inputs(inp, len(s.progress_s))
-        )
+        """:meth:`__call__` through the packed kernel (one span), written into the arrays of
+        the state before s when s is the state the last tick returned (so a state's arrays
+        hold until the next-but-one tick), else into new ones."""
+        n = len(s.progress_s)
+        fprev, iprev, going_on = self._blocks(s)
+        mode_in = _c(s.mode, I1)
+        out = self._spare if going_on else None
+        if out is None or out[2] is mode_in or out[3] is s.hold_offset:
+            out = (np.empty((n, kp.NF)), np.empty((n, 2), dtype=np.int64),
+                   np.empty(n, dtype=np.int8), np.empty(n, dtype=np.bool_))  # fmt: skip
+        fb, ib, mode, hold = out
+        kp.plan_packed(fprev, iprev, mode_in, *self._inputs(inp, n), fb, ib, mode, hold)
+        self._spare, self._written = (self._written if going_on else None), out
         velocity = fb[:, kp.VEL : kp.VEL + 3]
         views = (fb[:, kp.PROGRESS], fb[:, kp.RATE], fb[:, kp.OFFSET], fb[:, kp.LATERAL],
                  fb[:, kp.HELD], velocity, ib[:, kp.CHOICE], ib[:, kp.ORDER])  # fmt: skip

@@ -1,12 +1,13 @@
-"""The priority planner's kernel with its state packed: two blocks in, four arrays out.
+"""The priority planner's kernel with its state packed: two blocks in, four arrays written.
 
 :func:`plan_packed` is :func:`mecanav.planning.avoidance.priority_kernels.plan_batch` with the
 planner state's float fields in one (N, NF) block and its choice and order in one (N, 2) int64
 block, read and returned so: the worlds go through the same ``_plan_span`` on the same array
 types (the state's columns are copied into contiguous arrays first), so the numbers are
-``plan_batch``'s bit for bit, and a tick boxes four arrays for Python instead of thirteen.
-The new state's fields are then views of the returned blocks (columns below), which the next
-tick hands back as they are.
+``plan_batch``'s bit for bit. The new state and the tick's outputs are written into four
+arrays the caller hands over (so that no array is boxed for Python on return, about a
+microsecond apiece); the new state's fields are then views of those blocks (columns below),
+which the next tick hands back as they are.
 """
 
 from __future__ import annotations
@@ -27,13 +28,11 @@ CHOICE, ORDER = 0, 1
 @njit(cache=True)
 def plan_packed(fstate, istate, mode, ref, points, ts, pose, track_id, n_readings, position,
                 velocity, cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders,
-                prm, flg):  # fmt: skip
+                prm, flg, fblock, iblock, out_mode, out_hold):  # fmt: skip
     """One tick of N worlds from the packed state (fstate (N, NF), istate (N, 2) int64, mode
-    (N,) int8; the other arguments as ``plan_batch`` takes them).
-
-    Returns:
-        (float block (N, NF), int64 block (N, 2), mode (N,) int8, hold flag (N,) bool) of the
-        new state and this tick's reference.
+    (N,) int8; the arguments up to ``flg`` as ``plan_batch`` takes them), written into the
+    float block (N, NF), the int64 block (N, 2), the mode (N,) int8 and the hold flag (N,)
+    bool of the new state and this tick's reference (none of them an input array).
     """
     n = fstate.shape[0]
     outs = _outputs(n)
@@ -44,10 +43,9 @@ def plan_packed(fstate, istate, mode, ref, points, ts, pose, track_id, n_reading
         ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges, mount,
         pointing, cand_rate, cand_lat, orders, prm, flg, outs,
     )  # fmt: skip
-    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
-    fblock = np.empty((n, NF))
-    iblock = np.empty((n, 2), dtype=np.int64)
+    out_f, new_mode, out_choice, out_order, out_held, new_hold, out_ref, out_u = outs
     for w in range(n):
+        out_mode[w], out_hold[w] = new_mode[w], new_hold[w]
         for j in range(4):
             fblock[w, j] = out_f[w, j]
         fblock[w, HELD] = out_held[w]
@@ -55,4 +53,3 @@ def plan_packed(fstate, istate, mode, ref, points, ts, pose, track_id, n_reading
             fblock[w, POSE + j] = out_ref[w, j]
         fblock[w, U], fblock[w, U + 1] = out_u[w, 0], out_u[w, 1]
         iblock[w, CHOICE], iblock[w, ORDER] = out_choice[w], out_order[w]
-    return fblock, iblock, out_mode, out_hold

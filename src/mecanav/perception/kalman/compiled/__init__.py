@@ -59,7 +59,13 @@ from mecanav.perception.kalman.compiled.update import kalman_update, kalman_upda
 from mecanav.perception.kalman.extent import Extent, Fit
 from mecanav.perception.kalman.motion import Motion, init_motion
 from mecanav.perception.kalman.options import KalmanOptions
-from mecanav.perception.kalman.packed import PackedState, blocks_of, constant_blocks, pack
+from mecanav.perception.kalman.packed import (
+    PackedState,
+    blocks_of,
+    constant_blocks,
+    offsets,
+    pack,
+)
 from mecanav.perception.kalman.state import KalmanState
 from mecanav.perception.kalman.tracker import _coast
 from mecanav.perception.tracks import Tracks, readonly, track_table
@@ -95,6 +101,12 @@ class KernelData:
     """The packed tick's constant blocks by (layout, state shape)."""
     last_packed: tuple | None = None
     """(layout, shape, blocks) of the latest packed tick, found again by identity."""
+    ring: tuple | None = None
+    """(shape, spare, latest) of the packed ticks' double buffer: ``latest`` the blocks the
+    last tick wrote ((writable, read-only) block tuples), ``spare`` those it read (None:
+    none to write into), which the next tick overwrites when it continues from ``latest``."""
+    q: tuple[float, float, np.ndarray] | None = None
+    """(dt [s], process noise, :func:`_q`) of the last packed tick."""
 
     @classmethod
     def of(cls, cfg: KalmanOptions, min_speed_m_s: float) -> KernelData:
@@ -216,6 +228,11 @@ def update_packed(
     for a state :func:`~mecanav.perception.kalman.packed.packable` or packed by this
     tracker's ``data``.
 
+    The kernel writes into blocks allocated once: a tick that continues from the state the
+    last one returned overwrites the blocks of that state's predecessor (two block sets in
+    turn), any other tick writes into new blocks. A state's arrays (and its table's) so hold
+    until the update after the next one; keep copies of what must outlive that.
+
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
@@ -225,14 +242,35 @@ def update_packed(
     t_pred = state.t_pred_s
     dt = 0.0 if math.isnan(t_pred) else t_s - t_pred
     cf, ci = data.packed_constants(inp.readings.layout, shape, cfg)
-    out = tick(
-        *blocks, cf, ci, kernel_array(r), kernel_array(fired, np.bool_),
-        kernel_array(inp.pose_est), kernel_array(inp.path_dir), t_s, dt,
-        _q(dt, cfg.process_noise_m2_s3),
+    q = data.q
+    if q is None or q[0] != dt or q[1] != cfg.process_noise_m2_s3:
+        q = data.q = (dt, cfg.process_noise_m2_s3, _q(dt, cfg.process_noise_m2_s3))
+    ring = data.ring
+    going_on = ring is not None and ring[0] == shape and blocks is ring[2][1]
+    out = ring[1] if going_on else None
+    if out is None:
+        out = _new_blocks(shape)
+    t_new = tick(
+        *blocks, *out[0], cf, ci, kernel_array(r), kernel_array(fired, np.bool_),
+        kernel_array(inp.pose_est), kernel_array(inp.path_dir), t_s, dt, q[2],
     )  # fmt: skip
-    for a in out:
+    data.ring = (shape, ring[2] if going_on else None, out)
+    return PackedState.of(out[1], shape, t_s, t_new, data)
+
+
+def _new_blocks(shape: tuple[int, int, int]) -> tuple[tuple, tuple]:
+    """Four blocks for packed states of ``shape``: (the writable blocks, read-only views of
+    them)."""
+    o = offsets(*shape)
+    w = tuple(np.empty(o[b, -1], dtype=d) for b, d in enumerate(_BLOCK_TYPES))
+    views = tuple(a.view() for a in w)
+    for a in views:
         a.flags.writeable = False
-    return PackedState.of(out, shape, t_s, float(out[0][1]), data)
+    return w, views
+
+
+_BLOCK_TYPES = (np.float64, np.int64, np.bool_, np.int8)
+"""The packed state's blocks' dtypes, in order."""
 
 
 def state_tracks(

@@ -14,7 +14,10 @@ The state is four flat blocks, one per type (float64, int64, bool, int8): each f
 contiguous segment of its block, at the offsets
 :func:`mecanav.perception.kalman.packed.offsets` gives (the segment numbers below, which that
 module repeats), so a field is a C-contiguous view of its block. The kernel reads the previous blocks
-(read-only) and returns four fresh ones holding the new state and its table.
+(read-only) and writes the new state and its table into four blocks the caller hands it (of the
+lengths :func:`mecanav.perception.kalman.packed.offsets` gives, none of them a previous block),
+returning nothing but the new prediction time: arrays a kernel returns are each boxed for
+Python, at about a microsecond apiece, which one world's tick notices.
 """
 
 from __future__ import annotations
@@ -193,11 +196,14 @@ def _constants(cf, ci):
 
 
 @njit(cache=True)
-def tick(fb0, ib0, bb0, db0, cf, ci, ranges, fired, pose, path, t_s, dt, q):
-    """One tick of N worlds from the packed state (fb0, ib0, bb0, db0, read only).
+def tick(fb0, ib0, bb0, db0, fb, ib, bb, db, cf, ci, ranges, fired, pose, path, t_s, dt, q):
+    """One tick of N worlds from the packed state (fb0, ib0, bb0, db0, read only), written
+    into fb, ib, bb, db (whatever they held before is overwritten).
 
     Args:
         fb0, ib0, bb0, db0: The state's blocks.
+        fb, ib, bb, db: The new state's blocks (float64, int64, bool, int8), as long as the
+            state's and none of them one of its blocks.
         cf, ci: The tracker's constants for this layout and shape (:func:`_constants`): the
             blocks' offsets, the track timeout [s], the assumed obstacle radius [m], the
             filter's constants, locus nodes and sensor frame, the fits' and the moving fits'
@@ -209,14 +215,14 @@ def tick(fb0, ib0, bb0, db0, cf, ci, ranges, fired, pose, path, t_s, dt, q):
             and q its process noise terms (``_q``).
 
     Returns:
-        The new state's blocks (float, int64, bool, int8), its table in their table segments.
+        The new state's prediction time [s] (its time, or the previous prediction's where no
+        sensor fired); the new state and its table are in fb, ib, bb, db.
     """
     off, cap, pts, timeout, r0, mount_radius, k, nodes, frame, p, pm, mount, pointing = _constants(
         cf, ci
     )
     n = ranges.shape[0]
-    fb, ib = np.empty(off[FLOAT, -1]), np.zeros(off[INT, -1], dtype=np.int64)
-    bb, db = np.zeros(off[BOOL, -1], dtype=np.bool_), np.zeros(off[INT8, -1], dtype=np.int8)
+    ib[:], bb[:], db[:] = 0, False, 0  # (as the fresh blocks of zeros they once were)
     arrays, fired_any = _filter(fb0, ib0, off, n, cap, ranges, fired, pose, path, t_s, dt, q,
                                 timeout, k, nodes, frame)  # fmt: skip
     tid, x, P, birth, seen, nread, next_id = arrays
@@ -234,4 +240,4 @@ def tick(fb0, ib0, bb0, db0, cf, ci, ranges, fired, pose, path, t_s, dt, q):
     predicted = not fired_any and dt > 0.0  # (after an update the prediction is current)
     _table(fb, ib, bb, db, off, n, cap, tid, x, P, birth, path, t_s, dt, q, predicted, held, r0, k,
            p)  # fmt: skip
-    return fb, ib, bb, db
+    return fb[1]
