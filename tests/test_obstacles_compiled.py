@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from mecanav.world.obstacles import ObstacleField, ObstacleSpec, obstacle_states
+from mecanav.world.obstacles import (
+    ObstacleField,
+    ObstacleSpec,
+    obstacle_states,
+    obstacle_states_at,
+)
 
 WORLDS = [
     [
@@ -45,3 +50,14 @@ def test_compiled_states_of_a_world_do_not_depend_on_the_batch() -> None:
         p1, v1 = obstacle_states(ObstacleField.from_specs([world]), 7.3, compiled=True)
         np.testing.assert_array_equal(pos[i, : len(world)], p1[0])
         np.testing.assert_array_equal(vel[i, : len(world)], v1[0])
+
+
+def test_states_at_many_times_equal_the_calls_one_time_each() -> None:
+    field = ObstacleField.from_specs(WORLDS)
+    times = [k * 0.02 for k in range(300)] + [-3.7, 1e4]
+    for compiled in (True, False):
+        pos, vel = obstacle_states_at(field, times, compiled)
+        assert pos.shape == (len(times), 4, 3, 2) == vel.shape
+        for m, t in enumerate(times):
+            p1, v1 = obstacle_states(field, t, compiled)
+            assert pos[m].tobytes() == p1.tobytes() and vel[m].tobytes() == v1.tobytes()

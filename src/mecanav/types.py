@@ -7,8 +7,22 @@ and export can all use it without importing each other.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
+
+T = TypeVar("T")
+
+
+def built(cls: type[T], **fields: Any) -> T:
+    """An instance of the frozen dataclass ``cls`` with these fields, made without its
+    ``__init__``, which sets each field through ``object.__setattr__`` (a microsecond or more
+    per instance, which a one-world tick building several notices). Only for classes without
+    ``__post_init__`` or slots; a field left out reads its class default."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
 
 MODES = ("tracking", "avoiding", "returning", "stopped", "stalled")
 """Planner mode names; a recorded mode is stored as its index into this tuple (int8)."""

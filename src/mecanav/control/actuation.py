@@ -69,6 +69,9 @@ class Actuation:
         """The monitor state :meth:`step` last returned (its block is the one held)."""
         self._written: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         """(block, evidence counts, next states) the last :meth:`tick` wrote."""
+        self._ready_refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        """The last few references (pose, velocity, acceleration) found to be the kernel's
+        arrays as they are, by the id of the pose (kept, so the id is its own)."""
         self._spare: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         """What the tick before it wrote, which the next tick overwrites when it continues
         from the block the last one wrote (None: the next tick writes new arrays)."""
@@ -110,6 +113,11 @@ class Actuation:
             block[:, kc.DET : kc.W],
         )  # fmt: skip
 
+    def _known(self, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> bool:
+        """Whether these reference arrays are among the last few found ready as they are."""
+        kept = self._ready_refs.get(id(pose))
+        return kept is not None and kept[0] is pose and kept[1] is vel and kept[2] is acc
+
     def _outputs(self, n: int, state: np.ndarray, old: np.ndarray, reuse: bool) -> tuple:
         """The (block, evidence counts, next states) the kernel writes: those of the tick
         before the last one when ``reuse`` and this tick continues from the last one's block
@@ -139,11 +147,17 @@ class Actuation:
         """
         assert self._held is not None, "hold() a monitor state first"
         n = state.shape[0]
-        if not _ready(n, 6, state):
+        written = self._written
+        if (written is None or state is not written[2]) and not _ready(n, 6, state):
             state = self.kernel_array(state, 6)
         pose, vel, acc = ref.pose, ref.velocity, ref.acceleration
-        if not _ready(n, 3, pose, vel, acc):
-            pose, vel, acc = self._rows(pose, n), self._rows(vel, n), self._rows(acc, n)
+        if not self._known(pose, vel, acc):
+            if not _ready(n, 3, pose, vel, acc):
+                pose, vel, acc = self._rows(pose, n), self._rows(vel, n), self._rows(acc, n)
+            else:  # (the planner's views of the blocks it writes in turn come again)
+                if len(self._ready_refs) >= 4:
+                    self._ready_refs.clear()
+                self._ready_refs[id(pose)] = (pose, vel, acc)
         old, old_samples, previous, monitored = self._held
         period, decay, b2, mass, opts = self.consts
         kc = self.kc

@@ -55,8 +55,11 @@ from mecanav.sim.faults import (
     wheel_factors,
 )
 from mecanav.sim.recording import BUFFER_MIN_WORLDS, Recorder, Recording
-from mecanav.types import Reference
-from mecanav.world.obstacles import ObstacleField, obstacle_states
+from mecanav.types import Reference, built
+from mecanav.world.obstacles import ObstacleField, obstacle_states, obstacle_states_at
+
+FRAMES_AHEAD = 64
+"""Ticks of obstacle positions a small batch's run makes in one kernel call."""
 
 
 @dataclass(frozen=True)
@@ -160,6 +163,11 @@ def _rows(a: np.ndarray, k: int, n: int) -> np.ndarray:
 
 def _tick_reference(plan: Reference, k: int, n: int) -> Reference:
     """Row k of a precomputed (read-only) reference, broadcast to N worlds."""
+    if n == 1:
+        return built(
+            Reference, pose=plan.pose[k : k + 1], velocity=plan.velocity[k : k + 1],
+            acceleration=plan.acceleration[k : k + 1],
+        )  # fmt: skip
     return Reference(
         _rows(plan.pose, k, n), _rows(plan.velocity, k, n), _rows(plan.acceleration, k, n)
     )
@@ -207,7 +215,14 @@ class _Run:
         """The track table of the last decide phase (the tracker's state since then)."""
         self.health_state = batch.health.init(n) if batch.health is not None else None
         self.recorder = Recorder(n_ticks + 1)
+        self.n_ticks = n_ticks
+        """The run's last tick."""
+        self.frames: tuple | None = None
+        """(first tick, end tick, obstacles, times, positions, velocities) of the obstacle
+        frames made ahead (:meth:`_obstacles_at`)."""
         self.steps = 0
+        self.substeps = config.substeps
+        """Dynamics steps per control tick."""
         self.compiled = config.kernels == "compiled"
         self.controller = with_kernels(batch.controller, self.compiled)
         self.all_ok = True
@@ -246,11 +261,14 @@ class _Run:
         obstacles = self.obstacles
         if obstacles is None:
             return out
-        centres, velocities = obstacle_states(obstacles, t, self.compiled)
+        centres, velocities = self._obstacles_at(k, t, obstacles)
         out["obstacles"] = centres
         if b.sensor is None:
             return out
-        world = WorldSnapshot(t, centres, velocities, obstacles.radius_m, obstacles.active)
+        world = built(
+            WorldSnapshot, t_s=t, centres_m=centres, velocities_m_s=velocities,
+            radii_m=obstacles.radius_m, active=obstacles.active,
+        )  # fmt: skip
         t_prev = -1.0 if k == 0 else (k - 1) * self.cfg.control_period_s
         pose = self.state[:, :3]
         readings = b.sensor.read(pose, world, self.seeds, k, t_prev, t)
@@ -262,9 +280,30 @@ class _Run:
         self.readings = readings
         out |= readings.channels()
         if b.tracker is not None:
-            inp = TrackerInput(t, readings, world, pose, self.pose_est, self.path_dir)
+            inp = built(
+                TrackerInput, t_s=t, readings=readings, world=world, pose=pose,
+                pose_est=self.pose_est, path_dir=self.path_dir,
+            )  # fmt: skip
             self.tracker_state = b.tracker.update(self.tracker_state, inp)
         return out
+
+    def _obstacles_at(
+        self, k: int, t: float, obstacles: ObstacleField
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The obstacles' (N, K, 2) positions and velocities at tick k, time t: for a small
+        batch on the kernels, rows of frames made :data:`FRAMES_AHEAD` ticks at a time in one
+        kernel call (the same numbers), else made now."""
+        if not (self.compiled and self.keeps):
+            return obstacle_states(obstacles, t, self.compiled)
+        fr = self.frames
+        if fr is None or fr[2] is not obstacles or not fr[0] <= k < fr[1]:
+            end = min(k + FRAMES_AHEAD, self.n_ticks + 1)
+            times = [j * self.cfg.control_period_s for j in range(k, end)]
+            fr = self.frames = (k, end, obstacles, times,
+                                *obstacle_states_at(obstacles, times, True))  # fmt: skip
+        if fr[3][k - fr[0]] != t:  # (a time off the tick grid)
+            return obstacle_states(obstacles, t, True)
+        return fr[4][k - fr[0]], fr[5][k - fr[0]]
 
     def _faulty(self, readings: Readings, t: float) -> Readings:
         """The readings as the faulty sensors give them; a dead sensor's are invalid."""
@@ -296,17 +335,13 @@ class _Run:
         b = self.b
         tracks = b.tracker.tracks(self.tracker_state) if b.tracker is not None else None
         self.tracks = tracks
-        inp = PlannerInput(
-            t_s=t,
-            pose=self.pose_est,
-            velocity=self.state[:, 3:],
-            base=_tick_reference(self.base, k, self.n),
-            base_dir=_rows(self.base_dir, k, self.n),
-            tracks=tracks,
-            ranges=self.last_ranges if b.sensor is not None else None,
-            readings=self.readings,
-            sensor_ok=self.sensor_ok,
-        )
+        n = self.n
+        inp = built(
+            PlannerInput, t_s=t, pose=self.pose_est, velocity=self.state[:, 3:],
+            base=_tick_reference(self.base, k, n), base_dir=_rows(self.base_dir, k, n),
+            tracks=tracks, ranges=self.last_ranges if b.sensor is not None else None,
+            readings=self.readings, sensor_ok=self.sensor_ok,
+        )  # fmt: skip
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
         if self.actuation is not None:
@@ -367,12 +402,14 @@ class _Run:
 
     def integrate(self, k: int, tau: np.ndarray) -> None:
         """Dynamics (and odometry) over one control period with torques held."""
-        b, dt, compiled = self.b, self.cfg.dt_s, self.cfg.kernels == "compiled"
         self.checked = False
         if self.next_state is not None:  # integrated by the decide phase's actuation
             self.state, self.next_state, self.checked = self.next_state, None, self.finite
             self.pose_est = self.state[:, :3]
-        elif not b.odometry and (b.faults is None or not b.faults.has_wheel_faults):
+            self.steps += self.substeps
+            return
+        b, dt, compiled = self.b, self.cfg.dt_s, self.compiled
+        if not b.odometry and (b.faults is None or not b.faults.has_wheel_faults):
             self.state = dynamics.advance(
                 self.state, tau, dt, self.cfg.substeps, b.params, compiled
             )

@@ -47,13 +47,11 @@ def _patrol(f, i, j, t, pos, vel):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def states(f, t):  # pragma: no cover - compiled
-    """Positions and velocities (N, K, 2) at time t of the field's arrays ``f`` (see
-    :func:`field_arrays`); NaN in inactive slots."""
+def _into(f, t, pos, vel):  # pragma: no cover - compiled
+    """Positions and velocities (N, K, 2) at time t of the field's arrays ``f`` written into
+    pos, vel; NaN in inactive slots."""
     active, kind, position, velocity, acceleration, cap_time = f[0], f[1], f[2], f[3], f[4], f[5]
     n, k = active.shape
-    pos = np.empty((n, k, 2))
-    vel = np.empty((n, k, 2))
     for i in range(n):
         for j in range(k):
             if not active[i, j]:
@@ -70,6 +68,27 @@ def states(f, t):  # pragma: no cover - compiled
                         position[i, j, c] + v0 * te + 0.5 * acc * te**2 + v_end * (t - te)
                     )
                     vel[i, j, c] = v_end
+
+
+@numba.njit(cache=True)
+def states(f, t):  # pragma: no cover - compiled
+    """Positions and velocities (N, K, 2) at time t of the field's arrays ``f`` (see
+    :func:`field_arrays`); NaN in inactive slots."""
+    n, k = f[0].shape
+    pos = np.empty((n, k, 2))
+    vel = np.empty((n, k, 2))
+    _into(f, t, pos, vel)
+    return pos, vel
+
+
+@numba.njit(cache=True)
+def states_at(f, ts):  # pragma: no cover - compiled
+    """:func:`states` at each time of ``ts`` (T,): positions and velocities (T, N, K, 2)."""
+    n, k = f[0].shape
+    pos = np.empty((len(ts), n, k, 2))
+    vel = np.empty((len(ts), n, k, 2))
+    for m in range(len(ts)):
+        _into(f, ts[m], pos[m], vel[m])
     return pos, vel
 
 
@@ -104,11 +123,26 @@ def obstacle_states_compiled(field: ObstacleField, t: float) -> tuple[np.ndarray
     return states(held[1], float(t))
 
 
+def obstacle_states_at_compiled(
+    field: ObstacleField, times: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`obstacle_states_compiled` at each time of ``times`` (T,) [s], in one call:
+    (positions, velocities) (T, N, K, 2), row m equal bit for bit to the call at times[m]."""
+    held = _ARRAYS.get(id(field))
+    if held is None or held[0] is not field:
+        if len(_ARRAYS) > 8:
+            _ARRAYS.clear()
+        held = _ARRAYS[id(field)] = (field, field_arrays(field))
+    return states_at(held[1], np.ascontiguousarray(times, dtype=np.float64))
+
+
 def warm() -> float:
     """Compile (or load from the disk cache) the obstacle kernel; returns the seconds it took."""
     from mecanav.world.obstacles import ObstacleSpec
 
     t0 = time.perf_counter()
     specs = [[ObstacleSpec(radius_m=0.15, waypoints_m=((0.0, 0.0), (1.0, 0.0)), speed_m_s=0.2)]]
-    obstacle_states_compiled(ObstacleField.from_specs(specs), 1.0)
+    field = ObstacleField.from_specs(specs)
+    obstacle_states_compiled(field, 1.0)
+    obstacle_states_at_compiled(field, np.array([0.0, 1.0]))
     return time.perf_counter() - t0

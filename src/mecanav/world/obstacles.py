@@ -405,6 +405,20 @@ def obstacle_states(
     return np.where(inactive, np.nan, pos), np.where(inactive, np.nan, vel)
 
 
+def obstacle_states_at(
+    field: ObstacleField, times: list[float], compiled: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`obstacle_states` at each of the times (T,) [s], one for every world: positions
+    and velocities (T, N, K, 2), row m equal bit for bit to ``obstacle_states(field,
+    times[m], compiled)`` (by the kernel in one call, or by the formulas time after time)."""
+    if compiled:
+        from mecanav.world.compiled import obstacle_states_at_compiled
+
+        return obstacle_states_at_compiled(field, np.array(times, dtype=float))
+    rows = [obstacle_states(field, t) for t in times]
+    return np.stack([p for p, _ in rows]), np.stack([v for _, v in rows])
+
+
 def centre_distances(
     robot_xy: np.ndarray, field: ObstacleField, positions: np.ndarray
 ) -> np.ndarray:

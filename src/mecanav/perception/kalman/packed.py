@@ -27,6 +27,7 @@ from mecanav.perception.kalman.extent import N_SUMS, Extent, Fit
 from mecanav.perception.kalman.motion import N_REC, Motion
 from mecanav.perception.kalman.state import KalmanState
 from mecanav.perception.tracks import Tracks
+from mecanav.types import built
 
 PACKED_MAX_WORLDS = 16
 """Batches of fewer worlds than this take the packed tick. At 16 worlds and more the moving
@@ -249,8 +250,27 @@ def _table_spec(shape: tuple[int, int, int]) -> list[tuple[int, int, int, tuple[
     return out
 
 
+_COLUMNS: dict[int, tuple[tuple, list[np.ndarray]]] = {}
+"""The table's column views by (the id of) the blocks they view: (blocks, views), kept for
+the few block sets the packed ticks write in turn."""
+
+
 def packed_table(state: PackedState) -> Tracks:
-    """The track table of a packed state (read-only views of its blocks)."""
+    """The track table of a packed state (read-only views of its blocks, new objects at
+    every call: a view of a block the ticks write again is not the same array later)."""
     d = state.__dict__
     blocks = d["_packed"]
-    return Tracks(*[blocks[b][lo:hi].reshape(sh) for b, lo, hi, sh in _table_spec(d["_shape"])])
+    kept = _COLUMNS.get(id(blocks))
+    if kept is None or kept[0] is not blocks:
+        if len(_COLUMNS) >= 8:
+            _COLUMNS.clear()
+        spec = _table_spec(d["_shape"])
+        kept = _COLUMNS[id(blocks)] = (
+            blocks, [blocks[b][lo:hi].reshape(sh) for b, lo, hi, sh in spec]
+        )  # fmt: skip
+    c = kept[1]
+    return built(
+        Tracks, track_id=c[0].view(), position_m=c[1].view(), velocity_m_s=c[2].view(),
+        covariance=c[3].view(), age_s=c[4].view(), n_readings=c[5].view(),
+        last_seen_s=c[6].view(), direction=c[7].view(), radius_m=c[8].view(),
+    )  # fmt: skip

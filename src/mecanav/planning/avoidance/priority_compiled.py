@@ -16,7 +16,7 @@ from mecanav.planning.avoidance import priority_kernels as k
 from mecanav.planning.avoidance import priority_packed as kp
 from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
 from mecanav.threads import MIN_WORLDS, spans
-from mecanav.types import Reference
+from mecanav.types import Reference, built
 
 PACKED_MAX_WORLDS = 64
 """Batches this large take ``plan_batch`` even on one span: the packed tick saves Python per
@@ -209,19 +209,30 @@ class CompiledTick:
         mode_in = _c(s.mode, I1)
         out = self._spare if going_on else None
         if out is None or out[2] is mode_in or out[3] is s.hold_offset:
-            out = (np.empty((n, kp.NF)), np.empty((n, 2), dtype=np.int64),
-                   np.empty(n, dtype=np.int8), np.empty(n, dtype=np.bool_))  # fmt: skip
-        fb, ib, mode, hold = out
+            out = _new_outputs(n)
+        fb, ib, mode, hold, views, ref_views = out
         kp.plan_packed(fprev, iprev, mode_in, *self._inputs(inp, n), fb, ib, mode, hold)
         self._spare, self._written = (self._written if going_on else None), out
-        velocity = fb[:, kp.VEL : kp.VEL + 3]
-        views = (fb[:, kp.PROGRESS], fb[:, kp.RATE], fb[:, kp.OFFSET], fb[:, kp.LATERAL],
-                 fb[:, kp.HELD], velocity, ib[:, kp.CHOICE], ib[:, kp.ORDER])  # fmt: skip
         self._last = (fb, ib, views)
-        p, r, o, lat, held, _, choice, order = views
+        p, r, o, lat, held, velocity, choice, order = views
         fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)
-        ref = Reference(fb[:, kp.POSE : kp.POSE + 3], velocity, fb[:, kp.ACC : kp.ACC + 3])
-        return fields, PlannerOutput(ref, fb[:, kp.U : kp.U + 2], mode.copy(), s.progress_s)
+        pose, acc, u = ref_views
+        ref = built(Reference, pose=pose, velocity=velocity, acceleration=acc)
+        out = built(PlannerOutput, reference=ref, path_dir=u, mode=mode.copy(),
+                    progress_s=s.progress_s)  # fmt: skip
+        return fields, out
+
+
+def _new_outputs(n: int) -> tuple:
+    """What the packed tick of N worlds writes — float block, int64 block, mode, hold flag —
+    and, made once, the views of the blocks: the state's (progress, rate, offset, lateral
+    speed, hold time, reference velocity, choice, order) and the reference pose, acceleration
+    and path direction."""
+    fb, ib = np.empty((n, kp.NF)), np.empty((n, 2), dtype=np.int64)
+    views = (fb[:, kp.PROGRESS], fb[:, kp.RATE], fb[:, kp.OFFSET], fb[:, kp.LATERAL],
+             fb[:, kp.HELD], fb[:, kp.VEL : kp.VEL + 3], ib[:, kp.CHOICE], ib[:, kp.ORDER])  # fmt: skip
+    ref_views = (fb[:, kp.POSE : kp.POSE + 3], fb[:, kp.ACC : kp.ACC + 3], fb[:, kp.U : kp.U + 2])
+    return fb, ib, np.empty(n, dtype=np.int8), np.empty(n, dtype=np.bool_), views, ref_views
 
 
 def warm() -> float:

@@ -105,8 +105,6 @@ class KernelData:
     """(shape, spare, latest) of the packed ticks' double buffer: ``latest`` the blocks the
     last tick wrote ((writable, read-only) block tuples), ``spare`` those it read (None:
     none to write into), which the next tick overwrites when it continues from ``latest``."""
-    q: tuple[float, float, np.ndarray] | None = None
-    """(dt [s], process noise, :func:`_q`) of the last packed tick."""
 
     @classmethod
     def of(cls, cfg: KalmanOptions, min_speed_m_s: float) -> KernelData:
@@ -242,9 +240,6 @@ def update_packed(
     t_pred = state.t_pred_s
     dt = 0.0 if math.isnan(t_pred) else t_s - t_pred
     cf, ci = data.packed_constants(inp.readings.layout, shape, cfg)
-    q = data.q
-    if q is None or q[0] != dt or q[1] != cfg.process_noise_m2_s3:
-        q = data.q = (dt, cfg.process_noise_m2_s3, _q(dt, cfg.process_noise_m2_s3))
     ring = data.ring
     going_on = ring is not None and ring[0] == shape and blocks is ring[2][1]
     out = ring[1] if going_on else None
@@ -252,7 +247,8 @@ def update_packed(
         out = _new_blocks(shape)
     t_new = tick(
         *blocks, *out[0], cf, ci, kernel_array(r), kernel_array(fired, np.bool_),
-        kernel_array(inp.pose_est), kernel_array(inp.path_dir), t_s, dt, q[2],
+        kernel_array(inp.pose_est), kernel_array(inp.path_dir), t_s, dt,
+        _q(dt, cfg.process_noise_m2_s3),
     )  # fmt: skip
     data.ring = (shape, ring[2] if going_on else None, out)
     return PackedState.of(out[1], shape, t_s, t_new, data)
