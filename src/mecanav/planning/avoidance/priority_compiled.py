@@ -91,6 +91,11 @@ class CompiledTick:
         flg[k.F_TANGENT] = ref.heading == "tangent"
         self.prm, self.flg = prm, flg
         self.extra_radius = planner.extra_radius
+        self.reported = planner.track_radius
+        """Whether the planner widens a track by its reported radius (else it never does:
+        :meth:`PriorityPlanner.extra_radius` is then zeros)."""
+        self._zero_extra: np.ndarray | None = None
+        """The zeros :meth:`_extra_radius` hands over when the planner takes no radii."""
         self.flg_blind = flg.copy()  # a tick without sonar ranges
         self.flg[k.F_SONAR] = layout is not None
         self.ref, self.points = ref.packed(), _c(ref.points_m, np.float64)
@@ -125,6 +130,11 @@ class CompiledTick:
         """The planner's extra radius of table ``tr`` (N, T) [m], read-only; the last one again
         while the tables hand over the same read-only radius column (the tracker keeps it until
         a track is born, ends or its size fit changes)."""
+        if not self.reported:  # zeros of the table's shape, whatever it holds
+            zeros = self._zero_extra
+            if zeros is None or zeros.shape != tr.track_id.shape:
+                zeros = self._zero_extra = _r(self.extra_radius(tr), F8)
+            return zeros
         radius, kept = getattr(tr, "radius_m", None), self._extra
         if kept is not None and kept[0] is radius and not radius.flags.writeable:
             return kept[1]
