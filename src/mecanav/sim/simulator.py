@@ -318,13 +318,14 @@ class _Run:
     def _checked(self, readings: Readings, t: float) -> tuple[Readings, np.ndarray]:
         """The health monitor's verdict on this tick's readings, and the trusted readings."""
         b = self.b
-        if readings.fired.any() or readings.invalid is not None:
+        # (count_nonzero: any() and all() of a small bool array at a third of their cost)
+        if np.count_nonzero(readings.fired) or readings.invalid is not None:
             # the tracker has not been updated since the last decide: its table is still that one
             self.health_state = b.health.step(
                 self.health_state, readings, self.pose_est, self.tracks, t
             )
             self.sensor_ok = self.health_state.ok
-            self.all_ok = bool(self.sensor_ok.all())
+            self.all_ok = np.count_nonzero(self.sensor_ok) == self.sensor_ok.size
         ok = self.health_state.ok if self.sensor_ok is None else self.sensor_ok
         if not self.all_ok:
             readings = trusted_readings(readings, ok)
