@@ -152,9 +152,19 @@ def test_packed_state_reads_pickles_and_rebuilds() -> None:
         packed.update(state, dataclasses.replace(inp, t_s=inp.t_s - 1.0))
 
 
-def test_packed_ticks_write_two_block_sets_in_turn() -> None:
+def test_packed_ticks_write_new_blocks_unless_told_to_reuse() -> None:
+    packed, _ = _trackers()
+    inputs = scene(30, packed.context.sensor)
+    states = [packed.init(3)]
+    for inp in inputs:
+        states.append(packed.update(states[-1], inp))
+    bases = [s.__dict__["_packed"][0].base for s in states[1:]]
+    assert len({id(b) for b in bases}) == len(bases)  # a history kept holds
+
+
+def test_packed_ticks_told_to_reuse_write_two_block_sets_in_turn() -> None:
     packed, staged = _trackers()
-    inputs = scene(80, packed.context.sensor)
+    inputs = [dataclasses.replace(inp, reuse=True) for inp in scene(80, packed.context.sensor)]
     sa, sb = packed.init(3), staged.init(3)
     blocks = []
     for inp in inputs[:60]:

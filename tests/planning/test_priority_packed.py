@@ -22,8 +22,7 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
 def _run(method: str, n: int, packed: bool, perturb: bool = False) -> list[tuple]:
     """(state, output) of every tick of the check problem, through the packed tick or not;
     with ``perturb`` every fifth state is rebuilt with a changed offset (a state that is not
-    the last tick's blocks). Copies are kept: the packed tick writes into the arrays of the
-    state before the one it continues from."""
+    the last tick's blocks)."""
     problem = check_problem(n_worlds=n, n_ticks=40, seed=4)
     planner = make_planner(method, {"kernel": "numba"}, problem.context)
     planner._compiled.packed = packed
@@ -32,7 +31,7 @@ def _run(method: str, n: int, packed: bool, perturb: bool = False) -> list[tuple
         if perturb and i % 5 == 4:
             state = dataclasses.replace(state, offset_m=state.offset_m + 0.01)
         state, o = planner.plan(state, inp)
-        out.append(copy.deepcopy((state, o)))
+        out.append((state, o))
     return out
 
 
@@ -62,18 +61,18 @@ def test_the_packed_tick_is_the_default_below_its_batch_size() -> None:
         assert (planner._compiled._last is not None) == packed
 
 
-def test_the_packed_tick_writes_two_sets_of_arrays_in_turn() -> None:
+def test_the_packed_tick_told_to_reuse_writes_two_sets_of_arrays_in_turn() -> None:
     problem = check_problem(n_worlds=3, n_ticks=8, seed=4)
     planner = make_planner("priority_predictive", {"kernel": "numba"}, problem.context)
     states = [planner.init(3)]
     for inp in problem.inputs[:6]:
-        states.append(planner.plan(states[-1], inp)[0])
+        states.append(planner.plan(states[-1], dataclasses.replace(inp, reuse=True))[0])
     blocks = [s.progress_s.base for s in states[1:]]
     assert blocks[0] is not blocks[1] and blocks[1] is not blocks[2]
     assert all(blocks[k] is blocks[k + 2] for k in range(4))
     kept = copy.deepcopy(states[-1])
     # a state other than the last one returned: new arrays, the last state left as it was
-    fork, _ = planner.plan(states[-2], problem.inputs[6])
+    fork, _ = planner.plan(states[-2], dataclasses.replace(problem.inputs[6], reuse=True))
     assert fork.progress_s.base is not blocks[-1] and fork.progress_s.base is not blocks[-2]
     for f in dataclasses.fields(kept):
         assert _same(getattr(kept, f.name), getattr(states[-1], f.name)), f.name

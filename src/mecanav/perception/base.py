@@ -74,6 +74,10 @@ class TrackerInput:
     """(N, 3) robot pose as the control system knows it; readings are placed with it."""
     path_dir: np.ndarray
     """(N, 2) unit path direction, for the crossing direction."""
+    reuse: bool = False
+    """Whether the caller keeps no state or table past the next-but-one update (as the
+    simulator, which copies what it records): a tracker may then write the new state into the
+    arrays of the previous one's predecessor instead of new ones."""
 
     @property
     def n_worlds(self) -> int:

@@ -253,7 +253,7 @@ class _Run:
         """Whether the recorder keeps the arrays it is handed (lists of ticks) instead of
         copying them into its channels: the loop then hands it copies of the arrays the
         tracker, the planner and the actuation hand over, which they may write again two
-        ticks later."""
+        ticks later (the loop's inputs say ``reuse``: it keeps nothing else longer)."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
@@ -282,7 +282,7 @@ class _Run:
         if b.tracker is not None:
             inp = built(
                 TrackerInput, t_s=t, readings=readings, world=world, pose=pose,
-                pose_est=self.pose_est, path_dir=self.path_dir,
+                pose_est=self.pose_est, path_dir=self.path_dir, reuse=True,
             )  # fmt: skip
             self.tracker_state = b.tracker.update(self.tracker_state, inp)
         return out
@@ -341,7 +341,7 @@ class _Run:
             PlannerInput, t_s=t, pose=self.pose_est, velocity=self.state[:, 3:],
             base=_tick_reference(self.base, k, n), base_dir=_rows(self.base_dir, k, n),
             tracks=tracks, ranges=self.last_ranges if b.sensor is not None else None,
-            readings=self.readings, sensor_ok=self.sensor_ok,
+            readings=self.readings, sensor_ok=self.sensor_ok, reuse=True,
         )  # fmt: skip
         self.planner_state, out = b.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir

@@ -8,9 +8,9 @@ blocks; it is a :class:`~mecanav.perception.kalman.state.KalmanState` whose arra
 (the filter's, the fits') are made — read-only views of the blocks — only when first read,
 and :func:`packed_table` hands out the table as views of the same blocks. The next tick
 takes the blocks as they are; a state of any other origin (a fresh one, one rebuilt with
-:func:`dataclasses.replace`) is packed from its fields first (:func:`pack`). The tick writes
-into blocks it allocates once and uses in turn: a packed state's arrays hold until the update
-of its successor (the next-but-one update) writes its successor's successor over them.
+:func:`dataclasses.replace`) is packed from its fields first (:func:`pack`). For a caller
+whose input says ``reuse`` the tick writes into two block sets in turn: a packed state's
+arrays then hold until the update of its successor writes its successor's successor over them.
 
 This module holds no kernel (it imports no numba): the layout is
 :func:`mecanav.perception.kalman.compiled.packed.offsets`'s, repeated here in plain numpy.

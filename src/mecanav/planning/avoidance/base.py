@@ -45,6 +45,10 @@ class PlannerInput:
     sensor_ok: np.ndarray | None = None
     """(N, S) bool, the sensors the health monitor trusts (None: all); a failed sensor's
     silence is not evidence of free space."""
+    reuse: bool = False
+    """Whether the caller keeps no state or output past the next-but-one tick (as the
+    simulator, which copies what it records): a planner may then write the new state and
+    output into the arrays of the previous state's predecessor instead of new ones."""
 
 
 @dataclass(frozen=True)

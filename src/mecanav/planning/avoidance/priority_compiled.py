@@ -212,10 +212,12 @@ class CompiledTick:
         self, s: Any, inp: PlannerInput
     ) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
         """:meth:`__call__` through the packed kernel (one span), written into the arrays of
-        the state before s when s is the state the last tick returned (so a state's arrays
-        hold until the next-but-one tick), else into new ones."""
+        the state before s when the input says ``reuse`` and s is the state the last tick
+        returned (a state's arrays then hold until the next-but-one tick), else into new
+        ones."""
         n = len(s.progress_s)
         fprev, iprev, going_on = self._blocks(s)
+        going_on = going_on and inp.reuse
         mode_in = _c(s.mode, I1)
         out = self._spare if going_on else None
         if out is None or out[2] is mode_in or out[3] is s.hold_offset:

@@ -226,10 +226,10 @@ def update_packed(
     for a state :func:`~mecanav.perception.kalman.packed.packable` or packed by this
     tracker's ``data``.
 
-    The kernel writes into blocks allocated once: a tick that continues from the state the
-    last one returned overwrites the blocks of that state's predecessor (two block sets in
-    turn), any other tick writes into new blocks. A state's arrays (and its table's) so hold
-    until the update after the next one; keep copies of what must outlive that.
+    The kernel writes into blocks handed to it: new ones, or where the input says ``reuse``
+    and the tick continues from the state the last one returned, the blocks of that state's
+    predecessor (two block sets in turn). A state's arrays (and its table's) then hold until
+    the update after the next one.
 
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
@@ -241,7 +241,7 @@ def update_packed(
     dt = 0.0 if math.isnan(t_pred) else t_s - t_pred
     cf, ci = data.packed_constants(inp.readings.layout, shape, cfg)
     ring = data.ring
-    going_on = ring is not None and ring[0] == shape and blocks is ring[2][1]
+    going_on = inp.reuse and ring is not None and ring[0] == shape and blocks is ring[2][1]
     out = ring[1] if going_on else None
     if out is None:
         out = _new_blocks(shape)
