@@ -138,12 +138,12 @@ def test_the_held_ticks_write_two_sets_of_arrays_in_turn(params: RobotParams) ->
         states.append((nxt, nxt.copy()))
         taus.append((tau, tau.copy()))
         state = nxt
-    assert all(states[k][0] is states[k + 2][0] for k in range(6))
     assert all(taus[k][0].base is taus[k + 2][0].base for k in range(6))
+    assert all(_same(a, b) for a, b in states)  # the robot states are new every tick
     held.hold(pure.monitor_state(), N)  # a state from elsewhere: new arrays
     tau, nxt, _ = held.tick(state, _references(9)[-1], 8 * PERIOD)
-    assert nxt is not states[-2][0] and nxt is not states[-1][0]
-    assert _same(states[-1][0], states[-1][1])
+    assert tau.base is not taus[-2][0].base and tau.base is not taus[-1][0].base
+    assert _same(taus[-1][0], taus[-1][1])
 
 
 def test_a_monitor_state_from_elsewhere_is_read_as_it_is(params: RobotParams) -> None:

@@ -119,16 +119,17 @@ class Actuation:
         return kept is not None and kept[0] is pose and kept[1] is vel and kept[2] is acc
 
     def _outputs(self, n: int, state: np.ndarray, old: np.ndarray, reuse: bool) -> tuple:
-        """The (block, evidence counts, next states) the kernel writes: those of the tick
-        before the last one when ``reuse`` and this tick continues from the last one's block
-        (each array written every other tick), else new ones."""
+        """The (block, evidence counts, next states) the kernel writes: the block and counts
+        of the tick before the last one when ``reuse`` and this tick continues from the last
+        one's block (each written every other tick), else new ones; the next states always
+        new (the robot state is handed to every component, which may keep it)."""
         spare, written = self._spare, self._written
         going_on = reuse and written is not None and old is written[0]
         self._spare = written if going_on else None
-        if going_on and spare is not None and len(spare[0]) == n and state is not spare[2]:
-            return spare
-        kc = self.kc
-        return np.empty((n, kc.W)), np.empty(n, dtype=np.int64), np.empty((n, 6))
+        nxt = np.empty((n, 6))
+        if going_on and spare is not None and len(spare[0]) == n:
+            return spare[0], spare[1], nxt
+        return np.empty((n, self.kc.W)), np.empty(n, dtype=np.int64), nxt
 
     def tick(
         self, state: np.ndarray, ref: Reference, t_s: float, reuse: bool = True
@@ -136,9 +137,9 @@ class Actuation:
         """One tick from state (N, 6) toward reference ``ref`` at time t_s [s], from the held
         monitor state, whose successor it then holds (:attr:`effectiveness` its belief).
 
-        With ``reuse`` the arrays returned (and the held state's) are written into those of
-        the tick before the last one where this tick continues from the last one: they hold
-        until the next-but-one tick (False: new arrays).
+        With ``reuse`` the torques returned and the held state's arrays are written into
+        those of the tick before the last one where this tick continues from the last one:
+        they hold until the next-but-one tick (False: new arrays). The next states are new.
 
         Returns:
             (the torques to command (N, 4) [N m], the states one control period later (None:

@@ -516,14 +516,13 @@ def _simulate(
             done = _arrivals(loop, goal, config.goal_tolerance_m, k, reached, arrival)
         sensed = loop.sense(k, t)
         tau, decided = loop.decide(k, t)
-        state = loop.state.copy() if loop.keeps else loop.state  # (see _Run.keeps)
         if config.record and keep is not None:
             chans = {c: v for c, v in (sensed | decided).items() if c in keep}
-            loop.recorder.add(t, loop.rows, state=state, **chans)
+            loop.recorder.add(t, loop.rows, state=loop.state, **chans)
         elif config.record:
-            loop.recorder.add(t, loop.rows, state=state, **sensed, **decided)
+            loop.recorder.add(t, loop.rows, state=loop.state, **sensed, **decided)
         else:
-            loop.recorder.add(t, loop.rows, state=state)
+            loop.recorder.add(t, loop.rows, state=loop.state)
         if progress is not None:
             progress(t, horizon)
         if done or k == n_ticks:
