@@ -198,6 +198,14 @@ class ActiveOptions(PredictiveOptions):
     """How long a held track's disc may come back before its track shows the turn: its radius
     grows by its speed times this [s]."""
 
+    goal_approach: bool = True
+    """Once the progress has reached the path's end while the robot does not track it (a
+    detour that ends out on one side), lead the reference to the goal by the first free
+    direction of a fan about the direction to it, rather than by the sideways way back alone
+    (see planning/avoidance/priority_active_goal.py)."""
+    goal_fan_deg: float = bounded(22.5, "(0, 90]", "deg")
+    """Step between the directions of the way to the goal's fan [deg]."""
+
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports
     for it (``Tracks.radius_m``: the kalman tracker's size estimate, the oracle's truth) +

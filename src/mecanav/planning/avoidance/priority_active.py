@@ -43,6 +43,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mecanav.planning.avoidance import behind, detour, stall
+from mecanav.planning.avoidance import priority_active_goal as goal
 from mecanav.planning.avoidance import priority_active_reverse as rev
 from mecanav.planning.avoidance import sectors as sec
 from mecanav.planning.avoidance import stand_memory as mem
@@ -55,7 +56,7 @@ from mecanav.planning.avoidance.base import (
 )
 from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
 from mecanav.sensing.sonar import SonarConfig
-from mecanav.types import AVOIDING, STALLED, STOPPED, TRACKING, Reference
+from mecanav.types import AVOIDING, RETURNING, STALLED, STOPPED, TRACKING, Reference
 
 __all__ = ["ActivePlanner", "ActiveState", "dynamics_deceleration_m_s2"]
 
@@ -84,6 +85,8 @@ class ActiveState:
     """Giving way to a track that overtakes from behind."""
     memory: mem.StandMemory | None = None
     """Where standing tracks last stood (None: no tracks seen yet, or ``lost_hold_s`` 0)."""
+    goal: goal.GoalState | None = None
+    """The way to the goal after the path's end (None: ``goal_approach`` off)."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -99,6 +102,7 @@ class ActivePlanner:
         self.o, self.ctx = options, context
         self.inner = PriorityPlanner(options, context)
         self.detours = detour.Detours(self.inner, options, context)
+        self.approach = goal.GoalApproach(self.inner, options, context)
         self.speed = context.reference.speed_m_s
         self.dt = context.control_period_s
         self.decel = min(options.brake_m_s2, dynamics_deceleration_m_s2(context.params))
@@ -122,6 +126,7 @@ class ActivePlanner:
             watch=stall.stall_init(n_worlds),
             look=behind.look_init(n_worlds),
             give_way=behind.give_way_init(n_worlds),
+            goal=goal.goal_init(n_worlds) if self.o.goal_approach else None,
         )
 
     def plan(self, state: ActiveState, inp: PlannerInput) -> tuple[ActiveState, PlannerOutput]:
@@ -147,21 +152,66 @@ class ActivePlanner:
         pose = ref.pose.copy()
         pose[:, 2] += offset + look_offset
         vel[:, 2] += rate + look_rate
-        acc = (vel - state.ref_velocity) / self.dt
         prev = state.inner
         inner = replace(
             inner,
             progress_s=prev.progress_s + (inner.progress_s - prev.progress_s) * factor,
             offset_m=prev.offset_m + (inner.offset_m - prev.offset_m) * factor,
         )
+        goal_state, inner, leading = self._to_goal(state.goal, inner, pose, vel, seen, out, factor)
+        mode = np.where(leading, RETURNING, out.mode).astype(out.mode.dtype)
+        acc = (vel - state.ref_velocity) / self.dt
         o = self.o
         watch = stall.stall_step(
-            state.watch, inner.progress_s, out.mode, self.dt, o.stall_time_s,
-            o.stall_progress_s, o.stall_recovery_s, self.detours.side(seen, inner),
-            o.stall_sides == "alternate",
+            state.watch, inner.progress_s, np.where(leading, TRACKING, out.mode), self.dt,
+            o.stall_time_s, o.stall_progress_s, o.stall_recovery_s,
+            self.detours.side(seen, inner), o.stall_sides == "alternate",
         )  # fmt: skip
-        new = ActiveState(inner, record, phase, gain, factor, vel, watch, look, give_way, memory)
-        return new, replace(out, reference=Reference(pose, vel, acc))
+        new = ActiveState(
+            inner, record, phase, gain, factor, vel, watch, look, give_way, memory, goal_state
+        )
+        return new, replace(out, reference=Reference(pose, vel, acc), mode=mode)
+
+    def _to_goal(
+        self,
+        s: goal.GoalState | None,
+        inner: PriorityState,
+        pose: np.ndarray,
+        vel: np.ndarray,
+        inp: PlannerInput,
+        out: PlannerOutput,
+        factor: np.ndarray,
+    ) -> tuple[goal.GoalState | None, PriorityState, np.ndarray]:
+        """The way to the goal after the path's end (:mod:`priority_active_goal`): writes the
+        reference position and velocity (N, 3 each, x and y) of the worlds it leads into
+        ``pose`` and ``vel``, and returns its state, the predictive planner's state with its
+        offset following the point's sideways part (tracking again where it arrived), and
+        (N,) bool: the worlds it led this tick (all False with ``goal_approach`` off)."""
+        n = len(factor)
+        if s is None:
+            return s, inner, np.zeros(n, dtype=bool)
+        leading = self.approach.starting(s, inner, out.mode)
+        if not leading.any():
+            return s, inner, leading
+        u = out.path_dir
+        s, point, v, arrived = self.approach.step(
+            s, leading, pose[:, :2], vel[:, :2], inp, u, factor
+        )
+        pose[leading, :2], vel[leading, :2] = point[leading], v[leading]
+        normal = np.column_stack([-u[:, 1], u[:, 0]])
+        side = np.sum((point - self.approach.goal) * normal, axis=1)
+        lateral = np.sum(v * normal, axis=1)
+        inner = replace(
+            inner,
+            offset_m=np.where(leading & ~arrived, side, np.where(arrived, 0.0, inner.offset_m)),
+            lateral_m_s=np.where(
+                leading & ~arrived, lateral, np.where(arrived, 0.0, inner.lateral_m_s)
+            ),
+            rate=np.where(arrived, 1.0, inner.rate),
+            mode=np.where(arrived, TRACKING, inner.mode).astype(inner.mode.dtype),
+            hold_offset=inner.hold_offset & ~arrived,
+        )
+        return s, inner, leading & ~arrived
 
     def _decide(
         self, state: ActiveState, inp: PlannerInput, give_way: behind.GiveWayState
