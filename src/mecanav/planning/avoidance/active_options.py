@@ -88,6 +88,8 @@ class ActiveOptions(PredictiveOptions):
     stall_offset_m: float = bounded(3.5, "(0, 100]", "m")
     """Farthest sideways offset from the path while recovering from a stall (so that the robot
     can go round a whole cluster, on either side) [m]."""
+    stall_horizon_s: float = bounded(0.0, "[0, 60]", "s")
+    """Prediction horizon of the stall recovery's feasibility check [s] (0: ``horizon_s``)."""
     stall_sides: str = "cluster"
     """Side of a world's later stalls: "alternate", the other side of the previous stall's;
     "cluster", the side the tracks ahead then call for, as for the first."""

@@ -16,8 +16,10 @@ ahead (the cluster the robot could not get through) are cleared with the smaller
 move from where the robot is, within the recovery's room; a later stall of the same world
 takes the other side of the previous one.
 
-The feasibility check is the predictive planner's, unchanged: a strategy only reorders what
-is feasible, it never makes an infeasible motion acceptable. One planner per (phase, side)
+The feasibility check is the predictive planner's, over ``stall_horizon_s`` when that is set
+(a shorter look ahead lets the robot edge out of a pocket whose way out a 3 s straight motion
+would overshoot; every tick checks again): a strategy only reorders what is feasible, it never
+makes a motion acceptable that comes within the safety distance over its horizon. One planner per (phase, side)
 pair decides for its worlds only.
 """
 
@@ -69,7 +71,11 @@ class Detours:
 
     def __init__(self, base: PriorityPlanner, options: Any, context: PlannerContext) -> None:
         """``options``: ``priority_active``'s (the stall and cluster fields)."""
-        room = replace(options, max_offset_m=options.stall_offset_m)
+        room = replace(
+            options,
+            max_offset_m=options.stall_offset_m,
+            horizon_s=options.stall_horizon_s or options.horizon_s,
+        )
         self.planners = {
             (back, side): PriorityPlanner(room, context, side_orders(base.names, side, back))
             for back in (True, False)
