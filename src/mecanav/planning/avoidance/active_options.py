@@ -207,6 +207,9 @@ class ActiveOptions(PredictiveOptions):
     (see planning/avoidance/priority_active_goal.py)."""
     goal_fan_deg: float = bounded(22.5, "(0, 90]", "deg")
     """Step between the directions of the way to the goal's fan [deg]."""
+    goal_moving_range_m: float = bounded(2.0, "[0, 100]", "m")
+    """The way to the goal neither begins nor goes on while a moving track's surface lies
+    within this distance of the robot's rim (the priority planner decides then) [m]."""
 
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports

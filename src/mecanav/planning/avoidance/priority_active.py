@@ -190,7 +190,7 @@ class ActivePlanner:
         n = len(factor)
         if s is None:
             return s, inner, np.zeros(n, dtype=bool)
-        leading = self.approach.starting(s, inner, out.mode)
+        leading = self.approach.starting(s, inner, out.mode, inp, out.path_dir)
         if not leading.any():
             return s, inner, leading
         u = out.path_dir

@@ -81,10 +81,31 @@ class GoalApproach:
         self.brake = 0.5 * options.accel_m_s2
         """Deceleration the point stops at the goal with [m/s²]."""
 
-    def starting(self, s: GoalState, inner: PriorityState, mode: np.ndarray) -> np.ndarray:
+    def starting(
+        self, s: GoalState, inner: PriorityState, mode: np.ndarray, inp: PlannerInput, u: np.ndarray
+    ) -> np.ndarray:
         """(N,) bool: the worlds the approach leads this tick: those already approaching, and
-        those whose progress has reached the path's end while they do not track it."""
-        return s.active | ((inner.progress_s >= self.end_s) & (mode != TRACKING))
+        those whose progress has reached the path's end while they do not track it, unless a
+        moving track's surface lies within ``goal_moving_range_m`` of the robot's rim (a
+        moving obstacle is left to the priority planner, which may yield, stop or move away;
+        ``u`` (N, 2) is the path's direction)."""
+        want = s.active | ((inner.progress_s >= self.end_s) & (mode != TRACKING))
+        idx = np.flatnonzero(want)
+        if idx.size == 0 or inp.tracks is None or inp.tracks.capacity == 0:
+            return want
+        sub = stall.take(inp, idx, len(want))
+        valid, pos, vel, _ = self.inner._threat_tables(sub, u[idx])
+        moving = valid & (np.hypot(vel[..., 0], vel[..., 1]) > 0.0)
+        rel = pos - sub.pose[:, None, :2]
+        rim = (
+            np.hypot(rel[..., 0], rel[..., 1])
+            - self.inner.safe_m
+            - self.inner.extra_radius(sub.tracks)
+        )
+        near = (moving & (rim + self.o.clearance_m < self.o.goal_moving_range_m)).any(axis=1)
+        out = want.copy()
+        out[idx[near]] = False
+        return out
 
     def step(
         self,
