@@ -207,9 +207,12 @@ class ActiveOptions(PredictiveOptions):
     (see planning/avoidance/priority_active_goal.py)."""
     goal_fan_deg: float = bounded(22.5, "(0, 90]", "deg")
     """Step between the directions of the way to the goal's fan [deg]."""
-    goal_moving_range_m: float = bounded(2.0, "[0, 100]", "m")
+    goal_moving_range_m: float = bounded(0.0, "[0, 100]", "m")
     """The way to the goal neither begins nor goes on while a moving track's surface lies
-    within this distance of the robot's rim (the priority planner decides then) [m]."""
+    within this distance of the robot's rim (the priority planner decides then) [m] (0, the
+    default: no such condition; 2 m took `multi`'s runs under 0.10 m from 30 to 27 on seed
+    100 and lost two of the clutter cases the way to the goal passes, to false-speed tracks
+    of standing discs; see docs/methods/priority_active.md)."""
 
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports

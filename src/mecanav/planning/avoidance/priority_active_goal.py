@@ -85,13 +85,14 @@ class GoalApproach:
         self, s: GoalState, inner: PriorityState, mode: np.ndarray, inp: PlannerInput, u: np.ndarray
     ) -> np.ndarray:
         """(N,) bool: the worlds the approach leads this tick: those already approaching, and
-        those whose progress has reached the path's end while they do not track it, unless a
-        moving track's surface lies within ``goal_moving_range_m`` of the robot's rim (a
-        moving obstacle is left to the priority planner, which may yield, stop or move away;
-        ``u`` (N, 2) is the path's direction)."""
+        those whose progress has reached the path's end while they do not track it; with
+        ``goal_moving_range_m`` > 0, not those in which a moving track's surface lies within
+        that distance of the robot's rim (a moving obstacle is then left to the priority
+        planner, which may yield, stop or move away; ``u`` (N, 2) is the path's direction)."""
         want = s.active | ((inner.progress_s >= self.end_s) & (mode != TRACKING))
         idx = np.flatnonzero(want)
-        if idx.size == 0 or inp.tracks is None or inp.tracks.capacity == 0:
+        no_tracks = inp.tracks is None or inp.tracks.capacity == 0
+        if idx.size == 0 or no_tracks or self.o.goal_moving_range_m <= 0.0:
             return want
         sub = stall.take(inp, idx, len(want))
         valid, pos, vel, _ = self.inner._threat_tables(sub, u[idx])
