@@ -27,6 +27,10 @@ than what it has seen allows. Each tick it
 5. adds the rear look (:mod:`behind`): while the sectors straight behind stay stale, a turn of
    the heading by ``rear_look_deg`` that points a side sonar back, held while a track behind
    closes in (the scan fades out meanwhile).
+6. once the progress has reached the path's end while the world does not track it, leads its
+   reference to the goal by the first free direction of a fan (:mod:`priority_active_goal`):
+   there the path's frame leaves only the sideways way back, which a disc behind the end
+   may block for good.
 
 In a world in which the health monitor holds a sensor failed (``PlannerInput.sensor_ok``), the
 scan runs all the time and the speed limit applies (``failed_scan``, ``failed_speed_limit``),
