@@ -52,7 +52,7 @@ def test_detour_that_ends_out_on_a_side_reaches_the_goal() -> None:
     assert abs(end_xy[0] - 8.0) < 0.02 and end_xy[1] < -1.5
     assert rec_off.channels["mode"][-1, 0] == AVOIDING
 
-    rec, scenarios = _episodes([(200, 103)], "oracle", {})
+    rec, scenarios = _episodes([(200, 103)], "oracle", {"goal_approach": True})
     assert rec.reached_goal[0]
     arrival = float(rec.t[int(rec.arrival_index[0])])
     assert arrival < 0.75 * scenarios[0].simulation.duration_s  # 39.4 s of 58.1 s measured
@@ -67,7 +67,7 @@ def test_kalman_cases_that_timed_out_at_the_end_reach_the_goal() -> None:
     # seed 200 episode 103 and seed 300 episode 81 (kalman): both timed out returning with the
     # way back held at the path's end (offsets -1.57 and 3.17 m)
     cases = [(200, 103), (300, 81)]
-    rec, scenarios = _episodes(cases, "kalman", {})
+    rec, scenarios = _episodes(cases, "kalman", {"goal_approach": True})
     assert rec.reached_goal.all()
     assert (_clearance(rec, scenarios) > 0.0).all()
     modes = rec.channels["mode"]

@@ -200,11 +200,12 @@ class ActiveOptions(PredictiveOptions):
     """How long a held track's disc may come back before its track shows the turn: its radius
     grows by its speed times this [s]."""
 
-    goal_approach: bool = True
+    goal_approach: bool = False
     """Once the progress has reached the path's end while the robot does not track it (a
     detour that ends out on one side), lead the reference to the goal by the first free
     direction of a fan about the direction to it, rather than by the sideways way back alone
-    (see planning/avoidance/priority_active_goal.py)."""
+    (see planning/avoidance/priority_active_goal.py). Off by default: it passed more of
+    `static_clutter` but made more contacts in `multi` (docs/methods/priority_active.md)."""
     goal_fan_deg: float = bounded(22.5, "(0, 90]", "deg")
     """Step between the directions of the way to the goal's fan [deg]."""
     goal_moving_range_m: float = bounded(0.0, "[0, 100]", "m")
