@@ -88,6 +88,8 @@ class ActiveOptions(PredictiveOptions):
     stall_offset_m: float = bounded(3.5, "(0, 100]", "m")
     """Farthest sideways offset from the path while recovering from a stall (so that the robot
     can go round a whole cluster, on either side) [m]."""
+    stall_horizon_s: float = bounded(0.0, "[0, 60]", "s")
+    """Prediction horizon of the stall recovery's feasibility check [s] (0: ``horizon_s``)."""
     stall_sides: str = "cluster"
     """Side of a world's later stalls: "alternate", the other side of the previous stall's;
     "cluster", the side the tracks ahead then call for, as for the first."""
@@ -197,6 +199,21 @@ class ActiveOptions(PredictiveOptions):
     reverse_lag_s: float = bounded(1.0, "[0, 60]", "s")
     """How long a held track's disc may come back before its track shows the turn: its radius
     grows by its speed times this [s]."""
+
+    goal_approach: bool = False
+    """Once the progress has reached the path's end while the robot does not track it (a
+    detour that ends out on one side), lead the reference to the goal by the first free
+    direction of a fan about the direction to it, rather than by the sideways way back alone
+    (see planning/avoidance/priority_active_goal.py). Off by default: it passed more of
+    `static_clutter` but made more contacts in `multi` (docs/methods/priority_active.md)."""
+    goal_fan_deg: float = bounded(22.5, "(0, 90]", "deg")
+    """Step between the directions of the way to the goal's fan [deg]."""
+    goal_moving_range_m: float = bounded(0.0, "[0, 100]", "m")
+    """The way to the goal neither begins nor goes on while a moving track's surface lies
+    within this distance of the robot's rim (the priority planner decides then) [m] (0, the
+    default: no such condition; 2 m took `multi`'s runs under 0.10 m from 30 to 27 on seed
+    100 and lost two of the clutter cases the way to the goal passes, to false-speed tracks
+    of standing discs; see docs/methods/priority_active.md)."""
 
     track_radius: str = "reported"
     """"reported": each track's safety distance is robot radius + the radius the tracker reports
