@@ -18,12 +18,12 @@ from mecanav.sim.simulator import run
 from mecanav.types import AVOIDING, STALLED
 
 
-def _clutter(cases: list[tuple[int, int]], options: dict) -> tuple:
-    """``static_clutter`` episodes (benchmark seed, index) run as one kalman batch."""
+def _clutter(cases: list[tuple[int, int]], options: dict, perception: str = "kalman") -> tuple:
+    """``static_clutter`` episodes (benchmark seed, index) run as one batch."""
     family = make_family("static_clutter")
     scenarios = [
         apply_overrides(
-            with_methods(family.episode(seed, i).scenario, "priority_active", "kalman"),
+            with_methods(family.episode(seed, i).scenario, "priority_active", perception),
             {"avoidance": options},
         )
         for seed, i in cases

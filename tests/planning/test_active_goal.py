@@ -4,34 +4,11 @@ the end within the safety distance of the sideways way back."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
-from test_active_clutter import _clearance
+from test_active_clutter import _clearance, _clutter
 
 from mecanav.planning.avoidance.priority_active_goal import fan_angles_rad
-from mecanav.scenario.build import build_batch
-from mecanav.scenario.families import make_family
-from mecanav.scenario.overrides import apply_overrides, with_methods
-from mecanav.sim.simulator import run
 from mecanav.types import AVOIDING, RETURNING, STALLED
-
-
-def _episodes(cases: list[tuple[int, int]], perception: str, options: dict) -> tuple:
-    """``static_clutter`` episodes (benchmark seed, index) run as one batch."""
-    family = make_family("static_clutter")
-    scenarios = [
-        apply_overrides(
-            with_methods(family.episode(seed, i).scenario, "priority_active", perception),
-            {"avoidance": options},
-        )
-        for seed, i in cases
-    ]
-    scenarios = [
-        dataclasses.replace(s, simulation=dataclasses.replace(s.simulation, record=True))
-        for s in scenarios
-    ]
-    return run(build_batch(scenarios), scenarios[0].simulation), scenarios
 
 
 def test_fan_turns_alternate_and_stop_at_a_right_angle() -> None:
@@ -46,13 +23,13 @@ def test_detour_that_ends_out_on_a_side_reaches_the_goal() -> None:
     # on its right and reaches the path's end at (8.00, -1.56); the sideways way back passes
     # 0.60 m from the disc's centre, 0.69 m are needed, so without the way to the goal the
     # robot stays there avoiding until the time limit
-    rec_off, _ = _episodes([(200, 103)], "oracle", {"goal_approach": False})
+    rec_off, _ = _clutter([(200, 103)], {"goal_approach": False}, "oracle")
     assert not rec_off.reached_goal[0]
     end_xy = rec_off.channels["state"][-1, 0, :2]
     assert abs(end_xy[0] - 8.0) < 0.02 and end_xy[1] < -1.5
     assert rec_off.channels["mode"][-1, 0] == AVOIDING
 
-    rec, scenarios = _episodes([(200, 103)], "oracle", {"goal_approach": True})
+    rec, scenarios = _clutter([(200, 103)], {"goal_approach": True}, "oracle")
     assert rec.reached_goal[0]
     arrival = float(rec.t[int(rec.arrival_index[0])])
     assert arrival < 0.75 * scenarios[0].simulation.duration_s  # 39.4 s of 58.1 s measured
@@ -67,7 +44,7 @@ def test_kalman_cases_that_timed_out_at_the_end_reach_the_goal() -> None:
     # seed 200 episode 103 and seed 300 episode 81 (kalman): both timed out returning with the
     # way back held at the path's end (offsets -1.57 and 3.17 m)
     cases = [(200, 103), (300, 81)]
-    rec, scenarios = _episodes(cases, "kalman", {"goal_approach": True})
+    rec, scenarios = _clutter(cases, {"goal_approach": True}, "kalman")
     assert rec.reached_goal.all()
     assert (_clearance(rec, scenarios) > 0.0).all()
     modes = rec.channels["mode"]
