@@ -79,7 +79,7 @@ def plot_path(rec: Recording, path: Target, title: str = "") -> Target:
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(title or "Desired and actual path")
+    ax.set_title(title or "Desired and actual path", y=1.0)
     return _save(fig, path)
 
 
@@ -95,7 +95,7 @@ def plot_tracking_errors(rec: Recording, path: Target, title: str = "") -> Targe
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title or "Tracking error (desired − actual)")
+    axes[0].set_title(title or "Tracking error (desired − actual)", y=1.0)
     return _save(fig, path)
 
 
@@ -112,7 +112,7 @@ def plot_wheels(rec: Recording, path: Target, title: str = "") -> Target:
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
         ax.legend(ncol=4, fontsize=8)
-    a1.set_title(title or "Wheel speeds and torques")
+    a1.set_title(title or "Wheel speeds and torques", y=1.0)
     return _save(fig, path)
 
 
@@ -128,7 +128,7 @@ def plot_sonar(rec: Recording, path: Target) -> Target | None:
         ax.plot(rec.t[hit], ranges[hit, s], ".", ms=3, label=f"sonar {s + 1}")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("range [m]")
-    ax.set_title("Sonar ranges (no echo not shown)")
+    ax.set_title("Sonar ranges (no echo not shown)", y=1.0)
     ax.grid(alpha=0.3)
     ax.legend(ncol=3, fontsize=8)
     return _save(fig, path)
@@ -177,10 +177,10 @@ def plot_estimates(rec: Recording, path: Target) -> Target | None:
     a1.set_aspect("equal")
     a1.set_xlabel("x [m]")
     a1.set_ylabel("y [m]")
-    a1.set_title("Obstacle paths: true and tracked")
+    a1.set_title("Obstacle paths: true and tracked", y=1.0)
     a2.set_xlabel("t [s]")
     a2.set_ylabel("speed [m/s]")
-    a2.set_title("Obstacle speed: true and tracked")
+    a2.set_title("Obstacle speed: true and tracked", y=1.0)
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
