@@ -23,6 +23,7 @@ import numpy as np
 
 from mecanav.control.reallocation import MonitorState, WheelMonitor, reallocate
 from mecanav.model.params import RobotParams
+from mecanav.two_sets import TwoSets
 from mecanav.types import Reference
 
 F8 = np.dtype(np.float64)
@@ -67,14 +68,13 @@ class Actuation:
         monitor) of the monitor state the next tick continues from."""
         self._returned: MonitorState | None = None
         """The monitor state :meth:`step` last returned (its block is the one held)."""
-        self._written: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        """(block, evidence counts, next states) the last :meth:`tick` wrote."""
+        self._sets: TwoSets[tuple[np.ndarray, np.ndarray]] = TwoSets()
+        """(block, evidence counts) the ticks write in turn (:class:`~mecanav.two_sets.TwoSets`)."""
+        self._next: np.ndarray | None = None
+        """The next states the last :meth:`tick` wrote."""
         self._ready_refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         """The last few references (pose, velocity, acceleration) found to be the kernel's
         arrays as they are, by the id of the pose (kept, so the id is its own)."""
-        self._spare: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        """What the tick before it wrote, which the next tick overwrites when it continues
-        from the block the last one wrote (None: the next tick writes new arrays)."""
         self.effectiveness: np.ndarray | None = None
         """(N, 4) the held monitor state's believed effectiveness (None without a monitor)."""
 
@@ -123,13 +123,13 @@ class Actuation:
         of the tick before the last one when ``reuse`` and this tick continues from the last
         one's block (each written every other tick), else new ones; the next states always
         new (the robot state is handed to every component, which may keep it)."""
-        spare, written = self._spare, self._written
-        going_on = reuse and written is not None and old is written[0]
-        self._spare = written if going_on else None
-        nxt = np.empty((n, 6))
-        if going_on and spare is not None and len(spare[0]) == n:
-            return spare[0], spare[1], nxt
-        return np.empty((n, self.kc.W)), np.empty(n, dtype=np.int64), nxt
+        written = self._sets.written
+        block, samples = self._sets.take(
+            reuse and written is not None and old is written[0],
+            lambda: (np.empty((n, self.kc.W)), np.empty(n, dtype=np.int64)),
+            lambda spare: len(spare[0]) == n,
+        )
+        return block, samples, np.empty((n, 6))
 
     def tick(
         self, state: np.ndarray, ref: Reference, t_s: float, reuse: bool = True
@@ -148,8 +148,7 @@ class Actuation:
         """
         assert self._held is not None, "hold() a monitor state first"
         n = state.shape[0]
-        written = self._written
-        if (written is None or state is not written[2]) and not _ready(n, 6, state):
+        if state is not self._next and not _ready(n, 6, state):
             state = self.kernel_array(state, 6)
         pose, vel, acc = ref.pose, ref.velocity, ref.acceleration
         if not self._known(pose, vel, acc):
@@ -169,7 +168,7 @@ class Actuation:
             period, decay, b2, mass, opts, self.k, self.dt_s, self.substeps, block, samples,
             nxt,
         )  # fmt: skip
-        self._written = out
+        self._next = nxt
         tau = block[:, kc.TAU : kc.ETA]
         if status == kc.REALLOCATE:  # as WheelMonitor.step does, on the degraded worlds
             eta = block[:, kc.ETA : kc.GG]

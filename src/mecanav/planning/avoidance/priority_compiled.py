@@ -16,6 +16,7 @@ from mecanav.planning.avoidance import priority_kernels as k
 from mecanav.planning.avoidance import priority_packed as kp
 from mecanav.planning.avoidance.base import PlannerInput, PlannerOutput
 from mecanav.threads import MIN_WORLDS, spans
+from mecanav.two_sets import TwoSets
 from mecanav.types import Reference, built
 
 PACKED_MAX_WORLDS = 64
@@ -108,11 +109,9 @@ class CompiledTick:
         self._empty: dict[int, tuple[np.ndarray, ...]] = {}
         self._last: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]] | None = None
         """(float block, int block, their field views) of the last packed tick."""
-        self._spare: tuple[np.ndarray, ...] | None = None
-        """(float block, int block, mode, hold flag) the last packed tick read, which the next
-        one overwrites when it continues from the state the last one returned (None: none)."""
-        self._written: tuple[np.ndarray, ...] | None = None
-        """(float block, int block, mode, hold flag) the last packed tick wrote."""
+        self._sets: TwoSets[tuple] = TwoSets()
+        """(float block, int block, mode, hold flag, views) the packed ticks write in turn
+        (:class:`~mecanav.two_sets.TwoSets`)."""
         self._extra: tuple[np.ndarray, np.ndarray] | None = None
         """(a table's read-only radius column, its extra radius), kept while tables share it."""
 
@@ -219,12 +218,12 @@ class CompiledTick:
         fprev, iprev, going_on = self._blocks(s)
         going_on = going_on and inp.reuse
         mode_in = _c(s.mode, I1)
-        out = self._spare if going_on else None
-        if out is None or out[2] is mode_in or out[3] is s.hold_offset:
-            out = _new_outputs(n)
+        out = self._sets.take(
+            going_on, lambda: _new_outputs(n),
+            lambda spare: spare[2] is not mode_in and spare[3] is not s.hold_offset,
+        )  # fmt: skip
         fb, ib, mode, hold, views, ref_views = out
         kp.plan_packed(fprev, iprev, mode_in, *self._inputs(inp, n), fb, ib, mode, hold)
-        self._spare, self._written = (self._written if going_on else None), out
         self._last = (fb, ib, views)
         p, r, o, lat, held, velocity, choice, order = views
         fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)

@@ -72,6 +72,7 @@ from mecanav.perception.tracks import Tracks, readonly, track_table
 from mecanav.sensing.compiled import kernel_array
 from mecanav.sensing.layout import SonarLayout
 from mecanav.threads import MIN_WORLDS, spans
+from mecanav.two_sets import TwoSets
 
 
 def supported(cfg: KalmanOptions) -> bool:
@@ -101,10 +102,9 @@ class KernelData:
     """The packed tick's constant blocks by (layout, state shape)."""
     last_packed: tuple | None = None
     """(layout, shape, blocks) of the latest packed tick, found again by identity."""
-    ring: tuple | None = None
-    """(shape, spare, latest) of the packed ticks' double buffer: ``latest`` the blocks the
-    last tick wrote ((writable, read-only) block tuples), ``spare`` those it read (None:
-    none to write into), which the next tick overwrites when it continues from ``latest``."""
+    ring: TwoSets[tuple] = field(default_factory=TwoSets)
+    """(shape, writable blocks, their read-only views) the packed ticks write in turn
+    (:class:`~mecanav.two_sets.TwoSets`)."""
 
     @classmethod
     def of(cls, cfg: KalmanOptions, min_speed_m_s: float) -> KernelData:
@@ -240,18 +240,15 @@ def update_packed(
     t_pred = state.t_pred_s
     dt = 0.0 if math.isnan(t_pred) else t_s - t_pred
     cf, ci = data.packed_constants(inp.readings.layout, shape, cfg)
-    ring = data.ring
-    going_on = inp.reuse and ring is not None and ring[0] == shape and blocks is ring[2][1]
-    out = ring[1] if going_on else None
-    if out is None:
-        out = _new_blocks(shape)
+    last = data.ring.written
+    going_on = inp.reuse and last is not None and last[0] == shape and blocks is last[2]
+    _, writable, views = data.ring.take(going_on, lambda: (shape, *_new_blocks(shape)))
     t_new = tick(
-        *blocks, *out[0], cf, ci, kernel_array(r), kernel_array(fired, np.bool_),
+        *blocks, *writable, cf, ci, kernel_array(r), kernel_array(fired, np.bool_),
         kernel_array(inp.pose_est), kernel_array(inp.path_dir), t_s, dt,
         _q(dt, cfg.process_noise_m2_s3),
     )  # fmt: skip
-    data.ring = (shape, ring[2] if going_on else None, out)
-    return PackedState.of(out[1], shape, t_s, t_new, data)
+    return PackedState.of(views, shape, t_s, t_new, data)
 
 
 def _new_blocks(shape: tuple[int, int, int]) -> tuple[tuple, tuple]:
