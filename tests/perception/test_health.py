@@ -228,6 +228,40 @@ def test_the_fused_step_with_tracks_agrees_with_the_numpy_reference() -> None:
     assert expected_any > 0 and len(seen) >= 3
 
 
+def test_the_fused_step_with_reuse_alternates_two_sets_and_agrees() -> None:
+    """With ``reuse`` a step from the state the last one returned writes into the arrays of
+    that state's predecessor; the states equal those of steps into new arrays, a step from an
+    older state writes new arrays, and a state's arrays hold until the next-but-one step."""
+    rng = np.random.default_rng(11)
+    reused, fresh, n = monitor(compiled=True), monitor(compiled=True), 4
+    a, b = reused.init(n), fresh.init(n)
+    history: list = []
+    for i, (r, pose, _, _) in enumerate(random_ticks(13, n, 40)):
+        tracks = _random_tracks(rng, n, 3)
+        new = reused.step(a, r, pose, tracks, 1.0, reuse=True)
+        b = fresh.step(b, r, pose, tracks, 1.0)
+        for f in dataclasses.fields(b):
+            np.testing.assert_array_equal(getattr(new, f.name), getattr(b, f.name))
+        if i >= 2:
+            assert new.counts is history[-2][0].counts  # the set two steps back, again
+            assert new.counts is not a.counts
+        history.append(
+            (new, {f.name: np.copy(getattr(new, f.name)) for f in dataclasses.fields(new)})
+        )
+        kept, values = history[-2] if i >= 1 else history[-1]
+        for name, value in values.items():  # the previous step's state still holds
+            np.testing.assert_array_equal(getattr(kept, name), value)
+        a = new
+    r, pose, _, _ = next(iter(random_ticks(14, n, 1)))
+    tracks = _random_tracks(rng, n, 3)
+    other = dataclasses.replace(b)  # (equal to the latest state, but not the one written)
+    branch = reused.step(other, r, pose, tracks, 1.0, reuse=True)
+    assert all(branch.counts is not h[0].counts for h in history)
+    expected = fresh.step(b, r, pose, tracks, 1.0)
+    for f in dataclasses.fields(expected):
+        np.testing.assert_array_equal(getattr(branch, f.name), getattr(expected, f.name))
+
+
 def test_trusted_readings_drop_failed_sensors() -> None:
     r = readings(np.array([[1.0, 2.0, np.nan, 3.0, np.nan, 4.0]]), np.ones((1, 6), bool))
     ok = np.array([[True, False, True, True, True, True]])

@@ -84,6 +84,27 @@ def test_preallocated_channels_equal_np_stack(n_ticks: int, capacity: int) -> No
     assert_stacked(out.channels, ticks)
 
 
+@pytest.mark.parametrize("capacity", [None, 3, 9])
+def test_slot_channels_are_copied_at_any_size(capacity: int | None) -> None:
+    """A channel named in ``slots`` is recorded as its values at the tick it was added, even
+    when the caller writes the same array again afterwards (a small batch, with or without a
+    capacity, and past a full one); the others are kept as they are handed over."""
+    rng = np.random.default_rng(5)
+    reused, values = np.zeros((2, 3)), []
+    rec = Recorder(capacity, slots=("ref", "cov"))
+    cov = np.zeros((2, 4, 4))
+    for k in range(5):
+        reused[...] = rng.normal(size=(2, 3))
+        cov[...] = rng.normal(size=(2, 4, 4))
+        state = rng.normal(size=(2, 6))
+        values.append({"state": state, "ref": reused.copy(), "cov": cov[..., :2, :2].copy()})
+        rec.add_all(0.02 * k, None, {"state": state, "ref": reused, "cov": cov[..., :2, :2]})
+    assert ("ref" in rec._buffers) == (capacity == 9)
+    out = rec.finish(np.zeros(2, bool), np.zeros(2, int), {})
+    assert list(out.channels) == ["state", "ref", "cov"]
+    assert_stacked(out.channels, values)
+
+
 def test_a_tick_of_another_shape_or_dtype_turns_the_channel_back_into_a_list() -> None:
     n = recording.BUFFER_MIN_WORLDS
     rows = [np.arange(2.0 * n).reshape(n, 2), np.ones((n, 2)), np.ones((n, 2), dtype=np.int64)]

@@ -29,6 +29,7 @@ from mecanav.bounds import bounded
 from mecanav.perception.tracks import Tracks
 from mecanav.sensing.base import Readings
 from mecanav.sensing.layout import SonarLayout, sensor_poses
+from mecanav.two_sets import TwoSets
 
 REASONS = ("ok", "invalid", "stuck", "disagrees")
 """Names of the codes of :attr:`HealthState.reason`."""
@@ -135,6 +136,9 @@ class SensorHealthMonitor:
         self.mount = np.asarray(layout.mount_angle_rad, dtype=float)
         self._no_invalid = np.zeros((0, 0), dtype=np.bool_)
         """The invalid mask the fused kernel is handed when no reading is invalid (unread)."""
+        self._sets: TwoSets[HealthState] = TwoSets()
+        """The states the fused steps write in turn with ``reuse``
+        (:class:`~mecanav.two_sets.TwoSets`)."""
 
     def init(self, n_worlds: int) -> HealthState:
         """Every sensor trusted, no evidence gathered."""
@@ -153,8 +157,14 @@ class SensorHealthMonitor:
         pose: np.ndarray,
         tracks: Tracks | None,
         t_s: float,
+        reuse: bool = False,
     ) -> HealthState:
-        """Absorb one tick's readings; see :func:`health_step`."""
+        """Absorb one tick's readings; see :func:`health_step`.
+
+        With ``reuse`` (and a track table, on the kernels) a step from the state the last one
+        returned writes into the arrays of that state's predecessor (two sets in turn), so a
+        state's arrays hold only until the next-but-one step (False: new arrays each step).
+        """
         if not self.compiled:
             expected = None
             if tracks is not None:
@@ -163,14 +173,26 @@ class SensorHealthMonitor:
                 )
             return health_step(state, readings, pose, expected, self.layout, self.options)
         if tracks is not None:
-            return self._fused_step(state, readings, pose, tracks, t_s)
+            return self._fused_step(state, readings, pose, tracks, t_s, reuse)
         return self._kernel_step(state, readings, pose, None)
 
+    def _new_state(self, state: HealthState, reuse: bool) -> HealthState:
+        """The state the fused step writes: the spare of two sets where ``reuse`` and
+        ``state`` is the one the last step wrote (and the shapes agree), else new arrays."""
+        written = self._sets.written
+        return self._sets.take(
+            reuse and written is state,
+            lambda: HealthState(*(np.empty(a.shape, a.dtype) for a in (
+                state.counts, state.same_range_m, state.same_from_m, state.reason))),
+            lambda spare: spare.counts.shape == state.counts.shape,
+        )  # fmt: skip
+
     def _fused_step(
-        self, state: HealthState, readings: Readings, pose: np.ndarray, tracks: Tracks, t_s: float
-    ) -> HealthState:
+        self, state: HealthState, readings: Readings, pose: np.ndarray, tracks: Tracks,
+        t_s: float, reuse: bool = False,
+    ) -> HealthState:  # fmt: skip
         """:meth:`_kernel_step` with :meth:`_expected`, in one kernel call (the same
-        arithmetic on the same arrays)."""
+        arithmetic on the same arrays), into the arrays of :meth:`_new_state`."""
         shape = readings.ranges_m.shape
         fired = readings.fired
         if fired.shape != shape:
@@ -179,7 +201,8 @@ class SensorHealthMonitor:
         has_invalid = invalid is not None
         o, lay = self.options, self.layout
         c = np.ascontiguousarray
-        new = _kernels().step_kernel(
+        new = self._new_state(state, reuse)
+        _kernels().step_kernel(
             c(readings.ranges_m, dtype=float), c(fired),
             c(invalid) if has_invalid else self._no_invalid, has_invalid, c(tracks.valid),
             c(tracks.n_readings), c(tracks.last_seen_s, dtype=float),
@@ -187,9 +210,10 @@ class SensorHealthMonitor:
             self.pointing, float(lay.mount_radius_m), int(o.track_min_readings),
             float(o.track_max_age_s), float(t_s), float(o.cone_fraction * self.fov_rad / 2),
             float(o.range_fraction * self.range_max_m), state.counts, state.same_range_m,
-            state.same_from_m, state.reason, self.limits, float(o.stuck_motion_m),
+            state.same_from_m, state.reason, self.limits, float(o.stuck_motion_m), new.counts,
+            new.same_range_m, new.same_from_m, new.reason,
         )  # fmt: skip
-        return HealthState(*new)
+        return new
 
     def _expected(self, tracks: Tracks | None, pose: np.ndarray, t_s: float) -> np.ndarray | None:
         """:func:`expected_echoes` by the numba kernel (None without tracks)."""

@@ -130,23 +130,27 @@ def step_kernel(
     pose: np.ndarray, mount: np.ndarray, pointing: np.ndarray, mount_radius: float,
     min_readings: int, max_age: float, t_s: float, half_cone: float, reach: float,
     counts: np.ndarray, same_range: np.ndarray, same_from: np.ndarray, reason: np.ndarray,
-    limits: np.ndarray, stuck_motion_m: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    limits: np.ndarray, stuck_motion_m: float, new_counts: np.ndarray, new_range: np.ndarray,
+    new_from: np.ndarray, new_reason: np.ndarray,
+) -> None:  # fmt: skip
     """One tick of the monitor with a track table, in one call: :func:`expected_kernel` of the
     table, then :func:`health_kernel` on copies of the state's arrays (``invalid`` is read only
-    with ``has_invalid``; else no reading is invalid). Returns the new (counts, same_range,
-    same_from, reason); the arrays passed in are left as they were."""
+    with ``has_invalid``; else no reading is invalid). The new (counts, same_range, same_from,
+    reason) are written into the last four arrays, of the shapes of the state's four (none of
+    them an input); the arrays passed in are left as they were. Nothing is returned (a
+    returned array is boxed for Python, about a microsecond apiece)."""
     n, s = ranges.shape
     expected = expected_kernel(
         valid, n_readings, last_seen, position, pose, mount, pointing, mount_radius,
         min_readings, max_age, t_s, half_cone, reach,
     )  # fmt: skip
     inv = invalid if has_invalid else np.zeros((n, s), dtype=np.bool_)
-    new_counts, new_range = counts.copy(), same_range.copy()
-    new_from, new_reason = same_from.copy(), reason.copy()
+    new_counts[...] = counts
+    new_range[...] = same_range
+    new_from[...] = same_from
+    new_reason[...] = reason
     health_kernel(ranges, fired, inv, expected, pose, new_counts, new_range, new_from,
                   new_reason, limits, stuck_motion_m)  # fmt: skip
-    return new_counts, new_range, new_from, new_reason
 
 
 def warm() -> None:
@@ -164,13 +168,15 @@ def warm() -> None:
         0.1, 2.0,
     )  # fmt: skip
     ro = _read_only
-    step_kernel(
-        z, ro(b), np.zeros((0, 0), dtype=np.bool_), False, b, ro(np.zeros((1, 1), np.int64)),
-        ro(z), ro(np.zeros((1, 1, 2))), np.zeros((1, 3)), np.zeros(1), np.zeros(1), 0.25, 5,
-        0.3, 0.0, 0.1, 2.0, np.zeros((4, 1, 1), dtype=np.int64), np.full((1, 1), np.nan),
-        np.zeros((1, 1, 2)), np.zeros((1, 1), dtype=np.int8),
-        np.array([3, 6, 10, 3], dtype=np.int64), 0.1,
-    )  # fmt: skip
+    for fired in (ro(b), b):  # (a broadcast mask, and one world's own, as the sonar gives them)
+        state = (np.zeros((4, 1, 1), dtype=np.int64), np.full((1, 1), np.nan),
+                 np.zeros((1, 1, 2)), np.zeros((1, 1), dtype=np.int8))  # fmt: skip
+        step_kernel(
+            z, fired, np.zeros((0, 0), dtype=np.bool_), False, b,
+            ro(np.zeros((1, 1), np.int64)), ro(z), ro(np.zeros((1, 1, 2))), np.zeros((1, 3)),
+            np.zeros(1), np.zeros(1), 0.25, 5, 0.3, 0.0, 0.1, 2.0, *state,
+            np.array([3, 6, 10, 3], dtype=np.int64), 0.1, *(np.empty_like(a) for a in state),
+        )  # fmt: skip
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:

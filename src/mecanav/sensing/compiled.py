@@ -175,8 +175,10 @@ def sonar_rows(
     mount: np.ndarray,
     point: np.ndarray,
     k: np.ndarray,
-) -> np.ndarray:
-    """Noisy ranges (N, S) [m] of the fired sensors of N worlds, NaN elsewhere.
+    out: np.ndarray,
+) -> None:
+    """Noisy ranges (N, S) [m] of the fired sensors of N worlds, NaN elsewhere, written into
+    ``out`` (nothing is returned: a returned array is boxed for Python, about a microsecond).
 
     Args:
         pose: (N, 3) robot poses.
@@ -189,13 +191,11 @@ def sonar_rows(
         mount: (S,) body-frame mount bearings [rad].
         point: (S,) body-frame pointing angles [rad].
         k: Constants of :func:`sonar_constants`.
+        out: (N, S) the ranges' array (every entry written).
     """
-    n, s = pose.shape[0], fired.shape[0]
-    out = np.empty((n, s))
-    for i in range(n):
+    for i in range(pose.shape[0]):
         _exact_row(pose[i], centres[i], radii[i], active[i], fired, mount, point, k, out[i])
         _measure_row(out[i], seeds[i], counter, k)
-    return out
 
 
 def layout_angles(config: object) -> tuple[np.ndarray, np.ndarray]:
@@ -205,6 +205,13 @@ def layout_angles(config: object) -> tuple[np.ndarray, np.ndarray]:
         np.array(layout.mount_angle_rad, dtype=float),
         np.array(layout.pointing_angle_rad, dtype=float),
     )
+
+
+def obstacle_arrays(radii: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(radii (N, K) [m], mask (N, K)) as :func:`sonar_rows` takes them (writable copies)."""
+    if radii.shape != active.shape:
+        radii = np.broadcast_to(radii, active.shape)
+    return kernel_array(radii), kernel_array(active, np.bool_)
 
 
 def sonar_ranges(
@@ -223,22 +230,24 @@ def sonar_ranges(
     ``constants`` and ``angles`` come from :func:`sonar_constants` and :func:`layout_angles`.
     """
     n = robot_pose.shape[0]
-    if radii.shape != active.shape:
-        radii = np.broadcast_to(radii, active.shape)
+    radii, active = obstacle_arrays(radii, active)
     if seeds.shape != (n,):
         seeds = np.broadcast_to(seeds, (n,))
-    return sonar_rows(
+    out = np.empty((n, fired.shape[0]))
+    sonar_rows(
         kernel_array(robot_pose),
         kernel_array(centres),
-        kernel_array(radii),
-        kernel_array(active, np.bool_),
+        radii,
+        active,
         kernel_array(seeds, np.uint64),
         np.uint64(counter),
         kernel_array(fired, np.bool_),
         angles[0],
         angles[1],
         constants,
+        out,
     )
+    return out
 
 
 def warm() -> float:

@@ -437,6 +437,8 @@ class SonarArray:
         self.compiled = compiled
         self._constants: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
         self._due_cache: dict[tuple[int, int], tuple[np.ndarray, bool]] = {}
+        self._obstacles: tuple[np.ndarray, ...] | None = None
+        """(read-only radii, mask, the kernel's copies of them) of the latest reading."""
 
     def with_kernels(self, compiled: bool) -> SonarArray:
         """The same sensor reading with the compiled kernel or with the numpy reference."""
@@ -488,7 +490,10 @@ class SonarArray:
         ranges, fired = self.ranges(
             poses, world.centres_m, world.radii_m, world.active, seeds, tick, t_prev, t
         )
-        return Readings(ranges, row_broadcast(fired, ranges.shape[0]), self.config.layout)
+        n = ranges.shape[0]
+        # (one world: a writable view of this reading's own mask, which kernels take as it is)
+        mask = fired[None] if n == 1 else row_broadcast(fired, n)
+        return Readings(ranges, mask, self.config.layout)
 
     def ranges(
         self,
@@ -570,7 +575,21 @@ class SonarArray:
             seeds = noise.check_draw(seeds, counter)[0]  # the errors of the numpy draw
         if self._constants is None:
             self._constants = compiled.sonar_constants(cfg), compiled.layout_angles(cfg)
+        radii, active = self._obstacle_arrays(compiled, radii, active)
         out = compiled.sonar_ranges(
             *self._constants, robot_pose, centres, radii, active, np.asarray(seeds), counter, fired
         )
         return out, fired
+
+    def _obstacle_arrays(
+        self, compiled: Any, radii: np.ndarray, active: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The kernel's copies of read-only obstacle radii and mask (those of a run's obstacle
+        field, which stay as they are), made once and found again by identity; writable ones
+        as they are (the kernel's call converts them)."""
+        if radii.flags.writeable or active.flags.writeable:
+            return radii, active
+        kept = self._obstacles
+        if kept is None or kept[0] is not radii or kept[1] is not active:
+            kept = self._obstacles = (radii, active, *compiled.obstacle_arrays(radii, active))
+        return kept[2], kept[3]

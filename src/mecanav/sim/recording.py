@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -65,19 +66,27 @@ class Recorder:
     """Collects per-tick arrays; ``finish`` stacks them into a :class:`Recording`.
 
     With ``capacity`` (the most ticks a run records), a channel of at least
-    :data:`BUFFER_MIN_WORLDS` worlds is copied at each tick into a preallocated array of
-    ``capacity`` ticks (the tick's arrays are then still in the cache, and the end has no
-    stacking to do); a tick whose shape or dtype differs from the first tick's turns the
-    channel back into a list. Either way ``finish`` gives what ``np.stack`` of the ticks gives.
+    :data:`BUFFER_MIN_WORLDS` worlds, and a channel named in ``slots`` at any size, is copied
+    at each tick into a preallocated array of ``capacity`` ticks (the tick's arrays are then
+    still in the cache, and the end has no stacking to do); a tick whose shape or dtype
+    differs from the first tick's turns the channel back into a list. The other channels are
+    kept as they are handed over, in lists of ticks. Either way ``finish`` gives what
+    ``np.stack`` of the ticks gives.
     """
 
-    def __init__(self, capacity: int | None = None) -> None:
-        """Start empty; ``capacity``: the most ticks that will be added (None: unknown)."""
+    def __init__(self, capacity: int | None = None, slots: Collection[str] = ()) -> None:
+        """Start empty; ``capacity``: the most ticks that will be added (None: unknown);
+        ``slots``: the channels copied into their preallocated arrays whatever their size
+        (with a capacity), as a channel whose arrays the caller writes again later must be."""
         self._t: list[float] = []
         self._rows: dict[str, list[np.ndarray]] = {}
         self._buffers: dict[str, list] = {}
         """Preallocated channels: name -> [array (capacity, N, ...), ticks written]."""
         self._capacity = capacity
+        self._slots = frozenset(slots)
+        self._copies: set[str] = set()
+        """The channels of ``slots`` kept in lists (no capacity, or a tick that did not fit
+        the preallocated array): each tick is copied into its list."""
 
     @property
     def n_ticks(self) -> int:
@@ -90,26 +99,22 @@ class Recorder:
         ``world_rows``: the worlds (indices into the first tick's rows) the arrays hold, the
         other worlds keeping their previous tick's values (None: every world).
         """
+        self.add_all(t, world_rows, arrays)
+
+    def add_all(
+        self, t: float, world_rows: np.ndarray | None, arrays: dict[str, np.ndarray]
+    ) -> None:
+        """:meth:`add` of the channels of the dictionary ``arrays`` (not kept: it may be the
+        caller's), without the cost of keyword arguments."""
         if world_rows is not None:
             arrays = self._held(arrays, world_rows)
         self._t.append(t)
-        if self._buffers or len(self._t) == 1:
+        if len(self._t) == 1:
             self._add_each(arrays)
             return
-        rows = self._rows  # (no channel preallocated: a list each, as the first tick chose)
+        rows, buffers = self._rows, self._buffers
         for key, value in arrays.items():
-            kept = rows.get(key)
-            if kept is None:
-                rows[key] = [value]
-            else:
-                kept.append(value)
-
-    def _add_each(self, arrays: dict[str, np.ndarray]) -> None:
-        """One tick of every channel into its preallocated array or list (the first tick
-        preallocates the channels of at least :data:`BUFFER_MIN_WORLDS` worlds)."""
-        buffers = self._buffers
-        for key, value in arrays.items():
-            kept = buffers.get(key)
+            kept = buffers.get(key) if buffers else None
             if kept is not None:
                 buf, k = kept
                 if value.shape == buf.shape[1:] and value.dtype == buf.dtype and k < len(buf):
@@ -117,18 +122,34 @@ class Recorder:
                     kept[1] = k + 1
                     continue
                 del buffers[key]  # back to a list of ticks: those written, then this one
-                self._rows[key].extend(buf[:k])
+                rows[key].extend(buf[:k])
+                if key in self._slots:
+                    self._copies.add(key)
+            if key in self._copies:
+                value = np.array(value)
+            listed = rows.get(key)
+            if listed is None:
+                rows[key] = [value]
+            else:
+                listed.append(value)
+
+    def _add_each(self, arrays: dict[str, np.ndarray]) -> None:
+        """The first tick of every channel: into a preallocated array for the channels of at
+        least :data:`BUFFER_MIN_WORLDS` worlds or named in ``slots``, else into a list."""
+        for key, value in arrays.items():
             rows = self._rows.setdefault(key, [])
             if (
-                len(self._t) == 1
-                and self._capacity
+                self._capacity
                 and isinstance(value, np.ndarray)
                 and value.ndim
-                and len(value) >= BUFFER_MIN_WORLDS
+                and (len(value) >= BUFFER_MIN_WORLDS or key in self._slots)
             ):
                 buf = np.empty((self._capacity, *value.shape), dtype=value.dtype)
                 buf[0] = value
-                buffers[key] = [buf, 1]
+                self._buffers[key] = [buf, 1]
+            elif key in self._slots:
+                self._copies.add(key)
+                rows.append(np.array(value))
             else:
                 rows.append(value)
 

@@ -61,6 +61,14 @@ from mecanav.world.obstacles import ObstacleField, obstacle_states, obstacle_sta
 FRAMES_AHEAD = 64
 """Ticks of obstacle positions a small batch's run makes in one kernel call."""
 
+SLOTS = (
+    "ref", "command", "progress", "track_id", "track_pos", "track_vel", "track_dir",
+    "track_cov", "wheel_health",
+)  # fmt: skip
+"""The channels the recorder copies into its preallocated arrays at any batch size: arrays
+the tracker, the planner and the actuation write again two ticks later (the loop's inputs
+say ``reuse``), and the covariances' strided blocks; their one copy is into their slot."""
+
 
 @dataclass(frozen=True)
 class SimConfig:
@@ -214,7 +222,7 @@ class _Run:
         self.tracks: Tracks | None = None
         """The track table of the last decide phase (the tracker's state since then)."""
         self.health_state = batch.health.init(n) if batch.health is not None else None
-        self.recorder = Recorder(n_ticks + 1)
+        self.recorder = Recorder(n_ticks + 1, SLOTS)
         self.n_ticks = n_ticks
         """The run's last tick."""
         self.frames: tuple | None = None
@@ -250,10 +258,8 @@ class _Run:
         self.droppable = not batch.odometry and batch.faults is None
         """Whether arrived worlds may be taken out (:mod:`mecanav.sim.compaction`)."""
         self.keeps = n < BUFFER_MIN_WORLDS
-        """Whether the recorder keeps the arrays it is handed (lists of ticks) instead of
-        copying them into its channels: the loop then hands it copies of the arrays the
-        tracker, the planner and the actuation hand over, which they may write again two
-        ticks later (the loop's inputs say ``reuse``: it keeps nothing else longer)."""
+        """Whether the recorder keeps the arrays it is handed (lists of ticks) but for those
+        of :data:`SLOTS`, instead of copying every channel into its preallocated arrays."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
@@ -322,7 +328,7 @@ class _Run:
         if np.count_nonzero(readings.fired) or readings.invalid is not None:
             # the tracker has not been updated since the last decide: its table is still that one
             self.health_state = b.health.step(
-                self.health_state, readings, self.pose_est, self.tracks, t
+                self.health_state, readings, self.pose_est, self.tracks, t, reuse=True
             )
             self.sensor_ok = self.health_state.ok
             self.all_ok = np.count_nonzero(self.sensor_ok) == self.sensor_ok.size
@@ -351,31 +357,20 @@ class _Run:
             tau = self.controller.torque(self.state, out.reference)
             if b.monitor is not None:
                 self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
-        keeps, pose, progress = self.keeps, out.reference.pose, out.progress_s
-        if progress is None:
-            progress = np.full(self.n, t)
-        elif keeps:
-            progress = progress.copy()
+        progress = out.progress_s
         chans: dict[str, np.ndarray] = {
-            "ref": pose.copy() if keeps else pose, "command": tau.copy() if keeps else tau,
-            "mode": out.mode, "progress": progress,
+            "ref": out.reference.pose, "command": tau, "mode": out.mode,
+            "progress": np.full(self.n, t) if progress is None else progress,
         }  # fmt: skip
         if tracks is not None:
-            tid, pos, vel, dirn = (
-                tracks.track_id, tracks.position_m, tracks.velocity_m_s, tracks.direction
-            )  # fmt: skip
-            if keeps:
-                tid, pos, vel, dirn = tid.copy(), pos.copy(), vel.copy(), dirn.copy()
-            chans |= {
-                "track_id": tid, "track_pos": pos, "track_vel": vel, "track_dir": dirn,
-                "track_cov": _cov_channel(tracks.covariance, b.n_worlds),
-            }  # fmt: skip
+            chans["track_id"], chans["track_pos"] = tracks.track_id, tracks.position_m
+            chans["track_vel"], chans["track_dir"] = tracks.velocity_m_s, tracks.direction
+            chans["track_cov"] = tracks.covariance[..., :2, :2]
         if b.odometry:
             chans["pose_est"] = self.pose_est
         if b.monitor is not None:
             holder = self.actuation if self.actuation is not None else self.monitor_state
-            eta = holder.effectiveness
-            chans["wheel_health"] = eta.copy() if keeps else eta
+            chans["wheel_health"] = holder.effectiveness
         return tau, chans
 
     def drop(self, keep: np.ndarray) -> None:
@@ -435,14 +430,6 @@ class _Run:
             if not b.odometry:
                 self.pose_est = self.state[:, :3]
         self.steps += self.cfg.substeps
-
-
-def _cov_channel(covariance: np.ndarray, n_worlds: int) -> np.ndarray:
-    """The recorded 2×2 position block of the tracks' covariances: the view itself where the
-    recorder copies it into its preallocated channel (:data:`BUFFER_MIN_WORLDS` worlds or
-    more), else a C-contiguous copy (the lists of small ticks stack faster so)."""
-    block = covariance[..., :2, :2]
-    return block if n_worlds >= BUFFER_MIN_WORLDS else np.ascontiguousarray(block)
 
 
 def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule | None) -> None:
@@ -518,11 +505,11 @@ def _simulate(
         tau, decided = loop.decide(k, t)
         if config.record and keep is not None:
             chans = {c: v for c, v in (sensed | decided).items() if c in keep}
-            loop.recorder.add(t, loop.rows, state=loop.state, **chans)
+            loop.recorder.add_all(t, loop.rows, {"state": loop.state, **chans})
         elif config.record:
-            loop.recorder.add(t, loop.rows, state=loop.state, **sensed, **decided)
+            loop.recorder.add_all(t, loop.rows, {"state": loop.state, **sensed, **decided})
         else:
-            loop.recorder.add(t, loop.rows, state=loop.state)
+            loop.recorder.add_all(t, loop.rows, {"state": loop.state})
         if progress is not None:
             progress(t, horizon)
         if done or k == n_ticks:

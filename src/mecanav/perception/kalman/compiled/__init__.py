@@ -167,8 +167,21 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 def _q(dt_s: float, q: float) -> np.ndarray:
-    """(q dt³/3, q dt²/2, q dt), formed as the numpy prediction forms them."""
-    return np.array([q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s])
+    """(q dt³/3, q dt²/2, q dt), formed as the numpy prediction forms them; made once per
+    (dt, q) for the last few nonzero steps (the kernels only read it)."""
+    key = (dt_s, q)
+    out = _Q.get(key) if dt_s else None  # (0.0 and -0.0 are one key: not kept)
+    if out is None:
+        out = np.array([q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s])
+        if dt_s:
+            if len(_Q) >= 64:
+                _Q.clear()
+            _Q[key] = out
+    return out
+
+
+_Q: dict[tuple[float, float], np.ndarray] = {}
+"""The arrays of :func:`_q` by (dt [s], q)."""
 
 
 def update_state(
