@@ -68,8 +68,9 @@ class Actuation:
         monitor) of the monitor state the next tick continues from."""
         self._returned: MonitorState | None = None
         """The monitor state :meth:`step` last returned (its block is the one held)."""
-        self._sets: TwoSets[tuple[np.ndarray, np.ndarray]] = TwoSets()
-        """(block, evidence counts) the ticks write in turn (:class:`~mecanav.two_sets.TwoSets`)."""
+        self._sets: TwoSets[tuple[np.ndarray, ...]] = TwoSets()
+        """(block, evidence counts, the block's torques and effectiveness views) the ticks
+        write in turn (:class:`~mecanav.two_sets.TwoSets`)."""
         self._next: np.ndarray | None = None
         """The next states the last :meth:`tick` wrote."""
         self._ready_refs: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -119,17 +120,28 @@ class Actuation:
         return kept is not None and kept[0] is pose and kept[1] is vel and kept[2] is acc
 
     def _outputs(self, n: int, state: np.ndarray, old: np.ndarray, reuse: bool) -> tuple:
-        """The (block, evidence counts, next states) the kernel writes: the block and counts
-        of the tick before the last one when ``reuse`` and this tick continues from the last
-        one's block (each written every other tick), else new ones; the next states always
-        new (the robot state is handed to every component, which may keep it)."""
+        """The (block, evidence counts, the block's torques and effectiveness views, next
+        states) the kernel writes: the block and counts of the tick before the last one when
+        ``reuse`` and this tick continues from the last one's block (each written every other
+        tick), else new ones; the next states always new (the robot state is handed to every
+        component, which may keep it)."""
         written = self._sets.written
-        block, samples = self._sets.take(
-            reuse and written is not None and old is written[0],
-            lambda: (np.empty((n, self.kc.W)), np.empty(n, dtype=np.int64)),
+        out = self._sets.take(
+            reuse and written is not None and old is written[0], lambda: self._new_set(n),
             lambda spare: len(spare[0]) == n,
+        )  # fmt: skip
+        return (*out, np.empty((n, 6)))
+
+    def _new_set(self, n: int) -> tuple[np.ndarray, ...]:
+        """A new (block, evidence counts, torques view, effectiveness view) of N worlds."""
+        kc = self.kc
+        block = np.empty((n, kc.W))
+        return (
+            block,
+            np.empty(n, dtype=np.int64),
+            block[:, kc.TAU : kc.ETA],
+            block[:, kc.ETA : kc.GG],
         )
-        return block, samples, np.empty((n, 6))
 
     def tick(
         self, state: np.ndarray, ref: Reference, t_s: float, reuse: bool = True
@@ -161,21 +173,18 @@ class Actuation:
         old, old_samples, previous, monitored = self._held
         period, decay, b2, mass, opts = self.consts
         kc = self.kc
-        out = self._outputs(n, state, old, reuse)
-        block, samples, nxt = out
+        block, samples, tau, eta, nxt = self._outputs(n, state, old, reuse)
         status = kc.act_kernel(
             state, pose, vel, acc, self.law, old, old_samples, previous, monitored, t_s,
             period, decay, b2, mass, opts, self.k, self.dt_s, self.substeps, block, samples,
             nxt,
         )  # fmt: skip
         self._next = nxt
-        tau = block[:, kc.TAU : kc.ETA]
         if status == kc.REALLOCATE:  # as WheelMonitor.step does, on the degraded worlds
-            eta = block[:, kc.ETA : kc.GG]
             degraded = np.flatnonzero((eta < 1.0).any(axis=1))
             tau[degraded] = reallocate(tau[degraded], eta[degraded], self.params)
         self._held, self._returned = (block, samples, monitored, monitored), None
-        self.effectiveness = block[:, kc.ETA : kc.GG] if monitored else None
+        self.effectiveness = eta if monitored else None
         if status == kc.REALLOCATE:
             return tau, None, True
         return tau, nxt, status == kc.OK

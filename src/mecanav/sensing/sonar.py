@@ -24,6 +24,7 @@ from mecanav.numerics import row_broadcast
 from mecanav.sensing import noise
 from mecanav.sensing.base import Readings, WorldSnapshot, register_sensor
 from mecanav.sensing.layout import SonarLayout, sensor_poses
+from mecanav.types import built
 
 __all__ = [
     "DROPOUT_STREAM",
@@ -493,7 +494,7 @@ class SonarArray:
         n = ranges.shape[0]
         # (one world: a writable view of this reading's own mask, which kernels take as it is)
         mask = fired[None] if n == 1 else row_broadcast(fired, n)
-        return Readings(ranges, mask, self.config.layout)
+        return built(Readings, ranges_m=ranges, fired=mask, layout=self.config.layout)
 
     def ranges(
         self,

@@ -280,9 +280,11 @@ class _Run:
         readings = b.sensor.read(pose, world, self.seeds, k, t_prev, t)
         if b.faults is not None and b.faults.has_sensor_faults:
             readings = self._faulty(readings, t)
+        fired = np.count_nonzero(readings.fired)  # (a third of the cost of any())
         if b.health is not None:
-            readings, out["sensor_ok"] = self._checked(readings, t)
-        self.last_ranges = readings.latest_ranges(self.last_ranges)
+            readings, out["sensor_ok"] = self._checked(readings, t, fired)
+        if fired:  # (else the latest ranges are the last ones, as they are)
+            self.last_ranges = readings.latest_ranges(self.last_ranges)
         self.readings = readings
         out |= readings.channels()
         if b.tracker is not None:
@@ -321,16 +323,17 @@ class _Run:
         invalid = due & ~fired
         return Readings(ranges, fired, readings.layout, invalid if invalid.any() else None)
 
-    def _checked(self, readings: Readings, t: float) -> tuple[Readings, np.ndarray]:
-        """The health monitor's verdict on this tick's readings, and the trusted readings."""
+    def _checked(self, readings: Readings, t: float, fired: int) -> tuple[Readings, np.ndarray]:
+        """The health monitor's verdict on this tick's readings (``fired`` of them fired), and
+        the trusted readings."""
         b = self.b
-        # (count_nonzero: any() and all() of a small bool array at a third of their cost)
-        if np.count_nonzero(readings.fired) or readings.invalid is not None:
+        if fired or readings.invalid is not None:
             # the tracker has not been updated since the last decide: its table is still that one
             self.health_state = b.health.step(
                 self.health_state, readings, self.pose_est, self.tracks, t, reuse=True
             )
             self.sensor_ok = self.health_state.ok
+            # (count_nonzero: all() of a small bool array at a third of its cost)
             self.all_ok = np.count_nonzero(self.sensor_ok) == self.sensor_ok.size
         ok = self.health_state.ok if self.sensor_ok is None else self.sensor_ok
         if not self.all_ok:

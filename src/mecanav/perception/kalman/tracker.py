@@ -296,6 +296,9 @@ class KalmanTracker(TrackerBase):
         super().__init__(options, context)
         self.compiled = compiled
         self._kernel_data: tuple[KalmanOptions, float, object] | None = None
+        self._ready: tuple[KalmanOptions, object, object] | None = None
+        """(options, context, kernel module) of the last compiled answer of :meth:`_kernels`
+        (both frozen: while they are the same objects, so is the answer)."""
         self._radius_column: tuple[np.ndarray, np.ndarray] | None = None
 
     def with_kernels(self, compiled: bool) -> KalmanTracker:
@@ -305,12 +308,19 @@ class KalmanTracker(TrackerBase):
     def _kernels(self, t_s: float | np.ndarray = 0.0) -> object | None:
         """The kernel module and its data for the current options, or None for numpy (also
         for per-world clocks, a time ``t_s`` of shape (N,), which only numpy implements)."""
+        ready = self._ready  # (the same options and context: the same answer)
+        if (
+            ready is not None and type(t_s) is float and ready[0] is self.options
+            and ready[1] is self.context
+        ):  # fmt: skip
+            return ready[2]
         if not self.compiled or self.options.measurement_model != "cone" or not is_scalar(t_s):
             return None
         compiled = _compiled_module()
         data, speed = self._kernel_data, self.config.min_speed_m_s
         if data is None or data[0] is not self.options or data[1] != speed:
             self._kernel_data = (self.options, speed, compiled.KernelData.of(self.options, speed))
+        self._ready = (self.options, self.context, compiled)
         return compiled
 
     def init_state(self, n_worlds: int) -> KalmanState:

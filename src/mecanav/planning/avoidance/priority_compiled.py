@@ -106,6 +106,11 @@ class CompiledTick:
         empty = np.zeros(0)
         self.mount = empty if layout is None else np.asarray(layout.mount_angle_rad, float)
         self.pointing = empty if layout is None else np.asarray(layout.pointing_angle_rad, float)
+        consts = (self.ref, self.points, self.ts, self.mount, self.pointing, self.cand_rate,
+                  self.cand_lat, self.orders, self.prm)  # fmt: skip
+        cf, ci = kp.constant_blocks(*consts, self.flg)
+        self._packed_consts = (cf, ci, kp.constant_blocks(*consts, self.flg_blind)[1])
+        """The packed tick's constant blocks: floats, ints with sonar, ints without."""
         self._empty: dict[int, tuple[np.ndarray, ...]] = {}
         self._last: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]] | None = None
         """(float block, int block, their field views) of the last packed tick."""
@@ -153,6 +158,16 @@ class CompiledTick:
 
     def _inputs(self, inp: PlannerInput, n: int) -> tuple[Any, ...]:
         """The kernel's arguments after the state's: the constants and this tick's input."""
+        sonar, pose, tid, nread, pos, vel, cov, age, extra, ranges = self._tick_inputs(inp, n)
+        return (
+            self.ref, self.points, self.ts, pose, tid, nread, pos, vel, cov, age, extra,
+            ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
+            self.prm, self.flg if sonar else self.flg_blind,
+        )  # fmt: skip
+
+    def _tick_inputs(self, inp: PlannerInput, n: int) -> tuple[Any, ...]:
+        """(whether the tick reads sonar ranges, then the kernel's arrays of this tick's
+        input: pose, the track table's columns, the extra radius, the ranges)."""
         tr = inp.tracks
         if tr is None:
             tid, nread, pos, vel, cov, age, extra, no_ranges = self._no_tracks(n)
@@ -164,11 +179,7 @@ class CompiledTick:
             no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
         ranges = _c(inp.ranges, F8) if sonar else no_ranges
-        return (
-            self.ref, self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age,
-            extra, ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat,
-            self.orders, self.prm, self.flg if sonar else self.flg_blind,
-        )  # fmt: skip
+        return sonar, _c(inp.pose, F8), tid, nread, pos, vel, cov, age, extra, ranges
 
     def __call__(self, s: Any, inp: PlannerInput) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
         """The new state's fields, in the order of the planner state's fields (progress, rate,
@@ -223,7 +234,11 @@ class CompiledTick:
             lambda spare: spare[2] is not mode_in and spare[3] is not s.hold_offset,
         )  # fmt: skip
         fb, ib, mode, hold, views, ref_views = out
-        kp.plan_packed(fprev, iprev, mode_in, *self._inputs(inp, n), fb, ib, mode, hold)
+        sonar, *arrays = self._tick_inputs(inp, n)
+        cf, ci, ci_blind = self._packed_consts
+        kp.plan_packed(
+            fprev, iprev, mode_in, cf, ci if sonar else ci_blind, *arrays, fb, ib, mode, hold
+        )  # fmt: skip
         self._last = (fb, ib, views)
         p, r, o, lat, held, velocity, choice, order = views
         fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)

@@ -7,7 +7,9 @@ types (the state's columns are copied into contiguous arrays first), so the numb
 ``plan_batch``'s bit for bit. The new state and the tick's outputs are written into four
 arrays the caller hands over (so that no array is boxed for Python on return, about a
 microsecond apiece); the new state's fields are then views of those blocks (columns below),
-which the next tick hands back as they are.
+which the next tick hands back as they are. The planner's ten constant arrays come in two
+blocks made once (:func:`constant_blocks`; each argument costs its dispatch every call), of
+which the kernel takes C-contiguous views of the types ``plan_batch`` is handed.
 """
 
 from __future__ import annotations
@@ -23,18 +25,68 @@ PROGRESS, RATE, OFFSET, LATERAL, HELD, POSE, VEL, ACC, U = 0, 1, 2, 3, 4, 5, 8, 
 NF = 16
 CHOICE, ORDER = 0, 1
 """Columns of the int64 block."""
+H_REF, H_POINTS, H_TS, H_SENSORS, H_CAND, H_ORDERS, H_ORDER_LEN, H_PRM, H_FLAGS = range(9)
+N_HEAD = 9
+"""Entries of the head of the constants' int64 block: the lengths of the arrays in them."""
+
+
+def constant_blocks(
+    ref: np.ndarray, points: np.ndarray, ts: np.ndarray, mount: np.ndarray,
+    pointing: np.ndarray, cand_rate: np.ndarray, cand_lat: np.ndarray, orders: np.ndarray,
+    prm: np.ndarray, flg: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The planner's constants (as ``plan_batch`` takes them) as (float64 block: ``ref``,
+    ``points`` (P, 2), ``ts``, ``mount``, ``pointing`` (S,), ``cand_rate``, ``cand_lat`` (C,),
+    ``prm``, flattened one after another; int64 block: the head of lengths, ``flg``, then
+    ``orders`` (R, L) flattened)."""
+    cf = np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in (
+        ref, points, ts, mount, pointing, cand_rate, cand_lat, prm)])  # fmt: skip
+    head = np.zeros(N_HEAD, dtype=np.int64)
+    head[H_REF], head[H_POINTS], head[H_TS] = len(ref), len(points), len(ts)
+    head[H_SENSORS], head[H_CAND] = len(mount), len(cand_rate)
+    head[H_ORDERS], head[H_ORDER_LEN] = orders.shape
+    head[H_PRM], head[H_FLAGS] = len(prm), len(flg)
+    ci = np.concatenate([head, np.asarray(flg, np.int64), np.asarray(orders, np.int64).ravel()])
+    return np.ascontiguousarray(cf), np.ascontiguousarray(ci)
 
 
 @njit(cache=True)
-def plan_packed(fstate, istate, mode, ref, points, ts, pose, track_id, n_readings, position,
-                velocity, cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders,
-                prm, flg, fblock, iblock, out_mode, out_hold):  # fmt: skip
+def _constants(cf, ci):  # fmt: skip
+    """The views (ref, points, ts, mount, pointing, cand_rate, cand_lat, orders, prm, flg)
+    of the two blocks of :func:`constant_blocks`."""
+    a = 0
+    ref = cf[a : a + ci[H_REF]]
+    a += ci[H_REF]
+    points = cf[a : a + 2 * ci[H_POINTS]].reshape((ci[H_POINTS], 2))
+    a += 2 * ci[H_POINTS]
+    ts = cf[a : a + ci[H_TS]]
+    a += ci[H_TS]
+    mount = cf[a : a + ci[H_SENSORS]]
+    a += ci[H_SENSORS]
+    pointing = cf[a : a + ci[H_SENSORS]]
+    a += ci[H_SENSORS]
+    cand_rate = cf[a : a + ci[H_CAND]]
+    a += ci[H_CAND]
+    cand_lat = cf[a : a + ci[H_CAND]]
+    a += ci[H_CAND]
+    prm = cf[a : a + ci[H_PRM]]
+    b = N_HEAD + ci[H_FLAGS]
+    flg = ci[N_HEAD:b]
+    orders = ci[b : b + ci[H_ORDERS] * ci[H_ORDER_LEN]].reshape((ci[H_ORDERS], ci[H_ORDER_LEN]))
+    return ref, points, ts, mount, pointing, cand_rate, cand_lat, orders, prm, flg
+
+
+@njit(cache=True)
+def plan_packed(fstate, istate, mode, cf, ci, pose, track_id, n_readings, position, velocity,
+                cov, age, extra, ranges, fblock, iblock, out_mode, out_hold):  # fmt: skip
     """One tick of N worlds from the packed state (fstate (N, NF), istate (N, 2) int64, mode
-    (N,) int8; the arguments up to ``flg`` as ``plan_batch`` takes them), written into the
-    float block (N, NF), the int64 block (N, 2), the mode (N,) int8 and the hold flag (N,)
-    bool of the new state and this tick's reference (none of them an input array).
+    (N,) int8), the planner's constants ``cf``, ``ci`` (:func:`constant_blocks`) and this
+    tick's arrays (as ``plan_batch`` takes them), written into the float block (N, NF), the
+    int64 block (N, 2), the mode (N,) int8 and the hold flag (N,) bool of the new state and
+    this tick's reference (none of them an input array).
     """
     n = fstate.shape[0]
+    ref, points, ts, mount, pointing, cand_rate, cand_lat, orders, prm, flg = _constants(cf, ci)
     outs = _outputs(n)
     _plan_span(
         0, n, fstate[:, PROGRESS].copy(), fstate[:, RATE].copy(), fstate[:, OFFSET].copy(),
