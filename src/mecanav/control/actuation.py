@@ -63,6 +63,9 @@ class Actuation:
         fused = monitor.fused() if monitor is not None else None
         self.consts = fused if fused is not None else (1.0, 0.0, 0.0, 0.0, np.zeros(6))
         self.k, self.dt_s, self.substeps = dyn.constants(params), float(dt_s), int(substeps)
+        period, decay, b2, mass, opts = self.consts
+        self.cblock = kc.constant_block(law, period, decay, b2, mass, opts, self.k, self.dt_s)
+        """The kernel's constants in one array (:func:`actuation_compiled.constant_block`)."""
         self._held: tuple[np.ndarray, np.ndarray, bool, bool] | None = None
         """(block, evidence counts, whether the monitor has a previous tick, whether there is a
         monitor) of the monitor state the next tick continues from."""
@@ -171,13 +174,11 @@ class Actuation:
                     self._ready_refs.clear()
                 self._ready_refs[id(pose)] = (pose, vel, acc)
         old, old_samples, previous, monitored = self._held
-        period, decay, b2, mass, opts = self.consts
         kc = self.kc
         block, samples, tau, eta, nxt = self._outputs(n, state, old, reuse)
         status = kc.act_kernel(
-            state, pose, vel, acc, self.law, old, old_samples, previous, monitored, t_s,
-            period, decay, b2, mass, opts, self.k, self.dt_s, self.substeps, block, samples,
-            nxt,
+            state, pose, vel, acc, old, old_samples, previous, monitored, t_s, self.cblock,
+            self.substeps, block, samples, nxt,
         )  # fmt: skip
         self._next = nxt
         if status == kc.REALLOCATE:  # as WheelMonitor.step does, on the degraded worlds

@@ -33,13 +33,35 @@ OK, REALLOCATE, NOT_FINITE = 0, 1, 2
 """The kernel's status: integrated and finite; a wheel is believed degraded (the torques must
 be reallocated and the state is not integrated); integrated, some world not finite."""
 
+C_PERIOD, C_DECAY, C_B2, C_MASS, C_DT, C_NG, C_NOPTS, C_NK = range(8)
+C_HEAD = 8
+"""Entries of the head of the constants' block (:func:`constant_block`)."""
+
+
+def constant_block(
+    g: np.ndarray, period: float, decay: float, b2: float, mass: float, opts: np.ndarray,
+    k: np.ndarray, dt: float,
+) -> np.ndarray:  # fmt: skip
+    """The kernel's constants in one float64 array (made once per actuation: each argument
+    of a kernel costs its dispatch every call): the monitor's period [s], decay, |b_i|², m̄
+    [kg], the RK4 step [s], the lengths of ``g``, ``opts`` and ``k``, then those three."""
+    head = [period, decay, b2, mass, dt, len(g), len(opts), len(k)]
+    return np.ascontiguousarray(np.concatenate([head, g, opts, k]), dtype=np.float64)
+
+
+@njit(cache=True)
+def _constants(c):  # fmt: skip
+    """(g, opts, k) of the block of :func:`constant_block`, as views."""
+    ng, no, nk = int(c[C_NG]), int(c[C_NOPTS]), int(c[C_NK])
+    a = C_HEAD
+    return c[a : a + ng], c[a + ng : a + ng + no], c[a + ng + no : a + ng + no + nk]
+
 
 @njit(cache=True)
 def act_kernel(
-    state: np.ndarray, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray, g: np.ndarray,
-    old: np.ndarray, old_samples: np.ndarray, observe: bool, monitor: bool, t_s: float,
-    period: float, decay: float, b2: float, mass: float, opts: np.ndarray, k: np.ndarray,
-    dt: float, substeps: int, block: np.ndarray, samples: np.ndarray, nxt: np.ndarray,
+    state: np.ndarray, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray, old: np.ndarray,
+    old_samples: np.ndarray, observe: bool, monitor: bool, t_s: float, c: np.ndarray,
+    substeps: int, block: np.ndarray, samples: np.ndarray, nxt: np.ndarray,
 ) -> int:  # fmt: skip
     """Torques, the monitor's observation and the next state of every world, written into
     ``block``, ``samples`` and ``nxt`` (none of them an input array).
@@ -47,16 +69,15 @@ def act_kernel(
     Args:
         state: (N, 6) states now.
         pose: (N, 3) reference pose; vel, acc: its velocity and acceleration (N, 3) each.
-        g: The control law's constants (:func:`mecanav.control.compiled.controller_constants`).
         old: (N, W) the block of the previous tick (read only).
         old_samples: (N,) int64 the monitor's ticks of evidence at the previous tick.
         observe: Whether the monitor observes (False at its first tick).
         monitor: Whether there is a monitor (False: only the torques and the state).
         t_s: Time now [s].
-        period, decay, b2, mass, opts: The monitor's constants
-            (:meth:`mecanav.control.reallocation.WheelMonitor.fused`).
-        k: The robot's constants (:func:`mecanav.model.compiled.constants`).
-        dt: RK4 step [s].
+        c: The constants (:func:`constant_block`): the control law's
+            (:func:`mecanav.control.compiled.controller_constants`), the monitor's
+            (:meth:`mecanav.control.reallocation.WheelMonitor.fused`), the robot's
+            (:func:`mecanav.model.compiled.constants`) and the RK4 step [s].
         substeps: RK4 steps per tick.
         block: (N, W) the new block; samples: (N,) int64 the new evidence counts; nxt: (N, 6)
             the next states (the states now where the status is :data:`REALLOCATE`).
@@ -64,6 +85,8 @@ def act_kernel(
     Returns:
         The status: :data:`OK`, :data:`REALLOCATE` or :data:`NOT_FINITE`.
     """
+    g, opts, k = _constants(c)
+    period, decay, b2, mass, dt = c[C_PERIOD], c[C_DECAY], c[C_B2], c[C_MASS], c[C_DT]
     n = state.shape[0]
     samples[:] = old_samples
     body, delivered, command = np.empty(3), np.empty(4), np.empty(3)
@@ -117,10 +140,12 @@ def warm() -> float:
     z = np.zeros((1, 3))
     old = np.zeros((1, W))
     old[:, ETA:GG] = 1.0
+    c = constant_block(
+        controller_constants(BacksteppingGains(), params), period, decay, b2, mass, opts,
+        dyn.constants(params), 0.02,
+    )  # fmt: skip
     act_kernel(
-        np.zeros((1, 6)), z, z.copy(), z.copy(), controller_constants(BacksteppingGains(), params),
-        old, np.zeros(1, dtype=np.int64), True, True, 0.0, period, decay, b2, mass, opts,
-        dyn.constants(params), 0.02, 1, np.empty((1, W)), np.empty(1, dtype=np.int64),
-        np.empty((1, 6)),
+        np.zeros((1, 6)), z, z.copy(), z.copy(), old, np.zeros(1, dtype=np.int64), True, True,
+        0.0, c, 1, np.empty((1, W)), np.empty(1, dtype=np.int64), np.empty((1, 6)),
     )  # fmt: skip
     return time.perf_counter() - t0
