@@ -200,7 +200,7 @@ class SensorHealthMonitor:
         invalid = readings.invalid
         has_invalid = invalid is not None
         o, lay = self.options, self.layout
-        c = np.ascontiguousarray
+        c = _contiguous
         new = self._new_state(state, reuse)
         _kernels().step_kernel(
             c(readings.ranges_m, dtype=float), c(fired),
@@ -254,6 +254,19 @@ class SensorHealthMonitor:
             float(self.options.stuck_motion_m),
         )  # fmt: skip
         return new
+
+
+_F8 = np.dtype(np.float64)
+
+
+def _contiguous(a: np.ndarray, dtype: type | None = None) -> np.ndarray:
+    """``np.ascontiguousarray(a, dtype)``: ``a`` itself when it is a C-contiguous array of that
+    dtype (as the kernels' arrays mostly come), answered without the call."""
+    if type(a) is np.ndarray and a.flags.c_contiguous and a.ndim:
+        d = a.dtype
+        if dtype is None or (d is _F8 and dtype is float) or d == dtype:
+            return a
+    return np.ascontiguousarray(a, dtype=dtype)
 
 
 _KERNELS: list = []

@@ -43,10 +43,18 @@ def kernel_array(x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
     The kernels are compiled for exactly this array type, so that no other input layout
     (strided, read-only, broadcast) triggers a second compilation.
     """
-    x = np.asarray(x)
-    if x.dtype == dtype and x.flags.c_contiguous and x.flags.writeable:
-        return x
+    if type(x) is not np.ndarray:
+        x = np.asarray(x)
+    d = x.dtype  # (`is` first: built-in dtypes are singletons, numba's arrays carry their own)
+    if d is _DTYPES.get(dtype) or d == dtype:
+        flags = x.flags
+        if flags.c_contiguous and flags.writeable:
+            return x
     return np.array(x, dtype=dtype, order="C")
+
+
+_DTYPES = {t: np.dtype(t) for t in (np.float64, np.bool_, np.uint64, np.int64)}
+"""The dtype objects of the kernels' array types."""
 
 
 def sonar_constants(config: object) -> np.ndarray:

@@ -29,6 +29,7 @@ _SALT_STREAM = np.uint64(0x8CB92BA72F3D8DD7)
 _DOMAIN_NORMAL = np.uint64(0x5851F42D4C957F2D)
 _TWO_POW_M53 = 2.0**-53
 _U64_MAX = 2**64 - 1
+_U64 = np.dtype(np.uint64)
 
 
 def mix64(z: np.ndarray) -> np.ndarray:
@@ -41,6 +42,8 @@ def mix64(z: np.ndarray) -> np.ndarray:
 
 def _as_seeds(seeds: np.ndarray | list[int]) -> np.ndarray:
     """Seeds as a 1-D uint64 array (N,); ValueError for other shapes or negative values."""
+    if type(seeds) is np.ndarray and seeds.dtype is _U64 and seeds.ndim == 1:
+        return seeds  # (the common case, as the simulator hands them over)
     arr = np.asarray(seeds)
     if arr.ndim != 1:
         raise ValueError(f"seeds: must be a 1-D array of N seeds (got shape {arr.shape})")
