@@ -232,13 +232,16 @@ def sonar_ranges(
     seeds: np.ndarray,
     counter: int,
     fired: np.ndarray,
+    ready: bool = False,
 ) -> np.ndarray:
     """:func:`sonar_rows` from the arrays :meth:`SonarArray.ranges` receives (any layout).
 
-    ``constants`` and ``angles`` come from :func:`sonar_constants` and :func:`layout_angles`.
+    ``constants`` and ``angles`` come from :func:`sonar_constants` and :func:`layout_angles`;
+    ``ready``: ``radii`` and ``active`` are :func:`obstacle_arrays`'s already.
     """
     n = robot_pose.shape[0]
-    radii, active = obstacle_arrays(radii, active)
+    if not ready:
+        radii, active = obstacle_arrays(radii, active)
     if seeds.shape != (n,):
         seeds = np.broadcast_to(seeds, (n,))
     out = np.empty((n, fired.shape[0]))

@@ -74,6 +74,15 @@ def check_draw(
     return _as_seeds(seeds), _check_word("counter", counter), _check_word("stream", stream)
 
 
+def checked_seeds(seeds: np.ndarray, counter: int) -> np.ndarray:
+    """``check_draw(seeds, counter)[0]``: the seeds of a draw of stream 0 (ValueError as
+    :func:`check_draw` raises it), the counter's check answered without numpy when it is a
+    Python int in range (a reading's every tick)."""
+    if type(counter) is int and 0 <= counter <= _U64_MAX:
+        return _as_seeds(seeds)
+    return check_draw(seeds, counter)[0]
+
+
 def draw_keys(seeds: np.ndarray, counter: int, stream: int = 0) -> np.ndarray:
     """Per-world keys (N,) uint64 of one draw: a hash of (seed, counter, stream).
 

@@ -531,7 +531,7 @@ class SonarArray:
             # No echo: every reading is NaN whatever the noise, so none is drawn (the
             # arguments of the draw are still checked, as they are when sensors fire).
             if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
-                noise.check_draw(seeds, counter)
+                noise.checked_seeds(seeds, counter)
             return exact, fired
         if self.compiled:
             return self._compiled_ranges(robot_pose, centres, radii, active, seeds, counter, fired)
@@ -574,13 +574,14 @@ class SonarArray:
         compiled = _compiled_module()
         cfg = self.config
         if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
-            seeds = noise.check_draw(seeds, counter)[0]  # the errors of the numpy draw
+            seeds = noise.checked_seeds(seeds, counter)  # the errors of the numpy draw
         if self._constants is None:
             self._constants = compiled.sonar_constants(cfg), compiled.layout_angles(cfg)
         radii, active = self._obstacle_arrays(compiled, radii, active)
         out = compiled.sonar_ranges(
-            *self._constants, robot_pose, centres, radii, active, np.asarray(seeds), counter, fired
-        )
+            *self._constants, robot_pose, centres, radii, active, np.asarray(seeds), counter,
+            fired, ready=True,
+        )  # fmt: skip
         return out, fired
 
     def _obstacle_arrays(
@@ -588,9 +589,9 @@ class SonarArray:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The kernel's copies of read-only obstacle radii and mask (those of a run's obstacle
         field, which stay as they are), made once and found again by identity; writable ones
-        as they are (the kernel's call converts them)."""
+        converted (:func:`~mecanav.sensing.compiled.obstacle_arrays`) at every call."""
         if radii.flags.writeable or active.flags.writeable:
-            return radii, active
+            return compiled.obstacle_arrays(radii, active)
         kept = self._obstacles
         if kept is None or kept[0] is not radii or kept[1] is not active:
             kept = self._obstacles = (radii, active, *compiled.obstacle_arrays(radii, active))

@@ -81,7 +81,8 @@ class Recorder:
         self._t: list[float] = []
         self._rows: dict[str, list[np.ndarray]] = {}
         self._buffers: dict[str, list] = {}
-        """Preallocated channels: name -> [array (capacity, N, ...), ticks written]."""
+        """Preallocated channels: name -> [array (capacity, N, ...), ticks written, a tick's
+        shape, dtype]."""
         self._capacity = capacity
         self._slots = frozenset(slots)
         self._copies: set[str] = set()
@@ -112,12 +113,13 @@ class Recorder:
         if len(self._t) == 1:
             self._add_each(arrays)
             return
-        rows, buffers = self._rows, self._buffers
+        rows, buffers, capacity = self._rows, self._buffers, self._capacity
         for key, value in arrays.items():
             kept = buffers.get(key) if buffers else None
             if kept is not None:
-                buf, k = kept
-                if value.shape == buf.shape[1:] and value.dtype == buf.dtype and k < len(buf):
+                buf, k, shape, dtype = kept
+                d = value.dtype
+                if value.shape == shape and (d is dtype or d == dtype) and k < capacity:
                     buf[k] = value
                     kept[1] = k + 1
                     continue
@@ -146,7 +148,7 @@ class Recorder:
             ):
                 buf = np.empty((self._capacity, *value.shape), dtype=value.dtype)
                 buf[0] = value
-                self._buffers[key] = [buf, 1]
+                self._buffers[key] = [buf, 1, value.shape, value.dtype]
             elif key in self._slots:
                 self._copies.add(key)
                 rows.append(np.array(value))
@@ -160,7 +162,7 @@ class Recorder:
         for key, value in arrays.items():
             kept = self._buffers.get(key)
             if kept is not None and kept[1] < len(kept[0]):
-                buf, k = kept
+                buf, k = kept[0], kept[1]
                 if value.shape[1:] == buf.shape[2:] and value.dtype == buf.dtype:
                     buf[k] = buf[k - 1]
                     buf[k, rows] = value
