@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from mecanav.numerics import is_scalar
-from mecanav.perception.base import TrackerInput, tick_readings
+from mecanav.perception.base import TrackerInput, check_time, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
 from mecanav.perception.kalman.compiled.extent import (
     extent_params,
@@ -249,7 +249,15 @@ def update_packed(
     """
     held = blocks_of(state, data)
     blocks, shape = pack(state) if held is None else held
-    t_s, r, fired = tick_readings(state.t_s, inp)
+    rd = inp.readings
+    r, fired = rd.ranges_m, rd.fired
+    if (
+        type(r) is np.ndarray and type(fired) is np.ndarray and r.ndim == 2
+        and fired.shape == r.shape
+    ):  # fmt: skip
+        t_s = check_time(inp.t_s, state.t_s)  # (tick_readings' checks; kernel_array converts)
+    else:
+        t_s, r, fired = tick_readings(state.t_s, inp)
     t_pred = state.t_pred_s
     dt = 0.0 if math.isnan(t_pred) else t_s - t_pred
     cf, ci = data.packed_constants(inp.readings.layout, shape, cfg)
