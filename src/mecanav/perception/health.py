@@ -136,6 +136,8 @@ class SensorHealthMonitor:
         self.mount = np.asarray(layout.mount_angle_rad, dtype=float)
         self._no_invalid = np.zeros((0, 0), dtype=np.bool_)
         """The invalid mask the fused kernel is handed when no reading is invalid (unread)."""
+        self._step_constants: tuple[np.ndarray, np.ndarray] | None = None
+        """The fused kernel's constant arrays (made on its first step)."""
         self._sets: TwoSets[HealthState] = TwoSets()
         """The states the fused steps write in turn with ``reuse``
         (:class:`~mecanav.two_sets.TwoSets`)."""
@@ -202,16 +204,21 @@ class SensorHealthMonitor:
         o, lay = self.options, self.layout
         c = _contiguous
         new = self._new_state(state, reuse)
-        _kernels().step_kernel(
+        kernels = _kernels()
+        if self._step_constants is None:
+            self._step_constants = kernels.step_constants(
+                float(lay.mount_radius_m), float(o.track_max_age_s),
+                float(o.cone_fraction * self.fov_rad / 2),
+                float(o.range_fraction * self.range_max_m), float(o.stuck_motion_m),
+                self.mount, self.pointing, self.limits, int(o.track_min_readings),
+            )  # fmt: skip
+        kernels.step_kernel(
             c(readings.ranges_m, dtype=float), c(fired),
             c(invalid) if has_invalid else self._no_invalid, has_invalid, c(tracks.valid),
             c(tracks.n_readings), c(tracks.last_seen_s, dtype=float),
-            c(tracks.position_m, dtype=float), c(pose, dtype=float), self.mount,
-            self.pointing, float(lay.mount_radius_m), int(o.track_min_readings),
-            float(o.track_max_age_s), float(t_s), float(o.cone_fraction * self.fov_rad / 2),
-            float(o.range_fraction * self.range_max_m), state.counts, state.same_range_m,
-            state.same_from_m, state.reason, self.limits, float(o.stuck_motion_m), new.counts,
-            new.same_range_m, new.same_from_m, new.reason,
+            c(tracks.position_m, dtype=float), c(pose, dtype=float), float(t_s), state.counts,
+            state.same_range_m, state.same_from_m, state.reason, *self._step_constants,
+            new.counts, new.same_range_m, new.same_from_m, new.reason,
         )  # fmt: skip
         return new
 

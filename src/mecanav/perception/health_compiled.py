@@ -123,26 +123,46 @@ def expected_kernel(
     return out
 
 
+K_MOUNT_RADIUS, K_MAX_AGE, K_HALF_CONE, K_REACH, K_STUCK_MOTION = range(5)
+N_HEAD = 5
+"""Entries of the head of :func:`step_kernel`'s float constants (then the sensors' mount
+bearings and axis headings, S each); its int64 constants are the four limits of
+:func:`health_kernel` and the track readings that count as evidence."""
+
+
+def step_constants(
+    mount_radius: float, max_age: float, half_cone: float, reach: float, stuck_motion_m: float,
+    mount: np.ndarray, pointing: np.ndarray, limits: np.ndarray, min_readings: int,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(float64, int64) constant arrays of :func:`step_kernel` (made once per monitor: each
+    argument of a kernel costs its dispatch every call)."""
+    head = [mount_radius, max_age, half_cone, reach, stuck_motion_m]
+    floats = np.concatenate([np.asarray(head, dtype=np.float64), mount, pointing])
+    ints = np.concatenate([np.asarray(limits, dtype=np.int64), [min_readings]]).astype(np.int64)
+    return np.ascontiguousarray(floats), np.ascontiguousarray(ints)
+
+
 @njit(cache=True)
 def step_kernel(
     ranges: np.ndarray, fired: np.ndarray, invalid: np.ndarray, has_invalid: bool,
     valid: np.ndarray, n_readings: np.ndarray, last_seen: np.ndarray, position: np.ndarray,
-    pose: np.ndarray, mount: np.ndarray, pointing: np.ndarray, mount_radius: float,
-    min_readings: int, max_age: float, t_s: float, half_cone: float, reach: float,
-    counts: np.ndarray, same_range: np.ndarray, same_from: np.ndarray, reason: np.ndarray,
-    limits: np.ndarray, stuck_motion_m: float, new_counts: np.ndarray, new_range: np.ndarray,
-    new_from: np.ndarray, new_reason: np.ndarray,
+    pose: np.ndarray, t_s: float, counts: np.ndarray, same_range: np.ndarray,
+    same_from: np.ndarray, reason: np.ndarray, kf: np.ndarray, ki: np.ndarray,
+    new_counts: np.ndarray, new_range: np.ndarray, new_from: np.ndarray,
+    new_reason: np.ndarray,
 ) -> None:  # fmt: skip
     """One tick of the monitor with a track table, in one call: :func:`expected_kernel` of the
     table, then :func:`health_kernel` on copies of the state's arrays (``invalid`` is read only
-    with ``has_invalid``; else no reading is invalid). The new (counts, same_range, same_from,
-    reason) are written into the last four arrays, of the shapes of the state's four (none of
-    them an input); the arrays passed in are left as they were. Nothing is returned (a
-    returned array is boxed for Python, about a microsecond apiece)."""
+    with ``has_invalid``; else no reading is invalid), with the constants ``kf``, ``ki`` of
+    :func:`step_constants`. The new (counts, same_range, same_from, reason) are written into
+    the last four arrays, of the shapes of the state's four (none of them an input); the
+    arrays passed in are left as they were. Nothing is returned (a returned array is boxed
+    for Python, about a microsecond apiece)."""
     n, s = ranges.shape
+    mount, pointing = kf[N_HEAD : N_HEAD + s], kf[N_HEAD + s : N_HEAD + 2 * s]
     expected = expected_kernel(
-        valid, n_readings, last_seen, position, pose, mount, pointing, mount_radius,
-        min_readings, max_age, t_s, half_cone, reach,
+        valid, n_readings, last_seen, position, pose, mount, pointing, kf[K_MOUNT_RADIUS],
+        ki[4], kf[K_MAX_AGE], t_s, kf[K_HALF_CONE], kf[K_REACH],
     )  # fmt: skip
     inv = invalid if has_invalid else np.zeros((n, s), dtype=np.bool_)
     new_counts[...] = counts
@@ -150,7 +170,7 @@ def step_kernel(
     new_from[...] = same_from
     new_reason[...] = reason
     health_kernel(ranges, fired, inv, expected, pose, new_counts, new_range, new_from,
-                  new_reason, limits, stuck_motion_m)  # fmt: skip
+                  new_reason, ki[:4], kf[K_STUCK_MOTION])  # fmt: skip
 
 
 def warm() -> None:
@@ -168,14 +188,16 @@ def warm() -> None:
         0.1, 2.0,
     )  # fmt: skip
     ro = _read_only
+    kf, ki = step_constants(
+        0.25, 0.3, 0.1, 2.0, 0.1, np.zeros(1), np.zeros(1), np.array([3, 6, 10, 3]), 5
+    )
     for fired in (ro(b), b):  # (a broadcast mask, and one world's own, as the sonar gives them)
         state = (np.zeros((4, 1, 1), dtype=np.int64), np.full((1, 1), np.nan),
                  np.zeros((1, 1, 2)), np.zeros((1, 1), dtype=np.int8))  # fmt: skip
         step_kernel(
             z, fired, np.zeros((0, 0), dtype=np.bool_), False, b,
             ro(np.zeros((1, 1), np.int64)), ro(z), ro(np.zeros((1, 1, 2))), np.zeros((1, 3)),
-            np.zeros(1), np.zeros(1), 0.25, 5, 0.3, 0.0, 0.1, 2.0, *state,
-            np.array([3, 6, 10, 3], dtype=np.int64), 0.1, *(np.empty_like(a) for a in state),
+            0.0, *state, kf, ki, *(np.empty_like(a) for a in state),
         )  # fmt: skip
 
 
