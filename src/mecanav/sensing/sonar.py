@@ -438,6 +438,7 @@ class SonarArray:
         self.compiled = compiled
         self._constants: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
         self._due_cache: dict[tuple[int, int], tuple[np.ndarray, bool]] = {}
+        self._groups = config.n_groups
         self._obstacles: tuple[np.ndarray, ...] | None = None
         """(read-only radii, mask, the kernel's copies of them) of the latest reading."""
 
@@ -551,8 +552,9 @@ class SonarArray:
         if not cfg.enabled or t_now <= t_prev:
             fired = due_sensors(t_prev, t_now, cfg)
             return fired, bool(fired.any())
-        lo, hi = _slot(t_prev, cfg.cycle_s), _slot(t_now, cfg.cycle_s)
-        groups = cfg.n_groups
+        cycle, groups = cfg.cycle_s, self._groups
+        lo = -1 if t_prev < 0 else math.floor(t_prev / cycle + _SLOT_EPS)  # (_slot, inlined)
+        hi = -1 if t_now < 0 else math.floor(t_now / cycle + _SLOT_EPS)
         key = (lo % groups, min(hi - lo, groups))
         cached = self._due_cache.get(key)
         if cached is None:
