@@ -170,15 +170,14 @@ class CompiledTick:
         input: pose, the track table's columns, the extra radius, the ranges)."""
         tr = inp.tracks
         if tr is None:
-            tid, nread, pos, vel, cov, age, extra, no_ranges = self._no_tracks(n)
+            tid, nread, pos, vel, cov, age, extra, _ = self._no_tracks(n)
         else:
             tid, nread = _r(tr.track_id, I8), _r(tr.n_readings, I8)
             pos, vel = _r(tr.position_m, F8), _r(tr.velocity_m_s, F8)
             cov, age = _r(tr.covariance, F8), _r(tr.age_s, F8)
             extra = self._extra_radius(tr)
-            no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
-        ranges = _c(inp.ranges, F8) if sonar else no_ranges
+        ranges = _c(inp.ranges, F8) if sonar else self._no_tracks(n)[-1]
         return sonar, _c(inp.pose, F8), tid, nread, pos, vel, cov, age, extra, ranges
 
     def __call__(self, s: Any, inp: PlannerInput) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
@@ -233,17 +232,13 @@ class CompiledTick:
             going_on, lambda: _new_outputs(n),
             lambda spare: spare[2] is not mode_in and spare[3] is not s.hold_offset,
         )  # fmt: skip
-        fb, ib, mode, hold, views, ref_views = out
+        fb, ib, mode, hold, views, fields, ref, u = out
         sonar, *arrays = self._tick_inputs(inp, n)
         cf, ci, ci_blind = self._packed_consts
         kp.plan_packed(
             fprev, iprev, mode_in, cf, ci if sonar else ci_blind, *arrays, fb, ib, mode, hold
         )  # fmt: skip
         self._last = (fb, ib, views)
-        p, r, o, lat, held, velocity, choice, order = views
-        fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)
-        pose, acc, u = ref_views
-        ref = built(Reference, pose=pose, velocity=velocity, acceleration=acc)
         out = built(PlannerOutput, reference=ref, path_dir=u, mode=mode.copy(),
                     progress_s=s.progress_s)  # fmt: skip
         return fields, out
@@ -252,13 +247,18 @@ class CompiledTick:
 def _new_outputs(n: int) -> tuple:
     """What the packed tick of N worlds writes — float block, int64 block, mode, hold flag —
     and, made once, the views of the blocks: the state's (progress, rate, offset, lateral
-    speed, hold time, reference velocity, choice, order) and the reference pose, acceleration
-    and path direction."""
+    speed, hold time, reference velocity, choice, order), the new state's fields in the order
+    of :meth:`CompiledTick.__call__`, the reference (pose, velocity, acceleration) and the
+    path direction."""
     fb, ib = np.empty((n, kp.NF)), np.empty((n, 2), dtype=np.int64)
+    mode, hold = np.empty(n, dtype=np.int8), np.empty(n, dtype=np.bool_)
     views = (fb[:, kp.PROGRESS], fb[:, kp.RATE], fb[:, kp.OFFSET], fb[:, kp.LATERAL],
              fb[:, kp.HELD], fb[:, kp.VEL : kp.VEL + 3], ib[:, kp.CHOICE], ib[:, kp.ORDER])  # fmt: skip
-    ref_views = (fb[:, kp.POSE : kp.POSE + 3], fb[:, kp.ACC : kp.ACC + 3], fb[:, kp.U : kp.U + 2])
-    return fb, ib, np.empty(n, dtype=np.int8), np.empty(n, dtype=np.bool_), views, ref_views
+    p, r, o, lat, held, velocity, choice, order = views
+    fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)
+    ref = built(Reference, pose=fb[:, kp.POSE : kp.POSE + 3], velocity=velocity,
+                acceleration=fb[:, kp.ACC : kp.ACC + 3])  # fmt: skip
+    return fb, ib, mode, hold, views, fields, ref, fb[:, kp.U : kp.U + 2]
 
 
 def warm() -> float:
