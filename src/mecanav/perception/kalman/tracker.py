@@ -334,8 +334,11 @@ class KalmanTracker(TrackerBase):
         """New state after the input of time ``inp.t_s`` (see :func:`update_state`), with the
         tracks' size fit updated (``extent = "estimated"``)."""
         kernels = self._kernels(inp.t_s)
-        if kernels is not None and self._packs(state):
-            return kernels.update_packed(state, inp, self.options, self._kernel_data[2])
+        if kernels is not None:
+            data = self._kernel_data[2]
+            held = blocks_of(state, data)
+            if held is not None or self._packs(state):
+                return kernels.update_packed(state, inp, self.options, data, held)
         if kernels is not None:
             new = kernels.update_state(state, inp, self.options, self._kernel_data[2])
         else:

@@ -232,8 +232,9 @@ def update_state(
 
 
 def update_packed(
-    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData
-) -> PackedState:
+    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData,
+    held: tuple | None = None,
+) -> PackedState:  # fmt: skip
     """:func:`update_state` and :func:`update_fits` (where the tracker calls it) and the new
     state's table in one kernel call (:func:`mecanav.perception.kalman.compiled.packed.tick`),
     for a state :func:`~mecanav.perception.kalman.packed.packable` or packed by this
@@ -244,10 +245,14 @@ def update_packed(
     predecessor (two block sets in turn). A state's arrays (and its table's) then hold until
     the update after the next one.
 
+    ``held``: :func:`~mecanav.perception.kalman.packed.blocks_of` the state, if the caller
+    has it (None: found here).
+
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
-    held = blocks_of(state, data)
+    if held is None:
+        held = blocks_of(state, data)
     blocks, shape = pack(state) if held is None else held
     rd = inp.readings
     r, fired = rd.ranges_m, rd.fired
