@@ -262,8 +262,9 @@ class _Run:
         of :data:`SLOTS`, instead of copying every channel into its preallocated arrays."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
-        """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update."""
-        b, out = self.b, {}
+        """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update; returns
+        the tick's channels so far, the state first."""
+        b, out = self.b, {"state": self.state}
         obstacles = self.obstacles
         if obstacles is None:
             return out
@@ -340,8 +341,9 @@ class _Run:
             readings = trusted_readings(readings, ok)
         return readings, ok
 
-    def decide(self, k: int, t: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Planner and controller: the torques held over the next control period."""
+    def decide(self, k: int, t: float, chans: dict[str, np.ndarray]) -> np.ndarray:
+        """Planner and controller: the torques held over the next control period (the tick's
+        channels added to ``chans``)."""
         b = self.b
         tracks = b.tracker.tracks(self.tracker_state) if b.tracker is not None else None
         self.tracks = tracks
@@ -361,10 +363,8 @@ class _Run:
             if b.monitor is not None:
                 self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
         progress = out.progress_s
-        chans: dict[str, np.ndarray] = {
-            "ref": out.reference.pose, "command": tau, "mode": out.mode,
-            "progress": np.full(self.n, t) if progress is None else progress,
-        }  # fmt: skip
+        chans["ref"], chans["command"], chans["mode"] = out.reference.pose, tau, out.mode
+        chans["progress"] = np.full(self.n, t) if progress is None else progress
         if tracks is not None:
             chans["track_id"], chans["track_pos"] = tracks.track_id, tracks.position_m
             chans["track_vel"], chans["track_dir"] = tracks.velocity_m_s, tracks.direction
@@ -374,7 +374,7 @@ class _Run:
         if b.monitor is not None:
             holder = self.actuation if self.actuation is not None else self.monitor_state
             chans["wheel_health"] = holder.effectiveness
-        return tau, chans
+        return tau
 
     def drop(self, keep: np.ndarray) -> None:
         """Step only the rows ``keep`` (indices into the rows stepped now) from here on; the
@@ -504,13 +504,13 @@ def _simulate(
         t = k * config.control_period_s
         if t >= last_corner:  # check: arrival of the state just integrated
             done = _arrivals(loop, goal, config.goal_tolerance_m, k, reached, arrival)
-        sensed = loop.sense(k, t)
-        tau, decided = loop.decide(k, t)
+        chans = loop.sense(k, t)  # (the state, then the readings', then the decisions')
+        tau = loop.decide(k, t, chans)
         if config.record and keep is not None:
-            chans = {c: v for c, v in (sensed | decided).items() if c in keep}
-            loop.recorder.add_all(t, loop.rows, {"state": loop.state, **chans})
+            kept = {c: v for c, v in chans.items() if c == "state" or c in keep}
+            loop.recorder.add_all(t, loop.rows, kept)
         elif config.record:
-            loop.recorder.add_all(t, loop.rows, {"state": loop.state, **sensed, **decided})
+            loop.recorder.add_all(t, loop.rows, chans)
         else:
             loop.recorder.add_all(t, loop.rows, {"state": loop.state})
         if progress is not None:
