@@ -43,10 +43,18 @@ def kernel_array(x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
     The kernels are compiled for exactly this array type, so that no other input layout
     (strided, read-only, broadcast) triggers a second compilation.
     """
-    x = np.asarray(x)
-    if x.dtype == dtype and x.flags.c_contiguous and x.flags.writeable:
-        return x
+    if type(x) is not np.ndarray:
+        x = np.asarray(x)
+    d = x.dtype  # (`is` first: built-in dtypes are singletons, numba's arrays carry their own)
+    if d is _DTYPES.get(dtype) or d == dtype:
+        flags = x.flags
+        if flags.c_contiguous and flags.writeable:
+            return x
     return np.array(x, dtype=dtype, order="C")
+
+
+_DTYPES = {t: np.dtype(t) for t in (np.float64, np.bool_, np.uint64, np.int64)}
+"""The dtype objects of the kernels' array types."""
 
 
 def sonar_constants(config: object) -> np.ndarray:
@@ -175,8 +183,10 @@ def sonar_rows(
     mount: np.ndarray,
     point: np.ndarray,
     k: np.ndarray,
-) -> np.ndarray:
-    """Noisy ranges (N, S) [m] of the fired sensors of N worlds, NaN elsewhere.
+    out: np.ndarray,
+) -> None:
+    """Noisy ranges (N, S) [m] of the fired sensors of N worlds, NaN elsewhere, written into
+    ``out`` (nothing is returned: a returned array is boxed for Python, about a microsecond).
 
     Args:
         pose: (N, 3) robot poses.
@@ -189,13 +199,11 @@ def sonar_rows(
         mount: (S,) body-frame mount bearings [rad].
         point: (S,) body-frame pointing angles [rad].
         k: Constants of :func:`sonar_constants`.
+        out: (N, S) the ranges' array (every entry written).
     """
-    n, s = pose.shape[0], fired.shape[0]
-    out = np.empty((n, s))
-    for i in range(n):
+    for i in range(pose.shape[0]):
         _exact_row(pose[i], centres[i], radii[i], active[i], fired, mount, point, k, out[i])
         _measure_row(out[i], seeds[i], counter, k)
-    return out
 
 
 def layout_angles(config: object) -> tuple[np.ndarray, np.ndarray]:
@@ -205,6 +213,13 @@ def layout_angles(config: object) -> tuple[np.ndarray, np.ndarray]:
         np.array(layout.mount_angle_rad, dtype=float),
         np.array(layout.pointing_angle_rad, dtype=float),
     )
+
+
+def obstacle_arrays(radii: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(radii (N, K) [m], mask (N, K)) as :func:`sonar_rows` takes them (writable copies)."""
+    if radii.shape != active.shape:
+        radii = np.broadcast_to(radii, active.shape)
+    return kernel_array(radii), kernel_array(active, np.bool_)
 
 
 def sonar_ranges(
@@ -217,28 +232,33 @@ def sonar_ranges(
     seeds: np.ndarray,
     counter: int,
     fired: np.ndarray,
+    ready: bool = False,
 ) -> np.ndarray:
     """:func:`sonar_rows` from the arrays :meth:`SonarArray.ranges` receives (any layout).
 
-    ``constants`` and ``angles`` come from :func:`sonar_constants` and :func:`layout_angles`.
+    ``constants`` and ``angles`` come from :func:`sonar_constants` and :func:`layout_angles`;
+    ``ready``: ``radii`` and ``active`` are :func:`obstacle_arrays`'s already.
     """
     n = robot_pose.shape[0]
-    if radii.shape != active.shape:
-        radii = np.broadcast_to(radii, active.shape)
+    if not ready:
+        radii, active = obstacle_arrays(radii, active)
     if seeds.shape != (n,):
         seeds = np.broadcast_to(seeds, (n,))
-    return sonar_rows(
+    out = np.empty((n, fired.shape[0]))
+    sonar_rows(
         kernel_array(robot_pose),
         kernel_array(centres),
-        kernel_array(radii),
-        kernel_array(active, np.bool_),
+        radii,
+        active,
         kernel_array(seeds, np.uint64),
         np.uint64(counter),
         kernel_array(fired, np.bool_),
         angles[0],
         angles[1],
         constants,
+        out,
     )
+    return out
 
 
 def warm() -> float:

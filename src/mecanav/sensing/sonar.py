@@ -24,6 +24,7 @@ from mecanav.numerics import row_broadcast
 from mecanav.sensing import noise
 from mecanav.sensing.base import Readings, WorldSnapshot, register_sensor
 from mecanav.sensing.layout import SonarLayout, sensor_poses
+from mecanav.types import built
 
 __all__ = [
     "DROPOUT_STREAM",
@@ -437,6 +438,9 @@ class SonarArray:
         self.compiled = compiled
         self._constants: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
         self._due_cache: dict[tuple[int, int], tuple[np.ndarray, bool]] = {}
+        self._groups = config.n_groups
+        self._obstacles: tuple[np.ndarray, ...] | None = None
+        """(read-only radii, mask, the kernel's copies of them) of the latest reading."""
 
     def with_kernels(self, compiled: bool) -> SonarArray:
         """The same sensor reading with the compiled kernel or with the numpy reference."""
@@ -488,7 +492,10 @@ class SonarArray:
         ranges, fired = self.ranges(
             poses, world.centres_m, world.radii_m, world.active, seeds, tick, t_prev, t
         )
-        return Readings(ranges, row_broadcast(fired, ranges.shape[0]), self.config.layout)
+        n = ranges.shape[0]
+        # (one world: a writable view of this reading's own mask, which kernels take as it is)
+        mask = fired[None] if n == 1 else row_broadcast(fired, n)
+        return built(Readings, ranges_m=ranges, fired=mask, layout=self.config.layout)
 
     def ranges(
         self,
@@ -520,11 +527,12 @@ class SonarArray:
             fired = due_sensors(t_prev, t_now, cfg)
             any_fired = bool(fired.any())
         if not any_fired:
-            exact = np.full((robot_pose.shape[0], self.n_sensors), np.nan)
+            exact = np.empty((robot_pose.shape[0], self.n_sensors))
+            exact.fill(np.nan)  # (np.full's values, at a third of its cost)
             # No echo: every reading is NaN whatever the noise, so none is drawn (the
             # arguments of the draw are still checked, as they are when sensors fire).
             if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
-                noise.check_draw(seeds, counter)
+                noise.checked_seeds(seeds, counter)
             return exact, fired
         if self.compiled:
             return self._compiled_ranges(robot_pose, centres, radii, active, seeds, counter, fired)
@@ -544,8 +552,9 @@ class SonarArray:
         if not cfg.enabled or t_now <= t_prev:
             fired = due_sensors(t_prev, t_now, cfg)
             return fired, bool(fired.any())
-        lo, hi = _slot(t_prev, cfg.cycle_s), _slot(t_now, cfg.cycle_s)
-        groups = cfg.n_groups
+        cycle, groups = cfg.cycle_s, self._groups
+        lo = -1 if t_prev < 0 else math.floor(t_prev / cycle + _SLOT_EPS)  # (_slot, inlined)
+        hi = -1 if t_now < 0 else math.floor(t_now / cycle + _SLOT_EPS)
         key = (lo % groups, min(hi - lo, groups))
         cached = self._due_cache.get(key)
         if cached is None:
@@ -567,10 +576,25 @@ class SonarArray:
         compiled = _compiled_module()
         cfg = self.config
         if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
-            seeds = noise.check_draw(seeds, counter)[0]  # the errors of the numpy draw
+            seeds = noise.checked_seeds(seeds, counter)  # the errors of the numpy draw
         if self._constants is None:
             self._constants = compiled.sonar_constants(cfg), compiled.layout_angles(cfg)
+        radii, active = self._obstacle_arrays(compiled, radii, active)
         out = compiled.sonar_ranges(
-            *self._constants, robot_pose, centres, radii, active, np.asarray(seeds), counter, fired
-        )
+            *self._constants, robot_pose, centres, radii, active, np.asarray(seeds), counter,
+            fired, ready=True,
+        )  # fmt: skip
         return out, fired
+
+    def _obstacle_arrays(
+        self, compiled: Any, radii: np.ndarray, active: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The kernel's copies of read-only obstacle radii and mask (those of a run's obstacle
+        field, which stay as they are), made once and found again by identity; writable ones
+        converted (:func:`~mecanav.sensing.compiled.obstacle_arrays`) at every call."""
+        if radii.flags.writeable or active.flags.writeable:
+            return compiled.obstacle_arrays(radii, active)
+        kept = self._obstacles
+        if kept is None or kept[0] is not radii or kept[1] is not active:
+            kept = self._obstacles = (radii, active, *compiled.obstacle_arrays(radii, active))
+        return kept[2], kept[3]

@@ -106,6 +106,11 @@ class CompiledTick:
         empty = np.zeros(0)
         self.mount = empty if layout is None else np.asarray(layout.mount_angle_rad, float)
         self.pointing = empty if layout is None else np.asarray(layout.pointing_angle_rad, float)
+        consts = (self.ref, self.points, self.ts, self.mount, self.pointing, self.cand_rate,
+                  self.cand_lat, self.orders, self.prm)  # fmt: skip
+        cf, ci = kp.constant_blocks(*consts, self.flg)
+        self._packed_consts = (cf, ci, kp.constant_blocks(*consts, self.flg_blind)[1])
+        """The packed tick's constant blocks: floats, ints with sonar, ints without."""
         self._empty: dict[int, tuple[np.ndarray, ...]] = {}
         self._last: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]] | None = None
         """(float block, int block, their field views) of the last packed tick."""
@@ -153,22 +158,27 @@ class CompiledTick:
 
     def _inputs(self, inp: PlannerInput, n: int) -> tuple[Any, ...]:
         """The kernel's arguments after the state's: the constants and this tick's input."""
+        sonar, pose, tid, nread, pos, vel, cov, age, extra, ranges = self._tick_inputs(inp, n)
+        return (
+            self.ref, self.points, self.ts, pose, tid, nread, pos, vel, cov, age, extra,
+            ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat, self.orders,
+            self.prm, self.flg if sonar else self.flg_blind,
+        )  # fmt: skip
+
+    def _tick_inputs(self, inp: PlannerInput, n: int) -> tuple[Any, ...]:
+        """(whether the tick reads sonar ranges, then the kernel's arrays of this tick's
+        input: pose, the track table's columns, the extra radius, the ranges)."""
         tr = inp.tracks
         if tr is None:
-            tid, nread, pos, vel, cov, age, extra, no_ranges = self._no_tracks(n)
+            tid, nread, pos, vel, cov, age, extra, _ = self._no_tracks(n)
         else:
             tid, nread = _r(tr.track_id, I8), _r(tr.n_readings, I8)
             pos, vel = _r(tr.position_m, F8), _r(tr.velocity_m_s, F8)
             cov, age = _r(tr.covariance, F8), _r(tr.age_s, F8)
             extra = self._extra_radius(tr)
-            no_ranges = self._no_tracks(n)[-1]
         sonar = inp.ranges is not None and self.flg[k.F_SONAR]
-        ranges = _c(inp.ranges, F8) if sonar else no_ranges
-        return (
-            self.ref, self.points, self.ts, _c(inp.pose, F8), tid, nread, pos, vel, cov, age,
-            extra, ranges, self.mount, self.pointing, self.cand_rate, self.cand_lat,
-            self.orders, self.prm, self.flg if sonar else self.flg_blind,
-        )  # fmt: skip
+        ranges = _c(inp.ranges, F8) if sonar else self._no_tracks(n)[-1]
+        return sonar, _c(inp.pose, F8), tid, nread, pos, vel, cov, age, extra, ranges
 
     def __call__(self, s: Any, inp: PlannerInput) -> tuple[tuple[np.ndarray, ...], PlannerOutput]:
         """The new state's fields, in the order of the planner state's fields (progress, rate,
@@ -222,13 +232,13 @@ class CompiledTick:
             going_on, lambda: _new_outputs(n),
             lambda spare: spare[2] is not mode_in and spare[3] is not s.hold_offset,
         )  # fmt: skip
-        fb, ib, mode, hold, views, ref_views = out
-        kp.plan_packed(fprev, iprev, mode_in, *self._inputs(inp, n), fb, ib, mode, hold)
+        fb, ib, mode, hold, views, fields, ref, u = out
+        sonar, *arrays = self._tick_inputs(inp, n)
+        cf, ci, ci_blind = self._packed_consts
+        kp.plan_packed(
+            fprev, iprev, mode_in, cf, ci if sonar else ci_blind, *arrays, fb, ib, mode, hold
+        )  # fmt: skip
         self._last = (fb, ib, views)
-        p, r, o, lat, held, velocity, choice, order = views
-        fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)
-        pose, acc, u = ref_views
-        ref = built(Reference, pose=pose, velocity=velocity, acceleration=acc)
         out = built(PlannerOutput, reference=ref, path_dir=u, mode=mode.copy(),
                     progress_s=s.progress_s)  # fmt: skip
         return fields, out
@@ -237,13 +247,18 @@ class CompiledTick:
 def _new_outputs(n: int) -> tuple:
     """What the packed tick of N worlds writes — float block, int64 block, mode, hold flag —
     and, made once, the views of the blocks: the state's (progress, rate, offset, lateral
-    speed, hold time, reference velocity, choice, order) and the reference pose, acceleration
-    and path direction."""
+    speed, hold time, reference velocity, choice, order), the new state's fields in the order
+    of :meth:`CompiledTick.__call__`, the reference (pose, velocity, acceleration) and the
+    path direction."""
     fb, ib = np.empty((n, kp.NF)), np.empty((n, 2), dtype=np.int64)
+    mode, hold = np.empty(n, dtype=np.int8), np.empty(n, dtype=np.bool_)
     views = (fb[:, kp.PROGRESS], fb[:, kp.RATE], fb[:, kp.OFFSET], fb[:, kp.LATERAL],
              fb[:, kp.HELD], fb[:, kp.VEL : kp.VEL + 3], ib[:, kp.CHOICE], ib[:, kp.ORDER])  # fmt: skip
-    ref_views = (fb[:, kp.POSE : kp.POSE + 3], fb[:, kp.ACC : kp.ACC + 3], fb[:, kp.U : kp.U + 2])
-    return fb, ib, np.empty(n, dtype=np.int8), np.empty(n, dtype=np.bool_), views, ref_views
+    p, r, o, lat, held, velocity, choice, order = views
+    fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)
+    ref = built(Reference, pose=fb[:, kp.POSE : kp.POSE + 3], velocity=velocity,
+                acceleration=fb[:, kp.ACC : kp.ACC + 3])  # fmt: skip
+    return fb, ib, mode, hold, views, fields, ref, fb[:, kp.U : kp.U + 2]
 
 
 def warm() -> float:

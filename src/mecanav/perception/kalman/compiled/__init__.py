@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from mecanav.numerics import is_scalar
-from mecanav.perception.base import TrackerInput, tick_readings
+from mecanav.perception.base import TrackerInput, check_time, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
 from mecanav.perception.kalman.compiled.extent import (
     extent_params,
@@ -167,8 +167,21 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 def _q(dt_s: float, q: float) -> np.ndarray:
-    """(q dt³/3, q dt²/2, q dt), formed as the numpy prediction forms them."""
-    return np.array([q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s])
+    """(q dt³/3, q dt²/2, q dt), formed as the numpy prediction forms them; made once per
+    (dt, q) for the last few nonzero steps (the kernels only read it)."""
+    key = (dt_s, q)
+    out = _Q.get(key) if dt_s else None  # (0.0 and -0.0 are one key: not kept)
+    if out is None:
+        out = np.array([q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s])
+        if dt_s:
+            if len(_Q) >= 64:
+                _Q.clear()
+            _Q[key] = out
+    return out
+
+
+_Q: dict[tuple[float, float], np.ndarray] = {}
+"""The arrays of :func:`_q` by (dt [s], q)."""
 
 
 def update_state(
@@ -219,8 +232,9 @@ def update_state(
 
 
 def update_packed(
-    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData
-) -> PackedState:
+    state: KalmanState, inp: TrackerInput, cfg: KalmanOptions, data: KernelData,
+    held: tuple | None = None,
+) -> PackedState:  # fmt: skip
     """:func:`update_state` and :func:`update_fits` (where the tracker calls it) and the new
     state's table in one kernel call (:func:`mecanav.perception.kalman.compiled.packed.tick`),
     for a state :func:`~mecanav.perception.kalman.packed.packable` or packed by this
@@ -231,12 +245,24 @@ def update_packed(
     predecessor (two block sets in turn). A state's arrays (and its table's) then hold until
     the update after the next one.
 
+    ``held``: :func:`~mecanav.perception.kalman.packed.blocks_of` the state, if the caller
+    has it (None: found here).
+
     Raises:
         ValueError: If the time is earlier than the state's time or ``fired`` has a bad shape.
     """
-    held = blocks_of(state, data)
+    if held is None:
+        held = blocks_of(state, data)
     blocks, shape = pack(state) if held is None else held
-    t_s, r, fired = tick_readings(state.t_s, inp)
+    rd = inp.readings
+    r, fired = rd.ranges_m, rd.fired
+    if (
+        type(r) is np.ndarray and type(fired) is np.ndarray and r.ndim == 2
+        and fired.shape == r.shape
+    ):  # fmt: skip
+        t_s = check_time(inp.t_s, state.t_s)  # (tick_readings' checks; kernel_array converts)
+    else:
+        t_s, r, fired = tick_readings(state.t_s, inp)
     t_pred = state.t_pred_s
     dt = 0.0 if math.isnan(t_pred) else t_s - t_pred
     cf, ci = data.packed_constants(inp.readings.layout, shape, cfg)
