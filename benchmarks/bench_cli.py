@@ -1,7 +1,7 @@
 """Where the time of ``mecanav run SCENARIO`` goes: the whole process, and its parts.
 
 Run: ``python benchmarks/bench_cli.py [--repeats 5] [--with-none] [--scenario FILE.toml]
-[--baseline OTHER/src] [--no-cold]``
+[--baseline OTHER/src] [--no-cold] [--no-parts]``
 
 Prints, as medians over ``--repeats`` fresh processes (interleaved: one of each kind per
 repeat), with the machine's load average before and after:
@@ -9,15 +9,18 @@ repeat), with the machine's load average before and after:
 * the wall and CPU time (the process and every child it waited for) of the whole
   ``mecanav run SCENARIO --out DIR`` process with its default plots (all), and with
   ``--plots none`` when ``--with-none`` is given; with ``--baseline``, the same of another
-  checkout's sources (its ``src`` folder, first on the path), interleaved with these;
+  checkout's sources (its ``src`` folder, first on the path), interleaved with these; and
+  each run's wall time in order (the load moves from one to the next);
 * the same work piece by piece in a fresh process, each piece timed, done two ways: in turn
   in one process ("serial": the twin and the plots are simulated and drawn by the process
   itself, matplotlib's import included in the plots), and as the command does it ("forked":
   the plot workers are forked first and load matplotlib, the twin runs in a forked child
-  beside the main run, the plots are drawn by the workers while the data files are written;
-  the ``twin`` and ``plots`` pieces are then the parent's wait for them, and the children's
-  CPU time is printed apart). The pieces: interpreter start, imports (what ``mecanav run``
-  imports before it starts working), reading the scenario, forking the plot workers,
+  beside the main run (forked once every kernel is loaded, here before the main run, in the
+  command after its first tick), the plots are drawn by the workers while the data files are
+  written; the ``twin`` and ``plots`` pieces are then the parent's wait for them, and the
+  children's CPU time is printed apart; ``--no-parts`` skips this). The pieces: interpreter
+  start, imports (what ``mecanav run`` imports before it starts working), reading the
+  scenario, forking the plot workers,
   loading the compiled kernels (numba's import and first dispatch, then every kernel from the
   disk cache), the main run, the obstacle-free twin, the summary, the data files
   (summary.json, trace.csv, sonar.csv, tracks.csv, run.json) and the plots;
@@ -186,24 +189,23 @@ def _measure(
                 plots = kind.split()[-1]
                 cmd = [*MECANAV, "run", args.scenario, "--out", str(out), "--plots", plots]
                 whole[kind].append(_timed(cmd, _env(src)))
-            for way, runs in parts.items():
-                runs.append(breakdown(args.scenario, way == "forked"))
-            print(
-                f"  repeat {r + 1}/{args.repeats}: whole {whole['all'][-1][0]:.2f} s",
-                file=sys.stderr,
-                flush=True,
-            )
+            if not args.no_parts:
+                for way, runs in parts.items():
+                    runs.append(breakdown(args.scenario, way == "forked"))
+            walls = ", ".join(f"{k} {v[-1][0]:.2f}" for k, v in whole.items())
+            print(f"  repeat {r + 1}/{args.repeats}: wall s {walls}", file=sys.stderr, flush=True)
     return whole, parts
 
 
 def _print_whole(whole: dict[str, list[list[float]]]) -> None:
-    print(f"{'':<48}{'wall s':>8}{'CPU s':>8}")
+    print(f"{'':<48}{'wall s':>8}{'CPU s':>8}   wall s of each run, in order")
     for kind, runs in whole.items():
         wall = statistics.median(x[0] for x in runs)
         cpu = statistics.median(x[1] for x in runs)
         who = "baseline" if kind.startswith("baseline") else "this checkout"
         label = "default plots (all)" if kind.endswith("all") else "--plots none"
-        print(f"  whole process, {who}, {label:<{31 - len(who)}}{wall:>8.2f}{cpu:>8.2f}")
+        each = " ".join(f"{x[0]:.2f}" for x in runs)
+        print(f"  whole process, {who}, {label:<{31 - len(who)}}{wall:>8.2f}{cpu:>8.2f}   {each}")
 
 
 def _print_parts(parts: dict[str, list[Parts]]) -> None:
@@ -231,6 +233,9 @@ def main() -> None:
     ap.add_argument("--with-none", action="store_true", help="also time --plots none")
     ap.add_argument("--baseline", help="another checkout's src folder, timed interleaved")
     ap.add_argument("--no-cold", action="store_true", help="skip the empty-cache compile time")
+    ap.add_argument(
+        "--no-parts", action="store_true", help="time the whole processes only (no breakdown)"
+    )
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--forked", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -252,7 +257,8 @@ def main() -> None:
         f"after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; {os.cpu_count()} CPUs"
     )
     _print_whole(whole)
-    _print_parts(parts)
+    if not args.no_parts:
+        _print_parts(parts)
     if not args.no_cold:
         print("\nFirst call with an empty numba cache (mecanav warmup):")
         print("  " + cold_compile().replace("\n", "\n  "))

@@ -7,7 +7,6 @@ here.
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,29 +68,54 @@ def _simulate_with_twin(
 ) -> tuple[Recording, Recording | None]:
     """The run of ``scenario`` and of its obstacle-free twin (None when it has no obstacles
     or ``twin`` is false); with ``beside`` (the command's way), numba's first dispatch skips
-    its BLAS probe (:func:`mecanav.warmup.first_dispatch`) and the twin runs in a forked
-    child meanwhile."""
+    its BLAS probe (:func:`mecanav.warmup.first_dispatch`) and the twin runs in a child
+    forked after the main run's first tick (:func:`_twin_after_first_tick`)."""
     twin = twin and bool(scenario.obstacles)
     batch = build_batch([scenario])
-    child = None
     if beside and scenario.simulation.kernels == "compiled":
         from mecanav.warmup import first_dispatch
 
-        first_dispatch()  # numba's set-up once, before the fork: the child has it too
+        first_dispatch()  # numba's set-up without its BLAS probe
+    progress = report("simulating")
+    children: list[forked.Forked | None] = []
     if twin and beside and forked.available():
-        twin_sc = obstacle_free_twin(scenario)
-        with contextlib.suppress(OSError):  # no process to be had: the twin runs here after
-            child = forked.Forked(job=lambda: simulate(twin_sc))
+        progress = _twin_after_first_tick(obstacle_free_twin(scenario), progress, children)
     try:
-        rec = run(batch, scenario.simulation, progress=report("simulating")).world(0)
-        if child is not None:
-            return rec, child.result()
+        rec = run(batch, scenario.simulation, progress=progress).world(0)
+        if children and children[0] is not None:
+            return rec, children[0].result()
     finally:
-        if child is not None:
-            child.close()
+        for child in children:
+            if child is not None:
+                child.close()
     if not twin:
         return rec, None
     return rec, simulate(obstacle_free_twin(scenario), report("simulating the obstacle-free twin"))
+
+
+def _twin_after_first_tick(
+    twin_sc: Scenario,
+    progress: Callable[[float, float], None] | None,
+    children: list[forked.Forked | None],
+) -> Callable[[float, float], None]:
+    """A progress callback that forks the child simulating ``twin_sc`` (appended to
+    ``children``; None when no process is to be had) after the main run's first tick, then
+    reports to ``progress``.
+
+    By then the main run has loaded every kernel it calls, those of the twin among them, so
+    the child loads none of its own; until then the second core is drawing's (the plot
+    workers load matplotlib)."""
+
+    def tick(t_s: float, horizon_s: float) -> None:
+        if not children:
+            try:
+                children.append(forked.Forked(job=lambda: simulate(twin_sc)))
+            except OSError:  # no process to be had: the twin runs here after
+                children.append(None)
+        if progress is not None:
+            progress(t_s, horizon_s)
+
+    return tick
 
 
 def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:

@@ -108,11 +108,16 @@ def _no_blas_probe() -> Iterator[None]:
 
 def first_dispatch() -> float:
     """numba's import and its one-time set-up of a process (its typing and lowering
-    registries), done by loading the dynamics kernel, without its BLAS probe; returns the
-    seconds it took. A process that forks afterwards gives its children all of it."""
+    registries, which the first call of any kernel loads), without its BLAS probe; returns
+    the seconds it took. No kernel is loaded: the dynamics kernel, which a first call would
+    load, is one ``mecanav run`` does not call (its fused actuation steps the dynamics). A
+    process that forks afterwards gives its children all of it."""
     t0 = time.perf_counter()
     with _no_blas_probe():
-        _dynamics()
+        from numba.core.registry import cpu_target
+
+        cpu_target.typing_context.refresh()
+        cpu_target.target_context.refresh()
     return time.perf_counter() - t0
 
 
