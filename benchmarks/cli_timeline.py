@@ -135,6 +135,9 @@ def timed_child(path: str, argv: list[str]) -> None:
     import atexit
 
     atexit.register(lambda: stamp("exit functions"))
+    from mecanav.entry import hold_collector
+
+    hold_collector()  # as the command's entry does before its imports
     _install()
     sys.argv = ["mecanav", *argv]
     from mecanav.entry import main

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -64,3 +65,60 @@ def test_python_m_mecanav_cli_ends_through_the_entry() -> None:
         check=False,
     )
     assert (res.returncode, res.stdout.strip(), res.stderr) == (0, f"mecanav {__version__}", "")
+
+
+def test_the_collector_is_held_while_the_command_starts_and_released_once() -> None:
+    res = _python(
+        "import atexit, gc\n"
+        "from mecanav import entry\n"
+        "seen = []\n"
+        "def command():\n"
+        "    seen.append(gc.isenabled())\n"
+        "    entry.release_collector()\n"
+        "    seen.append((gc.isenabled(), gc.get_freeze_count() > 0))\n"
+        "    gc.disable()\n"
+        "    entry.release_collector()  # released already: a second call changes nothing\n"
+        "    seen.append(gc.isenabled())\n"
+        "atexit.register(lambda: print(seen))\n"
+        "entry.main(command)\n"
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[False, (True, True), False]"
+
+
+def test_a_collector_turned_off_by_the_caller_stays_off() -> None:
+    res = _python(
+        "import atexit, gc\n"
+        "from mecanav import entry\n"
+        "gc.disable()\n"
+        "def command():\n"
+        "    entry.release_collector()\n"
+        "atexit.register(lambda: print(gc.isenabled()))\n"
+        "entry.main(command)\n"
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize(
+    "argv", [["methods", "tracker"], ["run", "--plots", "none", "--out", "OUT"]]
+)
+def test_the_commands_run_with_the_collector_back_on(argv: list[str], tmp_path: Path) -> None:
+    # mecanav run releases it after its first tick, every other command when it starts
+    argv = [str(tmp_path / "run") if a == "OUT" else a for a in argv]
+    res = _python(
+        "import atexit, gc, sys\n"
+        "import mecanav.cli\n"
+        "seen = []\n"
+        "real = mecanav.cli.console.print\n"
+        "def look(*args, **kwargs):\n"
+        "    seen.append(gc.isenabled())\n"
+        "    return real(*args, **kwargs)\n"
+        "mecanav.cli.console.print = look\n"
+        "atexit.register(lambda: sys.stderr.write(f'collector on: {set(seen)}'))\n"
+        "from mecanav.entry import main\n"
+        f"sys.argv = ['mecanav', *{argv!r}]\n"
+        "main()\n"
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.strip().endswith("collector on: {True}")

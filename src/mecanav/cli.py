@@ -16,6 +16,7 @@ from mecanav import __version__, interrupts, numerics
 from mecanav.cli_io import console, err_console
 from mecanav.cli_io import fail as _fail
 from mecanav.cli_io import fmt as _fmt
+from mecanav.entry import release_collector
 from mecanav.scenario.config import Scenario, default_scenario, load_scenario
 from mecanav.scenario.validate import ConfigError
 
@@ -88,7 +89,10 @@ class RunProgress:
         self.what: str | None = None
 
     def __call__(self, what: str, t_s: float, horizon_s: float) -> None:
-        """Report that ``what`` has reached simulated time ``t_s`` of ``horizon_s``."""
+        """Report that ``what`` has reached simulated time ``t_s`` of ``horizon_s``; the first
+        report (after the run's first tick: every kernel is loaded) ends the command's start
+        (:func:`mecanav.entry.release_collector`)."""
+        release_collector()
         interrupts.check()
         if self.bar is None:
             if not err_console.is_terminal or time.monotonic() - self.t0 < self.delay_s:
@@ -544,11 +548,14 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _main(
+    ctx: typer.Context,
     version: Annotated[
         bool, typer.Option("--version", callback=_version, is_eager=True, help="Show the version.")
     ] = False,
 ) -> None:
     """Simulate a four-Mecanum-wheeled robot that tracks a path and avoids obstacles."""
+    if ctx.invoked_subcommand != "run":  # run starts until its first tick (RunProgress)
+        release_collector()
 
 
 def main() -> None:

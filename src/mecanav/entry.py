@@ -4,6 +4,13 @@ SIGINT and SIGTERM are handled from the first moment (before the heavy imports o
 line), so that an interrupt during start-up exits 130 or 143 like one at any later moment,
 and any temporary folder left when the process ends is removed.
 
+While the command starts (its imports, the command line's parsing and, for ``mecanav run``,
+numba's set-up and the kernels' loading up to the main run's first tick), Python's cyclic
+garbage collector is held off (:func:`hold_collector`): everything made then lives as long
+as the process (modules, classes, the kernels), and collecting it over and over took about
+0.12 s of ``mecanav run``'s start. :func:`release_collector` then freezes those objects
+(later collections skip them) and turns the collector back on.
+
 When the command has finished, the process ends without the interpreter's teardown
 (:func:`end_process`): with numba's compiled libraries loaded, freeing every module and
 object one by one takes 0.2–0.5 s, longer than many a command's work. The exit functions
@@ -14,11 +21,31 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import gc
 import os
 import sys
 from collections.abc import Callable
 
 from mecanav import interrupts
+
+_held: list[bool] = []
+"""Whether :func:`hold_collector` turned the collector off (and it is still off)."""
+
+
+def hold_collector() -> None:
+    """Turn Python's cyclic garbage collector off while the command starts (if it is on)."""
+    if gc.isenabled() and not _held:
+        gc.disable()
+        _held.append(True)
+
+
+def release_collector() -> None:
+    """End :func:`hold_collector`'s hold: freeze the objects made so far (the collector
+    skips them from now on) and turn the collector back on; nothing if none is held."""
+    if _held:
+        _held.clear()
+        gc.freeze()
+        gc.enable()
 
 
 def exit_code(exc: SystemExit) -> int:
@@ -70,6 +97,7 @@ def _run(command: Callable[[], None] | None) -> None:
 def main(command: Callable[[], None] | None = None) -> None:
     """Run the ``mecanav`` command (``command``: the command line's ``main``, imported here
     when None); exit 130 (SIGINT) or 143 (SIGTERM) when interrupted."""
+    hold_collector()  # released by the command (cli) once it has started
     try:
         _run(command)
     except SystemExit as exc:

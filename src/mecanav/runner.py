@@ -98,22 +98,22 @@ def _twin_after_first_tick(
     progress: Callable[[float, float], None] | None,
     children: list[forked.Forked | None],
 ) -> Callable[[float, float], None]:
-    """A progress callback that forks the child simulating ``twin_sc`` (appended to
-    ``children``; None when no process is to be had) after the main run's first tick, then
-    reports to ``progress``.
+    """A progress callback that reports to ``progress``, then, after the main run's first
+    tick, forks the child simulating ``twin_sc`` (appended to ``children``; None when no
+    process is to be had).
 
     By then the main run has loaded every kernel it calls, those of the twin among them, so
     the child loads none of its own; until then the second core is drawing's (the plot
     workers load matplotlib)."""
 
     def tick(t_s: float, horizon_s: float) -> None:
+        if progress is not None:
+            progress(t_s, horizon_s)
         if not children:
             try:
                 children.append(forked.Forked(job=lambda: simulate(twin_sc)))
             except OSError:  # no process to be had: the twin runs here after
                 children.append(None)
-        if progress is not None:
-            progress(t_s, horizon_s)
 
     return tick
 

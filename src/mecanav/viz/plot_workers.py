@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mecanav import forked
+from mecanav.entry import release_collector
 from mecanav.forked import Forked
 from mecanav.sim.recording import Recording
 
@@ -25,7 +26,9 @@ COST = {"path": 12, "tracking_error": 15, "wheels": 17, "sonar": 10, "estimates"
 
 
 def prepare() -> None:
-    """Import matplotlib's figure, Agg canvas and patches, and draw a tiny figure with text."""
+    """Import matplotlib's figure, Agg canvas and patches, and draw a tiny figure with text;
+    then end the command's start-up hold of the garbage collector in this process
+    (:func:`mecanav.entry.release_collector`), before the plots are drawn."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle
@@ -38,6 +41,7 @@ def prepare() -> None:
     ax.set_title("θ −")
     ax.legend(fontsize=8)
     fig.canvas.draw()
+    release_collector()
 
 
 def share(plots: Sequence[str]) -> tuple[list[str], list[str]]:
