@@ -7,6 +7,7 @@ here.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,12 +65,17 @@ def simulate(
 
 
 def _simulate_with_twin(
-    scenario: Scenario, twin: bool, report: Callable[[str], Any], beside: bool
+    scenario: Scenario,
+    twin: bool,
+    report: Callable[[str], Any],
+    beside: bool,
+    main_done: Callable[[Recording], Any] | None = None,
 ) -> tuple[Recording, Recording | None]:
     """The run of ``scenario`` and of its obstacle-free twin (None when it has no obstacles
     or ``twin`` is false); with ``beside`` (the command's way), numba's first dispatch skips
     its BLAS probe (:func:`mecanav.warmup.first_dispatch`) and the twin runs in a child
-    forked after the main run's first tick (:func:`_twin_after_first_tick`)."""
+    forked after the main run's first tick (:func:`_twin_after_first_tick`). ``main_done``
+    is called with the main run's recording as soon as it is made, before the twin's."""
     twin = twin and bool(scenario.obstacles)
     batch = build_batch([scenario])
     if beside and scenario.simulation.kernels == "compiled":
@@ -82,6 +88,8 @@ def _simulate_with_twin(
         progress = _twin_after_first_tick(obstacle_free_twin(scenario), progress, children)
     try:
         rec = run(batch, scenario.simulation, progress=progress).world(0)
+        if main_done is not None:
+            main_done(rec)
         if children and children[0] is not None:
             return rec, children[0].result()
     finally:
@@ -159,16 +167,20 @@ def run_scenario(
     def report(what: str) -> Callable[[float, float], None] | None:
         return None if progress is None else (lambda t, h: progress(what, t, h))
 
-    rec, twin_rec = _simulate_with_twin(scenario, twin, report, twin_beside)
+    submit: Callable[[Recording], Any] | None = None
+    if out_dir is not None and workers is not None:  # drawn as the twin ends, files written
+        from mecanav.viz.plots import PLOTS
+
+        chosen = tuple(PLOTS) if plots is None else plots
+        submit = functools.partial(workers.submit, name=scenario.name, plots=chosen)
+
+    rec, twin_rec = _simulate_with_twin(scenario, twin, report, twin_beside, submit)
     summary = full_summary(rec, twin_rec)
     files: list[Path] = []
     if out_dir is not None:
         if workers is None:
             writers = run_writers(rec, summary, scenario.name, plots)
-        else:  # the plots are drawn while the data files are written
-            from mecanav.viz.plots import PLOTS
-
-            workers.submit(rec, scenario.name, tuple(PLOTS) if plots is None else plots)
+        else:
             writers = [*data_writers(rec, summary), workers.write]
         files = write_outputs(out_dir, writers)
     return RunResult(rec, summary, files, twin_rec)
