@@ -122,7 +122,7 @@ def _install() -> None:
     summary_table = cli.summary_table
 
     def table(*args: Any) -> Any:
-        stamp("print the summary", "begin")
+        stamp("summary table made (then printed)")
         return summary_table(*args)
 
     cli.summary_table = table
@@ -134,7 +134,7 @@ def timed_child(path: str, argv: list[str]) -> None:
     stamp("interpreter up")
     import atexit
 
-    atexit.register(lambda: stamp("exit functions"))
+    atexit.register(lambda: stamp("exit functions run"))
     from mecanav.entry import hold_collector
 
     hold_collector()  # as the command's entry does before its imports

@@ -16,6 +16,7 @@ from mecanav import __version__, interrupts, numerics
 from mecanav.cli_io import console, err_console
 from mecanav.cli_io import fail as _fail
 from mecanav.cli_io import fmt as _fmt
+from mecanav.cli_plain import call_plain, plain_run_args
 from mecanav.entry import release_collector
 from mecanav.scenario.config import Scenario, default_scenario, load_scenario
 from mecanav.scenario.validate import ConfigError
@@ -566,7 +567,8 @@ def main() -> None:
         with np.errstate(**numerics.float_errors()), warnings.catch_warnings():
             if numerics.float_mode() != "raise":
                 warnings.simplefilter("ignore")  # a user never sees a library's warning spew
-            code = app(standalone_mode=False)
+            plain = plain_run_args(sys.argv[1:])  # the plainest run: no validators to build
+            code = app(standalone_mode=False) if plain is None else call_plain(run, plain)
         interrupts.check()  # the command line turns a KeyboardInterrupt into exit code 130
         sys.exit(code if isinstance(code, int) else 0)
     except typer.Exit as exc:
