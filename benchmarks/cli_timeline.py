@@ -1,6 +1,7 @@
 """A wall-clock timeline of one ``mecanav run SCENARIO`` process and its forked children.
 
 Run: ``python benchmarks/cli_timeline.py [--runs 3] [--scenario FILE.toml] [--plots all]``
+(``PYTHONPATH=OTHER/src`` times another checkout's command the same way.)
 
 Each run starts a fresh process that wraps the command's phases with time stamps
 (``time.perf_counter``, the system's monotonic clock, the same in every process) and then runs
@@ -135,9 +136,10 @@ def timed_child(path: str, argv: list[str]) -> None:
     import atexit
 
     atexit.register(lambda: stamp("exit functions run"))
-    from mecanav.entry import hold_collector
+    from mecanav import entry
 
-    hold_collector()  # as the command's entry does before its imports
+    if hasattr(entry, "hold_collector"):  # as the command's entry does before its imports
+        entry.hold_collector()
     _install()
     sys.argv = ["mecanav", *argv]
     from mecanav.entry import main

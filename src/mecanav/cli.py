@@ -190,6 +190,8 @@ def run(
     if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
         from mecanav.scenario.optimized import plan_for
 
+        release_collector()  # the search makes garbage of its own: collected as it goes
+
         try:
             with console.status("planning the optimized path with ABC..."):
                 plan_for(sc)
