@@ -103,11 +103,11 @@ def _install() -> None:
                 stamp(f"kernel {self._name.split()[1]}", "end")
 
         caching.Cache.load_overload = load_overload
-        stamp("first dispatch (dynamics kernel)", "begin")
+        stamp("first dispatch (numba set-up)", "begin")
         try:
             return orig_first()
         finally:
-            stamp("first dispatch (dynamics kernel)", "end")
+            stamp("first dispatch (numba set-up)", "end")
 
     warmup.first_dispatch = first_dispatch
     progress = cli.RunProgress.__call__
@@ -217,19 +217,40 @@ def main() -> None:
         timed_child(args.child, rest[1:] if rest[:1] == ["--"] else rest)
         return
     subprocess.run([sys.executable, "-m", "mecanav", "warmup"], capture_output=True, check=True)
-    walls = []
+    walls, runs = [], []
     with tempfile.TemporaryDirectory(prefix="cli-timeline-") as tmp:
         for r in range(args.runs):
             load = os.getloadavg()[0]
             out = Path(tmp) / f"run{r}"
             rows, wall, _ = one_run(args.scenario, args.plots, out)
             walls.append(wall)
+            runs.append(rows)
             same = "" if r == 0 else f", files as run 1's: {_same_files(Path(tmp) / 'run0', out)}"
             print(f"\nrun {r + 1}: {wall:.0f} ms wall (load {load:.2f}{same})")
-            for role, label, a, b in rows:
-                dur = f"{b - a:7.1f}" if b > a else "       "
-                print(f"  {role:<8}{a:8.1f}{b:8.1f} {dur}  {label}")
-    print(f"\nmedian wall {statistics.median(walls):.0f} ms of {args.runs} runs")
+            _print_rows(rows)
+    print(f"\nmedians of the {args.runs} runs (phases found in every run), wall:")
+    _print_rows(_medians(runs))
+    print(f"  process end{statistics.median(walls):8.0f}")
+
+
+def _print_rows(rows: list[tuple[str, str, float, float]]) -> None:
+    for role, label, a, b in rows:
+        dur = f"{b - a:7.1f}" if b > a else "       "
+        print(f"  {role:<8}{a:8.1f}{b:8.1f} {dur}  {label}")
+
+
+def _medians(
+    runs: list[list[tuple[str, str, float, float]]],
+) -> list[tuple[str, str, float, float]]:
+    """Each phase's median start and end over the runs (the first of a repeated phase)."""
+    firsts = [{(r, lab): (a, b) for r, lab, a, b in reversed(rows)} for rows in runs]
+    keys = [k for k in firsts[0] if all(k in f for f in firsts)]
+    out = []
+    for k in keys:
+        a = statistics.median(f[k][0] for f in firsts)
+        b = statistics.median(f[k][1] for f in firsts)
+        out.append((k[0], k[1], a, b))
+    return sorted(out, key=lambda s: (s[2], s[3]))
 
 
 if __name__ == "__main__":
