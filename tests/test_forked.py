@@ -11,6 +11,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mecanav import forked
@@ -228,3 +229,31 @@ def test_mecanav_fork_never_turns_forking_off(monkeypatch: pytest.MonkeyPatch) -
     assert forked.available()
     monkeypatch.setenv(forked.FORK_ENV, "never")
     assert not forked.available()
+
+
+def test_the_twin_is_forked_after_the_main_runs_first_tick(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from mecanav.runner import run_scenario
+    from mecanav.scenario.config import load_scenario
+
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(SCENARIO)
+    sc = load_scenario(scenario)
+    ticks: list[float] = []
+    forked_at: list[int] = []
+    real = forked.Forked
+
+    def spy(*args: object, **kwargs: object) -> Forked:
+        forked_at.append(len(ticks))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(forked, "Forked", spy)
+    beside = run_scenario(sc, None, progress=lambda what, t, h: ticks.append(t), twin_beside=True)
+    assert forked_at == [1]  # one child, forked once the first tick is reported
+    assert len(ticks) > 100
+    serial = run_scenario(sc, None)
+    assert beside.twin is not None and serial.twin is not None
+    for name, channel in serial.twin.channels.items():
+        assert np.array_equal(channel, beside.twin.channels[name], equal_nan=True), name
+    assert beside.summary.keys() == serial.summary.keys()
