@@ -111,8 +111,8 @@ def _twin_after_first_tick(
     process is to be had).
 
     By then the main run has loaded every kernel it calls, those of the twin among them, so
-    the child loads none of its own; until then the second core is drawing's (the plot
-    workers load matplotlib)."""
+    the child loads none of its own; until then the second core is left to the plot worker,
+    which loads matplotlib."""
 
     def tick(t_s: float, horizon_s: float) -> None:
         if progress is not None:
