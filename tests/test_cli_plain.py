@@ -71,6 +71,11 @@ def test_every_other_command_line_is_left_to_typer(argv: list[str]) -> None:
     assert plain_run_args(argv) is None
 
 
+def test_a_shell_asking_for_completions_is_left_to_typer(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("_MECANAV_COMPLETE", "bash_complete")
+    assert plain_run_args(PLAIN[0]) is None
+
+
 def test_the_call_gives_the_exit_codes_typer_gives() -> None:
     import typer
 

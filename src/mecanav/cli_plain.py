@@ -15,6 +15,7 @@ exit codes and messages are the same either way.
 from __future__ import annotations
 
 import errno
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -26,7 +27,10 @@ OPTIONS = {"--out": "out", "-o": "out", "--plots": "plots"}
 
 def plain_run_args(argv: list[str]) -> dict[str, Any] | None:
     """The keyword arguments of the ``run`` command for ``argv`` (the words after the
-    program's name) when it is in the plain form, else None."""
+    program's name) when it is in the plain form, else None (also when a shell asks for
+    completions through a ``_..._COMPLETE`` variable, which typer answers)."""
+    if any(k.startswith("_") and k.endswith("_COMPLETE") for k in os.environ):
+        return None
     if len(argv) < 2 or argv[0] != "run" or not argv[1] or argv[1].startswith("-"):
         return None
     rest, given = argv[2:], {}
