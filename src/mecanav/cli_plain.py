@@ -7,9 +7,9 @@ each ``mecanav run``'s start. :func:`plain_run_args` reads exactly that form —
 first, then each of those two options at most once, as separate words, with a value that
 does not start with ``-`` — and gives the same arguments typer would (a test compares them);
 any other command line (another command, ``--help``, ``--seed``, ``--set``, ``--animate``,
-``--out=DIR``, an option twice or before the scenario, ...) gives None and is left to typer,
-errors and all. :func:`call_plain` calls the command as typer's command line does, so that
-exit codes and messages are the same either way.
+``--out=DIR``, an option twice or before the scenario, a shell's request for completions,
+...) gives None and is left to typer, errors and all. :func:`call_plain` calls the command
+as typer's command line does, so that exit codes and messages are the same either way.
 """
 
 from __future__ import annotations
