@@ -16,6 +16,8 @@ from mecanav import __version__, interrupts, numerics
 from mecanav.cli_io import console, err_console
 from mecanav.cli_io import fail as _fail
 from mecanav.cli_io import fmt as _fmt
+from mecanav.cli_plain import call_plain, plain_run_args
+from mecanav.entry import release_collector
 from mecanav.scenario.config import Scenario, default_scenario, load_scenario
 from mecanav.scenario.validate import ConfigError
 
@@ -88,7 +90,10 @@ class RunProgress:
         self.what: str | None = None
 
     def __call__(self, what: str, t_s: float, horizon_s: float) -> None:
-        """Report that ``what`` has reached simulated time ``t_s`` of ``horizon_s``."""
+        """Report that ``what`` has reached simulated time ``t_s`` of ``horizon_s``; the first
+        report (after the run's first tick: every kernel is loaded) ends the command's start
+        (:func:`mecanav.entry.release_collector`)."""
+        release_collector()
         interrupts.check()
         if self.bar is None:
             if not err_console.is_terminal or time.monotonic() - self.t0 < self.delay_s:
@@ -184,6 +189,8 @@ def run(
         _fail(str(exc), 2)
     if sc.path.shape == "optimized":  # plan first (cached for the run): progress, clean errors
         from mecanav.scenario.optimized import plan_for
+
+        release_collector()  # the search makes garbage of its own: collected as it goes
 
         try:
             with console.status("planning the optimized path with ABC..."):
@@ -544,11 +551,14 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _main(
+    ctx: typer.Context,
     version: Annotated[
         bool, typer.Option("--version", callback=_version, is_eager=True, help="Show the version.")
     ] = False,
 ) -> None:
     """Simulate a four-Mecanum-wheeled robot that tracks a path and avoids obstacles."""
+    if ctx.invoked_subcommand != "run":  # run starts until its first tick (RunProgress)
+        release_collector()
 
 
 def main() -> None:
@@ -559,7 +569,8 @@ def main() -> None:
         with np.errstate(**numerics.float_errors()), warnings.catch_warnings():
             if numerics.float_mode() != "raise":
                 warnings.simplefilter("ignore")  # a user never sees a library's warning spew
-            code = app(standalone_mode=False)
+            plain = plain_run_args(sys.argv[1:])  # the plainest run: no validators to build
+            code = app(standalone_mode=False) if plain is None else call_plain(run, plain)
         interrupts.check()  # the command line turns a KeyboardInterrupt into exit code 130
         sys.exit(code if isinstance(code, int) else 0)
     except typer.Exit as exc:

@@ -7,7 +7,7 @@ here.
 
 from __future__ import annotations
 
-import contextlib
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,33 +65,65 @@ def simulate(
 
 
 def _simulate_with_twin(
-    scenario: Scenario, twin: bool, report: Callable[[str], Any], beside: bool
+    scenario: Scenario,
+    twin: bool,
+    report: Callable[[str], Any],
+    beside: bool,
+    main_done: Callable[[Recording], Any] | None = None,
 ) -> tuple[Recording, Recording | None]:
     """The run of ``scenario`` and of its obstacle-free twin (None when it has no obstacles
     or ``twin`` is false); with ``beside`` (the command's way), numba's first dispatch skips
-    its BLAS probe (:func:`mecanav.warmup.first_dispatch`) and the twin runs in a forked
-    child meanwhile."""
+    its BLAS probe (:func:`mecanav.warmup.first_dispatch`) and the twin runs in a child
+    forked after the main run's first tick (:func:`_twin_after_first_tick`). ``main_done``
+    is called with the main run's recording as soon as it is made, before the twin's."""
     twin = twin and bool(scenario.obstacles)
     batch = build_batch([scenario])
-    child = None
     if beside and scenario.simulation.kernels == "compiled":
         from mecanav.warmup import first_dispatch
 
-        first_dispatch()  # numba's set-up once, before the fork: the child has it too
+        first_dispatch()  # numba's set-up without its BLAS probe
+    progress = report("simulating")
+    children: list[forked.Forked | None] = []
     if twin and beside and forked.available():
-        twin_sc = obstacle_free_twin(scenario)
-        with contextlib.suppress(OSError):  # no process to be had: the twin runs here after
-            child = forked.Forked(job=lambda: simulate(twin_sc))
+        progress = _twin_after_first_tick(obstacle_free_twin(scenario), progress, children)
     try:
-        rec = run(batch, scenario.simulation, progress=report("simulating")).world(0)
-        if child is not None:
-            return rec, child.result()
+        rec = run(batch, scenario.simulation, progress=progress).world(0)
+        if main_done is not None:
+            main_done(rec)
+        if children and children[0] is not None:
+            return rec, children[0].result()
     finally:
-        if child is not None:
-            child.close()
+        for child in children:
+            if child is not None:
+                child.close()
     if not twin:
         return rec, None
     return rec, simulate(obstacle_free_twin(scenario), report("simulating the obstacle-free twin"))
+
+
+def _twin_after_first_tick(
+    twin_sc: Scenario,
+    progress: Callable[[float, float], None] | None,
+    children: list[forked.Forked | None],
+) -> Callable[[float, float], None]:
+    """A progress callback that reports to ``progress``, then, after the main run's first
+    tick, forks the child simulating ``twin_sc`` (appended to ``children``; None when no
+    process is to be had).
+
+    By then the main run has loaded every kernel it calls, those of the twin among them, so
+    the child loads none of its own; until then the second core is left to the plot worker,
+    which loads matplotlib."""
+
+    def tick(t_s: float, horizon_s: float) -> None:
+        if progress is not None:
+            progress(t_s, horizon_s)
+        if not children:
+            try:
+                children.append(forked.Forked(job=lambda: simulate(twin_sc)))
+            except OSError:  # no process to be had: the twin runs here after
+                children.append(None)
+
+    return tick
 
 
 def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
@@ -135,16 +167,20 @@ def run_scenario(
     def report(what: str) -> Callable[[float, float], None] | None:
         return None if progress is None else (lambda t, h: progress(what, t, h))
 
-    rec, twin_rec = _simulate_with_twin(scenario, twin, report, twin_beside)
+    submit: Callable[[Recording], Any] | None = None
+    if out_dir is not None and workers is not None:  # drawn as the twin ends, files written
+        from mecanav.viz.plots import PLOTS
+
+        chosen = tuple(PLOTS) if plots is None else plots
+        submit = functools.partial(workers.submit, name=scenario.name, plots=chosen)
+
+    rec, twin_rec = _simulate_with_twin(scenario, twin, report, twin_beside, submit)
     summary = full_summary(rec, twin_rec)
     files: list[Path] = []
     if out_dir is not None:
         if workers is None:
             writers = run_writers(rec, summary, scenario.name, plots)
-        else:  # the plots are drawn while the data files are written
-            from mecanav.viz.plots import PLOTS
-
-            workers.submit(rec, scenario.name, tuple(PLOTS) if plots is None else plots)
+        else:
             writers = [*data_writers(rec, summary), workers.write]
         files = write_outputs(out_dir, writers)
     return RunResult(rec, summary, files, twin_rec)
