@@ -220,6 +220,19 @@ class ActiveOptions(PredictiveOptions):
     for it (``Tracks.radius_m``: the kalman tracker's size estimate, the oracle's truth) +
     clearance; "assumed": every track has ``obstacle_radius_m``, as ``priority_predictive``."""
 
+    uncertainty_sigma: float = bounded(0.0, "[0, 10]")
+    """Each track's disc grows by this many standard deviations of its position (plus
+    ``uncertainty_horizon_s`` of its velocity's), less ``uncertainty_floor_m``, up to
+    ``uncertainty_max_m``: a coasting track, whose covariance grows, widens instead of drifting
+    off its disc unnoticed (planning/avoidance/priority_active_margin.py) [-] (0, the default:
+    no such margin)."""
+    uncertainty_horizon_s: float = bounded(0.0, "[0, 60]", "s")
+    """How long a track's velocity standard deviation counts for in its margin [s]."""
+    uncertainty_floor_m: float = bounded(0.0, "[0, 10]", "m")
+    """The part of a track's combined standard deviation that adds no margin [m]."""
+    uncertainty_max_m: float = bounded(0.3, "[0, 10]", "m")
+    """Largest margin a track's uncertainty adds to its disc's radius [m]."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.track_radius not in TRACK_RADII:

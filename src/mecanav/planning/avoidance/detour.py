@@ -32,6 +32,7 @@ import numpy as np
 
 from mecanav.perception.tracks import Tracks
 from mecanav.planning.avoidance import geometry as geo
+from mecanav.planning.avoidance import priority_active_margin as margin
 from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
 from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
 from mecanav.planning.avoidance.priority_options import (
@@ -77,7 +78,7 @@ class Detours:
             horizon_s=options.stall_horizon_s or options.horizon_s,
         )
         self.planners = {
-            (back, side): PriorityPlanner(room, context, side_orders(base.names, side, back))
+            (back, side): margin.planner_for(room, context, side_orders(base.names, side, back))
             for back in (True, False)
             for side in SIDES
         }

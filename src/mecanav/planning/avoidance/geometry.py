@@ -224,3 +224,16 @@ def path_side(
         return side
     keep = (held >= 2) & (dist[rows, k] < hold_m)
     return np.where(keep, np.where(held % 2 == 0, 1.0, -1.0), side)
+
+
+def largest_std(covariance: np.ndarray, first: int) -> np.ndarray:
+    """(...) standard deviation along the most uncertain direction of the 2x2 block of the
+    (..., 4, 4) (x, y, vx, vy) covariance that starts at index ``first`` (0: position [m],
+    2: velocity [m/s]): the square root of the block's larger eigenvalue; 0 where the
+    tracker keeps no covariance (NaN)."""
+    a = covariance[..., first, first]
+    b = 0.5 * (covariance[..., first, first + 1] + covariance[..., first + 1, first])
+    c = covariance[..., first + 1, first + 1]
+    half_gap = np.sqrt(0.25 * (a - c) ** 2 + b**2)
+    top = 0.5 * (a + c) + half_gap
+    return np.sqrt(np.nan_to_num(np.maximum(top, 0.0), nan=0.0))

@@ -48,6 +48,7 @@ import numpy as np
 
 from mecanav.planning.avoidance import behind, detour, stall
 from mecanav.planning.avoidance import priority_active_goal as goal
+from mecanav.planning.avoidance import priority_active_margin as margin
 from mecanav.planning.avoidance import priority_active_reverse as rev
 from mecanav.planning.avoidance import sectors as sec
 from mecanav.planning.avoidance import stand_memory as mem
@@ -58,7 +59,7 @@ from mecanav.planning.avoidance.base import (
     PlannerOutput,
     register_planner,
 )
-from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
+from mecanav.planning.avoidance.priority import PriorityState
 from mecanav.sensing.sonar import SonarConfig
 from mecanav.types import AVOIDING, RETURNING, STALLED, STOPPED, TRACKING, Reference
 
@@ -104,7 +105,7 @@ class ActivePlanner:
 
     def __init__(self, options: ActiveOptions, context: PlannerContext) -> None:
         self.o, self.ctx = options, context
-        self.inner = PriorityPlanner(options, context)
+        self.inner = margin.planner_for(options, context)
         self.detours = detour.Detours(self.inner, options, context)
         self.approach = goal.GoalApproach(self.inner, options, context)
         self.speed = context.reference.speed_m_s

@@ -95,6 +95,8 @@ class CompiledTick:
         self.reported = planner.track_radius
         """Whether the planner widens a track by its reported radius (else it never does:
         :meth:`PriorityPlanner.extra_radius` is then zeros)."""
+        self.dynamic = getattr(planner, "extra_dynamic", False)
+        """Whether the extra radius depends on more than the radius column (never cached)."""
         self._zero_extra: np.ndarray | None = None
         """The zeros :meth:`_extra_radius` hands over when the planner takes no radii."""
         self.flg_blind = flg.copy()  # a tick without sonar ranges
@@ -129,6 +131,8 @@ class CompiledTick:
         """The planner's extra radius of table ``tr`` (N, T) [m], read-only; the last one again
         while the tables hand over the same read-only radius column (the tracker keeps it until
         a track is born, ends or its size fit changes)."""
+        if self.dynamic:
+            return _r(self.extra_radius(tr), F8)
         if not self.reported:  # zeros of the table's shape, whatever it holds
             zeros = self._zero_extra
             if zeros is None or zeros.shape != tr.track_id.shape:

@@ -1,0 +1,137 @@
+"""``priority_active``'s uncertainty margin: a track's disc grows with its covariance."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from priority_helpers import one_track_input, straight_planner
+
+from mecanav.planning.avoidance import geometry as geo
+from mecanav.planning.avoidance.active_options import ActiveOptions
+from mecanav.planning.avoidance.base import make_planner
+from mecanav.planning.avoidance.checks import check_problem
+from mecanav.planning.avoidance.priority import PriorityPlanner
+from mecanav.planning.avoidance.priority_active_margin import MarginPlanner, uncertainty_radius
+
+TOL = 1e-9
+
+
+def _cov(pos_var: tuple[float, float, float], vel_var: float = 0.0) -> np.ndarray:
+    """(1, 1, 4, 4) covariance with position block [[a, b], [b, c]] and velocity vel_var·I."""
+    a, b, c = pos_var
+    cov = np.zeros((1, 1, 4, 4))
+    cov[0, 0, :2, :2] = [[a, b], [b, c]]
+    cov[0, 0, 2, 2] = cov[0, 0, 3, 3] = vel_var
+    return cov
+
+
+def test_largest_std_is_the_larger_eigenvalue_root() -> None:
+    cov = _cov((0.04, 0.01, 0.01), 0.09)
+    top = np.linalg.eigvalsh(cov[0, 0, :2, :2]).max()
+    assert geo.largest_std(cov, 0)[0, 0] == pytest.approx(np.sqrt(top), abs=1e-12)
+    assert geo.largest_std(cov, 2)[0, 0] == pytest.approx(0.3, abs=1e-12)
+    assert geo.largest_std(np.full((1, 1, 4, 4), np.nan), 0)[0, 0] == 0.0
+
+
+def test_uncertainty_radius_sigma_horizon_floor_and_cap() -> None:
+    cov = _cov((0.01, 0.0, 0.0), 0.0004)  # σ_p 0.1 m, σ_v 0.02 m/s
+    r = uncertainty_radius(cov, 2.0, 5.0, 0.05, 1.0)  # 2 · (0.1 + 5 · 0.02 − 0.05)
+    assert r[0, 0] == pytest.approx(0.3, abs=1e-12)
+    assert uncertainty_radius(cov, 2.0, 5.0, 0.05, 0.2)[0, 0] == pytest.approx(0.2)
+    assert uncertainty_radius(cov, 2.0, 0.0, 0.5, 1.0)[0, 0] == 0.0
+    assert uncertainty_radius(np.full((1, 1, 4, 4), np.nan), 2.0, 5.0, 0.0, 1.0)[0, 0] == 0.0
+
+
+def test_the_margin_planner_is_used_only_with_a_sigma() -> None:
+    off, on = (
+        straight_planner("priority_active"),
+        straight_planner("priority_active", uncertainty_sigma=1.0),
+    )
+    assert type(off.inner) is PriorityPlanner
+    assert isinstance(on.inner, MarginPlanner)
+    assert all(isinstance(p, MarginPlanner) for p in on.detours.planners.values())
+
+
+def _decide(cov: np.ndarray, kernel: str, **options: object) -> tuple[np.ndarray, int]:
+    """Reference velocity and choice after 3 ticks beside one static track 0.55 m off the path
+    (robot 0.25 + assumed 0.15 + clearance 0.1 = 0.5 m: just clear) with covariance cov."""
+    planner = straight_planner("priority_active", kernel=kernel, **options)
+    inp = one_track_input(planner.inner, (3.9, 0.55), 2.0)
+    inp = dataclasses.replace(inp, tracks=dataclasses.replace(inp.tracks, covariance=cov))
+    state = planner.init(1)
+    for _ in range(3):
+        state, out = planner.plan(state, inp)
+    return out.reference.velocity[0], int(state.inner.choice[0])
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_an_uncertain_track_moves_the_robot_aside(kernel: str) -> None:
+    sure, loose = _cov((1e-4, 0.0, 1e-4)), _cov((0.04, 0.0, 0.04))  # σ_p 0.01 m, 0.2 m
+    v_off, c_off = _decide(loose, kernel)
+    v_sure, c_sure = _decide(sure, kernel, uncertainty_sigma=1.0)
+    v_loose, c_loose = _decide(loose, kernel, uncertainty_sigma=1.0)
+    # off, or a well-known track (0.01 m of margin): straight on, as without the option
+    assert v_off[1] == 0.0 and c_sure == c_off and v_sure[1] == 0.0
+    # σ_p 0.2 m: the disc reaches the path's safety band, the robot moves away from it
+    assert c_loose != c_off and v_loose[1] < -0.01
+
+
+def test_compiled_and_numpy_ticks_agree_with_the_margin() -> None:
+    """Over the check problem, with covariances that change every tick while the radius column
+    stays the same object, the kernel equals the reference (no stale cached margin)."""
+    problem = check_problem(n_worlds=9, n_ticks=50, seed=4)
+    rng = np.random.default_rng(3)
+    opts = {"uncertainty_sigma": 1.5, "uncertainty_horizon_s": 1.0, "uncertainty_max_m": 0.4}
+    planners = [
+        make_planner("priority_active", {"kernel": k, **opts}, problem.context)
+        for k in ("numba", "numpy")
+    ]
+    states = [p.init(9) for p in planners]
+    radius = np.full(problem.inputs[0].tracks.track_id.shape, 0.15)
+    radius.flags.writeable = False
+    engaged = 0
+    for inp in problem.inputs:
+        shape = inp.tracks.track_id.shape
+        cov = np.zeros((*shape, 4, 4))
+        var = rng.uniform(0.0, 0.05, shape)
+        cov[..., 0, 0] = cov[..., 1, 1] = var
+        tracks = dataclasses.replace(inp.tracks, covariance=cov, radius_m=radius)
+        inp = dataclasses.replace(inp, tracks=tracks)
+        outs = []
+        for i, p in enumerate(planners):
+            states[i], out = p.plan(states[i], inp)
+            outs.append(out)
+        a, b = outs
+        np.testing.assert_allclose(a.reference.pose, b.reference.pose, rtol=0, atol=TOL)
+        np.testing.assert_allclose(a.reference.velocity, b.reference.velocity, rtol=0, atol=TOL)
+        np.testing.assert_array_equal(a.mode, b.mode)
+        engaged += int(np.count_nonzero(a.mode))
+    assert engaged > 0
+
+
+@pytest.mark.parametrize(
+    ("field", "bad"),
+    [
+        ("uncertainty_sigma", -0.1),
+        ("uncertainty_sigma", 10.5),
+        ("uncertainty_horizon_s", -1.0),
+        ("uncertainty_horizon_s", 61.0),
+        ("uncertainty_floor_m", -0.01),
+        ("uncertainty_max_m", -0.01),
+        ("uncertainty_max_m", 10.5),
+    ],
+)
+def test_uncertainty_options_out_of_range_are_refused(field: str, bad: float) -> None:
+    with pytest.raises(ValueError, match=field):
+        ActiveOptions(**{field: bad})
+
+
+def test_uncertainty_options_at_their_bounds_are_taken() -> None:
+    o = ActiveOptions(
+        uncertainty_sigma=10.0, uncertainty_horizon_s=60.0, uncertainty_floor_m=10.0,
+        uncertainty_max_m=0.0,
+    )  # fmt: skip
+    assert o.uncertainty_sigma == 10.0 and o.uncertainty_max_m == 0.0
+    assert ActiveOptions().uncertainty_sigma == 0.0  # off by default
