@@ -45,10 +45,8 @@ def test_uncertainty_radius_sigma_horizon_floor_and_cap() -> None:
 
 
 def test_the_margin_planner_is_used_only_with_a_sigma() -> None:
-    off, on = (
-        straight_planner("priority_active"),
-        straight_planner("priority_active", uncertainty_sigma=1.0),
-    )
+    off = straight_planner("priority_active")  # off by default
+    on = straight_planner("priority_active", uncertainty_sigma=2.0)
     assert type(off.inner) is PriorityPlanner
     assert isinstance(on.inner, MarginPlanner)
     assert all(isinstance(p, MarginPlanner) for p in on.detours.planners.values())
@@ -69,13 +67,16 @@ def _decide(cov: np.ndarray, kernel: str, **options: object) -> tuple[np.ndarray
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
 def test_an_uncertain_track_moves_the_robot_aside(kernel: str) -> None:
     sure, loose = _cov((1e-4, 0.0, 1e-4)), _cov((0.04, 0.0, 0.04))  # σ_p 0.01 m, 0.2 m
-    v_off, c_off = _decide(loose, kernel)
-    v_sure, c_sure = _decide(sure, kernel, uncertainty_sigma=1.0)
-    v_loose, c_loose = _decide(loose, kernel, uncertainty_sigma=1.0)
+    v_off, c_off = _decide(loose, kernel, uncertainty_sigma=0.0)
+    v_sure, c_sure = _decide(sure, kernel, uncertainty_sigma=1.0, uncertainty_horizon_s=0.0)
+    v_loose, c_loose = _decide(loose, kernel, uncertainty_sigma=1.0, uncertainty_horizon_s=0.0)
+    v_moving, c_moving = _decide(loose, kernel, uncertainty_sigma=1.0, uncertainty_tracks="moving")
     # off, or a well-known track (0.01 m of margin): straight on, as without the option
     assert v_off[1] == 0.0 and c_sure == c_off and v_sure[1] == 0.0
     # σ_p 0.2 m: the disc reaches the path's safety band, the robot moves away from it
     assert c_loose != c_off and v_loose[1] < -0.01
+    # "moving": the standing track is not widened
+    assert c_moving == c_off and v_moving[1] == 0.0
 
 
 def test_compiled_and_numpy_ticks_agree_with_the_margin() -> None:
@@ -134,4 +135,7 @@ def test_uncertainty_options_at_their_bounds_are_taken() -> None:
         uncertainty_max_m=0.0,
     )  # fmt: skip
     assert o.uncertainty_sigma == 10.0 and o.uncertainty_max_m == 0.0
-    assert ActiveOptions().uncertainty_sigma == 0.0  # off by default
+    default = ActiveOptions()  # off by default
+    assert (default.uncertainty_sigma, default.uncertainty_tracks) == (0.0, "all")
+    with pytest.raises(ValueError, match="uncertainty_tracks"):
+        ActiveOptions(uncertainty_tracks="standing")

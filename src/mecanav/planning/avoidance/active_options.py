@@ -17,6 +17,7 @@ from mecanav.planning.avoidance.priority_options import PredictiveOptions
 SCAN_TRIGGERS = ("always", "stale", "off")
 STALL_SIDES = ("alternate", "cluster")
 REVERSE_FRAMES = ("robot", "world")
+UNCERTAIN_TRACKS = ("all", "moving")
 
 
 @dataclass(frozen=True)
@@ -225,13 +226,18 @@ class ActiveOptions(PredictiveOptions):
     ``uncertainty_horizon_s`` of its velocity's), less ``uncertainty_floor_m``, up to
     ``uncertainty_max_m``: a coasting track, whose covariance grows, widens instead of drifting
     off its disc unnoticed (planning/avoidance/priority_active_margin.py) [-] (0, the default:
-    no such margin)."""
-    uncertainty_horizon_s: float = bounded(0.0, "[0, 60]", "s")
+    no such margin; 2 with ``uncertainty_horizon_s`` 1 s took the runs with contact of
+    obstacles no faster than the robot from 139 to 65 in 2000 on seed 500, but widened the
+    paper's Example 2 detour past its figure, docs/methods/priority_active.md)."""
+    uncertainty_horizon_s: float = bounded(1.0, "[0, 60]", "s")
     """How long a track's velocity standard deviation counts for in its margin [s]."""
     uncertainty_floor_m: float = bounded(0.0, "[0, 10]", "m")
     """The part of a track's combined standard deviation that adds no margin [m]."""
     uncertainty_max_m: float = bounded(0.3, "[0, 10]", "m")
     """Largest margin a track's uncertainty adds to its disc's radius [m]."""
+    uncertainty_tracks: str = "all"
+    """The tracks the margin widens: "all"; "moving", only those the planner predicts moving
+    (speed at least ``static_speed_m_s`` and twice its velocity's standard deviation)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -248,6 +254,11 @@ class ActiveOptions(PredictiveOptions):
             raise ValueError(
                 f"reverse_frame: must be one of {', '.join(REVERSE_FRAMES)} "
                 f"(got {self.reverse_frame!r})"
+            )
+        if self.uncertainty_tracks not in UNCERTAIN_TRACKS:
+            raise ValueError(
+                f"uncertainty_tracks: must be one of {', '.join(UNCERTAIN_TRACKS)} "
+                f"(got {self.uncertainty_tracks!r})"
             )
         if self.stall_sides not in STALL_SIDES:
             raise ValueError(

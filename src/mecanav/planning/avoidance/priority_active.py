@@ -12,7 +12,8 @@ than what it has seen allows. Each tick it
 2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
    and the mode (with ``reverse_range_m`` > 0, off by default, the moving tracks near the
    robot that move away from it predicted standing and grown, as they may turn round:
-   :mod:`priority_active_reverse`), and in the
+   :mod:`priority_active_reverse`; with ``uncertainty_sigma`` > 0, every track's disc grown
+   by its covariance: :mod:`priority_active_margin`), and in the
    worlds giving way to a track that overtakes from behind (:mod:`behind`) from a state set
    to avoiding sideways, away from the track's line; with
    ``side_hold_m``, a world out on the side it passes a standing track on keeps that side

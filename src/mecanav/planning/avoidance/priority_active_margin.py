@@ -11,7 +11,8 @@ known velocity. With ``uncertainty_sigma`` > 0, every track's disc grows by
 where σ_p [m] and σ_v [m/s] are the standard deviations of the track's position and velocity
 along their most uncertain direction (:func:`geometry.largest_std`), through the planner's
 per-track extra radius (the same input the reported track radius takes). Tracks without a
-covariance (the oracle's, the remembered standing discs) are not widened.
+covariance (the oracle's, the remembered standing discs) are not widened; with
+``uncertainty_tracks = "moving"`` only the tracks the planner predicts moving are.
 """
 
 from __future__ import annotations
@@ -63,10 +64,16 @@ class MarginPlanner(PriorityPlanner):
         uncertainty margin [m]."""
         o = self.o
         base = super().extra_radius(tracks)
-        return base + uncertainty_radius(
-            tracks.covariance, o.uncertainty_sigma, o.uncertainty_horizon_s,
-            o.uncertainty_floor_m, o.uncertainty_max_m,
+        cov = tracks.covariance
+        margin = uncertainty_radius(
+            cov, o.uncertainty_sigma, o.uncertainty_horizon_s, o.uncertainty_floor_m,
+            o.uncertainty_max_m,
         )  # fmt: skip
+        if o.uncertainty_tracks == "moving":
+            speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
+            moving = speed >= np.maximum(o.static_speed_m_s, 2.0 * geo.velocity_std(cov))
+            margin = np.where(moving, margin, 0.0)
+        return base + margin
 
 
 def planner_for(

@@ -1,0 +1,48 @@
+"""``priority_active``'s uncertainty margin on ``multi`` episodes (obstacles no faster than the
+robot, kalman) that made contact without it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from test_active_clutter import _clearance
+
+from mecanav.scenario.build import build_batch
+from mecanav.scenario.families import make_family
+from mecanav.scenario.overrides import apply_overrides, with_methods
+from mecanav.sim.simulator import run
+
+MARGIN = {"uncertainty_sigma": 2.0, "uncertainty_horizon_s": 1.0}
+"""The margin measured on the tuning seeds (docs/methods/priority_active.md)."""
+
+
+def _multi(cases: list[tuple[int, int]], options: dict) -> tuple:
+    """``multi`` episodes (benchmark seed, index), obstacles at 0.1-0.28 m/s, run as one batch."""
+    family = make_family("multi", {"speed_m_s": [0.1, 0.28]})
+    scenarios = [
+        apply_overrides(
+            with_methods(family.episode(seed, i).scenario, "priority_active", "kalman"),
+            {"avoidance": options},
+        )
+        for seed, i in cases
+    ]
+    scenarios = [
+        dataclasses.replace(s, simulation=dataclasses.replace(s.simulation, record=True))
+        for s in scenarios
+    ]
+    return run(build_batch(scenarios), scenarios[0].simulation), scenarios
+
+
+def test_multi_cases_with_contact_pass_clear_with_the_margin() -> None:
+    # seed 100 episodes 31, 34 and 59: a slow disc's track coasts or carries a wrong velocity
+    # near the robot, which passes into the disc without the margin
+    cases = [(100, 31), (100, 34), (100, 59)]
+    rec_off, scenarios = _multi(cases, {})  # the defaults: no margin
+    off = _clearance(rec_off, scenarios)
+    assert (off < 0.0).all()  # every one in contact
+    rec_on, scenarios = _multi(cases, MARGIN)
+    on = _clearance(rec_on, scenarios)
+    assert rec_on.reached_goal.all()
+    assert (on >= 0.15).all()
+    assert np.all(on > off + 0.3)
