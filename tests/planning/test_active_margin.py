@@ -71,20 +71,57 @@ def test_an_uncertain_track_moves_the_robot_aside(kernel: str) -> None:
     v_sure, c_sure = _decide(sure, kernel, uncertainty_sigma=1.0, uncertainty_horizon_s=0.0)
     v_loose, c_loose = _decide(loose, kernel, uncertainty_sigma=1.0, uncertainty_horizon_s=0.0)
     v_moving, c_moving = _decide(loose, kernel, uncertainty_sigma=1.0, uncertainty_tracks="moving")
+    v_split, c_split = _decide(loose, kernel, uncertainty_sigma=1.0, uncertainty_tracks="split")
     # off, or a well-known track (0.01 m of margin): straight on, as without the option
     assert v_off[1] == 0.0 and c_sure == c_off and v_sure[1] == 0.0
     # σ_p 0.2 m: the disc reaches the path's safety band, the robot moves away from it
     assert c_loose != c_off and v_loose[1] < -0.01
-    # "moving": the standing track is not widened
+    # "moving": the standing track is not widened; "split": by its position's σ alone
     assert c_moving == c_off and v_moving[1] == 0.0
+    assert c_split == c_loose and v_split[1] < -0.01
 
 
-def test_compiled_and_numpy_ticks_agree_with_the_margin() -> None:
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_split_widens_a_standing_track_by_its_position_only(kernel: str) -> None:
+    """σ_p 0.01 m, σ_v 0.3 m/s on a standing track: "all" counts 1 s of the velocity's σ
+    (0.31 m of margin) and moves aside, "split" only σ_p (0.02 m) and goes straight on."""
+    cov = _cov((1e-4, 0.0, 1e-4), 0.09)
+    _, c_off = _decide(cov, kernel, uncertainty_sigma=0.0)
+    on = {"uncertainty_sigma": 2.0, "uncertainty_max_m": 0.5}
+    v_all, c_all = _decide(cov, kernel, uncertainty_tracks="all", **on)
+    v_split, c_split = _decide(cov, kernel, uncertainty_tracks="split", **on)
+    assert c_all != c_off and v_all[1] < -0.01
+    assert c_split == c_off and v_split[1] == 0.0
+
+
+def test_split_margin_of_moving_and_standing_tracks() -> None:
+    """The margin itself (sigma 2, horizon 1 s, "split", k 4): a moving track (speed 0.3 m/s ≥
+    4 σ_v = 0.2 m/s) takes σ_p + 1 s · σ_v, a standing one (speed 0) and a doubtful one
+    (0.15 m/s < 4 σ_v) σ_p alone."""
+    planner = straight_planner(
+        "priority_active", uncertainty_sigma=2.0, uncertainty_tracks="split",
+        uncertainty_moving_k=4.0,
+    )  # fmt: skip
+    inp = one_track_input(planner.inner, (3.9, 0.55), 2.0)
+    tracks = inp.tracks
+    base = planner.inner.extra_radius(tracks)
+    cov = _cov((0.0025, 0.0, 0.0025), 0.0025)  # σ_p 0.05 m, σ_v 0.05 m/s
+    for speed, want in [(0.3, 2.0 * (0.05 + 0.05)), (0.0, 2.0 * 0.05), (0.15, 2.0 * 0.05)]:
+        vel = np.zeros_like(tracks.velocity_m_s)
+        vel[0, 0, 0] = speed
+        moved = dataclasses.replace(tracks, covariance=cov, velocity_m_s=vel)
+        got = planner.inner.extra_radius(moved) - base
+        assert got[0, 0] == pytest.approx(want, abs=1e-12)
+
+
+@pytest.mark.parametrize("tracks", ["all", "split"])
+def test_compiled_and_numpy_ticks_agree_with_the_margin(tracks: str) -> None:
     """Over the check problem, with covariances that change every tick while the radius column
     stays the same object, the kernel equals the reference (no stale cached margin)."""
     problem = check_problem(n_worlds=9, n_ticks=50, seed=4)
     rng = np.random.default_rng(3)
-    opts = {"uncertainty_sigma": 1.5, "uncertainty_horizon_s": 1.0, "uncertainty_max_m": 0.4}
+    opts = {"uncertainty_sigma": 1.5, "uncertainty_horizon_s": 1.0, "uncertainty_max_m": 0.4,
+            "uncertainty_tracks": tracks}  # fmt: skip
     planners = [
         make_planner("priority_active", {"kernel": k, **opts}, problem.context)
         for k in ("numba", "numpy")
@@ -122,6 +159,8 @@ def test_compiled_and_numpy_ticks_agree_with_the_margin() -> None:
         ("uncertainty_floor_m", -0.01),
         ("uncertainty_max_m", -0.01),
         ("uncertainty_max_m", 10.5),
+        ("uncertainty_moving_k", -0.5),
+        ("uncertainty_standing_horizon_s", -1.0),
     ],
 )
 def test_uncertainty_options_out_of_range_are_refused(field: str, bad: float) -> None:
@@ -136,6 +175,9 @@ def test_uncertainty_options_at_their_bounds_are_taken() -> None:
     )  # fmt: skip
     assert o.uncertainty_sigma == 10.0 and o.uncertainty_max_m == 0.0
     default = ActiveOptions()  # off by default
-    assert (default.uncertainty_sigma, default.uncertainty_tracks) == (0.0, "all")
+    assert (default.uncertainty_sigma, default.uncertainty_horizon_s) == (0.0, 1.0)
+    assert (default.uncertainty_tracks, default.uncertainty_moving_k) == ("all", 2.0)
+    assert default.uncertainty_standing_horizon_s == 0.0
+    assert (default.uncertainty_floor_m, default.uncertainty_max_m) == (0.0, 0.3)
     with pytest.raises(ValueError, match="uncertainty_tracks"):
         ActiveOptions(uncertainty_tracks="standing")

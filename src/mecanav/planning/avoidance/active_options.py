@@ -17,7 +17,7 @@ from mecanav.planning.avoidance.priority_options import PredictiveOptions
 SCAN_TRIGGERS = ("always", "stale", "off")
 STALL_SIDES = ("alternate", "cluster")
 REVERSE_FRAMES = ("robot", "world")
-UNCERTAIN_TRACKS = ("all", "moving")
+UNCERTAIN_TRACKS = ("all", "moving", "split")
 
 
 @dataclass(frozen=True)
@@ -223,12 +223,15 @@ class ActiveOptions(PredictiveOptions):
 
     uncertainty_sigma: float = bounded(0.0, "[0, 10]")
     """Each track's disc grows by this many standard deviations of its position (plus
-    ``uncertainty_horizon_s`` of its velocity's), less ``uncertainty_floor_m``, up to
-    ``uncertainty_max_m``: a coasting track, whose covariance grows, widens instead of drifting
-    off its disc unnoticed (planning/avoidance/priority_active_margin.py) [-] (0, the default:
-    no such margin; 2 with ``uncertainty_horizon_s`` 1 s took the runs with contact of
-    obstacles no faster than the robot from 139 to 65 in 2000 on seed 500, but widened the
-    paper's Example 2 detour past its figure, docs/methods/priority_active.md)."""
+    ``uncertainty_horizon_s`` of its velocity's, for the tracks ``uncertainty_tracks`` says),
+    less ``uncertainty_floor_m``, up to ``uncertainty_max_m``: a coasting track, whose
+    covariance grows, widens instead of drifting off its disc unnoticed
+    (planning/avoidance/priority_active_margin.py) [-] (0, the default: no such margin. 2
+    with a 1 s horizon on all tracks took the runs with contact of obstacles no faster than
+    the robot from 139 to 65 in 2000 on seed 500 but widened the paper's Example 2 detour past
+    its figure; with ``uncertainty_tracks`` "split" and ``uncertainty_moving_k`` 4 the paper's
+    examples stay within and seed 100's runs with contact go from 21 to 13 in 400, but
+    ``static_clutter`` loses successes to timeouts: docs/methods/priority_active.md)."""
     uncertainty_horizon_s: float = bounded(1.0, "[0, 60]", "s")
     """How long a track's velocity standard deviation counts for in its margin [s]."""
     uncertainty_floor_m: float = bounded(0.0, "[0, 10]", "m")
@@ -236,8 +239,19 @@ class ActiveOptions(PredictiveOptions):
     uncertainty_max_m: float = bounded(0.3, "[0, 10]", "m")
     """Largest margin a track's uncertainty adds to its disc's radius [m]."""
     uncertainty_tracks: str = "all"
-    """The tracks the margin widens: "all"; "moving", only those the planner predicts moving
-    (speed at least ``static_speed_m_s`` and twice its velocity's standard deviation)."""
+    """The tracks the margin widens: "all", every one by its position and velocity; "moving",
+    only those the planner predicts moving
+    (speed at least ``static_speed_m_s`` and ``uncertainty_moving_k`` times its velocity's
+    standard deviation); "split", the moving ones by position and velocity, the others by
+    their position's standard deviation alone (a standing disc's velocity error is no
+    position error)."""
+    uncertainty_standing_horizon_s: float = bounded(0.0, "[0, 60]", "s")
+    """With ``uncertainty_tracks`` "split", how long a standing track's velocity standard
+    deviation counts for in its margin [s] (0: its position's alone)."""
+    uncertainty_moving_k: float = bounded(2.0, "[0, 100]")
+    """A track counts as moving for ``uncertainty_tracks`` "moving" and "split" when its speed
+    is at least this many of its velocity's RMS standard deviations (and ``static_speed_m_s``)
+    [-]."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

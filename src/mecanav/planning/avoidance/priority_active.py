@@ -12,7 +12,7 @@ than what it has seen allows. Each tick it
 2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
    and the mode (with ``reverse_range_m`` > 0, off by default, the moving tracks near the
    robot that move away from it predicted standing and grown, as they may turn round:
-   :mod:`priority_active_reverse`; with ``uncertainty_sigma`` > 0, every track's disc grown
+   :mod:`priority_active_reverse`; with ``uncertainty_sigma`` > 0, off by default, every track's disc grown
    by its covariance: :mod:`priority_active_margin`), and in the
    worlds giving way to a track that overtakes from behind (:mod:`behind`) from a state set
    to avoiding sideways, away from the track's line; with

@@ -12,7 +12,11 @@ where σ_p [m] and σ_v [m/s] are the standard deviations of the track's positio
 along their most uncertain direction (:func:`geometry.largest_std`), through the planner's
 per-track extra radius (the same input the reported track radius takes). Tracks without a
 covariance (the oracle's, the remembered standing discs) are not widened; with
-``uncertainty_tracks = "moving"`` only the tracks the planner predicts moving are.
+``uncertainty_tracks = "moving"`` only the tracks predicted moving are (speed at least
+``static_speed_m_s`` and ``uncertainty_moving_k`` times its velocity's standard deviation),
+and with "split" the others by σ_p alone (or σ_p + ``uncertainty_standing_horizon_s`` · σ_v):
+a standing disc's velocity error moves no centre, and widening standing discs by it took the
+paper's static example past its figures.
 """
 
 from __future__ import annotations
@@ -69,10 +73,17 @@ class MarginPlanner(PriorityPlanner):
             cov, o.uncertainty_sigma, o.uncertainty_horizon_s, o.uncertainty_floor_m,
             o.uncertainty_max_m,
         )  # fmt: skip
-        if o.uncertainty_tracks == "moving":
+        if o.uncertainty_tracks != "all":
             speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
-            moving = speed >= np.maximum(o.static_speed_m_s, 2.0 * geo.velocity_std(cov))
-            margin = np.where(moving, margin, 0.0)
+            sure = o.uncertainty_moving_k * geo.velocity_std(cov)
+            moving = speed >= np.maximum(o.static_speed_m_s, sure)
+            standing = 0.0
+            if o.uncertainty_tracks == "split":
+                standing = uncertainty_radius(
+                    cov, o.uncertainty_sigma, o.uncertainty_standing_horizon_s,
+                    o.uncertainty_floor_m, o.uncertainty_max_m,
+                )  # fmt: skip
+            margin = np.where(moving, margin, standing)
         return base + margin
 
 
