@@ -231,7 +231,7 @@ class ActiveOptions(PredictiveOptions):
     the robot from 139 to 65 in 2000 on seed 500 but widened the paper's Example 2 detour past
     its figure; with ``uncertainty_tracks`` "split" and ``uncertainty_moving_k`` 4 the paper's
     examples stay within and seed 100's runs with contact go from 21 to 13 in 400, but
-    ``static_clutter`` loses successes to timeouts: docs/methods/priority_active.md)."""
+    ``static_clutter`` makes more contacts: docs/methods/priority_active.md)."""
     uncertainty_horizon_s: float = bounded(1.0, "[0, 60]", "s")
     """How long a track's velocity standard deviation counts for in its margin [s]."""
     uncertainty_floor_m: float = bounded(0.0, "[0, 10]", "m")
