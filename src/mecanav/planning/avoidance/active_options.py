@@ -17,6 +17,7 @@ from mecanav.planning.avoidance.priority_options import PredictiveOptions
 SCAN_TRIGGERS = ("always", "stale", "off")
 STALL_SIDES = ("alternate", "cluster")
 REVERSE_FRAMES = ("robot", "world")
+UNCERTAIN_TRACKS = ("all", "moving", "split")
 
 
 @dataclass(frozen=True)
@@ -220,6 +221,38 @@ class ActiveOptions(PredictiveOptions):
     for it (``Tracks.radius_m``: the kalman tracker's size estimate, the oracle's truth) +
     clearance; "assumed": every track has ``obstacle_radius_m``, as ``priority_predictive``."""
 
+    uncertainty_sigma: float = bounded(0.0, "[0, 10]")
+    """Each track's disc grows by this many standard deviations of its position (plus
+    ``uncertainty_horizon_s`` of its velocity's, for the tracks ``uncertainty_tracks`` says),
+    less ``uncertainty_floor_m``, up to ``uncertainty_max_m``: a coasting track, whose
+    covariance grows, widens instead of drifting off its disc unnoticed
+    (planning/avoidance/priority_active_margin.py) [-] (0, the default: no such margin. 2
+    with a 1 s horizon on all tracks took the runs with contact of obstacles no faster than
+    the robot from 139 to 65 in 2000 on seed 500 but widened the paper's Example 2 detour past
+    its figure; with ``uncertainty_tracks`` "split" and ``uncertainty_moving_k`` 4 the paper's
+    examples stay within and seed 100's runs with contact go from 21 to 13 in 400, but
+    ``static_clutter`` makes more contacts: docs/methods/priority_active.md)."""
+    uncertainty_horizon_s: float = bounded(1.0, "[0, 60]", "s")
+    """How long a track's velocity standard deviation counts for in its margin [s]."""
+    uncertainty_floor_m: float = bounded(0.0, "[0, 10]", "m")
+    """The part of a track's combined standard deviation that adds no margin [m]."""
+    uncertainty_max_m: float = bounded(0.3, "[0, 10]", "m")
+    """Largest margin a track's uncertainty adds to its disc's radius [m]."""
+    uncertainty_tracks: str = "all"
+    """The tracks the margin widens: "all", every one by its position and velocity; "moving",
+    only those the planner predicts moving
+    (speed at least ``static_speed_m_s`` and ``uncertainty_moving_k`` times its velocity's
+    standard deviation); "split", the moving ones by position and velocity, the others by
+    their position's standard deviation alone (a standing disc's velocity error is no
+    position error)."""
+    uncertainty_standing_horizon_s: float = bounded(0.0, "[0, 60]", "s")
+    """With ``uncertainty_tracks`` "split", how long a standing track's velocity standard
+    deviation counts for in its margin [s] (0: its position's alone)."""
+    uncertainty_moving_k: float = bounded(2.0, "[0, 100]")
+    """A track counts as moving for ``uncertainty_tracks`` "moving" and "split" when its speed
+    is at least this many of its velocity's RMS standard deviations (and ``static_speed_m_s``)
+    [-]."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.track_radius not in TRACK_RADII:
@@ -235,6 +268,11 @@ class ActiveOptions(PredictiveOptions):
             raise ValueError(
                 f"reverse_frame: must be one of {', '.join(REVERSE_FRAMES)} "
                 f"(got {self.reverse_frame!r})"
+            )
+        if self.uncertainty_tracks not in UNCERTAIN_TRACKS:
+            raise ValueError(
+                f"uncertainty_tracks: must be one of {', '.join(UNCERTAIN_TRACKS)} "
+                f"(got {self.uncertainty_tracks!r})"
             )
         if self.stall_sides not in STALL_SIDES:
             raise ValueError(

@@ -12,7 +12,8 @@ than what it has seen allows. Each tick it
 2. runs ``priority_predictive`` (:class:`PriorityPlanner`) unchanged for the direction of travel
    and the mode (with ``reverse_range_m`` > 0, off by default, the moving tracks near the
    robot that move away from it predicted standing and grown, as they may turn round:
-   :mod:`priority_active_reverse`), and in the
+   :mod:`priority_active_reverse`; with ``uncertainty_sigma`` > 0, off by default, every track's disc grown
+   by its covariance: :mod:`priority_active_margin`), and in the
    worlds giving way to a track that overtakes from behind (:mod:`behind`) from a state set
    to avoiding sideways, away from the track's line; with
    ``side_hold_m``, a world out on the side it passes a standing track on keeps that side
@@ -48,6 +49,7 @@ import numpy as np
 
 from mecanav.planning.avoidance import behind, detour, stall
 from mecanav.planning.avoidance import priority_active_goal as goal
+from mecanav.planning.avoidance import priority_active_margin as margin
 from mecanav.planning.avoidance import priority_active_reverse as rev
 from mecanav.planning.avoidance import sectors as sec
 from mecanav.planning.avoidance import stand_memory as mem
@@ -58,7 +60,7 @@ from mecanav.planning.avoidance.base import (
     PlannerOutput,
     register_planner,
 )
-from mecanav.planning.avoidance.priority import PriorityPlanner, PriorityState
+from mecanav.planning.avoidance.priority import PriorityState
 from mecanav.sensing.sonar import SonarConfig
 from mecanav.types import AVOIDING, RETURNING, STALLED, STOPPED, TRACKING, Reference
 
@@ -104,7 +106,7 @@ class ActivePlanner:
 
     def __init__(self, options: ActiveOptions, context: PlannerContext) -> None:
         self.o, self.ctx = options, context
-        self.inner = PriorityPlanner(options, context)
+        self.inner = margin.planner_for(options, context)
         self.detours = detour.Detours(self.inner, options, context)
         self.approach = goal.GoalApproach(self.inner, options, context)
         self.speed = context.reference.speed_m_s
