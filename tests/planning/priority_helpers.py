@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 
@@ -58,4 +59,31 @@ def assert_kernels_agree(**options: object) -> None:
             x, y = getattr(sa, f.name), getattr(sb, f.name)
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f.name)
         engaged += int(np.count_nonzero(oa.mode))
+    assert engaged > 0
+
+
+def assert_active_ticks_agree(
+    options: dict, modify: Callable[[PlannerInput], PlannerInput], tol: float = 1e-9
+) -> None:
+    """``make_planner("priority_active", options)`` on its numba and numpy kernels gives the
+    same references (within ``tol``) and modes over 50 ticks of 9 worlds of the check problem,
+    each input changed by ``modify`` first, and avoids something on the way."""
+    problem = check_problem(n_worlds=9, n_ticks=50, seed=4)
+    planners = [
+        make_planner("priority_active", {"kernel": k, **options}, problem.context)
+        for k in ("numba", "numpy")
+    ]
+    states = [p.init(9) for p in planners]
+    engaged = 0
+    for inp in problem.inputs:
+        inp = modify(inp)
+        outs = []
+        for i, p in enumerate(planners):
+            states[i], out = p.plan(states[i], inp)
+            outs.append(out)
+        a, b = outs
+        np.testing.assert_allclose(a.reference.pose, b.reference.pose, rtol=0, atol=tol)
+        np.testing.assert_allclose(a.reference.velocity, b.reference.velocity, rtol=0, atol=tol)
+        np.testing.assert_array_equal(a.mode, b.mode)
+        engaged += int(np.count_nonzero(a.mode))
     assert engaged > 0

@@ -18,9 +18,16 @@ from mecanav.sim.simulator import run
 from mecanav.types import AVOIDING, STALLED
 
 
-def _clutter(cases: list[tuple[int, int]], options: dict, perception: str = "kalman") -> tuple:
-    """``static_clutter`` episodes (benchmark seed, index) run as one batch."""
-    family = make_family("static_clutter")
+def _episodes(
+    family_name: str,
+    family_options: dict,
+    cases: list[tuple[int, int]],
+    options: dict,
+    perception: str = "kalman",
+) -> tuple:
+    """Episodes (benchmark seed, index) of a family with ``priority_active`` and ``options``,
+    run as one batch recorded; (recording, scenarios)."""
+    family = make_family(family_name, family_options)
     scenarios = [
         apply_overrides(
             with_methods(family.episode(seed, i).scenario, "priority_active", perception),
@@ -33,6 +40,11 @@ def _clutter(cases: list[tuple[int, int]], options: dict, perception: str = "kal
         for s in scenarios
     ]
     return run(build_batch(scenarios), scenarios[0].simulation), scenarios
+
+
+def _clutter(cases: list[tuple[int, int]], options: dict, perception: str = "kalman") -> tuple:
+    """``static_clutter`` episodes (benchmark seed, index) run as one batch."""
+    return _episodes("static_clutter", {}, cases, options, perception)
 
 
 def _clearance(rec, scenarios) -> np.ndarray:

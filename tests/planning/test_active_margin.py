@@ -6,12 +6,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-from priority_helpers import one_track_input, straight_planner
+from priority_helpers import assert_active_ticks_agree, one_track_input, straight_planner
 
 from mecanav.planning.avoidance import geometry as geo
 from mecanav.planning.avoidance.active_options import ActiveOptions
-from mecanav.planning.avoidance.base import make_planner
-from mecanav.planning.avoidance.checks import check_problem
+from mecanav.planning.avoidance.base import PlannerInput
 from mecanav.planning.avoidance.priority import PriorityPlanner
 from mecanav.planning.avoidance.priority_active_margin import MarginPlanner, uncertainty_radius
 
@@ -118,35 +117,23 @@ def test_split_margin_of_moving_and_standing_tracks() -> None:
 def test_compiled_and_numpy_ticks_agree_with_the_margin(tracks: str) -> None:
     """Over the check problem, with covariances that change every tick while the radius column
     stays the same object, the kernel equals the reference (no stale cached margin)."""
-    problem = check_problem(n_worlds=9, n_ticks=50, seed=4)
     rng = np.random.default_rng(3)
     opts = {"uncertainty_sigma": 1.5, "uncertainty_horizon_s": 1.0, "uncertainty_max_m": 0.4,
             "uncertainty_tracks": tracks}  # fmt: skip
-    planners = [
-        make_planner("priority_active", {"kernel": k, **opts}, problem.context)
-        for k in ("numba", "numpy")
-    ]
-    states = [p.init(9) for p in planners]
-    radius = np.full(problem.inputs[0].tracks.track_id.shape, 0.15)
-    radius.flags.writeable = False
-    engaged = 0
-    for inp in problem.inputs:
+    radius: list[np.ndarray] = []  # one read-only column for every tick (made at the first)
+
+    def modify(inp: PlannerInput) -> PlannerInput:
         shape = inp.tracks.track_id.shape
+        if not radius:
+            radius.append(np.full(shape, 0.15))
+            radius[0].flags.writeable = False
         cov = np.zeros((*shape, 4, 4))
         var = rng.uniform(0.0, 0.05, shape)
         cov[..., 0, 0] = cov[..., 1, 1] = var
-        tracks = dataclasses.replace(inp.tracks, covariance=cov, radius_m=radius)
-        inp = dataclasses.replace(inp, tracks=tracks)
-        outs = []
-        for i, p in enumerate(planners):
-            states[i], out = p.plan(states[i], inp)
-            outs.append(out)
-        a, b = outs
-        np.testing.assert_allclose(a.reference.pose, b.reference.pose, rtol=0, atol=TOL)
-        np.testing.assert_allclose(a.reference.velocity, b.reference.velocity, rtol=0, atol=TOL)
-        np.testing.assert_array_equal(a.mode, b.mode)
-        engaged += int(np.count_nonzero(a.mode))
-    assert engaged > 0
+        tracks = dataclasses.replace(inp.tracks, covariance=cov, radius_m=radius[0])
+        return dataclasses.replace(inp, tracks=tracks)
+
+    assert_active_ticks_agree(opts, modify, TOL)
 
 
 @pytest.mark.parametrize(

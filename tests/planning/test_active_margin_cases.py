@@ -3,15 +3,8 @@ robot, kalman) that made contact without it."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
-from test_active_clutter import _clearance
-
-from mecanav.scenario.build import build_batch
-from mecanav.scenario.families import make_family
-from mecanav.scenario.overrides import apply_overrides, with_methods
-from mecanav.sim.simulator import run
+from test_active_clutter import _clearance, _episodes
 
 NO_MARGIN = {"uncertainty_sigma": 0.0}
 """``priority_active`` without its uncertainty margin."""
@@ -25,19 +18,7 @@ MARGIN = {
 
 def _multi(cases: list[tuple[int, int]], options: dict) -> tuple:
     """``multi`` episodes (benchmark seed, index), obstacles at 0.1-0.28 m/s, run as one batch."""
-    family = make_family("multi", {"speed_m_s": [0.1, 0.28]})
-    scenarios = [
-        apply_overrides(
-            with_methods(family.episode(seed, i).scenario, "priority_active", "kalman"),
-            {"avoidance": options},
-        )
-        for seed, i in cases
-    ]
-    scenarios = [
-        dataclasses.replace(s, simulation=dataclasses.replace(s.simulation, record=True))
-        for s in scenarios
-    ]
-    return run(build_batch(scenarios), scenarios[0].simulation), scenarios
+    return _episodes("multi", {"speed_m_s": [0.1, 0.28]}, cases, options)
 
 
 def test_multi_cases_with_contact_pass_clear_with_the_margin() -> None:

@@ -6,11 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-from priority_helpers import one_track_input, straight_planner
+from priority_helpers import assert_active_ticks_agree, one_track_input, straight_planner
 
 from mecanav.planning.avoidance.active_options import ActiveOptions
-from mecanav.planning.avoidance.base import make_planner
-from mecanav.planning.avoidance.checks import check_problem
+from mecanav.planning.avoidance.base import PlannerInput
 
 TOL = 1e-9
 
@@ -60,28 +59,15 @@ def test_track_radius_assumed_ignores_the_reported_radius() -> None:
 
 def test_compiled_and_numpy_ticks_agree_with_reported_radii() -> None:
     """The check problem's tracks with radii of 0.1-0.45 m: the kernel equals the reference."""
-    problem = check_problem(n_worlds=9, n_ticks=50, seed=4)
     rng = np.random.default_rng(7)
-    planners = [
-        make_planner("priority_active", {"kernel": k}, problem.context) for k in ("numba", "numpy")
-    ]
-    states = [p.init(9) for p in planners]
-    engaged = 0
-    for inp in problem.inputs:
+
+    def modify(inp: PlannerInput) -> PlannerInput:
         radius = np.where(
             inp.tracks.valid, rng.uniform(0.1, 0.45, inp.tracks.track_id.shape), np.nan
         )
-        inp = dataclasses.replace(inp, tracks=dataclasses.replace(inp.tracks, radius_m=radius))
-        outs = []
-        for i, p in enumerate(planners):
-            states[i], out = p.plan(states[i], inp)
-            outs.append(out)
-        a, b = outs
-        np.testing.assert_allclose(a.reference.pose, b.reference.pose, rtol=0, atol=TOL)
-        np.testing.assert_allclose(a.reference.velocity, b.reference.velocity, rtol=0, atol=TOL)
-        np.testing.assert_array_equal(a.mode, b.mode)
-        engaged += int(np.count_nonzero(a.mode))
-    assert engaged > 0
+        return dataclasses.replace(inp, tracks=dataclasses.replace(inp.tracks, radius_m=radius))
+
+    assert_active_ticks_agree({}, modify, TOL)
 
 
 def test_track_radius_is_checked() -> None:
