@@ -168,7 +168,7 @@ def run_scenario(
         return None if progress is None else (lambda t, h: progress(what, t, h))
 
     submit: Callable[[Recording], Any] | None = None
-    if out_dir is not None and workers is not None:  # drawn as the twin ends, files written
+    if out_dir is not None and workers is not None:  # plots begin as the main run ends
         from mecanav.viz.plots import PLOTS
 
         chosen = tuple(PLOTS) if plots is None else plots
