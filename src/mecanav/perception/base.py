@@ -23,7 +23,6 @@ of the truth (the oracle) reads the snapshot. Trackers are registered by name on
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -126,8 +125,8 @@ class TrackerBase:
     """The wrapper class of a tracker: options and context around three pure functions.
 
     A subclass sets ``name`` and implements :meth:`init_state`, :meth:`update_state` and
-    :meth:`table`; :meth:`tracks` hands out the same table again while the caller still holds
-    it (the simulator and a planner may both read the tracks of one state).
+    :meth:`table`; :meth:`tracks` hands out the same table again for the latest state it read
+    (the simulator and a planner may both read the tracks of one state).
     """
 
     name: ClassVar[str] = ""
@@ -136,8 +135,8 @@ class TrackerBase:
         """Store the options and the context."""
         self.options = options
         self.context = context
-        self._latest: tuple[weakref.ref, Any, weakref.ref] | None = None
-        """The latest state :meth:`tracks` read (weakly), the options and its table (weakly)."""
+        self._latest: tuple[Any, Any, Tracks] | None = None
+        """The latest state :meth:`tracks` read, the options and its table."""
 
     @property
     def config(self) -> PerceptionConfig:
@@ -145,7 +144,7 @@ class TrackerBase:
         return self.context.config
 
     def __getstate__(self) -> dict[str, Any]:
-        """Pickled without the weak references of :meth:`tracks`."""
+        """Pickled without the latest state and table of :meth:`tracks`."""
         return {**self.__dict__, "_latest": None}
 
     def init_state(self, n_worlds: int) -> Any:
@@ -169,14 +168,14 @@ class TrackerBase:
         return self.update_state(state, inp)
 
     def tracks(self, state: Any) -> Tracks:
-        """The track table of ``state``; the same table again while the caller still holds it."""
+        """The track table of ``state``; the same table again for the latest state read (kept
+        by reference, not weakly: two weak references a tick cost more than the one state and
+        table they keep alive)."""
         latest = self._latest
-        if latest is not None and latest[0]() is state and latest[1] is self.options:
-            tracks = latest[2]()
-            if tracks is not None:
-                return tracks
+        if latest is not None and latest[0] is state and latest[1] is self.options:
+            return latest[2]
         tracks = self.table(state)
-        self._latest = (weakref.ref(state), self.options, weakref.ref(tracks))
+        self._latest = (state, self.options, tracks)
         return tracks
 
 

@@ -79,6 +79,8 @@ def checked_seeds(seeds: np.ndarray, counter: int) -> np.ndarray:
     :func:`check_draw` raises it), the counter's check answered without numpy when it is a
     Python int in range (a reading's every tick)."""
     if type(counter) is int and 0 <= counter <= _U64_MAX:
+        if type(seeds) is np.ndarray and seeds.dtype is _U64 and seeds.ndim == 1:
+            return seeds  # (_as_seeds' common case, without its call)
         return _as_seeds(seeds)
     return check_draw(seeds, counter)[0]
 

@@ -439,6 +439,7 @@ class SonarArray:
         self._constants: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
         self._due_cache: dict[tuple[int, int], tuple[np.ndarray, bool]] = {}
         self._groups = config.n_groups
+        self._noisy = max(config.noise_std_m, config.noise_range_frac, config.dropout_prob) > 0
         self._obstacles: tuple[np.ndarray, ...] | None = None
         """(read-only radii, mask, the kernel's copies of them) of the latest reading."""
 
@@ -527,11 +528,10 @@ class SonarArray:
             fired = due_sensors(t_prev, t_now, cfg)
             any_fired = bool(fired.any())
         if not any_fired:
-            exact = np.empty((robot_pose.shape[0], self.n_sensors))
+            exact = np.empty((robot_pose.shape[0], fired.shape[0]))
             exact.fill(np.nan)  # (np.full's values, at a third of its cost)
-            # No echo: every reading is NaN whatever the noise, so none is drawn (the
-            # arguments of the draw are still checked, as they are when sensors fire).
-            if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
+            # No echo: all NaN whatever the noise, none drawn (the draw's arguments checked)
+            if self._noisy:
                 noise.checked_seeds(seeds, counter)
             return exact, fired
         if self.compiled:
@@ -574,10 +574,10 @@ class SonarArray:
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`ranges` of fired sensors by the compiled kernel (numba loads on first use)."""
         compiled = _compiled_module()
-        cfg = self.config
-        if cfg.noise_std_m > 0 or cfg.noise_range_frac > 0 or cfg.dropout_prob > 0:
+        if self._noisy:
             seeds = noise.checked_seeds(seeds, counter)  # the errors of the numpy draw
         if self._constants is None:
+            cfg = self.config
             self._constants = compiled.sonar_constants(cfg), compiled.layout_angles(cfg)
         radii, active = self._obstacle_arrays(compiled, radii, active)
         out = compiled.sonar_ranges(

@@ -62,7 +62,7 @@ FRAMES_AHEAD = 64
 """Ticks of obstacle positions a small batch's run makes in one kernel call."""
 
 SLOTS = (
-    "ref", "command", "progress", "track_id", "track_pos", "track_vel", "track_dir",
+    "ref", "command", "mode", "progress", "track_id", "track_pos", "track_vel", "track_dir",
     "track_cov", "wheel_health",
 )  # fmt: skip
 """The channels the recorder copies into its preallocated arrays at any batch size: arrays
@@ -260,40 +260,50 @@ class _Run:
         self.keeps = n < BUFFER_MIN_WORLDS
         """Whether the recorder keeps the arrays it is handed (lists of ticks) but for those
         of :data:`SLOTS`, instead of copying every channel into its preallocated arrays."""
+        self.sensor, self.tracker, self.planner = batch.sensor, batch.tracker, batch.planner
+        self.health_monitor, self.odometry = batch.health, batch.odometry
+        self.sensor_faults = batch.faults is not None and batch.faults.has_sensor_faults
+        self.period = config.control_period_s
+        """The batch's stages and settings read at every tick, and the control period [s]."""
 
     def sense(self, k: int, t: float) -> dict[str, np.ndarray]:
         """Obstacles at t, the sensor's readings due in (t_prev, t], tracker update; returns
         the tick's channels so far, the state first."""
-        b, out = self.b, {"state": self.state}
+        out = {"state": self.state}
         obstacles = self.obstacles
         if obstacles is None:
             return out
         centres, velocities = self._obstacles_at(k, t, obstacles)
         out["obstacles"] = centres
-        if b.sensor is None:
+        sensor = self.sensor
+        if sensor is None:
             return out
         world = built(
             WorldSnapshot, t_s=t, centres_m=centres, velocities_m_s=velocities,
             radii_m=obstacles.radius_m, active=obstacles.active,
         )  # fmt: skip
-        t_prev = -1.0 if k == 0 else (k - 1) * self.cfg.control_period_s
+        t_prev = -1.0 if k == 0 else (k - 1) * self.period
         pose = self.state[:, :3]
-        readings = b.sensor.read(pose, world, self.seeds, k, t_prev, t)
-        if b.faults is not None and b.faults.has_sensor_faults:
+        readings = sensor.read(pose, world, self.seeds, k, t_prev, t)
+        if self.sensor_faults:
             readings = self._faulty(readings, t)
         fired = np.count_nonzero(readings.fired)  # (a third of the cost of any())
-        if b.health is not None:
-            readings, out["sensor_ok"] = self._checked(readings, t, fired)
+        if self.health_monitor is not None:
+            if fired or readings.invalid is not None or self.sensor_ok is None or not self.all_ok:
+                readings, out["sensor_ok"] = self._checked(readings, t, fired)
+            else:  # (nothing to check, every sensor trusted: the readings as they are)
+                out["sensor_ok"] = self.sensor_ok
         if fired:  # (else the latest ranges are the last ones, as they are)
             self.last_ranges = readings.latest_ranges(self.last_ranges)
         self.readings = readings
         out |= readings.channels()
-        if b.tracker is not None:
+        tracker = self.tracker
+        if tracker is not None:
             inp = built(
                 TrackerInput, t_s=t, readings=readings, world=world, pose=pose,
                 pose_est=self.pose_est, path_dir=self.path_dir, reuse=True,
             )  # fmt: skip
-            self.tracker_state = b.tracker.update(self.tracker_state, inp)
+            self.tracker_state = tracker.update(self.tracker_state, inp)
         return out
 
     def _obstacles_at(
@@ -345,34 +355,44 @@ class _Run:
         """Planner and controller: the torques held over the next control period (the tick's
         channels added to ``chans``)."""
         b = self.b
-        tracks = b.tracker.tracks(self.tracker_state) if b.tracker is not None else None
+        tracker = self.tracker
+        tracks = tracker.tracks(self.tracker_state) if tracker is not None else None
         self.tracks = tracks
-        n = self.n
+        n, base = self.n, self.base
+        if n == 1:  # (rows k of the read-only reference: slices)
+            ref = built(
+                Reference, pose=base.pose[k : k + 1], velocity=base.velocity[k : k + 1],
+                acceleration=base.acceleration[k : k + 1],
+            )  # fmt: skip
+            base_dir = self.base_dir[k : k + 1]
+        else:
+            ref, base_dir = _tick_reference(base, k, n), _rows(self.base_dir, k, n)
         inp = built(
-            PlannerInput, t_s=t, pose=self.pose_est, velocity=self.state[:, 3:],
-            base=_tick_reference(self.base, k, n), base_dir=_rows(self.base_dir, k, n),
-            tracks=tracks, ranges=self.last_ranges if b.sensor is not None else None,
+            PlannerInput, t_s=t, pose=self.pose_est, velocity=self.state[:, 3:], base=ref,
+            base_dir=base_dir, tracks=tracks,
+            ranges=self.last_ranges if self.sensor is not None else None,
             readings=self.readings, sensor_ok=self.sensor_ok, reuse=True,
         )  # fmt: skip
-        self.planner_state, out = b.planner.plan(self.planner_state, inp)
+        self.planner_state, out = self.planner.plan(self.planner_state, inp)
         self.path_dir = out.path_dir
-        if self.actuation is not None:
-            tau, self.next_state, self.finite = self.actuation.tick(self.state, out.reference, t)
+        actuation = self.actuation
+        if actuation is not None:
+            tau, self.next_state, self.finite = actuation.tick(self.state, out.reference, t)
         else:
             tau = self.controller.torque(self.state, out.reference)
             if b.monitor is not None:
                 self.monitor_state, tau = b.monitor.step(self.monitor_state, self.state, tau, t)
         progress = out.progress_s
         chans["ref"], chans["command"], chans["mode"] = out.reference.pose, tau, out.mode
-        chans["progress"] = np.full(self.n, t) if progress is None else progress
+        chans["progress"] = np.full(n, t) if progress is None else progress
         if tracks is not None:
             chans["track_id"], chans["track_pos"] = tracks.track_id, tracks.position_m
             chans["track_vel"], chans["track_dir"] = tracks.velocity_m_s, tracks.direction
             chans["track_cov"] = tracks.covariance[..., :2, :2]
-        if b.odometry:
+        if self.odometry:
             chans["pose_est"] = self.pose_est
         if b.monitor is not None:
-            holder = self.actuation if self.actuation is not None else self.monitor_state
+            holder = actuation if actuation is not None else self.monitor_state
             chans["wheel_health"] = holder.effectiveness
         return tau
 

@@ -191,7 +191,7 @@ class PriorityPlanner:
         """One tick: predict every option once, trigger, choose, return, move the reference."""
         if self._compiled is not None:
             fields, out = self._compiled(state, inp)
-            return PriorityState(*fields), out
+            return self._compiled.state_of(fields, PriorityState), out
         base = self.ctx.reference.sample(state.progress_s)
         u, normal = self._frame(base)
         u_move = path_direction(base.velocity[:, :2], base.pose[:, 2])

@@ -8,7 +8,7 @@ hands it over (no copy), everything else writable; then it wraps the results.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -23,6 +23,8 @@ PACKED_MAX_WORLDS = 64
 """Batches this large take ``plan_batch`` even on one span: the packed tick saves Python per
 call (a few µs, which matter for one world), and its column copies and strided views are
 not worth it where the kernel's arithmetic is milliseconds."""
+
+T = TypeVar("T")
 
 F8, I8, I1 = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.int8)
 """The kernel's dtypes, as the dtype objects arrays carry (compared by identity first)."""
@@ -121,6 +123,8 @@ class CompiledTick:
         (:class:`~mecanav.two_sets.TwoSets`)."""
         self._extra: tuple[np.ndarray, np.ndarray] | None = None
         """(a table's read-only radius column, its extra radius), kept while tables share it."""
+        self._made: tuple | None = None
+        """(the new state's fields, the memo of their set) of the last packed tick."""
 
     def _no_tracks(self, n: int) -> tuple[np.ndarray, ...]:
         """Track arrays of capacity 0 for N worlds (no perception)."""
@@ -236,16 +240,34 @@ class CompiledTick:
             going_on, lambda: _new_outputs(n),
             lambda spare: spare[2] is not mode_in and spare[3] is not s.hold_offset,
         )  # fmt: skip
-        fb, ib, mode, hold, views, fields, ref, u = out
+        fb, ib, mode, hold, views, fields, ref, u, memo = out
         sonar, *arrays = self._tick_inputs(inp, n)
         cf, ci, ci_blind = self._packed_consts
         kp.plan_packed(
             fprev, iprev, mode_in, cf, ci if sonar else ci_blind, *arrays, fb, ib, mode, hold
         )  # fmt: skip
         self._last = (fb, ib, views)
-        out = built(PlannerOutput, reference=ref, path_dir=u, mode=mode.copy(),
-                    progress_s=s.progress_s)  # fmt: skip
-        return fields, out
+        self._made = (fields, memo)
+        if not inp.reuse:  # (the output's mode its own)
+            return fields, built(PlannerOutput, reference=ref, path_dir=u, mode=mode.copy(),
+                                 progress_s=s.progress_s)  # fmt: skip
+        made = memo[1]  # the set's arrays, the mode too: they hold until the next-but-one tick
+        if made is None or made.progress_s is not s.progress_s:
+            made = memo[1] = built(PlannerOutput, reference=ref, path_dir=u, mode=mode,
+                                   progress_s=s.progress_s)  # fmt: skip
+        return fields, made
+
+    def state_of(self, fields: tuple[np.ndarray, ...], cls: type[T]) -> T:
+        """The planner state ``cls`` of the fields a tick returned: for the fields of a packed
+        set, the one made for that set (its fields are the set's arrays, the same at each of
+        its ticks), else a new one."""
+        made = self._made
+        if made is None or made[0] is not fields:
+            return cls(*fields)
+        state = made[1][0]
+        if state is None or type(state) is not cls:
+            state = made[1][0] = cls(*fields)
+        return state
 
 
 def _new_outputs(n: int) -> tuple:
@@ -262,7 +284,7 @@ def _new_outputs(n: int) -> tuple:
     fields = (p, r, o, lat, velocity, mode, choice, order, held, hold)
     ref = built(Reference, pose=fb[:, kp.POSE : kp.POSE + 3], velocity=velocity,
                 acceleration=fb[:, kp.ACC : kp.ACC + 3])  # fmt: skip
-    return fb, ib, mode, hold, views, fields, ref, fb[:, kp.U : kp.U + 2]
+    return fb, ib, mode, hold, views, fields, ref, fb[:, kp.U : kp.U + 2], [None, None]
 
 
 def warm() -> float:
