@@ -191,3 +191,18 @@ def test_two_point_covariance_nan_kalman_finite() -> None:
     kf, _ = run("kalman", lambda t: centre, 30)
     assert np.isnan(tp.covariance[tp.valid]).all()
     assert np.isfinite(kf.covariance[kf.valid]).all()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_tracks_hands_out_the_latest_states_table_again(method: str) -> None:
+    tracker = make_tracker(PerceptionConfig(method=method))
+    s0 = tracker.init(1)
+    ranges = synthetic_ranges(np.zeros((1, 3)), np.array([[[2.0, 0.0]]]))
+    s1 = update(tracker, s0, 0.0, ranges, np.ones(6, bool), np.zeros((1, 3)), np.array([[1.0, 0]]))
+    table = tracker.tracks(s1)
+    assert tracker.tracks(s1) is table  # the latest state read: its table again
+    assert tracker.tracks(s0) is not table
+    again = tracker.tracks(s1)  # read after another state: built anew, with the same values
+    assert again is not table
+    for field in ("track_id", "position_m", "velocity_m_s", "covariance", "direction"):
+        np.testing.assert_array_equal(getattr(again, field), getattr(table, field))

@@ -76,3 +76,27 @@ def test_the_packed_tick_told_to_reuse_writes_two_sets_of_arrays_in_turn() -> No
     assert fork.progress_s.base is not blocks[-1] and fork.progress_s.base is not blocks[-2]
     for f in dataclasses.fields(kept):
         assert _same(getattr(kept, f.name), getattr(states[-1], f.name)), f.name
+
+
+def test_the_packed_tick_told_to_reuse_hands_out_each_sets_state_and_output_again() -> None:
+    problem = check_problem(n_worlds=3, n_ticks=12, seed=4)
+    reusing = make_planner("priority_predictive", {"kernel": "numba"}, problem.context)
+    plain = make_planner("priority_predictive", {"kernel": "numba"}, problem.context)
+    s, p, got = reusing.init(3), plain.init(3), []
+    for inp in problem.inputs:
+        s, o = reusing.plan(s, dataclasses.replace(inp, reuse=True))
+        p, q = plain.plan(p, inp)
+        for f in dataclasses.fields(p):  # this tick's state and output, as without reuse
+            assert _same(getattr(s, f.name), getattr(p, f.name)), f.name
+        for name in ("pose", "velocity", "acceleration"):
+            assert _same(getattr(o.reference, name), getattr(q.reference, name)), name
+        assert _same(o.mode, q.mode) and _same(o.progress_s, q.progress_s)
+        assert _same(o.path_dir, q.path_dir)
+        assert o.mode is s.mode and q.mode is not p.mode  # (without reuse the output's own)
+        got.append((s, o))
+    states, outs = [g[0] for g in got], [g[1] for g in got]
+    assert states[0] is not states[1]
+    assert all(states[k] is states[k + 2] for k in range(len(states) - 2))
+    # the first output continues from the initial state, the third from the other set's
+    assert outs[0] is not outs[2]
+    assert all(outs[k] is outs[k + 2] for k in range(1, len(outs) - 2))

@@ -117,11 +117,6 @@ class Actuation:
             block[:, kc.DET : kc.W],
         )  # fmt: skip
 
-    def _known(self, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> bool:
-        """Whether these reference arrays are among the last few found ready as they are."""
-        kept = self._ready_refs.get(id(pose))
-        return kept is not None and kept[0] is pose and kept[1] is vel and kept[2] is acc
-
     def _outputs(self, n: int, state: np.ndarray, old: np.ndarray, reuse: bool) -> tuple:
         """The (block, evidence counts, the block's torques and effectiveness views, next
         states) the kernel writes: the block and counts of the tick before the last one when
@@ -166,7 +161,8 @@ class Actuation:
         if state is not self._next and not _ready(n, 6, state):
             state = self.kernel_array(state, 6)
         pose, vel, acc = ref.pose, ref.velocity, ref.acceleration
-        if not self._known(pose, vel, acc):
+        kept = self._ready_refs.get(id(pose))  # (found ready before: the same three arrays)
+        if kept is None or kept[0] is not pose or kept[1] is not vel or kept[2] is not acc:
             if not _ready(n, 3, pose, vel, acc):
                 pose, vel, acc = self._rows(pose, n), self._rows(vel, n), self._rows(acc, n)
             else:  # (the planner's views of the blocks it writes in turn come again)

@@ -231,7 +231,9 @@ class CompiledTick:
         """:meth:`__call__` through the packed kernel (one span), written into the arrays of
         the state before s when the input says ``reuse`` and s is the state the last tick
         returned (a state's arrays then hold until the next-but-one tick), else into new
-        ones."""
+        ones. With ``reuse`` the output's mode is the new state's own array, and a set hands
+        out the output it made before again while s is the same (:meth:`state_of` the
+        state); without, the output's mode is a copy."""
         n = len(s.progress_s)
         fprev, iprev, going_on = self._blocks(s)
         going_on = going_on and inp.reuse
