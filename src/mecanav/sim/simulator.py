@@ -55,8 +55,10 @@ from mecanav.sim.faults import (
     wheel_factors,
 )
 from mecanav.sim.recording import BUFFER_MIN_WORLDS, Recorder, Recording
-from mecanav.types import Reference, built
+from mecanav.types import Reference
 from mecanav.world.obstacles import ObstacleField, obstacle_states, obstacle_states_at
+
+_new = object.__new__  # the per-tick inputs made as types.built does, inline (no call)
 
 FRAMES_AHEAD = 64
 """Ticks of obstacle positions a small batch's run makes in one kernel call."""
@@ -169,16 +171,20 @@ def _rows(a: np.ndarray, k: int, n: int) -> np.ndarray:
     return a[k : k + 1] if n == 1 else np.broadcast_to(a[k], (n, a.shape[1]))
 
 
-def _tick_reference(plan: Reference, k: int, n: int) -> Reference:
-    """Row k of a precomputed (read-only) reference, broadcast to N worlds."""
+def _tick_reference(
+    plan: Reference, direction: np.ndarray, k: int, n: int
+) -> tuple[Reference, np.ndarray]:
+    """Row k of a precomputed (read-only) reference and of its (T, 2) path directions,
+    broadcast to N worlds (slices for one)."""
     if n == 1:
-        return built(
-            Reference, pose=plan.pose[k : k + 1], velocity=plan.velocity[k : k + 1],
+        ref = _new(Reference)
+        ref.__dict__.update(
+            pose=plan.pose[k : k + 1], velocity=plan.velocity[k : k + 1],
             acceleration=plan.acceleration[k : k + 1],
         )  # fmt: skip
-    return Reference(
-        _rows(plan.pose, k, n), _rows(plan.velocity, k, n), _rows(plan.acceleration, k, n)
-    )
+        return ref, direction[k : k + 1]
+    rows = (_rows(plan.pose, k, n), _rows(plan.velocity, k, n), _rows(plan.acceleration, k, n))
+    return Reference(*rows), _rows(direction, k, n)
 
 
 def _forward_fill(direction: np.ndarray, velocity: np.ndarray) -> np.ndarray:
@@ -278,9 +284,10 @@ class _Run:
         sensor = self.sensor
         if sensor is None:
             return out
-        world = built(
-            WorldSnapshot, t_s=t, centres_m=centres, velocities_m_s=velocities,
-            radii_m=obstacles.radius_m, active=obstacles.active,
+        world = _new(WorldSnapshot)
+        world.__dict__.update(
+            t_s=t, centres_m=centres, velocities_m_s=velocities, radii_m=obstacles.radius_m,
+            active=obstacles.active,
         )  # fmt: skip
         t_prev = -1.0 if k == 0 else (k - 1) * self.period
         pose = self.state[:, :3]
@@ -299,9 +306,10 @@ class _Run:
         out |= readings.channels()
         tracker = self.tracker
         if tracker is not None:
-            inp = built(
-                TrackerInput, t_s=t, readings=readings, world=world, pose=pose,
-                pose_est=self.pose_est, path_dir=self.path_dir, reuse=True,
+            inp = _new(TrackerInput)
+            inp.__dict__.update(
+                t_s=t, readings=readings, world=world, pose=pose, pose_est=self.pose_est,
+                path_dir=self.path_dir, reuse=True,
             )  # fmt: skip
             self.tracker_state = tracker.update(self.tracker_state, inp)
         return out
@@ -358,19 +366,12 @@ class _Run:
         tracker = self.tracker
         tracks = tracker.tracks(self.tracker_state) if tracker is not None else None
         self.tracks = tracks
-        n, base = self.n, self.base
-        if n == 1:  # (rows k of the read-only reference: slices)
-            ref = built(
-                Reference, pose=base.pose[k : k + 1], velocity=base.velocity[k : k + 1],
-                acceleration=base.acceleration[k : k + 1],
-            )  # fmt: skip
-            base_dir = self.base_dir[k : k + 1]
-        else:
-            ref, base_dir = _tick_reference(base, k, n), _rows(self.base_dir, k, n)
-        inp = built(
-            PlannerInput, t_s=t, pose=self.pose_est, velocity=self.state[:, 3:], base=ref,
-            base_dir=base_dir, tracks=tracks,
-            ranges=self.last_ranges if self.sensor is not None else None,
+        n = self.n
+        ref, base_dir = _tick_reference(self.base, self.base_dir, k, n)
+        inp = _new(PlannerInput)
+        inp.__dict__.update(
+            t_s=t, pose=self.pose_est, velocity=self.state[:, 3:], base=ref, base_dir=base_dir,
+            tracks=tracks, ranges=self.last_ranges if self.sensor is not None else None,
             readings=self.readings, sensor_ok=self.sensor_ok, reuse=True,
         )  # fmt: skip
         self.planner_state, out = self.planner.plan(self.planner_state, inp)

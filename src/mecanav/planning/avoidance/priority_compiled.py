@@ -103,6 +103,8 @@ class CompiledTick:
         """The zeros :meth:`_extra_radius` hands over when the planner takes no radii."""
         self.flg_blind = flg.copy()  # a tick without sonar ranges
         self.flg[k.F_SONAR] = layout is not None
+        self._sonar = layout is not None
+        """Whether the planner reads sonar ranges (the flag above, as a bool read each tick)."""
         self.ref, self.points = ref.packed(), _c(ref.points_m, np.float64)
         self.ts = _c(planner.ts, np.float64)
         self.cand_rate, self.cand_lat = planner.cand_rate.copy(), planner.cand_lat.copy()
@@ -184,7 +186,7 @@ class CompiledTick:
             pos, vel = _r(tr.position_m, F8), _r(tr.velocity_m_s, F8)
             cov, age = _r(tr.covariance, F8), _r(tr.age_s, F8)
             extra = self._extra_radius(tr)
-        sonar = inp.ranges is not None and self.flg[k.F_SONAR]
+        sonar = inp.ranges is not None and self._sonar
         ranges = _c(inp.ranges, F8) if sonar else self._no_tracks(n)[-1]
         return sonar, _c(inp.pose, F8), tid, nread, pos, vel, cov, age, extra, ranges
 
