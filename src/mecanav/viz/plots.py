@@ -2,7 +2,11 @@
 
 matplotlib is imported only when a plot is drawn, and figures are drawn on the Agg canvas
 directly (no pyplot, no global backend switch) with fixed margins instead of a layout pass,
-which halves the drawing time of a figure.
+which halves the drawing time of a figure. The figure is drawn once and its pixels are
+written by :func:`mecanav.viz.png.encode_png`. Each plot is made in two steps: its frame
+(:data:`FRAMES`: figure, axes, labels, title, grid and ticks, which need no data), then its
+data and the drawing (:data:`PLOTS`), so that a plot worker can make the frames while the run
+goes on.
 """
 
 from __future__ import annotations
@@ -27,9 +31,10 @@ WHEELS = ("FL", "FR", "RL", "RR")
 DPI = 120
 """Resolution of the PNG files [dots per inch]."""
 PNG_COMPRESS_LEVEL = 1
-"""zlib level of the PNG files, 0-9: 1 encodes in about half the time of Pillow's default
-(6), for files about 18 % larger (Example 1's five plots: 497 KB instead of 423 KB; the
-same pixels)."""
+"""zlib level of the PNG files, 0-9: level 1 with the "up" filter
+(:mod:`mecanav.viz.png`) encodes Example 1's five plots in a third of the time Pillow took at
+the same level (40 instead of 115 ms of CPU), for files 1.6 % larger (504 KB instead of
+496 KB; 423 KB at Pillow's default level 6)."""
 
 
 def _figure(width_in: float, height_in: float, margins: dict[str, float]) -> Figure:
