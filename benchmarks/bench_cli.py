@@ -44,7 +44,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-MECANAV = [sys.executable, "-m", "mecanav.cli"]
+MECANAV = [sys.executable, "-m", "mecanav"]
+"""The command as the ``mecanav`` script runs it (:func:`mecanav.entry.main`)."""
 PARTS = (
     "interpreter",
     "imports",

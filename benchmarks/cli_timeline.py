@@ -142,6 +142,8 @@ def timed_child(path: str, argv: list[str]) -> None:
 
     if hasattr(entry, "hold_collector"):  # as the command's entry does before its imports
         entry.hold_collector()
+    if hasattr(entry, "one_blas_thread"):
+        entry.one_blas_thread(["mecanav", *argv])
     _install()
     sys.argv = ["mecanav", *argv]
     from mecanav.entry import main

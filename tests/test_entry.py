@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -122,3 +123,41 @@ def test_the_commands_run_with_the_collector_back_on(argv: list[str], tmp_path: 
     )
     assert res.returncode == 0, res.stderr
     assert res.stderr.strip().endswith("collector on: {True}")
+
+
+@pytest.mark.parametrize(
+    ("argv", "env", "expected"),
+    [
+        (["mecanav", "run", "s.toml"], {}, "1"),
+        (["mecanav", "warmup"], {}, None),
+        (["mecanav"], {}, None),
+        (["mecanav", "run", "s.toml"], {"OPENBLAS_NUM_THREADS": "2"}, "2"),
+        (["mecanav", "run", "s.toml"], {"OMP_NUM_THREADS": "3"}, None),
+    ],
+)
+def test_run_asks_for_one_blas_thread_unless_the_caller_chose(
+    argv: list[str], env: dict[str, str], expected: str | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from mecanav.entry import BLAS_THREAD_VARIABLES, one_blas_thread
+
+    for name in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    assert one_blas_thread(argv) == (expected == "1" and not env)
+    assert os.environ.get("OPENBLAS_NUM_THREADS") == expected
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="counts threads in /proc")
+def test_numpy_imported_after_the_entry_has_one_blas_thread() -> None:
+    code = (
+        "import os\n"
+        "from mecanav.entry import BLAS_THREAD_VARIABLES, one_blas_thread\n"
+        "for v in BLAS_THREAD_VARIABLES: os.environ.pop(v, None)\n"
+        "import sys; assert 'numpy' not in sys.modules\n"
+        "one_blas_thread(['mecanav', 'run'])\n"
+        "import numpy\n"
+        "print(len(os.listdir('/proc/self/task')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "1"  # the interpreter's thread alone: no BLAS thread started

@@ -11,6 +11,12 @@ as the process (modules, classes, the kernels), and collecting it over and over 
 0.12 s of ``mecanav run``'s start. :func:`release_collector` then freezes those objects
 (later collections skip them) and turns the collector back on.
 
+For ``mecanav run``, numpy's BLAS (OpenBLAS) is asked for one thread before numpy is imported
+(:func:`one_blas_thread`), unless the caller chose a number: with its default of one thread a
+CPU, OpenBLAS starts its threads and their buffers at numpy's import, which took about 65 ms
+of ``mecanav.cli``'s import (median of eight, 527 against 461 ms at load 3.7); a run of one
+world has no product large enough for a second BLAS thread.
+
 When the command has finished, the process ends without the interpreter's teardown
 (:func:`end_process`): with numba's compiled libraries loaded, freeing every module and
 object one by one takes 0.2–0.5 s, longer than many a command's work. The exit functions
@@ -27,6 +33,9 @@ import sys
 from collections.abc import Callable
 
 from mecanav import interrupts
+
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+"""Environment variables that set OpenBLAS's number of threads, in the order it reads them."""
 
 _held: list[bool] = []
 """Whether :func:`hold_collector` turned the collector off (and it is still off)."""
@@ -46,6 +55,16 @@ def release_collector() -> None:
         _held.clear()
         gc.freeze()
         gc.enable()
+
+
+def one_blas_thread(argv: list[str]) -> bool:
+    """Before numpy's import: for ``mecanav run`` (``argv[1]``), set ``OPENBLAS_NUM_THREADS=1``
+    unless one of :data:`BLAS_THREAD_VARIABLES` is set; returns whether it was set here (a
+    numpy imported already keeps its threads)."""
+    if argv[1:2] != ["run"] or any(os.environ.get(v) for v in BLAS_THREAD_VARIABLES):
+        return False
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    return True
 
 
 def exit_code(exc: SystemExit) -> int:
@@ -98,6 +117,7 @@ def main(command: Callable[[], None] | None = None) -> None:
     """Run the ``mecanav`` command (``command``: the command line's ``main``, imported here
     when None); exit 130 (SIGINT) or 143 (SIGTERM) when interrupted."""
     hold_collector()  # released by the command (cli) once it has started
+    one_blas_thread(sys.argv)
     try:
         _run(command)
     except SystemExit as exc:
