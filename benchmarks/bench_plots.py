@@ -12,6 +12,9 @@ twice, and prints the medians over the rounds [ms of CPU time]:
 * the same plot made whole, its frame included (as the library's ``plot_run`` does);
 * the PNG encoding of the five drawn figures: Pillow's encoder at zlib level 1 (what
   ``savefig`` used) against :func:`mecanav.viz.png.encode_png`, on the same pixels.
+
+With another checkout's sources first on the path (``PYTHONPATH=OTHER/src``) whose plots have
+no frames, only each plot made whole is timed.
 """
 
 from __future__ import annotations
@@ -45,13 +48,21 @@ def main() -> None:
     from mecanav.scenario.config import load_scenario
     from mecanav.viz import plots
     from mecanav.viz.plot_workers import prepare
-    from mecanav.viz.png import encode_png
 
     sc = load_scenario(args.scenario)
     rec = simulate(sc)
     prepare()
     names = [p for p in plots.PLOTS if plots.plot_pngs(rec, sc.name, [p])]
     times: dict[str, list[float]] = {}
+    if not hasattr(plots, "FRAMES"):  # another checkout's plots: each made whole only
+        for _ in range(args.rounds):
+            for p in names:
+                times.setdefault(f"{p}: whole", []).append(
+                    _cpu_ms(plots.plot_pngs, rec, sc.name, [p])
+                )
+        _report(args, names, times, ("whole",))
+        return
+    from mecanav.viz.png import encode_png
 
     def add(key: str, ms: float) -> None:
         times.setdefault(key, []).append(ms)
@@ -78,8 +89,16 @@ def main() -> None:
 
         add("PNG encoding, Pillow level 1", _cpu_ms(pillow))
         add("PNG encoding, encode_png", _cpu_ms(lambda: [encode_png(a, 120) for a in pixels]))
-    for kind in ("frame", "the rest", "whole"):
-        add(f"sum: {kind}", sum(statistics.median(times[f"{p}: {kind}"]) for p in names))
+    _report(args, names, times, ("frame", "the rest", "whole"))
+
+
+def _report(
+    args: argparse.Namespace, names: list[str], times: dict[str, list[float]], kinds: tuple
+) -> None:
+    """Print the medians, and each kind's sum over the plots."""
+    for kind in kinds:
+        total = sum(statistics.median(times[f"{p}: {kind}"]) for p in names)
+        times[f"sum: {kind}"] = [total]
     print(f"{Path(args.scenario).name}: medians of {args.rounds} rounds, CPU ms")
     for key, values in times.items():
         print(f"  {key:34s} {statistics.median(values):7.1f}")
