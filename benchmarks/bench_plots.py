@@ -72,7 +72,7 @@ def main() -> None:
     for r in range(args.rounds):
         for p in names:
             t0 = time.process_time()
-            frame = plots.FRAMES[p](sc.name)
+            frame = plots.FRAMES[p](sc.name).make_ticks()
             add(f"{p}: frame", (time.process_time() - t0) * 1e3)
             add(f"{p}: the rest", _cpu_ms(plots.PLOTS[p], rec, io.BytesIO(), sc.name, frame))
             add(f"{p}: whole", _cpu_ms(plots.PLOTS[p], rec, io.BytesIO(), sc.name))

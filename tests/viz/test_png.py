@@ -71,7 +71,7 @@ def test_frames_made_ahead_draw_the_same_files(tmp_path) -> None:
         "velocity_m_s = [0.0, -0.05]\n"
     )
     rec = simulate(load_scenario(scenario))
-    frames = {p: FRAMES[p]("frames") for p in PLOTS}
+    frames = {p: FRAMES[p]("frames").make_ticks() for p in PLOTS}
     ahead = plot_pngs(rec, "frames", list(PLOTS), frames)
     assert not frames  # each frame was used once
     assert ahead == plot_pngs(rec, "frames", list(PLOTS))

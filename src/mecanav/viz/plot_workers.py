@@ -62,7 +62,7 @@ def prepare_frames(name: str, plots: Sequence[str]) -> None:
     _frames.clear()
     _frames_of[:] = [name]
     for p in plots:
-        _frames[p] = FRAMES[p](name)
+        _frames[p] = FRAMES[p](name).make_ticks()
 
 
 def _frames_for(name: str) -> dict[str, Any]:

@@ -76,14 +76,22 @@ def _save(fig: Figure, path: Target) -> Target:
 @dataclass
 class Frame:
     """A plot's figure and axes made before its data: size, margins, axis labels, grid and
-    title, and the tick artists its axes will need (:data:`TICKS_AHEAD` an axis).
-
-    matplotlib makes an axis's ticks (each two lines, a grid line and two labels) at its first
-    drawing; made here instead, they are the same artists, so that a frame made ahead (by a
-    plot worker while the run goes on) leaves only the data and the drawing for later."""
+    title (and, made ahead, the tick artists: :meth:`make_ticks`)."""
 
     fig: Figure
     axes: tuple[Axes, ...]
+
+    def make_ticks(self) -> Frame:
+        """Make :data:`TICKS_AHEAD` major ticks on each axis now; returns the frame.
+
+        matplotlib makes an axis's ticks (each two lines, a grid line and two labels) at its
+        first drawing, about a third of a frame's making; made here, they are the same
+        artists, so that a frame made ahead (by a plot worker while the run goes on) leaves
+        only the data and the drawing for later. The pixels are the same either way."""
+        for ax in self.axes:
+            ax.xaxis.get_major_ticks(TICKS_AHEAD)
+            ax.yaxis.get_major_ticks(TICKS_AHEAD)
+        return self
 
 
 TICKS_AHEAD = 10
@@ -92,10 +100,6 @@ it is drawn; an unused one is never drawn)."""
 
 
 def _framed(fig: Figure, axes: Sequence[Axes]) -> Frame:
-    """The frame of ``fig``, its axes' ticks made."""
-    for ax in axes:
-        ax.xaxis.get_major_ticks(TICKS_AHEAD)
-        ax.yaxis.get_major_ticks(TICKS_AHEAD)
     return Frame(fig, tuple(axes))
 
 
@@ -300,7 +304,8 @@ FRAMES: dict[str, Callable[[str], Frame]] = {
     "sonar": lambda name: frame_sonar(),
     "estimates": lambda name: frame_estimates(),
 }
-"""The frame of each standard plot for a run name (made before the run's data is known)."""
+"""The frame of each standard plot for a run name (made before the run's data is known; a
+plot worker makes its ticks too, :meth:`Frame.make_ticks`)."""
 
 
 def parse_plots(spec: str) -> tuple[str, ...]:
