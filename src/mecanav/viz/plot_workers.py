@@ -25,8 +25,9 @@ from mecanav.entry import release_collector
 from mecanav.forked import Forked
 from mecanav.sim.recording import Recording
 
-COST = {"path": 12, "tracking_error": 15, "wheels": 17, "sonar": 10, "estimates": 19}
-"""Drawing time of each standard plot [10 ms], measured on Example 1, to share them out."""
+COST = {"path": 10, "tracking_error": 9, "wheels": 12, "sonar": 8, "estimates": 15}
+"""CPU time of each standard plot after its frame (its data, drawing and PNG) [10 ms],
+measured on Example 1 (``benchmarks/bench_plots.py``), to share them out."""
 
 
 def prepare() -> None:
