@@ -21,8 +21,10 @@ def _stdout_width() -> int | None:
     return PIPE_WIDTH
 
 
-console = Console(width=_stdout_width())
-err_console = Console(stderr=True, soft_wrap=True)
+console = Console(width=_stdout_width(), emoji=False)
+err_console = Console(stderr=True, soft_wrap=True, emoji=False)
+"""The consoles print text as it is: no ``:name:`` emoji codes are replaced (none is written
+on purpose, and rich's table of them took about 8 ms to import at the end of every command)."""
 
 
 def fail(message: str, code: int) -> None:
