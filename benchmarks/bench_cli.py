@@ -89,7 +89,7 @@ def child(scenario: str, forked: bool) -> dict[str, list[float]]:
     from mecanav.viz.plot_workers import PlotWorkers
     from mecanav.viz.plots import PLOTS
 
-    workers = PlotWorkers(sc.name, tuple(PLOTS)) if forked else None
+    workers = PlotWorkers() if forked else None
     sw.lap("workers")
     from mecanav.warmup import KERNELS, first_dispatch
 

@@ -71,8 +71,6 @@ def _install() -> None:
     _wrap(cli, "_load", "scenario")
     _wrap(pw, "start_plot_workers", "fork plot worker 1")
     _wrap(pw, "prepare", "matplotlib import + tiny figure")
-    if hasattr(pw, "prepare_frames"):  # the frames made ahead, after the import
-        _wrap(pw, "prepare_frames", "matplotlib import + frames made ahead")
     _wrap(pw, "_draw_shared", "plots (worker 1: its group + wait)")
     for name in ("path", "tracking_error", "wheels", "sonar", "estimates"):
         plots.PLOTS[name] = _span(f"plot {name}", plots.PLOTS[name])

@@ -186,19 +186,16 @@ def test_an_interrupted_run_leaves_no_process(tmp_path: Path, sig: int, delay_s:
     assert not list(tmp_path.rglob(".mecanav-*"))
 
 
-@pytest.mark.parametrize("frames_ahead", [False, True])
-def test_the_files_are_the_same_with_forked_workers(tmp_path: Path, frames_ahead: bool) -> None:
+def test_the_files_are_the_same_with_forked_workers(tmp_path: Path) -> None:
     from mecanav.runner import run_scenario
     from mecanav.scenario.config import load_scenario
     from mecanav.viz.plot_workers import PlotWorkers
-    from mecanav.viz.plots import PLOTS
 
     scenario = tmp_path / "s.toml"
     scenario.write_text(SCENARIO)
     sc = load_scenario(scenario)
     serial = run_scenario(sc, tmp_path / "serial")
-    ahead = (sc.name, tuple(PLOTS)) if frames_ahead else ()
-    with PlotWorkers(*ahead) as workers:
+    with PlotWorkers() as workers:
         beside = run_scenario(sc, tmp_path / "beside", workers=workers, twin_beside=True)
     names = [p.name for p in serial.files]
     assert names == [p.name for p in beside.files]

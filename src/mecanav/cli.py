@@ -203,7 +203,7 @@ def run(
 
     progress, workers = RunProgress(), None
     try:
-        workers = start_plot_workers(chosen, sc.name)  # made ready while the run goes on
+        workers = start_plot_workers(chosen)  # matplotlib loads there while the run goes on
         result = run_scenario(
             sc, out_dir, plots=chosen, progress=progress, workers=workers, twin_beside=True
         )

@@ -1,5 +1,4 @@
-"""The PNG encoder of the plots: the canvas's exact pixels, its resolution and text; frames
-made ahead draw the same files."""
+"""The PNG encoder of the plots: the canvas's exact pixels, its resolution and text."""
 
 from __future__ import annotations
 
@@ -57,22 +56,3 @@ def test_a_figure_has_the_pixels_matplotlib_saves() -> None:
     theirs = np.asarray(Image.open(io.BytesIO(saved.getvalue())).convert("RGBA"))
     assert ours.shape == (2 * DPI, 3 * DPI, 4)
     assert np.array_equal(ours, theirs)
-
-
-def test_frames_made_ahead_draw_the_same_files(tmp_path) -> None:
-    from mecanav.runner import simulate
-    from mecanav.scenario.config import load_scenario
-    from mecanav.viz.plots import FRAMES, PLOTS, plot_pngs
-
-    scenario = tmp_path / "s.toml"
-    scenario.write_text(
-        'name = "frames"\n[path]\nshape = "polyline"\npoints_m = [[0, 0], [0.6, 0]]\n'
-        "speed_m_s = 0.3\n[[obstacles]]\nradius_m = 0.15\nposition_m = [0.4, 0.8]\n"
-        "velocity_m_s = [0.0, -0.05]\n"
-    )
-    rec = simulate(load_scenario(scenario))
-    frames = {p: FRAMES[p]("frames").make_ticks() for p in PLOTS}
-    ahead = plot_pngs(rec, "frames", list(PLOTS), frames)
-    assert not frames  # each frame was used once
-    assert ahead == plot_pngs(rec, "frames", list(PLOTS))
-    assert set(ahead) == set(PLOTS)

@@ -2,9 +2,7 @@
 
 :class:`PlotWorkers` forks one child as soon as it is made (before the simulation): the
 child imports matplotlib and draws a tiny figure (fonts, the text layout), which are half the
-cost of the plots, then makes the frames of the plots it will draw (figures, axes, labels,
-titles and ticks, :data:`mecanav.viz.plots.FRAMES`: about a quarter of the rest), while the
-parent loads its kernels and simulates. When the recording is
+cost of the plots, while the parent loads its kernels and simulates. When the recording is
 ready, :meth:`PlotWorkers.submit` sends it to the child, which forks a second child (a copy,
 matplotlib loaded) so that the plots are drawn two at a time on two cores; the PNG bytes come
 back to the parent, which writes the files (:meth:`PlotWorkers.write`, into the run's temporary folder: see
@@ -15,19 +13,16 @@ The files are the same as :func:`mecanav.viz.plots.plot_run`'s, byte for byte.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from mecanav import forked
 from mecanav.entry import release_collector
 from mecanav.forked import Forked
 from mecanav.sim.recording import Recording
 
-COST = {"path": 10, "tracking_error": 9, "wheels": 12, "sonar": 8, "estimates": 15}
-"""CPU time of each standard plot after its frame (its data, drawing and PNG) [10 ms],
-measured on Example 1 (``benchmarks/bench_plots.py``), to share them out."""
+COST = {"path": 12, "tracking_error": 15, "wheels": 17, "sonar": 10, "estimates": 19}
+"""Drawing time of each standard plot [10 ms], measured on Example 1, to share them out."""
 
 
 def prepare() -> None:
@@ -47,28 +42,6 @@ def prepare() -> None:
     ax.legend(fontsize=8)
     fig.canvas.draw()
     release_collector()
-
-
-_frames: dict[str, Any] = {}
-"""In a plot worker: the frames made ahead, by plot name (for the run name ``_frames_of``)."""
-_frames_of: list[str] = []
-
-
-def prepare_frames(name: str, plots: Sequence[str]) -> None:
-    """:func:`prepare`, then make the frames of ``plots`` for run ``name`` (kept in this
-    process for :func:`_draw_shared`)."""
-    from mecanav.viz.plots import FRAMES
-
-    prepare()
-    _frames.clear()
-    _frames_of[:] = [name]
-    for p in plots:
-        _frames[p] = FRAMES[p](name).make_ticks()
-
-
-def _frames_for(name: str) -> dict[str, Any]:
-    """The frames made ahead in this process if they were made for run ``name``, else none."""
-    return _frames if _frames_of == [name] else {}
 
 
 def share(plots: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -91,11 +64,10 @@ def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, b
     from mecanav.viz.plots import plot_pngs
 
     mine, theirs = share(plots)
-    frames = _frames_for(name)
     if not theirs:
-        return plot_pngs(rec, name, mine, frames)
-    with Forked(job=lambda: plot_pngs(rec, name, theirs, frames)) as other:
-        pngs = plot_pngs(rec, name, mine, frames)
+        return plot_pngs(rec, name, mine)
+    with Forked(job=lambda: plot_pngs(rec, name, theirs)) as other:
+        pngs = plot_pngs(rec, name, mine)
         pngs |= other.result()
     return pngs
 
@@ -103,12 +75,10 @@ def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, b
 class PlotWorkers:
     """A child that gets ready to draw now and draws a recording's plots when asked."""
 
-    def __init__(self, name: str | None = None, plots: Sequence[str] = ()) -> None:
-        """Fork the child: it imports matplotlib while the caller goes on, and makes the
-        frames of ``plots`` for run ``name`` (none without a name)."""
+    def __init__(self) -> None:
+        """Fork the child (it imports matplotlib while the caller goes on)."""
         self._plots: tuple[str, ...] | None = None
-        ready = prepare if name is None else functools.partial(prepare_frames, name, tuple(plots))
-        self._child: Forked | None = Forked(ready)
+        self._child: Forked | None = Forked(prepare)
 
     def submit(self, rec: Recording, name: str, plots: Sequence[str]) -> None:
         """Start drawing ``plots`` of ``rec`` (once only); :meth:`write` writes them."""
@@ -148,13 +118,12 @@ class PlotWorkers:
         self.close()
 
 
-def start_plot_workers(plots: Sequence[str], name: str | None = None) -> PlotWorkers | None:
-    """Plot workers getting ready to draw ``plots`` of run ``name`` now (their frames made
-    ahead when the name is given); None when there is no plot to draw, no forking here
-    (:func:`mecanav.forked.available`) or no process to be had."""
+def start_plot_workers(plots: Sequence[str]) -> PlotWorkers | None:
+    """Plot workers getting ready to draw ``plots`` now; None when there is no plot to draw,
+    no forking here (:func:`mecanav.forked.available`) or no process to be had."""
     if not plots or not forked.available():
         return None
     try:
-        return PlotWorkers(name, plots)
+        return PlotWorkers()
     except OSError:  # EAGAIN, ENOMEM: the plots are drawn by the caller
         return None

@@ -3,10 +3,7 @@
 matplotlib is imported only when a plot is drawn, and figures are drawn on the Agg canvas
 directly (no pyplot, no global backend switch) with fixed margins instead of a layout pass,
 which halves the drawing time of a figure. The figure is drawn once and its pixels are
-written by :func:`mecanav.viz.png.encode_png`. Each plot is made in two steps: its frame
-(:data:`FRAMES`: figure, axes, labels, title, grid and ticks, which need no data), then its
-data and the drawing (:data:`PLOTS`), so that a plot worker can make the frames while the run
-goes on.
+written by :func:`mecanav.viz.png.encode_png`.
 """
 
 from __future__ import annotations
@@ -14,7 +11,6 @@ from __future__ import annotations
 import difflib
 import io
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, BinaryIO
 
@@ -24,7 +20,6 @@ from mecanav.model.kinematics import wrap_angle
 from mecanav.sim.recording import Recording
 
 if TYPE_CHECKING:
-    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 WHEELS = ("FL", "FR", "RL", "RR")
@@ -73,54 +68,12 @@ def _save(fig: Figure, path: Target) -> Target:
     return path
 
 
-@dataclass
-class Frame:
-    """A plot's figure and axes made before its data: size, margins, axis labels, grid and
-    title (and, made ahead, the tick artists: :meth:`make_ticks`)."""
-
-    fig: Figure
-    axes: tuple[Axes, ...]
-
-    def make_ticks(self) -> Frame:
-        """Make :data:`TICKS_AHEAD` major ticks on each axis now; returns the frame.
-
-        matplotlib makes an axis's ticks (each two lines, a grid line and two labels) at its
-        first drawing, about a third of a frame's making; made here, they are the same
-        artists, so that a frame made ahead (by a plot worker while the run goes on) leaves
-        only the data and the drawing for later. The pixels are the same either way."""
-        for ax in self.axes:
-            ax.xaxis.get_major_ticks(TICKS_AHEAD)
-            ax.yaxis.get_major_ticks(TICKS_AHEAD)
-        return self
-
-
-TICKS_AHEAD = 10
-"""Major ticks made ahead on each axis of a frame (an axis that needs more makes the rest as
-it is drawn; an unused one is never drawn)."""
-
-
-def _framed(fig: Figure, axes: Sequence[Axes]) -> Frame:
-    return Frame(fig, tuple(axes))
-
-
-def frame_path(title: str = "") -> Frame:
-    """The frame of :func:`plot_path`: equal axes, x and y [m]."""
-    fig = _figure(7, 7, {"left": 0.11, "right": 0.97, "bottom": 0.08, "top": 0.95})
-    ax = fig.subplots()
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
-    ax.set_title(title or "Desired and actual path", y=1.0)
-    return _framed(fig, [ax])
-
-
-def plot_path(rec: Recording, path: Target, title: str = "", frame: Frame | None = None) -> Target:
+def plot_path(rec: Recording, path: Target, title: str = "") -> Target:
     """Desired path, reference, actual path and obstacle paths, equal axes."""
     from matplotlib.patches import Circle
 
-    fr = frame or frame_path(title)
-    (ax,) = fr.axes
+    fig = _figure(7, 7, {"left": 0.11, "right": 0.97, "bottom": 0.08, "top": 0.95})
+    ax = fig.subplots()
     pts = np.asarray(rec.meta["reference_points_m"])
     ax.plot(pts[:, 0], pts[:, 1], "k--", lw=1, label="desired path")
     xy = rec.channels["state"][:, 0, :2]
@@ -139,85 +92,64 @@ def plot_path(rec: Recording, path: Target, title: str = "", frame: Frame | None
             ax.plot([], [], "o", color=color, label=f"obstacle {j + 1}")
     ax.plot(*pts[0], "g^", ms=9, label="start")
     ax.plot(*pts[-1], "r*", ms=12, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    return _save(fr.fig, path)
+    ax.set_title(title or "Desired and actual path", y=1.0)
+    return _save(fig, path)
 
 
-def frame_tracking_errors(title: str = "") -> Frame:
-    """The frame of :func:`plot_tracking_errors`: three axes over a shared time axis."""
-    fig = _figure(8, 6.5, {"left": 0.1, "right": 0.98, "bottom": 0.08, "top": 0.95, "hspace": 0.1})
-    axes = fig.subplots(3, 1, sharex=True)
-    for ax, lab in zip(axes, ("e_x [m]", "e_y [m]", "e_θ [rad]"), strict=True):
-        ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title or "Tracking error (desired − actual)", y=1.0)
-    return _framed(fig, axes)
-
-
-def plot_tracking_errors(
-    rec: Recording, path: Target, title: str = "", frame: Frame | None = None
-) -> Target:
+def plot_tracking_errors(rec: Recording, path: Target, title: str = "") -> Target:
     """Tracking errors ex, ey [m] and e_theta [rad] against time (the paper's Figs. 7, 9)."""
     st, ref = rec.channels["state"][:, 0], rec.channels["ref"][:, 0]
     ex, ey = ref[:, 0] - st[:, 0], ref[:, 1] - st[:, 1]
     eth = wrap_angle(ref[:, 2] - st[:, 2])
-    fr = frame or frame_tracking_errors(title)
-    for ax, e in zip(fr.axes, (ex, ey, eth), strict=True):
+    fig = _figure(8, 6.5, {"left": 0.1, "right": 0.98, "bottom": 0.08, "top": 0.95, "hspace": 0.1})
+    axes = fig.subplots(3, 1, sharex=True)
+    for ax, e, lab in zip(axes, (ex, ey, eth), ("e_x [m]", "e_y [m]", "e_θ [rad]"), strict=True):
         ax.plot(rec.t, e, lw=1.2)
-    return _save(fr.fig, path)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title(title or "Tracking error (desired − actual)", y=1.0)
+    return _save(fig, path)
 
 
-def frame_wheels(title: str = "") -> Frame:
-    """The frame of :func:`plot_wheels`: speeds over torques, a shared time axis."""
+def plot_wheels(rec: Recording, path: Target, title: str = "") -> Target:
+    """Wheel speeds [rad/s] and applied wheel torques [N m] against time."""
     fig = _figure(8, 6, {"left": 0.1, "right": 0.98, "bottom": 0.085, "top": 0.95, "hspace": 0.08})
     a1, a2 = fig.subplots(2, 1, sharex=True)
+    for i, name in enumerate(WHEELS):
+        a1.plot(rec.t, rec.channels["wheel_speed"][:, 0, i], lw=1, label=name)
+        a2.plot(rec.t, rec.channels["torque"][:, 0, i], lw=1, label=name)
     a1.set_ylabel("wheel speed [rad/s]")
     a2.set_ylabel("wheel torque [N m]")
     a2.set_xlabel("t [s]")
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
-    a1.set_title(title or "Wheel speeds and torques", y=1.0)
-    return _framed(fig, [a1, a2])
-
-
-def plot_wheels(
-    rec: Recording, path: Target, title: str = "", frame: Frame | None = None
-) -> Target:
-    """Wheel speeds [rad/s] and applied wheel torques [N m] against time."""
-    fr = frame or frame_wheels(title)
-    a1, a2 = fr.axes
-    for i, name in enumerate(WHEELS):
-        a1.plot(rec.t, rec.channels["wheel_speed"][:, 0, i], lw=1, label=name)
-        a2.plot(rec.t, rec.channels["torque"][:, 0, i], lw=1, label=name)
-    for ax in (a1, a2):
         ax.legend(ncol=4, fontsize=8)
-    return _save(fr.fig, path)
+    a1.set_title(title or "Wheel speeds and torques", y=1.0)
+    return _save(fig, path)
 
 
-def frame_sonar() -> Frame:
-    """The frame of :func:`plot_sonar`: range [m] against time [s]."""
-    fig = _figure(8, 4.5, {"left": 0.09, "right": 0.98, "bottom": 0.11, "top": 0.93})
-    ax = fig.subplots()
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("range [m]")
-    ax.set_title("Sonar ranges (no echo not shown)", y=1.0)
-    ax.grid(alpha=0.3)
-    return _framed(fig, [ax])
-
-
-def plot_sonar(rec: Recording, path: Target, frame: Frame | None = None) -> Target | None:
+def plot_sonar(rec: Recording, path: Target) -> Target | None:
     """Sonar ranges of each sensor against time (no-echo readings are left out)."""
     if "sonar" not in rec.channels:
         return None
     ranges, fired = rec.channels["sonar"][:, 0], rec.channels["fired"][:, 0]
-    fr = frame or frame_sonar()
-    (ax,) = fr.axes
+    fig = _figure(8, 4.5, {"left": 0.09, "right": 0.98, "bottom": 0.11, "top": 0.93})
+    ax = fig.subplots()
     for s in range(ranges.shape[1]):
         hit = fired[:, s] & np.isfinite(ranges[:, s])
         ax.plot(rec.t[hit], ranges[hit, s], ".", ms=3, label=f"sonar {s + 1}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("range [m]")
+    ax.set_title("Sonar ranges (no echo not shown)", y=1.0)
+    ax.grid(alpha=0.3)
     ax.legend(ncol=3, fontsize=8)
-    return _save(fr.fig, path)
+    return _save(fig, path)
 
 
 def _matched_tracks(rec: Recording, j: int) -> tuple[np.ndarray, np.ndarray]:
@@ -235,30 +167,14 @@ def _matched_tracks(rec: Recording, j: int) -> tuple[np.ndarray, np.ndarray]:
     return est_p, est_v
 
 
-def frame_estimates() -> Frame:
-    """The frame of :func:`plot_estimates`: obstacle paths (equal axes) beside their speeds."""
-    fig = _figure(12, 5, {"left": 0.06, "right": 0.99, "bottom": 0.1, "top": 0.93, "wspace": 0.18})
-    a1, a2 = fig.subplots(1, 2)
-    a1.set_aspect("equal")
-    a1.set_xlabel("x [m]")
-    a1.set_ylabel("y [m]")
-    a1.set_title("Obstacle paths: true and tracked", y=1.0)
-    a2.set_xlabel("t [s]")
-    a2.set_ylabel("speed [m/s]")
-    a2.set_title("Obstacle speed: true and tracked", y=1.0)
-    for ax in (a1, a2):
-        ax.grid(alpha=0.3)
-    return _framed(fig, [a1, a2])
-
-
-def plot_estimates(rec: Recording, path: Target, frame: Frame | None = None) -> Target | None:
+def plot_estimates(rec: Recording, path: Target) -> Target | None:
     """Estimated vs true obstacle paths, and estimated vs true obstacle speeds."""
     if "track_id" not in rec.channels or "obstacles" not in rec.channels:
         return None
     obs = rec.channels["obstacles"][:, 0]
     active = np.asarray(rec.meta["obstacle_active"])[0]
-    fr = frame or frame_estimates()
-    a1, a2 = fr.axes
+    fig = _figure(12, 5, {"left": 0.06, "right": 0.99, "bottom": 0.1, "top": 0.93, "wspace": 0.18})
+    a1, a2 = fig.subplots(1, 2)
     xy = rec.channels["state"][:, 0, :2]
     a1.plot(xy[:, 0], xy[:, 1], color="0.6", lw=1, label="robot")
     dt = np.gradient(rec.t) if len(rec.t) > 1 else np.ones(1)
@@ -276,36 +192,32 @@ def plot_estimates(rec: Recording, path: Target, frame: Frame | None = None) -> 
         a2.plot(
             rec.t, np.linalg.norm(est_v, axis=1), ".", color=color, ms=2, label=f"{j + 1} estimated"
         )
+    a1.set_aspect("equal")
+    a1.set_xlabel("x [m]")
+    a1.set_ylabel("y [m]")
+    a1.set_title("Obstacle paths: true and tracked", y=1.0)
+    a2.set_xlabel("t [s]")
+    a2.set_ylabel("speed [m/s]")
+    a2.set_title("Obstacle speed: true and tracked", y=1.0)
     for ax in (a1, a2):
+        ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    return _save(fr.fig, path)
+    return _save(fig, path)
 
 
-def _path_title(name: str) -> str:
-    return f"{name}: desired and actual path" if name else ""
-
-
-PlotFn = Callable[[Recording, Target, str, "Frame | None"], "Target | None"]
+PlotFn = Callable[[Recording, Target, str], "Target | None"]
 PLOTS: dict[str, PlotFn] = {
-    "path": lambda rec, f, name, fr=None: plot_path(rec, f, _path_title(name), fr),
-    "tracking_error": lambda rec, f, name, fr=None: plot_tracking_errors(rec, f, frame=fr),
-    "wheels": lambda rec, f, name, fr=None: plot_wheels(rec, f, frame=fr),
-    "sonar": lambda rec, f, name, fr=None: plot_sonar(rec, f, fr),
-    "estimates": lambda rec, f, name, fr=None: plot_estimates(rec, f, fr),
+    "path": lambda rec, f, name: plot_path(
+        rec, f, f"{name}: desired and actual path" if name else ""
+    ),
+    "tracking_error": lambda rec, f, name: plot_tracking_errors(rec, f),
+    "wheels": lambda rec, f, name: plot_wheels(rec, f),
+    "sonar": lambda rec, f, name: plot_sonar(rec, f),
+    "estimates": lambda rec, f, name: plot_estimates(rec, f),
 }
 """The standard plots of one run, by name; each draws ``<name>.png`` (or nothing when the
-run lacks its channels: ``sonar`` needs the sonars, ``estimates`` a tracker and obstacles),
-into its frame from :data:`FRAMES` if one is given (made for the same run name)."""
-FRAMES: dict[str, Callable[[str], Frame]] = {
-    "path": lambda name: frame_path(_path_title(name)),
-    "tracking_error": lambda name: frame_tracking_errors(),
-    "wheels": lambda name: frame_wheels(),
-    "sonar": lambda name: frame_sonar(),
-    "estimates": lambda name: frame_estimates(),
-}
-"""The frame of each standard plot for a run name (made before the run's data is known; a
-plot worker makes its ticks too, :meth:`Frame.make_ticks`)."""
+run lacks its channels: ``sonar`` needs the sonars, ``estimates`` a tracker and obstacles)."""
 
 
 def parse_plots(spec: str) -> tuple[str, ...]:
@@ -345,16 +257,12 @@ def plot_run(
     return [f for f in files if f is not None]
 
 
-def plot_pngs(
-    rec: Recording, name: str, plots: Sequence[str], frames: dict[str, Frame] | None = None
-) -> dict[str, bytes]:
+def plot_pngs(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
     """The PNG bytes of the plots named in ``plots``, by name (a plot whose channels the run
-    lacks is left out); a plot whose frame is in ``frames`` (made by :data:`FRAMES` for
-    ``name``) is drawn into it, and the frame is taken out of ``frames``."""
-    frames = {} if frames is None else frames
+    lacks is left out)."""
     out = {}
     for p in plots:
         buf = io.BytesIO()
-        if PLOTS[p](rec, buf, name, frames.pop(p, None)) is not None:
+        if PLOTS[p](rec, buf, name) is not None:
             out[p] = buf.getvalue()
     return out
