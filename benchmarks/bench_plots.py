@@ -7,11 +7,10 @@ plot worker does first: matplotlib's import and a tiny figure), each round makes
 (figure, data, drawing and PNG file), and prints the medians over the rounds [ms of CPU time]:
 
 * each plot, and their sum;
-* the PNG encoding of the five drawn figures: Pillow's encoder at zlib level 1 (what
-  ``savefig`` used) against :func:`mecanav.viz.png.encode_png`, on the same pixels.
+* the share of the PNG encoding in them: Pillow's encoder at the files' zlib level (what
+  ``savefig`` uses) on the five drawn figures' pixels.
 
-With another checkout's sources first on the path (``PYTHONPATH=OTHER/src``) that has no
-:mod:`mecanav.viz.png`, only the plots are timed.
+Another checkout's plots are timed with its sources first on the path (``PYTHONPATH=OTHER/src``).
 """
 
 from __future__ import annotations
@@ -70,30 +69,20 @@ def main() -> None:
     rec = simulate(sc)
     prepare()
     names = [p for p in plots.PLOTS if plots.plot_pngs(rec, sc.name, [p])]
-    try:
-        from mecanav.viz.png import encode_png
-    except ImportError:  # another checkout's plots: no encoder of its own
-        encode_png = None
-    pixels = _pixels(plots, rec, sc.name, names) if encode_png is not None else []
+    pixels = _pixels(plots, rec, sc.name, names)
+    level = getattr(plots, "PNG_COMPRESS_LEVEL", 6)
     times: dict[str, list[float]] = {}
     for _ in range(args.rounds):
         for p in names:
             times.setdefault(p, []).append(_cpu_ms(plots.plot_pngs, rec, sc.name, [p]))
-        if encode_png is None:
-            continue
 
         def pillow() -> None:
             for a in pixels:
                 Image.fromarray(a).save(
-                    io.BytesIO(), format="png", compress_level=1, dpi=(120,) * 2
+                    io.BytesIO(), format="png", compress_level=level, dpi=(120,) * 2
                 )
 
-        def ours() -> None:
-            for a in pixels:
-                encode_png(a, 120)
-
-        times.setdefault("PNG encoding, Pillow level 1", []).append(_cpu_ms(pillow))
-        times.setdefault("PNG encoding, encode_png", []).append(_cpu_ms(ours))
+        times.setdefault(f"of which PNG encoding (level {level})", []).append(_cpu_ms(pillow))
     times["sum of the plots"] = [sum(statistics.median(times[p]) for p in names)]
     print(f"{Path(args.scenario).name}: medians of {args.rounds} rounds, CPU ms")
     for key, values in times.items():

@@ -2,8 +2,7 @@
 
 matplotlib is imported only when a plot is drawn, and figures are drawn on the Agg canvas
 directly (no pyplot, no global backend switch) with fixed margins instead of a layout pass,
-which halves the drawing time of a figure. The figure is drawn once and its pixels are
-written by :func:`mecanav.viz.png.encode_png`.
+which halves the drawing time of a figure.
 """
 
 from __future__ import annotations
@@ -26,10 +25,9 @@ WHEELS = ("FL", "FR", "RL", "RR")
 DPI = 120
 """Resolution of the PNG files [dots per inch]."""
 PNG_COMPRESS_LEVEL = 1
-"""zlib level of the PNG files, 0-9: level 1 with the "up" filter
-(:mod:`mecanav.viz.png`) encodes Example 1's five plots in a third of the time Pillow took at
-the same level (40 instead of 115 ms of CPU), for files 1.6 % larger (504 KB instead of
-496 KB; 423 KB at Pillow's default level 6)."""
+"""zlib level of the PNG files, 0-9: 1 encodes in about half the time of Pillow's default
+(6), for files about 18 % larger (Example 1's five plots: 497 KB instead of 423 KB; the
+same pixels)."""
 
 
 def _figure(width_in: float, height_in: float, margins: dict[str, float]) -> Figure:
@@ -37,7 +35,7 @@ def _figure(width_in: float, height_in: float, margins: dict[str, float]) -> Fig
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width_in, height_in), dpi=DPI)
+    fig = Figure(figsize=(width_in, height_in))
     FigureCanvasAgg(fig)
     fig.subplots_adjust(**margins)
     return fig
@@ -47,24 +45,8 @@ Target = Path | BinaryIO
 """Where a plot goes: a PNG file, or a binary stream."""
 
 
-def png_bytes(fig: Figure) -> bytes:
-    """The figure drawn once on its Agg canvas, as a PNG file (:func:`mecanav.viz.png.encode_png`)."""
-    import matplotlib
-
-    from mecanav.viz.png import encode_png
-
-    fig.canvas.draw()
-    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
-    rgba = np.asarray(fig.canvas.buffer_rgba())
-    return encode_png(rgba, DPI, PNG_COMPRESS_LEVEL, {"Software": software})
-
-
 def _save(fig: Figure, path: Target) -> Target:
-    data = png_bytes(fig)
-    if isinstance(path, Path):
-        path.write_bytes(data)
-    else:
-        path.write(data)
+    fig.savefig(path, dpi=DPI, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
 
