@@ -76,6 +76,11 @@ def _compare(config: PerceptionConfig, sonar: SonarConfig, n: int, ticks: int) -
         ({}, SonarConfig()),
         ({"range_iterations": 3, "miss_prob": 0.0}, SonarConfig(firing="groups")),
         ({"locus_range_m": 3.0, "max_tracks": 3}, SonarConfig(dropout_prob=0.1)),
+        ({"maneuver_chi2": 1.0, "maneuver_noise_m2_s3": 0.5}, SonarConfig()),
+        (
+            {"maneuver_chi2": 4.0, "maneuver_window_s": 0.3, "process_noise_m2_s3": 0.0},
+            SonarConfig(dropout_prob=0.1),
+        ),
     ],
 )
 def test_compiled_tables_equal_numpy(options: dict, sonar: SonarConfig) -> None:

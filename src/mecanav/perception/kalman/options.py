@@ -70,6 +70,17 @@ class KalmanOptions(SonarTrackerOptions):
     lateral position goes unobserved while it is well inside both forward cones, and a small q
     carries the velocity across; q = 0.01 doubles the speed error there, at the price of a
     slower response (the velocity standard deviation grows by sqrt(q) per √s)."""
+    maneuver_chi2: float = bounded(1e12, "(0, 1e12]")
+    """Maneuver detection: an echo whose squared normalized distance from its track (the
+    gate's distance, without its second look) exceeds this first adds the process noise of
+    ``maneuver_noise_m2_s3`` over ``maneuver_window_s`` to the track's covariance, then
+    updates it [-]. The added position-velocity covariance lets the echo correct the velocity
+    (a disc that turned round flips its velocity instead of decaying it through zero). 1e12:
+    off."""
+    maneuver_noise_m2_s3: float = bounded(0.1, "[0, 100]", "m²/s³")
+    """White-acceleration spectral density of the maneuver's added noise [m²/s³]."""
+    maneuver_window_s: float = bounded(1.0, "(0, 10]", "s")
+    """Time over which the maneuver's noise is added (as a prediction over it would) [s]."""
     init_velocity_std_m_s: float = 0.5
     """Velocity standard deviation of a newborn track across the path [m/s]."""
     init_velocity_along_std_m_s: float = 0.5
@@ -227,6 +238,12 @@ class KalmanOptions(SonarTrackerOptions):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name}: must be >= 0 (got {value})")
+
+    def maneuver_noise(self) -> tuple[float, float, float]:
+        """(q τ³/3, q τ²/2, q τ) of the maneuver's added noise (q, τ its density and window):
+        the position, position-velocity and velocity entries added on each axis."""
+        q, tau = self.maneuver_noise_m2_s3, self.maneuver_window_s
+        return q * tau**3 / 3.0, q * tau**2 / 2.0, q * tau
 
     @property
     def fov_rad(self) -> float:

@@ -17,6 +17,7 @@ from mecanav.perception.geometry import (
     cone_range,
     range_locus_moments,
 )
+from mecanav.perception.kalman.association import _cone_distance2
 from mecanav.perception.kalman.correction import (
     TRUNCATE_MIN_ALPHA,
     condition_on_position,
@@ -36,7 +37,10 @@ from mecanav.perception.kalman.locus import locus_moments
 from mecanav.perception.kalman.options import KalmanOptions
 from mecanav.perception.kalman.readings import ReadingRows
 from mecanav.perception.kalman.silence import silences
-from mecanav.perception.kalman.state import Work
+from mecanav.perception.kalman.state import Work, position_cov
+
+MANEUVER_OFF = 1e12
+"""``maneuver_chi2`` at (or above) this leaves maneuver detection off."""
 
 
 def _update_range(
@@ -159,6 +163,26 @@ def _linear_range_step(
     return ok
 
 
+def maneuver(w: Work, flat: np.ndarray, g: np.ndarray, cfg: KalmanOptions) -> None:
+    """Maneuver detection before the echo updates of the tracks ``flat`` (k,), in place.
+
+    Where the squared normalized distance of a track from its echo's locus (the gate's first
+    look, with reading rows g) exceeds ``maneuver_chi2``, the process noise of
+    ``maneuver_noise_m2_s3`` over ``maneuver_window_s`` is added to its covariance: a
+    velocity change larger than the model's noise allows shows as a large innovation, and the
+    added position-velocity covariance lets the update correct the velocity.
+    """
+    d2 = _cone_distance2(np.take(w.xf, flat, axis=0), position_cov(w, flat), g, cfg)
+    hit = flat[d2 > cfg.maneuver_chi2]
+    if hit.size == 0:
+        return
+    q_pos, q_cross, q_vel = cfg.maneuver_noise()
+    P = w.P16
+    for entry, value in ((0, q_pos), (5, q_pos), (2, q_cross), (8, q_cross), (7, q_cross),
+                         (13, q_cross), (10, q_vel), (15, q_vel)):  # fmt: skip
+        P[hit, entry] += value
+
+
 def cone_step(
     w: Work,
     rd: ReadingRows,
@@ -196,6 +220,8 @@ def cone_step(
     rows = rd.world[echoes]
     g = np.take(rd.g, echoes, axis=0)
     flat = rows * w.capacity + slots
+    if cfg.maneuver_chi2 < MANEUVER_OFF and flat.size:
+        maneuver(w, flat, g, cfg)
     r = g[:, 5]
     spread_xy = np.sqrt(w.P16[flat, 0] + w.P16[flat, 5])
     linear = (r >= cfg.locus_range_m) | (spread_xy < _LINEAR_SPREAD_FRAC * radius)

@@ -33,12 +33,17 @@ from mecanav.perception.kalman.compiled.constants import (
     ITERS,
     LIN_SPREAD,
     LOCUS_R,
+    MAN_CHI2,
+    MAN_CROSS,
+    MAN_POS,
+    MAN_VEL,
     MIN_ALPHA,
     SH,
     VALONG2,
     VSTD2,
     R,
 )
+from mecanav.perception.kalman.compiled.echoes import cone_distance2
 from mecanav.perception.kalman.compiled.locus import locus_posterior
 
 
@@ -107,6 +112,21 @@ def _track_prior(
 
 
 @numba.njit(cache=True)
+def maneuver(Pt: np.ndarray, k: np.ndarray) -> None:
+    """The maneuver's added noise on one track's covariance (4, 4), in place (see
+    :func:`mecanav.perception.kalman.update.maneuver`)."""
+    q_pos, q_cross, q_vel = k[MAN_POS], k[MAN_CROSS], k[MAN_VEL]
+    Pt[0, 0] += q_pos
+    Pt[1, 1] += q_pos
+    Pt[0, 2] += q_cross
+    Pt[2, 0] += q_cross
+    Pt[1, 3] += q_cross
+    Pt[3, 1] += q_cross
+    Pt[2, 2] += q_vel
+    Pt[3, 3] += q_vel
+
+
+@numba.njit(cache=True)
 def update_track(
     own: int,
     G: np.ndarray,
@@ -129,6 +149,8 @@ def update_track(
     """
     g = G[own]
     xt, Pt = x[t], P[t]
+    if k[MAN_CHI2] < np.inf and cone_distance2(xt, Pt, g, k, nodes, False) > k[MAN_CHI2]:
+        maneuver(Pt, k)
     spread_xy = math.sqrt(Pt[0, 0] + Pt[1, 1])
     fold = (not cleared[t]) and spread_xy >= k[FOLD_SPREAD]
     linear = g[5] >= k[LOCUS_R] or spread_xy < k[LIN_SPREAD]
