@@ -81,6 +81,7 @@ def _compare(config: PerceptionConfig, sonar: SonarConfig, n: int, ticks: int) -
             {"maneuver_chi2": 4.0, "maneuver_window_s": 0.3, "process_noise_m2_s3": 0.0},
             SonarConfig(dropout_prob=0.1),
         ),
+        ({"coast_noise_factor": 20.0, "coast_after_s": 0.2}, SonarConfig(dropout_prob=0.1)),
     ],
 )
 def test_compiled_tables_equal_numpy(options: dict, sonar: SonarConfig) -> None:

@@ -81,6 +81,13 @@ class KalmanOptions(SonarTrackerOptions):
     """White-acceleration spectral density of the maneuver's added noise [m²/s³]."""
     maneuver_window_s: float = bounded(1.0, "(0, 10]", "s")
     """Time over which the maneuver's noise is added (as a prediction over it would) [s]."""
+    coast_noise_factor: float = bounded(1.0, "[1, 1000]")
+    """Coasting inflation: a track that took no echo for longer than ``coast_after_s`` is
+    predicted with this many times ``process_noise_m2_s3`` (1: off) [-]. It is applied where
+    the tracker predicts its tracks, at the updates with readings; the table's extrapolation
+    between them keeps ``process_noise_m2_s3``."""
+    coast_after_s: float = bounded(0.5, "[0, 60]", "s")
+    """Time without an echo after which a track coasts (see ``coast_noise_factor``) [s]."""
     init_velocity_std_m_s: float = 0.5
     """Velocity standard deviation of a newborn track across the path [m/s]."""
     init_velocity_along_std_m_s: float = 0.5

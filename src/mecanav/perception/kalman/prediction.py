@@ -130,12 +130,20 @@ def predict_cov_rows(P_rows: np.ndarray, dt_s: float, q: float) -> np.ndarray:
     return out
 
 
-def predict_valid(w: Work, compact: Compact | None, dt_s: float | np.ndarray, q: float) -> None:
+def predict_valid(
+    w: Work,
+    compact: Compact | None,
+    dt_s: float | np.ndarray,
+    q: float,
+    coast: tuple[float | np.ndarray, float, float] | None = None,
+) -> None:
     """:func:`predict` the valid tracks of ``w`` in place; empty slots hold NaN as they are.
 
     ``compact``, the gathered valid tracks of the state ``w`` copies (None to gather them),
     spares the gather. ``dt_s`` [s] may be (N,), one step per world (per-world clocks); the
-    worlds whose step is not > 0 are left as they are.
+    worlds whose step is not > 0 are left as they are. ``coast`` (t [s], scalar or (N,);
+    after [s]; factor): the tracks last seen more than ``after`` before t are predicted with
+    ``factor`` q (None, or a factor of 1: every track with q).
     """
     per_world = np.ndim(dt_s) > 0
     if not per_world and not dt_s > 0.0:
@@ -151,6 +159,11 @@ def predict_valid(w: Work, compact: Compact | None, dt_s: float | np.ndarray, q:
         flat, x_rows, P_rows, dt_s = flat[moved], x_rows[:, moved], P_rows[:, moved], dt_rows[moved]
     if flat.size == 0:
         return
+    if coast is not None and coast[2] > 1.0:
+        t_now, after_s, factor = coast
+        t_rows = t_now[flat // w.capacity] if np.ndim(t_now) > 0 else t_now
+        since = t_rows - w.last_seen_s.reshape(-1)[flat]
+        q = np.where(since > after_s, factor * q, q)
     x_new, P_new = _predict_rows(x_rows, P_rows, dt_s, q)
     w.xf[flat] = x_new.T
     w.P16[flat] = P_new.T

@@ -136,7 +136,8 @@ def update_state(state: KalmanState, inp: TrackerInput, cfg: KalmanOptions) -> K
     else:
         dt_pred = 0.0 if np.isnan(state.t_pred_s) else t_s - state.t_pred_s
         t_pred = t_s
-    predict_valid(w, state.compact, dt_pred, cfg.process_noise_m2_s3)
+    coast = (t_s, cfg.coast_after_s, cfg.coast_noise_factor)
+    predict_valid(w, state.compact, dt_pred, cfg.process_noise_m2_s3, coast)
     r = np.where(fired_ns, r, np.nan)
     pose = np.asarray(inp.pose_est, dtype=float)
     rd = reading_rows(r, fired_ns, pose, t_s, cfg, inp.readings.layout)

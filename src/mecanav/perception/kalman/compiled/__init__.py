@@ -166,13 +166,18 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _q(dt_s: float, q: float) -> np.ndarray:
-    """(q dt³/3, q dt²/2, q dt), formed as the numpy prediction forms them; made once per
-    (dt, q) for the last few nonzero steps (the kernels only read it)."""
-    key = (dt_s, q)
+def _q(dt_s: float, q: float, factor: float = 1.0) -> np.ndarray:
+    """(q dt³/3, q dt²/2, q dt) and the same of f q (f the coasting tracks' ``factor``),
+    formed as the numpy prediction forms them; made once per (dt, q, f) for the last few
+    nonzero steps (the kernels only read it)."""
+    key = (dt_s, q, factor)
     out = _Q.get(key) if dt_s else None  # (0.0 and -0.0 are one key: not kept)
     if out is None:
-        out = np.array([q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s])
+        fq = factor * q
+        out = np.array([
+            q * dt_s**3 / 3.0, q * dt_s**2 / 2.0, q * dt_s,
+            fq * dt_s**3 / 3.0, fq * dt_s**2 / 2.0, fq * dt_s,
+        ])  # fmt: skip
         if dt_s:
             if len(_Q) >= 64:
                 _Q.clear()
@@ -180,8 +185,8 @@ def _q(dt_s: float, q: float) -> np.ndarray:
     return out
 
 
-_Q: dict[tuple[float, float], np.ndarray] = {}
-"""The arrays of :func:`_q` by (dt [s], q)."""
+_Q: dict[tuple[float, float, float], np.ndarray] = {}
+"""The arrays of :func:`_q` by (dt [s], q, factor)."""
 
 
 def update_state(
@@ -222,7 +227,7 @@ def update_state(
         kernel_array(path),
         t_s,
         dt_pred,
-        _q(dt_pred, cfg.process_noise_m2_s3),
+        _q(dt_pred, cfg.process_noise_m2_s3, cfg.coast_noise_factor),
         data.constants,
         data.nodes,
         data.frame(inp.readings.layout),
@@ -272,7 +277,7 @@ def update_packed(
     t_new = tick(
         *blocks, *writable, cf, ci, kernel_array(r), kernel_array(fired, np.bool_),
         kernel_array(inp.pose_est), kernel_array(inp.path_dir), t_s, dt,
-        _q(dt, cfg.process_noise_m2_s3),
+        _q(dt, cfg.process_noise_m2_s3, cfg.coast_noise_factor),
     )  # fmt: skip
     return PackedState.of(views, shape, t_s, t_new, data)
 

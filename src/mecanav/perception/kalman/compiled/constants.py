@@ -28,8 +28,9 @@ from mecanav.perception.kalman.update import (
     FOLD_SPREAD, R_EDGE5, R_MIN, R_MIN2, SQRT24, LOGI, KEEP_MISS, MIN_DEPTH, R2, ALPHA2,
     MIN_ALPHA, FE_K, FN, HALF_PI, SEE_C, SEN_R2, SEN_C, SNN_SA, SNN_CA, M2R, H_PLUS,
     H_MINUS, CC, SS, K2CS, FN_SA, MIN_SPEED2, DIR_SIGMA, DIR_SIGMA2, SQRT_2_PI, SQRT2,
-    MERGE_V2, GATE_OFFSET, MAN_CHI2, MAN_POS, MAN_CROSS, MAN_VEL, N_CONSTANTS,
-) = range(61)  # fmt: skip
+    MERGE_V2, GATE_OFFSET, MAN_CHI2, MAN_POS, MAN_CROSS, MAN_VEL, COAST_F, COAST_S,
+    N_CONSTANTS,
+) = range(63)  # fmt: skip
 
 # Rows of the node table (see node_table()).
 (
@@ -56,6 +57,7 @@ def kalman_constants(cfg: KalmanOptions, min_speed_m_s: float) -> np.ndarray:
     k[GATE_OFFSET] = 1.0 if cfg.gate_along_offset else 0.0
     k[MAN_CHI2] = cfg.maneuver_chi2 if cfg.maneuver_chi2 < MANEUVER_OFF else np.inf
     k[MAN_POS], k[MAN_CROSS], k[MAN_VEL] = cfg.maneuver_noise()
+    k[COAST_F], k[COAST_S] = cfg.coast_noise_factor, cfg.coast_after_s
     k[CROWD], k[TIMEOUT], k[ITERS] = cfg.crowd_stale_s, cfg.track_timeout_s, cfg.range_iterations
     k[LIN_SPREAD], k[FOLD_SPREAD] = _LINEAR_SPREAD_FRAC * radius, _FOLD_SPREAD_FRAC * radius
     k[R_EDGE5] = radius + 5.0 * cfg.cone_edge_std_m

@@ -21,6 +21,8 @@ from mecanav.perception.kalman.compiled.algebra import (
 from mecanav.perception.kalman.compiled.constants import (
     ALPHA2,
     CH,
+    COAST_F,
+    COAST_S,
     E2,
     MAXPOS2,
     MERGE_R2,
@@ -56,15 +58,23 @@ def predict_cov(P: np.ndarray, out: np.ndarray, dt: float, q: np.ndarray) -> Non
 
 
 @numba.njit(cache=True)
-def predict_world(tid: np.ndarray, x: np.ndarray, P: np.ndarray, dt: float, q: np.ndarray) -> None:
-    """``predict_valid`` of one world's tracks, in place (nothing unless dt > 0)."""
+def predict_world(
+    tid: np.ndarray, x: np.ndarray, P: np.ndarray, dt: float, q: np.ndarray, seen: np.ndarray,
+    t_s: float, k: np.ndarray,
+) -> None:  # fmt: skip
+    """``predict_valid`` of one world's tracks, in place (nothing unless dt > 0): the tracks
+    last seen more than ``coast_after_s`` before ``t_s`` with the coasting noise q[3:6]."""
     if not dt > 0.0:
         return
+    coast = k[COAST_F] > 1.0
     for t in range(tid.shape[0]):
         if tid[t] >= 0:
             x[t, 0] = x[t, 0] + x[t, 2] * dt
             x[t, 1] = x[t, 1] + x[t, 3] * dt
-            predict_cov(P[t], P[t], dt, q)
+            if coast and t_s - seen[t] > k[COAST_S]:
+                predict_cov(P[t], P[t], dt, q[3:6])
+            else:
+                predict_cov(P[t], P[t], dt, q)
 
 
 @numba.njit(cache=True)

@@ -182,7 +182,8 @@ def kalman_update(
         path: (N, 2) unit path directions (the newborns' velocity prior).
         t_s: Time of the readings [s].
         dt_pred: Time since the state's prediction [s] (the valid tracks are predicted if > 0).
-        q: (q dt³/3, q dt²/2, q dt) of that prediction.
+        q: (q dt³/3, q dt²/2, q dt) of that prediction, then the same for the coasting
+            tracks' noise (``coast_noise_factor`` q).
         k: Constants of :func:`mecanav.perception.kalman.compiled.constants.kalman_constants`.
         nodes: The locus nodes (:func:`mecanav.perception.kalman.compiled.constants.node_table`).
         frame: (5, S) body-frame sensor geometry (see :func:`reading_rows`).
@@ -234,7 +235,7 @@ def _update_span(lo, hi, state, ranges, fired, pose, path, t_s, dt_pred, q, k, n
         np.zeros(cap, dtype=np.bool_),
     )
     for i in range(lo, hi):
-        predict_world(tid[i], x[i], P[i], dt_pred, q)
+        predict_world(tid[i], x[i], P[i], dt_pred, q, seen[i], t_s, k)
         n_echo = reading_rows(ranges[i], fired[i], pose[i], frame, k, G, echo)
         touched[:, :] = False
         cleared[:] = False

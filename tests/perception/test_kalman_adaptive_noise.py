@@ -1,4 +1,5 @@
-"""Maneuver detection of the Kalman tracker: its options, both paths, and a disc turning round."""
+"""The Kalman tracker's adaptive noise: maneuver detection (a disc turning round) and coasting
+inflation; their options, both paths."""
 
 from __future__ import annotations
 
@@ -39,6 +40,62 @@ def test_options_declare_their_ranges() -> None:
     ).maneuver_noise()
     assert (q_pos, q_cross, q_vel) == pytest.approx((0.8, 0.6, 0.6))
     assert KalmanOptions().maneuver_chi2 == 1e12  # off by default
+
+
+def test_coasting_options_declare_their_ranges() -> None:
+    for name in ("coast_noise_factor", "coast_after_s"):
+        assert field_bounds(KalmanOptions, name) is not None, name
+    for bad in ({"coast_noise_factor": 0.5}, {"coast_after_s": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            KalmanOptions(**bad)
+    assert KalmanOptions().coast_noise_factor == 1.0  # off by default
+
+
+def _crossing_inputs(n: int, ticks: int, seed: int = 4):
+    """Robots driving along +x past up to four moving discs in each of n worlds (the inputs
+    of the compiled tracker's agreement tests)."""
+    rng = np.random.default_rng(seed)
+    specs = []
+    for _ in range(n):
+        k = int(rng.integers(1, 5))
+        pos, vel = rng.uniform(-2.5, 2.5, (k, 2)), rng.uniform(-0.4, 0.4, (k, 2))
+        specs.append(
+            [ObstacleSpec(0.15, tuple(p), tuple(v)) for p, v in zip(pos, vel, strict=True)]
+        )
+    field = ObstacleField.from_specs(specs)
+    array = SonarArray(SonarConfig(), compiled=False)
+    seeds = np.arange(n, dtype=np.uint64) + np.uint64(seed)
+    path = np.tile([1.0, 0.0], (n, 1))
+    for k in range(ticks):
+        t = k * DT
+        pose = np.column_stack([np.full(n, 0.28 * t), np.zeros(n), np.full(n, 0.01 * k)])
+        centres, velocities = obstacle_states(field, t)
+        world = WorldSnapshot(t, centres, velocities, field.radius_m, field.active)
+        readings = array.read(pose, world, seeds, k, t - DT, t)
+        yield TrackerInput(t, readings, world, pose, pose, path)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_coasting_tracks_grow_faster(compiled: bool) -> None:
+    after = 0.3
+    off, on = _tracker(compiled), _tracker(compiled, coast_noise_factor=50.0, coast_after_s=after)
+    n = 6
+    s_off, s_on = off.init(n), on.init(n)
+    for inp in _crossing_inputs(n, 300):
+        seen_before, t_pred = s_on.last_seen_s.copy(), s_on.t_pred_s
+        s_off, s_on = off.update(s_off, inp), on.update(s_on, inp)
+        differs = ~np.all(np.isclose(s_off.P, s_on.P, rtol=0, atol=0, equal_nan=True), axis=(2, 3))
+        if np.any(differs):
+            break
+    else:
+        pytest.fail("the coasting noise never acted")
+    # The first difference: only tracks unseen for longer than ``after`` were predicted with
+    # the larger noise, and their position variance grew more.
+    assert not np.isnan(t_pred)
+    assert np.all(inp.t_s - seen_before[differs] > after)
+    var_on = s_on.P[..., 0, 0] + s_on.P[..., 1, 1]
+    var_off = s_off.P[..., 0, 0] + s_off.P[..., 1, 1]
+    assert np.all(var_on[differs] > var_off[differs])
 
 
 def _patrol_inputs(n: int, ticks: int):
