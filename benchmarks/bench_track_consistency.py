@@ -14,6 +14,12 @@ The rows split the track-ticks by situation: newborn (age < 1 s), updated this t
 by time since the last echo, within 2 s after the true obstacle turned (its velocity against
 that 0.1 s earlier: a negative dot product), and near the robot (edge-to-edge gap < 1 m).
 
+Columns: track-ticks; position error mean, median and 95th percentile [m]; median position
+standard deviation (root of half the trace) [m]; mean NEES and the share above 5.99; the same
+for the "edge" centre (the true centre moved along the line of sight by the radius the table
+reports minus the true one: where a disc of the reported radius would have the true near
+edge); mean velocity error [m/s] and mean velocity NEES.
+
 The tables are the run's; the simulator's loop is wrapped here only to record the table's
 covariance, age and last echo time and the obstacles' velocities besides the usual channels.
 """
@@ -177,7 +183,7 @@ SITUATIONS = (
 def table(rows: dict[str, np.ndarray]) -> str:
     """The consistency table of pooled track-ticks ``rows``."""
     head = (
-        f"{'situation':<24}{'n':>7}{'err m':>7}{'p95 m':>7}{'std m':>7}{'NEES':>7}"
+        f"{'situation':<24}{'n':>7}{'err m':>7}{'med m':>7}{'p95 m':>7}{'std m':>7}{'NEES':>7}"
         f"{'>5.99':>6}{'edge m':>7}{'NEESe':>7}{'>5.99':>6}{'verr':>6}{'vNEES':>7}"
     )
     out = [head]
@@ -191,6 +197,7 @@ def table(rows: dict[str, np.ndarray]) -> str:
         ok = np.isfinite(nees)
         out.append(
             f"{name:<24}{int(s.sum()):>7}{np.mean(rows['err'][s]):>7.3f}"
+            f"{np.median(rows['err'][s]):>7.3f}"
             f"{np.percentile(rows['err'][s], 95):>7.3f}{np.median(rows['std'][s]):>7.3f}"
             f"{np.mean(nees[ok]):>7.1f}{100 * np.mean(nees[ok] > 5.99):>5.0f}%"
             f"{np.mean(rows['err_edge'][s]):>7.3f}{np.mean(nees_e[ok]):>7.1f}"
