@@ -190,3 +190,36 @@ def test_default_is_unchanged_by_the_option_fields() -> None:
     for inp, _ in _patrol_inputs(2, 200):
         sa, sb = a.update(sa, inp), b.update(sb, inp)
     assert np.array_equal(sa.P, sb.P, equal_nan=True)
+
+
+def _episode_clearance(family: str, seed: int, index: int, perception: dict) -> float:
+    """Least edge-to-edge clearance [m] of a benchmark episode (the standard suite's family
+    options, ``priority_active`` with the kalman tracker and the ``perception`` overrides)."""
+    from mecanav.bench.config import resolve
+    from mecanav.bench.episodes import BatchSpec, run_batch
+
+    overrides = {"perception": perception} if perception else {}
+    config = resolve(
+        families=[family], methods=["priority_active"], perceptions=["kalman"], runs=1,
+        seed=seed, overrides=overrides,
+    )  # fmt: skip
+    setup = config.families[0]
+    spec = BatchSpec(
+        family, setup.options, "", "priority_active", "kalman", seed, (index,), config.overrides
+    )
+    return float(run_batch(spec).rows[0]["min_clearance_m"])
+
+
+@pytest.mark.parametrize(
+    ("index", "perception", "clear_m"),
+    [
+        # Measured (benchmark seed 100, patrol, default speeds): contact at -0.356 m without
+        # the option, 0.162 m clearance with maneuver detection.
+        (3, {"maneuver_chi2": 9.0, "maneuver_window_s": 0.3}, 0.1),
+        # Contact at -0.408 m without, 0.037 m clearance with coasting inflation.
+        (40, {"coast_noise_factor": 10.0}, 0.0),
+    ],
+)
+def test_an_episode_the_option_changes(index: int, perception: dict, clear_m: float) -> None:
+    assert _episode_clearance("patrol", 100, index, {}) < 0.0
+    assert _episode_clearance("patrol", 100, index, perception) > clear_m
