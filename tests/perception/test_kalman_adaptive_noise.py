@@ -16,6 +16,8 @@ from mecanav.sensing import WorldSnapshot
 from mecanav.sensing.sonar import SonarArray, SonarConfig
 from mecanav.world.obstacles import ObstacleField, ObstacleSpec, obstacle_states
 
+from .test_kalman_compiled import _inputs
+
 DT = 0.02
 TOL = 1e-12
 MANEUVER = {"maneuver_chi2": 2.0, "maneuver_noise_m2_s3": 0.5}
@@ -51,37 +53,13 @@ def test_coasting_options_declare_their_ranges() -> None:
     assert KalmanOptions().coast_noise_factor == 1.0  # off by default
 
 
-def _crossing_inputs(n: int, ticks: int, seed: int = 4):
-    """Robots driving along +x past up to four moving discs in each of n worlds (the inputs
-    of the compiled tracker's agreement tests)."""
-    rng = np.random.default_rng(seed)
-    specs = []
-    for _ in range(n):
-        k = int(rng.integers(1, 5))
-        pos, vel = rng.uniform(-2.5, 2.5, (k, 2)), rng.uniform(-0.4, 0.4, (k, 2))
-        specs.append(
-            [ObstacleSpec(0.15, tuple(p), tuple(v)) for p, v in zip(pos, vel, strict=True)]
-        )
-    field = ObstacleField.from_specs(specs)
-    array = SonarArray(SonarConfig(), compiled=False)
-    seeds = np.arange(n, dtype=np.uint64) + np.uint64(seed)
-    path = np.tile([1.0, 0.0], (n, 1))
-    for k in range(ticks):
-        t = k * DT
-        pose = np.column_stack([np.full(n, 0.28 * t), np.zeros(n), np.full(n, 0.01 * k)])
-        centres, velocities = obstacle_states(field, t)
-        world = WorldSnapshot(t, centres, velocities, field.radius_m, field.active)
-        readings = array.read(pose, world, seeds, k, t - DT, t)
-        yield TrackerInput(t, readings, world, pose, pose, path)
-
-
 @pytest.mark.parametrize("compiled", [True, False])
 def test_coasting_tracks_grow_faster(compiled: bool) -> None:
     after = 0.3
     off, on = _tracker(compiled), _tracker(compiled, coast_noise_factor=50.0, coast_after_s=after)
     n = 6
     s_off, s_on = off.init(n), on.init(n)
-    for inp in _crossing_inputs(n, 300):
+    for inp in _inputs(n, 300, SonarConfig(), seed=4):
         seen_before, t_pred = s_on.last_seen_s.copy(), s_on.t_pred_s
         s_off, s_on = off.update(s_off, inp), on.update(s_on, inp)
         differs = ~np.all(np.isclose(s_off.P, s_on.P, rtol=0, atol=0, equal_nan=True), axis=(2, 3))
