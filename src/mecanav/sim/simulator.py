@@ -55,10 +55,8 @@ from mecanav.sim.faults import (
     wheel_factors,
 )
 from mecanav.sim.recording import BUFFER_MIN_WORLDS, Recorder, Recording
-from mecanav.types import Reference
+from mecanav.types import Reference, built
 from mecanav.world.obstacles import ObstacleField, obstacle_states, obstacle_states_at
-
-_new = object.__new__  # the per-tick inputs made as types.built does, inline (no call)
 
 FRAMES_AHEAD = 64
 """Ticks of obstacle positions a small batch's run makes in one kernel call."""
@@ -177,9 +175,8 @@ def _tick_reference(
     """Row k of a precomputed (read-only) reference and of its (T, 2) path directions,
     broadcast to N worlds (slices for one)."""
     if n == 1:
-        ref = _new(Reference)
-        ref.__dict__.update(
-            pose=plan.pose[k : k + 1], velocity=plan.velocity[k : k + 1],
+        ref = built(
+            Reference, pose=plan.pose[k : k + 1], velocity=plan.velocity[k : k + 1],
             acceleration=plan.acceleration[k : k + 1],
         )  # fmt: skip
         return ref, direction[k : k + 1]
@@ -284,10 +281,9 @@ class _Run:
         sensor = self.sensor
         if sensor is None:
             return out
-        world = _new(WorldSnapshot)
-        world.__dict__.update(
-            t_s=t, centres_m=centres, velocities_m_s=velocities, radii_m=obstacles.radius_m,
-            active=obstacles.active,
+        world = built(
+            WorldSnapshot, t_s=t, centres_m=centres, velocities_m_s=velocities,
+            radii_m=obstacles.radius_m, active=obstacles.active,
         )  # fmt: skip
         t_prev = -1.0 if k == 0 else (k - 1) * self.period
         pose = self.state[:, :3]
@@ -296,20 +292,16 @@ class _Run:
             readings = self._faulty(readings, t)
         fired = np.count_nonzero(readings.fired)  # (a third of the cost of any())
         if self.health_monitor is not None:
-            if fired or readings.invalid is not None or self.sensor_ok is None or not self.all_ok:
-                readings, out["sensor_ok"] = self._checked(readings, t, fired)
-            else:  # (nothing to check, every sensor trusted: the readings as they are)
-                out["sensor_ok"] = self.sensor_ok
+            readings, out["sensor_ok"] = self._checked(readings, t, fired)
         if fired:  # (else the latest ranges are the last ones, as they are)
             self.last_ranges = readings.latest_ranges(self.last_ranges)
         self.readings = readings
         out |= readings.channels()
         tracker = self.tracker
         if tracker is not None:
-            inp = _new(TrackerInput)
-            inp.__dict__.update(
-                t_s=t, readings=readings, world=world, pose=pose, pose_est=self.pose_est,
-                path_dir=self.path_dir, reuse=True,
+            inp = built(
+                TrackerInput, t_s=t, readings=readings, world=world, pose=pose,
+                pose_est=self.pose_est, path_dir=self.path_dir, reuse=True,
             )  # fmt: skip
             self.tracker_state = tracker.update(self.tracker_state, inp)
         return out
@@ -368,10 +360,10 @@ class _Run:
         self.tracks = tracks
         n = self.n
         ref, base_dir = _tick_reference(self.base, self.base_dir, k, n)
-        inp = _new(PlannerInput)
-        inp.__dict__.update(
-            t_s=t, pose=self.pose_est, velocity=self.state[:, 3:], base=ref, base_dir=base_dir,
-            tracks=tracks, ranges=self.last_ranges if self.sensor is not None else None,
+        inp = built(
+            PlannerInput, t_s=t, pose=self.pose_est, velocity=self.state[:, 3:], base=ref,
+            base_dir=base_dir, tracks=tracks,
+            ranges=self.last_ranges if self.sensor is not None else None,
             readings=self.readings, sensor_ok=self.sensor_ok, reuse=True,
         )  # fmt: skip
         self.planner_state, out = self.planner.plan(self.planner_state, inp)
