@@ -8,7 +8,6 @@ labels) when the run has faults or the controller corrected a wheel.
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 from typing import Any
@@ -67,25 +66,51 @@ def _mode_names(rec: Recording) -> list[str] | None:
 def write_trace_csv(rec: Recording, path: Path) -> Path:
     """Write trace.csv (one row per control tick) for one world."""
     cols, rows = trace_table(rec)
+    columns: list[tuple[str, Any]] = [("%r", np.round(rows, 9))]
     modes = _mode_names(rec)
-    values = np.round(rows, 9).tolist()
     if modes is not None:
         cols = [*cols, "mode"]
-        values = [[*row, m] for row, m in zip(values, modes, strict=True)]
+        columns.append(("%s", _quoted(modes)))
     specs = _fault_specs(rec)
     if specs:
         cols = [*cols, "faults"]
-        labels = active_labels(specs, rec.t)
-        values = [[*row, f] for row, f in zip(values, labels, strict=True)]
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        w.writerows(values)
+        columns.append(("%s", _quoted(active_labels(specs, rec.t))))
+    _write_csv(path, cols, columns)
     return path
 
 
-def _fmt(value: float) -> str:
-    return "" if not np.isfinite(value) else f"{value:.6g}"
+def _quoted(fields: list[str]) -> list[str]:
+    """Text fields as :mod:`csv`'s writer writes them (its minimal quoting: a field holding
+    a comma, a quote or a line break is quoted, its quotes doubled)."""
+    done = {}
+    for f in set(fields):
+        quote = any(c in f for c in ',"\r\n')
+        done[f] = '"' + f.replace('"', '""') + '"' if quote else f
+    return [done[f] for f in fields]
+
+
+def _g6(values: np.ndarray, blank: bool = False) -> np.ndarray:
+    """Each value as ``f"{v:.6g}"`` (an object array of str); with ``blank``, "" for a value
+    that is not finite."""
+    v = np.asarray(values, dtype=float).ravel()
+    text = np.array((("%.6g\n" * v.size) % tuple(v.tolist())).split("\n")[:-1], dtype=object)
+    if blank:
+        text[~np.isfinite(v)] = ""
+    return text
+
+
+def _write_csv(path: Path, header: list[str], columns: list[tuple[str, Any]]) -> None:
+    """Write a CSV file with the bytes of :mod:`csv`'s writer (its ``"\\r\\n"`` line ends):
+    the header, then rows made of ``columns`` side by side, each a printf format and (T,)
+    values or (T, C) ones: ``"%r"`` for floats (csv writes their repr), ``"%d"`` for
+    integers, ``"%s"`` for text quoted already (:func:`_quoted`)."""
+    n = len(columns[0][1])
+    parts = [np.asarray(v, dtype=object).reshape(n, -1) for _, v in columns]
+    row = ",".join([f for (f, _), v in zip(columns, parts, strict=True) for _ in range(v.shape[1])])
+    table = np.hstack(parts) if len(parts) > 1 else parts[0]
+    lines = ",".join(_quoted(header)) + "\r\n" + (row + "\r\n") * n % tuple(table.ravel().tolist())
+    with path.open("w", newline="") as fh:
+        fh.write(lines)
 
 
 def write_sonar_csv(rec: Recording, path: Path) -> Path | None:
@@ -100,14 +125,13 @@ def write_sonar_csv(rec: Recording, path: Path) -> Path | None:
     fired = rec.channels[Readings.FIRED_CHANNEL][:, 0]
     pose = rec.channels["state"][:, 0, :3]
     ticks, sensors = np.nonzero(fired)
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["t", "sensor", "range_m", "x", "y", "theta"])
-        for k, s in zip(ticks.tolist(), sensors.tolist(), strict=True):
-            x, y, th = pose[k]
-            w.writerow(
-                [f"{rec.t[k]:.6g}", s + 1, _fmt(ranges[k, s]), f"{x:.6g}", f"{y:.6g}", f"{th:.6g}"]
-            )
+    columns = [
+        ("%s", _g6(rec.t)[ticks]),
+        ("%d", (sensors + 1).tolist()),
+        ("%s", _g6(ranges[ticks, sensors], blank=True)),
+        ("%s", _g6(pose[:, :3]).reshape(-1, 3)[ticks]),
+    ]
+    _write_csv(path, ["t", "sensor", "range_m", "x", "y", "theta"], columns)
     return path
 
 
@@ -123,18 +147,16 @@ def write_tracks_csv(rec: Recording, path: Path) -> Path | None:
     cov = np.full((*ids.shape, 2, 2), np.nan) if cov is None else cov[:, 0]
     names = {1: "right_to_left", -1: "left_to_right", 0: "unknown"}
     ticks, slots = np.nonzero(ids >= 0)
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(
-            ["t", "track_id", "x", "y", "vx", "vy", "direction", "cov_xx", "cov_xy", "cov_yy"]
-        )
-        for k, j in zip(ticks.tolist(), slots.tolist(), strict=True):
-            c = cov[k, j]
-            w.writerow([
-                f"{rec.t[k]:.6g}", int(ids[k, j]), f"{pos[k, j, 0]:.6g}", f"{pos[k, j, 1]:.6g}",
-                f"{vel[k, j, 0]:.6g}", f"{vel[k, j, 1]:.6g}", names[int(direction[k, j])],
-                _fmt(c[0, 0]), _fmt(c[0, 1]), _fmt(c[1, 1]),
-            ])  # fmt: skip
+    live_cov = cov[ticks, slots]
+    columns = [
+        ("%s", _g6(rec.t)[ticks]),
+        ("%d", ids[ticks, slots].astype(np.int64).tolist()),
+        ("%s", _g6(np.hstack([pos[ticks, slots], vel[ticks, slots]])).reshape(-1, 4)),
+        ("%s", [names[d] for d in direction[ticks, slots].astype(np.int64).tolist()]),
+        ("%s", _g6(live_cov[:, [0, 0, 1], [0, 1, 1]], blank=True).reshape(-1, 3)),
+    ]
+    header = ["t", "track_id", "x", "y", "vx", "vy", "direction", "cov_xx", "cov_xy", "cov_yy"]
+    _write_csv(path, header, columns)
     return path
 
 
