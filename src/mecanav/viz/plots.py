@@ -46,6 +46,11 @@ Target = Path | BinaryIO
 
 
 def _save(fig: Figure, path: Target) -> Target:
+    """Draw ``fig`` (its axes making the ticks in view only: :mod:`mecanav.viz.ticks`) and
+    write it as PNG."""
+    from mecanav.viz.ticks import in_view_only
+
+    in_view_only(fig)
     fig.savefig(path, dpi=DPI, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
