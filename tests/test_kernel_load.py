@@ -52,3 +52,20 @@ def test_first_dispatch_skips_the_probe_and_leaves_scipy_linalg_importable() -> 
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "5.0"
+
+
+def test_first_dispatch_drops_numbas_llvm_lock_events_and_kernels_still_load() -> None:
+    code = (
+        "from llvmlite.binding import ffi\n"
+        "import numba.core.base\n"
+        "assert len(ffi.lib._lock._cblist) == 1\n"
+        "from mecanav.warmup import _no_llvm_lock_events, first_dispatch\n"
+        "first_dispatch()\n"
+        "assert not ffi.lib._lock._cblist\n"
+        "from mecanav.world import compiled\n"
+        "compiled.warm()\n"
+        "print(_no_llvm_lock_events(), len(compiled.states_at.signatures) > 0)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["0", "True"]

@@ -106,16 +106,36 @@ def _no_blas_probe() -> Iterator[None]:
             del sys.modules[_BLAS_MODULE]
 
 
+def _no_llvm_lock_events() -> int:
+    """Unregister the callbacks numba gives llvmlite's lock (returns how many).
+
+    Every call into LLVM (llvmlite's ``ffi``) takes that lock, and numba has llvmlite call
+    two functions of its own then, which broadcast its ``numba:llvm_lock`` events: their only
+    use is the time spent under the lock in a compilation's statistics (numba's timers,
+    which then read 0). A cached kernel's load makes thousands of such calls (its symbols
+    are read one by one: 2,920 calls for the tracker's packed tick), so that the callbacks
+    took about 45 ms of CPU of the loads and numba's set-up in ``mecanav run`` (medians of
+    three processes each way, load 3.8). The lock itself is kept."""
+    from llvmlite.binding import ffi
+
+    callbacks = list(getattr(getattr(ffi.lib, "_lock", None), "_cblist", ()))
+    for acquire, release in callbacks:
+        ffi.unregister_lock_callback(acquire, release)
+    return len(callbacks)
+
+
 def first_dispatch() -> float:
     """numba's import and its one-time set-up of a process (its typing and lowering
-    registries, which the first call of any kernel loads), without its BLAS probe; returns
-    the seconds it took. No kernel is loaded: the dynamics kernel, which a first call would
-    load, is one ``mecanav run`` does not call (its fused actuation steps the dynamics). A
-    process that forks afterwards gives its children all of it."""
+    registries, which the first call of any kernel loads), without its BLAS probe and
+    without numba's LLVM-lock events (:func:`_no_llvm_lock_events`); returns the seconds it
+    took. No kernel is loaded: the dynamics kernel, which a first call would load, is one
+    ``mecanav run`` does not call (its fused actuation steps the dynamics). A process that
+    forks afterwards gives its children all of it."""
     t0 = time.perf_counter()
     with _no_blas_probe():
-        from numba.core.registry import cpu_target
+        from numba.core.registry import cpu_target  # (numba.core.base gives the callbacks)
 
+        _no_llvm_lock_events()
         cpu_target.typing_context.refresh()
         cpu_target.target_context.refresh()
     return time.perf_counter() - t0
