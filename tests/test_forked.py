@@ -226,6 +226,39 @@ def test_the_plots_are_shared_in_two_groups_of_about_equal_time() -> None:
     assert share([]) == ([], [])
 
 
+def test_the_queue_gives_the_groups_when_the_times_are_as_measured() -> None:
+    from mecanav.viz.plot_workers import COST, queue_order, share
+    from mecanav.viz.plots import PLOTS
+
+    order = queue_order(list(PLOTS))
+    assert sorted(order) == sorted(PLOTS)
+    done = [0, 0]  # two workers taking the next plot when free, with the times of COST
+    drawn: list[list[str]] = [[], []]
+    for p in order:
+        w = 0 if done[0] <= done[1] else 1
+        drawn[w].append(p)
+        done[w] += COST[p]
+    assert sorted(map(sorted, drawn)) == sorted(map(sorted, share(list(PLOTS))))
+    assert queue_order(["path"]) == ["path"] and queue_order([]) == []
+
+
+def test_two_workers_share_the_queue_and_draw_each_plot_once(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from mecanav.viz import plot_workers, plots
+
+    def fake_pngs(rec: object, name: str, chosen: list[str]) -> dict[str, bytes]:
+        time.sleep(0.05)  # the other process takes plots meanwhile
+        return {p: str(os.getpid()).encode() for p in chosen}
+
+    monkeypatch.setattr(plots, "plot_pngs", fake_pngs)
+    names = list(plots.PLOTS)
+    pngs = plot_workers._draw_shared(None, "x", names)  # type: ignore[arg-type]
+    assert sorted(pngs) == sorted(names)
+    drawers = set(pngs.values())
+    assert str(os.getpid()).encode() in drawers and len(drawers) == 2
+
+
 def test_mecanav_fork_never_turns_forking_off(monkeypatch: pytest.MonkeyPatch) -> None:
     assert forked.available()
     monkeypatch.setenv(forked.FORK_ENV, "never")

@@ -4,7 +4,8 @@
 child imports matplotlib and draws a tiny figure (fonts, the text layout), which are half the
 cost of the plots, while the parent loads its kernels and simulates. When the recording is
 ready, :meth:`PlotWorkers.submit` sends it to the child, which forks a second child (a copy,
-matplotlib loaded) so that the plots are drawn two at a time on two cores; the PNG bytes come
+matplotlib loaded) so that the plots are drawn two at a time on two cores, each taking the
+next plot from a shared queue when done with the last (:func:`queue_order`); the PNG bytes come
 back to the parent, which writes the files (:meth:`PlotWorkers.write`, into the run's temporary folder: see
 :func:`mecanav.outputs.write_outputs`). The children follow :mod:`mecanav.forked`'s rules.
 
@@ -13,6 +14,7 @@ The files are the same as :func:`mecanav.viz.plots.plot_run`'s, byte for byte.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -59,17 +61,58 @@ def share(plots: Sequence[str]) -> tuple[list[str], list[str]]:
     return best[1], best[2]
 
 
-def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
-    """In the first child: draw one group here and the other in a forked copy."""
+def queue_order(plots: Sequence[str]) -> list[str]:
+    """The plots in the order the two workers take them from their shared queue: the order
+    in which they would start them if each drew its group of :func:`share` in turn, taking
+    :data:`COST` as the drawing times (ties: the first group's first).
+
+    Taken so, the groups are those of :func:`share` when the times are as measured, and a
+    worker that is slower than they say (a busy core) leaves its last plot to the other."""
+    groups = share(plots)
+    starts = []
+    for g, group in enumerate(groups):
+        t = 0
+        for i, p in enumerate(group):
+            starts.append((t, g, i, p))
+            t += COST.get(p, 15)
+    return [p for *_, p in sorted(starts)]
+
+
+def _take(queue: int, rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
+    """Draw plots taken from ``queue`` (a pipe's read end holding plot indices, one byte
+    each, its write end closed) one at a time until it is empty (a one-byte read of a pipe
+    goes to one reader only)."""
     from mecanav.viz.plots import plot_pngs
 
-    mine, theirs = share(plots)
-    if not theirs:
-        return plot_pngs(rec, name, mine)
-    with Forked(job=lambda: plot_pngs(rec, name, theirs)) as other:
-        pngs = plot_pngs(rec, name, mine)
-        pngs |= other.result()
+    pngs: dict[str, bytes] = {}
+    while index := os.read(queue, 1):
+        pngs |= plot_pngs(rec, name, [plots[index[0]]])
     return pngs
+
+
+def _draw_shared(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
+    """In the first child: draw the plots here and in a forked copy, each taking the next
+    plot from a shared queue (:func:`queue_order`) when it is done with the last."""
+    order = queue_order(plots)
+    if len(order) < 2:
+        return _draw_all(rec, name, order)
+    queue, fill = os.pipe()
+    try:
+        os.write(fill, bytes(range(len(order))))
+        os.close(fill)
+        with Forked(job=lambda: _take(queue, rec, name, order)) as other:
+            pngs = _take(queue, rec, name, order)
+            pngs |= other.result()
+    finally:
+        os.close(queue)
+    return pngs
+
+
+def _draw_all(rec: Recording, name: str, plots: Sequence[str]) -> dict[str, bytes]:
+    """Draw ``plots`` here."""
+    from mecanav.viz.plots import plot_pngs
+
+    return plot_pngs(rec, name, plots)
 
 
 class PlotWorkers:
