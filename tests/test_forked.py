@@ -16,7 +16,6 @@ import pytest
 
 from mecanav import forked
 from mecanav.forked import ChildError, Forked
-from mecanav.runner import _KernelLoads
 
 pytestmark = pytest.mark.skipif(not forked.available(), reason="forking is used on Linux only")
 
@@ -265,7 +264,7 @@ def test_mecanav_fork_never_turns_forking_off(monkeypatch: pytest.MonkeyPatch) -
     assert not forked.available()
 
 
-def test_the_twin_is_forked_once_the_main_runs_ticks_load_no_kernel(
+def test_the_twin_is_forked_after_the_main_runs_first_tick(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from mecanav.runner import run_scenario
@@ -284,31 +283,10 @@ def test_the_twin_is_forked_once_the_main_runs_ticks_load_no_kernel(
 
     monkeypatch.setattr(forked, "Forked", spy)
     beside = run_scenario(sc, None, progress=lambda what, t, h: ticks.append(t), twin_beside=True)
-    # one child, forked once the ticks have stopped loading kernels
-    assert len(forked_at) == 1 and 1 + _KernelLoads.QUIET_TICKS <= forked_at[0] <= 50
+    assert forked_at == [1]  # one child, forked once the first tick is reported
     assert len(ticks) > 100
     serial = run_scenario(sc, None)
     assert beside.twin is not None and serial.twin is not None
     for name, channel in serial.twin.channels.items():
         assert np.array_equal(channel, beside.twin.channels[name], equal_nan=True), name
     assert beside.summary.keys() == serial.summary.keys()
-
-
-def test_kernel_loads_are_counted_until_the_ticks_are_quiet() -> None:
-    import numba
-
-    loads = _KernelLoads()
-    try:
-        kernel = numba.njit(lambda x: x + 1)  # compiled at its first call, under numba's lock
-        answers = [loads.settled()]
-        assert kernel(1) == 2 and loads.count > 0  # (a compilation takes the lock many times)
-        answers.append(loads.settled())  # this "tick" loaded a kernel
-        seen = loads.count
-        assert kernel(2) == 3 and loads.count == seen  # a loaded kernel's call: no count
-        answers += [loads.settled() for _ in range(_KernelLoads.QUIET_TICKS)]
-        assert answers == [False] * (1 + _KernelLoads.QUIET_TICKS) + [True]
-        assert kernel(2.5) == 3.5 and loads.count == seen  # closed: no more counting
-    finally:
-        loads.close()
-    unsure = _KernelLoads(count=False)
-    assert unsure.settled()

@@ -8,7 +8,6 @@ here.
 from __future__ import annotations
 
 import functools
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,9 +74,8 @@ def _simulate_with_twin(
     """The run of ``scenario`` and of its obstacle-free twin (None when it has no obstacles
     or ``twin`` is false); with ``beside`` (the command's way), numba's first dispatch skips
     its BLAS probe (:func:`mecanav.warmup.first_dispatch`) and the twin runs in a child
-    forked once the main run's ticks load no more kernels (:func:`_twin_after_first_tick`).
-    ``main_done`` is called with the main run's recording as soon as it is made, before the
-    twin's."""
+    forked after the main run's first tick (:func:`_twin_after_first_tick`). ``main_done``
+    is called with the main run's recording as soon as it is made, before the twin's."""
     twin = twin and bool(scenario.obstacles)
     batch = build_batch([scenario])
     if beside and scenario.simulation.kernels == "compiled":
@@ -86,9 +84,8 @@ def _simulate_with_twin(
         first_dispatch()  # numba's set-up without its BLAS probe
     progress = report("simulating")
     children: list[forked.Forked | None] = []
-    loads = _KernelLoads(count=twin and beside and forked.available())
     if twin and beside and forked.available():
-        progress = _twin_after_first_tick(obstacle_free_twin(scenario), progress, children, loads)
+        progress = _twin_after_first_tick(obstacle_free_twin(scenario), progress, children)
     try:
         rec = run(batch, scenario.simulation, progress=progress).world(0)
         if main_done is not None:
@@ -96,7 +93,6 @@ def _simulate_with_twin(
         if children and children[0] is not None:
             return rec, children[0].result()
     finally:
-        loads.close()
         for child in children:
             if child is not None:
                 child.close()
@@ -109,84 +105,25 @@ def _twin_after_first_tick(
     twin_sc: Scenario,
     progress: Callable[[float, float], None] | None,
     children: list[forked.Forked | None],
-    loads: _KernelLoads,
 ) -> Callable[[float, float], None]:
     """A progress callback that reports to ``progress``, then, after the main run's first
-    tick that loads no kernel (told by ``loads``, which the caller closes), forks the child
-    simulating ``twin_sc`` (appended to ``children``; None when no process is to be had).
+    tick, forks the child simulating ``twin_sc`` (appended to ``children``; None when no
+    process is to be had).
 
     By then the main run has loaded every kernel it calls, those of the twin among them, so
-    the child loads none of its own (the first tick loads most of them; see
-    :class:`_KernelLoads`); until then the second core is left to the plot worker, which
-    loads matplotlib."""
+    the child loads none of its own; until then the second core is left to the plot worker,
+    which loads matplotlib."""
 
     def tick(t_s: float, horizon_s: float) -> None:
         if progress is not None:
             progress(t_s, horizon_s)
-        if not children and loads.settled():
+        if not children:
             try:
                 children.append(forked.Forked(job=lambda: simulate(twin_sc)))
             except OSError:  # no process to be had: the twin runs here after
                 children.append(None)
 
     return tick
-
-
-class _KernelLoads:
-    """Whether the ticks reported have stopped loading kernels: counts numba's dispatches
-    that load (or compile) a kernel, each of which takes its compiler lock once (numba's
-    ``numba:compiler_lock`` event; a call of a loaded kernel takes none)."""
-
-    QUIET_TICKS = 5
-    """Ticks in a row without a load after which :meth:`settled` says the loads are over
-    (not one: a kernel may first be called a few ticks in, as the health monitor's fused
-    step is, at the first tick with a track table: Example 1's third)."""
-    MAX_TICKS = 50
-    """Ticks after which :meth:`settled` says so whatever was loaded."""
-
-    def __init__(self, count: bool = True) -> None:
-        """Start counting (with ``count``, and if numba is loaded)."""
-        self.count, self.ticks = 0, 0
-        self._seen, self._quiet = -1, 0
-        self._listener: Any = None
-        if count and "numba" in sys.modules:  # else no numba kernel: nothing to wait for
-            from numba.core import event
-
-            self._listener = _count_into(self, event.Listener)
-            event.register("numba:compiler_lock", self._listener)
-
-    def settled(self) -> bool:
-        """Called after each tick: True (and the count is stopped) once :data:`QUIET_TICKS`
-        ticks in a row have loaded no kernel, or after :data:`MAX_TICKS` ticks."""
-        self.ticks += 1
-        self._quiet = self._quiet + 1 if self.count == self._seen else 0
-        self._seen = self.count
-        done = self._quiet >= self.QUIET_TICKS or self.ticks >= self.MAX_TICKS
-        if self._listener is None or done:
-            self.close()
-            return True
-        return False
-
-    def close(self) -> None:
-        """Stop counting (again: nothing)."""
-        if self._listener is not None:
-            from numba.core import event
-
-            event.unregister("numba:compiler_lock", self._listener)
-            self._listener = None
-
-
-def _count_into(loads: _KernelLoads, base: type) -> Any:
-    """A numba event listener (of class ``base``) adding 1 to ``loads.count`` per event."""
-
-    class Counter(base):  # type: ignore[misc, valid-type]
-        def on_start(self, ev: Any) -> None:
-            loads.count += 1
-
-        def on_end(self, ev: Any) -> None:
-            pass
-
-    return Counter()
 
 
 def full_summary(rec: Recording, twin: Recording | None) -> dict[str, Any]:
