@@ -3,6 +3,8 @@ because no kernel uses a BLAS routine; scipy.linalg stays importable afterwards.
 
 from __future__ import annotations
 
+import functools
+import os
 import re
 import subprocess
 import sys
@@ -69,3 +71,27 @@ def test_first_dispatch_drops_numbas_llvm_lock_events_and_kernels_still_load() -
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["0", "True"]
+
+
+def test_numbas_import_skips_scipy_and_yaml_unless_its_config_file_is_there(
+    tmp_path: Path,
+) -> None:
+    code = (
+        "import sys\n"
+        "from mecanav.warmup import first_dispatch\n"
+        "first_dispatch()\n"
+        "print('scipy' in sys.modules, 'yaml' in sys.modules)\n"
+        "import scipy, yaml\n"
+        "print(scipy.__name__, yaml.__name__)\n"
+    )
+    env = os.environ | {"PYTHONPATH": str(Path(mecanav.__file__).parents[1])}
+    run = functools.partial(
+        subprocess.run, [sys.executable, "-c", code], capture_output=True, text=True, env=env
+    )
+    res = run(cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["False", "False", "scipy", "yaml"]
+    (tmp_path / ".numba_config.yaml").write_text("disable_performance_warnings: 1\n")
+    res = run(cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split()[:2] == ["False", "True"]  # numba reads its file with yaml

@@ -72,16 +72,17 @@ def _simulate_with_twin(
     main_done: Callable[[Recording], Any] | None = None,
 ) -> tuple[Recording, Recording | None]:
     """The run of ``scenario`` and of its obstacle-free twin (None when it has no obstacles
-    or ``twin`` is false); with ``beside`` (the command's way), numba's first dispatch skips
-    its BLAS probe (:func:`mecanav.warmup.first_dispatch`) and the twin runs in a child
-    forked after the main run's first tick (:func:`_twin_after_first_tick`). ``main_done``
-    is called with the main run's recording as soon as it is made, before the twin's."""
+    or ``twin`` is false); with ``beside`` (the command's way), numba is imported and set up
+    first, without what the kernels do not need (:func:`mecanav.warmup.first_dispatch`), and
+    the twin runs in a child forked after the main run's first tick
+    (:func:`_twin_after_first_tick`). ``main_done`` is called with the main run's recording
+    as soon as it is made, before the twin's."""
     twin = twin and bool(scenario.obstacles)
-    batch = build_batch([scenario])
     if beside and scenario.simulation.kernels == "compiled":
         from mecanav.warmup import first_dispatch
 
-        first_dispatch()  # numba's set-up without its BLAS probe
+        first_dispatch()  # numba's import and set-up, without what the run does not need
+    batch = build_batch([scenario])
     progress = report("simulating")
     children: list[forked.Forked | None] = []
     if twin and beside and forked.available():
@@ -154,10 +155,10 @@ def run_scenario(
 
     With ``workers`` (started by the caller, as early as it can), the plots are drawn by
     those forked processes; with ``twin_beside``, the twin is simulated in a forked child
-    beside the main run (:mod:`mecanav.forked`), and numba's first dispatch skips its BLAS
-    probe, which the kernels do not need (:func:`mecanav.warmup.first_dispatch`; a process
-    that compiles its own numba code with ``np.dot`` should leave it false). The files are
-    the same either way.
+    beside the main run (:mod:`mecanav.forked`), and numba's import and first dispatch skip
+    what the kernels do not need: its BLAS probe, its scipy version check, its timers of the
+    LLVM lock (:func:`mecanav.warmup.first_dispatch`; a process that compiles its own numba
+    code with ``np.dot`` should leave it false). The files are the same either way.
 
     Raises:
         OutputError: if ``out_dir`` cannot be written.

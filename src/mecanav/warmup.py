@@ -106,6 +106,37 @@ def _no_blas_probe() -> Iterator[None]:
             del sys.modules[_BLAS_MODULE]
 
 
+_NUMBA_CONFIG_FILE = ".numba_config.yaml"
+"""The configuration file numba reads (from the working folder) with yaml, when it is there."""
+
+
+@contextlib.contextmanager
+def _numba_import_without_extras() -> Iterator[None]:
+    """Make numba's import skip scipy and yaml for the block, where they are not imported yet.
+
+    numba imports scipy only to check its version (mecanav's requirement on scipy is
+    higher), and yaml only to read :data:`_NUMBA_CONFIG_FILE`, so yaml is skipped only when
+    that file is not in the working folder. Like :func:`_no_blas_probe`, a ``None`` entry in
+    ``sys.modules`` makes the import fail at once, and the entries are removed afterwards, so
+    that both import normally later."""
+    import os
+
+    if "numba" in sys.modules:  # imported already: nothing to skip
+        yield
+        return
+    skipped = [m for m in ("scipy", "yaml") if m not in sys.modules]
+    if os.path.exists(_NUMBA_CONFIG_FILE):
+        skipped = [m for m in skipped if m != "yaml"]
+    for m in skipped:
+        sys.modules[m] = None  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        for m in skipped:
+            if m in sys.modules and sys.modules[m] is None:
+                del sys.modules[m]
+
+
 def _no_llvm_lock_events() -> int:
     """Unregister the callbacks numba gives llvmlite's lock (returns how many).
 
@@ -126,12 +157,15 @@ def _no_llvm_lock_events() -> int:
 
 def first_dispatch() -> float:
     """numba's import and its one-time set-up of a process (its typing and lowering
-    registries, which the first call of any kernel loads), without its BLAS probe and
-    without numba's LLVM-lock events (:func:`_no_llvm_lock_events`); returns the seconds it
-    took. No kernel is loaded: the dynamics kernel, which a first call would load, is one
+    registries, which the first call of any kernel loads), without what the kernels do not
+    need: scipy and yaml at the import (:func:`_numba_import_without_extras`), the BLAS probe
+    (:func:`_no_blas_probe`) and numba's LLVM-lock events (:func:`_no_llvm_lock_events`);
+    returns the seconds it took. No kernel is loaded: the dynamics kernel, which a first call would load, is one
     ``mecanav run`` does not call (its fused actuation steps the dynamics). A process that
     forks afterwards gives its children all of it."""
     t0 = time.perf_counter()
+    with _numba_import_without_extras():
+        import numba  # noqa: F401
     with _no_blas_probe():
         from numba.core.registry import cpu_target  # (numba.core.base gives the callbacks)
 
