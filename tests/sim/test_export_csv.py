@@ -111,10 +111,14 @@ def _variants(rec: Recording) -> list[Recording]:
     odd["state"][6, 0, 1] = np.inf
     odd["track_cov"][odd["track_id"] >= 0] *= -1e-5
     odd["track_cov"][np.nonzero(odd["track_id"] >= 0)[0][:3]] = np.inf
+    empty = dict(rec.channels)  # no reading, no track: the header alone
+    empty[Readings.FIRED_CHANNEL] = np.zeros_like(rec.channels[Readings.FIRED_CHANNEL])
+    empty["track_id"] = np.full_like(rec.channels["track_id"], -1)
     return [
         rec,
         dataclasses.replace(rec, channels=bare),
         dataclasses.replace(rec, channels=odd),
+        dataclasses.replace(rec, channels=empty),
     ]
 
 
@@ -136,7 +140,8 @@ def test_files_have_the_rowwise_writers_bytes(
             old(r, tmp_path / f"{name}{i}-rowwise.csv")
             got = (tmp_path / f"{name}{i}.csv").read_bytes()
             assert got == (tmp_path / f"{name}{i}-rowwise.csv").read_bytes(), (name, i)
-            assert got.count(b"\r\n") > 10
+            header_only = i == 3 and name != "trace"
+            assert got.count(b"\r\n") == 1 if header_only else got.count(b"\r\n") > 10
     header = (tmp_path / "trace0.csv").read_text().splitlines()[0].split(",")
     assert ("faults" in header) == (kind == "faults") and "mode" in header
     assert "mode" not in (tmp_path / "trace1.csv").read_text().splitlines()[0]

@@ -105,7 +105,8 @@ def _write_csv(path: Path, header: list[str], columns: list[tuple[str, Any]]) ->
     values or (T, C) ones: ``"%r"`` for floats (csv writes their repr), ``"%d"`` for
     integers, ``"%s"`` for text quoted already (:func:`_quoted`)."""
     n = len(columns[0][1])
-    parts = [np.asarray(v, dtype=object).reshape(n, -1) for _, v in columns]
+    parts = [np.asarray(v, dtype=object) for _, v in columns]
+    parts = [v.reshape(n, v.shape[1] if v.ndim == 2 else 1) for v in parts]
     row = ",".join([f for (f, _), v in zip(columns, parts, strict=True) for _ in range(v.shape[1])])
     table = np.hstack(parts) if len(parts) > 1 else parts[0]
     lines = ",".join(_quoted(header)) + "\r\n" + (row + "\r\n") * n % tuple(table.ravel().tolist())
