@@ -19,6 +19,7 @@ The kernels' cache is warmed (``mecanav warmup``) before the first run.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import os
@@ -90,7 +91,11 @@ def _install() -> None:
 
     def first_dispatch() -> float:
         stamp("numba import", "begin")
-        import numba.core.caching as caching
+        # numba imported as the command's first dispatch imports it (where it has a way of its
+        # own: without scipy and yaml), so that the wrapper does not change what is timed
+        quiet = getattr(warmup, "_numba_import_without_extras", contextlib.nullcontext)
+        with quiet():
+            import numba.core.caching as caching
 
         stamp("numba import", "end")
         load = caching.Cache.load_overload
