@@ -9,6 +9,7 @@ changes.
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -119,8 +120,6 @@ def _numba_import_without_extras() -> Iterator[None]:
     that file is not in the working folder. Like :func:`_no_blas_probe`, a ``None`` entry in
     ``sys.modules`` makes the import fail at once, and the entries are removed afterwards, so
     that both import normally later."""
-    import os
-
     if "numba" in sys.modules:  # imported already: nothing to skip
         yield
         return
@@ -160,9 +159,9 @@ def first_dispatch() -> float:
     registries, which the first call of any kernel loads), without what the kernels do not
     need: scipy and yaml at the import (:func:`_numba_import_without_extras`), the BLAS probe
     (:func:`_no_blas_probe`) and numba's LLVM-lock events (:func:`_no_llvm_lock_events`);
-    returns the seconds it took. No kernel is loaded: the dynamics kernel, which a first call would load, is one
-    ``mecanav run`` does not call (its fused actuation steps the dynamics). A process that
-    forks afterwards gives its children all of it."""
+    returns the seconds it took. No kernel is loaded: the dynamics kernel, which a first call
+    would load, is one ``mecanav run`` does not call (its fused actuation steps the
+    dynamics). A process that forks afterwards gives its children all of it."""
     t0 = time.perf_counter()
     with _numba_import_without_extras():
         import numba  # noqa: F401
