@@ -4,6 +4,10 @@ numba compiles a kernel on its first call and keeps the machine code in its disk
 (``cache=True``); later processes load it from there. ``mecanav warmup`` (and ``make demo``)
 calls each kernel once on a tiny input. A kernel is compiled again after its source file
 changes.
+
+:func:`first_dispatch` is ``mecanav run``'s numba set-up: numba's import and its registries,
+without what the kernels do not need (scipy and yaml at the import, the BLAS probe, the
+LLVM lock's event callbacks).
 """
 
 from __future__ import annotations
