@@ -3,7 +3,9 @@
 :func:`sample_at` evaluates :meth:`TimedPolyline.sample` for a single time from the flat array
 of :meth:`TimedPolyline.packed`, with the same formulas in the same order. It differs from the
 numpy sampler only by rounding (about 1e-16 relative): the numpy sampler sums the vertex terms
-with a matrix product and takes powers with numpy's own routines.
+with a matrix product and takes powers with numpy's own routines. The scalar functions are
+compiled without numba's reference counting (``_nrt=False``: they allocate nothing), so that
+a compiled planner's calls do not count the packed array up and down each time.
 """
 
 from __future__ import annotations
@@ -17,18 +19,18 @@ HEAD = 8
 """Entries of the packed array before the vertex times."""
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def wrap(angle: float) -> float:
     """An angle wrapped to (-pi, pi], as mecanav.model.kinematics.wrap_angle."""
     return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _clip01(u: float) -> float:
     return min(max(u, 0.0), 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _position(ref: np.ndarray, t: float) -> tuple[float, float, float, float, float, float]:
     """Position, velocity and acceleration (x, y each) at time t."""
     blend, p = ref[0], int(ref[4])
@@ -54,7 +56,7 @@ def _position(ref: np.ndarray, t: float) -> tuple[float, float, float, float, fl
     return (x + sx) + px, (y + sy) + py, vx, vy, ax, ay
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _heading(ref: np.ndarray, t: float) -> tuple[float, float, float]:
     """Desired heading, its rate and acceleration at time t."""
     if ref[3] != 0.0:
@@ -76,7 +78,7 @@ def _heading(ref: np.ndarray, t: float) -> tuple[float, float, float]:
     return wrap(ref[2] + th), om, al
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def sample_at(ref: np.ndarray, t: float) -> tuple[float, float, float, float, float, float]:
     """Pose (x, y, theta) and velocity (vx, vy, omega) of the packed reference at time t."""
     x, y, vx, vy, _, _ = _position(ref, t)
@@ -95,7 +97,7 @@ def sample_many(ref: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def path_direction_at(vx: float, vy: float, heading: float) -> tuple[float, float]:
     """Unit direction of a velocity, or of the heading where the speed is ~0."""
     speed = math.hypot(vx, vy)

@@ -10,6 +10,12 @@ The scalar options travel in one float array (``P_*`` indices) and the flags in 
 (``F_*``), so that a call has few arguments; ``priority_rollouts.py`` holds each option's
 rollout and closest approaches. The loop over worlds is compiled code; each world
 only evaluates the objects it has (no rollout at all for a world with nothing near).
+
+The functions a world runs are compiled without numba's reference counting (``_nrt=False``):
+they allocate nothing, and with it every call between them counted each array argument (the
+scratch tuple's too) up and down again, atomic operations that took about 40 % of the
+kernel's time at N = 1024. Only the functions that allocate (the scratch, the results, the
+loops over worlds) keep it; a world's rows are written through its index, not row views.
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
 """Indices of the int parameters."""
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _argmin(x: np.ndarray, n: int) -> int:
     """np.argmin of x[:n]: the first minimum, or the first NaN."""
     k, best = 0, x[0]
@@ -50,7 +56,7 @@ def _argmin(x: np.ndarray, n: int) -> int:
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _velocity_std(cov: np.ndarray) -> float:
     """RMS velocity standard deviation of a (4, 4) covariance, 0 without one."""
     var = cov[2, 2] + cov[3, 3]
@@ -60,7 +66,7 @@ def _velocity_std(cov: np.ndarray) -> float:
     return math.sqrt(min(half, 1.7976931348623157e308))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, ux, uy, obj,
              dirn):  # fmt: skip
     """Usable tracks of world w into obj[:T] (x, y, vx, vy, valid, extra radius) and their
@@ -82,7 +88,7 @@ def _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, 
         dirn[t] = _sign(cross) if moving and not oncoming else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _echoes(w, pose, ranges, mount, pointing, prm, obj, first):
     """Each sonar's latest echo of world w as a standing point into obj[first:]; a sonar
     without an echo in range gives an invalid point at 0 (no one reads its place)."""
@@ -101,7 +107,7 @@ def _echoes(w, pose, ranges, mount, pointing, prm, obj, first):
         obj[o, 4] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, opt):
     """World velocity of each candidate, the way back and the current course into opt."""
     c = len(cand_rate)
@@ -114,7 +120,7 @@ def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, o
     opt[c + 1, 1] = rate * bvy + lat * ny
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _clear(closest_v, obj, n_obj, now, margin, prm, n_tracks):
     """No valid object comes closer than its safety distance plus margin (or, already inside
     it, than it is now less 1 cm) over the horizon."""
@@ -126,7 +132,7 @@ def _clear(closest_v, obj, n_obj, now, margin, prm, n_tracks):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _echo_free(w, vx, vy, pose, ranges, pointing, prm):
     """No sonar echo closer than the echo margin around a motion direction (standing still is
     never blocked)."""
@@ -141,7 +147,7 @@ def _echo_free(w, vx, vy, pose, ranges, pointing, prm):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _echo_near(w, ranges, prm):
     """Whether any sonar of world w has an echo closer than the echo margin (without one, no
     motion direction is blocked by an echo)."""
@@ -152,7 +158,7 @@ def _echo_near(w, ranges, prm):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _now(w, pose, obj, n_obj, now):
     """Distance now (n_obj,) from world w's robot to each valid object (only those are read)."""
     for o in range(n_obj):
@@ -160,7 +166,7 @@ def _now(w, pose, obj, n_obj, now):
             now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
                cand_lat, prm, flg, feasible, score, now, check_echoes):  # fmt: skip
     """Whether option v keeps clear: for a candidate v < C also its feasibility and score into
@@ -185,7 +191,7 @@ def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks
     return keep
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _triggered(w, pose, ux, uy, obj, n_tracks, closest, when, age, prm, flg, work):
     """Whether world w triggers, and its most threatening track."""
     if n_tracks == 0:
@@ -217,7 +223,7 @@ def _triggered(w, pose, ux, uy, obj, n_tracks, closest, when, age, prm, flg, wor
     return triggered, _argmin(measured_s, n_tracks)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _path_side(points, x, y):
     """+1 where (x, y) lies left of the path polyline at its nearest segment, else -1, and
     its distance from that segment [m]."""
@@ -235,7 +241,7 @@ def _path_side(points, x, y):
     return (1.0 if cross > 0.0 else -1.0), best
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_tracks, held):
     """Index into ORDER_KEYS for the threatening track's crossing direction (or its side);
     ``held`` (-1: none) is the order of a world avoiding and out on its side by
@@ -260,7 +266,7 @@ def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_trac
     return order
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, prm, flg,
                work, n_obj, n_tracks, echoes):  # fmt: skip
     """Candidate v's closest approaches (unless done already), feasibility and score."""
@@ -276,7 +282,7 @@ def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_
                cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat,
             prm, flg, work, n_obj, n_tracks, echoes):  # fmt: skip
     """First feasible candidate of the priority order; if none, stop, or with the "best"
@@ -301,7 +307,7 @@ def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_ra
     return ranked[k]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, chosen, prm, flg):
     """New mode, choice, order, held time and hold flag of one world (see
     ``PriorityPlanner._transition``); ``threat_order`` is the order of the threatening track,
@@ -330,11 +336,12 @@ def _transition(s_f, s_i, triggered, threat_order, feasible, ret_ok, chosen, prm
     return new_mode, new_choice, new_order, new_held, hold
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rate, cand_lat,
              prm, ref_vel, new_f, out_ref):  # fmt: skip
-    """Drive rate and offset toward the mode's targets; the new float state into new_f (7 + 3)
-    and the reference pose, velocity and acceleration into out_ref (9)."""
+    """Drive rate and offset toward the mode's targets; the new float state into row w of
+    new_f (N, 4) and the reference pose, velocity and acceleration into row w of out_ref
+    (N, 9)."""
     speed, dt = prm[P_SPEED], prm[P_DT]
     if mode == AVOIDING:
         target_rate, target_lat = cand_rate[choice], cand_lat[choice] * speed
@@ -351,15 +358,16 @@ def _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rat
     vx, vy, om = bvx * rate, bvy * rate, bom * rate
     vx += lat * nx - offset * om * ux
     vy += lat * ny - offset * om * uy
-    out_ref[0], out_ref[1], out_ref[2] = x + offset * nx, y + offset * ny, th
-    out_ref[3], out_ref[4], out_ref[5] = vx, vy, om
-    out_ref[6] = (vx - ref_vel[w, 0]) / dt
-    out_ref[7] = (vy - ref_vel[w, 1]) / dt
-    out_ref[8] = (om - ref_vel[w, 2]) / dt
-    new_f[0], new_f[1], new_f[2], new_f[3] = s_f[0] + rate * dt, rate, offset + lat * dt, lat
+    out_ref[w, 0], out_ref[w, 1], out_ref[w, 2] = x + offset * nx, y + offset * ny, th
+    out_ref[w, 3], out_ref[w, 4], out_ref[w, 5] = vx, vy, om
+    out_ref[w, 6] = (vx - ref_vel[w, 0]) / dt
+    out_ref[w, 7] = (vy - ref_vel[w, 1]) / dt
+    out_ref[w, 8] = (om - ref_vel[w, 2]) / dt
+    new_f[w, 0], new_f[w, 1] = s_f[0] + rate * dt, rate
+    new_f[w, 2], new_f[w, 3] = offset + lat * dt, lat
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _any_valid(obj, n_obj):
     """Whether any of the first n_obj objects is valid (a loop: numba compiles no generator)."""
     for o in range(n_obj):  # noqa: SIM110
@@ -368,7 +376,7 @@ def _any_valid(obj, n_obj):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
               prm, flg, work, n_obj, n_tracks, mx, my):  # fmt: skip
     """What the trigger and a kept choice read, for world w: going straight on, the way back,
@@ -398,11 +406,12 @@ def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, 
     return ret_ok, triggered, threat, echoes
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
                 cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
                 work, ref_vel, new_f, out_ref, out_u):  # fmt: skip
-    """One world's tick; returns the new mode, choice, order, held time and hold flag."""
+    """One world's tick into row w of out_f, out_ref and out_u; returns the new mode, choice,
+    order, held time and hold flag."""
     obj, dirn, opt, feasible, memo = work[0], work[1], work[2], work[8], work[12]
     base = sample_at(ref, s_f[0])
     bx, by, th, bvx, bvy, _ = base
@@ -448,7 +457,7 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     mode, choice, _, _, hold = result
     _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rate, cand_lat,
              prm, ref_vel, new_f, out_ref)  # fmt: skip
-    out_u[0], out_u[1] = ux, uy
+    out_u[w, 0], out_u[w, 1] = ux, uy
     return result
 
 
@@ -506,7 +515,7 @@ def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, o
         m, ch, o, h, hold = _plan_world(
             w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity, cov,
             age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, work,
-            ref_vel, out_f[w], out_ref[w], out_u[w],
+            ref_vel, out_f, out_ref, out_u,
         )  # fmt: skip
         out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold
 

@@ -9,7 +9,10 @@ arrays the caller hands over (so that no array is boxed for Python on return, ab
 microsecond apiece); the new state's fields are then views of those blocks (columns below),
 which the next tick hands back as they are. The planner's ten constant arrays come in two
 blocks made once (:func:`constant_blocks`; each argument costs its dispatch every call), of
-which the kernel takes C-contiguous views of the types ``plan_batch`` is handed.
+which the kernel takes C-contiguous views of the types ``plan_batch`` is handed. Numba keys
+a kernel's disk cache on its own file only: a change to the code ``_plan_span`` runs (in
+``priority_kernels.py``, ``priority_rollouts.py`` or the reference sampler) leaves
+:func:`plan_packed`'s cache as it was until this file changes too.
 """
 
 from __future__ import annotations

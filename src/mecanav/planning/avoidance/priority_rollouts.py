@@ -6,7 +6,9 @@ Also the scalar helpers both modules use. The options reach these functions as p
 kernel's disk cache only when its own source file changes). The path reference is sampled once per distinct sample time
 of a world: options of one progress rate share their samples, and a sample time equal to the
 world's progress or to a clipped end of the reference (0 or the duration) reuses the sample
-already taken there (the same function of the same number, so the same bits).
+already taken there (the same function of the same number, so the same bits). Like the
+tick's per-world functions, these are compiled without reference counting (``_nrt=False``,
+see ``priority_kernels.py``), so they allocate nothing.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from numba import njit
 from mecanav.planning.reference_kernel import path_direction_at, sample_at
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _npmin(a: float, b: float) -> float:
     """np.minimum of two floats (NaN propagates)."""
     if a != a or b != b:
@@ -27,18 +29,18 @@ def _npmin(a: float, b: float) -> float:
     return a if a <= b else b
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _clip(x: float, lo: float, hi: float) -> float:
     """np.clip of a float."""
     return min(max(x, lo), hi)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _sign(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else x)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _known(memo, n_memo, tau):
     """Row of memo[:n_memo] taken at exactly the time tau (the same float, sign of zero
     included), or -1."""
@@ -49,7 +51,7 @@ def _known(memo, n_memo, tau):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _path_samples(ref, ts, progress, rate, end, tangent, out, memo, n_memo):
     """The path reference over the horizon at a progress rate: x, y and the frame's direction
     (ux, uy) at each sample time (clipped to [0, end], the reference's duration), into out
@@ -80,7 +82,7 @@ def _path_samples(ref, ts, progress, rate, end, tangent, out, memo, n_memo):
     return n_memo
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _rollout(path, ts, px, py, offset, lat, is_return, return_speed, out):
     """One option's positions over the horizon into out (M, 2): the path samples (M, 4) moved
     sideways by the option's offset, shifted to start at the robot (px, py)."""
@@ -94,7 +96,7 @@ def _rollout(path, ts, px, py, offset, lat, is_return, return_speed, out):
         out[m, 0], out[m, 1] = x - x0 + px, y - y0 + py
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _closest_exact(robot, ox, oy, ovx, ovy, ts):
     """Closest distance and its time between a rollout (M, 2) and a moving point, every
     segment's distance taken (the reference loop, also the one that meets a NaN first)."""
@@ -109,7 +111,7 @@ def _closest_exact(robot, ox, oy, ovx, ovy, ts):
     return best, (k + best_frac) * (ts[1] - ts[0])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _segment_gap(robot, ox, oy, ovx, ovy, ts, m):
     """Offset (x, y) from a moving point to a rollout (M, 2) where segment m passes it
     closest, and that point's fraction along the segment."""
@@ -122,7 +124,7 @@ def _segment_gap(robot, ox, oy, ovx, ovy, ts, m):
     return d0x + ddx * frac, d0y + ddy * frac, frac
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _closest_along(robot, ox, oy, ovx, ovy, ts, sq):
     """Closest distance and its time between a rollout (M, 2) and a moving point: the numbers
     of :func:`_closest_exact`, with the distance (a hypot) taken only on the segments whose
@@ -148,7 +150,7 @@ def _closest_along(robot, ox, oy, ovx, ovy, ts, sq):
     return best, (k + best_frac) * (ts[1] - ts[0])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _closest_straight(px, py, vx, vy, ox, oy, ovx, ovy, horizon):
     """Closest distance and its time, robot and point at constant velocity."""
     dpx, dpy = px - ox, py - oy
@@ -158,7 +160,7 @@ def _closest_straight(px, py, vx, vy, ox, oy, ovx, ovy, horizon):
     return math.hypot(dpx + dvx * t, dpy + dvy * t), t
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _same_option(v, robot, rates, opt, path, done):
     """The first option already done (done (V,)) whose motion equals option v's exactly (the
     same rollout (M, 2) along the path, or the same velocity), or -1. Its closest approaches
@@ -181,7 +183,7 @@ def _same_option(v, robot, rates, opt, path, done):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _predict(
     w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, speed, return_speed, end,
     horizon, tangent, path, closest, when, robot, paths, rates, memo, sq, need, done,
@@ -224,8 +226,10 @@ def _predict(
                     break
             if same < 0:
                 n_memo = _path_samples(ref, ts, s_f[0], rate, end, tangent, paths[v], memo, n_memo)
-            else:
-                paths[v] = paths[same]
+            else:  # (element by element: a slice assignment may allocate a copy)
+                for m in range(paths.shape[1]):
+                    for q in range(paths.shape[2]):
+                        paths[v, m, q] = paths[same, m, q]
             _rollout(paths[v], ts, px, py, s_f[2], lat, v == c, return_speed, robot[v])
         twin = _same_option(v, robot, rates, opt, path, done)
         done[v] = True
