@@ -52,7 +52,7 @@ def _cases(rng: np.random.Generator) -> list[tuple[np.ndarray, tuple[float, ...]
 
 
 def test_the_closest_approach_equals_the_reference_loop_bit_for_bit() -> None:
-    sq = np.zeros(len(TS))
+    sq = np.zeros((len(TS), 4))
     for robot, point in _cases(np.random.default_rng(3)):
         expected = r._closest_exact(robot, *point, TS)
         got = r._closest_along(robot, *point, TS, sq)

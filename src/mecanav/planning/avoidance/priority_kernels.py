@@ -479,7 +479,7 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
         np.zeros(n_obj),
         (np.zeros(n_tracks), np.zeros(n_tracks)),
         np.zeros((4, 5)),
-        np.zeros(n_samples),
+        np.zeros((n_samples, 4)),
         np.zeros(n_options, dtype=np.bool_),
         np.zeros(n_options, dtype=np.bool_),
     )

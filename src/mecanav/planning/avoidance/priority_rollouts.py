@@ -128,25 +128,34 @@ def _segment_gap(robot, ox, oy, ovx, ovy, ts, m):
 def _closest_along(robot, ox, oy, ovx, ovy, ts, sq):
     """Closest distance and its time between a rollout (M, 2) and a moving point: the numbers
     of :func:`_closest_exact`, with the distance (a hypot) taken only on the segments whose
-    squared distance (sq, M - 1 scratch) is within 1e-12 relative of the least. The others
-    are farther than that margin, far beyond the rounding of either number, so they could be
-    neither the first minimum nor tie with it. A NaN goes to the reference loop."""
+    squared distance is within 1e-12 relative of the least. The others are farther than that
+    margin, far beyond the rounding of either number, so they could be neither the first
+    minimum nor tie with it. A NaN goes to the reference loop. Each segment's offset and
+    fraction (the arithmetic of :func:`_segment_gap`, a segment's end offset being the next
+    one's start) are kept in sq (>= M - 1, 4) for the second pass."""
     n, low = len(ts) - 1, np.inf
+    d1x = robot[0, 0] - (ox + ovx * ts[0])
+    d1y = robot[0, 1] - (oy + ovy * ts[0])
     for m in range(n):
-        qx, qy, _ = _segment_gap(robot, ox, oy, ovx, ovy, ts, m)
+        d0x, d0y = d1x, d1y
+        d1x = robot[m + 1, 0] - (ox + ovx * ts[m + 1])
+        d1y = robot[m + 1, 1] - (oy + ovy * ts[m + 1])
+        ddx, ddy = d1x - d0x, d1y - d0y
+        dd2 = ddx * ddx + ddy * ddy
+        frac = _clip(-(d0x * ddx + d0y * ddy) / max(dd2, 1e-12), 0.0, 1.0)
+        qx, qy = d0x + ddx * frac, d0y + ddy * frac
         s = qx * qx + qy * qy
         if s != s:
             return _closest_exact(robot, ox, oy, ovx, ovy, ts)
-        sq[m] = s
+        sq[m, 0], sq[m, 1], sq[m, 2], sq[m, 3] = s, qx, qy, frac
         low = min(low, s)
     bound = low * (1.0 + 1e-12) + 1e-300
     k, best, best_frac, first = 0, np.inf, 0.0, True
     for m in range(n):
-        if sq[m] <= bound:
-            qx, qy, frac = _segment_gap(robot, ox, oy, ovx, ovy, ts, m)
-            dist = math.hypot(qx, qy)
+        if sq[m, 0] <= bound:
+            dist = math.hypot(sq[m, 1], sq[m, 2])
             if first or dist < best:
-                k, best, best_frac, first = m, dist, frac, False
+                k, best, best_frac, first = m, dist, sq[m, 3], False
     return best, (k + best_frac) * (ts[1] - ts[0])
 
 
@@ -194,7 +203,7 @@ def _predict(
     are made only if there is an object. An option's numbers depend on its own motion only, so
     any subset, in any order, gets the numbers the loop over every option gives it. memo[0]
     holds the path sample at the world's progress (time, x, y, ux, uy), the other rows keep
-    samples at the reference's ends; sq (>= M - 1) is the closest approaches' scratch. The
+    samples at the reference's ends; sq (>= M - 1, 4) is the closest approaches' scratch. The
     options: the cruise speed [m/s], the way back's lateral speed [m/s], the reference's
     duration and the horizon [s], the tangent heading and the path prediction (bool)."""
     c = len(cand_rate)
