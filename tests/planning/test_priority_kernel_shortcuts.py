@@ -1,6 +1,7 @@
 """The compiled priority planner's shortcuts give the plain loops' numbers bit for bit: the
-closest approach that takes a hypot only near the least squared distance, the path samples
-reused at equal times, and the batch spread over threads in spans."""
+closest approach that takes a hypot only near the least squared distance (and divides only
+where the segment's fraction is not clipped), the path samples reused at equal times, and the
+batch spread over threads in spans."""
 
 from __future__ import annotations
 
@@ -59,6 +60,22 @@ def test_the_closest_approach_equals_the_reference_loop_bit_for_bit() -> None:
         assert _same_bits(got, expected), (robot, point, got, expected)
     vee = _cases(np.random.default_rng(0))[-4][0]
     assert r._closest_along(vee, 0.0, 0.0, 0.0, 0.0, TS, sq) == (1.0, 0.25)  # the first tie
+
+
+def test_the_clipped_fraction_without_its_division_is_the_clipped_quotient() -> None:
+    rng = np.random.default_rng(11)
+    tiny, huge = 5e-324, 1.7976931348623157e308
+    nums = [0.0, -0.0, 1.0, -1.0, tiny, -tiny, 1e-300, -1e-300, 1e-310, -1e-310, huge, -huge,
+            np.inf, -np.inf, np.nan, 1e-12, -1e-12, 1.0 - 1e-16, 1.0 + 2e-16]  # fmt: skip
+    dens = [1e-12, 1.0, 1e300, huge, np.inf, np.nan, 2.5, 1e-12 * (1.0 + 2e-16)]
+    nums += list(rng.normal(size=400) * 10.0 ** rng.integers(-320, 300, size=400))
+    dens += list(np.abs(rng.normal(size=40)) * 10.0 ** rng.integers(-12, 300, size=40))
+    for den in dens:
+        for num in [*nums, den, -den, np.nextafter(den, 0.0), -den * 1e-300]:
+            with np.errstate(all="ignore"):
+                expected = r._clip(np.float64(num) / np.float64(den), 0.0, 1.0)
+            assert _same_bits(r._fraction(num, den), expected), (num, den)
+    assert r._fraction(2.0, 1.0) == 1.0 and r._fraction(-2.0, 1.0) == 0.0
 
 
 @pytest.mark.parametrize("heading", ["tangent", "fixed"])

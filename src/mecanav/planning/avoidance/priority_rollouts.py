@@ -57,7 +57,10 @@ def _path_samples(ref, ts, progress, rate, end, tangent, out, memo, n_memo):
     (ux, uy) at each sample time (clipped to [0, end], the reference's duration), into out
     (M, 4). A time already in memo[:n_memo] (rows of
     time, x, y, ux, uy) is copied from there; a sample at a clipped end (0 or the duration)
-    is added to it. Returns the new count of memo rows."""
+    is added to it. With the tangent heading, a sample whose heading equals the previous
+    one's (the same float, sign of zero included) takes its direction again, as for a path of
+    one heading. Returns the new count of memo rows."""
+    last_th, last_ux, last_uy = np.nan, 0.0, 0.0
     for m in range(len(ts)):
         tau = _clip(progress + rate * ts[m], 0.0, end)
         i = _known(memo, n_memo, tau)
@@ -71,7 +74,11 @@ def _path_samples(ref, ts, progress, rate, end, tangent, out, memo, n_memo):
             continue
         x, y, th, vx, vy, _ = sample_at(ref, tau)
         if tangent:
-            ux, uy = math.cos(th), math.sin(th)
+            if th == last_th and math.copysign(1.0, th) == math.copysign(1.0, last_th):
+                ux, uy = last_ux, last_uy
+            else:
+                ux, uy = math.cos(th), math.sin(th)
+                last_th, last_ux, last_uy = th, ux, uy
         else:
             ux, uy = path_direction_at(vx, vy, th)
         out[m, 0], out[m, 1], out[m, 2], out[m, 3] = x, y, ux, uy
@@ -125,6 +132,21 @@ def _segment_gap(robot, ox, oy, ovx, ovy, ts, m):
 
 
 @njit(cache=True, _nrt=False)
+def _fraction(num: float, den: float) -> float:
+    """np.clip(num / den, 0, 1) for den > 0, without the division where the quotient is
+    clipped: for a finite den, num >= den gives a quotient of at least 1 (the division rounds
+    monotonically), and num below -den * 1e-300 one below -1e-300 (no zero of either sign),
+    so the clip gives 1.0 and 0.0 exactly as it does for the quotient. NaN, an infinite den
+    (inf / inf is NaN) and the rest divide."""
+    if den <= 1.7976931348623157e308:
+        if num >= den:
+            return 1.0
+        if num < 0.0 and -num >= den * 1e-300:
+            return 0.0
+    return _clip(num / den, 0.0, 1.0)
+
+
+@njit(cache=True, _nrt=False)
 def _closest_along(robot, ox, oy, ovx, ovy, ts, sq):
     """Closest distance and its time between a rollout (M, 2) and a moving point: the numbers
     of :func:`_closest_exact`, with the distance (a hypot) taken only on the segments whose
@@ -142,7 +164,7 @@ def _closest_along(robot, ox, oy, ovx, ovy, ts, sq):
         d1y = robot[m + 1, 1] - (oy + ovy * ts[m + 1])
         ddx, ddy = d1x - d0x, d1y - d0y
         dd2 = ddx * ddx + ddy * ddy
-        frac = _clip(-(d0x * ddx + d0y * ddy) / max(dd2, 1e-12), 0.0, 1.0)
+        frac = _fraction(-(d0x * ddx + d0y * ddy), max(dd2, 1e-12))
         qx, qy = d0x + ddx * frac, d0y + ddy * frac
         s = qx * qx + qy * qy
         if s != s:
