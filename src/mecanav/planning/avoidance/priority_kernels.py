@@ -16,6 +16,9 @@ they allocate nothing, and with it every call between them counted each array ar
 scratch tuple's too) up and down again, atomic operations that took about 40 % of the
 kernel's time at N = 1024. Only the functions that allocate (the scratch, the results, the
 loops over worlds) keep it; a world's rows are written through its index, not row views.
+Three functions with long argument lists called several times a world (``_option_ok``,
+``_candidate``, ``_evaluate``) are inlined where they are called (numba's ``inline="always"``),
+which saves passing their arrays (about a tenth of the kernel's time).
 """
 
 from __future__ import annotations
@@ -166,7 +169,7 @@ def _now(w, pose, obj, n_obj, now):
             now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
                cand_lat, prm, flg, feasible, score, now, check_echoes):  # fmt: skip
     """Whether option v keeps clear: for a candidate v < C also its feasibility and score into
@@ -266,7 +269,7 @@ def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_trac
     return order
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, prm, flg,
                work, n_obj, n_tracks, echoes):  # fmt: skip
     """Candidate v's closest approaches (unless done already), feasibility and score."""
@@ -376,7 +379,7 @@ def _any_valid(obj, n_obj):
     return False
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
               prm, flg, work, n_obj, n_tracks, mx, my):  # fmt: skip
     """What the trigger and a kept choice read, for world w: going straight on, the way back,
