@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -77,13 +78,21 @@ def _install_recording() -> None:
     run_cls._consistency = True
 
 
-def episode_recordings(family: str, seed: int, runs: int, method: str, overrides: dict) -> list:
-    """The recordings (one world each) of episodes 0..runs-1 of ``family`` at bench ``seed``."""
+def episode_batch(
+    family: str,
+    seed: int,
+    indices: Sequence[int],
+    method: str,
+    overrides: dict,
+    perception: str = "kalman",
+) -> tuple:
+    """The batch (one world per episode of ``indices`` of ``family`` at bench ``seed``, with
+    the tracker ``perception``) and the recording run's simulation settings."""
     config = resolve(
         families=[family],
         methods=[method],
-        perceptions=["kalman"],
-        runs=runs,
+        perceptions=[perception],
+        runs=max(indices) + 1,
         seed=seed,
         overrides=overrides,
     )
@@ -91,12 +100,17 @@ def episode_recordings(family: str, seed: int, runs: int, method: str, overrides
     fam = make_family(family, setup.options)
     method = config.methods[0]
     scenarios = []
-    for i in range(runs):
-        s = with_methods(fam.episode(seed, i).scenario, method, "kalman")
+    for i in indices:
+        s = with_methods(fam.episode(seed, i).scenario, method, perception)
         s = apply_overrides(s, method_overrides(config.overrides, method))
         scenarios.append(s)
-    sim = dataclasses.replace(scenarios[0].simulation, record=True)
-    rec = simulator.run(build_batch(scenarios), sim, channels=CHANNELS)
+    return build_batch(scenarios), dataclasses.replace(scenarios[0].simulation, record=True)
+
+
+def episode_recordings(family: str, seed: int, runs: int, method: str, overrides: dict) -> list:
+    """The recordings (one world each) of episodes 0..runs-1 of ``family`` at bench ``seed``."""
+    batch, sim = episode_batch(family, seed, range(runs), method, overrides)
+    rec = simulator.run(batch, sim, channels=CHANNELS)
     return [rec.world(j) for j in range(rec.n_worlds)]
 
 

@@ -18,6 +18,7 @@ SCAN_TRIGGERS = ("always", "stale", "off")
 STALL_SIDES = ("alternate", "cluster")
 REVERSE_FRAMES = ("robot", "world")
 UNCERTAIN_TRACKS = ("all", "moving", "split")
+ERROR_TRACKS = ("all", "moving")
 
 
 @dataclass(frozen=True)
@@ -253,6 +254,20 @@ class ActiveOptions(PredictiveOptions):
     is at least this many of its velocity's RMS standard deviations (and ``static_speed_m_s``)
     [-]."""
 
+    track_error_m: float = bounded(0.0, "[0, 10]", "m")
+    """Each moving Kalman track's disc grows by this much, plus ``track_error_rate_m_s`` per
+    second since its latest echo, up to ``track_error_max_m``: an error floor measured on the
+    tracks (about 0.1 m off where their covariance says 0.02 m, and farther the longer they
+    coast), not drawn from the covariance (planning/avoidance/priority_active_error.py) [m]
+    (0, the default, with a rate of 0: no such margin; docs/methods/priority_active.md)."""
+    track_error_rate_m_s: float = bounded(0.0, "[0, 10]", "m/s")
+    """How fast a moving track's margin grows with the time since its latest echo [m/s]."""
+    track_error_max_m: float = bounded(0.3, "[0, 10]", "m")
+    """Largest margin the error floor adds to a track's disc [m]."""
+    track_error_tracks: str = "moving"
+    """The tracks the error floor widens: "moving", those the planner predicts moving (speed
+    at least ``static_speed_m_s``); "all", every Kalman track."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.track_radius not in TRACK_RADII:
@@ -273,6 +288,11 @@ class ActiveOptions(PredictiveOptions):
             raise ValueError(
                 f"uncertainty_tracks: must be one of {', '.join(UNCERTAIN_TRACKS)} "
                 f"(got {self.uncertainty_tracks!r})"
+            )
+        if self.track_error_tracks not in ERROR_TRACKS:
+            raise ValueError(
+                f"track_error_tracks: must be one of {', '.join(ERROR_TRACKS)} "
+                f"(got {self.track_error_tracks!r})"
             )
         if self.stall_sides not in STALL_SIDES:
             raise ValueError(

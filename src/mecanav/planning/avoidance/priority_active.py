@@ -137,6 +137,8 @@ class ActivePlanner:
 
     def plan(self, state: ActiveState, inp: PlannerInput) -> tuple[ActiveState, PlannerOutput]:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
+        if hasattr(self.inner, "at"):  # (the error floor's margins are taken at this tick)
+            self.inner.at(inp.t_s)
         record = self._see(state.record, inp)
         memory, seen = self._remember(state.memory, inp)
         give_way, closing = self._give_way(state, self._not_standing(inp, memory))
