@@ -38,6 +38,12 @@ def test_error_floor_grows_with_the_time_since_the_echo_up_to_its_cap() -> None:
     assert error_floor(_table(0.05, 1.5, t), t, 0.05, 0.1, 0.3, 0.1)[0, 0] == 0.0
     got = error_floor(_table(0.05, 1.5, t), np.array([t]), 0.05, 0.1, 0.3, None)
     assert got[0, 0] == pytest.approx(0.2)
+    # moving_k 2: 0.2 m/s against a velocity's RMS σ of 0.15 m/s is not surely moving
+    loose = np.diag([1e-4, 1e-4, 0.0225, 0.0225])[None, None]
+    assert error_floor(_table(0.2, 1.5, t, loose), t, 0.05, 0.1, 0.3, 0.1, 2.0)[0, 0] == 0.0
+    assert error_floor(_table(0.2, 1.5, t, loose), t, 0.05, 0.1, 0.3, 0.1, 1.0)[
+        0, 0
+    ] == pytest.approx(0.2)
     # no covariance (the oracle's tracks, the remembered discs): no margin
     nan = np.full((1, 1, 4, 4), np.nan)
     assert error_floor(_table(0.2, 1.5, t, nan), t, 0.05, 0.1, 0.3, None)[0, 0] == 0.0
@@ -117,6 +123,8 @@ def test_compiled_and_numpy_ticks_agree_with_the_error_floor() -> None:
         ("track_error_rate_m_s", 10.5),
         ("track_error_max_m", -0.01),
         ("track_error_max_m", 10.5),
+        ("track_error_moving_k", -1.0),
+        ("track_error_moving_k", 101.0),
     ],
 )
 def test_error_floor_options_out_of_range_are_refused(field: str, bad: float) -> None:
@@ -128,6 +136,7 @@ def test_error_floor_options_defaults_and_bounds() -> None:
     default = ActiveOptions()  # off by default
     assert (default.track_error_m, default.track_error_rate_m_s) == (0.0, 0.0)
     assert (default.track_error_max_m, default.track_error_tracks) == (0.3, "moving")
+    assert default.track_error_moving_k == 0.0
     o = ActiveOptions(track_error_m=10.0, track_error_rate_m_s=10.0, track_error_max_m=0.0)
     assert o.track_error_m == 10.0 and o.track_error_max_m == 0.0
     with pytest.raises(ValueError, match="track_error_tracks"):

@@ -266,7 +266,12 @@ class ActiveOptions(PredictiveOptions):
     """Largest margin the error floor adds to a track's disc [m]."""
     track_error_tracks: str = "moving"
     """The tracks the error floor widens: "moving", those the planner predicts moving (speed
-    at least ``static_speed_m_s``); "all", every Kalman track."""
+    at least ``static_speed_m_s`` and ``track_error_moving_k`` times its velocity's RMS
+    standard deviation); "all", every Kalman track."""
+    track_error_moving_k: float = bounded(0.0, "[0, 100]")
+    """A track counts as moving for the error floor when its speed is at least this many of
+    its velocity's RMS standard deviations (and ``static_speed_m_s``) [-] (a standing disc's
+    track with a false speed has a loose velocity)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -5,7 +5,8 @@ the covariance says 0.02 m while they take echoes (successive echoes of one disc
 independent errors), and 0.18–0.27 m after 0.5–2 s without one (docs/perception.md, "how wrong
 the tracks are"). A margin drawn from the covariance (:mod:`priority_active_margin`) inherits
 its over-confidence. With ``track_error_m`` or ``track_error_rate_m_s`` > 0 each Kalman track
-the planner predicts moving (speed at least ``static_speed_m_s``; every one with
+the planner predicts moving (speed at least ``static_speed_m_s`` and ``track_error_moving_k``
+times its velocity's RMS standard deviation; every one with
 ``track_error_tracks = "all"``) grows instead by
 
     min(track_error_max_m, track_error_m + track_error_rate_m_s · (t − last_seen_s))
@@ -23,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from mecanav.planning.avoidance import geometry as geo
 from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
 from mecanav.planning.avoidance.priority import PriorityState
 from mecanav.planning.avoidance.priority_active_margin import MarginPlanner
@@ -37,6 +39,7 @@ def error_floor(
     rate_m_s: float,
     max_m: float,
     static_speed_m_s: float | None,
+    moving_k: float = 0.0,
 ) -> np.ndarray:
     """(N, T) extra radius [m] of each track: ``base_m`` + ``rate_m_s`` times its time since
     its latest echo, up to ``max_m``.
@@ -48,6 +51,8 @@ def error_floor(
         rate_m_s: growth per second without an echo [m/s].
         max_m: the largest margin [m].
         static_speed_m_s: tracks slower than this get none (None: every track).
+        moving_k: ... and those slower than this many of their velocity's RMS standard
+            deviations [-].
 
     Returns:
         (N, T) extra radius [m], 0 where the track has no covariance or stands.
@@ -57,7 +62,8 @@ def error_floor(
     kalman = np.isfinite(tracks.covariance[..., 0, 0])
     if static_speed_m_s is not None:
         speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
-        kalman &= speed >= static_speed_m_s
+        sure = moving_k * geo.velocity_std(tracks.covariance)
+        kalman &= speed >= np.maximum(static_speed_m_s, sure)
     return np.where(kalman, margin, 0.0)
 
 
@@ -98,6 +104,6 @@ class ErrorFloorPlanner(MarginPlanner):
         moving = o.static_speed_m_s if o.track_error_tracks == "moving" else None
         floor = error_floor(
             tracks, self.now_s, o.track_error_m, o.track_error_rate_m_s, o.track_error_max_m,
-            moving,
+            moving, o.track_error_moving_k,
         )  # fmt: skip
         return base + floor
