@@ -14,6 +14,8 @@ from mecanav.planning.avoidance.priority import PriorityPlanner
 from mecanav.planning.avoidance.priority_active_error import ErrorFloorPlanner, error_floor
 from mecanav.planning.avoidance.priority_active_margin import MarginPlanner
 
+OFF = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
+"""The error floor (on by default) off."""
 SURE = np.diag([1e-4, 1e-4, 1e-4, 1e-4])[None, None]
 """(1, 1, 4, 4) a covariance that says the track is known to 1 cm and 1 cm/s."""
 
@@ -50,9 +52,12 @@ def test_error_floor_grows_with_the_time_since_the_echo_up_to_its_cap() -> None:
 
 
 def test_the_error_floor_planner_is_used_only_when_asked_for() -> None:
-    off = straight_planner("priority_active")
-    on = straight_planner("priority_active", track_error_rate_m_s=0.1)
-    both = straight_planner("priority_active", track_error_m=0.1, uncertainty_sigma=2.0)
+    off = straight_planner("priority_active", **OFF)
+    on = straight_planner("priority_active", track_error_m=0.0, track_error_moving_k=0.0)
+    both = straight_planner(
+        "priority_active", track_error_rate_m_s=0.0, track_error_moving_k=0.0,
+        uncertainty_sigma=2.0,
+    )  # fmt: skip
     assert type(off.inner) is PriorityPlanner
     assert isinstance(on.inner, ErrorFloorPlanner)
     assert all(isinstance(p, ErrorFloorPlanner) for p in on.detours.planners.values())
@@ -80,13 +85,13 @@ def _decide(speed: float, since_s: float, kernel: str, **options: object) -> tup
 
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
 def test_a_track_without_an_echo_for_long_moves_the_robot_aside(kernel: str) -> None:
-    rate = {"track_error_rate_m_s": 0.1}
-    v_off, c_off = _decide(-0.15, 2.0, kernel)
+    rate = {"track_error_m": 0.0, "track_error_rate_m_s": 0.1, "track_error_moving_k": 0.0}
+    v_off, c_off = _decide(-0.15, 2.0, kernel, **OFF)
     v_fresh, c_fresh = _decide(-0.15, 0.0, kernel, **rate)
     v_stale, c_stale = _decide(-0.15, 2.0, kernel, **rate)
     v_stand, c_stand = _decide(0.0, 2.0, kernel, **rate)
     v_all, c_all = _decide(0.0, 2.0, kernel, track_error_tracks="all", **rate)
-    v_base, c_base = _decide(-0.15, 0.0, kernel, track_error_m=0.2)
+    v_base, c_base = _decide(-0.15, 0.0, kernel, **{**rate, "track_error_m": 0.2})
     # off, or an echo this tick with no base margin: straight on
     assert v_off[1] == 0.0 and c_fresh == c_off and v_fresh[1] == 0.0
     # 2 s without an echo: 0.2 m of margin, the disc reaches the path's band, the robot moves
@@ -133,10 +138,10 @@ def test_error_floor_options_out_of_range_are_refused(field: str, bad: float) ->
 
 
 def test_error_floor_options_defaults_and_bounds() -> None:
-    default = ActiveOptions()  # off by default
-    assert (default.track_error_m, default.track_error_rate_m_s) == (0.0, 0.0)
+    default = ActiveOptions()  # on by default: 0.1 m + 0.1 m/s on surely moving tracks
+    assert (default.track_error_m, default.track_error_rate_m_s) == (0.1, 0.1)
     assert (default.track_error_max_m, default.track_error_tracks) == (0.3, "moving")
-    assert default.track_error_moving_k == 0.0
+    assert default.track_error_moving_k == 3.0
     o = ActiveOptions(track_error_m=10.0, track_error_rate_m_s=10.0, track_error_max_m=0.0)
     assert o.track_error_m == 10.0 and o.track_error_max_m == 0.0
     with pytest.raises(ValueError, match="track_error_tracks"):

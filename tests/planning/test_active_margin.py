@@ -15,6 +15,8 @@ from mecanav.planning.avoidance.priority import PriorityPlanner
 from mecanav.planning.avoidance.priority_active_margin import MarginPlanner, uncertainty_radius
 
 TOL = 1e-9
+NO_FLOOR = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
+"""The error floor for moving tracks (on by default) off: the covariance margin alone."""
 
 
 def _cov(pos_var: tuple[float, float, float], vel_var: float = 0.0) -> np.ndarray:
@@ -44,7 +46,7 @@ def test_uncertainty_radius_sigma_horizon_floor_and_cap() -> None:
 
 
 def test_the_margin_planner_is_used_only_with_a_sigma() -> None:
-    off = straight_planner("priority_active")  # off by default
+    off = straight_planner("priority_active", **NO_FLOOR)  # off by default
     on = straight_planner("priority_active", uncertainty_sigma=2.0)
     assert type(off.inner) is PriorityPlanner
     assert isinstance(on.inner, MarginPlanner)
@@ -54,7 +56,7 @@ def test_the_margin_planner_is_used_only_with_a_sigma() -> None:
 def _decide(cov: np.ndarray, kernel: str, **options: object) -> tuple[np.ndarray, int]:
     """Reference velocity and choice after 3 ticks beside one static track 0.55 m off the path
     (robot 0.25 + assumed 0.15 + clearance 0.1 = 0.5 m: just clear) with covariance cov."""
-    planner = straight_planner("priority_active", kernel=kernel, **options)
+    planner = straight_planner("priority_active", kernel=kernel, **NO_FLOOR, **options)
     inp = one_track_input(planner.inner, (3.9, 0.55), 2.0)
     inp = dataclasses.replace(inp, tracks=dataclasses.replace(inp.tracks, covariance=cov))
     state = planner.init(1)
@@ -99,7 +101,7 @@ def test_split_margin_of_moving_and_standing_tracks() -> None:
     (0.15 m/s < 4 σ_v) σ_p alone."""
     planner = straight_planner(
         "priority_active", uncertainty_sigma=2.0, uncertainty_tracks="split",
-        uncertainty_moving_k=4.0,
+        uncertainty_moving_k=4.0, **NO_FLOOR,
     )  # fmt: skip
     inp = one_track_input(planner.inner, (3.9, 0.55), 2.0)
     tracks = inp.tracks
@@ -119,7 +121,7 @@ def test_compiled_and_numpy_ticks_agree_with_the_margin(tracks: str) -> None:
     stays the same object, the kernel equals the reference (no stale cached margin)."""
     rng = np.random.default_rng(3)
     opts = {"uncertainty_sigma": 1.5, "uncertainty_horizon_s": 1.0, "uncertainty_max_m": 0.4,
-            "uncertainty_tracks": tracks}  # fmt: skip
+            "uncertainty_tracks": tracks, **NO_FLOOR}  # fmt: skip
     radius: list[np.ndarray] = []  # one read-only column for every tick (made at the first)
 
     def modify(inp: PlannerInput) -> PlannerInput:

@@ -1,16 +1,18 @@
-"""``priority_active``'s uncertainty margin on ``multi`` episodes (obstacles no faster than the
-robot, kalman) that made contact without it."""
+"""``priority_active``'s uncertainty margin and error floor on ``multi`` episodes (obstacles no
+faster than the robot, kalman) that made contact without them."""
 
 from __future__ import annotations
 
 import numpy as np
 from test_active_clutter import _clearance, _episodes
 
-NO_MARGIN = {"uncertainty_sigma": 0.0}
-"""``priority_active`` without its uncertainty margin."""
+NO_FLOOR = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
+"""``priority_active`` without its error floor for moving tracks (on by default)."""
+NO_MARGIN = {"uncertainty_sigma": 0.0, **NO_FLOOR}
+"""``priority_active`` without its uncertainty margin (and without the error floor)."""
 MARGIN = {
     "uncertainty_sigma": 2.0, "uncertainty_horizon_s": 1.0, "uncertainty_tracks": "split",
-    "uncertainty_moving_k": 4.0,
+    "uncertainty_moving_k": 4.0, **NO_FLOOR,
 }  # fmt: skip
 """The margin measured on the tuning seeds (docs/methods/priority_active.md): moving tracks by
 σ_p + 1 s · σ_v, the others by σ_p, twice."""
@@ -33,3 +35,16 @@ def test_multi_cases_with_contact_pass_clear_with_the_margin() -> None:
     assert rec_on.reached_goal.all()
     assert (on >= 0.10).all()  # 0.109, 0.240 and 0.216 m measured
     assert np.all(on > off + 0.3)
+
+
+def test_multi_cases_with_contact_pass_clear_with_the_error_floor() -> None:
+    # seed 100 episodes 31 and 34 (above): the error floor's defaults (0.1 m on a surely moving
+    # track, plus 0.1 m per second without an echo) take both from contact to clear
+    cases = [(100, 31), (100, 34)]
+    rec_off, scenarios = _multi(cases, NO_FLOOR)
+    off = _clearance(rec_off, scenarios)
+    assert (off < 0.0).all()
+    rec_on, scenarios = _multi(cases, {})
+    on = _clearance(rec_on, scenarios)
+    assert rec_on.reached_goal.all()
+    assert (on >= 0.10).all()  # 0.174 and 0.108 m measured

@@ -254,13 +254,16 @@ class ActiveOptions(PredictiveOptions):
     is at least this many of its velocity's RMS standard deviations (and ``static_speed_m_s``)
     [-]."""
 
-    track_error_m: float = bounded(0.0, "[0, 10]", "m")
+    track_error_m: float = bounded(0.1, "[0, 10]", "m")
     """Each moving Kalman track's disc grows by this much, plus ``track_error_rate_m_s`` per
     second since its latest echo, up to ``track_error_max_m``: an error floor measured on the
     tracks (about 0.1 m off where their covariance says 0.02 m, and farther the longer they
     coast), not drawn from the covariance (planning/avoidance/priority_active_error.py) [m]
-    (0, the default, with a rate of 0: no such margin; docs/methods/priority_active.md)."""
-    track_error_rate_m_s: float = bounded(0.0, "[0, 10]", "m/s")
+    (0 with a rate of 0: no such margin. 0.1 m, 0.1 m/s and ``track_error_moving_k`` 3 took
+    the runs with contact of obstacles no faster than the robot on tuning seeds 100 and 200
+    from 89 to 60 in 1600 and kept the paper's examples within their figures:
+    docs/methods/priority_active.md)."""
+    track_error_rate_m_s: float = bounded(0.1, "[0, 10]", "m/s")
     """How fast a moving track's margin grows with the time since its latest echo [m/s]."""
     track_error_max_m: float = bounded(0.3, "[0, 10]", "m")
     """Largest margin the error floor adds to a track's disc [m]."""
@@ -268,7 +271,7 @@ class ActiveOptions(PredictiveOptions):
     """The tracks the error floor widens: "moving", those the planner predicts moving (speed
     at least ``static_speed_m_s`` and ``track_error_moving_k`` times its velocity's RMS
     standard deviation); "all", every Kalman track."""
-    track_error_moving_k: float = bounded(0.0, "[0, 100]")
+    track_error_moving_k: float = bounded(3.0, "[0, 100]")
     """A track counts as moving for the error floor when its speed is at least this many of
     its velocity's RMS standard deviations (and ``static_speed_m_s``) [-] (a standing disc's
     track with a false speed has a loose velocity)."""
