@@ -13,7 +13,9 @@ than what it has seen allows. Each tick it
    and the mode (with ``reverse_range_m`` > 0, off by default, the moving tracks near the
    robot that move away from it predicted standing and grown, as they may turn round:
    :mod:`priority_active_reverse`; with ``uncertainty_sigma`` > 0, off by default, every track's disc grown
-   by its covariance: :mod:`priority_active_margin`), and in the
+   by its covariance: :mod:`priority_active_margin`; with ``track_error_m`` or
+   ``track_error_rate_m_s`` > 0, on by default, every surely moving track's disc grown by an
+   error floor and its time without an echo: :mod:`priority_active_error`), and in the
    worlds giving way to a track that overtakes from behind (:mod:`behind`) from a state set
    to avoiding sideways, away from the track's line; with
    ``side_hold_m``, a world out on the side it passes a standing track on keeps that side
