@@ -172,11 +172,14 @@ def test_default_is_unchanged_by_the_option_fields() -> None:
 
 def _episode_clearance(family: str, seed: int, index: int, perception: dict) -> float:
     """Least edge-to-edge clearance [m] of a benchmark episode (the standard suite's family
-    options, ``priority_active`` with the kalman tracker and the ``perception`` overrides)."""
+    options, ``priority_active`` with the kalman tracker and the ``perception`` overrides;
+    the planner's error floor for moving tracks off, as when these episodes were read)."""
     from mecanav.bench.config import resolve
     from mecanav.bench.episodes import BatchSpec, run_batch
 
-    overrides = {"perception": perception} if perception else {}
+    overrides = {"avoidance": {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}}
+    if perception:
+        overrides["perception"] = perception
     config = resolve(
         families=[family], methods=["priority_active"], perceptions=["kalman"], runs=1,
         seed=seed, overrides=overrides,

@@ -44,7 +44,9 @@ def test_kalman_cases_that_timed_out_at_the_end_reach_the_goal() -> None:
     # seed 200 episode 103 and seed 300 episode 81 (kalman): both timed out returning with the
     # way back held at the path's end (offsets -1.57 and 3.17 m)
     cases = [(200, 103), (300, 81)]
-    rec, scenarios = _clutter(cases, {"goal_approach": True}, "kalman")
+    # (the error floor for moving tracks off, as when these cases were read)
+    no_floor = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
+    rec, scenarios = _clutter(cases, {"goal_approach": True, **no_floor}, "kalman")
     assert rec.reached_goal.all()
     assert (_clearance(rec, scenarios) > 0.0).all()
     modes = rec.channels["mode"]

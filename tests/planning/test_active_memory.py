@@ -88,11 +88,14 @@ def test_clutter_contacts_with_lost_tracks_are_gone() -> None:
     # went (9: expired unseen at 22.6 s, the contact at 24.0 s) or drifted off with a false
     # speed (146: 0.31 m off at 0.2 m/s) while the robot avoided into them; remembered
     # where they stood, both are passed with the planner's clearance
+    # (the error floor for moving tracks off, as when these cases were read: with it both
+    # pass without the memory too, 0.122 m measured for each)
     cases = [(300, 9), (300, 146)]
-    rec, scenarios = _clutter(cases, {})
+    no_floor = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
+    rec, scenarios = _clutter(cases, no_floor)
     assert rec.reached_goal.all()
     assert (_clearance(rec, scenarios) >= 0.10).all()
-    rec_off, scenarios_off = _clutter(cases, {"lost_hold_s": 0.0})
+    rec_off, scenarios_off = _clutter(cases, {"lost_hold_s": 0.0, **no_floor})
     assert (_clearance(rec_off, scenarios_off) < 0.0).all()
 
 

@@ -102,12 +102,14 @@ def test_patrol_episode_turning_round_beside_the_robot(reverse_range_m: float | 
     velocity). Without the memory of standing tracks (``lost_hold_s`` 0): with it the default
     passes this episode too (0.135 m measured)."""
     assert ActiveOptions().reverse_range_m == 0.0
-    summary = _patrol_summary(reverse_range_m, {"lost_hold_s": 0.0})
+    # (the error floor for moving tracks, on by default, off: it passes this episode too)
+    no_floor = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
+    summary = _patrol_summary(reverse_range_m, {"lost_hold_s": 0.0, **no_floor})
     assert summary["reached_goal"]
     if reverse_range_m is None:  # the default: tracks predicted at their velocity, contact
         assert summary["collisions"] >= 1
         assert summary["min_clearance_m"] < 0.0
-        with_memory = _patrol_summary(None)
+        with_memory = _patrol_summary(None, no_floor)
         assert with_memory["collisions"] == 0 and with_memory["min_clearance_m"] >= 0.10
     else:
         assert summary["collisions"] == 0
