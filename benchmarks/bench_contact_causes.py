@@ -86,6 +86,18 @@ def sector(bearing_deg: float) -> str:
     return "cone" if min(b, abs(b - 45.0), abs(b - 90.0)) <= 7.5 else "gap"
 
 
+def _errors(e: np.ndarray, ev: np.ndarray, P: np.ndarray) -> dict:
+    """Mean position error [m], velocity error [m/s] and position NEES of matched ticks with
+    position errors ``e`` (M, 2), velocity errors ``ev`` (M, 2) and covariances ``P`` (M, 2, 2)."""
+    with np.errstate(all="ignore"):
+        nees = np.einsum("ni,nij,nj->n", e, np.linalg.pinv(P), e)
+    return {
+        "err": float(np.mean(np.linalg.norm(e, axis=1))),
+        "verr": float(np.mean(np.linalg.norm(ev, axis=1))),
+        "nees": float(np.nanmean(nees)),
+    }
+
+
 def classify(rec, sensor, args) -> dict | None:
     """The cause of one recording's closest pass, or None if it stays ``args.close_m`` clear."""
     c = rec.channels
@@ -152,25 +164,23 @@ def classify(rec, sensor, args) -> dict | None:
         out["since"] = float(t[k] - t[last[-1]]) if ended else float(since[k, s])
         return out
     m = np.nonzero(dn[w2] <= args.match_m)[0] + w2.start
-    e = tpos[m, slot[m]] - obs[m, j]
-    err = np.linalg.norm(e, axis=1)
-    verr = np.linalg.norm(tvel[m, slot[m]] - vel_true[m, j], axis=1)
-    P = cov[m, slot[m], :2, :2]
-    with np.errstate(all="ignore"):
-        nees = np.einsum("ni,nij,nj->n", e, np.linalg.pinv(P), e)
-    out |= {
-        "err": float(np.mean(err)),
-        "verr": float(np.mean(verr)),
-        "nees": float(np.nanmean(nees)),
-    }
+    out |= _errors(tpos[m, slot[m]] - obs[m, j], tvel[m, slot[m]] - vel_true[m, j],
+                   cov[m, slot[m], :2, :2])  # fmt: skip
     if out["err"] > args.err_m or out["verr"] > args.verr_m_s:
         out["cause"] = "wrong"
         out["sub"] = "position" if out["err"] > args.err_m else "velocity"
         return out
-    modes = Counter(int(x) for x in c["mode"][w2, 0])
-    out["modes"] = {MODES[i]: n / sum(modes.values()) for i, n in modes.items()}
-    out["faster"] = obs_speed > robot_speed
-    out["behind"] = abs(float(bearing_travel[w2.start])) > 90.0
+    return _planner(out, c["mode"][w2, 0], float(bearing_travel[w2.start]))
+
+
+def _planner(out: dict, modes: np.ndarray, bearing_travel_deg: float) -> dict:
+    """``out`` read as cause (d): the share of the window's ticks in each mode ``modes``, the
+    obstacle faster than the robot, from behind (``bearing_travel_deg`` [deg] from the robot's
+    direction of travel at the window's start beyond 90°), the robot standing at the onset."""
+    count = Counter(int(x) for x in modes)
+    out["modes"] = {MODES[i]: n / sum(count.values()) for i, n in count.items()}
+    out["faster"] = out["obs_speed"] > out["robot_speed"]
+    out["behind"] = abs(bearing_travel_deg) > 90.0
     out["cause"] = "planner"
     out["sub"] = ("from behind" if out["behind"] else "ahead") + (
         ", robot standing" if out["speed_at_onset"] < 0.03 else ""
