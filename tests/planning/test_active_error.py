@@ -11,7 +11,11 @@ from priority_helpers import assert_active_ticks_agree, one_track_input, straigh
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import PlannerInput
 from mecanav.planning.avoidance.priority import PriorityPlanner
-from mecanav.planning.avoidance.priority_active_error import ErrorFloorPlanner, error_floor
+from mecanav.planning.avoidance.priority_active_error import (
+    ErrorFloorPlanner,
+    error_floor,
+    moving_run,
+)
 from mecanav.planning.avoidance.priority_active_margin import MarginPlanner
 
 OFF = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
@@ -44,6 +48,14 @@ def test_error_floor_grows_with_the_time_since_the_echo_up_to_its_cap() -> None:
     loose = np.diag([1e-4, 1e-4, 0.0225, 0.0225])[None, None]
     assert error_floor(_table(0.2, 1.5, t, loose), t, 0.05, 0.1, 0.3, 0.1, 2.0)[0, 0] == 0.0
     assert error_floor(_table(0.2, 1.5, t, loose), t, 0.05, 0.1, 0.3, 0.1, 1.0)[
+        0, 0
+    ] == pytest.approx(0.2)
+    # faster than max_speed_m_s: none (with the moving test), every one with "all"
+    assert error_floor(_table(0.8, 1.5, t), t, 0.05, 0.1, 0.3, 0.1, 0.0, 0.6)[0, 0] == 0.0
+    assert error_floor(_table(0.5, 1.5, t), t, 0.05, 0.1, 0.3, 0.1, 0.0, 0.6)[
+        0, 0
+    ] == pytest.approx(0.2)
+    assert error_floor(_table(0.8, 1.5, t), t, 0.05, 0.1, 0.3, None, 0.0, 0.6)[
         0, 0
     ] == pytest.approx(0.2)
     # no covariance (the oracle's tracks, the remembered discs): no margin
@@ -142,7 +154,85 @@ def test_error_floor_options_defaults_and_bounds() -> None:
     assert (default.track_error_m, default.track_error_rate_m_s) == (0.1, 0.1)
     assert (default.track_error_max_m, default.track_error_tracks) == (0.3, "moving")
     assert default.track_error_moving_k == 3.0
+    # not at a standing disc's place; the other conditions off
+    assert default.track_error_standing_m == 0.1 and default.track_error_hold_s == 0.0
+    assert (default.track_error_max_speed_m_s, default.track_error_stale_s) == (10.0, 100.0)
     o = ActiveOptions(track_error_m=10.0, track_error_rate_m_s=10.0, track_error_max_m=0.0)
     assert o.track_error_m == 10.0 and o.track_error_max_m == 0.0
     with pytest.raises(ValueError, match="track_error_tracks"):
         ActiveOptions(track_error_tracks="standing")
+
+
+def test_moving_run_goes_on_while_the_same_track_stays_surely_moving() -> None:
+    def table(track_id: int, speed: float):
+        return dataclasses.replace(_table(speed, 0.0, 0.0), track_id=np.array([[track_id]]))
+
+    run = moving_run(None, table(4, 0.2), 1.0, 0.1, 3.0)
+    assert run.since_s[0, 0] == 1.0
+    run = moving_run(run, table(4, 0.25), 1.5, 0.1, 3.0)
+    assert run.since_s[0, 0] == 1.0  # goes on
+    assert np.isnan(moving_run(run, table(4, 0.05), 2.0, 0.1, 3.0).since_s[0, 0])  # stands
+    assert moving_run(run, table(5, 0.2), 2.0, 0.1, 3.0).since_s[0, 0] == 2.0  # a new track
+    assert np.isnan(moving_run(run, table(4, 0.9), 2.0, 0.1, 3.0, 0.6).since_s[0, 0])  # too fast
+    # ended, then surely moving again: a new run
+    ended = moving_run(run, table(4, 0.05), 2.0, 0.1, 3.0)
+    assert moving_run(ended, table(4, 0.2), 2.5, 0.1, 3.0).since_s[0, 0] == 2.5
+    # the hold: the floor only after hold_s of surely moving ticks (NaN: not moving)
+    t = table(4, 0.2)
+    got = [
+        error_floor(t, 2.0, 0.1, 0.0, 0.3, 0.1, 3.0, moving_for_s=np.array([[m]]), hold_s=1.0)
+        for m in (0.5, 1.0, np.nan)
+    ]
+    assert [g[0, 0] for g in got] == [0.0, pytest.approx(0.1), 0.0]
+
+
+def test_the_hold_widens_a_track_only_after_it_has_moved_that_long_in_the_planner() -> None:
+    """Through ``priority_active``: with ``track_error_hold_s`` 1 s a track surely moving since
+    the first tick is widened from 1 s on (the run kept in the planner's state), and a slot
+    that changes its track starts again."""
+    planner = straight_planner(
+        "priority_active", track_error_m=0.1, track_error_rate_m_s=0.0, track_error_hold_s=1.0
+    )
+    inp = one_track_input(planner.inner, (3.9, 0.55), 2.0)
+    state = planner.init(1)
+    t0 = inp.t_s
+    extra = []
+    for k, track_id in enumerate([0, 0, 0, 0, 1, 1]):
+        t = t0 + 0.5 * k
+        tracks = dataclasses.replace(_table(0.2, 0.0, t), track_id=np.array([[track_id]]))
+        state, _ = planner.plan(state, dataclasses.replace(inp, t_s=t, tracks=tracks))
+        assert state.moving is not None and state.moving.track_id[0, 0] == track_id
+        extra.append(float(planner.inner.extra_radius(tracks)[0, 0]))
+    assert extra == [0.0, 0.0, pytest.approx(0.1), pytest.approx(0.1), 0.0, 0.0]
+    # off by default: no run kept
+    state = straight_planner("priority_active").init(1)
+    assert state.moving is None
+
+
+def test_a_track_at_a_standing_place_is_not_widened() -> None:
+    """``at`` hands the floor the tracks at a standing disc's place: those get no floor, the
+    others theirs; a table of other worlds (or a missing mask) leaves every track widened."""
+    planner = straight_planner("priority_active", track_error_moving_k=0.0)
+    tracks = _table(0.2, 1.0, 5.0)
+    planner.inner.at(5.0, None, np.array([[True]]))
+    assert planner.inner.extra_radius(tracks)[0, 0] == 0.0
+    planner.inner.at(5.0, None, np.array([[False]]))
+    assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.2)
+    planner.inner.at(5.0, None, np.array([[True], [True]]))  # two worlds: not this table's
+    assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize(
+    ("field", "bad"),
+    [
+        ("track_error_hold_s", -0.1),
+        ("track_error_hold_s", 61.0),
+        ("track_error_standing_m", -1.5),
+        ("track_error_standing_m", 10.5),
+        ("track_error_max_speed_m_s", -0.1),
+        ("track_error_stale_s", -1.0),
+    ],
+)
+def test_the_floors_conditions_out_of_range_are_refused(field: str, bad: float) -> None:
+    with pytest.raises(ValueError, match=field):
+        ActiveOptions(**{field: bad})

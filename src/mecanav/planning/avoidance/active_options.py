@@ -275,6 +275,25 @@ class ActiveOptions(PredictiveOptions):
     """A track counts as moving for the error floor when its speed is at least this many of
     its velocity's RMS standard deviations (and ``static_speed_m_s``) [-] (a standing disc's
     track with a false speed has a loose velocity)."""
+    track_error_max_speed_m_s: float = bounded(10.0, "[0, 100]", "m/s")
+    """... and at most this fast [m/s]: in static clutter the standing discs' tracks the
+    tracker believes moving mostly read 0.5-2.5 m/s (an echo of the next disc taken for the
+    same one), faster than the benchmark's moving discs (10: no such limit)."""
+    track_error_hold_s: float = bounded(0.0, "[0, 60]", "s")
+    """... and surely moving tick after tick for at least this long [s] (its slot holding the
+    same track): a standing disc's false speed in clutter mostly lasts less (0: no such
+    condition)."""
+    track_error_standing_m: float = bounded(0.1, "[-1, 10]", "m")
+    """... and not within this of a remembered standing disc or another track's standing
+    place (the stand memory's test for giving way, ``lost_near_m``): there it is likely that
+    disc's echo with a false speed [m] (negative: no such condition; 0.1 m kept
+    ``static_clutter``'s contacts at main's on tuning seeds 100-400 where the floor without
+    it lost successes, and most of the floor's gain in the moving families:
+    docs/methods/priority_active.md)."""
+    track_error_stale_s: float = bounded(100.0, "[0, 1000]", "s")
+    """... and not coasting: its latest echo at most this long ago [s] (a standing disc's
+    track with a false speed that lost its echoes runs off through the clutter; 100: no such
+    limit)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

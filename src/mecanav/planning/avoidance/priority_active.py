@@ -50,6 +50,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mecanav.planning.avoidance import behind, detour, stall
+from mecanav.planning.avoidance import priority_active_error as floor
 from mecanav.planning.avoidance import priority_active_goal as goal
 from mecanav.planning.avoidance import priority_active_margin as margin
 from mecanav.planning.avoidance import priority_active_reverse as rev
@@ -95,6 +96,9 @@ class ActiveState:
     """Where standing tracks last stood (None: no tracks seen yet, or ``lost_hold_s`` 0)."""
     goal: goal.GoalState | None = None
     """The way to the goal after the path's end (None: ``goal_approach`` off)."""
+    moving: floor.MovingRun | None = None
+    """Since when the tracks have been surely moving (None: ``track_error_hold_s`` 0 or the
+    error floor off)."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -139,10 +143,11 @@ class ActivePlanner:
 
     def plan(self, state: ActiveState, inp: PlannerInput) -> tuple[ActiveState, PlannerOutput]:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
-        if hasattr(self.inner, "at"):  # (the error floor's margins are taken at this tick)
-            self.inner.at(inp.t_s)
         record = self._see(state.record, inp)
         memory, seen = self._remember(state.memory, inp)
+        moving = self._moving(state.moving, inp)
+        if hasattr(self.inner, "at"):  # (the error floor's margins are taken at this tick)
+            self.inner.at(inp.t_s, moving, self._standing(inp, memory))
         give_way, closing = self._give_way(state, self._not_standing(inp, memory))
         inner, out = self._decide(state, self._reversed(seen), give_way)
         ref = out.reference
@@ -178,8 +183,9 @@ class ActivePlanner:
             self.detours.side(seen, inner), o.stall_sides == "alternate",
         )  # fmt: skip
         new = ActiveState(
-            inner, record, phase, gain, factor, vel, watch, look, give_way, memory, goal_state
-        )
+            inner, record, phase, gain, factor, vel, watch, look, give_way, memory, goal_state,
+            moving,
+        )  # fmt: skip
         return new, replace(out, reference=Reference(pose, vel, acc), mode=mode)
 
     def _to_goal(
@@ -241,6 +247,11 @@ class ActivePlanner:
         n = len(state.scan_phase)
         backing = w.recover_s > self.o.stall_recovery_s - self.o.backoff_s
         for planner, idx in self.detours.groups(recovering, backing, w.side):
+            if hasattr(planner, "at"):
+                planner.at(
+                    inp.t_s, stall.take(self.inner.run, idx, n),
+                    stall.take(self.inner.standing, idx, n),
+                )  # fmt: skip
             part_state, part_out = planner.plan(
                 stall.take(state.inner, idx, n), stall.take(inp, idx, n)
             )
@@ -248,6 +259,25 @@ class ActivePlanner:
         mode = out.mode.copy()
         mode[recovering] = STALLED
         return inner, replace(out, mode=mode)
+
+    def _moving(self, prev: floor.MovingRun | None, inp: PlannerInput) -> floor.MovingRun | None:
+        """Since when the tracks of ``inp`` have been surely moving (for the error floor's
+        ``track_error_hold_s``; None when that is 0, the floor is off or there are no tracks)."""
+        o, tracks = self.o, inp.tracks
+        if o.track_error_hold_s <= 0.0 or not floor.wants_floor(o) or tracks is None:
+            return None
+        return floor.moving_run(
+            prev, tracks, inp.t_s, o.static_speed_m_s, o.track_error_moving_k,
+            o.track_error_max_speed_m_s,
+        )  # fmt: skip
+
+    def _standing(self, inp: PlannerInput, memory: mem.StandMemory | None) -> np.ndarray | None:
+        """(N, T) bool: the tracks of ``inp`` at a standing disc's place, which the error floor
+        leaves as they are (None: ``track_error_standing_m`` negative, no memory or tracks)."""
+        near = self.o.track_error_standing_m
+        if near < 0.0 or memory is None or inp.tracks is None:
+            return None
+        return mem.at_standing_place(inp.tracks, memory, inp.t_s, self.o.obstacle_radius_m, near)
 
     def _remember(
         self, memory: mem.StandMemory | None, inp: PlannerInput

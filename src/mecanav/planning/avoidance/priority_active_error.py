@@ -20,6 +20,7 @@ read before the planner's own: giving way, the way to the goal).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,7 +30,58 @@ from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
 from mecanav.planning.avoidance.priority import PriorityState
 from mecanav.planning.avoidance.priority_active_margin import MarginPlanner
 
-__all__ = ["ErrorFloorPlanner", "error_floor", "wants_floor"]
+__all__ = [
+    "ErrorFloorPlanner",
+    "MovingRun",
+    "error_floor",
+    "moving_run",
+    "surely_moving",
+    "wants_floor",
+]
+
+
+@dataclass(frozen=True)
+class MovingRun:
+    """Since when each track slot's track has been surely moving, tick after tick."""
+
+    track_id: np.ndarray
+    """(N, T) the slots' track ids the runs belong to (-1: empty)."""
+    since_s: np.ndarray
+    """(N, T) time the track's current run of surely moving ticks began [s] (NaN: not
+    surely moving this tick)."""
+
+
+def surely_moving(
+    tracks: Any, static_speed_m_s: float, moving_k: float, max_speed_m_s: float = np.inf
+) -> np.ndarray:
+    """(N, T) bool: the tracks at least ``static_speed_m_s`` and ``moving_k`` times their
+    velocity's RMS standard deviation fast, and at most ``max_speed_m_s`` [m/s]."""
+    speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
+    sure = moving_k * geo.velocity_std(tracks.covariance)
+    return (speed >= np.maximum(static_speed_m_s, sure)) & (speed <= max_speed_m_s)
+
+
+def moving_run(
+    prev: MovingRun | None,
+    tracks: Any,
+    t_s: float | np.ndarray,
+    static_speed_m_s: float,
+    moving_k: float,
+    max_speed_m_s: float = np.inf,
+) -> MovingRun:
+    """The runs of ``prev`` (None: none yet) carried on to the table ``tracks`` at the tick's
+    time ``t_s`` [s]: a run goes on while its slot holds the same track and it is still
+    :func:`surely_moving`, begins at ``t_s`` for a track that just became so, and ends (NaN)
+    otherwise."""
+    ids = np.asarray(tracks.track_id)
+    moving = surely_moving(tracks, static_speed_m_s, moving_k, max_speed_m_s) & (ids >= 0)
+    now = np.broadcast_to(np.reshape(t_s, (-1, 1)), ids.shape)
+    if prev is not None and prev.track_id.shape == ids.shape:
+        began = np.where(prev.track_id == ids, prev.since_s, np.nan)
+    else:
+        began = np.full(ids.shape, np.nan)
+    since = np.where(moving, np.where(np.isnan(began), now, began), np.nan)
+    return MovingRun(track_id=ids.copy(), since_s=since)
 
 
 def error_floor(
@@ -40,6 +92,10 @@ def error_floor(
     max_m: float,
     static_speed_m_s: float | None,
     moving_k: float = 0.0,
+    max_speed_m_s: float = np.inf,
+    stale_s: float = np.inf,
+    moving_for_s: np.ndarray | None = None,
+    hold_s: float = 0.0,
 ) -> np.ndarray:
     """(N, T) extra radius [m] of each track: ``base_m`` + ``rate_m_s`` times its time since
     its latest echo, up to ``max_m``.
@@ -53,6 +109,13 @@ def error_floor(
         static_speed_m_s: tracks slower than this get none (None: every track).
         moving_k: ... and those slower than this many of their velocity's RMS standard
             deviations [-].
+        max_speed_m_s: ... and those faster than this [m/s] (with ``static_speed_m_s``).
+        stale_s: ... and those without an echo for longer than this [s] (with
+            ``static_speed_m_s``).
+        moving_for_s: (N, T) how long each track has been surely moving [s] (NaN: not;
+            None: not known, every track counts as long enough).
+        hold_s: ... and those surely moving for less than this [s] (with
+            ``static_speed_m_s``).
 
     Returns:
         (N, T) extra radius [m], 0 where the track has no covariance or stands.
@@ -61,9 +124,10 @@ def error_floor(
     margin = np.minimum(max_m, base_m + rate_m_s * np.maximum(np.nan_to_num(since), 0.0))
     kalman = np.isfinite(tracks.covariance[..., 0, 0])
     if static_speed_m_s is not None:
-        speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
-        sure = moving_k * geo.velocity_std(tracks.covariance)
-        kalman &= speed >= np.maximum(static_speed_m_s, sure)
+        kalman &= surely_moving(tracks, static_speed_m_s, moving_k, max_speed_m_s)
+        kalman &= ~(since > stale_s)
+        if hold_s > 0.0 and moving_for_s is not None:
+            kalman &= np.nan_to_num(moving_for_s, nan=-1.0) >= hold_s
     return np.where(kalman, margin, 0.0)
 
 
@@ -85,10 +149,51 @@ class ErrorFloorPlanner(MarginPlanner):
         super().__init__(options, context, orders)
         self.now_s: float | np.ndarray = 0.0
         """The tick's time [s] the margins are taken at."""
+        self.run: MovingRun | None = None
+        """Since when the tracks have been surely moving (``track_error_hold_s`` > 0)."""
 
-    def at(self, t_s: float | np.ndarray) -> None:
-        """Take the margins at the time ``t_s`` [s] from now on."""
+        self.standing: np.ndarray | None = None
+        """(N, T) bool: the tracks at a standing disc's place, not widened (None: none)."""
+
+    def at(
+        self,
+        t_s: float | np.ndarray,
+        run: MovingRun | None = None,
+        standing: np.ndarray | None = None,
+    ) -> None:
+        """Take the margins at the time ``t_s`` [s] from now on, with the tracks' runs of
+        surely moving ticks ``run`` and the tracks at a standing disc's place ``standing``
+        ((N, T) bool; both of the worlds the planner is handed next)."""
         self.now_s = t_s
+        self.run = run
+        self.standing = standing
+
+    def _standing(self, ids: np.ndarray) -> np.ndarray:
+        """(N, T) bool :attr:`standing` for a table of track ids ``ids`` (False where not
+        known)."""
+        out = np.zeros(ids.shape, dtype=bool)
+        st = self.standing
+        if st is not None and st.shape[0] == ids.shape[0]:
+            t = min(st.shape[1], ids.shape[1])
+            out[:, :t] = st[:, :t]
+        return out
+
+    def moving_for(self, tracks: Any) -> np.ndarray | None:
+        """(N, T) how long each track of ``tracks`` has been surely moving [s] (NaN: not, or
+        not known for a table of other worlds or slots than the run's); None with
+        ``track_error_hold_s`` 0."""
+        if self.o.track_error_hold_s <= 0.0:
+            return None
+        ids = np.asarray(tracks.track_id)
+        out = np.full(ids.shape, np.nan)
+        run = self.run
+        if run is None or run.track_id.shape[0] != ids.shape[0]:
+            return out
+        t = min(run.track_id.shape[1], ids.shape[1])  # (the remembered discs come after)
+        now = np.reshape(self.now_s, (-1, 1))
+        same = run.track_id[:, :t] == ids[:, :t]
+        out[:, :t] = np.where(same, now - run.since_s[:, :t], np.nan)
+        return out
 
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, Any]:
         """:meth:`PriorityPlanner.plan` at the time of ``inp``."""
@@ -104,6 +209,7 @@ class ErrorFloorPlanner(MarginPlanner):
         moving = o.static_speed_m_s if o.track_error_tracks == "moving" else None
         floor = error_floor(
             tracks, self.now_s, o.track_error_m, o.track_error_rate_m_s, o.track_error_max_m,
-            moving, o.track_error_moving_k,
+            moving, o.track_error_moving_k, o.track_error_max_speed_m_s, o.track_error_stale_s,
+            self.moving_for(tracks), o.track_error_hold_s,
         )  # fmt: skip
-        return base + floor
+        return base + np.where(self._standing(np.asarray(tracks.track_id)), 0.0, floor)
