@@ -34,6 +34,12 @@ Counts per family and cause, then up to ``--examples`` episodes per cause (seed,
 time, clearance, bearing, errors). With ``--store`` (a bench store of the same method,
 tracker, seeds and options) only its episodes with ``min_clearance_m`` under ``--close-m`` are
 re-run, which is much faster; the report seeds 0, 9, 500 and 600 are refused.
+
+With ``--floor-episodes 16,168`` (one family, one seed) those episodes are instead re-run one
+by one with the error floor's input logged (``priority_active_error.error_floor`` wrapped):
+per episode, its end, and per track the floor widened: track-ticks, time span, speed (median
+and largest), σ_v, age, readings, time since its echo, how far its centre got from where it
+was born, its distance to the nearest true obstacle's centre and the robot's least distance.
 """
 
 from __future__ import annotations
@@ -224,6 +230,54 @@ def _describe(seed: int, ep: int, r: dict) -> str:
     return line
 
 
+def floor_log(family: str, seed: int, episodes: list[int], overrides: dict) -> None:
+    """Print, for each of ``episodes``, the tracks the error floor widened (see the module's
+    docstring)."""
+    from mecanav.planning.avoidance import geometry as geo
+    from mecanav.planning.avoidance import priority_active_error as pae
+
+    log: list[tuple] = []
+    original = pae.error_floor
+
+    def logged(tracks, t_s, *a, **k):
+        out = original(tracks, t_s, *a, **k)
+        t = float(np.ravel(t_s)[0])
+        speed = np.hypot(*np.moveaxis(tracks.velocity_m_s[0], -1, 0))
+        sv = geo.velocity_std(tracks.covariance)[0]
+        for s in np.nonzero((out[0] > 0) & (tracks.track_id[0] >= 0))[0]:
+            log.append((t, int(tracks.track_id[0, s]), speed[s], sv[s], tracks.age_s[0, s],
+                        tracks.n_readings[0, s], t - tracks.last_seen_s[0, s],
+                        *tracks.position_m[0, s]))  # fmt: skip
+        return out
+
+    pae.error_floor = logged
+    for ep in episodes:  # (one recorded episode at a time, not the hot path)
+        log.clear()
+        batch, sim = episode_batch(family, seed, [ep], "priority_active", overrides)
+        rec = simulator.run(batch, sim, channels=("state", "obstacles", "track_id", "track_pos"))
+        r = rec.world(0)
+        ids, tpos = r.channels["track_id"][:, 0], r.channels["track_pos"][:, 0]
+        pose, obs = r.channels["state"][:, 0, :2], r.channels["obstacles"][:, 0]
+        rows = np.array(sorted(set(log)), dtype=float).reshape(-1, 9)
+        print(f"\n{family} seed {seed} ep {ep}: ends {r.t[-1]:.1f} s at {pose[-1].round(2)}")
+        for tid in np.unique(rows[:, 1]):
+            m = rows[rows[:, 1] == tid]
+            k, slot = np.nonzero(ids == tid)
+            birth = tpos[k[0], slot[0]]
+            at = np.searchsorted(r.t, m[:, 0]).clip(0, len(r.t) - 1)
+            xy = m[:, 7:9]
+            d_obs = np.nanmin(np.linalg.norm(obs[at] - xy[:, None], axis=2), axis=1)
+            robot = np.linalg.norm(pose[at] - xy, axis=1)
+            md = lambda a: float(np.median(a))  # noqa: E731
+            print(f"  track {int(tid):3d}: {len(m):4d} ticks t {m[0, 0]:5.1f}-{m[-1, 0]:5.1f} s"
+                  f" speed {md(m[:, 2]):.2f} (max {m[:, 2].max():.2f}) m/s sigma_v {md(m[:, 3]):.3f}"
+                  f" age {md(m[:, 4]):.1f} s readings {int(m[:, 5].min())}-{int(m[:, 5].max())}"
+                  f" since echo {md(m[:, 6]):.2f} (max {m[:, 6].max():.2f}) s"
+                  f" from birth {md(np.linalg.norm(xy - birth, axis=1)):.2f} m"
+                  f" to a disc {md(d_obs):.2f} m robot {robot.min():.2f} m")  # fmt: skip
+    pae.error_floor = original
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--families", default="circle_crossing,multi,patrol,head_on")
@@ -246,10 +300,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--verr-m-s", type=float, default=0.1)
     ap.add_argument("--examples", type=int, default=4)
     ap.add_argument("--set", action="append", default=[], dest="sets")
+    ap.add_argument("--floor-episodes", default=None, help="log the error floor instead")
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     if {0, 9, 500, 600} & set(seeds):
         sys.exit("use tuning seeds (not 0, 9, 500, 600)")
+    if args.floor_episodes:
+        episodes = [int(e) for e in args.floor_episodes.split(",")]
+        floor_log(args.families, seeds[0], episodes, parse_overrides(args.sets))
+        return
     _install_recording()
     overrides = parse_overrides(args.sets)
     found: dict[str, list[tuple[int, int, dict]]] = defaultdict(list)
