@@ -16,6 +16,13 @@ covariance margin use), so the kernels are unchanged. Tracks without a covarianc
 oracle's, the remembered standing discs) are not widened. The time ``t`` is the tick's, set
 by :meth:`ErrorFloorPlanner.plan` and by :meth:`ErrorFloorPlanner.at` (for the decisions
 read before the planner's own: giving way, the way to the goal).
+
+Nor are, with ``track_error_standing_m`` >= 0 (the default), the tracks at a standing disc's
+place (the stand memory's test, handed over by :meth:`ErrorFloorPlanner.at`): in static
+clutter most tracks the planner predicts moving are standing discs' with a false speed. Off
+by default: ``track_error_hold_s`` (a track widened only once it has been surely moving for
+that long: :class:`MovingRun`, kept in the method's state), ``track_error_max_speed_m_s`` and
+``track_error_stale_s``.
 """
 
 from __future__ import annotations
