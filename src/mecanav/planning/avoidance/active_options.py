@@ -18,6 +18,7 @@ SCAN_TRIGGERS = ("always", "stale", "off")
 STALL_SIDES = ("alternate", "cluster")
 REVERSE_FRAMES = ("robot", "world")
 UNCERTAIN_TRACKS = ("all", "moving", "split")
+ERROR_TRACKS = ("all", "moving")
 
 
 @dataclass(frozen=True)
@@ -253,6 +254,47 @@ class ActiveOptions(PredictiveOptions):
     is at least this many of its velocity's RMS standard deviations (and ``static_speed_m_s``)
     [-]."""
 
+    track_error_m: float = bounded(0.1, "[0, 10]", "m")
+    """Each moving Kalman track's disc grows by this much, plus ``track_error_rate_m_s`` per
+    second since its latest echo, up to ``track_error_max_m``: an error floor measured on the
+    tracks (about 0.1 m off where their covariance says 0.02 m, and farther the longer they
+    coast), not drawn from the covariance (planning/avoidance/priority_active_error.py) [m]
+    (0 with a rate of 0: no such margin. 0.1 m, 0.1 m/s and ``track_error_moving_k`` 3 took
+    the runs with contact of obstacles no faster than the robot on tuning seeds 100 and 200
+    from 89 to 60 in 1600 and kept the paper's examples within their figures:
+    docs/methods/priority_active.md)."""
+    track_error_rate_m_s: float = bounded(0.1, "[0, 10]", "m/s")
+    """How fast a moving track's margin grows with the time since its latest echo [m/s]."""
+    track_error_max_m: float = bounded(0.3, "[0, 10]", "m")
+    """Largest margin the error floor adds to a track's disc [m]."""
+    track_error_tracks: str = "moving"
+    """The tracks the error floor widens: "moving", those the planner predicts moving (speed
+    at least ``static_speed_m_s`` and ``track_error_moving_k`` times its velocity's RMS
+    standard deviation); "all", every Kalman track."""
+    track_error_moving_k: float = bounded(3.0, "[0, 100]")
+    """A track counts as moving for the error floor when its speed is at least this many of
+    its velocity's RMS standard deviations (and ``static_speed_m_s``) [-] (a standing disc's
+    track with a false speed has a loose velocity)."""
+    track_error_max_speed_m_s: float = bounded(10.0, "[0, 100]", "m/s")
+    """... and at most this fast [m/s]: in static clutter the standing discs' tracks the
+    tracker believes moving mostly read 0.5-2.5 m/s (an echo of the next disc taken for the
+    same one), faster than the benchmark's moving discs (10: no such limit)."""
+    track_error_hold_s: float = bounded(0.0, "[0, 60]", "s")
+    """... and surely moving tick after tick for at least this long [s] (its slot holding the
+    same track): a standing disc's false speed in clutter mostly lasts less (0: no such
+    condition)."""
+    track_error_standing_m: float = bounded(0.1, "[-1, 10]", "m")
+    """... and not within this of a remembered standing disc or another track's standing
+    place (the stand memory's test for giving way, ``lost_near_m``): there it is likely that
+    disc's echo with a false speed [m] (negative: no such condition; 0.1 m kept
+    ``static_clutter``'s contacts at main's on tuning seeds 100-400 where the floor without
+    it lost successes, and most of the floor's gain in the moving families:
+    docs/methods/priority_active.md)."""
+    track_error_stale_s: float = bounded(100.0, "[0, 1000]", "s")
+    """... and not coasting: its latest echo at most this long ago [s] (a standing disc's
+    track with a false speed that lost its echoes runs off through the clutter; 100: no such
+    limit)."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.track_radius not in TRACK_RADII:
@@ -273,6 +315,11 @@ class ActiveOptions(PredictiveOptions):
             raise ValueError(
                 f"uncertainty_tracks: must be one of {', '.join(UNCERTAIN_TRACKS)} "
                 f"(got {self.uncertainty_tracks!r})"
+            )
+        if self.track_error_tracks not in ERROR_TRACKS:
+            raise ValueError(
+                f"track_error_tracks: must be one of {', '.join(ERROR_TRACKS)} "
+                f"(got {self.track_error_tracks!r})"
             )
         if self.stall_sides not in STALL_SIDES:
             raise ValueError(

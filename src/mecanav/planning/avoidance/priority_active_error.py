@@ -1,0 +1,222 @@
+"""``priority_active``'s error floor for moving tracks: a disc widened by how wrong tracks are.
+
+The Kalman tracks are further off their discs than their covariance says: about 0.1 m where
+the covariance says 0.02 m while they take echoes (successive echoes of one disc do not have
+independent errors), and 0.18–0.27 m after 0.5–2 s without one (docs/perception.md, "how wrong
+the tracks are"). A margin drawn from the covariance (:mod:`priority_active_margin`) inherits
+its over-confidence. With ``track_error_m`` or ``track_error_rate_m_s`` > 0 each Kalman track
+the planner predicts moving (speed at least ``static_speed_m_s`` and ``track_error_moving_k``
+times its velocity's RMS standard deviation; every one with
+``track_error_tracks = "all"``) grows instead by
+
+    min(track_error_max_m, track_error_m + track_error_rate_m_s · (t − last_seen_s))
+
+through the planner's per-track extra radius (the input the reported radius and the
+covariance margin use), so the kernels are unchanged. Tracks without a covariance (the
+oracle's, the remembered standing discs) are not widened. The time ``t`` is the tick's, set
+by :meth:`ErrorFloorPlanner.plan` and by :meth:`ErrorFloorPlanner.at` (for the decisions
+read before the planner's own: giving way, the way to the goal).
+
+Nor are, with ``track_error_standing_m`` >= 0 (the default), the tracks at a standing disc's
+place (the stand memory's test, handed over by :meth:`ErrorFloorPlanner.at`): in static
+clutter most tracks the planner predicts moving are standing discs' with a false speed. Off
+by default: ``track_error_hold_s`` (a track widened only once it has been surely moving for
+that long: :class:`MovingRun`, kept in the method's state), ``track_error_max_speed_m_s`` and
+``track_error_stale_s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mecanav.planning.avoidance import geometry as geo
+from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
+from mecanav.planning.avoidance.priority import PriorityState
+from mecanav.planning.avoidance.priority_active_margin import MarginPlanner
+
+__all__ = [
+    "ErrorFloorPlanner",
+    "MovingRun",
+    "error_floor",
+    "moving_run",
+    "surely_moving",
+    "wants_floor",
+]
+
+
+@dataclass(frozen=True)
+class MovingRun:
+    """Since when each track slot's track has been surely moving, tick after tick."""
+
+    track_id: np.ndarray
+    """(N, T) the slots' track ids the runs belong to (-1: empty)."""
+    since_s: np.ndarray
+    """(N, T) time the track's current run of surely moving ticks began [s] (NaN: not
+    surely moving this tick)."""
+
+
+def surely_moving(
+    tracks: Any, static_speed_m_s: float, moving_k: float, max_speed_m_s: float = np.inf
+) -> np.ndarray:
+    """(N, T) bool: the tracks at least ``static_speed_m_s`` and ``moving_k`` times their
+    velocity's RMS standard deviation fast, and at most ``max_speed_m_s`` [m/s]."""
+    speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
+    sure = moving_k * geo.velocity_std(tracks.covariance)
+    return (speed >= np.maximum(static_speed_m_s, sure)) & (speed <= max_speed_m_s)
+
+
+def moving_run(
+    prev: MovingRun | None,
+    tracks: Any,
+    t_s: float | np.ndarray,
+    static_speed_m_s: float,
+    moving_k: float,
+    max_speed_m_s: float = np.inf,
+) -> MovingRun:
+    """The runs of ``prev`` (None: none yet) carried on to the table ``tracks`` at the tick's
+    time ``t_s`` [s]: a run goes on while its slot holds the same track and it is still
+    :func:`surely_moving`, begins at ``t_s`` for a track that just became so, and ends (NaN)
+    otherwise."""
+    ids = np.asarray(tracks.track_id)
+    moving = surely_moving(tracks, static_speed_m_s, moving_k, max_speed_m_s) & (ids >= 0)
+    now = np.broadcast_to(np.reshape(t_s, (-1, 1)), ids.shape)
+    if prev is not None and prev.track_id.shape == ids.shape:
+        began = np.where(prev.track_id == ids, prev.since_s, np.nan)
+    else:
+        began = np.full(ids.shape, np.nan)
+    since = np.where(moving, np.where(np.isnan(began), now, began), np.nan)
+    return MovingRun(track_id=ids.copy(), since_s=since)
+
+
+def error_floor(
+    tracks: Any,
+    t_s: float | np.ndarray,
+    base_m: float,
+    rate_m_s: float,
+    max_m: float,
+    static_speed_m_s: float | None,
+    moving_k: float = 0.0,
+    max_speed_m_s: float = np.inf,
+    stale_s: float = np.inf,
+    moving_for_s: np.ndarray | None = None,
+    hold_s: float = 0.0,
+) -> np.ndarray:
+    """(N, T) extra radius [m] of each track: ``base_m`` + ``rate_m_s`` times its time since
+    its latest echo, up to ``max_m``.
+
+    Args:
+        tracks: the table (``velocity_m_s``, ``covariance``, ``last_seen_s``).
+        t_s: the tick's time [s], one for all worlds or (N,).
+        base_m: margin of a track that took an echo this tick [m].
+        rate_m_s: growth per second without an echo [m/s].
+        max_m: the largest margin [m].
+        static_speed_m_s: tracks slower than this get none (None: every track).
+        moving_k: ... and those slower than this many of their velocity's RMS standard
+            deviations [-].
+        max_speed_m_s: ... and those faster than this [m/s] (with ``static_speed_m_s``).
+        stale_s: ... and those without an echo for longer than this [s] (with
+            ``static_speed_m_s``).
+        moving_for_s: (N, T) how long each track has been surely moving [s] (NaN: not;
+            None: not known, every track counts as long enough).
+        hold_s: ... and those surely moving for less than this [s] (with
+            ``static_speed_m_s``).
+
+    Returns:
+        (N, T) extra radius [m], 0 where the track has no covariance or stands.
+    """
+    since = np.reshape(t_s, (-1, 1)) - tracks.last_seen_s
+    margin = np.minimum(max_m, base_m + rate_m_s * np.maximum(np.nan_to_num(since), 0.0))
+    kalman = np.isfinite(tracks.covariance[..., 0, 0])
+    if static_speed_m_s is not None:
+        kalman &= surely_moving(tracks, static_speed_m_s, moving_k, max_speed_m_s)
+        kalman &= ~(since > stale_s)
+        if hold_s > 0.0 and moving_for_s is not None:
+            kalman &= np.nan_to_num(moving_for_s, nan=-1.0) >= hold_s
+    return np.where(kalman, margin, 0.0)
+
+
+def wants_floor(options: Any) -> bool:
+    """Whether ``options`` ask for the error floor."""
+    return (
+        getattr(options, "track_error_m", 0.0) > 0.0
+        or getattr(options, "track_error_rate_m_s", 0.0) > 0.0
+    )
+
+
+class ErrorFloorPlanner(MarginPlanner):
+    """:class:`PriorityPlanner` whose tracks' extra radius adds :func:`error_floor` (and the
+    covariance margin of :class:`MarginPlanner` with ``uncertainty_sigma`` > 0)."""
+
+    def __init__(
+        self, options: Any, context: PlannerContext, orders: dict[str, tuple] | None = None
+    ) -> None:
+        super().__init__(options, context, orders)
+        self.now_s: float | np.ndarray = 0.0
+        """The tick's time [s] the margins are taken at."""
+        self.run: MovingRun | None = None
+        """Since when the tracks have been surely moving (``track_error_hold_s`` > 0)."""
+
+        self.standing: np.ndarray | None = None
+        """(N, T) bool: the tracks at a standing disc's place, not widened (None: none)."""
+
+    def at(
+        self,
+        t_s: float | np.ndarray,
+        run: MovingRun | None = None,
+        standing: np.ndarray | None = None,
+    ) -> None:
+        """Take the margins at the time ``t_s`` [s] from now on, with the tracks' runs of
+        surely moving ticks ``run`` and the tracks at a standing disc's place ``standing``
+        ((N, T) bool; both of the worlds the planner is handed next)."""
+        self.now_s = t_s
+        self.run = run
+        self.standing = standing
+
+    def _standing(self, ids: np.ndarray) -> np.ndarray:
+        """(N, T) bool :attr:`standing` for a table of track ids ``ids`` (False where not
+        known)."""
+        out = np.zeros(ids.shape, dtype=bool)
+        st = self.standing
+        if st is not None and st.shape[0] == ids.shape[0]:
+            t = min(st.shape[1], ids.shape[1])
+            out[:, :t] = st[:, :t]
+        return out
+
+    def moving_for(self, tracks: Any) -> np.ndarray | None:
+        """(N, T) how long each track of ``tracks`` has been surely moving [s] (NaN: not, or
+        not known for a table of other worlds or slots than the run's); None with
+        ``track_error_hold_s`` 0."""
+        if self.o.track_error_hold_s <= 0.0:
+            return None
+        ids = np.asarray(tracks.track_id)
+        out = np.full(ids.shape, np.nan)
+        run = self.run
+        if run is None or run.track_id.shape[0] != ids.shape[0]:
+            return out
+        t = min(run.track_id.shape[1], ids.shape[1])  # (the remembered discs come after)
+        now = np.reshape(self.now_s, (-1, 1))
+        same = run.track_id[:, :t] == ids[:, :t]
+        out[:, :t] = np.where(same, now - run.since_s[:, :t], np.nan)
+        return out
+
+    def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, Any]:
+        """:meth:`PriorityPlanner.plan` at the time of ``inp``."""
+        self.now_s = inp.t_s
+        return super().plan(state, inp)
+
+    def extra_radius(self, tracks: object) -> np.ndarray:
+        """(N, T) the reported radius's extra, the covariance margin (if on) and the error
+        floor [m]."""
+        o = self.o
+        reach = super() if o.uncertainty_sigma > 0.0 else super(MarginPlanner, self)
+        base = reach.extra_radius(tracks)
+        moving = o.static_speed_m_s if o.track_error_tracks == "moving" else None
+        floor = error_floor(
+            tracks, self.now_s, o.track_error_m, o.track_error_rate_m_s, o.track_error_max_m,
+            moving, o.track_error_moving_k, o.track_error_max_speed_m_s, o.track_error_stale_s,
+            self.moving_for(tracks), o.track_error_hold_s,
+        )  # fmt: skip
+        return base + np.where(self._standing(np.asarray(tracks.track_id)), 0.0, floor)
