@@ -18,10 +18,12 @@ from mecanav.runner import simulate
 from mecanav.scenario.config import scenario_from_dict
 from mecanav.sensing.base import Readings
 from mecanav.sim.export import (
+    DIRECTION_NAMES,
     _fault_specs,
     _mode_names,
     _quoted,
     trace_table,
+    track_channels,
     write_sonar_csv,
     write_trace_csv,
     write_tracks_csv,
@@ -68,12 +70,8 @@ def rowwise_sonar(rec: Recording, path: Path) -> None:
 
 
 def rowwise_tracks(rec: Recording, path: Path) -> None:
-    ids = rec.channels["track_id"][:, 0]
-    pos, vel = rec.channels["track_pos"][:, 0], rec.channels["track_vel"][:, 0]
-    direction = rec.channels["track_dir"][:, 0]
-    cov = rec.channels.get("track_cov")
-    cov = np.full((*ids.shape, 2, 2), np.nan) if cov is None else cov[:, 0]
-    names = {1: "right_to_left", -1: "left_to_right", 0: "unknown"}
+    ids, pos, vel, direction, cov = track_channels(rec)
+    names = DIRECTION_NAMES
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(

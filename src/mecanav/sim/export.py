@@ -136,17 +136,30 @@ def write_sonar_csv(rec: Recording, path: Path) -> Path | None:
     return path
 
 
-def write_tracks_csv(rec: Recording, path: Path) -> Path | None:
-    """tracks.csv: one row per live track per tick (t, track_id, x, y, vx, vy, direction, and
-    the position covariance cov_xx, cov_xy, cov_yy [m²], empty for trackers without one)."""
-    if "track_id" not in rec.channels:
-        return None
+DIRECTION_NAMES = {1: "right_to_left", -1: "left_to_right", 0: "unknown"}
+"""tracks.csv's ``direction`` of each crossing direction code."""
+
+
+def track_channels(
+    rec: Recording,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """World 0's track table per tick: ids (T, K), positions and velocities (T, K, 2) [m, m/s],
+    direction codes (T, K) and position covariances (T, K, 2, 2) [m²] (NaN without one)."""
     ids = rec.channels["track_id"][:, 0]
     pos, vel = rec.channels["track_pos"][:, 0], rec.channels["track_vel"][:, 0]
     direction = rec.channels["track_dir"][:, 0]
     cov = rec.channels.get("track_cov")
     cov = np.full((*ids.shape, 2, 2), np.nan) if cov is None else cov[:, 0]
-    names = {1: "right_to_left", -1: "left_to_right", 0: "unknown"}
+    return ids, pos, vel, direction, cov
+
+
+def write_tracks_csv(rec: Recording, path: Path) -> Path | None:
+    """tracks.csv: one row per live track per tick (t, track_id, x, y, vx, vy, direction, and
+    the position covariance cov_xx, cov_xy, cov_yy [m²], empty for trackers without one)."""
+    if "track_id" not in rec.channels:
+        return None
+    ids, pos, vel, direction, cov = track_channels(rec)
+    names = DIRECTION_NAMES
     ticks, slots = np.nonzero(ids >= 0)
     live_cov = cov[ticks, slots]
     columns = [
