@@ -50,6 +50,17 @@ def velocity_std(covariance: np.ndarray) -> np.ndarray:
     return np.sqrt(np.nan_to_num(np.maximum(var, 0.0) / 2.0, nan=0.0))
 
 
+def surely_moving(
+    tracks: object, static_speed_m_s: float, moving_k: float, max_speed_m_s: float = np.inf
+) -> np.ndarray:
+    """(N, T) bool: the tracks at least ``static_speed_m_s`` and ``moving_k`` times their
+    velocity's RMS standard deviation (:func:`velocity_std`) fast, and at most
+    ``max_speed_m_s`` [m/s]."""
+    speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
+    sure = moving_k * velocity_std(tracks.covariance)
+    return (speed >= np.maximum(static_speed_m_s, sure)) & (speed <= max_speed_m_s)
+
+
 def pairs(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The (world, object) pairs that exist in a (N, O) mask.
 

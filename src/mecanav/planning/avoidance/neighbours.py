@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mecanav.planning.avoidance import geometry as geo
 from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
 from mecanav.sensing.sonar import sensor_poses
 
@@ -80,12 +81,6 @@ class Neighbours:
     """(N, K) bool, slots in use."""
 
 
-def _velocity_std(covariance: np.ndarray) -> np.ndarray:
-    """(N, T) RMS velocity standard deviation from (x, y, vx, vy) covariances; 0 without."""
-    var = covariance[..., 2, 2] + covariance[..., 3, 3]
-    return np.sqrt(np.nan_to_num(np.maximum(var, 0.0) / 2.0, nan=0.0))
-
-
 def _track_radius(tracks: object, valid: np.ndarray, assumed_m: float, mode: str) -> np.ndarray:
     """(N, T) disc radius of each track slot [m]: the reported one where valid and given."""
     reported = None if tracks is None else getattr(tracks, "radius_m", None)
@@ -107,7 +102,7 @@ def neighbours(inp: PlannerInput, context: PlannerContext, options: ObstacleOpti
         pos = np.where(valid[..., None], tr.position_m, 0.0)
         speed = np.where(valid, tr.speed_m_s, 0.0)
         moving = valid & (
-            speed >= np.maximum(options.static_speed_m_s, 2.0 * _velocity_std(tr.covariance))
+            speed >= np.maximum(options.static_speed_m_s, 2.0 * geo.velocity_std(tr.covariance))
         )
         vel = np.where(moving[..., None], tr.velocity_m_s, 0.0)
     radius = _track_radius(tr, valid, context.obstacle_radius_m, options.track_radius)

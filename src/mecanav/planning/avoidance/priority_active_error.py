@@ -42,7 +42,6 @@ __all__ = [
     "MovingRun",
     "error_floor",
     "moving_run",
-    "surely_moving",
     "wants_floor",
 ]
 
@@ -58,16 +57,6 @@ class MovingRun:
     surely moving this tick)."""
 
 
-def surely_moving(
-    tracks: Any, static_speed_m_s: float, moving_k: float, max_speed_m_s: float = np.inf
-) -> np.ndarray:
-    """(N, T) bool: the tracks at least ``static_speed_m_s`` and ``moving_k`` times their
-    velocity's RMS standard deviation fast, and at most ``max_speed_m_s`` [m/s]."""
-    speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
-    sure = moving_k * geo.velocity_std(tracks.covariance)
-    return (speed >= np.maximum(static_speed_m_s, sure)) & (speed <= max_speed_m_s)
-
-
 def moving_run(
     prev: MovingRun | None,
     tracks: Any,
@@ -78,10 +67,10 @@ def moving_run(
 ) -> MovingRun:
     """The runs of ``prev`` (None: none yet) carried on to the table ``tracks`` at the tick's
     time ``t_s`` [s]: a run goes on while its slot holds the same track and it is still
-    :func:`surely_moving`, begins at ``t_s`` for a track that just became so, and ends (NaN)
-    otherwise."""
+    surely moving (:func:`mecanav.planning.avoidance.geometry.surely_moving`), begins at
+    ``t_s`` for a track that just became so, and ends (NaN) otherwise."""
     ids = np.asarray(tracks.track_id)
-    moving = surely_moving(tracks, static_speed_m_s, moving_k, max_speed_m_s) & (ids >= 0)
+    moving = geo.surely_moving(tracks, static_speed_m_s, moving_k, max_speed_m_s) & (ids >= 0)
     now = np.broadcast_to(np.reshape(t_s, (-1, 1)), ids.shape)
     if prev is not None and prev.track_id.shape == ids.shape:
         began = np.where(prev.track_id == ids, prev.since_s, np.nan)
@@ -131,7 +120,7 @@ def error_floor(
     margin = np.minimum(max_m, base_m + rate_m_s * np.maximum(np.nan_to_num(since), 0.0))
     kalman = np.isfinite(tracks.covariance[..., 0, 0])
     if static_speed_m_s is not None:
-        kalman &= surely_moving(tracks, static_speed_m_s, moving_k, max_speed_m_s)
+        kalman &= geo.surely_moving(tracks, static_speed_m_s, moving_k, max_speed_m_s)
         kalman &= ~(since > stale_s)
         if hold_s > 0.0 and moving_for_s is not None:
             kalman &= np.nan_to_num(moving_for_s, nan=-1.0) >= hold_s

@@ -74,9 +74,7 @@ class MarginPlanner(PriorityPlanner):
             o.uncertainty_max_m,
         )  # fmt: skip
         if o.uncertainty_tracks != "all":
-            speed = np.nan_to_num(np.hypot(*np.moveaxis(tracks.velocity_m_s, -1, 0)))
-            sure = o.uncertainty_moving_k * geo.velocity_std(cov)
-            moving = speed >= np.maximum(o.static_speed_m_s, sure)
+            moving = geo.surely_moving(tracks, o.static_speed_m_s, o.uncertainty_moving_k)
             standing = 0.0
             if o.uncertainty_tracks == "split":
                 standing = uncertainty_radius(
