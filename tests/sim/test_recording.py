@@ -145,3 +145,52 @@ def test_a_run_records_the_same_channels_preallocated_as_stacked(monkeypatch) ->
     for name, a in stacked.channels.items():
         b = buffered.channels[name]
         assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name
+
+
+def _strided_sources(rng: np.random.Generator) -> list[np.ndarray]:
+    """Strided arrays of the layouts the recorder meets (and some it does not): slices of
+    the last axes, broadcast rows, reversed and stepped axes, NaNs of several payloads and
+    negative zeros, integers, bools and empty axes."""
+    cov = rng.normal(size=(70, 8, 4, 4))
+    cov[3, 2, 0, 1] = np.nan
+    cov[4, 1, 1, 0] = -0.0
+    cov.view(np.uint64)[5, 0, 0, 0] = 0x7FF8_0000_0000_0ABC  # a NaN with a payload
+    block = rng.normal(size=(70, 28))
+    return [
+        cov[..., :2, :2],
+        cov[..., 2:4],
+        cov[..., 1:3, 2:4],
+        cov[:, ::2, :, :3],
+        block[:, 6:10],
+        block[:, 10:14],
+        block[::-1, 3:5],
+        rng.normal(size=(70, 6, 3))[:, ::2],
+        np.broadcast_to(np.array([True, False, True]), (70, 3)),
+        np.broadcast_to(rng.normal(size=3), (70, 3)),
+        rng.integers(-9, 9, size=(70, 8, 4))[..., 1:3],
+        rng.normal(size=(70, 4))[:, ::2],
+        rng.normal(size=(70, 8, 4))[..., :0],
+        rng.normal(size=(4, 70)).T,
+    ]
+
+
+def test_copy_rows_copies_the_bytes_of_any_layout() -> None:
+    for src in _strided_sources(np.random.default_rng(6)):
+        dst = np.full(src.shape, 7, dtype=src.dtype)
+        recording.copy_rows(dst, src)
+        expected = np.empty_like(dst)
+        expected[...] = src
+        assert dst.tobytes() == expected.tobytes(), (src.shape, src.strides)
+
+
+def test_wide_strided_channels_are_recorded_byte_for_byte() -> None:
+    """A strided channel of at least BUFFER_MIN_WORLDS worlds, copied row by row into its
+    preallocated array, gives what np.stack of its ticks gives."""
+    rng = np.random.default_rng(7)
+    ticks = [{f"c{i}": a for i, a in enumerate(_strided_sources(rng))} for _ in range(4)]
+    rec = Recorder(4)
+    for k, channels in enumerate(ticks):
+        rec.add_all(0.02 * k, None, channels)
+    assert set(rec._buffers) == set(ticks[0])
+    out = rec.finish(np.zeros(70, bool), np.zeros(70, int), {})
+    assert_stacked(out.channels, ticks)

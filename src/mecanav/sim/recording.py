@@ -82,7 +82,7 @@ class Recorder:
         self._rows: dict[str, list[np.ndarray]] = {}
         self._buffers: dict[str, list] = {}
         """Preallocated channels: name -> [array (capacity, N, ...), ticks written, a tick's
-        shape, dtype]."""
+        shape, dtype, whether it has at least :data:`BUFFER_MIN_WORLDS` worlds]."""
         self._capacity = capacity
         self._slots = frozenset(slots)
         self._copies: set[str] = set()
@@ -117,10 +117,13 @@ class Recorder:
         for key, value in arrays.items():
             kept = buffers.get(key) if buffers else None
             if kept is not None:
-                buf, k, shape, dtype = kept
+                buf, k, shape, dtype, wide = kept
                 d = value.dtype
                 if value.shape == shape and (d is dtype or d == dtype) and k < capacity:
-                    buf[k] = value
+                    if wide and not value.flags.c_contiguous:
+                        copy_rows(buf[k], value)
+                    else:
+                        buf[k] = value
                     kept[1] = k + 1
                     continue
                 del buffers[key]  # back to a list of ticks: those written, then this one
@@ -148,7 +151,8 @@ class Recorder:
             ):
                 buf = np.empty((self._capacity, *value.shape), dtype=value.dtype)
                 buf[0] = value
-                self._buffers[key] = [buf, 1, value.shape, value.dtype]
+                wide = len(value) >= BUFFER_MIN_WORLDS
+                self._buffers[key] = [buf, 1, value.shape, value.dtype, wide]
             elif key in self._slots:
                 self._copies.add(key)
                 rows.append(np.array(value))
@@ -184,6 +188,42 @@ class Recorder:
             kept = self._buffers.get(k)
             chans[k] = kept[0][: kept[1]] if kept is not None else _stack(v)
         return Recording(np.asarray(self._t), chans, reached, arrival, meta)
+
+
+_ROW_BYTES = (2, 4, 8, 16)
+"""Widths of a last-axis row [bytes] that :func:`copy_rows` copies as one item: those numpy
+has a copy loop of its own for (a row of another width, 32 bytes say, is copied item by item
+with a call of ``memcpy`` each, slower than numpy's copy of the floats)."""
+
+
+def copy_rows(dst: np.ndarray, src: np.ndarray) -> None:
+    """``dst[...] = src`` (the same bytes) for a C-contiguous ``dst`` and a strided ``src``
+    of its shape and dtype, at memory speed where the last axis of ``src`` is contiguous.
+
+    numpy copies a strided array one run of its innermost axis at a time: for the track
+    table's (N, M, 2) velocities, a slice of (N, M, 4) rows, that is N M runs of two floats,
+    and for the (N, M, 2, 2) covariance blocks of (N, M, 4, 4) matrices 2 N M. Here each
+    last-axis row is one item of a raw byte type as wide as the row (``V16`` for two
+    float64), so the copy moves N M items in one run; the axis before it is taken one index
+    at a time when its stride keeps it from running on with the axes before it (the
+    covariance blocks: two copies of N M items). Bytes are copied as they are (NaN payloads
+    and the sign of zero too). Rows of other widths (:data:`_ROW_BYTES`) and other layouts
+    are copied by numpy as they are.
+    """
+    width = src.shape[-1] * src.itemsize if src.ndim else 0
+    if (
+        src.ndim < 2 or src.strides[-1] != src.itemsize or width not in _ROW_BYTES
+        or width == src.itemsize or src.dtype.hasobject
+    ):  # fmt: skip
+        dst[...] = src
+        return
+    row = np.dtype(f"V{width}")
+    s, d = src.view(row)[..., 0], dst.view(row)[..., 0]
+    if s.ndim >= 2 and s.shape[-1] <= 4 and s.strides[-2] != s.shape[-1] * s.strides[-1]:
+        for j in range(s.shape[-1]):
+            d[..., j] = s[..., j]
+    else:
+        d[...] = s
 
 
 def _stack(rows: list[np.ndarray]) -> np.ndarray:
