@@ -9,6 +9,10 @@ The wheel monitor's state between ticks is one float block per world (columns be
 evidence count; the kernel writes the new block, counts and states into arrays the caller
 hands it (no array is then boxed for Python on return, about a microsecond apiece) and never
 changes the ones it reads.
+The loops over worlds (:func:`_act_rows`) and the row functions they call are compiled
+without numba's reference counting: with it, each world's row views and calls counted about
+twenty arrays up and down (atomic operations), about a fifth of the kernel's time
+at N = 1024.
 It is imported on first use, so importing the package does not load numba.
 """
 
@@ -86,11 +90,26 @@ def act_kernel(
         The status: :data:`OK`, :data:`REALLOCATE` or :data:`NOT_FINITE`.
     """
     g, opts, k = _constants(c)
+    scratch = (np.empty(3), np.empty(4), np.empty(3), np.empty(4), np.empty(4), np.empty(4))
+    return _act_rows(
+        state, pose, vel, acc, old, old_samples, observe, monitor, t_s, c, substeps, block,
+        samples, nxt, g, opts, k, *scratch,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _act_rows(
+    state, pose, vel, acc, old, old_samples, observe, monitor, t_s, c, substeps, block, samples,
+    nxt, g, opts, k, body, delivered, command, fit, change, eff,
+):  # fmt: skip
+    """The loops of :func:`act_kernel` (its arguments, then the constants' three parts and six
+    scratch arrays), without reference counting: they allocate nothing (arrays are copied
+    element by element, a slice assignment may allocate), and the row views and the calls
+    of every world then count no array up and down."""
     period, decay, b2, mass, dt = c[C_PERIOD], c[C_DECAY], c[C_B2], c[C_MASS], c[C_DT]
     n = state.shape[0]
-    samples[:] = old_samples
-    body, delivered, command = np.empty(3), np.empty(4), np.empty(3)
-    fit, change = np.empty(4), np.empty(4)
+    for i in range(n):
+        samples[i] = old_samples[i]
     low = False
     prev_state, prev_tau = old[:, STATE:TAU], old[:, TAU:ETA]
     eta, s_gg, s_gd, s_dd, s_qq = (
@@ -105,6 +124,7 @@ def act_kernel(
             observe_world(
                 i, prev_state, state, prev_tau, eta, s_gg, s_gd, s_dd, s_qq, samples, detected,
                 t_s, period, decay, b2, mass, opts, k, body, delivered, command, fit, change,
+                eff,
             )  # fmt: skip
         _torque_row(state[i], pose[i], vel[i], acc[i], g, row[TAU:ETA])
         for j in range(6):
@@ -112,7 +132,9 @@ def act_kernel(
         if monitor:
             for j in range(4):
                 low = low or row[ETA + j] < 1.0
-    nxt[:] = state
+    for i in range(n):
+        for j in range(6):
+            nxt[i, j] = state[i, j]
     if low:
         return REALLOCATE
     finite = True

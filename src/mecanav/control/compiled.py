@@ -4,7 +4,8 @@
 its arithmetic operation for operation, so the two agree to the last bit except through
 ``tanh`` in the wheel friction (numpy's vectorized ``tanh`` and the C library's differ by at
 most one unit in the last place). Rows are computed one after another, so world i's torques
-never depend on N.
+never depend on N. The row function is compiled without numba's reference counting
+(``_nrt=False``: it allocates nothing), so a call does not count its six arrays up and down.
 """
 
 from __future__ import annotations
@@ -57,13 +58,13 @@ def controller_constants(gains: BacksteppingGains, params: RobotParams) -> np.nd
     return g
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _friction(w: float, g: np.ndarray) -> float:
     """b_v w + tau_c tanh(w / epsilon) at one wheel [N m]."""
     return g[BV] * w + g[TC] * np.tanh(w * g[INV_EPS])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _torque_row(
     st: np.ndarray,
     pose: np.ndarray,

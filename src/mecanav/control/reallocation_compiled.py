@@ -22,16 +22,16 @@ from mecanav.model import compiled as dyn
 O_MIN_SAMPLES, O_MIN_CHANGE, O_MIN_FIT, O_MIN_RESIDUAL, O_FLOOR, O_DEAD = range(6)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _residual_row(
     s0: np.ndarray, s1: np.ndarray, tau: np.ndarray, eta: np.ndarray, period: float,
     mass: float, k: np.ndarray, body: np.ndarray, delivered: np.ndarray, command: np.ndarray,
+    eff: np.ndarray,
 ) -> None:  # fmt: skip
     """One world's body-frame force residual (3,), nominal delivered torques (4,) and commanded
-    body force (3,), written into the last three arguments."""
+    body force (3,), written into body, delivered and command; eff (4,) is scratch."""
     th = 0.5 * (s0[2] + s1[2])
     xd, yd, thd = 0.5 * (s0[3] + s1[3]), 0.5 * (s0[4] + s1[4]), 0.5 * (s0[5] + s1[5])
-    eff = np.empty(4)
     for j in range(4):
         eff[j] = eta[j] * tau[j]
     a0, a1, a2 = dyn._accelerations(th, xd, yd, thd, eff, k)
@@ -89,26 +89,28 @@ def observe_kernel(
         k: The robot's constants (:func:`mecanav.model.compiled.constants`).
     """
     body, delivered, command = np.empty(3), np.empty(4), np.empty(3)
-    fit, change = np.empty(4), np.empty(4)
+    fit, change, eff = np.empty(4), np.empty(4), np.empty(4)
     for n in range(state.shape[0]):
         observe_world(n, prev_state, state, prev_tau, eta, s_gg, s_gd, s_dd, s_qq, samples,
                       detected, t_s, period, decay, b2, mass, opts, k, body, delivered,
-                      command, fit, change)  # fmt: skip
+                      command, fit, change, eff)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def observe_world(
     n: int, prev_state: np.ndarray, state: np.ndarray, prev_tau: np.ndarray, eta: np.ndarray,
     s_gg: np.ndarray, s_gd: np.ndarray, s_dd: np.ndarray, s_qq: np.ndarray,
     samples: np.ndarray, detected: np.ndarray, t_s: float, period: float, decay: float,
     b2: float, mass: float, opts: np.ndarray, k: np.ndarray, body: np.ndarray,
     delivered: np.ndarray, command: np.ndarray, fit: np.ndarray, change: np.ndarray,
+    eff: np.ndarray,
 ) -> None:  # fmt: skip
-    """World n of :func:`observe_kernel` (its arguments, then five scratch arrays: body (3,),
-    delivered (4,), command (3,), fit (4,) and change (4,))."""
+    """World n of :func:`observe_kernel` (its arguments, then six scratch arrays: body (3,),
+    delivered (4,), command (3,), fit (4,), change (4,) and eff (4,)); compiled without
+    reference counting (``_nrt=False``: it allocates nothing)."""
     inv_r, lever = k[dyn.INV_R], k[dyn.LEVER] / k[dyn.R]
     _residual_row(prev_state[n], state[n], prev_tau[n], eta[n], period, mass, k, body,
-                  delivered, command)  # fmt: skip
+                  delivered, command, eff)  # fmt: skip
     proj = ((body[0] * inv_r + body[1] * -inv_r) + body[2] * -lever,
             (body[0] * inv_r + body[1] * inv_r) + body[2] * lever,
             (body[0] * inv_r + body[1] * inv_r) + body[2] * -lever,

@@ -6,6 +6,11 @@ another, so world i's result never depends on N. The only difference from the re
 ``tanh``: numpy's vectorized ``tanh`` and the C library's differ by at most one unit in the last
 place, so the two paths agree to about 1e-16 per step, not bit for bit.
 
+The row functions (a world's step and what it calls) are compiled without numba's reference
+counting (``_nrt=False``): they allocate nothing, and with it every call counted its array
+arguments up and down, atomic operations that cost a tick of a thousand worlds more than the
+arithmetic of some of the calls (see :mod:`mecanav.control.actuation_compiled`).
+
 The kernels are compiled on first call and cached on disk (``cache=True``, in the package's
 ``__pycache__`` or numba's user cache folder); :func:`warm` compiles or loads them ahead of time.
 """
@@ -51,7 +56,7 @@ def constants(params: RobotParams) -> np.ndarray:
     return k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def envelope(w: float, tau: float, k: np.ndarray) -> float:
     """The motor's torque-speed envelope applied to ``tau`` at wheel speed ``w`` [N m]."""
     tmax = k[TMAX]
@@ -61,13 +66,13 @@ def envelope(w: float, tau: float, k: np.ndarray) -> float:
     return min(max(tau, lower), upper)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _net_torque(w: float, tau: float, k: np.ndarray) -> float:
     """Motor envelope applied to ``tau`` at wheel speed ``w``, minus wheel friction [N m]."""
     return envelope(w, tau, k) - (k[BV] * w + k[TC] * np.tanh(w * k[INV_EPS]))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _accelerations(
     th: float, xd: float, yd: float, thd: float, tau: np.ndarray, k: np.ndarray
 ) -> tuple[float, float, float]:
@@ -101,7 +106,7 @@ def _accelerations(
     return (r0 - m13 * acc_th) * inv_m, (r1 - m23 * acc_th) * inv_m, acc_th
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _rk4_row(s: np.ndarray, tau: np.ndarray, dt: float, k: np.ndarray) -> None:
     """One classic RK4 step of one world's state ``s`` (6,), in place."""
     h = 0.5 * dt

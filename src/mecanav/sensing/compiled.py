@@ -10,7 +10,9 @@ quantization absorbs (the ranges then agree bit for bit unless a noisy range fal
 1e-16 m of a rounding boundary).
 
 Every kernel takes one array type per argument (C-contiguous, writable; :func:`kernel_array`),
-so that it compiles once. The kernels are compiled on first call and cached on disk
+so that it compiles once. The loop over worlds and the row functions are compiled without
+numba's reference counting (``_nrt=False``: they allocate nothing), so a world's row views
+and calls count no array up and down. The kernels are compiled on first call and cached on disk
 (``cache=True``); :func:`warm` compiles or loads them ahead of time.
 """
 
@@ -69,7 +71,7 @@ def sonar_constants(config: object) -> np.ndarray:
     return k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _mix64(z: np.uint64) -> np.uint64:
     """SplitMix64 finalizer of :func:`mecanav.sensing.noise.mix64`, for one value."""
     z = (z ^ (z >> _S30)) * _MUL1
@@ -77,7 +79,7 @@ def _mix64(z: np.uint64) -> np.uint64:
     return z ^ (z >> _S31)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _draw_key(seed: np.uint64, counter: np.uint64, stream: np.uint64) -> np.uint64:
     """:func:`mecanav.sensing.noise.draw_keys` of one world."""
     key = _mix64(seed + _GAMMA)
@@ -85,14 +87,14 @@ def _draw_key(seed: np.uint64, counter: np.uint64, stream: np.uint64) -> np.uint
     return _mix64(key ^ (stream * _SALT_STREAM + _GAMMA))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _unit(key: np.uint64, j: int) -> float:
     """Uniform in [0, 1) of output j (0-based) of the SplitMix64 generator started at ``key``."""
     bits = _mix64(key + np.uint64(j + 1) * _GAMMA)
     return float(bits >> _S11) * _TWO_POW_M53
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _nearest_hit(
     sx: float, sy: float, ux: float, uy: float, cx: float, cy: float, radius: float, k: np.ndarray
 ) -> float:
@@ -114,7 +116,7 @@ def _nearest_hit(
     return c / (math.sqrt(t) + b)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _exact_row(
     pose: np.ndarray,
     centres: np.ndarray,
@@ -146,7 +148,7 @@ def _exact_row(
             out[s] = nearest
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _measure_row(out: np.ndarray, seed: np.uint64, counter: np.uint64, k: np.ndarray) -> None:
     """:func:`mecanav.sensing.sonar.measure` of one world's exact ranges ``out`` (S,), in place."""
     n = out.shape[0]
@@ -201,6 +203,14 @@ def sonar_rows(
         k: Constants of :func:`sonar_constants`.
         out: (N, S) the ranges' array (every entry written).
     """
+    _sonar_span(pose, centres, radii, active, seeds, counter, fired, mount, point, k, out)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _sonar_span(pose, centres, radii, active, seeds, counter, fired, mount, point, k, out):  # fmt: skip
+    """The loop of :func:`sonar_rows` (its arguments), compiled without reference counting
+    (it allocates nothing): each world's row views and calls then count no array up and
+    down."""
     for i in range(pose.shape[0]):
         _exact_row(pose[i], centres[i], radii[i], active[i], fired, mount, point, k, out[i])
         _measure_row(out[i], seeds[i], counter, k)
