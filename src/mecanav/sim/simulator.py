@@ -547,7 +547,15 @@ def _arrivals(
     ends at their arrival tick. Returns whether every world has arrived."""
     xy = loop.state[:, :2]
     near = np.hypot(xy[:, 0] - goal[0], xy[:, 1] - goal[1]) < tolerance_m
-    worlds = np.arange(len(reached)) if loop.rows is None else loop.rows
+    if loop.rows is None:  # every world stepped: masks, not index arrays (the same marks)
+        arrival[near & ~reached] = k
+        reached |= near
+        if loop.droppable:
+            running = ~reached | (arrival == k)
+            if compaction.should_drop(np.count_nonzero(running), loop.n):
+                loop.drop(np.flatnonzero(running))
+        return bool(reached.all())
+    worlds = loop.rows
     arrival[worlds[near & ~reached[worlds]]] = k
     reached[worlds[near]] = True
     if loop.droppable:
