@@ -46,13 +46,13 @@ from mecanav.planning.avoidance.base import Planner, PlannerInput, TrackOnly, pa
 from mecanav.planning.reference import TimedPolyline
 from mecanav.sensing.base import Readings, Sensor, WorldSnapshot
 from mecanav.sim import compaction
+from mecanav.sim.derived import derive_channels
 from mecanav.sim.faults import (
     FaultSchedule,
     apply_sensor_faults,
     encoder_bias,
     stuck_init,
     wheel_factor,
-    wheel_factors,
 )
 from mecanav.sim.recording import BUFFER_MIN_WORLDS, Recorder, Recording
 from mecanav.types import Reference, built
@@ -448,22 +448,6 @@ class _Run:
         self.steps += self.cfg.substeps
 
 
-def _derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule | None) -> None:
-    """Wheel speeds and applied torques for every tick, in one vectorized pass (a wheel fault
-    scales the command before the motor envelope, as in the integrate phase)."""
-    if "command" not in rec.channels:
-        return
-    state, command = rec.channels["state"], rec.channels.pop("command")
-    factors = wheel_factors(faults, rec.t)
-    if factors is not None:
-        command = command * factors
-    speeds = dynamics.wheel_speeds(state.reshape(-1, 6), params)
-    rec.channels["wheel_speed"] = speeds.reshape(*state.shape[:2], 4)
-    # dynamics.applied_torque of the same rows, with the wheel speeds just made
-    applied = dynamics.motor_envelope(command.reshape(-1, 4), speeds, params)
-    rec.channels["torque"] = applied.reshape(command.shape)
-
-
 ProgressCallback = Callable[[float, float], None]
 """Called after each tick with (simulated time [s], horizon [s])."""
 
@@ -496,7 +480,7 @@ def run(
     wall0 = time.perf_counter()
     with np.errstate(**(float_errors or numerics.float_errors())):
         rec = _simulate(batch, config, progress, None if channels is None else set(channels))
-        _derive_channels(rec, batch.params, batch.faults)
+        derive_channels(rec, batch.params, batch.faults)
     rec.meta["wall_time_s"] = time.perf_counter() - wall0
     return rec
 
