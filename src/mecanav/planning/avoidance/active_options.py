@@ -294,6 +294,18 @@ class ActiveOptions(PredictiveOptions):
     """... and not coasting: its latest echo at most this long ago [s] (a standing disc's
     track with a false speed that lost its echoes runs off through the clutter; 100: no such
     limit)."""
+    track_path_fraction: float = bounded(0.0, "[0, 10]")
+    """... and moving on its own path: its centre moved at least this fraction of its present
+    speed times the time over the last ``track_path_s`` (planning/avoidance/track_path.py; a
+    standing disc's track with a false speed mostly stays where its echoes pull it) [-] (0:
+    no such condition)."""
+    track_path_s: float = bounded(2.0, "(0, 30]", "s")
+    """How far back the moving test on the track's path looks [s]."""
+    track_path_min_s: float = bounded(0.5, "[0, 30]", "s")
+    """A track followed in its slot for less than this does not move on its path [s]."""
+    track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
+    """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
+    starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

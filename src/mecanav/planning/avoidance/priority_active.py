@@ -56,6 +56,7 @@ from mecanav.planning.avoidance import priority_active_margin as margin
 from mecanav.planning.avoidance import priority_active_reverse as rev
 from mecanav.planning.avoidance import sectors as sec
 from mecanav.planning.avoidance import stand_memory as mem
+from mecanav.planning.avoidance import track_path as tpath
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import (
     PlannerContext,
@@ -99,6 +100,9 @@ class ActiveState:
     moving: floor.MovingRun | None = None
     """Since when the tracks have been surely moving (None: ``track_error_hold_s`` 0 or the
     error floor off)."""
+    path: tpath.PathLog | None = None
+    """The tracks' last centres, for the moving test on their path (None:
+    ``track_path_fraction`` 0, the error floor off or no tracks yet)."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -146,8 +150,9 @@ class ActivePlanner:
         record = self._see(state.record, inp)
         memory, seen = self._remember(state.memory, inp)
         moving = self._moving(state.moving, inp)
+        path, on_path = self._path(state.path, inp)
         if hasattr(self.inner, "at"):  # (the error floor's margins are taken at this tick)
-            self.inner.at(inp.t_s, moving, self._standing(inp, memory))
+            self.inner.at(inp.t_s, moving, self._standing(inp, memory), on_path)
         give_way, closing = self._give_way(state, self._not_standing(inp, memory))
         inner, out = self._decide(state, self._reversed(seen), give_way)
         ref = out.reference
@@ -184,7 +189,7 @@ class ActivePlanner:
         )  # fmt: skip
         new = ActiveState(
             inner, record, phase, gain, factor, vel, watch, look, give_way, memory, goal_state,
-            moving,
+            moving, path,
         )  # fmt: skip
         return new, replace(out, reference=Reference(pose, vel, acc), mode=mode)
 
@@ -251,6 +256,7 @@ class ActivePlanner:
                 planner.at(
                     inp.t_s, stall.take(self.inner.run, idx, n),
                     stall.take(self.inner.standing, idx, n),
+                    stall.take(self.inner.on_path, idx, n),
                 )  # fmt: skip
             part_state, part_out = planner.plan(
                 stall.take(state.inner, idx, n), stall.take(inp, idx, n)
@@ -270,6 +276,24 @@ class ActivePlanner:
             prev, tracks, inp.t_s, o.static_speed_m_s, o.track_error_moving_k,
             o.track_error_max_speed_m_s,
         )  # fmt: skip
+
+    def _path(
+        self, prev: tpath.PathLog | None, inp: PlannerInput
+    ) -> tuple[tpath.PathLog | None, np.ndarray | None]:
+        """The tracks' last centres one tick later and (N, T) bool: the tracks of ``inp`` that
+        move on their own path (:mod:`track_path`); None and None with ``track_path_fraction``
+        0, the error floor off or no tracks."""
+        o, tracks = self.o, inp.tracks
+        if o.track_path_fraction <= 0.0 or not floor.wants_floor(o) or tracks is None:
+            return None, None
+        n, cap = np.asarray(tracks.track_id).shape
+        if prev is None or prev.track_id.shape[:2] != (n, cap):
+            prev = tpath.path_init(n, cap)
+        log = tpath.path_step(prev, tracks, inp.t_s, o.track_path_s / tpath.SAMPLES)
+        ok = tpath.on_path(
+            log, tracks, inp.t_s, o.track_path_s, o.track_path_min_s, o.track_path_fraction
+        )
+        return log, ok
 
     def _standing(self, inp: PlannerInput, memory: mem.StandMemory | None) -> np.ndarray | None:
         """(N, T) bool: the tracks of ``inp`` at a standing disc's place, which the error floor

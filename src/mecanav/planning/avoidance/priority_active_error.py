@@ -22,7 +22,9 @@ place (the stand memory's test, handed over by :meth:`ErrorFloorPlanner.at`): in
 clutter most tracks the planner predicts moving are standing discs' with a false speed. Off
 by default: ``track_error_hold_s`` (a track widened only once it has been surely moving for
 that long: :class:`MovingRun`, kept in the method's state), ``track_error_max_speed_m_s`` and
-``track_error_stale_s``.
+``track_error_stale_s``; and ``track_path_fraction`` (a track widened only once its centre
+moves on its own path, :mod:`track_path`, handed over by :meth:`ErrorFloorPlanner.at`, with
+``track_error_path_m`` its floor's base then).
 """
 
 from __future__ import annotations
@@ -150,29 +152,40 @@ class ErrorFloorPlanner(MarginPlanner):
 
         self.standing: np.ndarray | None = None
         """(N, T) bool: the tracks at a standing disc's place, not widened (None: none)."""
+        self.on_path: np.ndarray | None = None
+        """(N, T) bool: the tracks that move on their own path (:mod:`track_path`; None: not
+        known, with ``track_path_fraction`` 0)."""
 
     def at(
         self,
         t_s: float | np.ndarray,
         run: MovingRun | None = None,
         standing: np.ndarray | None = None,
+        on_path: np.ndarray | None = None,
     ) -> None:
         """Take the margins at the time ``t_s`` [s] from now on, with the tracks' runs of
-        surely moving ticks ``run`` and the tracks at a standing disc's place ``standing``
-        ((N, T) bool; both of the worlds the planner is handed next)."""
+        surely moving ticks ``run``, the tracks at a standing disc's place ``standing`` and
+        those that move on their own path ``on_path`` ((N, T) bool; all of the worlds the
+        planner is handed next)."""
         self.now_s = t_s
         self.run = run
         self.standing = standing
+        self.on_path = on_path
 
     def _standing(self, ids: np.ndarray) -> np.ndarray:
         """(N, T) bool :attr:`standing` for a table of track ids ``ids`` (False where not
         known)."""
-        out = np.zeros(ids.shape, dtype=bool)
-        st = self.standing
-        if st is not None and st.shape[0] == ids.shape[0]:
-            t = min(st.shape[1], ids.shape[1])
-            out[:, :t] = st[:, :t]
-        return out
+        return _fit(self.standing, ids.shape)
+
+    def _path_base(self, ids: np.ndarray) -> tuple[np.ndarray | float, np.ndarray | bool]:
+        """The floor's base [m] per track of a table of track ids ``ids`` and whether the
+        moving test on the track's path lets it be widened ((N, T) each; ``track_error_m``
+        and True with ``track_path_fraction`` 0)."""
+        o = self.o
+        if o.track_path_fraction <= 0.0:
+            return o.track_error_m, np.True_
+        ok = _fit(self.on_path, ids.shape)
+        return np.where(ok, max(o.track_error_m, o.track_error_path_m), o.track_error_m), ok
 
     def moving_for(self, tracks: Any) -> np.ndarray | None:
         """(N, T) how long each track of ``tracks`` has been surely moving [s] (NaN: not, or
@@ -203,9 +216,21 @@ class ErrorFloorPlanner(MarginPlanner):
         reach = super() if o.uncertainty_sigma > 0.0 else super(MarginPlanner, self)
         base = reach.extra_radius(tracks)
         moving = o.static_speed_m_s if o.track_error_tracks == "moving" else None
+        ids = np.asarray(tracks.track_id)
+        start_m, on_path = self._path_base(ids)
         floor = error_floor(
-            tracks, self.now_s, o.track_error_m, o.track_error_rate_m_s, o.track_error_max_m,
+            tracks, self.now_s, start_m, o.track_error_rate_m_s, o.track_error_max_m,
             moving, o.track_error_moving_k, o.track_error_max_speed_m_s, o.track_error_stale_s,
             self.moving_for(tracks), o.track_error_hold_s,
         )  # fmt: skip
-        return base + np.where(self._standing(np.asarray(tracks.track_id)), 0.0, floor)
+        return base + np.where(self._standing(ids) | ~on_path, 0.0, floor)
+
+
+def _fit(mask: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
+    """(N, T) bool ``mask`` (of the tracker's slots) for a table of ``shape`` (N, T'): False
+    where not known (None, other worlds, or the remembered discs' columns after the slots)."""
+    out = np.zeros(shape, dtype=bool)
+    if mask is not None and mask.shape[0] == shape[0]:
+        t = min(mask.shape[1], shape[1])
+        out[:, :t] = mask[:, :t]
+    return out
