@@ -92,7 +92,11 @@ def test_the_floor_widens_only_tracks_that_move_on_their_path() -> None:
     # a larger base for the tracks that move on their path
     bigger = _widened({**gate, "track_error_path_m": 0.2}, True)
     assert bigger[3:] == [pytest.approx(0.2)] * 5
-    assert _widened({}, False)[0] == pytest.approx(0.1)
+    # without the gate the others keep the floor, and only those that move get the larger base
+    ungated = {**gate, "track_path_gate": False, "track_error_path_m": 0.2}
+    assert _widened(ungated, False) == [pytest.approx(0.1)] * 8
+    moving = _widened(ungated, True)
+    assert moving[:3] == [pytest.approx(0.1)] * 3 and moving[3:] == [pytest.approx(0.2)] * 5
     # the log is kept only with the test on
     planner = straight_planner("priority_active")
     assert planner.init(1).path is None
@@ -124,7 +128,7 @@ def test_with_a_larger_base_the_robot_moves_aside_of_a_track_on_its_path(kernel:
 
 def test_track_path_options_defaults_and_ranges() -> None:
     o = ActiveOptions()
-    assert o.track_path_fraction == 0.0  # off by default
+    assert o.track_path_fraction == 0.0 and o.track_path_gate  # off by default
     assert (o.track_path_s, o.track_path_min_s, o.track_error_path_m) == (2.0, 0.5, 0.0)
     for field, bad in [
         ("track_path_fraction", -0.1), ("track_path_fraction", 10.5), ("track_path_s", 0.0),

@@ -303,6 +303,12 @@ class ActiveOptions(PredictiveOptions):
     """How far back the moving test on the track's path looks [s]."""
     track_path_min_s: float = bounded(0.5, "[0, 30]", "s")
     """A track followed in its slot for less than this does not move on its path [s]."""
+    track_path_gate: bool = True
+    """With ``track_path_fraction`` > 0, a track that does not move on its path gets no floor
+    (False: ``track_error_m``'s, and only the tracks that do get ``track_error_path_m``)."""
+    track_error_near_m: float = bounded(0.0, "[0, 10]", "m")
+    """The error floor and the covariance margin in full only for tracks whose disc lies
+    within this of the robot's rim, fading to none at twice that [m] (0: everywhere)."""
     track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
     starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""

@@ -155,6 +155,8 @@ class ErrorFloorPlanner(MarginPlanner):
         self.on_path: np.ndarray | None = None
         """(N, T) bool: the tracks that move on their own path (:mod:`track_path`; None: not
         known, with ``track_path_fraction`` 0)."""
+        self.robot_xy: np.ndarray | None = None
+        """(N, 2) the robot's position the margins fade with (``track_error_near_m``) [m]."""
 
     def at(
         self,
@@ -162,15 +164,17 @@ class ErrorFloorPlanner(MarginPlanner):
         run: MovingRun | None = None,
         standing: np.ndarray | None = None,
         on_path: np.ndarray | None = None,
+        robot_xy: np.ndarray | None = None,
     ) -> None:
         """Take the margins at the time ``t_s`` [s] from now on, with the tracks' runs of
         surely moving ticks ``run``, the tracks at a standing disc's place ``standing`` and
-        those that move on their own path ``on_path`` ((N, T) bool; all of the worlds the
-        planner is handed next)."""
+        those that move on their own path ``on_path`` ((N, T) bool) and the robot's position
+        ``robot_xy`` ((N, 2) [m]; all of the worlds the planner is handed next)."""
         self.now_s = t_s
         self.run = run
         self.standing = standing
         self.on_path = on_path
+        self.robot_xy = robot_xy
 
     def _standing(self, ids: np.ndarray) -> np.ndarray:
         """(N, T) bool :attr:`standing` for a table of track ids ``ids`` (False where not
@@ -180,12 +184,13 @@ class ErrorFloorPlanner(MarginPlanner):
     def _path_base(self, ids: np.ndarray) -> tuple[np.ndarray | float, np.ndarray | bool]:
         """The floor's base [m] per track of a table of track ids ``ids`` and whether the
         moving test on the track's path lets it be widened ((N, T) each; ``track_error_m``
-        and True with ``track_path_fraction`` 0)."""
+        and True with ``track_path_fraction`` 0, True with ``track_path_gate`` off)."""
         o = self.o
         if o.track_path_fraction <= 0.0:
             return o.track_error_m, np.True_
         ok = _fit(self.on_path, ids.shape)
-        return np.where(ok, max(o.track_error_m, o.track_error_path_m), o.track_error_m), ok
+        base = np.where(ok, max(o.track_error_m, o.track_error_path_m), o.track_error_m)
+        return base, ok if o.track_path_gate else np.True_
 
     def moving_for(self, tracks: Any) -> np.ndarray | None:
         """(N, T) how long each track of ``tracks`` has been surely moving [s] (NaN: not, or
@@ -205,8 +210,9 @@ class ErrorFloorPlanner(MarginPlanner):
         return out
 
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, Any]:
-        """:meth:`PriorityPlanner.plan` at the time of ``inp``."""
+        """:meth:`PriorityPlanner.plan` at the time and robot position of ``inp``."""
         self.now_s = inp.t_s
+        self.robot_xy = np.asarray(inp.pose)[:, :2]
         return super().plan(state, inp)
 
     def extra_radius(self, tracks: object) -> np.ndarray:
@@ -223,7 +229,25 @@ class ErrorFloorPlanner(MarginPlanner):
             moving, o.track_error_moving_k, o.track_error_max_speed_m_s, o.track_error_stale_s,
             self.moving_for(tracks), o.track_error_hold_s,
         )  # fmt: skip
-        return base + np.where(self._standing(ids) | ~on_path, 0.0, floor)
+        floor = np.where(self._standing(ids) | ~on_path, 0.0, floor)
+        if o.track_error_near_m <= 0.0:
+            return base + floor
+        reported = super(MarginPlanner, self).extra_radius(tracks)
+        return reported + (base - reported + floor) * self._near(tracks, reported)
+
+    def _near(self, tracks: Any, extra: np.ndarray) -> np.ndarray | float:
+        """(N, T) share of the margins a track gets by its distance from the robot: 1 with its
+        disc (``obstacle_radius_m`` + ``extra`` [m]) within ``track_error_near_m`` of the
+        robot's rim, 0 beyond twice that, linear between (1 everywhere with 0, or without the
+        robot's position for the table's worlds)."""
+        near = self.o.track_error_near_m
+        xy = self.robot_xy
+        pos = np.asarray(tracks.position_m)
+        if near <= 0.0 or xy is None or xy.shape[0] != pos.shape[0]:
+            return 1.0
+        centre = np.hypot(*np.moveaxis(pos - xy[:, None, :], -1, 0))
+        gap = centre - self.ctx.params.radius_m - self.o.obstacle_radius_m - extra
+        return np.clip(2.0 - np.nan_to_num(gap, nan=np.inf) / near, 0.0, 1.0)
 
 
 def _fit(mask: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:

@@ -1,0 +1,82 @@
+"""``priority_active``'s error floor and covariance margin faded with the distance from the robot."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from priority_helpers import one_track_input, straight_planner
+
+from mecanav.planning.avoidance.active_options import ActiveOptions
+
+GAP_M = float(np.hypot(0.9, 0.55)) - 0.25 - 0.15
+"""The track's disc's distance from the robot's rim (assumed radius) [m], about 0.655 m."""
+SURE = np.diag([1e-4, 1e-4, 1e-4, 1e-4])[None, None]
+"""(1, 1, 4, 4) a covariance that says the track is known to 1 cm and 1 cm/s."""
+
+
+def _table(planner: object, t_s: float, since_s: float, cov: np.ndarray = SURE) -> object:
+    """One track at (3.9, 0.55) moving along -x at 0.15 m/s, its echo ``since_s`` before
+    ``t_s``: 0.9 m ahead of a robot at (3, 0), its disc 0.655 m from the rim (1.055 m
+    between the centres, robot 0.25 m, assumed radius 0.15 m)."""
+    tracks = one_track_input(planner.inner, (3.9, 0.55), 2.0).tracks
+    vel = np.zeros_like(tracks.velocity_m_s)
+    vel[0, 0, 0] = -0.15
+    return dataclasses.replace(
+        tracks, velocity_m_s=vel, covariance=cov, last_seen_s=np.array([[t_s - since_s]])
+    )
+
+
+@pytest.mark.parametrize(
+    ("near_m", "share"), [(0.0, 1.0), (1.0, 1.0), (0.5, 2.0 - GAP_M / 0.5), (0.3, 0.0)]
+)
+def test_the_floor_fades_with_the_tracks_distance_from_the_rim(near_m: float, share: float):
+    planner = straight_planner("priority_active", track_error_near_m=near_m)
+    tracks = _table(planner, 5.0, 1.0)  # 0.1 m + 1 s × 0.1 m/s = 0.2 m of floor
+    planner.inner.at(5.0, None, None, None, np.array([[3.0, 0.0]]))
+    assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.2 * share)
+    # the robot beside the track: the floor in full
+    planner.inner.at(5.0, None, None, None, np.array([[3.9, 0.0]]))
+    assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.2)
+
+
+def test_the_covariance_margin_fades_too_and_the_reported_radius_does_not() -> None:
+    cov = np.diag([0.0025, 0.0025, 1e-4, 1e-4])[None, None]  # σ_p 5 cm
+    opts = {"uncertainty_sigma": 2.0, "uncertainty_horizon_s": 0.0, "track_error_m": 0.0}
+    full = straight_planner("priority_active", **opts)
+    faded = straight_planner("priority_active", track_error_near_m=0.3, **opts)
+    tracks = dataclasses.replace(_table(full, 5.0, 0.0, cov), radius_m=np.array([[0.25]]))
+    for p in (full, faded):
+        p.inner.at(5.0, None, None, None, np.array([[3.0, 0.0]]))
+    # 0.1 m of reported radius above the assumed 0.15 m, and 2 σ = 0.1 m of margin; the disc
+    # 0.555 m from the rim is beyond 2 × 0.3 m only by the reported radius's 0.1 m
+    assert full.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.2)
+    assert faded.inner.extra_radius(tracks)[0, 0] == pytest.approx(
+        0.1 + 0.1 * (2 - (GAP_M - 0.1) / 0.3)
+    )
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_a_far_stale_track_moves_the_robot_aside_only_without_the_fade(kernel: str) -> None:
+    """2 s without an echo: 0.3 m of floor, the disc reaches the robot's band (0.55 m off the
+    path against 0.5 m) and the robot moves away from it; faded at 0.3 m, the disc 0.655 m
+    from the rim gets none and the robot goes straight on."""
+    lateral = {}
+    for near_m in (0.0, 0.3):
+        planner = straight_planner("priority_active", kernel=kernel, track_error_near_m=near_m)
+        inp = one_track_input(planner.inner, (3.9, 0.55), 2.0)
+        state = planner.init(1)
+        for _ in range(3):
+            tracks = _table(planner, inp.t_s, 2.0)
+            state, out = planner.plan(state, dataclasses.replace(inp, tracks=tracks))
+        lateral[near_m] = float(out.reference.velocity[0, 1])
+    assert lateral[0.0] < -0.01
+    assert lateral[0.3] == 0.0
+
+
+def test_track_error_near_defaults_and_ranges() -> None:
+    assert ActiveOptions().track_error_near_m == 0.0  # off by default
+    for bad in (-0.1, 10.5):
+        with pytest.raises(ValueError, match="track_error_near_m"):
+            ActiveOptions(track_error_near_m=bad)
