@@ -1,4 +1,5 @@
-"""``priority_active``'s error floor and covariance margin faded with the distance from the robot."""
+"""``priority_active``'s error floor by where a track lies: faded with its distance from the robot
+(with the covariance margin), raised behind the cones."""
 
 from __future__ import annotations
 
@@ -34,10 +35,10 @@ def _table(planner: object, t_s: float, since_s: float, cov: np.ndarray = SURE) 
 def test_the_floor_fades_with_the_tracks_distance_from_the_rim(near_m: float, share: float):
     planner = straight_planner("priority_active", track_error_near_m=near_m)
     tracks = _table(planner, 5.0, 1.0)  # 0.1 m + 1 s × 0.1 m/s = 0.2 m of floor
-    planner.inner.at(5.0, None, None, None, np.array([[3.0, 0.0]]))
+    planner.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, 0.0]]))
     assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.2 * share)
     # the robot beside the track: the floor in full
-    planner.inner.at(5.0, None, None, None, np.array([[3.9, 0.0]]))
+    planner.inner.at(5.0, None, None, None, np.array([[3.9, 0.0, 0.0]]))
     assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.2)
 
 
@@ -48,7 +49,7 @@ def test_the_covariance_margin_fades_too_and_the_reported_radius_does_not() -> N
     faded = straight_planner("priority_active", track_error_near_m=0.3, **opts)
     tracks = dataclasses.replace(_table(full, 5.0, 0.0, cov), radius_m=np.array([[0.25]]))
     for p in (full, faded):
-        p.inner.at(5.0, None, None, None, np.array([[3.0, 0.0]]))
+        p.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, 0.0]]))
     # 0.1 m of reported radius above the assumed 0.15 m, and 2 σ = 0.1 m of margin; the disc
     # 0.555 m from the rim is beyond 2 × 0.3 m only by the reported radius's 0.1 m
     assert full.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.2)
@@ -75,8 +76,35 @@ def test_a_far_stale_track_moves_the_robot_aside_only_without_the_fade(kernel: s
     assert lateral[0.3] == 0.0
 
 
-def test_track_error_near_defaults_and_ranges() -> None:
-    assert ActiveOptions().track_error_near_m == 0.0  # off by default
-    for bad in (-0.1, 10.5):
-        with pytest.raises(ValueError, match="track_error_near_m"):
-            ActiveOptions(track_error_near_m=bad)
+def test_a_track_behind_the_cones_gets_a_higher_floor() -> None:
+    planner = straight_planner("priority_active", track_error_behind_m=0.15)
+    tracks = _table(planner, 5.0, 0.0)  # an echo this tick: 0.1 m of floor
+    ahead = np.array([[3.0, 0.0, 0.0]])  # the track at +31° of the heading
+    planner.inner.at(5.0, None, None, None, ahead)
+    assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.1)
+    for heading in (np.pi, -1.0):  # the track at -149° (behind) and at +88° (not)
+        planner.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, heading]]))
+        bearing = np.degrees(abs(np.arctan2(0.55, 0.9) - heading)) % 360.0
+        behind = min(bearing, 360.0 - bearing) > 97.5
+        assert behind == (heading == np.pi)
+        want = 0.25 if behind else 0.1
+        assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(want)
+    # the raise is capped with the rest of the floor; off by default
+    capped = straight_planner("priority_active", track_error_behind_m=0.5)
+    capped.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, np.pi]]))
+    assert capped.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.3)
+    off = straight_planner("priority_active")
+    off.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, np.pi]]))
+    assert off.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.1)
+
+
+def test_track_error_near_and_behind_defaults_and_ranges() -> None:
+    o = ActiveOptions()
+    assert o.track_error_near_m == 0.0 and o.track_error_behind_m == 0.0  # off by default
+    assert o.track_error_behind_deg == 97.5
+    for field, bad in [
+        ("track_error_near_m", -0.1), ("track_error_near_m", 10.5),
+        ("track_error_behind_m", -0.1), ("track_error_behind_deg", 181.0),
+    ]:  # fmt: skip
+        with pytest.raises(ValueError, match=field):
+            ActiveOptions(**{field: bad})

@@ -309,6 +309,12 @@ class ActiveOptions(PredictiveOptions):
     track_error_near_m: float = bounded(0.0, "[0, 10]", "m")
     """The error floor and the covariance margin in full only for tracks whose disc lies
     within this of the robot's rim, fading to none at twice that [m] (0: everywhere)."""
+    track_error_behind_m: float = bounded(0.0, "[0, 10]", "m")
+    """The error floor of a track whose centre lies beyond ``track_error_behind_deg`` of the
+    robot's heading starts this much higher [m]: no cone sees it there (0: no such raise)."""
+    track_error_behind_deg: float = bounded(97.5, "[0, 180]", "deg")
+    """Bearing from the heading beyond which a track is behind every cone [deg] (the paper's
+    side cones reach 97.5°)."""
     track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
     starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""

@@ -152,7 +152,7 @@ class ActivePlanner:
         moving = self._moving(state.moving, inp)
         path, on_path = self._path(state.path, inp)
         if hasattr(self.inner, "at"):  # (the error floor's margins are taken at this tick)
-            self.inner.at(inp.t_s, moving, self._standing(inp, memory), on_path, inp.pose[:, :2])
+            self.inner.at(inp.t_s, moving, self._standing(inp, memory), on_path, inp.pose)
         give_way, closing = self._give_way(state, self._not_standing(inp, memory))
         inner, out = self._decide(state, self._reversed(seen), give_way)
         ref = out.reference
@@ -256,7 +256,7 @@ class ActivePlanner:
                 planner.at(
                     inp.t_s, stall.take(self.inner.run, idx, n),
                     stall.take(self.inner.standing, idx, n),
-                    stall.take(self.inner.on_path, idx, n), inp.pose[idx, :2],
+                    stall.take(self.inner.on_path, idx, n), inp.pose[idx],
                 )  # fmt: skip
             part_state, part_out = planner.plan(
                 stall.take(state.inner, idx, n), stall.take(inp, idx, n)

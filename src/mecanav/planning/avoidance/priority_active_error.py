@@ -155,8 +155,9 @@ class ErrorFloorPlanner(MarginPlanner):
         self.on_path: np.ndarray | None = None
         """(N, T) bool: the tracks that move on their own path (:mod:`track_path`; None: not
         known, with ``track_path_fraction`` 0)."""
-        self.robot_xy: np.ndarray | None = None
-        """(N, 2) the robot's position the margins fade with (``track_error_near_m``) [m]."""
+        self.robot_pose: np.ndarray | None = None
+        """(N, 3) the robot's pose [m, m, rad] the margins fade with (``track_error_near_m``)
+        and the tracks behind it are found from (``track_error_behind_m``)."""
 
     def at(
         self,
@@ -164,33 +165,51 @@ class ErrorFloorPlanner(MarginPlanner):
         run: MovingRun | None = None,
         standing: np.ndarray | None = None,
         on_path: np.ndarray | None = None,
-        robot_xy: np.ndarray | None = None,
+        robot_pose: np.ndarray | None = None,
     ) -> None:
         """Take the margins at the time ``t_s`` [s] from now on, with the tracks' runs of
         surely moving ticks ``run``, the tracks at a standing disc's place ``standing`` and
-        those that move on their own path ``on_path`` ((N, T) bool) and the robot's position
-        ``robot_xy`` ((N, 2) [m]; all of the worlds the planner is handed next)."""
+        those that move on their own path ``on_path`` ((N, T) bool) and the robot's pose
+        ``robot_pose`` ((N, 3) [m, m, rad]; all of the worlds the planner is handed next)."""
         self.now_s = t_s
         self.run = run
         self.standing = standing
         self.on_path = on_path
-        self.robot_xy = robot_xy
+        self.robot_pose = robot_pose
 
     def _standing(self, ids: np.ndarray) -> np.ndarray:
         """(N, T) bool :attr:`standing` for a table of track ids ``ids`` (False where not
         known)."""
         return _fit(self.standing, ids.shape)
 
-    def _path_base(self, ids: np.ndarray) -> tuple[np.ndarray | float, np.ndarray | bool]:
-        """The floor's base [m] per track of a table of track ids ``ids`` and whether the
-        moving test on the track's path lets it be widened ((N, T) each; ``track_error_m``
-        and True with ``track_path_fraction`` 0, True with ``track_path_gate`` off)."""
+    def _path_base(
+        self, ids: np.ndarray, tracks: Any
+    ) -> tuple[np.ndarray | float, np.ndarray | bool]:
+        """The floor's base [m] per track of the table ``tracks`` (its track ids ``ids``), the
+        tracks behind the robot's cones raised by ``track_error_behind_m``, and whether the
+        moving test on the track's path lets it be widened ((N, T) each; True with
+        ``track_path_fraction`` 0 or ``track_path_gate`` off)."""
         o = self.o
+        start = o.track_error_m + self._behind(tracks)
         if o.track_path_fraction <= 0.0:
-            return o.track_error_m, np.True_
+            return start, np.True_
         ok = _fit(self.on_path, ids.shape)
-        base = np.where(ok, max(o.track_error_m, o.track_error_path_m), o.track_error_m)
+        base = np.where(ok, np.maximum(start, o.track_error_path_m), start)
         return base, ok if o.track_path_gate else np.True_
+
+    def _behind(self, tracks: Any) -> np.ndarray | float:
+        """(N, T) ``track_error_behind_m`` [m] for the tracks whose centre lies beyond
+        ``track_error_behind_deg`` of the robot's heading (behind every cone), else 0 (0
+        everywhere with ``track_error_behind_m`` 0 or without the robot's pose)."""
+        o = self.o
+        pose = self.robot_pose
+        pos = np.asarray(tracks.position_m)
+        if o.track_error_behind_m <= 0.0 or pose is None or pose.shape[0] != pos.shape[0]:
+            return 0.0
+        rel = pos - pose[:, None, :2]
+        bearing = np.arctan2(rel[..., 1], rel[..., 0]) - pose[:, None, 2]
+        off = np.abs(np.angle(np.exp(1j * np.nan_to_num(bearing))))
+        return np.where(off > np.deg2rad(o.track_error_behind_deg), o.track_error_behind_m, 0.0)
 
     def moving_for(self, tracks: Any) -> np.ndarray | None:
         """(N, T) how long each track of ``tracks`` has been surely moving [s] (NaN: not, or
@@ -212,7 +231,7 @@ class ErrorFloorPlanner(MarginPlanner):
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, Any]:
         """:meth:`PriorityPlanner.plan` at the time and robot position of ``inp``."""
         self.now_s = inp.t_s
-        self.robot_xy = np.asarray(inp.pose)[:, :2]
+        self.robot_pose = np.asarray(inp.pose)
         return super().plan(state, inp)
 
     def extra_radius(self, tracks: object) -> np.ndarray:
@@ -223,7 +242,7 @@ class ErrorFloorPlanner(MarginPlanner):
         base = reach.extra_radius(tracks)
         moving = o.static_speed_m_s if o.track_error_tracks == "moving" else None
         ids = np.asarray(tracks.track_id)
-        start_m, on_path = self._path_base(ids)
+        start_m, on_path = self._path_base(ids, tracks)
         floor = error_floor(
             tracks, self.now_s, start_m, o.track_error_rate_m_s, o.track_error_max_m,
             moving, o.track_error_moving_k, o.track_error_max_speed_m_s, o.track_error_stale_s,
@@ -241,10 +260,11 @@ class ErrorFloorPlanner(MarginPlanner):
         robot's rim, 0 beyond twice that, linear between (1 everywhere with 0, or without the
         robot's position for the table's worlds)."""
         near = self.o.track_error_near_m
-        xy = self.robot_xy
+        pose = self.robot_pose
         pos = np.asarray(tracks.position_m)
-        if near <= 0.0 or xy is None or xy.shape[0] != pos.shape[0]:
+        if near <= 0.0 or pose is None or pose.shape[0] != pos.shape[0]:
             return 1.0
+        xy = pose[:, :2]
         centre = np.hypot(*np.moveaxis(pos - xy[:, None, :], -1, 0))
         gap = centre - self.ctx.params.radius_m - self.o.obstacle_radius_m - extra
         return np.clip(2.0 - np.nan_to_num(gap, nan=np.inf) / near, 0.0, 1.0)
