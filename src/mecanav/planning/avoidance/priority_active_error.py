@@ -198,18 +198,24 @@ class ErrorFloorPlanner(MarginPlanner):
         return base, ok if o.track_path_gate else np.True_
 
     def _behind(self, tracks: Any) -> np.ndarray | float:
-        """(N, T) ``track_error_behind_m`` [m] for the tracks whose centre lies beyond
-        ``track_error_behind_deg`` of the robot's heading (behind every cone), else 0 (0
-        everywhere with ``track_error_behind_m`` 0 or without the robot's pose)."""
+        """(N, T) ``track_error_behind_m`` [m] for the tracks behind every cone
+        (:meth:`_behind_mask`), else 0 (0 everywhere with ``track_error_behind_m`` 0)."""
         o = self.o
+        mask = self._behind_mask(tracks) if o.track_error_behind_m > 0.0 else None
+        return 0.0 if mask is None else np.where(mask, o.track_error_behind_m, 0.0)
+
+    def _behind_mask(self, tracks: Any) -> np.ndarray | None:
+        """(N, T) bool: the tracks whose centre lies beyond ``track_error_behind_deg`` of the
+        robot's heading, behind every cone (None without the robot's pose for the table's
+        worlds)."""
         pose = self.robot_pose
         pos = np.asarray(tracks.position_m)
-        if o.track_error_behind_m <= 0.0 or pose is None or pose.shape[0] != pos.shape[0]:
-            return 0.0
+        if pose is None or pose.shape[0] != pos.shape[0]:
+            return None
         rel = pos - pose[:, None, :2]
         bearing = np.arctan2(rel[..., 1], rel[..., 0]) - pose[:, None, 2]
         off = np.abs(np.angle(np.exp(1j * np.nan_to_num(bearing))))
-        return np.where(off > np.deg2rad(o.track_error_behind_deg), o.track_error_behind_m, 0.0)
+        return off > np.deg2rad(self.o.track_error_behind_deg)
 
     def moving_for(self, tracks: Any) -> np.ndarray | None:
         """(N, T) how long each track of ``tracks`` has been surely moving [s] (NaN: not, or
@@ -249,10 +255,15 @@ class ErrorFloorPlanner(MarginPlanner):
             self.moving_for(tracks), o.track_error_hold_s,
         )  # fmt: skip
         floor = np.where(self._standing(ids) | ~on_path, 0.0, floor)
-        if o.track_error_near_m <= 0.0:
+        behind_only = o.uncertainty_sigma > 0.0 and o.uncertainty_behind
+        if o.track_error_near_m <= 0.0 and not behind_only:
             return base + floor
         reported = super(MarginPlanner, self).extra_radius(tracks)
-        return reported + (base - reported + floor) * self._near(tracks, reported)
+        margin = base - reported
+        if behind_only:  # (the covariance margin only where no cone reaches)
+            mask = self._behind_mask(tracks)
+            margin = margin if mask is None else np.where(mask, margin, 0.0)
+        return reported + (margin + floor) * self._near(tracks, reported)
 
     def _near(self, tracks: Any, extra: np.ndarray) -> np.ndarray | float:
         """(N, T) share of the margins a track gets by its distance from the robot: 1 with its
