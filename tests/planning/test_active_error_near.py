@@ -98,6 +98,22 @@ def test_a_track_behind_the_cones_gets_a_higher_floor() -> None:
     assert off.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.1)
 
 
+def test_the_covariance_margin_only_behind_the_cones() -> None:
+    """``uncertainty_behind``: a track known to 5 cm gets 4 σ = 0.2 m of margin (plus the
+    floor's 0.1 m) behind the robot, and the floor alone ahead of it."""
+    cov = np.diag([0.0025, 0.0025, 1e-4, 1e-4])[None, None]
+    opts = {"uncertainty_sigma": 4.0, "uncertainty_horizon_s": 0.0, "uncertainty_tracks": "all"}
+    planner = straight_planner("priority_active", uncertainty_behind=True, **opts)
+    everywhere = straight_planner("priority_active", **opts)
+    tracks = _table(planner, 5.0, 0.0, cov)
+    for heading, want in ((0.0, 0.1), (np.pi, 0.3)):
+        for p in (planner, everywhere):
+            p.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, heading]]))
+        assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(want)
+        assert everywhere.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.3)
+    assert not ActiveOptions().uncertainty_behind  # off by default
+
+
 def test_track_error_near_and_behind_defaults_and_ranges() -> None:
     o = ActiveOptions()
     assert o.track_error_near_m == 0.0 and o.track_error_behind_m == 0.0  # off by default
