@@ -24,7 +24,12 @@ by default: ``track_error_hold_s`` (a track widened only once it has been surely
 that long: :class:`MovingRun`, kept in the method's state), ``track_error_max_speed_m_s`` and
 ``track_error_stale_s``; and ``track_path_fraction`` (a track widened only once its centre
 moves on its own path, :mod:`track_path`, handed over by :meth:`ErrorFloorPlanner.at`, with
-``track_error_path_m`` its floor's base then).
+``track_error_path_m`` its floor's base then). Where a track lies (the robot's pose handed
+over by :meth:`ErrorFloorPlanner.at` and each plan call), all off by default:
+``track_error_near_m`` fades the floor and the covariance margin with the track's distance
+from the robot's rim, ``track_error_behind_m`` raises the floor of a track behind every cone
+(beyond ``track_error_behind_deg`` of the heading), and ``uncertainty_behind`` keeps the
+covariance margin to those tracks.
 """
 
 from __future__ import annotations
