@@ -111,13 +111,20 @@ def test_the_covariance_margin_only_behind_the_cones() -> None:
             p.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, heading]]))
         assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(want)
         assert everywhere.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.3)
-    assert not ActiveOptions().uncertainty_behind  # off by default
+    # with the floor off too, the margin stays behind (the floor's planner, adding none)
+    alone = straight_planner(
+        "priority_active", uncertainty_behind=True, track_error_m=0.0, track_error_rate_m_s=0.0,
+        **opts,
+    )  # fmt: skip
+    for heading, want in ((0.0, 0.0), (np.pi, 0.2)):
+        alone.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, heading]]))
+        assert alone.inner.extra_radius(tracks)[0, 0] == pytest.approx(want)
 
 
 def test_track_error_near_and_behind_defaults_and_ranges() -> None:
     o = ActiveOptions()
     assert o.track_error_near_m == 0.0 and o.track_error_behind_m == 0.0  # off by default
-    assert o.track_error_behind_deg == 97.5
+    assert o.track_error_behind_deg == 97.5 and not o.uncertainty_behind
     for field, bad in [
         ("track_error_near_m", -0.1), ("track_error_near_m", 10.5),
         ("track_error_behind_m", -0.1), ("track_error_behind_deg", 181.0),

@@ -316,8 +316,8 @@ class ActiveOptions(PredictiveOptions):
     """Bearing from the heading beyond which a track is behind every cone [deg] (the paper's
     side cones reach 97.5°)."""
     uncertainty_behind: bool = False
-    """With the error floor on, item 13's covariance margin (``uncertainty_sigma`` > 0) only
-    for the tracks behind every cone (beyond ``track_error_behind_deg`` of the heading), where
+    """Item 13's covariance margin (``uncertainty_sigma`` > 0) only for the tracks behind
+    every cone (beyond ``track_error_behind_deg`` of the heading), where
     a track coasts and its covariance grows (False: every track the margin's options name)."""
     track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path

@@ -89,13 +89,17 @@ def planner_for(
     options: Any, context: PlannerContext, orders: dict[str, tuple] | None = None
 ) -> PriorityPlanner:
     """The predictive planner ``priority_active`` decides with: with ``track_error_m`` or
-    ``track_error_rate_m_s`` > 0 the error floor's (:mod:`priority_active_error`), else
-    :class:`MarginPlanner` with ``uncertainty_sigma`` > 0, else :class:`PriorityPlanner`
-    itself (no margin)."""
+    ``track_error_rate_m_s`` > 0, or a covariance margin kept behind the cones
+    (``uncertainty_behind``, which needs the robot's pose), the error floor's
+    (:mod:`priority_active_error`), else :class:`MarginPlanner` with ``uncertainty_sigma`` >
+    0, else :class:`PriorityPlanner` itself (no margin)."""
     from mecanav.planning.avoidance import priority_active_error as error
 
-    if error.wants_floor(options):
+    sigma = getattr(options, "uncertainty_sigma", 0.0)
+    if error.wants_floor(options) or (
+        sigma > 0.0 and getattr(options, "uncertainty_behind", False)
+    ):
         return error.ErrorFloorPlanner(options, context, orders)
-    if getattr(options, "uncertainty_sigma", 0.0) > 0.0:
+    if sigma > 0.0:
         return MarginPlanner(options, context, orders)
     return PriorityPlanner(options, context, orders)
