@@ -111,6 +111,9 @@ def test_the_covariance_margin_only_behind_the_cones() -> None:
             p.inner.at(5.0, None, None, None, np.array([[3.0, 0.0, heading]]))
         assert planner.inner.extra_radius(tracks)[0, 0] == pytest.approx(want)
         assert everywhere.inner.extra_radius(tracks)[0, 0] == pytest.approx(0.3)
+    # nor, as the floor, at a standing disc's place
+    planner.inner.at(5.0, None, np.array([[True]]), None, np.array([[3.0, 0.0, np.pi]]))
+    assert planner.inner.extra_radius(tracks)[0, 0] == 0.0
     # with the floor off too, the margin stays behind (the floor's planner, adding none)
     alone = straight_planner(
         "priority_active", uncertainty_behind=True, track_error_m=0.0, track_error_rate_m_s=0.0,

@@ -318,7 +318,9 @@ class ActiveOptions(PredictiveOptions):
     uncertainty_behind: bool = False
     """Item 13's covariance margin (``uncertainty_sigma`` > 0) only for the tracks behind
     every cone (beyond ``track_error_behind_deg`` of the heading), where
-    a track coasts and its covariance grows (False: every track the margin's options name)."""
+    a track coasts and its covariance grows, and, as the error floor, not for a track at a
+    standing disc's place (``track_error_standing_m``) (False: every track the margin's
+    options name)."""
     track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
     starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""

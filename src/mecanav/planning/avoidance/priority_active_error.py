@@ -265,9 +265,11 @@ class ErrorFloorPlanner(MarginPlanner):
             return base + floor
         reported = super(MarginPlanner, self).extra_radius(tracks)
         margin = base - reported
-        if behind_only:  # (the covariance margin only where no cone reaches)
+        if behind_only:  # (the covariance margin only where no cone reaches, as the floor
+            # not at a standing disc's place)
             mask = self._behind_mask(tracks)
             margin = margin if mask is None else np.where(mask, margin, 0.0)
+            margin = np.where(self._standing(ids), 0.0, margin)
         return reported + (margin + floor) * self._near(tracks, reported)
 
     def _near(self, tracks: Any, extra: np.ndarray) -> np.ndarray | float:
