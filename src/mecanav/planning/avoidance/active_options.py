@@ -294,6 +294,36 @@ class ActiveOptions(PredictiveOptions):
     """... and not coasting: its latest echo at most this long ago [s] (a standing disc's
     track with a false speed that lost its echoes runs off through the clutter; 100: no such
     limit)."""
+    track_path_fraction: float = bounded(0.0, "[0, 10]")
+    """... and moving on its own path: its centre moved at least this fraction of its present
+    speed times the time over the last ``track_path_s`` (planning/avoidance/track_path.py; a
+    standing disc's track with a false speed mostly stays where its echoes pull it) [-] (0:
+    no such condition)."""
+    track_path_s: float = bounded(2.0, "(0, 30]", "s")
+    """How far back the moving test on the track's path looks [s]."""
+    track_path_min_s: float = bounded(0.5, "[0, 30]", "s")
+    """A track followed in its slot for less than this does not move on its path [s]."""
+    track_path_gate: bool = True
+    """With ``track_path_fraction`` > 0, a track that does not move on its path gets no floor
+    (False: ``track_error_m``'s, and only the tracks that do get ``track_error_path_m``)."""
+    track_error_near_m: float = bounded(0.0, "[0, 10]", "m")
+    """The error floor and the covariance margin in full only for tracks whose disc lies
+    within this of the robot's rim, fading to none at twice that [m] (0: everywhere)."""
+    track_error_behind_m: float = bounded(0.0, "[0, 10]", "m")
+    """The error floor of a track whose centre lies beyond ``track_error_behind_deg`` of the
+    robot's heading starts this much higher [m]: no cone sees it there (0: no such raise)."""
+    track_error_behind_deg: float = bounded(97.5, "[0, 180]", "deg")
+    """Bearing from the heading beyond which a track is behind every cone [deg] (the paper's
+    side cones reach 97.5°)."""
+    uncertainty_behind: bool = False
+    """Item 13's covariance margin (``uncertainty_sigma`` > 0) only for the tracks behind
+    every cone (beyond ``track_error_behind_deg`` of the heading), where
+    a track coasts and its covariance grows, and, as the error floor, not for a track at a
+    standing disc's place (``track_error_standing_m``) (False: every track the margin's
+    options name)."""
+    track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
+    """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
+    starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -22,7 +22,14 @@ place (the stand memory's test, handed over by :meth:`ErrorFloorPlanner.at`): in
 clutter most tracks the planner predicts moving are standing discs' with a false speed. Off
 by default: ``track_error_hold_s`` (a track widened only once it has been surely moving for
 that long: :class:`MovingRun`, kept in the method's state), ``track_error_max_speed_m_s`` and
-``track_error_stale_s``.
+``track_error_stale_s``; and ``track_path_fraction`` (a track widened only once its centre
+moves on its own path, :mod:`track_path`, handed over by :meth:`ErrorFloorPlanner.at`, with
+``track_error_path_m`` its floor's base then). Where a track lies (the robot's pose handed
+over by :meth:`ErrorFloorPlanner.at` and each plan call), all off by default:
+``track_error_near_m`` fades the floor and the covariance margin with the track's distance
+from the robot's rim, ``track_error_behind_m`` raises the floor of a track behind every cone
+(beyond ``track_error_behind_deg`` of the heading), and ``uncertainty_behind`` keeps the
+covariance margin to those tracks.
 """
 
 from __future__ import annotations
@@ -150,29 +157,70 @@ class ErrorFloorPlanner(MarginPlanner):
 
         self.standing: np.ndarray | None = None
         """(N, T) bool: the tracks at a standing disc's place, not widened (None: none)."""
+        self.on_path: np.ndarray | None = None
+        """(N, T) bool: the tracks that move on their own path (:mod:`track_path`; None: not
+        known, with ``track_path_fraction`` 0)."""
+        self.robot_pose: np.ndarray | None = None
+        """(N, 3) the robot's pose [m, m, rad] the margins fade with (``track_error_near_m``)
+        and the tracks behind it are found from (``track_error_behind_m``)."""
 
     def at(
         self,
         t_s: float | np.ndarray,
         run: MovingRun | None = None,
         standing: np.ndarray | None = None,
+        on_path: np.ndarray | None = None,
+        robot_pose: np.ndarray | None = None,
     ) -> None:
         """Take the margins at the time ``t_s`` [s] from now on, with the tracks' runs of
-        surely moving ticks ``run`` and the tracks at a standing disc's place ``standing``
-        ((N, T) bool; both of the worlds the planner is handed next)."""
+        surely moving ticks ``run``, the tracks at a standing disc's place ``standing`` and
+        those that move on their own path ``on_path`` ((N, T) bool) and the robot's pose
+        ``robot_pose`` ((N, 3) [m, m, rad]; all of the worlds the planner is handed next)."""
         self.now_s = t_s
         self.run = run
         self.standing = standing
+        self.on_path = on_path
+        self.robot_pose = robot_pose
 
     def _standing(self, ids: np.ndarray) -> np.ndarray:
         """(N, T) bool :attr:`standing` for a table of track ids ``ids`` (False where not
         known)."""
-        out = np.zeros(ids.shape, dtype=bool)
-        st = self.standing
-        if st is not None and st.shape[0] == ids.shape[0]:
-            t = min(st.shape[1], ids.shape[1])
-            out[:, :t] = st[:, :t]
-        return out
+        return _fit(self.standing, ids.shape)
+
+    def _path_base(
+        self, ids: np.ndarray, tracks: Any
+    ) -> tuple[np.ndarray | float, np.ndarray | bool]:
+        """The floor's base [m] per track of the table ``tracks`` (its track ids ``ids``), the
+        tracks behind the robot's cones raised by ``track_error_behind_m``, and whether the
+        moving test on the track's path lets it be widened ((N, T) each; True with
+        ``track_path_fraction`` 0 or ``track_path_gate`` off)."""
+        o = self.o
+        start = o.track_error_m + self._behind(tracks)
+        if o.track_path_fraction <= 0.0:
+            return start, np.True_
+        ok = _fit(self.on_path, ids.shape)
+        base = np.where(ok, np.maximum(start, o.track_error_path_m), start)
+        return base, ok if o.track_path_gate else np.True_
+
+    def _behind(self, tracks: Any) -> np.ndarray | float:
+        """(N, T) ``track_error_behind_m`` [m] for the tracks behind every cone
+        (:meth:`_behind_mask`), else 0 (0 everywhere with ``track_error_behind_m`` 0)."""
+        o = self.o
+        mask = self._behind_mask(tracks) if o.track_error_behind_m > 0.0 else None
+        return 0.0 if mask is None else np.where(mask, o.track_error_behind_m, 0.0)
+
+    def _behind_mask(self, tracks: Any) -> np.ndarray | None:
+        """(N, T) bool: the tracks whose centre lies beyond ``track_error_behind_deg`` of the
+        robot's heading, behind every cone (None without the robot's pose for the table's
+        worlds)."""
+        pose = self.robot_pose
+        pos = np.asarray(tracks.position_m)
+        if pose is None or pose.shape[0] != pos.shape[0]:
+            return None
+        rel = pos - pose[:, None, :2]
+        bearing = np.arctan2(rel[..., 1], rel[..., 0]) - pose[:, None, 2]
+        off = np.abs(np.angle(np.exp(1j * np.nan_to_num(bearing))))
+        return off > np.deg2rad(self.o.track_error_behind_deg)
 
     def moving_for(self, tracks: Any) -> np.ndarray | None:
         """(N, T) how long each track of ``tracks`` has been surely moving [s] (NaN: not, or
@@ -192,8 +240,9 @@ class ErrorFloorPlanner(MarginPlanner):
         return out
 
     def plan(self, state: PriorityState, inp: PlannerInput) -> tuple[PriorityState, Any]:
-        """:meth:`PriorityPlanner.plan` at the time of ``inp``."""
+        """:meth:`PriorityPlanner.plan` at the time and robot position of ``inp``."""
         self.now_s = inp.t_s
+        self.robot_pose = np.asarray(inp.pose)
         return super().plan(state, inp)
 
     def extra_radius(self, tracks: object) -> np.ndarray:
@@ -203,9 +252,47 @@ class ErrorFloorPlanner(MarginPlanner):
         reach = super() if o.uncertainty_sigma > 0.0 else super(MarginPlanner, self)
         base = reach.extra_radius(tracks)
         moving = o.static_speed_m_s if o.track_error_tracks == "moving" else None
+        ids = np.asarray(tracks.track_id)
+        start_m, on_path = self._path_base(ids, tracks)
         floor = error_floor(
-            tracks, self.now_s, o.track_error_m, o.track_error_rate_m_s, o.track_error_max_m,
+            tracks, self.now_s, start_m, o.track_error_rate_m_s, o.track_error_max_m,
             moving, o.track_error_moving_k, o.track_error_max_speed_m_s, o.track_error_stale_s,
             self.moving_for(tracks), o.track_error_hold_s,
         )  # fmt: skip
-        return base + np.where(self._standing(np.asarray(tracks.track_id)), 0.0, floor)
+        floor = np.where(self._standing(ids) | ~on_path, 0.0, floor)
+        behind_only = o.uncertainty_sigma > 0.0 and o.uncertainty_behind
+        if o.track_error_near_m <= 0.0 and not behind_only:
+            return base + floor
+        reported = super(MarginPlanner, self).extra_radius(tracks)
+        margin = base - reported
+        if behind_only:  # (the covariance margin only where no cone reaches, as the floor
+            # not at a standing disc's place)
+            mask = self._behind_mask(tracks)
+            margin = margin if mask is None else np.where(mask, margin, 0.0)
+            margin = np.where(self._standing(ids), 0.0, margin)
+        return reported + (margin + floor) * self._near(tracks, reported)
+
+    def _near(self, tracks: Any, extra: np.ndarray) -> np.ndarray | float:
+        """(N, T) share of the margins a track gets by its distance from the robot: 1 with its
+        disc (``obstacle_radius_m`` + ``extra`` [m]) within ``track_error_near_m`` of the
+        robot's rim, 0 beyond twice that, linear between (1 everywhere with 0, or without the
+        robot's position for the table's worlds)."""
+        near = self.o.track_error_near_m
+        pose = self.robot_pose
+        pos = np.asarray(tracks.position_m)
+        if near <= 0.0 or pose is None or pose.shape[0] != pos.shape[0]:
+            return 1.0
+        xy = pose[:, :2]
+        centre = np.hypot(*np.moveaxis(pos - xy[:, None, :], -1, 0))
+        gap = centre - self.ctx.params.radius_m - self.o.obstacle_radius_m - extra
+        return np.clip(2.0 - np.nan_to_num(gap, nan=np.inf) / near, 0.0, 1.0)
+
+
+def _fit(mask: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
+    """(N, T) bool ``mask`` (of the tracker's slots) for a table of ``shape`` (N, T'): False
+    where not known (None, other worlds, or the remembered discs' columns after the slots)."""
+    out = np.zeros(shape, dtype=bool)
+    if mask is not None and mask.shape[0] == shape[0]:
+        t = min(mask.shape[1], shape[1])
+        out[:, :t] = mask[:, :t]
+    return out
