@@ -48,7 +48,7 @@ from mecanav.perception.kalman.compiled.constants import (
 _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def pairwise_sum(a: np.ndarray) -> float:
     """Sum of a 1-D array in numpy's order (eight partial sums for 8 to 128 terms)."""
     n = a.shape[0]
@@ -77,7 +77,7 @@ def pairwise_sum(a: np.ndarray) -> float:
     return res
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def erfcx(z: float) -> float:
     """Scaled complementary error function exp(z²) erfc(z).
 
@@ -103,7 +103,7 @@ def erfcx(z: float) -> float:
     return _INV_SQRT_PI / f
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def echo_frame(g: np.ndarray, px: float, py: float) -> tuple[float, float]:
     """(along, across) of a point in the frame of reading row g (``to_echo_frame``)."""
     ux, uy = g[3], g[4]
@@ -111,7 +111,7 @@ def echo_frame(g: np.ndarray, px: float, py: float) -> tuple[float, float]:
     return rx * ux + ry * uy, ry * ux - rx * uy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def edge_offset(g: np.ndarray, px: float, py: float, k: np.ndarray) -> tuple[float, float, float]:
     """``cone_edge_offset`` of a point for the sensor of row g: (offset, normal x, normal y)."""
     along, across = echo_frame(g, px, py)
@@ -122,7 +122,7 @@ def edge_offset(g: np.ndarray, px: float, py: float, k: np.ndarray) -> tuple[flo
     return offset, (-sh) * ux - side_ch * uy, (-sh) * uy + side_ch * ux
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def cone_range(g: np.ndarray, px: float, py: float, k: np.ndarray) -> tuple[float, float, float]:
     """``cone_range`` of a disc centre for the sensor of row g: (range, grad x, grad y), NaN
     where the disc misses the cone."""
@@ -154,7 +154,7 @@ def cone_range(g: np.ndarray, px: float, py: float, k: np.ndarray) -> tuple[floa
     return rng, g_along * ux - g_across * uy, g_along * uy + g_across * ux
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _locus_geometry(along: float, across: float, r: float, k: np.ndarray) -> tuple:
     """The nearest points of the range locus to one point (as ``range_locus_distance``
     finds them): the inner arc's (within the cone, its unit normal in_x, in_y, the offset
@@ -186,7 +186,7 @@ def _locus_geometry(along: float, across: float, r: float, k: np.ndarray) -> tup
     return within, in_x, in_y, ix, iy, d_in, span, b1, b2, ex, ey, d_edge
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def locus_distance(
     along: float, across: float, r: float, k: np.ndarray
 ) -> tuple[float, float, float]:
@@ -198,7 +198,7 @@ def locus_distance(
     return d_in, in_x, math.copysign(in_y, across)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def locus_offset(
     along: float, across: float, r: float, k: np.ndarray
 ) -> tuple[float, float, float]:
@@ -216,13 +216,13 @@ def locus_offset(
     return d_in, ix / d_in, side * iy / d_in
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def quad2(nx: float, ny: float, P: np.ndarray) -> float:
     """nᵀ P n over the position block of P (``quad2``)."""
     return nx * nx * P[0, 0] + 2.0 * nx * ny * P[0, 1] + ny * ny * P[1, 1]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def correct_scalar(
     x: np.ndarray, P: np.ndarray, g0: float, g1: float, innov: float, var: float
 ) -> None:
@@ -245,7 +245,7 @@ def correct_scalar(
         P[i, 3] = P[i, 3] - ph * q3
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def truncate_moments(
     s2: float, value: float, bound: float, k: np.ndarray, miss_prob: float
 ) -> tuple[float, float]:
@@ -270,7 +270,7 @@ def truncate_moments(
     return gain * sw * mean_w * (s2 + var) / s2, var
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def condition_on_position(
     x: np.ndarray, P: np.ndarray, m0: float, m1: float, c00: float, c01: float, c11: float
 ) -> None:
@@ -278,28 +278,32 @@ def condition_on_position(
     a, b, d = P[0, 0], P[0, 1], P[1, 1]
     inv_det = 1.0 / (a * d - b * b)
     i00, i11, i01 = d * inv_det, a * inv_det, -b * inv_det
-    J = np.empty((4, 2))
-    for i in range(4):
-        J[i, 0] = P[i, 0] * i00 + P[i, 1] * i01
-        J[i, 1] = P[i, 0] * i01 + P[i, 1] * i11
+    J = (
+        (P[0, 0] * i00 + P[0, 1] * i01, P[0, 0] * i01 + P[0, 1] * i11),
+        (P[1, 0] * i00 + P[1, 1] * i01, P[1, 0] * i01 + P[1, 1] * i11),
+        (P[2, 0] * i00 + P[2, 1] * i01, P[2, 0] * i01 + P[2, 1] * i11),
+        (P[3, 0] * i00 + P[3, 1] * i01, P[3, 0] * i01 + P[3, 1] * i11),
+    )
     dm0, dm1 = m0 - x[0], m1 - x[1]
     D00, D01, D10, D11 = c00 - P[0, 0], c01 - P[0, 1], c01 - P[1, 0], c11 - P[1, 1]
     for i in range(4):
-        x[i] = x[i] + (J[i, 0] * dm0 + J[i, 1] * dm1)
-    JD = np.empty((4, 2))
+        x[i] = x[i] + (J[i][0] * dm0 + J[i][1] * dm1)
+    JD = (
+        (J[0][0] * D00 + J[0][1] * D10, J[0][0] * D01 + J[0][1] * D11),
+        (J[1][0] * D00 + J[1][1] * D10, J[1][0] * D01 + J[1][1] * D11),
+        (J[2][0] * D00 + J[2][1] * D10, J[2][0] * D01 + J[2][1] * D11),
+        (J[3][0] * D00 + J[3][1] * D10, J[3][0] * D01 + J[3][1] * D11),
+    )
+    # new = P + JD Jᵀ, symmetrised; each pair (i, j), (j, i) from the P it started from
     for i in range(4):
-        JD[i, 0] = J[i, 0] * D00 + J[i, 1] * D10
-        JD[i, 1] = J[i, 0] * D01 + J[i, 1] * D11
-    new = np.empty((4, 4))
-    for i in range(4):
-        for j in range(4):
-            new[i, j] = P[i, j] + (JD[i, 0] * J[j, 0] + JD[i, 1] * J[j, 1])
-    for i in range(4):
-        for j in range(4):
-            P[i, j] = 0.5 * (new[i, j] + new[j, i])
+        for j in range(i, 4):
+            n_ij = P[i, j] + (JD[i][0] * J[j][0] + JD[i][1] * J[j][1])
+            n_ji = P[j, i] + (JD[j][0] * J[i][0] + JD[j][1] * J[i][1])
+            P[i, j] = 0.5 * (n_ij + n_ji)
+            P[j, i] = 0.5 * (n_ji + n_ij)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def locus_moments_closed(r: float, k: np.ndarray) -> tuple[float, float, float]:
     """``range_locus_moments`` of one range: (mean along, variance along, variance across)."""
     radius, ca, sa = k[R], k[CH], k[SH]
@@ -316,13 +320,13 @@ def locus_moments_closed(r: float, k: np.ndarray) -> tuple[float, float, float]:
     return mean, max(sxx / mass - mean * mean, 0.0), syy / mass
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def beam_cov(ux: float, uy: float, va: float, vc: float) -> tuple[float, float, float]:
     """``beam_covariance`` of one beam: (c00, c01, c11)."""
     return ux * ux * va + uy * uy * vc, ux * uy * (va - vc), uy * uy * va + ux * ux * vc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def rotate_abd(
     a: float, b: float, d: float, ux: float, uy: float, inverse: bool
 ) -> tuple[float, float, float]:
@@ -334,7 +338,7 @@ def rotate_abd(
     return c00, c01, c11
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def edge_std(k: np.ndarray) -> float:
     """Standard deviation of the cone-edge pseudo-measurements [m]."""
     return k[EDGE_STD]

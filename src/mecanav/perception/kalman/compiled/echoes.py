@@ -39,7 +39,7 @@ NOTHING, BORN, AGAIN = 0, 1, 2
 """What an unassociated echo does (:func:`birth_slot`)."""
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def cone_distance2(
     x: np.ndarray, P: np.ndarray, g: np.ndarray, k: np.ndarray, nodes: np.ndarray, second: bool
 ) -> float:
@@ -76,7 +76,7 @@ def cone_distance2(
     return min(d2, best)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def associate(
     g: np.ndarray,
     tid: np.ndarray,
@@ -103,7 +103,7 @@ def associate(
     return slot, d2[slot] <= k[GATE]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def gate_check(
     g: np.ndarray, slot: int, tid: np.ndarray, x: np.ndarray, P: np.ndarray, k, nodes
 ) -> bool:
@@ -113,7 +113,7 @@ def gate_check(
     return cone_distance2(x[slot], P[slot], g, k, nodes, True) <= k[GATE]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def birth_slot(
     g: np.ndarray,
     t_s: float,
@@ -155,7 +155,7 @@ def birth_slot(
     return NOTHING, 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def reacquire(g: np.ndarray, P: np.ndarray, k: np.ndarray) -> None:
     """``reacquire`` of one coasting track's covariance P (4, 4), in place."""
     _, va, vc = locus_moments_closed(g[5], k)

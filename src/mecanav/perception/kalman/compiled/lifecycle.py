@@ -35,7 +35,7 @@ from mecanav.perception.kalman.compiled.constants import (
 )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def predict_cov(P: np.ndarray, out: np.ndarray, dt: float, q: np.ndarray) -> None:
     """``predict_cov_rows`` of one covariance P (4, 4) into ``out`` (4, 4) (may be P).
 
@@ -57,7 +57,7 @@ def predict_cov(P: np.ndarray, out: np.ndarray, dt: float, q: np.ndarray) -> Non
     out[2, 2], out[2, 3], out[3, 2], out[3, 3] = c22, c23, c32, c33
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def predict_world(
     tid: np.ndarray, x: np.ndarray, P: np.ndarray, dt: float, q: np.ndarray, seen: np.ndarray,
     t_s: float, k: np.ndarray,
@@ -77,7 +77,7 @@ def predict_world(
                 predict_cov(P[t], P[t], dt, q)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _constrains(g: np.ndarray, x: np.ndarray, P: np.ndarray, k: np.ndarray) -> bool:
     """``_cone_constrains`` of one (sensor, track) pair: the silent cone of row g binds."""
     radius, ch, sh = k[R], k[CH], k[SH]
@@ -101,7 +101,7 @@ def _constrains(g: np.ndarray, x: np.ndarray, P: np.ndarray, k: np.ndarray) -> b
     return excess < 0.0 or excess * excess < k[ALPHA2] * (s2 + k[E2])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def clear_cones(
     G: np.ndarray,
     fired: np.ndarray,
@@ -141,7 +141,7 @@ def clear_cones(
             correct_scalar(x[t], P[t], nx, ny, inn, meas[c, 3])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def delete(
     t: int,
     tid: np.ndarray,
@@ -160,7 +160,7 @@ def delete(
     nread[t] = 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _weaker(a: int, b: int, tid: np.ndarray, seen: np.ndarray, nread: np.ndarray) -> bool:
     """Track a is the weaker of a close pair: seen less recently, fewer readings, younger."""
     if seen[a] != seen[b]:
@@ -170,7 +170,7 @@ def _weaker(a: int, b: int, tid: np.ndarray, seen: np.ndarray, nread: np.ndarray
     return tid[a] > tid[b]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _same_velocity(a: int, b: int, x: np.ndarray, P: np.ndarray, chi2: float) -> bool:
     """``_same_velocity`` of tracks a and b: their velocities agree within ``chi2``."""
     s00 = P[a, 2, 2] + P[b, 2, 2]
@@ -181,7 +181,7 @@ def _same_velocity(a: int, b: int, x: np.ndarray, P: np.ndarray, chi2: float) ->
     return num <= chi2 * (s00 * s11 - s01 * s01)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def merge_and_expire(
     touched_any: np.ndarray,
     t_s: float,

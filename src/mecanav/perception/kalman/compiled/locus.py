@@ -49,7 +49,7 @@ _APEX_A, _APEX_C, _AXIS_A, _AXIS_C, _LIMIT = range(5)
 _ALONG, _ACROSS, _DS, _W, _B, _PREC, _F, _T = range(8)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _reaches(c0: float, c1: float, reach: float, sil: np.ndarray, s: int, k: np.ndarray) -> bool:
     """The tests of ``silences`` for one centre and reach against the cone of sensor s."""
     dx, dy = c0 - sil[_APEX_A, s], c1 - sil[_APEX_C, s]
@@ -65,7 +65,7 @@ def _reaches(c0: float, c1: float, reach: float, sil: np.ndarray, s: int, k: np.
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def silences(
     own: int,
     G: np.ndarray,
@@ -105,7 +105,7 @@ def silences(
     return count
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _silence_factor(along: float, across: float, sil: np.ndarray, s: int, k: np.ndarray) -> float:
     """``silence_likelihood``'s factor of sensor s at one node."""
     rx, ry = along - sil[_APEX_A, s], across - sil[_APEX_C, s]
@@ -119,7 +119,7 @@ def _silence_factor(along: float, across: float, sil: np.ndarray, s: int, k: np.
     return 1.0 - k[KEEP_MISS] * (meet * (1.0 if seen else 0.0))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _node_weights(
     r_std: float,
     pm_a: float,
@@ -148,7 +148,7 @@ def _node_weights(
         wk[_W, j] = math.exp((wk[_W, j] - top) * 0.5) * scale
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _weighted_moments(
     k: np.ndarray, nodes: np.ndarray, wk: np.ndarray
 ) -> tuple[float, float, float, float, float]:
@@ -162,7 +162,7 @@ def _weighted_moments(
         wk[_F, j] = wk[_W, j] * wk[_ALONG, j]
         wk[_T, j] = wk[_W, j] * wk[_ACROSS, j]
     mean_a, mean_c = pairwise_sum(wk[_F, :m]), pairwise_sum(wk[_T, :m])
-    out = np.empty(3)
+    out0 = out1 = out2 = 0.0
     for c in range(3):
         for j in range(m):
             da, dc = wk[_ALONG, j] - mean_a, wk[_ACROSS, j] - mean_c
@@ -175,11 +175,16 @@ def _weighted_moments(
             else:
                 t = da * dc + (k_u - k_t) * nodes[UAC, j]
             wk[_F, j] = t * wk[_W, j]
-        out[c] = pairwise_sum(wk[_F, :m])
-    return mean_a, mean_c, out[0], out[2], out[1]
+        if c == 0:
+            out0 = pairwise_sum(wk[_F, :m])
+        elif c == 1:
+            out1 = pairwise_sum(wk[_F, :m])
+        else:
+            out2 = pairwise_sum(wk[_F, :m])
+    return mean_a, mean_c, out0, out2, out1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def locus_posterior(
     own: int,
     G: np.ndarray,

@@ -47,12 +47,16 @@ from mecanav.perception.kalman.compiled.echoes import cone_distance2
 from mecanav.perception.kalman.compiled.locus import locus_posterior
 
 
-@numba.njit(cache=True)
-def _iterated_range(x: np.ndarray, P: np.ndarray, g: np.ndarray, k: np.ndarray) -> None:
-    """``_update_range`` of one track (Gauss-Newton iterated range step), in place."""
+@numba.njit(cache=True, _nrt=False)
+def _iterated_range(
+    x: np.ndarray, P: np.ndarray, g: np.ndarray, k: np.ndarray, it: np.ndarray
+) -> None:
+    """``_update_range`` of one track (Gauss-Newton iterated range step), in place; ``it``
+    (6, 4) scratch: the iterate, the trial and the trial's covariance."""
     r, var = g[5], g[6] * g[6]
-    x_i = x.copy()
-    P_i = P.copy()
+    x_i, x_new, P_i = it[0], it[1], it[2:6]
+    for j in range(4):
+        x_i[j] = x[j]
     ok = True
     for _ in range(int(k[ITERS])):
         h, g0, g1 = cone_range(g, x_i[0], x_i[1], k)
@@ -60,18 +64,28 @@ def _iterated_range(x: np.ndarray, P: np.ndarray, g: np.ndarray, k: np.ndarray) 
         if not ok:
             h, g0, g1 = 0.0, 0.0, 0.0
         innov = r - h - (g0 * (x[0] - x_i[0]) + g1 * (x[1] - x_i[1]))
-        x_new, P_i = x.copy(), P.copy()
+        for i in range(4):
+            x_new[i] = x[i]
+            for j in range(4):
+                P_i[i, j] = P[i, j]
         correct_scalar(x_new, P_i, g0, g1, innov if ok else 0.0, var)
         if ok:
-            x_i = x_new
-    x[:] = x_i
+            for j in range(4):
+                x_i[j] = x_new[j]
+    for j in range(4):
+        x[j] = x_i[j]
     if ok:
-        P[:, :] = P_i
+        for i in range(4):
+            for j in range(4):
+                P[i, j] = P_i[i, j]
 
 
-@numba.njit(cache=True)
-def linear_range_step(x: np.ndarray, P: np.ndarray, g: np.ndarray, k: np.ndarray) -> bool:
-    """``_linear_range_step`` of one track, in place; False where the range is undefined."""
+@numba.njit(cache=True, _nrt=False)
+def linear_range_step(
+    x: np.ndarray, P: np.ndarray, g: np.ndarray, k: np.ndarray, it: np.ndarray
+) -> bool:
+    """``_linear_range_step`` of one track, in place; False where the range is undefined
+    (``it`` the scratch of :func:`_iterated_range`)."""
     radius, ch, sh = k[R], k[CH], k[SH]
     ux, uy = g[3], g[4]
     rx, ry = x[0] - g[0], x[1] - g[1]
@@ -93,13 +107,13 @@ def linear_range_step(x: np.ndarray, P: np.ndarray, g: np.ndarray, k: np.ndarray
     if not math.isfinite(h):
         return False
     if k[ITERS] > 1:
-        _iterated_range(x, P, g, k)
+        _iterated_range(x, P, g, k, it)
     else:
         correct_scalar(x, P, g0, g1, g[5] - h, g[6] * g[6])
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _track_prior(
     x: np.ndarray, P: np.ndarray, g: np.ndarray
 ) -> tuple[float, float, float, float, float, float]:
@@ -111,7 +125,7 @@ def _track_prior(
     return along, across, s11 * inv_det, -s01 * inv_det, s00 * inv_det, spread
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def maneuver(Pt: np.ndarray, k: np.ndarray) -> None:
     """The maneuver's added noise on one track's covariance (4, 4), in place (see
     :func:`mecanav.perception.kalman.update.maneuver`)."""
@@ -126,7 +140,7 @@ def maneuver(Pt: np.ndarray, k: np.ndarray) -> None:
     Pt[3, 3] += q_vel
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def update_track(
     own: int,
     G: np.ndarray,
@@ -140,6 +154,7 @@ def update_track(
     wk: np.ndarray,
     sil: np.ndarray,
     on: np.ndarray,
+    it: np.ndarray,
 ) -> None:
     """The update half of ``cone_step`` for the echo of sensor ``own`` and track t, in place.
 
@@ -154,7 +169,7 @@ def update_track(
     spread_xy = math.sqrt(Pt[0, 0] + Pt[1, 1])
     fold = (not cleared[t]) and spread_xy >= k[FOLD_SPREAD]
     linear = g[5] >= k[LOCUS_R] or spread_xy < k[LIN_SPREAD]
-    if linear and linear_range_step(xt, Pt, g, k):
+    if linear and linear_range_step(xt, Pt, g, k, it):
         return
     prior = _track_prior(xt, Pt, g)
     m0, m1, c00, c01, c11 = locus_posterior(own, G, fired, prior, fold, k, nodes, wk, sil, on)
@@ -163,7 +178,7 @@ def update_track(
         cleared[t] = True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def birth_moments(
     own: int,
     G: np.ndarray,
@@ -188,7 +203,7 @@ def birth_moments(
     return g[0] + along * g[3], g[1] + along * g[4], c00, c01, c11
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def start_track(
     t: int,
     moments: tuple[float, float, float, float, float],

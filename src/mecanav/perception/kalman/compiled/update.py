@@ -37,7 +37,7 @@ from mecanav.perception.kalman.compiled.lifecycle import (
 from mecanav.perception.kalman.compiled.steps import birth_moments, start_track, update_track
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def reading_rows(
     r: np.ndarray,
     fired: np.ndarray,
@@ -76,7 +76,7 @@ def reading_rows(
     return n_echo
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _round(
     n_echo: int,
     echo: np.ndarray,
@@ -98,18 +98,17 @@ def _round(
     lower sensor, 0 for one done with; both are updated for the next round.
     """
     tid, x, P, birth, seen, nread, next_id, cleared = arrays
-    d2, wk, sil, on, won = scratch
+    d2, wk, sil, on, won, assoc, winner, it = scratch
     for e in range(n_echo):  # kept echoes on their track as it now stands, else anew
         if status[e] == 2 and not gate_check(G[echo[e]], slot[e], tid, x, P, k, nodes):
             status[e] = 1
-    assoc = np.zeros(n_echo, dtype=np.bool_)
     for e in range(n_echo):
+        assoc[e] = winner[e] = False
         if status[e] == 1:
             slot[e], assoc[e] = associate(G[echo[e]], tid, x, P, k, nodes, d2)
         elif status[e] == 2:
             assoc[e] = True
     won[:] = False
-    winner = np.zeros(n_echo, dtype=np.bool_)
     tries = -1
     for e in range(n_echo):
         if status[e] == 0:
@@ -127,7 +126,7 @@ def _round(
     for e in range(n_echo):
         if winner[e] or (e == tries and kind == AGAIN and not won[b_slot]):
             t = slot[e] if winner[e] else b_slot
-            update_track(echo[e], G, fired, x, P, cleared, t, k, nodes, wk, sil, on)
+            update_track(echo[e], G, fired, x, P, cleared, t, k, nodes, wk, sil, on, it)
     for e in range(n_echo):
         if winner[e] or (e == tries and kind == AGAIN and not won[b_slot]):
             t = slot[e] if winner[e] else b_slot
@@ -216,7 +215,7 @@ def kalman_update_threads(tid0, x0, P0, birth0, seen0, nread0, next0, ranges, fi
 def _update_span(lo, hi, state, ranges, fired, pose, path, t_s, dt_pred, q, k, nodes, frame):
     """Worlds lo..hi-1 of :func:`kalman_update` updated in place in the state's copies, with a
     scratch of their own (allocated once and reused by each of these worlds)."""
-    tid, x, P, birth, seen, nread, next_id = state
+    tid = state[0]
     cap, n_s = tid.shape[1], fired.shape[1]
     G = np.zeros((n_s, 9))
     echo = np.zeros(n_s, dtype=np.int64)
@@ -233,19 +232,49 @@ def _update_span(lo, hi, state, ranges, fired, pose, path, t_s, dt_pred, q, k, n
         np.zeros((5, n_s)),
         np.zeros(n_s, dtype=np.bool_),
         np.zeros(cap, dtype=np.bool_),
+        np.zeros(n_s, dtype=np.bool_),
+        np.zeros(n_s, dtype=np.bool_),
+        np.zeros((6, 4)),
     )
+    rows = (G, echo, status, slot, touched, touched_any, cleared, drop, meas)
     for i in range(lo, hi):
-        predict_world(tid[i], x[i], P[i], dt_pred, q, seen[i], t_s, k)
-        n_echo = reading_rows(ranges[i], fired[i], pose[i], frame, k, G, echo)
-        touched[:, :] = False
-        cleared[:] = False
-        arrays = (tid[i], x[i], P[i], birth[i], seen[i], nread[i], next_id[i : i + 1], cleared)
-        status[:n_echo] = 1
-        while np.any(status[:n_echo] != 0):
-            _round(n_echo, echo, status, slot, G, fired[i], t_s, path[i], arrays, touched, k,
-                   nodes, scratch)  # fmt: skip
-        clear_cones(G, fired[i], touched, cleared, tid[i], x[i], P[i], k, meas)
-        for t in range(cap):
-            touched_any[t] = np.any(touched[:, t])
-        merge_and_expire(touched_any, t_s, tid[i], x[i], P[i], birth[i], seen[i], nread[i], k,
-                         drop)  # fmt: skip
+        _update_world(i, state, ranges, fired, pose, path, t_s, dt_pred, q, k, nodes, frame, rows,
+                      scratch)  # fmt: skip
+
+
+@numba.njit(cache=True, _nrt=False)
+def _update_world(i, state, ranges, fired, pose, path, t_s, dt_pred, q, k, nodes, frame, rows,
+                  scratch):  # fmt: skip
+    """World i of :func:`kalman_update` updated in place in the state's copies (``rows`` and
+    ``scratch`` the span's scratch arrays; compiled without reference counting: it allocates
+    nothing)."""
+    tid, x, P, birth, seen, nread, next_id = state
+    G, echo, status, slot, touched, touched_any, cleared, drop, meas = rows
+    cap = tid.shape[1]
+    predict_world(tid[i], x[i], P[i], dt_pred, q, seen[i], t_s, k)
+    n_echo = reading_rows(ranges[i], fired[i], pose[i], frame, k, G, echo)
+    touched[:, :] = False
+    cleared[:] = False
+    arrays = (tid[i], x[i], P[i], birth[i], seen[i], nread[i], next_id[i : i + 1], cleared)
+    status[:n_echo] = 1
+    while _pending(status, n_echo):
+        _round(n_echo, echo, status, slot, G, fired[i], t_s, path[i], arrays, touched, k,
+               nodes, scratch)  # fmt: skip
+    clear_cones(G, fired[i], touched, cleared, tid[i], x[i], P[i], k, meas)
+    for t in range(cap):
+        touched_any[t] = False
+        for e in range(touched.shape[0]):
+            if touched[e, t]:
+                touched_any[t] = True
+                break
+    merge_and_expire(touched_any, t_s, tid[i], x[i], P[i], birth[i], seen[i], nread[i], k,
+                     drop)  # fmt: skip
+
+
+@numba.njit(cache=True, _nrt=False)
+def _pending(status: np.ndarray, n_echo: int) -> bool:
+    """Whether any of the first n_echo echoes is not done with (status not 0)."""
+    for e in range(n_echo):  # noqa: SIM110 (a loop numba compiles without a generator)
+        if status[e] != 0:
+            return True
+    return False
