@@ -14,7 +14,14 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mecanav.perception.kalman.compiled.motion import motion_scratch, record_echo, solve_slot
+from mecanav.perception.kalman.compiled.motion import (
+    QUEUE,
+    motion_scratch,
+    queue_scratch,
+    queue_slot,
+    record_echo,
+    solve_queued,
+)
 
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
@@ -251,10 +258,11 @@ def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, coun
 
 @njit(cache=True)
 def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, velocity, path_dir,
-            p, pm, m_in, m_out, rec, start, prior, par, res, scratch):  # fmt: skip
-    """Slot (w, t)'s moving circle: solved again if it took echoes (from its previous circle
-    where that fits, else from the standing circle that fits, else the filter's state), kept
-    if not, none for a slot that changed track."""
+            p, pm, m_in, m_out, rec, start, prior, q):  # fmt: skip
+    """Slot (w, t)'s moving circle: queued to be solved again if it took echoes (from its
+    previous circle where that fits, else from the standing circle that fits, else the
+    filter's state; see :func:`~mecanav.perception.kalman.compiled.motion.solve_queued`),
+    kept if not, none for a slot that changed track. Returns the number of slots queued."""
     _, _, m_fits, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad, m_dir = m_in
     o_fits, o_holds, o_moving, o_tref, o_centre, o_vel, o_rad, o_dir = m_out
     if got:
@@ -272,19 +280,15 @@ def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, ve
         else:
             for i in range(5):
                 start[i] = prior[i]
-        solve_slot(rec[w, t], t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1], pm, par, res,
-                   scratch)  # fmt: skip
-        o_fits[w, t], o_holds[w, t], o_moving[w, t] = res[0] > 0.0, res[1] > 0.0, res[2] > 0.0
-        o_tref[w, t], o_dir[w, t] = t_s[w], np.int8(res[3])
-        o_centre[w, t, 0], o_centre[w, t, 1], o_rad[w, t] = par[0], par[1], par[4]
-        o_vel[w, t, 0], o_vel[w, t, 1] = par[2], par[3]
-    elif same:
+        return queue_slot(q, w, t, t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1], rec, pm)
+    if same:
         recent = t_s[w] - m_tref[w, t] <= p[E_COAST]
         o_fits[w, t], o_holds[w, t] = m_fits[w, t] and recent, m_holds[w, t]
         o_moving[w, t] = m_moving[w, t]
         o_tref[w, t], o_dir[w, t], o_rad[w, t] = m_tref[w, t], m_dir[w, t], m_rad[w, t]
         for j in range(2):
             o_centre[w, t, j], o_vel[w, t, j] = m_centre[w, t, j], m_vel[w, t, j]
+    return q[6][0]
 
 
 @njit(cache=True)
@@ -399,6 +403,8 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
     m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
     start, prior, par, res = np.empty(5), np.empty(5), np.empty(5), np.empty(4)
     scratch = motion_scratch(rec.shape[2])
+    q, lane_t = queue_scratch(rec.shape[2], rec.shape[3]), np.empty(QUEUE)
+    solved = (*m_out, holds_out)
     for w in range(lo, hi):
         log[w, -1, 0] = 0
         _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
@@ -417,11 +423,15 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
             _stands(w, t, same, got[t], steps[t], prev_centre, prev_holds, centre_out, drift, p,
                     holds_out)  # fmt: skip
             if moving_on and (got[t] or same):  # (_motion leaves the other slots empty)
-                _motion(w, t, same, got[t], t_s, fits_out, centre_out, radius_out, position,
-                        velocity, path_dir, p, pm, m_in, m_out, rec, start, prior, par, res,
-                        scratch)  # fmt: skip
-                if m_out[2][w, t]:
+                queued = _motion(w, t, same, got[t], t_s, fits_out, centre_out, radius_out,
+                                 position, velocity, path_dir, p, pm, m_in, m_out, rec, start,
+                                 prior, q)  # fmt: skip
+                if not got[t] and m_out[2][w, t]:
                     holds_out[w, t] = False
+                if queued == QUEUE:
+                    solve_queued(q, pm, scratch, par, res, lane_t, solved)
+    if q[6][0] > 0:
+        solve_queued(q, pm, scratch, par, res, lane_t, solved)
 
 
 @njit(cache=True)

@@ -8,6 +8,19 @@ trigonometry; :func:`mecanav.perception.kalman.compiled.extent.extent_update` ca
 by world, so world i's fit never depends on N. For speed (same bits): the scratch arrays are
 made once per update (:func:`motion_scratch`), the normal matrix's sums are scalar locals,
 only the cone branch an echo takes is computed, and the last pass gives the statistics too.
+
+The size fit's kernel solves its slots through :func:`queue_slot` and :func:`solve_queued`
+instead: up to :data:`QUEUE` slots side by side, with the numbers :func:`solve_slot` gives
+each of them. Most of a solve is the normal equations' sums (four passes over a slot's 32
+records, each sum added record after record: they cannot be reordered within a slot without
+changing their bits), but the slots are independent. With the slots' records laid out slot
+last, the loops over the queued slots (innermost) are compiled to vector instructions: each
+lane computes exactly ``_normal``'s operations for its slot, in its order — both branches of
+an echo's residual computed and the echo's one selected; a record of weight 0 adds -0.0 to
+every sum (``x + -0.0`` is x, bit for bit, for every x), where ``_normal`` skips it — and the
+sums are made in three loops of nine (more arrays per loop and the compiler no longer
+vectorizes it). The prior, the Cholesky factor, the step and the statistics run slot by slot
+through ``solve_slot``'s own functions.
 """
 
 from __future__ import annotations
@@ -264,3 +277,225 @@ def _decide(sw, rss, st, stt, sux, suy, cov, par, pdx, pdy, p, out):
     decided = speed >= p[M_MIN_SPEED] and cross * cross > p[M_DIR_SIGMA] ** 2 * max(cross_var, 0.0)
     out[0], out[1], out[2] = 1.0 if fits else 0.0, 1.0 if holds else 0.0, 1.0 if moving else 0.0
     out[3] = (1.0 if cross > 0.0 else (-1.0 if cross < 0.0 else 0.0)) if decided else 0.0
+
+
+# The slots solved side by side (see the module docstring).
+
+QUEUE = 64
+"""Slots solved side by side (on the recorded inputs of a batch of 1,024 worlds, 64 took
+4.1 ms a call of the size fit, 32 4.7 ms, 16 6.3 ms, 128 4.5 ms)."""
+
+N_ACC = 26
+"""The sums of a pass: b0..b4, the normal matrix's lower half (15), then sw, rss, Σ w tau,
+Σ w tau², Σ w ux, Σ w uy."""
+
+(Q_START, Q_PRIOR, Q_PDX, Q_PDY, Q_TREF, N_QF) = (0, 5, 10, 11, 12, 13)
+"""Columns of a queued slot's numbers: its start (5), prior means (5), the world's path
+direction and the time the records are solved at."""
+
+
+@njit(cache=True)
+def queue_scratch(points, n_rec):
+    """The queue's arrays: (slots (QUEUE, 2) int64 (world, slot), numbers (QUEUE, N_QF),
+    records (points, n_rec, QUEUE), weights (points, QUEUE), parameters and prior means
+    (2, N_PAR, QUEUE), sums (N_ACC, QUEUE), the number queued (1,) int64, the records'
+    residuals (4, points, QUEUE))."""
+    return (
+        np.zeros((QUEUE, 2), dtype=np.int64), np.zeros((QUEUE, N_QF)),
+        np.zeros((points, n_rec, QUEUE)), np.zeros((points, QUEUE)),
+        np.zeros((2, N_PAR, QUEUE)), np.zeros((N_ACC, QUEUE)), np.zeros(1, dtype=np.int64),
+        np.zeros((4, points, QUEUE)),
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _normal_lanes(rec, wts, pp, t_ref, n, cos_h, sin_h, tr, acc):
+    """``_normal``'s sums of lanes 0..n-1 into acc (N_ACC, QUEUE): lane j's records
+    rec[:, :, j] with weights wts[:, j] at parameters pp[0, :, j], time t_ref[j]; tr
+    (4, K, QUEUE) scratch: each record's (tau, e, jx, jy). Each sum is added record after
+    record, as ``_normal`` adds it; the sums are made in four loops of a few each, so that
+    every loop is vectorized over the lanes."""
+    _residuals(rec, pp, t_ref, n, cos_h, sin_h, tr)
+    for j in range(n):
+        for i in range(N_ACC):
+            acc[i, j] = 0.0
+    _sums_0(tr, wts, n, acc)
+    _sums_1(tr, wts, n, acc)
+    _sums_2(tr, wts, n, acc)
+
+
+@njit(cache=True, _nrt=False)
+def _residuals(rec, pp, t_ref, n, cos_h, sin_h, tr):
+    """(tau, e, jx, jy) of every record of lanes 0..n-1 into tr (``_residual``'s, both of
+    its branches computed and the echo's taken)."""
+    for k in range(rec.shape[0]):
+        for j in range(n):
+            c0, c1, v0, v1, rad = pp[0, 0, j], pp[0, 1, j], pp[0, 2, j], pp[0, 3, j], pp[0, 4, j]
+            tau = rec[k, 0, j] - t_ref[j]
+            px, py = c0 + v0 * tau, c1 + v1 * tau
+            sx, sy, ax, ay, r = rec[k, 1, j], rec[k, 2, j], rec[k, 3, j], rec[k, 4, j], rec[k, 5, j]
+            dx, dy = px - sx, py - sy
+            dist = math.sqrt(dx * dx + dy * dy)
+            cone = dx * ax + dy * ay >= dist * cos_h
+            inv_d = 1.0 / max(dist, 1e-9)
+            side = 1.0 if ax * dy - ay * dx >= 0.0 else -1.0
+            ex, ey = ax * cos_h - side * ay * sin_h, ay * cos_h + side * ax * sin_h
+            gx, gy = sx + r * ex - px, sy + r * ey - py
+            gd = math.sqrt(gx * gx + gy * gy)
+            inv_g = 1.0 / max(gd, 1e-9)
+            tr[0, k, j] = tau
+            tr[1, k, j] = dist - r - rad if cone else gd - rad
+            tr[2, k, j] = dx * inv_d if cone else -gx * inv_g
+            tr[3, k, j] = dy * inv_d if cone else -gy * inv_g
+
+
+@njit(cache=True, _nrt=False)
+def _sums_0(tr, wts, n, acc):
+    """Sums 0, 3, 6, 9, 12, 15, 18, 21, 24 of :func:`_normal_lanes`."""
+    for k in range(tr.shape[1]):
+        for j in range(n):
+            w, tau, e, j0, j1 = wts[k, j], tr[0, k, j], tr[1, k, j], tr[2, k, j], tr[3, k, j]
+            on = w != 0.0
+            j2, j3, j4 = tau * j0, tau * j1, -1.0
+            w0, w1, w2, w3, w4 = w * j0, w * j1, w * j2, w * j3, w * j4
+            acc[0, j] = acc[0, j] + (w0 * e if on else -0.0)
+            acc[3, j] = acc[3, j] + (w3 * e if on else -0.0)
+            acc[6, j] = acc[6, j] + (w1 * j0 if on else -0.0)
+            acc[9, j] = acc[9, j] + (w2 * j1 if on else -0.0)
+            acc[12, j] = acc[12, j] + (w3 * j1 if on else -0.0)
+            acc[15, j] = acc[15, j] + (w4 * j0 if on else -0.0)
+            acc[18, j] = acc[18, j] + (w4 * j3 if on else -0.0)
+            acc[21, j] = acc[21, j] + (w * e * e if on else -0.0)
+            acc[24, j] = acc[24, j] + (w * -j0 if on else -0.0)
+
+
+@njit(cache=True, _nrt=False)
+def _sums_1(tr, wts, n, acc):
+    """Sums 1, 4, 7, 10, 13, 16, 19, 22, 25 of :func:`_normal_lanes`."""
+    for k in range(tr.shape[1]):
+        for j in range(n):
+            w, tau, e, j0, j1 = wts[k, j], tr[0, k, j], tr[1, k, j], tr[2, k, j], tr[3, k, j]
+            on = w != 0.0
+            j2, j3, j4 = tau * j0, tau * j1, -1.0
+            w1, w2, w3, w4 = w * j1, w * j2, w * j3, w * j4
+            acc[1, j] = acc[1, j] + (w1 * e if on else -0.0)
+            acc[4, j] = acc[4, j] + (w4 * e if on else -0.0)
+            acc[7, j] = acc[7, j] + (w1 * j1 if on else -0.0)
+            acc[10, j] = acc[10, j] + (w2 * j2 if on else -0.0)
+            acc[13, j] = acc[13, j] + (w3 * j2 if on else -0.0)
+            acc[16, j] = acc[16, j] + (w4 * j1 if on else -0.0)
+            acc[19, j] = acc[19, j] + (w4 * j4 if on else -0.0)
+            acc[22, j] = acc[22, j] + (w * tau if on else -0.0)
+            acc[25, j] = acc[25, j] + (w * -j1 if on else -0.0)
+
+
+@njit(cache=True, _nrt=False)
+def _sums_2(tr, wts, n, acc):
+    """Sums 2, 5, 8, 11, 14, 17, 20, 23 of :func:`_normal_lanes`."""
+    for k in range(tr.shape[1]):
+        for j in range(n):
+            w, tau, e, j0, j1 = wts[k, j], tr[0, k, j], tr[1, k, j], tr[2, k, j], tr[3, k, j]
+            on = w != 0.0
+            j2, j3, j4 = tau * j0, tau * j1, -1.0
+            w0, w2, w3, w4 = w * j0, w * j2, w * j3, w * j4
+            acc[2, j] = acc[2, j] + (w2 * e if on else -0.0)
+            acc[5, j] = acc[5, j] + (w0 * j0 if on else -0.0)
+            acc[8, j] = acc[8, j] + (w2 * j0 if on else -0.0)
+            acc[11, j] = acc[11, j] + (w3 * j0 if on else -0.0)
+            acc[14, j] = acc[14, j] + (w3 * j3 if on else -0.0)
+            acc[17, j] = acc[17, j] + (w4 * j2 if on else -0.0)
+            acc[20, j] = acc[20, j] + (w if on else -0.0)
+            acc[23, j] = acc[23, j] + (w * tau * tau if on else -0.0)
+
+
+@njit(cache=True, _nrt=False)
+def _lane_system(acc, j, a, b):
+    """Lane j's sums as ``_normal`` leaves a (5, 5) (its lower half) and b (5,)."""
+    for i in range(N_PAR):
+        b[i] = acc[i, j]
+    m = N_PAR
+    for r in range(N_PAR):
+        for c in range(r + 1):
+            a[r, c] = acc[m, j]
+            m += 1
+
+
+@njit(cache=True, _nrt=False)
+def queue_slot(q, w, t, t_ref, start, prior, pdx, pdy, rec, p):
+    """Slot (w, t)'s solve queued: its records (rec (N, T, K, N_REC)) and their weights at
+    t_ref, its start and prior means (``solve_slot``'s ``start`` and ``prior``); returns the
+    number queued."""
+    slots, nums, recs, wts, pp = q[0], q[1], q[2], q[3], q[4]
+    j = q[6][0]
+    slots[j, 0], slots[j, 1] = w, t
+    for i in range(N_PAR):
+        nums[j, Q_START + i], nums[j, Q_PRIOR + i] = start[i], prior[i]
+        pp[0, i, j] = start[i] if start[i] == start[i] else 0.0
+        pp[1, i, j] = prior[i] if prior[i] == prior[i] else 0.0
+    nums[j, Q_PDX], nums[j, Q_PDY], nums[j, Q_TREF] = pdx, pdy, t_ref
+    memory = p[M_MEMORY]
+    for k in range(recs.shape[0]):
+        age = t_ref - rec[w, t, k, 0]
+        wts[k, j] = math.exp(-age / memory) if age == age else 0.0
+        if wts[k, j] != 0.0:  # (a record of weight 0 adds nothing: its lane's numbers unread)
+            for c in range(recs.shape[1]):
+                recs[k, c, j] = rec[w, t, k, c]
+    q[6][0] = j + 1
+    return j + 1
+
+
+@njit(cache=True, _nrt=False)
+def solve_queued(q, p, scratch, par, res, t_ref, out):
+    """The queued slots solved (``solve_slot``'s passes, see the module docstring), each
+    one's circle written by :func:`write_lane` into ``out``; the queue is then empty.
+    ``scratch`` is :func:`~mecanav.perception.kalman.compiled.motion.motion_scratch`'s, par
+    (5,), res (4,) and t_ref (QUEUE,) scratch too."""
+    slots, nums, recs, wts, pp, acc = q[0], q[1], q[2], q[3], q[4], q[5]
+    n = q[6][0]
+    a, low, cov, b, y, x, pri, _ = scratch
+    cos_h, sin_h = p[M_COS_H], p[M_SIN_H]
+    for j in range(n):
+        t_ref[j] = nums[j, Q_TREF]
+    for _ in range(int(p[M_ITER])):
+        _normal_lanes(recs, wts, pp, t_ref, n, cos_h, sin_h, q[7], acc)
+        for j in range(n):
+            _lane_system(acc, j, a, b)
+            for i in range(N_PAR):
+                par[i], pri[i] = pp[0, i, j], pp[1, i, j]
+            _prior(a, b, par, pri, p)
+            _cholesky(a, low, p[M_RIDGE])
+            _step(par, low, b, y, x, p)
+            for i in range(N_PAR):
+                pp[0, i, j] = par[i]
+    _normal_lanes(recs, wts, pp, t_ref, n, cos_h, sin_h, q[7], acc)
+    for j in range(n):
+        _lane_system(acc, j, a, b)
+        for i in range(N_PAR):
+            par[i], pri[i] = pp[0, i, j], pp[1, i, j]
+        _prior(a, b, par, pri, p)
+        _cholesky(a, low, p[M_RIDGE])
+        for i in range(N_PAR):
+            for k in range(N_PAR):
+                b[k] = 1.0 if k == i else 0.0
+            _chol_solve(low, b, y, x)
+            for k in range(N_PAR):
+                cov[k, i] = x[k]
+        m = 5 + 15
+        _decide(acc[m, j], acc[m + 1, j], acc[m + 2, j], acc[m + 3, j], acc[m + 4, j],
+                acc[m + 5, j], cov, par, nums[j, Q_PDX], nums[j, Q_PDY], p, res)  # fmt: skip
+        write_lane(slots[j, 0], slots[j, 1], t_ref[j], par, res, out)
+    q[6][0] = 0
+
+
+@njit(cache=True, _nrt=False)
+def write_lane(w, t, t_ref, par, res, out):
+    """A solved slot's circle written to the moving fits ``out`` (fits, holds, moving, t_ref,
+    centre, velocity, radius, direction) and, where it moves, its standing hold withdrawn
+    (out[8], the standing fits' holds), as ``_motion`` and ``_fit_span`` write them."""
+    o_fits, o_holds, o_moving, o_tref, o_centre, o_vel, o_rad, o_dir, holds_out = out
+    o_fits[w, t], o_holds[w, t], o_moving[w, t] = res[0] > 0.0, res[1] > 0.0, res[2] > 0.0
+    o_tref[w, t], o_dir[w, t] = t_ref, np.int8(res[3])
+    o_centre[w, t, 0], o_centre[w, t, 1], o_rad[w, t] = par[0], par[1], par[4]
+    o_vel[w, t, 0], o_vel[w, t, 1] = par[2], par[3]
+    if o_moving[w, t]:
+        holds_out[w, t] = False
