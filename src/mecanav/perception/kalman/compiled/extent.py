@@ -97,6 +97,15 @@ def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_i
 
 
 @njit(cache=True)
+def _no_circle(w, t, holds_out, fits_out, centre_out, radius_out):
+    """What :func:`_solve` writes for a slot without a track, whose sums are all 0: the
+    determinant 0, so no circle (its centre 0 times ``inv``, a NaN of ``np.nan``'s bits, plus
+    a finite origin: that NaN; its radius ``np.nan``)."""
+    holds_out[w, t] = fits_out[w, t] = False
+    centre_out[w, t, 0] = centre_out[w, t, 1] = radius_out[w, t] = np.nan
+
+
+@njit(cache=True)
 def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p, best,
             qx, qy, got):  # fmt: skip
     """World w's echoes: each heard echo placed toward every slot's centre (cx, cy), and given to
@@ -417,6 +426,9 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
         if moving_on:
             _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log)
         for t in range(cap):
+            if track_id[w, t] < 0:  # no track: no sums, and what _solve makes of none
+                _no_circle(w, t, holds_out, fits_out, centre_out, radius_out)
+                continue  # (no drift to check; no moving circle)
             _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
                    centre_out, radius_out, w, t)  # fmt: skip
             same = track_id[w, t] >= 0 and prev_id[w, t] == track_id[w, t]
