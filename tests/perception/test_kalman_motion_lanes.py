@@ -79,9 +79,9 @@ def test_queued_slots_get_the_bits_of_their_own_solve() -> None:
     )  # fmt: skip
     q, par, res, lanes = queue_scratch(POINTS, N_REC), np.empty(5), np.empty(4), np.empty(QUEUE)
     for i in range(n):
-        if queue_slot(q, i, 0, t_ref, start[i], prior[i], pdx, pdy, rec, p) == QUEUE:
-            solve_queued(q, p, scratch, par, res, lanes, out)
-    solve_queued(q, p, scratch, par, res, lanes, out)
+        if queue_slot(q, i, 0, t_ref, start[i], prior[i], pdx, pdy) == QUEUE:
+            solve_queued(q, rec, p, scratch, par, res, lanes, out)
+    solve_queued(q, rec, p, scratch, par, res, lanes, out)
     fits, holds, moving, tref, centre, vel, radius, direction, stand = out
     got = np.column_stack([centre[:, 0, 0], centre[:, 0, 1], vel[:, 0, 0], vel[:, 0, 1],
                            radius[:, 0]])  # fmt: skip
@@ -113,8 +113,8 @@ def test_a_slot_solves_the_same_in_any_batch() -> None:
         )  # fmt: skip
         q = queue_scratch(POINTS, N_REC)
         for i in order:
-            queue_slot(q, i, 0, 0.0, start[i], prior[i], 0.0, 1.0, rec, p)
-        solve_queued(q, p, scratch, np.empty(5), np.empty(4), np.empty(QUEUE), out)
+            queue_slot(q, i, 0, 0.0, start[i], prior[i], 0.0, 1.0)
+        solve_queued(q, rec, p, scratch, np.empty(5), np.empty(4), np.empty(QUEUE), out)
         j = QUEUE // 2
         results.append(np.array([out[4][j, 0, 0], out[4][j, 0, 1], out[5][j, 0, 0],
                                  out[5][j, 0, 1], out[6][j, 0]]))  # fmt: skip

@@ -267,7 +267,7 @@ def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, coun
 
 @njit(cache=True)
 def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, velocity, path_dir,
-            p, pm, m_in, m_out, rec, start, prior, q):  # fmt: skip
+            p, m_in, m_out, start, prior, q):  # fmt: skip
     """Slot (w, t)'s moving circle: queued to be solved again if it took echoes (from its
     previous circle where that fits, else from the standing circle that fits, else the
     filter's state; see :func:`~mecanav.perception.kalman.compiled.motion.solve_queued`),
@@ -289,7 +289,7 @@ def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, ve
         else:
             for i in range(5):
                 start[i] = prior[i]
-        return queue_slot(q, w, t, t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1], rec, pm)
+        return queue_slot(q, w, t, t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1])
     if same:
         recent = t_s[w] - m_tref[w, t] <= p[E_COAST]
         o_fits[w, t], o_holds[w, t] = m_fits[w, t] and recent, m_holds[w, t]
@@ -436,14 +436,14 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
                     holds_out)  # fmt: skip
             if moving_on and (got[t] or same):  # (_motion leaves the other slots empty)
                 queued = _motion(w, t, same, got[t], t_s, fits_out, centre_out, radius_out,
-                                 position, velocity, path_dir, p, pm, m_in, m_out, rec, start,
+                                 position, velocity, path_dir, p, m_in, m_out, start,
                                  prior, q)  # fmt: skip
                 if not got[t] and m_out[2][w, t]:
                     holds_out[w, t] = False
                 if queued == QUEUE:
-                    solve_queued(q, pm, scratch, par, res, lane_t, solved)
+                    solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)
     if q[6][0] > 0:
-        solve_queued(q, pm, scratch, par, res, lane_t, solved)
+        solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)
 
 
 @njit(cache=True)

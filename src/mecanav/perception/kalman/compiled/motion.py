@@ -421,11 +421,10 @@ def _lane_system(acc, j, a, b):
 
 
 @njit(cache=True, _nrt=False)
-def queue_slot(q, w, t, t_ref, start, prior, pdx, pdy, rec, p):
-    """Slot (w, t)'s solve queued: its records (rec (N, T, K, N_REC)) and their weights at
-    t_ref, its start and prior means (``solve_slot``'s ``start`` and ``prior``); returns the
-    number queued."""
-    slots, nums, recs, wts, pp = q[0], q[1], q[2], q[3], q[4]
+def queue_slot(q, w, t, t_ref, start, prior, pdx, pdy):
+    """Slot (w, t)'s solve at t_ref queued, with its start and prior means (``solve_slot``'s
+    ``start`` and ``prior``) and the path direction; returns the number queued."""
+    slots, nums, pp = q[0], q[1], q[4]
     j = q[6][0]
     slots[j, 0], slots[j, 1] = w, t
     for i in range(N_PAR):
@@ -433,29 +432,37 @@ def queue_slot(q, w, t, t_ref, start, prior, pdx, pdy, rec, p):
         pp[0, i, j] = start[i] if start[i] == start[i] else 0.0
         pp[1, i, j] = prior[i] if prior[i] == prior[i] else 0.0
     nums[j, Q_PDX], nums[j, Q_PDY], nums[j, Q_TREF] = pdx, pdy, t_ref
-    memory = p[M_MEMORY]
-    for k in range(recs.shape[0]):
-        age = t_ref - rec[w, t, k, 0]
-        wts[k, j] = math.exp(-age / memory) if age == age else 0.0
-        if wts[k, j] != 0.0:  # (a record of weight 0 adds nothing: its lane's numbers unread)
-            for c in range(recs.shape[1]):
-                recs[k, c, j] = rec[w, t, k, c]
     q[6][0] = j + 1
     return j + 1
 
 
 @njit(cache=True, _nrt=False)
-def solve_queued(q, p, scratch, par, res, t_ref, out):
-    """The queued slots solved (``solve_slot``'s passes, see the module docstring), each
-    one's circle written by :func:`write_lane` into ``out``; the queue is then empty.
-    ``scratch`` is :func:`~mecanav.perception.kalman.compiled.motion.motion_scratch`'s, par
-    (5,), res (4,) and t_ref (QUEUE,) scratch too."""
+def _gather(rec, slots, t_ref, n, memory, recs, wts):
+    """The records of the n queued slots into recs (K, N_REC, QUEUE), slot last, and their
+    weights at t_ref into wts (K, QUEUE) (``_weights``' expression), in the order of recs
+    (the writes one after another)."""
+    for k in range(recs.shape[0]):
+        for j in range(n):
+            age = t_ref[j] - rec[slots[j, 0], slots[j, 1], k, 0]
+            wts[k, j] = math.exp(-age / memory) if age == age else 0.0
+        for c in range(recs.shape[1]):
+            for j in range(n):
+                recs[k, c, j] = rec[slots[j, 0], slots[j, 1], k, c]
+
+
+@njit(cache=True, _nrt=False)
+def solve_queued(q, rec, p, scratch, par, res, t_ref, out):
+    """The queued slots of the ring buffers rec (N, T, K, N_REC) solved (``solve_slot``'s
+    passes, see the module docstring), each one's circle written by :func:`write_lane` into
+    ``out``; the queue is then empty. ``scratch`` is :func:`motion_scratch`'s, par (5,), res
+    (4,) and t_ref (QUEUE,) scratch too."""
     slots, nums, recs, wts, pp, acc = q[0], q[1], q[2], q[3], q[4], q[5]
     n = q[6][0]
     a, low, cov, b, y, x, pri, _ = scratch
     cos_h, sin_h = p[M_COS_H], p[M_SIN_H]
     for j in range(n):
         t_ref[j] = nums[j, Q_TREF]
+    _gather(rec, slots, t_ref, n, p[M_MEMORY], recs, wts)
     for _ in range(int(p[M_ITER])):
         _normal_lanes(recs, wts, pp, t_ref, n, cos_h, sin_h, q[7], acc)
         for j in range(n):
