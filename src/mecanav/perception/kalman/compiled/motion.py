@@ -299,12 +299,15 @@ def queue_scratch(points, n_rec):
     """The queue's arrays: (slots (QUEUE, 2) int64 (world, slot), numbers (QUEUE, N_QF),
     records (points, n_rec, QUEUE), weights (points, QUEUE), parameters and prior means
     (2, N_PAR, QUEUE), sums (N_ACC, QUEUE), the number queued (1,) int64, the records'
-    residuals (4, points, QUEUE))."""
+    residuals (4, points, QUEUE), the Cholesky factors (N_PAR, N_PAR, QUEUE), the solves'
+    b, y, x (3, N_PAR, QUEUE), a lane scratch (QUEUE,), the inverses (N_PAR, N_PAR,
+    QUEUE))."""
     return (
         np.zeros((QUEUE, 2), dtype=np.int64), np.zeros((QUEUE, N_QF)),
         np.zeros((points, n_rec, QUEUE)), np.zeros((points, QUEUE)),
         np.zeros((2, N_PAR, QUEUE)), np.zeros((N_ACC, QUEUE)), np.zeros(1, dtype=np.int64),
-        np.zeros((4, points, QUEUE)),
+        np.zeros((4, points, QUEUE)), np.zeros((N_PAR, N_PAR, QUEUE)),
+        np.zeros((3, N_PAR, QUEUE)), np.zeros(QUEUE), np.zeros((N_PAR, N_PAR, QUEUE)),
     )  # fmt: skip
 
 
@@ -409,18 +412,6 @@ def _sums_2(tr, wts, n, acc):
 
 
 @njit(cache=True, _nrt=False)
-def _lane_system(acc, j, a, b):
-    """Lane j's sums as ``_normal`` leaves a (5, 5) (its lower half) and b (5,)."""
-    for i in range(N_PAR):
-        b[i] = acc[i, j]
-    m = N_PAR
-    for r in range(N_PAR):
-        for c in range(r + 1):
-            a[r, c] = acc[m, j]
-            m += 1
-
-
-@njit(cache=True, _nrt=False)
 def queue_slot(q, w, t, t_ref, start, prior, pdx, pdy):
     """Slot (w, t)'s solve at t_ref queued, with its start and prior means (``solve_slot``'s
     ``start`` and ``prior``) and the path direction; returns the number queued."""
@@ -434,6 +425,77 @@ def queue_slot(q, w, t, t_ref, start, prior, pdx, pdy):
     nums[j, Q_PDX], nums[j, Q_PDY], nums[j, Q_TREF] = pdx, pdy, t_ref
     q[6][0] = j + 1
     return j + 1
+
+
+@njit(cache=True, _nrt=False)
+def _factor_lanes(acc, pp, p, la, lb, s, n):
+    """``_prior`` and ``_cholesky`` of lanes 0..n-1, each operation in its order, lane by
+    lane: lb[0] (N_PAR, QUEUE) the gradient with the prior, la the lower factor of the sums'
+    normal matrix (entry (r, c) at acc[N_PAR + r (r + 1) / 2 + c]) with the prior and the
+    ridge on its diagonal; s (QUEUE,) scratch."""
+    for i in range(N_PAR):
+        info = p[M_INFO + i]
+        for j in range(n):
+            lb[0, i, j] = acc[i, j] + info * (pp[0, i, j] - pp[1, i, j])
+    ridge = p[M_RIDGE]
+    for c in range(N_PAR):
+        d, info = N_PAR + c * (c + 1) // 2 + c, p[M_INFO + c]
+        for j in range(n):
+            s[j] = (acc[d, j] + info) + ridge
+        for k in range(c):
+            for j in range(n):
+                s[j] = s[j] - la[c, k, j] * la[c, k, j]
+        for j in range(n):
+            la[c, c, j] = math.sqrt(max(s[j], 1e-300))
+        for r in range(c + 1, N_PAR):
+            m = N_PAR + r * (r + 1) // 2 + c
+            for j in range(n):
+                s[j] = acc[m, j]
+            for k in range(c):
+                for j in range(n):
+                    s[j] = s[j] - la[r, k, j] * la[c, k, j]
+            for j in range(n):
+                la[r, c, j] = s[j] / la[c, c, j]
+
+
+@njit(cache=True, _nrt=False)
+def _step_lanes(pp, p, la, lb, s, n):
+    """``_step`` of lanes 0..n-1 (their parameters pp[0] in place), lane by lane in its
+    order."""
+    _solve_lanes(la, lb, s, n)
+    for j in range(n):
+        x0, x1, x2, x3, x4 = -lb[2, 0, j], -lb[2, 1, j], -lb[2, 2, j], -lb[2, 3, j], -lb[2, 4, j]
+        dc, dv, dr = math.hypot(x0, x1), math.hypot(x2, x3), abs(x4)
+        scale = min(1.0, p[M_STEP_C] / max(dc, 1e-300))
+        scale = min(scale, p[M_STEP_V] / max(dv, 1e-300))
+        scale = min(scale, p[M_STEP_R] / max(dr, 1e-300))
+        pp[0, 0, j] = pp[0, 0, j] + scale * x0
+        pp[0, 1, j] = pp[0, 1, j] + scale * x1
+        pp[0, 2, j] = pp[0, 2, j] + scale * x2
+        pp[0, 3, j] = pp[0, 3, j] + scale * x3
+        pp[0, 4, j] = min(max(pp[0, 4, j] + scale * x4, p[M_R_LOW]), p[M_R_HIGH])
+
+
+@njit(cache=True, _nrt=False)
+def _solve_lanes(la, lb, s, n):
+    """``_chol_solve`` of lanes 0..n-1, lane by lane in its order: the factors la, the
+    right-hand sides lb[0], the solutions into lb[2] (lb[1] y); s (QUEUE,) scratch."""
+    for i in range(N_PAR):
+        for j in range(n):
+            s[j] = lb[0, i, j]
+        for k in range(i):
+            for j in range(n):
+                s[j] = s[j] - la[i, k, j] * lb[1, k, j]
+        for j in range(n):
+            lb[1, i, j] = s[j] / la[i, i, j]
+    for i in range(N_PAR - 1, -1, -1):
+        for j in range(n):
+            s[j] = lb[1, i, j]
+        for k in range(i + 1, N_PAR):
+            for j in range(n):
+                s[j] = s[j] - la[k, i, j] * lb[2, k, j]
+        for j in range(n):
+            lb[2, i, j] = s[j] / la[i, i, j]
 
 
 @njit(cache=True, _nrt=False)
@@ -454,39 +516,36 @@ def _gather(rec, slots, t_ref, n, memory, recs, wts):
 def solve_queued(q, rec, p, scratch, par, res, t_ref, out):
     """The queued slots of the ring buffers rec (N, T, K, N_REC) solved (``solve_slot``'s
     passes, see the module docstring), each one's circle written by :func:`write_lane` into
-    ``out``; the queue is then empty. ``scratch`` is :func:`motion_scratch`'s, par (5,), res
-    (4,) and t_ref (QUEUE,) scratch too."""
+    ``out``; the queue is then empty. ``scratch`` is :func:`motion_scratch`'s (its ``cov``
+    used), par (5,), res (4,) and t_ref (QUEUE,) scratch too."""
     slots, nums, recs, wts, pp, acc = q[0], q[1], q[2], q[3], q[4], q[5]
     n = q[6][0]
-    a, low, cov, b, y, x, pri, _ = scratch
+    cov = scratch[2]
     cos_h, sin_h = p[M_COS_H], p[M_SIN_H]
     for j in range(n):
         t_ref[j] = nums[j, Q_TREF]
     _gather(rec, slots, t_ref, n, p[M_MEMORY], recs, wts)
     for _ in range(int(p[M_ITER])):
         _normal_lanes(recs, wts, pp, t_ref, n, cos_h, sin_h, q[7], acc)
-        for j in range(n):
-            _lane_system(acc, j, a, b)
-            for i in range(N_PAR):
-                par[i], pri[i] = pp[0, i, j], pp[1, i, j]
-            _prior(a, b, par, pri, p)
-            _cholesky(a, low, p[M_RIDGE])
-            _step(par, low, b, y, x, p)
-            for i in range(N_PAR):
-                pp[0, i, j] = par[i]
+        _factor_lanes(acc, pp, p, q[8], q[9], q[10], n)
+        _step_lanes(pp, p, q[8], q[9], q[10], n)
     _normal_lanes(recs, wts, pp, t_ref, n, cos_h, sin_h, q[7], acc)
+    la, lb, lanes = q[8], q[9], q[10]
+    _factor_lanes(acc, pp, p, la, lb, lanes, n)
+    cl = q[11]
+    for i in range(N_PAR):  # the inverse, column by column (as solve_slot makes it)
+        for k in range(N_PAR):
+            for j in range(n):
+                lb[0, k, j] = 1.0 if k == i else 0.0
+        _solve_lanes(la, lb, lanes, n)
+        for k in range(N_PAR):
+            for j in range(n):
+                cl[k, i, j] = lb[2, k, j]
     for j in range(n):
-        _lane_system(acc, j, a, b)
         for i in range(N_PAR):
-            par[i], pri[i] = pp[0, i, j], pp[1, i, j]
-        _prior(a, b, par, pri, p)
-        _cholesky(a, low, p[M_RIDGE])
-        for i in range(N_PAR):
+            par[i] = pp[0, i, j]
             for k in range(N_PAR):
-                b[k] = 1.0 if k == i else 0.0
-            _chol_solve(low, b, y, x)
-            for k in range(N_PAR):
-                cov[k, i] = x[k]
+                cov[k, i] = cl[k, i, j]
         m = 5 + 15
         _decide(acc[m, j], acc[m + 1, j], acc[m + 2, j], acc[m + 3, j], acc[m + 4, j],
                 acc[m + 5, j], cov, par, nums[j, Q_PDX], nums[j, Q_PDY], p, res)  # fmt: skip
