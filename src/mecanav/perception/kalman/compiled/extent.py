@@ -46,14 +46,14 @@ def extent_params(cfg: object) -> np.ndarray:
     return p
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _wrap(a: float) -> float:
     """An angle in (-pi, pi]."""
     w = (a + math.pi) % (2.0 * math.pi) - math.pi
     return math.pi if w == -math.pi else w
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_idx):
     """The circle of one slot's sums s (N_SUMS,) relative to (ox, oy) into the outputs at
     (w_idx, t_idx) (the formulas of ``extent.solve``, in its order)."""
@@ -96,7 +96,7 @@ def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_i
     radius_out[w_idx, t_idx] = min(max(radius, p[E_MIN_R]), p[E_MAX_R]) if ok else np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _no_circle(w, t, holds_out, fits_out, centre_out, radius_out):
     """What :func:`_solve` writes for a slot without a track, whose sums are all 0: the
     determinant 0, so no circle (its centre 0 times ``inv``, a NaN of ``np.nan``'s bits, plus
@@ -105,7 +105,7 @@ def _no_circle(w, t, holds_out, fits_out, centre_out, radius_out):
     centre_out[w, t, 0] = centre_out[w, t, 1] = radius_out[w, t] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p, best,
             qx, qy, got):  # fmt: skip
     """World w's echoes: each heard echo placed toward every slot's centre (cx, cy), and given to
@@ -138,7 +138,7 @@ def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx,
             got[slot] = True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _fade(w, t_s, sums, t_last, got, steps, p):
     """The sums of world w's slots given echoes faded to this update and their times made
     relative to it; steps (T,) the time since each one's previous points [s]."""
@@ -156,7 +156,7 @@ def _fade(w, t_s, sums, t_last, got, steps, p):
             t_last[w, t] = t_s[w]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _add(w, best, qx, qy, origin, sums):
     """World w's echo points added to their slots' sums, in sensor order."""
     for s in range(len(best)):
@@ -170,7 +170,7 @@ def _add(w, best, qx, qy, origin, sums):
             sums[w, t, k] += terms[k]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, holds):  # fmt: skip
     """Slot (w, t)'s drift averaged with its circle's new displacement, and its hold withdrawn
     if the circle moves faster than the drift limit (twice it for a circle that held)."""
@@ -189,7 +189,7 @@ def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, ho
         holds[w, t] = False
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
            prev_radius, track_id, position, t_s, p, m_in, moving_on, new_id, origin, sums, t_last,
            drift, rec, count, cx, cy, rr, got, steps, log):  # fmt: skip
@@ -241,7 +241,7 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
         steps[t] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _log(log, w, t, k):
     """Entry (w, t, k) of the ring buffers (k = -1: the whole slot) added to world w's log of
     changed entries (log[w, -1, 0] counts them)."""
@@ -250,7 +250,7 @@ def _log(log, w, t, k):
     log[w, -1, 0] = i + 1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log):
     """World w's assigned echoes written to their slots' ring buffers, in sensor order (and
     logged)."""
@@ -265,7 +265,7 @@ def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, coun
                     ranges[w, s])  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, velocity, path_dir,
             p, m_in, m_out, start, prior, q):  # fmt: skip
     """Slot (w, t)'s moving circle: queued to be solved again if it took echoes (from its
@@ -392,15 +392,6 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
               m_all):  # fmt: skip
     """Worlds lo..hi-1 of :func:`extent_update` into their rows of the outputs, with a scratch
     of their own (a world's numbers do not depend on the worlds that used it before)."""
-    prev_id, prev_origin, prev_sums, prev_t, prev_drift = (
-        prev[0],
-        prev[1],
-        prev[2],
-        prev[3],
-        prev[4],
-    )
-    prev_holds, prev_fits, prev_centre, prev_radius = prev[5], prev[6], prev[7], prev[8]
-    new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out = fits
     count = m_all[0]
     m_out = (m_all[1], m_all[2], m_all[3], m_all[4], m_all[5], m_all[6], m_all[7], m_all[8])
     cap, n_s = track_id.shape[1], len(mount)
@@ -413,7 +404,30 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
     start, prior, par, res = np.empty(5), np.empty(5), np.empty(5), np.empty(4)
     scratch = motion_scratch(rec.shape[2])
     q, lane_t = queue_scratch(rec.shape[2], rec.shape[3]), np.empty(QUEUE)
-    solved = (*m_out, holds_out)
+    per_slot = (steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t)
+    _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mount_radius,
+                ranges, fired, p, m_in, m_in4, velocity, path_dir, pm, moving_on, rec, log, fits,
+                count, m_out, per_slot, scratch, q)  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mount_radius,
+                ranges, fired, p, m_in, m_in4, velocity, path_dir, pm, moving_on, rec, log, fits,
+                count, m_out, per_slot, scratch, q):  # fmt: skip
+    """The loop over worlds lo..hi-1 of :func:`_fit_span` with its scratch (``per_slot``,
+    ``scratch``, ``q``), compiled without reference counting (it allocates nothing)."""
+    prev_id, prev_origin, prev_sums, prev_t, prev_drift = (
+        prev[0],
+        prev[1],
+        prev[2],
+        prev[3],
+        prev[4],
+    )
+    prev_holds, prev_fits, prev_centre, prev_radius = prev[5], prev[6], prev[7], prev[8]
+    new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out = fits
+    steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t = per_slot
+    solved = (m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5], m_out[6], m_out[7],
+              holds_out)  # fmt: skip
     for w in range(lo, hi):
         log[w, -1, 0] = 0
         _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
@@ -425,13 +439,13 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
         _add(w, best, qx, qy, origin, sums)
         if moving_on:
             _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log)
-        for t in range(cap):
+        for t in range(track_id.shape[1]):
             if track_id[w, t] < 0:  # no track: no sums, and what _solve makes of none
                 _no_circle(w, t, holds_out, fits_out, centre_out, radius_out)
                 continue  # (no drift to check; no moving circle)
             _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
                    centre_out, radius_out, w, t)  # fmt: skip
-            same = track_id[w, t] >= 0 and prev_id[w, t] == track_id[w, t]
+            same = prev_id[w, t] == track_id[w, t]
             _stands(w, t, same, got[t], steps[t], prev_centre, prev_holds, centre_out, drift, p,
                     holds_out)  # fmt: skip
             if moving_on and (got[t] or same):  # (_motion leaves the other slots empty)

@@ -71,7 +71,7 @@ def motion_params(cfg: object, min_speed_m_s: float) -> np.ndarray:
     return p
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def record_echo(rec, count, w, t, t_s, sx, sy, axis, r):
     """One echo (time t_s, sensor at (sx, sy) with axis heading ``axis``, range r) written to
     slot (w, t)'s ring buffer at its count modulo the buffer's length."""
