@@ -77,7 +77,12 @@ def test_queued_slots_get_the_bits_of_their_own_solve() -> None:
         np.zeros((n, 1, 2)), np.zeros((n, 1)), np.zeros((n, 1), dtype=np.int8),
         np.ones((n, 1), dtype=np.bool_),
     )  # fmt: skip
-    q, par, res, lanes = queue_scratch(POINTS, N_REC), np.empty(5), np.empty(4), np.empty(QUEUE)
+    q, par, res, lanes = (
+        queue_scratch(POINTS, N_REC, QUEUE),
+        np.empty(5),
+        np.empty(4),
+        np.empty(QUEUE),
+    )
     for i in range(n):
         if queue_slot(q, i, 0, t_ref, start[i], prior[i], pdx, pdy) == QUEUE:
             solve_queued(q, rec, p, scratch, par, res, lanes, out)
@@ -111,7 +116,7 @@ def test_a_slot_solves_the_same_in_any_batch() -> None:
             np.zeros((QUEUE, 1, 2)), np.zeros((QUEUE, 1, 2)), np.zeros((QUEUE, 1)),
             np.zeros((QUEUE, 1), dtype=np.int8), np.ones((QUEUE, 1), dtype=np.bool_),
         )  # fmt: skip
-        q = queue_scratch(POINTS, N_REC)
+        q = queue_scratch(POINTS, N_REC, QUEUE)
         for i in order:
             queue_slot(q, i, 0, 0.0, start[i], prior[i], 0.0, 1.0)
         solve_queued(q, rec, p, scratch, np.empty(5), np.empty(4), np.empty(QUEUE), out)

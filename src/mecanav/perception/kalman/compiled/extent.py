@@ -403,7 +403,8 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
     m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
     start, prior, par, res = np.empty(5), np.empty(5), np.empty(5), np.empty(4)
     scratch = motion_scratch(rec.shape[2])
-    q, lane_t = queue_scratch(rec.shape[2], rec.shape[3]), np.empty(QUEUE)
+    lanes = min(QUEUE, (hi - lo) * cap)  # (the queue of a small batch is small)
+    q, lane_t = queue_scratch(rec.shape[2], rec.shape[3], lanes), np.empty(lanes)
     per_slot = (steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t)
     _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mount_radius,
                 ranges, fired, p, m_in, m_in4, velocity, path_dir, pm, moving_on, rec, log, fits,
@@ -454,7 +455,7 @@ def _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mo
                                  prior, q)  # fmt: skip
                 if not got[t] and m_out[2][w, t]:
                     holds_out[w, t] = False
-                if queued == QUEUE:
+                if queued == len(lane_t):
                     solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)
     if q[6][0] > 0:
         solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)

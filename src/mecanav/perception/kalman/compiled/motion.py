@@ -282,8 +282,9 @@ def _decide(sw, rss, st, stt, sux, suy, cov, par, pdx, pdy, p, out):
 # The slots solved side by side (see the module docstring).
 
 QUEUE = 64
-"""Slots solved side by side (on the recorded inputs of a batch of 1,024 worlds, 64 took
-4.1 ms a call of the size fit, 32 4.7 ms, 16 6.3 ms, 128 4.5 ms)."""
+"""Slots solved side by side at most (a queue of a few worlds' slots has fewer lanes). On the
+recorded inputs of a batch of 1,024 worlds, 64 took 4.1 ms a call of the size fit, 32 4.7 ms,
+16 6.3 ms, 128 4.5 ms (before the steps were solved side by side too)."""
 
 N_ACC = 26
 """The sums of a pass: b0..b4, the normal matrix's lower half (15), then sw, rss, Σ w tau,
@@ -295,19 +296,18 @@ direction and the time the records are solved at."""
 
 
 @njit(cache=True)
-def queue_scratch(points, n_rec):
-    """The queue's arrays: (slots (QUEUE, 2) int64 (world, slot), numbers (QUEUE, N_QF),
-    records (points, n_rec, QUEUE), weights (points, QUEUE), parameters and prior means
-    (2, N_PAR, QUEUE), sums (N_ACC, QUEUE), the number queued (1,) int64, the records'
-    residuals (4, points, QUEUE), the Cholesky factors (N_PAR, N_PAR, QUEUE), the solves'
-    b, y, x (3, N_PAR, QUEUE), a lane scratch (QUEUE,), the inverses (N_PAR, N_PAR,
-    QUEUE))."""
+def queue_scratch(points, n_rec, lanes):
+    """The arrays of a queue of ``lanes`` slots (at most :data:`QUEUE`; L below): (slots (L, 2)
+    int64 (world, slot), numbers (L, N_QF), records (points, n_rec, L), weights (points, L),
+    parameters and prior means (2, N_PAR, L), sums (N_ACC, L), the number queued (1,) int64,
+    the records' residuals (4, points, L), the Cholesky factors (N_PAR, N_PAR, L), the solves'
+    b, y, x (3, N_PAR, L), a lane scratch (L,), the inverses (N_PAR, N_PAR, L))."""
     return (
-        np.zeros((QUEUE, 2), dtype=np.int64), np.zeros((QUEUE, N_QF)),
-        np.zeros((points, n_rec, QUEUE)), np.zeros((points, QUEUE)),
-        np.zeros((2, N_PAR, QUEUE)), np.zeros((N_ACC, QUEUE)), np.zeros(1, dtype=np.int64),
-        np.zeros((4, points, QUEUE)), np.zeros((N_PAR, N_PAR, QUEUE)),
-        np.zeros((3, N_PAR, QUEUE)), np.zeros(QUEUE), np.zeros((N_PAR, N_PAR, QUEUE)),
+        np.zeros((lanes, 2), dtype=np.int64), np.zeros((lanes, N_QF)),
+        np.zeros((points, n_rec, lanes)), np.zeros((points, lanes)),
+        np.zeros((2, N_PAR, lanes)), np.zeros((N_ACC, lanes)), np.zeros(1, dtype=np.int64),
+        np.zeros((4, points, lanes)), np.zeros((N_PAR, N_PAR, lanes)),
+        np.zeros((3, N_PAR, lanes)), np.zeros(lanes), np.zeros((N_PAR, N_PAR, lanes)),
     )  # fmt: skip
 
 
@@ -517,7 +517,7 @@ def solve_queued(q, rec, p, scratch, par, res, t_ref, out):
     """The queued slots of the ring buffers rec (N, T, K, N_REC) solved (``solve_slot``'s
     passes, see the module docstring), each one's circle written by :func:`write_lane` into
     ``out``; the queue is then empty. ``scratch`` is :func:`motion_scratch`'s (its ``cov``
-    used), par (5,), res (4,) and t_ref (QUEUE,) scratch too."""
+    used), par (5,), res (4,) and t_ref (the queue's lanes,) scratch too."""
     slots, nums, recs, wts, pp, acc = q[0], q[1], q[2], q[3], q[4], q[5]
     n = q[6][0]
     cov = scratch[2]
