@@ -18,6 +18,7 @@ from mecanav.perception.kalman.compiled.motion import (
     motion_scratch,
     queue_scratch,
     queue_slot,
+    solve_one,
     solve_queued,
     solve_slot,
 )
@@ -100,6 +101,32 @@ def test_queued_slots_get_the_bits_of_their_own_solve() -> None:
     # the scenes exercise both verdicts and both crossing directions
     assert fits.any() and not fits.all() and np.isfinite(want_par).all()
     assert (direction == 1).any() and (direction == -1).any()
+
+
+def test_a_queue_of_one_lane_solves_each_slot_alone() -> None:
+    """``solve_one`` (the queue of a few worlds' spans) gives ``solve_slot``'s bits."""
+    rng = np.random.default_rng(3)
+    n = 40
+    rec, start, prior = slots(rng, n)
+    p = motion_params(KalmanOptions(), 0.05)
+    scratch = motion_scratch(POINTS)
+    want = np.empty((n, 5))
+    res = np.empty(4)
+    for i in range(n):
+        solve_slot(rec[i, 0], 0.0, start[i], prior[i], 1.0, 0.0, p, want[i], res, scratch)
+    out = (
+        np.zeros((n, 1), dtype=np.bool_), np.zeros((n, 1), dtype=np.bool_),
+        np.zeros((n, 1), dtype=np.bool_), np.zeros((n, 1)), np.zeros((n, 1, 2)),
+        np.zeros((n, 1, 2)), np.zeros((n, 1)), np.zeros((n, 1), dtype=np.int8),
+        np.ones((n, 1), dtype=np.bool_),
+    )  # fmt: skip
+    q = queue_scratch(POINTS, N_REC, 1)
+    for i in range(n):
+        assert queue_slot(q, i, 0, 0.0, start[i], prior[i], 1.0, 0.0) == 1
+        solve_one(q, rec, p, scratch, np.empty(5), np.empty(4), out)
+    got = np.column_stack([out[4][:, 0, 0], out[4][:, 0, 1], out[5][:, 0, 0], out[5][:, 0, 1],
+                           out[6][:, 0]])  # fmt: skip
+    assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
 
 
 def test_a_slot_solves_the_same_in_any_batch() -> None:

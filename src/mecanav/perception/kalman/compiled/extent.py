@@ -20,8 +20,13 @@ from mecanav.perception.kalman.compiled.motion import (
     queue_scratch,
     queue_slot,
     record_echo,
+    solve_one,
     solve_queued,
 )
+
+SOLO_WORLDS = 8
+"""Spans of fewer worlds solve each slot's moving circle alone (:func:`solve_one`): their few
+slots a call do not fill a queue's vector loops."""
 
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
@@ -403,7 +408,8 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
     m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
     start, prior, par, res = np.empty(5), np.empty(5), np.empty(5), np.empty(4)
     scratch = motion_scratch(rec.shape[2])
-    lanes = min(QUEUE, (hi - lo) * cap)  # (the queue of a small batch is small)
+    # a queue no longer than the span's slots; one lane (each slot solved alone) for a few worlds
+    lanes = 1 if hi - lo < SOLO_WORLDS else min(QUEUE, (hi - lo) * cap)
     q, lane_t = queue_scratch(rec.shape[2], rec.shape[3], lanes), np.empty(lanes)
     per_slot = (steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t)
     _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mount_radius,
@@ -455,7 +461,9 @@ def _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mo
                                  prior, q)  # fmt: skip
                 if not got[t] and m_out[2][w, t]:
                     holds_out[w, t] = False
-                if queued == len(lane_t):
+                if queued == len(lane_t) == 1:
+                    solve_one(q, rec, pm, scratch, par, res, solved)
+                elif queued == len(lane_t):
                     solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)
     if q[6][0] > 0:
         solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)

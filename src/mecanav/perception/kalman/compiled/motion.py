@@ -554,6 +554,20 @@ def solve_queued(q, rec, p, scratch, par, res, t_ref, out):
 
 
 @njit(cache=True, _nrt=False)
+def solve_one(q, rec, p, scratch, par, res, out):
+    """The one slot queued solved by :func:`solve_slot` itself and written by
+    :func:`write_lane` (a queue of one lane: a batch of a few worlds, where queueing would
+    not pay); the queue is then empty."""
+    slots, nums = q[0], q[1]
+    w, t = slots[0, 0], slots[0, 1]
+    start, prior = nums[0, Q_START : Q_START + N_PAR], nums[0, Q_PRIOR : Q_PRIOR + N_PAR]
+    solve_slot(rec[w, t], nums[0, Q_TREF], start, prior, nums[0, Q_PDX], nums[0, Q_PDY], p, par,
+               res, scratch)  # fmt: skip
+    write_lane(w, t, nums[0, Q_TREF], par, res, out)
+    q[6][0] = 0
+
+
+@njit(cache=True, _nrt=False)
 def write_lane(w, t, t_ref, par, res, out):
     """A solved slot's circle written to the moving fits ``out`` (fits, holds, moving, t_ref,
     centre, velocity, radius, direction) and, where it moves, its standing hold withdrawn
