@@ -4,7 +4,11 @@
 :func:`~mecanav.perception.kalman.extent.solve` one world, one sensor and one slot at a time,
 in the same order (the echoes of a world are added to their slots in sensor order, as
 ``np.add.at`` adds them), so the two agree but for the last bits of ``exp``, ``atan2`` and the
-trigonometry; worlds are taken one after another, so world i's fit never depends on N.
+trigonometry; worlds are taken one after another, so world i's fit never depends on N. The
+moving circles of the slots that took echoes are queued and solved up to 64 at a time, side
+by side (:func:`~mecanav.perception.kalman.compiled.motion.solve_queued`: each slot's numbers
+are those of its own solve), or one by one in a span of a few worlds. The per-world functions
+allocate nothing and are compiled without reference counting.
 """
 
 from __future__ import annotations
