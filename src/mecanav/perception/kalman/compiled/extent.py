@@ -4,7 +4,11 @@
 :func:`~mecanav.perception.kalman.extent.solve` one world, one sensor and one slot at a time,
 in the same order (the echoes of a world are added to their slots in sensor order, as
 ``np.add.at`` adds them), so the two agree but for the last bits of ``exp``, ``atan2`` and the
-trigonometry; worlds are taken one after another, so world i's fit never depends on N.
+trigonometry; worlds are taken one after another, so world i's fit never depends on N. The
+moving circles of the slots that took echoes are queued and solved up to 64 at a time, side
+by side (:func:`~mecanav.perception.kalman.compiled.motion.solve_queued`: each slot's numbers
+are those of its own solve), or one by one in a span of a few worlds. The per-world functions
+allocate nothing and are compiled without reference counting.
 """
 
 from __future__ import annotations
@@ -14,7 +18,19 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mecanav.perception.kalman.compiled.motion import motion_scratch, record_echo, solve_slot
+from mecanav.perception.kalman.compiled.motion import (
+    QUEUE,
+    motion_scratch,
+    queue_scratch,
+    queue_slot,
+    record_echo,
+    solve_one,
+    solve_queued,
+)
+
+SOLO_WORLDS = 8
+"""Spans of fewer worlds solve each slot's moving circle alone (:func:`solve_one`): their few
+slots a call do not fill a queue's vector loops."""
 
 (
     E_R0, E_HALF_FOV, E_MEMORY, E_GATE, E_MIN_POINTS, E_STD, E_RESIDUAL, E_ALIGN, E_MIN_R,
@@ -39,14 +55,14 @@ def extent_params(cfg: object) -> np.ndarray:
     return p
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _wrap(a: float) -> float:
     """An angle in (-pi, pi]."""
     w = (a + math.pi) % (2.0 * math.pi) - math.pi
     return math.pi if w == -math.pi else w
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_idx):
     """The circle of one slot's sums s (N_SUMS,) relative to (ox, oy) into the outputs at
     (w_idx, t_idx) (the formulas of ``extent.solve``, in its order)."""
@@ -89,7 +105,16 @@ def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_i
     radius_out[w_idx, t_idx] = min(max(radius, p[E_MIN_R]), p[E_MAX_R]) if ok else np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
+def _no_circle(w, t, holds_out, fits_out, centre_out, radius_out):
+    """What :func:`_solve` writes for a slot without a track, whose sums are all 0: the
+    determinant 0, so no circle (its centre 0 times ``inv``, a NaN of ``np.nan``'s bits, plus
+    a finite origin: that NaN; its radius ``np.nan``)."""
+    holds_out[w, t] = fits_out[w, t] = False
+    centre_out[w, t, 0] = centre_out[w, t, 1] = radius_out[w, t] = np.nan
+
+
+@njit(cache=True, _nrt=False)
 def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p, best,
             qx, qy, got):  # fmt: skip
     """World w's echoes: each heard echo placed toward every slot's centre (cx, cy), and given to
@@ -122,7 +147,7 @@ def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx,
             got[slot] = True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _fade(w, t_s, sums, t_last, got, steps, p):
     """The sums of world w's slots given echoes faded to this update and their times made
     relative to it; steps (T,) the time since each one's previous points [s]."""
@@ -140,7 +165,7 @@ def _fade(w, t_s, sums, t_last, got, steps, p):
             t_last[w, t] = t_s[w]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _add(w, best, qx, qy, origin, sums):
     """World w's echo points added to their slots' sums, in sensor order."""
     for s in range(len(best)):
@@ -154,7 +179,7 @@ def _add(w, best, qx, qy, origin, sums):
             sums[w, t, k] += terms[k]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, holds):  # fmt: skip
     """Slot (w, t)'s drift averaged with its circle's new displacement, and its hold withdrawn
     if the circle moves faster than the drift limit (twice it for a circle that held)."""
@@ -173,7 +198,7 @@ def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, ho
         holds[w, t] = False
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
            prev_radius, track_id, position, t_s, p, m_in, moving_on, new_id, origin, sums, t_last,
            drift, rec, count, cx, cy, rr, got, steps, log):  # fmt: skip
@@ -225,7 +250,7 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
         steps[t] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _log(log, w, t, k):
     """Entry (w, t, k) of the ring buffers (k = -1: the whole slot) added to world w's log of
     changed entries (log[w, -1, 0] counts them)."""
@@ -234,7 +259,7 @@ def _log(log, w, t, k):
     log[w, -1, 0] = i + 1
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log):
     """World w's assigned echoes written to their slots' ring buffers, in sensor order (and
     logged)."""
@@ -249,12 +274,13 @@ def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, coun
                     ranges[w, s])  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, velocity, path_dir,
-            p, pm, m_in, m_out, rec, start, prior, par, res, scratch):  # fmt: skip
-    """Slot (w, t)'s moving circle: solved again if it took echoes (from its previous circle
-    where that fits, else from the standing circle that fits, else the filter's state), kept
-    if not, none for a slot that changed track."""
+            p, m_in, m_out, start, prior, q):  # fmt: skip
+    """Slot (w, t)'s moving circle: queued to be solved again if it took echoes (from its
+    previous circle where that fits, else from the standing circle that fits, else the
+    filter's state; see :func:`~mecanav.perception.kalman.compiled.motion.solve_queued`),
+    kept if not, none for a slot that changed track. Returns the number of slots queued."""
     _, _, m_fits, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad, m_dir = m_in
     o_fits, o_holds, o_moving, o_tref, o_centre, o_vel, o_rad, o_dir = m_out
     if got:
@@ -272,19 +298,15 @@ def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, ve
         else:
             for i in range(5):
                 start[i] = prior[i]
-        solve_slot(rec[w, t], t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1], pm, par, res,
-                   scratch)  # fmt: skip
-        o_fits[w, t], o_holds[w, t], o_moving[w, t] = res[0] > 0.0, res[1] > 0.0, res[2] > 0.0
-        o_tref[w, t], o_dir[w, t] = t_s[w], np.int8(res[3])
-        o_centre[w, t, 0], o_centre[w, t, 1], o_rad[w, t] = par[0], par[1], par[4]
-        o_vel[w, t, 0], o_vel[w, t, 1] = par[2], par[3]
-    elif same:
+        return queue_slot(q, w, t, t_s[w], start, prior, path_dir[w, 0], path_dir[w, 1])
+    if same:
         recent = t_s[w] - m_tref[w, t] <= p[E_COAST]
         o_fits[w, t], o_holds[w, t] = m_fits[w, t] and recent, m_holds[w, t]
         o_moving[w, t] = m_moving[w, t]
         o_tref[w, t], o_dir[w, t], o_rad[w, t] = m_tref[w, t], m_dir[w, t], m_rad[w, t]
         for j in range(2):
             o_centre[w, t, j], o_vel[w, t, j] = m_centre[w, t, j], m_vel[w, t, j]
+    return q[6][0]
 
 
 @njit(cache=True)
@@ -379,15 +401,6 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
               m_all):  # fmt: skip
     """Worlds lo..hi-1 of :func:`extent_update` into their rows of the outputs, with a scratch
     of their own (a world's numbers do not depend on the worlds that used it before)."""
-    prev_id, prev_origin, prev_sums, prev_t, prev_drift = (
-        prev[0],
-        prev[1],
-        prev[2],
-        prev[3],
-        prev[4],
-    )
-    prev_holds, prev_fits, prev_centre, prev_radius = prev[5], prev[6], prev[7], prev[8]
-    new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out = fits
     count = m_all[0]
     m_out = (m_all[1], m_all[2], m_all[3], m_all[4], m_all[5], m_all[6], m_all[7], m_all[8])
     cap, n_s = track_id.shape[1], len(mount)
@@ -399,6 +412,33 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
     m_in4 = (m_in[0], m_in[1], m_in[3], m_in[4], m_in[5], m_in[6], m_in[7], m_in[8])
     start, prior, par, res = np.empty(5), np.empty(5), np.empty(5), np.empty(4)
     scratch = motion_scratch(rec.shape[2])
+    # a queue no longer than the span's slots; one lane (each slot solved alone) for a few worlds
+    lanes = 1 if hi - lo < SOLO_WORLDS else min(QUEUE, (hi - lo) * cap)
+    q, lane_t = queue_scratch(rec.shape[2], rec.shape[3], lanes), np.empty(lanes)
+    per_slot = (steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t)
+    _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mount_radius,
+                ranges, fired, p, m_in, m_in4, velocity, path_dir, pm, moving_on, rec, log, fits,
+                count, m_out, per_slot, scratch, q)  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mount_radius,
+                ranges, fired, p, m_in, m_in4, velocity, path_dir, pm, moving_on, rec, log, fits,
+                count, m_out, per_slot, scratch, q):  # fmt: skip
+    """The loop over worlds lo..hi-1 of :func:`_fit_span` with its scratch (``per_slot``,
+    ``scratch``, ``q``), compiled without reference counting (it allocates nothing)."""
+    prev_id, prev_origin, prev_sums, prev_t, prev_drift = (
+        prev[0],
+        prev[1],
+        prev[2],
+        prev[3],
+        prev[4],
+    )
+    prev_holds, prev_fits, prev_centre, prev_radius = prev[5], prev[6], prev[7], prev[8]
+    new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out = fits
+    steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t = per_slot
+    solved = (m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5], m_out[6], m_out[7],
+              holds_out)  # fmt: skip
     for w in range(lo, hi):
         log[w, -1, 0] = 0
         _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
@@ -410,18 +450,27 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
         _add(w, best, qx, qy, origin, sums)
         if moving_on:
             _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log)
-        for t in range(cap):
+        for t in range(track_id.shape[1]):
+            if track_id[w, t] < 0:  # no track: no sums, and what _solve makes of none
+                _no_circle(w, t, holds_out, fits_out, centre_out, radius_out)
+                continue  # (no drift to check; no moving circle)
             _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
                    centre_out, radius_out, w, t)  # fmt: skip
-            same = track_id[w, t] >= 0 and prev_id[w, t] == track_id[w, t]
+            same = prev_id[w, t] == track_id[w, t]
             _stands(w, t, same, got[t], steps[t], prev_centre, prev_holds, centre_out, drift, p,
                     holds_out)  # fmt: skip
             if moving_on and (got[t] or same):  # (_motion leaves the other slots empty)
-                _motion(w, t, same, got[t], t_s, fits_out, centre_out, radius_out, position,
-                        velocity, path_dir, p, pm, m_in, m_out, rec, start, prior, par, res,
-                        scratch)  # fmt: skip
-                if m_out[2][w, t]:
+                queued = _motion(w, t, same, got[t], t_s, fits_out, centre_out, radius_out,
+                                 position, velocity, path_dir, p, m_in, m_out, start,
+                                 prior, q)  # fmt: skip
+                if not got[t] and m_out[2][w, t]:
                     holds_out[w, t] = False
+                if queued == len(lane_t) == 1:
+                    solve_one(q, rec, pm, scratch, par, res, solved)
+                elif queued == len(lane_t):
+                    solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)
+    if q[6][0] > 0:
+        solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)
 
 
 @njit(cache=True)
