@@ -59,6 +59,17 @@ def slots(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.
     return rec, start, prior
 
 
+def _outputs(n: int) -> tuple[np.ndarray, ...]:
+    """The queue's output arrays for n worlds of one slot each (fits, holds, moving, times,
+    centres, velocities, radii, directions, standing)."""
+    return (
+        np.zeros((n, 1), dtype=np.bool_), np.zeros((n, 1), dtype=np.bool_),
+        np.zeros((n, 1), dtype=np.bool_), np.zeros((n, 1)), np.zeros((n, 1, 2)),
+        np.zeros((n, 1, 2)), np.zeros((n, 1)), np.zeros((n, 1), dtype=np.int8),
+        np.ones((n, 1), dtype=np.bool_),
+    )  # fmt: skip
+
+
 def test_queued_slots_get_the_bits_of_their_own_solve() -> None:
     """Batches of QUEUE slots and a last partial one: every slot's (centre, velocity, radius)
     and (fits, holds, moving, direction) equal ``solve_slot``'s, bit for bit."""
@@ -72,12 +83,7 @@ def test_queued_slots_get_the_bits_of_their_own_solve() -> None:
     for i in range(n):
         solve_slot(rec[i, 0], t_ref, start[i], prior[i], pdx, pdy, p, want_par[i], want_res[i],
                    scratch)  # fmt: skip
-    out = (
-        np.zeros((n, 1), dtype=np.bool_), np.zeros((n, 1), dtype=np.bool_),
-        np.zeros((n, 1), dtype=np.bool_), np.zeros((n, 1)), np.zeros((n, 1, 2)),
-        np.zeros((n, 1, 2)), np.zeros((n, 1)), np.zeros((n, 1), dtype=np.int8),
-        np.ones((n, 1), dtype=np.bool_),
-    )  # fmt: skip
+    out = _outputs(n)
     q, par, res, lanes = (
         queue_scratch(POINTS, N_REC, QUEUE),
         np.empty(5),
@@ -114,12 +120,7 @@ def test_a_queue_of_one_lane_solves_each_slot_alone() -> None:
     res = np.empty(4)
     for i in range(n):
         solve_slot(rec[i, 0], 0.0, start[i], prior[i], 1.0, 0.0, p, want[i], res, scratch)
-    out = (
-        np.zeros((n, 1), dtype=np.bool_), np.zeros((n, 1), dtype=np.bool_),
-        np.zeros((n, 1), dtype=np.bool_), np.zeros((n, 1)), np.zeros((n, 1, 2)),
-        np.zeros((n, 1, 2)), np.zeros((n, 1)), np.zeros((n, 1), dtype=np.int8),
-        np.ones((n, 1), dtype=np.bool_),
-    )  # fmt: skip
+    out = _outputs(n)
     q = queue_scratch(POINTS, N_REC, 1)
     for i in range(n):
         assert queue_slot(q, i, 0, 0.0, start[i], prior[i], 1.0, 0.0) == 1
