@@ -30,17 +30,21 @@ def derive_channels(rec: Recording, params: RobotParams, faults: FaultSchedule |
     n_ticks, n = state.shape[:2]
     step = max(1, DERIVE_ROWS // max(n, 1))
     if step >= n_ticks:
-        speeds = dynamics.wheel_speeds(state.reshape(-1, 6), params)
-        rec.channels["wheel_speed"] = speeds.reshape(n_ticks, n, 4)
-        # dynamics.applied_torque of the same rows, with the wheel speeds just made
-        applied = dynamics.motor_envelope(command.reshape(-1, 4), speeds, params)
-        rec.channels["torque"] = applied.reshape(command.shape)
-        return
-    speed, torque = np.empty((n_ticks, n, 4)), np.empty(command.shape)
-    for a in range(0, n_ticks, step):  # (the same numbers, row by row, in pieces)
-        b = min(a + step, n_ticks)
-        speeds = dynamics.wheel_speeds(state[a:b].reshape(-1, 6), params)
-        speed[a:b] = speeds.reshape(b - a, n, 4)
-        applied = dynamics.motor_envelope(command[a:b].reshape(-1, 4), speeds, params)
-        torque[a:b] = applied.reshape(command[a:b].shape)
+        speed, torque = _piece(state, command, params)
+    else:
+        speed, torque = np.empty((n_ticks, n, 4)), np.empty(command.shape)
+        for a in range(0, n_ticks, step):  # (the same numbers, row by row, in pieces)
+            b = min(a + step, n_ticks)
+            speed[a:b], torque[a:b] = _piece(state[a:b], command[a:b], params)
     rec.channels["wheel_speed"], rec.channels["torque"] = speed, torque
+
+
+def _piece(
+    state: np.ndarray, command: np.ndarray, params: RobotParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Wheel speeds (T, N, 4) and applied torques (T, N, 4) of ticks' states (T, N, 6) and
+    commands (T, N, 4): :func:`dynamics.applied_torque` of the same rows, with the wheel
+    speeds made once."""
+    speeds = dynamics.wheel_speeds(state.reshape(-1, 6), params)
+    applied = dynamics.motor_envelope(command.reshape(-1, 4), speeds, params)
+    return speeds.reshape(*state.shape[:2], 4), applied.reshape(command.shape)

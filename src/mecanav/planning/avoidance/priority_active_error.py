@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from mecanav.model.kinematics import wrap_angle
 from mecanav.planning.avoidance import geometry as geo
 from mecanav.planning.avoidance.base import PlannerContext, PlannerInput
 from mecanav.planning.avoidance.priority import PriorityState
@@ -219,7 +220,7 @@ class ErrorFloorPlanner(MarginPlanner):
             return None
         rel = pos - pose[:, None, :2]
         bearing = np.arctan2(rel[..., 1], rel[..., 0]) - pose[:, None, 2]
-        off = np.abs(np.angle(np.exp(1j * np.nan_to_num(bearing))))
+        off = np.abs(wrap_angle(np.nan_to_num(bearing)))
         return off > np.deg2rad(self.o.track_error_behind_deg)
 
     def moving_for(self, tracks: Any) -> np.ndarray | None:
