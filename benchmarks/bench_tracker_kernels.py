@@ -36,6 +36,8 @@ import bench_vs_irsim  # the same worlds
 
 METHOD = "priority_predictive"
 KERNELS = ("kalman_update", "extent_update")
+INTO = "extent_update_into"
+"""The size fit's kernel writing into arrays handed to it, where the tree has it."""
 
 
 def digest(out: Any) -> str:
@@ -66,25 +68,31 @@ def record(n: int, seconds: float, every: int) -> dict[str, Any]:
     cfg = dataclasses.replace(scs[0].simulation, duration_s=seconds, record=False)
     warm_all()
     kept: dict[str, Any] = {"n": n, "ticks": 0, "calls": {}, "counts": {}}
-    saved = {name: getattr(kc, name) for name in KERNELS}
 
-    def recording(name: str) -> Any:
-        kernel, calls = saved[name], kept["calls"].setdefault(name, [])
-        kept["counts"][name] = 0
+    def recording(name: str, into: bool = False) -> Any:
+        kernel, calls = saved[name], kept["calls"].setdefault(KERNELS[into], [])
+        kept["counts"][KERNELS[into]] = 0
 
         def call(*args: Any) -> Any:
-            keep = kept["counts"][name] % every == 0
-            args_copy = _copy(args) if keep else None
+            keep = kept["counts"][KERNELS[into]] % every == 0
+            inputs = args[:-2] if into else args  # (into: the output arrays last)
+            args_copy = _copy(inputs) if keep else None
             out = kernel(*args)
+            if into:
+                out = (args[-2], (args[-4], *args[-1]))  # extent_update's results
             if keep:
-                calls.append((args_copy, _flags(args), digest(out)))
-            kept["counts"][name] += 1
+                calls.append((args_copy, _flags(inputs), digest(out)))
+            kept["counts"][KERNELS[into]] += 1
             return out
 
         return call
 
-    for name in KERNELS:
-        setattr(kc, name, recording(name))
+    # a tree whose tracker writes the fits into kept arrays (extent_update_into) records
+    # those calls as extent_update's
+    names = ("kalman_update", INTO if hasattr(kc, INTO) else "extent_update")
+    saved = {name: getattr(kc, name) for name in names}
+    for name in names:
+        setattr(kc, name, recording(name, name == INTO))
     try:
         out = sim.run(build_batch(scs), cfg)
     finally:
@@ -100,9 +108,14 @@ def replay(kept: dict[str, Any], repeats: int, threads: int) -> None:
     import mecanav.perception.kalman.compiled.update as ku
 
     kernels = {"kalman_update": [(ku.kalman_update, ())], "extent_update": [(ke.extent_update, ())]}
+    if hasattr(ke, INTO):  # into kept arrays, two sets in turn (as the tracker's store)
+        kernels["extent_update"].append((_into(ke.extent_update_into, ke.fit_outputs), ()))
     if threads > 1:
         kernels["kalman_update"].append((ku.kalman_update_threads, (threads,)))
         kernels["extent_update"].append((ke.extent_update_threads, (threads,)))
+        if hasattr(ke, INTO):
+            into = _into(ke.extent_update_threads_into, ke.fit_outputs, threads)
+            kernels["extent_update"].append((into, ()))
     ticks = kept["ticks"]
     for name, variants in kernels.items():
         calls = kept["calls"][name]
@@ -120,13 +133,32 @@ def replay(kept: dict[str, Any], repeats: int, threads: int) -> None:
                     ok = ok and digest(out) == want
                 best_wall, best_cpu = min(best_wall, wall), min(best_cpu, cpu)
             per_call = 1e6 / len(calls)
-            label = f"{name}{'' if not extra else f' ({extra[0]} spans)'}"
+            label = getattr(kernel, "label", name) + ("" if not extra else f" ({extra[0]} spans)")
             print(
                 f"{label:28s} {len(calls):3d} calls of {n_calls} in {ticks} ticks: "
                 f"{best_cpu * per_call:9,.0f} µs CPU, {best_wall * per_call:9,.0f} µs wall a call; "
                 f"{best_cpu * per_call * n_calls / ticks:7,.0f} µs CPU a tick; "
                 f"results {'equal' if ok else 'DIFFERENT'}"
             )
+
+
+def _into(kernel: Any, outputs: Any, threads: int = 1) -> Any:
+    """``kernel`` (an ``_into`` kernel) called as ``extent_update`` is, writing into two sets
+    of output arrays in turn (made on the first calls, outside no timing: as a tracker's
+    first updates do), returning ``extent_update``'s results."""
+    sets: list = []
+
+    def call(*args: Any) -> Any:
+        if len(sets) < 2:
+            sets.append(outputs(args[9].shape[0], args[9].shape[1], args[2].shape[2]))
+        fits, m_out = sets[0]
+        sets.reverse()
+        extra = (threads,) if threads > 1 else ()
+        kernel(*args, fits, m_out, *extra)
+        return fits, (args[-2], *m_out)
+
+    call.label = "extent_update_into" + (f" ({threads} spans)" if threads > 1 else "")
+    return call
 
 
 def _copy(x: Any) -> Any:

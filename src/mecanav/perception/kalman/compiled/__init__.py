@@ -41,11 +41,12 @@ from mecanav.perception.base import TrackerInput, check_time, tick_readings
 from mecanav.perception.kalman.compiled.constants import kalman_constants, node_table
 from mecanav.perception.kalman.compiled.extent import (
     extent_params,
-    extent_update,
-    extent_update_threads,
-    merge_table,
+    extent_update_into,
+    extent_update_threads_into,
+    fit_outputs,
 )
 from mecanav.perception.kalman.compiled.motion import motion_params
+from mecanav.perception.kalman.compiled.outputs import FreeSets, view_of
 from mecanav.perception.kalman.compiled.packed import tick
 from mecanav.perception.kalman.compiled.rings import (
     RING_MIN_WORLDS,
@@ -54,7 +55,12 @@ from mecanav.perception.kalman.compiled.rings import (
     log_array,
     records_view,
 )
-from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
+from mecanav.perception.kalman.compiled.table import (
+    any_stale,
+    directions,
+    merge_table,
+    predicted_table,
+)
 from mecanav.perception.kalman.compiled.update import kalman_update, kalman_update_threads
 from mecanav.perception.kalman.extent import Extent, Fit
 from mecanav.perception.kalman.motion import Motion, init_motion
@@ -93,6 +99,8 @@ class KernelData:
     """The moving fits' parameter vector (:func:`motion_params`)."""
     rings: RingStore = field(default_factory=RingStore)
     """The moving fits' ring buffers of large batches, written in place by turns."""
+    fit_sets: FreeSets = field(default_factory=FreeSets)
+    """The fits' kernel's output arrays, reused once no state holds them."""
     no_log: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
     """Scratch logs by (N, T, S), for the fits' kernel when the store is not used."""
     angles: dict[SonarLayout, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
@@ -357,8 +365,11 @@ def update_fits(
     ))  # fmt: skip
     ring, log = _ring(data, m_in[0], moving_on, len(mount))
     n_spans = spans(n) if n_spans is None else n_spans
-    out, m_out = (
-        extent_update if n_spans == 1 else partial(_with_spans, extent_update_threads, n_spans)
+    out, m_out = _fit_arrays(data, n, track_id.shape[1], extent.sums.shape[2])
+    (
+        extent_update_into
+        if n_spans == 1
+        else partial(_with_spans, extent_update_threads_into, n_spans)
     )(
         _frozen(extent.track_id), _frozen(extent.origin_m), _frozen(extent.sums),
         _frozen(extent.t_last_s), _frozen(extent.drift_m_s), _frozen(f.holds), _frozen(f.fits),
@@ -367,20 +378,33 @@ def update_fits(
         np.array(inp.pose_est, dtype=float), mount, pointing, float(layout.mount_radius_m),
         np.array(rd.ranges_m, dtype=float), np.array(fired, dtype=bool), data.extent,
         m_in, np.array(velocity_m_s, dtype=float), np.array(inp.path_dir, dtype=float),
-        data.motion, moving_on, ring, log,
+        data.motion, moving_on, ring, log, out, m_out,
     )  # fmt: skip
-    new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (readonly(a) for a in out)
+    new_id, origin, sums, t_last, drift, holds, fits, centre, radius = (view_of(a) for a in out)
     if (
         not track_id.flags.writeable
         and new_id.shape == track_id.shape
         and (new_id == track_id).all()
     ):
         new_id = track_id  # the state's own ids: the next update's check is then one `is`
-    motion = Motion(records_view(ring), *(readonly(a) for a in m_out[1:])) if moving_on else None
+    motion = Motion(records_view(ring), *(view_of(a) for a in m_out)) if moving_on else None
     held = bool(holds.any() or (moving_on and motion.holds.any()))
     return Extent(
         new_id, origin, sums, t_last, drift, Fit(holds, fits, centre, radius), motion, held
     )
+
+
+def _fit_arrays(data: KernelData, n: int, cap: int, n_sums: int) -> tuple[tuple, tuple]:
+    """(fits, moving fits) arrays the fits' kernel writes into (:func:`fit_outputs`' shapes
+    and types), kept by ``data`` and reused once no state holds them
+    (:class:`~mecanav.perception.kalman.compiled.outputs.FreeSets`)."""
+    arrays = data.fit_sets.take((n, cap, n_sums), lambda: _flat(fit_outputs(n, cap, n_sums)))
+    return arrays[:9], arrays[9:]
+
+
+def _flat(parts: tuple[tuple, tuple]) -> tuple[np.ndarray, ...]:
+    """:func:`fit_outputs`' two tuples as one."""
+    return (*parts[0], *parts[1])
 
 
 def _with_spans(kernel: Callable[..., Any], n_spans: int, *args: Any) -> Any:

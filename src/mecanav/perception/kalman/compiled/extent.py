@@ -116,10 +116,18 @@ def _no_circle(w, t, holds_out, fits_out, centre_out, radius_out):
 
 @njit(cache=True, _nrt=False)
 def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p, best,
-            qx, qy, got):  # fmt: skip
+            qx, qy, got, sensor):  # fmt: skip
     """World w's echoes: each heard echo placed toward every slot's centre (cx, cy), and given to
     the slot whose rim (radius rr) it lies nearest within the gate: best (S,) its slot or -1,
-    (qx, qy) (S,) its point, got (T,) the slots given an echo."""
+    (qx, qy) (S,) its point, got (T,) the slots given an echo, sensor (S, 3) the heard
+    sensors' world position and axis heading (for :func:`_record`).
+
+    A slot is passed over, as one whose echo point cannot lie nearer its rim than the best
+    one so far or than the gate, where a lower bound of that distance says so: the echo point
+    lies at the range r from the sensor, so its distance from the centre is within r of the
+    sensor's, d, and its rim distance at least max(|d - r| - R, R - d - r); with a margin of
+    1 µm for the bound's rounding, the slot's own distance would not have been smaller, and
+    the choice is the one the full loop makes."""
     theta = pose[w, 2]
     for s in range(len(mount)):
         best[s] = -1
@@ -129,12 +137,16 @@ def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx,
         m = theta + mount[s]
         sx, sy = pose[w, 0] + mount_radius * math.cos(m), pose[w, 1] + mount_radius * math.sin(m)
         axis = _wrap(theta + pointing[s])
+        sensor[s, 0], sensor[s, 1], sensor[s, 2] = sx, sy, axis
         miss_best, slot = np.inf, 0
         bx, by = 0.0, 0.0
         for t in range(track_id.shape[1]):
             if track_id[w, t] < 0:
                 continue
             rx, ry = cx[t] - sx, cy[t] - sy
+            d = math.hypot(rx, ry)
+            if max(abs(d - r) - rr[t], rr[t] - (d + r)) - 1e-6 >= min(miss_best, p[E_GATE]):
+                continue
             bearing = math.atan2(ry, rx) - axis
             bearing = (bearing + math.pi) % (2.0 * math.pi) - math.pi
             h = axis + min(max(bearing, -p[E_HALF_FOV]), p[E_HALF_FOV])
@@ -201,46 +213,45 @@ def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, ho
 @njit(cache=True, _nrt=False)
 def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
            prev_radius, track_id, position, t_s, p, m_in, moving_on, new_id, origin, sums, t_last,
-           drift, rec, count, cx, cy, rr, got, steps, log):  # fmt: skip
+           drift, rec, count, cx, cy, rr, got, steps, log, m_out, kept):  # fmt: skip
     """World w's slots carried over (or started anew), and the centre and rim each one's
     echoes are placed toward: the standing circle where it fits, the moving circle carried
     to t_s where it holds (solved at most ``extent_moving_coast_s`` ago) and moves or no
     standing one fits, else the filter's centre and R0. ``rec`` holds the previous ring
     buffers already: a slot that changed track is emptied (and logged) if it held echoes (a
-    slot holds echoes exactly when its count is above 0)."""
-    _, m_count, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad = m_in
+    slot holds echoes exactly when its count is above 0). Every entry of the world's rows of
+    the outputs not carried over gets the value of a new slot (the outputs may hold an older
+    update's numbers): id -1, sums 0, times and drift NaN, count 0, the moving fits' empty
+    values (:func:`_empty_motion`) — but for a slot without a track whose id in the outputs
+    is -1 already (kept (T,) then True): an update wrote that slot's rows, and they hold
+    those values (:func:`_no_circle`'s too) but for the origin."""
+    m_count = m_in[1]
     for t in range(track_id.shape[1]):
         valid = track_id[w, t] >= 0
         same = valid and prev_id[w, t] == track_id[w, t]
-        if valid:
-            new_id[w, t] = track_id[w, t]
-        holds = same and prev_fits[w, t]
-        cx[t] = prev_centre[w, t, 0] if holds else position[w, t, 0]
-        cy[t] = prev_centre[w, t, 1] if holds else position[w, t, 1]
-        rr[t] = prev_radius[w, t] if holds else p[E_R0]
-        dt = t_s[w] - m_tref[w, t]
-        if (
-            moving_on
-            and same
-            and m_holds[w, t]
-            and dt <= p[E_COAST]
-            and (m_moving[w, t] or not holds)
-        ):
-            cx[t] = m_centre[w, t, 0] + m_vel[w, t, 0] * dt
-            cy[t] = m_centre[w, t, 1] + m_vel[w, t, 1] * dt
-            rr[t] = min(max(m_rad[w, t], p[E_MIN_R]), p[E_MAX_R])
+        kept[t] = not valid and new_id[w, t] == -1
+        new_id[w, t] = track_id[w, t] if valid else -1
+        if not kept[t]:
+            _empty_motion(w, t, m_out)
+        if valid:  # (a slot without a track places no echo)
+            _placing(w, t, same, prev_fits, prev_centre, prev_radius, position, t_s, p, m_in,
+                     moving_on, cx, cy, rr)  # fmt: skip
         if same:
             origin[w, t, 0], origin[w, t, 1] = prev_origin[w, t, 0], prev_origin[w, t, 1]
             for k in range(sums.shape[2]):
                 sums[w, t, k] = prev_sums[w, t, k]
             t_last[w, t] = prev_t[w, t]
             drift[w, t, 0], drift[w, t, 1] = prev_drift[w, t, 0], prev_drift[w, t, 1]
-            if moving_on:
-                count[w, t] = m_count[w, t]
+            count[w, t] = m_count[w, t] if moving_on else 0
         else:
             x0, y0 = position[w, t, 0], position[w, t, 1]
             origin[w, t, 0] = x0 if x0 == x0 else 0.0
             origin[w, t, 1] = y0 if y0 == y0 else 0.0
+            if not kept[t]:
+                for k in range(sums.shape[2]):
+                    sums[w, t, k] = 0.0
+                t_last[w, t] = drift[w, t, 0] = drift[w, t, 1] = np.nan
+                count[w, t] = 0
         if not moving_on or (not same and m_count[w, t] > 0):  # an empty buffer
             for k in range(rec.shape[2]):
                 for j in range(rec.shape[3]):
@@ -248,6 +259,34 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
             _log(log, w, t, -1)
         got[t] = False
         steps[t] = 0.0
+
+
+@njit(cache=True, _nrt=False)
+def _placing(w, t, same, prev_fits, prev_centre, prev_radius, position, t_s, p, m_in, moving_on,
+             cx, cy, rr):  # fmt: skip
+    """Slot (w, t)'s centre (cx, cy)[t] and rim rr[t] its echoes are placed toward (see
+    :func:`_setup`)."""
+    _, _, m_holds, m_moving, m_tref, m_centre, m_vel, m_rad = m_in
+    holds = same and prev_fits[w, t]
+    cx[t] = prev_centre[w, t, 0] if holds else position[w, t, 0]
+    cy[t] = prev_centre[w, t, 1] if holds else position[w, t, 1]
+    rr[t] = prev_radius[w, t] if holds else p[E_R0]
+    dt = t_s[w] - m_tref[w, t]
+    if moving_on and same and m_holds[w, t] and dt <= p[E_COAST] and (m_moving[w, t] or not holds):
+        cx[t] = m_centre[w, t, 0] + m_vel[w, t, 0] * dt
+        cy[t] = m_centre[w, t, 1] + m_vel[w, t, 1] * dt
+        rr[t] = min(max(m_rad[w, t], p[E_MIN_R]), p[E_MAX_R])
+
+
+@njit(cache=True, _nrt=False)
+def _empty_motion(w, t, m_out):
+    """Slot (w, t)'s moving fit without a circle (not fitted, not held, not moving, time,
+    centre, velocity and radius NaN, direction 0), as a new slot starts."""
+    o_fits, o_holds, o_moving, o_tref, o_centre, o_vel, o_rad, o_dir = m_out
+    o_fits[w, t] = o_holds[w, t] = o_moving[w, t] = False
+    o_tref[w, t] = o_rad[w, t] = np.nan
+    o_centre[w, t, 0] = o_centre[w, t, 1] = o_vel[w, t, 0] = o_vel[w, t, 1] = np.nan
+    o_dir[w, t] = 0
 
 
 @njit(cache=True, _nrt=False)
@@ -260,17 +299,14 @@ def _log(log, w, t, k):
 
 
 @njit(cache=True, _nrt=False)
-def _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log):
+def _record(w, best, sensor, ranges, t_s, rec, count, log):
     """World w's assigned echoes written to their slots' ring buffers, in sensor order (and
-    logged)."""
-    theta = pose[w, 2]
+    logged), with their sensors' positions and axes as :func:`_assign` found them."""
     for s in range(len(best)):
         if best[s] < 0:
             continue
         _log(log, w, best[s], count[w, best[s]] % rec.shape[2])
-        m = theta + mount[s]
-        sx, sy = pose[w, 0] + mount_radius * math.cos(m), pose[w, 1] + mount_radius * math.sin(m)
-        record_echo(rec, count, w, best[s], t_s[w], sx, sy, _wrap(theta + pointing[s]),
+        record_echo(rec, count, w, best[s], t_s[w], sensor[s, 0], sensor[s, 1], sensor[s, 2],
                     ranges[w, s])  # fmt: skip
 
 
@@ -342,55 +378,87 @@ def extent_update(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_hold
 
     Returns:
         The new (track_id, origin, sums, t_last, drift, holds, fits, centre, radius) arrays
-        and the new moving fits (in ``m_in``'s order; empty ones without ``moving_on``).
+        and the new moving fits (in ``m_in``'s order; empty ones without ``moving_on``), new
+        arrays (:func:`extent_update_into` writes them into arrays handed to it).
     """
-    prev = (prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
-            prev_centre, prev_radius)  # fmt: skip
-    fits, m_out = _fit_outputs(track_id.shape[0], track_id.shape[1], prev_sums.shape[2])
-    _fit_span(0, track_id.shape[0], prev, track_id, position, t_s, pose, mount, pointing,
-              mount_radius, ranges, fired, p, m_in, velocity, path_dir, pm, moving_on, rec, log,
-              fits, m_out)  # fmt: skip
-    return fits, (rec, m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5], m_out[6],
-                  m_out[7], m_out[8])  # fmt: skip
-
-
-@njit(cache=True, parallel=True)
-def extent_update_threads(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds,
-                          prev_fits, prev_centre, prev_radius, track_id, position, t_s, pose,
-                          mount, pointing, mount_radius, ranges, fired, p, m_in, velocity,
-                          path_dir, pm, moving_on, rec, log, n_spans):  # fmt: skip
-    """:func:`extent_update` with the worlds cut into n_spans contiguous spans run on numba's
-    threads, each span with its own scratch: every world runs the same code on the same
-    inputs and writes only its own rows (and its own rows of the log), so the results are the
-    serial ones bit for bit."""
-    prev = (prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
-            prev_centre, prev_radius)  # fmt: skip
-    n = track_id.shape[0]
-    fits, m_out = _fit_outputs(n, track_id.shape[1], prev_sums.shape[2])
-    for b in prange(n_spans):
-        _fit_span(b * n // n_spans, (b + 1) * n // n_spans, prev, track_id, position, t_s, pose,
-                  mount, pointing, mount_radius, ranges, fired, p, m_in, velocity, path_dir, pm,
-                  moving_on, rec, log, fits, m_out)  # fmt: skip
+    fits, m_out = fit_outputs(track_id.shape[0], track_id.shape[1], prev_sums.shape[2])
+    extent_update_into(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds,
+                       prev_fits, prev_centre, prev_radius, track_id, position, t_s, pose, mount,
+                       pointing, mount_radius, ranges, fired, p, m_in, velocity, path_dir, pm,
+                       moving_on, rec, log, fits, m_out)  # fmt: skip
     return fits, (rec, m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5], m_out[6],
                   m_out[7], m_out[8])  # fmt: skip
 
 
 @njit(cache=True)
-def _fit_outputs(n, cap, n_sums):
-    """The update's result arrays: the fits' (track_id, origin, sums, t_last, drift, holds,
-    fits, centre, radius) and the moving fits' (count, fits, holds, moving, t_ref, centre,
-    velocity, radius, direction), as the worlds not written keep them."""
+def extent_update_into(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds,
+                       prev_fits, prev_centre, prev_radius, track_id, position, t_s, pose, mount,
+                       pointing, mount_radius, ranges, fired, p, m_in, velocity, path_dir, pm,
+                       moving_on, rec, log, fits, m_out):  # fmt: skip
+    """:func:`extent_update` written into ``fits`` and ``m_out``: arrays :func:`fit_outputs`
+    made, or that an update wrote (none of them an input). Every entry gets its value, but
+    those of the slots without a track whose id is -1 already hold theirs and are not written
+    again (but for the origin; see :func:`_setup`)."""
+    prev = (prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
+            prev_centre, prev_radius)  # fmt: skip
+    _fit_span(0, track_id.shape[0], prev, track_id, position, t_s, pose, mount, pointing,
+              mount_radius, ranges, fired, p, m_in, velocity, path_dir, pm, moving_on, rec, log,
+              fits, m_out)  # fmt: skip
+
+
+@njit(cache=True)
+def extent_update_threads(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds,
+                          prev_fits, prev_centre, prev_radius, track_id, position, t_s, pose,
+                          mount, pointing, mount_radius, ranges, fired, p, m_in, velocity,
+                          path_dir, pm, moving_on, rec, log, n_spans):  # fmt: skip
+    """:func:`extent_update` with the worlds cut into n_spans contiguous spans run on numba's
+    threads (:func:`extent_update_threads_into`, into new arrays)."""
+    fits, m_out = fit_outputs(track_id.shape[0], track_id.shape[1], prev_sums.shape[2])
+    extent_update_threads_into(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds,
+                               prev_fits, prev_centre, prev_radius, track_id, position, t_s, pose,
+                               mount, pointing, mount_radius, ranges, fired, p, m_in, velocity,
+                               path_dir, pm, moving_on, rec, log, fits, m_out,
+                               n_spans)  # fmt: skip
+    return fits, (rec, m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5], m_out[6],
+                  m_out[7], m_out[8])  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def extent_update_threads_into(prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds,
+                               prev_fits, prev_centre, prev_radius, track_id, position, t_s, pose,
+                               mount, pointing, mount_radius, ranges, fired, p, m_in, velocity,
+                               path_dir, pm, moving_on, rec, log, fits, m_out,
+                               n_spans):  # fmt: skip
+    """:func:`extent_update_into` with the worlds cut into n_spans contiguous spans run on
+    numba's threads, each span with its own scratch: every world runs the same code on the
+    same inputs and writes only its own rows (and its own rows of the log), so the results
+    are the serial ones bit for bit."""
+    prev = (prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_holds, prev_fits,
+            prev_centre, prev_radius)  # fmt: skip
+    n = track_id.shape[0]
+    for b in prange(n_spans):
+        _fit_span(b * n // n_spans, (b + 1) * n // n_spans, prev, track_id, position, t_s, pose,
+                  mount, pointing, mount_radius, ranges, fired, p, m_in, velocity, path_dir, pm,
+                  moving_on, rec, log, fits, m_out)  # fmt: skip
+
+
+@njit(cache=True)
+def fit_outputs(n, cap, n_sums):
+    """Arrays for an update's results, not initialised (the update writes every entry) but
+    for the ids, -2 (no update wrote the slot yet; see :func:`_setup`): the fits' (track_id,
+    origin, sums, t_last, drift, holds, fits, centre, radius) and the moving fits' (count,
+    fits, holds, moving, t_ref, centre, velocity, radius, direction)."""
     fits = (
-        np.full((n, cap), -1, dtype=np.int64), np.zeros((n, cap, 2)), np.zeros((n, cap, n_sums)),
-        np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
-        np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
+        np.full((n, cap), -2, dtype=np.int64), np.empty((n, cap, 2)), np.empty((n, cap, n_sums)),
+        np.empty((n, cap)), np.empty((n, cap, 2)),
+        np.empty((n, cap), dtype=np.bool_), np.empty((n, cap), dtype=np.bool_),
         np.empty((n, cap, 2)), np.empty((n, cap)),
     )  # fmt: skip
     m_out = (
-        np.zeros((n, cap), dtype=np.int64),
-        np.zeros((n, cap), dtype=np.bool_), np.zeros((n, cap), dtype=np.bool_),
-        np.zeros((n, cap), dtype=np.bool_), np.full((n, cap), np.nan), np.full((n, cap, 2), np.nan),
-        np.full((n, cap, 2), np.nan), np.full((n, cap), np.nan), np.zeros((n, cap), dtype=np.int8),
+        np.empty((n, cap), dtype=np.int64),
+        np.empty((n, cap), dtype=np.bool_), np.empty((n, cap), dtype=np.bool_),
+        np.empty((n, cap), dtype=np.bool_), np.empty((n, cap)), np.empty((n, cap, 2)),
+        np.empty((n, cap, 2)), np.empty((n, cap)), np.empty((n, cap), dtype=np.int8),
     )  # fmt: skip
     return fits, m_out
 
@@ -415,7 +483,10 @@ def _fit_span(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, moun
     # a queue no longer than the span's slots; one lane (each slot solved alone) for a few worlds
     lanes = 1 if hi - lo < SOLO_WORLDS else min(QUEUE, (hi - lo) * cap)
     q, lane_t = queue_scratch(rec.shape[2], rec.shape[3], lanes), np.empty(lanes)
-    per_slot = (steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t)
+    kept = np.zeros(cap, dtype=np.bool_)
+    sensor = np.empty((n_s, 3))
+    per_slot = (steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t, kept,
+                sensor)  # fmt: skip
     _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mount_radius,
                 ranges, fired, p, m_in, m_in4, velocity, path_dir, pm, moving_on, rec, log, fits,
                 count, m_out, per_slot, scratch, q)  # fmt: skip
@@ -436,23 +507,25 @@ def _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mo
     )
     prev_holds, prev_fits, prev_centre, prev_radius = prev[5], prev[6], prev[7], prev[8]
     new_id, origin, sums, t_last, drift, holds_out, fits_out, centre_out, radius_out = fits
-    steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t = per_slot
+    steps, cx, cy, rr, best, qx, qy, got, start, prior, par, res, lane_t, kept, sensor = per_slot
     solved = (m_out[0], m_out[1], m_out[2], m_out[3], m_out[4], m_out[5], m_out[6], m_out[7],
               holds_out)  # fmt: skip
     for w in range(lo, hi):
         log[w, -1, 0] = 0
         _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
                prev_radius, track_id, position, t_s, p, m_in4, moving_on, new_id, origin,
-               sums, t_last, drift, rec, count, cx, cy, rr, got, steps, log)  # fmt: skip
+               sums, t_last, drift, rec, count, cx, cy, rr, got, steps, log, m_out,
+               kept)  # fmt: skip
         _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p,
-                best, qx, qy, got)  # fmt: skip
+                best, qx, qy, got, sensor)  # fmt: skip
         _fade(w, t_s, sums, t_last, got, steps, p)
         _add(w, best, qx, qy, origin, sums)
         if moving_on:
-            _record(w, best, pose, mount, pointing, mount_radius, ranges, t_s, rec, count, log)
+            _record(w, best, sensor, ranges, t_s, rec, count, log)
         for t in range(track_id.shape[1]):
             if track_id[w, t] < 0:  # no track: no sums, and what _solve makes of none
-                _no_circle(w, t, holds_out, fits_out, centre_out, radius_out)
+                if not kept[t]:
+                    _no_circle(w, t, holds_out, fits_out, centre_out, radius_out)
                 continue  # (no drift to check; no moving circle)
             _solve(sums[w, t], origin[w, t, 0], origin[w, t, 1], p, holds_out, fits_out,
                    centre_out, radius_out, w, t)  # fmt: skip
@@ -471,73 +544,3 @@ def _fit_worlds(lo, hi, prev, track_id, position, t_s, pose, mount, pointing, mo
                     solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)
     if q[6][0] > 0:
         solve_queued(q, rec, pm, scratch, par, res, lane_t, solved)
-
-
-@njit(cache=True)
-def _circles(w, track_id, fit_id, holds, centre, radius, m_in, t_s, p, c_hold, c_xy, c_v, c_r,
-             c_dir):  # fmt: skip
-    """World w's shown circles: the held standing circle of each slot (velocity 0), else its
-    held moving circle carried to t_s (clamped radius, its direction), as ``with_extent``."""
-    m_holds, m_tref, m_centre, m_vel, m_rad, m_dir = m_in
-    for j in range(track_id.shape[1]):
-        mine = fit_id[w, j] == track_id[w, j]
-        stand = holds[w, j] and mine
-        moves = m_holds.shape[0] > 0 and m_holds[w, j] and mine and not stand
-        moves = moves and t_s[w] - m_tref[w, j] <= p[E_REPORT]
-        c_hold[j] = stand or moves
-        if stand:
-            c_xy[j, 0], c_xy[j, 1], c_v[j, 0], c_v[j, 1] = (
-                centre[w, j, 0],
-                centre[w, j, 1],
-                0.0,
-                0.0,
-            )
-            c_r[j], c_dir[j] = radius[w, j], 0
-        elif moves:
-            dt = t_s[w] - m_tref[w, j]
-            c_xy[j, 0] = m_centre[w, j, 0] + m_vel[w, j, 0] * dt
-            c_xy[j, 1] = m_centre[w, j, 1] + m_vel[w, j, 1] * dt
-            c_v[j, 0], c_v[j, 1] = m_vel[w, j, 0], m_vel[w, j, 1]
-            c_r[j], c_dir[j] = min(max(m_rad[w, j], p[E_MIN_R]), p[E_MAX_R]), m_dir[w, j]
-
-
-@njit(cache=True)
-def merge_table(track_id, position, velocity, direction, fit_id, holds, centre, radius, r0, m_in,
-                t_s, p):  # fmt: skip
-    """:func:`mecanav.perception.kalman.extent.with_extent`'s table columns: the held circles'
-    centre, velocity, direction and radius (a standing circle's velocity and direction 0, a
-    moving circle's carried to t_s (N,)) on their tracks and on the tracks whose filter centre
-    lies inside one (the first such circle), the filter's values and ``r0`` elsewhere; m_in
-    the moving fits' (holds, t_ref, centre, velocity, radius, direction), empty (0 worlds)
-    without them.
-
-    Returns:
-        (position (N, T, 2), velocity (N, T, 2), direction (N, T) int8, radius (N, T)).
-    """
-    n, cap = track_id.shape
-    pos, vel, dirn = position.copy(), velocity.copy(), direction.copy()
-    rad = np.full((n, cap), np.nan)
-    c_hold = np.zeros(cap, dtype=np.bool_)
-    c_xy, c_v, c_r = np.empty((cap, 2)), np.empty((cap, 2)), np.empty(cap)
-    c_dir = np.zeros(cap, dtype=np.int8)
-    for w in range(n):
-        _circles(w, track_id, fit_id, holds, centre, radius, m_in, t_s, p, c_hold, c_xy, c_v,
-                 c_r, c_dir)  # fmt: skip
-        for k in range(cap):
-            if track_id[w, k] < 0:
-                continue
-            rad[w, k] = r0
-            src = k if c_hold[k] else -1
-            if src < 0:
-                for j in range(cap):
-                    if not c_hold[j]:
-                        continue
-                    d = math.hypot(position[w, k, 0] - c_xy[j, 0], position[w, k, 1] - c_xy[j, 1])
-                    if d < c_r[j]:
-                        src = j
-                        break
-            if src >= 0:
-                pos[w, k, 0], pos[w, k, 1] = c_xy[src, 0], c_xy[src, 1]
-                vel[w, k, 0], vel[w, k, 1] = c_v[src, 0], c_v[src, 1]
-                dirn[w, k], rad[w, k] = c_dir[src], c_r[src]
-    return pos, vel, dirn, rad

@@ -279,12 +279,9 @@ def _decide(sw, rss, st, stt, sux, suy, cov, par, pdx, pdy, p, out):
     out[3] = (1.0 if cross > 0.0 else (-1.0 if cross < 0.0 else 0.0)) if decided else 0.0
 
 
-# The slots solved side by side (see the module docstring).
-
 QUEUE = 64
-"""Slots solved side by side at most (a queue of a few worlds' slots has fewer lanes). On the
-recorded inputs of a batch of 1,024 worlds, 64 took 4.1 ms a call of the size fit, 32 4.7 ms,
-16 6.3 ms, 128 4.5 ms (before the steps were solved side by side too)."""
+"""Slots solved side by side at most (a few worlds' queue has fewer lanes). At N = 1,024, 64
+took 4.1 ms a call of the size fit, 32 4.7, 16 6.3, 128 4.5 (before the steps were too)."""
 
 N_ACC = 26
 """The sums of a pass: b0..b4, the normal matrix's lower half (15), then sw, rss, Σ w tau,
@@ -301,13 +298,15 @@ def queue_scratch(points, n_rec, lanes):
     int64 (world, slot), numbers (L, N_QF), records (points, n_rec, L), weights (points, L),
     parameters and prior means (2, N_PAR, L), sums (N_ACC, L), the number queued (1,) int64,
     the records' residuals (4, points, L), the Cholesky factors (N_PAR, N_PAR, L), the solves'
-    b, y, x (3, N_PAR, L), a lane scratch (L,), the inverses (N_PAR, N_PAR, L))."""
+    b, y, x (3, N_PAR, L), a lane scratch (L,), the inverses (N_PAR, N_PAR, L), the weights
+    already computed (2, MEMO): ages (NaN: none yet), weights)."""
     return (
         np.zeros((lanes, 2), dtype=np.int64), np.zeros((lanes, N_QF)),
         np.zeros((points, n_rec, lanes)), np.zeros((points, lanes)),
         np.zeros((2, N_PAR, lanes)), np.zeros((N_ACC, lanes)), np.zeros(1, dtype=np.int64),
         np.zeros((4, points, lanes)), np.zeros((N_PAR, N_PAR, lanes)),
         np.zeros((3, N_PAR, lanes)), np.zeros(lanes), np.zeros((N_PAR, N_PAR, lanes)),
+        np.full((2, MEMO), np.nan),
     )  # fmt: skip
 
 
@@ -498,18 +497,37 @@ def _solve_lanes(la, lb, s, n):
             lb[2, i, j] = s[j] / la[i, i, j]
 
 
+MEMO = 256  # weights _weight keeps, by a hash of their age
+
+
 @njit(cache=True, _nrt=False)
-def _gather(rec, slots, t_ref, n, memory, recs, wts):
+def _weight(age, memory, memo):
+    """``_weights``' ``exp(-age / memory)`` of a record's age [s] (0 for NaN), found in memo
+    (2, MEMO) by a hash of the age (ages recur across a world's slots and across worlds) or
+    computed and kept there: a kept weight is an equal age's (0 and -0 both weigh 1)."""
+    if age != age:
+        return 0.0
+    if not abs(age) < 1e6:  # (far outside the hash's range: computed)
+        return math.exp(-age / memory)
+    h = int(age * 4096.0) & (MEMO - 1)
+    if memo[0, h] == age:
+        return memo[1, h]
+    wt = math.exp(-age / memory)
+    memo[0, h], memo[1, h] = age, wt
+    return wt
+
+
+@njit(cache=True, _nrt=False)
+def _gather(rec, slots, t_ref, n, memory, recs, wts, memo):
     """The records of the n queued slots into recs (K, N_REC, QUEUE), slot last, and their
-    weights at t_ref into wts (K, QUEUE) (``_weights``' expression), in the order of recs
-    (the writes one after another)."""
-    for k in range(recs.shape[0]):
-        for j in range(n):
-            age = t_ref[j] - rec[slots[j, 0], slots[j, 1], k, 0]
-            wts[k, j] = math.exp(-age / memory) if age == age else 0.0
-        for c in range(recs.shape[1]):
-            for j in range(n):
-                recs[k, c, j] = rec[slots[j, 0], slots[j, 1], k, c]
+    weights at t_ref into wts (K, QUEUE) (:func:`_weight`, memo its weights kept), slot by
+    slot: each slot's records are one contiguous block of the ring buffers."""
+    for j in range(n):
+        src = rec[slots[j, 0], slots[j, 1]]
+        for k in range(recs.shape[0]):
+            wts[k, j] = _weight(t_ref[j] - src[k, 0], memory, memo)
+            for c in range(recs.shape[1]):
+                recs[k, c, j] = src[k, c]
 
 
 @njit(cache=True, _nrt=False)
@@ -524,7 +542,7 @@ def solve_queued(q, rec, p, scratch, par, res, t_ref, out):
     cos_h, sin_h = p[M_COS_H], p[M_SIN_H]
     for j in range(n):
         t_ref[j] = nums[j, Q_TREF]
-    _gather(rec, slots, t_ref, n, p[M_MEMORY], recs, wts)
+    _gather(rec, slots, t_ref, n, p[M_MEMORY], recs, wts, q[12])
     for _ in range(int(p[M_ITER])):
         _normal_lanes(recs, wts, pp, t_ref, n, cos_h, sin_h, q[7], acc)
         _factor_lanes(acc, pp, p, q[8], q[9], q[10], n)

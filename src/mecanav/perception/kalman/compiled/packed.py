@@ -7,7 +7,7 @@ readings, the expiry of stale tracks), the fits'
 :func:`~mecanav.perception.kalman.compiled.extent.extent_update` where an echo was heard or a
 slot changed track, :func:`~mecanav.perception.kalman.compiled.table.directions` or
 :func:`~mecanav.perception.kalman.compiled.table.predicted_table` and the fits'
-:func:`~mecanav.perception.kalman.compiled.extent.merge_table` — on the same values, so that its
+:func:`~mecanav.perception.kalman.compiled.table.merge_table` — on the same values, so that its
 numbers are theirs bit for bit.
 
 The state is four flat blocks, one per type (float64, int64, bool, int8): each field is one
@@ -25,8 +25,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from mecanav.perception.kalman.compiled.extent import extent_update, merge_table
-from mecanav.perception.kalman.compiled.table import any_stale, directions, predicted_table
+from mecanav.perception.kalman.compiled.extent import extent_update
+from mecanav.perception.kalman.compiled.table import (
+    any_stale,
+    directions,
+    merge_table,
+    predicted_table,
+)
 from mecanav.perception.kalman.compiled.update import kalman_update
 from mecanav.perception.kalman.motion import N_REC
 
