@@ -8,7 +8,9 @@ trigonometry; worlds are taken one after another, so world i's fit never depends
 moving circles of the slots that took echoes are queued and solved up to 64 at a time, side
 by side (:func:`~mecanav.perception.kalman.compiled.motion.solve_queued`: each slot's numbers
 are those of its own solve), or one by one in a span of a few worlds. The per-world functions
-allocate nothing and are compiled without reference counting.
+allocate nothing and are compiled without reference counting, and those :func:`_fit_worlds`
+calls for each world and slot are inlined into it (numba's ``inline="always"``: each call
+of a few dozen arrays passed them field by field, about a seventh of the kernel's time).
 """
 
 from __future__ import annotations
@@ -62,7 +64,7 @@ def _wrap(a: float) -> float:
     return math.pi if w == -math.pi else w
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_idx):
     """The circle of one slot's sums s (N_SUMS,) relative to (ox, oy) into the outputs at
     (w_idx, t_idx) (the formulas of ``extent.solve``, in its order)."""
@@ -105,7 +107,7 @@ def _solve(s, ox, oy, p, holds_out, fits_out, centre_out, radius_out, w_idx, t_i
     radius_out[w_idx, t_idx] = min(max(radius, p[E_MIN_R]), p[E_MAX_R]) if ok else np.nan
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _no_circle(w, t, holds_out, fits_out, centre_out, radius_out):
     """What :func:`_solve` writes for a slot without a track, whose sums are all 0: the
     determinant 0, so no circle (its centre 0 times ``inv``, a NaN of ``np.nan``'s bits, plus
@@ -114,7 +116,7 @@ def _no_circle(w, t, holds_out, fits_out, centre_out, radius_out):
     centre_out[w, t, 0] = centre_out[w, t, 1] = radius_out[w, t] = np.nan
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx, cy, rr, p, best,
             qx, qy, got, sensor):  # fmt: skip
     """World w's echoes: each heard echo placed toward every slot's centre (cx, cy), and given to
@@ -159,7 +161,7 @@ def _assign(w, track_id, pose, mount, pointing, mount_radius, ranges, fired, cx,
             got[slot] = True
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _fade(w, t_s, sums, t_last, got, steps, p):
     """The sums of world w's slots given echoes faded to this update and their times made
     relative to it; steps (T,) the time since each one's previous points [s]."""
@@ -177,7 +179,7 @@ def _fade(w, t_s, sums, t_last, got, steps, p):
             t_last[w, t] = t_s[w]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _add(w, best, qx, qy, origin, sums):
     """World w's echo points added to their slots' sums, in sensor order."""
     for s in range(len(best)):
@@ -191,7 +193,7 @@ def _add(w, best, qx, qy, origin, sums):
             sums[w, t, k] += terms[k]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, holds):  # fmt: skip
     """Slot (w, t)'s drift averaged with its circle's new displacement, and its hold withdrawn
     if the circle moves faster than the drift limit (twice it for a circle that held)."""
@@ -210,7 +212,7 @@ def _stands(w, t, same, got, step, prev_centre, prev_holds, centre, drift, p, ho
         holds[w, t] = False
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, prev_centre,
            prev_radius, track_id, position, t_s, p, m_in, moving_on, new_id, origin, sums, t_last,
            drift, rec, count, cx, cy, rr, got, steps, log, m_out, kept):  # fmt: skip
@@ -261,7 +263,7 @@ def _setup(w, prev_id, prev_origin, prev_sums, prev_t, prev_drift, prev_fits, pr
         steps[t] = 0.0
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _placing(w, t, same, prev_fits, prev_centre, prev_radius, position, t_s, p, m_in, moving_on,
              cx, cy, rr):  # fmt: skip
     """Slot (w, t)'s centre (cx, cy)[t] and rim rr[t] its echoes are placed toward (see
@@ -278,7 +280,7 @@ def _placing(w, t, same, prev_fits, prev_centre, prev_radius, position, t_s, p, 
         rr[t] = min(max(m_rad[w, t], p[E_MIN_R]), p[E_MAX_R])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _empty_motion(w, t, m_out):
     """Slot (w, t)'s moving fit without a circle (not fitted, not held, not moving, time,
     centre, velocity and radius NaN, direction 0), as a new slot starts."""
@@ -298,7 +300,7 @@ def _log(log, w, t, k):
     log[w, -1, 0] = i + 1
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _record(w, best, sensor, ranges, t_s, rec, count, log):
     """World w's assigned echoes written to their slots' ring buffers, in sensor order (and
     logged), with their sensors' positions and axes as :func:`_assign` found them."""
@@ -310,7 +312,7 @@ def _record(w, best, sensor, ranges, t_s, rec, count, log):
                     ranges[w, s])  # fmt: skip
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _motion(w, t, same, got, t_s, fits_out, centre_out, radius_out, position, velocity, path_dir,
             p, m_in, m_out, start, prior, q):  # fmt: skip
     """Slot (w, t)'s moving circle: queued to be solved again if it took echoes (from its
