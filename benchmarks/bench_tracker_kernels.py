@@ -13,7 +13,11 @@ exactly those arguments (the ring buffer copied afresh before each call, outside
 ``--repeats`` passes, prints the best pass's wall and process CPU µs per call and per tick of
 the run, and checks that every result has the recorded bytes: a file recorded with one tree
 and replayed with another compares the two trees' kernels, bit for bit and in speed. With
-``--threads T`` the threaded kernels (T spans) are replayed and checked too.
+``--threads T`` the threaded kernels (T spans) are replayed and checked too. In a tree whose
+tracker has the size fit write into kept arrays (``extent_update_into``), those calls are
+recorded as ``extent_update``'s (their inputs, and the digest of the same results), and the
+replay times ``extent_update_into`` too, writing into two sets of arrays in turn, as the
+tracker's store does once its sets are free.
 """
 
 from __future__ import annotations
