@@ -1,8 +1,7 @@
 """Output arrays of a compiled kernel kept between calls and reused once nobody holds them.
 
-At N = 1024 the size fit's kernel returns 18 arrays (about 1.9 MB) a call; made afresh, they
-cost more than a quarter of the call (the allocator hands back memory the process has to
-fault in and clear again). :class:`FreeSets` keeps the last few sets a kernel wrote and hands
+At N = 1024 the size fit's kernel returns 18 arrays (about 1.9 MB) a call, which it made anew
+and filled at every call. :class:`FreeSets` keeps the last few sets a kernel wrote and hands
 one back for writing only when no array but the store's own refers to any of its arrays: no
 state, no table and no view of them is left (every view a caller gets is a view of the
 store's array, so it counts). A set still held is never written; a new one is made instead.
