@@ -277,10 +277,10 @@ def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_
     memo, sq, need, done = work[12:]
     if not done[v]:
         need[v] = True
-        rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
-                   flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
-        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout,
-                 closest, when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
+        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm[P_SPEED],
+                 prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON], flg[F_TANGENT] != 0,
+                 flg[F_PATH] != 0, closest, when, robot, paths, rates, memo, sq, need,
+                 done)  # fmt: skip
     _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
                cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
 
@@ -390,13 +390,13 @@ def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, 
     obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work[:12]
     memo, sq, need, done = work[12:]
     c, choice = len(cand_rate), s_i[1]
-    rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
-               flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
     need[:], done[:] = False, False
     need[flg[F_STRAIGHT]], need[c], need[c + 1] = True, True, True
     need[choice] = need[choice] or engaged
-    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout, closest, when,
-             robot, paths, rates, memo, sq, need, done)  # fmt: skip
+    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm[P_SPEED],
+             prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON], flg[F_TANGENT] != 0,
+             flg[F_PATH] != 0, closest, when, robot, paths, rates, memo, sq, need,
+             done)  # fmt: skip
     _now(w, pose, obj, n_obj, now)
     echoes = flg[F_SONAR] != 0 and _echo_near(w, ranges, prm)
     ret_ok = _option_ok(w, c, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,

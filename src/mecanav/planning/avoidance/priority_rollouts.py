@@ -214,7 +214,7 @@ def _same_option(v, robot, rates, opt, path, done):
     return -1
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _predict(
     w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, speed, return_speed, end,
     horizon, tangent, path, closest, when, robot, paths, rates, memo, sq, need, done,
