@@ -80,8 +80,8 @@ def _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, 
         y = position[w, t, 1] if valid else 0.0
         vx, vy = velocity[w, t, 0], velocity[w, t, 1]
         speed = math.hypot(vx, vy) if valid else 0.0
-        limit = max(prm[P_STATIC_SPEED], 2.0 * _velocity_std(cov[w, t]))
-        moving = valid and speed >= limit
+        # (the covariance read only for a valid track: no other reads its limit)
+        moving = valid and speed >= max(prm[P_STATIC_SPEED], 2.0 * _velocity_std(cov[w, t]))
         vx, vy = (vx, vy) if moving else (0.0, 0.0)
         obj[t, 0], obj[t, 1], obj[t, 2], obj[t, 3] = x, y, vx, vy
         obj[t, 4] = 1.0 if valid else 0.0
@@ -506,10 +506,25 @@ def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, o
                outs):  # fmt: skip
     """Worlds lo..hi-1 into their rows of outs, with one scratch of their own (a world's
     numbers do not depend on which worlds shared it before)."""
-    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
     c = len(cand_rate)
     work = _work(track_id.shape[1], len(mount) if flg[F_SONAR] != 0 else 0, c + 2, len(ts))
     s_f, s_i = np.empty(5), np.empty(3, dtype=np.int64)
+    _plan_rows(
+        lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
+        ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges, mount,
+        pointing, cand_rate, cand_lat, orders, prm, flg, outs, work, s_f, s_i,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _plan_rows(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held,
+               ref, points, ts, pose, track_id, n_readings, position, velocity, cov, age,
+               extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, outs,
+               work, s_f, s_i):  # fmt: skip
+    """The loop of :func:`_plan_span` over its worlds, with the scratch it allocated (without
+    reference counting, and with :func:`_plan_world` inlined: no arguments passed per
+    world)."""
+    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
     for w in range(lo, hi):
         s_f[0], s_f[1], s_f[2], s_f[3], s_f[4] = (
             progress[w], rate[w], offset[w], lateral[w], held[w],
