@@ -51,7 +51,7 @@ def _known(memo, n_memo, tau):
     return -1
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _path_samples(ref, ts, progress, rate, end, tangent, out, memo, n_memo):
     """The path reference over the horizon at a progress rate: x, y and the frame's direction
     (ux, uy) at each sample time (clipped to [0, end], the reference's duration), into out
@@ -89,7 +89,7 @@ def _path_samples(ref, ts, progress, rate, end, tangent, out, memo, n_memo):
     return n_memo
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _rollout(path, ts, px, py, offset, lat, is_return, return_speed, out):
     """One option's positions over the horizon into out (M, 2): the path samples (M, 4) moved
     sideways by the option's offset, shifted to start at the robot (px, py)."""
@@ -146,7 +146,7 @@ def _fraction(num: float, den: float) -> float:
     return _clip(num / den, 0.0, 1.0)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _closest_along(robot, ox, oy, ovx, ovy, ts, sq):
     """Closest distance and its time between a rollout (M, 2) and a moving point: the numbers
     of :func:`_closest_exact`, with the distance (a hypot) taken only on the segments whose
