@@ -124,14 +124,13 @@ def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, o
 
 
 @njit(cache=True, _nrt=False)
-def _clear(closest_v, obj, n_obj, now, margin, prm, n_tracks):
-    """No valid object comes closer than its safety distance plus margin (or, already inside
-    it, than it is now less 1 cm) over the horizon."""
-    for o in range(n_obj):
-        if obj[o, 4] != 0.0:
-            safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
-            if not closest_v[o] >= _npmin(safe + margin, now[o] - 0.01):
-                return False
+def _clear(closest_v, obj, live, now, margin, prm, n_tracks):
+    """No valid object (their indices live) comes closer than its safety distance plus margin
+    (or, already inside it, than it is now less 1 cm) over the horizon."""
+    for o in live:
+        safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
+        if not closest_v[o] >= _npmin(safe + margin, now[o] - 0.01):
+            return False
     return True
 
 
@@ -162,15 +161,15 @@ def _echo_near(w, ranges, prm):
 
 
 @njit(cache=True, _nrt=False)
-def _now(w, pose, obj, n_obj, now):
-    """Distance now (n_obj,) from world w's robot to each valid object (only those are read)."""
-    for o in range(n_obj):
-        if obj[o, 4] != 0.0:
-            now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
+def _now(w, pose, obj, live, now):
+    """Distance now from world w's robot to each valid object (their indices live; only those
+    are read)."""
+    for o in live:
+        now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
+def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks, closest,
                cand_lat, prm, flg, feasible, score, now, check_echoes):  # fmt: skip
     """Whether option v keeps clear: for a candidate v < C also its feasibility and score into
     feasible[v], score[v]; v == C is the way back. The current choice and the way back are
@@ -178,7 +177,7 @@ def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks
     c = len(cand_lat)
     echo_ok = not check_echoes or _echo_free(w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm)
     margin = 0.0 if v == c or v == s_i[1] else prm[P_SWITCH]
-    keep = echo_ok and _clear(closest[v], obj, n_obj, now, margin, prm, n_tracks)
+    keep = echo_ok and _clear(closest[v], obj, live, now, margin, prm, n_tracks)
     if v == c:
         return keep
     offset = s_f[2]
@@ -186,10 +185,9 @@ def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks
     feasible[v] = keep and corridor
     if flg[F_BEST] != 0:
         gap = np.inf
-        for o in range(n_obj):
-            if obj[o, 4] != 0.0:
-                safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
-                gap = _npmin(gap, closest[v, o] - safe)
+        for o in live:
+            safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
+            gap = _npmin(gap, closest[v, o] - safe)
         score[v] = gap if corridor else -np.inf
     return keep
 
@@ -271,23 +269,23 @@ def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_trac
 
 @njit(cache=True, _nrt=False, inline="always")
 def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, prm, flg,
-               work, n_obj, n_tracks, echoes):  # fmt: skip
+               work, live, n_tracks, echoes):  # fmt: skip
     """Candidate v's closest approaches (unless done already), feasibility and score."""
     obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, _ = work[:12]
-    memo, sq, need, done = work[12:]
+    memo, sq, need, done = work[12:16]
     if not done[v]:
         need[v] = True
-        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm[P_SPEED],
+        _predict(w, s_f, ref, ts, pose, opt, obj, live, cand_rate, cand_lat, prm[P_SPEED],
                  prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON], flg[F_TANGENT] != 0,
                  flg[F_PATH] != 0, closest, when, robot, paths, rates, memo, sq, need,
                  done)  # fmt: skip
-    _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
+    _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks, closest,
                cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
 
 
 @njit(cache=True, _nrt=False)
 def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat,
-            prm, flg, work, n_obj, n_tracks, echoes):  # fmt: skip
+            prm, flg, work, live, n_tracks, echoes):  # fmt: skip
     """First feasible candidate of the priority order; if none, stop, or with the "best"
     fallback the candidate of largest score (first in the order on a tie). Candidates are
     evaluated as the order reaches them: those after the first feasible one are not read."""
@@ -295,7 +293,7 @@ def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_ra
     ranked = orders[order]
     for j in range(len(ranked)):
         _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
-                   cand_lat, prm, flg, work, n_obj, n_tracks, echoes)  # fmt: skip
+                   cand_lat, prm, flg, work, live, n_tracks, echoes)  # fmt: skip
         if feasible[ranked[j]]:
             return ranked[j]
     if flg[F_BEST] == 0:
@@ -371,38 +369,42 @@ def _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rat
 
 
 @njit(cache=True, _nrt=False)
-def _any_valid(obj, n_obj):
-    """Whether any of the first n_obj objects is valid (a loop: numba compiles no generator)."""
-    for o in range(n_obj):  # noqa: SIM110
+def _live(obj, n_obj, index):
+    """The indices of the valid objects among the first n_obj into index (n_obj,), and their
+    count: the loops over objects visit only those (no one reads an invalid object's
+    numbers)."""
+    n = 0
+    for o in range(n_obj):
         if obj[o, 4] != 0.0:
-            return True
-    return False
+            index[n] = o
+            n += 1
+    return n
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
-              prm, flg, work, n_obj, n_tracks, mx, my):  # fmt: skip
+              prm, flg, work, live, n_tracks, mx, my):  # fmt: skip
     """What the trigger and a kept choice read, for world w: going straight on, the way back,
     the current course (and the current choice) evaluated; returns (way back free, triggered,
     threatening track, an echo near). The other candidates are evaluated only if the world
     chooses again, by :func:`_choose` as it reaches them (an option's numbers are the same
     whenever and in whatever order it is evaluated)."""
     obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work[:12]
-    memo, sq, need, done = work[12:]
+    memo, sq, need, done = work[12:16]
     c, choice = len(cand_rate), s_i[1]
     need[:], done[:] = False, False
     need[flg[F_STRAIGHT]], need[c], need[c + 1] = True, True, True
     need[choice] = need[choice] or engaged
-    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, prm[P_SPEED],
+    _predict(w, s_f, ref, ts, pose, opt, obj, live, cand_rate, cand_lat, prm[P_SPEED],
              prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON], flg[F_TANGENT] != 0,
              flg[F_PATH] != 0, closest, when, robot, paths, rates, memo, sq, need,
              done)  # fmt: skip
-    _now(w, pose, obj, n_obj, now)
+    _now(w, pose, obj, live, now)
     echoes = flg[F_SONAR] != 0 and _echo_near(w, ranges, prm)
-    ret_ok = _option_ok(w, c, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+    ret_ok = _option_ok(w, c, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks,
                         closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
     if engaged:
-        _option_ok(w, choice, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+        _option_ok(w, choice, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks,
                    closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
     triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
                                    prm, flg, scratch)  # fmt: skip
@@ -433,14 +435,16 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     ret_lat = -_sign(s_f[2]) * _npmin(top, abs(s_f[2]) * top / 0.1)
     _options(bvx, bvy, nx, ny, s_f[1], s_f[3], ret_lat, cand_rate, cand_lat, prm[P_SPEED], opt)
     engaged = s_i[0] == AVOIDING or s_i[0] == STOPPED
-    if s_i[0] == TRACKING and not _any_valid(obj, n_obj):
+    index = work[16]
+    live = index[: _live(obj, n_obj, index)]
+    if s_i[0] == TRACKING and len(live) == 0:
         # nothing to avoid and nothing engaged: no trigger, and neither the options'
         # feasibility nor the way back is read by the transition (the same result, sooner)
         ret_ok, triggered, threat, echoes = False, False, 0, False
     else:
         ret_ok, triggered, threat, echoes = _evaluate(
             w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
-            prm, flg, work, n_obj, n_tracks, mx, my,
+            prm, flg, work, live, n_tracks, mx, my,
         )  # fmt: skip
     due = engaged and (s_f[4] >= prm[P_MIN_HOLD] or not feasible[s_i[1]] or s_i[1] == flg[F_STOP])
     fresh = triggered and (not engaged or due)
@@ -454,7 +458,7 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     if (triggered and not engaged) or due:  # the world chooses again, in the order it takes
         chosen = _choose(
             order if fresh else s_i[2], orders, w, s_f, s_i, ref, ts, pose, ranges, pointing,
-            cand_rate, cand_lat, prm, flg, work, n_obj, n_tracks, echoes,
+            cand_rate, cand_lat, prm, flg, work, live, n_tracks, echoes,
         )  # fmt: skip
     result = _transition(s_f, s_i, triggered, order, feasible, ret_ok, chosen, prm, flg)
     mode, choice, _, _, hold = result
@@ -485,6 +489,7 @@ def _work(n_tracks, n_sensors, n_options, n_samples):
         np.zeros((n_samples, 4)),
         np.zeros(n_options, dtype=np.bool_),
         np.zeros(n_options, dtype=np.bool_),
+        np.zeros(n_obj, dtype=np.int64),
     )
 
 

@@ -216,11 +216,13 @@ def _same_option(v, robot, rates, opt, path, done):
 
 @njit(cache=True, _nrt=False, inline="always")
 def _predict(
-    w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, speed, return_speed, end,
+    w, s_f, ref, ts, pose, opt, obj, live, cand_rate, cand_lat, speed, return_speed, end,
     horizon, tangent, path, closest, when, robot, paths, rates, memo, sq, need, done,
 ):  # fmt: skip
-    """Closest approach and its time (V, O) to every valid object (+inf and 0 where there is
-    none) of each option v with need[v] that is not done[v] yet; marks them done. The rollouts
+    """Closest approach and its time (V, O) to every valid object (their indices live; without
+    one, +inf and 0 in the option's whole row; an invalid object's entries are not written, and
+    no one reads them) of each option v with need[v] that is not done[v] yet; marks them done.
+    The rollouts
     (robot (V, M, 2), from the path samples paths (V, M, 4) of each option's rate, rates (V,))
     are made only if there is an object. An option's numbers depend on its own motion only, so
     any subset, in any order, gets the numbers the loop over every option gives it. memo[0]
@@ -229,17 +231,15 @@ def _predict(
     options: the cruise speed [m/s], the way back's lateral speed [m/s], the reference's
     duration and the horizon [s], the tangent heading and the path prediction (bool)."""
     c = len(cand_rate)
-    any_obj = False
-    for o in range(n_obj):
-        any_obj = any_obj or obj[o, 4] != 0.0
+    any_obj = len(live) > 0
     px, py = pose[w, 0], pose[w, 1]
     n_memo = 1
     for v in range(c + 2):
         if not need[v] or done[v]:
             continue
         if not any_obj:
-            closest[v, :n_obj] = np.inf
-            when[v, :n_obj] = 0.0
+            closest[v, :] = np.inf
+            when[v, :] = 0.0
             done[v] = True
             continue
         if path:
@@ -265,13 +265,11 @@ def _predict(
         twin = _same_option(v, robot, rates, opt, path, done)
         done[v] = True
         if twin >= 0:  # an option done moves exactly alike: its results, bit for bit
-            for o in range(n_obj):
+            for o in live:
                 closest[v, o], when[v, o] = closest[twin, o], when[twin, o]
             continue
-        for o in range(n_obj):
-            if obj[o, 4] == 0.0:
-                closest[v, o], when[v, o] = np.inf, 0.0
-            elif path:
+        for o in live:
+            if path:
                 closest[v, o], when[v, o] = _closest_along(
                     robot[v], obj[o, 0], obj[o, 1], obj[o, 2], obj[o, 3], ts, sq
                 )
