@@ -411,7 +411,7 @@ def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, 
     return ret_ok, triggered, threat, echoes
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
                 cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
                 work, ref_vel, new_f, out_ref, out_u):  # fmt: skip
