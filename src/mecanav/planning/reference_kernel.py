@@ -56,7 +56,7 @@ def _position(ref: np.ndarray, t: float) -> tuple[float, float, float, float, fl
     return (x + sx) + px, (y + sy) + py, vx, vy, ax, ay
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _heading(ref: np.ndarray, t: float) -> tuple[float, float, float]:
     """Desired heading, its rate and acceleration at time t."""
     if ref[3] != 0.0:
@@ -78,7 +78,7 @@ def _heading(ref: np.ndarray, t: float) -> tuple[float, float, float]:
     return wrap(ref[2] + th), om, al
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def sample_at(ref: np.ndarray, t: float) -> tuple[float, float, float, float, float, float]:
     """Pose (x, y, theta) and velocity (vx, vy, omega) of the packed reference at time t."""
     x, y, vx, vy, _, _ = _position(ref, t)
