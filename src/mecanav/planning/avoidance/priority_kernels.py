@@ -269,18 +269,35 @@ def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_trac
 
 @njit(cache=True, _nrt=False, inline="always")
 def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, prm, flg,
-               work, live, n_tracks, echoes):  # fmt: skip
-    """Candidate v's closest approaches (unless done already), feasibility and score."""
+               work, live, n_tracks, echoes, defer):  # fmt: skip
+    """Candidate v's closest approaches (unless done already), feasibility and score. With
+    ``defer``, a candidate not done yet that an echo blocks or that leaves the corridor is
+    infeasible without its closest approaches (:func:`_option_ok` reads none for it); its
+    score, -inf outside the corridor, is otherwise left to a later call without ``defer``
+    (the same numbers whenever it is evaluated). Returns whether that call is due."""
     obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, _ = work[:12]
     memo, sq, need, done = work[12:16]
+    check = echoes
     if not done[v]:
+        if defer:
+            offset = s_f[2]
+            corridor = not (cand_lat[v] * _sign(offset) > 0.0 and abs(offset) >= prm[P_MAX_OFFSET])
+            if not corridor or (
+                echoes and not _echo_free(w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm)
+            ):
+                feasible[v] = False
+                if not corridor:
+                    score[v] = -np.inf
+                return corridor
+            check = False  # (no echo blocks it: the check is not made again)
         need[v] = True
         _predict(w, s_f, ref, ts, pose, opt, obj, live, cand_rate, cand_lat, prm[P_SPEED],
                  prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON], flg[F_TANGENT] != 0,
                  flg[F_PATH] != 0, closest, when, robot, paths, rates, memo, sq, need,
                  done)  # fmt: skip
     _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks, closest,
-               cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+               cand_lat, prm, flg, feasible, score, now, check)  # fmt: skip
+    return False
 
 
 @njit(cache=True, _nrt=False)
@@ -288,16 +305,24 @@ def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_ra
             prm, flg, work, live, n_tracks, echoes):  # fmt: skip
     """First feasible candidate of the priority order; if none, stop, or with the "best"
     fallback the candidate of largest score (first in the order on a tie). Candidates are
-    evaluated as the order reaches them: those after the first feasible one are not read."""
+    evaluated as the order reaches them: those after the first feasible one are not read. A
+    candidate an echo blocks has its closest approaches (its score) taken only if the
+    fallback reads them."""
     feasible, score = work[8], work[9]
     ranked = orders[order]
+    pending = 0  # bit j: ranked[j]'s score is still to be taken
     for j in range(len(ranked)):
-        _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
-                   cand_lat, prm, flg, work, live, n_tracks, echoes)  # fmt: skip
+        if _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
+                      cand_lat, prm, flg, work, live, n_tracks, echoes, j < 63):  # fmt: skip
+            pending |= 1 << j
         if feasible[ranked[j]]:
             return ranked[j]
     if flg[F_BEST] == 0:
         return flg[F_STOP]
+    for j in range(len(ranked)):
+        if pending & (1 << j):
+            _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
+                       cand_lat, prm, flg, work, live, n_tracks, echoes, False)  # fmt: skip
     k, best = 0, score[ranked[0]]
     for j in range(len(ranked)):
         value = score[ranked[j]]
