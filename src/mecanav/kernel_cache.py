@@ -35,7 +35,8 @@ KERNEL_SOURCES = (
     "perception/kalman/compiled/steps.py", "perception/kalman/compiled/table.py",
     "perception/kalman/compiled/update.py", "perception/kalman/motion.py",
     "planning/avoidance/priority_kernels.py", "planning/avoidance/priority_packed.py",
-    "planning/avoidance/priority_rollouts.py", "planning/reference_kernel.py",
+    "planning/avoidance/priority_rollouts.py", "planning/avoidance/priority_scratch.py",
+    "planning/reference_kernel.py",
     "sensing/compiled.py", "sensing/sonar.py", "types.py", "world/compiled.py",
     "world/obstacles.py",
 )  # fmt: skip

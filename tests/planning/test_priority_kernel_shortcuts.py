@@ -1,7 +1,8 @@
 """The compiled priority planner's shortcuts give the plain loops' numbers bit for bit: the
 closest approach that takes a hypot only near the least squared distance (and divides only
-where the segment's fraction is not clipped), the path samples reused at equal times, and the
-batch spread over threads in spans."""
+where the segment's fraction is not clipped), the path samples reused at equal times, the
+candidates an echo blocks left without their closest approaches until their score is read,
+and the batch spread over threads in spans."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from mecanav.reproduce import with_method
 from mecanav.scenario.build import build_batch
 from mecanav.scenario.families import Crossing, crossing_scenario, straight_base
 from mecanav.sim.simulator import run
+from mecanav.types import AVOIDING
 
 TS = np.linspace(0.0, 3.0, 7)
 
@@ -119,6 +121,70 @@ def test_the_threaded_kernel_equals_the_serial_loop_bit_for_bit() -> None:
             for a, b in zip(serial, spread, strict=True):
                 assert a.dtype == b.dtype and np.array_equal(a.view(np.uint8), b.view(np.uint8))
     assert engaged > 0  # the worlds do avoid
+
+
+PER_WORLD = (*range(9), *range(12, 21))
+"""The positions of plan_batch's per-world arguments (first axis N)."""
+
+
+def _variants(args: tuple) -> list[tuple]:
+    """The kernel's arguments as recorded, then with every world avoiding and due to choose
+    again, then that with echoes near in half the worlds (sonars 0-2 at 0.2 m), with the
+    "best" fallback off (stop), and cornered (:func:`_cornered`)."""
+    engaged = list(args)
+    engaged[5] = np.full_like(args[5], AVOIDING)
+    engaged[8] = np.full_like(args[8], 10.0)
+    echoes = list(engaged)
+    echoes[20] = args[20].copy()
+    echoes[20][::2, :3] = 0.2
+    stop = list(echoes)
+    stop[27] = args[27].copy()
+    stop[27][k.F_BEST] = 0
+    return [args, tuple(engaged), tuple(echoes), tuple(stop), _cornered(echoes)]
+
+
+def _cornered(args: list) -> tuple:
+    """Every world with an echo at 0.2 m on every sonar and a track 0.3 m ahead coming at
+    0.5 m/s: no candidate is feasible, so the fallback reads every score."""
+    out = list(args)
+    pose = args[12]
+    out[13], out[14] = args[13].copy(), args[14].copy()
+    out[15], out[16] = args[15].copy(), args[16].copy()
+    out[17], out[18] = args[17].copy(), args[18].copy()
+    out[13][:, 0], out[14][:, 0], out[18][:, 0] = 99, 10, 5.0
+    out[15][:, 0] = pose[:, :2] + [0.3, 0.0]
+    out[16][:, 0] = [-0.5, 0.0]
+    out[17][:, 0] = np.eye(4) * 1e-4
+    out[20] = np.full_like(args[20], 0.2)
+    return tuple(out)
+
+
+def _with_flag(args: tuple, flag: int, value: int) -> tuple:
+    flg = args[27].copy()
+    flg[flag] = value
+    return (*args[:27], flg)
+
+
+def test_candidates_an_echo_blocks_left_until_read_change_no_bit() -> None:
+    """A candidate an echo blocks is infeasible before its closest approaches are taken, and
+    they are taken only if the fallback reads its score (``F_DEFER``): the same bits as every
+    candidate evaluated in full. Each world's rows are also those of the world planned in a
+    batch of its own (the batch's other worlds change none of its numbers)."""
+    near = 0
+    for args in _kernel_args(9)[::3]:
+        assert args[27][k.F_DEFER] == 1  # the planner defers
+        for variant in _variants(args):
+            full = _flat(k.plan_batch(*_with_flag(variant, k.F_DEFER, 0)))
+            deferred = _flat(k.plan_batch(*variant))
+            for a, b in zip(full, deferred, strict=True):
+                assert a.dtype == b.dtype and np.array_equal(a.view(np.uint8), b.view(np.uint8))
+            for w in (0, 4, 7):
+                alone = [x[w : w + 1] if i in PER_WORLD else x for i, x in enumerate(variant)]
+                one = _flat(k.plan_batch(*alone))
+                for a, b in zip(deferred, one, strict=True):
+                    assert np.array_equal(a[w : w + 1].view(np.uint8), b.view(np.uint8))
+            near += int(np.count_nonzero(variant[20] < variant[26][k.P_ECHO_MARGIN]))
+    assert near > 0  # echoes do block
 
 
 def test_a_run_on_two_threads_records_the_serial_run(monkeypatch: pytest.MonkeyPatch) -> None:

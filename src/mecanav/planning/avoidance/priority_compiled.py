@@ -92,6 +92,7 @@ class CompiledTick:
         flg[k.F_ECHO_POINTS] = o.echo_points
         flg[k.F_ESCAPE] = o.escape
         flg[k.F_TANGENT] = ref.heading == "tangent"
+        flg[k.F_DEFER] = 1
         self.prm, self.flg = prm, flg
         self.extra_radius = planner.extra_radius
         self.reported = planner.track_radius

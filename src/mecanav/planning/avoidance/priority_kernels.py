@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from mecanav.planning.avoidance.priority_rollouts import _clip, _npmin, _predict, _sign
+from mecanav.planning.avoidance.priority_scratch import _outputs, _results, _work
 from mecanav.planning.reference_kernel import path_direction_at, sample_at, wrap
 from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
 
@@ -42,9 +43,11 @@ from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
 
 (
     F_STOP, F_STRAIGHT, F_MIN_READINGS, F_PREDICTED, F_PATH, F_BEST, F_ECHO_POINTS, F_ESCAPE,
-    F_TANGENT, F_SONAR, N_FLAGS,
-) = range(11)  # fmt: skip
-"""Indices of the int parameters."""
+    F_TANGENT, F_SONAR, F_DEFER, N_FLAGS,
+) = range(12)  # fmt: skip
+"""Indices of the int parameters (``F_DEFER``: whether :func:`_choose` leaves the closest
+approaches of a candidate an echo blocks until its score is read; the results are the same
+bits either way, and the planner sets it)."""
 
 
 @njit(cache=True, _nrt=False)
@@ -310,10 +313,10 @@ def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_ra
     fallback reads them."""
     feasible, score = work[8], work[9]
     ranked = orders[order]
-    pending = 0  # bit j: ranked[j]'s score is still to be taken
+    pending, defer = 0, flg[F_DEFER] != 0  # bit j of pending: ranked[j]'s score is still due
     for j in range(len(ranked)):
         if _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
-                      cand_lat, prm, flg, work, live, n_tracks, echoes, j < 63):  # fmt: skip
+                      cand_lat, prm, flg, work, live, n_tracks, echoes, defer and j < 63):  # fmt: skip
             pending |= 1 << j
         if feasible[ranked[j]]:
             return ranked[j]
@@ -494,42 +497,6 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
 
 
 @njit(cache=True)
-def _work(n_tracks, n_sensors, n_options, n_samples):
-    """Per-world scratch arrays, allocated once per call and reused by every world."""
-    n_obj = n_tracks + n_sensors
-    return (
-        np.zeros((n_obj, 6)),
-        np.zeros(n_tracks),
-        np.zeros((n_options, 2)),
-        np.zeros((n_options, n_obj)),
-        np.zeros((n_options, n_obj)),
-        np.zeros((n_options, n_samples, 2)),
-        np.zeros((n_options, n_samples, 4)),
-        np.zeros(n_options),
-        np.zeros(n_options - 2, dtype=np.bool_),
-        np.zeros(n_options - 2),
-        np.zeros(n_obj),
-        (np.zeros(n_tracks), np.zeros(n_tracks)),
-        np.zeros((4, 5)),
-        np.zeros((n_samples, 4)),
-        np.zeros(n_options, dtype=np.bool_),
-        np.zeros(n_options, dtype=np.bool_),
-        np.zeros(n_obj, dtype=np.int64),
-    )
-
-
-@njit(cache=True)
-def _outputs(n):
-    """The batch's result arrays: floats (N, 4), mode, choice, order, held time, hold flag
-    (N,) each, reference (N, 9) and path direction (N, 2)."""
-    return (
-        np.empty((n, 4)), np.empty(n, dtype=np.int8), np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64), np.empty(n), np.empty(n, dtype=np.bool_),
-        np.empty((n, 9)), np.empty((n, 2)),
-    )  # fmt: skip
-
-
-@njit(cache=True)
 def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held,
                ref, points, ts, pose, track_id, n_readings, position, velocity, cov, age,
                extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
@@ -566,15 +533,6 @@ def _plan_rows(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, o
             ref_vel, out_f, out_ref, out_u,
         )  # fmt: skip
         out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold
-
-
-@njit(cache=True)
-def _results(outs):
-    """The returned tuple of :func:`plan_batch` from the result arrays."""
-    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
-    floats = (out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), out_f[:, 3].copy())
-    pose, vel, acc = out_ref[:, 0:3].copy(), out_ref[:, 3:6].copy(), out_ref[:, 6:9].copy()
-    return floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u
 
 
 @njit(cache=True)
