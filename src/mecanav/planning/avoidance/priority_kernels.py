@@ -16,9 +16,13 @@ they allocate nothing, and with it every call between them counted each array ar
 scratch tuple's too) up and down again, atomic operations that took about 40 % of the
 kernel's time at N = 1024. Only the functions that allocate (the scratch, the results, the
 loops over worlds) keep it; a world's rows are written through its index, not row views.
-Three functions with long argument lists called several times a world (``_option_ok``,
-``_candidate``, ``_evaluate``) are inlined where they are called (numba's ``inline="always"``),
-which saves passing their arrays (about a tenth of the kernel's time).
+The functions with long argument lists called once or several times a world (``_option_ok``,
+``_candidate``, ``_evaluate``, the rollouts' ``_predict`` and what it calls, ``_plan_world``
+itself into the loop over a span's worlds, ``_plan_rows``) are inlined where they are called
+(numba's ``inline="always"``): numba passes an array as 5 + 2 ndim machine words, and these
+calls pushed hundreds of words each. A world's loops over objects visit only its valid ones
+(their indices, ``_live``); an invalid object's closest approaches are never written or read.
+The allocations (the scratch, the results) are in ``priority_scratch.py``.
 """
 
 from __future__ import annotations
