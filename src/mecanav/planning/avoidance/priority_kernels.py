@@ -16,9 +16,13 @@ they allocate nothing, and with it every call between them counted each array ar
 scratch tuple's too) up and down again, atomic operations that took about 40 % of the
 kernel's time at N = 1024. Only the functions that allocate (the scratch, the results, the
 loops over worlds) keep it; a world's rows are written through its index, not row views.
-Three functions with long argument lists called several times a world (``_option_ok``,
-``_candidate``, ``_evaluate``) are inlined where they are called (numba's ``inline="always"``),
-which saves passing their arrays (about a tenth of the kernel's time).
+The functions with long argument lists called once or several times a world (``_option_ok``,
+``_candidate``, ``_evaluate``, the rollouts' ``_predict`` and what it calls, ``_plan_world``
+itself into the loop over a span's worlds, ``_plan_rows``) are inlined where they are called
+(numba's ``inline="always"``): numba passes an array as 5 + 2 ndim machine words, and these
+calls pushed hundreds of words each. A world's loops over objects visit only its valid ones
+(their indices, ``_live``); an invalid object's closest approaches are never written or read.
+The allocations (the scratch, the results) are in ``priority_scratch.py``.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from mecanav.planning.avoidance.priority_rollouts import _clip, _npmin, _predict, _sign
+from mecanav.planning.avoidance.priority_scratch import _outputs, _results, _work
 from mecanav.planning.reference_kernel import path_direction_at, sample_at, wrap
 from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
 
@@ -42,9 +47,11 @@ from mecanav.types import AVOIDING, RETURNING, STOPPED, TRACKING
 
 (
     F_STOP, F_STRAIGHT, F_MIN_READINGS, F_PREDICTED, F_PATH, F_BEST, F_ECHO_POINTS, F_ESCAPE,
-    F_TANGENT, F_SONAR, N_FLAGS,
-) = range(11)  # fmt: skip
-"""Indices of the int parameters."""
+    F_TANGENT, F_SONAR, F_DEFER, N_FLAGS,
+) = range(12)  # fmt: skip
+"""Indices of the int parameters (``F_DEFER``: whether :func:`_choose` leaves the closest
+approaches of a candidate an echo blocks until its score is read; the results are the same
+bits either way, and the planner sets it)."""
 
 
 @njit(cache=True, _nrt=False)
@@ -80,8 +87,8 @@ def _threats(w, track_id, n_readings, position, velocity, cov, extra, prm, flg, 
         y = position[w, t, 1] if valid else 0.0
         vx, vy = velocity[w, t, 0], velocity[w, t, 1]
         speed = math.hypot(vx, vy) if valid else 0.0
-        limit = max(prm[P_STATIC_SPEED], 2.0 * _velocity_std(cov[w, t]))
-        moving = valid and speed >= limit
+        # (the covariance read only for a valid track: no other reads its limit)
+        moving = valid and speed >= max(prm[P_STATIC_SPEED], 2.0 * _velocity_std(cov[w, t]))
         vx, vy = (vx, vy) if moving else (0.0, 0.0)
         obj[t, 0], obj[t, 1], obj[t, 2], obj[t, 3] = x, y, vx, vy
         obj[t, 4] = 1.0 if valid else 0.0
@@ -124,14 +131,13 @@ def _options(bvx, bvy, nx, ny, rate, lat, ret_lat, cand_rate, cand_lat, speed, o
 
 
 @njit(cache=True, _nrt=False)
-def _clear(closest_v, obj, n_obj, now, margin, prm, n_tracks):
-    """No valid object comes closer than its safety distance plus margin (or, already inside
-    it, than it is now less 1 cm) over the horizon."""
-    for o in range(n_obj):
-        if obj[o, 4] != 0.0:
-            safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
-            if not closest_v[o] >= _npmin(safe + margin, now[o] - 0.01):
-                return False
+def _clear(closest_v, obj, live, now, margin, prm, n_tracks):
+    """No valid object (their indices live) comes closer than its safety distance plus margin
+    (or, already inside it, than it is now less 1 cm) over the horizon."""
+    for o in live:
+        safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
+        if not closest_v[o] >= _npmin(safe + margin, now[o] - 0.01):
+            return False
     return True
 
 
@@ -162,15 +168,15 @@ def _echo_near(w, ranges, prm):
 
 
 @njit(cache=True, _nrt=False)
-def _now(w, pose, obj, n_obj, now):
-    """Distance now (n_obj,) from world w's robot to each valid object (only those are read)."""
-    for o in range(n_obj):
-        if obj[o, 4] != 0.0:
-            now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
+def _now(w, pose, obj, live, now):
+    """Distance now from world w's robot to each valid object (their indices live; only those
+    are read)."""
+    for o in live:
+        now[o] = math.hypot(pose[w, 0] - obj[o, 0], pose[w, 1] - obj[o, 1])
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
+def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks, closest,
                cand_lat, prm, flg, feasible, score, now, check_echoes):  # fmt: skip
     """Whether option v keeps clear: for a candidate v < C also its feasibility and score into
     feasible[v], score[v]; v == C is the way back. The current choice and the way back are
@@ -178,7 +184,7 @@ def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks
     c = len(cand_lat)
     echo_ok = not check_echoes or _echo_free(w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm)
     margin = 0.0 if v == c or v == s_i[1] else prm[P_SWITCH]
-    keep = echo_ok and _clear(closest[v], obj, n_obj, now, margin, prm, n_tracks)
+    keep = echo_ok and _clear(closest[v], obj, live, now, margin, prm, n_tracks)
     if v == c:
         return keep
     offset = s_f[2]
@@ -186,10 +192,9 @@ def _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks
     feasible[v] = keep and corridor
     if flg[F_BEST] != 0:
         gap = np.inf
-        for o in range(n_obj):
-            if obj[o, 4] != 0.0:
-                safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
-                gap = _npmin(gap, closest[v, o] - safe)
+        for o in live:
+            safe = prm[P_SAFE] + obj[o, 5] if o < n_tracks else prm[P_ECHO_SAFE]
+            gap = _npmin(gap, closest[v, o] - safe)
         score[v] = gap if corridor else -np.inf
     return keep
 
@@ -271,35 +276,60 @@ def _order_for(w, threat, pose, obj, dirn, age, points, nx, ny, prm, flg, n_trac
 
 @njit(cache=True, _nrt=False, inline="always")
 def _candidate(v, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, prm, flg,
-               work, n_obj, n_tracks, echoes):  # fmt: skip
-    """Candidate v's closest approaches (unless done already), feasibility and score."""
+               work, live, n_tracks, echoes, defer):  # fmt: skip
+    """Candidate v's closest approaches (unless done already), feasibility and score. With
+    ``defer``, a candidate not done yet that an echo blocks or that leaves the corridor is
+    infeasible without its closest approaches (:func:`_option_ok` reads none for it); its
+    score, -inf outside the corridor, is otherwise left to a later call without ``defer``
+    (the same numbers whenever it is evaluated). Returns whether that call is due."""
     obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, _ = work[:12]
-    memo, sq, need, done = work[12:]
+    memo, sq, need, done = work[12:16]
+    check = echoes
     if not done[v]:
+        if defer:
+            offset = s_f[2]
+            corridor = not (cand_lat[v] * _sign(offset) > 0.0 and abs(offset) >= prm[P_MAX_OFFSET])
+            if not corridor or (
+                echoes and not _echo_free(w, opt[v, 0], opt[v, 1], pose, ranges, pointing, prm)
+            ):
+                feasible[v] = False
+                if not corridor:
+                    score[v] = -np.inf
+                return corridor
+            check = False  # (no echo blocks it: the check is not made again)
         need[v] = True
-        rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
-                   flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
-        _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout,
-                 closest, when, robot, paths, rates, memo, sq, need, done)  # fmt: skip
-    _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks, closest,
-               cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
+        _predict(w, s_f, ref, ts, pose, opt, obj, live, cand_rate, cand_lat, prm[P_SPEED],
+                 prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON], flg[F_TANGENT] != 0,
+                 flg[F_PATH] != 0, closest, when, robot, paths, rates, memo, sq, need,
+                 done)  # fmt: skip
+    _option_ok(w, v, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks, closest,
+               cand_lat, prm, flg, feasible, score, now, check)  # fmt: skip
+    return False
 
 
 @njit(cache=True, _nrt=False)
 def _choose(order, orders, w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate, cand_lat,
-            prm, flg, work, n_obj, n_tracks, echoes):  # fmt: skip
+            prm, flg, work, live, n_tracks, echoes):  # fmt: skip
     """First feasible candidate of the priority order; if none, stop, or with the "best"
     fallback the candidate of largest score (first in the order on a tie). Candidates are
-    evaluated as the order reaches them: those after the first feasible one are not read."""
+    evaluated as the order reaches them: those after the first feasible one are not read. A
+    candidate an echo blocks has its closest approaches (its score) taken only if the
+    fallback reads them."""
     feasible, score = work[8], work[9]
     ranked = orders[order]
+    pending, defer = 0, flg[F_DEFER] != 0  # bit j of pending: ranked[j]'s score is still due
     for j in range(len(ranked)):
-        _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
-                   cand_lat, prm, flg, work, n_obj, n_tracks, echoes)  # fmt: skip
+        if _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
+                      cand_lat, prm, flg, work, live, n_tracks, echoes, defer and j < 63):  # fmt: skip
+            pending |= 1 << j
         if feasible[ranked[j]]:
             return ranked[j]
     if flg[F_BEST] == 0:
         return flg[F_STOP]
+    for j in range(len(ranked)):
+        if pending & (1 << j):
+            _candidate(ranked[j], w, s_f, s_i, ref, ts, pose, ranges, pointing, cand_rate,
+                       cand_lat, prm, flg, work, live, n_tracks, echoes, False)  # fmt: skip
     k, best = 0, score[ranked[0]]
     for j in range(len(ranked)):
         value = score[ranked[j]]
@@ -371,45 +401,49 @@ def _advance(w, s_f, mode, choice, hold, base, ux, uy, nx, ny, ret_lat, cand_rat
 
 
 @njit(cache=True, _nrt=False)
-def _any_valid(obj, n_obj):
-    """Whether any of the first n_obj objects is valid (a loop: numba compiles no generator)."""
-    for o in range(n_obj):  # noqa: SIM110
+def _live(obj, n_obj, index):
+    """The indices of the valid objects among the first n_obj into index (n_obj,), and their
+    count: the loops over objects visit only those (no one reads an invalid object's
+    numbers)."""
+    n = 0
+    for o in range(n_obj):
         if obj[o, 4] != 0.0:
-            return True
-    return False
+            index[n] = o
+            n += 1
+    return n
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def _evaluate(w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
-              prm, flg, work, n_obj, n_tracks, mx, my):  # fmt: skip
+              prm, flg, work, live, n_tracks, mx, my):  # fmt: skip
     """What the trigger and a kept choice read, for world w: going straight on, the way back,
     the current course (and the current choice) evaluated; returns (way back free, triggered,
     threatening track, an echo near). The other candidates are evaluated only if the world
     chooses again, by :func:`_choose` as it reaches them (an option's numbers are the same
     whenever and in whatever order it is evaluated)."""
     obj, _, opt, closest, when, robot, paths, rates, feasible, score, now, scratch = work[:12]
-    memo, sq, need, done = work[12:]
+    memo, sq, need, done = work[12:16]
     c, choice = len(cand_rate), s_i[1]
-    rollout = (prm[P_SPEED], prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON],
-               flg[F_TANGENT] != 0, flg[F_PATH] != 0)  # fmt: skip
     need[:], done[:] = False, False
     need[flg[F_STRAIGHT]], need[c], need[c + 1] = True, True, True
     need[choice] = need[choice] or engaged
-    _predict(w, s_f, ref, ts, pose, opt, obj, n_obj, cand_rate, cand_lat, *rollout, closest, when,
-             robot, paths, rates, memo, sq, need, done)  # fmt: skip
-    _now(w, pose, obj, n_obj, now)
+    _predict(w, s_f, ref, ts, pose, opt, obj, live, cand_rate, cand_lat, prm[P_SPEED],
+             prm[P_RETURN_SPEED], prm[P_DURATION], prm[P_HORIZON], flg[F_TANGENT] != 0,
+             flg[F_PATH] != 0, closest, when, robot, paths, rates, memo, sq, need,
+             done)  # fmt: skip
+    _now(w, pose, obj, live, now)
     echoes = flg[F_SONAR] != 0 and _echo_near(w, ranges, prm)
-    ret_ok = _option_ok(w, c, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+    ret_ok = _option_ok(w, c, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks,
                         closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
     if engaged:
-        _option_ok(w, choice, s_f, s_i, pose, ranges, pointing, opt, obj, n_obj, n_tracks,
+        _option_ok(w, choice, s_f, s_i, pose, ranges, pointing, opt, obj, live, n_tracks,
                    closest, cand_lat, prm, flg, feasible, score, now, echoes)  # fmt: skip
     triggered, threat = _triggered(w, pose, mx, my, obj, n_tracks, closest, when, age,
                                    prm, flg, scratch)  # fmt: skip
     return ret_ok, triggered, threat, echoes
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, position, velocity,
                 cov, age, extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
                 work, ref_vel, new_f, out_ref, out_u):  # fmt: skip
@@ -433,14 +467,16 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     ret_lat = -_sign(s_f[2]) * _npmin(top, abs(s_f[2]) * top / 0.1)
     _options(bvx, bvy, nx, ny, s_f[1], s_f[3], ret_lat, cand_rate, cand_lat, prm[P_SPEED], opt)
     engaged = s_i[0] == AVOIDING or s_i[0] == STOPPED
-    if s_i[0] == TRACKING and not _any_valid(obj, n_obj):
+    index = work[16]
+    live = index[: _live(obj, n_obj, index)]
+    if s_i[0] == TRACKING and len(live) == 0:
         # nothing to avoid and nothing engaged: no trigger, and neither the options'
         # feasibility nor the way back is read by the transition (the same result, sooner)
         ret_ok, triggered, threat, echoes = False, False, 0, False
     else:
         ret_ok, triggered, threat, echoes = _evaluate(
             w, s_f, s_i, engaged, ref, ts, pose, ranges, pointing, cand_rate, cand_lat, age,
-            prm, flg, work, n_obj, n_tracks, mx, my,
+            prm, flg, work, live, n_tracks, mx, my,
         )  # fmt: skip
     due = engaged and (s_f[4] >= prm[P_MIN_HOLD] or not feasible[s_i[1]] or s_i[1] == flg[F_STOP])
     fresh = triggered and (not engaged or due)
@@ -454,7 +490,7 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
     if (triggered and not engaged) or due:  # the world chooses again, in the order it takes
         chosen = _choose(
             order if fresh else s_i[2], orders, w, s_f, s_i, ref, ts, pose, ranges, pointing,
-            cand_rate, cand_lat, prm, flg, work, n_obj, n_tracks, echoes,
+            cand_rate, cand_lat, prm, flg, work, live, n_tracks, echoes,
         )  # fmt: skip
     result = _transition(s_f, s_i, triggered, order, feasible, ret_ok, chosen, prm, flg)
     mode, choice, _, _, hold = result
@@ -465,51 +501,31 @@ def _plan_world(w, s_f, s_i, ref, points, ts, pose, track_id, n_readings, positi
 
 
 @njit(cache=True)
-def _work(n_tracks, n_sensors, n_options, n_samples):
-    """Per-world scratch arrays, allocated once per call and reused by every world."""
-    n_obj = n_tracks + n_sensors
-    return (
-        np.zeros((n_obj, 6)),
-        np.zeros(n_tracks),
-        np.zeros((n_options, 2)),
-        np.zeros((n_options, n_obj)),
-        np.zeros((n_options, n_obj)),
-        np.zeros((n_options, n_samples, 2)),
-        np.zeros((n_options, n_samples, 4)),
-        np.zeros(n_options),
-        np.zeros(n_options - 2, dtype=np.bool_),
-        np.zeros(n_options - 2),
-        np.zeros(n_obj),
-        (np.zeros(n_tracks), np.zeros(n_tracks)),
-        np.zeros((4, 5)),
-        np.zeros((n_samples, 4)),
-        np.zeros(n_options, dtype=np.bool_),
-        np.zeros(n_options, dtype=np.bool_),
-    )
-
-
-@njit(cache=True)
-def _outputs(n):
-    """The batch's result arrays: floats (N, 4), mode, choice, order, held time, hold flag
-    (N,) each, reference (N, 9) and path direction (N, 2)."""
-    return (
-        np.empty((n, 4)), np.empty(n, dtype=np.int8), np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64), np.empty(n), np.empty(n, dtype=np.bool_),
-        np.empty((n, 9)), np.empty((n, 2)),
-    )  # fmt: skip
-
-
-@njit(cache=True)
 def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held,
                ref, points, ts, pose, track_id, n_readings, position, velocity, cov, age,
                extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg,
                outs):  # fmt: skip
     """Worlds lo..hi-1 into their rows of outs, with one scratch of their own (a world's
     numbers do not depend on which worlds shared it before)."""
-    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
     c = len(cand_rate)
     work = _work(track_id.shape[1], len(mount) if flg[F_SONAR] != 0 else 0, c + 2, len(ts))
     s_f, s_i = np.empty(5), np.empty(3, dtype=np.int64)
+    _plan_rows(
+        lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held, ref, points,
+        ts, pose, track_id, n_readings, position, velocity, cov, age, extra, ranges, mount,
+        pointing, cand_rate, cand_lat, orders, prm, flg, outs, work, s_f, s_i,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _plan_rows(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, order, held,
+               ref, points, ts, pose, track_id, n_readings, position, velocity, cov, age,
+               extra, ranges, mount, pointing, cand_rate, cand_lat, orders, prm, flg, outs,
+               work, s_f, s_i):  # fmt: skip
+    """The loop of :func:`_plan_span` over its worlds, with the scratch it allocated (without
+    reference counting, and with :func:`_plan_world` inlined: no arguments passed per
+    world)."""
+    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
     for w in range(lo, hi):
         s_f[0], s_f[1], s_f[2], s_f[3], s_f[4] = (
             progress[w], rate[w], offset[w], lateral[w], held[w],
@@ -521,15 +537,6 @@ def _plan_span(lo, hi, progress, rate, offset, lateral, ref_vel, mode, choice, o
             ref_vel, out_f, out_ref, out_u,
         )  # fmt: skip
         out_mode[w], out_choice[w], out_order[w], out_held[w], out_hold[w] = m, ch, o, h, hold
-
-
-@njit(cache=True)
-def _results(outs):
-    """The returned tuple of :func:`plan_batch` from the result arrays."""
-    out_f, out_mode, out_choice, out_order, out_held, out_hold, out_ref, out_u = outs
-    floats = (out_f[:, 0].copy(), out_f[:, 1].copy(), out_f[:, 2].copy(), out_f[:, 3].copy())
-    pose, vel, acc = out_ref[:, 0:3].copy(), out_ref[:, 3:6].copy(), out_ref[:, 6:9].copy()
-    return floats, out_mode, out_choice, out_order, out_held, out_hold, pose, vel, acc, out_u
 
 
 @njit(cache=True)
