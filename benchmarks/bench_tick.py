@@ -6,13 +6,15 @@ For each N: Example 1 (N = 1) or N seeded crossings (the batch of ``bench_vs_irs
 six sonars + the Kalman tracker + ``priority_predictive``, the compiled kernels loaded before
 timing (``warm_all``) and a short run made first. One run of ``--seconds`` of simulated time
 is then timed with each stage's entry point wrapped by a timer: obstacle motion, the sonar
-read, the tracker's update and its table, the planner, the controller, the dynamics, the
-fused actuation (controller, wheel monitor and RK4 in one kernel call, which takes the place
-of the controller and the dynamics where the run fuses them, :mod:`mecanav.control.actuation`)
-and the recording; ``simulator loop`` is the rest of the run: the loop's own Python (snapshots,
-inputs, broadcasting the path reference, the arrival check) and the final stacking of the
-record. The timers add about a microsecond per stage and tick. ``--threads 2`` lets the
-planner's kernel and the Kalman tracker's update and size fit spread a batch of at least
+read, the sensor health monitor, the tracker's update and its table, the planner, the
+controller, the dynamics, the fused actuation (controller, wheel monitor and RK4 in one kernel
+call, which takes the place of the controller and the dynamics where the run fuses them,
+:mod:`mecanav.control.actuation`) and the recording (each tick's channels copied into the
+record); ``simulator loop`` is the rest of the run: the loop's own Python (snapshots, inputs,
+broadcasting the path reference, the arrival check) and the record's derived channels after
+the run. The timers add about a microsecond per stage and tick. ``--threads 2`` lets the
+planner's kernel, the Kalman tracker's update and size fit, the fused actuation, the sonar and
+the health monitor spread a batch of at least
 ``mecanav.threads.MIN_WORLDS`` worlds over two threads (:mod:`mecanav.threads`; the default, 1,
 is the serial loop).
 
@@ -76,9 +78,11 @@ def profile(n: int, seconds: float) -> tuple[int, float, float, collections.Coun
         (batch.tracker, "update", "tracker update"),
         (batch.tracker, "tracks", "tracker table"),
         (batch.planner, "plan", "planner"),
+        (batch.health, "step", "health monitor"),
     ):
-        setattr(obj, name, _timer(acc, label, getattr(obj, name)))
-    saved = (sim.obstacle_states, sim.dynamics.advance, sim.Recorder.add, sim.with_kernels)
+        if obj is not None:
+            setattr(obj, name, _timer(acc, label, getattr(obj, name)))
+    saved = (sim.obstacle_states, sim.dynamics.advance, sim.Recorder.add_all, sim.with_kernels)
 
     def with_kernels(controller: Any, compiled: bool) -> Any:
         out = saved[3](controller, compiled)
@@ -87,19 +91,20 @@ def profile(n: int, seconds: float) -> tuple[int, float, float, collections.Coun
 
     sim.obstacle_states = _timer(acc, "obstacles", saved[0])
     sim.dynamics.advance = _timer(acc, "dynamics", saved[1])
-    sim.Recorder.add = _timer(acc, "recording", saved[2])
+    sim.Recorder.add_all = _timer(acc, "recording", saved[2])  # type: ignore[method-assign]
     sim.with_kernels = with_kernels
     from mecanav.control.actuation import Actuation
 
-    fused = Actuation.step
-    Actuation.step = _timer(acc, "actuation", fused)  # type: ignore[method-assign]
+    fused = Actuation.step, Actuation.tick
+    Actuation.step = _timer(acc, "actuation", fused[0])  # type: ignore[method-assign]
+    Actuation.tick = _timer(acc, "actuation", fused[1])  # type: ignore[method-assign]
     try:
         t0, c0 = time.perf_counter(), time.process_time()
         rec = sim.run(batch, cfg)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
-        sim.obstacle_states, sim.dynamics.advance, sim.Recorder.add, sim.with_kernels = saved
-        Actuation.step = fused  # type: ignore[method-assign]
+        sim.obstacle_states, sim.dynamics.advance, sim.Recorder.add_all, sim.with_kernels = saved
+        Actuation.step, Actuation.tick = fused  # type: ignore[method-assign]
     return rec.meta["sim_steps"] // cfg.substeps, wall, cpu, acc
 
 

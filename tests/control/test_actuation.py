@@ -182,3 +182,68 @@ def test_only_compiled_stages_are_fused(params: RobotParams) -> None:
     assert fuse(law, numpy_monitor, params, DT, 2) is None
     assert fuse(object(), None, params, DT, 2) is None
     assert fuse(law, None, params, DT, 2) is not None
+
+
+def _kernel_inputs(n: int, seed: int) -> tuple:
+    """Arguments of ``act_kernel`` for n seeded worlds, the monitor observing (its block of
+    the previous tick near the states now, full effectiveness, some evidence counted)."""
+    from mecanav.control import actuation_compiled as kc
+    from mecanav.control.compiled import controller_constants
+    from mecanav.model import compiled as dyn
+
+    params = RobotParams()
+    period, decay, b2, mass, opts = WheelMonitor(ReallocationOptions(), params, PERIOD).fused()
+    c = kc.constant_block(
+        controller_constants(BacksteppingGains(), params), period, decay, b2, mass, opts,
+        dyn.constants(params), DT,
+    )  # fmt: skip
+    rng = np.random.default_rng(seed)
+    state = rng.uniform(-0.3, 0.3, (n, 6))
+    pose, vel, acc = (rng.uniform(-0.3, 0.3, (n, 3)) for _ in range(3))
+    old = np.zeros((n, kc.W))
+    old[:, kc.STATE : kc.TAU] = state + rng.normal(0.0, 0.01, (n, 6))
+    old[:, kc.TAU : kc.ETA] = rng.uniform(-0.5, 0.5, (n, 4))
+    old[:, kc.ETA : kc.GG] = 1.0
+    old[:, kc.GG : kc.DET] = rng.uniform(0.0, 1.0, (n, kc.DET - kc.GG))
+    old[:, kc.DET : kc.W] = np.nan
+    samples = rng.integers(0, 40, n).astype(np.int64)
+    return state, pose, vel, acc, old, samples, True, True, 0.5, c, SUBSTEPS
+
+
+def _kernel_run(args: tuple, n_spans: int | None) -> tuple:
+    """(status, block, samples, next states) of act_kernel (None) or act_kernel_threads."""
+    from mecanav.control import actuation_compiled as kc
+
+    n = args[0].shape[0]
+    outs = (np.full((n, kc.W), -1.0), np.full(n, -1, np.int64), np.full((n, 6), -1.0))
+    kernel = kc.act_kernel if n_spans is None else kc.act_kernel_threads
+    status = kernel(*args, *outs) if n_spans is None else kernel(*args, *outs, n_spans)
+    return (status, *outs)
+
+
+@pytest.mark.parametrize("case", ["ok", "reallocate", "not finite"])
+def test_the_threaded_kernel_is_the_serial_one_bit_for_bit(case: str) -> None:
+    args = _kernel_inputs(67, 11)
+    if case == "reallocate":  # one world's wheel believed degraded: no world is integrated
+        args[4][40, 11] = 0.5
+    elif case == "not finite":
+        args[0][50, 3] = np.inf
+    serial = _kernel_run(args, None)
+    assert serial[0] == {"ok": 0, "reallocate": 1, "not finite": 2}[case]
+    for n_spans in (1, 2, 3, 5):
+        threaded = _kernel_run(args, n_spans)
+        assert threaded[0] == serial[0]
+        for a, b in zip(serial[1:], threaded[1:], strict=True):
+            assert _same(a, b)
+
+
+def test_the_threaded_kernel_world_is_independent_of_the_batch() -> None:
+    args = _kernel_inputs(67, 12)
+    whole = _kernel_run(args, 2)
+    for lo, hi in ((0, 9), (30, 67), (20, 21)):
+        part = tuple(a[lo:hi].copy() if isinstance(a, np.ndarray) and a.ndim else a
+                     for a in args[:6]) + args[6:]  # fmt: skip
+        alone = _kernel_run(part, 2)
+        assert alone[0] == whole[0]
+        for a, b in zip(whole[1:], alone[1:], strict=True):
+            assert _same(a[lo:hi], b)

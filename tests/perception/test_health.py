@@ -316,3 +316,50 @@ def test_health_section_is_validated() -> None:
         scenario_from_dict({**STRAIGHT, "health": {"silent_count": 0}})
     with pytest.raises(ConfigError, match="did you mean 'stuck_count'"):
         scenario_from_dict({**STRAIGHT, "health": {"stuck_cnt": 3}})
+
+
+def _fused_states(n: int, n_spans: int, rows: slice, monkeypatch: pytest.MonkeyPatch) -> list:
+    """The fused step's states of worlds ``rows`` of n random worlds, ticks of random tracks,
+    the worlds cut into ``n_spans`` spans (1: the serial kernel)."""
+    import mecanav.perception.health as health
+
+    monkeypatch.setattr(health, "spans", lambda n_worlds: n_spans)
+    rng, m = np.random.default_rng(21), monitor(compiled=True)
+    state, out = None, []
+    for r, pose, _, _ in random_ticks(22, n, 30):
+        tracks = _random_tracks(rng, n, 3)
+        part = Readings(r.ranges_m[rows], r.fired[rows], r.layout, r.invalid[rows])
+        sub = Tracks(*(
+            None if (v := getattr(tracks, f.name)) is None else v[rows]
+            for f in dataclasses.fields(Tracks)
+        ))  # fmt: skip
+        state = m.init(part.ranges_m.shape[0]) if state is None else state
+        state = m.step(state, part, pose[rows], sub, 1.0, reuse=True)
+        out.append({f.name: np.copy(getattr(state, f.name)) for f in dataclasses.fields(state)})
+    return out
+
+
+def test_the_threaded_fused_step_is_the_serial_one_bit_for_bit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    n, every = 83, slice(None)
+    serial = _fused_states(n, 1, every, monkeypatch)
+    assert any(s["reason"].any() for s in serial)
+    for n_spans in (2, 3, 5):
+        threaded = _fused_states(n, n_spans, every, monkeypatch)
+        for a, b in zip(serial, threaded, strict=True):
+            for name in a:
+                assert a[name].tobytes() == b[name].tobytes(), name
+
+
+def test_the_threaded_fused_step_world_is_independent_of_the_batch(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    whole = _fused_states(83, 2, slice(None), monkeypatch)
+    rows = slice(13, 83)
+    part = _fused_states(83, 2, rows, monkeypatch)
+    for a, b in zip(whole, part, strict=True):
+        for name in a:
+            axis = 1 if name == "counts" else 0
+            got = a[name][:, rows] if axis else a[name][rows]
+            assert np.ascontiguousarray(got).tobytes() == b[name].tobytes(), name

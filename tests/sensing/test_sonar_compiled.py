@@ -101,3 +101,41 @@ def test_remembered_schedule_is_due_sensors(firing: str) -> None:
         check(t_prev, t_prev + dt)
     for k in range(200):  # the simulator's clock: t = k dt, the first reading at t = 0
         check(-1.0 if k == 0 else (k - 1) * 0.02, k * 0.02)
+
+
+def _kernel_args(n: int, seed: int, cfg: SonarConfig) -> tuple:
+    """The arguments of ``sonar_rows`` for n seeded worlds, every sensor due."""
+    from mecanav.sensing import compiled as sc
+
+    pose, centres, radii, active, seeds = _scene(n, np.random.default_rng(seed))
+    return (
+        pose, centres, radii, active, seeds, np.uint64(9), np.ones(6, dtype=bool),
+        *sc.layout_angles(cfg), sc.sonar_constants(cfg),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_threaded_kernel_is_the_serial_one_bit_for_bit(name: str) -> None:
+    from mecanav.sensing import compiled as sc
+
+    args = _kernel_args(131, 4, CONFIGS[name])
+    serial = np.full((131, 6), -1.0)
+    sc.sonar_rows(*args, serial)
+    assert np.isfinite(serial).any()
+    for n_spans in (1, 2, 3, 7):
+        threaded = np.full((131, 6), -1.0)
+        sc.sonar_rows_threads(*args, threaded, n_spans)
+        assert threaded.tobytes() == serial.tobytes()
+
+
+def test_threaded_kernel_world_is_independent_of_the_batch() -> None:
+    from mecanav.sensing import compiled as sc
+
+    args = _kernel_args(100, 5, CONFIGS["dropout"])
+    whole = np.empty((100, 6))
+    sc.sonar_rows_threads(*args, whole, 2)
+    for lo, hi in ((0, 10), (37, 100), (63, 64)):
+        part = tuple(np.ascontiguousarray(a[lo:hi]) for a in args[:5]) + args[5:]
+        alone = np.empty((hi - lo, 6))
+        sc.sonar_rows_threads(*part, alone, 2)
+        assert alone.tobytes() == whole[lo:hi].tobytes()

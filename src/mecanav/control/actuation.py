@@ -23,6 +23,7 @@ import numpy as np
 
 from mecanav.control.reallocation import MonitorState, WheelMonitor, reallocate
 from mecanav.model.params import RobotParams
+from mecanav.threads import spans
 from mecanav.two_sets import TwoSets
 from mecanav.types import Reference
 
@@ -172,10 +173,12 @@ class Actuation:
         old, old_samples, previous, monitored = self._held
         kc = self.kc
         block, samples, tau, eta, nxt = self._outputs(n, state, old, reuse)
-        status = kc.act_kernel(
+        args = (
             state, pose, vel, acc, old, old_samples, previous, monitored, t_s, self.cblock,
             self.substeps, block, samples, nxt,
         )  # fmt: skip
+        n_spans = spans(n)  # (the worlds spread over threads: the serial loop's bits)
+        status = kc.act_kernel(*args) if n_spans == 1 else kc.act_kernel_threads(*args, n_spans)
         self._next = nxt
         if status == kc.REALLOCATE:  # as WheelMonitor.step does, on the degraded worlds
             degraded = np.flatnonzero((eta < 1.0).any(axis=1))

@@ -13,6 +13,8 @@ The loops over worlds (:func:`_act_rows`) and the row functions they call are co
 without numba's reference counting: with it, each world's row views and calls counted about
 twenty arrays up and down (atomic operations), about a fifth of the kernel's time
 at N = 1024.
+:func:`act_kernel_threads` is the same kernel with the worlds cut into contiguous spans run on
+numba's threads (:mod:`mecanav.threads`), bit for bit the serial kernel's results.
 It is imported on first use, so importing the package does not load numba.
 """
 
@@ -22,11 +24,12 @@ import math
 import time
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from mecanav.control.compiled import _torque_row
 from mecanav.control.reallocation_compiled import observe_world
 from mecanav.model.compiled import _rk4_row
+from mecanav.threads import MIN_WORLDS, spans
 
 # Columns of the block (N, W): the state the torques were computed from (the monitor's
 # previous state at the next tick), the torques, then the monitor's arrays.
@@ -106,9 +109,26 @@ def _act_rows(
     scratch arrays), without reference counting: they allocate nothing (arrays are copied
     element by element, a slice assignment may allocate), and the row views and the calls
     of every world then count no array up and down."""
-    period, decay, b2, mass, dt = c[C_PERIOD], c[C_DECAY], c[C_B2], c[C_MASS], c[C_DT]
     n = state.shape[0]
-    for i in range(n):
+    low = _act_span(
+        0, n, state, pose, vel, acc, old, old_samples, observe, monitor, t_s, c, block,
+        samples, nxt, g, opts, k, body, delivered, command, fit, change, eff,
+    )  # fmt: skip
+    if low:
+        return REALLOCATE
+    return OK if _rk4_span(0, n, c, substeps, block, nxt, k) else NOT_FINITE
+
+
+@njit(cache=True, _nrt=False)
+def _act_span(
+    lo, hi, state, pose, vel, acc, old, old_samples, observe, monitor, t_s, c, block, samples,
+    nxt, g, opts, k, body, delivered, command, fit, change, eff,
+):  # fmt: skip
+    """Worlds lo..hi-1 of :func:`_act_rows` up to the integration: their monitor blocks,
+    evidence counts and torques, and ``nxt`` = their states now; returns whether a wheel of
+    one of them is believed degraded. Each world reads and writes only its own rows."""
+    period, decay, b2, mass = c[C_PERIOD], c[C_DECAY], c[C_B2], c[C_MASS]
+    for i in range(lo, hi):
         samples[i] = old_samples[i]
     low = False
     prev_state, prev_tau = old[:, STATE:TAU], old[:, TAU:ETA]
@@ -116,7 +136,7 @@ def _act_rows(
         block[:, ETA:GG], block[:, GG:GD], block[:, GD:DD], block[:, DD], block[:, QQ]
     )  # fmt: skip
     detected = block[:, DET:W]
-    for i in range(n):
+    for i in range(lo, hi):
         row = block[i]
         for j in range(W):
             row[j] = old[i, j]
@@ -132,20 +152,67 @@ def _act_rows(
         if monitor:
             for j in range(4):
                 low = low or row[ETA + j] < 1.0
-    for i in range(n):
+    for i in range(lo, hi):
         for j in range(6):
             nxt[i, j] = state[i, j]
-    if low:
-        return REALLOCATE
+    return low
+
+
+@njit(cache=True, _nrt=False)
+def _rk4_span(lo, hi, c, substeps, block, nxt, k):  # fmt: skip
+    """RK4 of worlds lo..hi-1 from ``nxt`` (their states now) under their torques of
+    ``block``, in place; returns whether their new states are all finite."""
+    dt = c[C_DT]
     finite = True
-    for i in range(n):
+    for i in range(lo, hi):
         srow = nxt[i]
         torque = block[i, TAU:ETA]
         for _ in range(substeps):
             _rk4_row(srow, torque, dt, k)
         for j in range(6):
             finite = finite and math.isfinite(srow[j])
-    return OK if finite else NOT_FINITE
+    return finite
+
+
+@njit(cache=True, parallel=True)
+def act_kernel_threads(
+    state: np.ndarray, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray, old: np.ndarray,
+    old_samples: np.ndarray, observe: bool, monitor: bool, t_s: float, c: np.ndarray,
+    substeps: int, block: np.ndarray, samples: np.ndarray, nxt: np.ndarray, n_spans: int,
+) -> int:  # fmt: skip
+    """:func:`act_kernel` with the worlds cut into ``n_spans`` contiguous spans run on numba's
+    threads (one region: each span its monitor blocks, torques and RK4, with its own scratch).
+
+    Every world runs the same code on the same inputs as in the serial loop and writes only
+    its own rows, so the results are the serial ones bit for bit, whatever the spans. Where a
+    wheel of some world is believed degraded (:data:`REALLOCATE`) no state is integrated in
+    the serial kernel; the spans integrate before they know, so ``nxt`` is then set back to
+    the states now, as the serial kernel leaves it.
+    """
+    g, opts, k = _constants(c)
+    n = state.shape[0]
+    lows = np.zeros(n_spans, dtype=np.bool_)
+    finite = np.ones(n_spans, dtype=np.bool_)
+    for b in prange(n_spans):
+        lo, hi = b * n // n_spans, (b + 1) * n // n_spans
+        low = _act_span(
+            lo, hi, state, pose, vel, acc, old, old_samples, observe, monitor, t_s, c, block,
+            samples, nxt, g, opts, k, np.empty(3), np.empty(4), np.empty(3), np.empty(4),
+            np.empty(4), np.empty(4),
+        )  # fmt: skip
+        lows[b] = low
+        if not low:
+            finite[b] = _rk4_span(lo, hi, c, substeps, block, nxt, k)
+    for b in range(n_spans):
+        if lows[b]:
+            for i in range(n):
+                for j in range(6):
+                    nxt[i, j] = state[i, j]
+            return REALLOCATE
+    for b in range(n_spans):
+        if not finite[b]:
+            return NOT_FINITE
+    return OK
 
 
 def warm() -> float:
@@ -166,8 +233,11 @@ def warm() -> float:
         controller_constants(BacksteppingGains(), params), period, decay, b2, mass, opts,
         dyn.constants(params), 0.02,
     )  # fmt: skip
-    act_kernel(
+    args = (
         np.zeros((1, 6)), z, z.copy(), z.copy(), old, np.zeros(1, dtype=np.int64), True, True,
         0.0, c, 1, np.empty((1, W)), np.empty(1, dtype=np.int64), np.empty((1, 6)),
     )  # fmt: skip
+    act_kernel(*args)
+    if spans(MIN_WORLDS) > 1:  # the threaded kernel too, when large batches will use it
+        act_kernel_threads(*args, 2)
     return time.perf_counter() - t0

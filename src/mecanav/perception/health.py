@@ -29,6 +29,7 @@ from mecanav.bounds import bounded
 from mecanav.perception.tracks import Tracks
 from mecanav.sensing.base import Readings
 from mecanav.sensing.layout import SonarLayout, sensor_poses
+from mecanav.threads import spans
 from mecanav.two_sets import TwoSets
 
 REASONS = ("ok", "invalid", "stuck", "disagrees")
@@ -212,7 +213,7 @@ class SensorHealthMonitor:
                 float(o.range_fraction * self.range_max_m), float(o.stuck_motion_m),
                 self.mount, self.pointing, self.limits, int(o.track_min_readings),
             )  # fmt: skip
-        kernels.step_kernel(
+        args = (
             c(readings.ranges_m, dtype=float), c(fired),
             c(invalid) if has_invalid else self._no_invalid, has_invalid, c(tracks.valid),
             c(tracks.n_readings), c(tracks.last_seen_s, dtype=float),
@@ -220,6 +221,11 @@ class SensorHealthMonitor:
             state.same_range_m, state.same_from_m, state.reason, *self._step_constants,
             new.counts, new.same_range_m, new.same_from_m, new.reason,
         )  # fmt: skip
+        n_spans = spans(shape[0])  # (the worlds spread over threads: the serial loop's bits)
+        if n_spans == 1:
+            kernels.step_kernel(*args)
+        else:
+            kernels.step_kernel_threads(*args, n_spans)
         return new
 
     def _expected(self, tracks: Tracks | None, pose: np.ndarray, t_s: float) -> np.ndarray | None:

@@ -13,7 +13,9 @@ Every kernel takes one array type per argument (C-contiguous, writable; :func:`k
 so that it compiles once. The loop over worlds and the row functions are compiled without
 numba's reference counting (``_nrt=False``: they allocate nothing), so a world's row views
 and calls count no array up and down. The kernels are compiled on first call and cached on disk
-(``cache=True``); :func:`warm` compiles or loads them ahead of time.
+(``cache=True``); :func:`warm` compiles or loads them ahead of time. :func:`sonar_rows_threads`
+spreads the worlds over numba's threads in contiguous spans (:mod:`mecanav.threads`), with
+the serial loop's ranges bit for bit.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import time
 
 import numba
 import numpy as np
+
+from mecanav.threads import MIN_WORLDS, spans
 
 # Layout of the constants vector the kernel reads (see sonar_constants()).
 MOUNT_R, CH, SH, RANGE_MIN, RANGE_MAX, NOISE_STD, NOISE_FRAC, QUANT, DROPOUT = range(9)
@@ -203,15 +207,34 @@ def sonar_rows(
         k: Constants of :func:`sonar_constants`.
         out: (N, S) the ranges' array (every entry written).
     """
-    _sonar_span(pose, centres, radii, active, seeds, counter, fired, mount, point, k, out)
+    n = pose.shape[0]
+    _sonar_span(0, n, pose, centres, radii, active, seeds, counter, fired, mount, point, k, out)
+
+
+@numba.njit(cache=True, parallel=True)
+def sonar_rows_threads(
+    pose: np.ndarray, centres: np.ndarray, radii: np.ndarray, active: np.ndarray,
+    seeds: np.ndarray, counter: np.uint64, fired: np.ndarray, mount: np.ndarray,
+    point: np.ndarray, k: np.ndarray, out: np.ndarray, n_spans: int,
+) -> None:  # fmt: skip
+    """:func:`sonar_rows` with the worlds cut into ``n_spans`` contiguous spans run on numba's
+    threads: each world runs the same code on the same inputs as in the serial loop and writes
+    only its own row, so the ranges are the serial ones bit for bit, whatever the spans."""
+    n = pose.shape[0]
+    for b in numba.prange(n_spans):
+        _sonar_span(
+            b * n // n_spans, (b + 1) * n // n_spans, pose, centres, radii, active, seeds,
+            counter, fired, mount, point, k, out,
+        )  # fmt: skip
 
 
 @numba.njit(cache=True, _nrt=False)
-def _sonar_span(pose, centres, radii, active, seeds, counter, fired, mount, point, k, out):  # fmt: skip
-    """The loop of :func:`sonar_rows` (its arguments), compiled without reference counting
-    (it allocates nothing): each world's row views and calls then count no array up and
-    down."""
-    for i in range(pose.shape[0]):
+def _sonar_span(lo, hi, pose, centres, radii, active, seeds, counter, fired, mount, point, k,
+                out):  # fmt: skip
+    """Worlds lo..hi-1 of :func:`sonar_rows` (then its arguments), compiled without reference
+    counting (it allocates nothing): each world's row views and calls then count no array up
+    and down."""
+    for i in range(lo, hi):
         _exact_row(pose[i], centres[i], radii[i], active[i], fired, mount, point, k, out[i])
         _measure_row(out[i], seeds[i], counter, k)
 
@@ -255,19 +278,16 @@ def sonar_ranges(
     if seeds.shape != (n,):
         seeds = np.broadcast_to(seeds, (n,))
     out = np.empty((n, fired.shape[0]))
-    sonar_rows(
-        kernel_array(robot_pose),
-        kernel_array(centres),
-        radii,
-        active,
-        kernel_array(seeds, np.uint64),
-        np.uint64(counter),
-        kernel_array(fired, np.bool_),
-        angles[0],
-        angles[1],
-        constants,
-        out,
-    )
+    args = (
+        kernel_array(robot_pose), kernel_array(centres), radii, active,
+        kernel_array(seeds, np.uint64), np.uint64(counter), kernel_array(fired, np.bool_),
+        angles[0], angles[1], constants, out,
+    )  # fmt: skip
+    n_spans = spans(n)  # (the worlds spread over threads: the serial loop's bits)
+    if n_spans == 1:
+        sonar_rows(*args)
+    else:
+        sonar_rows_threads(*args, n_spans)
     return out
 
 
@@ -288,4 +308,11 @@ def warm() -> float:
         0,
         np.ones(cfg.layout.n_sensors, dtype=bool),
     )
+    if spans(MIN_WORLDS) > 1:  # the threaded kernel too, when large batches will use it
+        n, s = MIN_WORLDS, cfg.layout.n_sensors
+        sonar_rows_threads(
+            np.zeros((n, 3)), np.ones((n, 1, 2)), np.full((n, 1), 0.15), np.ones((n, 1), bool),
+            np.zeros(n, np.uint64), np.uint64(0), np.ones(s, bool), *layout_angles(cfg),
+            sonar_constants(cfg), np.empty((n, s)), 2,
+        )  # fmt: skip
     return time.perf_counter() - t0
