@@ -36,7 +36,7 @@ KERNEL_SOURCES = (
     "perception/kalman/compiled/update.py", "perception/kalman/motion.py",
     "planning/avoidance/priority_kernels.py", "planning/avoidance/priority_packed.py",
     "planning/avoidance/priority_rollouts.py", "planning/reference_kernel.py",
-    "sensing/compiled.py", "sensing/sonar.py", "types.py", "world/compiled.py",
+    "sensing/compiled.py", "sensing/sonar.py", "threads.py", "types.py", "world/compiled.py",
     "world/obstacles.py",
 )  # fmt: skip
 """The package's files that define a kernel, and those the kernels import (their constants

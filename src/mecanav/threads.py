@@ -1,8 +1,11 @@
 """How many threads a compiled kernel may spread one batch's worlds over.
 
-The priority planner's kernel and the Kalman tracker's size fit can cut a large batch into
-contiguous spans of worlds and run them on numba's threads (``plan_batch_threads``,
-``extent_update_threads``); the results are the serial loop's bit for bit.
+The priority planner's kernel, the Kalman tracker's update and size fit, the fused actuation
+(control law, wheel monitor, RK4), the sonar and the sensor health monitor can cut a large
+batch into contiguous spans of worlds and run them on numba's threads (``plan_batch_threads``,
+``kalman_update_threads``, ``extent_update_threads``, ``act_kernel_threads``,
+``sonar_rows_threads``, ``step_kernel_threads``); the results are the serial loop's bit for
+bit.
 The default is one thread: nothing runs in parallel unless asked, so that processes run side by
 side (``mecanav bench --workers W``, vectorised environments) never oversubscribe the cores.
 ``MECANAV_THREADS=2`` in the environment, or :func:`set_kernel_threads`, allows two. A worker
