@@ -3,7 +3,9 @@
 :func:`mecanav.perception.health.health_step` is the reference: the kernel repeats its rules
 for one world and sensor at a time, in the same order, so the two agree exactly (the travel
 is a ``hypot`` in both). The per-sensor functions and the loops over worlds allocate
-nothing and are compiled without reference counting (``_nrt=False``); :func:`step_kernel_threads`
+nothing and are compiled without reference counting (``_nrt=False``); the per-sensor
+functions are inlined into the loops (``inline="always"``: called, with their dozen array
+arguments, the fused step took about twice its time). :func:`step_kernel_threads`
 spreads the fused step's worlds over numba's threads in contiguous spans
 (:mod:`mecanav.threads`), with the serial loop's results bit for bit. The module is
 imported on the first step of a monitor, so importing the package does not load numba; the
@@ -22,7 +24,7 @@ from mecanav.threads import MIN_WORLDS, spans
 _OK, _INVALID, _STUCK, _DISAGREES = 0, 1, 2, 3
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _verdict(old: int, evidence: int, fired: bool, echo: bool, restart: bool, good: int,
              recover: int) -> tuple[int, int]:  # fmt: skip
     """(new reason, new good-run counter) of one sensor."""
@@ -72,7 +74,7 @@ def health_kernel(
                         same_range, same_from, reason, limits, stuck_motion_m)  # fmt: skip
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _health_one(i, j, ranges, fired, invalid, has_invalid, expected, pose, counts, same_range,
                 same_from, reason, limits, stuck_motion_m):  # fmt: skip
     """World i's sensor j of :func:`health_kernel` (its arguments; ``invalid`` read only with
@@ -116,36 +118,32 @@ def expected_kernel(
     n, s = valid.shape[0], len(mount)
     out = np.zeros((n, s), dtype=np.bool_)
     for i in range(n):
-        for j in range(s):
-            out[i, j] = _expected_one(
-                i, j, valid, n_readings, last_seen, position, pose, mount, pointing,
-                mount_radius, min_readings, max_age, t_s, half_cone, reach,
-            )  # fmt: skip
+        _expected_row(i, valid, n_readings, last_seen, position, pose, mount, pointing,
+                      mount_radius, min_readings, max_age, t_s, half_cone, reach, out[i])  # fmt: skip
     return out
 
 
-@njit(cache=True, _nrt=False)
-def _expected_one(i, j, valid, n_readings, last_seen, position, pose, mount, pointing,
-                  mount_radius, min_readings, max_age, t_s, half_cone, reach):  # fmt: skip
-    """World i's sensor j of :func:`expected_kernel` (its arguments): whether some established
-    and recent track slot lies in the sensor's cone core (each slot's test the same
-    arithmetic; the first slot that does ends the search, the flag being their "or")."""
+@njit(cache=True, _nrt=False, inline="always")
+def _expected_row(i, valid, n_readings, last_seen, position, pose, mount, pointing,
+                  mount_radius, min_readings, max_age, t_s, half_cone, reach, row):  # fmt: skip
+    """World i of :func:`expected_kernel` (its arguments) into ``row`` (S,), which holds
+    False: True where an established and recent track slot lies in the sensor's cone core."""
     for t in range(valid.shape[1]):
         if not (valid[i, t] and n_readings[i, t] >= min_readings):
             continue
         if not (t_s - last_seen[i, t]) <= max_age:
             continue
-        m = pose[i, 2] + mount[j]
-        x = pose[i, 0] + mount_radius * math.cos(m)
-        y = pose[i, 1] + mount_radius * math.sin(m)
-        a = pose[i, 2] + pointing[j]
-        heading = math.pi - (math.pi - a) % (2 * math.pi)
-        dx, dy = position[i, t, 0] - x, position[i, t, 1] - y
-        bearing = math.atan2(dy, dx) - heading
-        bearing = abs((bearing + math.pi) % (2 * math.pi) - math.pi)
-        if bearing <= half_cone and math.hypot(dx, dy) <= reach:
-            return True
-    return False
+        for j in range(len(mount)):
+            m = pose[i, 2] + mount[j]
+            x = pose[i, 0] + mount_radius * math.cos(m)
+            y = pose[i, 1] + mount_radius * math.sin(m)
+            a = pose[i, 2] + pointing[j]
+            heading = math.pi - (math.pi - a) % (2 * math.pi)
+            dx, dy = position[i, t, 0] - x, position[i, t, 1] - y
+            bearing = math.atan2(dy, dx) - heading
+            bearing = abs((bearing + math.pi) % (2 * math.pi) - math.pi)
+            if bearing <= half_cone and math.hypot(dx, dy) <= reach:
+                row[j] = True
 
 
 K_MOUNT_RADIUS, K_MAX_AGE, K_HALF_CONE, K_REACH, K_STUCK_MOTION = range(5)
@@ -167,7 +165,7 @@ def step_constants(
     return np.ascontiguousarray(floats), np.ascontiguousarray(ints)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True)
 def step_kernel(
     ranges: np.ndarray, fired: np.ndarray, invalid: np.ndarray, has_invalid: bool,
     valid: np.ndarray, n_readings: np.ndarray, last_seen: np.ndarray, position: np.ndarray,
@@ -182,12 +180,13 @@ def step_kernel(
     ``ki`` of :func:`step_constants`. The new (counts, same_range, same_from, reason) are
     written into the last four arrays, of the shapes of the state's four (none of them an
     input); the arrays passed in are left as they were. Nothing is returned (a returned array
-    is boxed for Python, about a microsecond apiece), nothing is allocated, and no array is
-    counted up and down (``_nrt=False``)."""
+    is boxed for Python, about a microsecond apiece). It allocates one scratch row and hands
+    everything to the loop over worlds, which allocates nothing and is compiled without
+    reference counting (``_nrt=False``)."""
     _step_span(
         0, ranges.shape[0], ranges, fired, invalid, has_invalid, valid, n_readings, last_seen,
         position, pose, t_s, counts, same_range, same_from, reason, kf, ki, new_counts,
-        new_range, new_from, new_reason,
+        new_range, new_from, new_reason, np.empty(ranges.shape[1], dtype=np.bool_),
     )  # fmt: skip
 
 
@@ -209,31 +208,38 @@ def step_kernel_threads(
             b * n // n_spans, (b + 1) * n // n_spans, ranges, fired, invalid, has_invalid,
             valid, n_readings, last_seen, position, pose, t_s, counts, same_range, same_from,
             reason, kf, ki, new_counts, new_range, new_from, new_reason,
+            np.empty(ranges.shape[1], dtype=np.bool_),
         )  # fmt: skip
 
 
 @njit(cache=True, _nrt=False)
 def _step_span(lo, hi, ranges, fired, invalid, has_invalid, valid, n_readings, last_seen,
                position, pose, t_s, counts, same_range, same_from, reason, kf, ki, new_counts,
-               new_range, new_from, new_reason):  # fmt: skip
-    """Worlds lo..hi-1 of :func:`step_kernel` (then its arguments): each world's state rows
-    copied into the new arrays, then each sensor's expected echo and verdict."""
+               new_range, new_from, new_reason, expected):  # fmt: skip
+    """Worlds lo..hi-1 of :func:`step_kernel` (then its arguments and an (S,) bool scratch
+    row): each world's state rows copied into the new arrays, its expected echoes (those of
+    :func:`expected_kernel`), then each sensor's verdict."""
     s = ranges.shape[1]
     mount, pointing = kf[N_HEAD : N_HEAD + s], kf[N_HEAD + s : N_HEAD + 2 * s]
     for i in range(lo, hi):
-        for j in range(s):
-            for q in range(4):
+        for q in range(4):
+            for j in range(s):
                 new_counts[q, i, j] = counts[q, i, j]
+        for j in range(s):
             new_range[i, j] = same_range[i, j]
             new_from[i, j, 0], new_from[i, j, 1] = same_from[i, j, 0], same_from[i, j, 1]
             new_reason[i, j] = reason[i, j]
         for j in range(s):
-            expected = _expected_one(
-                i, j, valid, n_readings, last_seen, position, pose, mount, pointing,
-                kf[K_MOUNT_RADIUS], ki[4], kf[K_MAX_AGE], t_s, kf[K_HALF_CONE], kf[K_REACH],
-            )  # fmt: skip
-            _health_one(i, j, ranges, fired, invalid, has_invalid, expected, pose, new_counts,
-                        new_range, new_from, new_reason, ki, kf[K_STUCK_MOTION])  # fmt: skip
+            expected[j] = False
+        _expected_row(
+            i, valid, n_readings, last_seen, position, pose, mount, pointing,
+            kf[K_MOUNT_RADIUS], ki[4], kf[K_MAX_AGE], t_s, kf[K_HALF_CONE], kf[K_REACH],
+            expected,
+        )  # fmt: skip
+        for j in range(s):
+            _health_one(i, j, ranges, fired, invalid, has_invalid, expected[j], pose,
+                        new_counts, new_range, new_from, new_reason, ki,
+                        kf[K_STUCK_MOTION])  # fmt: skip
 
 
 def warm() -> None:
