@@ -25,6 +25,12 @@ THREADS_ENV = "MECANAV_THREADS"
 """Environment variable with the number of threads (a whole number >= 1; default 1)."""
 MIN_WORLDS = 64
 """Smallest batch that is spread over threads (a smaller one is not worth the hand-over)."""
+SHORT_MIN_WORLDS = 4096
+"""Smallest batch that the short stages (the fused actuation, the sonar, the health monitor:
+a few hundred µs a tick serially at N = 1024) spread over threads: on a shared 2-core
+machine the hand-over of each parallel region (waking the second thread, its cold caches, and
+on a busy machine waiting for a core) cost them more than the half of their work it took
+(docs/performance.md, "A thousand worlds: the loop's kernels on both cores")."""
 
 _override: int | None = None
 
@@ -48,9 +54,10 @@ def kernel_threads() -> int:
     return max(n, 1)
 
 
-def spans(n_worlds: int) -> int:
-    """The number of spans a batch of ``n_worlds`` is cut into (1: the serial loop)."""
-    if n_worlds < MIN_WORLDS:  # (before the environment is read: small batches are serial)
+def spans(n_worlds: int, min_worlds: int = MIN_WORLDS) -> int:
+    """The number of spans a batch of ``n_worlds`` is cut into (1: the serial loop; also for
+    a batch of fewer than ``min_worlds`` worlds)."""
+    if n_worlds < min_worlds:  # (before the environment is read: small batches are serial)
         return 1
     threads = kernel_threads()
     if threads == 1:

@@ -323,7 +323,7 @@ def _fused_states(n: int, n_spans: int, rows: slice, monkeypatch: pytest.MonkeyP
     the worlds cut into ``n_spans`` spans (1: the serial kernel)."""
     import mecanav.perception.health as health
 
-    monkeypatch.setattr(health, "spans", lambda n_worlds: n_spans)
+    monkeypatch.setattr(health, "spans", lambda n_worlds, min_worlds=0: n_spans)
     rng, m = np.random.default_rng(21), monitor(compiled=True)
     state, out = None, []
     for r, pose, _, _ in random_ticks(22, n, 30):

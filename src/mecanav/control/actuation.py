@@ -23,7 +23,7 @@ import numpy as np
 
 from mecanav.control.reallocation import MonitorState, WheelMonitor, reallocate
 from mecanav.model.params import RobotParams
-from mecanav.threads import spans
+from mecanav.threads import SHORT_MIN_WORLDS, spans
 from mecanav.two_sets import TwoSets
 from mecanav.types import Reference
 
@@ -177,7 +177,7 @@ class Actuation:
             state, pose, vel, acc, old, old_samples, previous, monitored, t_s, self.cblock,
             self.substeps, block, samples, nxt,
         )  # fmt: skip
-        n_spans = spans(n)  # (the worlds spread over threads: the serial loop's bits)
+        n_spans = spans(n, SHORT_MIN_WORLDS)  # (over threads: the serial loop's bits)
         status = kc.act_kernel(*args) if n_spans == 1 else kc.act_kernel_threads(*args, n_spans)
         self._next = nxt
         if status == kc.REALLOCATE:  # as WheelMonitor.step does, on the degraded worlds

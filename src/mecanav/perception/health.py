@@ -29,7 +29,7 @@ from mecanav.bounds import bounded
 from mecanav.perception.tracks import Tracks
 from mecanav.sensing.base import Readings
 from mecanav.sensing.layout import SonarLayout, sensor_poses
-from mecanav.threads import spans
+from mecanav.threads import SHORT_MIN_WORLDS, spans
 from mecanav.two_sets import TwoSets
 
 REASONS = ("ok", "invalid", "stuck", "disagrees")
@@ -221,7 +221,7 @@ class SensorHealthMonitor:
             state.same_range_m, state.same_from_m, state.reason, *self._step_constants,
             new.counts, new.same_range_m, new.same_from_m, new.reason,
         )  # fmt: skip
-        n_spans = spans(shape[0])  # (the worlds spread over threads: the serial loop's bits)
+        n_spans = spans(shape[0], SHORT_MIN_WORLDS)  # (over threads: the serial loop's bits)
         if n_spans == 1:
             kernels.step_kernel(*args)
         else:

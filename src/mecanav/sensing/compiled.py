@@ -26,7 +26,7 @@ import time
 import numba
 import numpy as np
 
-from mecanav.threads import MIN_WORLDS, spans
+from mecanav.threads import MIN_WORLDS, SHORT_MIN_WORLDS, spans
 
 # Layout of the constants vector the kernel reads (see sonar_constants()).
 MOUNT_R, CH, SH, RANGE_MIN, RANGE_MAX, NOISE_STD, NOISE_FRAC, QUANT, DROPOUT = range(9)
@@ -283,7 +283,7 @@ def sonar_ranges(
         kernel_array(seeds, np.uint64), np.uint64(counter), kernel_array(fired, np.bool_),
         angles[0], angles[1], constants, out,
     )  # fmt: skip
-    n_spans = spans(n)  # (the worlds spread over threads: the serial loop's bits)
+    n_spans = spans(n, SHORT_MIN_WORLDS)  # (over threads: the serial loop's bits)
     if n_spans == 1:
         sonar_rows(*args)
     else:
