@@ -247,3 +247,36 @@ def test_the_threaded_kernel_world_is_independent_of_the_batch() -> None:
         assert alone[0] == whole[0]
         for a, b in zip(whole[1:], alone[1:], strict=True):
             assert _same(a[lo:hi], b)
+
+
+def test_a_large_batch_on_two_threads_ticks_as_the_serial_one(
+    params: RobotParams, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from mecanav.control import actuation_compiled as kc
+    from mecanav.threads import SHORT_MIN_WORLDS, set_kernel_threads
+
+    n = SHORT_MIN_WORLDS
+    monitor = WheelMonitor(ReallocationOptions(), params, PERIOD)
+    ctrl = BacksteppingController(BacksteppingGains(), params)
+    rng = np.random.default_rng(4)
+    refs = [Reference(*(rng.uniform(-0.3, 0.3, (n, 3)) for _ in range(3))) for _ in range(4)]
+    calls = []
+    threaded = kc.act_kernel_threads
+    monkeypatch.setattr(kc, "act_kernel_threads", lambda *a: calls.append(a[-1]) or threaded(*a))
+    out = []
+    try:
+        for threads in (2, 1):
+            set_kernel_threads(threads)
+            act = fuse(ctrl, monitor, params, DT, SUBSTEPS)
+            act.hold(monitor.init(n), n)
+            state, ticks = np.full((n, 6), 0.1), []
+            for k, ref in enumerate(refs):
+                tau, nxt, finite = act.tick(state, ref, k * PERIOD, reuse=False)
+                ticks.append((tau.copy(), nxt.copy(), finite))
+                state = nxt
+            out.append(ticks)
+    finally:
+        set_kernel_threads(None)
+    assert calls == [2] * len(refs)
+    for (ta, na, fa), (tb, nb, fb) in zip(*out, strict=True):
+        assert _same(ta, tb) and _same(na, nb) and fa == fb

@@ -139,3 +139,25 @@ def test_threaded_kernel_world_is_independent_of_the_batch() -> None:
         alone = np.empty((hi - lo, 6))
         sc.sonar_rows_threads(*part, alone, 2)
         assert alone.tobytes() == whole[lo:hi].tobytes()
+
+
+def test_a_large_batch_on_two_threads_reads_the_serial_ranges(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from mecanav.sensing import compiled as sc
+    from mecanav.threads import SHORT_MIN_WORLDS, set_kernel_threads
+
+    sonar, n = SonarArray(SonarConfig(dropout_prob=0.1)), SHORT_MIN_WORLDS
+    pose, centres, radii, active, seeds = _scene(n, np.random.default_rng(8))
+    calls = []
+    threaded = sc.sonar_rows_threads
+    monkeypatch.setattr(sc, "sonar_rows_threads", lambda *a: calls.append(a[-1]) or threaded(*a))
+    try:
+        set_kernel_threads(2)
+        two, _ = sonar.ranges(pose, centres, radii, active, seeds, 3, -1.0, 0.0)
+        set_kernel_threads(1)
+        one, _ = sonar.ranges(pose, centres, radii, active, seeds, 3, -1.0, 0.0)
+    finally:
+        set_kernel_threads(None)
+    assert calls == [2]
+    assert two.tobytes() == one.tobytes()
