@@ -1,8 +1,11 @@
 """How many threads a compiled kernel may spread one batch's worlds over.
 
-The priority planner's kernel and the Kalman tracker's size fit can cut a large batch into
-contiguous spans of worlds and run them on numba's threads (``plan_batch_threads``,
-``extent_update_threads``); the results are the serial loop's bit for bit.
+The priority planner's kernel, the Kalman tracker's update and size fit, the fused actuation
+(control law, wheel monitor, RK4), the sonar and the sensor health monitor can cut a large
+batch into contiguous spans of worlds and run them on numba's threads (``plan_batch_threads``,
+``kalman_update_threads``, ``extent_update_threads``, ``act_kernel_threads``,
+``sonar_rows_threads``, ``step_kernel_threads``); the results are the serial loop's bit for
+bit.
 The default is one thread: nothing runs in parallel unless asked, so that processes run side by
 side (``mecanav bench --workers W``, vectorised environments) never oversubscribe the cores.
 ``MECANAV_THREADS=2`` in the environment, or :func:`set_kernel_threads`, allows two. A worker
@@ -22,6 +25,12 @@ THREADS_ENV = "MECANAV_THREADS"
 """Environment variable with the number of threads (a whole number >= 1; default 1)."""
 MIN_WORLDS = 64
 """Smallest batch that is spread over threads (a smaller one is not worth the hand-over)."""
+SHORT_MIN_WORLDS = 4096
+"""Smallest batch that the short stages (the fused actuation, the sonar, the health monitor:
+a few hundred µs a tick serially at N = 1024) spread over threads: on a shared 2-core
+machine the hand-over of each parallel region (waking the second thread, its cold caches, and
+on a busy machine waiting for a core) cost them more than the half of their work it took
+(docs/performance.md, "A thousand worlds: the loop's kernels on both cores")."""
 
 _override: int | None = None
 
@@ -45,9 +54,10 @@ def kernel_threads() -> int:
     return max(n, 1)
 
 
-def spans(n_worlds: int) -> int:
-    """The number of spans a batch of ``n_worlds`` is cut into (1: the serial loop)."""
-    if n_worlds < MIN_WORLDS:  # (before the environment is read: small batches are serial)
+def spans(n_worlds: int, min_worlds: int = MIN_WORLDS) -> int:
+    """The number of spans a batch of ``n_worlds`` is cut into (1: the serial loop; also for
+    a batch of fewer than ``min_worlds`` worlds)."""
+    if n_worlds < min_worlds:  # (before the environment is read: small batches are serial)
         return 1
     threads = kernel_threads()
     if threads == 1:
