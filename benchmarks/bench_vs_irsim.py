@@ -351,9 +351,15 @@ def print_batch(res: dict[tuple, dict[str, float]], sizes: list[int]) -> None:
     )
     stepped = sorted(m for (g, _, m, e, _) in res if g == "batch" and e == "irsim")
     for n in sizes:
+        ours = res[("batch", "crossings", n, "mecanav", BATCH_METHOD)]
+        if not stepped:  # --irsim-max-n below every N: IR-SIM was not run
+            print(
+                f"{n:>6}{'—':>12}{ours['wall']:>12,.0f}{'—':>8}{'—':>11}"
+                f"{ours['wall'] * DT_S / n:>21.1f}{'—':>20} (IR-SIM not run: --irsim-max-n)"
+            )
+            continue
         m = max([x for x in stepped if x <= n] or stepped[:1])  # IR-SIM at this N or below
         peer = res[("batch", "crossings", m, "irsim", "none")]
-        ours = res[("batch", "crossings", n, "mecanav", BATCH_METHOD)]
         mark = "" if m == n else f" (IR-SIM stepped at N = {m})"
         print(
             f"{n:>6}{peer['wall']:>12,.0f}{ours['wall']:>12,.0f}{ours['wall'] / peer['wall']:>8.2f}"
