@@ -8,36 +8,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mecanav.perception import PerceptionConfig, make_tracker
 from mecanav.perception.checks import _arrays
-from mecanav.perception.kalman import KalmanOptions
 from mecanav.perception.kalman import compiled as kc
 from mecanav.perception.kalman.compiled import extent as ke
 from mecanav.perception.kalman.compiled.motion import (
     QUEUE,
-    motion_params,
-    motion_scratch,
     queue_scratch,
     queue_slot,
     solve_queued,
-    solve_slot,
 )
 from mecanav.perception.kalman.compiled.outputs import FreeSets
-from mecanav.sensing.sonar import SonarArray, SonarConfig
+from mecanav.sensing.sonar import SonarConfig
 
 from .test_kalman_compiled import _inputs
-from .test_kalman_motion_lanes import N_REC, POINTS, _outputs, slots
+from .test_kalman_motion_lanes import N_REC, POINTS, _outputs, slots, solved_alone
+from .test_kalman_rings import _snapshot, _tracker, check_kept_states
 
 N, TICKS = 24, 160
-
-
-def _tracker():
-    return make_tracker(PerceptionConfig(method="kalman"), SonarArray(SonarConfig()))
-
-
-def _snapshot(state) -> dict[str, bytes]:
-    """Every array of a state (its size fits' too), as bytes, by path."""
-    return {w: a.tobytes() for w, a in _arrays(state, "")}
 
 
 def _fresh_run(monkeypatch, n: int = N) -> list[dict[str, bytes]]:
@@ -81,15 +68,7 @@ def test_states_kept_keep_their_fits(monkeypatch, keep_every: int) -> None:
     """States held on to (all, or every other one) still hold what they held when made: a
     set is written again only once no state refers to it."""
     expected = _fresh_run(monkeypatch)
-    tracker = _tracker()
-    state, kept = tracker.init(N), []
-    for k, inp in enumerate(_inputs(N, TICKS, SonarConfig(), seed=3)):
-        state = tracker.update(state, inp)
-        assert _snapshot(state) == expected[k], f"tick {k}"
-        if k % keep_every == 0:
-            kept.append((k, state))
-    for k, old in kept:
-        assert _snapshot(old) == expected[k], f"kept tick {k}"
+    check_kept_states(expected, N, keep_every)
 
 
 def _calls(monkeypatch, n: int) -> list[tuple]:
@@ -170,12 +149,7 @@ def test_kept_weights_give_the_bits_of_exp() -> None:
     for i in range(n):
         held = ~np.isnan(rec[i, 0, :, 0])  # (the records of an echo)
         rec[i, 0, held, 0] = rng.choice(times, int(held.sum()))
-    p = motion_params(KalmanOptions(), 0.05)
-    scratch = motion_scratch(POINTS)
-    want = np.empty((n, 5))
-    res = np.empty(4)
-    for i in range(n):
-        solve_slot(rec[i, 0], 0.0, start[i], prior[i], 1.0, 0.0, p, want[i], res, scratch)
+    p, scratch, want, res = solved_alone(rec, start, prior)
     out = _outputs(n)
     q, par, lanes = queue_scratch(POINTS, N_REC, QUEUE), np.empty(5), np.empty(QUEUE)
     for i in range(n):

@@ -70,6 +70,19 @@ def _outputs(n: int) -> tuple[np.ndarray, ...]:
     )  # fmt: skip
 
 
+def solved_alone(
+    rec: np.ndarray, start: np.ndarray, prior: np.ndarray
+) -> tuple[object, np.ndarray, np.ndarray, np.ndarray]:
+    """(params, scratch, each slot's circle by ``solve_slot`` alone (n, 5), residual scratch)
+    of the slots ``rec``, at time 0 along the x axis."""
+    p = motion_params(KalmanOptions(), 0.05)
+    scratch = motion_scratch(POINTS)
+    want, res = np.empty((len(rec), 5)), np.empty(4)
+    for i in range(len(rec)):
+        solve_slot(rec[i, 0], 0.0, start[i], prior[i], 1.0, 0.0, p, want[i], res, scratch)
+    return p, scratch, want, res
+
+
 def test_queued_slots_get_the_bits_of_their_own_solve() -> None:
     """Batches of QUEUE slots and a last partial one: every slot's (centre, velocity, radius)
     and (fits, holds, moving, direction) equal ``solve_slot``'s, bit for bit."""
@@ -114,12 +127,7 @@ def test_a_queue_of_one_lane_solves_each_slot_alone() -> None:
     rng = np.random.default_rng(3)
     n = 40
     rec, start, prior = slots(rng, n)
-    p = motion_params(KalmanOptions(), 0.05)
-    scratch = motion_scratch(POINTS)
-    want = np.empty((n, 5))
-    res = np.empty(4)
-    for i in range(n):
-        solve_slot(rec[i, 0], 0.0, start[i], prior[i], 1.0, 0.0, p, want[i], res, scratch)
+    p, scratch, want, _res = solved_alone(rec, start, prior)
     out = _outputs(n)
     q = queue_scratch(POINTS, N_REC, 1)
     for i in range(n):

@@ -26,6 +26,20 @@ def _snapshot(state) -> dict[str, bytes]:
     return {w: a.tobytes() for w, a in _arrays(state, "")}
 
 
+def check_kept_states(expected: list[dict[str, bytes]], n: int, keep_every: int) -> None:
+    """A run of ``n`` worlds whose states are held on to (every ``keep_every``-th) has
+    ``expected``'s bits at every tick, and the held states still have theirs at the end."""
+    tracker = _tracker()
+    state, kept = tracker.init(n), []
+    for k, inp in enumerate(_inputs(n, TICKS, SonarConfig(), seed=3)):
+        state = tracker.update(state, inp)
+        assert _snapshot(state) == expected[k], f"tick {k}"
+        if k % keep_every == 0:
+            kept.append((k, state))
+    for k, old in kept:
+        assert _snapshot(old) == expected[k], f"kept tick {k}"
+
+
 def _copied_run(monkeypatch) -> list[dict[str, bytes]]:
     """The fits of every tick with the ring buffers copied at every update (the old way)."""
     with monkeypatch.context() as m:
@@ -67,15 +81,7 @@ def test_states_kept_keep_their_records(monkeypatch, keep_every: int) -> None:
     """States held on to (all of them, or every third) still hold what they held when made,
     and the run goes on as it would without them."""
     expected = _copied_run(monkeypatch)
-    tracker = _tracker()
-    state, kept = tracker.init(N), []
-    for k, inp in enumerate(_inputs(N, TICKS, SonarConfig(), seed=3)):
-        state = tracker.update(state, inp)
-        assert _snapshot(state) == expected[k], f"tick {k}"
-        if k % keep_every == 0:
-            kept.append((k, state))
-    for k, old in kept:
-        assert _snapshot(old) == expected[k], f"kept tick {k}"
+    check_kept_states(expected, N, keep_every)
 
 
 def test_updates_from_an_older_state_branch_without_changing_it(monkeypatch) -> None:
