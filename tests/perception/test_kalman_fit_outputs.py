@@ -22,21 +22,14 @@ from mecanav.sensing.sonar import SonarConfig
 
 from .test_kalman_compiled import _inputs
 from .test_kalman_motion_lanes import N_REC, POINTS, _outputs, slots, solved_alone
-from .test_kalman_rings import _snapshot, _tracker, check_kept_states
+from .test_kalman_rings import _snapshot, _tracker, check_kept_states, patched_run
 
 N, TICKS = 24, 160
 
 
 def _fresh_run(monkeypatch, n: int = N) -> list[dict[str, bytes]]:
     """Every tick's state with the fits written into new arrays at every update."""
-    with monkeypatch.context() as m:
-        m.setattr(FreeSets, "take", lambda self, key, new: new())
-        tracker = _tracker()
-        state, out = tracker.init(n), []
-        for inp in _inputs(n, TICKS, SonarConfig(), seed=3):
-            state = tracker.update(state, inp)
-            out.append(_snapshot(state))
-    return out
+    return patched_run(monkeypatch, FreeSets, "take", lambda self, key, new: new(), n)
 
 
 def test_kept_outputs_give_the_fits_of_new_ones(monkeypatch) -> None:

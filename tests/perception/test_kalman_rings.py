@@ -40,16 +40,22 @@ def check_kept_states(expected: list[dict[str, bytes]], n: int, keep_every: int)
         assert _snapshot(old) == expected[k], f"kept tick {k}"
 
 
-def _copied_run(monkeypatch) -> list[dict[str, bytes]]:
-    """The fits of every tick with the ring buffers copied at every update (the old way)."""
+def patched_run(monkeypatch, target: object, name: str, value: object, n: int) -> list[dict]:
+    """Every tick's state (as :func:`_snapshot`) of a run of ``n`` worlds with
+    ``target.name`` set to ``value`` for the run."""
     with monkeypatch.context() as m:
-        m.setattr(compiled, "RING_MIN_WORLDS", 10**9)
+        m.setattr(target, name, value)
         tracker = _tracker()
-        state, out = tracker.init(N), []
-        for inp in _inputs(N, TICKS, SonarConfig(), seed=3):
+        state, out = tracker.init(n), []
+        for inp in _inputs(n, TICKS, SonarConfig(), seed=3):
             state = tracker.update(state, inp)
             out.append(_snapshot(state))
     return out
+
+
+def _copied_run(monkeypatch) -> list[dict[str, bytes]]:
+    """The fits of every tick with the ring buffers copied at every update (the old way)."""
+    return patched_run(monkeypatch, compiled, "RING_MIN_WORLDS", 10**9, N)
 
 
 def test_in_place_rings_give_the_copied_fits(monkeypatch) -> None:
