@@ -8,6 +8,11 @@ RMS and largest position tracking error, the RMS heading error against the refer
 (which includes the scan), and the largest wheel speed as a fraction of the motor's no-load
 speed (the headroom the scan leaves).
 
+A second table does the same with one disc (0.15 m, 0.38 m/s) that follows the path from
+4 m behind the robot, 0.9 m to its left, so that it passes the robot from behind: the
+situation of the look at a track (``look_track``, behind the cones only), against the same
+method without it; it adds the least edge-to-edge clearance and the look's largest turn.
+
     python benchmarks/bench_scan_cost.py
 """
 
@@ -29,21 +34,34 @@ CASES = (
 )
 
 
-def run(method: str, options: dict) -> dict[str, float]:
-    """One obstacle-free run; the cost figures."""
+BEHIND = {"radius_m": 0.15, "position_m": [-4.0, 0.9], "velocity_m_s": [0.38, 0.0]}
+"""A disc that passes the robot from behind on its left."""
+LOOK_CASES = (
+    ("priority_active", {}),
+    ("priority_active", {"look_track": True, "look_track_min_bearing_deg": 97.5,
+                         "look_track_scan": True}),
+)  # fmt: skip
+
+
+def run(method: str, options: dict, obstacles: list | None = None) -> dict[str, float]:
+    """One run (obstacle-free unless ``obstacles`` are given); the cost figures."""
     sc = scenario_from_dict(
         {
             "name": "scan_cost",
             "path": {"shape": "polyline", "points_m": [[0, 0], [8, 0]], "speed_m_s": 0.28},
             "avoidance": {"method": method, **options},
             "perception": {"method": "kalman"},
+            "obstacles": obstacles or [],
         }
     )
     rec = simulate(sc)
     s = summarize(rec)
     st = rec.channels["state"][:, 0]
     wheels = wheel_speeds_from_world(st[:, 3:6], st[:, 2], sc.robot)
+    clear = s.get("min_clearance_m")
     return {
+        "clear_m": np.nan if clear is None else float(clear),
+        "turn_deg": float(np.degrees(np.abs(np.angle(np.exp(1j * st[:, 2]))).max())),
         "time_s": s["duration_s"],
         "err_rms_m": s["tracking_error_rms_m"],
         "err_max_m": s["tracking_error_max_m"],
@@ -62,6 +80,18 @@ def main() -> None:
         print(
             f"| {method} | {options or '—'} | {r['time_s']:.2f} | "
             f"{r['err_rms_m']:.4f} / {r['err_max_m']:.4f} | {r['heading_rms_deg']:.2f} | "
+            f"{r['wheel_peak_frac']:.2f} |"
+        )
+    print()
+    print("| with a disc passing from behind | time to goal [s] | least clearance [m] | "
+          "largest heading off the path [deg] | RMS / max position error [m] | "
+          "peak wheel speed / no-load |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for method, options in LOOK_CASES:
+        r = run(method, options, [BEHIND])
+        print(
+            f"| {options or 'defaults'} | {r['time_s']:.2f} | {r['clear_m']:.3f} | "
+            f"{r['turn_deg']:.1f} | {r['err_rms_m']:.4f} / {r['err_max_m']:.4f} | "
             f"{r['wheel_peak_frac']:.2f} |"
         )
 

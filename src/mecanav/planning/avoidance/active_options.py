@@ -324,6 +324,42 @@ class ActiveOptions(PredictiveOptions):
     track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
     starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""
+    # looking at a track (planning/avoidance/track_look.py)
+    look_track: bool = False
+    """Turn the heading so that a cone covers the nearest moving track that no cone sees (in
+    a gap between the cones or behind them), while the base keeps translating (False: off)."""
+    look_track_range_m: float = bounded(1.5, "(0, 10]", "m")
+    """A moving track is looked at when its disc comes within this of the robot's rim within
+    ``look_track_horizon_s`` at its present closing speed [m]."""
+    look_track_horizon_s: float = bounded(1.0, "[0, 10]", "s")
+    """How far ahead the closing speed counts toward ``look_track_range_m`` [s]."""
+    look_track_after_s: float = bounded(0.0, "[0, 10]", "s")
+    """A track is looked at only once it has had no echo for this long [s] (0: as soon as it
+    lies outside every cone)."""
+    look_track_max_deg: float = bounded(75.0, "[0, 180]", "deg")
+    """Farthest the look turns the heading from the path's heading [deg]."""
+    look_track_rate_deg_s: float = bounded(60.0, "(0, 720]", "deg/s")
+    """Fastest turn of the look [deg/s] (it shares the wheels' speed with the translation)."""
+    look_track_accel_deg_s2: float = bounded(240.0, "(0, 10000]", "deg/s²")
+    """Largest change of the look's turn rate [deg/s²]."""
+    look_track_tau_s: float = bounded(0.25, "(0, 10]", "s")
+    """Time constant with which the look closes on the heading that covers the track [s]."""
+    look_track_hold_s: float = bounded(1.0, "(0, 60]", "s")
+    """How long a look holds the heading it aimed at [s]."""
+    look_track_rest_s: float = bounded(1.0, "[0, 60]", "s")
+    """Time after a look before the next may begin [s]."""
+    look_track_min_bearing_deg: float = bounded(0.0, "[0, 180]", "deg")
+    """Only tracks at least this far off the heading are looked at [deg] (0: any outside the
+    cones; 97.5: only those behind every cone)."""
+    look_track_follow: bool = False
+    """The look keeps its cone on the track's present bearing (False: it holds the heading
+    it aimed at when it began; silence from the cone may push a wrong track's estimate
+    away, and a look that follows it then turns the cone off the disc)."""
+    look_track_scan: bool = False
+    """The heading scan goes on during a look (the two offsets add; False: it fades out)."""
+    look_track_min_gap_m: float = bounded(0.4, "[0, 10]", "m")
+    """No look begins at a track due nearer than this to the rim [m]: there the avoidance
+    already acts on it, and turning the cones may lose it."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

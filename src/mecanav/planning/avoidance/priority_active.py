@@ -34,6 +34,8 @@ than what it has seen allows. Each tick it
    reference to the goal by the first free direction of a fan (:mod:`priority_active_goal`):
    there the path's frame leaves only the sideways way back, which a disc behind the end
    may block for good.
+7. with ``look_track`` (off by default), turns a cone toward the nearest moving track that no
+   cone sees and that closes in (:mod:`track_look`), holding the aimed heading for a while.
 
 In a world in which the health monitor holds a sensor failed (``PlannerInput.sensor_ok``), the
 scan runs all the time and the speed limit applies (``failed_scan``, ``failed_speed_limit``),
@@ -56,6 +58,7 @@ from mecanav.planning.avoidance import priority_active_margin as margin
 from mecanav.planning.avoidance import priority_active_reverse as rev
 from mecanav.planning.avoidance import sectors as sec
 from mecanav.planning.avoidance import stand_memory as mem
+from mecanav.planning.avoidance import track_look as tlook
 from mecanav.planning.avoidance import track_path as tpath
 from mecanav.planning.avoidance.active_options import ActiveOptions
 from mecanav.planning.avoidance.base import (
@@ -103,6 +106,8 @@ class ActiveState:
     path: tpath.PathLog | None = None
     """The tracks' last centres, for the moving test on their path (None:
     ``track_path_fraction`` 0, the error floor off or no tracks yet)."""
+    track_look: tlook.TrackLook | None = None
+    """The look at a track no cone sees (None: ``look_track`` off)."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -128,6 +133,7 @@ class ActivePlanner:
         self.gain_step = self.dt / (0.5 * options.scan_period_s)
         self.sensing = context.sonar_layout is not None
         """Without sonars there is nothing to look at: no scan and no speed limit."""
+        self._looks_at_tracks = options.look_track and self.sensing
 
     def init(self, n_worlds: int) -> ActiveState:
         """All worlds tracking at the start of the path, nothing seen yet, no scan."""
@@ -143,6 +149,7 @@ class ActivePlanner:
             look=behind.look_init(n_worlds),
             give_way=behind.give_way_init(n_worlds),
             goal=goal.goal_init(n_worlds) if self.o.goal_approach else None,
+            track_look=tlook.track_look_init(n_worlds) if self._looks_at_tracks else None,
         )
 
     def plan(self, state: ActiveState, inp: PlannerInput) -> tuple[ActiveState, PlannerOutput]:
@@ -168,10 +175,18 @@ class ActivePlanner:
             state, record, travel, inp, closing, give_way, out.mode
         )
         busy = look.looking | (look.gain > 0.0)
+        if state.track_look is not None and not self.o.look_track_scan:
+            busy = busy | state.track_look.busy
         phase, gain, offset, rate = self._scan(state, record, travel, failed, busy)
         pose = ref.pose.copy()
         pose[:, 2] += offset + look_offset
         vel[:, 2] += rate + look_rate
+        track_look = self._look_at_track(
+            state.track_look, seen, ref.pose[:, 2], pose[:, 2], look.looking | (look.gain > 0.0)
+        )
+        if track_look is not None:
+            pose[:, 2] += track_look.offset
+            vel[:, 2] += track_look.rate
         prev = state.inner
         inner = replace(
             inner,
@@ -189,7 +204,7 @@ class ActivePlanner:
         )  # fmt: skip
         new = ActiveState(
             inner, record, phase, gain, factor, vel, watch, look, give_way, memory, goal_state,
-            moving, path,
+            moving, path, track_look,
         )  # fmt: skip
         return new, replace(out, reference=Reference(pose, vel, acc), mode=mode)
 
@@ -409,6 +424,35 @@ class ActivePlanner:
         may_start = go_on & ((state.inner.mode == TRACKING) | give_way.active)
         prefer = np.where(give_way.active, -give_way.side, 0.0)
         return behind.look_step(state.look, stale, may_start, go_on, closing, prefer, o, self.dt)
+
+    def _look_at_track(
+        self,
+        s: tlook.TrackLook | None,
+        inp: PlannerInput,
+        path_heading: np.ndarray,
+        base_heading: np.ndarray,
+        rear: np.ndarray,
+    ) -> tlook.TrackLook | None:
+        """The look at a track (:mod:`track_look`) one tick later (None: ``look_track`` off);
+        ``base_heading`` (N,) is the reference heading with this tick's other offsets; no
+        look begins or goes on in the worlds ``rear`` (N,) with a rear look under way."""
+        if s is None:
+            return None
+        tracks = inp.tracks
+        pointing = np.asarray(self.ctx.sonar_layout.pointing_angle_rad, dtype=float)
+        if tracks is None or tracks.capacity == 0:
+            target = np.full(len(s.target_id), -1, dtype=np.int64)
+            bearing = np.zeros(len(s.target_id))
+        else:
+            target, bearing = tlook.look_targets(
+                s, tracks, inp.pose, inp.velocity, inp.t_s, pointing,
+                0.5 * np.deg2rad(self.ctx.sonar_fov_deg), self.ctx.params.radius_m, self.o,
+            )  # fmt: skip
+        target = np.where(rear, -1, target)
+        return tlook.track_look_step(
+            s, target, bearing, inp.pose[:, 2], path_heading, base_heading, pointing, self.o,
+            self.dt,
+        )  # fmt: skip
 
     def _range_max_m(self) -> float:
         """The sonars' farthest range [m] (the sonar's default when the context has none)."""
