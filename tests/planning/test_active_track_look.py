@@ -148,3 +148,19 @@ def test_with_nothing_to_look_at_it_is_as_without() -> None:
         np.testing.assert_array_equal(a.reference.pose, b.reference.pose)
         np.testing.assert_array_equal(a.reference.velocity, b.reference.velocity)
         np.testing.assert_array_equal(a.mode, b.mode)
+
+
+def test_a_following_look_keeps_its_cone_on_the_moving_bearing() -> None:
+    z = np.zeros(1)
+    ends = {}
+    for follow in (False, True):
+        o = ActiveOptions(look_track=True, look_track_follow=follow, look_track_hold_s=3.0)
+        s, bearing = tl.track_look_init(1), np.array([np.deg2rad(150.0)])
+        for _ in range(100):  # 2 s: turned and holding
+            s = tl.track_look_step(s, np.array([0]), bearing, z + s.offset, z, z, POINTING, o, DT)
+            bearing = bearing + np.deg2rad(10.0) * DT
+        ends[follow] = (np.rad2deg(s.offset[0]), int(s.cone[0]))
+    assert ends[False][0] == pytest.approx(60.0, abs=0.5)  # the aim of the first tick
+    # following: the same (+90°) cone on a bearing that moved by 20° in 2 s, a lag behind it
+    # ... up to look_track_max_deg (75°) from the path's heading
+    assert ends[True][1] == ends[False][1] and 72.0 < ends[True][0] <= 75.0 + 1e-9

@@ -75,9 +75,9 @@ def track_look_init(n_worlds: int) -> TrackLook:
 
 def _gaps(
     tracks: Tracks, pose: np.ndarray, velocity: np.ndarray, rim_m: float, o: object
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray]:
     """(N, T) each: the rim gap due within the horizon [m] (inf for tracks that are not
-    moving or empty), the world bearing of each track from the robot [rad], and bool: moving."""
+    moving or empty) and the world bearing of each track from the robot [rad]."""
     valid = tracks.valid
     rel = np.where(valid[..., None], tracks.position_m - pose[:, None, :2], 0.0)
     dist = np.hypot(rel[..., 0], rel[..., 1])
@@ -89,7 +89,7 @@ def _gaps(
     due = gap - np.maximum(closing, 0.0) * o.look_track_horizon_s
     speed = np.hypot(tracks.velocity_m_s[..., 0], tracks.velocity_m_s[..., 1])
     moving = valid & (np.nan_to_num(speed, nan=0.0) >= o.static_speed_m_s)
-    return np.where(moving, due, np.inf), np.arctan2(rel[..., 1], rel[..., 0]), moving
+    return np.where(moving, due, np.inf), np.arctan2(rel[..., 1], rel[..., 0])
 
 
 def look_targets(
@@ -125,7 +125,7 @@ def look_targets(
     n, cap = tracks.track_id.shape
     if cap == 0:
         return np.full(n, -1, dtype=np.int64), np.zeros(n)
-    due, bearing, _ = _gaps(tracks, pose, velocity, rim_m, o)
+    due, bearing = _gaps(tracks, pose, velocity, rim_m, o)
     off_axis = wrap_angle(bearing[..., None] - pose[:, None, 2:3] - pointing_rad[None, None, :])
     unseen = np.abs(off_axis).min(axis=-1) > half_fov_rad
     off_heading = np.abs(wrap_angle(bearing - pose[:, None, 2]))
@@ -183,7 +183,9 @@ def track_look_step(
     begins = begins & np.isfinite(cost[rows, k])
     cone = np.where(begins, k, s.cone)
     if o.look_track_follow:  # the same cone kept on the track's present bearing
-        aim = np.where(begins | held, aims[rows, cone], s.aim)
+        turn = wrap_angle(aims[rows, cone] - path_heading)
+        largest = np.deg2rad(o.look_track_max_deg)
+        aim = np.where(begins | held, path_heading + np.clip(turn, -largest, largest), s.aim)
     else:
         aim = np.where(begins, aims[rows, k], s.aim)
     engaged = begins | held
