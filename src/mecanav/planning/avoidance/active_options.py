@@ -325,6 +325,32 @@ class ActiveOptions(PredictiveOptions):
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
     starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""
 
+    # item 16: a memory of moving tracks that ended (planning/avoidance/move_memory.py)
+    ghost_hold_s: float = bounded(0.0, "[0, 60]", "s")
+    """How long a surely moving track that is gone from its slot while its disc, extrapolated
+    at its last velocity, lies within ``ghost_range_m`` of the robot's rim is kept as a
+    *ghost*: one more moving track, its centre extrapolated at that velocity, unless a live
+    track comes near it or the sonars see its place free first [s] (0: never; see
+    planning/avoidance/move_memory.py and docs/methods/priority_active.md)."""
+    ghost_range_m: float = bounded(2.0, "[0, 100]", "m")
+    """A track that ends becomes a ghost only if its extrapolated disc's surface lies within
+    this of the robot's rim [m]."""
+    ghost_grow_m_s: float = bounded(0.1, "[0, 10]", "m/s")
+    """How fast a ghost's radius grows with the time since its track ended [m/s]."""
+    ghost_grow_max_m: float = bounded(0.3, "[0, 10]", "m")
+    """Largest growth of a ghost's radius [m]."""
+    ghost_moving_k: float = bounded(2.0, "[0, 100]")
+    """A track's state is kept for a ghost while its speed is at least ``static_speed_m_s``
+    and this many of its velocity's RMS standard deviations (the planner's own moving test
+    at 2) [-]."""
+    ghost_min_readings: int = bounded(5, "[1, 100000]")
+    """Readings a moving track needs before its state is kept [-]."""
+    ghost_min_age_s: float = bounded(1.0, "[0, 3600]", "s")
+    """Age a moving track needs before its state is kept [s]."""
+    ghost_near_m: float = bounded(0.5, "[0, 100]", "m")
+    """A ghost is forgotten once a live track's centre lies within this of its centre (the
+    disc has a track again) [m]."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.track_radius not in TRACK_RADII:

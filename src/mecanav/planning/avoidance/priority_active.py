@@ -50,6 +50,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mecanav.planning.avoidance import behind, detour, stall
+from mecanav.planning.avoidance import move_memory as ghosts
 from mecanav.planning.avoidance import priority_active_error as floor
 from mecanav.planning.avoidance import priority_active_goal as goal
 from mecanav.planning.avoidance import priority_active_margin as margin
@@ -103,6 +104,9 @@ class ActiveState:
     path: tpath.PathLog | None = None
     """The tracks' last centres, for the moving test on their path (None:
     ``track_path_fraction`` 0, the error floor off or no tracks yet)."""
+    ghost: ghosts.MoveMemory | None = None
+    """Surely moving tracks' last states and the ghosts of those that ended (None:
+    ``ghost_hold_s`` 0 or no tracks yet)."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -149,6 +153,7 @@ class ActivePlanner:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
         record = self._see(state.record, inp)
         memory, seen = self._remember(state.memory, inp)
+        ghost, seen = self._ghosts(state.ghost, inp, seen)
         moving = self._moving(state.moving, inp)
         path, on_path = self._path(state.path, inp)
         if hasattr(self.inner, "at"):  # (the error floor's margins are taken at this tick)
@@ -189,7 +194,7 @@ class ActivePlanner:
         )  # fmt: skip
         new = ActiveState(
             inner, record, phase, gain, factor, vel, watch, look, give_way, memory, goal_state,
-            moving, path,
+            moving, path, ghost,
         )  # fmt: skip
         return new, replace(out, reference=Reference(pose, vel, acc), mode=mode)
 
@@ -320,6 +325,26 @@ class ActivePlanner:
             self._range_max_m(), o.obstacle_radius_m, o,
         )  # fmt: skip
         return memory, replace(inp, tracks=mem.with_remembered(tracks, memory, inp.t_s))
+
+    def _ghosts(
+        self, memory: ghosts.MoveMemory | None, inp: PlannerInput, seen: PlannerInput
+    ) -> tuple[ghosts.MoveMemory | None, PlannerInput]:
+        """The memory of moving tracks that ended (:mod:`move_memory`) one tick later, from the
+        tracker's tracks of ``inp``, and ``seen`` with its ghosts among the tracks as moving
+        ones; unchanged with ``ghost_hold_s`` 0 or without tracks."""
+        tracks, o = inp.tracks, self.o
+        if tracks is None or tracks.capacity == 0 or o.ghost_hold_s <= 0.0:
+            return memory, seen
+        if memory is None or memory.keep_id.shape != tracks.track_id.shape:
+            memory = ghosts.ghost_init(tracks.n_worlds, tracks.capacity)
+        geometry = (
+            0.5 * np.deg2rad(self.ctx.sonar_fov_deg), self._range_max_m(), o.obstacle_radius_m,
+            self.ctx.params.radius_m,
+        )  # fmt: skip
+        memory = ghosts.ghost_step(
+            memory, tracks, inp.t_s, inp.pose, inp.readings, inp.sensor_ok, geometry, o
+        )
+        return memory, replace(seen, tracks=ghosts.with_ghosts(seen.tracks, memory, inp.t_s, o))
 
     def _not_standing(self, inp: PlannerInput, memory: mem.StandMemory | None) -> PlannerInput:
         """``inp`` without the tracks at a standing disc's place (:func:`mem.at_standing_place`:
