@@ -91,6 +91,9 @@ def test_another_track_in_the_slot_ends_the_kept_one_and_a_track_near_it_forgets
     near = dataclasses.replace(_tracks([(1.1, 0.4)], [(0.3, 0.0)]), track_id=np.array([[9]]))
     again = _step(m, near, 1.2)
     assert not (again.until_s > 1.2).any()
+    # a young track there (ghost_min_age_s, ghost_min_readings) may be a stray echo's: kept
+    young = dataclasses.replace(near, age_s=np.array([[0.2]]), n_readings=np.array([[2]]))
+    assert _step(m, young, 1.2).until_s[0, 0] > 1.2
 
 
 def test_a_cone_that_sees_its_place_free_twice_forgets_the_ghost() -> None:

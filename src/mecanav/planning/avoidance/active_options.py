@@ -348,8 +348,9 @@ class ActiveOptions(PredictiveOptions):
     ghost_min_age_s: float = bounded(1.0, "[0, 3600]", "s")
     """Age a moving track needs before its state is kept [s]."""
     ghost_near_m: float = bounded(0.5, "[0, 100]", "m")
-    """A ghost is forgotten once a live track's centre lies within this of its centre (the
-    disc has a track again) [m]."""
+    """A ghost is forgotten once the centre of a live track at least ``ghost_min_age_s`` old
+    and with ``ghost_min_readings`` readings lies within this of its centre (the disc has a
+    track again; a younger one may be a stray echo's and go again) [m]."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

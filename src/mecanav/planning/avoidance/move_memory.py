@@ -12,10 +12,10 @@ lies within ``ghost_range_m`` of the robot's rim, it becomes a *ghost* for ``gho
 its centre extrapolated at that velocity from the kept time, its radius grown by
 ``ghost_grow_m_s`` per second since the track ended (up to ``ghost_grow_max_m``), handed to
 the planner as one more moving track (:func:`with_ghosts`). A ghost is forgotten earlier
-when a live track's centre lies within ``ghost_near_m`` of the ghost's (the disc has a track
-again), or when trusted cones that fired with its centre inside them heard nothing before
-its surface (plus ``lost_see_m``) on ``lost_see_readings`` readings with no echo from it in
-between (its place seen free, the stand memory's test).
+when the centre of a live track old and read often enough lies within ``ghost_near_m`` of
+the ghost's (the disc has a track again), or when trusted cones that fired with its centre
+inside them heard nothing before its surface (plus ``lost_see_m``) on ``lost_see_readings``
+readings with no echo from it in between (its place seen free, the stand memory's test).
 
 Everything is over arrays with a leading world axis (N worlds, T slots); no loop over worlds
 or tracks.
@@ -150,10 +150,15 @@ def _near_robot(xy: np.ndarray, r: np.ndarray, pose: np.ndarray, rim_m: float, r
     return np.hypot(rel[..., 0], rel[..., 1]) - r - rim_m < range_m
 
 
-def _reacquired(centre: np.ndarray, tracks: Tracks, near_m: float) -> np.ndarray:
-    """(N, T) bool: some live track's centre lies within ``near_m`` of the ghost centre
-    ``centre`` (N, T, 2) [m]."""
-    live = tracks.track_id >= 0
+def _reacquired(centre: np.ndarray, tracks: Tracks, near_m: float, o: Any) -> np.ndarray:
+    """(N, T) bool: some live track old and read often enough (``ghost_min_age_s``,
+    ``ghost_min_readings``: a young one may be a stray echo's, and go again) has its centre
+    within ``near_m`` of the ghost centre ``centre`` (N, T, 2) [m]."""
+    live = (
+        (tracks.track_id >= 0)
+        & (tracks.n_readings >= o.ghost_min_readings)
+        & (tracks.age_s >= o.ghost_min_age_s)
+    )
     if live.shape[1] == 0:
         return np.zeros(centre.shape[:2], dtype=bool)
     pos = np.nan_to_num(tracks.position_m)
@@ -207,7 +212,7 @@ def ghost_step(
                             o.lost_see_m)  # fmt: skip
     count = np.where(start | heard, 0, m.seen_free + free)
     until = np.where(count >= o.lost_see_readings, -np.inf, m.until_s)
-    until = np.where(_reacquired(centre, tracks, o.ghost_near_m), -np.inf, until)
+    until = np.where(_reacquired(centre, tracks, o.ghost_near_m, o), -np.inf, until)
     until = np.where(until > now, until, -np.inf)
     count = np.where(until > now, count, 0)
     return replace(
