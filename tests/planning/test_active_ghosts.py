@@ -94,6 +94,12 @@ def test_another_track_in_the_slot_ends_the_kept_one_and_a_track_near_it_forgets
     # a young track there (ghost_min_age_s, ghost_min_readings) may be a stray echo's: kept
     young = dataclasses.replace(near, age_s=np.array([[0.2]]), n_readings=np.array([[2]]))
     assert _step(m, young, 1.2).until_s[0, 0] > 1.2
+    # with ghost_near_speed_m_s, one that moves otherwise than the ghost (track 0's, at
+    # (0, -0.2) m/s; track 9 here at (0.3, 0) m/s) is another disc's: kept
+    by_speed = dataclasses.replace(OPTS, ghost_near_speed_m_s=0.15)
+    assert _step(m, near, 1.2, o=by_speed).until_s[0, 0] > 1.2
+    alike = dataclasses.replace(near, velocity_m_s=np.array([[[0.05, -0.25]]]))
+    assert not (_step(m, alike, 1.2, o=by_speed).until_s > 1.2).any()
 
 
 def test_a_cone_that_sees_its_place_free_twice_forgets_the_ghost() -> None:

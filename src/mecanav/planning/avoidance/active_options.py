@@ -351,6 +351,9 @@ class ActiveOptions(PredictiveOptions):
     """A ghost is forgotten once the centre of a live track at least ``ghost_min_age_s`` old
     and with ``ghost_min_readings`` readings lies within this of its centre (the disc has a
     track again; a younger one may be a stray echo's and go again) [m]."""
+    ghost_near_speed_m_s: float = bounded(10.0, "[0, 100]", "m/s")
+    """... and whose velocity lies within this of the ghost's: the survivor of a merge that
+    moves otherwise is another disc's, and the ghost stays [m/s] (10: any velocity)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

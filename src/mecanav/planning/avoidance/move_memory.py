@@ -150,10 +150,14 @@ def _near_robot(xy: np.ndarray, r: np.ndarray, pose: np.ndarray, rim_m: float, r
     return np.hypot(rel[..., 0], rel[..., 1]) - r - rim_m < range_m
 
 
-def _reacquired(centre: np.ndarray, tracks: Tracks, near_m: float, o: Any) -> np.ndarray:
+def _reacquired(
+    centre: np.ndarray, velocity: np.ndarray, tracks: Tracks, near_m: float, o: Any
+) -> np.ndarray:
     """(N, T) bool: some live track old and read often enough (``ghost_min_age_s``,
     ``ghost_min_readings``: a young one may be a stray echo's, and go again) has its centre
-    within ``near_m`` of the ghost centre ``centre`` (N, T, 2) [m]."""
+    within ``near_m`` of the ghost centre ``centre`` (N, T, 2) [m] and its velocity within
+    ``ghost_near_speed_m_s`` of the ghost's ``velocity`` (N, T, 2) [m/s] (the survivor of a
+    merge that moves otherwise is another disc's)."""
     live = (
         (tracks.track_id >= 0)
         & (tracks.n_readings >= o.ghost_min_readings)
@@ -164,6 +168,8 @@ def _reacquired(centre: np.ndarray, tracks: Tracks, near_m: float, o: Any) -> np
     pos = np.nan_to_num(tracks.position_m)
     gap = centre[:, :, None, :] - pos[:, None, :, :]  # (N, T ghosts, T tracks, 2)
     close = np.hypot(gap[..., 0], gap[..., 1]) < near_m
+    dv = velocity[:, :, None, :] - np.nan_to_num(tracks.velocity_m_s)[:, None, :, :]
+    close &= np.hypot(dv[..., 0], dv[..., 1]) < o.ghost_near_speed_m_s
     return (close & live[:, None, :]).any(axis=2)
 
 
@@ -212,7 +218,7 @@ def ghost_step(
                             o.lost_see_m)  # fmt: skip
     count = np.where(start | heard, 0, m.seen_free + free)
     until = np.where(count >= o.lost_see_readings, -np.inf, m.until_s)
-    until = np.where(_reacquired(centre, tracks, o.ghost_near_m, o), -np.inf, until)
+    until = np.where(_reacquired(centre, m.ghost_v, tracks, o.ghost_near_m, o), -np.inf, until)
     until = np.where(until > now, until, -np.inf)
     count = np.where(until > now, count, 0)
     return replace(
