@@ -53,6 +53,13 @@ def test_a_moving_track_that_ends_near_the_robot_becomes_a_moving_ghost() -> Non
     np.testing.assert_allclose(shown.velocity_m_s[0, 1], [0.0, -0.2])
     assert shown.radius_m[0, 1] == pytest.approx(0.15 + 0.1)
     assert shown.n_readings[0, 1] >= OPTS.min_track_readings
+    # the predictive planner takes it for a moving track crossing the path (numpy reference)
+    planner = straight_planner("priority_active", ghost_hold_s=3.0, kernel="numpy").inner
+    inp = dataclasses.replace(one_track_input(planner, (1.0, 0.5), 3.0), tracks=shown)
+    valid, _, vel, direction = planner._threat_tables(inp, np.array([[1.0, 0.0]]))
+    assert valid[0].tolist() == [False, True]
+    np.testing.assert_allclose(vel[0, 1], [0.0, -0.2])
+    assert direction[0, 1] == -1  # left to right across the +x path
     # the growth stops at ghost_grow_max_m
     capped = dataclasses.replace(OPTS, ghost_grow_max_m=0.2)
     late = mm.with_ghosts(_gone(moving), m, 4.0, capped)
