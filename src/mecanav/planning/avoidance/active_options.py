@@ -354,6 +354,11 @@ class ActiveOptions(PredictiveOptions):
     ghost_near_speed_m_s: float = bounded(10.0, "[0, 100]", "m/s")
     """... and whose velocity lies within this of the ghost's: the survivor of a merge that
     moves otherwise is another disc's, and the ghost stays [m/s] (10: any velocity)."""
+    ghost_standing_m: float = bounded(-1.0, "[-1, 10]", "m")
+    """A track whose disc comes within this of a remembered standing disc or of another
+    track's standing place (the stand memory's test, as ``track_error_standing_m``) is not
+    kept for a ghost: it is likely that standing disc's echo with a false speed [m]
+    (negative: no such condition)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -117,20 +117,31 @@ def _radius(tracks: Tracks, default_radius_m: float) -> np.ndarray:
     return np.nan_to_num(radius, nan=default_radius_m)
 
 
-def _keep(m: MoveMemory, tracks: Tracks, now: np.ndarray, radius: np.ndarray, o: Any) -> tuple:
+def _keep(
+    m: MoveMemory,
+    tracks: Tracks,
+    now: np.ndarray,
+    radius: np.ndarray,
+    o: Any,
+    standing: np.ndarray | None,
+) -> tuple:
     """The kept states one tick later (id, centre, velocity, radius, time, latest echo), and
-    (N, T) bool: the slots whose kept track is gone (the slot empty or another id)."""
+    (N, T) bool: the slots whose kept track is gone (the slot empty or another id); the
+    tracks ``standing`` ((N, T) bool, None: none) are neither kept nor keep their state."""
     ids = tracks.track_id
+    at_stand = np.zeros(ids.shape, dtype=bool) if standing is None else standing
     sure = (
         geo.surely_moving(tracks, o.static_speed_m_s, o.ghost_moving_k)
         & (ids >= 0)
         & (tracks.n_readings >= o.ghost_min_readings)
         & (tracks.age_s >= o.ghost_min_age_s)
+        & ~at_stand
     )
     same = (m.keep_id >= 0) & (ids == m.keep_id)
     gone = (m.keep_id >= 0) & ~same
-    # the same track, now slower than static_speed_m_s: it stands, the planner sees it so
-    stands = same & ~(np.nan_to_num(tracks.speed_m_s) >= o.static_speed_m_s)
+    # the same track, now slower than static_speed_m_s (or at a standing disc's place): it
+    # stands, the planner sees it so
+    stands = same & (~(np.nan_to_num(tracks.speed_m_s) >= o.static_speed_m_s) | at_stand)
     keep_id = np.where(sure, ids, np.where(gone | stands, -1, m.keep_id))
     s2 = sure[..., None]
     return (
@@ -182,6 +193,7 @@ def ghost_step(
     ok: np.ndarray | None,
     geometry: tuple[float, float, float, float],
     o: Any,
+    standing: np.ndarray | None = None,
 ) -> MoveMemory:
     """The memory one tick later.
 
@@ -195,10 +207,14 @@ def ghost_step(
         geometry: (half the cone angle [rad], the sonars' farthest range [m], the radius of a
             track the table gives none for [m], the robot's radius [m]).
         o: ``priority_active``'s options (``ghost_*``, ``lost_see_*``, ``static_speed_m_s``).
+        standing: (N, T) bool, the tracks at a standing disc's place, never kept (None:
+            none; ``ghost_standing_m``).
     """
     half_fov, range_max, default_r, rim = geometry
     now = np.broadcast_to(world_column(t_s), tracks.track_id.shape)
-    (kid, kxy, kv, kr, kt, kseen), gone = _keep(m, tracks, now, _radius(tracks, default_r), o)
+    (kid, kxy, kv, kr, kt, kseen), gone = _keep(
+        m, tracks, now, _radius(tracks, default_r), o, standing
+    )
     # a kept track gone from its slot, its disc extrapolated near the robot: a ghost
     ahead = m.keep_xy + m.keep_v * (now - m.keep_t)[..., None]
     start = gone & _near_robot(ahead, m.keep_r, pose, rim, o.ghost_range_m)

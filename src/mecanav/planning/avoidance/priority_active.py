@@ -153,7 +153,7 @@ class ActivePlanner:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
         record = self._see(state.record, inp)
         memory, seen = self._remember(state.memory, inp)
-        ghost, seen = self._ghosts(state.ghost, inp, seen)
+        ghost, seen = self._ghosts(state.ghost, inp, seen, memory)
         moving = self._moving(state.moving, inp)
         path, on_path = self._path(state.path, inp)
         if hasattr(self.inner, "at"):  # (the error floor's margins are taken at this tick)
@@ -327,11 +327,16 @@ class ActivePlanner:
         return memory, replace(inp, tracks=mem.with_remembered(tracks, memory, inp.t_s))
 
     def _ghosts(
-        self, memory: ghosts.MoveMemory | None, inp: PlannerInput, seen: PlannerInput
+        self,
+        memory: ghosts.MoveMemory | None,
+        inp: PlannerInput,
+        seen: PlannerInput,
+        stand: mem.StandMemory | None,
     ) -> tuple[ghosts.MoveMemory | None, PlannerInput]:
         """The memory of moving tracks that ended (:mod:`move_memory`) one tick later, from the
-        tracker's tracks of ``inp``, and ``seen`` with its ghosts among the tracks as moving
-        ones; unchanged with ``ghost_hold_s`` 0 or without tracks."""
+        tracker's tracks of ``inp`` (with ``ghost_standing_m`` >= 0 not those at a standing
+        disc's place of the stand memory ``stand``), and ``seen`` with its ghosts among the
+        tracks as moving ones; unchanged with ``ghost_hold_s`` 0 or without tracks."""
         tracks, o = inp.tracks, self.o
         if tracks is None or tracks.capacity == 0 or o.ghost_hold_s <= 0.0:
             return memory, seen
@@ -341,8 +346,13 @@ class ActivePlanner:
             0.5 * np.deg2rad(self.ctx.sonar_fov_deg), self._range_max_m(), o.obstacle_radius_m,
             self.ctx.params.radius_m,
         )  # fmt: skip
+        standing = None
+        if o.ghost_standing_m >= 0.0 and stand is not None:
+            standing = mem.at_standing_place(
+                tracks, stand, inp.t_s, o.obstacle_radius_m, o.ghost_standing_m
+            )
         memory = ghosts.ghost_step(
-            memory, tracks, inp.t_s, inp.pose, inp.readings, inp.sensor_ok, geometry, o
+            memory, tracks, inp.t_s, inp.pose, inp.readings, inp.sensor_ok, geometry, o, standing
         )
         return memory, replace(seen, tracks=ghosts.with_ghosts(seen.tracks, memory, inp.t_s, o))
 
