@@ -210,3 +210,15 @@ def test_ghost_options_defaults_and_ranges() -> None:
     for field, bad in [("ghost_hold_s", -1.0), ("ghost_grow_m_s", -0.1), ("ghost_near_m", -1)]:
         with pytest.raises(ValueError):
             ActiveOptions(**{field: bad})
+
+
+def test_a_track_at_a_standing_place_is_not_kept_for_a_ghost() -> None:
+    moving = _tracks([(1.0, 0.5)], [(0.0, -0.2)])
+    pose, at = np.zeros((1, 3)), np.array([[True]])
+    m = mm.ghost_step(mm.ghost_init(1, 1), moving, 1.0, pose, None, None, GEOMETRY, OPTS, at)
+    assert m.keep_id[0, 0] == -1
+    # kept while away from any standing place, then dropped once at one: no ghost after
+    m = _step(mm.ghost_init(1, 1), moving, 1.0)
+    m = mm.ghost_step(m, moving, 1.1, pose, None, None, GEOMETRY, OPTS, at)
+    assert m.keep_id[0, 0] == -1
+    assert not (_step(m, _gone(moving), 1.2).until_s > 1.2).any()
