@@ -192,7 +192,8 @@ def _vanishing_inputs(n: int) -> list:
 
 def test_each_world_keeps_its_ghosts_on_its_own() -> None:
     n = 4
-    options = {"ghost_hold_s": 3.0, "ghost_min_readings": 1, "ghost_min_age_s": 0.0}
+    options = {"ghost_hold_s": 3.0, "ghost_min_readings": 1, "ghost_min_age_s": 0.0,
+               "ghost_near_speed_m_s": 0.15, "ghost_standing_m": 0.1}  # fmt: skip
     inputs = _vanishing_inputs(n)
     batch = _ticks(options, inputs, n)
     last = batch[-1][0].ghost
