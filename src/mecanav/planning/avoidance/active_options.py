@@ -361,6 +361,41 @@ class ActiveOptions(PredictiveOptions):
     """No look begins at a track due nearer than this to the rim [m]: there the avoidance
     already acts on it, and turning the cones may lose it."""
 
+    # item 16: a memory of moving tracks that ended (planning/avoidance/move_memory.py)
+    ghost_hold_s: float = bounded(0.0, "[0, 60]", "s")
+    """How long a surely moving track that is gone from its slot while its disc, extrapolated
+    at its last velocity, lies within ``ghost_range_m`` of the robot's rim is kept as a
+    *ghost*: one more moving track, its centre extrapolated at that velocity, unless a live
+    track comes near it or the sonars see its place free first [s] (0: never; see
+    planning/avoidance/move_memory.py and docs/methods/priority_active.md)."""
+    ghost_range_m: float = bounded(2.0, "[0, 100]", "m")
+    """A track that ends becomes a ghost only if its extrapolated disc's surface lies within
+    this of the robot's rim [m]."""
+    ghost_grow_m_s: float = bounded(0.1, "[0, 10]", "m/s")
+    """How fast a ghost's radius grows with the time since its track ended [m/s]."""
+    ghost_grow_max_m: float = bounded(0.3, "[0, 10]", "m")
+    """Largest growth of a ghost's radius [m]."""
+    ghost_moving_k: float = bounded(2.0, "[0, 100]")
+    """A track's state is kept for a ghost while its speed is at least ``static_speed_m_s``
+    and this many of its velocity's RMS standard deviations (the planner's own moving test
+    at 2) [-]."""
+    ghost_min_readings: int = bounded(5, "[1, 100000]")
+    """Readings a moving track needs before its state is kept [-]."""
+    ghost_min_age_s: float = bounded(1.0, "[0, 3600]", "s")
+    """Age a moving track needs before its state is kept [s]."""
+    ghost_near_m: float = bounded(0.5, "[0, 100]", "m")
+    """A ghost is forgotten once the centre of a live track at least ``ghost_min_age_s`` old
+    and with ``ghost_min_readings`` readings lies within this of its centre (the disc has a
+    track again; a younger one may be a stray echo's and go again) [m]."""
+    ghost_near_speed_m_s: float = bounded(10.0, "[0, 100]", "m/s")
+    """... and whose velocity lies within this of the ghost's: the survivor of a merge that
+    moves otherwise is another disc's, and the ghost stays [m/s] (10: any velocity)."""
+    ghost_standing_m: float = bounded(-1.0, "[-1, 10]", "m")
+    """A track whose disc comes within this of a remembered standing disc or of another
+    track's standing place (the stand memory's test, as ``track_error_standing_m``) is not
+    kept for a ghost: it is likely that standing disc's echo with a false speed [m]
+    (negative: no such condition)."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.track_radius not in TRACK_RADII:

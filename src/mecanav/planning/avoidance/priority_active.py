@@ -52,6 +52,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mecanav.planning.avoidance import behind, detour, stall
+from mecanav.planning.avoidance import move_memory as ghosts
 from mecanav.planning.avoidance import priority_active_error as floor
 from mecanav.planning.avoidance import priority_active_goal as goal
 from mecanav.planning.avoidance import priority_active_margin as margin
@@ -108,6 +109,9 @@ class ActiveState:
     ``track_path_fraction`` 0, the error floor off or no tracks yet)."""
     track_look: tlook.TrackLook | None = None
     """The look at a track no cone sees (None: ``look_track`` off)."""
+    ghost: ghosts.MoveMemory | None = None
+    """Surely moving tracks' last states and the ghosts of those that ended (None:
+    ``ghost_hold_s`` 0 or no tracks yet)."""
 
 
 def dynamics_deceleration_m_s2(params: object) -> float:
@@ -156,6 +160,7 @@ class ActivePlanner:
         """One tick: see, plan as ``priority_predictive``, limit the speed, add the scan."""
         record = self._see(state.record, inp)
         memory, seen = self._remember(state.memory, inp)
+        ghost, seen = self._ghosts(state.ghost, inp, seen, memory)
         moving = self._moving(state.moving, inp)
         path, on_path = self._path(state.path, inp)
         if hasattr(self.inner, "at"):  # (the error floor's margins are taken at this tick)
@@ -204,7 +209,7 @@ class ActivePlanner:
         )  # fmt: skip
         new = ActiveState(
             inner, record, phase, gain, factor, vel, watch, look, give_way, memory, goal_state,
-            moving, path, track_look,
+            moving, path, track_look, ghost,
         )  # fmt: skip
         return new, replace(out, reference=Reference(pose, vel, acc), mode=mode)
 
@@ -335,6 +340,36 @@ class ActivePlanner:
             self._range_max_m(), o.obstacle_radius_m, o,
         )  # fmt: skip
         return memory, replace(inp, tracks=mem.with_remembered(tracks, memory, inp.t_s))
+
+    def _ghosts(
+        self,
+        memory: ghosts.MoveMemory | None,
+        inp: PlannerInput,
+        seen: PlannerInput,
+        stand: mem.StandMemory | None,
+    ) -> tuple[ghosts.MoveMemory | None, PlannerInput]:
+        """The memory of moving tracks that ended (:mod:`move_memory`) one tick later, from the
+        tracker's tracks of ``inp`` (with ``ghost_standing_m`` >= 0 not those at a standing
+        disc's place of the stand memory ``stand``), and ``seen`` with its ghosts among the
+        tracks as moving ones; unchanged with ``ghost_hold_s`` 0 or without tracks."""
+        tracks, o = inp.tracks, self.o
+        if tracks is None or tracks.capacity == 0 or o.ghost_hold_s <= 0.0:
+            return memory, seen
+        if memory is None or memory.keep_id.shape != tracks.track_id.shape:
+            memory = ghosts.ghost_init(tracks.n_worlds, tracks.capacity)
+        geometry = (
+            0.5 * np.deg2rad(self.ctx.sonar_fov_deg), self._range_max_m(), o.obstacle_radius_m,
+            self.ctx.params.radius_m,
+        )  # fmt: skip
+        standing = None
+        if o.ghost_standing_m >= 0.0 and stand is not None:
+            standing = mem.at_standing_place(
+                tracks, stand, inp.t_s, o.obstacle_radius_m, o.ghost_standing_m
+            )
+        memory = ghosts.ghost_step(
+            memory, tracks, inp.t_s, inp.pose, inp.readings, inp.sensor_ok, geometry, o, standing
+        )
+        return memory, replace(seen, tracks=ghosts.with_ghosts(seen.tracks, memory, inp.t_s, o))
 
     def _not_standing(self, inp: PlannerInput, memory: mem.StandMemory | None) -> PlannerInput:
         """``inp`` without the tracks at a standing disc's place (:func:`mem.at_standing_place`:
