@@ -324,6 +324,12 @@ class ActiveOptions(PredictiveOptions):
     track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
     starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""
+    # item 16: the stall recovery's side by where the moving tracks will be
+    stall_side_predict_s: float = bounded(0.0, "[0, 60]", "s")
+    """The stall recovery picks its side with each moving track's lateral position taken
+    over the time until the robot reaches it, up to this long ahead, so that it passes
+    behind a crossing disc rather than ahead of it (planning/avoidance/detour.py,
+    ``predicted_side``) [s] (0: the tracks' present positions, ``cluster_side``)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -84,12 +84,22 @@ class Detours:
         }
         for p in self.planners.values():  # choices are candidate indices: the same set
             assert p.names == base.names
-        self.o, self.ctx = options, context
+        self.o, self.ctx, self.base = options, context, base
         self.clear_m = base.safe_m
 
     def side(self, inp: PlannerInput, state: PriorityState) -> np.ndarray:
-        """(N,) side a stall beginning now would pass on (:func:`cluster_side`)."""
+        """(N,) side a stall beginning now would pass on (:func:`cluster_side`, or
+        :func:`predicted_side` with ``stall_side_predict_s`` > 0)."""
         o = self.o
+        if getattr(o, "stall_side_predict_s", 0.0) > 0.0:
+            extra = None
+            if inp.tracks is not None and inp.tracks.capacity:
+                extra = PriorityPlanner.extra_radius(self.base, inp.tracks)  # reported radii
+            return predicted_side(
+                inp.tracks, self.ctx, state.progress_s, state.offset_m, self.clear_m,
+                o.cluster_ahead_m, o.stall_offset_m, o.min_track_readings,
+                o.stall_side_predict_s, o.static_speed_m_s, extra,
+            )  # fmt: skip
         return cluster_side(
             inp.tracks, self.ctx, state.progress_s, state.offset_m, self.clear_m,
             o.cluster_ahead_m, o.stall_offset_m, o.min_track_readings,
@@ -144,3 +154,76 @@ def cluster_side(
     cost_right = np.maximum(offset_m - right, 0.0) + np.where(right < -room_m, 1e3, 0.0)
     side = np.where(cost_left < cost_right, 1.0, np.where(cost_right < cost_left, -1.0, other))
     return np.where(use.any(axis=1), side, other)[:n]
+
+
+def predicted_side(
+    tracks: Tracks | None,
+    context: PlannerContext,
+    progress_s: np.ndarray,
+    offset_m: np.ndarray,
+    clear_m: float,
+    ahead_m: float,
+    room_m: float,
+    min_readings: int,
+    predict_s: float,
+    static_speed_m_s: float,
+    extra_m: np.ndarray | None = None,
+) -> np.ndarray:
+    """(N,) side (+1 left, -1 right) of the nearest free lane, each moving track's lateral
+    position taken over the time until the robot reaches it.
+
+    The tracks are those :func:`cluster_side` takes (0.5 m behind to ``ahead_m`` ahead), less
+    the ones behind the robot (``along`` < 0) that move backward along the path (the robot
+    moves away from them). A track at ``along`` metres ahead is reached in
+    t = clip(along / v_ref, 0, ``predict_s``) [s] (v_ref: the reference's nominal speed); one
+    faster than ``static_speed_m_s`` [m/s] covers the band between its present lateral
+    position and the one its velocity predicts at t, widened by ``clear_m`` plus its disc's
+    ``extra_m`` (N, T) [m] (how much larger than the assumed radius it is; None: 0) either
+    side (a standing one its present position so widened). The lane nearest the robot's offset
+    ``offset_m`` (N,) [m] that no band covers is looked for on each side; the side with the
+    smaller move wins, a side beyond ``room_m`` only if both are. The side a crossing disc
+    moves toward (passing ahead of it) so costs what the disc will have moved by then, the
+    side behind it does not, and a track out on the far side of a free lane does not count.
+    Without such tracks, or with the robot's own lane free (no move either way):
+    :func:`cluster_side`.
+    """
+    present = cluster_side(
+        tracks, context, progress_s, offset_m, clear_m, ahead_m, room_m, min_readings
+    )
+    if tracks is None or tracks.capacity == 0:
+        return present
+    base = context.reference.sample(progress_s)
+    u, normal = geo.frame(base, context.reference.heading == "tangent")
+    rel = np.where(np.isfinite(tracks.position_m), tracks.position_m, 0.0) - base.pose[:, None, :2]
+    vel = np.where(np.isfinite(tracks.velocity_m_s), tracks.velocity_m_s, 0.0)
+    along = np.sum(rel * u[:, None, :], axis=2)
+    lat = np.sum(rel * normal[:, None, :], axis=2)
+    v_lat = np.sum(vel * normal[:, None, :], axis=2)
+    moving = np.hypot(vel[..., 0], vel[..., 1]) >= static_speed_m_s
+    t_s = np.clip(along / context.reference.speed_m_s, 0.0, predict_s)
+    later = lat + np.where(moving, v_lat * t_s, 0.0)
+    receding = moving & (along < 0.0) & (np.sum(vel * u[:, None, :], axis=2) < 0.0)
+    use = tracks.valid & (tracks.n_readings >= min_readings) & (along > -0.5) & (along < ahead_m)
+    use &= ~receding
+    clear = clear_m + (0.0 if extra_m is None else extra_m)
+    lo = np.where(use, np.minimum(lat, later) - clear, np.inf)  # (N, T) bands, unused empty
+    hi = np.where(use, np.maximum(lat, later) + clear, -np.inf)
+    left = _free_lane(offset_m, lo, hi, hi, 1.0)
+    right = _free_lane(offset_m, lo, hi, lo, -1.0)
+    cost_left = left - offset_m + np.where(left > room_m, 1e3, 0.0)
+    cost_right = offset_m - right + np.where(right < -room_m, 1e3, 0.0)
+    side = np.where(cost_left < cost_right, 1.0, np.where(cost_right < cost_left, -1.0, present))
+    return np.where(use.any(axis=1) & (cost_left > 0.0), side, present)
+
+
+def _free_lane(
+    offset_m: np.ndarray, lo: np.ndarray, hi: np.ndarray, edges: np.ndarray, side: float
+) -> np.ndarray:
+    """(N,) the lateral position nearest ``offset_m`` (N,) [m] toward ``side`` (+1: up, -1:
+    down) that lies inside none of the open bands (``lo``, ``hi``) (N, T) [m]: the offset
+    itself or one of the bands' ``edges`` (N, T) on that side of it."""
+    cand = np.concatenate([offset_m[:, None], edges], axis=1)  # (N, 1 + T)
+    inside = (lo[:, None, :] < cand[:, :, None]) & (cand[:, :, None] < hi[:, None, :])
+    ok = ~inside.any(axis=2) & np.isfinite(cand) & ((cand - offset_m[:, None]) * side >= 0.0)
+    dist = np.where(ok, (cand - offset_m[:, None]) * side, np.inf)
+    return offset_m + side * np.min(dist, axis=1)
