@@ -36,14 +36,17 @@ def _tracks(rows: list[list[tuple[float, float, float, float]]]) -> Tracks:
     )  # fmt: skip
 
 
-def _sides(tracks: Tracks, offset: list[float], predict_s: float = 4.0) -> tuple:
+def _sides(
+    tracks: Tracks, offset: list[float], predict_s: float = 4.0, moving_k: float = 0.0
+) -> tuple:
     """(present rule, predicted rule) sides for robots at ROBOT_X with ``offset`` [m]."""
     planner = straight_planner("priority_active")
     n = len(offset)
     progress = np.full(n, ROBOT_X / SPEED)
     off = np.array(offset)
     args = (tracks, planner.ctx, progress, off, planner.inner.safe_m, 3.0, 3.5, 2)
-    return detour.cluster_side(*args), detour.predicted_side(*args, predict_s, 0.1)
+    predicted = detour.predicted_side(*args, predict_s, 0.1, None, moving_k)
+    return detour.cluster_side(*args), predicted
 
 
 def test_a_crossing_disc_is_passed_behind_not_ahead() -> None:
@@ -166,8 +169,11 @@ def test_with_the_option_off_the_predicted_rule_is_never_called(monkeypatch) -> 
 
 def test_the_option_default_and_range() -> None:
     assert ActiveOptions().stall_side_predict_s == 0.0
+    assert ActiveOptions().stall_side_moving_k == 0.0
     with pytest.raises(ValueError, match="stall_side_predict_s"):
         ActiveOptions(stall_side_predict_s=-1.0)
+    with pytest.raises(ValueError, match="stall_side_moving_k"):
+        ActiveOptions(stall_side_moving_k=-1.0)
 
 
 def test_a_larger_reported_disc_closes_the_lane_beside_it() -> None:
@@ -187,3 +193,25 @@ def test_a_larger_reported_disc_closes_the_lane_beside_it() -> None:
     # with track_radius "assumed" the reported radius is not read
     assumed = straight_planner("priority_active", stall_side_predict_s=4.0, track_radius="assumed")
     assert assumed.detours.side(replace(inp, tracks=sized), state.inner)[0] == -1.0
+
+
+def test_with_moving_k_the_standing_tracks_make_one_block() -> None:
+    # two standing discs 0.1 m left and 1.0 m right of the path: their bands leave a lane
+    # 0.4 m right of the robot, which the block (item 4's cluster) closes: left, as item 4
+    pair = [(ROBOT_X + 1.0, 0.1, 0.0, 0.0), (ROBOT_X + 1.0, -1.0, 0.0, 0.0)]
+    present, lanes = _sides(_tracks([pair]), [0.0])
+    _, block = _sides(_tracks([pair]), [0.0], moving_k=3.0)
+    assert lanes[0] == -1.0 and block[0] == present[0] == 1.0
+    # a crossing disc is not part of the block: with one standing disc far right the lane
+    # between them is kept, behind the crossing disc
+    crossing = (ROBOT_X + 1.0, -0.1, 0.0, 0.2)
+    far = (ROBOT_X + 1.0, -2.0, 0.0, 0.0)
+    present, kept = _sides(_tracks([[crossing, far]]), [0.0], moving_k=3.0)
+    assert present[0] == 1.0 and kept[0] == -1.0
+    # the same crossing track with an unsure velocity (sigma_v 0.1 m/s: 3 sigma above its
+    # 0.2 m/s) joins the block, which spans both and leaves the left
+    cov = np.zeros((1, 2, 4, 4))
+    cov[0, 0, 2, 2] = cov[0, 0, 3, 3] = 0.01
+    unsure = replace(_tracks([[crossing, far]]), covariance=cov)
+    _, held = _sides(unsure, [0.0], moving_k=3.0)
+    assert held[0] == 1.0

@@ -330,6 +330,11 @@ class ActiveOptions(PredictiveOptions):
     over the time until the robot reaches it, up to this long ahead, so that it passes
     behind a crossing disc rather than ahead of it (planning/avoidance/detour.py,
     ``predicted_side``) [s] (0: the tracks' present positions, ``cluster_side``)."""
+    stall_side_moving_k: float = bounded(0.0, "[0, 100]")
+    """With ``stall_side_predict_s`` > 0, the tracks not surely moving (slower than
+    ``static_speed_m_s`` or than this many times their velocity's RMS standard deviation)
+    also make one block no free lane crosses, as item 4's cluster (standing clutter) [-]
+    (0: every track its own band)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

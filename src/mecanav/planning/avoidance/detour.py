@@ -99,6 +99,7 @@ class Detours:
                 inp.tracks, self.ctx, state.progress_s, state.offset_m, self.clear_m,
                 o.cluster_ahead_m, o.stall_offset_m, o.min_track_readings,
                 o.stall_side_predict_s, o.static_speed_m_s, extra,
+                getattr(o, "stall_side_moving_k", 0.0),
             )  # fmt: skip
         return cluster_side(
             inp.tracks, self.ctx, state.progress_s, state.offset_m, self.clear_m,
@@ -168,6 +169,7 @@ def predicted_side(
     predict_s: float,
     static_speed_m_s: float,
     extra_m: np.ndarray | None = None,
+    moving_k: float = 0.0,
 ) -> np.ndarray:
     """(N,) side (+1 left, -1 right) of the nearest free lane, each moving track's lateral
     position taken over the time until the robot reaches it.
@@ -184,8 +186,12 @@ def predicted_side(
     smaller move wins, a side beyond ``room_m`` only if both are. The side a crossing disc
     moves toward (passing ahead of it) so costs what the disc will have moved by then, the
     side behind it does not, and a track out on the far side of a free lane does not count.
-    Without such tracks, or with the robot's own lane free (no move either way):
-    :func:`cluster_side`.
+    With ``moving_k`` > 0 the tracks not surely moving (slower than ``static_speed_m_s`` or
+    than ``moving_k`` times their velocity's RMS standard deviation: standing discs, as in
+    clutter, whose true sizes and neighbours a lane between tracks may not show) also make
+    one block from the lowest of their bands to the highest, which no lane crosses, as in
+    :func:`cluster_side`. Without such tracks, or with the robot's own lane free (no move
+    either way): :func:`cluster_side`.
     """
     present = cluster_side(
         tracks, context, progress_s, offset_m, clear_m, ahead_m, room_m, min_readings
@@ -208,6 +214,10 @@ def predicted_side(
     clear = clear_m + (0.0 if extra_m is None else extra_m)
     lo = np.where(use, np.minimum(lat, later) - clear, np.inf)  # (N, T) bands, unused empty
     hi = np.where(use, np.maximum(lat, later) + clear, -np.inf)
+    if moving_k > 0.0:  # the tracks not surely moving make one block, as item 4's cluster
+        block = use & ~geo.surely_moving(tracks, static_speed_m_s, moving_k)
+        lo = np.concatenate([lo, np.min(np.where(block, lo, np.inf), axis=1)[:, None]], axis=1)
+        hi = np.concatenate([hi, np.max(np.where(block, hi, -np.inf), axis=1)[:, None]], axis=1)
     left = _free_lane(offset_m, lo, hi, hi, 1.0)
     right = _free_lane(offset_m, lo, hi, lo, -1.0)
     cost_left = left - offset_m + np.where(left > room_m, 1e3, 0.0)
