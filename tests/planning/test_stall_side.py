@@ -37,7 +37,11 @@ def _tracks(rows: list[list[tuple[float, float, float, float]]]) -> Tracks:
 
 
 def _sides(
-    tracks: Tracks, offset: list[float], predict_s: float = 4.0, moving_k: float = 0.0
+    tracks: Tracks,
+    offset: list[float],
+    predict_s: float = 4.0,
+    moving_k: float = 0.0,
+    standing: bool = True,
 ) -> tuple:
     """(present rule, predicted rule) sides for robots at ROBOT_X with ``offset`` [m]."""
     planner = straight_planner("priority_active")
@@ -45,7 +49,7 @@ def _sides(
     progress = np.full(n, ROBOT_X / SPEED)
     off = np.array(offset)
     args = (tracks, planner.ctx, progress, off, planner.inner.safe_m, 3.0, 3.5, 2)
-    predicted = detour.predicted_side(*args, predict_s, 0.1, None, moving_k)
+    predicted = detour.predicted_side(*args, predict_s, 0.1, None, moving_k, standing)
     return detour.cluster_side(*args), predicted
 
 
@@ -170,6 +174,7 @@ def test_with_the_option_off_the_predicted_rule_is_never_called(monkeypatch) -> 
 def test_the_option_default_and_range() -> None:
     assert ActiveOptions().stall_side_predict_s == 0.0
     assert ActiveOptions().stall_side_moving_k == 0.0
+    assert ActiveOptions().stall_side_standing is True
     with pytest.raises(ValueError, match="stall_side_predict_s"):
         ActiveOptions(stall_side_predict_s=-1.0)
     with pytest.raises(ValueError, match="stall_side_moving_k"):
@@ -215,3 +220,14 @@ def test_with_moving_k_the_standing_tracks_make_one_block() -> None:
     unsure = replace(_tracks([[crossing, far]]), covariance=cov)
     _, held = _sides(unsure, [0.0], moving_k=3.0)
     assert held[0] == 1.0
+
+
+def test_without_stall_side_standing_a_standing_track_keeps_the_present_rule() -> None:
+    crossing = (ROBOT_X + 1.0, -0.1, 0.0, 0.2)
+    far = (ROBOT_X + 1.0, -2.0, 0.0, 0.0)  # standing, far right beyond a free lane
+    present, free = _sides(_tracks([[crossing, far]]), [0.0])
+    assert present[0] == 1.0 and free[0] == -1.0
+    _, gated = _sides(_tracks([[crossing, far]]), [0.0], standing=False)
+    assert gated[0] == present[0]
+    _, alone = _sides(_tracks([[crossing]]), [0.0], standing=False)
+    assert alone[0] == -1.0  # every track moving: the predicted rule

@@ -335,6 +335,10 @@ class ActiveOptions(PredictiveOptions):
     ``static_speed_m_s`` or than this many times their velocity's RMS standard deviation)
     also make one block no free lane crosses, as item 4's cluster (standing clutter) [-]
     (0: every track its own band)."""
+    stall_side_standing: bool = True
+    """With ``stall_side_predict_s`` > 0, that side rule decides also where a track of the
+    cluster is slower than ``static_speed_m_s`` (False: such a cluster, a standing or a
+    remembered disc in it, keeps item 4's rule)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -99,7 +99,7 @@ class Detours:
                 inp.tracks, self.ctx, state.progress_s, state.offset_m, self.clear_m,
                 o.cluster_ahead_m, o.stall_offset_m, o.min_track_readings,
                 o.stall_side_predict_s, o.static_speed_m_s, extra,
-                getattr(o, "stall_side_moving_k", 0.0),
+                getattr(o, "stall_side_moving_k", 0.0), getattr(o, "stall_side_standing", True),
             )  # fmt: skip
         return cluster_side(
             inp.tracks, self.ctx, state.progress_s, state.offset_m, self.clear_m,
@@ -170,6 +170,7 @@ def predicted_side(
     static_speed_m_s: float,
     extra_m: np.ndarray | None = None,
     moving_k: float = 0.0,
+    standing: bool = True,
 ) -> np.ndarray:
     """(N,) side (+1 left, -1 right) of the nearest free lane, each moving track's lateral
     position taken over the time until the robot reaches it.
@@ -191,7 +192,8 @@ def predicted_side(
     clutter, whose true sizes and neighbours a lane between tracks may not show) also make
     one block from the lowest of their bands to the highest, which no lane crosses, as in
     :func:`cluster_side`. Without such tracks, or with the robot's own lane free (no move
-    either way): :func:`cluster_side`.
+    either way), or, with ``standing`` False, with a track of the cluster slower than
+    ``static_speed_m_s`` (a standing disc, or a remembered one): :func:`cluster_side`.
     """
     present = cluster_side(
         tracks, context, progress_s, offset_m, clear_m, ahead_m, room_m, min_readings
@@ -223,7 +225,10 @@ def predicted_side(
     cost_left = left - offset_m + np.where(left > room_m, 1e3, 0.0)
     cost_right = offset_m - right + np.where(right < -room_m, 1e3, 0.0)
     side = np.where(cost_left < cost_right, 1.0, np.where(cost_right < cost_left, -1.0, present))
-    return np.where(use.any(axis=1) & (cost_left > 0.0), side, present)
+    decide = use.any(axis=1) & (cost_left > 0.0)
+    if not standing:
+        decide &= ~(use & ~moving).any(axis=1)
+    return np.where(decide, side, present)
 
 
 def _free_lane(
