@@ -324,7 +324,7 @@ class ActiveOptions(PredictiveOptions):
     track_error_path_m: float = bounded(0.0, "[0, 10]", "m")
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
     starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""
-    # looking at a track (planning/avoidance/track_look.py)
+    # item 17: looking at a track (planning/avoidance/track_look.py)
     look_track: bool = False
     """Turn the heading so that a cone covers the nearest moving track that no cone sees (in
     a gap between the cones or behind them), while the base keeps translating (False: off)."""
@@ -395,6 +395,21 @@ class ActiveOptions(PredictiveOptions):
     track's standing place (the stand memory's test, as ``track_error_standing_m``) is not
     kept for a ghost: it is likely that standing disc's echo with a false speed [m]
     (negative: no such condition)."""
+    # item 18: the stall recovery's side by where the moving tracks will be
+    stall_side_predict_s: float = bounded(0.0, "[0, 60]", "s")
+    """The stall recovery picks its side with each moving track's lateral position taken
+    over the time until the robot reaches it, up to this long ahead, so that it passes
+    behind a crossing disc rather than ahead of it (planning/avoidance/detour.py,
+    ``predicted_side``) [s] (0: the tracks' present positions, ``cluster_side``)."""
+    stall_side_moving_k: float = bounded(0.0, "[0, 100]")
+    """With ``stall_side_predict_s`` > 0, the tracks not surely moving (slower than
+    ``static_speed_m_s`` or than this many times their velocity's RMS standard deviation)
+    also make one block no free lane crosses, as item 4's cluster (standing clutter) [-]
+    (0: every track its own band)."""
+    stall_side_standing: bool = True
+    """With ``stall_side_predict_s`` > 0, that side rule decides also where a track of the
+    cluster is slower than ``static_speed_m_s`` (False: such a cluster, a standing or a
+    remembered disc in it, keeps item 4's rule)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
