@@ -42,6 +42,11 @@ def _episodes(
     return run(build_batch(scenarios), scenarios[0].simulation), scenarios
 
 
+BEFORE_LOOKS = {"look_track": False, "ghost_hold_s": 0.0}
+"""Items 16 and 17 (the ghosts of moving tracks that ended and the look at a track, on by
+default) off: the method the episodes pinned below were read with."""
+
+
 def _clutter(cases: list[tuple[int, int]], options: dict, perception: str = "kalman") -> tuple:
     """``static_clutter`` episodes (benchmark seed, index) run as one batch."""
     return _episodes("static_clutter", {}, cases, options, perception)
@@ -79,10 +84,10 @@ def test_no_look_with_discs_near_ahead_passes_a_gap_that_stalled() -> None:
     # rear_clear_m (off by default: on the tuning seeds it did not raise the success) no
     # look begins then and the robot passes. Since close tracks merge only when their
     # velocities agree (the kalman tracker's merge_velocity_chi2), the default passes too.
-    rec, scenarios = _clutter([(400, 13)], {"rear_clear_m": 1.5})
+    rec, scenarios = _clutter([(400, 13)], {"rear_clear_m": 1.5, **BEFORE_LOOKS})
     assert rec.reached_goal[0]
     assert _clearance(rec, scenarios)[0] >= 0.10
-    rec_off, scenarios_off = _clutter([(400, 13)], {})
+    rec_off, scenarios_off = _clutter([(400, 13)], BEFORE_LOOKS)
     assert rec_off.reached_goal[0]
     assert _clearance(rec_off, scenarios_off)[0] > 0.0
 

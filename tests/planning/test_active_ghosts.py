@@ -18,7 +18,7 @@ from mecanav.sensing.base import Readings
 from mecanav.sensing.layout import SonarLayout
 from mecanav.types import AVOIDING, TRACKING
 
-OPTS = ActiveOptions(ghost_hold_s=3.0)
+OPTS = ActiveOptions(ghost_hold_s=3.0, ghost_near_speed_m_s=10.0)
 GEOMETRY = (np.deg2rad(7.5), 3.0, 0.15, 0.2)
 """Half the cone angle, the sonars' range, the assumed track radius, the robot's radius."""
 
@@ -169,7 +169,7 @@ def _ticks(options: dict, inputs: list, n: int) -> list:
 
 def test_off_or_never_kept_is_the_planner_without_the_memory_bit_for_bit() -> None:
     problem = check_problem(n_worlds=9, n_ticks=40, seed=4)
-    off = _ticks({}, problem.inputs, 9)
+    off = _ticks({"ghost_hold_s": 0.0}, problem.inputs, 9)
     never = _ticks({"ghost_hold_s": 3.0, "ghost_min_readings": 100000}, problem.inputs, 9)
     assert all(s.ghost is None for s, _ in off)
     for (_, a), (_, b) in zip(off, never, strict=True):
@@ -207,7 +207,7 @@ def test_each_world_keeps_its_ghosts_on_its_own() -> None:
 
 def test_ghost_options_defaults_and_ranges() -> None:
     o = ActiveOptions()
-    assert o.ghost_hold_s == 0.0 and o.ghost_range_m == 2.0
+    assert o.ghost_hold_s == 6.0 and o.ghost_range_m == 2.0 and o.ghost_near_speed_m_s == 0.15
     for field, bad in [("ghost_hold_s", -1.0), ("ghost_grow_m_s", -0.1), ("ghost_near_m", -1)]:
         with pytest.raises(ValueError):
             ActiveOptions(**{field: bad})

@@ -4,10 +4,11 @@ faster than the robot, kalman) that made contact without them."""
 from __future__ import annotations
 
 import numpy as np
-from test_active_clutter import _clearance, _episodes
+from test_active_clutter import BEFORE_LOOKS, _clearance, _episodes
 
-NO_FLOOR = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
-"""``priority_active`` without its error floor for moving tracks (on by default)."""
+NO_FLOOR = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0, **BEFORE_LOOKS}
+"""``priority_active`` without its error floor for moving tracks (on by default), and without
+items 16 and 17 (as when these episodes were read)."""
 NO_MARGIN = {"uncertainty_sigma": 0.0, **NO_FLOOR}
 """``priority_active`` without its uncertainty margin (and without the error floor)."""
 MARGIN = {
@@ -44,7 +45,7 @@ def test_multi_cases_with_contact_pass_clear_with_the_error_floor() -> None:
     rec_off, scenarios = _multi(cases, NO_FLOOR)
     off = _clearance(rec_off, scenarios)
     assert (off < 0.0).all()
-    rec_on, scenarios = _multi(cases, {})
+    rec_on, scenarios = _multi(cases, BEFORE_LOOKS)
     on = _clearance(rec_on, scenarios)
     assert rec_on.reached_goal.all()
     assert (on >= 0.10).all()  # 0.174 and 0.108 m measured

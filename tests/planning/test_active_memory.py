@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 from test_active_behind import _tracks
-from test_active_clutter import _clearance, _clutter
+from test_active_clutter import BEFORE_LOOKS, _clearance, _clutter
 
 from mecanav.perception.tracks import Tracks
 from mecanav.planning.avoidance import stand_memory as mem
@@ -91,7 +91,7 @@ def test_clutter_contacts_with_lost_tracks_are_gone() -> None:
     # (the error floor for moving tracks off, as when these cases were read: with it both
     # pass without the memory too, 0.122 m measured for each)
     cases = [(300, 9), (300, 146)]
-    no_floor = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0}
+    no_floor = {"track_error_m": 0.0, "track_error_rate_m_s": 0.0, **BEFORE_LOOKS}
     rec, scenarios = _clutter(cases, no_floor)
     assert rec.reached_goal.all()
     assert (_clearance(rec, scenarios) >= 0.10).all()

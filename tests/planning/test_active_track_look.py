@@ -38,7 +38,7 @@ def _at(bearing_deg: float, dist_m: float) -> tuple[float, float]:
 
 
 def test_the_nearest_unseen_moving_track_is_the_target() -> None:
-    o = ActiveOptions(look_track=True)
+    o = ActiveOptions(look_track=True, look_track_min_bearing_deg=0.0)
     # in a gap (60°), in a cone (45°), standing in a gap (-60°), far (20°), nearest in a gap (-120°)
     xy = np.array([[_at(60, 1.2), _at(45, 0.8), _at(-60, 0.7), _at(20, 4.0), _at(-120, 1.0)]])
     vel = np.array([[(0.2, 0.0), (0.2, 0.0), (0.0, 0.0), (0.2, 0.0), (0.2, 0.0)]])
@@ -47,8 +47,8 @@ def test_the_nearest_unseen_moving_track_is_the_target() -> None:
     args = (POINTING, HALF_FOV, RIM, o)
     target, bearing = tl.look_targets(s, _tracks(xy, vel), pose, velocity, 0.0, *args)
     assert target[0] == 4 and bearing[0] == pytest.approx(np.deg2rad(-120.0))
-    # only behind every cone: the same; with 97.5° at least off the heading, 60° is not taken
-    far = ActiveOptions(look_track=True, look_track_min_bearing_deg=97.5)
+    # only behind every cone (the default, 97.5° at least off the heading): 60° is not taken
+    far = ActiveOptions(look_track=True)  # (by default behind every cone only)
     xy2 = xy[:, :4]
     t2, _ = tl.look_targets(
         s, _tracks(xy2, vel[:, :4]), pose, velocity, 0.0, POINTING, HALF_FOV, RIM, far
@@ -56,7 +56,7 @@ def test_the_nearest_unseen_moving_track_is_the_target() -> None:
     t1, _ = tl.look_targets(s, _tracks(xy2, vel[:, :4]), pose, velocity, 0.0, *args)
     assert t1[0] == 0 and t2[0] == -1
     # an echo just now: with look_track_after_s 0.5 s it is not taken
-    quiet = ActiveOptions(look_track=True, look_track_after_s=0.5)
+    quiet = ActiveOptions(look_track=True, look_track_min_bearing_deg=0.0, look_track_after_s=0.5)
     t3, _ = tl.look_targets(
         s, _tracks(xy, vel, seen_s=0.0), pose, velocity, 0.0, POINTING, HALF_FOV, RIM, quiet
     )
@@ -143,7 +143,7 @@ def test_the_planner_turns_a_cone_to_a_track_behind_per_world() -> None:
 def test_with_nothing_to_look_at_it_is_as_without() -> None:
     ctx = _context()
     on = _run(make_planner("priority_active", {"look_track": True}, ctx), 300)
-    off = _run(make_planner("priority_active", {}, ctx), 300)
+    off = _run(make_planner("priority_active", {"look_track": False}, ctx), 300)
     for a, b in zip(on, off, strict=True):
         np.testing.assert_array_equal(a.reference.pose, b.reference.pose)
         np.testing.assert_array_equal(a.reference.velocity, b.reference.velocity)

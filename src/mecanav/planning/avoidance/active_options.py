@@ -325,9 +325,12 @@ class ActiveOptions(PredictiveOptions):
     """With ``track_path_fraction`` > 0, the error floor of a track that moves on its path
     starts from this instead of ``track_error_m`` where larger [m] (0: ``track_error_m``)."""
     # item 17: looking at a track (planning/avoidance/track_look.py)
-    look_track: bool = False
-    """Turn the heading so that a cone covers the nearest moving track that no cone sees (in
-    a gap between the cones or behind them), while the base keeps translating (False: off)."""
+    look_track: bool = True
+    """Turn the heading so that a cone covers the nearest moving track that no cone sees (by
+    default behind every cone, ``look_track_min_bearing_deg``), while the base keeps
+    translating (False: off). On by default with the ghosts of item 16: together they cut
+    the runs with contact and the close passes of the moving families on the tuning seeds
+    (docs/methods/priority_active.md, "Looking at a track")."""
     look_track_range_m: float = bounded(1.5, "(0, 10]", "m")
     """A moving track is looked at when its disc comes within this of the robot's rim within
     ``look_track_horizon_s`` at its present closing speed [m]."""
@@ -348,21 +351,23 @@ class ActiveOptions(PredictiveOptions):
     """How long a look holds the heading it aimed at [s]."""
     look_track_rest_s: float = bounded(1.0, "[0, 60]", "s")
     """Time after a look before the next may begin [s]."""
-    look_track_min_bearing_deg: float = bounded(0.0, "[0, 180]", "deg")
-    """Only tracks at least this far off the heading are looked at [deg] (0: any outside the
-    cones; 97.5: only those behind every cone)."""
+    look_track_min_bearing_deg: float = bounded(97.5, "[0, 180]", "deg")
+    """Only tracks at least this far off the heading are looked at [deg] (97.5: only those
+    behind every cone; 0: any outside the cones, which costs contacts: a look toward a wrong
+    track in a gap ahead turns the cone off its disc)."""
     look_track_follow: bool = False
     """The look keeps its cone on the track's present bearing (False: it holds the heading
     it aimed at when it began; silence from the cone may push a wrong track's estimate
     away, and a look that follows it then turns the cone off the disc)."""
-    look_track_scan: bool = False
-    """The heading scan goes on during a look (the two offsets add; False: it fades out)."""
+    look_track_scan: bool = True
+    """The heading scan goes on during a look (the two offsets add; False: it fades out,
+    which costs more than the look gains)."""
     look_track_min_gap_m: float = bounded(0.4, "[0, 10]", "m")
     """No look begins at a track due nearer than this to the rim [m]: there the avoidance
     already acts on it, and turning the cones may lose it."""
 
     # item 16: a memory of moving tracks that ended (planning/avoidance/move_memory.py)
-    ghost_hold_s: float = bounded(0.0, "[0, 60]", "s")
+    ghost_hold_s: float = bounded(6.0, "[0, 60]", "s")
     """How long a surely moving track that is gone from its slot while its disc, extrapolated
     at its last velocity, lies within ``ghost_range_m`` of the robot's rim is kept as a
     *ghost*: one more moving track, its centre extrapolated at that velocity, unless a live
@@ -387,7 +392,7 @@ class ActiveOptions(PredictiveOptions):
     """A ghost is forgotten once the centre of a live track at least ``ghost_min_age_s`` old
     and with ``ghost_min_readings`` readings lies within this of its centre (the disc has a
     track again; a younger one may be a stray echo's and go again) [m]."""
-    ghost_near_speed_m_s: float = bounded(10.0, "[0, 100]", "m/s")
+    ghost_near_speed_m_s: float = bounded(0.15, "[0, 100]", "m/s")
     """... and whose velocity lies within this of the ghost's: the survivor of a merge that
     moves otherwise is another disc's, and the ghost stays [m/s] (10: any velocity)."""
     ghost_standing_m: float = bounded(-1.0, "[-1, 10]", "m")
