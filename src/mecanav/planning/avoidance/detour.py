@@ -143,11 +143,7 @@ def cluster_side(
     other = np.where(offset_m > 0.0, -1.0, 1.0)
     if tracks is None or tracks.capacity == 0:
         return other
-    base = context.reference.sample(progress_s)
-    u, normal = geo.frame(base, context.reference.heading == "tangent")
-    rel = np.where(np.isfinite(tracks.position_m), tracks.position_m, 0.0) - base.pose[:, None, :2]
-    along = np.sum(rel * u[:, None, :], axis=2)
-    lat = np.sum(rel * normal[:, None, :], axis=2)
+    _, _, along, lat = _path_frame(tracks, context, progress_s)
     use = tracks.valid & (tracks.n_readings >= min_readings) & (along > -0.5) & (along < ahead_m)
     left = np.max(np.where(use, lat + clear_m, -np.inf), axis=1, initial=-np.inf)
     right = np.min(np.where(use, lat - clear_m, np.inf), axis=1, initial=np.inf)
@@ -155,6 +151,18 @@ def cluster_side(
     cost_right = np.maximum(offset_m - right, 0.0) + np.where(right < -room_m, 1e3, 0.0)
     side = np.where(cost_left < cost_right, 1.0, np.where(cost_right < cost_left, -1.0, other))
     return np.where(use.any(axis=1), side, other)[:n]
+
+
+def _path_frame(
+    tracks: Tracks, context: PlannerContext, progress_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The path's direction and left normal (N, 2) at each world's progress ``progress_s``
+    (N,) [s], and each track's position along and across the path from there (N, T) [m]
+    (0 for empty slots)."""
+    base = context.reference.sample(progress_s)
+    u, normal = geo.frame(base, context.reference.heading == "tangent")
+    rel = np.where(np.isfinite(tracks.position_m), tracks.position_m, 0.0) - base.pose[:, None, :2]
+    return u, normal, np.sum(rel * u[:, None, :], axis=2), np.sum(rel * normal[:, None, :], axis=2)
 
 
 def predicted_side(
@@ -200,12 +208,8 @@ def predicted_side(
     )
     if tracks is None or tracks.capacity == 0:
         return present
-    base = context.reference.sample(progress_s)
-    u, normal = geo.frame(base, context.reference.heading == "tangent")
-    rel = np.where(np.isfinite(tracks.position_m), tracks.position_m, 0.0) - base.pose[:, None, :2]
+    u, normal, along, lat = _path_frame(tracks, context, progress_s)
     vel = np.where(np.isfinite(tracks.velocity_m_s), tracks.velocity_m_s, 0.0)
-    along = np.sum(rel * u[:, None, :], axis=2)
-    lat = np.sum(rel * normal[:, None, :], axis=2)
     v_lat = np.sum(vel * normal[:, None, :], axis=2)
     moving = np.hypot(vel[..., 0], vel[..., 1]) >= static_speed_m_s
     t_s = np.clip(along / context.reference.speed_m_s, 0.0, predict_s)

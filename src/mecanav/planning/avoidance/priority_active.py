@@ -34,8 +34,10 @@ than what it has seen allows. Each tick it
    reference to the goal by the first free direction of a fan (:mod:`priority_active_goal`):
    there the path's frame leaves only the sideways way back, which a disc behind the end
    may block for good.
-7. with ``look_track`` (off by default), turns a cone toward the nearest moving track that no
-   cone sees and that closes in (:mod:`track_look`), holding the aimed heading for a while.
+7. turns a cone toward the nearest moving track behind every cone that closes in
+   (``look_track``, on by default: :mod:`track_look`), holding the aimed heading for a while;
+   the tracks it reads include the ghosts of moving tracks that ended behind the robot
+   (``ghost_hold_s``, :mod:`move_memory`), so it looks where such a disc should be.
 
 In a world in which the health monitor holds a sensor failed (``PlannerInput.sensor_ok``), the
 scan runs all the time and the speed limit applies (``failed_scan``, ``failed_speed_limit``),
