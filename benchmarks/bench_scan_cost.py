@@ -10,8 +10,9 @@ speed (the headroom the scan leaves).
 
 A second table does the same with one disc (0.15 m, 0.38 m/s) that follows the path from
 4 m behind the robot, 0.9 m to its left, so that it passes the robot from behind: the
-situation of the look at a track (``look_track``, behind the cones only), against the same
-method without it; it adds the least edge-to-edge clearance and the look's largest turn.
+situation of the look at a track (``look_track``, behind the cones only, on by default with
+the ghosts of ended tracks), against the same method without both; it adds the least
+edge-to-edge clearance and the largest heading off the path.
 
     python benchmarks/bench_scan_cost.py
 """
@@ -37,10 +38,10 @@ CASES = (
 BEHIND = {"radius_m": 0.15, "position_m": [-4.0, 0.9], "velocity_m_s": [0.38, 0.0]}
 """A disc that passes the robot from behind on its left."""
 LOOK_CASES = (
+    ("priority_active", {"look_track": False, "ghost_hold_s": 0.0}),
     ("priority_active", {}),
-    ("priority_active", {"look_track": True, "look_track_min_bearing_deg": 97.5,
-                         "look_track_scan": True}),
 )  # fmt: skip
+"""Without the look at a track and the ghosts of ended tracks, and with them (the defaults)."""
 
 
 def run(method: str, options: dict, obstacles: list | None = None) -> dict[str, float]:
