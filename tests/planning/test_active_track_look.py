@@ -10,8 +10,7 @@ from test_priority_active import _context, _run
 from mecanav.perception.base import Tracks
 from mecanav.planning.avoidance import track_look as tl
 from mecanav.planning.avoidance.active_options import ActiveOptions
-from mecanav.planning.avoidance.base import PlannerInput, make_planner
-from mecanav.sensing.base import Readings
+from mecanav.planning.avoidance.base import make_planner
 from mecanav.sensing.layout import SonarLayout
 
 DT = 0.02
@@ -103,24 +102,9 @@ def test_a_look_beyond_its_largest_turn_does_not_begin() -> None:
 
 
 def _looking_run(planner, xy: np.ndarray, vel: np.ndarray, ticks: int) -> list:
-    """Ticks with the robot on its reference and tracks that move with ``vel`` from ``xy``
-    (None: no tracks); every sonar fires silent."""
-    n = xy.shape[0]
-    state, outs = planner.init(n), []
-    pose, v = np.zeros((n, 3)), np.zeros((n, 3))
-    layout = SonarLayout.paper()
-    for k in range(ticks):
-        t = k * DT
-        base = planner.ctx.reference.sample(np.full(n, t))
-        readings = Readings(np.full((n, 6), np.nan), np.ones((n, 6), bool), layout)
-        tracks = _tracks(xy + vel * t, vel, seen_s=-1.0)
-        inp = PlannerInput(
-            t, pose, v, base, np.tile([1.0, 0.0], (n, 1)), tracks, readings.ranges_m, readings
-        )
-        state, out = planner.plan(state, inp)
-        outs.append(out)
-        pose, v = out.reference.pose.copy(), out.reference.velocity.copy()
-    return outs
+    """Ticks with the robot on its reference, every sonar silent, and tracks that move with
+    ``vel`` from ``xy`` (N, T, 2)."""
+    return _run(planner, ticks, n=xy.shape[0], tracks_at=lambda t: _tracks(xy + vel * t, vel))
 
 
 def test_the_planner_turns_a_cone_to_a_track_behind_per_world() -> None:

@@ -24,9 +24,10 @@ def _context(layout: SonarLayout | None = PAPER) -> PlannerContext:
     return PlannerContext(ref, RobotParams(), layout, DT)
 
 
-def _run(planner, ticks: int, ranges: float | None = np.nan, n: int = 1):
+def _run(planner, ticks: int, ranges: float | None = np.nan, n: int = 1, tracks_at=None):
     """Ticks with the robot exactly on its reference; every sonar fires each tick with
-    ``ranges`` (None: no readings). Returns the outputs."""
+    ``ranges`` (None: no readings); ``tracks_at(t)`` gives the tick's tracks (None: none).
+    Returns the outputs."""
     state, outs = planner.init(n), []
     pose, vel = np.zeros((n, 3)), np.zeros((n, 3))
     layout = SonarLayout.paper()
@@ -36,8 +37,9 @@ def _run(planner, ticks: int, ranges: float | None = np.nan, n: int = 1):
         readings = None
         if ranges is not None and planner.ctx.sonar_layout is not None:
             readings = Readings(np.full((n, 6), ranges), np.ones((n, 6), bool), layout)
+        tracks = None if tracks_at is None else tracks_at(t)
         inp = PlannerInput(
-            t, pose, vel, base, np.tile([1.0, 0.0], (n, 1)), None,
+            t, pose, vel, base, np.tile([1.0, 0.0], (n, 1)), tracks,
             None if readings is None else readings.ranges_m, readings,
         )  # fmt: skip
         state, out = planner.plan(state, inp)

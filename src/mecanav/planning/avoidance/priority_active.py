@@ -140,6 +140,12 @@ class ActivePlanner:
         self.sensing = context.sonar_layout is not None
         """Without sonars there is nothing to look at: no scan and no speed limit."""
         self._looks_at_tracks = options.look_track and self.sensing
+        self._pointing = (
+            np.asarray(context.sonar_layout.pointing_angle_rad, dtype=float)
+            if self.sensing
+            else np.zeros(0)
+        )
+        """(S,) the sensors' pointing angles from the heading [rad]."""
 
     def init(self, n_worlds: int) -> ActiveState:
         """All worlds tracking at the start of the path, nothing seen yet, no scan."""
@@ -476,7 +482,7 @@ class ActivePlanner:
         if s is None:
             return None
         tracks = inp.tracks
-        pointing = np.asarray(self.ctx.sonar_layout.pointing_angle_rad, dtype=float)
+        pointing = self._pointing
         if tracks is None or tracks.capacity == 0:
             target = np.full(len(s.target_id), -1, dtype=np.int64)
             bearing = np.zeros(len(s.target_id))
