@@ -8,6 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from mecanav.sim.pages import PagesAhead
+from mecanav.threads import kernel_threads
+
 
 @dataclass
 class Recording:
@@ -88,6 +91,10 @@ class Recorder:
         self._copies: set[str] = set()
         """The channels of ``slots`` kept in lists (no capacity, or a tick that did not fit
         the preallocated array): each tick is copied into its list."""
+        self._pages = PagesAhead(background=kernel_threads() == 1)
+        """The preallocated arrays' memory pages, made ahead of the ticks written: on a
+        thread of their own while the kernels run on one thread (the second core is then
+        free), else in this thread (:mod:`mecanav.sim.pages`)."""
 
     @property
     def n_ticks(self) -> int:
@@ -112,7 +119,9 @@ class Recorder:
         self._t.append(t)
         if len(self._t) == 1:
             self._add_each(arrays)
+            self._pages.reached(1)
             return
+        self._pages.reached(len(self._t))
         rows, buffers, capacity = self._rows, self._buffers, self._capacity
         for key, value in arrays.items():
             kept = buffers.get(key) if buffers else None
@@ -149,7 +158,7 @@ class Recorder:
                 and value.ndim
                 and (len(value) >= BUFFER_MIN_WORLDS or key in self._slots)
             ):
-                buf = np.empty((self._capacity, *value.shape), dtype=value.dtype)
+                buf = self._pages.empty((self._capacity, *value.shape), value.dtype)
                 buf[0] = value
                 wide = len(value) >= BUFFER_MIN_WORLDS
                 self._buffers[key] = [buf, 1, value.shape, value.dtype, wide]
@@ -183,6 +192,7 @@ class Recorder:
     def finish(self, reached: np.ndarray, arrival: np.ndarray, meta: dict[str, Any]) -> Recording:
         """Stack the collected ticks (``np.array`` of the list: what ``np.stack`` gives, at a
         third of its time for hundreds of small arrays; arrays of unequal shapes raise)."""
+        self._pages.close()
         chans = {}
         for k, v in self._rows.items():
             kept = self._buffers.get(k)
