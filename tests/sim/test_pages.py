@@ -80,10 +80,10 @@ def test_thread_ends_when_nothing_is_asked(monkeypatch: pytest.MonkeyPatch) -> N
     thread = ahead._thread
     assert thread is not None
     thread.join(timeout=5.0)
-    assert not thread.is_alive() and ahead._thread is None
+    assert not thread.is_alive()
     a[40] = 1.0  # (pages not made ahead are made on first write, as always)
     ahead.reached(AHEAD_TICKS * 2)  # (asked again: a new thread)
-    assert ahead._thread is not None
+    assert ahead._thread is not thread and ahead._thread.is_alive()
     ahead.close()
     assert ahead._thread is None and (a[40] == 1.0).all()
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ctypes
 import mmap
+import queue
 import sys
 import threading
 from collections.abc import Callable
@@ -84,8 +85,8 @@ class PagesAhead:
         self._asked = 0
         """Ticks of every array whose pages have been asked for."""
         self._thread: threading.Thread | None = None
-        self._pending: list[tuple[int, int]] = []
-        self._wake = threading.Condition()
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        """Ranges of ticks asked for, in order ((-1, -1): stop)."""
 
     def empty(self, shape: tuple[int, ...], dtype: np.dtype) -> np.ndarray:
         """An uninitialised array of ``shape`` (ticks first) and ``dtype``: ``np.empty``'s,
@@ -112,25 +113,19 @@ class PagesAhead:
             for a in self._arrays:
                 _populate(madvise, a, lo, hi)
             return
-        with self._wake:
-            self._pending.append((lo, hi))
-            self._wake.notify()
-            if self._thread is None:
-                self._thread = threading.Thread(
-                    target=self._work, name="mecanav-pages", daemon=True
-                )
-                self._thread.start()
+        self._queue.put((lo, hi))  # (no lock: the thread may be in a call of its own)
+        thread = self._thread
+        if thread is None or not thread.is_alive():  # (none yet, or it ended when idle)
+            self._thread = threading.Thread(target=self._work, name="mecanav-pages", daemon=True)
+            self._thread.start()
 
     def close(self) -> None:
-        """Let the thread end once it has made what was asked; the arrays stay as they are,
-        and no more pages are made ahead."""
+        """Let the thread end; the arrays stay as they are, and no more pages are made
+        ahead (ranges still asked for are dropped: a page not made is made on first write)."""
         self._arrays = []
-        with self._wake:
-            thread = self._thread
-            if thread is not None:
-                self._pending.append((-1, -1))
-                self._wake.notify()
+        thread, self._thread = self._thread, None
         if thread is not None:
+            self._queue.put((-1, -1))
             thread.join()
 
     def _work(self) -> None:
@@ -139,22 +134,14 @@ class PagesAhead:
         without closing), so that it never holds the arrays for longer."""
         madvise = _populate_call()
         while True:
-            with self._wake:
-                if not self._pending:
-                    self._wake.wait(IDLE_S)
-                if not self._pending:
-                    self._thread = None
-                    return
-                lo, hi = self._pending.pop(0)
-                arrays = list(self._arrays)
-            if lo < 0:
-                with self._wake:
-                    self._thread = None
-                    self._pending.clear()
+            try:
+                lo, hi = self._queue.get(timeout=IDLE_S)
+            except queue.Empty:
                 return
-            for a in arrays:
+            if lo < 0:
+                return
+            for a in list(self._arrays):
                 _populate(madvise, a, lo, hi)
-            del arrays
 
 
 def _populate(madvise: Callable[[int, int, int], int], a: np.ndarray, lo: int, hi: int) -> None:
