@@ -3,6 +3,7 @@ thread ends when closed or idle, and the recorder's channels are the same with o
 
 from __future__ import annotations
 
+import os
 import pickle
 import time
 
@@ -50,6 +51,24 @@ def test_large_array_has_its_own_mapping_and_holds_what_is_written(background: b
     np.testing.assert_array_equal(a, expected)
     back = pickle.loads(pickle.dumps(a[:50]))
     np.testing.assert_array_equal(back, expected[:50])
+
+
+@needs_populate
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork here")
+def test_a_forked_childs_writes_are_its_own() -> None:
+    """The mapping is private, as np.empty's memory: what a forked child writes stays in the
+    child."""
+    ahead = PagesAhead(background=False)
+    a = ahead.empty((40, AHEAD_MIN_BYTES // 48 + 1, 6), np.float64)
+    a[:] = 1.0
+    pid = os.fork()
+    if pid == 0:  # the child: write, then leave at once (no test teardown in the child)
+        a[:] = 2.0
+        os._exit(0 if (a == 2.0).all() else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    assert (a == 1.0).all()
+    ahead.close()
 
 
 def test_small_array_is_plain_np_empty() -> None:

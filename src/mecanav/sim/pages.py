@@ -54,7 +54,7 @@ def _madvise() -> Callable[[int, int, int], int] | None:
         return None
     f.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
     f.restype = ctypes.c_int
-    probe = mmap.mmap(-1, _PAGE)
+    probe = mmap.mmap(-1, _PAGE, flags=mmap.MAP_PRIVATE)
     try:
         address = ctypes.addressof(ctypes.c_char.from_buffer(probe))
         ok = f(address, _PAGE, _MADV_POPULATE_WRITE) == 0
@@ -97,7 +97,9 @@ class PagesAhead:
         nbytes = count * dtype.itemsize
         if nbytes < AHEAD_MIN_BYTES or dtype.hasobject or _populate_call() is None:
             return np.empty(shape, dtype=dtype)
-        out = np.frombuffer(mmap.mmap(-1, nbytes), dtype=dtype, count=count).reshape(shape)
+        # private: a forked child's writes are its own, as with np.empty's memory
+        mapping = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE)
+        out = np.frombuffer(mapping, dtype=dtype, count=count).reshape(shape)
         self._arrays.append(out)
         return out
 
