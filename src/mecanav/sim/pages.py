@@ -1,4 +1,4 @@
-"""Large preallocated arrays whose memory pages are made ahead of the writes, on a thread.
+"""Large preallocated arrays whose memory pages are made ahead of the writes.
 
 A record of a thousand worlds grows by about a megabyte a tick. An array from ``np.empty``
 owns no memory pages yet: each 4 KiB page is made (and zeroed) by the operating system when
@@ -9,10 +9,11 @@ machine: 275 MB written tick by tick in 190 ms with 4 KiB pages made on first wr
 550–990 ms with huge pages (depending on the state of the machine's memory), 15 ms when the
 pages were made beforehand.
 
-:class:`PagesAhead` gives arrays of at least :data:`AHEAD_MIN_BYTES` their own anonymous
-memory mapping (no huge-page request) and, as the writer reaches tick k, asks the operating
-system on a background thread to make the pages of the next ticks
-(``madvise(MADV_POPULATE_WRITE)``, Linux 5.14 and later): the writer then finds them made.
+:class:`PagesAhead` gives arrays of at least :data:`AHEAD_MIN_BYTES` their own private
+anonymous memory mapping (no huge-page request) and, as the writer reaches tick k, asks the
+operating system to make the pages of the next ticks in one call per array
+(``madvise(MADV_POPULATE_WRITE)``, Linux 5.14 and later), on a background thread or in the
+writer's own: the writer then finds them made.
 Making a page writes nothing into it that a reader could see (a new page reads as zeros and
 the writer's values are written after or over it, whichever comes first), so the arrays hold
 exactly what is written into them, whatever the thread's progress. Where the call is not
