@@ -37,6 +37,15 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _sleeping(pid: int | None) -> bool:
+    """Whether ``pid`` sleeps in the kernel (state S: blocked in a read, say)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "S"
+    except FileNotFoundError:
+        return False
+
+
 def _children_of(pid: int | None) -> list[int]:
     """Live processes whose parent is ``pid``."""
     found = []
@@ -83,8 +92,9 @@ def test_close_kills_a_busy_child_and_its_own_child() -> None:
             inner.result()
 
     child = Forked(job=nested)
-    for _ in range(200):  # until the grandchild exists
-        if _children_of(child.pid):
+    for _ in range(200):  # until the grandchild exists and the child waits for it, having
+        # sent its pid up (it exists a moment before that: a kill in between loses the pid)
+        if _children_of(child.pid) and _sleeping(child.pid):
             break
         time.sleep(0.025)
     pid = child.pid
